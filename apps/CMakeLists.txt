@@ -1,0 +1,6 @@
+add_executable(omni
+  src/main.cc
+  src/cmd_calib.cc
+  src/cmd_camera.cc)
+target_link_libraries(omni PRIVATE omni::core CLI11::CLI11)
+omni_target_defaults(omni)

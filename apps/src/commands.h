@@ -1,0 +1,12 @@
+#pragma once
+// Subcommand registration for the `omni` executable. Each Register* adds its subcommands to the
+// app; when one runs, it stores its exit code in *exit_code (0 ok, 1 error).
+
+#include <CLI/CLI.hpp>
+
+namespace omni::apps {
+
+void RegisterCalibCommands(CLI::App& app, int* exit_code);
+void RegisterCameraCommands(CLI::App& app, int* exit_code);
+
+}  // namespace omni::apps

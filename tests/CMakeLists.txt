@@ -1,0 +1,18 @@
+include(GoogleTest)
+
+add_library(omni_test_support STATIC support/test_data.cc)
+target_include_directories(omni_test_support PUBLIC support)
+target_link_libraries(omni_test_support PUBLIC GTest::gtest)
+
+omni_add_test(core_status_test SOURCES core/status_test.cc core/time_test.cc DEPS omni::core LABELS core)
+omni_add_test(core_se3_test SOURCES core/se3_test.cc DEPS omni::core LABELS core)
+omni_add_test(core_options_test SOURCES core/options_test.cc core/csv_test.cc DEPS omni::core LABELS core)
+omni_add_test(core_camera_test SOURCES core/camera_test.cc DEPS omni::core LABELS core)
+omni_add_test(core_camera_opencv_test SOURCES core/camera_opencv_test.cc
+              DEPS omni::core opencv_core opencv_calib3d opencv_ccalib LABELS core)
+target_include_directories(core_camera_opencv_test PRIVATE ${OpenCV_INCLUDE_DIRS})
+omni_add_test(core_rig_test SOURCES core/rig_test.cc DEPS omni::core LABELS core)
+
+omni_add_test(apps_cli_test SOURCES apps/cli_test.cc DEPS omni::core LABELS apps)
+target_compile_definitions(apps_cli_test PRIVATE OMNI_BINARY="$<TARGET_FILE:omni>")
+add_dependencies(apps_cli_test omni)

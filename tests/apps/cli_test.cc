@@ -1,0 +1,110 @@
+// The omni command end to end: camera project/unproject round trip through files, calib show, and
+// bad input giving a non-zero exit code, a message naming the problem and no output file.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "omni/core/csv.h"
+#include "omni/core/file_util.h"
+#include "omni/core/rig.h"
+#include "test_data.h"
+
+namespace omni {
+namespace {
+
+struct RunResult {
+  int exit_code;
+  std::string output;  // stdout and stderr together.
+};
+
+RunResult RunOmni(const std::string& args) {
+  const std::string cmd = std::string(OMNI_BINARY) + " " + args + " 2>&1";
+  std::FILE* pipe = ::popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), pipe)) > 0) out.append(buf.data(), n);
+  const int status = ::pclose(pipe);
+  return {WEXITSTATUS(status), out};
+}
+
+TEST(Cli, HelpListsSubcommands) {
+  const RunResult r = RunOmni("--help");
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_NE(r.output.find("camera"), std::string::npos);
+  EXPECT_NE(r.output.find("calib"), std::string::npos);
+  EXPECT_EQ(RunOmni("camera project --help").exit_code, 0);
+}
+
+TEST(Cli, ProjectThenUnprojectRoundTrips) {
+  const std::string dir = testing::MakeTempDir();
+  std::string points = "x,y,z\n";
+  std::vector<Eigen::Vector3d> pts = {{0.1, -0.2, 1.0}, {1.0, 0.5, -0.2}, {0.0, 0.0, -1.0}, {-2.0, 0.3, 0.5}};
+  for (const auto& p : pts) points += std::to_string(p.x()) + "," + std::to_string(p.y()) + "," + std::to_string(p.z()) + "\n";
+  ASSERT_TRUE(WriteFileAtomically(dir + "/pts.csv", points).ok());
+  RunResult r = RunOmni("camera project --calib hw/omninxt/fisheye_cams.yaml --cam 1 --points " + dir + "/pts.csv --out " + dir + "/uv.csv");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  auto uv = ReadNumericTable(dir + "/uv.csv", {2, false});
+  ASSERT_TRUE(uv.ok()) << uv.status().ToString();
+  ASSERT_EQ(uv->rows.size(), pts.size());
+  // Straight behind the camera is outside the MEI domain: nan,nan.
+  EXPECT_TRUE(std::isnan(uv->rows[2][0]) && std::isnan(uv->rows[2][1]));
+  // The same numbers as the library.
+  auto rig = LoadCalibration("hw/omninxt/fisheye_cams.yaml");
+  ASSERT_TRUE(rig.ok());
+  Eigen::Vector2d expected;
+  ASSERT_TRUE(rig->cameras[1].model->Project(pts[1], &expected));
+  EXPECT_EQ(uv->rows[1][0], expected.x());
+  EXPECT_EQ(uv->rows[1][1], expected.y());
+
+  r = RunOmni("camera unproject --calib hw/omninxt/fisheye_cams.yaml --cam 1 --points " + dir + "/uv.csv --out " + dir + "/rays.csv");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  auto rays = ReadNumericTable(dir + "/rays.csv", {3, false});
+  ASSERT_TRUE(rays.ok());
+  for (size_t i = 0; i < pts.size(); ++i) {
+    if (i == 2) {
+      EXPECT_TRUE(std::isnan(rays->rows[i][0]));
+      continue;
+    }
+    const Eigen::Vector3d ray(rays->rows[i][0], rays->rows[i][1], rays->rows[i][2]);
+    EXPECT_LT((ray - pts[i].normalized()).norm(), 1e-8) << i;
+  }
+}
+
+TEST(Cli, BadInputFailsCleanly) {
+  const std::string dir = testing::MakeTempDir();
+  ASSERT_TRUE(WriteFileAtomically(dir + "/bad.csv", "1,2,3\n4,five,6\n").ok());
+  RunResult r = RunOmni("camera project --calib hw/omninxt/fisheye_cams.yaml --points " + dir + "/bad.csv --out " + dir + "/out.csv");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("bad.csv:2: column 2: 'five' is not a number"), std::string::npos) << r.output;
+  EXPECT_FALSE(testing::PathExists(dir + "/out.csv")) << "no partial output";
+
+  ASSERT_TRUE(WriteFileAtomically(dir + "/ok.csv", "1,2,3\n").ok());
+  r = RunOmni("camera project --calib hw/omninxt/fisheye_cams.yaml --cam 7 --points " + dir + "/ok.csv");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("--cam 7"), std::string::npos) << r.output;
+
+  r = RunOmni("camera project --calib " + dir + "/missing.yaml --points " + dir + "/ok.csv");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("missing.yaml"), std::string::npos) << r.output;
+
+  r = RunOmni("camera project --calib hw/omninxt/fisheye_cams.yaml");  // --points missing.
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("--points"), std::string::npos) << r.output;
+}
+
+TEST(Cli, CalibShowSummarizesTheReferenceRig) {
+  const RunResult r = RunOmni("calib show hw/omninxt/fisheye_cams.yaml --imu hw/omninxt/imu.yaml");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("4 camera(s) + IMU"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("omni-radtan 1280x720"), std::string::npos);
+  EXPECT_NE(r.output.find("cam0-cam1: baseline 0.14"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("500.0 Hz"), std::string::npos);
+  EXPECT_NE(RunOmni("calib show /nonexistent.yaml").exit_code, 0);
+}
+
+}  // namespace
+}  // namespace omni

@@ -1,0 +1,110 @@
+// YAML-to-Options helpers: unknown and mistyped keys are reported with file, line and key path.
+#include "omni/core/options.h"
+
+#include <gtest/gtest.h>
+
+namespace omni {
+namespace {
+
+struct TrackerOptions {
+  int max_features = 100;
+  double min_distance_px = 20.0;
+};
+
+struct VioOptions {
+  bool estimate_extrinsics = false;
+  std::string solver = "dense_schur";
+  std::vector<int> cameras = {0, 1, 2, 3};
+  TrackerOptions tracker;
+};
+
+Status ParseVio(const std::string& yaml, VioOptions* o) {
+  OMNI_ASSIGN_OR_RETURN(const YAML::Node node, ParseYamlString(yaml, "vio.yaml"));
+  YamlReader r(node, "vio.yaml");
+  r.Read("estimate_extrinsics", &o->estimate_extrinsics);
+  r.Read("solver", &o->solver);
+  r.Read("cameras", &o->cameras);
+  YamlReader t = r.Child("tracker");
+  t.Read("max_features", &o->tracker.max_features);
+  t.Read("min_distance_px", &o->tracker.min_distance_px);
+  OMNI_RETURN_IF_ERROR(t.Finish());
+  return r.Finish();
+}
+
+TEST(YamlReader, ReadsValuesAndKeepsDefaults) {
+  VioOptions o;
+  ASSERT_TRUE(ParseVio("solver: sparse\ntracker:\n  max_features: 50\n", &o).ok());
+  EXPECT_EQ(o.solver, "sparse");
+  EXPECT_EQ(o.tracker.max_features, 50);
+  EXPECT_EQ(o.tracker.min_distance_px, 20.0);  // Default kept.
+  EXPECT_EQ(o.cameras.size(), 4u);
+  VioOptions empty;
+  EXPECT_TRUE(ParseVio("", &empty).ok());
+}
+
+TEST(YamlReader, UnknownKeyNamesFileLineAndPath) {
+  VioOptions o;
+  const Status s = ParseVio("solver: sparse\ntracker:\n  max_featurs: 50\n", &o);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("vio.yaml:3"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("'tracker.max_featurs'"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("max_features"), std::string::npos) << "should list the known keys: " << s.message();
+  const Status top = ParseVio("solvr: x\n", &o);
+  ASSERT_FALSE(top.ok());
+  EXPECT_NE(top.message().find("unknown key 'solvr'"), std::string::npos) << top.message();
+}
+
+TEST(YamlReader, MistypedValues) {
+  VioOptions o;
+  Status s = ParseVio("tracker:\n  max_features: lots\n", &o);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("vio.yaml:2: key 'tracker.max_features': expected an integer, got 'lots'"),
+            std::string::npos) << s.message();
+  s = ParseVio("tracker:\n  max_features: 1.5\n", &o);
+  EXPECT_FALSE(s.ok());
+  s = ParseVio("estimate_extrinsics: maybe\n", &o);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("boolean"), std::string::npos);
+  s = ParseVio("cameras: [0, one]\n", &o);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("element 1"), std::string::npos) << s.message();
+  s = ParseVio("cameras: 3\n", &o);
+  EXPECT_FALSE(s.ok());
+  s = ParseVio("tracker: 5\n", &o);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("must be a map"), std::string::npos) << s.message();
+}
+
+TEST(YamlReader, RequiredAndEnum) {
+  auto node = ParseYamlString("mode: fast\n", "x.yaml");
+  ASSERT_TRUE(node.ok());
+  YamlReader r(*node, "x.yaml");
+  enum class Mode { kFast, kSlow };
+  Mode mode = Mode::kSlow;
+  r.ReadEnum<Mode>("mode", &mode, [](std::string_view s) -> Result<Mode> {
+    if (s == "fast") return Mode::kFast;
+    if (s == "slow") return Mode::kSlow;
+    return InvalidArgumentError("expected fast or slow, got '" + std::string(s) + "'");
+  });
+  EXPECT_EQ(mode, Mode::kFast);
+  double rate = 0;
+  r.Require("rate", &rate);
+  const Status s = r.Finish();
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("'rate': is required"), std::string::npos) << s.message();
+}
+
+TEST(Yaml, OpenCvHeaderAndSyntaxErrors) {
+  auto ok = ParseYamlString("%YAML:1.0\n---\na: 1\n", "cv.yaml");
+  ASSERT_TRUE(ok.ok()) << ok.status().ToString();
+  EXPECT_EQ((*ok)["a"].as<int>(), 1);
+  auto bad = ParseYamlString("a: [1, 2\nb: 3\n", "broken.yaml");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("broken.yaml:"), std::string::npos) << bad.status().message();
+  auto missing = LoadYamlFile("/nonexistent/file.yaml");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_EQ(missing.status().code(), StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace omni
