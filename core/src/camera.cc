@@ -220,8 +220,10 @@ bool UndistortRadtan(const double* d, const Eigen::Vector2d& md, double max_r2, 
     // Where even the valid radius maps short of rd (the tangential terms can add a little at the
     // rim), start from the rim and let the 2-D iteration (and the caller's domain check) decide.
     double r = f(hi) >= rd ? std::min(rd, hi) : hi;
+    const double radial_tol = 1e-13 * std::max(1.0, rd);
     for (int i = 0; i < 100 && f(hi) >= rd; ++i) {
       const double fr = f(r) - rd;
+      if (std::abs(fr) <= radial_tol) break;
       if (fr > 0) hi = r; else lo = r;
       const double slope = df(r);
       double next = slope > 0 ? r - fr / slope : 0.5 * (lo + hi);
