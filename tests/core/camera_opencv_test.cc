@@ -47,6 +47,19 @@ void Compare(const CameraModel& m, const std::vector<cv::Point3d>& pts, const st
   std::printf("%-60s %5zu points, worst |ours - opencv| = %.2e px\n", name.c_str(), pts.size(), worst);
 }
 
+// Loads each shared calibration file (skipping the test where the data is absent) and calls
+// fn(model, label) for each of its cameras.
+template <typename Fn>
+void ForEachSharedCamera(std::initializer_list<const char*> files, const char* what, Fn fn) {
+  for (const char* f : files) {
+    const std::string path = testing::SharedData(f);
+    if (!testing::PathExists(path)) GTEST_SKIP() << "shared test data not found: " << path;
+    auto rig = LoadCalibration(path);
+    ASSERT_TRUE(rig.ok()) << rig.status().ToString();
+    for (const auto& cam : rig->cameras) fn(*cam.model, path + ":" + cam.name + " (" + what + ")");
+  }
+}
+
 cv::Matx33d K(double fu, double fv, double pu, double pv) { return {fu, 0, pu, 0, fv, pv, 0, 0, 1}; }
 
 void CheckMei(const std::string& file) {
@@ -77,54 +90,42 @@ TEST(CameraOpenCv, MeiMatchesOmnidirOnSharedCalibrations) {
 }
 
 TEST(CameraOpenCv, EquidistantMatchesFisheye) {
-  for (const char* f : {"calibrations/open_vins_kalibr/tum_vi/kalibr_imucam_chain.yaml",
-                        "calibrations/open_vins_kalibr/rs_t265/kalibr_imucam_chain.yaml",
-                        "calibrations/open_vins_kalibr/uzhfpv_indoor/kalibr_imucam_chain.yaml"}) {
-    const std::string path = testing::SharedData(f);
-    OMNI_REQUIRE_DATA(path);
-    auto rig = LoadCalibration(path);
-    ASSERT_TRUE(rig.ok()) << rig.status().ToString();
-    for (const auto& cam : rig->cameras) {
-      const CameraModel& m = *cam.model;
-      const Eigen::VectorXd& k = m.params();
-      // cv::fisheye works on x/z, y/z: only points in front of the camera.
-      const std::vector<cv::Point3d> pts = ValidPoints(m, /*front_only=*/true);
-      ASSERT_GT(pts.size(), 500u);
-      std::vector<cv::Point2d> uv;
-      cv::fisheye::projectPoints(pts, uv, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K(k[0], k[1], k[2], k[3]),
-                                 cv::Vec4d(k[4], k[5], k[6], k[7]));
-      Compare(m, pts, uv, path + ":" + cam.name + " (fisheye)");
-    }
-  }
+  ForEachSharedCamera({"calibrations/open_vins_kalibr/tum_vi/kalibr_imucam_chain.yaml",
+                       "calibrations/open_vins_kalibr/rs_t265/kalibr_imucam_chain.yaml",
+                       "calibrations/open_vins_kalibr/uzhfpv_indoor/kalibr_imucam_chain.yaml"},
+                      "fisheye", [](const CameraModel& m, const std::string& label) {
+    const Eigen::VectorXd& k = m.params();
+    // cv::fisheye works on x/z, y/z: only points in front of the camera.
+    const std::vector<cv::Point3d> pts = ValidPoints(m, /*front_only=*/true);
+    ASSERT_GT(pts.size(), 500u);
+    std::vector<cv::Point2d> uv;
+    cv::fisheye::projectPoints(pts, uv, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K(k[0], k[1], k[2], k[3]),
+                               cv::Vec4d(k[4], k[5], k[6], k[7]));
+    Compare(m, pts, uv, label);
+  });
 }
 
 TEST(CameraOpenCv, RadtanMatchesProjectPoints) {
-  for (const char* f : {"calibrations/open_vins_kalibr/euroc_mav/kalibr_imucam_chain.yaml",
-                        "calibrations/open_vins_kalibr/kaist_vio/kalibr_imucam_chain.yaml",
-                        "quadcam_rig/config/quadcam_drone_nxt_tmp/stereo_calib_0_1_240_320.yaml",
-                        "euroc_v1_01_micro/mav0/cam0/sensor.yaml"}) {
-    const std::string path = testing::SharedData(f);
-    OMNI_REQUIRE_DATA(path);
-    auto rig = LoadCalibration(path);
-    ASSERT_TRUE(rig.ok()) << rig.status().ToString();
-    for (const auto& cam : rig->cameras) {
-      const CameraModel& m = *cam.model;
-      const Eigen::VectorXd& k = m.params();
-      // Restrict to the image and a margin: cv::projectPoints and ours agree everywhere, but far
-      // outside the image pixel values reach 1e6 and 1e-6 px would be below double resolution.
-      std::vector<cv::Point3d> pts;
-      for (const cv::Point3d& p : ValidPoints(m, true)) {
-        Eigen::Vector2d uv;
-        m.Project(Eigen::Vector3d(p.x, p.y, p.z), &uv);
-        if (uv.cwiseAbs().maxCoeff() < 4.0 * std::max(m.width(), m.height())) pts.push_back(p);
-      }
-      ASSERT_GT(pts.size(), 100u);
-      std::vector<cv::Point2d> uv;
-      cv::projectPoints(pts, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K(k[0], k[1], k[2], k[3]),
-                        cv::Vec4d(k[4], k[5], k[6], k[7]), uv);
-      Compare(m, pts, uv, path + ":" + cam.name + " (projectPoints)");
+  ForEachSharedCamera({"calibrations/open_vins_kalibr/euroc_mav/kalibr_imucam_chain.yaml",
+                       "calibrations/open_vins_kalibr/kaist_vio/kalibr_imucam_chain.yaml",
+                       "quadcam_rig/config/quadcam_drone_nxt_tmp/stereo_calib_0_1_240_320.yaml",
+                       "euroc_v1_01_micro/mav0/cam0/sensor.yaml"},
+                      "projectPoints", [](const CameraModel& m, const std::string& label) {
+    const Eigen::VectorXd& k = m.params();
+    // Restrict to the image and a margin: cv::projectPoints and ours agree everywhere, but far
+    // outside the image pixel values reach 1e6 and 1e-6 px would be below double resolution.
+    std::vector<cv::Point3d> pts;
+    for (const cv::Point3d& p : ValidPoints(m, true)) {
+      Eigen::Vector2d uv;
+      m.Project(Eigen::Vector3d(p.x, p.y, p.z), &uv);
+      if (uv.cwiseAbs().maxCoeff() < 4.0 * std::max(m.width(), m.height())) pts.push_back(p);
     }
-  }
+    ASSERT_GT(pts.size(), 100u);
+    std::vector<cv::Point2d> uv;
+    cv::projectPoints(pts, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K(k[0], k[1], k[2], k[3]),
+                      cv::Vec4d(k[4], k[5], k[6], k[7]), uv);
+    Compare(m, pts, uv, label);
+  });
 }
 
 }  // namespace

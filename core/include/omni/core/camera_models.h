@@ -225,6 +225,23 @@ struct EquidistantMath {
   }
 };
 
+// The shared tail of the ds and eucm models: uv = (fu, fv, pu, pv) applied to m = (x, y) / den,
+// where the two shape parameters (params[0], params[1]) enter only through den. The derivatives
+// of den are computed lazily, only for the Jacobians asked for.
+template <typename T, typename DdenDp, typename DdenDshape>
+inline void FinishShapeModel(const T* k, const Vec2<T>& m, const T& den, DdenDp dden_dp, DdenDshape dden_dshape,
+                             Vec2<T>* uv, Eigen::Matrix<T, 2, 3>* J_p, Mat2N<T, 6>* J_k) {
+  *uv = ApplyFocal(k + 2, m);
+  const Eigen::DiagonalMatrix<T, 2> F(k[2], k[3]);
+  if (J_p) *J_p = F * RatioJacobian(m, den, dden_dp());
+  if (J_k) {
+    const Vec2<T> d = dden_dshape();
+    J_k->col(0) = F * (-m * (d.x() / den));
+    J_k->col(1) = F * (-m * (d.y() / den));
+    FocalJacobian(m, 2, J_k);
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Double sphere (Usenko et al. 2018; Kalibr `ds`). params = [xi, alpha, fu, fv, pu, pv].
 // Valid: z > -w2 |p| (the paper's condition), alpha in [0, 1].
@@ -246,21 +263,14 @@ struct DoubleSphereMath {
     const T den = alpha * d2 + (T(1) - alpha) * zeta;
     if (!(den > T(1e-12) * d1)) return false;
     const Vec2<T> m(p.x() / den, p.y() / den);
-    *uv = Vec2<T>(k[2] * m.x() + k[4], k[3] * m.y() + k[5]);
-    const Eigen::DiagonalMatrix<T, 2> F(k[2], k[3]);
-    if (J_p) {
-      const Vec3<T> dzeta_dp = p * (xi / d1) + Vec3<T>(T(0), T(0), T(1));
-      const Vec3<T> dd2_dp = (Vec3<T>(p.x(), p.y(), T(0)) + dzeta_dp * zeta) / d2;
-      const Vec3<T> dden_dp = dd2_dp * alpha + dzeta_dp * (T(1) - alpha);
-      *J_p = F * RatioJacobian(m, den, dden_dp);
-    }
-    if (J_k) {
-      const T dden_dxi = alpha * zeta * d1 / d2 + (T(1) - alpha) * d1;
-      const T dden_dalpha = d2 - zeta;
-      J_k->col(0) = F * (-m * (dden_dxi / den));
-      J_k->col(1) = F * (-m * (dden_dalpha / den));
-      FocalJacobian(m, 2, J_k);
-    }
+    FinishShapeModel(
+        k, m, den,
+        [&] {
+          const Vec3<T> dzeta_dp = p * (xi / d1) + Vec3<T>(T(0), T(0), T(1));
+          const Vec3<T> dd2_dp = (Vec3<T>(p.x(), p.y(), T(0)) + dzeta_dp * zeta) / d2;
+          return Vec3<T>(dd2_dp * alpha + dzeta_dp * (T(1) - alpha));
+        },
+        [&] { return Vec2<T>(alpha * zeta * d1 / d2 + (T(1) - alpha) * d1, d2 - zeta); }, uv, J_p, J_k);
     return true;
   }
 };
@@ -283,20 +293,13 @@ struct EucmMath {
     if (!(den > T(1e-12) * sqrt(p.squaredNorm()))) return false;
     if (alpha > T(0.5) && !(p.z() / den >= (alpha - T(1)) / (T(2) * alpha - T(1)))) return false;
     const Vec2<T> m(p.x() / den, p.y() / den);
-    *uv = Vec2<T>(k[2] * m.x() + k[4], k[3] * m.y() + k[5]);
-    const Eigen::DiagonalMatrix<T, 2> F(k[2], k[3]);
-    if (J_p) {
-      const Vec3<T> drho_dp(beta * p.x() / rho, beta * p.y() / rho, p.z() / rho);
-      const Vec3<T> dden_dp = drho_dp * alpha + Vec3<T>(T(0), T(0), T(1) - alpha);
-      *J_p = F * RatioJacobian(m, den, dden_dp);
-    }
-    if (J_k) {
-      const T dden_dalpha = rho - p.z();
-      const T dden_dbeta = alpha * r2 / (T(2) * rho);
-      J_k->col(0) = F * (-m * (dden_dalpha / den));
-      J_k->col(1) = F * (-m * (dden_dbeta / den));
-      FocalJacobian(m, 2, J_k);
-    }
+    FinishShapeModel(
+        k, m, den,
+        [&] {
+          const Vec3<T> drho_dp(beta * p.x() / rho, beta * p.y() / rho, p.z() / rho);
+          return Vec3<T>(drho_dp * alpha + Vec3<T>(T(0), T(0), T(1) - alpha));
+        },
+        [&] { return Vec2<T>(rho - p.z(), alpha * r2 / (T(2) * rho)); }, uv, J_p, J_k);
     return true;
   }
 };
