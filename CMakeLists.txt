@@ -26,6 +26,7 @@ find_package(CLI11 REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core calib3d ccalib)
 
 add_subdirectory(core)
+add_subdirectory(formats)
 add_subdirectory(apps)
 
 if(OMNI_BUILD_TESTS)

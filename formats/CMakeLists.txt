@@ -1,0 +1,13 @@
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
+
+omni_add_library(formats
+  SOURCES
+    src/compression.cc
+    src/io.cc
+    src/mcap_reader.cc
+    src/mcap_records.cc
+    src/mcap_writer.cc
+  PUBLIC_DEPS omni::core
+  PRIVATE_DEPS PkgConfig::ZSTD PkgConfig::LZ4)

@@ -1,0 +1,25 @@
+#pragma once
+// Chunk compression for MCAP: zstd (frame format) and lz4 (frame format), or none.
+
+#include <string>
+#include <string_view>
+
+#include "omni/core/status.h"
+
+namespace omni::formats {
+
+enum class Compression { kNone, kLz4, kZstd };
+
+// "none", "lz4", "zstd".
+const char* ToString(Compression c);
+Result<Compression> CompressionFromString(std::string_view name);
+// MCAP's spelling in Chunk records: "", "lz4", "zstd".
+const char* McapName(Compression c);
+Result<Compression> CompressionFromMcapName(std::string_view name);
+
+// level: zstd 1..19 (default 1); lz4 0 = fast, >= 3 high compression. Ignored for none.
+Result<std::string> Compress(Compression c, std::string_view data, int level);
+// Decompresses to exactly `uncompressed_size` bytes; other sizes are an error (kDataLoss).
+Result<std::string> Decompress(Compression c, std::string_view data, uint64_t uncompressed_size);
+
+}  // namespace omni::formats

@@ -1,0 +1,113 @@
+#include "omni/formats/compression.h"
+
+#include <lz4frame.h>
+#include <zstd.h>
+
+namespace omni::formats {
+
+const char* ToString(Compression c) {
+  switch (c) {
+    case Compression::kNone: return "none";
+    case Compression::kLz4: return "lz4";
+    case Compression::kZstd: return "zstd";
+  }
+  return "?";
+}
+
+Result<Compression> CompressionFromString(std::string_view name) {
+  if (name == "none") return Compression::kNone;
+  if (name == "lz4") return Compression::kLz4;
+  if (name == "zstd") return Compression::kZstd;
+  return InvalidArgumentError("unknown compression '" + std::string(name) + "' (expected none, lz4 or zstd)");
+}
+
+const char* McapName(Compression c) { return c == Compression::kNone ? "" : ToString(c); }
+
+Result<Compression> CompressionFromMcapName(std::string_view name) {
+  if (name.empty()) return Compression::kNone;
+  if (name == "lz4") return Compression::kLz4;
+  if (name == "zstd") return Compression::kZstd;
+  return UnimplementedError("unsupported chunk compression '" + std::string(name) + "'");
+}
+
+Result<std::string> Compress(Compression c, std::string_view data, int level) {
+  switch (c) {
+    case Compression::kNone: return std::string(data);
+    case Compression::kZstd: {
+      std::string out(ZSTD_compressBound(data.size()), '\0');
+      const size_t n = ZSTD_compress(out.data(), out.size(), data.data(), data.size(), level > 0 ? level : 1);
+      if (ZSTD_isError(n)) return InternalError(std::string("zstd compression failed: ") + ZSTD_getErrorName(n));
+      out.resize(n);
+      return out;
+    }
+    case Compression::kLz4: {
+      LZ4F_preferences_t prefs = LZ4F_INIT_PREFERENCES;
+      prefs.compressionLevel = level;
+      prefs.frameInfo.contentSize = data.size();
+      std::string out(LZ4F_compressFrameBound(data.size(), &prefs), '\0');
+      const size_t n = LZ4F_compressFrame(out.data(), out.size(), data.data(), data.size(), &prefs);
+      if (LZ4F_isError(n)) return InternalError(std::string("lz4 compression failed: ") + LZ4F_getErrorName(n));
+      out.resize(n);
+      return out;
+    }
+  }
+  return InternalError("unknown compression");
+}
+
+Result<std::string> Decompress(Compression c, std::string_view data, uint64_t uncompressed_size) {
+  // Refuse absurd sizes before allocating (a corrupt header must not exhaust memory).
+  constexpr uint64_t kMaxChunk = uint64_t{4} << 30;
+  if (uncompressed_size > kMaxChunk) {
+    return DataLossError("declared uncompressed size " + std::to_string(uncompressed_size) + " exceeds 4 GiB");
+  }
+  switch (c) {
+    case Compression::kNone:
+      if (data.size() != uncompressed_size) {
+        return DataLossError("uncompressed chunk holds " + std::to_string(data.size()) + " bytes, header says " +
+                             std::to_string(uncompressed_size));
+      }
+      return std::string(data);
+    case Compression::kZstd: {
+      std::string out(uncompressed_size, '\0');
+      const size_t n = ZSTD_decompress(out.data(), out.size(), data.data(), data.size());
+      if (ZSTD_isError(n)) return DataLossError(std::string("zstd: ") + ZSTD_getErrorName(n));
+      if (n != uncompressed_size) {
+        return DataLossError("zstd chunk decompressed to " + std::to_string(n) + " bytes, header says " +
+                             std::to_string(uncompressed_size));
+      }
+      return out;
+    }
+    case Compression::kLz4: {
+      LZ4F_dctx* ctx = nullptr;
+      if (LZ4F_isError(LZ4F_createDecompressionContext(&ctx, LZ4F_VERSION))) return InternalError("lz4 context");
+      std::string out(uncompressed_size, '\0');
+      size_t out_pos = 0, in_pos = 0;
+      Status status;
+      while (in_pos < data.size()) {
+        size_t out_n = out.size() - out_pos, in_n = data.size() - in_pos;
+        const size_t r = LZ4F_decompress(ctx, out.data() + out_pos, &out_n, data.data() + in_pos, &in_n, nullptr);
+        if (LZ4F_isError(r)) {
+          status = DataLossError(std::string("lz4: ") + LZ4F_getErrorName(r));
+          break;
+        }
+        out_pos += out_n;
+        in_pos += in_n;
+        if (r == 0) break;  // Frame complete.
+        if (in_n == 0 && out_n == 0) {
+          status = DataLossError("lz4: frame larger than the declared uncompressed size");
+          break;
+        }
+      }
+      LZ4F_freeDecompressionContext(ctx);
+      if (!status.ok()) return status;
+      if (out_pos != uncompressed_size) {
+        return DataLossError("lz4 chunk decompressed to " + std::to_string(out_pos) + " bytes, header says " +
+                             std::to_string(uncompressed_size));
+      }
+      return out;
+    }
+  }
+  return InternalError("unknown compression");
+}
+
+}  // namespace omni::formats
