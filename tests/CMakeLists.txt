@@ -20,3 +20,5 @@ add_dependencies(apps_cli_test omni)
 omni_add_test(formats_mcap_conformance_test SOURCES formats/mcap_conformance_test.cc
               DEPS omni::formats nlohmann_json::nlohmann_json LABELS formats)
 omni_add_test(formats_mcap_test SOURCES formats/mcap_test.cc DEPS omni::formats LABELS formats)
+omni_add_test(formats_ros2_messages_test SOURCES formats/ros2_messages_test.cc DEPS omni::formats LABELS formats)
+omni_add_test(formats_log_test SOURCES formats/log_test.cc DEPS omni::formats LABELS formats)

@@ -260,7 +260,12 @@ Result<double> Rig::OverlapFraction(int i, int j, int grid_step_px) const {
 }
 
 Result<Rig> LoadKalibrCamchain(const std::string& path) {
-  OMNI_ASSIGN_OR_RETURN(const YAML::Node root, LoadYamlFile(path));
+  OMNI_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(path));
+  return ParseKalibrCamchain(text, path);
+}
+
+Result<Rig> ParseKalibrCamchain(const std::string& text, const std::string& path) {
+  OMNI_ASSIGN_OR_RETURN(const YAML::Node root, ParseYamlString(text, path));
   if (!root.IsMap()) return ParseError(path + ": expected a map with keys cam0, cam1, ...");
   std::map<int, std::string> keys;
   for (const auto& kv : root) {
@@ -325,7 +330,12 @@ Status SaveKalibrCamchain(const Rig& rig, const std::string& path) {
 }
 
 Result<ImuNoise> LoadKalibrImu(const std::string& path) {
-  OMNI_ASSIGN_OR_RETURN(const YAML::Node root, LoadYamlFile(path));
+  OMNI_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(path));
+  return ParseKalibrImu(text, path);
+}
+
+Result<ImuNoise> ParseKalibrImu(const std::string& text, const std::string& path) {
+  OMNI_ASSIGN_OR_RETURN(const YAML::Node root, ParseYamlString(text, path));
   YamlReader top(root, path);
   const bool nested = top.Has("imu0") && !top.Has("accelerometer_noise_density");
   YamlReader r = nested ? top.Child("imu0") : top;

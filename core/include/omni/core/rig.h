@@ -62,12 +62,15 @@ struct Rig {
 // Kalibr camchain(-imucam) YAML. Unknown per-camera keys are logged and ignored (other tools add
 // their own); malformed known keys are errors naming the file, camera and key.
 Result<Rig> LoadKalibrCamchain(const std::string& path);
+// The same for YAML text in memory (a log's attachment); `name` stands for the file in messages.
+Result<Rig> ParseKalibrCamchain(const std::string& text, const std::string& name);
 // Serializes with full double precision; cameras without extrinsics omit T_cam_imu.
 std::string ToKalibrCamchainYaml(const Rig& rig);
 Status SaveKalibrCamchain(const Rig& rig, const std::string& path);
 
 // Kalibr IMU YAML: top-level keys (imu.yaml) or an imu0 map (imu chain files).
 Result<ImuNoise> LoadKalibrImu(const std::string& path);
+Result<ImuNoise> ParseKalibrImu(const std::string& text, const std::string& name);
 std::string ToKalibrImuYaml(const ImuNoise& imu);
 Status SaveKalibrImu(const ImuNoise& imu, const std::string& path);
 

@@ -1,0 +1,133 @@
+#pragma once
+// OmniKit logs: MCAP files with ROS 2 messages and the rig calibration attached, so that a log is
+// self-describing and opens in every MCAP tool. Kernels never touch MCAP: LogWriter takes frame
+// sets, IMU samples and poses; LogReader gives them back in time order, with frame-set integrity
+// flags (a set with a camera missing or a stamp mismatch is flagged, never merged).
+//
+// Topics: /cam<N>/image_raw (sensor_msgs/Image, all cameras of a set carry the trigger stamp),
+// /imu0 (sensor_msgs/Imu), /mocap/pose (geometry_msgs/PoseStamped); attachments rig/camchain.yaml
+// and rig/imu.yaml (Kalibr).
+
+#include <Eigen/Core>
+
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "omni/core/rig.h"
+#include "omni/core/se3.h"
+#include "omni/core/status.h"
+#include "omni/formats/mcap_reader.h"
+#include "omni/formats/mcap_writer.h"
+
+namespace omni::formats {
+
+inline constexpr const char* kImuTopic = "/imu0";
+inline constexpr const char* kMocapTopic = "/mocap/pose";
+inline constexpr const char* kRigAttachment = "rig/camchain.yaml";
+inline constexpr const char* kImuAttachment = "rig/imu.yaml";
+std::string CameraTopic(int cam);             // "/cam<cam>/image_raw".
+// The camera index of a camera topic, or -1.
+int CameraIndexOfTopic(const std::string& topic);
+
+struct ImuSample {
+  int64_t t_ns = 0;
+  Eigen::Vector3d gyro = Eigen::Vector3d::Zero();   // rad/s, IMU frame.
+  Eigen::Vector3d accel = Eigen::Vector3d::Zero();  // m/s^2, IMU frame (specific force).
+};
+
+struct CameraImage {
+  int width = 0;
+  int height = 0;
+  std::string encoding = "mono8";  // ROS image encoding.
+  uint32_t step = 0;               // Bytes per row.
+  std::vector<uint8_t> data;
+};
+
+struct FrameSet {
+  enum class Integrity { kComplete, kIncomplete, kMismatched };
+  int64_t t_ns = 0;                                 // The trigger stamp.
+  std::vector<std::optional<CameraImage>> images;  // One slot per rig camera; empty = missing.
+  Integrity integrity = Integrity::kComplete;
+};
+const char* ToString(FrameSet::Integrity i);
+
+struct StampedPose {
+  int64_t t_ns = 0;
+  SE3 pose;  // T_world_body.
+};
+
+struct LogWriterOptions {
+  McapWriterOptions mcap;  // Chunking and compression of the file.
+};
+
+class LogWriter {
+ public:
+  // Creates `path` (through a temporary name; the file appears under `path` only when Close()
+  // succeeds, so an interrupted write never leaves a file that looks complete) and attaches the rig.
+  static Result<std::unique_ptr<LogWriter>> Create(const std::string& path, const Rig& rig,
+                                                   const LogWriterOptions& options = {});
+  ~LogWriter();
+
+  // All present images are written with the set's stamp. images.size() must equal the rig's
+  // camera count.
+  Status WriteFrameSet(const FrameSet& set);
+  Status WriteImu(const ImuSample& sample);
+  Status WritePose(const std::string& topic, int64_t t_ns, const SE3& T_world_body,
+                   const std::string& frame_id = "world");
+  Status WriteMetadata(const std::string& name, const mcap::StringMap& values);
+  // Finishes the file and moves it into place.
+  Status Close();
+
+  McapWriter& mcap() { return *writer_; }
+
+ private:
+  LogWriter() = default;
+  Result<uint16_t> Channel(const std::string& topic, const std::string& type_name, const std::string& schema);
+
+  std::string path_, tmp_path_;
+  int num_cameras_ = 0;
+  std::unique_ptr<FileSink> sink_;
+  std::unique_ptr<McapWriter> writer_;
+  std::map<std::string, uint16_t> channels_;
+  std::map<std::string, uint16_t> schemas_;
+  std::map<uint16_t, uint32_t> sequence_;
+  bool closed_ = false;
+};
+
+struct LogReaderOptions {
+  // Two image stamps closer than this (but not equal) are a mismatch, not two frame sets.
+  int64_t mismatch_window_ns = 5'000'000;
+};
+
+class LogReader {
+ public:
+  struct Callbacks {
+    std::function<Status(const ImuSample&)> on_imu;
+    std::function<Status(const FrameSet&)> on_frame_set;
+    std::function<Status(const std::string& topic, const StampedPose&)> on_pose;
+  };
+
+  static Result<std::unique_ptr<LogReader>> Open(const std::string& path, const LogReaderOptions& options = {});
+
+  // The rig from the log's attachments (kNotFound when the log has none).
+  const Result<Rig>& rig() const { return rig_; }
+  int num_cameras() const;
+  const McapIndexedReader& mcap() const { return *reader_; }
+
+  // Delivers everything in [start_ns, end_ns) in time order: a frame set after every message up
+  // to its stamp and before any later one.
+  Status Read(const Callbacks& callbacks, int64_t start_ns = 0,
+              int64_t end_ns = std::numeric_limits<int64_t>::max()) const;
+
+ private:
+  LogReader() : rig_(NotFoundError("no rig")) {}
+  std::unique_ptr<FileSource> source_;
+  std::unique_ptr<McapIndexedReader> reader_;
+  Result<Rig> rig_;
+  LogReaderOptions options_;
+};
+
+}  // namespace omni::formats

@@ -1,0 +1,174 @@
+#pragma once
+// ROS 2 messages that OmniKit logs carry, with hand-written CDR codecs and their `ros2msg` schema
+// texts (the full dependent definitions, as rosbag2 writes them into MCAP files).
+//
+//   std::string bytes = Encode(imu);             // CDR, with encapsulation header
+//   Result<Imu> back = Decode<Imu>(bytes);
+//   const MessageType& t = TypeOf<Imu>();        // t.name = "sensor_msgs/msg/Imu", t.schema = ...
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "omni/core/status.h"
+#include "omni/formats/cdr.h"
+
+namespace omni::formats::ros2 {
+
+struct Time {
+  int32_t sec = 0;
+  uint32_t nanosec = 0;
+};
+// Nanoseconds since the epoch of the log's clock <-> builtin_interfaces/Time (nanosec in [0, 1e9)).
+Time TimeFromNs(int64_t t_ns);
+int64_t TimeToNs(const Time& t);
+
+struct Header {
+  Time stamp;
+  std::string frame_id;
+};
+struct Vector3 {
+  double x = 0, y = 0, z = 0;
+};
+struct Point {
+  double x = 0, y = 0, z = 0;
+};
+struct Quaternion {
+  double x = 0, y = 0, z = 0, w = 1;
+};
+struct Pose {
+  Point position;
+  Quaternion orientation;
+};
+struct Twist {
+  Vector3 linear;
+  Vector3 angular;
+};
+struct PoseWithCovariance {
+  Pose pose;
+  std::array<double, 36> covariance{};
+};
+struct TwistWithCovariance {
+  Twist twist;
+  std::array<double, 36> covariance{};
+};
+
+// sensor_msgs/msg/Image
+struct Image {
+  Header header;
+  uint32_t height = 0;
+  uint32_t width = 0;
+  std::string encoding;  // "mono8", "rgb8", ...
+  uint8_t is_bigendian = 0;
+  uint32_t step = 0;     // Bytes per row.
+  std::vector<uint8_t> data;
+};
+// sensor_msgs/msg/CompressedImage
+struct CompressedImage {
+  Header header;
+  std::string format;  // "png", "jpeg", ...
+  std::vector<uint8_t> data;
+};
+// sensor_msgs/msg/Imu
+struct Imu {
+  Header header;
+  Quaternion orientation;
+  std::array<double, 9> orientation_covariance{};  // [0] = -1: orientation unknown.
+  Vector3 angular_velocity;                        // rad/s.
+  std::array<double, 9> angular_velocity_covariance{};
+  Vector3 linear_acceleration;                     // m/s^2.
+  std::array<double, 9> linear_acceleration_covariance{};
+};
+// geometry_msgs/msg/PoseStamped
+struct PoseStamped {
+  Header header;
+  Pose pose;
+};
+// nav_msgs/msg/Odometry
+struct Odometry {
+  Header header;
+  std::string child_frame_id;
+  PoseWithCovariance pose;
+  TwistWithCovariance twist;
+};
+// sensor_msgs/msg/PointField
+struct PointField {
+  enum : uint8_t { kInt8 = 1, kUint8 = 2, kInt16 = 3, kUint16 = 4, kInt32 = 5, kUint32 = 6, kFloat32 = 7, kFloat64 = 8 };
+  std::string name;
+  uint32_t offset = 0;
+  uint8_t datatype = 0;
+  uint32_t count = 1;
+};
+// sensor_msgs/msg/PointCloud2
+struct PointCloud2 {
+  Header header;
+  uint32_t height = 1;
+  uint32_t width = 0;
+  std::vector<PointField> fields;
+  bool is_bigendian = false;
+  uint32_t point_step = 0;
+  uint32_t row_step = 0;
+  std::vector<uint8_t> data;
+  bool is_dense = true;
+};
+
+template <typename A> void Fields(A& a, Time& m) { a(m.sec); a(m.nanosec); }
+template <typename A> void Fields(A& a, Header& m) { a(m.stamp); a(m.frame_id); }
+template <typename A> void Fields(A& a, Vector3& m) { a(m.x); a(m.y); a(m.z); }
+template <typename A> void Fields(A& a, Point& m) { a(m.x); a(m.y); a(m.z); }
+template <typename A> void Fields(A& a, Quaternion& m) { a(m.x); a(m.y); a(m.z); a(m.w); }
+template <typename A> void Fields(A& a, Pose& m) { a(m.position); a(m.orientation); }
+template <typename A> void Fields(A& a, Twist& m) { a(m.linear); a(m.angular); }
+template <typename A> void Fields(A& a, PoseWithCovariance& m) { a(m.pose); a(m.covariance); }
+template <typename A> void Fields(A& a, TwistWithCovariance& m) { a(m.twist); a(m.covariance); }
+template <typename A> void Fields(A& a, Image& m) {
+  a(m.header); a(m.height); a(m.width); a(m.encoding); a(m.is_bigendian); a(m.step); a(m.data);
+}
+template <typename A> void Fields(A& a, CompressedImage& m) { a(m.header); a(m.format); a(m.data); }
+template <typename A> void Fields(A& a, Imu& m) {
+  a(m.header); a(m.orientation); a(m.orientation_covariance); a(m.angular_velocity);
+  a(m.angular_velocity_covariance); a(m.linear_acceleration); a(m.linear_acceleration_covariance);
+}
+template <typename A> void Fields(A& a, PoseStamped& m) { a(m.header); a(m.pose); }
+template <typename A> void Fields(A& a, Odometry& m) { a(m.header); a(m.child_frame_id); a(m.pose); a(m.twist); }
+template <typename A> void Fields(A& a, PointField& m) { a(m.name); a(m.offset); a(m.datatype); a(m.count); }
+template <typename A> void Fields(A& a, PointCloud2& m) {
+  a(m.header); a(m.height); a(m.width); a(m.fields); a(m.is_bigendian); a(m.point_step); a(m.row_step);
+  a(m.data); a(m.is_dense);
+}
+
+// A message type's MCAP schema: name ("sensor_msgs/msg/Image"), encoding "ros2msg" and the
+// definition text with every dependency appended after a line of 80 '=' and "MSG: pkg/Type".
+struct MessageType {
+  std::string name;
+  std::string schema;
+};
+template <typename T> const MessageType& TypeOf();
+template <> const MessageType& TypeOf<Image>();
+template <> const MessageType& TypeOf<CompressedImage>();
+template <> const MessageType& TypeOf<Imu>();
+template <> const MessageType& TypeOf<PoseStamped>();
+template <> const MessageType& TypeOf<Odometry>();
+template <> const MessageType& TypeOf<PointCloud2>();
+
+inline constexpr const char* kSchemaEncoding = "ros2msg";
+inline constexpr const char* kMessageEncoding = "cdr";
+
+template <typename T>
+std::string Encode(const T& msg) {
+  cdr::CdrWriter w;
+  w(msg);
+  return w.Take();
+}
+
+template <typename T>
+Result<T> Decode(std::string_view bytes) {
+  T msg;
+  cdr::CdrReader r(bytes);
+  r(msg);
+  if (!r.ok()) return r.status(TypeOf<T>().name.c_str());
+  return msg;
+}
+
+}  // namespace omni::formats::ros2

@@ -1,0 +1,306 @@
+#include "omni/formats/log.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <variant>
+
+#include "omni/formats/ros2_messages.h"
+
+namespace omni::formats {
+
+std::string CameraTopic(int cam) { return "/cam" + std::to_string(cam) + "/image_raw"; }
+
+int CameraIndexOfTopic(const std::string& topic) {
+  const std::string suffix = "/image_raw";
+  if (topic.rfind("/cam", 0) != 0 || topic.size() <= 4 + suffix.size() ||
+      topic.compare(topic.size() - suffix.size(), suffix.size(), suffix) != 0) {
+    return -1;
+  }
+  const std::string digits = topic.substr(4, topic.size() - 4 - suffix.size());
+  if (digits.empty() || digits.size() > 3 || digits.find_first_not_of("0123456789") != std::string::npos) return -1;
+  return std::stoi(digits);
+}
+
+const char* ToString(FrameSet::Integrity i) {
+  switch (i) {
+    case FrameSet::Integrity::kComplete: return "complete";
+    case FrameSet::Integrity::kIncomplete: return "incomplete";
+    case FrameSet::Integrity::kMismatched: return "mismatched";
+  }
+  return "?";
+}
+
+// --- Writer -------------------------------------------------------------------------------------
+
+Result<std::unique_ptr<LogWriter>> LogWriter::Create(const std::string& path, const Rig& rig,
+                                                     const LogWriterOptions& options) {
+  std::unique_ptr<LogWriter> w(new LogWriter());
+  w->path_ = path;
+  w->tmp_path_ = path + ".partial";
+  w->num_cameras_ = rig.num_cameras();
+  OMNI_ASSIGN_OR_RETURN(w->sink_, FileSink::Open(w->tmp_path_));
+  w->writer_ = std::make_unique<McapWriter>(w->sink_.get(), options.mcap);
+  OMNI_RETURN_IF_ERROR(w->writer_->Open());
+  mcap::Attachment camchain;
+  camchain.name = kRigAttachment;
+  camchain.media_type = "application/x-yaml";
+  camchain.data = ToKalibrCamchainYaml(rig);
+  OMNI_RETURN_IF_ERROR(w->writer_->WriteAttachment(camchain));
+  if (rig.imu) {
+    mcap::Attachment imu;
+    imu.name = kImuAttachment;
+    imu.media_type = "application/x-yaml";
+    imu.data = ToKalibrImuYaml(*rig.imu);
+    OMNI_RETURN_IF_ERROR(w->writer_->WriteAttachment(imu));
+  }
+  return w;
+}
+
+LogWriter::~LogWriter() {
+  if (!closed_ && writer_) {
+    // Not closed: leave the partial file (recoverable with `omni recover`) under its .partial name.
+    (void)sink_->Flush(false);
+  }
+}
+
+Result<uint16_t> LogWriter::Channel(const std::string& topic, const std::string& type_name, const std::string& schema) {
+  auto it = channels_.find(topic);
+  if (it != channels_.end()) return it->second;
+  auto sit = schemas_.find(type_name);
+  uint16_t schema_id;
+  if (sit == schemas_.end()) {
+    OMNI_ASSIGN_OR_RETURN(schema_id, writer_->AddSchema(type_name, ros2::kSchemaEncoding, schema));
+    schemas_[type_name] = schema_id;
+  } else {
+    schema_id = sit->second;
+  }
+  OMNI_ASSIGN_OR_RETURN(const uint16_t id, writer_->AddChannel(topic, ros2::kMessageEncoding, schema_id));
+  channels_[topic] = id;
+  return id;
+}
+
+namespace {
+
+template <typename T>
+Status WriteRos(McapWriter& w, uint16_t channel, uint32_t* sequence, int64_t t_ns, const T& msg) {
+  if (t_ns < 0) return InvalidArgumentError("negative timestamp " + std::to_string(t_ns));
+  mcap::Message m;
+  m.channel_id = channel;
+  m.sequence = (*sequence)++;
+  m.log_time = m.publish_time = static_cast<uint64_t>(t_ns);
+  m.data = ros2::Encode(msg);
+  return w.WriteMessage(m);
+}
+
+ros2::Pose ToRosPose(const SE3& T) {
+  ros2::Pose p;
+  p.position = {T.translation().x(), T.translation().y(), T.translation().z()};
+  p.orientation = {T.so3().x(), T.so3().y(), T.so3().z(), T.so3().w()};
+  return p;
+}
+
+SE3 FromRosPose(const ros2::Pose& p) {
+  return SE3(Eigen::Quaterniond(p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z),
+             Eigen::Vector3d(p.position.x, p.position.y, p.position.z));
+}
+
+}  // namespace
+
+Status LogWriter::WriteFrameSet(const FrameSet& set) {
+  if (static_cast<int>(set.images.size()) != num_cameras_) {
+    return InvalidArgumentError("frame set at " + std::to_string(set.t_ns) + " ns has " +
+                                std::to_string(set.images.size()) + " camera slots, the rig has " +
+                                std::to_string(num_cameras_));
+  }
+  for (int c = 0; c < num_cameras_; ++c) {
+    if (!set.images[c]) continue;
+    const CameraImage& img = *set.images[c];
+    if (img.data.size() != static_cast<size_t>(img.step) * img.height) {
+      return InvalidArgumentError("camera " + std::to_string(c) + " image: " + std::to_string(img.data.size()) +
+                                  " bytes for " + std::to_string(img.height) + " rows of " + std::to_string(img.step));
+    }
+    ros2::Image msg;
+    msg.header.stamp = ros2::TimeFromNs(set.t_ns);
+    msg.header.frame_id = "cam" + std::to_string(c);
+    msg.height = static_cast<uint32_t>(img.height);
+    msg.width = static_cast<uint32_t>(img.width);
+    msg.encoding = img.encoding;
+    msg.step = img.step;
+    msg.data = img.data;
+    const auto& type = ros2::TypeOf<ros2::Image>();
+    OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(CameraTopic(c), type.name, type.schema));
+    OMNI_RETURN_IF_ERROR(WriteRos(*writer_, ch, &sequence_[ch], set.t_ns, msg));
+  }
+  return Status::Ok();
+}
+
+Status LogWriter::WriteImu(const ImuSample& s) {
+  ros2::Imu msg;
+  msg.header.stamp = ros2::TimeFromNs(s.t_ns);
+  msg.header.frame_id = "imu";
+  msg.orientation_covariance[0] = -1.0;  // No orientation estimate.
+  msg.angular_velocity = {s.gyro.x(), s.gyro.y(), s.gyro.z()};
+  msg.linear_acceleration = {s.accel.x(), s.accel.y(), s.accel.z()};
+  const auto& type = ros2::TypeOf<ros2::Imu>();
+  OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(kImuTopic, type.name, type.schema));
+  return WriteRos(*writer_, ch, &sequence_[ch], s.t_ns, msg);
+}
+
+Status LogWriter::WritePose(const std::string& topic, int64_t t_ns, const SE3& T, const std::string& frame_id) {
+  ros2::PoseStamped msg;
+  msg.header.stamp = ros2::TimeFromNs(t_ns);
+  msg.header.frame_id = frame_id;
+  msg.pose = ToRosPose(T);
+  const auto& type = ros2::TypeOf<ros2::PoseStamped>();
+  OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(topic, type.name, type.schema));
+  return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
+}
+
+Status LogWriter::WriteMetadata(const std::string& name, const mcap::StringMap& values) {
+  return writer_->WriteMetadata(mcap::Metadata{name, values});
+}
+
+Status LogWriter::Close() {
+  if (closed_) return Status::Ok();
+  closed_ = true;
+  OMNI_RETURN_IF_ERROR(writer_->Close());
+  if (std::rename(tmp_path_.c_str(), path_.c_str()) != 0) {
+    return IoError("cannot move '" + tmp_path_ + "' to '" + path_ + "'");
+  }
+  return Status::Ok();
+}
+
+// --- Reader -------------------------------------------------------------------------------------
+
+Result<std::unique_ptr<LogReader>> LogReader::Open(const std::string& path, const LogReaderOptions& options) {
+  std::unique_ptr<LogReader> r(new LogReader());
+  r->options_ = options;
+  OMNI_ASSIGN_OR_RETURN(r->source_, FileSource::Open(path));
+  Result<std::unique_ptr<McapIndexedReader>> reader = McapIndexedReader::Open(r->source_.get());
+  if (!reader.ok()) return reader.status();
+  r->reader_ = std::move(reader).value();
+  const mcap::AttachmentIndex* camchain = nullptr;
+  const mcap::AttachmentIndex* imu = nullptr;
+  for (const auto& a : r->reader_->attachment_indexes()) {
+    if (a.name == kRigAttachment) camchain = &a;
+    if (a.name == kImuAttachment) imu = &a;
+  }
+  if (camchain != nullptr) {
+    Result<mcap::Attachment> att = r->reader_->ReadAttachment(*camchain);
+    if (!att.ok()) {
+      r->rig_ = att.status().WithContext(path);
+    } else {
+      r->rig_ = ParseKalibrCamchain(att->data, path + ":" + kRigAttachment);
+      if (r->rig_.ok() && imu != nullptr) {
+        Result<mcap::Attachment> imu_att = r->reader_->ReadAttachment(*imu);
+        if (imu_att.ok()) {
+          Result<ImuNoise> noise = ParseKalibrImu(imu_att->data, path + ":" + kImuAttachment);
+          if (noise.ok()) r->rig_->imu = *noise;
+        }
+      }
+    }
+  } else {
+    r->rig_ = NotFoundError(path + ": no '" + kRigAttachment + "' attachment (not an OmniKit log?)");
+  }
+  return r;
+}
+
+int LogReader::num_cameras() const {
+  if (rig_.ok()) return rig_->num_cameras();
+  int n = 0;
+  for (const auto& [id, c] : reader_->channels()) n = std::max(n, CameraIndexOfTopic(c.topic) + 1);
+  return n;
+}
+
+Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) const {
+  const int num_cams = num_cameras();
+  std::optional<FrameSet> open;
+  // Messages later than the open set's stamp but inside the mismatch window wait for it.
+  using Other = std::variant<ImuSample, std::pair<std::string, StampedPose>>;
+  std::vector<Other> held;
+  auto deliver_other = [&](const Other& o) -> Status {
+    if (auto* imu = std::get_if<ImuSample>(&o)) return cb.on_imu ? cb.on_imu(*imu) : Status::Ok();
+    const auto& pose = std::get<std::pair<std::string, StampedPose>>(o);
+    return cb.on_pose ? cb.on_pose(pose.first, pose.second) : Status::Ok();
+  };
+  auto close_open = [&]() -> Status {
+    if (open) {
+      if (open->integrity == FrameSet::Integrity::kComplete) {
+        for (const auto& img : open->images) {
+          if (!img) open->integrity = FrameSet::Integrity::kIncomplete;
+        }
+      }
+      if (cb.on_frame_set) OMNI_RETURN_IF_ERROR(cb.on_frame_set(*open));
+      open.reset();
+    }
+    for (const Other& o : held) OMNI_RETURN_IF_ERROR(deliver_other(o));
+    held.clear();
+    return Status::Ok();
+  };
+  auto other = [&](int64_t t, Other o) -> Status {
+    if (open && t > open->t_ns) {
+      if (t - open->t_ns < options_.mismatch_window_ns) {
+        held.push_back(std::move(o));
+        return Status::Ok();
+      }
+      OMNI_RETURN_IF_ERROR(close_open());
+    }
+    return deliver_other(o);
+  };
+
+  McapIndexedReader::MessageFilter filter;
+  filter.start_time = static_cast<uint64_t>(std::max<int64_t>(start_ns, 0));
+  filter.end_time = static_cast<uint64_t>(end_ns);
+  OMNI_RETURN_IF_ERROR(reader_->ReadMessages(filter, [&](const mcap::Channel& ch, const mcap::Message& m) -> Status {
+    const int cam = CameraIndexOfTopic(ch.topic);
+    if (cam >= 0 && cam < num_cams) {
+      Result<ros2::Image> img = ros2::Decode<ros2::Image>(m.data);
+      if (!img.ok()) return img.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
+      const int64_t t = ros2::TimeToNs(img->header.stamp);
+      CameraImage out;
+      out.width = static_cast<int>(img->width);
+      out.height = static_cast<int>(img->height);
+      out.encoding = img->encoding;
+      out.step = img->step;
+      out.data = std::move(img->data);
+      if (open && t == open->t_ns) {
+        if (open->images[cam]) {
+          open->integrity = FrameSet::Integrity::kMismatched;  // Two images of one camera.
+        } else {
+          open->images[cam] = std::move(out);
+        }
+        return Status::Ok();
+      }
+      const bool mismatch = open && t > open->t_ns && t - open->t_ns < options_.mismatch_window_ns;
+      if (mismatch) open->integrity = FrameSet::Integrity::kMismatched;
+      OMNI_RETURN_IF_ERROR(close_open());
+      open = FrameSet{};
+      open->t_ns = t;
+      open->images.resize(num_cams);
+      open->images[cam] = std::move(out);
+      if (mismatch) open->integrity = FrameSet::Integrity::kMismatched;
+      return Status::Ok();
+    }
+    if (ch.topic == kImuTopic) {
+      Result<ros2::Imu> imu = ros2::Decode<ros2::Imu>(m.data);
+      if (!imu.ok()) return imu.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
+      ImuSample s;
+      s.t_ns = ros2::TimeToNs(imu->header.stamp);
+      s.gyro = {imu->angular_velocity.x, imu->angular_velocity.y, imu->angular_velocity.z};
+      s.accel = {imu->linear_acceleration.x, imu->linear_acceleration.y, imu->linear_acceleration.z};
+      return other(s.t_ns, s);
+    }
+    if (ch.schema_id != 0 && reader_->schemas().count(ch.schema_id) &&
+        reader_->schemas().at(ch.schema_id).name == ros2::TypeOf<ros2::PoseStamped>().name) {
+      Result<ros2::PoseStamped> p = ros2::Decode<ros2::PoseStamped>(m.data);
+      if (!p.ok()) return p.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
+      StampedPose sp{ros2::TimeToNs(p->header.stamp), FromRosPose(p->pose)};
+      return other(sp.t_ns, std::make_pair(ch.topic, sp));
+    }
+    return Status::Ok();  // Other topics are not the kernels' business.
+  }));
+  return close_open();
+}
+
+}  // namespace omni::formats

@@ -1,0 +1,133 @@
+// CDR codecs of the ROS 2 messages: byte layout against hand-computed bytes, round trips with
+// non-trivial values, truncated input rejected, schema texts with their dependencies.
+#include "omni/formats/ros2_messages.h"
+
+#include <gtest/gtest.h>
+
+namespace omni::formats::ros2 {
+namespace {
+
+TEST(Cdr, PoseStampedBytesFollowXcdr1Alignment) {
+  PoseStamped p;
+  p.header.stamp = {7, 9};
+  p.header.frame_id = "ab";
+  p.pose.position = {1.0, 2.0, 3.0};
+  p.pose.orientation = {0.0, 0.0, 0.0, 1.0};
+  const std::string b = Encode(p);
+  // 4 encapsulation + sec 4 + nanosec 4 + len 4 + "ab\0" 3 = 19 -> 1 pad byte to align the first
+  // float64 at payload offset 16; then 7 doubles.
+  ASSERT_EQ(b.size(), 4u + 16u + 56u);
+  EXPECT_EQ(b.substr(0, 4), std::string("\x00\x01\x00\x00", 4));
+  EXPECT_EQ(b.substr(4, 4), std::string("\x07\x00\x00\x00", 4));
+  EXPECT_EQ(b.substr(12, 4), std::string("\x03\x00\x00\x00", 4));
+  EXPECT_EQ(b.substr(16, 4), std::string("ab\0\0", 4));
+  double x;
+  std::memcpy(&x, b.data() + 20, 8);
+  EXPECT_EQ(x, 1.0);
+  std::memcpy(&x, b.data() + 4 + 16 + 48, 8);
+  EXPECT_EQ(x, 1.0);  // w.
+}
+
+TEST(Cdr, RoundTrips) {
+  Image img;
+  img.header = {{1403715273, 262142976}, "cam0"};
+  img.height = 2;
+  img.width = 3;
+  img.encoding = "mono8";
+  img.step = 3;
+  img.data = {1, 2, 3, 4, 5, 250};
+  auto img2 = Decode<Image>(Encode(img));
+  ASSERT_TRUE(img2.ok()) << img2.status().ToString();
+  EXPECT_EQ(img2->header.stamp.nanosec, 262142976u);
+  EXPECT_EQ(img2->header.frame_id, "cam0");
+  EXPECT_EQ(img2->encoding, "mono8");
+  EXPECT_EQ(img2->data, img.data);
+
+  Imu imu;
+  imu.header.frame_id = "imu";
+  imu.orientation_covariance[0] = -1;
+  imu.angular_velocity = {0.1, -0.2, 0.3};
+  imu.linear_acceleration = {0.0, 0.0, 9.81};
+  imu.linear_acceleration_covariance[8] = 1e-4;
+  auto imu2 = Decode<Imu>(Encode(imu));
+  ASSERT_TRUE(imu2.ok());
+  EXPECT_EQ(imu2->angular_velocity.y, -0.2);
+  EXPECT_EQ(imu2->linear_acceleration.z, 9.81);
+  EXPECT_EQ(imu2->linear_acceleration_covariance[8], 1e-4);
+  EXPECT_EQ(imu2->orientation_covariance[0], -1);
+
+  Odometry odo;
+  odo.header.frame_id = "world";
+  odo.child_frame_id = "imu";
+  odo.pose.pose.position = {1, 2, 3};
+  odo.pose.covariance[35] = 0.5;
+  odo.twist.twist.angular = {0, 0, 1};
+  auto odo2 = Decode<Odometry>(Encode(odo));
+  ASSERT_TRUE(odo2.ok());
+  EXPECT_EQ(odo2->child_frame_id, "imu");
+  EXPECT_EQ(odo2->pose.covariance[35], 0.5);
+  EXPECT_EQ(odo2->twist.twist.angular.z, 1.0);
+
+  PointCloud2 pc;
+  pc.width = 2;
+  pc.fields = {{"x", 0, PointField::kFloat32, 1}, {"y", 4, PointField::kFloat32, 1}, {"z", 8, PointField::kFloat32, 1}};
+  pc.point_step = 12;
+  pc.row_step = 24;
+  pc.data.assign(24, 7);
+  auto pc2 = Decode<PointCloud2>(Encode(pc));
+  ASSERT_TRUE(pc2.ok());
+  ASSERT_EQ(pc2->fields.size(), 3u);
+  EXPECT_EQ(pc2->fields[2].name, "z");
+  EXPECT_EQ(pc2->fields[2].offset, 8u);
+  EXPECT_EQ(pc2->data.size(), 24u);
+  EXPECT_TRUE(pc2->is_dense);
+
+  CompressedImage ci;
+  ci.format = "png";
+  ci.data = {137, 80, 78, 71};
+  auto ci2 = Decode<CompressedImage>(Encode(ci));
+  ASSERT_TRUE(ci2.ok());
+  EXPECT_EQ(ci2->format, "png");
+  EXPECT_EQ(ci2->data, ci.data);
+}
+
+TEST(Cdr, TruncatedAndCorruptInputIsRejected) {
+  Image img;
+  img.encoding = "mono8";
+  img.data.assign(100, 1);
+  const std::string b = Encode(img);
+  for (size_t cut : {size_t{0}, size_t{3}, size_t{10}, b.size() - 1}) {
+    auto r = Decode<Image>(b.substr(0, cut));
+    EXPECT_FALSE(r.ok()) << cut;
+  }
+  std::string big = b;
+  big[4 + 16 + 4 + 4 + 4 + 6 + 2 + 4] = '\x7f';  // Inflate the data length field.
+  EXPECT_FALSE(Decode<Image>(big).ok());
+  std::string be = b;
+  be[1] = 0x00;  // Big-endian encapsulation.
+  auto r = Decode<Image>(be);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("sensor_msgs/msg/Image"), std::string::npos);
+}
+
+TEST(Ros2Schemas, CarryDependentDefinitions) {
+  const std::string& s = TypeOf<Odometry>().schema;
+  EXPECT_EQ(TypeOf<Odometry>().name, "nav_msgs/msg/Odometry");
+  for (const char* dep : {"MSG: std_msgs/Header", "MSG: builtin_interfaces/Time", "MSG: geometry_msgs/PoseWithCovariance",
+                          "MSG: geometry_msgs/Twist", "MSG: geometry_msgs/Vector3"}) {
+    EXPECT_NE(s.find(dep), std::string::npos) << dep;
+  }
+  EXPECT_NE(s.find(std::string(80, '=')), std::string::npos);
+  EXPECT_NE(TypeOf<PointCloud2>().schema.find("MSG: sensor_msgs/PointField"), std::string::npos);
+}
+
+TEST(Ros2Time, NanosecondConversions) {
+  EXPECT_EQ(TimeToNs(TimeFromNs(1403715273262142976LL)), 1403715273262142976LL);
+  const Time t = TimeFromNs(-1);
+  EXPECT_EQ(t.sec, -1);
+  EXPECT_EQ(t.nanosec, 999999999u);
+  EXPECT_EQ(TimeToNs(t), -1);
+}
+
+}  // namespace
+}  // namespace omni::formats::ros2
