@@ -7,9 +7,10 @@ omni_add_library(formats
     src/compression.cc
     src/io.cc
     src/log.cc
+    src/log_tools.cc
     src/mcap_reader.cc
     src/mcap_records.cc
     src/mcap_writer.cc
     src/ros2_messages.cc
   PUBLIC_DEPS omni::core
-  PRIVATE_DEPS PkgConfig::ZSTD PkgConfig::LZ4)
+  PRIVATE_DEPS PkgConfig::ZSTD PkgConfig::LZ4 nlohmann_json::nlohmann_json)

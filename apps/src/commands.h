@@ -8,5 +8,6 @@ namespace omni::apps {
 
 void RegisterCalibCommands(CLI::App& app, int* exit_code);
 void RegisterCameraCommands(CLI::App& app, int* exit_code);
+void RegisterLogCommands(CLI::App& app, int* exit_code);
 
 }  // namespace omni::apps

@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   int exit_code = 0;
   omni::apps::RegisterCalibCommands(app, &exit_code);
   omni::apps::RegisterCameraCommands(app, &exit_code);
+  omni::apps::RegisterLogCommands(app, &exit_code);
   app.parse_complete_callback([&] {
     auto level = omni::LogLevelFromString(log_level);
     if (level.ok()) omni::SetLogLevel(*level);

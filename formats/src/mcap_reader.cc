@@ -112,6 +112,15 @@ Result<McapStreamSummary> ReadMcapStream(
     if (len > size - pos - kRecordPrefixSize) {
       summary.problems.push_back(At(pos) + OpcodeName(op) + " record of " + std::to_string(len) + " bytes is cut off (" +
                                  std::to_string(size - pos - kRecordPrefixSize) + " bytes left): truncated");
+      McapLostSpan lost{pos, size - pos, false, 0, 0, std::string("cut-off ") + OpcodeName(op) + " record"};
+      if (op == static_cast<uint8_t>(Opcode::kChunk) && size - pos - kRecordPrefixSize >= 16) {
+        std::string times;
+        OMNI_RETURN_IF_ERROR(src.Read(pos + kRecordPrefixSize, 16, &times));
+        lost.has_time_range = true;
+        lost.start_time = ReadU64(times, 0);
+        lost.end_time = ReadU64(times, 8);
+      }
+      summary.lost.push_back(lost);
       break;
     }
     OMNI_RETURN_IF_ERROR(src.Read(pos + kRecordPrefixSize, len, &content));
@@ -151,6 +160,8 @@ Result<McapStreamSummary> ReadMcapStream(
       if (!data.ok()) {
         summary.problems.push_back(At(pos) + "chunk skipped: " + data.status().message());
         ++summary.chunks_damaged;
+        summary.lost.push_back({pos, next - pos, true, chunk->message_start_time, chunk->message_end_time,
+                                "damaged chunk: " + data.status().message()});
       } else {
         std::vector<std::string> chunk_problems;
         const std::vector<ChunkRecord> inner = SplitChunk(*data, pos, &chunk_problems);
@@ -168,6 +179,8 @@ Result<McapStreamSummary> ReadMcapStream(
           ++summary.chunks;
         } else {
           ++summary.chunks_damaged;
+          summary.lost.push_back({pos, next - pos, true, chunk->message_start_time, chunk->message_end_time,
+                                  "damaged chunk content: " + chunk_problems.front()});
           summary.problems.insert(summary.problems.end(), chunk_problems.begin(), chunk_problems.end());
         }
       }

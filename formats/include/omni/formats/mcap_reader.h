@@ -39,6 +39,17 @@ struct McapRecordPosition {
   uint64_t chunk_offset = 0;
 };
 
+// A stretch of the file whose messages could not be read (a damaged or cut-off chunk), with the
+// time range its chunk header declared when that much of it survived.
+struct McapLostSpan {
+  uint64_t offset = 0;
+  uint64_t bytes = 0;
+  bool has_time_range = false;
+  uint64_t start_time = 0;
+  uint64_t end_time = 0;
+  std::string reason;
+};
+
 struct McapStreamSummary {
   uint64_t records = 0;           // Records delivered (chunk contents included).
   uint64_t messages = 0;
@@ -47,6 +58,7 @@ struct McapStreamSummary {
   uint64_t end_of_valid_data = 0; // Offset just past the last complete record.
   bool has_footer = false;        // A Footer and the closing magic were found.
   std::vector<std::string> problems;  // "byte 1234: ..." in file order.
+  std::vector<McapLostSpan> lost;     // Chunks whose messages were not delivered.
 };
 
 // Calls on_record for every record in file order. Chunk records are delivered too (so callers
