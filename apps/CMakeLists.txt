@@ -2,6 +2,7 @@ add_executable(omni
   src/main.cc
   src/cmd_calib.cc
   src/cmd_camera.cc
-  src/cmd_log.cc)
+  src/cmd_log.cc
+  src/cmd_convert.cc)
 target_link_libraries(omni PRIVATE omni::core omni::formats CLI11::CLI11)
 omni_target_defaults(omni)

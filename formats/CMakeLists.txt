@@ -5,6 +5,7 @@ pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
 omni_add_library(formats
   SOURCES
     src/compression.cc
+    src/euroc.cc
     src/io.cc
     src/log.cc
     src/log_tools.cc
@@ -12,5 +13,7 @@ omni_add_library(formats
     src/mcap_records.cc
     src/mcap_writer.cc
     src/ros2_messages.cc
+    src/trajectory_io.cc
   PUBLIC_DEPS omni::core
-  PRIVATE_DEPS PkgConfig::ZSTD PkgConfig::LZ4 nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS PkgConfig::ZSTD PkgConfig::LZ4 nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs)
+target_include_directories(omni_formats PRIVATE ${OpenCV_INCLUDE_DIRS})

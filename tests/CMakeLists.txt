@@ -24,3 +24,5 @@ omni_add_test(formats_ros2_messages_test SOURCES formats/ros2_messages_test.cc D
 omni_add_test(formats_log_test SOURCES formats/log_test.cc DEPS omni::formats LABELS formats)
 omni_add_test(formats_log_tools_test SOURCES formats/log_tools_test.cc
               DEPS omni::formats nlohmann_json::nlohmann_json LABELS formats)
+omni_add_test(formats_euroc_test SOURCES formats/euroc_test.cc DEPS omni::formats LABELS formats)
+omni_add_test(formats_trajectory_io_test SOURCES formats/trajectory_io_test.cc DEPS omni::formats LABELS formats)

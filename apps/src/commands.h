@@ -9,5 +9,6 @@ namespace omni::apps {
 void RegisterCalibCommands(CLI::App& app, int* exit_code);
 void RegisterCameraCommands(CLI::App& app, int* exit_code);
 void RegisterLogCommands(CLI::App& app, int* exit_code);
+void RegisterConvertCommands(CLI::App& app, int* exit_code);
 
 }  // namespace omni::apps

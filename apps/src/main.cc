@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
   omni::apps::RegisterCalibCommands(app, &exit_code);
   omni::apps::RegisterCameraCommands(app, &exit_code);
   omni::apps::RegisterLogCommands(app, &exit_code);
+  omni::apps::RegisterConvertCommands(app, &exit_code);
   app.parse_complete_callback([&] {
     auto level = omni::LogLevelFromString(log_level);
     if (level.ok()) omni::SetLogLevel(*level);

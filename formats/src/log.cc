@@ -291,11 +291,18 @@ Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) co
       s.accel = {imu->linear_acceleration.x, imu->linear_acceleration.y, imu->linear_acceleration.z};
       return other(s.t_ns, s);
     }
-    if (ch.schema_id != 0 && reader_->schemas().count(ch.schema_id) &&
-        reader_->schemas().at(ch.schema_id).name == ros2::TypeOf<ros2::PoseStamped>().name) {
+    const auto schema = reader_->schemas().find(ch.schema_id);
+    const std::string type = schema == reader_->schemas().end() ? "" : schema->second.name;
+    if (type == ros2::TypeOf<ros2::PoseStamped>().name) {
       Result<ros2::PoseStamped> p = ros2::Decode<ros2::PoseStamped>(m.data);
       if (!p.ok()) return p.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
       StampedPose sp{ros2::TimeToNs(p->header.stamp), FromRosPose(p->pose)};
+      return other(sp.t_ns, std::make_pair(ch.topic, sp));
+    }
+    if (type == ros2::TypeOf<ros2::Odometry>().name) {
+      Result<ros2::Odometry> o = ros2::Decode<ros2::Odometry>(m.data);
+      if (!o.ok()) return o.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
+      StampedPose sp{ros2::TimeToNs(o->header.stamp), FromRosPose(o->pose.pose)};
       return other(sp.t_ns, std::make_pair(ch.topic, sp));
     }
     return Status::Ok();  // Other topics are not the kernels' business.

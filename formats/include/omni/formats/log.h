@@ -107,6 +107,7 @@ class LogReader {
   struct Callbacks {
     std::function<Status(const ImuSample&)> on_imu;
     std::function<Status(const FrameSet&)> on_frame_set;
+    // geometry_msgs/PoseStamped and nav_msgs/Odometry topics (their poses).
     std::function<Status(const std::string& topic, const StampedPose&)> on_pose;
   };
 

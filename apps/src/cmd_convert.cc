@@ -1,0 +1,92 @@
+// omni import euroc DIR --out LOG [--gt FILE]; omni export tum|euroc LOG ...
+#include <iostream>
+
+#include "commands.h"
+#include "omni/core/logging.h"
+#include "omni/formats/euroc.h"
+#include "omni/formats/trajectory_io.h"
+
+namespace omni::apps {
+
+void RegisterConvertCommands(CLI::App& app, int* exit_code) {
+  CLI::App* import = app.add_subcommand("import", "Convert datasets into OmniKit logs");
+  import->require_subcommand(1);
+  struct ImportArgs {
+    std::string dir, out, gt, compression = "zstd";
+  };
+  auto ia = std::make_shared<ImportArgs>();
+  CLI::App* euroc = import->add_subcommand("euroc", "Import a EuRoC / ASL (or TUM-VI) folder: cameras, IMU, ground truth, calibration");
+  euroc->add_option("DIR", ia->dir, "dataset folder (holding mav0/)")->required();
+  euroc->add_option("--out", ia->out, "output log (.mcap)")->required();
+  euroc->add_option("--gt", ia->gt, "ground truth (TUM or EuRoC CSV); default: mav0/state_groundtruth_estimate0/data.csv");
+  euroc->add_option("--compression", ia->compression, "chunk compression: zstd, lz4 or none")->capture_default_str();
+  euroc->callback([=] {
+    formats::EurocImportOptions o;
+    o.gt_path = ia->gt;
+    Result<formats::Compression> c = formats::CompressionFromString(ia->compression);
+    if (!c.ok()) {
+      LogError("--compression: {}", c.status().message());
+      *exit_code = 1;
+      return;
+    }
+    o.log.mcap.compression = *c;
+    Result<formats::EurocImportSummary> r = formats::ImportEuroc(ia->dir, ia->out, o);
+    if (!r.ok()) {
+      LogError("{}", r.status().message());
+      *exit_code = 1;
+      return;
+    }
+    std::cout << ia->out << ": " << r->ToText();
+  });
+
+  CLI::App* exp = app.add_subcommand("export", "Convert OmniKit logs to other formats");
+  exp->require_subcommand(1);
+  struct ExportArgs {
+    std::string log, topic = "/mocap/pose", out;
+  };
+  auto ta = std::make_shared<ExportArgs>();
+  CLI::App* tum = exp->add_subcommand("tum", "Write a pose topic (PoseStamped or Odometry) as a TUM trajectory");
+  tum->add_option("LOG", ta->log, "log (.mcap)")->required();
+  tum->add_option("--topic", ta->topic, "pose or odometry topic")->capture_default_str();
+  tum->add_option("--out", ta->out, "TUM file (t x y z qx qy qz qw)")->required();
+  tum->callback([=] {
+    Result<std::unique_ptr<formats::LogReader>> reader = formats::LogReader::Open(ta->log);
+    if (!reader.ok()) {
+      LogError("{}", reader.status().message());
+      *exit_code = 1;
+      return;
+    }
+    std::vector<formats::StampedPose> poses;
+    formats::LogReader::Callbacks cb;
+    cb.on_pose = [&](const std::string& topic, const formats::StampedPose& p) {
+      if (topic == ta->topic) poses.push_back(p);
+      return Status::Ok();
+    };
+    Status s = (*reader)->Read(cb);
+    if (s.ok() && poses.empty()) s = NotFoundError(ta->log + ": no poses on topic '" + ta->topic + "'");
+    if (s.ok()) s = formats::WriteTumTrajectory(ta->out, poses);
+    if (!s.ok()) {
+      LogError("{}", s.message());
+      *exit_code = 1;
+      return;
+    }
+    LogInfo("{} poses written to {}", poses.size(), ta->out);
+  });
+
+  auto ea = std::make_shared<ExportArgs>();
+  CLI::App* eu = exp->add_subcommand("euroc", "Write a log as a EuRoC / ASL folder (PNG images, CSV, sensor.yaml)");
+  eu->add_option("LOG", ea->log, "log (.mcap)")->required();
+  eu->add_option("--out", ea->out, "output folder")->required();
+  eu->callback([=] {
+    Result<formats::EurocExportSummary> r = formats::ExportEuroc(ea->log, ea->out);
+    if (!r.ok()) {
+      LogError("{}", r.status().message());
+      *exit_code = 1;
+      return;
+    }
+    std::cout << ea->out << ": " << r->images << " images, " << r->imu_samples << " IMU samples, " << r->gt_poses
+              << " ground-truth poses\n";
+  });
+}
+
+}  // namespace omni::apps
