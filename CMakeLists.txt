@@ -23,6 +23,7 @@ find_package(yaml-cpp REQUIRED)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(OpenEXR 3 REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core calib3d ccalib imgcodecs)
 
 add_subdirectory(core)

@@ -12,8 +12,9 @@ omni_add_library(formats
     src/mcap_reader.cc
     src/mcap_records.cc
     src/mcap_writer.cc
+    src/pointcloud_io.cc
     src/ros2_messages.cc
     src/trajectory_io.cc
   PUBLIC_DEPS omni::core
-  PRIVATE_DEPS PkgConfig::ZSTD PkgConfig::LZ4 nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs)
+  PRIVATE_DEPS PkgConfig::ZSTD PkgConfig::LZ4 nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs OpenEXR::OpenEXR)
 target_include_directories(omni_formats PRIVATE ${OpenCV_INCLUDE_DIRS})

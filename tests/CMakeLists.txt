@@ -26,3 +26,4 @@ omni_add_test(formats_log_tools_test SOURCES formats/log_tools_test.cc
               DEPS omni::formats nlohmann_json::nlohmann_json LABELS formats)
 omni_add_test(formats_euroc_test SOURCES formats/euroc_test.cc DEPS omni::formats LABELS formats)
 omni_add_test(formats_trajectory_io_test SOURCES formats/trajectory_io_test.cc DEPS omni::formats LABELS formats)
+omni_add_test(formats_pointcloud_io_test SOURCES formats/pointcloud_io_test.cc DEPS omni::formats LABELS formats)
