@@ -27,3 +27,12 @@ omni_add_test(formats_log_tools_test SOURCES formats/log_tools_test.cc
 omni_add_test(formats_euroc_test SOURCES formats/euroc_test.cc DEPS omni::formats LABELS formats)
 omni_add_test(formats_trajectory_io_test SOURCES formats/trajectory_io_test.cc DEPS omni::formats LABELS formats)
 omni_add_test(formats_pointcloud_io_test SOURCES formats/pointcloud_io_test.cc DEPS omni::formats LABELS formats)
+
+# The MCAP reader fuzzer (clang + libFuzzer), run for a bounded time.
+find_program(OMNI_CLANGXX NAMES clang++ clang++-14)
+if(OMNI_CLANGXX)
+  add_test(NAME fuzz_mcap_reader COMMAND ${OMNI_SOURCE_ROOT}/scripts/fuzz_mcap 30 WORKING_DIRECTORY ${OMNI_SOURCE_ROOT})
+  set_tests_properties(fuzz_mcap_reader PROPERTIES LABELS fuzz TIMEOUT 600 ENVIRONMENT CLANGXX=${OMNI_CLANGXX})
+else()
+  message(WARNING "clang++ not found: the fuzz_mcap_reader test is not registered (scripts/setup installs clang)")
+endif()

@@ -68,6 +68,13 @@ Result<std::string> Decompress(Compression c, std::string_view data, uint64_t un
       }
       return std::string(data);
     case Compression::kZstd: {
+      // Check the frame's own size field before allocating what the chunk header claims.
+      const unsigned long long frame_size = ZSTD_getFrameContentSize(data.data(), data.size());
+      if (frame_size == ZSTD_CONTENTSIZE_ERROR) return DataLossError("zstd: not a zstd frame");
+      if (frame_size != ZSTD_CONTENTSIZE_UNKNOWN && frame_size != uncompressed_size) {
+        return DataLossError("zstd frame holds " + std::to_string(frame_size) + " bytes, header says " +
+                             std::to_string(uncompressed_size));
+      }
       std::string out(uncompressed_size, '\0');
       const size_t n = ZSTD_decompress(out.data(), out.size(), data.data(), data.size());
       if (ZSTD_isError(n)) return DataLossError(std::string("zstd: ") + ZSTD_getErrorName(n));
@@ -80,8 +87,24 @@ Result<std::string> Decompress(Compression c, std::string_view data, uint64_t un
     case Compression::kLz4: {
       LZ4F_dctx* ctx = nullptr;
       if (LZ4F_isError(LZ4F_createDecompressionContext(&ctx, LZ4F_VERSION))) return InternalError("lz4 context");
-      std::string out(uncompressed_size, '\0');
       size_t out_pos = 0, in_pos = 0;
+      {
+        // The frame header may carry the content size: check it before allocating.
+        LZ4F_frameInfo_t frame_info;
+        size_t header_bytes = data.size();
+        const size_t r = LZ4F_getFrameInfo(ctx, &frame_info, data.data(), &header_bytes);
+        if (LZ4F_isError(r)) {
+          LZ4F_freeDecompressionContext(ctx);
+          return DataLossError(std::string("lz4: ") + LZ4F_getErrorName(r));
+        }
+        if (frame_info.contentSize != 0 && frame_info.contentSize != uncompressed_size) {
+          LZ4F_freeDecompressionContext(ctx);
+          return DataLossError("lz4 frame holds " + std::to_string(frame_info.contentSize) + " bytes, header says " +
+                               std::to_string(uncompressed_size));
+        }
+        in_pos = header_bytes;
+      }
+      std::string out(uncompressed_size, '\0');
       Status status;
       while (in_pos < data.size()) {
         size_t out_n = out.size() - out_pos, in_n = data.size() - in_pos;
