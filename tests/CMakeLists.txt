@@ -36,3 +36,5 @@ if(OMNI_CLANGXX)
 else()
   message(WARNING "clang++ not found: the fuzz_mcap_reader test is not registered (scripts/setup installs clang)")
 endif()
+omni_add_test(formats_mcap_interop_test SOURCES formats/mcap_interop_test.cc
+              DEPS omni::formats nlohmann_json::nlohmann_json LABELS formats)

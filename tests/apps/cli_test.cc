@@ -2,8 +2,6 @@
 // bad input giving a non-zero exit code, a message naming the problem and no output file.
 #include <gtest/gtest.h>
 
-#include <array>
-#include <cstdio>
 #include <fstream>
 #include <sstream>
 
@@ -21,14 +19,9 @@ struct RunResult {
 };
 
 RunResult RunOmni(const std::string& args) {
-  const std::string cmd = std::string(OMNI_BINARY) + " " + args + " 2>&1";
-  std::FILE* pipe = ::popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), pipe)) > 0) out.append(buf.data(), n);
-  const int status = ::pclose(pipe);
-  return {WEXITSTATUS(status), out};
+  RunResult r;
+  r.exit_code = testing::RunCommand(std::string(OMNI_BINARY) + " " + args, &r.output);
+  return r;
 }
 
 TEST(Cli, HelpListsSubcommands) {

@@ -22,6 +22,9 @@ inline std::string SharedData(const std::string& relative) { return "../shared/d
 // A fresh, empty temporary folder for one test.
 std::string MakeTempDir();
 
+// Runs a shell command; returns its exit code and stores stdout and stderr together in *output.
+int RunCommand(const std::string& command, std::string* output);
+
 }  // namespace omni::testing
 
 // Skips the current test when a shared-data path is missing.
