@@ -1,6 +1,12 @@
-omni_add_benchmark(camera_bench SOURCES camera_bench.cc DEPS omni::core opencv_core opencv_ccalib)
+# Benchmarks end with a table of ratios against a baseline measured in the same run, so they use
+# their own main (bench_table.h) instead of benchmark_main.
+function(omni_add_table_benchmark name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} benchmark::benchmark)
+  omni_target_defaults(${name})
+endfunction()
+
+omni_add_table_benchmark(camera_bench SOURCES camera_bench.cc DEPS omni::core opencv_core opencv_ccalib)
 target_include_directories(camera_bench PRIVATE ${OpenCV_INCLUDE_DIRS})
-# Our own main (a table of ratios at the end), so drop benchmark_main.
-get_target_property(_libs camera_bench LINK_LIBRARIES)
-list(REMOVE_ITEM _libs benchmark::benchmark_main)
-set_property(TARGET camera_bench PROPERTY LINK_LIBRARIES ${_libs})
+omni_add_table_benchmark(mcap_bench SOURCES mcap_bench.cc DEPS omni::formats)

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_table.h"
 #include "omni/core/camera.h"
 
 namespace {
@@ -143,41 +144,20 @@ BENCHMARK(BM_Unproject)->DenseRange(0, 5);
 BENCHMARK(BM_OpenCvOmnidirProject);
 BENCHMARK(BM_OpenCvOmnidirUndistort);
 
-// Console output as usual, plus the collected rows for the summary table.
-class TableReporter : public benchmark::ConsoleReporter {
- public:
-  struct Row {
-    std::string op, model;
-    double ns_per_point;
-  };
-  void ReportRuns(const std::vector<Run>& runs) override {
-    ConsoleReporter::ReportRuns(runs);
-    for (const Run& r : runs) {
-      if (r.run_type != Run::RT_Iteration || r.iterations == 0) continue;
-      const double ns = r.GetAdjustedRealTime() / kNumPoints;  // Time unit is ns.
-      std::string op = r.run_name.function_name;
-      rows.push_back({op.substr(3), r.report_label, ns});
-    }
-  }
-  std::vector<Row> rows;
-};
-
 }  // namespace
 
 int main(int argc, char** argv) {
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  TableReporter reporter;
-  benchmark::RunSpecifiedBenchmarks(&reporter);
+  const auto runs = omni::bench::RunAndCollect(&argc, argv);
+  // ns per point (time unit is ns; each iteration handles kNumPoints).
+  auto ns_per_point = [](const benchmark::BenchmarkReporter::Run& r) { return r.GetAdjustedRealTime() / kNumPoints; };
   double baseline = 0;
-  for (const auto& r : reporter.rows) {
-    if (r.op == "OpenCvOmnidirProject") baseline = r.ns_per_point;
+  for (const auto& r : runs) {
+    if (r.run_name.function_name == "BM_OpenCvOmnidirProject") baseline = ns_per_point(r);
   }
   std::printf("\n| operation | model | ns / point | vs cv::omnidir::projectPoints |\n|---|---|---:|---:|\n");
-  for (const auto& r : reporter.rows) {
-    std::printf("| %s | %s | %.1f | %s |\n", r.op.c_str(), r.model.c_str(), r.ns_per_point,
-                baseline > 0 ? (std::to_string(r.ns_per_point / baseline).substr(0, 5) + "x").c_str() : "-");
+  for (const auto& r : runs) {
+    std::printf("| %s | %s | %.1f | %.3fx |\n", r.run_name.function_name.substr(3).c_str(), r.report_label.c_str(),
+                ns_per_point(r), baseline > 0 ? ns_per_point(r) / baseline : 0.0);
   }
-  benchmark::Shutdown();
   return 0;
 }

@@ -39,11 +39,3 @@ function(omni_add_test name)
   gtest_discover_tests(${name} WORKING_DIRECTORY ${OMNI_SOURCE_ROOT}
                        PROPERTIES LABELS "${ARG_LABELS}" DISCOVERY_TIMEOUT 60)
 endfunction()
-
-# omni_add_benchmark(<name> SOURCES ... DEPS ...)
-function(omni_add_benchmark name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
-  add_executable(${name} ${ARG_SOURCES})
-  target_link_libraries(${name} PRIVATE ${ARG_DEPS} benchmark::benchmark benchmark::benchmark_main)
-  omni_target_defaults(${name})
-endfunction()

@@ -1,4 +1,5 @@
 find_package(PkgConfig REQUIRED)
+find_package(ZLIB REQUIRED)
 pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
 
@@ -16,5 +17,5 @@ omni_add_library(formats
     src/ros2_messages.cc
     src/trajectory_io.cc
   PUBLIC_DEPS omni::core
-  PRIVATE_DEPS PkgConfig::ZSTD PkgConfig::LZ4 nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs OpenEXR::OpenEXR)
+  PRIVATE_DEPS ZLIB::ZLIB PkgConfig::ZSTD PkgConfig::LZ4 nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs OpenEXR::OpenEXR)
 target_include_directories(omni_formats PRIVATE ${OpenCV_INCLUDE_DIRS})

@@ -30,28 +30,36 @@ Result<Compression> CompressionFromMcapName(std::string_view name) {
   return UnimplementedError("unsupported chunk compression '" + std::string(name) + "'");
 }
 
-Result<std::string> Compress(Compression c, std::string_view data, int level) {
+Status CompressInto(Compression c, std::string_view data, int level, std::string* out) {
   switch (c) {
-    case Compression::kNone: return std::string(data);
+    case Compression::kNone:
+      out->assign(data);
+      return Status::Ok();
     case Compression::kZstd: {
-      std::string out(ZSTD_compressBound(data.size()), '\0');
-      const size_t n = ZSTD_compress(out.data(), out.size(), data.data(), data.size(), level > 0 ? level : 1);
+      out->resize(ZSTD_compressBound(data.size()));
+      const size_t n = ZSTD_compress(out->data(), out->size(), data.data(), data.size(), level > 0 ? level : 1);
       if (ZSTD_isError(n)) return InternalError(std::string("zstd compression failed: ") + ZSTD_getErrorName(n));
-      out.resize(n);
-      return out;
+      out->resize(n);
+      return Status::Ok();
     }
     case Compression::kLz4: {
       LZ4F_preferences_t prefs = LZ4F_INIT_PREFERENCES;
       prefs.compressionLevel = level;
       prefs.frameInfo.contentSize = data.size();
-      std::string out(LZ4F_compressFrameBound(data.size(), &prefs), '\0');
-      const size_t n = LZ4F_compressFrame(out.data(), out.size(), data.data(), data.size(), &prefs);
+      out->resize(LZ4F_compressFrameBound(data.size(), &prefs));
+      const size_t n = LZ4F_compressFrame(out->data(), out->size(), data.data(), data.size(), &prefs);
       if (LZ4F_isError(n)) return InternalError(std::string("lz4 compression failed: ") + LZ4F_getErrorName(n));
-      out.resize(n);
-      return out;
+      out->resize(n);
+      return Status::Ok();
     }
   }
   return InternalError("unknown compression");
+}
+
+Result<std::string> Compress(Compression c, std::string_view data, int level) {
+  std::string out;
+  OMNI_RETURN_IF_ERROR(CompressInto(c, data, level, &out));
+  return out;
 }
 
 Result<std::string> Decompress(Compression c, std::string_view data, uint64_t uncompressed_size) {

@@ -4,7 +4,9 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include <array>
+#include <zlib.h>
+
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 
@@ -89,42 +91,21 @@ Status FileSource::Read(uint64_t offset, uint64_t size, std::string* out) const 
   return Status::Ok();
 }
 
-namespace {
-
-// Slicing-by-8 tables, built once at compile time.
-struct Crc32Tables {
-  std::array<std::array<uint32_t, 256>, 8> t{};
-  constexpr Crc32Tables() {
-    for (uint32_t i = 0; i < 256; ++i) {
-      uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      t[0][i] = c;
-    }
-    for (uint32_t i = 0; i < 256; ++i) {
-      for (int s = 1; s < 8; ++s) t[s][i] = (t[s - 1][i] >> 8) ^ t[0][t[s - 1][i] & 0xFF];
-    }
-  }
-};
-constexpr Crc32Tables kCrcTables;
-
-}  // namespace
-
 uint32_t Crc32Update(uint32_t crc, const void* data, size_t size) {
-  const auto& t = kCrcTables.t;
-  const auto* p = static_cast<const uint8_t*>(data);
-  crc = ~crc;
-  while (size >= 8) {
-    uint32_t lo, hi;
-    std::memcpy(&lo, p, 4);
-    std::memcpy(&hi, p + 4, 4);
-    lo ^= crc;
-    crc = t[7][lo & 0xFF] ^ t[6][(lo >> 8) & 0xFF] ^ t[5][(lo >> 16) & 0xFF] ^ t[4][lo >> 24] ^ t[3][hi & 0xFF] ^
-          t[2][(hi >> 8) & 0xFF] ^ t[1][(hi >> 16) & 0xFF] ^ t[0][hi >> 24];
-    p += 8;
-    size -= 8;
+  // zlib's implementation (braided, several GB/s); zlib takes lengths in unsigned int pieces.
+  const auto* p = static_cast<const Bytef*>(data);
+  uLong c = crc;
+  while (size > 0) {
+    const uInt n = static_cast<uInt>(std::min<size_t>(size, 1u << 30));
+    c = crc32(c, p, n);
+    p += n;
+    size -= n;
   }
-  while (size--) crc = t[0][(crc ^ *p++) & 0xFF] ^ (crc >> 8);
-  return ~crc;
+  return static_cast<uint32_t>(c);
+}
+
+uint32_t Crc32Combine(uint32_t crc_a, uint32_t crc_b, uint64_t size_b) {
+  return static_cast<uint32_t>(crc32_combine64(crc_a, crc_b, static_cast<z_off64_t>(size_b)));
 }
 
 }  // namespace omni::formats

@@ -19,14 +19,15 @@ McapWriter::McapWriter(ByteSink* sink, McapWriterOptions options) : sink_(sink),
 
 McapWriter::~McapWriter() = default;
 
-Status McapWriter::Emit(const std::string& bytes) {
+Status McapWriter::Emit(std::string_view bytes, const uint32_t* known_crc) {
   if (!sticky_error_.ok()) return sticky_error_;
   Status s = sink_->Write(bytes.data(), bytes.size());
   if (!s.ok()) {
     sticky_error_ = s;
     return s;
   }
-  data_crc_ = Crc32Update(data_crc_, bytes.data(), bytes.size());
+  data_crc_ = known_crc ? Crc32Combine(data_crc_, *known_crc, bytes.size())
+                        : Crc32Update(data_crc_, bytes.data(), bytes.size());
   position_ += bytes.size();
   return Status::Ok();
 }
@@ -104,58 +105,98 @@ Result<uint16_t> McapWriter::AddChannel(const std::string& topic, const std::str
 }
 
 Status McapWriter::WriteMessage(const Message& m) {
+  return WriteMessage(m.channel_id, m.sequence, m.log_time, m.publish_time, m.data);
+}
+
+namespace {
+
+template <typename T>
+void PutLE(std::string* out, T v) {
+  char buf[sizeof(T)];
+  for (size_t i = 0; i < sizeof(T); ++i) buf[i] = static_cast<char>((static_cast<uint64_t>(v) >> (8 * i)) & 0xFF);
+  out->append(buf, sizeof(T));
+}
+
+}  // namespace
+
+Status McapWriter::WriteMessage(uint16_t channel_id, uint32_t sequence, uint64_t log_time, uint64_t publish_time,
+                                std::string_view data) {
   if (!open_ || closed_) return FailedPreconditionError("McapWriter is not open");
-  if (channels_.count(m.channel_id) == 0) {
-    return InvalidArgumentError("message on unknown channel " + std::to_string(m.channel_id));
+  if (channels_.count(channel_id) == 0) {
+    return InvalidArgumentError("message on unknown channel " + std::to_string(channel_id));
   }
   if (options_.chunked && chunk_has_messages_ && options_.chunk_duration_ns > 0) {
-    const uint64_t lo = std::min(chunk_start_time_, m.log_time), hi = std::max(chunk_end_time_, m.log_time);
+    const uint64_t lo = std::min(chunk_start_time_, log_time), hi = std::max(chunk_end_time_, log_time);
     if (hi - lo > static_cast<uint64_t>(options_.chunk_duration_ns)) OMNI_RETURN_IF_ERROR(FlushChunk());
   }
   if (stats_.message_count == 0) {
-    stats_.message_start_time = stats_.message_end_time = m.log_time;
+    stats_.message_start_time = stats_.message_end_time = log_time;
   } else {
-    stats_.message_start_time = std::min(stats_.message_start_time, m.log_time);
-    stats_.message_end_time = std::max(stats_.message_end_time, m.log_time);
+    stats_.message_start_time = std::min(stats_.message_start_time, log_time);
+    stats_.message_end_time = std::max(stats_.message_end_time, log_time);
   }
   ++stats_.message_count;
-  ++stats_.channel_message_counts[m.channel_id];
-  if (!options_.chunked) return EmitRecord(m);
+  ++stats_.channel_message_counts[channel_id];
+  // The Message record, encoded in place: opcode, length, fixed fields, payload.
+  std::string* out = &chunk_buffer_;
+  std::string unchunked;
+  if (!options_.chunked) out = &unchunked;
+  const size_t record_offset = out->size();
+  out->push_back(static_cast<char>(Opcode::kMessage));
+  PutLE<uint64_t>(out, 2 + 4 + 8 + 8 + data.size());
+  PutLE<uint16_t>(out, channel_id);
+  PutLE<uint32_t>(out, sequence);
+  PutLE<uint64_t>(out, log_time);
+  PutLE<uint64_t>(out, publish_time);
+  out->append(data);
+  if (!options_.chunked) return Emit(unchunked);
   if (!chunk_has_messages_) {
-    chunk_start_time_ = chunk_end_time_ = m.log_time;
+    chunk_start_time_ = chunk_end_time_ = log_time;
     chunk_has_messages_ = true;
   } else {
-    chunk_start_time_ = std::min(chunk_start_time_, m.log_time);
-    chunk_end_time_ = std::max(chunk_end_time_, m.log_time);
+    chunk_start_time_ = std::min(chunk_start_time_, log_time);
+    chunk_end_time_ = std::max(chunk_end_time_, log_time);
   }
   if (options_.message_indexes) {
-    MessageIndex& index = chunk_indexes_[m.channel_id];
-    index.channel_id = m.channel_id;
-    index.records.emplace_back(m.log_time, chunk_buffer_.size());
+    MessageIndex& index = chunk_indexes_[channel_id];
+    index.channel_id = channel_id;
+    index.records.emplace_back(log_time, record_offset);
   }
-  EncodeRecord(m, &chunk_buffer_);
   if (chunk_buffer_.size() >= options_.chunk_size_bytes) return FlushChunk();
   return Status::Ok();
 }
 
 Status McapWriter::FlushChunk() {
   if (!options_.chunked || chunk_buffer_.empty()) return Status::Ok();
-  Chunk chunk;
-  chunk.message_start_time = chunk_has_messages_ ? chunk_start_time_ : 0;
-  chunk.message_end_time = chunk_has_messages_ ? chunk_end_time_ : 0;
-  chunk.uncompressed_size = chunk_buffer_.size();
-  chunk.uncompressed_crc = Crc32(chunk_buffer_.data(), chunk_buffer_.size());
-  chunk.compression = McapName(options_.compression);
-  OMNI_ASSIGN_OR_RETURN(chunk.records, Compress(options_.compression, chunk_buffer_, options_.compression_level));
-
+  const std::string compression = McapName(options_.compression);
+  std::string_view records = chunk_buffer_;
+  if (options_.compression != Compression::kNone) {
+    OMNI_RETURN_IF_ERROR(CompressInto(options_.compression, chunk_buffer_, options_.compression_level, &compressed_));
+    records = compressed_;
+  }
   ChunkIndex index;
-  index.message_start_time = chunk.message_start_time;
-  index.message_end_time = chunk.message_end_time;
+  index.message_start_time = chunk_has_messages_ ? chunk_start_time_ : 0;
+  index.message_end_time = chunk_has_messages_ ? chunk_end_time_ : 0;
   index.chunk_start_offset = position_;
-  index.compression = chunk.compression;
-  index.compressed_size = chunk.records.size();
-  index.uncompressed_size = chunk.uncompressed_size;
-  OMNI_RETURN_IF_ERROR(EmitRecord(chunk));
+  index.compression = compression;
+  index.compressed_size = records.size();
+  index.uncompressed_size = chunk_buffer_.size();
+  // The Chunk record is written in two pieces (header fields, then the records as they are) so the
+  // payload is never copied into a record buffer.
+  std::string head;
+  head.push_back(static_cast<char>(Opcode::kChunk));
+  PutLE<uint64_t>(&head, 8 + 8 + 8 + 4 + 4 + compression.size() + 8 + records.size());
+  PutLE<uint64_t>(&head, index.message_start_time);
+  PutLE<uint64_t>(&head, index.message_end_time);
+  PutLE<uint64_t>(&head, index.uncompressed_size);
+  const uint32_t chunk_crc = Crc32(chunk_buffer_.data(), chunk_buffer_.size());
+  PutLE<uint32_t>(&head, chunk_crc);
+  PutLE<uint32_t>(&head, static_cast<uint32_t>(compression.size()));
+  head += compression;
+  PutLE<uint64_t>(&head, records.size());
+  OMNI_RETURN_IF_ERROR(Emit(head));
+  // Uncompressed records are the bytes the chunk CRC covers: no second pass for the data CRC.
+  OMNI_RETURN_IF_ERROR(Emit(records, options_.compression == Compression::kNone ? &chunk_crc : nullptr));
   index.chunk_length = position_ - index.chunk_start_offset;
   const uint64_t indexes_start = position_;
   for (auto& [channel_id, mi] : chunk_indexes_) {

@@ -3,6 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <iterator>
+
+#include <fstream>
 #include <sstream>
 
 #include "omni/core/csv.h"
@@ -97,6 +100,65 @@ TEST(Cli, CalibShowSummarizesTheReferenceRig) {
   EXPECT_NE(r.output.find("cam0-cam1: baseline 0.14"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("500.0 Hz"), std::string::npos);
   EXPECT_NE(RunOmni("calib show /nonexistent.yaml").exit_code, 0);
+}
+
+}  // namespace
+}  // namespace omni
+
+namespace omni {
+namespace {
+
+TEST(Cli, ImportInfoExportRecover) {
+  const std::string euroc = testing::SharedData("euroc_v1_01_micro");
+  OMNI_REQUIRE_DATA(euroc);
+  const std::string dir = testing::MakeTempDir();
+  RunResult r = RunOmni("import euroc " + euroc + " --out " + dir + "/v1.mcap --gt " + euroc +
+                        "/groundtruth_V1_01_easy_raw_tum_from_open_vins.txt --compression lz4");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("95 frame sets"), std::string::npos) << r.output;
+
+  r = RunOmni("info " + dir + "/v1.mcap --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("\"compression\": \"lz4\""), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("\"complete\": 95"), std::string::npos) << r.output;
+
+  r = RunOmni("export tum " + dir + "/v1.mcap --out " + dir + "/gt.tum");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(testing::PathExists(dir + "/gt.tum"));
+  r = RunOmni("export tum " + dir + "/v1.mcap --topic /nothing --out " + dir + "/none.tum");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("no poses on topic '/nothing'"), std::string::npos) << r.output;
+  EXPECT_FALSE(testing::PathExists(dir + "/none.tum"));
+
+  r = RunOmni("export euroc " + dir + "/v1.mcap --out " + dir + "/euroc");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("190 images"), std::string::npos) << r.output;
+
+  // Cut the log: info reports problems (exit 2), recover saves what it can (exit 3).
+  std::string bytes;
+  {
+    std::ifstream in(dir + "/v1.mcap", std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  {
+    std::ofstream out(dir + "/cut.mcap", std::ios::binary);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size() * 2 / 3));
+  }
+  r = RunOmni("info " + dir + "/cut.mcap");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("truncated"), std::string::npos) << r.output;
+  r = RunOmni("recover " + dir + "/cut.mcap --out " + dir + "/fixed.mcap");
+  EXPECT_EQ(r.exit_code, 3) << r.output;
+  EXPECT_NE(r.output.find("lost:"), std::string::npos) << r.output;
+  r = RunOmni("info " + dir + "/fixed.mcap");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  r = RunOmni("recover " + dir + "/v1.mcap --out " + dir + "/same.mcap");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("nothing lost"), std::string::npos) << r.output;
+
+  r = RunOmni("info " + dir + "/gt.tum");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("not an MCAP file"), std::string::npos) << r.output;
 }
 
 }  // namespace

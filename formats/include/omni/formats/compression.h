@@ -19,6 +19,8 @@ Result<Compression> CompressionFromMcapName(std::string_view name);
 
 // level: zstd 1..19 (default 1); lz4 0 = fast, >= 3 high compression. Ignored for none.
 Result<std::string> Compress(Compression c, std::string_view data, int level);
+// The same into *out, reusing its capacity (no allocation in steady state).
+Status CompressInto(Compression c, std::string_view data, int level, std::string* out);
 // Decompresses to exactly `uncompressed_size` bytes; other sizes are an error (kDataLoss).
 Result<std::string> Decompress(Compression c, std::string_view data, uint64_t uncompressed_size);
 

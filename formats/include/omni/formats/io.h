@@ -98,5 +98,7 @@ class FileSource : public ByteSource {
 // Crc32Update(Crc32Update(0, a), b) == Crc32 of a followed by b.
 uint32_t Crc32Update(uint32_t crc, const void* data, size_t size);
 inline uint32_t Crc32(const void* data, size_t size) { return Crc32Update(0, data, size); }
+// The CRC of a followed by b, from the CRCs of a and b and the length of b.
+uint32_t Crc32Combine(uint32_t crc_a, uint32_t crc_b, uint64_t size_b);
 
 }  // namespace omni::formats

@@ -10,6 +10,7 @@
 
 #include <cstdint>
 #include <map>
+#include <string_view>
 #include <string>
 #include <vector>
 
@@ -62,6 +63,9 @@ class McapWriter {
 
   // The channel must be registered.
   Status WriteMessage(const mcap::Message& message);
+  // The same without building a Message (the payload is copied once, into the chunk).
+  Status WriteMessage(uint16_t channel_id, uint32_t sequence, uint64_t log_time, uint64_t publish_time,
+                      std::string_view data);
   // Written outside chunks; the CRC is computed here.
   Status WriteAttachment(mcap::Attachment attachment);
   Status WriteMetadata(const mcap::Metadata& metadata);
@@ -78,7 +82,8 @@ class McapWriter {
   uint64_t bytes_written() const { return position_; }
 
  private:
-  Status Emit(const std::string& bytes);
+  // Writes bytes and folds them into the data-section CRC (from known_crc when the caller has it).
+  Status Emit(std::string_view bytes, const uint32_t* known_crc = nullptr);
   Status EmitRecord(const mcap::Record& record);
   // Appends a record to the open chunk (chunked) or writes it (unchunked).
   Status Append(const mcap::Record& record);
@@ -101,6 +106,8 @@ class McapWriter {
   uint64_t chunk_end_time_ = 0;
   bool chunk_has_messages_ = false;
   std::map<uint16_t, mcap::MessageIndex> chunk_indexes_;
+
+  std::string compressed_;  // Reused between chunks.
 
   std::vector<mcap::ChunkIndex> chunk_index_records_;
   std::vector<mcap::AttachmentIndex> attachment_index_records_;
