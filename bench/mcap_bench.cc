@@ -181,21 +181,25 @@ void BM_WriteFile(benchmark::State& state) {
   state.SetLabel(std::string(ToString(c)) + " file");
 }
 
+// Reads every message of a log through the indexed reader; false on failure.
+bool ReadAll(const ByteSource& src) {
+  auto reader = McapIndexedReader::Open(&src);
+  uint64_t n = 0;
+  const bool ok = reader.ok() && (*reader)->ReadMessages({}, [&](const mcap::Channel&, const mcap::Message& m) {
+    n += m.data.size();
+    return omni::Status::Ok();
+  }).ok();
+  benchmark::DoNotOptimize(n);
+  return ok;
+}
+
 void BM_ReadMemory(benchmark::State& state) {
   const auto c = static_cast<Compression>(state.range(0));
   BufferSink sink;
   if (!WriteRecording(&sink, c).ok()) state.SkipWithError("write failed");
   BufferSource src(sink.buffer());
   for (auto _ : state) {
-    auto reader = McapIndexedReader::Open(&src);
-    uint64_t n = 0;
-    if (!reader.ok() || !(*reader)->ReadMessages({}, [&](const mcap::Channel&, const mcap::Message& m) {
-          n += m.data.size();
-          return omni::Status::Ok();
-        }).ok()) {
-      state.SkipWithError("read failed");
-    }
-    benchmark::DoNotOptimize(n);
+    if (!ReadAll(src)) state.SkipWithError("read failed");
   }
   SetCounters(state);
   state.SetLabel(std::string(ToString(c)) + " memory");
@@ -210,15 +214,7 @@ void BM_ReadFile(benchmark::State& state) {
   }
   for (auto _ : state) {
     auto src = FileSource::Open(path);
-    auto reader = McapIndexedReader::Open(src->get());
-    uint64_t n = 0;
-    if (!reader.ok() || !(*reader)->ReadMessages({}, [&](const mcap::Channel&, const mcap::Message& m) {
-          n += m.data.size();
-          return omni::Status::Ok();
-        }).ok()) {
-      state.SkipWithError("read failed");
-    }
-    benchmark::DoNotOptimize(n);
+    if (!src.ok() || !ReadAll(**src)) state.SkipWithError("read failed");
   }
   std::remove(path.c_str());
   SetCounters(state);

@@ -427,25 +427,30 @@ Status McapIndexedReader::ReadMessages(const MessageFilter& filter,
   return Status::Ok();
 }
 
-Result<Attachment> McapIndexedReader::ReadAttachment(const AttachmentIndex& index) const {
+namespace {
+
+// Reads and decodes the record an index entry points at, which must be of type T.
+template <typename T>
+Result<T> ReadIndexed(const ByteSource& src, uint64_t offset, uint64_t length, const char* what) {
   uint8_t op;
   std::string content;
-  OMNI_RETURN_IF_ERROR(ReadRecordAt(*source_, index.offset, index.offset + index.length, &op, &content));
+  OMNI_RETURN_IF_ERROR(ReadRecordAt(src, offset, offset + length, &op, &content));
   OMNI_ASSIGN_OR_RETURN(Record rec, DecodeRecord(op, content));
-  auto* a = std::get_if<Attachment>(&rec);
-  if (a == nullptr) return DataLossError(At(index.offset) + "attachment index points at a " + OpcodeName(op) + " record");
-  if (a->crc != 0 && AttachmentCrc(*a) != a->crc) return DataLossError(At(index.offset) + "attachment '" + a->name + "' CRC mismatch");
-  return std::move(*a);
+  T* r = std::get_if<T>(&rec);
+  if (r == nullptr) return DataLossError(At(offset) + what + " index points at a " + OpcodeName(op) + " record");
+  return std::move(*r);
+}
+
+}  // namespace
+
+Result<Attachment> McapIndexedReader::ReadAttachment(const AttachmentIndex& index) const {
+  OMNI_ASSIGN_OR_RETURN(Attachment a, ReadIndexed<Attachment>(*source_, index.offset, index.length, "attachment"));
+  if (a.crc != 0 && AttachmentCrc(a) != a.crc) return DataLossError(At(index.offset) + "attachment '" + a.name + "' CRC mismatch");
+  return a;
 }
 
 Result<Metadata> McapIndexedReader::ReadMetadata(const MetadataIndex& index) const {
-  uint8_t op;
-  std::string content;
-  OMNI_RETURN_IF_ERROR(ReadRecordAt(*source_, index.offset, index.offset + index.length, &op, &content));
-  OMNI_ASSIGN_OR_RETURN(Record rec, DecodeRecord(op, content));
-  auto* m = std::get_if<Metadata>(&rec);
-  if (m == nullptr) return DataLossError(At(index.offset) + "metadata index points at a " + OpcodeName(op) + " record");
-  return std::move(*m);
+  return ReadIndexed<Metadata>(*source_, index.offset, index.length, "metadata");
 }
 
 }  // namespace omni::formats

@@ -11,9 +11,7 @@ namespace {
 
 template <typename T>
 void Put(std::string* out, T v) {
-  char buf[sizeof(T)];
-  for (size_t i = 0; i < sizeof(T); ++i) buf[i] = static_cast<char>((static_cast<uint64_t>(v) >> (8 * i)) & 0xFF);
-  out->append(buf, sizeof(T));
+  AppendLittleEndian(out, v);
 }
 void PutStr(std::string* out, const std::string& s) {
   Put<uint32_t>(out, static_cast<uint32_t>(s.size()));

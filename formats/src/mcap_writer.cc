@@ -108,17 +108,6 @@ Status McapWriter::WriteMessage(const Message& m) {
   return WriteMessage(m.channel_id, m.sequence, m.log_time, m.publish_time, m.data);
 }
 
-namespace {
-
-template <typename T>
-void PutLE(std::string* out, T v) {
-  char buf[sizeof(T)];
-  for (size_t i = 0; i < sizeof(T); ++i) buf[i] = static_cast<char>((static_cast<uint64_t>(v) >> (8 * i)) & 0xFF);
-  out->append(buf, sizeof(T));
-}
-
-}  // namespace
-
 Status McapWriter::WriteMessage(uint16_t channel_id, uint32_t sequence, uint64_t log_time, uint64_t publish_time,
                                 std::string_view data) {
   if (!open_ || closed_) return FailedPreconditionError("McapWriter is not open");
@@ -143,11 +132,11 @@ Status McapWriter::WriteMessage(uint16_t channel_id, uint32_t sequence, uint64_t
   if (!options_.chunked) out = &unchunked;
   const size_t record_offset = out->size();
   out->push_back(static_cast<char>(Opcode::kMessage));
-  PutLE<uint64_t>(out, 2 + 4 + 8 + 8 + data.size());
-  PutLE<uint16_t>(out, channel_id);
-  PutLE<uint32_t>(out, sequence);
-  PutLE<uint64_t>(out, log_time);
-  PutLE<uint64_t>(out, publish_time);
+  AppendLittleEndian<uint64_t>(out, 2 + 4 + 8 + 8 + data.size());
+  AppendLittleEndian<uint16_t>(out, channel_id);
+  AppendLittleEndian<uint32_t>(out, sequence);
+  AppendLittleEndian<uint64_t>(out, log_time);
+  AppendLittleEndian<uint64_t>(out, publish_time);
   out->append(data);
   if (!options_.chunked) return Emit(unchunked);
   if (!chunk_has_messages_) {
@@ -185,15 +174,15 @@ Status McapWriter::FlushChunk() {
   // payload is never copied into a record buffer.
   std::string head;
   head.push_back(static_cast<char>(Opcode::kChunk));
-  PutLE<uint64_t>(&head, 8 + 8 + 8 + 4 + 4 + compression.size() + 8 + records.size());
-  PutLE<uint64_t>(&head, index.message_start_time);
-  PutLE<uint64_t>(&head, index.message_end_time);
-  PutLE<uint64_t>(&head, index.uncompressed_size);
+  AppendLittleEndian<uint64_t>(&head, 8 + 8 + 8 + 4 + 4 + compression.size() + 8 + records.size());
+  AppendLittleEndian<uint64_t>(&head, index.message_start_time);
+  AppendLittleEndian<uint64_t>(&head, index.message_end_time);
+  AppendLittleEndian<uint64_t>(&head, index.uncompressed_size);
   const uint32_t chunk_crc = Crc32(chunk_buffer_.data(), chunk_buffer_.size());
-  PutLE<uint32_t>(&head, chunk_crc);
-  PutLE<uint32_t>(&head, static_cast<uint32_t>(compression.size()));
+  AppendLittleEndian<uint32_t>(&head, chunk_crc);
+  AppendLittleEndian<uint32_t>(&head, static_cast<uint32_t>(compression.size()));
   head += compression;
-  PutLE<uint64_t>(&head, records.size());
+  AppendLittleEndian<uint64_t>(&head, records.size());
   OMNI_RETURN_IF_ERROR(Emit(head));
   // Uncompressed records are the bytes the chunk CRC covers: no second pass for the data CRC.
   OMNI_RETURN_IF_ERROR(Emit(records, options_.compression == Compression::kNone ? &chunk_crc : nullptr));

@@ -85,6 +85,18 @@ Result<StampedPose> MakePose(int64_t t, const std::vector<double>& p, const Eige
   return StampedPose{t, SE3(q.normalized(), Eigen::Vector3d(p[0], p[1], p[2]))};
 }
 
+// A row of t (seconds), x y z, qx qy qz qw: TUM and plain motion-capture CSV.
+Result<StampedPose> ParseTumRow(const std::vector<std::string>& f, const std::string& where) {
+  if (f.size() != 8) return ParseError(fmt::format("{}: expected 8 columns (t x y z qx qy qz qw), got {}", where, f.size()));
+  Result<int64_t> t = ParseSecondsToNs(f[0]);
+  if (!t.ok()) return t.status().WithContext(where);
+  std::vector<double> v(7);
+  for (int k = 0; k < 7; ++k) {
+    OMNI_ASSIGN_OR_RETURN(v[k], Number(f[k + 1], where + " column " + std::to_string(k + 2)));
+  }
+  return MakePose(*t, v, Eigen::Quaterniond(v[6], v[3], v[4], v[5]), where);
+}
+
 }  // namespace
 
 Result<std::vector<StampedPose>> ReadTumTrajectory(const std::string& path) {
@@ -93,16 +105,7 @@ Result<std::vector<StampedPose>> ReadTumTrajectory(const std::string& path) {
   for (size_t i = 0; i < lines.text.size(); ++i) {
     const std::string where = path + ":" + std::to_string(lines.number[i]);
     const std::vector<std::string> f = Split(lines.text[i], lines.text[i].find(',') != std::string::npos ? ',' : ' ');
-    if (f.size() != 8) {
-      return ParseError(fmt::format("{}: expected 8 columns (t x y z qx qy qz qw), got {}", where, f.size()));
-    }
-    Result<int64_t> t = ParseSecondsToNs(f[0]);
-    if (!t.ok()) return t.status().WithContext(where);
-    std::vector<double> v(7);
-    for (int k = 0; k < 7; ++k) {
-      OMNI_ASSIGN_OR_RETURN(v[k], Number(f[k + 1], where + " column " + std::to_string(k + 2)));
-    }
-    OMNI_ASSIGN_OR_RETURN(StampedPose p, MakePose(*t, v, Eigen::Quaterniond(v[6], v[3], v[4], v[5]), where));
+    OMNI_ASSIGN_OR_RETURN(StampedPose p, ParseTumRow(f, where));
     poses.push_back(p);
   }
   OMNI_RETURN_IF_ERROR(ValidateTrajectory(path, &poses, lines.number));
@@ -173,14 +176,7 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
       const std::string where = path + ":" + std::to_string(i + 1);
       const std::vector<std::string> f = Split(rows[i], ',');
       if (i == 0 && !f.empty() && !ParseSecondsToNs(f[0]).ok()) continue;  // Header line.
-      if (f.size() != 8) return ParseError(fmt::format("{}: expected 8 columns (t,x,y,z,qx,qy,qz,qw), got {}", where, f.size()));
-      Result<int64_t> t = ParseSecondsToNs(f[0]);
-      if (!t.ok()) return t.status().WithContext(where);
-      std::vector<double> v(7);
-      for (int k = 0; k < 7; ++k) {
-        OMNI_ASSIGN_OR_RETURN(v[k], Number(f[k + 1], where + " column " + std::to_string(k + 2)));
-      }
-      OMNI_ASSIGN_OR_RETURN(StampedPose p, MakePose(*t, v, Eigen::Quaterniond(v[6], v[3], v[4], v[5]), where));
+      OMNI_ASSIGN_OR_RETURN(StampedPose p, ParseTumRow(f, where));
       poses.push_back(p);
       numbers.push_back(static_cast<int>(i + 1));
     }

@@ -156,6 +156,14 @@ using Record = std::variant<Header, Footer, Schema, Channel, Message, Chunk, Mes
 
 uint8_t OpcodeOf(const Record& record);
 
+// Appends v little-endian (the byte order of every MCAP integer).
+template <typename T>
+inline void AppendLittleEndian(std::string* out, T v) {
+  char buf[sizeof(T)];
+  for (size_t i = 0; i < sizeof(T); ++i) buf[i] = static_cast<char>((static_cast<uint64_t>(v) >> (8 * i)) & 0xFF);
+  out->append(buf, sizeof(T));
+}
+
 // Appends the full record (opcode, length, content) to *out.
 void EncodeRecord(const Record& record, std::string* out);
 // The CRC an Attachment record carries: of its fields from log_time through data.
