@@ -3,6 +3,7 @@ add_executable(omni
   src/cmd_calib.cc
   src/cmd_camera.cc
   src/cmd_log.cc
-  src/cmd_convert.cc)
-target_link_libraries(omni PRIVATE omni::core omni::formats CLI11::CLI11)
+  src/cmd_convert.cc
+  src/cmd_eval.cc)
+target_link_libraries(omni PRIVATE omni::core omni::formats omni::evaluation CLI11::CLI11)
 omni_target_defaults(omni)

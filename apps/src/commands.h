@@ -10,5 +10,6 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code);
 void RegisterCameraCommands(CLI::App& app, int* exit_code);
 void RegisterLogCommands(CLI::App& app, int* exit_code);
 void RegisterConvertCommands(CLI::App& app, int* exit_code);
+void RegisterEvalCommands(CLI::App& app, int* exit_code);
 
 }  // namespace omni::apps

@@ -1,0 +1,118 @@
+// omni eval ate|rpe|table
+#include <iostream>
+
+#include "commands.h"
+#include "omni/core/file_util.h"
+#include "omni/core/logging.h"
+#include "omni/evaluation/trajectory_eval.h"
+
+namespace omni::apps {
+namespace {
+
+struct EvalArgs {
+  std::string ref, est, ref_topic = "/mocap/pose", est_topic = "/vio/odometry";
+  std::string align = "se3";
+  double t_max_diff = 0.01, t_offset = 0.0;
+  int n_to_align = -1;
+  double delta = 1.0;
+  std::string delta_unit = "m";
+  std::string json, report, sequence, method;
+};
+
+void AddTrajectoryOptions(CLI::App* cmd, EvalArgs* a) {
+  cmd->add_option("--ref", a->ref, "reference: TUM, EuRoC ground-truth CSV, mocap CSV, or a log (.mcap)")->required();
+  cmd->add_option("--est", a->est, "estimate: same formats")->required();
+  cmd->add_option("--ref-topic", a->ref_topic, "pose/odometry topic when --ref is a log")->capture_default_str();
+  cmd->add_option("--est-topic", a->est_topic, "pose/odometry topic when --est is a log")->capture_default_str();
+  cmd->add_option("--align", a->align, "none, se3 (evo --align), sim3 (--align --correct_scale), posyaw, origin")->capture_default_str();
+  cmd->add_option("--n-to-align", a->n_to_align, "align on the first N pairs only (evo --n_to_align)");
+  cmd->add_option("--t-max-diff", a->t_max_diff, "largest stamp difference of a pair, s (evo --t_max_diff)")->capture_default_str();
+  cmd->add_option("--t-offset", a->t_offset, "added to the estimate's stamps, s (evo --t_offset)")->capture_default_str();
+  cmd->add_option("--json", a->json, "write the result as JSON");
+  cmd->add_option("--report", a->report, "write a self-contained HTML report");
+  cmd->add_option("--sequence", a->sequence, "sequence name for `omni eval table` (default: the reference file name)");
+  cmd->add_option("--method", a->method, "method name for `omni eval table` (default: the estimate file name)");
+}
+
+int RunTrajectory(const EvalArgs& a, bool relative) {
+  evaluation::TrajectoryEvalOptions o;
+  o.relative = relative;
+  o.association.max_diff_s = a.t_max_diff;
+  o.association.offset_s = a.t_offset;
+  o.n_to_align = a.n_to_align;
+  o.delta = a.delta;
+  o.ref_path = a.ref;
+  o.est_path = a.est;
+  auto stem = [](const std::string& p) {
+    const size_t s = p.find_last_of('/');
+    std::string name = s == std::string::npos ? p : p.substr(s + 1);
+    return name.substr(0, name.find_last_of('.'));
+  };
+  o.sequence = a.sequence.empty() ? stem(a.ref) : a.sequence;
+  o.method = a.method.empty() ? stem(a.est) : a.method;
+  Status s = Status::Ok();
+  auto align = evaluation::AlignmentFromString(a.align);
+  auto unit = evaluation::DeltaUnitFromString(a.delta_unit);
+  if (!align.ok()) s = align.status().WithContext("--align");
+  if (s.ok() && !unit.ok()) s = unit.status().WithContext("--delta-unit");
+  Result<std::vector<evaluation::StampedPose>> ref = s.ok() ? evaluation::LoadTrajectory(a.ref, a.ref_topic) : s;
+  if (s.ok() && !ref.ok()) s = ref.status();
+  Result<std::vector<evaluation::StampedPose>> est = s.ok() ? evaluation::LoadTrajectory(a.est, a.est_topic) : s;
+  if (s.ok() && !est.ok()) s = est.status();
+  if (!s.ok()) {
+    LogError("{}", s.message());
+    return 1;
+  }
+  o.alignment = *align;
+  o.delta_unit = *unit;
+  Result<evaluation::TrajectoryEvalResult> r = evaluation::EvaluateTrajectory(*ref, *est, o);
+  if (!r.ok()) {
+    LogError("{}", r.status().message());
+    return 1;
+  }
+  std::cout << r->ToText();
+  if (!a.json.empty()) s = WriteFileAtomically(a.json, r->ToJson());
+  if (s.ok() && !a.report.empty()) s = WriteFileAtomically(a.report, r->ToHtml());
+  if (!s.ok()) {
+    LogError("{}", s.message());
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace
+
+void RegisterEvalCommands(CLI::App& app, int* exit_code) {
+  CLI::App* eval = app.add_subcommand("eval", "Accuracy against ground truth (evo's definitions)");
+  eval->require_subcommand(1);
+  auto ate_args = std::make_shared<EvalArgs>();
+  CLI::App* ate = eval->add_subcommand("ate", "Absolute trajectory (pose) error, as evo_ape");
+  AddTrajectoryOptions(ate, ate_args.get());
+  ate->callback([=] { *exit_code = RunTrajectory(*ate_args, false); });
+
+  auto rpe_args = std::make_shared<EvalArgs>();
+  CLI::App* rpe = eval->add_subcommand("rpe", "Relative pose error, as evo_rpe (consecutive pairs)");
+  AddTrajectoryOptions(rpe, rpe_args.get());
+  rpe->add_option("--delta", rpe_args->delta, "pair spacing")->capture_default_str();
+  rpe->add_option("--delta-unit", rpe_args->delta_unit, "frames, m or s")->capture_default_str();
+  rpe->callback([=] { *exit_code = RunTrajectory(*rpe_args, true); });
+
+  auto files = std::make_shared<std::vector<std::string>>();
+  auto csv = std::make_shared<bool>(false);
+  auto markdown = std::make_shared<bool>(false);
+  CLI::App* table = eval->add_subcommand("table", "Results of several runs in one table (sequence, method, ATE RMSE, length)");
+  table->add_option("RESULT", *files, "result JSONs of omni eval ate / rpe")->required();
+  table->add_flag("--csv", *csv, "CSV instead of Markdown");
+  table->add_flag("--markdown", *markdown, "Markdown (the default)");
+  table->callback([=] {
+    Result<std::string> t = evaluation::ResultsTable(*files, *csv);
+    if (!t.ok()) {
+      LogError("{}", t.status().message());
+      *exit_code = 1;
+      return;
+    }
+    std::cout << *t;
+  });
+}
+
+}  // namespace omni::apps

@@ -1,0 +1,197 @@
+#include "omni/evaluation/trajectory_eval.h"
+
+#include <fmt/format.h>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "omni/core/file_util.h"
+#include "omni/core/time.h"
+#include "omni/evaluation/svg.h"
+#include "omni/formats/trajectory_io.h"
+
+namespace omni::evaluation {
+
+using nlohmann::ordered_json;
+
+Result<std::vector<StampedPose>> LoadTrajectory(const std::string& path, const std::string& topic) {
+  if (path.size() > 5 && path.compare(path.size() - 5, 5, ".mcap") == 0) {
+    OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(path));
+    std::vector<StampedPose> poses;
+    formats::LogReader::Callbacks cb;
+    cb.on_pose = [&](const std::string& t, const StampedPose& p) {
+      if (t == topic) poses.push_back(p);
+      return Status::Ok();
+    };
+    OMNI_RETURN_IF_ERROR(reader->Read(cb));
+    if (poses.empty()) return NotFoundError(path + ": no poses on topic '" + topic + "'");
+    std::vector<int> lines(poses.size(), 0);
+    OMNI_RETURN_IF_ERROR(formats::ValidateTrajectory(path + " " + topic, &poses, lines));
+    return poses;
+  }
+  return formats::ReadTrajectory(path);
+}
+
+Result<TrajectoryEvalResult> EvaluateTrajectory(const std::vector<StampedPose>& ref, const std::vector<StampedPose>& est,
+                                                const TrajectoryEvalOptions& options) {
+  TrajectoryEvalResult r;
+  r.options = options;
+  OMNI_ASSIGN_OR_RETURN(const Association assoc, Associate(ref, est, options.association));
+  OMNI_ASSIGN_OR_RETURN(r.alignment, Align(assoc, options.alignment, options.n_to_align));
+  r.aligned.ref = assoc.ref;
+  r.aligned.est = ApplyAlignment(assoc.est, r.alignment);
+  r.length_m = PathLength(r.aligned.ref);
+  if (options.relative) {
+    OMNI_ASSIGN_OR_RETURN(const auto pairs, RpePairs(r.aligned.est, options.delta, options.delta_unit));
+    r.errors = ComputeRpe(r.aligned, pairs);
+  } else {
+    r.errors = ComputeApe(r.aligned);
+  }
+  r.n = r.errors.translation_m.size();
+  r.translation = ComputeStatistics(r.errors.translation_m);
+  r.rotation_deg = ComputeStatistics(r.errors.rotation_deg);
+  r.full = ComputeStatistics(r.errors.full);
+  std::vector<double> lengths = options.drift_lengths_m;
+  if (lengths.empty() && r.length_m > 0) {
+    for (double f : {0.1, 0.2, 0.3, 0.4, 0.5}) lengths.push_back(std::round(f * r.length_m * 10) / 10);
+  }
+  r.drift = ComputeDrift(r.aligned, lengths);
+  return r;
+}
+
+namespace {
+
+ordered_json StatsJson(const ErrorStatistics& s) {
+  return ordered_json{{"rmse", s.rmse}, {"mean", s.mean}, {"median", s.median}, {"std", s.std},
+                      {"min", s.min},   {"max", s.max},   {"sse", s.sse}};
+}
+
+}  // namespace
+
+std::string TrajectoryEvalResult::ToJson() const {
+  ordered_json j;
+  j["kind"] = options.relative ? "rpe" : "ate";
+  j["sequence"] = options.sequence;
+  j["method"] = options.method;
+  j["ref"] = options.ref_path;
+  j["est"] = options.est_path;
+  j["n"] = n;
+  j["align"] = ToString(options.alignment);
+  j["scale"] = alignment.scale;
+  const Eigen::Matrix4d T = alignment.T_ref_est.Matrix();
+  j["T_ref_est"] = ordered_json::array();
+  for (int i = 0; i < 4; ++i) j["T_ref_est"].push_back({T(i, 0), T(i, 1), T(i, 2), T(i, 3)});
+  j["length_m"] = length_m;
+  j["t_max_diff"] = options.association.max_diff_s;
+  j["t_offset"] = options.association.offset_s;
+  if (options.relative) {
+    j["delta"] = options.delta;
+    j["delta_unit"] = ToString(options.delta_unit);
+  }
+  j["translation"] = StatsJson(translation);
+  j["rotation_deg"] = StatsJson(rotation_deg);
+  j["full"] = StatsJson(full);
+  j["drift"] = ordered_json::array();
+  for (const auto& d : drift) {
+    j["drift"].push_back({{"length_m", d.length_m}, {"count", d.count}, {"mean_percent", d.mean_percent}, {"rmse_percent", d.rmse_percent}});
+  }
+  return j.dump(2) + "\n";
+}
+
+std::string TrajectoryEvalResult::ToText() const {
+  const char* kind = options.relative ? "RPE" : "APE";
+  std::string s = fmt::format("{} ({} pairs, align {}{}, reference length {:.3f} m{})\n", kind, n, ToString(options.alignment),
+                              options.alignment == Alignment::kSim3 ? fmt::format(", scale {:.6f}", alignment.scale) : "",
+                              length_m,
+                              options.relative ? fmt::format(", delta {} {}", options.delta, ToString(options.delta_unit)) : "");
+  auto row = [&](const char* name, const ErrorStatistics& st) {
+    s += fmt::format("  {:<14} rmse {:.6f}  mean {:.6f}  median {:.6f}  std {:.6f}  min {:.6f}  max {:.6f}  sse {:.6f}\n", name,
+                     st.rmse, st.mean, st.median, st.std, st.min, st.max, st.sse);
+  };
+  row("translation m", translation);
+  row("rotation deg", rotation_deg);
+  row("full", full);
+  for (const auto& d : drift) {
+    if (d.count) s += fmt::format("  drift over {:.1f} m: {:.3f}% mean, {:.3f}% rmse ({} segments)\n", d.length_m, d.mean_percent, d.rmse_percent, d.count);
+  }
+  return s;
+}
+
+std::string TrajectoryEvalResult::ToHtml() const {
+  Series ref{"reference", "#222222", {}, {}}, est{"estimate (aligned)", "#d9480f", {}, {}};
+  for (const auto& p : aligned.ref) {
+    ref.x.push_back(p.pose.translation().x());
+    ref.y.push_back(p.pose.translation().y());
+  }
+  for (const auto& p : aligned.est) {
+    est.x.push_back(p.pose.translation().x());
+    est.y.push_back(p.pose.translation().y());
+  }
+  Series err{"translation error", "#1c7ed6", {}, errors.translation_m};
+  const int64_t t0 = errors.t_ns.empty() ? 0 : errors.t_ns.front();
+  for (int64_t t : errors.t_ns) err.x.push_back(NsToSeconds(t - t0));
+  const char* kind = options.relative ? "RPE" : "APE";
+  PlotOptions top{640, 480, "Top view", "x [m]", "y [m]", true};
+  PlotOptions over_time{640, 300, std::string(kind) + " translation error over time", "t [s]", "error [m]"};
+  PlotOptions hist{640, 300, std::string(kind) + " translation error histogram", "error [m]", "pairs"};
+  std::string html = "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>OmniKit " + std::string(kind) +
+                     "</title><style>body{font-family:sans-serif;max-width:1340px;margin:24px auto}table{border-collapse:collapse}"
+                     "td,th{border:1px solid #ccc;padding:4px 10px;text-align:right}th{background:#f3f3f3}</style></head><body>\n";
+  html += fmt::format("<h1>{} {}{}</h1>\n", kind, HtmlEscape(options.sequence), options.method.empty() ? "" : " — " + HtmlEscape(options.method));
+  html += fmt::format("<p>reference <code>{}</code>, estimate <code>{}</code>; {} pairs, alignment {}, scale {:.6f}, reference length {:.3f} m{}</p>\n",
+                      HtmlEscape(options.ref_path), HtmlEscape(options.est_path), n, ToString(options.alignment), alignment.scale, length_m,
+                      options.relative ? fmt::format(", delta {} {}", options.delta, ToString(options.delta_unit)) : "");
+  html += "<table><tr><th></th><th>rmse</th><th>mean</th><th>median</th><th>std</th><th>min</th><th>max</th><th>sse</th></tr>\n";
+  auto row = [&](const char* name, const ErrorStatistics& s) {
+    html += fmt::format("<tr><th>{}</th><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td></tr>\n",
+                        name, s.rmse, s.mean, s.median, s.std, s.min, s.max, s.sse);
+  };
+  row("translation [m]", translation);
+  row("rotation [deg]", rotation_deg);
+  row("full", full);
+  html += "</table>\n<div>" + LinePlotSvg({ref, est}, top) + "</div>\n<div>" + LinePlotSvg({err}, over_time) + "</div>\n<div>" +
+          HistogramSvg(errors.translation_m, 40, hist) + "</div>\n";
+  html += "<h2>Drift over travelled distance</h2><table><tr><th>segment [m]</th><th>segments</th><th>mean [%]</th><th>rmse [%]</th></tr>\n";
+  for (const auto& d : drift) {
+    html += fmt::format("<tr><td>{:.1f}</td><td>{}</td><td>{:.3f}</td><td>{:.3f}</td></tr>\n", d.length_m, d.count, d.mean_percent, d.rmse_percent);
+  }
+  return html + "</table>\n<p>Definitions follow evo (association, Umeyama alignment, APE/RPE); see the OmniKit README.</p></body></html>\n";
+}
+
+Result<std::string> ResultsTable(const std::vector<std::string>& paths, bool csv) {
+  if (paths.empty()) return InvalidArgumentError("no result files given");
+  std::string out = csv ? "sequence,method,metric,align,rmse_m,mean_m,length_m,n\n"
+                        : "| sequence | method | metric | align | RMSE [m] | mean [m] | length [m] | pairs |\n|---|---|---|---|---:|---:|---:|---:|\n";
+  for (const std::string& path : paths) {
+    OMNI_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(path));
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(text);
+    } catch (const nlohmann::json::parse_error& e) {
+      return ParseError(path + ": invalid JSON: " + e.what());
+    }
+    for (const char* key : {"kind", "n", "align", "length_m", "translation"}) {
+      if (!j.contains(key)) return ParseError(path + ": missing key '" + key + "' (not an omni eval ate/rpe result)");
+    }
+    if (!j["translation"].contains("rmse") || !j["translation"].contains("mean")) {
+      return ParseError(path + ": missing key 'translation.rmse'");
+    }
+    const std::string stem = std::filesystem::path(path).stem().string();
+    const std::string seq = j.value("sequence", "").empty() ? stem : j.value("sequence", "");
+    const std::string method = j.value("method", "");
+    const std::string metric = j["kind"].get<std::string>() == "rpe"
+                                   ? fmt::format("RPE {} {}", j.value("delta", 0.0), j.value("delta_unit", ""))
+                                   : "ATE";
+    const double rmse = j["translation"]["rmse"], mean = j["translation"]["mean"], len = j["length_m"];
+    const size_t n = j["n"];
+    if (csv) {
+      out += fmt::format("{},{},{},{},{:.6f},{:.6f},{:.3f},{}\n", seq, method, metric, j["align"].get<std::string>(), rmse, mean, len, n);
+    } else {
+      out += fmt::format("| {} | {} | {} | {} | {:.4f} | {:.4f} | {:.2f} | {} |\n", seq, method, metric, j["align"].get<std::string>(), rmse,
+                         mean, len, n);
+    }
+  }
+  return out;
+}
+
+}  // namespace omni::evaluation

@@ -1,0 +1,261 @@
+#include "omni/evaluation/trajectory_metrics.h"
+
+#include <fmt/format.h>
+
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "omni/core/time.h"
+
+namespace omni::evaluation {
+
+Result<Association> Associate(const std::vector<StampedPose>& ref, const std::vector<StampedPose>& est,
+                              const AssociationOptions& options) {
+  if (ref.empty() || est.empty()) return InvalidArgumentError("cannot associate an empty trajectory");
+  if (!(options.max_diff_s >= 0)) return InvalidArgumentError("t_max_diff must be >= 0");
+  const int64_t max_diff = SecondsToNs(options.max_diff_s);
+  const int64_t offset = SecondsToNs(options.offset_s);
+  // evo: iterate over the shorter trajectory; the offset applies to the estimate's stamps.
+  const bool est_longer = est.size() > ref.size();
+  const std::vector<StampedPose>& shorter = est_longer ? ref : est;
+  const std::vector<StampedPose>& longer = est_longer ? est : ref;
+  const int64_t longer_offset = est_longer ? offset : 0;
+  const int64_t shorter_offset = est_longer ? 0 : offset;
+  Association a;
+  size_t lo = 0;  // Both are sorted: a moving window replaces evo's argmin over all stamps.
+  for (const StampedPose& s : shorter) {
+    const int64_t t = s.t_ns + shorter_offset;
+    while (lo + 1 < longer.size() && longer[lo + 1].t_ns + longer_offset <= t) ++lo;
+    size_t best = lo;
+    // argmin takes the first of equal differences: prefer the earlier stamp on a tie.
+    if (lo + 1 < longer.size() &&
+        std::llabs(longer[lo + 1].t_ns + longer_offset - t) < std::llabs(longer[lo].t_ns + longer_offset - t)) {
+      best = lo + 1;
+    }
+    if (std::llabs(longer[best].t_ns + longer_offset - t) <= max_diff) {
+      a.ref.push_back(est_longer ? s : longer[best]);
+      a.est.push_back(est_longer ? longer[best] : s);
+    }
+  }
+  if (a.ref.empty()) {
+    return InvalidArgumentError(fmt::format(
+        "no pose pairs within {} s: reference spans {} .. {} s, estimate {} .. {} s (offset {} s); no time overlap?",
+        options.max_diff_s, FormatNsAsSeconds(ref.front().t_ns), FormatNsAsSeconds(ref.back().t_ns),
+        FormatNsAsSeconds(est.front().t_ns), FormatNsAsSeconds(est.back().t_ns), options.offset_s));
+  }
+  return a;
+}
+
+const char* ToString(Alignment a) {
+  switch (a) {
+    case Alignment::kNone: return "none";
+    case Alignment::kSE3: return "se3";
+    case Alignment::kSim3: return "sim3";
+    case Alignment::kPosYaw: return "posyaw";
+    case Alignment::kOrigin: return "origin";
+  }
+  return "?";
+}
+
+Result<Alignment> AlignmentFromString(std::string_view name) {
+  for (Alignment a : {Alignment::kNone, Alignment::kSE3, Alignment::kSim3, Alignment::kPosYaw, Alignment::kOrigin}) {
+    if (name == ToString(a)) return a;
+  }
+  return InvalidArgumentError("unknown alignment '" + std::string(name) + "' (none, se3, sim3, posyaw, origin)");
+}
+
+Result<AlignmentResult> Align(const Association& a, Alignment method, int n_to_align) {
+  AlignmentResult r;
+  const size_t n = n_to_align > 0 ? std::min<size_t>(n_to_align, a.ref.size()) : a.ref.size();
+  if (method == Alignment::kNone) return r;
+  if (method == Alignment::kOrigin) {
+    r.T_ref_est = a.ref.front().pose * a.est.front().pose.Inverse();
+    return r;
+  }
+  if (n < 2 || (method != Alignment::kPosYaw && n < 3)) {
+    return InvalidArgumentError(fmt::format("{} alignment needs at least 3 pose pairs, got {}", ToString(method), n));
+  }
+  Eigen::Vector3d mx = Eigen::Vector3d::Zero(), my = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < n; ++i) {
+    mx += a.est[i].pose.translation();
+    my += a.ref[i].pose.translation();
+  }
+  mx /= n;
+  my /= n;
+  if (method == Alignment::kPosYaw) {
+    double num = 0, den = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const Eigen::Vector3d x = a.est[i].pose.translation() - mx, y = a.ref[i].pose.translation() - my;
+      num += x.x() * y.y() - x.y() * y.x();
+      den += x.x() * y.x() + x.y() * y.y();
+    }
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(std::atan2(num, den), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    r.T_ref_est = SE3(R, my - R * mx);
+    return r;
+  }
+  // Umeyama: cov = 1/n sum (y - my)(x - mx)^T = U D V^T, R = U S V^T, c = tr(D S) / sigma_x^2.
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  double sigma_x = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d x = a.est[i].pose.translation() - mx, y = a.ref[i].pose.translation() - my;
+    cov += y * x.transpose();
+    sigma_x += x.squaredNorm();
+  }
+  cov /= n;
+  sigma_x /= n;
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(cov, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d S = Eigen::Matrix3d::Identity();
+  if (svd.matrixU().determinant() * svd.matrixV().determinant() < 0) S(2, 2) = -1;
+  const Eigen::Matrix3d R = svd.matrixU() * S * svd.matrixV().transpose();
+  if (method == Alignment::kSim3) {
+    if (!(sigma_x > 0)) return InvalidArgumentError("sim3 alignment: the estimate's positions do not spread");
+    r.scale = (svd.singularValues().asDiagonal() * S).trace() / sigma_x;
+  }
+  r.T_ref_est = SE3(R, my - r.scale * R * mx);
+  return r;
+}
+
+std::vector<StampedPose> ApplyAlignment(const std::vector<StampedPose>& est, const AlignmentResult& al) {
+  std::vector<StampedPose> out;
+  out.reserve(est.size());
+  for (const StampedPose& p : est) {
+    const SE3 scaled(p.pose.so3(), al.scale * p.pose.translation());
+    out.push_back({p.t_ns, al.T_ref_est * scaled});
+  }
+  return out;
+}
+
+ErrorStatistics ComputeStatistics(const std::vector<double>& e) {
+  ErrorStatistics s;
+  s.n = e.size();
+  if (e.empty()) return s;
+  double sum = 0, sse = 0;
+  for (double x : e) {
+    sum += x;
+    sse += x * x;
+  }
+  s.sse = sse;
+  s.mean = sum / e.size();
+  s.rmse = std::sqrt(sse / e.size());
+  double var = 0;
+  for (double x : e) var += (x - s.mean) * (x - s.mean);
+  s.std = std::sqrt(var / e.size());
+  std::vector<double> sorted = e;
+  std::sort(sorted.begin(), sorted.end());
+  const size_t m = sorted.size() / 2;
+  s.median = sorted.size() % 2 ? sorted[m] : 0.5 * (sorted[m - 1] + sorted[m]);
+  s.min = sorted.front();
+  s.max = sorted.back();
+  return s;
+}
+
+namespace {
+
+void AddError(const SE3& E, int64_t t, TrajectoryErrors* out) {
+  out->t_ns.push_back(t);
+  out->translation_m.push_back(E.translation().norm());
+  out->rotation_deg.push_back(LogSO3(E.so3()).norm() * 180.0 / M_PI);
+  out->full.push_back((E.Matrix() - Eigen::Matrix4d::Identity()).norm());
+}
+
+}  // namespace
+
+TrajectoryErrors ComputeApe(const Association& a) {
+  TrajectoryErrors e;
+  for (size_t i = 0; i < a.ref.size(); ++i) AddError(a.ref[i].pose.Inverse() * a.est[i].pose, a.ref[i].t_ns, &e);
+  return e;
+}
+
+const char* ToString(DeltaUnit u) {
+  switch (u) {
+    case DeltaUnit::kFrames: return "frames";
+    case DeltaUnit::kMeters: return "m";
+    case DeltaUnit::kSeconds: return "s";
+  }
+  return "?";
+}
+
+Result<DeltaUnit> DeltaUnitFromString(std::string_view name) {
+  if (name == "frames" || name == "f") return DeltaUnit::kFrames;
+  if (name == "m") return DeltaUnit::kMeters;
+  if (name == "s") return DeltaUnit::kSeconds;
+  return InvalidArgumentError("unknown delta unit '" + std::string(name) + "' (frames, m or s)");
+}
+
+Result<std::vector<std::pair<size_t, size_t>>> RpePairs(const std::vector<StampedPose>& est, double delta, DeltaUnit unit) {
+  if (!(delta > 0)) return InvalidArgumentError("RPE delta must be positive");
+  std::vector<std::pair<size_t, size_t>> pairs;
+  if (unit == DeltaUnit::kFrames) {
+    const size_t d = static_cast<size_t>(delta);
+    if (static_cast<double>(d) != delta) return InvalidArgumentError("RPE delta in frames must be an integer");
+    for (size_t i = 0; i + d < est.size(); i += d) pairs.emplace_back(i, i + d);
+  } else {
+    std::vector<size_t> ids;
+    double acc = 0;
+    for (size_t i = 1; i < est.size(); ++i) {
+      acc += unit == DeltaUnit::kMeters ? (est[i].pose.translation() - est[i - 1].pose.translation()).norm()
+                                        : NsToSeconds(est[i].t_ns - est[i - 1].t_ns);
+      if (acc >= delta) {
+        ids.push_back(i);
+        acc = 0;
+      }
+    }
+    for (size_t k = 0; k + 1 < ids.size(); ++k) pairs.emplace_back(ids[k], ids[k + 1]);
+  }
+  if (pairs.empty()) {
+    return InvalidArgumentError(fmt::format("no RPE pairs: delta {} {} is longer than the trajectory", delta, ToString(unit)));
+  }
+  return pairs;
+}
+
+TrajectoryErrors ComputeRpe(const Association& a, const std::vector<std::pair<size_t, size_t>>& pairs) {
+  TrajectoryErrors e;
+  for (const auto& [i, j] : pairs) {
+    const SE3 Q = a.ref[i].pose.Inverse() * a.ref[j].pose;
+    const SE3 P = a.est[i].pose.Inverse() * a.est[j].pose;
+    AddError(Q.Inverse() * P, a.ref[j].t_ns, &e);
+  }
+  return e;
+}
+
+double PathLength(const std::vector<StampedPose>& poses) {
+  double len = 0;
+  for (size_t i = 1; i < poses.size(); ++i) len += (poses[i].pose.translation() - poses[i - 1].pose.translation()).norm();
+  return len;
+}
+
+std::vector<DriftSegment> ComputeDrift(const Association& a, const std::vector<double>& lengths_m) {
+  std::vector<double> dist(a.ref.size(), 0.0);
+  for (size_t i = 1; i < a.ref.size(); ++i) {
+    dist[i] = dist[i - 1] + (a.ref[i].pose.translation() - a.ref[i - 1].pose.translation()).norm();
+  }
+  std::vector<DriftSegment> out;
+  for (double L : lengths_m) {
+    DriftSegment seg;
+    seg.length_m = L;
+    double sum = 0, sq = 0;
+    size_t j = 0;
+    for (size_t i = 0; i < a.ref.size(); ++i) {
+      j = std::max(j, i);
+      // Relative slack of 1e-9: summed distances carry rounding (a 5 m segment must not need 5.1 m).
+      while (j < a.ref.size() && dist[j] - dist[i] < L * (1 - 1e-9)) ++j;
+      if (j >= a.ref.size()) break;
+      const SE3 Q = a.ref[i].pose.Inverse() * a.ref[j].pose;
+      const SE3 P = a.est[i].pose.Inverse() * a.est[j].pose;
+      const double pct = (Q.Inverse() * P).translation().norm() / L * 100.0;
+      sum += pct;
+      sq += pct * pct;
+      ++seg.count;
+    }
+    if (seg.count > 0) {
+      seg.mean_percent = sum / seg.count;
+      seg.rmse_percent = std::sqrt(sq / seg.count);
+    }
+    out.push_back(seg);
+  }
+  return out;
+}
+
+}  // namespace omni::evaluation

@@ -1,0 +1,239 @@
+// Trajectory metrics against analytic cases: a trajectory moved by a known SE3 / Sim3 / yaw
+// transform aligns back exactly; known noise gives the expected RMSE; association with dropped and
+// jittered stamps; RPE pairs and errors for known drift; statistics as numpy computes them.
+#include "omni/evaluation/trajectory_metrics.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "omni/evaluation/trajectory_eval.h"
+#include "omni/core/file_util.h"
+#include "test_data.h"
+
+namespace omni::evaluation {
+namespace {
+
+// A smooth 3-D loop, 100 Hz for 20 s, with rotation.
+std::vector<StampedPose> Loop(int n = 2000) {
+  std::vector<StampedPose> out;
+  for (int i = 0; i < n; ++i) {
+    const double t = i * 0.01;
+    const Eigen::Vector3d p(3 * std::cos(0.3 * t), 2 * std::sin(0.6 * t), 1 + 0.3 * std::sin(0.2 * t));
+    const Eigen::Quaterniond q(Eigen::AngleAxisd(0.3 * t, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(0.1 * std::sin(t), Eigen::Vector3d::UnitX()));
+    out.push_back({1'000'000'000LL + i * 10'000'000LL, SE3(q, p)});
+  }
+  return out;
+}
+
+std::vector<StampedPose> Transform(const std::vector<StampedPose>& in, const SE3& T, double scale) {
+  std::vector<StampedPose> out;
+  for (const auto& p : in) out.push_back({p.t_ns, T * SE3(p.pose.so3(), scale * p.pose.translation())});
+  return out;
+}
+
+TEST(Align, KnownSe3AndSim3AreRecovered) {
+  const auto ref = Loop();
+  const SE3 T = SE3::Exp((Vector6d() << 1.5, -2.0, 0.7, 0.3, -0.2, 1.1).finished());
+  for (double scale : {1.0, 0.37}) {
+    const auto est = Transform(ref, T, scale);  // est = T * (s * ref): aligning must undo it.
+    auto assoc = Associate(ref, est, {});
+    ASSERT_TRUE(assoc.ok());
+    EXPECT_EQ(assoc->ref.size(), ref.size());
+    auto al = Align(*assoc, scale == 1.0 ? Alignment::kSE3 : Alignment::kSim3);
+    ASSERT_TRUE(al.ok());
+    EXPECT_NEAR(al->scale, 1.0 / scale, 1e-12);
+    Association aligned{assoc->ref, ApplyAlignment(assoc->est, *al)};
+    const ErrorStatistics t = ComputeStatistics(ComputeApe(aligned).translation_m);
+    const ErrorStatistics r = ComputeStatistics(ComputeApe(aligned).rotation_deg);
+    EXPECT_LT(t.max, 1e-10) << "scale " << scale;
+    EXPECT_LT(r.max, 1e-6);
+  }
+}
+
+TEST(Align, PosYawAndOrigin) {
+  const auto ref = Loop();
+  const SE3 yaw(Eigen::Quaterniond(Eigen::AngleAxisd(0.8, Eigen::Vector3d::UnitZ())), Eigen::Vector3d(4, -1, 2));
+  const auto est = Transform(ref, yaw, 1.0);
+  auto assoc = Associate(ref, est, {});
+  ASSERT_TRUE(assoc.ok());
+  auto al = Align(*assoc, Alignment::kPosYaw);
+  ASSERT_TRUE(al.ok());
+  EXPECT_LT((al->T_ref_est.Matrix() - yaw.Inverse().Matrix()).cwiseAbs().maxCoeff(), 1e-10);
+  // Origin: the first estimated pose lands on the first reference pose; with a rigid offset
+  // everything else follows.
+  auto origin = Align(*assoc, Alignment::kOrigin);
+  ASSERT_TRUE(origin.ok());
+  const auto moved = ApplyAlignment(assoc->est, *origin);
+  EXPECT_LT((moved.front().pose.Matrix() - ref.front().pose.Matrix()).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((moved.back().pose.Matrix() - ref.back().pose.Matrix()).cwiseAbs().maxCoeff(), 1e-9);
+  // A tilt is not a yaw: posyaw must not remove it, se3 must.
+  const SE3 tilt(Eigen::Quaterniond(Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitX())), Eigen::Vector3d::Zero());
+  auto tilted = Associate(ref, Transform(ref, tilt, 1.0), {});
+  auto py = Align(*tilted, Alignment::kPosYaw);
+  Association a{tilted->ref, ApplyAlignment(tilted->est, *py)};
+  EXPECT_GT(ComputeStatistics(ComputeApe(a).translation_m).rmse, 0.05);
+}
+
+TEST(Align, FirstNPairsOnly) {
+  auto ref = Loop();
+  auto est = ref;
+  for (size_t i = 1000; i < est.size(); ++i) est[i].pose = SE3(est[i].pose.so3(), est[i].pose.translation() + Eigen::Vector3d(0, 0, 1));
+  auto assoc = Associate(ref, est, {});
+  auto al = Align(*assoc, Alignment::kSE3, 500);  // The untouched first half decides.
+  ASSERT_TRUE(al.ok());
+  EXPECT_LT(al->T_ref_est.translation().norm(), 1e-10);
+}
+
+TEST(Ape, KnownNoiseGivesExpectedRmse) {
+  const auto ref = Loop(20000);
+  auto est = ref;
+  std::mt19937 rng(11);
+  const double sigma = 0.02;
+  std::normal_distribution<double> n(0.0, sigma);
+  for (auto& p : est) p.pose = SE3(p.pose.so3(), p.pose.translation() + Eigen::Vector3d(n(rng), n(rng), n(rng)));
+  auto assoc = Associate(ref, est, {});
+  const ErrorStatistics s = ComputeStatistics(ComputeApe(*assoc).translation_m);
+  // |e| of 3-D isotropic Gaussian noise: rmse = sqrt(3) sigma; mean = sigma * 2 sqrt(2 / pi).
+  // With 20000 samples the relative standard error of the rmse is about 1/sqrt(6 * 20000) = 0.3%.
+  EXPECT_NEAR(s.rmse, std::sqrt(3.0) * sigma, 0.015 * std::sqrt(3.0) * sigma);
+  EXPECT_NEAR(s.mean, 2 * std::sqrt(2 / M_PI) * sigma, 0.015 * 1.6 * sigma);
+  EXPECT_EQ(s.n, 20000u);
+}
+
+TEST(Associate, DroppedAndJitteredStamps) {
+  const auto ref = Loop();  // 100 Hz.
+  std::vector<StampedPose> est;
+  std::mt19937 rng(2);
+  std::uniform_int_distribution<int> jitter(-3'000'000, 3'000'000);  // +-3 ms < 10 ms.
+  for (size_t i = 0; i < ref.size(); ++i) {
+    if (i % 3 == 0) continue;  // Dropped.
+    est.push_back({ref[i].t_ns + jitter(rng), ref[i].pose});
+  }
+  auto a = Associate(ref, est, {});
+  ASSERT_TRUE(a.ok());
+  ASSERT_EQ(a->ref.size(), est.size());  // Every estimate stamp finds its reference pose...
+  for (size_t k = 0; k < a->ref.size(); ++k) {
+    EXPECT_EQ(a->ref[k].pose.translation(), a->est[k].pose.translation());  // ...and the right one.
+  }
+  // With a 0.1 s offset nothing is within 10 ms of the right pose, but poses 10 samples later are.
+  AssociationOptions shifted;
+  shifted.offset_s = 0.1;
+  auto b = Associate(ref, est, shifted);
+  ASSERT_TRUE(b.ok());
+  EXPECT_LT(b->ref.size(), est.size());
+  // Each pair's reference pose is the one 10 samples (0.1 s) after the estimate's own.
+  for (size_t k = 0; k < b->ref.size(); ++k) {
+    EXPECT_NEAR(static_cast<double>(b->ref[k].t_ns - b->est[k].t_ns), 1e8, 3.1e6);
+  }
+  // Tight max_diff drops the jittered pairs beyond it.
+  AssociationOptions tight;
+  tight.max_diff_s = 0.001;
+  auto c = Associate(ref, est, tight);
+  ASSERT_TRUE(c.ok());
+  EXPECT_LT(c->ref.size(), est.size() / 2);
+  // No overlap at all: a clear error.
+  std::vector<StampedPose> late = est;
+  for (auto& p : late) p.t_ns += 1'000'000'000'000LL;
+  auto d = Associate(ref, late, {});
+  ASSERT_FALSE(d.ok());
+  EXPECT_NE(d.status().message().find("no time overlap"), std::string::npos) << d.status().message();
+}
+
+TEST(Rpe, PairsAndKnownScaleDrift) {
+  // A straight line at 1 m/s sampled at 10 Hz; the estimate is 1% too long.
+  std::vector<StampedPose> ref, est;
+  for (int i = 0; i <= 100; ++i) {
+    ref.push_back({i * 100'000'000LL, SE3(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.1 * i, 0, 0))});
+    est.push_back({i * 100'000'000LL, SE3(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.101 * i, 0, 0))});
+  }
+  auto frames = RpePairs(est, 10, DeltaUnit::kFrames);
+  ASSERT_TRUE(frames.ok());
+  ASSERT_EQ(frames->size(), 10u);
+  EXPECT_EQ((*frames)[1], std::make_pair(size_t{10}, size_t{20}));
+  auto metres = RpePairs(est, 1.0, DeltaUnit::kMeters);
+  ASSERT_TRUE(metres.ok());
+  // Indices where the estimate's path since the last index reaches 1 m: 10, 20, ... (1.01 m each).
+  EXPECT_EQ((*metres)[0], std::make_pair(size_t{10}, size_t{20}));
+  auto seconds = RpePairs(est, 2.0, DeltaUnit::kSeconds);
+  ASSERT_TRUE(seconds.ok());
+  EXPECT_EQ((*seconds)[0], std::make_pair(size_t{20}, size_t{40}));
+  Association a{ref, est};
+  const ErrorStatistics s = ComputeStatistics(ComputeRpe(a, *frames).translation_m);
+  EXPECT_NEAR(s.mean, 0.01, 1e-12);  // 1 m of reference vs 1.01 m of estimate.
+  EXPECT_NEAR(s.std, 0.0, 1e-12);
+  const auto drift = ComputeDrift(a, {5.0});
+  ASSERT_EQ(drift.size(), 1u);
+  EXPECT_NEAR(drift[0].mean_percent, 1.0, 1e-9);
+  EXPECT_EQ(drift[0].count, 51u);  // Starts 0..50 have a pose 5 m further.
+  EXPECT_FALSE(RpePairs(est, 1000, DeltaUnit::kFrames).ok());
+  EXPECT_FALSE(RpePairs(est, 1.5, DeltaUnit::kFrames).ok());
+}
+
+TEST(Statistics, MatchNumpyDefinitions) {
+  const ErrorStatistics s = ComputeStatistics({1, 2, 3, 4});
+  EXPECT_DOUBLE_EQ(s.mean, 2.5);
+  EXPECT_DOUBLE_EQ(s.median, 2.5);
+  EXPECT_DOUBLE_EQ(s.std, std::sqrt(1.25));  // Population std (ddof = 0), as np.std.
+  EXPECT_DOUBLE_EQ(s.rmse, std::sqrt(7.5));
+  EXPECT_DOUBLE_EQ(s.sse, 30);
+  EXPECT_DOUBLE_EQ(ComputeStatistics({5, 1, 3}).median, 3);
+}
+
+TEST(TrajectoryEval, JsonReportAndTable) {
+  const auto ref = Loop();
+  const auto est = Transform(ref, SE3::Exp((Vector6d() << 1, 0, 0, 0, 0, 0.5).finished()), 1.0);
+  TrajectoryEvalOptions o;
+  o.sequence = "loop";
+  o.method = "test";
+  auto r = EvaluateTrajectory(ref, est, o);
+  ASSERT_TRUE(r.ok());
+  const std::string json = r->ToJson();
+  for (const char* key : {"\"n\"", "\"align\"", "\"scale\"", "\"T_ref_est\"", "\"length_m\"", "\"translation\"", "\"rotation_deg\"", "\"sse\""}) {
+    EXPECT_NE(json.find(key), std::string::npos) << key;
+  }
+  EXPECT_LT(r->translation.rmse, 1e-9);
+  const std::string html = r->ToHtml();
+  EXPECT_NE(html.find("<svg"), std::string::npos);
+  EXPECT_EQ(html.find("<script"), std::string::npos);  // Self-contained, static.
+  const std::string dir = testing::MakeTempDir();
+  ASSERT_TRUE(WriteFileAtomically(dir + "/a.json", json).ok());
+  o.relative = true;
+  auto rpe = EvaluateTrajectory(ref, est, o);
+  ASSERT_TRUE(rpe.ok());
+  ASSERT_TRUE(WriteFileAtomically(dir + "/b.json", rpe->ToJson()).ok());
+  auto table = ResultsTable({dir + "/a.json", dir + "/b.json"}, false);
+  ASSERT_TRUE(table.ok()) << table.status().ToString();
+  EXPECT_NE(table->find("| loop | test | ATE | se3 |"), std::string::npos) << *table;
+  EXPECT_NE(table->find("RPE 1 m"), std::string::npos) << *table;
+  ASSERT_TRUE(WriteFileAtomically(dir + "/bad.json", "{\"n\": 3}").ok());
+  auto bad = ResultsTable({dir + "/bad.json"}, true);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("missing key 'kind'"), std::string::npos);
+}
+
+TEST(TrajectoryEval, LoadsLogTopicsAndRejectsBadFiles) {
+  const std::string dir = testing::MakeTempDir();
+  ASSERT_TRUE(WriteFileAtomically(dir + "/cols.txt", "1.0 0 0 0 0 0 0 1\n2.0 0 0 0 0 1\n").ok());
+  auto cols = LoadTrajectory(dir + "/cols.txt", "");
+  ASSERT_FALSE(cols.ok());
+  ASSERT_TRUE(WriteFileAtomically(dir + "/mono.txt", "2.0 0 0 0 0 0 0 1\n1.0 0 0 0 0 0 0 1\n").ok());
+  auto mono = LoadTrajectory(dir + "/mono.txt", "");
+  ASSERT_FALSE(mono.ok());
+  EXPECT_NE(mono.status().message().find("not monotonic"), std::string::npos) << mono.status().message();
+  auto rig = LoadRig("hw/omninxt/fisheye_cams.yaml", "");
+  auto w = formats::LogWriter::Create(dir + "/log.mcap", *rig);
+  ASSERT_TRUE(w.ok());
+  const auto ref = Loop(300);
+  for (const auto& p : ref) ASSERT_TRUE((*w)->WritePose("/mocap/pose", p.t_ns, p.pose).ok());
+  ASSERT_TRUE((*w)->Close().ok());
+  auto fromlog = LoadTrajectory(dir + "/log.mcap", "/mocap/pose");
+  ASSERT_TRUE(fromlog.ok()) << fromlog.status().ToString();
+  EXPECT_EQ(fromlog->size(), 300u);
+  auto missing = LoadTrajectory(dir + "/log.mcap", "/vio/odometry");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.status().message().find("'/vio/odometry'"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace omni::evaluation
