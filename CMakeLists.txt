@@ -24,6 +24,8 @@ find_package(fmt REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenEXR 3 REQUIRED)
+# PCL's kd-trees, normals and ICP, for evaluation only (its heavy parts, VTK/visualization, are not requested).
+find_package(PCL 1.10 REQUIRED COMPONENTS common kdtree search features registration)
 find_package(OpenCV 4 REQUIRED COMPONENTS core calib3d ccalib imgcodecs)
 
 add_subdirectory(core)

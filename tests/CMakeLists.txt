@@ -13,7 +13,7 @@ omni_add_test(core_camera_opencv_test SOURCES core/camera_opencv_test.cc
 target_include_directories(core_camera_opencv_test PRIVATE ${OpenCV_INCLUDE_DIRS})
 omni_add_test(core_rig_test SOURCES core/rig_test.cc DEPS omni::core LABELS core)
 
-omni_add_test(apps_cli_test SOURCES apps/cli_test.cc DEPS omni::core LABELS apps)
+omni_add_test(apps_cli_test SOURCES apps/cli_test.cc DEPS omni::core omni::formats LABELS apps)
 target_compile_definitions(apps_cli_test PRIVATE OMNI_BINARY="$<TARGET_FILE:omni>")
 add_dependencies(apps_cli_test omni)
 
@@ -39,3 +39,4 @@ endif()
 omni_add_test(formats_mcap_interop_test SOURCES formats/mcap_interop_test.cc
               DEPS omni::formats nlohmann_json::nlohmann_json LABELS formats)
 omni_add_test(evaluation_trajectory_test SOURCES evaluation/trajectory_metrics_test.cc DEPS omni::evaluation LABELS evaluation)
+omni_add_test(evaluation_cloud_test SOURCES evaluation/cloud_metrics_test.cc DEPS omni::evaluation LABELS evaluation)

@@ -4,7 +4,9 @@
 #include "commands.h"
 #include "omni/core/file_util.h"
 #include "omni/core/logging.h"
+#include "omni/evaluation/cloud_metrics.h"
 #include "omni/evaluation/trajectory_eval.h"
+#include "omni/formats/pointcloud_io.h"
 
 namespace omni::apps {
 namespace {
@@ -96,6 +98,39 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code) {
   rpe->add_option("--delta", rpe_args->delta, "pair spacing")->capture_default_str();
   rpe->add_option("--delta-unit", rpe_args->delta_unit, "frames, m or s")->capture_default_str();
   rpe->callback([=] { *exit_code = RunTrajectory(*rpe_args, true); });
+
+  struct CloudArgs {
+    std::string ref, est, json, report, colored;
+    evaluation::CloudEvalOptions o;
+  };
+  auto ca = std::make_shared<CloudArgs>();
+  CLI::App* cloud = eval->add_subcommand(
+      "cloud", "Estimated cloud against a reference: accuracy, completeness, signed point-to-plane bias");
+  cloud->add_option("--ref", ca->ref, "reference cloud (.ply or .pcd): LiDAR or simulator ground truth")->required();
+  cloud->add_option("--est", ca->est, "estimated cloud (.ply or .pcd)")->required();
+  cloud->add_flag("--icp", ca->o.icp, "refine the estimate onto the reference with ICP first");
+  cloud->add_option("--max-dist", ca->o.max_dist_m, "estimated points farther from the reference are outliers, m")->capture_default_str();
+  cloud->add_option("--threshold", ca->o.threshold_m, "completeness threshold, m")->capture_default_str();
+  cloud->add_option("--range", ca->o.max_range_m, "crop both clouds to this distance from the origin, m (0: off)")->capture_default_str();
+  cloud->add_option("--json", ca->json, "write the result as JSON");
+  cloud->add_option("--report", ca->report, "write a self-contained HTML report");
+  cloud->add_option("--colored", ca->colored, "write the estimate coloured by error (.ply, with an error_m field)");
+  cloud->callback([=] {
+    ca->o.ref_path = ca->ref;
+    ca->o.est_path = ca->est;
+    Result<formats::PointCloud> ref = formats::ReadPointCloud(ca->ref);
+    Result<formats::PointCloud> est = ref.ok() ? formats::ReadPointCloud(ca->est) : ref.status();
+    Result<evaluation::CloudEvalResult> r = est.ok() ? evaluation::EvaluateCloud(*ref, *est, ca->o) : est.status();
+    Status s = r.ok() ? Status::Ok() : r.status();
+    if (s.ok()) std::cout << r->ToText();
+    if (s.ok() && !ca->json.empty()) s = WriteFileAtomically(ca->json, r->ToJson());
+    if (s.ok() && !ca->report.empty()) s = WriteFileAtomically(ca->report, r->ToHtml());
+    if (s.ok() && !ca->colored.empty()) s = formats::WritePly(ca->colored, r->ColoredByError());
+    if (!s.ok()) {
+      LogError("{}", s.message());
+      *exit_code = 1;
+    }
+  });
 
   auto files = std::make_shared<std::vector<std::string>>();
   auto csv = std::make_shared<bool>(false);

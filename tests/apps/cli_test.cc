@@ -11,6 +11,9 @@
 #include "omni/core/csv.h"
 #include "omni/core/file_util.h"
 #include "omni/core/rig.h"
+#include "omni/formats/pointcloud_io.h"
+
+#include <fmt/format.h>
 #include "test_data.h"
 
 namespace omni {
@@ -159,6 +162,62 @@ TEST(Cli, ImportInfoExportRecover) {
   r = RunOmni("info " + dir + "/gt.tum");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.output.find("not an MCAP file"), std::string::npos) << r.output;
+}
+
+}  // namespace
+}  // namespace omni
+
+namespace omni {
+namespace {
+
+TEST(Cli, EvalAteRpeTableAndCloud) {
+  const std::string dir = testing::MakeTempDir();
+  // A reference loop and a copy moved by a rigid transform plus a scale (sim3 undoes both).
+  std::string ref, est;
+  for (int i = 0; i < 400; ++i) {
+    const double t = 0.05 * i, x = 3 * std::cos(0.2 * t), y = 2 * std::sin(0.4 * t), z = 1.0;
+    ref += fmt::format("{:.3f} {:.9f} {:.9f} {:.9f} 0 0 0 1\n", 100 + t, x, y, z);
+    est += fmt::format("{:.3f} {:.9f} {:.9f} {:.9f} 0 0 0.7071067811865476 0.7071067811865476\n", 100 + t, -2 * y + 1, 2 * x - 3, 2 * z);
+  }
+  ASSERT_TRUE(WriteFileAtomically(dir + "/ref.tum", ref).ok());
+  ASSERT_TRUE(WriteFileAtomically(dir + "/est.tum", est).ok());
+  RunResult r = RunOmni("eval ate --ref " + dir + "/ref.tum --est " + dir + "/est.tum --align sim3 --json " + dir +
+                        "/ate.json --report " + dir + "/ate.html --sequence loop --method test");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  auto json = ReadFileToString(dir + "/ate.json");
+  ASSERT_TRUE(json.ok());
+  EXPECT_NE(json->find("\"scale\": 0.5"), std::string::npos) << *json;
+  EXPECT_TRUE(testing::PathExists(dir + "/ate.html"));
+  r = RunOmni("eval rpe --ref " + dir + "/ref.tum --est " + dir + "/est.tum --align sim3 --delta 10 --delta-unit frames --json " + dir + "/rpe.json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = RunOmni("eval table " + dir + "/ate.json " + dir + "/rpe.json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("| loop | test | ATE | sim3 | 0.0000 |"), std::string::npos) << r.output;
+  r = RunOmni("eval ate --ref " + dir + "/ref.tum --est " + dir + "/est.tum --align sideways");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("unknown alignment 'sideways'"), std::string::npos) << r.output;
+  r = RunOmni("eval ate --ref " + dir + "/ref.tum --est " + dir + "/est.tum --t-offset 1000");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("no time overlap"), std::string::npos) << r.output;
+
+  // Clouds: a plane sampled every 2 cm, and the same 1 cm closer to the origin.
+  formats::PointCloud a, b;
+  for (int i = 0; i < 100; ++i) {
+    for (int j = 0; j < 100; ++j) {
+      a.points.emplace_back(-1.0f + 0.02f * i, -1.0f + 0.02f * j, -1.0f);
+      b.points.emplace_back(-1.0f + 0.02f * i, -1.0f + 0.02f * j, -0.99f);
+    }
+  }
+  ASSERT_TRUE(formats::WritePly(dir + "/ref.ply", a).ok());
+  ASSERT_TRUE(formats::WritePcd(dir + "/est.pcd", b).ok());
+  r = RunOmni("eval cloud --ref " + dir + "/ref.ply --est " + dir + "/est.pcd --json " + dir + "/cloud.json --colored " + dir +
+              "/err.ply --report " + dir + "/cloud.html");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("bias (signed, along reference normals) mean +0.0100"), std::string::npos) << r.output;
+  auto colored = formats::ReadPly(dir + "/err.ply");
+  ASSERT_TRUE(colored.ok());
+  EXPECT_EQ(colored->colors.size(), 10000u);
+  EXPECT_EQ(colored->scalar_name, "error_m");
 }
 
 }  // namespace
