@@ -101,6 +101,7 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code) {
 
   struct CloudArgs {
     std::string ref, est, json, report, colored;
+    std::vector<double> box;
     evaluation::CloudEvalOptions o;
   };
   auto ca = std::make_shared<CloudArgs>();
@@ -112,12 +113,18 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code) {
   cloud->add_option("--max-dist", ca->o.max_dist_m, "estimated points farther from the reference are outliers, m")->capture_default_str();
   cloud->add_option("--threshold", ca->o.threshold_m, "completeness threshold, m")->capture_default_str();
   cloud->add_option("--range", ca->o.max_range_m, "crop both clouds to this distance from the origin, m (0: off)")->capture_default_str();
+  cloud->add_option("--box", ca->box, "crop both clouds to a box: xmin,ymin,zmin,xmax,ymax,zmax (m)")->delimiter(',')->expected(6);
   cloud->add_option("--json", ca->json, "write the result as JSON");
   cloud->add_option("--report", ca->report, "write a self-contained HTML report");
   cloud->add_option("--colored", ca->colored, "write the estimate coloured by error (.ply, with an error_m field)");
   cloud->callback([=] {
     ca->o.ref_path = ca->ref;
     ca->o.est_path = ca->est;
+    if (ca->box.size() == 6) {
+      ca->o.use_box = true;
+      ca->o.box_min = Eigen::Vector3d(ca->box[0], ca->box[1], ca->box[2]);
+      ca->o.box_max = Eigen::Vector3d(ca->box[3], ca->box[4], ca->box[5]);
+    }
     Result<formats::PointCloud> ref = formats::ReadPointCloud(ca->ref);
     Result<formats::PointCloud> est = ref.ok() ? formats::ReadPointCloud(ca->est) : ref.status();
     Result<evaluation::CloudEvalResult> r = est.ok() ? evaluation::EvaluateCloud(*ref, *est, ca->o) : est.status();
