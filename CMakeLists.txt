@@ -31,6 +31,7 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core calib3d ccalib imgcodecs)
 add_subdirectory(core)
 add_subdirectory(formats)
 add_subdirectory(evaluation)
+add_subdirectory(sim)
 add_subdirectory(apps)
 
 if(OMNI_BUILD_TESTS)

@@ -4,6 +4,7 @@ add_executable(omni
   src/cmd_camera.cc
   src/cmd_log.cc
   src/cmd_convert.cc
-  src/cmd_eval.cc)
-target_link_libraries(omni PRIVATE omni::core omni::formats omni::evaluation CLI11::CLI11)
+  src/cmd_eval.cc
+  src/cmd_sim.cc)
+target_link_libraries(omni PRIVATE omni::core omni::formats omni::evaluation omni::sim CLI11::CLI11)
 omni_target_defaults(omni)

@@ -40,3 +40,4 @@ omni_add_test(formats_mcap_interop_test SOURCES formats/mcap_interop_test.cc
               DEPS omni::formats nlohmann_json::nlohmann_json LABELS formats)
 omni_add_test(evaluation_trajectory_test SOURCES evaluation/trajectory_metrics_test.cc DEPS omni::evaluation LABELS evaluation)
 omni_add_test(evaluation_cloud_test SOURCES evaluation/cloud_metrics_test.cc DEPS omni::evaluation LABELS evaluation)
+omni_add_test(sim_test SOURCES sim/sim_test.cc DEPS omni::sim LABELS sim)

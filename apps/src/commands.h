@@ -11,5 +11,6 @@ void RegisterCameraCommands(CLI::App& app, int* exit_code);
 void RegisterLogCommands(CLI::App& app, int* exit_code);
 void RegisterConvertCommands(CLI::App& app, int* exit_code);
 void RegisterEvalCommands(CLI::App& app, int* exit_code);
+void RegisterSimCommands(CLI::App& app, int* exit_code);
 
 }  // namespace omni::apps

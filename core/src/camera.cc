@@ -344,6 +344,22 @@ Result<std::unique_ptr<CameraModel>> CameraModel::Create(CameraModelType type, c
   return InternalError("unhandled camera model type");
 }
 
+Result<std::unique_ptr<CameraModel>> CameraModel::Scaled(int width, int height) const {
+  if (width <= 0 || height <= 0) return InvalidArgumentError(fmt::format("image size {}x{} must be positive", width, height));
+  const double sx = static_cast<double>(width) / width_, sy = static_cast<double>(height) / height_;
+  const std::vector<std::string> names = ParamNames(type_);
+  Eigen::VectorXd p = params_;
+  for (size_t i = 0; i < names.size(); ++i) {
+    const std::string& n = names[i];
+    const auto k = static_cast<Eigen::Index>(i);
+    if (n == "fu" || n == "f_phi") p[k] *= sx;
+    if (n == "fv" || n == "f_y") p[k] *= sy;
+    if (n == "pu" || n == "u0") p[k] = (p[k] + 0.5) * sx - 0.5;
+    if (n == "pv" || n == "v0") p[k] = (p[k] + 0.5) * sy - 0.5;
+  }
+  return Create(type_, p, width, height);
+}
+
 bool CameraModel::InImage(const Eigen::Vector2d& uv, double margin) const {
   return uv.x() >= -0.5 + margin && uv.y() >= -0.5 + margin && uv.x() <= width_ - 0.5 - margin &&
          uv.y() <= height_ - 0.5 - margin;

@@ -92,6 +92,11 @@ class CameraModel {
   // A copy with the same model and parameters.
   virtual std::unique_ptr<CameraModel> Clone() const = 0;
 
+  // The same camera at another resolution (an image resampled by width/width() and
+  // height/height()): focal lengths scale, and the principal point scales about pixel corners
+  // (c' = (c + 0.5) s - 0.5); dimensionless parameters stay.
+  Result<std::unique_ptr<CameraModel>> Scaled(int width, int height) const;
+
   // One line: "omni-radtan 1280x720 xi=2.078 fu=1124.7 ...".
   std::string Summary() const;
 

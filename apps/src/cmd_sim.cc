@@ -1,0 +1,68 @@
+// omni sim --scenario ... --out LOG.mcap
+#include <iostream>
+
+#include "commands.h"
+#include "omni/core/logging.h"
+#include "omni/sim/simulator.h"
+
+namespace omni::apps {
+
+void RegisterSimCommands(CLI::App& app, int* exit_code) {
+  struct Args {
+    std::string scenario = "infinity", yaw = "fixed", rig = "hw/omninxt/fisheye_cams.yaml", imu = "hw/omninxt/imu.yaml";
+    std::string resolution, compression = "zstd", out, gt_cloud, gt_tum;
+    double duration = 0;
+    uint64_t seed = 1;
+    bool dark_wall = false, no_imu_noise = false;
+    double time_offset = 0;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* sim = app.add_subcommand("sim", "Simulate a flight of the rig: rendered fisheye images, IMU, motion capture, ground truth");
+  sim->add_option("--scenario", a->scenario, "infinity, circle or random")->capture_default_str();
+  sim->add_option("--yaw", a->yaw, "fixed or follow")->capture_default_str();
+  sim->add_option("--duration", a->duration, "seconds, including a 2 s still start (0: the scenario's default, ~70 / 55 / 60 m)")->capture_default_str();
+  sim->add_option("--seed", a->seed, "scene, random trajectory and noise")->capture_default_str();
+  sim->add_option("--rig", a->rig, "Kalibr camchain of the rig")->capture_default_str();
+  sim->add_option("--imu", a->imu, "Kalibr IMU noise file")->capture_default_str();
+  sim->add_option("--resolution", a->resolution, "WxH to render (default: the rig's); intrinsics are scaled");
+  sim->add_flag("--dark-wall", a->dark_wall, "make one wall dark and nearly textureless");
+  sim->add_flag("--no-imu-noise", a->no_imu_noise, "perfect IMU (no white noise, no bias walk)");
+  sim->add_option("--time-offset", a->time_offset, "camera-IMU time offset, s (Kalibr timeshift_cam_imu)")->capture_default_str();
+  sim->add_option("--compression", a->compression, "zstd, lz4 or none")->capture_default_str();
+  sim->add_option("--out", a->out, "output log (.mcap)")->required();
+  sim->add_option("--gt-cloud", a->gt_cloud, "write the scene's surface cloud (.ply or .pcd)");
+  sim->add_option("--gt-tum", a->gt_tum, "write the IMU's ground-truth trajectory (TUM)");
+  sim->callback([=] {
+    auto fail = [&](const Status& s) {
+      LogError("{}", s.message());
+      *exit_code = 1;
+    };
+    sim::SimOptions o;
+    o.seed = a->seed;
+    o.trajectory.duration_s = a->duration;
+    o.scene.dark_wall = a->dark_wall;
+    o.imu_noise = !a->no_imu_noise;
+    o.cam_imu_time_offset_s = a->time_offset;
+    auto sc = sim::ScenarioFromString(a->scenario);
+    if (!sc.ok()) return fail(sc.status().WithContext("--scenario"));
+    o.trajectory.scenario = *sc;
+    auto yaw = sim::YawModeFromString(a->yaw);
+    if (!yaw.ok()) return fail(yaw.status().WithContext("--yaw"));
+    o.trajectory.yaw = *yaw;
+    auto comp = formats::CompressionFromString(a->compression);
+    if (!comp.ok()) return fail(comp.status().WithContext("--compression"));
+    o.compression = *comp;
+    if (!a->resolution.empty()) {
+      if (std::sscanf(a->resolution.c_str(), "%dx%d", &o.width, &o.height) != 2 || o.width <= 0 || o.height <= 0) {
+        return fail(InvalidArgumentError("--resolution: expected WxH, got '" + a->resolution + "'"));
+      }
+    }
+    Result<Rig> rig = LoadRig(a->rig, a->imu);
+    if (!rig.ok()) return fail(rig.status());
+    Result<sim::SimSummary> r = sim::Simulate(*rig, o, a->out, a->gt_tum, a->gt_cloud);
+    if (!r.ok()) return fail(r.status());
+    std::cout << a->out << ": " << r->ToText();
+  });
+}
+
+}  // namespace omni::apps

@@ -1,0 +1,74 @@
+#pragma once
+// Synthetic flights of a rig: four fisheye cameras rendered by ray casting through their camera
+// models (the same trigger stamp for all), a 500 Hz IMU with Kalibr-model noise and bias random
+// walks, motion capture at 100 Hz, and the ground truth (TUM trajectory of the IMU, dense surface
+// cloud of the scene), written as an ordinary OmniKit log.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "omni/core/rig.h"
+#include "omni/formats/compression.h"
+#include "omni/formats/log.h"
+#include "omni/sim/scene.h"
+#include "omni/sim/trajectory.h"
+
+namespace omni::sim {
+
+struct SimOptions {
+  TrajectoryOptions trajectory;
+  SceneOptions scene;
+  int width = 0, height = 0;             // Rendered resolution (0: the rig's own); intrinsics scaled.
+  double camera_rate_hz = 20.0;
+  double imu_rate_hz = 0.0;              // 0: the rig's IMU file rate (500 Hz for hw/omninxt).
+  double mocap_rate_hz = 100.0;
+  bool imu_noise = true;                 // White noise and bias random walks from the IMU file.
+  double cam_imu_time_offset_s = 0.0;    // Images show the scene at stamp + offset (Kalibr timeshift).
+  double image_noise_sigma = 2.0;        // Grey levels (0 to disable).
+  bool vignetting = true;                // cos^4-like fall-off towards the image border.
+  double exposure_variation = 0.1;       // Slow gain change, +- this fraction.
+  double mocap_noise_m = 0.0;            // Position noise of the motion capture (std, m).
+  double mocap_noise_rad = 0.0;
+  SE3 T_body_marker;                     // Motion-capture marker in the body frame.
+  int supersampling = 1;                 // Rays per pixel side (1: one ray, band-limited texture).
+  uint64_t seed = 1;                     // Noise; the scene and random trajectory use it too.
+  formats::Compression compression = formats::Compression::kZstd;
+  int threads = 0;                       // Render threads (0: hardware concurrency).
+  Status Validate() const;
+};
+
+struct SimSummary {
+  uint64_t frame_sets = 0, imu_samples = 0, mocap_poses = 0;
+  double duration_s = 0, length_m = 0;
+  double render_seconds = 0;  // Wall time spent rendering.
+  std::string ToText() const;
+};
+
+// A rig's camera models at the rendered resolution (the log's calibration).
+Result<Rig> RenderedRig(const Rig& rig, int width, int height);
+
+// Renders one camera image (mono8, row-major) of the scene from T_world_cam.
+class Renderer {
+ public:
+  Renderer(const Scene* scene, const CameraModel* camera, int supersampling = 1);
+  void Render(const SE3& T_world_cam, uint8_t* image, double gain, int threads) const;
+  // The scene point the renderer's ray through pixel position uv hits (pixel centres at integers;
+  // for tests), false where there is no ray or hit.
+  bool PointAt(const SE3& T_world_cam, const Eigen::Vector2d& uv, Eigen::Vector3d* point) const;
+
+ private:
+  const Scene* scene_;
+  const CameraModel* camera_;
+  int ss_;
+  std::vector<Eigen::Vector3f> rays_;   // Per sub-sample, camera frame; zero = invalid.
+  std::vector<float> pixel_angle_;      // Angular size of a pixel (rad), per pixel.
+  std::vector<float> vignette_;
+};
+
+// Simulates the whole flight and writes the log (and, when their paths are non-empty, the
+// ground-truth TUM trajectory of the IMU and the scene's surface cloud).
+Result<SimSummary> Simulate(const Rig& rig, const SimOptions& options, const std::string& out_log,
+                            const std::string& gt_tum = "", const std::string& gt_cloud = "");
+
+}  // namespace omni::sim

@@ -1,0 +1,232 @@
+#include "omni/sim/simulator.h"
+
+#include <fmt/format.h>
+
+#include <chrono>
+#include <cmath>
+#include <random>
+#include <thread>
+
+#include "omni/formats/pointcloud_io.h"
+#include "omni/formats/trajectory_io.h"
+
+namespace omni::sim {
+namespace {
+
+const Eigen::Vector3d kGravity(0, 0, -9.81);
+
+template <typename Fn>
+void ParallelRows(int rows, int threads, Fn fn) {
+  if (threads <= 1) {
+    fn(0, rows);
+    return;
+  }
+  std::vector<std::thread> pool;
+  const int per = (rows + threads - 1) / threads;
+  for (int k = 0; k < threads; ++k) {
+    const int a = k * per, b = std::min(rows, a + per);
+    if (a < b) pool.emplace_back([=] { fn(a, b); });
+  }
+  for (auto& t : pool) t.join();
+}
+
+}  // namespace
+
+Status SimOptions::Validate() const {
+  OMNI_RETURN_IF_ERROR(trajectory.Validate());
+  OMNI_RETURN_IF_ERROR(scene.Validate());
+  if (width < 0 || height < 0 || (width == 0) != (height == 0)) return InvalidArgumentError("resolution must be WxH with both positive");
+  if (!(camera_rate_hz > 0) || imu_rate_hz < 0 || !(mocap_rate_hz > 0)) return InvalidArgumentError("sensor rates must be positive");
+  if (image_noise_sigma < 0 || supersampling < 1 || supersampling > 4) return InvalidArgumentError("image noise >= 0, supersampling 1..4");
+  return Status::Ok();
+}
+
+std::string SimSummary::ToText() const {
+  return fmt::format("{} frame sets, {} IMU samples, {} mocap poses over {:.1f} s ({:.1f} m flown); rendering {:.1f} s ({:.1f} frame sets/s)\n",
+                     frame_sets, imu_samples, mocap_poses, duration_s, length_m, render_seconds,
+                     render_seconds > 0 ? frame_sets / render_seconds : 0.0);
+}
+
+Result<Rig> RenderedRig(const Rig& rig, int width, int height) {
+  Rig out = rig;
+  if (width == 0) return out;
+  for (RigCamera& c : out.cameras) {
+    Result<std::unique_ptr<CameraModel>> scaled = c.model->Scaled(width, height);
+    if (!scaled.ok()) return scaled.status().WithContext(c.name);
+    c.model = std::shared_ptr<const CameraModel>(std::move(scaled).value());
+  }
+  return out;
+}
+
+Renderer::Renderer(const Scene* scene, const CameraModel* camera, int ss) : scene_(scene), camera_(camera), ss_(ss) {
+  const int w = camera->width(), h = camera->height();
+  rays_.assign(static_cast<size_t>(w) * h * ss * ss, Eigen::Vector3f::Zero());
+  pixel_angle_.assign(static_cast<size_t>(w) * h, 0.f);
+  vignette_.assign(static_cast<size_t>(w) * h, 1.f);
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const size_t px = static_cast<size_t>(v) * w + u;
+      for (int sy = 0; sy < ss; ++sy) {
+        for (int sx = 0; sx < ss; ++sx) {
+          Eigen::Vector3d ray;
+          const Eigen::Vector2d uv(u + (sx + 0.5) / ss - 0.5, v + (sy + 0.5) / ss - 0.5);
+          if (camera->Unproject(uv, &ray)) rays_[px * ss * ss + sy * ss + sx] = ray.cast<float>();
+        }
+      }
+      Eigen::Vector3d r0, r1;
+      if (camera->Unproject(Eigen::Vector2d(u, v), &r0) && camera->Unproject(Eigen::Vector2d(u + 1, v), &r1)) {
+        pixel_angle_[px] = static_cast<float>(std::acos(std::clamp(r0.dot(r1), -1.0, 1.0)));
+        // Fall-off with the angle from the optical axis (fisheye lenses lose ~40% at 90 deg).
+        const double off_axis = std::acos(std::clamp(r0.z(), -1.0, 1.0));
+        vignette_[px] = static_cast<float>(1.0 - 0.4 * std::pow(std::min(off_axis / (M_PI / 2), 1.3), 2) / 1.69);
+      }
+    }
+  }
+}
+
+void Renderer::Render(const SE3& T_world_cam, uint8_t* image, double gain, int threads) const {
+  const int w = camera_->width(), h = camera_->height();
+  const Eigen::Matrix3f R = T_world_cam.rotation().cast<float>();
+  const Eigen::Vector3d o = T_world_cam.translation();
+  ParallelRows(h, threads, [&](int v0, int v1) {
+    for (int v = v0; v < v1; ++v) {
+      for (int u = 0; u < w; ++u) {
+        const size_t px = static_cast<size_t>(v) * w + u;
+        double sum = 0;
+        int n = 0;
+        for (int k = 0; k < ss_ * ss_; ++k) {
+          const Eigen::Vector3f& ray = rays_[px * ss_ * ss_ + k];
+          if (ray.squaredNorm() == 0) continue;
+          Hit hit;
+          if (!scene_->Intersect(o, (R * ray).cast<double>(), &hit)) continue;
+          // Footprint: the pixel's angular size at this distance, widened for grazing views.
+          const double cos_inc = std::max(0.2, std::abs(hit.normal.dot((R * ray).cast<double>())));
+          sum += scene_->Shade(hit, hit.distance * pixel_angle_[px] / ss_ / cos_inc);
+          ++n;
+        }
+        const double value = n ? 255.0 * gain * vignette_[px] * sum / (ss_ * ss_) : 0.0;
+        image[px] = static_cast<uint8_t>(std::clamp(std::lround(value), 0l, 255l));
+      }
+    }
+  });
+}
+
+bool Renderer::PointAt(const SE3& T_world_cam, const Eigen::Vector2d& uv, Eigen::Vector3d* point) const {
+  Eigen::Vector3d ray;
+  if (!camera_->Unproject(uv, &ray)) return false;
+  Hit hit;
+  if (!scene_->Intersect(T_world_cam.translation(), T_world_cam.rotation() * ray, &hit)) return false;
+  *point = hit.point;
+  return true;
+}
+
+Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::string& out_log, const std::string& gt_tum,
+                            const std::string& gt_cloud) {
+  OMNI_RETURN_IF_ERROR(o.Validate());
+  if (rig_in.num_cameras() == 0 || !rig_in.HasImuExtrinsics()) {
+    return InvalidArgumentError("the rig needs cameras with T_cam_imu");
+  }
+  if (!rig_in.imu) return InvalidArgumentError("the rig needs an IMU noise model (--imu)");
+  OMNI_ASSIGN_OR_RETURN(Rig rig, RenderedRig(rig_in, o.width, o.height));
+  SceneOptions so = o.scene;
+  so.seed = o.seed;
+  OMNI_ASSIGN_OR_RETURN(const Scene scene, Scene::Create(so));
+  TrajectoryOptions to = Trajectory::WithDefaults(o.trajectory);
+  to.seed = o.seed;
+  OMNI_ASSIGN_OR_RETURN(const Trajectory traj, Trajectory::Create(to));
+  const double imu_rate = o.imu_rate_hz > 0 ? o.imu_rate_hz : rig.imu->update_rate_hz;
+  if (!(imu_rate > 0)) return InvalidArgumentError("IMU rate unknown: pass imu_rate_hz");
+  rig.imu->update_rate_hz = imu_rate;
+  for (RigCamera& c : rig.cameras) c.timeshift_cam_imu_s = o.cam_imu_time_offset_s;
+
+  formats::LogWriterOptions lo;
+  lo.mcap.compression = o.compression;
+  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogWriter> writer, formats::LogWriter::Create(out_log, rig, lo));
+  const int threads = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
+  std::vector<Renderer> renderers;
+  renderers.reserve(rig.num_cameras());
+  for (const RigCamera& c : rig.cameras) renderers.emplace_back(&scene, c.model.get(), o.supersampling);
+
+  std::mt19937_64 rng(o.seed * 0x5DEECE66Dull + 11);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  const ImuNoise& n = *rig.imu;
+  const double dt_imu = 1.0 / imu_rate;
+  const double sa = o.imu_noise ? n.accelerometer_noise_density / std::sqrt(dt_imu) : 0.0;
+  const double sg = o.imu_noise ? n.gyroscope_noise_density / std::sqrt(dt_imu) : 0.0;
+  const double wa = o.imu_noise ? n.accelerometer_random_walk * std::sqrt(dt_imu) : 0.0;
+  const double wg = o.imu_noise ? n.gyroscope_random_walk * std::sqrt(dt_imu) : 0.0;
+  Eigen::Vector3d ba = Eigen::Vector3d::Zero(), bg = Eigen::Vector3d::Zero();
+  auto randn3 = [&] { return Eigen::Vector3d(normal(rng), normal(rng), normal(rng)); };
+
+  const int64_t t0_ns = 1'000'000'000;  // Stamps start at 1 s.
+  const double T = traj.duration();
+  const int64_t n_imu = static_cast<int64_t>(std::floor(T * imu_rate)) + 1;
+  const int64_t n_cam = static_cast<int64_t>(std::floor(T * o.camera_rate_hz)) + 1;
+  const int64_t n_mocap = static_cast<int64_t>(std::floor(T * o.mocap_rate_hz)) + 1;
+  SimSummary summary;
+  summary.duration_s = T;
+  summary.length_m = traj.Length();
+  int64_t ic = 0, im = 0;
+  std::vector<formats::StampedPose> gt;
+  double render_s = 0;
+  for (int64_t ii = 0; ii < n_imu; ++ii) {
+    const double t = ii * dt_imu;
+    // Frame sets and mocap poses due before this IMU sample, in time order.
+    while (ic < n_cam && ic / o.camera_rate_hz <= t) {
+      const double tc = ic / o.camera_rate_hz;
+      const SE3 T_world_body = traj.Pose(std::clamp(tc + o.cam_imu_time_offset_s, 0.0, T));
+      formats::FrameSet set;
+      set.t_ns = t0_ns + static_cast<int64_t>(std::llround(tc * 1e9));
+      const double gain = 1.0 + o.exposure_variation * std::sin(2 * M_PI * tc / 17.0);
+      const auto start = std::chrono::steady_clock::now();
+      for (int c = 0; c < rig.num_cameras(); ++c) {
+        const CameraModel& m = *rig.cameras[c].model;
+        formats::CameraImage img;
+        img.width = m.width();
+        img.height = m.height();
+        img.step = static_cast<uint32_t>(m.width());
+        img.data.resize(static_cast<size_t>(m.width()) * m.height());
+        renderers[c].Render(T_world_body * rig.cameras[c].T_cam_imu->Inverse(), img.data.data(), gain, threads);
+        if (o.image_noise_sigma > 0) {
+          for (uint8_t& px : img.data) px = static_cast<uint8_t>(std::clamp(std::lround(px + o.image_noise_sigma * normal(rng)), 0l, 255l));
+        }
+        set.images.push_back(std::move(img));
+      }
+      render_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      OMNI_RETURN_IF_ERROR(writer->WriteFrameSet(set));
+      ++summary.frame_sets;
+      ++ic;
+    }
+    while (im < n_mocap && im / o.mocap_rate_hz <= t) {
+      const double tm = im / o.mocap_rate_hz;
+      SE3 marker = traj.Pose(tm) * o.T_body_marker;
+      if (o.mocap_noise_m > 0 || o.mocap_noise_rad > 0) {
+        marker = SE3(marker.so3() * ExpSO3(o.mocap_noise_rad * randn3()), marker.translation() + o.mocap_noise_m * randn3());
+      }
+      OMNI_RETURN_IF_ERROR(writer->WritePose(formats::kMocapTopic, t0_ns + static_cast<int64_t>(std::llround(tm * 1e9)), marker));
+      ++summary.mocap_poses;
+      ++im;
+    }
+    const KinematicState k = traj.State(t);
+    formats::ImuSample s;
+    s.t_ns = t0_ns + static_cast<int64_t>(std::llround(t * 1e9));
+    s.gyro = k.omega_body + bg + sg * randn3();
+    s.accel = k.q_world_body.conjugate() * (k.a_world - kGravity) + ba + sa * randn3();
+    bg += wg * randn3();
+    ba += wa * randn3();
+    OMNI_RETURN_IF_ERROR(writer->WriteImu(s));
+    gt.push_back({s.t_ns, k.T_world_body()});
+    ++summary.imu_samples;
+  }
+  summary.render_seconds = render_s;
+  OMNI_RETURN_IF_ERROR(writer->WriteMetadata(
+      "sim", {{"scenario", ToString(to.scenario)}, {"yaw", ToString(to.yaw)}, {"seed", std::to_string(o.seed)},
+              {"duration_s", fmt::format("{}", T)}, {"length_m", fmt::format("{:.3f}", summary.length_m)},
+              {"dark_wall", so.dark_wall ? "true" : "false"}}));
+  OMNI_RETURN_IF_ERROR(writer->Close());
+  if (!gt_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(gt_tum, gt));
+  if (!gt_cloud.empty()) OMNI_RETURN_IF_ERROR(formats::WritePointCloud(gt_cloud, scene.SurfaceCloud(0.02)));
+  return summary;
+}
+
+}  // namespace omni::sim

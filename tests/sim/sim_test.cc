@@ -1,0 +1,179 @@
+// The simulator as a test oracle: the noise-free IMU integrates back to the ground truth, a known
+// scene point projects to the pixel where the renderer drew it, the flight respects its limits,
+// and the output is deterministic by seed.
+#include "omni/sim/simulator.h"
+
+#include <gtest/gtest.h>
+
+#include "omni/core/file_util.h"
+#include "omni/formats/trajectory_io.h"
+#include "test_data.h"
+
+namespace omni::sim {
+namespace {
+
+Rig ReferenceRig() {
+  auto rig = LoadRig("hw/omninxt/fisheye_cams.yaml", "hw/omninxt/imu.yaml");
+  EXPECT_TRUE(rig.ok());
+  return *rig;
+}
+
+SimOptions Tiny(double duration) {
+  SimOptions o;
+  o.trajectory.duration_s = duration;
+  o.width = 32;
+  o.height = 18;
+  o.threads = 1;
+  return o;
+}
+
+TEST(Sim, NoiseFreeImuIntegratesToTheGroundTruth) {
+  const std::string dir = testing::MakeTempDir();
+  SimOptions o = Tiny(12.0);
+  o.imu_noise = false;
+  o.imu_rate_hz = 1000;  // RK4 steps of 2 ms use the samples at t, t + 1 ms and t + 2 ms.
+  ASSERT_TRUE(Simulate(ReferenceRig(), o, dir + "/a.mcap", dir + "/gt.tum").ok());
+  auto gt = formats::ReadTumTrajectory(dir + "/gt.tum");
+  ASSERT_TRUE(gt.ok());
+  std::vector<formats::ImuSample> imu;
+  auto reader = formats::LogReader::Open(dir + "/a.mcap");
+  ASSERT_TRUE(reader.ok());
+  formats::LogReader::Callbacks cb;
+  cb.on_imu = [&](const formats::ImuSample& s) { imu.push_back(s); return Status::Ok(); };
+  ASSERT_TRUE((*reader)->Read(cb).ok());
+  ASSERT_EQ(imu.size(), gt->size());
+  const Eigen::Vector3d g(0, 0, -9.81);
+  // State: q (world from body), v, p. The flight starts still: v = 0.
+  Eigen::Quaterniond q = (*gt)[0].pose.so3();
+  Eigen::Vector3d p = (*gt)[0].pose.translation(), v = Eigen::Vector3d::Zero();
+  struct D {
+    Eigen::Vector3d dtheta, dv, dp;
+  };
+  auto deriv = [&](const Eigen::Quaterniond& qq, const Eigen::Vector3d& vv, const formats::ImuSample& s) {
+    return D{s.gyro, qq * s.accel + g, vv};
+  };
+  double worst = 0;
+  for (size_t k = 0; k + 2 < imu.size(); k += 2) {
+    const double h = 2e-3;
+    // RK4 with the rotation integrated through its exponential map.
+    const D k1 = deriv(q, v, imu[k]);
+    const Eigen::Quaterniond q2 = q * ExpSO3(0.5 * h * k1.dtheta);
+    const D k2 = deriv(q2, v + 0.5 * h * k1.dv, imu[k + 1]);
+    const Eigen::Quaterniond q3 = q * ExpSO3(0.5 * h * k2.dtheta);
+    const D k3 = deriv(q3, v + 0.5 * h * k2.dv, imu[k + 1]);
+    const Eigen::Quaterniond q4 = q * ExpSO3(h * k3.dtheta);
+    const D k4 = deriv(q4, v + h * k3.dv, imu[k + 2]);
+    p += h / 6 * (k1.dp + 2 * k2.dp + 2 * k3.dp + k4.dp);
+    v += h / 6 * (k1.dv + 2 * k2.dv + 2 * k3.dv + k4.dv);
+    q = (q * ExpSO3(h / 6 * (k1.dtheta + 2 * k2.dtheta + 2 * k3.dtheta + k4.dtheta))).normalized();
+    worst = std::max(worst, (p - (*gt)[k + 2].pose.translation()).norm());
+  }
+  std::printf("worst position error integrating 12 s of noise-free IMU: %.3e m\n", worst);
+  EXPECT_LT(worst, 1e-4);  // << 1 mm over 10 s of flight.
+}
+
+TEST(Sim, KnownScenePointLandsWhereTheRendererDrewIt) {
+  SceneOptions so;
+  auto scene = Scene::Create(so);
+  ASSERT_TRUE(scene.ok());
+  const Rig rig = ReferenceRig();
+  const CameraModel& cam = *rig.cameras[0].model;
+  Renderer r(&*scene, &cam);
+  TrajectoryOptions to;
+  auto traj = Trajectory::Create(to);
+  ASSERT_TRUE(traj.ok());
+  const SE3 T_world_cam = traj->Pose(20.0) * rig.cameras[0].T_cam_imu->Inverse();
+  int checked = 0;
+  // Points on the floor, ceiling and walls (known surfaces), wherever camera 0 sees them.
+  for (double x = -4.5; x <= 4.5; x += 0.5) {
+    for (double y = -3.5; y <= 3.5; y += 0.5) {
+      for (const Eigen::Vector3d& known : {Eigen::Vector3d(x, y, 0.0), Eigen::Vector3d(x, y, 3.0), Eigen::Vector3d(5.0, y, 1.0 + 0.1 * x)}) {
+        if (!scene->IsFree(known + Eigen::Vector3d(0, 0, known.z() < 1 ? 0.01 : -0.01), 0.0) && known.x() < 4.99) continue;
+        Eigen::Vector2d uv;
+        if (!cam.Project(T_world_cam.Inverse() * known, &uv) || !cam.InImage(uv, 1.0)) continue;
+        // The renderer's ray through the projected position hits the known point exactly (the
+        // camera model, the pose and the ray caster agree); an obstacle in front shows as a far
+        // miss and is skipped.
+        Eigen::Vector3d drawn;
+        if (!r.PointAt(T_world_cam, uv, &drawn)) continue;
+        if ((drawn - known).norm() > 0.01) continue;
+        EXPECT_LT((drawn - known).norm(), 1e-6) << known.transpose();
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GT(checked, 30);
+}
+
+TEST(Sim, FlightsRespectTheirLimitsAndLengths) {
+  for (auto sc : {Scenario::kInfinity, Scenario::kCircle, Scenario::kRandom}) {
+    for (auto yaw : {YawMode::kFixed, YawMode::kFollow}) {
+      TrajectoryOptions o;
+      o.scenario = sc;
+      o.yaw = yaw;
+      auto t = Trajectory::Create(o);
+      ASSERT_TRUE(t.ok());
+      double vmax = 0, amax = 0;
+      for (double s = 0; s < t->duration(); s += 0.05) {
+        const KinematicState k = t->State(s);
+        vmax = std::max(vmax, k.v_world.norm());
+        amax = std::max(amax, k.a_world.norm());
+        if (s < o.still_s) {
+          EXPECT_LT(k.v_world.norm(), 1e-9);  // Still at the start.
+        }
+      }
+      EXPECT_LE(vmax, 1.0 + 1e-6) << ToString(sc);
+      EXPECT_LE(amax, 0.6 + 1e-6) << ToString(sc);
+      const double len = t->Length();
+      if (sc == Scenario::kInfinity) {
+        EXPECT_NEAR(len, 70, 5);
+      } else if (sc == Scenario::kCircle) {
+        EXPECT_TRUE(len >= 43 && len <= 60) << len;
+      } else {
+        EXPECT_NEAR(len, 60, 5);
+      }
+    }
+  }
+}
+
+TEST(Sim, SameSeedSameBytesDifferentSeedDifferentNoise) {
+  const std::string dir = testing::MakeTempDir();
+  SimOptions o = Tiny(5.0);
+  ASSERT_TRUE(Simulate(ReferenceRig(), o, dir + "/a.mcap").ok());
+  ASSERT_TRUE(Simulate(ReferenceRig(), o, dir + "/b.mcap").ok());
+  o.seed = 2;
+  ASSERT_TRUE(Simulate(ReferenceRig(), o, dir + "/c.mcap").ok());
+  auto a = ReadFileToString(dir + "/a.mcap"), b = ReadFileToString(dir + "/b.mcap"), c = ReadFileToString(dir + "/c.mcap");
+  ASSERT_TRUE(a.ok() && b.ok() && c.ok());
+  EXPECT_EQ(*a, *b);
+  EXPECT_NE(*a, *c);
+}
+
+TEST(Sim, LogOpensWithTheScaledRigAndAllCameras) {
+  const std::string dir = testing::MakeTempDir();
+  SimOptions o = Tiny(5.0);
+  ASSERT_TRUE(Simulate(ReferenceRig(), o, dir + "/a.mcap", "", dir + "/gt.ply").ok());
+  auto reader = formats::LogReader::Open(dir + "/a.mcap");
+  ASSERT_TRUE(reader.ok());
+  ASSERT_TRUE((*reader)->rig().ok());
+  EXPECT_EQ((*reader)->rig()->cameras[0].model->width(), 32);
+  int sets = 0;
+  formats::LogReader::Callbacks cb;
+  cb.on_frame_set = [&](const formats::FrameSet& f) {
+    EXPECT_EQ(f.integrity, formats::FrameSet::Integrity::kComplete);
+    ++sets;
+    return Status::Ok();
+  };
+  ASSERT_TRUE((*reader)->Read(cb).ok());
+  EXPECT_EQ(sets, 101);  // 5 s at 20 Hz, both ends included.
+  auto cloud = formats::ReadPly(dir + "/gt.ply");
+  ASSERT_TRUE(cloud.ok());
+  EXPECT_GT(cloud->size(), 200000u);
+  SimOptions bad = Tiny(5.0);
+  bad.width = 10;
+  bad.height = 0;
+  EXPECT_FALSE(Simulate(ReferenceRig(), bad, dir + "/x.mcap").ok());
+}
+
+}  // namespace
+}  // namespace omni::sim
