@@ -17,7 +17,7 @@ uint64_t Mix(uint64_t x) {  // splitmix64 finalizer.
 }
 
 double Hash01(int64_t i, int64_t j, uint64_t salt) {
-  const uint64_t h = Mix(static_cast<uint64_t>(i) * 0x9E3779B1ull ^ Mix(static_cast<uint64_t>(j) + salt));
+  const uint64_t h = Mix(static_cast<uint64_t>(i) * 0x9E3779B97F4A7C15ull ^ static_cast<uint64_t>(j) * 0xC2B2AE3D27D4EB4Full ^ salt);
   return (h >> 11) * (1.0 / 9007199254740992.0);
 }
 
@@ -32,6 +32,11 @@ Status SceneOptions::Validate() const {
 Result<Scene> Scene::Create(const SceneOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());
   Scene s(o);
+  // One hash salt per surface and octave, computed once (texture lookups are the hot path).
+  const int surfaces = kArenaSurfaces + o.boxes + o.pillars;
+  for (int surface = 0; surface < surfaces; ++surface) {
+    for (int k = 0; k < 6; ++k) s.octave_salt_.push_back(Mix(static_cast<uint64_t>(surface) * 31 + k + o.seed * 1000003));
+  }
   std::mt19937_64 rng(o.seed * 7919 + 17);
   std::uniform_real_distribution<double> u(0, 1);
   // Obstacles stand in the band along the walls (the flight region stays clear).
@@ -132,7 +137,7 @@ double Scene::Texture(const Eigen::Vector2d& uv, double footprint, uint64_t salt
   for (int k = 0; k < 6; ++k) {
     const double w = std::clamp((lambda / std::max(footprint, 1e-9) - 2.0) / 2.0, 0.0, 1.0);
     if (w > 0) {
-      const uint64_t s = Mix(salt * 31 + k + options_.seed * 1000003);
+      const uint64_t s = octave_salt_[std::min<uint64_t>(salt, octave_salt_.size() / 6 - 1) * 6 + k];
       const double off = (s & 0xFFFF) / 65536.0;
       const int64_t i = static_cast<int64_t>(std::floor(uv.x() / lambda + off));
       const int64_t j = static_cast<int64_t>(std::floor(uv.y() / lambda + 0.37 * off));

@@ -59,6 +59,7 @@ class Scene {
   SceneOptions options_;
   std::vector<Box> boxes_;
   std::vector<Pillar> pillars_;
+  std::vector<uint64_t> octave_salt_;  // [surface * 6 + octave].
 };
 
 }  // namespace omni::sim
