@@ -4,16 +4,13 @@
 
 #include <gtest/gtest.h>
 
+#include "reference_rig.h"
 #include "test_data.h"
 
 namespace omni::formats {
 namespace {
 
-Rig ReferenceRig() {
-  auto rig = LoadRig("hw/omninxt/fisheye_cams.yaml", "hw/omninxt/imu.yaml");
-  EXPECT_TRUE(rig.ok());
-  return *rig;
-}
+using testing::ReferenceRig;
 
 CameraImage TestImage(int cam, int64_t t) {
   CameraImage img;

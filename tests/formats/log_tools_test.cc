@@ -8,6 +8,7 @@
 
 #include "omni/core/file_util.h"
 #include "omni/formats/log.h"
+#include "reference_rig.h"
 #include "test_data.h"
 
 namespace omni::formats {
@@ -16,13 +17,12 @@ namespace {
 // 4 s at 20 Hz (4 cameras of 16x8) and 500 Hz IMU, one dropped camera frame, one 20 ms IMU gap,
 // 1 s chunks.
 std::string WriteKnownLog(const std::string& dir, Compression compression = Compression::kZstd) {
-  auto rig = LoadRig("hw/omninxt/fisheye_cams.yaml", "hw/omninxt/imu.yaml");
-  EXPECT_TRUE(rig.ok());
+  const Rig rig = testing::ReferenceRig();
   const std::string path = dir + "/known.mcap";
   LogWriterOptions o;
   o.mcap.compression = compression;
   o.mcap.chunk_duration_ns = 1'000'000'000;
-  auto w = LogWriter::Create(path, *rig, o);
+  auto w = LogWriter::Create(path, rig, o);
   EXPECT_TRUE(w.ok());
   const int64_t t0 = 5'000'000'000;
   for (int64_t i = 0; i < 2000; ++i) {

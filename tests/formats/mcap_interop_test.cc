@@ -9,6 +9,7 @@
 
 #include "omni/core/file_util.h"
 #include "omni/formats/log.h"
+#include "reference_rig.h"
 #include "test_data.h"
 
 namespace omni::formats {
@@ -31,12 +32,11 @@ TEST_P(McapInterop, OfficialTypeScriptReaderAgrees) {
   }
   const std::string dir = testing::MakeTempDir();
   const std::string log = dir + "/flight.mcap";
-  auto rig = LoadRig("hw/omninxt/fisheye_cams.yaml", "hw/omninxt/imu.yaml");
-  ASSERT_TRUE(rig.ok());
+  const Rig rig = testing::ReferenceRig();
   LogWriterOptions o;
   o.mcap.compression = GetParam();
   o.mcap.chunk_size_bytes = 64 * 1024;  // Several chunks.
-  auto w = LogWriter::Create(log, *rig, o);
+  auto w = LogWriter::Create(log, rig, o);
   ASSERT_TRUE(w.ok());
   const int64_t t0 = 1'700'000'000'123'456'789;
   int imu = 0, sets = 0, poses = 0;

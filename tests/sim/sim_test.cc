@@ -7,16 +7,13 @@
 
 #include "omni/core/file_util.h"
 #include "omni/formats/trajectory_io.h"
+#include "reference_rig.h"
 #include "test_data.h"
 
 namespace omni::sim {
 namespace {
 
-Rig ReferenceRig() {
-  auto rig = LoadRig("hw/omninxt/fisheye_cams.yaml", "hw/omninxt/imu.yaml");
-  EXPECT_TRUE(rig.ok());
-  return *rig;
-}
+using testing::ReferenceRig;
 
 SimOptions Tiny(double duration) {
   SimOptions o;
