@@ -15,7 +15,8 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
     uint64_t seed = 1;
     bool dark_wall = false, no_imu_noise = false;
     double time_offset = 0;
-    double max_speed = 1.0, max_accel = 0.6, mocap_noise = 0.0;
+    double max_speed = 1.0, max_accel = 0.6, mocap_noise = 0.0, exposure = 0.0;
+    bool lidar = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* sim = app.add_subcommand("sim", "Simulate a flight of the rig: rendered fisheye images, IMU, motion capture, ground truth");
@@ -32,6 +33,8 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
   sim->add_option("--max-speed", a->max_speed, "speed limit, m/s (faster presets: e.g. 2.5)")->capture_default_str();
   sim->add_option("--max-accel", a->max_accel, "acceleration limit, m/s^2")->capture_default_str();
   sim->add_option("--mocap-noise", a->mocap_noise, "motion-capture position noise (std, m)")->capture_default_str();
+  sim->add_option("--exposure", a->exposure, "motion blur: exposure time, s (0: off)")->capture_default_str();
+  sim->add_flag("--lidar", a->lidar, "simulate a Mid-360-like LiDAR (10 Hz, /lidar/points)");
   sim->add_option("--compression", a->compression, "zstd, lz4 or none")->capture_default_str();
   sim->add_option("--out", a->out, "output log (.mcap)")->required();
   sim->add_option("--gt-cloud", a->gt_cloud, "write the scene's surface cloud (.ply or .pcd)");
@@ -50,6 +53,8 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
     o.trajectory.max_speed_mps = a->max_speed;
     o.trajectory.max_accel_mps2 = a->max_accel;
     o.mocap_noise_m = a->mocap_noise;
+    o.exposure_s = a->exposure;
+    o.lidar.enabled = a->lidar;
     auto sc = sim::ScenarioFromString(a->scenario);
     if (!sc.ok()) return fail(sc.status().WithContext("--scenario"));
     o.trajectory.scenario = *sc;

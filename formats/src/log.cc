@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstring>
 #include <variant>
 
 #include "omni/formats/ros2_messages.h"
@@ -153,6 +154,31 @@ Status LogWriter::WritePose(const std::string& topic, int64_t t_ns, const SE3& T
   msg.header.frame_id = frame_id;
   msg.pose = ToRosPose(T);
   const auto& type = ros2::TypeOf<ros2::PoseStamped>();
+  OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(topic, type.name, type.schema));
+  return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
+}
+
+Status LogWriter::WritePointCloud(const std::string& topic, int64_t t_ns, const std::vector<Eigen::Vector3f>& points,
+                                  const std::vector<float>& scalars, const std::string& scalar_name,
+                                  const std::string& frame_id) {
+  if (!scalars.empty() && scalars.size() != points.size()) {
+    return InvalidArgumentError(topic + ": " + std::to_string(scalars.size()) + " scalars for " + std::to_string(points.size()) + " points");
+  }
+  ros2::PointCloud2 msg;
+  msg.header.stamp = ros2::TimeFromNs(t_ns);
+  msg.header.frame_id = frame_id;
+  msg.height = 1;
+  msg.width = static_cast<uint32_t>(points.size());
+  msg.fields = {{"x", 0, ros2::PointField::kFloat32, 1}, {"y", 4, ros2::PointField::kFloat32, 1}, {"z", 8, ros2::PointField::kFloat32, 1}};
+  if (!scalars.empty()) msg.fields.push_back({scalar_name, 12, ros2::PointField::kFloat32, 1});
+  msg.point_step = scalars.empty() ? 12 : 16;
+  msg.row_step = msg.point_step * msg.width;
+  msg.data.resize(static_cast<size_t>(msg.row_step));
+  for (size_t i = 0; i < points.size(); ++i) {
+    std::memcpy(msg.data.data() + i * msg.point_step, points[i].data(), 12);
+    if (!scalars.empty()) std::memcpy(msg.data.data() + i * msg.point_step + 12, &scalars[i], 4);
+  }
+  const auto& type = ros2::TypeOf<ros2::PointCloud2>();
   OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(topic, type.name, type.schema));
   return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
 }

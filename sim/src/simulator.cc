@@ -1,6 +1,7 @@
 #include "omni/sim/simulator.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <chrono>
 #include <cmath>
@@ -38,13 +39,39 @@ Status SimOptions::Validate() const {
   if (width < 0 || height < 0 || (width == 0) != (height == 0)) return InvalidArgumentError("resolution must be WxH with both positive");
   if (!(camera_rate_hz > 0) || imu_rate_hz < 0 || !(mocap_rate_hz > 0)) return InvalidArgumentError("sensor rates must be positive");
   if (image_noise_sigma < 0 || supersampling < 1 || supersampling > 4) return InvalidArgumentError("image noise >= 0, supersampling 1..4");
+  if (exposure_s < 0 || blur_samples < 1) return InvalidArgumentError("exposure_s >= 0 and blur_samples >= 1");
+  if (lidar.enabled && (!(lidar.rate_hz > 0) || lidar.points_per_scan < 1)) return InvalidArgumentError("lidar rate and points per scan must be positive");
   return Status::Ok();
 }
 
 std::string SimSummary::ToText() const {
-  return fmt::format("{} frame sets, {} IMU samples, {} mocap poses over {:.1f} s ({:.1f} m flown); rendering {:.1f} s ({:.1f} frame sets/s)\n",
-                     frame_sets, imu_samples, mocap_poses, duration_s, length_m, render_seconds,
+  return fmt::format("{} frame sets, {} IMU samples, {} mocap poses, {} lidar scans over {:.1f} s ({:.1f} m flown); rendering {:.1f} s ({:.1f} frame sets/s)\n",
+                     frame_sets, imu_samples, mocap_poses, lidar_scans, duration_s, length_m, render_seconds,
                      render_seconds > 0 ? frame_sets / render_seconds : 0.0);
+}
+
+std::vector<Eigen::Vector3f> LidarScan(const Scene& scene, const SE3& T_world_lidar, const LidarOptions& o, int64_t scan,
+                                       uint64_t seed) {
+  std::mt19937_64 rng(seed * 1315423911ull + static_cast<uint64_t>(scan));
+  std::normal_distribution<double> noise(0.0, 1.0);
+  std::vector<Eigen::Vector3f> points;
+  points.reserve(o.points_per_scan);
+  const double lo = o.fov_down_deg * M_PI / 180, hi = o.fov_up_deg * M_PI / 180;
+  const Eigen::Matrix3d R = T_world_lidar.rotation();
+  for (int i = 0; i < o.points_per_scan; ++i) {
+    // Additive recurrences with irrational steps (golden ratio, sqrt 2): the pattern fills the
+    // field of view more densely scan after scan and never repeats.
+    const double n = static_cast<double>(scan) * o.points_per_scan + i;
+    const double az = 2 * M_PI * std::fmod(n * 0.6180339887498949, 1.0);
+    const double el = lo + (hi - lo) * std::fmod(n * 0.4142135623730951 + 0.5, 1.0);
+    const Eigen::Vector3d dir(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    Hit hit;
+    if (!scene.Intersect(T_world_lidar.translation(), R * dir, &hit)) continue;
+    if (hit.distance < o.min_range_m || hit.distance > o.max_range_m) continue;
+    const double range = hit.distance + o.range_noise_m * noise(rng);
+    points.push_back((range * dir).cast<float>());
+  }
+  return points;
 }
 
 Result<Rig> RenderedRig(const Rig& rig, int width, int height) {
@@ -98,9 +125,10 @@ void Renderer::Render(const SE3& T_world_cam, uint8_t* image, double gain, int t
           const Eigen::Vector3f& ray = rays_[px * ss_ * ss_ + k];
           if (ray.squaredNorm() == 0) continue;
           Hit hit;
-          if (!scene_->Intersect(o, (R * ray).cast<double>(), &hit)) continue;
+          const Eigen::Vector3d dir = (R * ray).cast<double>();
+          if (!scene_->Intersect(o, dir, &hit)) continue;
           // Footprint: the pixel's angular size at this distance, widened for grazing views.
-          const double cos_inc = std::max(0.2, std::abs(hit.normal.dot((R * ray).cast<double>())));
+          const double cos_inc = std::max(0.2, std::abs(hit.normal.dot(dir)));
           sum += scene_->Shade(hit, hit.distance * pixel_angle_[px] / ss_ / cos_inc);
           ++n;
         }
@@ -166,7 +194,8 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
   SimSummary summary;
   summary.duration_s = T;
   summary.length_m = traj.Length();
-  int64_t ic = 0, im = 0;
+  const int64_t n_lidar = o.lidar.enabled ? static_cast<int64_t>(std::floor(T * o.lidar.rate_hz)) + 1 : 0;
+  int64_t ic = 0, im = 0, il = 0;
   std::vector<formats::StampedPose> gt;
   double render_s = 0;
   for (int64_t ii = 0; ii < n_imu; ++ii) {
@@ -174,7 +203,6 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
     // Frame sets and mocap poses due before this IMU sample, in time order.
     while (ic < n_cam && ic / o.camera_rate_hz <= t) {
       const double tc = ic / o.camera_rate_hz;
-      const SE3 T_world_body = traj.Pose(std::clamp(tc + o.cam_imu_time_offset_s, 0.0, T));
       formats::FrameSet set;
       set.t_ns = t0_ns + static_cast<int64_t>(std::llround(tc * 1e9));
       const double gain = 1.0 + o.exposure_variation * std::sin(2 * M_PI * tc / 17.0);
@@ -186,7 +214,18 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
         img.height = m.height();
         img.step = static_cast<uint32_t>(m.width());
         img.data.resize(static_cast<size_t>(m.width()) * m.height());
-        renderers[c].Render(T_world_body * rig.cameras[c].T_cam_imu->Inverse(), img.data.data(), gain, threads);
+        // Motion blur: the average of renders spread over the exposure, centred on the stamp.
+        const int samples = o.exposure_s > 0 ? o.blur_samples : 1;
+        std::vector<uint16_t> acc(samples > 1 ? img.data.size() : 0, 0);
+        for (int j = 0; j < samples; ++j) {
+          const double dt = samples > 1 ? o.exposure_s * (static_cast<double>(j) / (samples - 1) - 0.5) : 0.0;
+          const SE3 T_world_body = traj.Pose(std::clamp(tc + o.cam_imu_time_offset_s + dt, 0.0, T));
+          renderers[c].Render(T_world_body * rig.cameras[c].T_cam_imu->Inverse(), img.data.data(), gain, threads);
+          for (size_t q = 0; q < acc.size(); ++q) acc[q] = static_cast<uint16_t>(acc[q] + img.data[q]);
+        }
+        if (samples > 1) {
+          for (size_t q = 0; q < acc.size(); ++q) img.data[q] = static_cast<uint8_t>((acc[q] + samples / 2) / samples);
+        }
         if (o.image_noise_sigma > 0) {
           for (uint8_t& px : img.data) px = static_cast<uint8_t>(std::clamp(std::lround(px + o.image_noise_sigma * normal(rng)), 0l, 255l));
         }
@@ -207,6 +246,13 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
       ++summary.mocap_poses;
       ++im;
     }
+    while (o.lidar.enabled && il < n_lidar && il / o.lidar.rate_hz <= t) {
+      const double tl = il / o.lidar.rate_hz;
+      const std::vector<Eigen::Vector3f> pts = LidarScan(scene, traj.Pose(tl) * o.lidar.T_body_lidar, o.lidar, il, o.seed);
+      OMNI_RETURN_IF_ERROR(writer->WritePointCloud("/lidar/points", t0_ns + static_cast<int64_t>(std::llround(tl * 1e9)), pts, {}, "", "lidar"));
+      ++summary.lidar_scans;
+      ++il;
+    }
     const KinematicState k = traj.State(t);
     formats::ImuSample s;
     s.t_ns = t0_ns + static_cast<int64_t>(std::llround(t * 1e9));
@@ -222,7 +268,9 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
   OMNI_RETURN_IF_ERROR(writer->WriteMetadata(
       "sim", {{"scenario", ToString(to.scenario)}, {"yaw", ToString(to.yaw)}, {"seed", std::to_string(o.seed)},
               {"duration_s", fmt::format("{}", T)}, {"length_m", fmt::format("{:.3f}", summary.length_m)},
-              {"dark_wall", so.dark_wall ? "true" : "false"}}));
+              {"dark_wall", so.dark_wall ? "true" : "false"}, {"exposure_s", fmt::format("{}", o.exposure_s)},
+              {"lidar", o.lidar.enabled ? "/lidar/points" : ""},
+              {"T_body_lidar", fmt::format("{}", fmt::join(o.lidar.T_body_lidar.Matrix().reshaped().eval(), " "))}}));
   OMNI_RETURN_IF_ERROR(writer->Close());
   if (!gt_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(gt_tum, gt));
   if (!gt_cloud.empty()) OMNI_RETURN_IF_ERROR(formats::WritePointCloud(gt_cloud, scene.SurfaceCloud(0.02)));

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "omni/core/file_util.h"
+#include "omni/formats/ros2_messages.h"
 #include "omni/formats/trajectory_io.h"
 #include "reference_rig.h"
 #include "test_data.h"
@@ -170,6 +171,95 @@ TEST(Sim, LogOpensWithTheScaledRigAndAllCameras) {
   bad.width = 10;
   bad.height = 0;
   EXPECT_FALSE(Simulate(ReferenceRig(), bad, dir + "/x.mcap").ok());
+}
+
+}  // namespace
+}  // namespace omni::sim
+
+namespace omni::sim {
+namespace {
+
+TEST(Sim, LidarPointsLieOnTheSceneWithinTheRangeNoise) {
+  auto scene = Scene::Create(SceneOptions{});
+  ASSERT_TRUE(scene.ok());
+  LidarOptions lo;
+  lo.enabled = true;
+  lo.range_noise_m = 0.0;
+  const SE3 T_world_lidar(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ())), Eigen::Vector3d(0.5, -0.3, 1.6));
+  const auto a = LidarScan(*scene, T_world_lidar, lo, 0, 1);
+  const auto b = LidarScan(*scene, T_world_lidar, lo, 1, 1);
+  EXPECT_GT(a.size(), 19000u);  // Indoors nearly every beam hits.
+  EXPECT_NE(a.front(), b.front()) << "the pattern does not repeat from scan to scan";
+  // Noise-free points are exactly on surfaces: casting towards them from the sensor hits them.
+  for (size_t i = 0; i < a.size(); i += 97) {
+    const Eigen::Vector3d p = T_world_lidar * a[i].cast<double>();
+    const Eigen::Vector3d dir = (p - T_world_lidar.translation()).normalized();
+    Hit hit;
+    ASSERT_TRUE(scene->Intersect(T_world_lidar.translation(), dir, &hit));
+    EXPECT_LT((hit.point - p).norm(), 1e-4);
+    const double el = std::asin(a[i].z() / a[i].norm()) * 180 / M_PI;
+    EXPECT_TRUE(el >= -7.0 - 1e-3 && el <= 52.0 + 1e-3) << el;
+  }
+  // With noise, the ranges scatter by the configured std.
+  lo.range_noise_m = 0.02;
+  const auto noisy = LidarScan(*scene, T_world_lidar, lo, 0, 1);
+  ASSERT_EQ(noisy.size(), a.size());
+  double sq = 0;
+  for (size_t i = 0; i < a.size(); ++i) sq += std::pow(noisy[i].norm() - a[i].norm(), 2);
+  EXPECT_NEAR(std::sqrt(sq / a.size()), 0.02, 0.002);
+}
+
+TEST(Sim, LidarScansAndMotionBlurInTheLog) {
+  const std::string dir = testing::MakeTempDir();
+  SimOptions o = Tiny(11.0);
+  o.width = 160;
+  o.height = 90;
+  o.trajectory.yaw = YawMode::kFollow;  // Turning: the blur shows across the whole image.
+  o.image_noise_sigma = 0;
+  o.lidar.enabled = true;
+  o.lidar.points_per_scan = 2000;
+  ASSERT_TRUE(Simulate(ReferenceRig(), o, dir + "/sharp.mcap").ok());
+  o.exposure_s = 0.2;  // Exaggerated, so the blur is unmistakable.
+  ASSERT_TRUE(Simulate(ReferenceRig(), o, dir + "/blur.mcap").ok());
+  auto image_at = [&](const std::string& log, int64_t t_ns) {
+    std::vector<uint8_t> out;
+    auto reader = formats::LogReader::Open(log);
+    formats::LogReader::Callbacks cb;
+    cb.on_frame_set = [&](const formats::FrameSet& f) {
+      if (f.t_ns == t_ns) out = f.images[0]->data;
+      return Status::Ok();
+    };
+    EXPECT_TRUE((*reader)->Read(cb).ok());
+    return out;
+  };
+  // Mid-flight (at 10 s the drone flies and turns); the mean absolute gradient drops with blur.
+  const auto sharp = image_at(dir + "/sharp.mcap", 11'000'000'000), blur = image_at(dir + "/blur.mcap", 11'000'000'000);
+  ASSERT_EQ(sharp.size(), blur.size());
+  ASSERT_FALSE(sharp.empty());
+  auto gradient = [](const std::vector<uint8_t>& img) {
+    double g = 0;
+    for (size_t i = 1; i < img.size(); ++i) g += std::abs(static_cast<int>(img[i]) - static_cast<int>(img[i - 1]));
+    return g;
+  };
+  EXPECT_NE(sharp, blur);
+  EXPECT_LT(gradient(blur), 0.98 * gradient(sharp));
+  // LiDAR scans are in the log as PointCloud2 at 10 Hz.
+  auto src = formats::FileSource::Open(dir + "/sharp.mcap");
+  auto reader = formats::McapIndexedReader::Open(src->get());
+  ASSERT_TRUE(reader.ok());
+  int scans = 0;
+  formats::McapIndexedReader::MessageFilter f;
+  f.topics = {"/lidar/points"};
+  ASSERT_TRUE((*reader)->ReadMessages(f, [&](const formats::mcap::Channel&, const formats::mcap::Message& m) {
+    auto pc = formats::ros2::Decode<formats::ros2::PointCloud2>(m.data);
+    EXPECT_TRUE(pc.ok());
+    EXPECT_GT(pc->width, 1800u);
+    EXPECT_EQ(pc->point_step, 12u);
+    EXPECT_EQ(pc->header.frame_id, "lidar");
+    ++scans;
+    return Status::Ok();
+  }).ok());
+  EXPECT_EQ(scans, 111);
 }
 
 }  // namespace

@@ -77,6 +77,9 @@ class LogWriter {
   Status WriteImu(const ImuSample& sample);
   Status WritePose(const std::string& topic, int64_t t_ns, const SE3& T_world_body,
                    const std::string& frame_id = "world");
+  // A sensor_msgs/PointCloud2 (x, y, z float32, plus the scalar field as float32 when present).
+  Status WritePointCloud(const std::string& topic, int64_t t_ns, const std::vector<Eigen::Vector3f>& points,
+                         const std::vector<float>& scalars, const std::string& scalar_name, const std::string& frame_id);
   Status WriteMetadata(const std::string& name, const mcap::StringMap& values);
   // Finishes the file and moves it into place.
   Status Close();

@@ -16,6 +16,18 @@
 
 namespace omni::sim {
 
+// A Livox Mid-360-like scanner: 360 deg around, -7..52 deg elevation, a non-repetitive pattern
+// (low-discrepancy azimuth/elevation sequences that never repeat), range noise along the beam.
+struct LidarOptions {
+  bool enabled = false;
+  double rate_hz = 10.0;
+  int points_per_scan = 20000;
+  double range_noise_m = 0.02;      // Std along the beam.
+  double min_range_m = 0.1, max_range_m = 40.0;
+  double fov_down_deg = -7.0, fov_up_deg = 52.0;
+  SE3 T_body_lidar = SE3(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 0, 0.1));
+};
+
 struct SimOptions {
   TrajectoryOptions trajectory;
   SceneOptions scene;
@@ -32,6 +44,9 @@ struct SimOptions {
   double mocap_noise_rad = 0.0;
   SE3 T_body_marker;                     // Motion-capture marker in the body frame.
   int supersampling = 1;                 // Rays per pixel side (1: one ray, band-limited texture).
+  double exposure_s = 0.0;               // Motion blur: renders averaged over the exposure (0: off).
+  int blur_samples = 4;                  // Renders per image when motion blur is on.
+  LidarOptions lidar;                    // Scans on /lidar/points (sensor frame "lidar").
   uint64_t seed = 1;                     // Noise; the scene and random trajectory use it too.
   formats::Compression compression = formats::Compression::kZstd;
   int threads = 0;                       // Render threads (0: hardware concurrency).
@@ -39,11 +54,16 @@ struct SimOptions {
 };
 
 struct SimSummary {
-  uint64_t frame_sets = 0, imu_samples = 0, mocap_poses = 0;
+  uint64_t frame_sets = 0, imu_samples = 0, mocap_poses = 0, lidar_scans = 0;
   double duration_s = 0, length_m = 0;
   double render_seconds = 0;  // Wall time spent rendering.
   std::string ToText() const;
 };
+
+// One scan of the scanner at T_world_lidar: points in the lidar frame (noisy ranges); scan_index
+// advances the non-repetitive pattern.
+std::vector<Eigen::Vector3f> LidarScan(const Scene& scene, const SE3& T_world_lidar, const LidarOptions& options,
+                                       int64_t scan_index, uint64_t seed);
 
 // A rig's camera models at the rendered resolution (the log's calibration).
 Result<Rig> RenderedRig(const Rig& rig, int width, int height);
