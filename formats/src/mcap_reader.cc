@@ -23,6 +23,7 @@ uint64_t ReadU64(const std::string& s, size_t pos) {
 // The records of an uncompressed chunk, in order; stops (with a problem) at a truncated record.
 struct ChunkRecord {
   uint64_t offset;  // In the uncompressed chunk.
+  uint64_t length;  // Prefix included.
   Result<Record> record;
 };
 
@@ -41,7 +42,7 @@ std::vector<ChunkRecord> SplitChunk(const std::string& data, uint64_t chunk_offs
                           std::to_string(pos) + ")");
       break;
     }
-    out.push_back({pos, DecodeRecord(op, std::string_view(data).substr(pos + kRecordPrefixSize, len))});
+    out.push_back({pos, kRecordPrefixSize + len, DecodeRecord(op, std::string_view(data).substr(pos + kRecordPrefixSize, len))});
     pos += kRecordPrefixSize + len;
   }
   return out;
@@ -151,7 +152,7 @@ Result<McapStreamSummary> ReadMcapStream(
       }
     }
     if (deliver) {
-      OMNI_RETURN_IF_ERROR(on_record(record, McapRecordPosition{pos, false, 0}));
+      OMNI_RETURN_IF_ERROR(on_record(record, McapRecordPosition{pos, false, 0, next - pos}));
       ++summary.records;
       if (std::holds_alternative<Message>(record)) ++summary.messages;
     }
@@ -171,7 +172,7 @@ Result<McapStreamSummary> ReadMcapStream(
                                      r.record.status().message());
             continue;
           }
-          OMNI_RETURN_IF_ERROR(on_record(*r.record, McapRecordPosition{r.offset, true, pos}));
+          OMNI_RETURN_IF_ERROR(on_record(*r.record, McapRecordPosition{r.offset, true, pos, r.length}));
           ++summary.records;
           if (std::holds_alternative<Message>(*r.record)) ++summary.messages;
         }
@@ -324,18 +325,16 @@ Status McapIndexedReader::Scan() {
       ci.message_start_time = ch->message_start_time;
       ci.message_end_time = ch->message_end_time;
       ci.chunk_start_offset = where.offset;
-      ci.chunk_length = kRecordPrefixSize + 8 * 3 + 4 + 4 + ch->compression.size() + 8 + ch->records.size();
+      ci.chunk_length = where.length;
       ci.compression = ch->compression;
       ci.compressed_size = ch->records.size();
       ci.uncompressed_size = ch->uncompressed_size;
       chunk_indexes_.push_back(ci);
     } else if (auto* a = std::get_if<Attachment>(&rec)) {
-      attachment_indexes_.push_back({where.offset, kRecordPrefixSize + 8 + 8 + 4 + a->name.size() + 4 + a->media_type.size() + 8 + a->data.size() + 4,
+      attachment_indexes_.push_back({where.offset, where.length,
                                      a->log_time, a->create_time, a->data.size(), a->name, a->media_type});
     } else if (auto* md = std::get_if<Metadata>(&rec)) {
-      uint64_t len = kRecordPrefixSize + 4 + md->name.size() + 4;
-      for (const auto& [k, v] : md->metadata) len += 8 + k.size() + v.size();
-      metadata_indexes_.push_back({where.offset, len, md->name});
+      metadata_indexes_.push_back({where.offset, where.length, md->name});
     } else if (auto* st = std::get_if<Statistics>(&rec)) {
       statistics_ = *st;
     }

@@ -215,7 +215,7 @@ TEST(McapStreamReader, TruncatedAnywhereRecoversEveryCompleteChunk) {
       if (std::holds_alternative<Chunk>(r)) {
         if (in_chunk) chunk_ends.emplace_back(last_chunk, count);
         in_chunk = true;
-        last_chunk = p.offset + kRecordPrefixSize + 8 * 3 + 4 + 4 + 3 + 8 + std::get<Chunk>(r).records.size();
+        last_chunk = p.offset + p.length;
       }
       if (std::holds_alternative<Message>(r)) ++count;
       return Status::Ok();

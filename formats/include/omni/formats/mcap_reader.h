@@ -37,6 +37,7 @@ struct McapRecordPosition {
   uint64_t offset = 0;
   bool in_chunk = false;
   uint64_t chunk_offset = 0;
+  uint64_t length = 0;  // Of the whole record as stored (prefix, fields and any padding).
 };
 
 // A stretch of the file whose messages could not be read (a damaged or cut-off chunk), with the
