@@ -134,15 +134,17 @@ double Scene::Texture(const Eigen::Vector2d& uv, double footprint, uint64_t salt
   double v = 0.5;
   double amp = 0.32;
   double lambda = 0.8;
+  const double inv_footprint = 1.0 / std::max(footprint, 1e-9);
+  const uint64_t* salts = &octave_salt_[std::min<uint64_t>(salt, octave_salt_.size() / 6 - 1) * 6];
   for (int k = 0; k < 6; ++k) {
-    const double w = std::clamp((lambda / std::max(footprint, 1e-9) - 2.0) / 2.0, 0.0, 1.0);
-    if (w > 0) {
-      const uint64_t s = octave_salt_[std::min<uint64_t>(salt, octave_salt_.size() / 6 - 1) * 6 + k];
-      const double off = (s & 0xFFFF) / 65536.0;
-      const int64_t i = static_cast<int64_t>(std::floor(uv.x() / lambda + off));
-      const int64_t j = static_cast<int64_t>(std::floor(uv.y() / lambda + 0.37 * off));
-      v += w * amp * (Hash01(i, j, s) - 0.5) * 2.0;
-    }
+    const double w = std::min((lambda * inv_footprint - 2.0) * 0.5, 1.0);
+    if (w <= 0) break;  // Octaves get finer: every later one has faded out too.
+    const uint64_t s = salts[k];
+    const double off = (s & 0xFFFF) / 65536.0;
+    const double inv_lambda = 1.0 / lambda;
+    const int64_t i = static_cast<int64_t>(std::floor(uv.x() * inv_lambda + off));
+    const int64_t j = static_cast<int64_t>(std::floor(uv.y() * inv_lambda + 0.37 * off));
+    v += w * amp * (Hash01(i, j, s) - 0.5) * 2.0;
     amp *= 0.62;
     lambda *= 0.5;
   }

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <random>
+#include <atomic>
 #include <thread>
 
 #include "omni/formats/pointcloud_io.h"
@@ -16,18 +17,21 @@ namespace {
 
 const Eigen::Vector3d kGravity(0, 0, -9.81);
 
+// Rows are handed out in small blocks from a shared counter: image halves differ in cost (floor
+// against far walls), so a static split leaves one thread idle.
 template <typename Fn>
 void ParallelRows(int rows, int threads, Fn fn) {
   if (threads <= 1) {
     fn(0, rows);
     return;
   }
+  constexpr int kBlock = 8;
+  std::atomic<int> next{0};
+  auto work = [&] {
+    for (int a = next.fetch_add(kBlock); a < rows; a = next.fetch_add(kBlock)) fn(a, std::min(rows, a + kBlock));
+  };
   std::vector<std::thread> pool;
-  const int per = (rows + threads - 1) / threads;
-  for (int k = 0; k < threads; ++k) {
-    const int a = k * per, b = std::min(rows, a + per);
-    if (a < b) pool.emplace_back([=] { fn(a, b); });
-  }
+  for (int k = 0; k < threads; ++k) pool.emplace_back(work);
   for (auto& t : pool) t.join();
 }
 
