@@ -26,12 +26,13 @@ find_package(CLI11 REQUIRED)
 find_package(OpenEXR 3 REQUIRED)
 # PCL's kd-trees, normals and ICP, for evaluation only (its heavy parts, VTK/visualization, are not requested).
 find_package(PCL 1.10 REQUIRED COMPONENTS common kdtree search features registration)
-find_package(OpenCV 4 REQUIRED COMPONENTS core calib3d ccalib imgcodecs)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d ccalib imgcodecs dnn video features2d)
 
 add_subdirectory(core)
 add_subdirectory(formats)
 add_subdirectory(evaluation)
 add_subdirectory(sim)
+add_subdirectory(batch_depth)
 add_subdirectory(apps)
 
 if(OMNI_BUILD_TESTS)

@@ -13,7 +13,7 @@ omni_add_test(core_camera_opencv_test SOURCES core/camera_opencv_test.cc
 target_include_directories(core_camera_opencv_test PRIVATE ${OpenCV_INCLUDE_DIRS})
 omni_add_test(core_rig_test SOURCES core/rig_test.cc DEPS omni::core LABELS core)
 
-omni_add_test(apps_cli_test SOURCES apps/cli_test.cc DEPS omni::core omni::formats LABELS apps)
+omni_add_test(apps_cli_test SOURCES apps/cli_test.cc DEPS omni::core omni::formats nlohmann_json::nlohmann_json LABELS apps)
 target_compile_definitions(apps_cli_test PRIVATE OMNI_BINARY="$<TARGET_FILE:omni>")
 add_dependencies(apps_cli_test omni)
 
@@ -41,3 +41,7 @@ omni_add_test(formats_mcap_interop_test SOURCES formats/mcap_interop_test.cc
 omni_add_test(evaluation_trajectory_test SOURCES evaluation/trajectory_metrics_test.cc DEPS omni::evaluation LABELS evaluation)
 omni_add_test(evaluation_cloud_test SOURCES evaluation/cloud_metrics_test.cc DEPS omni::evaluation LABELS evaluation)
 omni_add_test(sim_test SOURCES sim/sim_test.cc DEPS omni::sim LABELS sim)
+omni_add_test(depth_sim_test SOURCES depth/depth_sim_test.cc DEPS omni::depth omni::sim omni::evaluation ${OCTOMAP_LIBRARIES} LABELS depth)
+target_include_directories(depth_sim_test SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+omni_add_test(depth_virtual_stereo_test SOURCES depth/virtual_stereo_test.cc DEPS omni::depth LABELS depth)
+omni_add_test(depth_onnx_backend_test SOURCES depth/onnx_backend_test.cc DEPS omni::depth LABELS depth)

@@ -12,5 +12,6 @@ void RegisterLogCommands(CLI::App& app, int* exit_code);
 void RegisterConvertCommands(CLI::App& app, int* exit_code);
 void RegisterEvalCommands(CLI::App& app, int* exit_code);
 void RegisterSimCommands(CLI::App& app, int* exit_code);
+void RegisterDepthCommands(CLI::App& app, int* exit_code);
 
 }  // namespace omni::apps

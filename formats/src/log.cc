@@ -278,6 +278,14 @@ Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) co
   McapIndexedReader::MessageFilter filter;
   filter.start_time = static_cast<uint64_t>(std::max<int64_t>(start_ns, 0));
   filter.end_time = static_cast<uint64_t>(end_ns);
+  // Only the topics somebody listens to are read (a pose-only pass skips the images).
+  if (!cb.on_frame_set || !cb.on_imu || !cb.on_pose) {
+    for (const auto& [id, c] : reader_->channels()) {
+      const bool cam = CameraIndexOfTopic(c.topic) >= 0, imu = c.topic == kImuTopic;
+      if ((cam && cb.on_frame_set) || (imu && cb.on_imu) || (!cam && !imu && cb.on_pose)) filter.topics.insert(c.topic);
+    }
+    if (filter.topics.empty()) return Status::Ok();
+  }
   OMNI_RETURN_IF_ERROR(reader_->ReadMessages(filter, [&](const mcap::Channel& ch, const mcap::Message& m) -> Status {
     const int cam = CameraIndexOfTopic(ch.topic);
     if (cam >= 0 && cam < num_cams) {

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -272,6 +273,16 @@ Result<std::vector<StampedPose>> ReadTrajectory(const std::string& path) {
   }
   return ParseError(path + ": not a TUM, EuRoC or motion-capture trajectory (first data line has " +
                     std::to_string(std::max(f.size(), Split(lines.text[0], ' ').size())) + " columns)");
+}
+
+std::optional<SE3> InterpolatePose(const std::vector<StampedPose>& traj, int64_t t_ns, int64_t max_gap_ns) {
+  auto it = std::lower_bound(traj.begin(), traj.end(), t_ns, [](const StampedPose& p, int64_t t) { return p.t_ns < t; });
+  if (it == traj.end()) return std::nullopt;
+  if (it->t_ns == t_ns) return it->pose;
+  if (it == traj.begin()) return std::nullopt;
+  const StampedPose& a = *(it - 1);
+  if (it->t_ns - a.t_ns > max_gap_ns) return std::nullopt;
+  return Interpolate(a.pose, it->pose, static_cast<double>(t_ns - a.t_ns) / static_cast<double>(it->t_ns - a.t_ns));
 }
 
 }  // namespace omni::formats

@@ -80,6 +80,13 @@ std::vector<Eigen::Vector3f> LidarScan(const Scene& scene, const SE3& T_world_li
 
 Result<Rig> RenderedRig(const Rig& rig, int width, int height) {
   Rig out = rig;
+  // The simulated rig is exact: its camera-to-camera chain is the one its T_cam_imu imply (a real
+  // calibration's chain disagrees with its IMU extrinsics by centimetres).
+  for (int i = 1; i < out.num_cameras(); ++i) {
+    if (out.cameras[i].T_cam_imu && out.cameras[i - 1].T_cam_imu) {
+      out.cameras[i].T_cn_cnm1 = *out.cameras[i].T_cam_imu * out.cameras[i - 1].T_cam_imu->Inverse();
+    }
+  }
   if (width == 0) return out;
   for (RigCamera& c : out.cameras) {
     Result<std::unique_ptr<CameraModel>> scaled = c.model->Scaled(width, height);

@@ -2,8 +2,13 @@
 // bad input giving a non-zero exit code, a message naming the problem and no output file.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
+
+#include <nlohmann/json.hpp>
 
 #include <fstream>
 #include <sstream>
@@ -218,6 +223,49 @@ TEST(Cli, EvalAteRpeTableAndCloud) {
   ASSERT_TRUE(colored.ok());
   EXPECT_EQ(colored->colors.size(), 10000u);
   EXPECT_EQ(colored->scalar_name, "error_m");
+}
+
+// The depth pipeline end to end: a short simulated flight, omni depth with the ground-truth poses,
+// omni eval cloud against the simulator's surface cloud.
+TEST(Cli, SimDepthEvalCloud) {
+  const std::string dir = testing::MakeTempDir();
+  RunResult r = RunOmni("sim --scenario circle --duration 4.5 --resolution 640x360 --out " + dir + "/f.mcap --gt-tum " + dir +
+                        "/gt.tum --gt-cloud " + dir + "/gt.ply");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = RunOmni("depth " + dir + "/f.mcap --out-cloud " + dir + "/cloud.ply");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("need poses"), std::string::npos) << r.output;
+  EXPECT_FALSE(testing::PathExists(dir + "/cloud.ply"));
+  r = RunOmni("depth --dump-config");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("num_disparities: 64"), std::string::npos) << r.output;
+  ASSERT_TRUE(WriteFileAtomically(dir + "/bad.yaml", "mapping:\n  voxel_size: 0.1\n").ok());
+  r = RunOmni("depth " + dir + "/f.mcap --poses " + dir + "/gt.tum --out-cloud " + dir + "/cloud.ply --config " + dir + "/bad.yaml");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("mapping.voxel_size"), std::string::npos) << r.output;
+  r = RunOmni("depth " + dir + "/f.mcap --poses " + dir + "/gt.tum --out-cloud " + dir + "/cloud.ply --octomap " + dir +
+              "/map.bt --depth-dir " + dir + "/depth --every 3");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("3-0"), std::string::npos) << r.output;
+  EXPECT_TRUE(testing::PathExists(dir + "/map.bt"));
+  int exr = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir + "/depth/pair_3-0")) {
+    auto d = formats::ReadDepthExr(e.path().string());
+    ASSERT_TRUE(d.ok()) << d.status().ToString();
+    EXPECT_EQ(d->width, 320);
+    EXPECT_EQ(d->height, 240);
+    EXPECT_GT(std::count_if(d->depth.begin(), d->depth.end(), [](float z) { return std::isfinite(z) && z > 0.2f; }), 20000);
+    ++exr;
+  }
+  EXPECT_EQ(exr, 31);  // 91 frame sets (0 to 4.5 s at 20 Hz), every 3rd.
+  r = RunOmni("eval cloud --ref " + dir + "/gt.ply --est " + dir + "/cloud.ply --json " + dir + "/cloud.json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  Result<std::string> json = ReadFileToString(dir + "/cloud.json");
+  ASSERT_TRUE(json.ok());
+  const auto j = nlohmann::json::parse(*json);
+  const double median = j["accuracy"]["median"].get<double>();
+  std::printf("depth e2e: median accuracy %.4f m\n", median);
+  EXPECT_LT(median, 0.05);
 }
 
 }  // namespace

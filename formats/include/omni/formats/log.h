@@ -122,7 +122,7 @@ class LogReader {
   const McapIndexedReader& mcap() const { return *reader_; }
 
   // Delivers everything in [start_ns, end_ns) in time order: a frame set after every message up
-  // to its stamp and before any later one.
+  // to its stamp and before any later one. Topics without a callback are not read at all.
   Status Read(const Callbacks& callbacks, int64_t start_ns = 0,
               int64_t end_ns = std::numeric_limits<int64_t>::max()) const;
 

@@ -4,6 +4,7 @@
 // with rigid bodies, or plain t,x,y,z,qx,qy,qz,qw). Timestamps are read exactly (no pass through
 // double); poses are T_world_body; bad rows are errors naming the file and line.
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -36,5 +37,11 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
 // Reads any of the above by content: Motive, EuRoC CSV (comma-separated, integer ns stamps),
 // TUM (whitespace-separated).
 Result<std::vector<StampedPose>> ReadTrajectory(const std::string& path);
+
+// The pose at t_ns, interpolated (SE3 geodesic) between the two poses around it in a trajectory
+// sorted by time; nullopt outside the trajectory or where the poses around t are more than
+// max_gap_ns apart (a tracking gap is not bridged).
+std::optional<SE3> InterpolatePose(const std::vector<StampedPose>& trajectory, int64_t t_ns,
+                                   int64_t max_gap_ns = 100'000'000);
 
 }  // namespace omni::formats

@@ -65,7 +65,8 @@ struct SimSummary {
 std::vector<Eigen::Vector3f> LidarScan(const Scene& scene, const SE3& T_world_lidar, const LidarOptions& options,
                                        int64_t scan_index, uint64_t seed);
 
-// A rig's camera models at the rendered resolution (the log's calibration).
+// A rig's camera models at the rendered resolution (the log's calibration), with T_cn_cnm1 made
+// consistent with T_cam_imu (the simulated rig is exact).
 Result<Rig> RenderedRig(const Rig& rig, int width, int height);
 
 // Renders one camera image (mono8, row-major) of the scene from T_world_cam.

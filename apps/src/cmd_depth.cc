@@ -1,0 +1,57 @@
+// omni depth LOG --out-cloud CLOUD.ply [--poses TRAJ | --poses-topic T] [--octomap MAP.bt] ...
+#include <iostream>
+
+#include "commands.h"
+#include "omni/core/logging.h"
+#include "omni/core/options_schema.h"
+#include "omni/depth/batch_depth.h"
+#include "progress.h"
+
+namespace omni::apps {
+
+void RegisterDepthCommands(CLI::App& app, int* exit_code) {
+  struct Args {
+    depth::BatchDepthOptions o;
+    std::string config, backend, model;
+    bool dump_config = false;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand("depth", "Omni-Depth: dense depth from the virtual stereo pairs of a log, world cloud and OctoMap");
+  cmd->add_option("log", a->o.log_path, "input log (.mcap)");
+  cmd->add_option("--poses", a->o.poses_path, "T_world_body trajectory (TUM, EuRoC or mocap CSV) for the world cloud and map");
+  cmd->add_option("--poses-topic", a->o.poses_topic, "or a pose topic in the log (e.g. /vio/odometry)");
+  cmd->add_option("--config", a->config, "depth YAML (see --dump-config)");
+  cmd->add_option("--backend", a->backend, "disparity backend: sgbm or onnx (overrides the config)");
+  cmd->add_option("--model", a->model, "ONNX stereo model for --backend onnx");
+  cmd->add_option("--out-cloud", a->o.out_cloud, "world cloud, voxel-downsampled (.ply or .pcd)");
+  cmd->add_option("--octomap", a->o.octomap_path, "OctoMap occupancy map (.bt)");
+  cmd->add_option("--depth-dir", a->o.depth_dir, "per-pair depth maps (OpenEXR, metres) under DIR/pair_<l>-<r>/");
+  cmd->add_option("--every", a->o.every, "process every n-th frame set")->capture_default_str();
+  cmd->add_option("--out-log", a->o.out_log, "body-frame clouds per frame set (PointCloud2 on /depth/points)");
+  cmd->add_flag("--dump-config", a->dump_config, "print every option with its default and exit");
+  cmd->callback([=] {
+    auto fail = [&](const Status& s) {
+      LogError("{}", s.message());
+      *exit_code = 1;
+    };
+    if (!a->config.empty()) {
+      Status s = LoadOptionsYaml(a->config, &a->o.config);
+      if (!s.ok()) return fail(s);
+    }
+    if (!a->backend.empty()) a->o.config.depth.backend = a->backend;
+    if (!a->model.empty()) a->o.config.depth.onnx.model = a->model;
+    if (a->dump_config) {
+      std::cout << "# omni depth configuration (" << (a->config.empty() ? "defaults" : a->config) << ")\n" << DumpOptionsYaml(a->o.config);
+      return;
+    }
+    if (a->o.log_path.empty()) return fail(InvalidArgumentError("omni depth: no input log given"));
+    ProgressBar bar("depth");
+    a->o.progress = [&](int64_t done, int64_t span) { bar.Update(span > 0 ? static_cast<double>(done) / span : 0); };
+    Result<depth::BatchDepthSummary> r = depth::RunBatchDepth(a->o);
+    bar.Finish();
+    if (!r.ok()) return fail(r.status().WithContext(a->o.log_path));
+    std::cout << r->BriefReport();
+  });
+}
+
+}  // namespace omni::apps

@@ -1,0 +1,83 @@
+#pragma once
+// The batch driver of Omni-Depth: reads a log, runs the kernel on its frame sets, accumulates the
+// world cloud and the occupancy map with poses, and writes the outputs.
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "omni/depth/depth_estimator.h"
+#include "omni/depth/mapping.h"
+
+namespace omni::depth {
+
+struct MappingOptions {
+  std::string fusion = "tsdf";  // tsdf (signed distance fusion, surface at zero crossings) or voxel (centroids).
+  TsdfOptions tsdf;
+  double voxel_m = 0.05;      // World cloud voxel size for fusion: voxel, m.
+  double max_range_m = 5.0;   // Points farther than this from their camera are not mapped, m.
+  int min_voxel_points = 2;   // fusion: voxel: voxels seen fewer times are dropped.
+  OccupancyOptions octomap;
+
+  Status Validate() const;
+  template <typename V>
+  void VisitFields(V& v) {
+    v.Field("fusion", &fusion, "world cloud fusion: tsdf or voxel");
+    v.Section("tsdf", "signed distance fusion", [&](auto& s) { tsdf.VisitFields(s); });
+    v.Field("voxel_m", &voxel_m, "world cloud voxel size for fusion: voxel, m");
+    v.Field("max_range_m", &max_range_m, "points farther than this from their camera are not mapped, m");
+    v.Field("min_voxel_points", &min_voxel_points, "drop voxels with fewer points than this");
+    v.Section("octomap", "occupancy map", [&](auto& s) { octomap.VisitFields(s); });
+  }
+};
+
+// What a depth YAML file holds: the kernel's options at the top level plus `mapping`.
+struct DepthConfig {
+  DepthOptions depth;
+  MappingOptions mapping;
+  Status Validate() const;
+  template <typename V>
+  void VisitFields(V& v) {
+    depth.VisitFields(v);
+    v.Section("mapping", "world cloud and occupancy map", [&](auto& s) { mapping.VisitFields(s); });
+  }
+};
+
+struct BatchDepthOptions {
+  std::string log_path;
+  std::string poses_path;   // A trajectory file (TUM, EuRoC, mocap CSV) of T_world_body; or
+  std::string poses_topic;  // a pose topic in the log (PoseStamped / Odometry).
+  std::string out_cloud;    // World cloud (.ply / .pcd); needs poses.
+  std::string octomap_path; // OctoMap (.bt); needs poses.
+  std::string depth_dir;    // Per-pair depth maps: DIR/pair_<l>-<r>/<t_ns>.exr.
+  std::string out_log;      // Body-frame clouds as PointCloud2 on /depth/points, per frame set.
+  int every = 1;            // Process every n-th frame set.
+  DepthConfig config;
+  // Called after each frame set with the log time reached and the log's span.
+  std::function<void(int64_t done_ns, int64_t span_ns)> progress;
+};
+
+struct PairSummary {
+  std::string name;
+  double baseline_m = 0;
+  int frames = 0;
+  double mean_valid_fraction = 0;
+  size_t points = 0;  // Body-frame points over all frames.
+};
+
+struct BatchDepthSummary {
+  int frame_sets = 0;        // In the log (within the span read).
+  int processed = 0;
+  int skipped_incomplete = 0;
+  int skipped_no_pose = 0;
+  std::vector<PairSummary> pairs;
+  size_t world_points = 0;
+  size_t octomap_leaves = 0, octomap_occupied = 0;
+  double mean_remap_ms = 0, mean_disparity_ms = 0, mean_cloud_ms = 0;  // Per pair.
+  double mean_frame_ms = 0;                                             // Per frame set (all pairs).
+  std::string backend;
+  std::string BriefReport() const;
+};
+
+Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& options);
+
+}  // namespace omni::depth

@@ -1,0 +1,182 @@
+#include "omni/depth/batch_depth.h"
+
+#include <filesystem>
+
+#include <fmt/format.h>
+
+#include "omni/core/logging.h"
+#include "omni/formats/pointcloud_io.h"
+#include "omni/formats/trajectory_io.h"
+
+namespace omni::depth {
+
+Status MappingOptions::Validate() const {
+  if (!(voxel_m > 0)) return InvalidArgumentError("mapping.voxel_m must be > 0");
+  if (!(max_range_m > 0)) return InvalidArgumentError("mapping.max_range_m must be > 0");
+  if (min_voxel_points < 1) return InvalidArgumentError("mapping.min_voxel_points must be >= 1");
+  if (fusion != "tsdf" && fusion != "voxel") return InvalidArgumentError("mapping.fusion must be tsdf or voxel, got '" + fusion + "'");
+  OMNI_RETURN_IF_ERROR(tsdf.Validate());
+  return octomap.Validate();
+}
+
+Status DepthConfig::Validate() const {
+  OMNI_RETURN_IF_ERROR(depth.Validate());
+  return mapping.Validate();
+}
+
+std::string BatchDepthSummary::BriefReport() const {
+  std::string s = fmt::format("frame sets: {} in the log, {} processed, {} skipped (incomplete), {} skipped (no pose)\n", frame_sets,
+                              processed, skipped_incomplete, skipped_no_pose);
+  s += fmt::format("backend: {}\n", backend);
+  s += "pair   baseline   frames   valid pixels   points\n";
+  for (const PairSummary& p : pairs) {
+    s += fmt::format("{:<6} {:6.3f} m  {:7d}   {:11.1f}%  {:8}\n", p.name, p.baseline_m, p.frames, 100 * p.mean_valid_fraction, p.points);
+  }
+  s += fmt::format("time per pair: remap {:.2f} ms, disparity {:.2f} ms, cloud {:.2f} ms; per frame set {:.1f} ms ({:.1f} Hz)\n",
+                   mean_remap_ms, mean_disparity_ms, mean_cloud_ms, mean_frame_ms, mean_frame_ms > 0 ? 1000 / mean_frame_ms : 0.0);
+  if (world_points) s += fmt::format("world cloud: {} points\n", world_points);
+  if (octomap_leaves) s += fmt::format("octomap: {} leaves, {} occupied\n", octomap_leaves, octomap_occupied);
+  return s;
+}
+
+Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
+  OMNI_RETURN_IF_ERROR(o.config.Validate());
+  if (o.every < 1) return InvalidArgumentError("--every must be >= 1");
+  const bool need_poses = !o.out_cloud.empty() || !o.octomap_path.empty();
+  if (!o.poses_path.empty() && !o.poses_topic.empty()) return InvalidArgumentError("give --poses or --poses-topic, not both");
+  if (need_poses && o.poses_path.empty() && o.poses_topic.empty()) {
+    return InvalidArgumentError("--out-cloud and --octomap need poses: --poses TRAJ or --poses-topic TOPIC");
+  }
+  if (o.out_cloud.empty() && o.octomap_path.empty() && o.depth_dir.empty() && o.out_log.empty()) {
+    return InvalidArgumentError("nothing to write: give --out-cloud, --octomap, --depth-dir or --out-log");
+  }
+  OMNI_ASSIGN_OR_RETURN(auto reader, formats::LogReader::Open(o.log_path));
+  if (!reader->rig().ok()) return reader->rig().status();
+  const Rig& rig = *reader->rig();
+
+  std::vector<formats::StampedPose> poses;
+  if (!o.poses_path.empty()) {
+    OMNI_ASSIGN_OR_RETURN(poses, formats::ReadTrajectory(o.poses_path));
+  } else if (!o.poses_topic.empty()) {
+    formats::LogReader::Callbacks cb;
+    cb.on_pose = [&](const std::string& topic, const formats::StampedPose& p) {
+      if (topic == o.poses_topic) poses.push_back(p);
+      return Status::Ok();
+    };
+    OMNI_RETURN_IF_ERROR(reader->Read(cb));
+    if (poses.empty()) return NotFoundError(o.log_path + ": no poses on topic '" + o.poses_topic + "'");
+  }
+  std::sort(poses.begin(), poses.end(), [](const auto& a, const auto& b) { return a.t_ns < b.t_ns; });
+
+  OMNI_ASSIGN_OR_RETURN(auto estimator, DepthEstimator::Create(rig, o.config.depth));
+  const auto& pairs = estimator->pairs();
+  std::unique_ptr<OccupancyMap> octomap;
+  if (!o.octomap_path.empty()) {
+    OMNI_ASSIGN_OR_RETURN(octomap, OccupancyMap::Create(o.config.mapping.octomap));
+  }
+  const bool tsdf = o.config.mapping.fusion == "tsdf";
+  VoxelCloud world(o.config.mapping.voxel_m);
+  TsdfVolume volume(o.config.mapping.tsdf);
+  std::unique_ptr<formats::LogWriter> out_log;
+  if (!o.out_log.empty()) {
+    OMNI_ASSIGN_OR_RETURN(out_log, formats::LogWriter::Create(o.out_log, rig));
+  }
+  if (!o.depth_dir.empty()) {
+    for (const auto& p : pairs) {
+      std::error_code ec;
+      std::filesystem::create_directories(std::filesystem::path(o.depth_dir) / ("pair_" + p.Name()), ec);
+      if (ec) return IoError("cannot create '" + o.depth_dir + "': " + ec.message());
+    }
+  }
+
+  BatchDepthSummary sum;
+  sum.backend = o.config.depth.backend;
+  sum.pairs.resize(pairs.size());
+  for (size_t k = 0; k < pairs.size(); ++k) sum.pairs[k].name = pairs[k].Name(), sum.pairs[k].baseline_m = pairs[k].baseline_m;
+  int64_t t_first = 0, t_last = 0;
+  if (const auto& st = reader->mcap().statistics()) t_first = static_cast<int64_t>(st->message_start_time), t_last = static_cast<int64_t>(st->message_end_time);
+  double remap = 0, disparity = 0, cloud = 0, wall = 0;
+  int pair_runs = 0;
+  const double max_range2 = o.config.mapping.max_range_m * o.config.mapping.max_range_m;
+
+  formats::LogReader::Callbacks cb;
+  cb.on_frame_set = [&](const formats::FrameSet& fs) -> Status {
+    const int index = sum.frame_sets++;
+    if (o.progress) o.progress(fs.t_ns - t_first, t_last - t_first);
+    if (index % o.every != 0) return Status::Ok();
+    if (fs.integrity == formats::FrameSet::Integrity::kMismatched) {
+      ++sum.skipped_incomplete;
+      return Status::Ok();
+    }
+    std::optional<SE3> T_world_body;
+    if (!poses.empty()) {
+      T_world_body = formats::InterpolatePose(poses, fs.t_ns);
+      if (!T_world_body && need_poses) {
+        ++sum.skipped_no_pose;
+        return Status::Ok();
+      }
+    }
+    OMNI_ASSIGN_OR_RETURN(DepthFrame frame, estimator->Process(fs));
+    bool any = false;
+    for (size_t k = 0; k < frame.pairs.size(); ++k) {
+      const PairResult& pr = frame.pairs[k];
+      if (!pr.computed) continue;
+      any = true;
+      PairSummary& ps = sum.pairs[k];
+      ps.mean_valid_fraction += (pr.valid_fraction - ps.mean_valid_fraction) / ++ps.frames;
+      ps.points += pr.points_body.size();
+      remap += pr.remap_ms, disparity += pr.disparity_ms, cloud += pr.cloud_ms, ++pair_runs;
+      if (!o.depth_dir.empty()) {
+        formats::DepthImage di;
+        di.width = pr.depth.cols;
+        di.height = pr.depth.rows;
+        di.depth.assign(pr.depth.begin<float>(), pr.depth.end<float>());
+        const auto path = std::filesystem::path(o.depth_dir) / ("pair_" + pairs[k].Name()) / (std::to_string(fs.t_ns) + ".exr");
+        OMNI_RETURN_IF_ERROR(formats::WriteDepthExr(path.string(), di));
+      }
+      if (T_world_body) {
+        const SE3 T_world_rect = *T_world_body * pairs[k].T_body_rect;
+        const Eigen::Vector3f origin_body = pairs[k].T_body_rect.translation().cast<float>();
+        std::vector<Eigen::Vector3f> mapped;
+        mapped.reserve(pr.points_body.size());
+        for (const auto& p : pr.points_body) {
+          if ((p - origin_body).squaredNorm() > max_range2) continue;
+          const Eigen::Vector3f pw = (*T_world_body * p.cast<double>()).cast<float>();
+          if (!tsdf) world.Add(pw);
+          mapped.push_back(pw);
+        }
+        if (tsdf && !o.out_cloud.empty()) volume.Integrate(mapped, T_world_rect.translation());
+        if (octomap) octomap->Insert(mapped, T_world_rect.translation());
+      }
+    }
+    if (!any) {
+      ++sum.skipped_incomplete;
+      return Status::Ok();
+    }
+    if (out_log) OMNI_RETURN_IF_ERROR(out_log->WritePointCloud("/depth/points", fs.t_ns, frame.points_body, frame.pair_of_point, "pair", "imu"));
+    ++sum.processed;
+    wall += frame.wall_ms;
+    return Status::Ok();
+  };
+  OMNI_RETURN_IF_ERROR(reader->Read(cb));
+  if (sum.processed == 0) return FailedPreconditionError(o.log_path + ": no frame set could be processed (" + std::to_string(sum.frame_sets) + " in the log)");
+  if (pair_runs) sum.mean_remap_ms = remap / pair_runs, sum.mean_disparity_ms = disparity / pair_runs, sum.mean_cloud_ms = cloud / pair_runs;
+  sum.mean_frame_ms = wall / sum.processed;
+  if (!o.out_cloud.empty()) {
+    formats::PointCloud c = tsdf ? volume.ExtractSurface() : world.Cloud(o.config.mapping.min_voxel_points);
+    sum.world_points = c.size();
+    OMNI_RETURN_IF_ERROR(formats::WritePointCloud(o.out_cloud, c));
+  }
+  if (octomap) {
+    sum.octomap_leaves = octomap->num_leaves();
+    sum.octomap_occupied = octomap->num_occupied();
+    OMNI_RETURN_IF_ERROR(octomap->WriteBinary(o.octomap_path));
+  }
+  if (out_log) {
+    OMNI_RETURN_IF_ERROR(out_log->WriteMetadata("omni_depth", {{"backend", sum.backend}, {"source", o.log_path}}));
+    OMNI_RETURN_IF_ERROR(out_log->Close());
+  }
+  return sum;
+}
+
+}  // namespace omni::depth

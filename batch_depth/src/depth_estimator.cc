@@ -1,0 +1,156 @@
+#include "omni/depth/depth_estimator.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <thread>
+
+#include <opencv2/imgproc.hpp>
+
+namespace omni::depth {
+namespace {
+
+double MsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+Status DepthOptions::Validate() const {
+  OMNI_RETURN_IF_ERROR(stereo.Validate());
+  if (backend != "sgbm" && backend != "onnx") return InvalidArgumentError("backend must be sgbm or onnx, got '" + backend + "'");
+  OMNI_RETURN_IF_ERROR(sgbm.Validate());
+  OMNI_RETURN_IF_ERROR(onnx.Validate());
+  if (!(min_depth_m > 0 && max_depth_m > min_depth_m)) return InvalidArgumentError("need 0 < min_depth_m < max_depth_m");
+  if (pixel_step < 1) return InvalidArgumentError("pixel_step must be >= 1");
+  if (threads < 0) return InvalidArgumentError("threads must be >= 0");
+  return Status::Ok();
+}
+
+Result<cv::Mat> GreyImage(const formats::CameraImage& image) {
+  const uint32_t step = image.step ? image.step : static_cast<uint32_t>(image.width);
+  auto need = [&](int channels) -> Status {
+    if (image.width <= 0 || image.height <= 0 || step < static_cast<uint32_t>(image.width * channels) ||
+        image.data.size() < static_cast<size_t>(step) * image.height) {
+      return DataLossError("image " + std::to_string(image.width) + "x" + std::to_string(image.height) + " " + image.encoding + ": " +
+                           std::to_string(image.data.size()) + " bytes is too short");
+    }
+    return Status::Ok();
+  };
+  auto* data = const_cast<uint8_t*>(image.data.data());
+  if (image.encoding == "mono8" || image.encoding == "8UC1") {
+    OMNI_RETURN_IF_ERROR(need(1));
+    return cv::Mat(image.height, image.width, CV_8UC1, data, step);
+  }
+  if (image.encoding == "bgr8" || image.encoding == "rgb8") {
+    OMNI_RETURN_IF_ERROR(need(3));
+    cv::Mat grey;
+    cv::cvtColor(cv::Mat(image.height, image.width, CV_8UC3, data, step), grey, image.encoding == "bgr8" ? cv::COLOR_BGR2GRAY : cv::COLOR_RGB2GRAY);
+    return grey;
+  }
+  return InvalidArgumentError("image encoding '" + image.encoding + "' is not supported (mono8, bgr8, rgb8)");
+}
+
+Result<std::unique_ptr<DepthEstimator>> DepthEstimator::Create(const Rig& rig, const DepthOptions& options) {
+  OMNI_RETURN_IF_ERROR(options.Validate());
+  std::unique_ptr<DepthEstimator> e(new DepthEstimator);
+  e->rig_ = rig;
+  e->options_ = options;
+  OMNI_ASSIGN_OR_RETURN(e->pairs_, BuildStereoPairs(rig, options.stereo));
+  for (size_t k = 0; k < e->pairs_.size(); ++k) {
+    Result<std::unique_ptr<DisparityBackend>> b =
+        options.backend == "sgbm" ? CreateSgbmBackend(options.sgbm) : CreateOnnxBackend(options.onnx);
+    if (!b.ok()) return b.status();
+    e->backends_.push_back(std::move(*b));
+  }
+  return e;
+}
+
+Status DepthEstimator::ComputePair(size_t k, const cv::Mat& left_fisheye, const cv::Mat& right_fisheye, PairResult* out) {
+  const StereoPair& p = pairs_[k];
+  auto t0 = std::chrono::steady_clock::now();
+  Rectify(p, left_fisheye, right_fisheye, &out->left, &out->right);
+  out->remap_ms = MsSince(t0);
+  t0 = std::chrono::steady_clock::now();
+  OMNI_ASSIGN_OR_RETURN(out->disparity, backends_[k]->Compute(out->left, out->right));
+  out->disparity_ms = MsSince(t0);
+  t0 = std::chrono::steady_clock::now();
+  const double fb = p.f * p.baseline_m;
+  out->depth = cv::Mat(p.height, p.width, CV_32FC1, cv::Scalar(NAN));
+  const Eigen::Matrix3f R = p.T_body_rect.rotation().cast<float>();
+  const Eigen::Vector3f t = p.T_body_rect.translation().cast<float>();
+  size_t visible = 0, valid = 0;
+  const int step = options_.pixel_step;
+  for (int v = 0; v < p.height; ++v) {
+    const uint8_t* lv = p.left_valid.ptr<uint8_t>(v);
+    const float* d = out->disparity.ptr<float>(v);
+    float* z = out->depth.ptr<float>(v);
+    for (int u = 0; u < p.width; ++u) {
+      if (!lv[u]) continue;
+      ++visible;
+      const float disp = d[u];
+      if (!(disp > 0)) continue;
+      // The match must land where the right camera sees its fisheye image.
+      const int ur = static_cast<int>(std::lround(u - disp));
+      if (ur < 0 || !p.right_valid.at<uint8_t>(v, ur)) continue;
+      const double depth = fb / disp;
+      if (depth < options_.min_depth_m || depth > options_.max_depth_m) continue;
+      z[u] = static_cast<float>(depth);
+      ++valid;
+      if (u % step == 0 && v % step == 0) out->points_body.push_back(R * (p.Ray(u, v) * depth).cast<float>() + t);
+    }
+  }
+  out->valid_fraction = visible ? static_cast<double>(valid) / visible : 0.0;
+  out->cloud_ms = MsSince(t0);
+  out->computed = true;
+  return Status::Ok();
+}
+
+Result<DepthFrame> DepthEstimator::Process(const formats::FrameSet& fs) {
+  const auto t_start = std::chrono::steady_clock::now();
+  if (static_cast<int>(fs.images.size()) != rig_.num_cameras()) {
+    return InvalidArgumentError("frame set at " + std::to_string(fs.t_ns) + " ns has " + std::to_string(fs.images.size()) +
+                                " image slots, the rig has " + std::to_string(rig_.num_cameras()) + " cameras");
+  }
+  std::vector<std::optional<cv::Mat>> grey(fs.images.size());
+  for (size_t c = 0; c < fs.images.size(); ++c) {
+    if (!fs.images[c]) continue;
+    Result<cv::Mat> g = GreyImage(*fs.images[c]);
+    if (!g.ok()) return g.status().WithContext("camera " + std::to_string(c) + " at " + std::to_string(fs.t_ns) + " ns");
+    const CameraModel& m = *rig_.cameras[c].model;
+    if (g->cols != m.width() || g->rows != m.height()) {
+      return InvalidArgumentError("camera " + std::to_string(c) + " image is " + std::to_string(g->cols) + "x" + std::to_string(g->rows) +
+                                  ", its calibration " + std::to_string(m.width()) + "x" + std::to_string(m.height()));
+    }
+    grey[c] = *g;
+  }
+  DepthFrame frame;
+  frame.t_ns = fs.t_ns;
+  frame.pairs.resize(pairs_.size());
+  std::vector<Status> status(pairs_.size());
+  std::atomic<size_t> next{0};
+  auto work = [&] {
+    for (size_t k = next.fetch_add(1); k < pairs_.size(); k = next.fetch_add(1)) {
+      frame.pairs[k].pair = static_cast<int>(k);
+      const auto& l = grey[pairs_[k].left_camera];
+      const auto& r = grey[pairs_[k].right_camera];
+      if (l && r) status[k] = ComputePair(k, *l, *r, &frame.pairs[k]);
+    }
+  };
+  const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads = std::min<int>(options_.threads > 0 ? options_.threads : hw, static_cast<int>(pairs_.size()));
+  std::vector<std::thread> pool;
+  for (int i = 0; i < threads; ++i) pool.emplace_back(work);
+  for (auto& t : pool) t.join();
+  for (size_t k = 0; k < pairs_.size(); ++k) {
+    if (!status[k].ok()) return status[k].WithContext("pair " + pairs_[k].Name());
+    const PairResult& pr = frame.pairs[k];
+    frame.points_body.insert(frame.points_body.end(), pr.points_body.begin(), pr.points_body.end());
+    frame.pair_of_point.insert(frame.pair_of_point.end(), pr.points_body.size(), static_cast<float>(k));
+  }
+  frame.wall_ms = MsSince(t_start);
+  return frame;
+}
+
+}  // namespace omni::depth

@@ -1,0 +1,101 @@
+#pragma once
+// One description of an Options struct serves both directions: reading it from YAML (unknown keys
+// are errors, through YamlReader) and dumping every field with its default and its documentation
+// (`--dump-config`). An Options struct provides
+//
+//   template <typename V> void VisitFields(V& v) {
+//     v.Field("max_features", &max_features, "features per camera");
+//     v.Section("tracker", "Lucas-Kanade tracking", [&](auto& s) { tracker.VisitFields(s); });
+//   }
+//
+// and LoadOptionsYaml / DumpOptionsYaml do the rest. Field types are those YamlReader reads.
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "omni/core/options.h"
+
+namespace omni {
+
+class OptionsYamlReadVisitor {
+ public:
+  explicit OptionsYamlReadVisitor(YamlReader* reader) : reader_(reader) {}
+  template <typename T>
+  void Field(const std::string& key, T* value, const char* /*doc*/) {
+    reader_->Read(key, value);
+  }
+  template <typename Fn>
+  void Section(const std::string& key, const char* /*doc*/, Fn fn) {
+    YamlReader child = reader_->Child(key);
+    OptionsYamlReadVisitor v(&child);
+    fn(v);
+    Status s = v.status();
+    if (s.ok()) s = child.Finish();
+    if (!s.ok() && status_.ok()) status_ = s;
+  }
+  Status status() const { return status_; }
+
+ private:
+  YamlReader* reader_;
+  Status status_;
+};
+
+class OptionsYamlDumpVisitor {
+ public:
+  explicit OptionsYamlDumpVisitor(int indent = 0) : indent_(indent) {}
+  template <typename T>
+  void Field(const std::string& key, T* value, const char* doc) {
+    Line("# " + std::string(doc));
+    Line(key + ": " + Format(*value));
+  }
+  template <typename Fn>
+  void Section(const std::string& key, const char* doc, Fn fn) {
+    Line("# " + std::string(doc));
+    Line(key + ":");
+    OptionsYamlDumpVisitor v(indent_ + 2);
+    fn(v);
+    out_ << v.str();
+  }
+  std::string str() const { return out_.str(); }
+
+ private:
+  void Line(const std::string& s) { out_ << std::string(indent_, ' ') << s << "\n"; }
+  static std::string Format(bool v) { return v ? "true" : "false"; }
+  static std::string Format(int v) { return std::to_string(v); }
+  static std::string Format(int64_t v) { return std::to_string(v); }
+  static std::string Format(double v) { return fmt::format("{}", v); }
+  static std::string Format(const std::string& v) { return "\"" + v + "\""; }
+  template <typename T>
+  static std::string Format(const std::vector<T>& v) {
+    std::string s = "[";
+    for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + Format(v[i]);
+    return s + "]";
+  }
+  int indent_;
+  std::ostringstream out_;
+};
+
+// Reads `path` onto *options (fields absent from the file keep their values), then Validate().
+template <typename Options>
+Status LoadOptionsYaml(const std::string& path, Options* options) {
+  OMNI_ASSIGN_OR_RETURN(YAML::Node node, LoadYamlFile(path));
+  YamlReader reader(node, path);
+  OptionsYamlReadVisitor v(&reader);
+  options->VisitFields(v);
+  OMNI_RETURN_IF_ERROR(v.status());
+  OMNI_RETURN_IF_ERROR(reader.Finish());
+  return options->Validate().WithContext(path);
+}
+
+// Every field of `options` as YAML that LoadOptionsYaml reads back, each with its doc line.
+template <typename Options>
+std::string DumpOptionsYaml(const Options& options) {
+  Options copy = options;
+  OptionsYamlDumpVisitor v;
+  copy.VisitFields(v);
+  return v.str();
+}
+
+}  // namespace omni
