@@ -33,6 +33,7 @@ add_subdirectory(formats)
 add_subdirectory(evaluation)
 add_subdirectory(sim)
 add_subdirectory(batch_depth)
+add_subdirectory(batch_vio)
 add_subdirectory(apps)
 
 if(OMNI_BUILD_TESTS)

@@ -6,6 +6,7 @@ add_executable(omni
   src/cmd_convert.cc
   src/cmd_eval.cc
   src/cmd_sim.cc
-  src/cmd_depth.cc)
-target_link_libraries(omni PRIVATE omni::core omni::formats omni::evaluation omni::sim omni::depth CLI11::CLI11)
+  src/cmd_depth.cc
+  src/cmd_vio.cc)
+target_link_libraries(omni PRIVATE omni::core omni::formats omni::evaluation omni::sim omni::depth omni::vio CLI11::CLI11)
 omni_target_defaults(omni)

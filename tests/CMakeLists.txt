@@ -45,3 +45,5 @@ omni_add_test(depth_sim_test SOURCES depth/depth_sim_test.cc DEPS omni::depth om
 target_include_directories(depth_sim_test SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 omni_add_test(depth_virtual_stereo_test SOURCES depth/virtual_stereo_test.cc DEPS omni::depth LABELS depth)
 omni_add_test(depth_onnx_backend_test SOURCES depth/onnx_backend_test.cc DEPS omni::depth LABELS depth)
+omni_add_test(vio_preintegration_test SOURCES vio/preintegration_test.cc DEPS omni::vio omni::sim LABELS vio)
+omni_add_test(vio_frontend_test SOURCES vio/frontend_test.cc DEPS omni::vio omni::sim LABELS vio)

@@ -13,5 +13,6 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code);
 void RegisterEvalCommands(CLI::App& app, int* exit_code);
 void RegisterSimCommands(CLI::App& app, int* exit_code);
 void RegisterDepthCommands(CLI::App& app, int* exit_code);
+void RegisterVioCommands(CLI::App& app, int* exit_code);
 
 }  // namespace omni::apps

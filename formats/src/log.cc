@@ -158,6 +158,22 @@ Status LogWriter::WritePose(const std::string& topic, int64_t t_ns, const SE3& T
   return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
 }
 
+Status LogWriter::WriteOdometry(const std::string& topic, int64_t t_ns, const SE3& T, const Eigen::Vector3d& v_world,
+                                const Eigen::Vector3d& omega_body, const std::string& frame_id, const std::string& child_frame_id) {
+  ros2::Odometry msg;
+  msg.header.stamp = ros2::TimeFromNs(t_ns);
+  msg.header.frame_id = frame_id;
+  msg.child_frame_id = child_frame_id;
+  msg.pose.pose = ToRosPose(T);
+  // nav_msgs/Odometry's twist is in the child frame.
+  const Eigen::Vector3d v_body = T.rotation().transpose() * v_world;
+  msg.twist.twist.linear = {v_body.x(), v_body.y(), v_body.z()};
+  msg.twist.twist.angular = {omega_body.x(), omega_body.y(), omega_body.z()};
+  const auto& type = ros2::TypeOf<ros2::Odometry>();
+  OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(topic, type.name, type.schema));
+  return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
+}
+
 Status LogWriter::WritePointCloud(const std::string& topic, int64_t t_ns, const std::vector<Eigen::Vector3f>& points,
                                   const std::vector<float>& scalars, const std::string& scalar_name,
                                   const std::string& frame_id) {

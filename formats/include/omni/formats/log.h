@@ -77,6 +77,11 @@ class LogWriter {
   Status WriteImu(const ImuSample& sample);
   Status WritePose(const std::string& topic, int64_t t_ns, const SE3& T_world_body,
                    const std::string& frame_id = "world");
+  // A nav_msgs/Odometry: pose T_world_body, velocity (given in the world frame, written in the
+  // body frame as the message defines), angular rate in the body frame.
+  Status WriteOdometry(const std::string& topic, int64_t t_ns, const SE3& T_world_body, const Eigen::Vector3d& v_world,
+                       const Eigen::Vector3d& omega_body, const std::string& frame_id = "world",
+                       const std::string& child_frame_id = "imu");
   // A sensor_msgs/PointCloud2 (x, y, z float32, plus the scalar field as float32 when present).
   Status WritePointCloud(const std::string& topic, int64_t t_ns, const std::vector<Eigen::Vector3f>& points,
                          const std::vector<float>& scalars, const std::string& scalar_name, const std::string& frame_id);

@@ -1,0 +1,60 @@
+// omni vio LOG --out TRAJ.tum [--config vio.yaml] [--cameras 0,1,2,3] [--out-log RESULTS.mcap]
+#include <iostream>
+#include <sstream>
+
+#include "commands.h"
+#include "omni/core/logging.h"
+#include "omni/core/options_schema.h"
+#include "omni/vio/batch_vio.h"
+#include "progress.h"
+
+namespace omni::apps {
+
+void RegisterVioCommands(CLI::App& app, int* exit_code) {
+  struct Args {
+    vio::BatchVioOptions o;
+    std::string config, cameras;
+    bool dump_config = false;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand("vio", "Omni-VINS: visual-inertial odometry over the rig's cameras, in batch over a log");
+  cmd->add_option("log", a->o.log_path, "input log (.mcap)");
+  cmd->add_option("--config", a->config, "VIO YAML (see --dump-config)");
+  cmd->add_option("--cameras", a->cameras, "camera indices to use, e.g. 0,1 (default: all)");
+  cmd->add_option("--out", a->o.out_tum, "trajectory T_world_imu at every frame (TUM)");
+  cmd->add_option("--out-log", a->o.out_log, "results log: /vio/odometry, /vio/odometry_imu, /vio/landmarks");
+  cmd->add_flag("--dump-config", a->dump_config, "print every option with its default and exit");
+  cmd->callback([=] {
+    auto fail = [&](const Status& s) {
+      LogError("{}", s.message());
+      *exit_code = 1;
+    };
+    if (!a->config.empty()) {
+      Status s = LoadOptionsYaml(a->config, &a->o.config);
+      if (!s.ok()) return fail(s);
+    }
+    if (a->dump_config) {
+      std::cout << "# omni vio configuration (" << (a->config.empty() ? "defaults" : a->config) << ")\n" << DumpOptionsYaml(a->o.config);
+      return;
+    }
+    if (a->o.log_path.empty()) return fail(InvalidArgumentError("omni vio: no input log given"));
+    if (!a->cameras.empty()) {
+      std::stringstream ss(a->cameras);
+      std::string item;
+      while (std::getline(ss, item, ',')) {
+        char* end = nullptr;
+        const long v = std::strtol(item.c_str(), &end, 10);
+        if (item.empty() || *end != '\0' || v < 0) return fail(InvalidArgumentError("--cameras: '" + item + "' is not a camera index"));
+        a->o.cameras.push_back(static_cast<int>(v));
+      }
+    }
+    ProgressBar bar("vio");
+    a->o.progress = [&](int64_t done, int64_t span, const std::string& detail) { bar.Update(span > 0 ? static_cast<double>(done) / span : 0, detail); };
+    Result<vio::BatchVioSummary> r = vio::RunBatchVio(a->o);
+    bar.Finish();
+    if (!r.ok()) return fail(r.status().WithContext(a->o.log_path));
+    std::cout << r->BriefReport();
+  });
+}
+
+}  // namespace omni::apps

@@ -1,0 +1,49 @@
+#pragma once
+// The batch driver of Omni-VINS: feeds a log's IMU samples and frame sets to the front end and the
+// estimator in time order and writes the trajectory (TUM) and an output log.
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "omni/vio/estimator.h"
+#include "omni/vio/frontend.h"
+
+namespace omni::vio {
+
+// What a VIO YAML file holds.
+struct VioConfig {
+  FrontendOptions frontend;
+  EstimatorOptions estimator;
+  Status Validate() const;
+  template <typename V>
+  void VisitFields(V& v) {
+    v.Section("frontend", "feature tracking on the cylindrical virtual cameras", [&](auto& s) { frontend.VisitFields(s); });
+    v.Section("estimator", "sliding-window optimization", [&](auto& s) { estimator.VisitFields(s); });
+  }
+};
+
+struct BatchVioOptions {
+  std::string log_path;
+  std::vector<int> cameras;   // Rig indices; empty: all.
+  std::string out_tum;        // T_world_imu at every frame (TUM).
+  std::string out_log;        // /vio/odometry (frame rate), /vio/odometry_imu (IMU rate), /vio/landmarks.
+  VioConfig config;
+  std::function<void(int64_t done_ns, int64_t span_ns, const std::string& detail)> progress;
+};
+
+struct BatchVioSummary {
+  int frames = 0, keyframes = 0, estimated = 0;
+  std::vector<int> cameras;
+  std::vector<double> mean_tracks;  // Per camera, features per frame.
+  int failures = 0;
+  std::vector<std::string> failure_messages;  // "t = 12.35 s: speed ..." (first few).
+  int imu_gaps = 0, frame_gaps = 0;           // Gaps > 3 samples / > 1.5 frame periods.
+  double frontend_ms = 0, solve_ms = 0;       // Means per frame / per keyframe.
+  double mean_iterations = 0;
+  double wall_s = 0, log_span_s = 0;          // Real-time factor = log_span_s / wall_s.
+  std::string BriefReport() const;
+};
+
+Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& options);
+
+}  // namespace omni::vio

@@ -1,0 +1,144 @@
+#pragma once
+// Omni-VINS sliding-window estimator: keyframes with pose, velocity and biases, IMU
+// preintegration factors between them, bearing reprojection factors of inverse-depth landmarks
+// (one camera over two keyframes, or two cameras over two keyframes), and a marginalization prior
+// (Schur complement at first estimates) for the keyframes that leave the window; solved with
+// Ceres (DENSE_SCHUR, Huber loss, iteration and time caps). Fed sample by sample, no I/O inside.
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "omni/core/rig.h"
+#include "omni/core/se3.h"
+#include "omni/core/status.h"
+#include "omni/formats/log.h"
+#include "omni/vio/frontend.h"
+#include "omni/vio/imu_preintegration.h"
+
+namespace omni::vio {
+
+struct EstimatorOptions {
+  int window = 10;                       // Keyframes in the window.
+  double pixel_sigma = 1.0;              // Feature noise in the tracking image, px.
+  double huber_px = 2.0;                 // Huber threshold, px.
+  double outlier_px = 6.0;               // Observations with a larger error after a solve are dropped, px.
+  int max_iterations = 10;               // Ceres iterations per solve.
+  double max_solver_time_s = 0.1;        // Ceres time cap per solve.
+  double keyframe_parallax_px = 8.0;     // Mean rotation-compensated parallax that makes a keyframe, px.
+  double keyframe_track_ratio = 0.6;     // Or when fewer of the last keyframe's features are still tracked.
+  double keyframe_max_interval_s = 0.3;  // Or after this long.
+  double init_window_s = 0.5;            // IMU averaged for the initialization from rest, s.
+  double min_landmark_depth_m = 0.1;     // Landmark depth bounds, m.
+  double max_landmark_depth_m = 50.0;
+  double max_speed_mps = 15.0;           // Failure detection: speed, gyro bias, accel bias limits.
+  double max_gyro_bias = 0.3;            // rad/s.
+  double max_accel_bias = 1.5;           // m/s^2.
+  int min_tracked = 8;                   // Fewer tracked features in a keyframe: failure.
+  double repropagate_gyro_bias = 0.005;  // Re-integrate when the gyro bias moved this far, rad/s.
+  double repropagate_accel_bias = 0.05;  // Or the accelerometer bias, m/s^2.
+  // Landmarks anchored in a marginalized keyframe continue from their next observation (VINS-Mono's
+  // depth shift; it reuses information already in the prior) or start again as new landmarks.
+  bool reanchor_landmarks = false;
+
+  Status Validate() const;
+  template <typename V>
+  void VisitFields(V& v) {
+    v.Field("window", &window, "keyframes in the sliding window");
+    v.Field("pixel_sigma", &pixel_sigma, "feature noise, px");
+    v.Field("huber_px", &huber_px, "Huber loss threshold, px");
+    v.Field("outlier_px", &outlier_px, "observations with a larger error after a solve are dropped, px");
+    v.Field("max_iterations", &max_iterations, "Ceres iterations per solve");
+    v.Field("max_solver_time_s", &max_solver_time_s, "Ceres time cap per solve, s");
+    v.Field("keyframe_parallax_px", &keyframe_parallax_px, "rotation-compensated parallax that makes a keyframe, px");
+    v.Field("keyframe_track_ratio", &keyframe_track_ratio, "keyframe when fewer of the last keyframe's features survive");
+    v.Field("keyframe_max_interval_s", &keyframe_max_interval_s, "keyframe at least this often, s");
+    v.Field("init_window_s", &init_window_s, "IMU averaged for the initialization, s");
+    v.Field("min_landmark_depth_m", &min_landmark_depth_m, "nearest landmark depth, m");
+    v.Field("max_landmark_depth_m", &max_landmark_depth_m, "farthest landmark depth, m");
+    v.Field("max_speed_mps", &max_speed_mps, "failure detection: speed limit, m/s");
+    v.Field("max_gyro_bias", &max_gyro_bias, "failure detection: gyro bias limit, rad/s");
+    v.Field("max_accel_bias", &max_accel_bias, "failure detection: accelerometer bias limit, m/s^2");
+    v.Field("min_tracked", &min_tracked, "failure detection: fewest tracked features in a keyframe");
+    v.Field("repropagate_gyro_bias", &repropagate_gyro_bias, "re-integrate the IMU when the gyro bias moved this far, rad/s");
+    v.Field("repropagate_accel_bias", &repropagate_accel_bias, "re-integrate when the accelerometer bias moved this far, m/s^2");
+    v.Field("reanchor_landmarks", &reanchor_landmarks, "landmarks of a marginalized keyframe continue re-anchored (true) or start anew");
+  }
+};
+
+struct NavState {
+  int64_t t_ns = 0;  // IMU clock.
+  SE3 T_world_imu;
+  Eigen::Vector3d v_world = Eigen::Vector3d::Zero();
+  Eigen::Vector3d bg = Eigen::Vector3d::Zero(), ba = Eigen::Vector3d::Zero();
+  Eigen::Vector3d omega = Eigen::Vector3d::Zero();  // Bias-corrected angular rate, body frame.
+};
+
+struct FrameUpdate {
+  NavState state;
+  bool keyframe = false;
+  bool reinitialized = false;  // The estimator failed and started again at this frame.
+  std::string failure;         // Why, when reinitialized.
+  int tracked = 0;             // Features of this frame.
+  int landmarks = 0;           // Landmarks in the window's problem.
+  int iterations = 0;
+  double solve_ms = 0;
+};
+
+class Estimator {
+ public:
+  // `cameras`: rig indices the front end tracks (its FrontendFrame order). `focal_px` scales
+  // bearing errors to pixels.
+  static Result<std::unique_ptr<Estimator>> Create(const Rig& rig, const std::vector<int>& cameras, double focal_px,
+                                                   const EstimatorOptions& options);
+  // IMU samples in time order (IMU clock).
+  void AddImu(const formats::ImuSample& sample);
+  // A frame (camera clock; the rig's timeshift maps it to the IMU clock). Returns nothing while
+  // initializing (not enough IMU yet).
+  Result<std::optional<FrameUpdate>> AddFrame(const FrontendFrame& frame);
+  // The latest state propagated with the IMU to t_ns (IMU clock), for IMU-rate output.
+  std::optional<NavState> Propagate(int64_t t_ns) const;
+  // Landmarks of the window in the world frame (with their camera), for inspection.
+  void Landmarks(std::vector<Eigen::Vector3f>* points, std::vector<float>* cameras) const;
+  bool initialized() const { return initialized_; }
+  int num_keyframes() const { return static_cast<int>(kfs_.size()); }
+
+  ~Estimator();
+
+ private:
+  struct KeyFrame;
+  struct Landmark;
+  struct Prior;
+  Estimator() = default;
+  bool Initialize(int64_t t_ns);
+  std::unique_ptr<Preintegration> Integrate(int64_t t0, int64_t t1, const Eigen::Vector3d& bg, const Eigen::Vector3d& ba) const;
+  void Solve(FrameUpdate* update);
+  void Marginalize();
+  void RemoveOutliers();
+  std::string CheckFailure(int tracked) const;
+  void Reset();
+  NavState StateOf(const KeyFrame& kf) const;
+
+  Rig rig_;
+  std::vector<int> cameras_;
+  std::vector<SE3> T_imu_cam_;  // Per selected camera.
+  double focal_px_ = 1;
+  double timeshift_ns_ = 0;
+  EstimatorOptions o_;
+  Eigen::Vector3d gravity_{0, 0, -9.81};
+  std::deque<formats::ImuSample> imu_;
+  bool initialized_ = false;
+  std::deque<std::unique_ptr<KeyFrame>> kfs_;
+  std::map<uint64_t, Landmark> landmarks_;
+  std::unique_ptr<Prior> prior_;
+  int64_t next_kf_id_ = 0;
+  std::map<uint64_t, Eigen::Vector3d> last_kf_bearings_;  // Feature id -> bearing at the last keyframe (camera frame).
+  std::map<uint64_t, int> last_kf_camera_;
+};
+
+}  // namespace omni::vio

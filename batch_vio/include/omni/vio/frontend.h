@@ -1,0 +1,92 @@
+#pragma once
+// Omni-VINS front end: per camera, the fisheye image is undistorted to a cylindrical virtual camera
+// (precomputed remap table; pinhole cameras are tracked in their own image), good features to
+// track are detected under a per-camera budget and tracked by pyramidal Lucas-Kanade with a
+// forward-backward check, and outliers are rejected by RANSAC on the essential matrix of the
+// bearings. Features leave as unit bearings in their fisheye camera's frame.
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "omni/core/camera.h"
+#include "omni/core/rig.h"
+#include "omni/core/status.h"
+#include "omni/formats/log.h"
+
+namespace omni::vio {
+
+struct FrontendOptions {
+  int cylinder_width = 320;          // Cylindrical virtual camera width, px.
+  int cylinder_height = 240;         // Height, px (f_y = f_phi).
+  double cylinder_fov_deg = 190;     // Horizontal field of view, degrees.
+  int max_features = 80;             // Per camera.
+  int min_distance_px = 12;          // Between features.
+  double quality_level = 0.01;       // Good-features-to-track quality, relative to the best corner.
+  int lk_window_px = 21;
+  int lk_levels = 3;
+  double fb_threshold_px = 1.0;      // Forward-backward error allowed.
+  double ransac_threshold_px = 1.5;  // Essential-matrix RANSAC threshold (0: off).
+
+  Status Validate() const;
+  template <typename V>
+  void VisitFields(V& v) {
+    v.Field("cylinder_width", &cylinder_width, "cylindrical virtual camera width, px");
+    v.Field("cylinder_height", &cylinder_height, "cylindrical virtual camera height, px");
+    v.Field("cylinder_fov_deg", &cylinder_fov_deg, "cylinder horizontal field of view, degrees");
+    v.Field("max_features", &max_features, "feature budget per camera");
+    v.Field("min_distance_px", &min_distance_px, "minimum distance between features, px");
+    v.Field("quality_level", &quality_level, "good-features-to-track quality level");
+    v.Field("lk_window_px", &lk_window_px, "Lucas-Kanade window, px");
+    v.Field("lk_levels", &lk_levels, "Lucas-Kanade pyramid levels");
+    v.Field("fb_threshold_px", &fb_threshold_px, "forward-backward tracking error allowed, px");
+    v.Field("ransac_threshold_px", &ransac_threshold_px, "essential-matrix RANSAC threshold, px (0: off)");
+  }
+};
+
+struct Feature {
+  uint64_t id = 0;               // Unique over cameras and time.
+  Eigen::Vector3d bearing;       // Unit, fisheye camera frame.
+  Eigen::Vector2f uv;            // In the tracking image.
+  int age = 0;                   // Frames tracked.
+};
+
+struct FrontendFrame {
+  int64_t t_ns = 0;
+  std::vector<std::vector<Feature>> cameras;  // Per selected camera (in Frontend::cameras() order).
+  int new_features = 0, tracked = 0, rejected_fb = 0, rejected_ransac = 0;
+  double ms = 0;
+};
+
+class Frontend {
+ public:
+  // `cameras`: rig indices to use.
+  static Result<std::unique_ptr<Frontend>> Create(const Rig& rig, const std::vector<int>& cameras, const FrontendOptions& options);
+  Result<FrontendFrame> Process(const formats::FrameSet& frame_set);
+  const std::vector<int>& cameras() const { return cameras_; }
+  // Pixels per radian of the tracking images (scales bearing residuals to pixels).
+  double focal_px() const { return focal_px_; }
+
+ private:
+  struct Camera {
+    int rig_index = 0;
+    std::shared_ptr<const CameraModel> model;     // The fisheye.
+    std::unique_ptr<CameraModel> tracking_model;  // Cylinder, or null: the fisheye image itself.
+    cv::Mat map1, map2, mask;
+    cv::Mat prev;
+    std::vector<cv::Point2f> pts;
+    std::vector<uint64_t> ids;
+    std::vector<int> ages;
+  };
+  Frontend() = default;
+  bool Bearing(const Camera& c, const cv::Point2f& uv, Eigen::Vector3d* b) const;
+  FrontendOptions o_;
+  std::vector<int> cameras_;
+  std::vector<Camera> cams_;
+  uint64_t next_id_ = 1;
+  double focal_px_ = 0;
+};
+
+}  // namespace omni::vio

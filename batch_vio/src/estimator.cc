@@ -1,0 +1,598 @@
+#include "omni/vio/estimator.h"
+
+#include <chrono>
+#include <cmath>
+
+#include <Eigen/Eigenvalues>
+#include <ceres/ceres.h>
+
+#include "factors.h"
+
+namespace omni::vio {
+
+using internal::BearingFactor;
+using internal::ImuFactor;
+using internal::PriorFactor;
+using PoseManifold = ceres::ProductManifold<ceres::EuclideanManifold<3>, ceres::EigenQuaternionManifold>;
+
+namespace {
+
+const PoseManifold& ThePoseManifold() {
+  static const PoseManifold m;
+  return m;
+}
+
+}  // namespace
+
+struct Estimator::KeyFrame {
+  int64_t id = 0;
+  int64_t t_ns = 0;  // IMU clock.
+  double pose[7] = {0, 0, 0, 0, 0, 0, 1};
+  double sb[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+  std::unique_ptr<Preintegration> pre;  // From the previous keyframe to this one.
+  Eigen::Vector3d p() const { return Eigen::Vector3d(pose[0], pose[1], pose[2]); }
+  Eigen::Quaterniond q() const { return Eigen::Quaterniond(pose[6], pose[3], pose[4], pose[5]); }
+  Eigen::Vector3d v() const { return Eigen::Vector3d(sb[0], sb[1], sb[2]); }
+  Eigen::Vector3d bg() const { return Eigen::Vector3d(sb[3], sb[4], sb[5]); }
+  Eigen::Vector3d ba() const { return Eigen::Vector3d(sb[6], sb[7], sb[8]); }
+  void Set(const Eigen::Vector3d& p, const Eigen::Quaterniond& q, const Eigen::Vector3d& v, const Eigen::Vector3d& bg, const Eigen::Vector3d& ba) {
+    const Eigen::Quaterniond qn = q.normalized();
+    pose[0] = p.x(), pose[1] = p.y(), pose[2] = p.z(), pose[3] = qn.x(), pose[4] = qn.y(), pose[5] = qn.z(), pose[6] = qn.w();
+    for (int i = 0; i < 3; ++i) sb[i] = v[i], sb[3 + i] = bg[i], sb[6 + i] = ba[i];
+  }
+  SE3 T() const { return SE3(q(), p()); }
+};
+
+struct Estimator::Landmark {
+  uint64_t id = 0;
+  int cam = 0;  // Index into cameras_.
+  int64_t anchor_kf = 0;
+  Eigen::Vector3d b_anchor;
+  double rho = 0.2;
+  bool triangulated = false;
+  std::map<int64_t, Eigen::Vector3d> obs;  // Other keyframes' bearings (same camera).
+};
+
+struct Estimator::Prior {
+  std::vector<PriorFactor::Block> blocks;
+  Eigen::MatrixXd J;
+  Eigen::VectorXd r0;
+};
+
+Status EstimatorOptions::Validate() const {
+  if (window < 3) return InvalidArgumentError("estimator.window must be >= 3");
+  if (!(pixel_sigma > 0 && huber_px > 0 && outlier_px > 0)) return InvalidArgumentError("estimator: pixel thresholds must be > 0");
+  if (max_iterations < 1 || !(max_solver_time_s > 0)) return InvalidArgumentError("estimator: solver caps must be > 0");
+  if (!(keyframe_max_interval_s > 0) || !(init_window_s > 0)) return InvalidArgumentError("estimator: intervals must be > 0");
+  if (!(min_landmark_depth_m > 0 && max_landmark_depth_m > min_landmark_depth_m)) return InvalidArgumentError("estimator: bad landmark depth bounds");
+  return Status::Ok();
+}
+
+Estimator::~Estimator() = default;
+
+Result<std::unique_ptr<Estimator>> Estimator::Create(const Rig& rig, const std::vector<int>& cameras, double focal_px,
+                                                     const EstimatorOptions& o) {
+  OMNI_RETURN_IF_ERROR(o.Validate());
+  if (!rig.imu) return FailedPreconditionError("the rig has no IMU noise parameters (Kalibr imu.yaml)");
+  if (!rig.HasImuExtrinsics()) return FailedPreconditionError("the rig lacks camera-IMU extrinsics (T_cam_imu)");
+  std::unique_ptr<Estimator> e(new Estimator);
+  e->rig_ = rig;
+  e->cameras_ = cameras;
+  e->focal_px_ = focal_px;
+  e->o_ = o;
+  for (int c : cameras) e->T_imu_cam_.push_back(rig.cameras[c].T_cam_imu->Inverse());
+  e->timeshift_ns_ = rig.cameras[cameras.front()].timeshift_cam_imu_s * 1e9;
+  return e;
+}
+
+void Estimator::AddImu(const formats::ImuSample& s) {
+  imu_.push_back(s);
+  // Keep what the window and the initialization can still need.
+  const int64_t keep_from = kfs_.empty() ? s.t_ns - static_cast<int64_t>(2e9 * o_.init_window_s) - 1'000'000'000 : kfs_.front()->t_ns - 1'000'000'000;
+  while (imu_.size() > 2 && imu_[1].t_ns < keep_from) imu_.pop_front();
+}
+
+std::unique_ptr<Preintegration> Estimator::Integrate(int64_t t0, int64_t t1, const Eigen::Vector3d& bg, const Eigen::Vector3d& ba) const {
+  // Samples interpolated at t0 and t1.
+  auto at = [&](int64_t t, Eigen::Vector3d* g, Eigen::Vector3d* a) {
+    auto it = std::lower_bound(imu_.begin(), imu_.end(), t, [](const formats::ImuSample& s, int64_t x) { return s.t_ns < x; });
+    if (it == imu_.end()) {
+      *g = imu_.back().gyro, *a = imu_.back().accel;
+    } else if (it == imu_.begin() || it->t_ns == t) {
+      *g = it->gyro, *a = it->accel;
+    } else {
+      const auto& p = *(it - 1);
+      const double s = static_cast<double>(t - p.t_ns) / static_cast<double>(it->t_ns - p.t_ns);
+      *g = (1 - s) * p.gyro + s * it->gyro, *a = (1 - s) * p.accel + s * it->accel;
+    }
+  };
+  Eigen::Vector3d g0, a0;
+  at(t0, &g0, &a0);
+  auto pre = std::make_unique<Preintegration>(*rig_.imu, g0, a0, bg, ba);
+  int64_t last = t0;
+  for (const auto& s : imu_) {
+    if (s.t_ns <= t0) continue;
+    if (s.t_ns >= t1) break;
+    pre->Integrate((s.t_ns - last) * 1e-9, s.gyro, s.accel);
+    last = s.t_ns;
+  }
+  Eigen::Vector3d g1, a1;
+  at(t1, &g1, &a1);
+  pre->Integrate((t1 - last) * 1e-9, g1, a1);
+  return pre;
+}
+
+NavState Estimator::StateOf(const KeyFrame& kf) const {
+  NavState s;
+  s.t_ns = kf.t_ns;
+  s.T_world_imu = kf.T();
+  s.v_world = kf.v();
+  s.bg = kf.bg();
+  s.ba = kf.ba();
+  return s;
+}
+
+bool Estimator::Initialize(int64_t t) {
+  const int64_t t0 = t - static_cast<int64_t>(o_.init_window_s * 1e9);
+  if (imu_.empty() || imu_.front().t_ns > t0 || imu_.back().t_ns < t - 20'000'000) return false;
+  Eigen::Vector3d a = Eigen::Vector3d::Zero(), g = Eigen::Vector3d::Zero();
+  int n = 0;
+  for (const auto& s : imu_) {
+    if (s.t_ns < t0 || s.t_ns > t) continue;
+    a += s.accel, g += s.gyro, ++n;
+  }
+  if (n < 5) return false;
+  a /= n, g /= n;
+  // At rest: the accelerometer sees -gravity (up), the gyro its bias. Yaw is free: zero.
+  const Eigen::Quaterniond q = Eigen::Quaterniond::FromTwoVectors(a.normalized(), Eigen::Vector3d::UnitZ());
+  auto kf = std::make_unique<KeyFrame>();
+  kf->id = next_kf_id_++;
+  kf->t_ns = t;
+  kf->Set(Eigen::Vector3d::Zero(), q, Eigen::Vector3d::Zero(), g, Eigen::Vector3d::Zero());
+  // The initial prior: position and yaw fixed (the gauge), roll/pitch from gravity, at rest.
+  prior_ = std::make_unique<Prior>();
+  prior_->blocks = {{kf->pose, std::vector<double>(kf->pose, kf->pose + 7), &ThePoseManifold(), 7, 6},
+                    {kf->sb, std::vector<double>(kf->sb, kf->sb + 9), nullptr, 9, 9}};
+  Eigen::VectorXd sigma(15);
+  sigma << 1e-3, 1e-3, 1e-3, 0.02, 0.02, 1e-3, 0.05, 0.05, 0.05, 0.005, 0.005, 0.005, 0.1, 0.1, 0.1;
+  prior_->J = sigma.cwiseInverse().asDiagonal();
+  prior_->r0 = Eigen::VectorXd::Zero(15);
+  kfs_.push_back(std::move(kf));
+  initialized_ = true;
+  return true;
+}
+
+void Estimator::Reset() {
+  kfs_.clear();
+  landmarks_.clear();
+  prior_.reset();
+  last_kf_bearings_.clear();
+  last_kf_camera_.clear();
+  initialized_ = false;
+}
+
+std::optional<NavState> Estimator::Propagate(int64_t t_ns) const {
+  if (kfs_.empty() || imu_.empty()) return std::nullopt;
+  const KeyFrame& kf = *kfs_.back();
+  if (t_ns < kf.t_ns) return std::nullopt;
+  // Mean-only midpoint propagation (no covariance): the IMU-rate output.
+  Eigen::Vector3d p = kf.p(), v = kf.v();
+  Eigen::Quaterniond q = kf.q();
+  const Eigen::Vector3d bg = kf.bg(), ba = kf.ba();
+  int64_t last_t = kf.t_ns;
+  Eigen::Vector3d last_g = Eigen::Vector3d::Zero(), last_a = Eigen::Vector3d::Zero();
+  bool have = false;
+  Eigen::Vector3d omega = Eigen::Vector3d::Zero();
+  for (const auto& s : imu_) {
+    if (s.t_ns < kf.t_ns) {
+      last_g = s.gyro, last_a = s.accel, have = true;
+      continue;
+    }
+    if (s.t_ns > t_ns) break;
+    if (!have) last_g = s.gyro, last_a = s.accel, have = true;
+    const double dt = (s.t_ns - last_t) * 1e-9;
+    const Eigen::Vector3d w = 0.5 * (last_g + s.gyro) - bg;
+    const Eigen::Quaterniond q1 = (q * ExpSO3(w * dt)).normalized();
+    const Eigen::Vector3d acc = 0.5 * (q * (last_a - ba) + q1 * (s.accel - ba)) + gravity_;
+    p += v * dt + 0.5 * acc * dt * dt;
+    v += acc * dt;
+    q = q1;
+    omega = s.gyro - bg;
+    last_t = s.t_ns, last_g = s.gyro, last_a = s.accel;
+  }
+  NavState st;
+  st.t_ns = t_ns;
+  st.T_world_imu = SE3(q, p);
+  st.v_world = v;
+  st.bg = bg;
+  st.ba = ba;
+  st.omega = omega;
+  return st;
+}
+
+Result<std::optional<FrameUpdate>> Estimator::AddFrame(const FrontendFrame& frame) {
+  if (frame.cameras.size() != cameras_.size()) return InvalidArgumentError("frontend frame has the wrong number of cameras");
+  const int64_t t = frame.t_ns + static_cast<int64_t>(std::llround(timeshift_ns_));
+  FrameUpdate up;
+  for (const auto& c : frame.cameras) up.tracked += static_cast<int>(c.size());
+  if (!kfs_.empty() && t <= kfs_.back()->t_ns) return InvalidArgumentError("frame at " + std::to_string(frame.t_ns) + " ns is not after the last keyframe");
+  bool new_kf = false;
+  std::unique_ptr<Preintegration> pre;
+  if (!initialized_) {
+    if (!Initialize(t)) return std::optional<FrameUpdate>();
+    new_kf = true;
+  } else {
+    const KeyFrame& last = *kfs_.back();
+    pre = Integrate(last.t_ns, t, last.bg(), last.ba());
+    Eigen::Vector3d p, v;
+    Eigen::Quaterniond q;
+    pre->Predict(last.p(), last.q(), last.v(), gravity_, &p, &q, &v);
+    up.state.t_ns = t;
+    up.state.T_world_imu = SE3(q, p);
+    up.state.v_world = v;
+    up.state.bg = last.bg();
+    up.state.ba = last.ba();
+    // Keyframe decision: rotation-compensated parallax and survival of the last keyframe's features.
+    const Eigen::Matrix3d R_j_i = q.toRotationMatrix().transpose() * last.q().toRotationMatrix();
+    double parallax = 0;
+    int common = 0;
+    for (size_t k = 0; k < frame.cameras.size(); ++k) {
+      const Eigen::Matrix3d R = T_imu_cam_[k].rotation().transpose() * R_j_i * T_imu_cam_[k].rotation();
+      for (const Feature& f : frame.cameras[k]) {
+        auto it = last_kf_bearings_.find(f.id);
+        if (it == last_kf_bearings_.end()) continue;
+        parallax += std::acos(std::clamp((R * it->second).dot(f.bearing), -1.0, 1.0)) * focal_px_;
+        ++common;
+      }
+    }
+    if (common) parallax /= common;
+    const double ratio = last_kf_bearings_.empty() ? 0 : static_cast<double>(common) / last_kf_bearings_.size();
+    new_kf = kfs_.size() < 2 || parallax > o_.keyframe_parallax_px || ratio < o_.keyframe_track_ratio ||
+             (t - last.t_ns) * 1e-9 >= o_.keyframe_max_interval_s;
+    if (!new_kf) {
+      up.state.omega = frame.cameras.empty() ? Eigen::Vector3d::Zero() : up.state.omega;
+      return std::optional<FrameUpdate>(up);
+    }
+    auto kf = std::make_unique<KeyFrame>();
+    kf->id = next_kf_id_++;
+    kf->t_ns = t;
+    kf->Set(p, q, v, last.bg(), last.ba());
+    kf->pre = std::move(pre);
+    kfs_.push_back(std::move(kf));
+  }
+  up.keyframe = true;
+  // Observations of the new keyframe.
+  KeyFrame& kf = *kfs_.back();
+  last_kf_bearings_.clear();
+  for (size_t k = 0; k < frame.cameras.size(); ++k) {
+    for (const Feature& f : frame.cameras[k]) {
+      last_kf_bearings_[f.id] = f.bearing;
+      auto it = landmarks_.find(f.id);
+      if (it == landmarks_.end()) {
+        Landmark l;
+        l.id = f.id;
+        l.cam = static_cast<int>(k);
+        l.anchor_kf = kf.id;
+        l.b_anchor = f.bearing;
+        l.rho = 1.0 / 4.0;
+        landmarks_.emplace(f.id, l);
+      } else {
+        it->second.obs[kf.id] = f.bearing;
+      }
+    }
+  }
+  if (kfs_.size() > 1) {
+    Solve(&up);
+    RemoveOutliers();
+  }
+  const std::string failure = CheckFailure(up.tracked);
+  if (!failure.empty()) {
+    // Start again from this frame, from the last propagated state (attitude, velocity) rather
+    // than from rest: logs need not stop for it.
+    const KeyFrame& bad = *kfs_.back();
+    const NavState keep = up.state.t_ns ? up.state : StateOf(bad);
+    Reset();
+    auto nkf = std::make_unique<KeyFrame>();
+    nkf->id = next_kf_id_++;
+    nkf->t_ns = t;
+    const Eigen::Vector3d bg = keep.bg.norm() < o_.max_gyro_bias ? keep.bg : Eigen::Vector3d::Zero();
+    nkf->Set(keep.T_world_imu.translation(), keep.T_world_imu.so3(), keep.v_world.norm() < o_.max_speed_mps ? keep.v_world : Eigen::Vector3d::Zero(), bg,
+             Eigen::Vector3d::Zero());
+    prior_ = std::make_unique<Prior>();
+    prior_->blocks = {{nkf->pose, std::vector<double>(nkf->pose, nkf->pose + 7), &ThePoseManifold(), 7, 6},
+                      {nkf->sb, std::vector<double>(nkf->sb, nkf->sb + 9), nullptr, 9, 9}};
+    Eigen::VectorXd sigma(15);
+    sigma << 0.01, 0.01, 0.01, 0.05, 0.05, 0.01, 0.5, 0.5, 0.5, 0.01, 0.01, 0.01, 0.2, 0.2, 0.2;
+    prior_->J = sigma.cwiseInverse().asDiagonal();
+    prior_->r0 = Eigen::VectorXd::Zero(15);
+    kfs_.push_back(std::move(nkf));
+    initialized_ = true;
+    up.reinitialized = true;
+    up.failure = failure;
+  }
+  if (static_cast<int>(kfs_.size()) > o_.window) Marginalize();
+  // Re-integrate where the bias estimate moved far from the linearization point.
+  for (size_t i = 1; i < kfs_.size(); ++i) {
+    Preintegration& p = *kfs_[i]->pre;
+    const KeyFrame& prev = *kfs_[i - 1];
+    if ((prev.bg() - p.bg()).norm() > o_.repropagate_gyro_bias || (prev.ba() - p.ba()).norm() > o_.repropagate_accel_bias) {
+      p.Repropagate(prev.bg(), prev.ba());
+    }
+  }
+  up.state = StateOf(*kfs_.back());
+  if (!imu_.empty()) up.state.omega = imu_.back().gyro - up.state.bg;
+  return std::optional<FrameUpdate>(up);
+}
+
+std::string Estimator::CheckFailure(int tracked) const {
+  const KeyFrame& kf = *kfs_.back();
+  if (!std::isfinite(kf.p().norm()) || !std::isfinite(kf.v().norm())) return "the state is not finite";
+  if (kf.v().norm() > o_.max_speed_mps) return "speed " + std::to_string(kf.v().norm()) + " m/s beyond the limit";
+  if (kf.bg().norm() > o_.max_gyro_bias) return "gyro bias " + std::to_string(kf.bg().norm()) + " rad/s beyond the limit";
+  if (kf.ba().norm() > o_.max_accel_bias) return "accelerometer bias " + std::to_string(kf.ba().norm()) + " m/s^2 beyond the limit";
+  if (kfs_.size() > 2 && tracked < o_.min_tracked) return "only " + std::to_string(tracked) + " tracked features";
+  return "";
+}
+
+void Estimator::Solve(FrameUpdate* up) {
+  std::map<int64_t, KeyFrame*> by_id;
+  for (auto& kf : kfs_) by_id[kf->id] = kf.get();
+  ceres::Problem::Options po;
+  po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(po);
+  for (auto& kf : kfs_) {
+    problem.AddParameterBlock(kf->pose, 7, const_cast<PoseManifold*>(&ThePoseManifold()));
+    problem.AddParameterBlock(kf->sb, 9);
+  }
+  for (size_t i = 1; i < kfs_.size(); ++i) {
+    auto* cost = new ceres::AutoDiffCostFunction<ImuFactor, 15, 7, 9, 7, 9>(new ImuFactor(kfs_[i]->pre.get(), gravity_));
+    problem.AddResidualBlock(cost, nullptr, kfs_[i - 1]->pose, kfs_[i - 1]->sb, kfs_[i]->pose, kfs_[i]->sb);
+  }
+  if (prior_) {
+    std::vector<double*> params;
+    for (const auto& b : prior_->blocks) params.push_back(b.param);
+    problem.AddResidualBlock(new PriorFactor(prior_->blocks, prior_->J, prior_->r0), nullptr, params);
+  }
+  const double scale = focal_px_ / o_.pixel_sigma;
+  int used = 0;
+  for (auto& [id, l] : landmarks_) {
+    auto anchor = by_id.find(l.anchor_kf);
+    if (anchor == by_id.end() || l.obs.empty()) continue;
+    if (!l.triangulated) {
+      // Two-ray triangulation between the anchor and the latest observation.
+      const auto& [kf_o, b_o] = *l.obs.rbegin();
+      const SE3 Ta = anchor->second->T() * T_imu_cam_[l.cam], To = by_id[kf_o]->T() * T_imu_cam_[l.cam];
+      const Eigen::Vector3d da = Ta.rotation() * l.b_anchor, d_o = To.rotation() * b_o, w = Ta.translation() - To.translation();
+      const double a = da.dot(da), b = da.dot(d_o), c = d_o.dot(d_o), d = da.dot(w), e = d_o.dot(w), den = a * c - b * b;
+      if (den > 1e-6) {
+        const double s = (b * e - c * d) / den;
+        if (s > o_.min_landmark_depth_m && s < o_.max_landmark_depth_m) l.rho = 1.0 / s;
+      }
+      l.triangulated = true;
+    }
+    problem.AddParameterBlock(&l.rho, 1);
+    problem.SetParameterLowerBound(&l.rho, 0, 1.0 / o_.max_landmark_depth_m);
+    problem.SetParameterUpperBound(&l.rho, 0, 1.0 / o_.min_landmark_depth_m);
+    for (const auto& [kf_o, b_o] : l.obs) {
+      auto o = by_id.find(kf_o);
+      if (o == by_id.end()) continue;
+      auto* cost = new ceres::AutoDiffCostFunction<BearingFactor, 2, 7, 7, 1>(
+          new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[l.cam], scale));
+      problem.AddResidualBlock(cost, new ceres::HuberLoss(o_.huber_px / o_.pixel_sigma), anchor->second->pose, o->second->pose, &l.rho);
+    }
+    ++used;
+  }
+  up->landmarks = used;
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_SCHUR;
+  so.trust_region_strategy_type = ceres::DOGLEG;
+  so.max_num_iterations = o_.max_iterations;
+  so.max_solver_time_in_seconds = o_.max_solver_time_s;
+  so.num_threads = 1;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  const auto t0 = std::chrono::steady_clock::now();
+  ceres::Solve(so, &problem, &summary);
+  up->solve_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  up->iterations = static_cast<int>(summary.iterations.size());
+}
+
+void Estimator::RemoveOutliers() {
+  std::map<int64_t, KeyFrame*> by_id;
+  for (auto& kf : kfs_) by_id[kf->id] = kf.get();
+  const double scale = focal_px_ / o_.pixel_sigma;
+  for (auto it = landmarks_.begin(); it != landmarks_.end();) {
+    Landmark& l = it->second;
+    auto anchor = by_id.find(l.anchor_kf);
+    if (anchor == by_id.end()) {
+      ++it;
+      continue;
+    }
+    for (auto ob = l.obs.begin(); ob != l.obs.end();) {
+      auto o = by_id.find(ob->first);
+      if (o == by_id.end()) {
+        ++ob;
+        continue;
+      }
+      BearingFactor f(l.b_anchor, ob->second, T_imu_cam_[l.cam], T_imu_cam_[l.cam], scale);
+      double r[2];
+      f(anchor->second->pose, o->second->pose, &l.rho, r);
+      ob = std::hypot(r[0], r[1]) * o_.pixel_sigma > o_.outlier_px ? l.obs.erase(ob) : std::next(ob);
+    }
+    ++it;
+  }
+}
+
+void Estimator::Marginalize() {
+  KeyFrame* old = kfs_.front().get();
+  // The factors that touch the oldest keyframe, as (cost, parameter blocks, loss).
+  struct Term {
+    std::unique_ptr<ceres::CostFunction> cost;
+    std::vector<double*> params;
+    double huber = 0;  // 0: no loss.
+  };
+  std::vector<Term> terms;
+  terms.push_back({std::make_unique<ceres::AutoDiffCostFunction<ImuFactor, 15, 7, 9, 7, 9>>(new ImuFactor(kfs_[1]->pre.get(), gravity_)),
+                   {old->pose, old->sb, kfs_[1]->pose, kfs_[1]->sb}, 0});
+  if (prior_) {
+    std::vector<double*> params;
+    for (const auto& b : prior_->blocks) params.push_back(b.param);
+    terms.push_back({std::make_unique<PriorFactor>(prior_->blocks, prior_->J, prior_->r0), params, 0});
+  }
+  std::map<int64_t, KeyFrame*> by_id;
+  for (auto& kf : kfs_) by_id[kf->id] = kf.get();
+  const double scale = focal_px_ / o_.pixel_sigma;
+  std::vector<double*> marg = {old->pose, old->sb};
+  for (auto& [id, l] : landmarks_) {
+    if (l.anchor_kf != old->id || !l.triangulated) continue;
+    bool any = false;
+    for (const auto& [kf_o, b_o] : l.obs) {
+      auto o = by_id.find(kf_o);
+      if (o == by_id.end()) continue;
+      terms.push_back({std::make_unique<ceres::AutoDiffCostFunction<BearingFactor, 2, 7, 7, 1>>(
+                           new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[l.cam], scale)),
+                       {old->pose, o->second->pose, &l.rho}, o_.huber_px / o_.pixel_sigma});
+      any = true;
+    }
+    if (any) marg.push_back(&l.rho);
+  }
+  // Index the blocks: marginalized first, then the kept ones.
+  struct Info {
+    int offset = 0, ambient = 0, tangent = 0;
+    const ceres::Manifold* manifold = nullptr;
+  };
+  std::map<double*, Info> index;
+  std::vector<double*> order;
+  int n = 0;
+  auto add = [&](double* p) {
+    if (index.count(p)) return;
+    Info info;
+    bool is_pose = false;
+    for (auto& kf : kfs_) is_pose = is_pose || kf->pose == p;
+    bool is_sb = false;
+    for (auto& kf : kfs_) is_sb = is_sb || kf->sb == p;
+    info.ambient = is_pose ? 7 : is_sb ? 9 : 1;
+    info.tangent = is_pose ? 6 : info.ambient;
+    info.manifold = is_pose ? &ThePoseManifold() : nullptr;
+    info.offset = n;
+    n += info.tangent;
+    index[p] = info;
+    order.push_back(p);
+  };
+  for (double* p : marg) add(p);
+  const int m = n;
+  for (const Term& t : terms) {
+    for (double* p : t.params) add(p);
+  }
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(n);
+  for (const Term& t : terms) {
+    const int nr = t.cost->num_residuals();
+    Eigen::VectorXd r(nr);
+    std::vector<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(t.params.size());
+    std::vector<double*> jac_ptrs;
+    for (size_t k = 0; k < t.params.size(); ++k) {
+      J[k].resize(nr, index[t.params[k]].ambient);
+      jac_ptrs.push_back(J[k].data());
+    }
+    if (!t.cost->Evaluate(t.params.data(), r.data(), jac_ptrs.data())) continue;
+    double w = 1.0;
+    if (t.huber > 0) {
+      const double s = r.squaredNorm();
+      if (s > t.huber * t.huber) w = std::sqrt(t.huber / std::sqrt(s));
+    }
+    r *= w;
+    std::vector<Eigen::MatrixXd> Jt(t.params.size());
+    for (size_t k = 0; k < t.params.size(); ++k) {
+      const Info& info = index[t.params[k]];
+      if (info.manifold) {
+        Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> P(info.ambient, info.tangent);
+        info.manifold->PlusJacobian(t.params[k], P.data());
+        Jt[k] = w * J[k] * P;
+      } else {
+        Jt[k] = w * J[k];
+      }
+    }
+    for (size_t a = 0; a < t.params.size(); ++a) {
+      const Info& ia = index[t.params[a]];
+      g.segment(ia.offset, ia.tangent) += Jt[a].transpose() * r;
+      for (size_t b = 0; b < t.params.size(); ++b) {
+        const Info& ib = index[t.params[b]];
+        H.block(ia.offset, ib.offset, ia.tangent, ib.tangent) += Jt[a].transpose() * Jt[b];
+      }
+    }
+  }
+  // Schur complement onto the kept blocks.
+  const int k = n - m;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (H.topLeftCorner(m, m) + H.topLeftCorner(m, m).transpose()));
+  const Eigen::VectorXd lam = es.eigenvalues();
+  Eigen::VectorXd lam_inv(m);
+  for (int i = 0; i < m; ++i) lam_inv[i] = lam[i] > 1e-8 ? 1.0 / lam[i] : 0.0;
+  const Eigen::MatrixXd Hmm_inv = es.eigenvectors() * lam_inv.asDiagonal() * es.eigenvectors().transpose();
+  const Eigen::MatrixXd Hrm = H.block(m, 0, k, m);
+  const Eigen::MatrixXd Hp = H.bottomRightCorner(k, k) - Hrm * Hmm_inv * Hrm.transpose();
+  const Eigen::VectorXd gp = g.tail(k) - Hrm * Hmm_inv * g.head(m);
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ep(0.5 * (Hp + Hp.transpose()));
+  std::vector<int> keep;
+  for (int i = 0; i < k; ++i) {
+    if (ep.eigenvalues()[i] > 1e-8) keep.push_back(i);
+  }
+  auto prior = std::make_unique<Prior>();
+  prior->J.resize(static_cast<int>(keep.size()), k);
+  prior->r0.resize(static_cast<int>(keep.size()));
+  for (size_t i = 0; i < keep.size(); ++i) {
+    const double l = ep.eigenvalues()[keep[i]];
+    const Eigen::VectorXd v = ep.eigenvectors().col(keep[i]);
+    prior->J.row(static_cast<int>(i)) = std::sqrt(l) * v.transpose();
+    prior->r0[static_cast<int>(i)] = v.dot(gp) / std::sqrt(l);
+  }
+  for (size_t i = marg.size(); i < order.size(); ++i) {
+    double* p = order[i];
+    const Info& info = index[p];
+    prior->blocks.push_back({p, std::vector<double>(p, p + info.ambient), info.manifold, info.ambient, info.tangent});
+  }
+  prior_ = std::move(prior);
+  // Drop the keyframe; its landmarks move to their next observation (shifting their depth).
+  const SE3 T_old = old->T();
+  for (auto it = landmarks_.begin(); it != landmarks_.end();) {
+    Landmark& l = it->second;
+    if (l.anchor_kf != old->id) {
+      l.obs.erase(old->id);
+      ++it;
+      continue;
+    }
+    std::optional<int64_t> next;
+    for (const auto& [kf_o, b] : l.obs) {
+      if (by_id.count(kf_o) && kf_o != old->id) {
+        next = kf_o;
+        break;
+      }
+    }
+    if (!next || !o_.reanchor_landmarks) {
+      it = landmarks_.erase(it);
+      continue;
+    }
+    const Eigen::Vector3d X = T_old * (T_imu_cam_[l.cam] * (l.b_anchor / l.rho));
+    const Eigen::Vector3d Xc = (by_id[*next]->T() * T_imu_cam_[l.cam]).Inverse() * X;
+    l.anchor_kf = *next;
+    l.b_anchor = l.obs[*next];
+    l.obs.erase(*next);
+    const double depth = Xc.norm();
+    l.rho = std::clamp(1.0 / std::max(depth, 1e-3), 1.0 / o_.max_landmark_depth_m, 1.0 / o_.min_landmark_depth_m);
+    ++it;
+  }
+  kfs_.pop_front();
+}
+
+void Estimator::Landmarks(std::vector<Eigen::Vector3f>* points, std::vector<float>* cameras) const {
+  std::map<int64_t, const KeyFrame*> by_id;
+  for (const auto& kf : kfs_) by_id[kf->id] = kf.get();
+  for (const auto& [id, l] : landmarks_) {
+    auto a = by_id.find(l.anchor_kf);
+    if (a == by_id.end() || l.obs.empty() || !l.triangulated) continue;
+    points->push_back((a->second->T() * (T_imu_cam_[l.cam] * (l.b_anchor / l.rho))).cast<float>());
+    cameras->push_back(static_cast<float>(cameras_[l.cam]));
+  }
+}
+
+}  // namespace omni::vio

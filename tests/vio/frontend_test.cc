@@ -1,0 +1,69 @@
+// The front end on simulated images: tracked bearings against the scene's exact geometry.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <map>
+
+#include "omni/sim/simulator.h"
+#include "omni/vio/frontend.h"
+#include "reference_rig.h"
+
+namespace omni::vio {
+namespace {
+
+TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
+  Result<Rig> rig = sim::RenderedRig(testing::ReferenceRig(), 640, 360);
+  ASSERT_TRUE(rig.ok());
+  auto scene = sim::Scene::Create(sim::SceneOptions{});
+  auto traj = sim::Trajectory::Create(sim::TrajectoryOptions{});
+  ASSERT_TRUE(scene.ok() && traj.ok());
+  std::vector<sim::Renderer> renderers;
+  for (const auto& c : rig->cameras) renderers.emplace_back(&*scene, c.model.get());
+  Result<std::unique_ptr<Frontend>> fe = Frontend::Create(*rig, {0, 1, 2, 3}, FrontendOptions{});
+  ASSERT_TRUE(fe.ok()) << fe.status().ToString();
+  const double t0 = 20.0;
+  std::map<uint64_t, std::pair<int, Eigen::Vector3d>> first;  // id -> camera, bearing at t0.
+  std::vector<double> err_px;
+  for (int k = 0; k <= 8; ++k) {
+    const double t = t0 + 0.05 * k;
+    formats::FrameSet fs;
+    fs.t_ns = static_cast<int64_t>(t * 1e9);
+    for (size_t c = 0; c < rig->cameras.size(); ++c) {
+      formats::CameraImage img;
+      img.width = rig->cameras[c].model->width(), img.height = rig->cameras[c].model->height(), img.step = img.width;
+      img.data.resize(static_cast<size_t>(img.width) * img.height);
+      renderers[c].Render(traj->Pose(t) * rig->cameras[c].T_cam_imu->Inverse(), img.data.data(), 1.0, 2);
+      fs.images.push_back(img);
+    }
+    Result<FrontendFrame> f = (*fe)->Process(fs);
+    ASSERT_TRUE(f.ok()) << f.status().ToString();
+    for (size_t c = 0; c < f->cameras.size(); ++c) {
+      EXPECT_GE(f->cameras[c].size(), 60u) << "camera " << c;
+      for (const Feature& ft : f->cameras[c]) {
+        if (k == 0) {
+          first[ft.id] = {static_cast<int>(c), ft.bearing};
+          continue;
+        }
+        if (k != 8) continue;
+        auto it = first.find(ft.id);
+        if (it == first.end()) continue;
+        // The scene point behind the first bearing, projected into the last frame.
+        const SE3 T0 = traj->Pose(t0) * rig->cameras[c].T_cam_imu->Inverse(), T1 = traj->Pose(t) * rig->cameras[c].T_cam_imu->Inverse();
+        sim::Hit hit;
+        if (!scene->Intersect(T0.translation(), T0.rotation() * it->second.second, &hit)) continue;
+        const Eigen::Vector3d b = (T1.Inverse() * hit.point).normalized();
+        err_px.push_back(std::acos(std::clamp(b.dot(ft.bearing), -1.0, 1.0)) * (*fe)->focal_px());
+      }
+    }
+  }
+  ASSERT_GT(err_px.size(), 100u);
+  std::sort(err_px.begin(), err_px.end());
+  const double median = err_px[err_px.size() / 2], p90 = err_px[err_px.size() * 9 / 10];
+  std::printf("%zu tracks over 8 frames: median error %.3f px, p90 %.3f px (cylinder f = %.1f px/rad)\n", err_px.size(), median, p90,
+              (*fe)->focal_px());
+  EXPECT_LT(median, 0.3);
+  EXPECT_LT(p90, 1.0);
+}
+
+}  // namespace
+}  // namespace omni::vio
