@@ -47,3 +47,4 @@ omni_add_test(depth_virtual_stereo_test SOURCES depth/virtual_stereo_test.cc DEP
 omni_add_test(depth_onnx_backend_test SOURCES depth/onnx_backend_test.cc DEPS omni::depth LABELS depth)
 omni_add_test(vio_preintegration_test SOURCES vio/preintegration_test.cc DEPS omni::vio omni::sim LABELS vio)
 omni_add_test(vio_frontend_test SOURCES vio/frontend_test.cc DEPS omni::vio omni::sim LABELS vio)
+omni_add_test(vio_batch_test SOURCES vio/batch_vio_test.cc DEPS omni::vio omni::sim omni::evaluation LABELS vio)

@@ -268,5 +268,32 @@ TEST(Cli, SimDepthEvalCloud) {
   EXPECT_LT(median, 0.05);
 }
 
+// Omni-VINS end to end: a short simulated flight, omni vio, omni eval ate against ground truth.
+TEST(Cli, SimVioEvalAte) {
+  const std::string dir = testing::MakeTempDir();
+  RunResult r = RunOmni("sim --scenario infinity --yaw follow --duration 8 --resolution 640x360 --out " + dir + "/f.mcap --gt-tum " + dir + "/gt.tum");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = RunOmni("vio --dump-config");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("window: 10"), std::string::npos) << r.output;
+  r = RunOmni("vio " + dir + "/f.mcap --cameras 0,x --out " + dir + "/v.tum");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("'x' is not a camera index"), std::string::npos) << r.output;
+  r = RunOmni("vio " + dir + "/f.mcap --cameras 0,9 --out " + dir + "/v.tum");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("camera 9"), std::string::npos) << r.output;
+  EXPECT_FALSE(testing::PathExists(dir + "/v.tum"));
+  r = RunOmni("vio " + dir + "/f.mcap --out " + dir + "/v.tum --out-log " + dir + "/v.mcap");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("keyframes"), std::string::npos) << r.output;
+  r = RunOmni("eval ate --ref " + dir + "/gt.tum --est " + dir + "/v.mcap --est-topic /vio/odometry --align se3 --json " + dir + "/ate.json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  Result<std::string> json = ReadFileToString(dir + "/ate.json");
+  ASSERT_TRUE(json.ok());
+  const double rmse = nlohmann::json::parse(*json)["translation"]["rmse"].get<double>();
+  std::printf("vio e2e: ATE %.4f m\n", rmse);
+  EXPECT_LT(rmse, 0.08);
+}
+
 }  // namespace
 }  // namespace omni

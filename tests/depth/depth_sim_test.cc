@@ -151,7 +151,9 @@ TEST(DepthSim, ShortFlightCloudAgainstGroundTruth) {
   ASSERT_TRUE((*log)->mcap().ReadMessages(filter, [&](const formats::mcap::Channel&, const formats::mcap::Message& m) {
     Result<formats::ros2::PointCloud2> pc = formats::ros2::Decode<formats::ros2::PointCloud2>(m.data);
     EXPECT_TRUE(pc.ok());
-    if (pc.ok()) EXPECT_GT(pc->width * pc->height, 10000u);
+    if (pc.ok()) {
+      EXPECT_GT(pc->width * pc->height, 10000u);
+    }
     ++clouds;
     return Status::Ok();
   }).ok());

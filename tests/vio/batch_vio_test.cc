@@ -1,0 +1,114 @@
+// Omni-VINS end to end through the batch driver: a short simulated flight of the four-fisheye
+// rig against its ground truth, the real EuRoC snippet (stereo pinhole) against Vicon, options.
+#include <gtest/gtest.h>
+
+#include "omni/core/file_util.h"
+#include "omni/core/options_schema.h"
+#include "omni/evaluation/trajectory_eval.h"
+#include "omni/evaluation/trajectory_metrics.h"
+#include "omni/formats/euroc.h"
+#include "omni/formats/trajectory_io.h"
+#include "omni/sim/simulator.h"
+#include "omni/vio/batch_vio.h"
+#include "reference_rig.h"
+#include "test_data.h"
+
+namespace omni::vio {
+namespace {
+
+// ATE RMSE after SE3 alignment (evo's definition).
+double AteSe3(const std::string& ref, const std::string& est) {
+  auto r = formats::ReadTrajectory(ref);
+  auto e = formats::ReadTrajectory(est);
+  EXPECT_TRUE(r.ok() && e.ok());
+  evaluation::TrajectoryEvalOptions o;
+  o.alignment = evaluation::Alignment::kSE3;
+  auto res = evaluation::EvaluateTrajectory(*r, *e, o);
+  EXPECT_TRUE(res.ok()) << res.status().ToString();
+  return res.ok() ? res->translation.rmse : 1e9;
+}
+
+TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
+  const std::string dir = testing::MakeTempDir();
+  sim::SimOptions so;
+  so.width = 640;
+  so.height = 360;
+  so.trajectory.duration_s = 12.0;
+  so.trajectory.scenario = sim::Scenario::kCircle;
+  auto s = sim::Simulate(testing::ReferenceRig(), so, dir + "/f.mcap", dir + "/gt.tum", "");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  BatchVioOptions o;
+  o.log_path = dir + "/f.mcap";
+  o.out_tum = dir + "/vio.tum";
+  o.out_log = dir + "/vio.mcap";
+  auto r = RunBatchVio(o);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  std::printf("%s", r->BriefReport().c_str());
+  EXPECT_EQ(r->failures, 0);
+  EXPECT_EQ(r->frames, 241);
+  for (double m : r->mean_tracks) EXPECT_GT(m, 50);
+  const double ate = AteSe3(dir + "/gt.tum", dir + "/vio.tum");
+  std::printf("ATE (SE3) over %.1f m: %.4f m\n", s->length_m, ate);
+  // Measured 0.03-0.05 m on this flight; the target for 40-70 m flights is 0.05 m.
+  EXPECT_LT(ate, 0.08);
+  // The output log carries the odometry at frame rate and IMU rate.
+  auto log = formats::LogReader::Open(o.out_log);
+  ASSERT_TRUE(log.ok());
+  std::map<std::string, int> counts;
+  formats::LogReader::Callbacks cb;
+  cb.on_pose = [&](const std::string& topic, const formats::StampedPose&) {
+    ++counts[topic];
+    return Status::Ok();
+  };
+  ASSERT_TRUE((*log)->Read(cb).ok());
+  EXPECT_GT(counts["/vio/odometry"], 200);
+  EXPECT_GT(counts["/vio/odometry_imu"], 4000);
+}
+
+TEST(BatchVio, EurocSnippetStereoAgainstVicon) {
+  const std::string euroc = testing::SharedData("euroc_v1_01_micro");
+  OMNI_REQUIRE_DATA(euroc);
+  const std::string dir = testing::MakeTempDir();
+  formats::EurocImportOptions io;
+  io.gt_path = euroc + "/groundtruth_V1_01_easy_raw_tum_from_open_vins.txt";
+  auto imp = formats::ImportEuroc(euroc, dir + "/e.mcap", io);
+  ASSERT_TRUE(imp.ok()) << imp.status().ToString();
+  BatchVioOptions o;
+  o.log_path = dir + "/e.mcap";
+  o.out_tum = dir + "/vio.tum";
+  o.cameras = {0, 1};
+  auto r = RunBatchVio(o);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  std::printf("%s", r->BriefReport().c_str());
+  const double ate = AteSe3(io.gt_path, dir + "/vio.tum");
+  std::printf("EuRoC V1_01 snippet ATE (SE3): %.4f m\n", ate);
+  EXPECT_LT(ate, 0.05);
+}
+
+TEST(BatchVio, ConfigRoundTripAndErrors) {
+  VioConfig c;
+  c.estimator.window = 7;
+  c.frontend.max_features = 50;
+  const std::string dir = testing::MakeTempDir();
+  const std::string yaml = DumpOptionsYaml(c);
+  ASSERT_TRUE(WriteFileAtomically(dir + "/v.yaml", yaml).ok());
+  VioConfig back;
+  ASSERT_TRUE(LoadOptionsYaml(dir + "/v.yaml", &back).ok());
+  EXPECT_EQ(back.estimator.window, 7);
+  EXPECT_EQ(back.frontend.max_features, 50);
+  EXPECT_EQ(DumpOptionsYaml(back), yaml);
+  ASSERT_TRUE(WriteFileAtomically(dir + "/bad.yaml", "estimator:\n  windows: 3\n").ok());
+  Status s = LoadOptionsYaml(dir + "/bad.yaml", &back);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("estimator.windows"), std::string::npos) << s.message();
+  BatchVioOptions o;
+  o.log_path = dir + "/missing.mcap";
+  o.out_tum = dir + "/x.tum";
+  auto r = RunBatchVio(o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("missing.mcap"), std::string::npos);
+  EXPECT_FALSE(testing::PathExists(dir + "/x.tum"));
+}
+
+}  // namespace
+}  // namespace omni::vio
