@@ -250,7 +250,7 @@ Result<std::optional<FrameUpdate>> Estimator::AddFrame(const FrontendFrame& fram
     new_kf = kfs_.size() < 2 || parallax > o_.keyframe_parallax_px || ratio < o_.keyframe_track_ratio ||
              (t - last.t_ns) * 1e-9 >= o_.keyframe_max_interval_s;
     if (!new_kf) {
-      up.state.omega = frame.cameras.empty() ? Eigen::Vector3d::Zero() : up.state.omega;
+      if (!imu_.empty()) up.state.omega = imu_.back().gyro - up.state.bg;
       return std::optional<FrameUpdate>(up);
     }
     auto kf = std::make_unique<KeyFrame>();
