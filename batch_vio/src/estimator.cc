@@ -324,6 +324,10 @@ Result<std::optional<FrameUpdate>> Estimator::AddFrame(const FrontendFrame& fram
   return std::optional<FrameUpdate>(up);
 }
 
+double Estimator::Sigma(const KeyFrame& anchor, const KeyFrame& obs) const {
+  return o_.pixel_sigma + o_.pixel_sigma_per_s * std::abs(obs.t_ns - anchor.t_ns) * 1e-9;
+}
+
 std::string Estimator::CheckFailure(int tracked) const {
   const KeyFrame& kf = *kfs_.back();
   if (!std::isfinite(kf.p().norm()) || !std::isfinite(kf.v().norm())) return "the state is not finite";
@@ -353,7 +357,6 @@ void Estimator::Solve(FrameUpdate* up) {
     for (const auto& b : prior_->blocks) params.push_back(b.param);
     problem.AddResidualBlock(new PriorFactor(prior_->blocks, prior_->J, prior_->r0), nullptr, params);
   }
-  const double scale = focal_px_ / o_.pixel_sigma;
   int used = 0;
   for (auto& [id, l] : landmarks_) {
     auto anchor = by_id.find(l.anchor_kf);
@@ -376,9 +379,10 @@ void Estimator::Solve(FrameUpdate* up) {
     for (const auto& [kf_o, b_o] : l.obs) {
       auto o = by_id.find(kf_o);
       if (o == by_id.end()) continue;
+      const double sigma = Sigma(*anchor->second, *o->second);
       auto* cost = new ceres::AutoDiffCostFunction<BearingFactor, 2, 7, 7, 1>(
-          new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[l.cam], scale));
-      problem.AddResidualBlock(cost, new ceres::HuberLoss(o_.huber_px / o_.pixel_sigma), anchor->second->pose, o->second->pose, &l.rho);
+          new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[l.cam], focal_px_ / sigma));
+      problem.AddResidualBlock(cost, new ceres::HuberLoss(o_.huber_px / sigma), anchor->second->pose, o->second->pose, &l.rho);
     }
     ++used;
   }
@@ -400,7 +404,6 @@ void Estimator::Solve(FrameUpdate* up) {
 void Estimator::RemoveOutliers() {
   std::map<int64_t, KeyFrame*> by_id;
   for (auto& kf : kfs_) by_id[kf->id] = kf.get();
-  const double scale = focal_px_ / o_.pixel_sigma;
   for (auto it = landmarks_.begin(); it != landmarks_.end();) {
     Landmark& l = it->second;
     auto anchor = by_id.find(l.anchor_kf);
@@ -414,10 +417,11 @@ void Estimator::RemoveOutliers() {
         ++ob;
         continue;
       }
-      BearingFactor f(l.b_anchor, ob->second, T_imu_cam_[l.cam], T_imu_cam_[l.cam], scale);
+      const double sigma = Sigma(*anchor->second, *o->second);
+      BearingFactor f(l.b_anchor, ob->second, T_imu_cam_[l.cam], T_imu_cam_[l.cam], focal_px_ / sigma);
       double r[2];
       f(anchor->second->pose, o->second->pose, &l.rho, r);
-      ob = std::hypot(r[0], r[1]) * o_.pixel_sigma > o_.outlier_px ? l.obs.erase(ob) : std::next(ob);
+      ob = std::hypot(r[0], r[1]) * sigma > o_.outlier_px ? l.obs.erase(ob) : std::next(ob);
     }
     ++it;
   }
@@ -441,7 +445,6 @@ void Estimator::Marginalize() {
   }
   std::map<int64_t, KeyFrame*> by_id;
   for (auto& kf : kfs_) by_id[kf->id] = kf.get();
-  const double scale = focal_px_ / o_.pixel_sigma;
   std::vector<double*> marg = {old->pose, old->sb};
   for (auto& [id, l] : landmarks_) {
     if (l.anchor_kf != old->id || !l.triangulated) continue;
@@ -449,9 +452,10 @@ void Estimator::Marginalize() {
     for (const auto& [kf_o, b_o] : l.obs) {
       auto o = by_id.find(kf_o);
       if (o == by_id.end()) continue;
+      const double sigma = Sigma(*old, *o->second);
       terms.push_back({std::make_unique<ceres::AutoDiffCostFunction<BearingFactor, 2, 7, 7, 1>>(
-                           new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[l.cam], scale)),
-                       {old->pose, o->second->pose, &l.rho}, o_.huber_px / o_.pixel_sigma});
+                           new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[l.cam], focal_px_ / sigma)),
+                       {old->pose, o->second->pose, &l.rho}, o_.huber_px / sigma});
       any = true;
     }
     if (any) marg.push_back(&l.rho);

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <map>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -12,6 +13,7 @@ namespace omni::vio {
 Status FrontendOptions::Validate() const {
   if (cylinder_width < 32 || cylinder_height < 32) return InvalidArgumentError("frontend.cylinder_width/height must be >= 32 px");
   if (!(cylinder_fov_deg > 30 && cylinder_fov_deg <= 360)) return InvalidArgumentError("frontend.cylinder_fov_deg must be in (30, 360]");
+  if (!(redetect_ratio > 0 && redetect_ratio <= 1)) return InvalidArgumentError("frontend.redetect_ratio must be in (0, 1]");
   if (max_features < 8) return InvalidArgumentError("frontend.max_features must be >= 8");
   if (min_distance_px < 1 || lk_window_px < 5 || lk_levels < 0) return InvalidArgumentError("frontend: bad tracking window settings");
   if (!(quality_level > 0 && quality_level < 1)) return InvalidArgumentError("frontend.quality_level must be in (0, 1)");
@@ -89,15 +91,20 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
     std::vector<cv::Point2f> pts;
     std::vector<uint64_t> ids;
     std::vector<int> ages;
-    if (!c.prev.empty() && !c.pts.empty()) {
+    std::vector<Pyramid> ref_imgs;
+    std::vector<cv::Point2f> ref_pts;
+    // One pyramid per image, shared by the forward, backward and reference alignments.
+    auto pyr = std::make_shared<std::vector<cv::Mat>>();
+    cv::buildOpticalFlowPyramid(cur, *pyr, cv::Size(o_.lk_window_px, o_.lk_window_px), o_.lk_levels);
+    if (c.prev && !c.pts.empty()) {
       std::vector<cv::Point2f> fwd, back;
       std::vector<uint8_t> st1, st2;
       std::vector<float> err;
       const cv::Size win(o_.lk_window_px, o_.lk_window_px);
       const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
-      cv::calcOpticalFlowPyrLK(c.prev, cur, c.pts, fwd, st1, err, win, o_.lk_levels, crit);
+      cv::calcOpticalFlowPyrLK(*c.prev, *pyr, c.pts, fwd, st1, err, win, o_.lk_levels, crit);
       back = c.pts;
-      cv::calcOpticalFlowPyrLK(cur, c.prev, fwd, back, st2, err, win, o_.lk_levels, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+      cv::calcOpticalFlowPyrLK(*pyr, *c.prev, fwd, back, st2, err, win, o_.lk_levels, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
       std::vector<cv::Point2f> prev_kept;
       for (size_t i = 0; i < c.pts.size(); ++i) {
         const cv::Point2f& p = fwd[i];
@@ -111,6 +118,8 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
         prev_kept.push_back(c.pts[i]);
         ids.push_back(c.ids[i]);
         ages.push_back(c.ages[i] + 1);
+        ref_imgs.push_back(c.ref_imgs[i]);
+        ref_pts.push_back(c.ref_pts[i]);
       }
       // RANSAC on the essential matrix of the bearings that lie in front of the camera.
       if (o_.ransac_threshold_px > 0) {
@@ -137,16 +146,50 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
                 ++out.rejected_ransac;
                 continue;
               }
-              pts[w] = pts[i], ids[w] = ids[i], ages[w] = ages[i], ++w;
+              pts[w] = pts[i], ids[w] = ids[i], ages[w] = ages[i], ref_imgs[w] = ref_imgs[i], ref_pts[w] = ref_pts[i], ++w;
             }
-            pts.resize(w), ids.resize(w), ages.resize(w);
+            pts.resize(w), ids.resize(w), ages.resize(w), ref_imgs.resize(w), ref_pts.resize(w);
           }
         }
       }
     }
+    // Re-align every track to its first appearance (one LK call per reference image, starting at
+    // the frame-to-frame position).
+    if (o_.refine_to_reference && !pts.empty()) {
+      std::map<const std::vector<cv::Mat>*, std::vector<size_t>> groups;
+      for (size_t i = 0; i < pts.size(); ++i) groups[ref_imgs[i].get()].push_back(i);
+      std::vector<bool> drop(pts.size(), false);
+      const cv::Size win(o_.lk_window_px, o_.lk_window_px);
+      const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.01);
+      for (const auto& [data, idx] : groups) {
+        std::vector<cv::Point2f> from, to;
+        for (size_t i : idx) from.push_back(ref_pts[i]), to.push_back(pts[i]);
+        std::vector<uint8_t> st;
+        std::vector<float> err;
+        cv::calcOpticalFlowPyrLK(*ref_imgs[idx.front()], *pyr, from, to, st, err, win, 1, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+        for (size_t j = 0; j < idx.size(); ++j) {
+          const size_t i = idx[j];
+          if (!st[j] || cv::norm(to[j] - pts[i]) > o_.refine_max_shift_px) {
+            drop[i] = true;
+            continue;
+          }
+          pts[i] = to[j];
+        }
+      }
+      size_t w = 0;
+      for (size_t i = 0; i < pts.size(); ++i) {
+        if (drop[i]) {
+          ++out.rejected_refine;
+          continue;
+        }
+        pts[w] = pts[i], ids[w] = ids[i], ages[w] = ages[i], ref_imgs[w] = ref_imgs[i], ref_pts[w] = ref_pts[i], ++w;
+      }
+      pts.resize(w), ids.resize(w), ages.resize(w), ref_imgs.resize(w), ref_pts.resize(w);
+    }
     out.tracked += static_cast<int>(pts.size());
     // Top up the budget with new corners away from the tracked ones.
-    if (static_cast<int>(pts.size()) < o_.max_features) {
+    // Top up in batches (fewer distinct reference images to align to).
+    if (static_cast<int>(pts.size()) < o_.redetect_ratio * o_.max_features) {
       cv::Mat mask = c.mask.clone();
       for (const auto& p : pts) cv::circle(mask, p, o_.min_distance_px, cv::Scalar(0), -1);
       std::vector<cv::Point2f> corners;
@@ -155,6 +198,8 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
         pts.push_back(p);
         ids.push_back(next_id_++);
         ages.push_back(0);
+        ref_imgs.push_back(pyr);
+        ref_pts.push_back(p);
         ++out.new_features;
       }
     }
@@ -162,6 +207,8 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
     std::vector<cv::Point2f> kept_pts;
     std::vector<uint64_t> kept_ids;
     std::vector<int> kept_ages;
+    std::vector<Pyramid> kept_refs;
+    std::vector<cv::Point2f> kept_ref_pts;
     for (size_t i = 0; i < pts.size(); ++i) {
       Feature f;
       if (!Bearing(c, pts[i], &f.bearing)) continue;
@@ -170,11 +217,14 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
       f.age = ages[i];
       feats.push_back(f);
       kept_pts.push_back(pts[i]), kept_ids.push_back(ids[i]), kept_ages.push_back(ages[i]);
+      kept_refs.push_back(ref_imgs[i]), kept_ref_pts.push_back(ref_pts[i]);
     }
     c.pts = std::move(kept_pts);
     c.ids = std::move(kept_ids);
     c.ages = std::move(kept_ages);
-    c.prev = cur;
+    c.ref_imgs = std::move(kept_refs);
+    c.ref_pts = std::move(kept_ref_pts);
+    c.prev = pyr;
   }
   out.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return out;

@@ -10,6 +10,7 @@
 
 namespace omni::vio {
 namespace {
+const int KMAX = getenv("KMAX") ? atoi(getenv("KMAX")) : 8;
 
 TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
   Result<Rig> rig = sim::RenderedRig(testing::ReferenceRig(), 640, 360);
@@ -18,13 +19,16 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
   auto traj = sim::Trajectory::Create(sim::TrajectoryOptions{});
   ASSERT_TRUE(scene.ok() && traj.ok());
   std::vector<sim::Renderer> renderers;
-  for (const auto& c : rig->cameras) renderers.emplace_back(&*scene, c.model.get());
-  Result<std::unique_ptr<Frontend>> fe = Frontend::Create(*rig, {0, 1, 2, 3}, FrontendOptions{});
+  for (const auto& c : rig->cameras) renderers.emplace_back(&*scene, c.model.get(), getenv("SS") ? atoi(getenv("SS")) : 1);
+  FrontendOptions fo;
+  if (getenv("WIN")) fo.lk_window_px = atoi(getenv("WIN"));
+  if (getenv("NOREF")) fo.refine_to_reference = false;
+  Result<std::unique_ptr<Frontend>> fe = Frontend::Create(*rig, {0, 1, 2, 3}, fo);
   ASSERT_TRUE(fe.ok()) << fe.status().ToString();
   const double t0 = 20.0;
   std::map<uint64_t, std::pair<int, Eigen::Vector3d>> first;  // id -> camera, bearing at t0.
   std::vector<double> err_px;
-  for (int k = 0; k <= 8; ++k) {
+  for (int k = 0; k <= KMAX; ++k) {
     const double t = t0 + 0.05 * k;
     formats::FrameSet fs;
     fs.t_ns = static_cast<int64_t>(t * 1e9);
@@ -44,7 +48,7 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
           first[ft.id] = {static_cast<int>(c), ft.bearing};
           continue;
         }
-        if (k != 8) continue;
+        if (k != KMAX) continue;
         auto it = first.find(ft.id);
         if (it == first.end()) continue;
         // The scene point behind the first bearing, projected into the last frame.
@@ -53,6 +57,9 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
         if (!scene->Intersect(T0.translation(), T0.rotation() * it->second.second, &hit)) continue;
         const Eigen::Vector3d b = (T1.Inverse() * hit.point).normalized();
         err_px.push_back(std::acos(std::clamp(b.dot(ft.bearing), -1.0, 1.0)) * (*fe)->focal_px());
+        { // signed radial component: positive = feature farther from the focus of expansion?
+          const Eigen::Vector3d d = ft.bearing - b; static double sx=0, sy=0, sz=0; static int n=0; sx+=d.x(); sy+=d.y(); sz+=d.z(); ++n;
+          if (n % 50 == 0) std::printf("mean bearing error (%.2e %.2e %.2e) x f\n", sx/n*96.5, sy/n*96.5, sz/n*96.5); }
       }
     }
   }

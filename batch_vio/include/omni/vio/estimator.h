@@ -25,7 +25,10 @@ namespace omni::vio {
 
 struct EstimatorOptions {
   int window = 10;                       // Keyframes in the window.
-  double pixel_sigma = 1.0;              // Feature noise in the tracking image, px.
+  double pixel_sigma = 0.5;              // Feature noise in the tracking image, px.
+  // Growth of the noise with the time between the two observations of a factor, px/s: tracks
+  // drift (a translation-only tracker follows a patch that perspective keeps deforming).
+  double pixel_sigma_per_s = 1.0;
   double huber_px = 2.0;                 // Huber threshold, px.
   double outlier_px = 6.0;               // Observations with a larger error after a solve are dropped, px.
   int max_iterations = 10;               // Ceres iterations per solve.
@@ -51,6 +54,7 @@ struct EstimatorOptions {
   void VisitFields(V& v) {
     v.Field("window", &window, "keyframes in the sliding window");
     v.Field("pixel_sigma", &pixel_sigma, "feature noise, px");
+    v.Field("pixel_sigma_per_s", &pixel_sigma_per_s, "noise growth with the time between two observations, px/s");
     v.Field("huber_px", &huber_px, "Huber loss threshold, px");
     v.Field("outlier_px", &outlier_px, "observations with a larger error after a solve are dropped, px");
     v.Field("max_iterations", &max_iterations, "Ceres iterations per solve");
@@ -121,6 +125,7 @@ class Estimator {
   void Marginalize();
   void RemoveOutliers();
   std::string CheckFailure(int tracked) const;
+  double Sigma(const KeyFrame& anchor, const KeyFrame& obs) const;  // Pixel noise of a factor.
   void Reset();
   NavState StateOf(const KeyFrame& kf) const;
 

@@ -23,12 +23,15 @@ struct FrontendOptions {
   int cylinder_height = 240;         // Height, px (f_y = f_phi).
   double cylinder_fov_deg = 190;     // Horizontal field of view, degrees.
   int max_features = 80;             // Per camera.
+  double redetect_ratio = 0.8;       // New corners when fewer than this share of the budget is tracked.
   int min_distance_px = 12;          // Between features.
   double quality_level = 0.01;       // Good-features-to-track quality, relative to the best corner.
   int lk_window_px = 21;
   int lk_levels = 3;
   double fb_threshold_px = 1.0;      // Forward-backward error allowed.
   double ransac_threshold_px = 1.5;  // Essential-matrix RANSAC threshold (0: off).
+  bool refine_to_reference = true;   // Re-align each track to its first appearance every frame.
+  double refine_max_shift_px = 2.0;  // Larger corrections are not trusted (the track is dropped).
 
   Status Validate() const;
   template <typename V>
@@ -37,12 +40,15 @@ struct FrontendOptions {
     v.Field("cylinder_height", &cylinder_height, "cylindrical virtual camera height, px");
     v.Field("cylinder_fov_deg", &cylinder_fov_deg, "cylinder horizontal field of view, degrees");
     v.Field("max_features", &max_features, "feature budget per camera");
+    v.Field("redetect_ratio", &redetect_ratio, "detect new corners below this share of the budget");
     v.Field("min_distance_px", &min_distance_px, "minimum distance between features, px");
     v.Field("quality_level", &quality_level, "good-features-to-track quality level");
     v.Field("lk_window_px", &lk_window_px, "Lucas-Kanade window, px");
     v.Field("lk_levels", &lk_levels, "Lucas-Kanade pyramid levels");
     v.Field("fb_threshold_px", &fb_threshold_px, "forward-backward tracking error allowed, px");
     v.Field("ransac_threshold_px", &ransac_threshold_px, "essential-matrix RANSAC threshold, px (0: off)");
+    v.Field("refine_to_reference", &refine_to_reference, "re-align tracks to their first appearance (no drift)");
+    v.Field("refine_max_shift_px", &refine_max_shift_px, "larger re-alignments drop the track, px");
   }
 };
 
@@ -56,7 +62,7 @@ struct Feature {
 struct FrontendFrame {
   int64_t t_ns = 0;
   std::vector<std::vector<Feature>> cameras;  // Per selected camera (in Frontend::cameras() order).
-  int new_features = 0, tracked = 0, rejected_fb = 0, rejected_ransac = 0;
+  int new_features = 0, tracked = 0, rejected_fb = 0, rejected_ransac = 0, rejected_refine = 0;
   double ms = 0;
 };
 
@@ -70,15 +76,20 @@ class Frontend {
   double focal_px() const { return focal_px_; }
 
  private:
+  using Pyramid = std::shared_ptr<const std::vector<cv::Mat>>;  // cv::buildOpticalFlowPyramid.
   struct Camera {
     int rig_index = 0;
     std::shared_ptr<const CameraModel> model;     // The fisheye.
     std::unique_ptr<CameraModel> tracking_model;  // Cylinder, or null: the fisheye image itself.
     cv::Mat map1, map2, mask;
-    cv::Mat prev;
+    Pyramid prev;
     std::vector<cv::Point2f> pts;
     std::vector<uint64_t> ids;
     std::vector<int> ages;
+    // Each feature's first appearance (image and position): tracks are re-aligned to it, so
+    // frame-to-frame drift does not accumulate along a track.
+    std::vector<Pyramid> ref_imgs;
+    std::vector<cv::Point2f> ref_pts;
   };
   Frontend() = default;
   bool Bearing(const Camera& c, const cv::Point2f& uv, Eigen::Vector3d* b) const;
