@@ -18,7 +18,8 @@ std::string BatchVioSummary::BriefReport() const {
   std::string s = fmt::format("frames: {} ({} keyframes, {} with an estimate)\n", frames, keyframes, estimated);
   s += "tracks per frame:";
   for (size_t k = 0; k < cameras.size(); ++k) s += fmt::format(" cam{} {:.1f}", cameras[k], mean_tracks[k]);
-  s += fmt::format("\nfront end {:.2f} ms/frame; solver {:.2f} ms/keyframe, {:.1f} iterations\n", frontend_ms, solve_ms, mean_iterations);
+  s += fmt::format("\nfront end {:.2f} ms/frame; preintegration {:.3f} ms/frame; solver {:.2f} ms/keyframe, {:.1f} iterations\n", frontend_ms,
+                   preintegration_ms, solve_ms, mean_iterations);
   s += fmt::format("failures (re-initialized): {}\n", failures);
   for (const auto& m : failure_messages) s += "  " + m + "\n";
   if (imu_gaps || frame_gaps) s += fmt::format("gaps: {} in the IMU, {} in the images\n", imu_gaps, frame_gaps);
@@ -50,7 +51,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   int64_t t_first = 0, t_last = 0;
   if (const auto& st = reader->mcap().statistics()) t_first = static_cast<int64_t>(st->message_start_time), t_last = static_cast<int64_t>(st->message_end_time);
   int64_t last_imu = -1, last_frame = -1, first_frame = -1;
-  double fe_ms = 0, solve_ms = 0, iters = 0;
+  double fe_ms = 0, solve_ms = 0, iters = 0, pre_ms = 0;
   const auto wall0 = std::chrono::steady_clock::now();
   formats::LogReader::Callbacks cb;
   cb.on_imu = [&](const formats::ImuSample& s) -> Status {
@@ -74,6 +75,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     OMNI_ASSIGN_OR_RETURN(std::optional<FrameUpdate> up, estimator->AddFrame(ff));
     if (!up) return Status::Ok();
     ++sum.estimated;
+    pre_ms += up->preintegration_ms;
     if (up->keyframe) ++sum.keyframes, solve_ms += up->solve_ms, iters += up->iterations;
     if (up->reinitialized) {
       ++sum.failures;
@@ -100,6 +102,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   sum.log_span_s = (last_frame - first_frame) * 1e-9;  // The images' span (IMU may cover more).
   for (double& m : sum.mean_tracks) m /= sum.frames;
   sum.frontend_ms = fe_ms / sum.frames;
+  sum.preintegration_ms = pre_ms / sum.estimated;
   if (sum.keyframes) sum.solve_ms = solve_ms / sum.keyframes, sum.mean_iterations = iters / sum.keyframes;
   if (!o.out_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(o.out_tum, traj));
   if (out) {

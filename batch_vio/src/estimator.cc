@@ -223,7 +223,9 @@ Result<std::optional<FrameUpdate>> Estimator::AddFrame(const FrontendFrame& fram
     new_kf = true;
   } else {
     const KeyFrame& last = *kfs_.back();
+    const auto t_pre = std::chrono::steady_clock::now();
     pre = Integrate(last.t_ns, t, last.bg(), last.ba());
+    up.preintegration_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_pre).count();
     Eigen::Vector3d p, v;
     Eigen::Quaterniond q;
     pre->Predict(last.p(), last.q(), last.v(), gravity_, &p, &q, &v);

@@ -292,7 +292,7 @@ TEST(Cli, SimVioEvalAte) {
   ASSERT_TRUE(json.ok());
   const double rmse = nlohmann::json::parse(*json)["translation"]["rmse"].get<double>();
   std::printf("vio e2e: ATE %.4f m\n", rmse);
-  EXPECT_LT(rmse, 0.08);
+  EXPECT_LT(rmse, 0.05);  // Measured 0.008 m.
 }
 
 }  // namespace

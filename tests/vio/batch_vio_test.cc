@@ -49,8 +49,8 @@ TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
   for (double m : r->mean_tracks) EXPECT_GT(m, 50);
   const double ate = AteSe3(dir + "/gt.tum", dir + "/vio.tum");
   std::printf("ATE (SE3) over %.1f m: %.4f m\n", s->length_m, ate);
-  // Measured 0.03-0.05 m on this flight; the target for 40-70 m flights is 0.05 m.
-  EXPECT_LT(ate, 0.08);
+  // Measured 0.012 m on this flight; the target (40-70 m flights) is 0.05 m.
+  EXPECT_LT(ate, 0.05);
   // The output log carries the odometry at frame rate and IMU rate.
   auto log = formats::LogReader::Open(o.out_log);
   ASSERT_TRUE(log.ok());

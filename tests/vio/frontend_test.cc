@@ -1,4 +1,5 @@
-// The front end on simulated images: tracked bearings against the scene's exact geometry.
+// The front end on simulated images: tracked bearings against the scene's exact geometry, after
+// 8 frames and after 40 (2 s).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -10,7 +11,6 @@
 
 namespace omni::vio {
 namespace {
-const int KMAX = getenv("KMAX") ? atoi(getenv("KMAX")) : 8;
 
 TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
   Result<Rig> rig = sim::RenderedRig(testing::ReferenceRig(), 640, 360);
@@ -19,16 +19,13 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
   auto traj = sim::Trajectory::Create(sim::TrajectoryOptions{});
   ASSERT_TRUE(scene.ok() && traj.ok());
   std::vector<sim::Renderer> renderers;
-  for (const auto& c : rig->cameras) renderers.emplace_back(&*scene, c.model.get(), getenv("SS") ? atoi(getenv("SS")) : 1);
-  FrontendOptions fo;
-  if (getenv("WIN")) fo.lk_window_px = atoi(getenv("WIN"));
-  if (getenv("NOREF")) fo.refine_to_reference = false;
-  Result<std::unique_ptr<Frontend>> fe = Frontend::Create(*rig, {0, 1, 2, 3}, fo);
+  for (const auto& c : rig->cameras) renderers.emplace_back(&*scene, c.model.get());
+  Result<std::unique_ptr<Frontend>> fe = Frontend::Create(*rig, {0, 1, 2, 3}, FrontendOptions{});
   ASSERT_TRUE(fe.ok()) << fe.status().ToString();
   const double t0 = 20.0;
   std::map<uint64_t, std::pair<int, Eigen::Vector3d>> first;  // id -> camera, bearing at t0.
-  std::vector<double> err_px;
-  for (int k = 0; k <= KMAX; ++k) {
+  std::map<int, std::vector<double>> err_px;  // Frames tracked -> errors.
+  for (int k = 0; k <= 40; ++k) {
     const double t = t0 + 0.05 * k;
     formats::FrameSet fs;
     fs.t_ns = static_cast<int64_t>(t * 1e9);
@@ -48,7 +45,7 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
           first[ft.id] = {static_cast<int>(c), ft.bearing};
           continue;
         }
-        if (k != KMAX) continue;
+        if (k != 8 && k != 40) continue;
         auto it = first.find(ft.id);
         if (it == first.end()) continue;
         // The scene point behind the first bearing, projected into the last frame.
@@ -56,20 +53,22 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
         sim::Hit hit;
         if (!scene->Intersect(T0.translation(), T0.rotation() * it->second.second, &hit)) continue;
         const Eigen::Vector3d b = (T1.Inverse() * hit.point).normalized();
-        err_px.push_back(std::acos(std::clamp(b.dot(ft.bearing), -1.0, 1.0)) * (*fe)->focal_px());
-        { // signed radial component: positive = feature farther from the focus of expansion?
-          const Eigen::Vector3d d = ft.bearing - b; static double sx=0, sy=0, sz=0; static int n=0; sx+=d.x(); sy+=d.y(); sz+=d.z(); ++n;
-          if (n % 50 == 0) std::printf("mean bearing error (%.2e %.2e %.2e) x f\n", sx/n*96.5, sy/n*96.5, sz/n*96.5); }
+        err_px[k].push_back(std::acos(std::clamp(b.dot(ft.bearing), -1.0, 1.0)) * (*fe)->focal_px());
       }
     }
   }
-  ASSERT_GT(err_px.size(), 100u);
-  std::sort(err_px.begin(), err_px.end());
-  const double median = err_px[err_px.size() / 2], p90 = err_px[err_px.size() * 9 / 10];
-  std::printf("%zu tracks over 8 frames: median error %.3f px, p90 %.3f px (cylinder f = %.1f px/rad)\n", err_px.size(), median, p90,
-              (*fe)->focal_px());
-  EXPECT_LT(median, 0.3);
-  EXPECT_LT(p90, 1.0);
+  for (auto& [k, e] : err_px) {
+    ASSERT_GT(e.size(), 100u);
+    std::sort(e.begin(), e.end());
+    const double median = e[e.size() / 2], p90 = e[e.size() * 9 / 10];
+    std::printf("%zu tracks over %d frames: median error %.3f px, p90 %.3f px (cylinder f = %.1f px/rad)\n", e.size(), k, median, p90,
+                (*fe)->focal_px());
+    // The error grows with the perspective change of the patch (translation-only alignment):
+    // measured 0.20 / 0.88 px medians at 8 / 40 frames, which the estimator models as noise that
+    // grows with the time between two observations (estimator.pixel_sigma_per_s).
+    EXPECT_LT(median, k == 8 ? 0.3 : 1.2);
+    EXPECT_LT(p90, k == 8 ? 0.8 : 3.5);
+  }
 }
 
 }  // namespace

@@ -39,6 +39,7 @@ struct BatchVioSummary {
   std::vector<std::string> failure_messages;  // "t = 12.35 s: speed ..." (first few).
   int imu_gaps = 0, frame_gaps = 0;           // Gaps > 3 samples / > 1.5 frame periods.
   double frontend_ms = 0, solve_ms = 0;       // Means per frame / per keyframe.
+  double preintegration_ms = 0;               // Mean per frame.
   double mean_iterations = 0;
   double wall_s = 0, log_span_s = 0;          // Real-time factor = log_span_s / wall_s.
   std::string BriefReport() const;

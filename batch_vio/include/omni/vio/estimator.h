@@ -92,6 +92,7 @@ struct FrameUpdate {
   int landmarks = 0;           // Landmarks in the window's problem.
   int iterations = 0;
   double solve_ms = 0;
+  double preintegration_ms = 0;  // Integrating the IMU since the last keyframe.
 };
 
 class Estimator {
@@ -110,6 +111,7 @@ class Estimator {
   // Landmarks of the window in the world frame (with their camera), for inspection.
   void Landmarks(std::vector<Eigen::Vector3f>* points, std::vector<float>* cameras) const;
   bool initialized() const { return initialized_; }
+
   int num_keyframes() const { return static_cast<int>(kfs_.size()); }
 
   ~Estimator();
@@ -132,6 +134,7 @@ class Estimator {
   Rig rig_;
   std::vector<int> cameras_;
   std::vector<SE3> T_imu_cam_;  // Per selected camera.
+
   double focal_px_ = 1;
   double timeshift_ns_ = 0;
   EstimatorOptions o_;
