@@ -13,6 +13,7 @@ namespace omni::vio {
 using internal::BearingFactor;
 using internal::ImuFactor;
 using internal::PriorFactor;
+using internal::StereoBearingFactor;
 using PoseManifold = ceres::ProductManifold<ceres::EuclideanManifold<3>, ceres::EigenQuaternionManifold>;
 
 namespace {
@@ -50,7 +51,9 @@ struct Estimator::Landmark {
   Eigen::Vector3d b_anchor;
   double rho = 0.2;
   bool triangulated = false;
-  std::map<int64_t, Eigen::Vector3d> obs;  // Other keyframes' bearings (same camera).
+  // (keyframe, camera) -> bearing: other keyframes' observations, and other cameras' in any
+  // keyframe (cross-camera matches); never the anchor itself.
+  std::map<std::pair<int64_t, int>, Eigen::Vector3d> obs;
 };
 
 struct Estimator::Prior {
@@ -279,9 +282,14 @@ Result<std::optional<FrameUpdate>> Estimator::AddFrame(const FrontendFrame& fram
         l.rho = 1.0 / 4.0;
         landmarks_.emplace(f.id, l);
       } else {
-        it->second.obs[kf.id] = f.bearing;
+        it->second.obs[{kf.id, static_cast<int>(k)}] = f.bearing;
       }
     }
+  }
+  for (const CrossObservation& x : frame.cross) {
+    auto it = landmarks_.find(x.id);
+    if (it == landmarks_.end() || (it->second.anchor_kf == kf.id && it->second.cam == x.to)) continue;
+    it->second.obs[{kf.id, x.to}] = x.bearing;
   }
   if (kfs_.size() > 1) {
     Solve(&up);
@@ -365,8 +373,8 @@ void Estimator::Solve(FrameUpdate* up) {
     if (anchor == by_id.end() || l.obs.empty()) continue;
     if (!l.triangulated) {
       // Two-ray triangulation between the anchor and the latest observation.
-      const auto& [kf_o, b_o] = *l.obs.rbegin();
-      const SE3 Ta = anchor->second->T() * T_imu_cam_[l.cam], To = by_id[kf_o]->T() * T_imu_cam_[l.cam];
+      const auto& [key_o, b_o] = *l.obs.rbegin();
+      const SE3 Ta = anchor->second->T() * T_imu_cam_[l.cam], To = by_id[key_o.first]->T() * T_imu_cam_[key_o.second];
       const Eigen::Vector3d da = Ta.rotation() * l.b_anchor, d_o = To.rotation() * b_o, w = Ta.translation() - To.translation();
       const double a = da.dot(da), b = da.dot(d_o), c = d_o.dot(d_o), d = da.dot(w), e = d_o.dot(w), den = a * c - b * b;
       if (den > 1e-6) {
@@ -378,12 +386,18 @@ void Estimator::Solve(FrameUpdate* up) {
     problem.AddParameterBlock(&l.rho, 1);
     problem.SetParameterLowerBound(&l.rho, 0, 1.0 / o_.max_landmark_depth_m);
     problem.SetParameterUpperBound(&l.rho, 0, 1.0 / o_.min_landmark_depth_m);
-    for (const auto& [kf_o, b_o] : l.obs) {
-      auto o = by_id.find(kf_o);
+    for (const auto& [key_o, b_o] : l.obs) {
+      auto o = by_id.find(key_o.first);
       if (o == by_id.end()) continue;
       const double sigma = Sigma(*anchor->second, *o->second);
+      if (key_o.first == l.anchor_kf) {
+        auto* cost = new ceres::AutoDiffCostFunction<StereoBearingFactor, 2, 1>(
+            new StereoBearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma));
+        problem.AddResidualBlock(cost, new ceres::HuberLoss(o_.huber_px / sigma), &l.rho);
+        continue;
+      }
       auto* cost = new ceres::AutoDiffCostFunction<BearingFactor, 2, 7, 7, 1>(
-          new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[l.cam], focal_px_ / sigma));
+          new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma));
       problem.AddResidualBlock(cost, new ceres::HuberLoss(o_.huber_px / sigma), anchor->second->pose, o->second->pose, &l.rho);
     }
     ++used;
@@ -414,13 +428,13 @@ void Estimator::RemoveOutliers() {
       continue;
     }
     for (auto ob = l.obs.begin(); ob != l.obs.end();) {
-      auto o = by_id.find(ob->first);
+      auto o = by_id.find(ob->first.first);
       if (o == by_id.end()) {
         ++ob;
         continue;
       }
       const double sigma = Sigma(*anchor->second, *o->second);
-      BearingFactor f(l.b_anchor, ob->second, T_imu_cam_[l.cam], T_imu_cam_[l.cam], focal_px_ / sigma);
+      BearingFactor f(l.b_anchor, ob->second, T_imu_cam_[l.cam], T_imu_cam_[ob->first.second], focal_px_ / sigma);
       double r[2];
       f(anchor->second->pose, o->second->pose, &l.rho, r);
       ob = std::hypot(r[0], r[1]) * sigma > o_.outlier_px ? l.obs.erase(ob) : std::next(ob);
@@ -451,13 +465,19 @@ void Estimator::Marginalize() {
   for (auto& [id, l] : landmarks_) {
     if (l.anchor_kf != old->id || !l.triangulated) continue;
     bool any = false;
-    for (const auto& [kf_o, b_o] : l.obs) {
-      auto o = by_id.find(kf_o);
+    for (const auto& [key_o, b_o] : l.obs) {
+      auto o = by_id.find(key_o.first);
       if (o == by_id.end()) continue;
       const double sigma = Sigma(*old, *o->second);
-      terms.push_back({std::make_unique<ceres::AutoDiffCostFunction<BearingFactor, 2, 7, 7, 1>>(
-                           new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[l.cam], focal_px_ / sigma)),
-                       {old->pose, o->second->pose, &l.rho}, o_.huber_px / sigma});
+      if (key_o.first == old->id) {
+        terms.push_back({std::make_unique<ceres::AutoDiffCostFunction<StereoBearingFactor, 2, 1>>(
+                             new StereoBearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma)),
+                         {&l.rho}, o_.huber_px / sigma});
+      } else {
+        terms.push_back({std::make_unique<ceres::AutoDiffCostFunction<BearingFactor, 2, 7, 7, 1>>(
+                             new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma)),
+                         {old->pose, o->second->pose, &l.rho}, o_.huber_px / sigma});
+      }
       any = true;
     }
     if (any) marg.push_back(&l.rho);
@@ -563,14 +583,14 @@ void Estimator::Marginalize() {
   for (auto it = landmarks_.begin(); it != landmarks_.end();) {
     Landmark& l = it->second;
     if (l.anchor_kf != old->id) {
-      l.obs.erase(old->id);
+      for (auto ob = l.obs.begin(); ob != l.obs.end();) ob = ob->first.first == old->id ? l.obs.erase(ob) : std::next(ob);
       ++it;
       continue;
     }
-    std::optional<int64_t> next;
-    for (const auto& [kf_o, b] : l.obs) {
-      if (by_id.count(kf_o) && kf_o != old->id) {
-        next = kf_o;
+    std::optional<std::pair<int64_t, int>> next;
+    for (const auto& [key, b] : l.obs) {
+      if (by_id.count(key.first) && key.first != old->id) {
+        next = key;
         break;
       }
     }
@@ -579,10 +599,11 @@ void Estimator::Marginalize() {
       continue;
     }
     const Eigen::Vector3d X = T_old * (T_imu_cam_[l.cam] * (l.b_anchor / l.rho));
-    const Eigen::Vector3d Xc = (by_id[*next]->T() * T_imu_cam_[l.cam]).Inverse() * X;
-    l.anchor_kf = *next;
+    const Eigen::Vector3d Xc = (by_id[next->first]->T() * T_imu_cam_[next->second]).Inverse() * X;
+    l.anchor_kf = next->first;
+    l.cam = next->second;
     l.b_anchor = l.obs[*next];
-    l.obs.erase(*next);
+    for (auto ob = l.obs.begin(); ob != l.obs.end();) ob = ob->first.first == old->id || ob->first == *next ? l.obs.erase(ob) : std::next(ob);
     const double depth = Xc.norm();
     l.rho = std::clamp(1.0 / std::max(depth, 1e-3), 1.0 / o_.max_landmark_depth_m, 1.0 / o_.min_landmark_depth_m);
     ++it;

@@ -90,6 +90,18 @@ struct BearingFactor {
   Eigen::Matrix<double, 2, 3> basis_;
 };
 
+// One keyframe, two cameras (a cross-camera match): only the inverse depth is involved.
+struct StereoBearingFactor {
+  StereoBearingFactor(const Eigen::Vector3d& b_a, const Eigen::Vector3d& b_o, const SE3& T_imu_ca, const SE3& T_imu_co, double scale)
+      : f_(b_a, b_o, T_imu_ca, T_imu_co, scale) {}
+  template <typename T>
+  bool operator()(const T* inv_depth, T* residual) const {
+    const T identity[7] = {T(0), T(0), T(0), T(0), T(0), T(0), T(1)};
+    return f_(identity, identity, inv_depth, residual);
+  }
+  BearingFactor f_;
+};
+
 // A Gaussian prior linearized at x_lin: r = r0 + J (x [-] x_lin), over several parameter blocks
 // with their manifolds (the marginalization prior and the initial prior).
 class PriorFactor : public ceres::CostFunction {

@@ -58,8 +58,64 @@ Result<std::unique_ptr<Frontend>> Frontend::Create(const Rig& rig, const std::ve
       f->focal_px_ = std::max(f->focal_px_, f_cyl);
     }
     f->cams_.push_back(std::move(c));
+    f->T_cam_imu_.push_back(*rig.cameras[idx].T_cam_imu);
+  }
+  // Cross-camera pairs: neighbours in the given order whose optical axes are less than 100 deg
+  // apart (adjacent fisheyes, 90 deg; a forward stereo pair, 0 deg).
+  if (o.cross_camera && cameras.size() >= 2 && rig.HasImuExtrinsics()) {
+    const size_t n = cameras.size();
+    for (size_t k = 0; k < (n == 2 ? 1 : n); ++k) {
+      const size_t j = (k + 1) % n;
+      const Eigen::Vector3d zk = f->T_cam_imu_[k].rotation().row(2), zj = f->T_cam_imu_[j].rotation().row(2);
+      if (zk.dot(zj) > std::cos(100 * M_PI / 180)) f->cross_pairs_.push_back({k, j}), f->cross_pairs_.push_back({j, k});
+    }
   }
   return f;
+}
+
+bool Frontend::Pixel(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* out) const {
+  Eigen::Vector2d uv;
+  const CameraModel& m = c.tracking_model ? *c.tracking_model : *c.model;
+  if (!m.Project(p, &uv) || !m.InImage(uv)) return false;
+  *out = cv::Point2f(static_cast<float>(uv.x()), static_cast<float>(uv.y()));
+  return c.mask.at<uint8_t>(static_cast<int>(out->y), static_cast<int>(out->x)) != 0;
+}
+
+void Frontend::MatchAcross(size_t from, size_t to, const std::vector<Feature>& feats, FrontendFrame* out) const {
+  const Camera& a = cams_[from];
+  const Camera& b = cams_[to];
+  if (!a.prev || !b.prev) return;  // prev holds this frame's pyramid once Process ran the camera.
+  const SE3 T_b_a = T_cam_imu_[to] * T_cam_imu_[from].Inverse();
+  std::vector<cv::Point2f> pa, pb;
+  std::vector<size_t> which;
+  for (size_t i = 0; i < feats.size(); ++i) {
+    cv::Point2f guess;
+    if (!Pixel(b, T_b_a * (o_.cross_depth_m * feats[i].bearing), &guess)) continue;
+    pa.emplace_back(feats[i].uv.x(), feats[i].uv.y());
+    pb.push_back(guess);
+    which.push_back(i);
+  }
+  if (pa.empty()) return;
+  const cv::Size win(o_.lk_window_px, o_.lk_window_px);
+  const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
+  std::vector<uint8_t> st1, st2;
+  std::vector<float> err;
+  cv::calcOpticalFlowPyrLK(*a.prev, *b.prev, pa, pb, st1, err, win, o_.lk_levels, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+  std::vector<cv::Point2f> back = pa;
+  cv::calcOpticalFlowPyrLK(*b.prev, *a.prev, pb, back, st2, err, win, o_.lk_levels, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+  // The epipolar plane of each feature: through both camera centres and the feature's ray.
+  const Eigen::Vector3d t = T_b_a.translation();
+  for (size_t k = 0; k < pa.size(); ++k) {
+    if (!st1[k] || !st2[k] || cv::norm(back[k] - pa[k]) > o_.fb_threshold_px) continue;
+    const cv::Point2f& q = pb[k];
+    if (q.x < 0 || q.y < 0 || q.x >= b.mask.cols || q.y >= b.mask.rows || !b.mask.at<uint8_t>(static_cast<int>(q.y), static_cast<int>(q.x))) continue;
+    Eigen::Vector3d bb;
+    if (!Bearing(b, q, &bb)) continue;
+    const Eigen::Vector3d n = t.cross(T_b_a.rotation() * feats[which[k]].bearing);
+    if (n.norm() < 1e-9 || std::abs(n.normalized().dot(bb)) * focal_px_ > o_.cross_epipolar_px) continue;
+    out->cross.push_back({feats[which[k]].id, static_cast<int>(from), static_cast<int>(to), bb});
+    ++out->cross_matches;
+  }
 }
 
 bool Frontend::Bearing(const Camera& c, const cv::Point2f& p, Eigen::Vector3d* b) const {
@@ -72,6 +128,7 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
   FrontendFrame out;
   out.t_ns = fs.t_ns;
   out.cameras.resize(cams_.size());
+  std::vector<bool> processed(cams_.size(), false);
   for (size_t k = 0; k < cams_.size(); ++k) {
     Camera& c = cams_[k];
     if (c.rig_index >= static_cast<int>(fs.images.size()) || !fs.images[c.rig_index]) continue;  // Missing image: no features.
@@ -225,6 +282,10 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
     c.ref_imgs = std::move(kept_refs);
     c.ref_pts = std::move(kept_ref_pts);
     c.prev = pyr;
+    processed[k] = true;
+  }
+  for (const auto& [from, to] : cross_pairs_) {
+    if (processed[from] && processed[to]) MatchAcross(from, to, out.cameras[from], &out);
   }
   out.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return out;

@@ -25,6 +25,7 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
   const double t0 = 20.0;
   std::map<uint64_t, std::pair<int, Eigen::Vector3d>> first;  // id -> camera, bearing at t0.
   std::map<int, std::vector<double>> err_px;  // Frames tracked -> errors.
+  std::vector<double> cross_px;
   for (int k = 0; k <= 40; ++k) {
     const double t = t0 + 0.05 * k;
     formats::FrameSet fs;
@@ -38,6 +39,18 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
     }
     Result<FrontendFrame> f = (*fe)->Process(fs);
     ASSERT_TRUE(f.ok()) << f.status().ToString();
+    // Cross-camera matches of this frame set against the geometry: the scene point behind the
+    // feature's ray, seen from the other camera.
+    for (const CrossObservation& x : f->cross) {
+      const Feature* ft = nullptr;
+      for (const Feature& g : f->cameras[x.from]) ft = g.id == x.id ? &g : ft;
+      ASSERT_NE(ft, nullptr);
+      const SE3 Ta = traj->Pose(t) * rig->cameras[x.from].T_cam_imu->Inverse(), Tb = traj->Pose(t) * rig->cameras[x.to].T_cam_imu->Inverse();
+      sim::Hit hit;
+      if (!scene->Intersect(Ta.translation(), Ta.rotation() * ft->bearing, &hit)) continue;
+      const Eigen::Vector3d b = (Tb.Inverse() * hit.point).normalized();
+      cross_px.push_back(std::acos(std::clamp(b.dot(x.bearing), -1.0, 1.0)) * (*fe)->focal_px());
+    }
     for (size_t c = 0; c < f->cameras.size(); ++c) {
       EXPECT_GE(f->cameras[c].size(), 60u) << "camera " << c;
       for (const Feature& ft : f->cameras[c]) {
@@ -57,6 +70,12 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
       }
     }
   }
+  ASSERT_GT(cross_px.size(), 200u);
+  std::sort(cross_px.begin(), cross_px.end());
+  std::printf("%zu cross-camera matches: median error %.3f px, p90 %.3f px\n", cross_px.size(), cross_px[cross_px.size() / 2],
+              cross_px[cross_px.size() * 9 / 10]);
+  EXPECT_LT(cross_px[cross_px.size() / 2], 0.3);
+  EXPECT_LT(cross_px[cross_px.size() * 9 / 10], 1.0);
   for (auto& [k, e] : err_px) {
     ASSERT_GT(e.size(), 100u);
     std::sort(e.begin(), e.end());

@@ -31,6 +31,9 @@ struct FrontendOptions {
   double fb_threshold_px = 1.0;      // Forward-backward error allowed.
   double ransac_threshold_px = 1.5;  // Essential-matrix RANSAC threshold (0: off).
   bool refine_to_reference = true;   // Re-align each track to its first appearance every frame.
+  bool cross_camera = true;          // Track features into adjacent cameras with overlapping views.
+  double cross_depth_m = 3.0;        // Depth assumed to seed the cross-camera search.
+  double cross_epipolar_px = 2.0;    // Cross-camera matches must lie this close to the epipolar plane.
   double refine_max_shift_px = 2.0;  // Larger corrections are not trusted (the track is dropped).
 
   Status Validate() const;
@@ -48,6 +51,9 @@ struct FrontendOptions {
     v.Field("fb_threshold_px", &fb_threshold_px, "forward-backward tracking error allowed, px");
     v.Field("ransac_threshold_px", &ransac_threshold_px, "essential-matrix RANSAC threshold, px (0: off)");
     v.Field("refine_to_reference", &refine_to_reference, "re-align tracks to their first appearance (no drift)");
+    v.Field("cross_camera", &cross_camera, "track features into adjacent cameras where their views overlap");
+    v.Field("cross_depth_m", &cross_depth_m, "depth assumed to seed the cross-camera search, m");
+    v.Field("cross_epipolar_px", &cross_epipolar_px, "cross-camera matches must lie this close to the epipolar plane, px");
     v.Field("refine_max_shift_px", &refine_max_shift_px, "larger re-alignments drop the track, px");
   }
 };
@@ -59,10 +65,18 @@ struct Feature {
   int age = 0;                   // Frames tracked.
 };
 
+// A feature of one camera found in another camera of the same frame set.
+struct CrossObservation {
+  uint64_t id = 0;          // The feature (of camera `from`).
+  int from = 0, to = 0;     // Indices into Frontend::cameras().
+  Eigen::Vector3d bearing;  // Unit, in camera `to`'s frame.
+};
+
 struct FrontendFrame {
   int64_t t_ns = 0;
   std::vector<std::vector<Feature>> cameras;  // Per selected camera (in Frontend::cameras() order).
-  int new_features = 0, tracked = 0, rejected_fb = 0, rejected_ransac = 0, rejected_refine = 0;
+  std::vector<CrossObservation> cross;
+  int new_features = 0, tracked = 0, rejected_fb = 0, rejected_ransac = 0, rejected_refine = 0, cross_matches = 0;
   double ms = 0;
 };
 
@@ -93,6 +107,10 @@ class Frontend {
   };
   Frontend() = default;
   bool Bearing(const Camera& c, const cv::Point2f& uv, Eigen::Vector3d* b) const;
+  bool Pixel(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* uv) const;
+  void MatchAcross(size_t from, size_t to, const std::vector<Feature>& feats, FrontendFrame* out) const;
+  std::vector<std::pair<size_t, size_t>> cross_pairs_;  // Camera index pairs with overlapping views.
+  std::vector<SE3> T_cam_imu_;
   FrontendOptions o_;
   std::vector<int> cameras_;
   std::vector<Camera> cams_;
