@@ -21,6 +21,7 @@ void RegisterVioCommands(CLI::App& app, int* exit_code) {
   cmd->add_option("log", a->o.log_path, "input log (.mcap)");
   cmd->add_option("--config", a->config, "VIO YAML (see --dump-config)");
   cmd->add_option("--cameras", a->cameras, "camera indices to use, e.g. 0,1 (default: all)");
+  cmd->add_option("--start", a->o.start_s, "skip the first S seconds of the log (e.g. to start in flight)");
   cmd->add_option("--out", a->o.out_tum, "trajectory T_world_imu at every frame (TUM)");
   cmd->add_option("--out-log", a->o.out_log, "results log: /vio/odometry, /vio/odometry_imu, /vio/landmarks");
   cmd->add_flag("--dump-config", a->dump_config, "print every option with its default and exit");

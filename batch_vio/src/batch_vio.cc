@@ -20,7 +20,7 @@ std::string BatchVioSummary::BriefReport() const {
   for (size_t k = 0; k < cameras.size(); ++k) s += fmt::format(" cam{} {:.1f}", cameras[k], mean_tracks[k]);
   s += fmt::format("\nfront end {:.2f} ms/frame; preintegration {:.3f} ms/frame; solver {:.2f} ms/keyframe, {:.1f} iterations\n", frontend_ms,
                    preintegration_ms, solve_ms, mean_iterations);
-  s += fmt::format("failures (re-initialized): {}\n", failures);
+  s += fmt::format("initialized {}; failures (re-initialized): {}\n", started_moving ? "in motion" : "at rest", failures);
   for (const auto& m : failure_messages) s += "  " + m + "\n";
   if (imu_gaps || frame_gaps) s += fmt::format("gaps: {} in the IMU, {} in the images\n", imu_gaps, frame_gaps);
   s += fmt::format("{:.1f} s of log in {:.1f} s: {:.1f}x real time\n", log_span_s, wall_s, wall_s > 0 ? log_span_s / wall_s : 0.0);
@@ -96,7 +96,9 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     if (o.progress) o.progress(fs.t_ns - t_first, t_last - t_first, fmt::format("{} kf, {} tracks", sum.keyframes, up->tracked));
     return Status::Ok();
   };
-  OMNI_RETURN_IF_ERROR(reader->Read(cb));
+  if (o.start_s < 0) return InvalidArgumentError("--start must be >= 0");
+  OMNI_RETURN_IF_ERROR(reader->Read(cb, t_first + static_cast<int64_t>(o.start_s * 1e9)));
+  sum.started_moving = !estimator->still_start();
   if (sum.estimated == 0) return FailedPreconditionError(o.log_path + ": no frame could be estimated (" + std::to_string(sum.frames) + " frames; is there IMU data before them?)");
   sum.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   sum.log_span_s = (last_frame - first_frame) * 1e-9;  // The images' span (IMU may cover more).

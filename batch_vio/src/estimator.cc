@@ -146,18 +146,32 @@ bool Estimator::Initialize(int64_t t) {
   }
   if (n < 5) return false;
   a /= n, g /= n;
-  // At rest: the accelerometer sees -gravity (up), the gyro its bias. Yaw is free: zero.
+  double var_a = 0, var_g = 0;
+  for (const auto& s : imu_) {
+    if (s.t_ns < t0 || s.t_ns > t) continue;
+    var_a += (s.accel - a).squaredNorm() / n, var_g += (s.gyro - g).squaredNorm() / n;
+  }
+  // At rest the accelerometer sees -gravity (up) and the gyro its bias. Moving, the mean specific
+  // force still points roughly up (accelerations are small against g) but the velocity and the
+  // gyro bias are unknown: loose priors, and the window (with the metric cross-camera landmarks)
+  // estimates them. Yaw is free: zero.
+  still_start_ = !image_moving_ && std::abs(a.norm() - gravity_.norm()) < 0.3 && std::sqrt(var_a) < 0.3 && std::sqrt(var_g) < 0.05 &&
+                 g.norm() < 0.1;
   const Eigen::Quaterniond q = Eigen::Quaterniond::FromTwoVectors(a.normalized(), Eigen::Vector3d::UnitZ());
   auto kf = std::make_unique<KeyFrame>();
   kf->id = next_kf_id_++;
   kf->t_ns = t;
-  kf->Set(Eigen::Vector3d::Zero(), q, Eigen::Vector3d::Zero(), g, Eigen::Vector3d::Zero());
-  // The initial prior: position and yaw fixed (the gauge), roll/pitch from gravity, at rest.
+  kf->Set(Eigen::Vector3d::Zero(), q, Eigen::Vector3d::Zero(), still_start_ ? g : Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero());
+  // The initial prior: position and yaw fixed (the gauge), roll/pitch from gravity.
   prior_ = std::make_unique<Prior>();
   prior_->blocks = {{kf->pose, std::vector<double>(kf->pose, kf->pose + 7), &ThePoseManifold(), 7, 6},
                     {kf->sb, std::vector<double>(kf->sb, kf->sb + 9), nullptr, 9, 9}};
   Eigen::VectorXd sigma(15);
-  sigma << 1e-3, 1e-3, 1e-3, 0.02, 0.02, 1e-3, 0.05, 0.05, 0.05, 0.005, 0.005, 0.005, 0.1, 0.1, 0.1;
+  if (still_start_) {
+    sigma << 1e-3, 1e-3, 1e-3, 0.02, 0.02, 1e-3, 0.05, 0.05, 0.05, 0.005, 0.005, 0.005, 0.1, 0.1, 0.1;
+  } else {
+    sigma << 1e-3, 1e-3, 1e-3, 0.1, 0.1, 1e-3, 2.0, 2.0, 2.0, 0.02, 0.02, 0.02, 0.1, 0.1, 0.1;
+  }
   prior_->J = sigma.cwiseInverse().asDiagonal();
   prior_->r0 = Eigen::VectorXd::Zero(15);
   kfs_.push_back(std::move(kf));
@@ -222,6 +236,21 @@ Result<std::optional<FrameUpdate>> Estimator::AddFrame(const FrontendFrame& fram
   bool new_kf = false;
   std::unique_ptr<Preintegration> pre;
   if (!initialized_) {
+    // Image motion since the previous frame tells a still rig from one at constant velocity (which
+    // the IMU alone cannot).
+    double flow = 0;
+    int common = 0;
+    std::map<uint64_t, Eigen::Vector3d> bearings;
+    for (const auto& c : frame.cameras) {
+      for (const Feature& f : c) {
+        bearings[f.id] = f.bearing;
+        auto it = prev_frame_bearings_.find(f.id);
+        if (it != prev_frame_bearings_.end()) flow += std::acos(std::clamp(it->second.dot(f.bearing), -1.0, 1.0)) * focal_px_, ++common;
+      }
+    }
+    const bool had_previous = !prev_frame_bearings_.empty();
+    prev_frame_bearings_ = std::move(bearings);
+    image_moving_ = had_previous && common > 0 && flow / common > 0.3;
     if (!Initialize(t)) return std::optional<FrameUpdate>();
     new_kf = true;
   } else {

@@ -51,6 +51,19 @@ TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
   std::printf("ATE (SE3) over %.1f m: %.4f m\n", s->length_m, ate);
   // Measured 0.012 m on this flight; the target (40-70 m flights) is 0.05 m.
   EXPECT_LT(ate, 0.05);
+  // Started in flight (5 s in, moving at ~0.7 m/s): initialization from motion.
+  BatchVioOptions late = o;
+  late.start_s = 5.0;
+  late.out_tum = dir + "/vio_late.tum";
+  late.out_log.clear();
+  auto r2 = RunBatchVio(late);
+  ASSERT_TRUE(r2.ok()) << r2.status().ToString();
+  EXPECT_TRUE(r2->started_moving);
+  EXPECT_EQ(r2->failures, 0);
+  const double ate_late = AteSe3(dir + "/gt.tum", dir + "/vio_late.tum");
+  std::printf("started in flight: ATE (SE3) %.4f m\n", ate_late);
+  EXPECT_LT(ate_late, 0.05);
+  EXPECT_TRUE(r->started_moving == false);
   // The output log carries the odometry at frame rate and IMU rate.
   auto log = formats::LogReader::Open(o.out_log);
   ASSERT_TRUE(log.ok());

@@ -25,6 +25,7 @@ struct VioConfig {
 struct BatchVioOptions {
   std::string log_path;
   std::vector<int> cameras;   // Rig indices; empty: all.
+  double start_s = 0;         // Skip this much of the log (from its first message), s.
   std::string out_tum;        // T_world_imu at every frame (TUM).
   std::string out_log;        // /vio/odometry (frame rate), /vio/odometry_imu (IMU rate), /vio/landmarks.
   VioConfig config;
@@ -35,6 +36,7 @@ struct BatchVioSummary {
   int frames = 0, keyframes = 0, estimated = 0;
   std::vector<int> cameras;
   std::vector<double> mean_tracks;  // Per camera, features per frame.
+  bool started_moving = false;  // The initialization found the rig in motion.
   int failures = 0;
   std::vector<std::string> failure_messages;  // "t = 12.35 s: speed ..." (first few).
   int imu_gaps = 0, frame_gaps = 0;           // Gaps > 3 samples / > 1.5 frame periods.

@@ -111,6 +111,8 @@ class Estimator {
   // Landmarks of the window in the world frame (with their camera), for inspection.
   void Landmarks(std::vector<Eigen::Vector3f>* points, std::vector<float>* cameras) const;
   bool initialized() const { return initialized_; }
+  // Whether the (last) initialization found the rig at rest; false: it started moving.
+  bool still_start() const { return still_start_; }
 
   int num_keyframes() const { return static_cast<int>(kfs_.size()); }
 
@@ -141,6 +143,9 @@ class Estimator {
   Eigen::Vector3d gravity_{0, 0, -9.81};
   std::deque<formats::ImuSample> imu_;
   bool initialized_ = false;
+  bool still_start_ = true;
+  bool image_moving_ = false;                               // Before initialization: features moved.
+  std::map<uint64_t, Eigen::Vector3d> prev_frame_bearings_;  // Before initialization.
   std::deque<std::unique_ptr<KeyFrame>> kfs_;
   std::map<uint64_t, Landmark> landmarks_;
   std::unique_ptr<Prior> prior_;
