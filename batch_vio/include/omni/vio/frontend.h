@@ -22,7 +22,7 @@ struct FrontendOptions {
   int cylinder_width = 320;          // Cylindrical virtual camera width, px.
   int cylinder_height = 240;         // Height, px (f_y = f_phi).
   double cylinder_fov_deg = 190;     // Horizontal field of view, degrees.
-  int max_features = 80;             // Per camera.
+  int max_features = 100;            // Per camera (80: 25% faster, ATE 5.3 against 3.3 cm on infinity/follow).
   double redetect_ratio = 0.8;       // New corners when fewer than this share of the budget is tracked.
   int min_distance_px = 12;          // Between features.
   double quality_level = 0.01;       // Good-features-to-track quality, relative to the best corner.
