@@ -65,7 +65,7 @@ struct Estimator::Prior {
 Status EstimatorOptions::Validate() const {
   if (window < 3) return InvalidArgumentError("estimator.window must be >= 3");
   if (!(pixel_sigma > 0 && huber_px > 0 && outlier_px > 0)) return InvalidArgumentError("estimator: pixel thresholds must be > 0");
-  if (max_iterations < 1 || !(max_solver_time_s > 0)) return InvalidArgumentError("estimator: solver caps must be > 0");
+  if (max_iterations < 1 || !(max_solver_time_s >= 0)) return InvalidArgumentError("estimator: max_iterations must be >= 1, max_solver_time_s >= 0");
   if (!(keyframe_max_interval_s > 0) || !(init_window_s > 0)) return InvalidArgumentError("estimator: intervals must be > 0");
   if (!(min_landmark_depth_m > 0 && max_landmark_depth_m > min_landmark_depth_m)) return InvalidArgumentError("estimator: bad landmark depth bounds");
   return Status::Ok();
@@ -146,17 +146,12 @@ bool Estimator::Initialize(int64_t t) {
   }
   if (n < 5) return false;
   a /= n, g /= n;
-  double var_a = 0, var_g = 0;
-  for (const auto& s : imu_) {
-    if (s.t_ns < t0 || s.t_ns > t) continue;
-    var_a += (s.accel - a).squaredNorm() / n, var_g += (s.gyro - g).squaredNorm() / n;
-  }
   // At rest the accelerometer sees -gravity (up) and the gyro its bias. Moving, the mean specific
   // force still points roughly up (accelerations are small against g) but the velocity and the
   // gyro bias are unknown: loose priors, and the window (with the metric cross-camera landmarks)
   // estimates them. Yaw is free: zero.
-  still_start_ = !image_moving_ && std::abs(a.norm() - gravity_.norm()) < 0.3 && std::sqrt(var_a) < 0.3 && std::sqrt(var_g) < 0.05 &&
-                 g.norm() < 0.1;
+  // (Not the IMU's spread: a drone with its rotors spinning vibrates while it stands still.)
+  still_start_ = !image_moving_ && std::abs(a.norm() - gravity_.norm()) < 0.3 && g.norm() < 0.1;
   const Eigen::Quaterniond q = Eigen::Quaterniond::FromTwoVectors(a.normalized(), Eigen::Vector3d::UnitZ());
   auto kf = std::make_unique<KeyFrame>();
   kf->id = next_kf_id_++;
@@ -250,8 +245,9 @@ Result<std::optional<FrameUpdate>> Estimator::AddFrame(const FrontendFrame& fram
     }
     const bool had_previous = !prev_frame_bearings_.empty();
     prev_frame_bearings_ = std::move(bearings);
-    image_moving_ = had_previous && common > 0 && flow / common > 0.3;
-    if (!Initialize(t)) return std::optional<FrameUpdate>();
+    image_moving_ = common > 0 && flow / common > 0.3;
+    // The first frame has no image motion to look at: initialize from the second on.
+    if (!had_previous || !Initialize(t)) return std::optional<FrameUpdate>();
     new_kf = true;
   } else {
     const KeyFrame& last = *kfs_.back();
@@ -436,7 +432,7 @@ void Estimator::Solve(FrameUpdate* up) {
   so.linear_solver_type = ceres::DENSE_SCHUR;
   so.trust_region_strategy_type = ceres::DOGLEG;
   so.max_num_iterations = o_.max_iterations;
-  so.max_solver_time_in_seconds = o_.max_solver_time_s;
+  if (o_.max_solver_time_s > 0) so.max_solver_time_in_seconds = o_.max_solver_time_s;
   so.num_threads = 1;
   so.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;

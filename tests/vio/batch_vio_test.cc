@@ -95,6 +95,7 @@ TEST(BatchVio, EurocSnippetStereoAgainstVicon) {
   std::printf("%s", r->BriefReport().c_str());
   const double ate = AteSe3(io.gt_path, dir + "/vio.tum");
   std::printf("EuRoC V1_01 snippet ATE (SE3): %.4f m\n", ate);
+  EXPECT_FALSE(r->started_moving);  // Standing (rotors vibrating: the IMU spread is not the test).
   EXPECT_LT(ate, 0.05);
 }
 

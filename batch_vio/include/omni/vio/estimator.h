@@ -32,7 +32,7 @@ struct EstimatorOptions {
   double huber_px = 2.0;                 // Huber threshold, px.
   double outlier_px = 6.0;               // Observations with a larger error after a solve are dropped, px.
   int max_iterations = 10;               // Ceres iterations per solve.
-  double max_solver_time_s = 0.1;        // Ceres time cap per solve.
+  double max_solver_time_s = 0.0;        // Ceres time cap per solve, s (0: none, so that batch results do not depend on the machine's load).
   double keyframe_parallax_px = 8.0;     // Mean rotation-compensated parallax that makes a keyframe, px.
   double keyframe_track_ratio = 0.6;     // Or when fewer of the last keyframe's features are still tracked.
   double keyframe_max_interval_s = 0.3;  // Or after this long.
@@ -58,7 +58,7 @@ struct EstimatorOptions {
     v.Field("huber_px", &huber_px, "Huber loss threshold, px");
     v.Field("outlier_px", &outlier_px, "observations with a larger error after a solve are dropped, px");
     v.Field("max_iterations", &max_iterations, "Ceres iterations per solve");
-    v.Field("max_solver_time_s", &max_solver_time_s, "Ceres time cap per solve, s");
+    v.Field("max_solver_time_s", &max_solver_time_s, "Ceres time cap per solve, s (0: none; batch results then do not depend on load)");
     v.Field("keyframe_parallax_px", &keyframe_parallax_px, "rotation-compensated parallax that makes a keyframe, px");
     v.Field("keyframe_track_ratio", &keyframe_track_ratio, "keyframe when fewer of the last keyframe's features survive");
     v.Field("keyframe_max_interval_s", &keyframe_max_interval_s, "keyframe at least this often, s");
