@@ -151,6 +151,18 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
     std::vector<Pyramid> ref_imgs;
     std::vector<cv::Point2f> ref_pts;
     // One pyramid per image, shared by the forward, backward and reference alignments.
+    // The tracks are five parallel vectors; this drops the marked entries from all of them.
+    auto remove_dropped = [&](const std::vector<bool>& drop, int* counter) {
+      size_t w = 0;
+      for (size_t i = 0; i < pts.size(); ++i) {
+        if (drop[i]) {
+          ++*counter;
+          continue;
+        }
+        pts[w] = pts[i], ids[w] = ids[i], ages[w] = ages[i], ref_imgs[w] = ref_imgs[i], ref_pts[w] = ref_pts[i], ++w;
+      }
+      pts.resize(w), ids.resize(w), ages.resize(w), ref_imgs.resize(w), ref_pts.resize(w);
+    };
     auto pyr = std::make_shared<std::vector<cv::Mat>>();
     cv::buildOpticalFlowPyramid(cur, *pyr, cv::Size(o_.lk_window_px, o_.lk_window_px), o_.lk_levels);
     if (c.prev && !c.pts.empty()) {
@@ -197,15 +209,7 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
             for (size_t j = 0; j < which.size(); ++j) {
               if (!inliers.at<uint8_t>(static_cast<int>(j))) drop[which[j]] = true;
             }
-            size_t w = 0;
-            for (size_t i = 0; i < pts.size(); ++i) {
-              if (drop[i]) {
-                ++out.rejected_ransac;
-                continue;
-              }
-              pts[w] = pts[i], ids[w] = ids[i], ages[w] = ages[i], ref_imgs[w] = ref_imgs[i], ref_pts[w] = ref_pts[i], ++w;
-            }
-            pts.resize(w), ids.resize(w), ages.resize(w), ref_imgs.resize(w), ref_pts.resize(w);
+            remove_dropped(drop, &out.rejected_ransac);
           }
         }
       }
@@ -233,15 +237,7 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
           pts[i] = to[j];
         }
       }
-      size_t w = 0;
-      for (size_t i = 0; i < pts.size(); ++i) {
-        if (drop[i]) {
-          ++out.rejected_refine;
-          continue;
-        }
-        pts[w] = pts[i], ids[w] = ids[i], ages[w] = ages[i], ref_imgs[w] = ref_imgs[i], ref_pts[w] = ref_pts[i], ++w;
-      }
-      pts.resize(w), ids.resize(w), ages.resize(w), ref_imgs.resize(w), ref_pts.resize(w);
+      remove_dropped(drop, &out.rejected_refine);
     }
     out.tracked += static_cast<int>(pts.size());
     // Top up the budget with new corners away from the tracked ones.
