@@ -46,5 +46,7 @@ target_include_directories(depth_sim_test SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS}
 omni_add_test(depth_virtual_stereo_test SOURCES depth/virtual_stereo_test.cc DEPS omni::depth LABELS depth)
 omni_add_test(depth_onnx_backend_test SOURCES depth/onnx_backend_test.cc DEPS omni::depth LABELS depth)
 omni_add_test(vio_preintegration_test SOURCES vio/preintegration_test.cc DEPS omni::vio omni::sim LABELS vio)
+find_package(Ceres REQUIRED)  # The factor test reaches the internal Ceres cost functions.
+omni_add_test(vio_factors_test SOURCES vio/factors_test.cc DEPS omni::vio Ceres::ceres LABELS vio)
 omni_add_test(vio_frontend_test SOURCES vio/frontend_test.cc DEPS omni::vio omni::sim LABELS vio)
 omni_add_test(vio_batch_test SOURCES vio/batch_vio_test.cc DEPS omni::vio omni::sim omni::evaluation LABELS vio)

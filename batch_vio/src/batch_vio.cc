@@ -72,7 +72,15 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     OMNI_ASSIGN_OR_RETURN(FrontendFrame ff, frontend->Process(fs));
     fe_ms += ff.ms;
     for (size_t k = 0; k < ff.cameras.size(); ++k) sum.mean_tracks[k] += static_cast<double>(ff.cameras[k].size());
-    OMNI_ASSIGN_OR_RETURN(std::optional<FrameUpdate> up, estimator->AddFrame(ff));
+    double kf_stage_ms = 0;
+    const auto complete = [&](FrontendFrame* f) -> Status {
+      const double before = f->ms;
+      OMNI_RETURN_IF_ERROR(frontend->CompleteKeyframe(f));
+      kf_stage_ms = f->ms - before;
+      return Status::Ok();
+    };
+    OMNI_ASSIGN_OR_RETURN(std::optional<FrameUpdate> up, estimator->AddFrame(std::move(ff), complete));
+    fe_ms += kf_stage_ms;
     if (!up) return Status::Ok();
     ++sum.estimated;
     pre_ms += up->preintegration_ms;

@@ -222,7 +222,7 @@ std::optional<NavState> Estimator::Propagate(int64_t t_ns) const {
   return st;
 }
 
-Result<std::optional<FrameUpdate>> Estimator::AddFrame(const FrontendFrame& frame) {
+Result<std::optional<FrameUpdate>> Estimator::AddFrame(FrontendFrame frame, const KeyframeHook& complete_keyframe) {
   if (frame.cameras.size() != cameras_.size()) return InvalidArgumentError("frontend frame has the wrong number of cameras");
   const int64_t t = frame.t_ns + static_cast<int64_t>(std::llround(timeshift_ns_));
   FrameUpdate up;
@@ -291,6 +291,7 @@ Result<std::optional<FrameUpdate>> Estimator::AddFrame(const FrontendFrame& fram
     kfs_.push_back(std::move(kf));
   }
   up.keyframe = true;
+  if (complete_keyframe) OMNI_RETURN_IF_ERROR(complete_keyframe(&frame));
   // Observations of the new keyframe.
   KeyFrame& kf = *kfs_.back();
   last_kf_bearings_.clear();
@@ -416,13 +417,11 @@ void Estimator::Solve(FrameUpdate* up) {
       if (o == by_id.end()) continue;
       const double sigma = Sigma(*anchor->second, *o->second);
       if (key_o.first == l.anchor_kf) {
-        auto* cost = new ceres::AutoDiffCostFunction<StereoBearingFactor, 2, 1>(
-            new StereoBearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma));
+        auto* cost = new StereoBearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma);
         problem.AddResidualBlock(cost, new ceres::HuberLoss(o_.huber_px / sigma), &l.rho);
         continue;
       }
-      auto* cost = new ceres::AutoDiffCostFunction<BearingFactor, 2, 7, 7, 1>(
-          new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma));
+      auto* cost = new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma);
       problem.AddResidualBlock(cost, new ceres::HuberLoss(o_.huber_px / sigma), anchor->second->pose, o->second->pose, &l.rho);
     }
     ++used;
@@ -434,6 +433,9 @@ void Estimator::Solve(FrameUpdate* up) {
   so.max_num_iterations = o_.max_iterations;
   if (o_.max_solver_time_s > 0) so.max_solver_time_in_seconds = o_.max_solver_time_s;
   so.num_threads = 1;
+  // The depth bounds are kept by projection; Ceres' projected line search after every bounded
+  // step took a quarter of the solve and changed the result by < 0.01 mm (infinity flight).
+  so.max_num_line_search_step_size_iterations = 0;
   so.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   const auto t0 = std::chrono::steady_clock::now();
@@ -461,7 +463,7 @@ void Estimator::RemoveOutliers() {
       const double sigma = Sigma(*anchor->second, *o->second);
       BearingFactor f(l.b_anchor, ob->second, T_imu_cam_[l.cam], T_imu_cam_[ob->first.second], focal_px_ / sigma);
       double r[2];
-      f(anchor->second->pose, o->second->pose, &l.rho, r);
+      f.Residual(anchor->second->pose, o->second->pose, l.rho, r);
       ob = std::hypot(r[0], r[1]) * sigma > o_.outlier_px ? l.obs.erase(ob) : std::next(ob);
     }
     ++it;
@@ -495,12 +497,10 @@ void Estimator::Marginalize() {
       if (o == by_id.end()) continue;
       const double sigma = Sigma(*old, *o->second);
       if (key_o.first == old->id) {
-        terms.push_back({std::make_unique<ceres::AutoDiffCostFunction<StereoBearingFactor, 2, 1>>(
-                             new StereoBearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma)),
+        terms.push_back({std::make_unique<StereoBearingFactor>(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma),
                          {&l.rho}, o_.huber_px / sigma});
       } else {
-        terms.push_back({std::make_unique<ceres::AutoDiffCostFunction<BearingFactor, 2, 7, 7, 1>>(
-                             new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma)),
+        terms.push_back({std::make_unique<BearingFactor>(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma),
                          {old->pose, o->second->pose, &l.rho}, o_.huber_px / sigma});
       }
       any = true;

@@ -55,12 +55,30 @@ struct ImuFactor {
   Eigen::Matrix<double, 15, 15> sqrt_info_;
 };
 
+// Ambient Jacobian (rows x 4) of a quaternion block from the Jacobian with respect to a rotation
+// vector applied on the left, R' = Exp(theta) R (rows x 3). Ceres' EigenQuaternionManifold
+// tangent delta is half of theta (Plus = [cos|delta|, sin|delta| delta/|delta|] * q), so
+// J_delta = 2 J_theta; its PlusJacobian P has orthonormal columns for a unit quaternion, so
+// J_q = J_delta P^T gives back J_delta = J_q P in Ceres exactly.
+template <int Rows>
+Eigen::Matrix<double, Rows, 4> QuaternionAmbientJacobian(const double* q, const Eigen::Matrix<double, Rows, 3>& J_theta) {
+  Eigen::Matrix<double, 4, 3, Eigen::RowMajor> P;
+  ceres::EigenQuaternionManifold().PlusJacobian(q, P.data());
+  return (2.0 * J_theta) * P.transpose();
+}
+
 // A landmark seen along unit bearing b_a in camera ca of its anchor keyframe, at inverse depth
 // rho, observed along unit bearing b_o in camera co of another keyframe. The residual is the
 // bearing difference on the observation's tangent plane, scaled to (approximately) pixels.
-struct BearingFactor {
+// Analytic Jacobians (rotations perturbed on the left, as EigenQuaternionManifold does):
+//   p_w = R_a (R_ic b_a / rho + t_ic) + p_a,  p_co = R_ci R_o^T (p_w - p_o) + t_ci,
+//   r = s B (p_co / |p_co| - b_o),  dr/dp_co = s B (I - b b^T) / |p_co|.
+class BearingFactor : public ceres::SizedCostFunction<2, 7, 7, 1> {
+ public:
   BearingFactor(const Eigen::Vector3d& b_a, const Eigen::Vector3d& b_o, const SE3& T_imu_ca, const SE3& T_imu_co, double scale)
-      : b_a_(b_a), b_o_(b_o), T_imu_ca_(T_imu_ca), T_co_imu_(T_imu_co.Inverse()), scale_(scale) {
+      : b_a_(b_a), b_o_(b_o), R_ic_(T_imu_ca.rotation()), t_ic_(T_imu_ca.translation()), scale_(scale) {
+    const SE3 T_co_imu = T_imu_co.Inverse();
+    R_ci_ = T_co_imu.rotation(), t_ci_ = T_co_imu.translation();
     // Tangent basis of b_o.
     Eigen::Vector3d tmp = std::abs(b_o.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
     const Eigen::Vector3d e1 = b_o.cross(tmp).normalized(), e2 = b_o.cross(e1);
@@ -68,37 +86,78 @@ struct BearingFactor {
     basis_.row(1) = e2.transpose();
   }
 
-  template <typename T>
-  bool operator()(const T* pose_a, const T* pose_o, const T* inv_depth, T* residual) const {
-    using V3 = Eigen::Matrix<T, 3, 1>;
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    return Eval(params[0], params[1], params[2][0], residuals, jacobians);
+  }
+
+  // Residual only (outlier checks).
+  void Residual(const double* pose_a, const double* pose_o, double rho, double* r) const { Eval(pose_a, pose_o, rho, r, nullptr); }
+
+  // jacobians: [pose_a 2x7, pose_o 2x7, rho 2x1], row-major; any may be null.
+  bool Eval(const double* pose_a, const double* pose_o, double rho, double* residuals, double** jacobians) const {
+    using M3 = Eigen::Matrix3d;
+    using V3 = Eigen::Vector3d;
     const Eigen::Map<const V3> p_a(pose_a), p_o(pose_o);
-    const Eigen::Map<const Eigen::Quaternion<T>> q_a(pose_a + 3), q_o(pose_o + 3);
-    const V3 p_ca = b_a_.cast<T>() / inv_depth[0];
-    const V3 p_imu_a = T_imu_ca_.rotation().cast<T>() * p_ca + T_imu_ca_.translation().cast<T>();
-    const V3 p_w = q_a * p_imu_a + p_a;
-    const V3 p_imu_o = q_o.conjugate() * (p_w - p_o);
-    const V3 p_co = T_co_imu_.rotation().cast<T>() * p_imu_o + T_co_imu_.translation().cast<T>();
-    const V3 b = p_co / p_co.norm();
-    Eigen::Map<Eigen::Matrix<T, 2, 1>> r(residual);
-    r = T(scale_) * (basis_.cast<T>() * (b - b_o_.cast<T>()));
+    const Eigen::Map<const Eigen::Quaterniond> q_a(pose_a + 3), q_o(pose_o + 3);
+    const M3 R_a = q_a.toRotationMatrix(), R_o = q_o.toRotationMatrix();
+    const V3 p_imu_a = R_ic_ * (b_a_ / rho) + t_ic_;
+    const V3 Rp = R_a * p_imu_a;
+    const V3 d = Rp + p_a - p_o;
+    const V3 p_imu_o = R_o.transpose() * d;
+    const V3 p_co = R_ci_ * p_imu_o + t_ci_;
+    const double n = p_co.norm();
+    const V3 b = p_co / n;
+    Eigen::Map<Eigen::Vector2d> r(residuals);
+    r = scale_ * (basis_ * (b - b_o_));
+    if (!jacobians) return true;
+    const Eigen::Matrix<double, 2, 3> A = (scale_ / n) * basis_ * (M3::Identity() - b * b.transpose());
+    const Eigen::Matrix<double, 2, 3> A_o = A * R_ci_;                 // d r / d p_imu_o.
+    const Eigen::Matrix<double, 2, 3> A_w = A_o * R_o.transpose();     // d r / d p_w.
+    if (jacobians[0]) {
+      Eigen::Map<Eigen::Matrix<double, 2, 7, Eigen::RowMajor>> J(jacobians[0]);
+      J.leftCols<3>() = A_w;
+      J.rightCols<4>() = QuaternionAmbientJacobian<2>(pose_a + 3, -A_w * Skew(Rp));
+    }
+    if (jacobians[1]) {
+      Eigen::Map<Eigen::Matrix<double, 2, 7, Eigen::RowMajor>> J(jacobians[1]);
+      J.leftCols<3>() = -A_w;
+      J.rightCols<4>() = QuaternionAmbientJacobian<2>(pose_o + 3, A_w * Skew(d));
+    }
+    if (jacobians[2]) {
+      Eigen::Map<Eigen::Vector2d> J(jacobians[2]);
+      J = A_w * (R_a * R_ic_ * (-b_a_ / (rho * rho)));
+    }
     return true;
   }
 
+ private:
+  static Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
+    Eigen::Matrix3d S;
+    S << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+    return S;
+  }
   Eigen::Vector3d b_a_, b_o_;
-  SE3 T_imu_ca_, T_co_imu_;
+  Eigen::Matrix3d R_ic_;  // Anchor camera to IMU.
+  Eigen::Vector3d t_ic_;
+  Eigen::Matrix3d R_ci_;  // IMU to observing camera.
+  Eigen::Vector3d t_ci_;
   double scale_;
   Eigen::Matrix<double, 2, 3> basis_;
 };
 
 // One keyframe, two cameras (a cross-camera match): only the inverse depth is involved.
-struct StereoBearingFactor {
+class StereoBearingFactor : public ceres::SizedCostFunction<2, 1> {
+ public:
   StereoBearingFactor(const Eigen::Vector3d& b_a, const Eigen::Vector3d& b_o, const SE3& T_imu_ca, const SE3& T_imu_co, double scale)
       : f_(b_a, b_o, T_imu_ca, T_imu_co, scale) {}
-  template <typename T>
-  bool operator()(const T* inv_depth, T* residual) const {
-    const T identity[7] = {T(0), T(0), T(0), T(0), T(0), T(0), T(1)};
-    return f_(identity, identity, inv_depth, residual);
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    double* J[3] = {nullptr, nullptr, jacobians ? jacobians[0] : nullptr};
+    return f_.Eval(kIdentity, kIdentity, params[0][0], residuals, jacobians ? J : nullptr);
   }
+  void Residual(double rho, double* r) const { f_.Residual(kIdentity, kIdentity, rho, r); }
+
+ private:
+  static constexpr double kIdentity[7] = {0, 0, 0, 0, 0, 0, 1};
   BearingFactor f_;
 };
 

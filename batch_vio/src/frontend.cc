@@ -84,7 +84,6 @@ bool Frontend::Pixel(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* out
 void Frontend::MatchAcross(size_t from, size_t to, const std::vector<Feature>& feats, FrontendFrame* out) const {
   const Camera& a = cams_[from];
   const Camera& b = cams_[to];
-  if (!a.prev || !b.prev) return;  // prev holds this frame's pyramid once Process ran the camera.
   const SE3 T_b_a = T_cam_imu_[to] * T_cam_imu_[from].Inverse();
   std::vector<cv::Point2f> pa, pb;
   std::vector<size_t> which;
@@ -128,10 +127,13 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
   FrontendFrame out;
   out.t_ns = fs.t_ns;
   out.cameras.resize(cams_.size());
-  std::vector<bool> processed(cams_.size(), false);
+  const cv::Size win(o_.lk_window_px, o_.lk_window_px);
+  const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
   for (size_t k = 0; k < cams_.size(); ++k) {
     Camera& c = cams_[k];
-    if (c.rig_index >= static_cast<int>(fs.images.size()) || !fs.images[c.rig_index]) continue;  // Missing image: no features.
+    c.in_frame = false;
+    // Missing image: no features in this frame; tracking goes on from the last image.
+    if (c.rig_index >= static_cast<int>(fs.images.size()) || !fs.images[c.rig_index]) continue;
     const formats::CameraImage& img = *fs.images[c.rig_index];
     if (img.encoding != "mono8" || img.width != c.model->width() || img.height != c.model->height()) {
       return InvalidArgumentError("camera " + std::to_string(c.rig_index) + ": expected a mono8 " + std::to_string(c.model->width()) + "x" +
@@ -145,146 +147,161 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
     } else {
       cur = raw.clone();
     }
-    std::vector<cv::Point2f> pts;
-    std::vector<uint64_t> ids;
-    std::vector<int> ages;
-    std::vector<Pyramid> ref_imgs;
-    std::vector<cv::Point2f> ref_pts;
-    // One pyramid per image, shared by the forward, backward and reference alignments.
-    // The tracks are five parallel vectors; this drops the marked entries from all of them.
-    auto remove_dropped = [&](const std::vector<bool>& drop, int* counter) {
-      size_t w = 0;
-      for (size_t i = 0; i < pts.size(); ++i) {
-        if (drop[i]) {
-          ++*counter;
-          continue;
-        }
-        pts[w] = pts[i], ids[w] = ids[i], ages[w] = ages[i], ref_imgs[w] = ref_imgs[i], ref_pts[w] = ref_pts[i], ++w;
-      }
-      pts.resize(w), ids.resize(w), ages.resize(w), ref_imgs.resize(w), ref_pts.resize(w);
-    };
+    // One pyramid per image, shared by the forward, backward, reference and cross-camera alignments.
     auto pyr = std::make_shared<std::vector<cv::Mat>>();
-    cv::buildOpticalFlowPyramid(cur, *pyr, cv::Size(o_.lk_window_px, o_.lk_window_px), o_.lk_levels);
-    if (c.prev && !c.pts.empty()) {
-      std::vector<cv::Point2f> fwd, back;
+    cv::buildOpticalFlowPyramid(cur, *pyr, win, o_.lk_levels);
+    std::vector<Track> tracks;
+    if (c.prev && !c.tracks.empty()) {
+      std::vector<cv::Point2f> prev_pts, fwd, back;
+      for (const Track& tr : c.tracks) prev_pts.push_back(tr.pt);
       std::vector<uint8_t> st1, st2;
       std::vector<float> err;
-      const cv::Size win(o_.lk_window_px, o_.lk_window_px);
-      const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
-      cv::calcOpticalFlowPyrLK(*c.prev, *pyr, c.pts, fwd, st1, err, win, o_.lk_levels, crit);
-      back = c.pts;
-      cv::calcOpticalFlowPyrLK(*pyr, *c.prev, fwd, back, st2, err, win, o_.lk_levels, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
-      std::vector<cv::Point2f> prev_kept;
-      for (size_t i = 0; i < c.pts.size(); ++i) {
+      cv::calcOpticalFlowPyrLK(*c.prev, *pyr, prev_pts, fwd, st1, err, win, o_.lk_levels, crit);
+      // The backward pass starts where a consistent track ends (its origin): two levels suffice.
+      back = prev_pts;
+      cv::calcOpticalFlowPyrLK(*pyr, *c.prev, fwd, back, st2, err, win, std::min(o_.lk_levels, 1), crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+      for (size_t i = 0; i < prev_pts.size(); ++i) {
         const cv::Point2f& p = fwd[i];
         const bool inside = p.x >= 0 && p.y >= 0 && p.x < cur.cols && p.y < cur.rows && c.mask.at<uint8_t>(static_cast<int>(p.y), static_cast<int>(p.x));
         if (!st1[i] || !st2[i] || !inside) continue;
-        if (cv::norm(back[i] - c.pts[i]) > o_.fb_threshold_px) {
+        if (cv::norm(back[i] - prev_pts[i]) > o_.fb_threshold_px) {
           ++out.rejected_fb;
           continue;
         }
-        pts.push_back(p);
-        prev_kept.push_back(c.pts[i]);
-        ids.push_back(c.ids[i]);
-        ages.push_back(c.ages[i] + 1);
-        ref_imgs.push_back(c.ref_imgs[i]);
-        ref_pts.push_back(c.ref_pts[i]);
-      }
-      // RANSAC on the essential matrix of the bearings that lie in front of the camera.
-      if (o_.ransac_threshold_px > 0) {
-        std::vector<cv::Point2f> n0, n1;
-        std::vector<size_t> which;
-        for (size_t i = 0; i < pts.size(); ++i) {
-          Eigen::Vector3d b0, b1;
-          if (!Bearing(c, prev_kept[i], &b0) || !Bearing(c, pts[i], &b1) || b0.z() < 0.3 || b1.z() < 0.3) continue;
-          n0.emplace_back(static_cast<float>(b0.x() / b0.z()), static_cast<float>(b0.y() / b0.z()));
-          n1.emplace_back(static_cast<float>(b1.x() / b1.z()), static_cast<float>(b1.y() / b1.z()));
-          which.push_back(i);
-        }
-        if (n0.size() >= 12) {
-          cv::Mat inliers;
-          cv::Mat E = cv::findEssentialMat(n0, n1, 1.0, cv::Point2d(0, 0), cv::RANSAC, 0.999, o_.ransac_threshold_px / focal_px_, inliers);
-          if (!E.empty() && inliers.total() == n0.size()) {
-            std::vector<bool> drop(pts.size(), false);
-            for (size_t j = 0; j < which.size(); ++j) {
-              if (!inliers.at<uint8_t>(static_cast<int>(j))) drop[which[j]] = true;
-            }
-            remove_dropped(drop, &out.rejected_ransac);
-          }
-        }
+        Track tr = c.tracks[i];
+        tr.pt = p;
+        ++tr.age;
+        tracks.push_back(std::move(tr));
       }
     }
-    // Re-align every track to its first appearance (one LK call per reference image, starting at
-    // the frame-to-frame position).
-    if (o_.refine_to_reference && !pts.empty()) {
-      std::map<const std::vector<cv::Mat>*, std::vector<size_t>> groups;
-      for (size_t i = 0; i < pts.size(); ++i) groups[ref_imgs[i].get()].push_back(i);
-      std::vector<bool> drop(pts.size(), false);
-      const cv::Size win(o_.lk_window_px, o_.lk_window_px);
-      const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.01);
-      for (const auto& [data, idx] : groups) {
-        std::vector<cv::Point2f> from, to;
-        for (size_t i : idx) from.push_back(ref_pts[i]), to.push_back(pts[i]);
-        std::vector<uint8_t> st;
-        std::vector<float> err;
-        cv::calcOpticalFlowPyrLK(*ref_imgs[idx.front()], *pyr, from, to, st, err, win, 1, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
-        for (size_t j = 0; j < idx.size(); ++j) {
-          const size_t i = idx[j];
-          if (!st[j] || cv::norm(to[j] - pts[i]) > o_.refine_max_shift_px) {
-            drop[i] = true;
-            continue;
-          }
-          pts[i] = to[j];
-        }
-      }
-      remove_dropped(drop, &out.rejected_refine);
-    }
-    out.tracked += static_cast<int>(pts.size());
-    // Top up the budget with new corners away from the tracked ones.
-    // Top up in batches (fewer distinct reference images to align to).
-    if (static_cast<int>(pts.size()) < o_.redetect_ratio * o_.max_features) {
+    // Top up the budget with new corners away from the tracked ones, in batches (fewer distinct
+    // reference images to align to).
+    if (static_cast<int>(tracks.size()) < o_.redetect_ratio * o_.max_features) {
       cv::Mat mask = c.mask.clone();
-      for (const auto& p : pts) cv::circle(mask, p, o_.min_distance_px, cv::Scalar(0), -1);
+      for (const Track& tr : tracks) cv::circle(mask, tr.pt, o_.min_distance_px, cv::Scalar(0), -1);
       std::vector<cv::Point2f> corners;
-      cv::goodFeaturesToTrack(cur, corners, o_.max_features - static_cast<int>(pts.size()), o_.quality_level, o_.min_distance_px, mask);
+      cv::goodFeaturesToTrack(cur, corners, o_.max_features - static_cast<int>(tracks.size()), o_.quality_level, o_.min_distance_px, mask);
       for (const auto& p : corners) {
-        pts.push_back(p);
-        ids.push_back(next_id_++);
-        ages.push_back(0);
-        ref_imgs.push_back(pyr);
-        ref_pts.push_back(p);
+        tracks.push_back({p, next_id_++, 0, pyr, p, false, p});
         ++out.new_features;
       }
     }
-    auto& feats = out.cameras[k];
-    std::vector<cv::Point2f> kept_pts;
-    std::vector<uint64_t> kept_ids;
-    std::vector<int> kept_ages;
-    std::vector<Pyramid> kept_refs;
-    std::vector<cv::Point2f> kept_ref_pts;
-    for (size_t i = 0; i < pts.size(); ++i) {
+    c.tracks.clear();
+    for (Track& tr : tracks) {
       Feature f;
-      if (!Bearing(c, pts[i], &f.bearing)) continue;
-      f.id = ids[i];
-      f.uv = Eigen::Vector2f(pts[i].x, pts[i].y);
-      f.age = ages[i];
-      feats.push_back(f);
-      kept_pts.push_back(pts[i]), kept_ids.push_back(ids[i]), kept_ages.push_back(ages[i]);
-      kept_refs.push_back(ref_imgs[i]), kept_ref_pts.push_back(ref_pts[i]);
+      if (!Bearing(c, tr.pt, &f.bearing)) continue;
+      f.id = tr.id;
+      f.uv = Eigen::Vector2f(tr.pt.x, tr.pt.y);
+      f.age = tr.age;
+      out.cameras[k].push_back(f);
+      c.tracks.push_back(std::move(tr));
     }
-    c.pts = std::move(kept_pts);
-    c.ids = std::move(kept_ids);
-    c.ages = std::move(kept_ages);
-    c.ref_imgs = std::move(kept_refs);
-    c.ref_pts = std::move(kept_ref_pts);
+    out.tracked += static_cast<int>(c.tracks.size());
     c.prev = pyr;
-    processed[k] = true;
+    c.in_frame = true;
   }
-  for (const auto& [from, to] : cross_pairs_) {
-    if (processed[from] && processed[to]) MatchAcross(from, to, out.cameras[from], &out);
-  }
+  last_t_ns_ = fs.t_ns;
   out.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return out;
+}
+
+std::vector<bool> Frontend::RefineToReference(Camera& c) const {
+  std::vector<bool> drop(c.tracks.size(), false);
+  // One LK call per reference image, starting at the tracked position, on the finest level only
+  // (the tracked position is already within a pixel or two).
+  std::map<const std::vector<cv::Mat>*, std::vector<size_t>> groups;
+  for (size_t i = 0; i < c.tracks.size(); ++i) {
+    if (c.tracks[i].ref_img != c.prev) groups[c.tracks[i].ref_img.get()].push_back(i);  // New corners are their own reference.
+  }
+  const cv::Size win(o_.lk_window_px, o_.lk_window_px);
+  const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.01);
+  for (const auto& [ref, idx] : groups) {
+    std::vector<cv::Point2f> from, to;
+    for (size_t i : idx) from.push_back(c.tracks[i].ref_pt), to.push_back(c.tracks[i].pt);
+    std::vector<uint8_t> st;
+    std::vector<float> err;
+    cv::calcOpticalFlowPyrLK(*ref, *c.prev, from, to, st, err, win, 0, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+    for (size_t j = 0; j < idx.size(); ++j) {
+      Track& tr = c.tracks[idx[j]];
+      if (!st[j] || cv::norm(to[j] - tr.pt) > o_.refine_max_shift_px) {
+        drop[idx[j]] = true;
+        continue;
+      }
+      tr.pt = to[j];
+    }
+  }
+  return drop;
+}
+
+void Frontend::RejectOutliers(Camera& c, std::vector<Feature>* feats, FrontendFrame* frame) const {
+  // RANSAC on the essential matrix between the last keyframe and this one, on the bearings of
+  // the tracks seen in both that lie in front of the camera.
+  std::vector<cv::Point2f> n0, n1;
+  std::vector<size_t> which;
+  for (size_t i = 0; i < c.tracks.size(); ++i) {
+    const Track& tr = c.tracks[i];
+    Eigen::Vector3d b0;
+    const Eigen::Vector3d& b1 = (*feats)[i].bearing;
+    if (!tr.at_keyframe || !Bearing(c, tr.kf_pt, &b0) || b0.z() < 0.3 || b1.z() < 0.3) continue;
+    n0.emplace_back(static_cast<float>(b0.x() / b0.z()), static_cast<float>(b0.y() / b0.z()));
+    n1.emplace_back(static_cast<float>(b1.x() / b1.z()), static_cast<float>(b1.y() / b1.z()));
+    which.push_back(i);
+  }
+  if (n0.size() < 12) return;
+  cv::Mat inliers;
+  cv::Mat E = cv::findEssentialMat(n0, n1, 1.0, cv::Point2d(0, 0), cv::RANSAC, 0.999, o_.ransac_threshold_px / focal_px_, inliers);
+  if (E.empty() || inliers.total() != n0.size()) return;
+  std::vector<bool> drop(c.tracks.size(), false);
+  for (size_t j = 0; j < which.size(); ++j) {
+    if (!inliers.at<uint8_t>(static_cast<int>(j))) drop[which[j]] = true, ++frame->rejected_ransac;
+  }
+  size_t w = 0;
+  for (size_t i = 0; i < c.tracks.size(); ++i) {
+    if (drop[i]) continue;
+    c.tracks[w] = std::move(c.tracks[i]);
+    (*feats)[w] = (*feats)[i];
+    ++w;
+  }
+  frame->tracked -= static_cast<int>(c.tracks.size() - w);
+  c.tracks.resize(w);
+  feats->resize(w);
+}
+
+Status Frontend::CompleteKeyframe(FrontendFrame* frame) {
+  if (frame->keyframe_completed) return Status::Ok();
+  if (frame->cameras.size() != cams_.size() || frame->t_ns != last_t_ns_) return FailedPreconditionError("CompleteKeyframe: the frame is not the last one processed");
+  const auto t0 = std::chrono::steady_clock::now();
+  for (size_t k = 0; k < cams_.size(); ++k) {
+    Camera& c = cams_[k];
+    std::vector<Feature>& feats = frame->cameras[k];
+    if (!c.in_frame) continue;
+    if (feats.size() != c.tracks.size()) return FailedPreconditionError("CompleteKeyframe: the frame is not the last one processed");
+    const std::vector<bool> drop = o_.refine_to_reference ? RefineToReference(c) : std::vector<bool>(c.tracks.size(), false);
+    size_t w = 0;
+    for (size_t i = 0; i < c.tracks.size(); ++i) {
+      Eigen::Vector3d b;
+      if (drop[i] || !Bearing(c, c.tracks[i].pt, &b)) {
+        ++frame->rejected_refine;
+        continue;
+      }
+      feats[i].bearing = b;
+      feats[i].uv = Eigen::Vector2f(c.tracks[i].pt.x, c.tracks[i].pt.y);
+      c.tracks[w] = std::move(c.tracks[i]);
+      feats[w] = feats[i];
+      ++w;
+    }
+    frame->tracked -= static_cast<int>(c.tracks.size() - w);
+    c.tracks.resize(w);
+    feats.resize(w);
+    if (o_.ransac_threshold_px > 0) RejectOutliers(c, &feats, frame);
+    for (Track& tr : c.tracks) tr.at_keyframe = true, tr.kf_pt = tr.pt;
+  }
+  for (const auto& [from, to] : cross_pairs_) {
+    if (cams_[from].in_frame && cams_[to].in_frame) MatchAcross(from, to, frame->cameras[from], frame);
+  }
+  frame->keyframe_completed = true;
+  frame->ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return Status::Ok();
 }
 
 }  // namespace omni::vio

@@ -39,6 +39,12 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
     }
     Result<FrontendFrame> f = (*fe)->Process(fs);
     ASSERT_TRUE(f.ok()) << f.status().ToString();
+    // Every 4th frame set is a keyframe (re-aligned tracks, cross-camera matches), as the
+    // estimator's hook would make it; the checked frames 0, 8 and 40 are among them.
+    if (k % 4 == 0) {
+      ASSERT_TRUE((*fe)->CompleteKeyframe(&*f).ok());
+    }
+    EXPECT_EQ(f->cross.empty(), k % 4 != 0);
     // Cross-camera matches of this frame set against the geometry: the scene point behind the
     // feature's ray, seen from the other camera.
     for (const CrossObservation& x : f->cross) {

@@ -6,6 +6,7 @@
 // Ceres (DENSE_SCHUR, Huber loss, iteration and time caps). Fed sample by sample, no I/O inside.
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -103,9 +104,12 @@ class Estimator {
                                                    const EstimatorOptions& options);
   // IMU samples in time order (IMU clock).
   void AddImu(const formats::ImuSample& sample);
+  // Called on a frame that becomes a keyframe, before its observations are used: the front end's
+  // keyframe stage (Frontend::CompleteKeyframe).
+  using KeyframeHook = std::function<Status(FrontendFrame*)>;
   // A frame (camera clock; the rig's timeshift maps it to the IMU clock). Returns nothing while
   // initializing (not enough IMU yet).
-  Result<std::optional<FrameUpdate>> AddFrame(const FrontendFrame& frame);
+  Result<std::optional<FrameUpdate>> AddFrame(FrontendFrame frame, const KeyframeHook& complete_keyframe = nullptr);
   // The latest state propagated with the IMU to t_ns (IMU clock), for IMU-rate output.
   std::optional<NavState> Propagate(int64_t t_ns) const;
   // Landmarks of the window in the world frame (with their camera), for inspection.

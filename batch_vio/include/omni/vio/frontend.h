@@ -4,6 +4,12 @@
 // track are detected under a per-camera budget and tracked by pyramidal Lucas-Kanade with a
 // forward-backward check, and outliers are rejected by RANSAC on the essential matrix of the
 // bearings. Features leave as unit bearings in their fisheye camera's frame.
+//
+// Work is split in two stages: Process() tracks every frame set (in time, with the
+// forward-backward check); CompleteKeyframe() does what only keyframes need: re-aligning each
+// track to its first appearance (which removes the frame-to-frame drift the estimator would
+// otherwise see), the RANSAC against the last keyframe (a wider baseline than one frame's) and
+// the cross-camera matches. The estimator calls the second through its keyframe hook.
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -26,11 +32,11 @@ struct FrontendOptions {
   double redetect_ratio = 0.8;       // New corners when fewer than this share of the budget is tracked.
   int min_distance_px = 12;          // Between features.
   double quality_level = 0.01;       // Good-features-to-track quality, relative to the best corner.
-  int lk_window_px = 21;
+  int lk_window_px = 11;            // 11: as accurate as 21 on the simulated flights, half the time.
   int lk_levels = 3;
   double fb_threshold_px = 1.0;      // Forward-backward error allowed.
   double ransac_threshold_px = 1.5;  // Essential-matrix RANSAC threshold (0: off).
-  bool refine_to_reference = true;   // Re-align each track to its first appearance every frame.
+  bool refine_to_reference = true;   // Re-align each track to its first appearance at keyframes.
   bool cross_camera = true;          // Track features into adjacent cameras with overlapping views.
   double cross_depth_m = 3.0;        // Depth assumed to seed the cross-camera search.
   double cross_epipolar_px = 2.0;    // Cross-camera matches must lie this close to the epipolar plane.
@@ -77,44 +83,60 @@ struct FrontendFrame {
   std::vector<std::vector<Feature>> cameras;  // Per selected camera (in Frontend::cameras() order).
   std::vector<CrossObservation> cross;
   int new_features = 0, tracked = 0, rejected_fb = 0, rejected_ransac = 0, rejected_refine = 0, cross_matches = 0;
-  double ms = 0;
+  bool keyframe_completed = false;  // CompleteKeyframe() ran on it.
+  double ms = 0;                    // Both stages.
 };
 
 class Frontend {
  public:
   // `cameras`: rig indices to use.
   static Result<std::unique_ptr<Frontend>> Create(const Rig& rig, const std::vector<int>& cameras, const FrontendOptions& options);
+  // Tracks the frame set (the first stage).
   Result<FrontendFrame> Process(const formats::FrameSet& frame_set);
+  // The keyframe stage on the frame Process() returned last: tracks re-aligned to their first
+  // appearance (bearings updated, failures dropped) and cross-camera matches added.
+  Status CompleteKeyframe(FrontendFrame* frame);
   const std::vector<int>& cameras() const { return cameras_; }
   // Pixels per radian of the tracking images (scales bearing residuals to pixels).
   double focal_px() const { return focal_px_; }
 
  private:
   using Pyramid = std::shared_ptr<const std::vector<cv::Mat>>;  // cv::buildOpticalFlowPyramid.
+  struct Track {
+    cv::Point2f pt;  // In the last processed image.
+    uint64_t id = 0;
+    int age = 0;
+    // The feature's first appearance (image and position): tracks are re-aligned to it, so
+    // frame-to-frame drift does not accumulate along a track.
+    Pyramid ref_img;
+    cv::Point2f ref_pt;
+    bool at_keyframe = false;  // Seen in the last keyframe, at kf_pt (the RANSAC's other view).
+    cv::Point2f kf_pt;
+  };
   struct Camera {
     int rig_index = 0;
     std::shared_ptr<const CameraModel> model;     // The fisheye.
     std::unique_ptr<CameraModel> tracking_model;  // Cylinder, or null: the fisheye image itself.
     cv::Mat map1, map2, mask;
-    Pyramid prev;
-    std::vector<cv::Point2f> pts;
-    std::vector<uint64_t> ids;
-    std::vector<int> ages;
-    // Each feature's first appearance (image and position): tracks are re-aligned to it, so
-    // frame-to-frame drift does not accumulate along a track.
-    std::vector<Pyramid> ref_imgs;
-    std::vector<cv::Point2f> ref_pts;
+    Pyramid prev;               // The last processed image.
+    bool in_frame = false;      // The last frame set had this camera's image.
+    std::vector<Track> tracks;  // In the order of the last FrontendFrame's features.
   };
   Frontend() = default;
   bool Bearing(const Camera& c, const cv::Point2f& uv, Eigen::Vector3d* b) const;
   bool Pixel(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* uv) const;
   void MatchAcross(size_t from, size_t to, const std::vector<Feature>& feats, FrontendFrame* out) const;
+  // Re-aligns camera k's tracks to their references; returns the dropped ones' flags.
+  std::vector<bool> RefineToReference(Camera& c) const;
+  // Essential-matrix RANSAC between the last keyframe and this one; drops the outliers.
+  void RejectOutliers(Camera& c, std::vector<Feature>* feats, FrontendFrame* frame) const;
   std::vector<std::pair<size_t, size_t>> cross_pairs_;  // Camera index pairs with overlapping views.
   std::vector<SE3> T_cam_imu_;
   FrontendOptions o_;
   std::vector<int> cameras_;
   std::vector<Camera> cams_;
   uint64_t next_id_ = 1;
+  int64_t last_t_ns_ = -1;
   double focal_px_ = 0;
 };
 
