@@ -7,6 +7,7 @@ add_executable(omni
   src/cmd_eval.cc
   src/cmd_sim.cc
   src/cmd_depth.cc
-  src/cmd_vio.cc)
-target_link_libraries(omni PRIVATE omni::core omni::formats omni::evaluation omni::sim omni::depth omni::vio CLI11::CLI11)
+  src/cmd_vio.cc
+  src/cmd_batch.cc)
+target_link_libraries(omni PRIVATE omni::core omni::formats omni::evaluation omni::sim omni::depth omni::vio omni::batch CLI11::CLI11)
 omni_target_defaults(omni)

@@ -1,6 +1,8 @@
 // omni eval ate|rpe|table
 #include <iostream>
 
+#include <nlohmann/json.hpp>
+
 #include "commands.h"
 #include "omni/core/file_util.h"
 #include "omni/core/logging.h"
@@ -9,6 +11,30 @@
 #include "omni/formats/pointcloud_io.h"
 
 namespace omni::apps {
+namespace {
+
+// p_ref = scale * R * p + t, from the T_ref_est and scale of an ATE result (JSON).
+Status ApplyTrajectoryAlignment(const std::string& path, formats::PointCloud* cloud) {
+  OMNI_ASSIGN_OR_RETURN(std::string text, ReadFileToString(path));
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+  if (j.is_discarded() || !j.contains("T_ref_est") || !j["T_ref_est"].is_array() || j["T_ref_est"].size() != 4) {
+    return ParseError(path + ": not an `omni eval ate --json` result (no 4x4 T_ref_est)");
+  }
+  Eigen::Matrix4d T;
+  for (int r = 0; r < 4; ++r) {
+    if (!j["T_ref_est"][r].is_array() || j["T_ref_est"][r].size() != 4) return ParseError(path + ": T_ref_est row " + std::to_string(r) + " is not 4 numbers");
+    for (int c = 0; c < 4; ++c) T(r, c) = j["T_ref_est"][r][c].get<double>();
+  }
+  const double scale = j.value("scale", 1.0);
+  const Eigen::Matrix3f sR = (scale * T.topLeftCorner<3, 3>()).cast<float>();
+  const Eigen::Vector3f t = T.topRightCorner<3, 1>().cast<float>();
+  for (auto& p : cloud->points) p = sR * p + t;
+  for (auto& n : cloud->normals) n = (T.topLeftCorner<3, 3>().cast<float>() * n).normalized();
+  return Status::Ok();
+}
+
+}  // namespace
+
 namespace {
 
 struct EvalArgs {
@@ -100,7 +126,7 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code) {
   rpe->callback([=] { *exit_code = RunTrajectory(*rpe_args, true); });
 
   struct CloudArgs {
-    std::string ref, est, json, report, colored;
+    std::string ref, est, json, report, colored, align_with;
     std::vector<double> box;
     evaluation::CloudEvalOptions o;
   };
@@ -114,6 +140,9 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code) {
   cloud->add_option("--threshold", ca->o.threshold_m, "completeness threshold, m")->capture_default_str();
   cloud->add_option("--range", ca->o.max_range_m, "crop both clouds to this distance from the origin, m (0: off)")->capture_default_str();
   cloud->add_option("--box", ca->box, "crop both clouds to a box: xmin,ymin,zmin,xmax,ymax,zmax (m)")->delimiter(',')->expected(6);
+  cloud->add_option("--align-with", ca->align_with,
+                    "an `omni eval ate --json` result: its alignment (T_ref_est, scale) maps the estimate first "
+                    "(a cloud made with VIO poses into the reference's frame)");
   cloud->add_option("--json", ca->json, "write the result as JSON");
   cloud->add_option("--report", ca->report, "write a self-contained HTML report");
   cloud->add_option("--colored", ca->colored, "write the estimate coloured by error (.ply, with an error_m field)");
@@ -127,6 +156,10 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code) {
     }
     Result<formats::PointCloud> ref = formats::ReadPointCloud(ca->ref);
     Result<formats::PointCloud> est = ref.ok() ? formats::ReadPointCloud(ca->est) : ref.status();
+    if (est.ok() && !ca->align_with.empty()) {
+      Status a = ApplyTrajectoryAlignment(ca->align_with, &*est);
+      if (!a.ok()) est = a;
+    }
     Result<evaluation::CloudEvalResult> r = est.ok() ? evaluation::EvaluateCloud(*ref, *est, ca->o) : est.status();
     Status s = r.ok() ? Status::Ok() : r.status();
     if (s.ok()) std::cout << r->ToText();

@@ -14,5 +14,6 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code);
 void RegisterSimCommands(CLI::App& app, int* exit_code);
 void RegisterDepthCommands(CLI::App& app, int* exit_code);
 void RegisterVioCommands(CLI::App& app, int* exit_code);
+void RegisterBatchCommands(CLI::App& app, int* exit_code);
 
 }  // namespace omni::apps

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   omni::apps::RegisterSimCommands(app, &exit_code);
   omni::apps::RegisterDepthCommands(app, &exit_code);
   omni::apps::RegisterVioCommands(app, &exit_code);
+  omni::apps::RegisterBatchCommands(app, &exit_code);
   app.parse_complete_callback([&] {
     auto level = omni::LogLevelFromString(log_level);
     if (level.ok()) omni::SetLogLevel(*level);

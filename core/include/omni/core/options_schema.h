@@ -77,6 +77,35 @@ class OptionsYamlDumpVisitor {
   std::ostringstream out_;
 };
 
+// Collects the dotted path of every field ("frontend.max_features"), in declaration order.
+class OptionsKeysVisitor {
+ public:
+  explicit OptionsKeysVisitor(std::string prefix = "") : prefix_(std::move(prefix)) {}
+  template <typename T>
+  void Field(const std::string& key, T* /*value*/, const char* /*doc*/) {
+    keys_.push_back(prefix_ + key);
+  }
+  template <typename Fn>
+  void Section(const std::string& key, const char* /*doc*/, Fn fn) {
+    OptionsKeysVisitor v(prefix_ + key + ".");
+    fn(v);
+    keys_.insert(keys_.end(), v.keys_.begin(), v.keys_.end());
+  }
+  const std::vector<std::string>& keys() const { return keys_; }
+
+ private:
+  std::string prefix_;
+  std::vector<std::string> keys_;
+};
+
+template <typename Options>
+std::vector<std::string> OptionKeys(const Options& options) {
+  Options copy = options;
+  OptionsKeysVisitor v;
+  copy.VisitFields(v);
+  return v.keys();
+}
+
 // Reads `path` onto *options (fields absent from the file keep their values), then Validate().
 template <typename Options>
 Status LoadOptionsYaml(const std::string& path, Options* options) {

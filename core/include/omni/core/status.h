@@ -22,6 +22,7 @@ enum class StatusCode {
   kDataLoss,          // Data was damaged or truncated (CRC mismatch, cut-off file).
   kUnimplemented,     // A feature is recognised but not supported (an unknown camera model).
   kInternal,          // A bug: an invariant did not hold.
+  kCancelled,         // The work was stopped on request (a signal, a cancel command).
 };
 
 const char* ToString(StatusCode code);
@@ -60,6 +61,7 @@ inline Status FailedPreconditionError(std::string m) {
 inline Status DataLossError(std::string m) { return {StatusCode::kDataLoss, std::move(m)}; }
 inline Status UnimplementedError(std::string m) { return {StatusCode::kUnimplemented, std::move(m)}; }
 inline Status InternalError(std::string m) { return {StatusCode::kInternal, std::move(m)}; }
+inline Status CancelledError(std::string m) { return {StatusCode::kCancelled, std::move(m)}; }
 
 // Holds either a value of type T or a non-OK Status. Accessing the value of an error Result is a
 // programmer error (asserted in debug builds).

@@ -1,0 +1,199 @@
+// omni batch run SWEEP.yaml --out DIR [--jobs N | --slurm [--wait]] [--rerun-failed]
+// omni batch status DIR | cancel DIR | collect DIR | job DIR --index I
+#include <signal.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "commands.h"
+#include "omni/batch/collect.h"
+#include "omni/batch/runner.h"
+#include "omni/batch/sweep.h"
+#include "omni/core/logging.h"
+#include "progress.h"
+
+namespace omni::apps {
+namespace {
+
+std::atomic<bool> g_stop{false};
+void OnSignal(int) { g_stop = true; }
+void CatchStopSignals() {
+  struct sigaction sa {};
+  sa.sa_handler = OnSignal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+
+std::string SelfExe() {
+  std::error_code ec;
+  const auto p = std::filesystem::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string("omni") : p.string();
+}
+
+void PrintStates(const batch::Plan& plan, const std::vector<batch::JobOutcome>& states) {
+  std::map<batch::JobState, int> count;
+  for (const auto& s : states) ++count[s.state];
+  std::cout << fmt::format("{}: {} jobs:", plan.dir, plan.jobs.size());
+  for (const auto& [st, n] : count) std::cout << fmt::format(" {} {},", n, batch::ToString(st));
+  std::cout << "\n";
+  for (size_t i = 0; i < states.size(); ++i) {
+    if (states[i].state == batch::JobState::kOk) continue;
+    std::cout << fmt::format("  {:<40} {}{}{}\n", plan.jobs[i].name, batch::ToString(states[i].state),
+                             states[i].slurm_state.empty() ? "" : " (slurm " + states[i].slurm_state + ")",
+                             states[i].error.empty() ? "" : ": " + states[i].error);
+  }
+}
+
+}  // namespace
+
+void RegisterBatchCommands(CLI::App& app, int* exit_code) {
+  CLI::App* batch_cmd = app.add_subcommand("batch", "Parameter sweeps over many logs, on this machine or a Slurm cluster");
+  batch_cmd->require_subcommand(1);
+  auto fail = [exit_code](const Status& s) {
+    LogError("{}", s.message());
+    *exit_code = s.code() == StatusCode::kCancelled ? 130 : 1;
+  };
+
+  struct RunArgs {
+    std::string sweep, out;
+    int jobs = 1;
+    bool slurm = false, wait = false, rerun_failed = false, dry_run = false;
+    std::string partition, time, mem;
+    int cpus_per_task = 0, max_concurrent = -1;
+  };
+  auto ra = std::make_shared<RunArgs>();
+  CLI::App* run = batch_cmd->add_subcommand("run", "Expand a sweep into jobs (log x parameter set) and run them; finished jobs are skipped");
+  run->add_option("sweep", ra->sweep, "sweep file (YAML: logs, steps, configs, grid; see docs/batch.md)")->required();
+  run->add_option("--out", ra->out, "sweep folder (jobs/, plan.json, results)")->required();
+  run->add_option("--jobs,-j", ra->jobs, "local worker processes");
+  run->add_flag("--slurm", ra->slurm, "submit one sbatch job array instead of running locally");
+  run->add_flag("--wait", ra->wait, "with --slurm: wait until every task has finished");
+  run->add_flag("--rerun-failed", ra->rerun_failed, "run failed jobs again (ok jobs are always skipped)");
+  run->add_flag("--dry-run", ra->dry_run, "check the sweep and write the plan and job folders, run nothing");
+  run->add_option("--partition", ra->partition, "Slurm partition (overrides the sweep's slurm.partition)");
+  run->add_option("--time", ra->time, "Slurm time limit per task, e.g. 00:30:00");
+  run->add_option("--mem", ra->mem, "Slurm memory per task, e.g. 4G");
+  run->add_option("--cpus-per-task", ra->cpus_per_task, "Slurm CPUs per task");
+  run->add_option("--max-concurrent", ra->max_concurrent, "Slurm array concurrency limit (%M; 0: none)");
+  run->callback([=] {
+    Result<batch::Sweep> sweep = batch::LoadSweep(ra->sweep);
+    if (!sweep.ok()) return fail(sweep.status());
+    if (!ra->partition.empty()) sweep->slurm.partition = ra->partition;
+    if (!ra->time.empty()) sweep->slurm.time = ra->time;
+    if (!ra->mem.empty()) sweep->slurm.mem = ra->mem;
+    if (ra->cpus_per_task > 0) sweep->slurm.cpus_per_task = ra->cpus_per_task;
+    if (ra->max_concurrent >= 0) sweep->slurm.max_concurrent = ra->max_concurrent;
+    const std::vector<batch::Job> jobs = batch::ExpandJobs(*sweep);
+    Status s = batch::WritePlan(*sweep, jobs, ra->out, SelfExe());
+    if (!s.ok()) return fail(s);
+    Result<batch::Plan> plan = batch::LoadPlan(ra->out);
+    if (!plan.ok()) return fail(plan.status());
+    const std::vector<int> todo = batch::PendingJobs(*plan, ra->rerun_failed);
+    std::cout << fmt::format("sweep {}: {} logs x {} parameter sets = {} jobs in {}; {} to run\n", sweep->name, sweep->logs.size(),
+                             jobs.size() / sweep->logs.size(), jobs.size(), plan->dir, todo.size());
+    if (ra->dry_run || todo.empty()) return;
+    if (ra->slurm) {
+      Result<std::string> id = batch::SubmitSlurm(*plan, todo);
+      if (!id.ok()) return fail(id.status());
+      std::cout << fmt::format("submitted Slurm job array {} ({} tasks); omni batch status {}\n", *id, todo.size(), plan->dir);
+      if (!ra->wait) return;
+      CatchStopSignals();
+      ProgressBar bar("batch");
+      while (!g_stop) {
+        Result<std::vector<batch::JobOutcome>> st = batch::JobStates(*plan);
+        if (!st.ok()) return fail(st.status());
+        int done = 0, active = 0;
+        for (int i : todo) {
+          const auto state = (*st)[i].state;
+          if (state == batch::JobState::kPending || state == batch::JobState::kRunning) ++active;
+          else if (state != batch::JobState::kNotRun) ++done;
+        }
+        bar.Update(static_cast<double>(done) / todo.size(), fmt::format("{} done, {} queued or running", done, active));
+        if (active == 0 && done == static_cast<int>(todo.size())) break;
+        std::this_thread::sleep_for(std::chrono::seconds(1));
+      }
+      bar.Finish();
+      if (g_stop) return fail(CancelledError("stopped waiting (the Slurm jobs go on; omni batch cancel " + plan->dir + " stops them)"));
+    } else {
+      CatchStopSignals();
+      ProgressBar bar("batch");
+      batch::PoolOptions po;
+      po.workers = ra->jobs;
+      po.rerun_failed = ra->rerun_failed;
+      po.cancel = &g_stop;
+      po.progress = [&](const batch::PoolProgress& p) {
+        bar.Update(p.total ? static_cast<double>(p.done) / p.total : 1, fmt::format("{}/{} done, {} failed, {} running", p.done, p.total, p.failed, p.running));
+      };
+      Result<batch::PoolSummary> r = batch::RunLocalPool(*plan, po);
+      bar.Finish();
+      if (!r.ok()) return fail(r.status());
+      std::cout << fmt::format("{} jobs ran: {} ok, {} failed ({} skipped as finished)\n", r->ran, r->ok, r->failed, r->skipped);
+    }
+    Result<std::vector<batch::JobOutcome>> st = batch::JobStates(*plan);
+    if (!st.ok()) return fail(st.status());
+    PrintStates(*plan, *st);
+    for (const auto& o : *st) {
+      if (o.state != batch::JobState::kOk) *exit_code = 1;
+    }
+    if (*exit_code) LogError("some jobs did not succeed (omni batch run --rerun-failed retries them)");
+  });
+
+  auto status_dir = std::make_shared<std::string>();
+  CLI::App* status = batch_cmd->add_subcommand("status", "Every job's state (result files, squeue / scontrol / sacct)");
+  status->add_option("dir", *status_dir, "sweep folder")->required();
+  status->callback([=] {
+    Result<batch::Plan> plan = batch::LoadPlan(*status_dir);
+    if (!plan.ok()) return fail(plan.status());
+    Result<std::vector<batch::JobOutcome>> st = batch::JobStates(*plan);
+    if (!st.ok()) return fail(st.status());
+    PrintStates(*plan, *st);
+  });
+
+  auto cancel_dir = std::make_shared<std::string>();
+  CLI::App* cancel = batch_cmd->add_subcommand("cancel", "Cancel a sweep's Slurm jobs or local pool; unfinished jobs are reported as cancelled");
+  cancel->add_option("dir", *cancel_dir, "sweep folder")->required();
+  cancel->callback([=] {
+    Result<batch::Plan> plan = batch::LoadPlan(*cancel_dir);
+    if (!plan.ok()) return fail(plan.status());
+    Result<int> n = batch::CancelSweep(*plan);
+    if (!n.ok()) return fail(n.status());
+    std::cout << fmt::format("cancelled {} unfinished jobs of {}\n", *n, plan->dir);
+  });
+
+  auto collect_dir = std::make_shared<std::string>();
+  CLI::App* collect = batch_cmd->add_subcommand("collect", "Every job's results in one table: results.md, results.csv, report.html");
+  collect->add_option("dir", *collect_dir, "sweep folder")->required();
+  collect->callback([=] {
+    Result<batch::Plan> plan = batch::LoadPlan(*collect_dir);
+    if (!plan.ok()) return fail(plan.status());
+    Result<batch::CollectSummary> c = batch::Collect(*plan);
+    if (!c.ok()) return fail(c.status());
+    std::cout << c->markdown << fmt::format("\n{} jobs: {} ok, {} failed, {} other\nwrote {}, {}, {}\n", c->jobs, c->ok, c->failed, c->other,
+                                            c->markdown_path, c->csv_path, c->html_path);
+  });
+
+  struct JobArgs {
+    std::string dir;
+    int index = -1;
+  };
+  auto ja = std::make_shared<JobArgs>();
+  CLI::App* job = batch_cmd->add_subcommand("job", "Run one job of a planned sweep (what local workers and Slurm array tasks run)");
+  job->add_option("dir", ja->dir, "sweep folder")->required();
+  job->add_option("--index", ja->index, "job index (Slurm: $SLURM_ARRAY_TASK_ID)")->required();
+  job->callback([=] {
+    CatchStopSignals();
+    Result<batch::JobState> st = batch::RunJob(ja->dir, ja->index, &g_stop);
+    if (!st.ok()) return fail(st.status());
+    if (*st == batch::JobState::kCancelled) *exit_code = 130;
+    else if (*st != batch::JobState::kOk) *exit_code = 1;
+  });
+}
+
+}  // namespace omni::apps
