@@ -50,3 +50,12 @@ find_package(Ceres REQUIRED)  # The factor test reaches the internal Ceres cost 
 omni_add_test(vio_factors_test SOURCES vio/factors_test.cc DEPS omni::vio Ceres::ceres LABELS vio)
 omni_add_test(vio_frontend_test SOURCES vio/frontend_test.cc DEPS omni::vio omni::sim LABELS vio)
 omni_add_test(vio_batch_test SOURCES vio/batch_vio_test.cc DEPS omni::vio omni::sim omni::evaluation LABELS vio)
+
+# Sweeps (omni::batch): parsing and planning, one job through the real binary; the end-to-end
+# sweep runs locally and through a one-node Slurm on localhost (tests/batch/batch_e2e_test.sh).
+omni_add_test(batch_sweep_test SOURCES batch/sweep_test.cc DEPS omni::batch nlohmann_json::nlohmann_json LABELS batch)
+target_compile_definitions(batch_sweep_test PRIVATE OMNI_BINARY="$<TARGET_FILE:omni>")
+add_dependencies(batch_sweep_test omni)
+add_test(NAME batch.SweepLocalAndSlurm COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/batch/batch_e2e_test.sh $<TARGET_FILE:omni>
+         WORKING_DIRECTORY ${OMNI_SOURCE_ROOT})
+set_tests_properties(batch.SweepLocalAndSlurm PROPERTIES LABELS batch SKIP_RETURN_CODE 77 TIMEOUT 900)

@@ -106,6 +106,7 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
       if (!ra->wait) return;
       CatchStopSignals();
       ProgressBar bar("batch");
+      int unknown_polls = 0;
       while (!g_stop) {
         Result<std::vector<batch::JobOutcome>> st = batch::JobStates(*plan);
         if (!st.ok()) return fail(st.status());
@@ -117,6 +118,13 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
         }
         bar.Update(static_cast<double>(done) / todo.size(), fmt::format("{} done, {} queued or running", done, active));
         if (active == 0 && done == static_cast<int>(todo.size())) break;
+        // Tasks neither queued, running nor finished for half a minute: Slurm lost them.
+        unknown_polls = active == 0 ? unknown_polls + 1 : 0;
+        if (unknown_polls > 30) {
+          bar.Finish();
+          return fail(FailedPreconditionError(fmt::format("{} tasks are unknown to Slurm and have no result (omni batch status {})",
+                                                          todo.size() - done, plan->dir)));
+        }
         std::this_thread::sleep_for(std::chrono::seconds(1));
       }
       bar.Finish();

@@ -236,7 +236,7 @@ Result<Sweep> LoadSweep(const std::string& path) {
   }
 
   // Grid.
-  if (grid) {
+  if (grid && !grid.IsNull()) {
     if (!grid.IsMap()) return InvalidArgumentError(r.Where("grid") + ": grid must be a map of option -> list of values");
     for (const auto& kv : grid) {
       const std::string name = kv.first.as<std::string>();

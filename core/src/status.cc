@@ -26,6 +26,8 @@ std::string Status::ToString() const {
 
 Status Status::WithContext(const std::string& context) const {
   if (ok()) return *this;
+  // A message that already starts with this context (a file name said twice) keeps its own.
+  if (message_.rfind(context + ":", 0) == 0) return *this;
   return Status(code_, context + ": " + message_);
 }
 

@@ -29,6 +29,7 @@ TEST(Status, OkAndErrors) {
   EXPECT_EQ(s.ToString(), "NotFound: no file");
   EXPECT_EQ(s.WithContext("rig.yaml").message(), "rig.yaml: no file");
   EXPECT_TRUE(Status::Ok().WithContext("x").ok());
+  EXPECT_EQ(s.WithContext("rig.yaml").WithContext("rig.yaml").message(), "rig.yaml: no file");  // Not said twice.
 }
 
 TEST(Result, ValueAndPropagation) {

@@ -49,7 +49,8 @@ TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
   for (double m : r->mean_tracks) EXPECT_GT(m, 50);
   const double ate = AteSe3(dir + "/gt.tum", dir + "/vio.tum");
   std::printf("ATE (SE3) over %.1f m: %.4f m\n", s->length_m, ate);
-  // Measured 0.012 m on this flight; the target (40-70 m flights) is 0.05 m.
+  // Measured 0.0054 m on this flight (0.012 before the analytic Jacobians and the keyframe stage);
+  // the target (40-70 m flights) is 0.05 m.
   EXPECT_LT(ate, 0.05);
   // Started in flight (5 s in, moving at ~0.7 m/s): initialization from motion.
   BatchVioOptions late = o;

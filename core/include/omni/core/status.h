@@ -43,6 +43,7 @@ class [[nodiscard]] Status {
 
   // Returns a copy whose message is "<context>: <message>", for adding the file or field name
   // as an error travels up. An OK status stays OK.
+  // "context: message" (unless the message already starts with "context:").
   Status WithContext(const std::string& context) const;
 
  private:

@@ -1,0 +1,169 @@
+// Sweep files: expansion into jobs, option keys resolved against the documented options, and bad
+// sweeps rejected before anything is written or run; one job run end to end through the real
+// `omni` binary (a failing step and a successful one) and the collected table.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "omni/batch/collect.h"
+#include "omni/batch/runner.h"
+#include "omni/batch/sweep.h"
+#include "omni/core/file_util.h"
+#include "test_data.h"
+
+namespace omni::batch {
+namespace {
+namespace fs = std::filesystem;
+
+class SweepTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = testing::MakeTempDir();
+    // Stand-in logs and ground truth (LoadSweep checks they exist, not what they hold).
+    for (const char* n : {"a", "b"}) {
+      Write(std::string(n) + ".mcap", "not read by these tests");
+      Write(std::string(n) + ".gt.tum", "1.0 0 0 0 0 0 0 1\n");
+    }
+  }
+  void Write(const std::string& name, const std::string& text) { std::ofstream(dir_ + "/" + name) << text; }
+  std::string Sweep(const std::string& body) {
+    Write("sweep.yaml", body);
+    return dir_ + "/sweep.yaml";
+  }
+  std::string dir_;
+};
+
+constexpr char kLogs[] =
+    "logs:\n"
+    "  - log: '*.mcap'\n"
+    "    ground_truth: '{dir}/{stem}.gt.tum'\n";
+
+TEST_F(SweepTest, ExpandsLogsTimesTheGrid) {
+  auto s = LoadSweep(Sweep(std::string(kLogs) +
+                           "steps: [vio, eval]\n"
+                           "grid:\n"
+                           "  vio.max_features: [50, 100]\n"                  // A unique leaf name.
+                           "  vio.estimator.window: [8, 10, 12]\n"            // A full path.
+                           "  vio.cameras: ['0,1', '0,1,2,3']\n"));           // A step argument.
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ASSERT_EQ(s->logs.size(), 2u);
+  EXPECT_EQ(s->logs[0].ground_truth, dir_ + "/a.gt.tum");
+  ASSERT_EQ(s->grid.size(), 3u);
+  EXPECT_EQ(s->grid[0].key, "frontend.max_features");
+  EXPECT_FALSE(s->grid[0].is_argument);
+  EXPECT_TRUE(s->grid[2].is_argument);
+  const auto jobs = ExpandJobs(*s);
+  ASSERT_EQ(jobs.size(), 2u * 2 * 3 * 2);
+  // The first axis varies slowest; every combination appears once per log.
+  EXPECT_EQ(jobs[0].params[0].second, "50");
+  EXPECT_EQ(jobs[11].params[0].second, "100");
+  EXPECT_EQ(jobs[1].params[2].second, "0,1,2,3");
+  EXPECT_EQ(jobs[12].name, "012_b_p0");
+  std::set<std::string> combos;
+  for (int i = 0; i < 12; ++i) combos.insert(jobs[i].params[0].second + jobs[i].params[1].second + jobs[i].params[2].second);
+  EXPECT_EQ(combos.size(), 12u);
+
+  // The plan: merged configs carry the overrides, commands name them.
+  const std::string out = dir_ + "/out";
+  ASSERT_TRUE(WritePlan(*s, jobs, out, "/usr/bin/omni").ok());
+  auto cfg = ReadFileToString(out + "/jobs/" + jobs[5].name + "/vio.yaml");
+  ASSERT_TRUE(cfg.ok());
+  EXPECT_NE(cfg->find("max_features: 50"), std::string::npos) << *cfg;
+  EXPECT_NE(cfg->find("window: 12"), std::string::npos) << *cfg;
+  auto job = ReadFileToString(out + "/jobs/" + jobs[5].name + "/job.json");
+  ASSERT_TRUE(job.ok());
+  const auto j = nlohmann::json::parse(*job);
+  EXPECT_EQ(j["commands"][0]["argv"][1], "vio");
+  const auto argv = j["commands"][0]["argv"].get<std::vector<std::string>>();
+  EXPECT_NE(std::find(argv.begin(), argv.end(), "0,1,2,3"), argv.end());
+  auto plan = LoadPlan(out);
+  ASSERT_TRUE(plan.ok()) << plan.status().ToString();
+  EXPECT_EQ(plan->jobs.size(), jobs.size());
+  EXPECT_EQ(PendingJobs(*plan, false).size(), jobs.size());
+  // The same sweep again resumes; a different one is refused (nothing overwritten).
+  EXPECT_TRUE(WritePlan(*s, jobs, out, "/usr/bin/omni").ok());
+  auto s2 = LoadSweep(Sweep(std::string(kLogs) + "steps: [vio, eval]\ngrid:\n  vio.max_features: [60, 100]\n"));
+  ASSERT_TRUE(s2.ok());
+  Status d = WritePlan(*s2, ExpandJobs(*s2), out, "/usr/bin/omni");
+  EXPECT_EQ(d.code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(d.message().find("different sweep"), std::string::npos) << d.message();
+  auto still = ReadFileToString(out + "/jobs/" + jobs[5].name + "/vio.yaml");
+  EXPECT_EQ(*still, *cfg);
+}
+
+TEST_F(SweepTest, BadSweepsFailBeforeAnythingRuns) {
+  struct Case {
+    std::string body, expect;
+  };
+  const std::string steps = "steps: [vio, eval]\n";
+  const std::vector<Case> cases = {
+      {std::string(kLogs) + steps + "grid:\n  vio.frontend.no_such_option: [1]\n", "unknown option 'vio.frontend.no_such_option'"},
+      {std::string(kLogs) + steps + "grid:\n  vio.max_features: []\n", "is empty"},
+      {std::string(kLogs) + steps + "grid:\n  depth.backend: [sgbm]\n", "no depth step"},
+      {std::string(kLogs) + steps + "grid:\n  vio.huber: [1]\n", "unknown option"},
+      {std::string(kLogs) + steps + "grid:\n  max_features: [1]\n", "must start with a step"},
+      {"logs:\n  - log: missing_*.mcap\n" + steps, "no log matches 'missing_*.mcap'"},
+      {"logs:\n  - log: a.mcap\n    ground_truth: nowhere.tum\n" + steps, "ground_truth of"},
+      {"logs:\n  - log: a.mcap\n" + steps, "nothing to evaluate"},
+      {std::string(kLogs) + "steps: [eval, vio]\n", "order vio, depth, eval"},
+      {std::string(kLogs) + "steps: [vio, fly]\n", "unknown step 'fly'"},
+      {std::string(kLogs) + steps + "gird:\n  vio.max_features: [1]\n", "gird"},
+      {std::string(kLogs) + steps + "vio: {config: nope.yaml}\n", "nope.yaml"},
+  };
+  for (const Case& c : cases) {
+    auto s = LoadSweep(Sweep(c.body));
+    ASSERT_FALSE(s.ok()) << c.body;
+    EXPECT_NE(s.status().message().find(c.expect), std::string::npos) << "got: " << s.status().message() << "\nfor:\n" << c.body;
+    EXPECT_NE(s.status().message().find("sweep.yaml"), std::string::npos) << s.status().message();
+  }
+  // A value the option rejects is caught when the plan is made, before any job folder exists.
+  auto s = LoadSweep(Sweep(std::string(kLogs) + steps + "grid:\n  vio.max_features: [100, 2]\n"));
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  Status w = WritePlan(*s, ExpandJobs(*s), dir_ + "/out_bad", "/usr/bin/omni");
+  ASSERT_FALSE(w.ok());
+  EXPECT_NE(w.message().find("max_features"), std::string::npos) << w.message();
+  EXPECT_NE(w.message().find("_p1"), std::string::npos) << w.message();  // Names the job.
+  EXPECT_FALSE(fs::exists(dir_ + "/out_bad/plan.json"));
+  EXPECT_FALSE(fs::exists(dir_ + "/out_bad/jobs/000_a_p0/job.json"));
+  auto t = LoadSweep(Sweep(std::string(kLogs) + steps + "grid:\n  vio.max_features: [lots]\n"));
+  ASSERT_TRUE(t.ok());
+  EXPECT_FALSE(WritePlan(*t, ExpandJobs(*t), dir_ + "/out_bad2", "/usr/bin/omni").ok());
+}
+
+// One job through the real binary: a vio step on a file that is not a log fails, the job is
+// recorded as failed with the step's message, and collect reports it.
+TEST_F(SweepTest, FailedStepIsRecordedWithItsError) {
+  auto s = LoadSweep(Sweep("logs:\n  - log: a.mcap\n    ground_truth: a.gt.tum\nsteps: [vio, eval]\n"));
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  const std::string out = dir_ + "/run";
+  ASSERT_TRUE(WritePlan(*s, ExpandJobs(*s), out, OMNI_BINARY).ok());
+  auto st = RunJob(out, 0, nullptr);
+  ASSERT_TRUE(st.ok()) << st.status().ToString();
+  EXPECT_EQ(*st, JobState::kFailed);
+  auto plan = LoadPlan(out);
+  ASSERT_TRUE(plan.ok());
+  auto o = ReadOutcome(plan->jobs[0]);
+  ASSERT_TRUE(o.ok());
+  EXPECT_EQ(o->state, JobState::kFailed);
+  EXPECT_NE(o->error.find("vio exited with 1"), std::string::npos) << o->error;
+  EXPECT_NE(o->error.find("a.mcap"), std::string::npos) << o->error;
+  EXPECT_FALSE(fs::exists(plan->jobs[0].dir + "/running.json"));
+  EXPECT_TRUE(PendingJobs(*plan, false).empty());
+  EXPECT_EQ(PendingJobs(*plan, true).size(), 1u);
+  auto c = Collect(*plan);
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  EXPECT_EQ(c->failed, 1);
+  EXPECT_NE(c->markdown.find("failed: vio exited with 1"), std::string::npos) << c->markdown;
+  auto csv = ReadFileToString(out + "/results.csv");
+  ASSERT_TRUE(csv.ok());
+  EXPECT_NE(csv->find("a,p0,failed"), std::string::npos) << *csv;
+  EXPECT_TRUE(fs::exists(out + "/report.html"));
+  EXPECT_FALSE(LoadPlan(dir_ + "/nowhere").ok());
+  EXPECT_FALSE(RunJob(out, 5, nullptr).ok());  // No such job.
+}
+
+}  // namespace
+}  // namespace omni::batch
