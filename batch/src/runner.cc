@@ -259,11 +259,17 @@ Result<JobState> RunJob(const std::string& dir, int index, const std::atomic<boo
 }
 
 std::vector<int> PendingJobs(const Plan& plan, bool rerun_failed) {
+  // Jobs still queued or running (Slurm, or a live local worker) are not submitted again.
+  Result<std::vector<JobOutcome>> states = JobStates(plan);
   std::vector<int> out;
   for (const PlannedJob& j : plan.jobs) {
     Result<JobOutcome> o = ReadOutcome(j);
     const JobState s = o.ok() ? o->state : JobState::kNotRun;
     if (s == JobState::kOk || (s == JobState::kFailed && !rerun_failed)) continue;
+    if (states.ok()) {
+      const JobState live = (*states)[j.index].state;
+      if (live == JobState::kPending || live == JobState::kRunning) continue;
+    }
     out.push_back(j.index);
   }
   return out;

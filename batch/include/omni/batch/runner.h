@@ -66,7 +66,7 @@ struct PoolOptions {
 struct PoolSummary {
   int ran = 0, skipped = 0, ok = 0, failed = 0, cancelled = 0;
 };
-// The jobs still to run (not ok; failed only with rerun_failed).
+// The jobs still to run: not ok (failed ones only with rerun_failed), and not queued or running.
 std::vector<int> PendingJobs(const Plan& plan, bool rerun_failed);
 // Runs them in `workers` processes of `omni batch job` at a time.
 Result<PoolSummary> RunLocalPool(const Plan& plan, const PoolOptions& options);
