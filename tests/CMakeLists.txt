@@ -59,3 +59,5 @@ add_dependencies(batch_sweep_test omni)
 add_test(NAME batch.SweepLocalAndSlurm COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/batch/batch_e2e_test.sh $<TARGET_FILE:omni>
          WORKING_DIRECTORY ${OMNI_SOURCE_ROOT})
 set_tests_properties(batch.SweepLocalAndSlurm PROPERTIES LABELS batch SKIP_RETURN_CODE 77 TIMEOUT 900)
+
+omni_add_test(firmware_wire_test SOURCES firmware/wire_test.cc DEPS omni::firmware LABELS firmware)
