@@ -36,6 +36,7 @@ add_subdirectory(batch_depth)
 add_subdirectory(batch_vio)
 add_subdirectory(batch)
 add_subdirectory(firmware)
+add_subdirectory(recorder)
 add_subdirectory(apps)
 
 if(OMNI_BUILD_TESTS)

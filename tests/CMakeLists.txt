@@ -61,3 +61,5 @@ add_test(NAME batch.SweepLocalAndSlurm COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/batch
 set_tests_properties(batch.SweepLocalAndSlurm PROPERTIES LABELS batch SKIP_RETURN_CODE 77 TIMEOUT 900)
 
 omni_add_test(firmware_wire_test SOURCES firmware/wire_test.cc DEPS omni::firmware LABELS firmware)
+omni_add_test(recorder_fc_link_test SOURCES recorder/fc_link_test.cc DEPS omni::recorder LABELS recorder)
+target_link_libraries(recorder_fc_link_test PRIVATE util)  # openpty
