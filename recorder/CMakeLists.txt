@@ -4,6 +4,7 @@ omni_add_library(recorder
   SOURCES
     src/clock_sync.cc
     src/frame_sets.cc
+    src/imu_link.cc
     src/mavlink.cc
     src/serial.cc
   PUBLIC_DEPS omni::core omni::firmware)

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "omni/recorder/clock_sync.h"
+#include "omni/recorder/imu_link.h"
 #include "omni/recorder/mavlink.h"
 #include "omni/recorder/serial.h"
 
@@ -180,6 +181,86 @@ TEST(ClockFit, FollowsOffsetAndDriftThroughJitter) {
   }
   const double dev = (105.0 - offset) / (1 + drift);
   EXPECT_NEAR(*rt.Map(static_cast<int64_t>(dev * 1e9)) * 1e-9, 105.0, 2e-6);
+}
+
+// 10 s of a PX4 streaming HIGHRES_IMU at 500 Hz, its clock 50 ppm slow and 3 s behind; frames
+// reach the host 0.3 ms + exponential(0.3 ms) late, in chunks; TIMESYNC round trips every
+// 100 ms. Every sample comes out, mapped to the host time it was taken within 50 us.
+TEST(ImuLink, MavlinkSamplesMappedToHostTime) {
+  std::mt19937 rng(8);
+  std::exponential_distribution<double> lat(1.0 / 0.3e-3);
+  std::uniform_real_distribution<double> sym(0.35e-3, 0.45e-3);
+  const double drift = -50e-6, behind = 3.0;
+  auto fc_of = [&](double host_s) { return (host_s - behind) * (1 + drift); };
+  ImuLink link(LinkProtocol::kMavlink);
+  std::vector<LinkImuSample> out;
+  std::vector<std::pair<double, double>> truth;  // fc time -> host time.
+  std::vector<uint8_t> chunk;
+  double chunk_recv = 0;
+  uint8_t seq = 0, sync_seq = 0;
+  for (int k = 0; k < 5000; ++k) {
+    const double host = 10.0 + k * 0.002, fc = fc_of(host);
+    HighresImu m;
+    m.time_usec = static_cast<uint64_t>(std::llround(fc * 1e6));
+    m.gyro[2] = 0.001f * static_cast<float>(k % 100);
+    m.acc[2] = -9.81f;
+    truth.push_back({m.time_usec * 1e-6, host});
+    const auto f = EncodeMavlink2(kMsgHighresImu, EncodeHighresImu(m), seq++, 1, 1);
+    chunk.insert(chunk.end(), f.begin(), f.end());
+    chunk_recv = host + 0.3e-3 + lat(rng);
+    if (k % 50 == 0) {  // A TIMESYNC exchange: our request, the FC's reply.
+      const double send = host, one_way = sym(rng);
+      auto req = link.TimesyncRequest(static_cast<int64_t>(send * 1e9), sync_seq++);
+      EXPECT_EQ(req[7], 111);
+      const auto reply = EncodeMavlink2(kMsgTimesync, EncodeTimesync({static_cast<int64_t>(fc_of(send + one_way) * 1e9), static_cast<int64_t>(send * 1e9), 0, 0}), 0, 1, 1);
+      // Read as it arrives (a prompt reader), except every 5th, which waits with the next
+      // frames in the driver's buffer: its round trip is long and must not be used.
+      if ((k / 50) % 5 == 4) {
+        chunk.insert(chunk.end(), reply.begin(), reply.end());
+      } else {
+        link.Feed(reply.data(), reply.size(), static_cast<int64_t>((send + 2 * one_way) * 1e9), &out);
+      }
+    }
+    if (k % 4 == 3) {  // The driver hands over a few frames at a time.
+      link.Feed(chunk.data(), chunk.size(), static_cast<int64_t>(chunk_recv * 1e9), &out);
+      chunk.clear();
+    }
+  }
+  link.Feed(chunk.data(), chunk.size(), static_cast<int64_t>(chunk_recv * 1e9), &out);
+  ASSERT_EQ(out.size(), 5000u);
+  EXPECT_EQ(link.stats().timesync_replies, 100u);
+  EXPECT_EQ(link.stats().lost, 0u);
+  double worst = 0;
+  for (size_t i = 500; i < out.size(); ++i) {  // After the first second of pairs.
+    worst = std::max(worst, std::abs(out[i].host_ns * 1e-9 - truth[i].second));
+    EXPECT_EQ(out[i].device_ns, static_cast<int64_t>(std::llround(truth[i].first * 1e6)) * 1000);
+  }
+  std::printf("worst host-time error %.1f us, drift %.1f ppm (true %.1f)\n", worst * 1e6, link.drift_ppm(), -drift / (1 + drift) * 1e6);
+  EXPECT_LT(worst, 50e-6);
+  EXPECT_FLOAT_EQ(static_cast<float>(out[7].gyro.z()), 0.007f);
+}
+
+TEST(ImuLink, FirmwareRawImuWithScalesLossAndRepeats) {
+  ImuLink link(LinkProtocol::kOmnikit);
+  std::vector<LinkImuSample> out;
+  std::vector<uint8_t> bytes;
+  for (uint32_t k = 0; k < 100; ++k) {
+    if (k == 40) continue;  // Lost on the line.
+    omk_raw_imu m{};
+    m.mcu_time_us = 5'000'000 + 2000ull * k;
+    m.gyro[0] = static_cast<int16_t>(k), m.accel[2] = -2048;
+    m.gyro_scale = 0.001f, m.accel_scale = 9.80665f / 2048;
+    uint8_t buf[OMK_MAX_FRAME];
+    const size_t n = omk_encode_raw_imu(&m, static_cast<uint8_t>(k), buf, sizeof(buf));
+    bytes.insert(bytes.end(), buf, buf + n);
+    if (k == 60) bytes.insert(bytes.end(), buf, buf + n);  // Sent twice: the repeat is dropped.
+  }
+  link.Feed(bytes.data(), bytes.size(), 1'000'000'000, &out);
+  ASSERT_EQ(out.size(), 99u);
+  EXPECT_EQ(link.stats().lost, 1u + 255u);  // The gap at 40; the repeat's sequence looks like a wrap.
+  EXPECT_EQ(link.stats().not_monotonic, 1u);
+  EXPECT_NEAR(out[10].gyro.x(), 0.010, 1e-6);
+  EXPECT_NEAR(out[10].accel.z(), -9.80665, 1e-4);
 }
 
 }  // namespace

@@ -1,0 +1,61 @@
+#pragma once
+// The IMU as the recorder receives it over a serial line: MAVLink 2 HIGHRES_IMU from a PX4 flight
+// controller (with TIMESYNC round trips), or the raw-IMU packets of OmniKit's firmware protocol.
+// Device time is mapped to host time by a drift-aware fit (ClockFit): the midpoints of TIMESYNC
+// round trips near the fastest where the device answers them, else the lower envelope of the
+// one-way reception times (which keeps the link's minimum latency, typically 0.1-0.5 ms, as an
+// offset). Both stamps are kept. Read the port promptly: a reply that waits in a buffer has a
+// long round trip and is not used.
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "omni/recorder/clock_sync.h"
+#include "omni/recorder/mavlink.h"
+#include "omnikit/wire.h"
+
+namespace omni::recorder {
+
+enum class LinkProtocol { kMavlink, kOmnikit };
+
+struct LinkImuSample {
+  int64_t host_ns = 0;    // Mapped to the host clock.
+  int64_t device_ns = 0;  // As the device stamped it.
+  Eigen::Vector3d gyro = Eigen::Vector3d::Zero(), accel = Eigen::Vector3d::Zero();
+};
+
+struct ImuLinkStats {
+  uint64_t samples = 0, timesync_replies = 0;
+  uint64_t crc_errors = 0, bytes_skipped = 0;
+  uint64_t lost = 0;            // Sequence gaps.
+  uint64_t not_monotonic = 0;   // Samples whose device time did not advance: dropped.
+};
+
+class ImuLink {
+ public:
+  explicit ImuLink(LinkProtocol protocol, double clock_window_s = 30.0);
+  // Bytes received at host time recv_ns; complete samples are appended (the first ones wait
+  // until the clock mapping has two pairs).
+  void Feed(const uint8_t* data, size_t n, int64_t recv_ns, std::vector<LinkImuSample>* out);
+  // A TIMESYNC request to send at host time host_ns (MAVLink only).
+  std::vector<uint8_t> TimesyncRequest(int64_t host_ns, uint8_t seq, uint8_t sysid = 1, uint8_t compid = 191) const;
+  const ImuLinkStats& stats() const { return stats_; }
+  double drift_ppm();
+
+ private:
+  void Emit(int64_t device_ns, const Eigen::Vector3d& gyro, const Eigen::Vector3d& accel, int64_t recv_ns, std::vector<LinkImuSample>* out);
+  LinkProtocol protocol_;
+  MavlinkParser mavlink_;
+  omk_decoder omk_{};
+  omk_seq_tracker imu_seq_{};
+  int mav_seq_started_ = 0;
+  uint8_t mav_last_seq_ = 0;
+  ClockFit one_way_, round_trip_;
+  int64_t last_device_ns_ = INT64_MIN;
+  int64_t min_rtt_ns_ = INT64_MAX;
+  std::vector<LinkImuSample> waiting_;  // Before the mapping exists.
+  ImuLinkStats stats_;
+};
+
+}  // namespace omni::recorder
