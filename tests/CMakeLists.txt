@@ -64,3 +64,4 @@ omni_add_test(firmware_wire_test SOURCES firmware/wire_test.cc DEPS omni::firmwa
 omni_add_test(recorder_fc_link_test SOURCES recorder/fc_link_test.cc DEPS omni::recorder LABELS recorder)
 target_link_libraries(recorder_fc_link_test PRIVATE util)  # openpty
 omni_add_test(recorder_frame_sets_test SOURCES recorder/frame_sets_test.cc DEPS omni::recorder LABELS recorder)
+omni_add_test(recorder_record_writer_test SOURCES recorder/record_writer_test.cc DEPS omni::recorder LABELS recorder)

@@ -1,0 +1,75 @@
+#pragma once
+// The recorder's writer: capture threads push frame sets and IMU samples into bounded queues and
+// never wait for the disk; one writer thread drains them into the log (chunks close after at most
+// 1 s of log time: the most a crash can lose). Drop policy: when the frame-set queue holds
+// max_queued_bytes, the incoming frame set is dropped and counted (the IMU queue is separate and
+// small samples are never dropped before the frame sets are). Files split by size or duration
+// (NAME_001.mcap, ...); a disk-space watchdog stops writing cleanly (file closed, valid) before
+// the disk is full.
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "omni/core/rig.h"
+#include "omni/core/status.h"
+#include "omni/formats/log.h"
+
+namespace omni::recorder {
+
+struct RecordWriterOptions {
+  std::string path;                    // FLIGHT.mcap; splits are FLIGHT_001.mcap, FLIGHT_002.mcap, ...
+  uint64_t max_queued_bytes = 512ull << 20;  // Frame-set queue budget (4 x 1280x800 x 20 Hz = 82 MB/s).
+  uint64_t split_bytes = 0;            // Start a new file past this size (0: never).
+  double split_s = 0;                  // or this much log time (0: never).
+  uint64_t min_free_bytes = 1ull << 30;  // Stop before the disk has less free.
+  formats::LogWriterOptions log;       // Compression (lz4 for recording), chunking.
+};
+
+struct RecordWriterStats {
+  uint64_t sets_written = 0, sets_dropped = 0, imu_written = 0, imu_dropped = 0;
+  uint64_t bytes_written = 0;  // Image and IMU payload bytes.
+  size_t queue_bytes = 0, queue_peak_bytes = 0;
+  int files = 0;
+  std::vector<std::string> paths;
+  std::string stopped;  // Why writing stopped early ("" while it runs or after a clean stop).
+};
+
+class RecordWriter {
+ public:
+  static Result<std::unique_ptr<RecordWriter>> Start(const Rig& rig, const RecordWriterOptions& options);
+  ~RecordWriter();
+  // Never block on the disk; false: dropped (queue full, or the writer stopped).
+  bool Push(formats::FrameSet set);
+  bool Push(const formats::ImuSample& sample);
+  // Drains the queues, writes `metadata` into the last file, closes it; returns the final stats
+  // (an error when writing failed; what was written before is closed and valid).
+  Result<RecordWriterStats> Stop(const std::map<std::string, std::string>& metadata = {});
+  RecordWriterStats stats() const;
+
+ private:
+  RecordWriter(const Rig& rig, const RecordWriterOptions& o) : rig_(rig), o_(o) {}
+  void Run();
+  Status Open();
+  Status CloseFile(const std::map<std::string, std::string>* metadata);
+  std::string PathOf(int index) const;
+  Rig rig_;
+  RecordWriterOptions o_;
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<formats::FrameSet> sets_;
+  std::deque<formats::ImuSample> imu_;
+  bool stopping_ = false, failed_ = false;
+  Status error_;
+  RecordWriterStats stats_;
+  std::unique_ptr<formats::LogWriter> file_;
+  int64_t file_start_ns_ = -1;
+  uint64_t file_bytes_ = 0;
+  std::map<std::string, std::string> final_metadata_;
+  std::thread thread_;
+};
+
+}  // namespace omni::recorder

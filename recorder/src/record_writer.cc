@@ -1,0 +1,193 @@
+#include "omni/recorder/record_writer.h"
+
+#include <sys/statvfs.h>
+
+#include <filesystem>
+
+#include <fmt/format.h>
+
+namespace omni::recorder {
+namespace {
+
+size_t BytesOf(const formats::FrameSet& s) {
+  size_t n = 0;
+  for (const auto& im : s.images) n += im ? im->data.size() : 0;
+  return n;
+}
+
+}  // namespace
+
+Result<std::unique_ptr<RecordWriter>> RecordWriter::Start(const Rig& rig, const RecordWriterOptions& o) {
+  if (o.path.empty()) return InvalidArgumentError("record: no output path");
+  if (o.split_s < 0) return InvalidArgumentError("record: split duration must be >= 0");
+  std::unique_ptr<RecordWriter> w(new RecordWriter(rig, o));
+  OMNI_RETURN_IF_ERROR(w->Open());
+  w->thread_ = std::thread([p = w.get()] { p->Run(); });
+  return w;
+}
+
+RecordWriter::~RecordWriter() {
+  if (thread_.joinable()) (void)Stop();
+}
+
+std::string RecordWriter::PathOf(int index) const {
+  if (index == 0) return o_.path;
+  const std::filesystem::path p(o_.path);
+  return (p.parent_path() / fmt::format("{}_{:03d}{}", p.stem().string(), index, p.extension().string())).string();
+}
+
+Status RecordWriter::Open() {
+  // The disk-space watchdog, before a file is started too.
+  const std::filesystem::path dir = std::filesystem::absolute(o_.path).parent_path();
+  struct statvfs vfs {};
+  if (statvfs(dir.c_str(), &vfs) == 0) {
+    const uint64_t free_bytes = static_cast<uint64_t>(vfs.f_bavail) * vfs.f_frsize;
+    if (free_bytes < o_.min_free_bytes) {
+      return FailedPreconditionError(fmt::format("{}: {:.1f} GB free, below the {:.1f} GB limit", dir.string(), free_bytes / 1e9, o_.min_free_bytes / 1e9));
+    }
+  }
+  const std::string path = PathOf(stats_.files);
+  OMNI_ASSIGN_OR_RETURN(file_, formats::LogWriter::Create(path, rig_, o_.log));
+  stats_.paths.push_back(path);
+  ++stats_.files;
+  file_start_ns_ = -1;
+  file_bytes_ = 0;
+  return Status::Ok();
+}
+
+Status RecordWriter::CloseFile(const std::map<std::string, std::string>* metadata) {
+  if (!file_) return Status::Ok();
+  Status s = Status::Ok();
+  if (metadata && !metadata->empty()) {
+    s = file_->WriteMetadata("omni_record", *metadata);
+  }
+  Status c = file_->Close();
+  file_.reset();
+  return s.ok() ? c : s;
+}
+
+bool RecordWriter::Push(formats::FrameSet set) {
+  const size_t bytes = BytesOf(set);
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    if (stopping_ || failed_ || stats_.queue_bytes + bytes > o_.max_queued_bytes) {
+      ++stats_.sets_dropped;
+      return false;
+    }
+    stats_.queue_bytes += bytes;
+    stats_.queue_peak_bytes = std::max(stats_.queue_peak_bytes, stats_.queue_bytes);
+    sets_.push_back(std::move(set));
+  }
+  cv_.notify_one();
+  return true;
+}
+
+bool RecordWriter::Push(const formats::ImuSample& sample) {
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    if (stopping_ || failed_ || imu_.size() >= 100000) {  // 200 s at 500 Hz: only a dead writer.
+      ++stats_.imu_dropped;
+      return false;
+    }
+    imu_.push_back(sample);
+  }
+  cv_.notify_one();
+  return true;
+}
+
+void RecordWriter::Run() {
+  while (true) {
+    std::deque<formats::FrameSet> sets;
+    std::deque<formats::ImuSample> imu;
+    {
+      std::unique_lock<std::mutex> l(mu_);
+      cv_.wait(l, [&] { return stopping_ || !sets_.empty() || !imu_.empty(); });
+      if (sets_.empty() && imu_.empty() && stopping_) break;
+      sets.swap(sets_);
+      imu.swap(imu_);
+    }
+    Status s = Status::Ok();
+    // IMU and frame sets in time order, so that the log's chunks stay time-ordered.
+    while (s.ok() && (!sets.empty() || !imu.empty())) {
+      const bool take_imu = !imu.empty() && (sets.empty() || imu.front().t_ns <= sets.front().t_ns);
+      const int64_t t = take_imu ? imu.front().t_ns : sets.front().t_ns;
+      if (file_start_ns_ < 0) file_start_ns_ = t;
+      const bool split = (o_.split_bytes > 0 && file_bytes_ >= o_.split_bytes) || (o_.split_s > 0 && (t - file_start_ns_) * 1e-9 >= o_.split_s);
+      if (split) {
+        s = CloseFile(nullptr);
+        if (s.ok()) s = Open();
+        if (!s.ok()) break;
+        file_start_ns_ = t;
+      }
+      if (take_imu) {
+        s = file_->WriteImu(imu.front());
+        if (s.ok()) {
+          std::lock_guard<std::mutex> l(mu_);
+          ++stats_.imu_written;
+          stats_.bytes_written += 48;
+        }
+        file_bytes_ += 48;
+        imu.pop_front();
+      } else {
+        const size_t bytes = BytesOf(sets.front());
+        s = file_->WriteFrameSet(sets.front());
+        {
+          std::lock_guard<std::mutex> l(mu_);
+          stats_.queue_bytes -= bytes;
+          if (s.ok()) ++stats_.sets_written, stats_.bytes_written += bytes;
+        }
+        file_bytes_ += bytes;
+        sets.pop_front();
+      }
+      // The watchdog, every 64 MB written.
+      if (s.ok() && (file_bytes_ >> 26) != ((file_bytes_ - 1) >> 26)) {
+        struct statvfs vfs {};
+        if (statvfs(std::filesystem::absolute(o_.path).parent_path().c_str(), &vfs) == 0 &&
+            static_cast<uint64_t>(vfs.f_bavail) * vfs.f_frsize < o_.min_free_bytes) {
+          s = FailedPreconditionError(fmt::format("disk space below the {:.1f} GB limit: recording stopped", o_.min_free_bytes / 1e9));
+        }
+      }
+    }
+    if (!s.ok()) {
+      // Stop cleanly: what was written stays in a closed, valid file; the rest is counted.
+      std::lock_guard<std::mutex> l(mu_);
+      failed_ = true;
+      error_ = s;
+      stats_.stopped = s.message();
+      stats_.sets_dropped += sets.size() + sets_.size();
+      stats_.imu_dropped += imu.size() + imu_.size();
+      stats_.queue_bytes = 0;
+      sets_.clear();
+      imu_.clear();
+      break;
+    }
+  }
+  std::map<std::string, std::string> md;
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    md = final_metadata_;
+  }
+  Status c = CloseFile(&md);
+  std::lock_guard<std::mutex> l(mu_);
+  if (!c.ok() && error_.ok()) error_ = c, failed_ = true;
+}
+
+Result<RecordWriterStats> RecordWriter::Stop(const std::map<std::string, std::string>& metadata) {
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    stopping_ = true;
+    final_metadata_ = metadata;
+  }
+  cv_.notify_one();
+  if (thread_.joinable()) thread_.join();
+  std::lock_guard<std::mutex> l(mu_);
+  if (!error_.ok()) return error_;
+  return stats_;
+}
+
+RecordWriterStats RecordWriter::stats() const {
+  std::lock_guard<std::mutex> l(mu_);
+  return stats_;
+}
+
+}  // namespace omni::recorder

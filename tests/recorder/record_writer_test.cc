@@ -1,0 +1,116 @@
+// The recorder's writer: everything pushed is written or counted as dropped (a small queue
+// budget forces drops), files split by duration, the watchdog refuses a disk below the limit,
+// and the files read back with the counts the writer reports.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "omni/formats/log.h"
+#include "omni/recorder/record_writer.h"
+#include "reference_rig.h"
+#include "test_data.h"
+
+namespace omni::recorder {
+namespace {
+
+formats::FrameSet MakeSet(const Rig& rig, int64_t t_ns) {
+  formats::FrameSet s;
+  s.t_ns = t_ns;
+  for (size_t c = 0; c < rig.cameras.size(); ++c) {
+    formats::CameraImage im;
+    im.width = 64, im.height = 48, im.step = 64, im.encoding = "mono8";
+    im.data.assign(64 * 48, static_cast<uint8_t>(t_ns / 1000000 + c));
+    s.images.push_back(im);
+  }
+  return s;
+}
+
+struct Counts {
+  int sets = 0, imu = 0;
+  std::string meta;
+};
+Counts ReadBack(const std::string& path) {
+  Counts c;
+  auto r = formats::LogReader::Open(path);
+  EXPECT_TRUE(r.ok()) << path << ": " << r.status().ToString();
+  if (!r.ok()) return c;
+  formats::LogReader::Callbacks cb;
+  cb.on_frame_set = [&](const formats::FrameSet& s) {
+    EXPECT_EQ(s.integrity, formats::FrameSet::Integrity::kComplete);
+    ++c.sets;
+    return Status::Ok();
+  };
+  cb.on_imu = [&](const formats::ImuSample&) {
+    ++c.imu;
+    return Status::Ok();
+  };
+  EXPECT_TRUE((*r)->Read(cb).ok());
+  return c;
+}
+
+TEST(RecordWriter, WritesOrCountsEverythingAndSplits) {
+  Rig rig = testing::ReferenceRig();
+  const std::string dir = testing::MakeTempDir();
+  RecordWriterOptions o;
+  o.path = dir + "/flight.mcap";
+  o.min_free_bytes = 0;
+  o.split_s = 2.0;
+  o.log.mcap.compression = formats::Compression::kLz4;
+  auto w = RecordWriter::Start(rig, o);
+  ASSERT_TRUE(w.ok()) << w.status().ToString();
+  // 5 s: 100 frame sets, 2500 IMU samples, pushed in time order.
+  int pushed_sets = 0, pushed_imu = 0;
+  for (int k = 0; k < 2500; ++k) {
+    const int64_t t = 1'000'000'000 + k * 2'000'000LL;
+    if ((*w)->Push(formats::ImuSample{t, {0, 0, 0.1}, {0, 0, 9.81}})) ++pushed_imu;
+    if (k % 25 == 0 && (*w)->Push(MakeSet(rig, t))) ++pushed_sets;
+  }
+  auto st = (*w)->Stop({{"note", "test"}});
+  ASSERT_TRUE(st.ok()) << st.status().ToString();
+  EXPECT_EQ(st->sets_written + st->sets_dropped, 100u);
+  EXPECT_EQ(static_cast<int>(st->sets_written), pushed_sets);
+  EXPECT_EQ(st->imu_written, 2500u);
+  EXPECT_EQ(st->files, 3);  // 5 s in files of 2 s.
+  int sets = 0, imu = 0;
+  for (const auto& p : st->paths) {
+    const Counts c = ReadBack(p);
+    sets += c.sets, imu += c.imu;
+  }
+  EXPECT_EQ(sets, static_cast<int>(st->sets_written));
+  EXPECT_EQ(imu, 2500);
+  EXPECT_EQ(st->paths[1], dir + "/flight_001.mcap");
+}
+
+TEST(RecordWriter, DropsWhenTheQueueIsFullAndCountsThem) {
+  Rig rig = testing::ReferenceRig();
+  const std::string dir = testing::MakeTempDir();
+  RecordWriterOptions o;
+  o.path = dir + "/f.mcap";
+  o.min_free_bytes = 0;
+  o.max_queued_bytes = 3 * 4 * 64 * 48;  // Three frame sets.
+  auto w = RecordWriter::Start(rig, o);
+  ASSERT_TRUE(w.ok());
+  int accepted = 0;
+  for (int k = 0; k < 500; ++k) accepted += (*w)->Push(MakeSet(rig, 1'000'000'000 + k * 50'000'000LL));
+  auto st = (*w)->Stop();
+  ASSERT_TRUE(st.ok()) << st.status().ToString();
+  EXPECT_EQ(st->sets_written + st->sets_dropped, 500u);
+  EXPECT_EQ(static_cast<int>(st->sets_written), accepted);
+  EXPECT_LE(st->queue_peak_bytes, o.max_queued_bytes);
+  EXPECT_EQ(ReadBack(o.path).sets, accepted);
+  std::printf("500 pushed at once into a 3-set queue: %d written, %llu dropped\n", accepted, static_cast<unsigned long long>(st->sets_dropped));
+}
+
+TEST(RecordWriter, WatchdogRefusesAFullDisk) {
+  Rig rig = testing::ReferenceRig();
+  RecordWriterOptions o;
+  o.path = testing::MakeTempDir() + "/f.mcap";
+  o.min_free_bytes = ~0ull;  // More than any disk has.
+  auto w = RecordWriter::Start(rig, o);
+  ASSERT_FALSE(w.ok());
+  EXPECT_NE(w.status().message().find("below the"), std::string::npos) << w.status().message();
+  EXPECT_FALSE(std::filesystem::exists(o.path));
+}
+
+}  // namespace
+}  // namespace omni::recorder
