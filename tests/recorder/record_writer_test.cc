@@ -27,8 +27,15 @@ formats::FrameSet MakeSet(const Rig& rig, int64_t t_ns) {
 
 struct Counts {
   int sets = 0, imu = 0;
-  std::string meta;
 };
+
+// A writer into a fresh folder with the watchdog off (test disks are small).
+RecordWriterOptions TestOptions(const std::string& name) {
+  RecordWriterOptions o;
+  o.path = testing::MakeTempDir() + "/" + name;
+  o.min_free_bytes = 0;
+  return o;
+}
 Counts ReadBack(const std::string& path) {
   Counts c;
   auto r = formats::LogReader::Open(path);
@@ -50,10 +57,8 @@ Counts ReadBack(const std::string& path) {
 
 TEST(RecordWriter, WritesOrCountsEverythingAndSplits) {
   Rig rig = testing::ReferenceRig();
-  const std::string dir = testing::MakeTempDir();
-  RecordWriterOptions o;
-  o.path = dir + "/flight.mcap";
-  o.min_free_bytes = 0;
+  RecordWriterOptions o = TestOptions("flight.mcap");
+  const std::string dir = std::filesystem::path(o.path).parent_path().string();
   o.split_s = 2.0;
   o.log.mcap.compression = formats::Compression::kLz4;
   auto w = RecordWriter::Start(rig, o);
@@ -69,6 +74,7 @@ TEST(RecordWriter, WritesOrCountsEverythingAndSplits) {
   ASSERT_TRUE(st.ok()) << st.status().ToString();
   EXPECT_EQ(st->sets_written + st->sets_dropped, 100u);
   EXPECT_EQ(static_cast<int>(st->sets_written), pushed_sets);
+  EXPECT_EQ(pushed_imu, 2500);
   EXPECT_EQ(st->imu_written, 2500u);
   EXPECT_EQ(st->files, 3);  // 5 s in files of 2 s.
   int sets = 0, imu = 0;
@@ -83,10 +89,7 @@ TEST(RecordWriter, WritesOrCountsEverythingAndSplits) {
 
 TEST(RecordWriter, DropsWhenTheQueueIsFullAndCountsThem) {
   Rig rig = testing::ReferenceRig();
-  const std::string dir = testing::MakeTempDir();
-  RecordWriterOptions o;
-  o.path = dir + "/f.mcap";
-  o.min_free_bytes = 0;
+  RecordWriterOptions o = TestOptions("f.mcap");
   o.max_queued_bytes = 3 * 4 * 64 * 48;  // Three frame sets.
   auto w = RecordWriter::Start(rig, o);
   ASSERT_TRUE(w.ok());
