@@ -40,9 +40,9 @@ std::string SelfExe() {
 void PrintStates(const batch::Plan& plan, const std::vector<batch::JobOutcome>& states) {
   std::map<batch::JobState, int> count;
   for (const auto& s : states) ++count[s.state];
-  std::cout << fmt::format("{}: {} jobs:", plan.dir, plan.jobs.size());
-  for (const auto& [st, n] : count) std::cout << fmt::format(" {} {},", n, batch::ToString(st));
-  std::cout << "\n";
+  std::string counts;
+  for (const auto& [st, n] : count) counts += fmt::format("{}{} {}", counts.empty() ? "" : ", ", n, batch::ToString(st));
+  std::cout << fmt::format("{}: {} jobs: {}\n", plan.dir, plan.jobs.size(), counts);
   for (size_t i = 0; i < states.size(); ++i) {
     if (states[i].state == batch::JobState::kOk) continue;
     std::cout << fmt::format("  {:<40} {}{}{}\n", plan.jobs[i].name, batch::ToString(states[i].state),
@@ -96,8 +96,9 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
     Result<batch::Plan> plan = batch::LoadPlan(ra->out);
     if (!plan.ok()) return fail(plan.status());
     const std::vector<int> todo = batch::PendingJobs(*plan, ra->rerun_failed);
-    std::cout << fmt::format("sweep {}: {} logs x {} parameter sets = {} jobs in {}; {} to run\n", sweep->name, sweep->logs.size(),
-                             jobs.size() / sweep->logs.size(), jobs.size(), plan->dir, todo.size());
+    const size_t sets = jobs.size() / sweep->logs.size();
+    std::cout << fmt::format("sweep {}: {} log{} x {} parameter set{} = {} jobs in {}; {} to run\n", sweep->name, sweep->logs.size(),
+                             sweep->logs.size() == 1 ? "" : "s", sets, sets == 1 ? "" : "s", jobs.size(), plan->dir, todo.size());
     if (ra->dry_run || todo.empty()) return;
     if (ra->slurm) {
       Result<std::string> id = batch::SubmitSlurm(*plan, todo);

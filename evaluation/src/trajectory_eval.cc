@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
@@ -112,7 +113,8 @@ std::string TrajectoryEvalResult::ToText() const {
   row("rotation deg", rotation_deg);
   row("full", full);
   for (const auto& d : drift) {
-    if (d.count) s += fmt::format("  drift over {:.1f} m: {:.3f}% mean, {:.3f}% rmse ({} segments)\n", d.length_m, d.mean_percent, d.rmse_percent, d.count);
+    // A reference that barely moves (a standing rig) has no meaningful drift in percent.
+    if (d.count && d.length_m > 0 && std::isfinite(d.mean_percent)) s += fmt::format("  drift over {:.1f} m: {:.3f}% mean, {:.3f}% rmse ({} segments)\n", d.length_m, d.mean_percent, d.rmse_percent, d.count);
   }
   return s;
 }

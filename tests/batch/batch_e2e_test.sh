@@ -96,7 +96,7 @@ for _ in $(seq 1 100); do
 done
 "$omni" batch status "$work/cancel" | tee "$work/cancel.txt"
 grep -q 'cancelled' "$work/cancel.txt" || fail "cancelled jobs not reported as cancelled"
-if grep -qE ' ok,|running|pending' "$work/cancel.txt"; then fail "jobs still running or finished after cancel"; fi
+if head -1 "$work/cancel.txt" | grep -qE '[0-9]+ ok|running|pending'; then fail "jobs still running or finished after cancel"; fi
 # A rerun resumes the cancelled jobs.
 "$omni" batch run "$work/vio_sweep.yaml" --out "$work/cancel" --slurm --wait --rerun-failed || true
 [[ $(cat "$work"/cancel/jobs/*/result.json | grep -c "\"status\": \"ok\"") == 2 ]] || fail "cancelled jobs did not complete on rerun"
