@@ -5,14 +5,35 @@
 #include <array>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <stdexcept>
+#include <vector>
 
 namespace omni::testing {
+namespace {
+
+// The folders this test process made, removed when it exits normally (a crashed test keeps
+// them for a look; OMNI_KEEP_TEST_DIRS=1 keeps them always). Simulated logs are large.
+struct TempDirs {
+  std::vector<std::string> dirs;
+  ~TempDirs() {
+    if (std::getenv("OMNI_KEEP_TEST_DIRS")) return;
+    std::error_code ec;
+    for (const auto& d : dirs) std::filesystem::remove_all(d, ec);
+  }
+};
+TempDirs& Registry() {
+  static TempDirs r;
+  return r;
+}
+
+}  // namespace
 
 std::string MakeTempDir() {
   const char* base = std::getenv("TMPDIR");
   std::string templ = std::string(base ? base : "/tmp") + "/omni_test_XXXXXX";
   if (::mkdtemp(templ.data()) == nullptr) throw std::runtime_error("mkdtemp failed for " + templ);
+  Registry().dirs.push_back(templ);
   return templ;
 }
 

@@ -19,7 +19,8 @@ inline bool PathExists(const std::string& path) {
 // "../shared/data/<relative>".
 inline std::string SharedData(const std::string& relative) { return "../shared/data/" + relative; }
 
-// A fresh, empty temporary folder for one test.
+// A fresh, empty temporary folder for one test, removed when the test process exits normally
+// (OMNI_KEEP_TEST_DIRS=1 keeps it).
 std::string MakeTempDir();
 
 // Runs a shell command; returns its exit code and stores stdout and stderr together in *output.
