@@ -113,7 +113,6 @@ void Frontend::MatchAcross(size_t from, size_t to, const std::vector<Feature>& f
     const Eigen::Vector3d n = t.cross(T_b_a.rotation() * feats[which[k]].bearing);
     if (n.norm() < 1e-9 || std::abs(n.normalized().dot(bb)) * focal_px_ > o_.cross_epipolar_px) continue;
     out->cross.push_back({feats[which[k]].id, static_cast<int>(from), static_cast<int>(to), bb});
-    ++out->cross_matches;
   }
 }
 
@@ -182,7 +181,7 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
       std::vector<cv::Point2f> corners;
       cv::goodFeaturesToTrack(cur, corners, o_.max_features - static_cast<int>(tracks.size()), o_.quality_level, o_.min_distance_px, mask);
       for (const auto& p : corners) {
-        tracks.push_back({p, next_id_++, 0, pyr, p, false, p});
+        tracks.push_back({p, next_id_++, 0, pyr, p});
         ++out.new_features;
       }
     }
@@ -196,7 +195,6 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
       out.cameras[k].push_back(f);
       c.tracks.push_back(std::move(tr));
     }
-    out.tracked += static_cast<int>(c.tracks.size());
     c.prev = pyr;
     c.in_frame = true;
   }
@@ -233,6 +231,18 @@ std::vector<bool> Frontend::RefineToReference(Camera& c) const {
   return drop;
 }
 
+void Frontend::DropTracks(Camera& c, std::vector<Feature>* feats, const std::vector<bool>& drop) {
+  size_t w = 0;
+  for (size_t i = 0; i < c.tracks.size(); ++i) {
+    if (drop[i]) continue;
+    c.tracks[w] = std::move(c.tracks[i]);
+    (*feats)[w] = (*feats)[i];
+    ++w;
+  }
+  c.tracks.resize(w);
+  feats->resize(w);
+}
+
 void Frontend::RejectOutliers(Camera& c, std::vector<Feature>* feats, FrontendFrame* frame) const {
   // RANSAC on the essential matrix between the last keyframe and this one, on the bearings of
   // the tracks seen in both that lie in front of the camera.
@@ -240,9 +250,9 @@ void Frontend::RejectOutliers(Camera& c, std::vector<Feature>* feats, FrontendFr
   std::vector<size_t> which;
   for (size_t i = 0; i < c.tracks.size(); ++i) {
     const Track& tr = c.tracks[i];
-    Eigen::Vector3d b0;
+    const Eigen::Vector3d& b0 = tr.kf_bearing;
     const Eigen::Vector3d& b1 = (*feats)[i].bearing;
-    if (!tr.at_keyframe || !Bearing(c, tr.kf_pt, &b0) || b0.z() < 0.3 || b1.z() < 0.3) continue;
+    if (!tr.at_keyframe || b0.z() < 0.3 || b1.z() < 0.3) continue;
     n0.emplace_back(static_cast<float>(b0.x() / b0.z()), static_cast<float>(b0.y() / b0.z()));
     n1.emplace_back(static_cast<float>(b1.x() / b1.z()), static_cast<float>(b1.y() / b1.z()));
     which.push_back(i);
@@ -255,16 +265,7 @@ void Frontend::RejectOutliers(Camera& c, std::vector<Feature>* feats, FrontendFr
   for (size_t j = 0; j < which.size(); ++j) {
     if (!inliers.at<uint8_t>(static_cast<int>(j))) drop[which[j]] = true, ++frame->rejected_ransac;
   }
-  size_t w = 0;
-  for (size_t i = 0; i < c.tracks.size(); ++i) {
-    if (drop[i]) continue;
-    c.tracks[w] = std::move(c.tracks[i]);
-    (*feats)[w] = (*feats)[i];
-    ++w;
-  }
-  frame->tracked -= static_cast<int>(c.tracks.size() - w);
-  c.tracks.resize(w);
-  feats->resize(w);
+  DropTracks(c, feats, drop);
 }
 
 Status Frontend::CompleteKeyframe(FrontendFrame* frame) {
@@ -276,25 +277,20 @@ Status Frontend::CompleteKeyframe(FrontendFrame* frame) {
     std::vector<Feature>& feats = frame->cameras[k];
     if (!c.in_frame) continue;
     if (feats.size() != c.tracks.size()) return FailedPreconditionError("CompleteKeyframe: the frame is not the last one processed");
-    const std::vector<bool> drop = o_.refine_to_reference ? RefineToReference(c) : std::vector<bool>(c.tracks.size(), false);
-    size_t w = 0;
-    for (size_t i = 0; i < c.tracks.size(); ++i) {
-      Eigen::Vector3d b;
-      if (drop[i] || !Bearing(c, c.tracks[i].pt, &b)) {
-        ++frame->rejected_refine;
-        continue;
+    if (o_.refine_to_reference) {
+      std::vector<bool> drop = RefineToReference(c);
+      for (size_t i = 0; i < c.tracks.size(); ++i) {
+        if (!drop[i] && !Bearing(c, c.tracks[i].pt, &feats[i].bearing)) drop[i] = true;
+        if (drop[i]) {
+          ++frame->rejected_refine;
+          continue;
+        }
+        feats[i].uv = Eigen::Vector2f(c.tracks[i].pt.x, c.tracks[i].pt.y);
       }
-      feats[i].bearing = b;
-      feats[i].uv = Eigen::Vector2f(c.tracks[i].pt.x, c.tracks[i].pt.y);
-      c.tracks[w] = std::move(c.tracks[i]);
-      feats[w] = feats[i];
-      ++w;
+      DropTracks(c, &feats, drop);
     }
-    frame->tracked -= static_cast<int>(c.tracks.size() - w);
-    c.tracks.resize(w);
-    feats.resize(w);
     if (o_.ransac_threshold_px > 0) RejectOutliers(c, &feats, frame);
-    for (Track& tr : c.tracks) tr.at_keyframe = true, tr.kf_pt = tr.pt;
+    for (size_t i = 0; i < c.tracks.size(); ++i) c.tracks[i].at_keyframe = true, c.tracks[i].kf_bearing = feats[i].bearing;
   }
   for (const auto& [from, to] : cross_pairs_) {
     if (cams_[from].in_frame && cams_[to].in_frame) MatchAcross(from, to, frame->cameras[from], frame);

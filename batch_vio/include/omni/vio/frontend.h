@@ -82,7 +82,7 @@ struct FrontendFrame {
   int64_t t_ns = 0;
   std::vector<std::vector<Feature>> cameras;  // Per selected camera (in Frontend::cameras() order).
   std::vector<CrossObservation> cross;
-  int new_features = 0, tracked = 0, rejected_fb = 0, rejected_ransac = 0, rejected_refine = 0, cross_matches = 0;
+  int new_features = 0, rejected_fb = 0, rejected_ransac = 0, rejected_refine = 0;
   bool keyframe_completed = false;  // CompleteKeyframe() ran on it.
   double ms = 0;                    // Both stages.
 };
@@ -94,7 +94,8 @@ class Frontend {
   // Tracks the frame set (the first stage).
   Result<FrontendFrame> Process(const formats::FrameSet& frame_set);
   // The keyframe stage on the frame Process() returned last: tracks re-aligned to their first
-  // appearance (bearings updated, failures dropped) and cross-camera matches added.
+  // appearance (bearings updated, failures dropped), RANSAC against the last keyframe, and
+  // cross-camera matches added.
   Status CompleteKeyframe(FrontendFrame* frame);
   const std::vector<int>& cameras() const { return cameras_; }
   // Pixels per radian of the tracking images (scales bearing residuals to pixels).
@@ -110,8 +111,8 @@ class Frontend {
     // frame-to-frame drift does not accumulate along a track.
     Pyramid ref_img;
     cv::Point2f ref_pt;
-    bool at_keyframe = false;  // Seen in the last keyframe, at kf_pt (the RANSAC's other view).
-    cv::Point2f kf_pt;
+    bool at_keyframe = false;  // Seen in the last keyframe, along kf_bearing (the RANSAC's other view).
+    Eigen::Vector3d kf_bearing = Eigen::Vector3d::Zero();
   };
   struct Camera {
     int rig_index = 0;
@@ -128,6 +129,8 @@ class Frontend {
   void MatchAcross(size_t from, size_t to, const std::vector<Feature>& feats, FrontendFrame* out) const;
   // Re-aligns camera k's tracks to their references; returns the dropped ones' flags.
   std::vector<bool> RefineToReference(Camera& c) const;
+  // Drops the marked tracks and their features (the two stay index-aligned).
+  static void DropTracks(Camera& c, std::vector<Feature>* feats, const std::vector<bool>& drop);
   // Essential-matrix RANSAC between the last keyframe and this one; drops the outliers.
   void RejectOutliers(Camera& c, std::vector<Feature>* feats, FrontendFrame* frame) const;
   std::vector<std::pair<size_t, size_t>> cross_pairs_;  // Camera index pairs with overlapping views.
