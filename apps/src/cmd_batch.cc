@@ -6,6 +6,7 @@
 #include <atomic>
 #include <chrono>
 #include <filesystem>
+#include <functional>
 #include <iostream>
 #include <thread>
 
@@ -70,7 +71,7 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
   };
   auto ra = std::make_shared<RunArgs>();
   CLI::App* run = batch_cmd->add_subcommand("run", "Expand a sweep into jobs (log x parameter set) and run them; finished jobs are skipped");
-  run->add_option("sweep", ra->sweep, "sweep file (YAML: logs, steps, configs, grid; see docs/batch.md)")->required();
+  run->add_option("sweep", ra->sweep, "sweep file (YAML: logs, steps, configs, grid; see the README's Sweeps section)")->required();
   run->add_option("--out", ra->out, "sweep folder (jobs/, plan.json, results)")->required();
   run->add_option("--jobs,-j", ra->jobs, "local worker processes");
   run->add_flag("--slurm", ra->slurm, "submit one sbatch job array instead of running locally");
@@ -135,12 +136,11 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
       ProgressBar bar("batch");
       batch::PoolOptions po;
       po.workers = ra->jobs;
-      po.rerun_failed = ra->rerun_failed;
       po.cancel = &g_stop;
       po.progress = [&](const batch::PoolProgress& p) {
         bar.Update(p.total ? static_cast<double>(p.done) / p.total : 1, fmt::format("{}/{} done, {} failed, {} running", p.done, p.total, p.failed, p.running));
       };
-      Result<batch::PoolSummary> r = batch::RunLocalPool(*plan, po);
+      Result<batch::PoolSummary> r = batch::RunLocalPool(*plan, todo, po);
       bar.Finish();
       if (!r.ok()) return fail(r.status());
       std::cout << fmt::format("{} jobs ran: {} ok, {} failed ({} skipped as finished)\n", r->ran, r->ok, r->failed, r->skipped);
@@ -154,38 +154,32 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
     if (*exit_code) LogError("some jobs did not succeed (omni batch run --rerun-failed retries them)");
   });
 
-  auto status_dir = std::make_shared<std::string>();
-  CLI::App* status = batch_cmd->add_subcommand("status", "Every job's state (result files, squeue / scontrol / sacct)");
-  status->add_option("dir", *status_dir, "sweep folder")->required();
-  status->callback([=] {
-    Result<batch::Plan> plan = batch::LoadPlan(*status_dir);
-    if (!plan.ok()) return fail(plan.status());
-    Result<std::vector<batch::JobOutcome>> st = batch::JobStates(*plan);
-    if (!st.ok()) return fail(st.status());
-    PrintStates(*plan, *st);
+  // status, cancel, collect: a sweep folder's plan, then the action.
+  auto add_dir_command = [&](const char* name, const char* doc, std::function<Status(const batch::Plan&)> action) {
+    auto dir = std::make_shared<std::string>();
+    CLI::App* c = batch_cmd->add_subcommand(name, doc);
+    c->add_option("dir", *dir, "sweep folder")->required();
+    c->callback([=] {
+      Result<batch::Plan> plan = batch::LoadPlan(*dir);
+      const Status s = plan.ok() ? action(*plan) : plan.status();
+      if (!s.ok()) fail(s);
+    });
+  };
+  add_dir_command("status", "Every job's state (result files, squeue / scontrol / sacct)", [](const batch::Plan& plan) -> Status {
+    OMNI_ASSIGN_OR_RETURN(std::vector<batch::JobOutcome> st, batch::JobStates(plan));
+    PrintStates(plan, st);
+    return Status::Ok();
   });
-
-  auto cancel_dir = std::make_shared<std::string>();
-  CLI::App* cancel = batch_cmd->add_subcommand("cancel", "Cancel a sweep's Slurm jobs or local pool; unfinished jobs are reported as cancelled");
-  cancel->add_option("dir", *cancel_dir, "sweep folder")->required();
-  cancel->callback([=] {
-    Result<batch::Plan> plan = batch::LoadPlan(*cancel_dir);
-    if (!plan.ok()) return fail(plan.status());
-    Result<int> n = batch::CancelSweep(*plan);
-    if (!n.ok()) return fail(n.status());
-    std::cout << fmt::format("cancelled {} unfinished jobs of {}\n", *n, plan->dir);
+  add_dir_command("cancel", "Cancel a sweep's Slurm jobs or local pool; unfinished jobs are reported as cancelled", [](const batch::Plan& plan) -> Status {
+    OMNI_ASSIGN_OR_RETURN(int n, batch::CancelSweep(plan));
+    std::cout << fmt::format("cancelled {} unfinished jobs of {}\n", n, plan.dir);
+    return Status::Ok();
   });
-
-  auto collect_dir = std::make_shared<std::string>();
-  CLI::App* collect = batch_cmd->add_subcommand("collect", "Every job's results in one table: results.md, results.csv, report.html");
-  collect->add_option("dir", *collect_dir, "sweep folder")->required();
-  collect->callback([=] {
-    Result<batch::Plan> plan = batch::LoadPlan(*collect_dir);
-    if (!plan.ok()) return fail(plan.status());
-    Result<batch::CollectSummary> c = batch::Collect(*plan);
-    if (!c.ok()) return fail(c.status());
-    std::cout << c->markdown << fmt::format("\n{} jobs: {} ok, {} failed, {} other\nwrote {}, {}, {}\n", c->jobs, c->ok, c->failed, c->other,
-                                            c->markdown_path, c->csv_path, c->html_path);
+  add_dir_command("collect", "Every job's results in one table: results.md, results.csv, report.html", [](const batch::Plan& plan) -> Status {
+    OMNI_ASSIGN_OR_RETURN(batch::CollectSummary c, batch::Collect(plan));
+    std::cout << c.markdown << fmt::format("\n{} jobs: {} ok, {} failed, {} other\nwrote {}, {}, {}\n", c.jobs, c.ok, c.failed, c.other,
+                                           c.markdown_path, c.csv_path, c.html_path);
+    return Status::Ok();
   });
 
   struct JobArgs {

@@ -100,8 +100,9 @@ std::vector<Submission> Submissions(const Plan& plan) {
 }
 
 // Array task -> Slurm state of one submission: squeue for queued and running tasks, scontrol for
-// recently finished ones, sacct (where accounting runs) for older ones.
-std::map<int, std::string> SlurmTaskStates(const std::string& job_id) {
+// recently finished ones, sacct (where accounting runs) for older ones; the later sources are
+// asked only while some of the submission's num_tasks are still unknown.
+std::map<int, std::string> SlurmTaskStates(const std::string& job_id, size_t num_tasks) {
   std::map<int, std::string> states;
   if (Result<std::string> q = CaptureProcess({"/usr/bin/env", "squeue", "-h", "-r", "-j", job_id, "-o", "%K %T"}); q.ok()) {
     std::istringstream in(*q);
@@ -110,6 +111,7 @@ std::map<int, std::string> SlurmTaskStates(const std::string& job_id) {
       if (task.find_first_not_of("0123456789") == std::string::npos) states[std::stoi(task)] = state;
     }
   }
+  if (states.size() >= num_tasks) return states;  // All queued or running: squeue said everything.
   if (Result<std::string> c = CaptureProcess({"/usr/bin/env", "scontrol", "-o", "show", "job", job_id}); c.ok()) {
     std::istringstream in(*c);
     std::string line;
@@ -124,6 +126,7 @@ std::map<int, std::string> SlurmTaskStates(const std::string& job_id) {
       if (!task.empty() && task.find_first_not_of("0123456789") == std::string::npos && !states.count(std::stoi(task))) states[std::stoi(task)] = state;
     }
   }
+  if (states.size() >= num_tasks) return states;
   if (Result<std::string> a = CaptureProcess({"/usr/bin/env", "sacct", "-n", "-P", "-X", "-j", job_id, "--format=JobID,State"}); a.ok()) {
     std::istringstream in(*a);
     std::string line;
@@ -275,9 +278,8 @@ std::vector<int> PendingJobs(const Plan& plan, bool rerun_failed) {
   return out;
 }
 
-Result<PoolSummary> RunLocalPool(const Plan& plan, const PoolOptions& o) {
+Result<PoolSummary> RunLocalPool(const Plan& plan, const std::vector<int>& todo, const PoolOptions& o) {
   if (o.workers < 1) return InvalidArgumentError("--jobs must be >= 1");
-  const std::vector<int> todo = PendingJobs(plan, o.rerun_failed);
   PoolSummary sum;
   sum.skipped = static_cast<int>(plan.jobs.size() - todo.size());
   const std::string pid_file = plan.dir + "/pool.pid";
@@ -375,7 +377,7 @@ Result<std::vector<JobOutcome>> JobStates(const Plan& plan) {
   // Slurm: the latest submission of each task counts.
   std::map<int, std::pair<std::string, std::string>> slurm;  // task -> (job id, state).
   for (const Submission& s : Submissions(plan)) {
-    const auto states = SlurmTaskStates(s.job_id);
+    const auto states = SlurmTaskStates(s.job_id, s.tasks.size());
     for (int t : s.tasks) {
       auto it = states.find(t);
       slurm[t] = {s.job_id, it == states.end() ? "" : it->second};

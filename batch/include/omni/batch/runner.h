@@ -59,7 +59,6 @@ struct PoolProgress {
 };
 struct PoolOptions {
   int workers = 1;
-  bool rerun_failed = false;
   const std::atomic<bool>* cancel = nullptr;  // Set: workers get SIGTERM, the pool returns.
   std::function<void(const PoolProgress&)> progress;
 };
@@ -68,8 +67,8 @@ struct PoolSummary {
 };
 // The jobs still to run: not ok (failed ones only with rerun_failed), and not queued or running.
 std::vector<int> PendingJobs(const Plan& plan, bool rerun_failed);
-// Runs them in `workers` processes of `omni batch job` at a time.
-Result<PoolSummary> RunLocalPool(const Plan& plan, const PoolOptions& options);
+// Runs the jobs `todo` (PendingJobs) in `workers` processes of `omni batch job` at a time.
+Result<PoolSummary> RunLocalPool(const Plan& plan, const std::vector<int>& todo, const PoolOptions& options);
 
 // Submits the pending jobs as one sbatch job array (--array=i,j,k%M); returns the Slurm job id.
 // The array script and the submission record are kept under DIR/slurm/.
