@@ -1,8 +1,6 @@
 // omni eval ate|rpe|table
 #include <iostream>
 
-#include <nlohmann/json.hpp>
-
 #include "commands.h"
 #include "omni/core/file_util.h"
 #include "omni/core/logging.h"
@@ -11,30 +9,6 @@
 #include "omni/formats/pointcloud_io.h"
 
 namespace omni::apps {
-namespace {
-
-// p_ref = scale * R * p + t, from the T_ref_est and scale of an ATE result (JSON).
-Status ApplyTrajectoryAlignment(const std::string& path, formats::PointCloud* cloud) {
-  OMNI_ASSIGN_OR_RETURN(std::string text, ReadFileToString(path));
-  const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
-  if (j.is_discarded() || !j.contains("T_ref_est") || !j["T_ref_est"].is_array() || j["T_ref_est"].size() != 4) {
-    return ParseError(path + ": not an `omni eval ate --json` result (no 4x4 T_ref_est)");
-  }
-  Eigen::Matrix4d T;
-  for (int r = 0; r < 4; ++r) {
-    if (!j["T_ref_est"][r].is_array() || j["T_ref_est"][r].size() != 4) return ParseError(path + ": T_ref_est row " + std::to_string(r) + " is not 4 numbers");
-    for (int c = 0; c < 4; ++c) T(r, c) = j["T_ref_est"][r][c].get<double>();
-  }
-  const double scale = j.value("scale", 1.0);
-  const Eigen::Matrix3f sR = (scale * T.topLeftCorner<3, 3>()).cast<float>();
-  const Eigen::Vector3f t = T.topRightCorner<3, 1>().cast<float>();
-  for (auto& p : cloud->points) p = sR * p + t;
-  for (auto& n : cloud->normals) n = (T.topLeftCorner<3, 3>().cast<float>() * n).normalized();
-  return Status::Ok();
-}
-
-}  // namespace
-
 namespace {
 
 struct EvalArgs {
@@ -157,8 +131,12 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code) {
     Result<formats::PointCloud> ref = formats::ReadPointCloud(ca->ref);
     Result<formats::PointCloud> est = ref.ok() ? formats::ReadPointCloud(ca->est) : ref.status();
     if (est.ok() && !ca->align_with.empty()) {
-      Status a = ApplyTrajectoryAlignment(ca->align_with, &*est);
-      if (!a.ok()) est = a;
+      Result<evaluation::AlignmentResult> a = evaluation::ReadAlignmentJson(ca->align_with);
+      if (a.ok()) {
+        evaluation::ApplyAlignment(*a, &*est);
+      } else {
+        est = a.status();
+      }
     }
     Result<evaluation::CloudEvalResult> r = est.ok() ? evaluation::EvaluateCloud(*ref, *est, ca->o) : est.status();
     Status s = r.ok() ? Status::Ok() : r.status();

@@ -55,6 +55,14 @@ double Percentile(std::vector<double> v, double q) {
 
 }  // namespace
 
+void ApplyAlignment(const AlignmentResult& a, formats::PointCloud* cloud) {
+  const Eigen::Matrix3f R = a.T_ref_est.rotation().cast<float>();
+  const Eigen::Matrix3f sR = static_cast<float>(a.scale) * R;
+  const Eigen::Vector3f t = a.T_ref_est.translation().cast<float>();
+  for (auto& p : cloud->points) p = sR * p + t;
+  for (auto& n : cloud->normals) n = (R * n).normalized();
+}
+
 Result<CloudEvalResult> EvaluateCloud(const formats::PointCloud& ref_in, const formats::PointCloud& est_in,
                                       const CloudEvalOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());

@@ -196,4 +196,29 @@ Result<std::string> ResultsTable(const std::vector<std::string>& paths, bool csv
   return out;
 }
 
+Result<AlignmentResult> ReadAlignmentJson(const std::string& path) {
+  OMNI_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(path));
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+  if (j.is_discarded() || !j.is_object() || !j.contains("T_ref_est") || !j["T_ref_est"].is_array() || j["T_ref_est"].size() != 4) {
+    return ParseError(path + ": not an `omni eval ate --json` result (no 4x4 T_ref_est)");
+  }
+  Eigen::Matrix4d T;
+  for (int r = 0; r < 4; ++r) {
+    const nlohmann::json& row = j["T_ref_est"][r];
+    if (!row.is_array() || row.size() != 4) return ParseError(path + ": T_ref_est row " + std::to_string(r) + " is not 4 numbers");
+    for (int c = 0; c < 4; ++c) {
+      if (!row[c].is_number()) return ParseError(path + ": T_ref_est row " + std::to_string(r) + " is not 4 numbers");
+      T(r, c) = row[c].get<double>();
+    }
+  }
+  AlignmentResult a;
+  a.T_ref_est = SE3(Eigen::Matrix3d(T.topLeftCorner<3, 3>()), Eigen::Vector3d(T.topRightCorner<3, 1>()));
+  const auto scale = j.find("scale");
+  if (scale != j.end()) {
+    if (!scale->is_number() || !(scale->get<double>() > 0)) return ParseError(path + ": scale must be a positive number");
+    a.scale = scale->get<double>();
+  }
+  return a;
+}
+
 }  // namespace omni::evaluation

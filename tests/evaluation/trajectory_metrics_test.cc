@@ -7,6 +7,7 @@
 
 #include <random>
 
+#include "omni/evaluation/cloud_metrics.h"
 #include "omni/evaluation/trajectory_eval.h"
 #include "omni/core/file_util.h"
 #include "test_data.h"
@@ -210,6 +211,41 @@ TEST(TrajectoryEval, JsonReportAndTable) {
   auto bad = ResultsTable({dir + "/bad.json"}, true);
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.status().message().find("missing key 'kind'"), std::string::npos);
+}
+
+// The alignment written by `eval ate --json` reads back and maps a cloud of the estimate's frame
+// onto the reference's (`eval cloud --align-with`); malformed files are errors, not crashes.
+TEST(TrajectoryEval, AlignmentJsonMapsACloud) {
+  const SE3 T = SE3::Exp((Vector6d() << 0.5, -1, 2, 0.1, -0.2, 0.7).finished());
+  const auto ref = Loop();
+  const auto est = Transform(ref, T.Inverse(), 1.0);  // est = T^-1 ref: aligning recovers T.
+  TrajectoryEvalOptions o;
+  auto r = EvaluateTrajectory(ref, est, o);
+  ASSERT_TRUE(r.ok());
+  const std::string dir = testing::MakeTempDir();
+  ASSERT_TRUE(WriteFileAtomically(dir + "/ate.json", r->ToJson()).ok());
+  auto a = ReadAlignmentJson(dir + "/ate.json");
+  ASSERT_TRUE(a.ok()) << a.status().ToString();
+  EXPECT_NEAR(a->scale, 1.0, 1e-12);
+  formats::PointCloud cloud;
+  cloud.points = {Eigen::Vector3f(1, 2, 3), Eigen::Vector3f(-4, 0.5, 1)};
+  cloud.normals = {Eigen::Vector3f(0, 0, 1), Eigen::Vector3f(1, 0, 0)};
+  formats::PointCloud mapped = cloud;
+  ApplyAlignment(*a, &mapped);
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const Eigen::Vector3d want = T * cloud.points[i].cast<double>();
+    EXPECT_LT((mapped.points[i].cast<double>() - want).norm(), 1e-5);  // float storage.
+    EXPECT_LT((mapped.normals[i].cast<double>() - T.rotation() * cloud.normals[i].cast<double>()).norm(), 1e-5);
+  }
+  for (const char* bad : {"{}", "[1, 2]", "{\"T_ref_est\": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]]}",
+                          "{\"T_ref_est\": [[1, 0, 0, \"x\"], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}",
+                          "{\"T_ref_est\": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], \"scale\": -1}", "not json"}) {
+    ASSERT_TRUE(WriteFileAtomically(dir + "/bad.json", bad).ok());
+    auto b = ReadAlignmentJson(dir + "/bad.json");
+    ASSERT_FALSE(b.ok()) << bad;
+    EXPECT_NE(b.status().message().find("bad.json"), std::string::npos) << b.status().message();
+  }
+  EXPECT_FALSE(ReadAlignmentJson(dir + "/missing.json").ok());
 }
 
 TEST(TrajectoryEval, LoadsLogTopicsAndRejectsBadFiles) {

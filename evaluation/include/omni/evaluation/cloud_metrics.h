@@ -61,6 +61,10 @@ struct CloudEvalResult {
   formats::PointCloud ColoredByError() const;
 };
 
+// Maps a cloud by a trajectory alignment: p' = R (s p) + t, normals rotated (a cloud made with
+// VIO poses into the reference's frame).
+void ApplyAlignment(const AlignmentResult& alignment, formats::PointCloud* cloud);
+
 Result<CloudEvalResult> EvaluateCloud(const formats::PointCloud& ref, const formats::PointCloud& est,
                                       const CloudEvalOptions& options);
 

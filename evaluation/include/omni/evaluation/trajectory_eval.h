@@ -51,4 +51,7 @@ Result<TrajectoryEvalResult> EvaluateTrajectory(const std::vector<StampedPose>& 
 // Inputs are result JSONs of eval ate / rpe. Errors name the file and the missing key.
 Result<std::string> ResultsTable(const std::vector<std::string>& json_paths, bool csv);
 
+// The alignment (T_ref_est, scale) of an `omni eval ate --json` result.
+Result<AlignmentResult> ReadAlignmentJson(const std::string& path);
+
 }  // namespace omni::evaluation
