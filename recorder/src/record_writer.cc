@@ -36,22 +36,24 @@ std::string RecordWriter::PathOf(int index) const {
   return (p.parent_path() / fmt::format("{}_{:03d}{}", p.stem().string(), index, p.extension().string())).string();
 }
 
-Status RecordWriter::Open() {
-  // The disk-space watchdog, before a file is started too.
+Status RecordWriter::CheckFreeSpace() const {
   const std::filesystem::path dir = std::filesystem::absolute(o_.path).parent_path();
   struct statvfs vfs {};
-  if (statvfs(dir.c_str(), &vfs) == 0) {
-    const uint64_t free_bytes = static_cast<uint64_t>(vfs.f_bavail) * vfs.f_frsize;
-    if (free_bytes < o_.min_free_bytes) {
-      return FailedPreconditionError(fmt::format("{}: {:.1f} GB free, below the {:.1f} GB limit", dir.string(), free_bytes / 1e9, o_.min_free_bytes / 1e9));
-    }
-  }
+  if (statvfs(dir.c_str(), &vfs) != 0) return Status::Ok();  // Unknown: the writes will tell.
+  const uint64_t free_bytes = static_cast<uint64_t>(vfs.f_bavail) * vfs.f_frsize;
+  if (free_bytes >= o_.min_free_bytes) return Status::Ok();
+  return FailedPreconditionError(fmt::format("{}: {:.1f} GB free, below the {:.1f} GB limit", dir.string(), free_bytes / 1e9, o_.min_free_bytes / 1e9));
+}
+
+Status RecordWriter::Open() {
+  OMNI_RETURN_IF_ERROR(CheckFreeSpace());  // Before a file is started too.
   const std::string path = PathOf(stats_.files);
   OMNI_ASSIGN_OR_RETURN(file_, formats::LogWriter::Create(path, rig_, o_.log));
   stats_.paths.push_back(path);
   ++stats_.files;
   file_start_ns_ = -1;
   file_bytes_ = 0;
+  bytes_at_space_check_ = 0;
   return Status::Ok();
 }
 
@@ -140,12 +142,10 @@ void RecordWriter::Run() {
         sets.pop_front();
       }
       // The watchdog, every 64 MB written.
-      if (s.ok() && (file_bytes_ >> 26) != ((file_bytes_ - 1) >> 26)) {
-        struct statvfs vfs {};
-        if (statvfs(std::filesystem::absolute(o_.path).parent_path().c_str(), &vfs) == 0 &&
-            static_cast<uint64_t>(vfs.f_bavail) * vfs.f_frsize < o_.min_free_bytes) {
-          s = FailedPreconditionError(fmt::format("disk space below the {:.1f} GB limit: recording stopped", o_.min_free_bytes / 1e9));
-        }
+      if (s.ok() && file_bytes_ - bytes_at_space_check_ >= (64u << 20)) {
+        bytes_at_space_check_ = file_bytes_;
+        s = CheckFreeSpace();
+        if (!s.ok()) s = FailedPreconditionError(s.message() + ": recording stopped");
       }
     }
     if (!s.ok()) {

@@ -3,7 +3,11 @@
 // and the files read back with the counts the writer reports.
 #include <gtest/gtest.h>
 
+#include <sys/statvfs.h>
+
+#include <chrono>
 #include <filesystem>
+#include <thread>
 
 #include "omni/formats/log.h"
 #include "omni/recorder/record_writer.h"
@@ -113,6 +117,38 @@ TEST(RecordWriter, WatchdogRefusesAFullDisk) {
   ASSERT_FALSE(w.ok());
   EXPECT_NE(w.status().message().find("below the"), std::string::npos) << w.status().message();
   EXPECT_FALSE(std::filesystem::exists(o.path));
+}
+
+// The watchdog during a recording: the limit set 32 MB under the free space at the start, then
+// 160 MB of frame sets. The writer stops on a check (every 64 MB), closes a valid file holding
+// what it wrote, and counts the rest as dropped.
+TEST(RecordWriter, WatchdogStopsARecordingCleanly) {
+  Rig rig = testing::ReferenceRig();
+  RecordWriterOptions o = TestOptions("f.mcap");
+  struct statvfs vfs {};
+  ASSERT_EQ(statvfs(std::filesystem::path(o.path).parent_path().c_str(), &vfs), 0);
+  o.min_free_bytes = static_cast<uint64_t>(vfs.f_bavail) * vfs.f_frsize - (32u << 20);
+  o.log.mcap.compression = formats::Compression::kNone;  // The bytes reach the disk as they are.
+  auto w = RecordWriter::Start(rig, o);
+  ASSERT_TRUE(w.ok()) << w.status().ToString();
+  formats::FrameSet big = MakeSet(rig, 0);
+  for (auto& im : big.images) im->width = 1024, im->height = 1024, im->step = 1024, im->data.assign(1024 * 1024, 7);
+  int pushed = 0;
+  for (int k = 0; k < 40; ++k) {  // 40 x 4 MB.
+    formats::FrameSet s = big;
+    s.t_ns = 1'000'000'000 + k * 50'000'000LL;
+    pushed += (*w)->Push(std::move(s));
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  auto st = (*w)->Stop();
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.status().message().find("recording stopped"), std::string::npos) << st.status().message();
+  const RecordWriterStats stats = (*w)->stats();
+  EXPECT_GT(stats.sets_written, 0u);
+  EXPECT_LT(stats.sets_written, 40u);
+  EXPECT_EQ(stats.sets_written + stats.sets_dropped, 40u);
+  EXPECT_EQ(ReadBack(o.path).sets, static_cast<int>(stats.sets_written));  // Closed and valid.
+  std::printf("watchdog: %llu of %d sets written before it stopped the recording\n", static_cast<unsigned long long>(stats.sets_written), pushed);
 }
 
 }  // namespace

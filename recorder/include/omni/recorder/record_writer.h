@@ -54,6 +54,7 @@ class RecordWriter {
   RecordWriter(const Rig& rig, const RecordWriterOptions& o) : rig_(rig), o_(o) {}
   void Run();
   Status Open();
+  Status CheckFreeSpace() const;  // The watchdog: an error below min_free_bytes.
   Status CloseFile(const std::map<std::string, std::string>* metadata);
   std::string PathOf(int index) const;
   Rig rig_;
@@ -68,6 +69,7 @@ class RecordWriter {
   std::unique_ptr<formats::LogWriter> file_;
   int64_t file_start_ns_ = -1;
   uint64_t file_bytes_ = 0;
+  uint64_t bytes_at_space_check_ = 0;  // file_bytes_ at the last free-space check.
   std::map<std::string, std::string> final_metadata_;
   std::thread thread_;
 };
