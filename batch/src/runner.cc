@@ -49,7 +49,8 @@ std::string Hostname() {
 
 bool Alive(pid_t pid) { return pid > 0 && (kill(pid, 0) == 0 || errno == EPERM); }
 
-// The last line of a step's log that says what went wrong.
+// The last line of a step's log that says what went wrong ("[error] ..." from the logging
+// facade, or "Error"/"error" from anything else), else its last line.
 std::string LastError(const std::string& log_path) {
   Result<std::string> text = ReadFileToString(log_path);
   if (!text.ok()) return "";
@@ -58,7 +59,7 @@ std::string LastError(const std::string& log_path) {
   while (std::getline(in, line)) {
     if (line.empty()) continue;
     last = line;
-    if (line.find("[error]") != std::string::npos || line.find("rror") != std::string::npos) error = line;
+    if (line.find("rror") != std::string::npos) error = line;
   }
   return error.empty() ? last : error;
 }
