@@ -14,3 +14,4 @@ omni_add_table_benchmark(eval_bench SOURCES eval_bench.cc DEPS omni::evaluation 
 target_include_directories(eval_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 omni_add_table_benchmark(sim_bench SOURCES sim_bench.cc DEPS omni::sim)
 omni_add_table_benchmark(depth_bench SOURCES depth_bench.cc DEPS omni::depth omni::sim)
+omni_add_table_benchmark(recorder_bench SOURCES recorder_bench.cc DEPS omni::recorder)

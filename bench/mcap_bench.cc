@@ -25,21 +25,7 @@ constexpr double kSeconds = 2.0;  // Of recorded data per iteration.
 constexpr int kFrameSets = static_cast<int>(kSeconds * 20);
 constexpr int kImu = static_cast<int>(kSeconds * 500);
 
-// A camera-like image: smooth shading, edges and sensor noise (compresses like real frames,
-// neither like zeros nor like white noise).
-std::vector<uint8_t> MakeImage(int cam, int frame) {
-  std::vector<uint8_t> img(static_cast<size_t>(kWidth) * kHeight);
-  std::mt19937 rng(cam * 1000 + frame);
-  std::normal_distribution<float> noise(0.f, 2.f);
-  for (int v = 0; v < kHeight; ++v) {
-    for (int u = 0; u < kWidth; ++u) {
-      const float shade = 90.f + 60.f * std::sin(0.01f * (u + 7 * frame)) * std::cos(0.013f * v);
-      const float edges = ((u / 64 + v / 48 + cam) % 3 == 0) ? 40.f : 0.f;
-      img[static_cast<size_t>(v) * kWidth + u] = static_cast<uint8_t>(std::clamp(shade + edges + noise(rng), 0.f, 255.f));
-    }
-  }
-  return img;
-}
+std::vector<uint8_t> MakeImage(int cam, int frame) { return omni::bench::CameraLikeImage(kWidth, kHeight, cam, frame); }
 
 struct Load {
   std::vector<std::string> image_msgs;  // CDR, per frame set and camera.

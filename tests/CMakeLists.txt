@@ -65,3 +65,9 @@ omni_add_test(recorder_fc_link_test SOURCES recorder/fc_link_test.cc DEPS omni::
 target_link_libraries(recorder_fc_link_test PRIVATE util)  # openpty
 omni_add_test(recorder_frame_sets_test SOURCES recorder/frame_sets_test.cc DEPS omni::recorder LABELS recorder)
 omni_add_test(recorder_record_writer_test SOURCES recorder/record_writer_test.cc DEPS omni::recorder LABELS recorder)
+omni_add_test(recorder_capture_test SOURCES recorder/capture_test.cc DEPS omni::recorder opencv_core opencv_imgcodecs LABELS recorder)
+target_include_directories(recorder_capture_test PRIVATE ${OpenCV_INCLUDE_DIRS})
+omni_add_test(recorder_e2e_test SOURCES recorder/record_e2e_test.cc DEPS omni::recorder nlohmann_json::nlohmann_json LABELS recorder)
+target_link_libraries(recorder_e2e_test PRIVATE util)  # openpty
+target_compile_definitions(recorder_e2e_test PRIVATE OMNI_BINARY="$<TARGET_FILE:omni>")
+add_dependencies(recorder_e2e_test omni)

@@ -18,19 +18,10 @@
 #include "omni/batch/sweep.h"
 #include "omni/core/logging.h"
 #include "progress.h"
+#include "signals.h"
 
 namespace omni::apps {
 namespace {
-
-std::atomic<bool> g_stop{false};
-void OnSignal(int) { g_stop = true; }
-void CatchStopSignals() {
-  struct sigaction sa {};
-  sa.sa_handler = OnSignal;
-  sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
-}
 
 std::string SelfExe() {
   std::error_code ec;
@@ -109,7 +100,7 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
       CatchStopSignals();
       ProgressBar bar("batch");
       int unknown_polls = 0;
-      while (!g_stop) {
+      while (!StopRequested()) {
         Result<std::vector<batch::JobOutcome>> st = batch::JobStates(*plan);
         if (!st.ok()) return fail(st.status());
         int done = 0, active = 0;
@@ -130,13 +121,13 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
         std::this_thread::sleep_for(std::chrono::seconds(1));
       }
       bar.Finish();
-      if (g_stop) return fail(CancelledError("stopped waiting (the Slurm jobs go on; omni batch cancel " + plan->dir + " stops them)"));
+      if (StopRequested()) return fail(CancelledError("stopped waiting (the Slurm jobs go on; omni batch cancel " + plan->dir + " stops them)"));
     } else {
       CatchStopSignals();
       ProgressBar bar("batch");
       batch::PoolOptions po;
       po.workers = ra->jobs;
-      po.cancel = &g_stop;
+      po.cancel = &StopRequested();
       po.progress = [&](const batch::PoolProgress& p) {
         bar.Update(p.total ? static_cast<double>(p.done) / p.total : 1, fmt::format("{}/{} done, {} failed, {} running", p.done, p.total, p.failed, p.running));
       };
@@ -192,7 +183,7 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
   job->add_option("--index", ja->index, "job index (Slurm: $SLURM_ARRAY_TASK_ID)")->required();
   job->callback([=] {
     CatchStopSignals();
-    Result<batch::JobState> st = batch::RunJob(ja->dir, ja->index, &g_stop);
+    Result<batch::JobState> st = batch::RunJob(ja->dir, ja->index, &StopRequested());
     if (!st.ok()) return fail(st.status());
     if (*st == batch::JobState::kCancelled) *exit_code = 130;
     else if (*st != batch::JobState::kOk) *exit_code = 1;

@@ -15,5 +15,6 @@ void RegisterSimCommands(CLI::App& app, int* exit_code);
 void RegisterDepthCommands(CLI::App& app, int* exit_code);
 void RegisterVioCommands(CLI::App& app, int* exit_code);
 void RegisterBatchCommands(CLI::App& app, int* exit_code);
+void RegisterRecordCommands(CLI::App& app, int* exit_code);
 
 }  // namespace omni::apps

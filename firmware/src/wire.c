@@ -164,6 +164,7 @@ int omk_trigger_init(struct omk_trigger_scheduler* s, uint64_t start_us, uint64_
   s->start_us = start_us;
   s->period_us = period_us;
   s->width_us = width_us;
+  s->max_late_us = period_us;
   return 0;
 }
 
@@ -178,6 +179,12 @@ int omk_trigger_poll(struct omk_trigger_scheduler* s, uint64_t now_us, struct om
   if (k_now > s->next_k) {
     s->missed += (uint32_t)(k_now - s->next_k);
     s->next_k = (uint32_t)k_now;
+  }
+  /* Later than max_late_us after its grid point: this pulse is skipped too (it would crowd the next). */
+  if (now_us - (s->start_us + (uint64_t)s->next_k * s->period_us) > s->max_late_us) {
+    ++s->missed;
+    ++s->next_k;
+    return 0;
   }
   s->high = 1;
   s->edge_us = now_us; /* The output goes high now (polled: at most one loop period late). */

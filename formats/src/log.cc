@@ -128,10 +128,16 @@ Status LogWriter::WriteFrameSet(const FrameSet& set) {
     msg.width = static_cast<uint32_t>(img.width);
     msg.encoding = img.encoding;
     msg.step = img.step;
-    msg.data = img.data;
     const auto& type = ros2::TypeOf<ros2::Image>();
     OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(CameraTopic(c), type.name, type.schema));
-    OMNI_RETURN_IF_ERROR(WriteRos(*writer_, ch, &sequence_[ch], set.t_ns, msg));
+    // The pixels go straight into the chunk (one copy; images are most of a log's bytes).
+    const std::string head = ros2::EncodeImageHead(msg, img.data.size());
+    const uint64_t t = static_cast<uint64_t>(set.t_ns);
+    if (set.t_ns < 0) return InvalidArgumentError("negative timestamp " + std::to_string(set.t_ns));
+    OMNI_RETURN_IF_ERROR(writer_->WriteMessage(ch, sequence_[ch]++, t, t, head.size() + img.data.size(), [&](char* dst) {
+      std::copy(head.begin(), head.end(), dst);
+      std::copy(img.data.begin(), img.data.end(), dst + head.size());
+    }));
   }
   return Status::Ok();
 }
@@ -154,6 +160,16 @@ Status LogWriter::WritePose(const std::string& topic, int64_t t_ns, const SE3& T
   msg.header.frame_id = frame_id;
   msg.pose = ToRosPose(T);
   const auto& type = ros2::TypeOf<ros2::PoseStamped>();
+  OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(topic, type.name, type.schema));
+  return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
+}
+
+Status LogWriter::WriteTimeReference(const std::string& topic, int64_t t_ns, int64_t ref_ns, const std::string& source) {
+  ros2::TimeReference msg;
+  msg.header.stamp = ros2::TimeFromNs(t_ns);
+  msg.time_ref = ros2::TimeFromNs(ref_ns);
+  msg.source = source;
+  const auto& type = ros2::TypeOf<ros2::TimeReference>();
   OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(topic, type.name, type.schema));
   return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
 }

@@ -27,6 +27,7 @@ Result<LogInfo> InspectLog(const std::string& path) {
     if (auto* s = std::get_if<Schema>(&r)) schemas[s->id] = *s;
     if (auto* c = std::get_if<Channel>(&r)) channels[c->id] = *c;
     if (auto* ch = std::get_if<Chunk>(&r)) ++compressions[ch->compression.empty() ? "none" : ch->compression];
+    if (auto* md = std::get_if<Metadata>(&r)) info.metadata.emplace_back(md->name, md->metadata);
     if (auto* m = std::get_if<Message>(&r)) {
       const int64_t t = static_cast<int64_t>(m->log_time);
       TopicInfo& ti = per_channel[m->channel_id];
@@ -138,6 +139,8 @@ std::string LogInfo::ToJson() const {
   j["crc_ok"] = crc_ok;
   j["has_summary"] = has_summary;
   j["has_rig"] = has_rig;
+  j["metadata"] = nlohmann::ordered_json::object();
+  for (const auto& [name, values] : metadata) j["metadata"][name] = values;
   j["problems"] = problems;
   return j.dump(2) + "\n";
 }
@@ -156,6 +159,15 @@ std::string LogInfo::ToText() const {
   s += fmt::format("  imu: {} samples, {} gaps{}\n", imu_samples, imu_gaps,
                    imu_gaps ? fmt::format(" (longest {:.1f} ms)", imu_max_gap_ns * 1e-6) : "");
   s += fmt::format("  CRCs: {}\n", crc_ok ? "ok" : "MISMATCH");
+  for (const auto& [name, values] : metadata) {
+    s += "  metadata " + name + ":\n";
+    for (const auto& [k, v] : values) {
+      // Multi-line values (configs, lists) show their first line and how many follow.
+      const size_t nl = v.find('\n');
+      const size_t more = nl == std::string::npos ? 0 : static_cast<size_t>(std::count(v.begin() + nl + 1, v.end(), '\n'));
+      s += fmt::format("    {}: {}{}\n", k, v.substr(0, nl), more > 0 ? fmt::format(" (+{} lines)", more) : "");
+    }
+  }
   if (problems.empty()) {
     s += "  problems: none\n";
   } else {

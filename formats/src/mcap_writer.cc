@@ -26,8 +26,9 @@ Status McapWriter::Emit(std::string_view bytes, const uint32_t* known_crc) {
     sticky_error_ = s;
     return s;
   }
-  data_crc_ = known_crc ? Crc32Combine(data_crc_, *known_crc, bytes.size())
-                        : Crc32Update(data_crc_, bytes.data(), bytes.size());
+  if (options_.data_crc) {
+    data_crc_ = known_crc ? Crc32Combine(data_crc_, *known_crc, bytes.size()) : Crc32Update(data_crc_, bytes.data(), bytes.size());
+  }
   position_ += bytes.size();
   return Status::Ok();
 }
@@ -110,6 +111,12 @@ Status McapWriter::WriteMessage(const Message& m) {
 
 Status McapWriter::WriteMessage(uint16_t channel_id, uint32_t sequence, uint64_t log_time, uint64_t publish_time,
                                 std::string_view data) {
+  return WriteMessage(channel_id, sequence, log_time, publish_time, data.size(),
+                      [&](char* dst) { std::copy(data.begin(), data.end(), dst); });
+}
+
+Status McapWriter::WriteMessage(uint16_t channel_id, uint32_t sequence, uint64_t log_time, uint64_t publish_time, size_t size,
+                                const std::function<void(char* dst)>& fill) {
   if (!open_ || closed_) return FailedPreconditionError("McapWriter is not open");
   if (channels_.count(channel_id) == 0) {
     return InvalidArgumentError("message on unknown channel " + std::to_string(channel_id));
@@ -132,12 +139,14 @@ Status McapWriter::WriteMessage(uint16_t channel_id, uint32_t sequence, uint64_t
   if (!options_.chunked) out = &unchunked;
   const size_t record_offset = out->size();
   out->push_back(static_cast<char>(Opcode::kMessage));
-  AppendLittleEndian<uint64_t>(out, 2 + 4 + 8 + 8 + data.size());
+  AppendLittleEndian<uint64_t>(out, 2 + 4 + 8 + 8 + size);
   AppendLittleEndian<uint16_t>(out, channel_id);
   AppendLittleEndian<uint32_t>(out, sequence);
   AppendLittleEndian<uint64_t>(out, log_time);
   AppendLittleEndian<uint64_t>(out, publish_time);
-  out->append(data);
+  const size_t payload = out->size();
+  out->resize(payload + size);
+  fill(out->data() + payload);
   if (!options_.chunked) return Emit(unchunked);
   if (!chunk_has_messages_) {
     chunk_start_time_ = chunk_end_time_ = log_time;

@@ -81,6 +81,14 @@ const MessageType& TypeOf<PoseStamped>() {
 }
 
 template <>
+const MessageType& TypeOf<TimeReference>() {
+  static const MessageType t{"sensor_msgs/msg/TimeReference",
+                             Build("std_msgs/Header header\nbuiltin_interfaces/Time time_ref\nstring source",
+                                   {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef}})};
+  return t;
+}
+
+template <>
 const MessageType& TypeOf<Odometry>() {
   static const MessageType t{
       "nav_msgs/msg/Odometry",
@@ -103,6 +111,22 @@ const MessageType& TypeOf<PointCloud2>() {
                                    {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef},
                                     {"sensor_msgs/PointField", kPointFieldDef}})};
   return t;
+}
+
+std::string EncodeImageHead(const Image& msg, size_t data_size) {
+  // `data` is the last field, a uint8 sequence: a 4-aligned uint32 length, then the bytes, no
+  // padding after. Encoding the message without pixels ends in that length (0); patch it.
+  Image head;
+  head.header = msg.header;
+  head.height = msg.height;
+  head.width = msg.width;
+  head.encoding = msg.encoding;
+  head.is_bigendian = msg.is_bigendian;
+  head.step = msg.step;
+  std::string out = Encode(head);
+  const uint32_t n = static_cast<uint32_t>(data_size);
+  for (int i = 0; i < 4; ++i) out[out.size() - 4 + i] = static_cast<char>((n >> (8 * i)) & 0xFF);
+  return out;
 }
 
 }  // namespace omni::formats::ros2

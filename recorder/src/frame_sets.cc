@@ -99,7 +99,10 @@ std::vector<AssembledSet> FrameSetAssembler::Poll(int64_t now_ns, bool flush) {
     for (int c = 0; c < o_.num_cameras; ++c) {
       if (p.frames[c].empty()) missing += (missing.empty() ? "" : ",") + std::to_string(c);
       else s.frames[c] = p.frames[c].front();
-      if (p.frames[c].size() > 1) doubled += (doubled.empty() ? "" : ",") + std::to_string(c);
+      if (p.frames[c].size() > 1) {
+        doubled += (doubled.empty() ? "" : ",") + std::to_string(c);
+        s.ambiguous_cameras.push_back(c);
+      }
     }
     if (!doubled.empty()) {
       s.state = AssembledSet::State::kAmbiguous;

@@ -1,5 +1,6 @@
 #include "omni/recorder/record_writer.h"
 
+#include <malloc.h>
 #include <sys/statvfs.h>
 
 #include <filesystem>
@@ -7,6 +8,12 @@
 #include <fmt/format.h>
 
 namespace omni::recorder {
+
+void KeepFreedMemory() {
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);  // Images (up to 64 MB) come from the heap...
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);   // ...which keeps what is freed for the next frames.
+}
+
 namespace {
 
 size_t BytesOf(const formats::FrameSet& s) {
@@ -84,14 +91,14 @@ bool RecordWriter::Push(formats::FrameSet set) {
   return true;
 }
 
-bool RecordWriter::Push(const formats::ImuSample& sample) {
+bool RecordWriter::Push(const formats::ImuSample& sample, int64_t device_ns) {
   {
     std::lock_guard<std::mutex> l(mu_);
     if (stopping_ || failed_ || imu_.size() >= 100000) {  // 200 s at 500 Hz: only a dead writer.
       ++stats_.imu_dropped;
       return false;
     }
-    imu_.push_back(sample);
+    imu_.push_back({sample, device_ns});
   }
   cv_.notify_one();
   return true;
@@ -100,7 +107,7 @@ bool RecordWriter::Push(const formats::ImuSample& sample) {
 void RecordWriter::Run() {
   while (true) {
     std::deque<formats::FrameSet> sets;
-    std::deque<formats::ImuSample> imu;
+    std::deque<Imu> imu;
     {
       std::unique_lock<std::mutex> l(mu_);
       cv_.wait(l, [&] { return stopping_ || !sets_.empty() || !imu_.empty(); });
@@ -111,8 +118,8 @@ void RecordWriter::Run() {
     Status s = Status::Ok();
     // IMU and frame sets in time order, so that the log's chunks stay time-ordered.
     while (s.ok() && (!sets.empty() || !imu.empty())) {
-      const bool take_imu = !imu.empty() && (sets.empty() || imu.front().t_ns <= sets.front().t_ns);
-      const int64_t t = take_imu ? imu.front().t_ns : sets.front().t_ns;
+      const bool take_imu = !imu.empty() && (sets.empty() || imu.front().sample.t_ns <= sets.front().t_ns);
+      const int64_t t = take_imu ? imu.front().sample.t_ns : sets.front().t_ns;
       if (file_start_ns_ < 0) file_start_ns_ = t;
       const bool split = (o_.split_bytes > 0 && file_bytes_ >= o_.split_bytes) || (o_.split_s > 0 && (t - file_start_ns_) * 1e-9 >= o_.split_s);
       if (split) {
@@ -122,7 +129,9 @@ void RecordWriter::Run() {
         file_start_ns_ = t;
       }
       if (take_imu) {
-        s = file_->WriteImu(imu.front());
+        const Imu& m = imu.front();
+        s = file_->WriteImu(m.sample);
+        if (s.ok() && m.device_ns >= 0) s = file_->WriteTimeReference(kImuTimeReferenceTopic, m.sample.t_ns, m.device_ns, "flight_controller");
         if (s.ok()) {
           std::lock_guard<std::mutex> l(mu_);
           ++stats_.imu_written;
@@ -162,17 +171,27 @@ void RecordWriter::Run() {
       break;
     }
   }
-  std::map<std::string, std::string> md;
+  MetadataFn make;
+  RecordWriterStats now;
   {
-    std::lock_guard<std::mutex> l(mu_);
-    md = final_metadata_;
+    // After a failure the file is closed when Stop comes (with the caller's summary); pushes are
+    // refused and counted meanwhile.
+    std::unique_lock<std::mutex> l(mu_);
+    cv_.wait(l, [&] { return stopping_; });
+    make = final_metadata_;
+    now = stats_;
   }
+  const std::map<std::string, std::string> md = make ? make(now) : std::map<std::string, std::string>{};
   Status c = CloseFile(&md);
   std::lock_guard<std::mutex> l(mu_);
   if (!c.ok() && error_.ok()) error_ = c, failed_ = true;
 }
 
 Result<RecordWriterStats> RecordWriter::Stop(const std::map<std::string, std::string>& metadata) {
+  return Stop(MetadataFn([metadata](const RecordWriterStats&) { return metadata; }));
+}
+
+Result<RecordWriterStats> RecordWriter::Stop(MetadataFn metadata) {
   {
     std::lock_guard<std::mutex> l(mu_);
     stopping_ = true;

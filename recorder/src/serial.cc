@@ -5,7 +5,13 @@
 #include <termios.h>
 #include <unistd.h>
 
+#include <linux/serial.h>
+#include <sys/ioctl.h>
+
+#include <algorithm>
 #include <cerrno>
+#include <filesystem>
+#include <map>
 #include <cstring>
 
 namespace omni::recorder {
@@ -96,6 +102,35 @@ Status SerialPort::Write(const uint8_t* data, size_t n) {
     done += static_cast<size_t>(w);
   }
   return Status::Ok();
+}
+
+std::vector<std::string> ListSerialPorts() {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  std::map<std::string, std::string> by_id;  // Canonical device -> its by-id name.
+  for (const auto& e : fs::directory_iterator("/dev/serial/by-id", ec)) {
+    by_id[fs::canonical(e.path(), ec).string()] = e.path().filename().string();
+  }
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator("/dev", ec)) {
+    const std::string name = e.path().filename().string();
+    const bool usb_or_soc = name.rfind("ttyACM", 0) == 0 || name.rfind("ttyUSB", 0) == 0 || name.rfind("ttyTHS", 0) == 0 ||
+                            name.rfind("ttyAMA", 0) == 0 || name.rfind("ttymxc", 0) == 0;
+    if (!usb_or_soc && name.rfind("ttyS", 0) != 0) continue;
+    if (!usb_or_soc) {
+      // Legacy 8250 ports exist whether or not a UART is there: ask the driver.
+      const int fd = open(e.path().c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK | O_CLOEXEC);
+      if (fd < 0) continue;
+      serial_struct ss{};
+      const bool real = ioctl(fd, TIOCGSERIAL, &ss) == 0 && ss.type != PORT_UNKNOWN;
+      close(fd);
+      if (!real) continue;
+    }
+    const auto id = by_id.find(e.path().string());
+    out.push_back(e.path().string() + (id != by_id.end() ? " (" + id->second + ")" : ""));
+  }
+  std::sort(out.begin(), out.end());
+  return out;
 }
 
 }  // namespace omni::recorder

@@ -155,4 +155,24 @@ TEST(Wire, TriggerSchedulerKeepsTheGridUnderJitterAndStalls) {
   EXPECT_EQ(edges.size() + s.missed, 200u);
 }
 
+// With max_late_us a quarter period, a late loop never fires a pulse that would crowd the next
+// one: every pulse is within 12.5 ms of its grid point, pulses are >= 37.5 ms apart.
+TEST(Wire, TriggerSchedulerSkipsPulsesLaterThanItsLimit) {
+  omk_trigger_scheduler s;
+  ASSERT_EQ(omk_trigger_init(&s, 0, 50000, 1000), 0);
+  s.max_late_us = 12500;
+  std::vector<omk_trigger> edges;
+  // Loop wake-ups: on time, 10 ms late (fires late), 40 ms late (skipped), on time.
+  for (uint64_t now : {0ull, 50000ull + 10000, 100000ull + 40000, 150000ull, 200000ull}) {
+    omk_trigger e{};
+    if (omk_trigger_poll(&s, now, &e)) edges.push_back(e);
+  }
+  ASSERT_EQ(edges.size(), 4u);
+  EXPECT_EQ(edges[1].count, 1u);
+  EXPECT_EQ(edges[1].mcu_time_us, 60000u);
+  EXPECT_EQ(edges[2].count, 3u);  // Pulse 2 skipped.
+  EXPECT_EQ(s.missed, 1u);
+  for (size_t i = 1; i < edges.size(); ++i) EXPECT_GE(edges[i].mcu_time_us - edges[i - 1].mcu_time_us, 37500u);
+}
+
 }  // namespace

@@ -82,6 +82,17 @@ TEST(Cdr, RoundTrips) {
   EXPECT_EQ(pc2->data.size(), 24u);
   EXPECT_TRUE(pc2->is_dense);
 
+  TimeReference tr;
+  tr.header.stamp = TimeFromNs(1'700'000'000'123'456'789LL);
+  tr.time_ref = TimeFromNs(42'000'001'000LL);
+  tr.source = "fc";
+  auto tr2 = Decode<TimeReference>(Encode(tr));
+  ASSERT_TRUE(tr2.ok());
+  EXPECT_EQ(TimeToNs(tr2->header.stamp), 1'700'000'000'123'456'789LL);
+  EXPECT_EQ(TimeToNs(tr2->time_ref), 42'000'001'000LL);
+  EXPECT_EQ(tr2->source, "fc");
+  EXPECT_NE(TypeOf<TimeReference>().schema.find("MSG: builtin_interfaces/Time"), std::string::npos);
+
   CompressedImage ci;
   ci.format = "png";
   ci.data = {137, 80, 78, 71};
@@ -89,6 +100,24 @@ TEST(Cdr, RoundTrips) {
   ASSERT_TRUE(ci2.ok());
   EXPECT_EQ(ci2->format, "png");
   EXPECT_EQ(ci2->data, ci.data);
+}
+
+// The writer's one-copy image path: head + pixels must be the message's CDR, byte for byte, for
+// header strings of every length mod 4 (the alignment before each later field moves with them).
+TEST(Cdr, ImageHeadPlusPixelsEqualsTheEncodedMessage) {
+  for (const char* frame_id : {"", "c", "ca", "cam", "cam0", "camera_0"}) {
+    for (const char* encoding : {"mono8", "rgb8", "16UC1"}) {
+      Image img;
+      img.header.stamp = TimeFromNs(1'234'567'890'123LL);
+      img.header.frame_id = frame_id;
+      img.height = 3, img.width = 5, img.encoding = encoding, img.step = 5;
+      img.data.resize(15);
+      for (size_t i = 0; i < img.data.size(); ++i) img.data[i] = static_cast<uint8_t>(i * 7);
+      std::string pieced = EncodeImageHead(img, img.data.size());
+      pieced.append(img.data.begin(), img.data.end());
+      EXPECT_EQ(pieced, Encode(img)) << frame_id << " " << encoding;
+    }
+  }
 }
 
 TEST(Cdr, TruncatedAndCorruptInputIsRejected) {

@@ -192,7 +192,7 @@ TEST(ImuLink, MavlinkSamplesMappedToHostTime) {
   std::uniform_real_distribution<double> sym(0.35e-3, 0.45e-3);
   const double drift = -50e-6, behind = 3.0;
   auto fc_of = [&](double host_s) { return (host_s - behind) * (1 + drift); };
-  ImuLink link(LinkProtocol::kMavlink);
+  ImuLink link(LinkProtocol::kMavlink, 30.0, /*imu_rate_hz=*/500.0);
   std::vector<LinkImuSample> out;
   std::vector<std::pair<double, double>> truth;  // fc time -> host time.
   std::vector<uint8_t> chunk;
@@ -241,7 +241,7 @@ TEST(ImuLink, MavlinkSamplesMappedToHostTime) {
 }
 
 TEST(ImuLink, FirmwareRawImuWithScalesLossAndRepeats) {
-  ImuLink link(LinkProtocol::kOmnikit);
+  ImuLink link(LinkProtocol::kOmnikit, 30.0, /*imu_rate_hz=*/500.0);
   std::vector<LinkImuSample> out;
   std::vector<uint8_t> bytes;
   for (uint32_t k = 0; k < 100; ++k) {
@@ -257,7 +257,8 @@ TEST(ImuLink, FirmwareRawImuWithScalesLossAndRepeats) {
   }
   link.Feed(bytes.data(), bytes.size(), 1'000'000'000, &out);
   ASSERT_EQ(out.size(), 99u);
-  EXPECT_EQ(link.stats().lost, 1u + 255u);  // The gap at 40; the repeat's sequence looks like a wrap.
+  EXPECT_EQ(link.stats().lost, 1u);  // The sample at 40 (a 4 ms gap in MCU time).
+  EXPECT_EQ(link.stats().link_frames_lost, 1u + 255u);  // The gap at 40; the repeat's sequence looks like a wrap.
   EXPECT_EQ(link.stats().not_monotonic, 1u);
   EXPECT_NEAR(out[10].gyro.x(), 0.010, 1e-6);
   EXPECT_NEAR(out[10].accel.z(), -9.80665, 1e-4);

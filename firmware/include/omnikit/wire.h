@@ -97,13 +97,15 @@ struct omk_trigger_scheduler {
   uint32_t next_k;   /* Index of the next pulse to start. */
   int high;          /* Output level. */
   uint64_t edge_us;  /* When the current pulse went high. */
-  uint32_t missed;   /* Pulses skipped because the loop came too late (more than one period). */
+  uint32_t missed;   /* Pulses skipped because the loop came too late. */
+  uint64_t max_late_us; /* A pulse later than this after its grid point is skipped (init: the
+                         * period). Set period / 4 where a late pulse would crowd the next one. */
 };
 /* width_us must be < period_us; returns -1 otherwise. */
 int omk_trigger_init(struct omk_trigger_scheduler* s, uint64_t start_us, uint64_t period_us, uint64_t width_us);
 /* Updates the output for time now_us. Returns 1 when a rising edge happened in this call (then
  * *edge is its message: now_us, when the output went high, and the pulse's index on the grid),
- * else 0. A loop late by less than a period fires late; by more, the passed pulses are skipped. */
+ * else 0. A loop late by at most max_late_us fires late; by more, the passed pulses are skipped. */
 int omk_trigger_poll(struct omk_trigger_scheduler* s, uint64_t now_us, struct omk_trigger* edge);
 
 #ifdef __cplusplus

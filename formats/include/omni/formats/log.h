@@ -85,6 +85,8 @@ class LogWriter {
   // A sensor_msgs/PointCloud2 (x, y, z float32, plus the scalar field as float32 when present).
   Status WritePointCloud(const std::string& topic, int64_t t_ns, const std::vector<Eigen::Vector3f>& points,
                          const std::vector<float>& scalars, const std::string& scalar_name, const std::string& frame_id);
+  // A sensor_msgs/TimeReference: the measurement stamped t_ns (host) was stamped ref_ns by `source`.
+  Status WriteTimeReference(const std::string& topic, int64_t t_ns, int64_t ref_ns, const std::string& source);
   Status WriteMetadata(const std::string& name, const mcap::StringMap& values);
   // Finishes the file and moves it into place.
   Status Close();

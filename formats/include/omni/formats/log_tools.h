@@ -40,6 +40,7 @@ struct LogInfo {
   uint64_t imu_gaps = 0;          // Intervals longer than 1.5 nominal periods.
   int64_t imu_max_gap_ns = 0;
   bool crc_ok = true;             // No CRC mismatch anywhere.
+  std::vector<std::pair<std::string, mcap::StringMap>> metadata;  // Metadata records (the recorder's summary).
   std::vector<std::string> problems;
 
   std::string ToJson() const;  // The `omni info --json` document.

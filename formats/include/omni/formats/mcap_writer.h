@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <map>
 #include <string_view>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -33,6 +34,8 @@ struct McapWriterOptions {
   bool message_indexes = true;            // MessageIndex records after each chunk.
   bool chunk_indexes = true;              // ChunkIndex records in the summary.
   bool statistics = true;                 // A Statistics record in the summary.
+  bool data_crc = true;                   // The DataEnd CRC over the data section (0: not computed; a
+                                          // recorder may skip this pass: every chunk keeps its own CRC).
   bool repeat_schemas = true;             // All Schema records again in the summary.
   bool repeat_channels = true;            // All Channel records again in the summary.
   bool attachment_indexes = true;         // AttachmentIndex records in the summary.
@@ -66,6 +69,10 @@ class McapWriter {
   // The same without building a Message (the payload is copied once, into the chunk).
   Status WriteMessage(uint16_t channel_id, uint32_t sequence, uint64_t log_time, uint64_t publish_time,
                       std::string_view data);
+  // The same, with the payload (`size` bytes) written in place by fill(dst): a large message
+  // assembled from pieces (an image's CDR header, then its pixels) is copied once, into the chunk.
+  Status WriteMessage(uint16_t channel_id, uint32_t sequence, uint64_t log_time, uint64_t publish_time, size_t size,
+                      const std::function<void(char* dst)>& fill);
   // Written outside chunks; the CRC is computed here.
   Status WriteAttachment(mcap::Attachment attachment);
   Status WriteMetadata(const mcap::Metadata& metadata);

@@ -92,6 +92,12 @@ struct Odometry {
   PoseWithCovariance pose;
   TwistWithCovariance twist;
 };
+// sensor_msgs/msg/TimeReference: a measurement's time on another clock (the flight controller's).
+struct TimeReference {
+  Header header;
+  Time time_ref;
+  std::string source;
+};
 // sensor_msgs/msg/PointField
 struct PointField {
   enum : uint8_t { kInt8 = 1, kUint8 = 2, kInt16 = 3, kUint16 = 4, kInt32 = 5, kUint32 = 6, kFloat32 = 7, kFloat64 = 8 };
@@ -132,6 +138,7 @@ template <typename A> void Fields(A& a, Imu& m) {
 }
 template <typename A> void Fields(A& a, PoseStamped& m) { a(m.header); a(m.pose); }
 template <typename A> void Fields(A& a, Odometry& m) { a(m.header); a(m.child_frame_id); a(m.pose); a(m.twist); }
+template <typename A> void Fields(A& a, TimeReference& m) { a(m.header); a(m.time_ref); a(m.source); }
 template <typename A> void Fields(A& a, PointField& m) { a(m.name); a(m.offset); a(m.datatype); a(m.count); }
 template <typename A> void Fields(A& a, PointCloud2& m) {
   a(m.header); a(m.height); a(m.width); a(m.fields); a(m.is_bigendian); a(m.point_step); a(m.row_step);
@@ -151,6 +158,7 @@ template <> const MessageType& TypeOf<Imu>();
 template <> const MessageType& TypeOf<PoseStamped>();
 template <> const MessageType& TypeOf<Odometry>();
 template <> const MessageType& TypeOf<PointCloud2>();
+template <> const MessageType& TypeOf<TimeReference>();
 
 inline constexpr const char* kSchemaEncoding = "ros2msg";
 inline constexpr const char* kMessageEncoding = "cdr";
@@ -161,6 +169,11 @@ std::string Encode(const T& msg) {
   w(msg);
   return w.Take();
 }
+
+// The CDR bytes of an Image up to its pixels, for a message whose data has `data_size` bytes:
+// EncodeImageHead(m, n) followed by the n pixel bytes equals Encode(m) with those pixels (`m.data`
+// itself is ignored). Lets a writer copy large images once.
+std::string EncodeImageHead(const Image& msg, size_t data_size);
 
 template <typename T>
 Result<T> Decode(std::string_view bytes) {

@@ -40,6 +40,7 @@ struct AssembledSet {
   int64_t trigger_ns = 0;   // The set's stamp.
   uint32_t trigger_count = 0;
   std::vector<std::optional<CapturedFrame>> frames;  // Per camera.
+  std::vector<int> ambiguous_cameras;                // Matched more than once (kAmbiguous).
   std::string problem;      // Incomplete / ambiguous: what.
 };
 

@@ -4,7 +4,9 @@
 // Device time is mapped to host time by a drift-aware fit (ClockFit): the midpoints of TIMESYNC
 // round trips near the fastest where the device answers them, else the lower envelope of the
 // one-way reception times (which keeps the link's minimum latency, typically 0.1-0.5 ms, as an
-// offset). Both stamps are kept. Read the port promptly: a reply that waits in a buffer has a
+// offset). Mapped stamps never step: a change of the fit is slewed in at most 2% of each sample
+// interval (a 1 ms correction takes 100 ms at 500 Hz), so the host intervals stay within 2% of
+// the device's. Both stamps are kept. Read the port promptly: a reply that waits in a buffer has a
 // long round trip and is not used.
 #include <cstdint>
 #include <vector>
@@ -13,6 +15,7 @@
 
 #include "omni/recorder/clock_sync.h"
 #include "omni/recorder/mavlink.h"
+#include "omni/recorder/sources.h"
 #include "omnikit/wire.h"
 
 namespace omni::recorder {
@@ -28,16 +31,22 @@ struct LinkImuSample {
 struct ImuLinkStats {
   uint64_t samples = 0, timesync_replies = 0;
   uint64_t crc_errors = 0, bytes_skipped = 0;
-  uint64_t lost = 0;            // Sequence gaps.
+  uint64_t lost = 0;              // IMU samples missing: device-time gaps of k periods count k - 1 (needs the rate).
+  uint64_t link_frames_lost = 0;  // Sequence gaps: OmniKit per type (IMU), MAVLink over the IMU sender's frames.
   uint64_t not_monotonic = 0;   // Samples whose device time did not advance: dropped.
+  uint64_t triggers = 0, triggers_unmapped = 0;
 };
 
 class ImuLink {
  public:
-  explicit ImuLink(LinkProtocol protocol, double clock_window_s = 30.0);
+  // imu_rate_hz: the sensor's nominal rate, for counting lost samples (0: not counted).
+  explicit ImuLink(LinkProtocol protocol, double clock_window_s = 30.0, double imu_rate_hz = 0.0);
   // Bytes received at host time recv_ns; complete samples are appended (the first ones wait
   // until the clock mapping has two pairs).
-  void Feed(const uint8_t* data, size_t n, int64_t recv_ns, std::vector<LinkImuSample>* out);
+  // The OmniKit protocol's trigger packets (the MCU's edges) go to *triggers, mapped to the host
+  // clock (none before the mapping exists; edges then are counted in stats().triggers_unmapped).
+  void Feed(const uint8_t* data, size_t n, int64_t recv_ns, std::vector<LinkImuSample>* out,
+            std::vector<TriggerEdge>* triggers = nullptr);
   // A TIMESYNC request to send at host time host_ns (MAVLink only).
   std::vector<uint8_t> TimesyncRequest(int64_t host_ns, uint8_t seq, uint8_t sysid = 1, uint8_t compid = 191) const;
   const ImuLinkStats& stats() const { return stats_; }
@@ -50,9 +59,12 @@ class ImuLink {
   omk_decoder omk_{};
   omk_seq_tracker imu_seq_{};
   int mav_seq_started_ = 0;
-  uint8_t mav_last_seq_ = 0;
+  uint8_t mav_last_seq_ = 0, mav_sysid_ = 0, mav_compid_ = 0;
   ClockFit one_way_, round_trip_;
   int64_t last_device_ns_ = INT64_MIN;
+  int64_t period_ns_ = 0;
+  int64_t last_out_device_ns_ = INT64_MIN, last_out_host_ns_ = 0;
+  int64_t Slew(int64_t device_ns, int64_t mapped_ns);
   int64_t min_rtt_ns_ = INT64_MAX;
   std::vector<LinkImuSample> waiting_;  // Before the mapping exists.
   ImuLinkStats stats_;

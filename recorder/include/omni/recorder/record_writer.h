@@ -9,8 +9,10 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <mutex>
+#include <map>
 #include <string>
 #include <thread>
 
@@ -19,6 +21,8 @@
 #include "omni/formats/log.h"
 
 namespace omni::recorder {
+
+inline constexpr const char* kImuTimeReferenceTopic = "/imu0/time_reference";
 
 struct RecordWriterOptions {
   std::string path;                    // FLIGHT.mcap; splits are FLIGHT_001.mcap, FLIGHT_002.mcap, ...
@@ -38,16 +42,28 @@ struct RecordWriterStats {
   std::string stopped;  // Why writing stopped early ("" while it runs or after a clean stop).
 };
 
+// Frame buffers are allocated by the capture threads and freed by the writer thread. With glibc's
+// defaults each free of a 1-4 MB image can give pages back to the kernel (heap trim, munmap) and
+// each new frame fault them in again: ~2/3 of the writer's CPU at the real load. A recording
+// process calls this once at start (mallopt: no trimming, no mmap for image-sized blocks) so
+// that freed images are reused from the heap. Process-wide: mains call it, libraries do not.
+void KeepFreedMemory();
+
 class RecordWriter {
  public:
   static Result<std::unique_ptr<RecordWriter>> Start(const Rig& rig, const RecordWriterOptions& options);
   ~RecordWriter();
   // Never block on the disk; false: dropped (queue full, or the writer stopped).
   bool Push(formats::FrameSet set);
-  bool Push(const formats::ImuSample& sample);
+  // device_ns >= 0: the sample's stamp on the flight controller's clock, kept beside it on
+  // /imu0/time_reference (sensor_msgs/TimeReference).
+  bool Push(const formats::ImuSample& sample, int64_t device_ns = -1);
   // Drains the queues, writes `metadata` into the last file, closes it; returns the final stats
   // (an error when writing failed; what was written before is closed and valid).
   Result<RecordWriterStats> Stop(const std::map<std::string, std::string>& metadata = {});
+  // Same, with the metadata made from the final stats (after the queues are drained).
+  using MetadataFn = std::function<std::map<std::string, std::string>(const RecordWriterStats&)>;
+  Result<RecordWriterStats> Stop(MetadataFn metadata);
   RecordWriterStats stats() const;
 
  private:
@@ -62,7 +78,11 @@ class RecordWriter {
   mutable std::mutex mu_;
   std::condition_variable cv_;
   std::deque<formats::FrameSet> sets_;
-  std::deque<formats::ImuSample> imu_;
+  struct Imu {
+    formats::ImuSample sample;
+    int64_t device_ns;
+  };
+  std::deque<Imu> imu_;
   bool stopping_ = false, failed_ = false;
   Status error_;
   RecordWriterStats stats_;
@@ -70,7 +90,7 @@ class RecordWriter {
   int64_t file_start_ns_ = -1;
   uint64_t file_bytes_ = 0;
   uint64_t bytes_at_space_check_ = 0;  // file_bytes_ at the last free-space check.
-  std::map<std::string, std::string> final_metadata_;
+  MetadataFn final_metadata_;
   std::thread thread_;
 };
 

@@ -3,6 +3,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "omni/core/status.h"
 
@@ -26,5 +27,9 @@ class SerialPort {
   int fd_ = -1;
   std::string path_;
 };
+
+// `omni devices`: serial ports that exist (USB CDC/serial adapters, SoC UARTs, 8250 ports with a
+// UART behind them), with their /dev/serial/by-id names where udev made them.
+std::vector<std::string> ListSerialPorts();
 
 }  // namespace omni::recorder

@@ -1,0 +1,97 @@
+// omni record --config record.yaml --out FLIGHT.mcap [--duration S]; omni devices
+#include <signal.h>
+
+#include <filesystem>
+#include <iostream>
+#include <memory>
+
+#include "commands.h"
+#include "omni/core/logging.h"
+#include "omni/core/options_schema.h"
+#include "omni/recorder/record_writer.h"
+#include "omni/recorder/recorder.h"
+#include "signals.h"
+
+namespace omni::apps {
+
+void RegisterRecordCommands(CLI::App& app, int* exit_code) {
+  struct Args {
+    std::string config, out;
+    double duration_s = 0;
+    bool dump_config = false, force = false;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand("record", "Record the rig: four triggered cameras and the IMU into one log, with a status line each second");
+  cmd->add_option("--config", a->config, "recorder YAML (hw/omninxt/record.yaml; every field: --dump-config)");
+  cmd->add_option("--out", a->out, "log to write (FLIGHT.mcap; splits FLIGHT_001.mcap, ...)");
+  cmd->add_option("--duration", a->duration_s, "stop after S seconds (default: until Ctrl-C / SIGTERM)")->check(CLI::NonNegativeNumber);
+  cmd->add_flag("--force", a->force, "overwrite an existing --out");
+  cmd->add_flag("--dump-config", a->dump_config, "print every option with its default and exit");
+  cmd->footer(
+      "While recording the file is FLIGHT.mcap.partial; it becomes FLIGHT.mcap when closed. After a crash,\n"
+      "`omni recover FLIGHT.mcap.partial --out FLIGHT.mcap` saves everything but the last open chunk (<= writer.chunk_s).\n"
+      "Exit code: 0 recorded, 2 stopped early (disk watchdog, write or device failure; the file is valid), 1 failure.");
+  cmd->callback([=] {
+    auto fail = [&](const Status& s) {
+      LogError("{}", s.message());
+      *exit_code = 1;
+    };
+    recorder::RecordOptions o;
+    if (!a->config.empty()) {
+      Result<recorder::RecordOptions> r = recorder::LoadRecordOptions(a->config);
+      if (!r.ok()) return fail(r.status());
+      o = *r;
+    }
+    if (a->dump_config) {
+      std::cout << "# omni record configuration (" << (a->config.empty() ? "defaults" : a->config) << ")\n" << DumpOptionsYaml(o);
+      return;
+    }
+    if (a->out.empty()) return fail(InvalidArgumentError("omni record: --out FLIGHT.mcap is required"));
+    if (!a->force && (std::filesystem::exists(a->out) || std::filesystem::exists(a->out + ".partial"))) {
+      return fail(InvalidArgumentError(a->out + ": exists already (a recording is never overwritten without --force)"));
+    }
+    Result<Rig> rig = LoadRig(o.camchain, o.imu_calibration);
+    if (!rig.ok()) return fail(rig.status().WithContext("rig"));
+    Result<recorder::RecordSources> sources = recorder::OpenRecordSources(o);
+    if (!sources.ok()) return fail(sources.status());
+    recorder::KeepFreedMemory();
+    CatchStopSignals();
+    signal(SIGPIPE, SIG_IGN);
+    signal(SIGXFSZ, SIG_IGN);  // A file-size limit fails the write (EFBIG) instead of killing us.
+    recorder::RecordRun run;
+    run.out = a->out;
+    run.duration_s = a->duration_s;
+    run.stop = &StopRequested();
+    run.on_status = [](const recorder::RecordStatus& st) { std::cerr << st.ToLine() << std::endl; };
+    LogInfo("recording into {}.partial{}", a->out, a->duration_s > 0 ? fmt::format(" for {} s", a->duration_s) : std::string(" (Ctrl-C stops)"));
+    Result<recorder::RecordSummary> r = recorder::Record(o, *rig, std::move(*sources), run);
+    if (!r.ok()) return fail(r.status());
+    std::cout << r->ToText();
+    if (!r->stopped.empty()) *exit_code = 2;
+  });
+
+  CLI::App* dev = app.add_subcommand("devices", "List what the recorder can use: V4L2 cameras with their formats, GPIO chips and lines, serial ports");
+  dev->callback([=] {
+    const auto cams = recorder::ListVideoDevices();
+    std::cout << "V4L2 devices:" << (cams.empty() ? " none" : "") << "\n";
+    for (const auto& c : cams) {
+      if (!c.error.empty()) {
+        std::cout << "  " << c.path << ": " << c.error << "\n";
+        continue;
+      }
+      std::cout << "  " << c.path << ": '" << c.card << "' (" << c.driver << ", " << c.bus << ")" << (c.capture ? "" : " not a capture device") << "\n";
+      for (const auto& f : c.formats) std::cout << "    " << f << "\n";
+    }
+    const auto chips = recorder::ListGpioChips();
+    std::cout << "GPIO chips:" << (chips.empty() ? " none" : "") << "\n";
+    for (const auto& c : chips) {
+      std::cout << "  " << c.path << " '" << c.label << "' " << c.lines.size() << " lines\n";
+      for (const auto& l : c.lines) std::cout << "    " << l << "\n";
+    }
+    const auto ports = recorder::ListSerialPorts();
+    std::cout << "Serial ports:" << (ports.empty() ? " none" : "") << "\n";
+    for (const auto& p : ports) std::cout << "  " << p << "\n";
+  });
+}
+
+}  // namespace omni::apps

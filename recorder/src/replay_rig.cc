@@ -1,0 +1,282 @@
+#include "omni/recorder/replay_rig.h"
+
+#include <algorithm>
+#include <cmath>
+#include <queue>
+#include <sstream>
+
+#include <fmt/format.h>
+
+namespace omni::recorder {
+namespace {
+
+constexpr size_t kReadAhead = 20;  // Frame sets read ahead of the timer (1 s at 20 Hz).
+
+std::vector<std::string> Split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, sep)) out.push_back(item);
+  return out;
+}
+
+bool ParseNumber(const std::string& s, double* v) {
+  char* end = nullptr;
+  *v = std::strtod(s.c_str(), &end);
+  return !s.empty() && *end == '\0' && std::isfinite(*v);
+}
+
+void SleepUntilNs(int64_t t_ns) {
+  timespec t{};
+  t.tv_sec = static_cast<time_t>(t_ns / 1'000'000'000);
+  t.tv_nsec = static_cast<long>(t_ns % 1'000'000'000);
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &t, nullptr) == EINTR) {
+  }
+}
+
+}  // namespace
+
+Result<ReplayFault> ParseReplayFault(const std::string& text) {
+  const std::vector<std::string> p = Split(text, ':');
+  ReplayFault f;
+  const auto bad = [&](const std::string& why) {
+    return InvalidArgumentError("replay fault '" + text + "': " + why + " (drop:CAM:EDGE, late:CAM:EDGE:MS or stop:CAM:EDGE)");
+  };
+  if (p.empty()) return bad("empty");
+  if (p[0] == "drop") f.kind = ReplayFault::Kind::kDrop;
+  else if (p[0] == "late") f.kind = ReplayFault::Kind::kLate;
+  else if (p[0] == "stop") f.kind = ReplayFault::Kind::kStop;
+  else return bad("unknown kind '" + p[0] + "'");
+  if (p.size() != (f.kind == ReplayFault::Kind::kLate ? 4u : 3u)) return bad("wrong number of fields");
+  double cam, edge, ms = 0;
+  if (!ParseNumber(p[1], &cam) || cam < 0 || cam != std::floor(cam)) return bad("camera '" + p[1] + "'");
+  if (!ParseNumber(p[2], &edge) || edge < 0 || edge != std::floor(edge)) return bad("edge '" + p[2] + "'");
+  if (p.size() == 4 && (!ParseNumber(p[3], &ms) || ms <= 0)) return bad("delay '" + p[3] + "' ms");
+  f.camera = static_cast<int>(cam);
+  f.edge = static_cast<int64_t>(edge);
+  f.late_ms = ms;
+  return f;
+}
+
+Status ReplayRigOptions::Validate() const {
+  if (log.empty()) return InvalidArgumentError("replay: no log given");
+  if (rate_hz <= 0 || rate_hz > 1000) return InvalidArgumentError(fmt::format("replay: rate_hz {} (0 to 1000)", rate_hz));
+  if (jitter_ms < 0 || delivery_ms < 0) return InvalidArgumentError("replay: jitter_ms and delivery_ms must be >= 0");
+  return Status::Ok();
+}
+
+class ReplayRig::CameraFace : public CameraSource {
+ public:
+  explicit CameraFace(ReplayRig* rig) : rig_(rig) {}
+  int num_cameras() const override { return rig_->num_cameras_; }
+  Status Start() override {
+    rig_->StartOnce();
+    return Status::Ok();
+  }
+  Status Wait(int timeout_ms, std::vector<CameraFrame>* out) override {
+    std::unique_lock<std::mutex> l(rig_->mu_);
+    rig_->frames_cv_.wait_for(l, std::chrono::milliseconds(timeout_ms), [&] { return !rig_->delivered_.empty() || !rig_->error_.empty(); });
+    if (!rig_->error_.empty()) return IoError(rig_->error_);
+    for (CameraFrame& f : rig_->delivered_) {
+      ++rig_->stats_.frames[f.camera];
+      out->push_back(std::move(f));
+    }
+    rig_->delivered_.clear();
+    return Status::Ok();
+  }
+  void Stop() override { rig_->StopAll(); }
+  CameraSourceStats stats() const override {
+    std::lock_guard<std::mutex> l(rig_->mu_);
+    return rig_->stats_;
+  }
+  std::vector<std::string> Describe() const override {
+    std::vector<std::string> d;
+    for (int c = 0; c < rig_->num_cameras_; ++c) d.push_back(fmt::format("replay of {} camera {}", rig_->o_.log, c));
+    return d;
+  }
+
+ private:
+  ReplayRig* rig_;
+};
+
+class ReplayRig::TriggerFace : public TriggerSource {
+ public:
+  explicit TriggerFace(ReplayRig* rig) : rig_(rig) {}
+  Status Start() override {
+    rig_->StartOnce();
+    return Status::Ok();
+  }
+  Status Wait(int timeout_ms, std::vector<TriggerEdge>* out) override {
+    std::unique_lock<std::mutex> l(rig_->mu_);
+    rig_->edges_cv_.wait_for(l, std::chrono::milliseconds(timeout_ms), [&] { return !rig_->edges_.empty() || !rig_->error_.empty(); });
+    if (!rig_->error_.empty()) return IoError(rig_->error_);
+    out->insert(out->end(), rig_->edges_.begin(), rig_->edges_.end());
+    rig_->edges_.clear();
+    return Status::Ok();
+  }
+  void Stop() override { rig_->StopAll(); }
+  std::string Describe() const override { return fmt::format("replay timer, {} Hz", rig_->o_.rate_hz); }
+
+ private:
+  ReplayRig* rig_;
+};
+
+Result<std::unique_ptr<ReplayRig>> ReplayRig::Open(const ReplayRigOptions& o) {
+  OMNI_RETURN_IF_ERROR(o.Validate());
+  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(o.log));
+  std::unique_ptr<ReplayRig> rig(new ReplayRig(o));
+  rig->num_cameras_ = reader->num_cameras();
+  if (rig->num_cameras_ < 1) return InvalidArgumentError(o.log + ": no cameras in the log's rig");
+  if (!o.latency_ns.empty() && static_cast<int>(o.latency_ns.size()) != rig->num_cameras_) {
+    return InvalidArgumentError(fmt::format("replay: {} latencies for {} cameras", o.latency_ns.size(), rig->num_cameras_));
+  }
+  if (rig->o_.latency_ns.empty()) rig->o_.latency_ns.assign(rig->num_cameras_, 0);
+  for (const ReplayFault& f : o.faults) {
+    if (f.camera >= rig->num_cameras_) return InvalidArgumentError(fmt::format("replay fault: camera {} (the log has {})", f.camera, rig->num_cameras_));
+  }
+  rig->stats_.frames.assign(rig->num_cameras_, 0);
+  rig->stats_.error_frames.assign(rig->num_cameras_, 0);
+  return rig;
+}
+
+ReplayRig::~ReplayRig() { StopAll(); }
+
+std::unique_ptr<CameraSource> ReplayRig::Cameras() { return std::make_unique<CameraFace>(this); }
+std::unique_ptr<TriggerSource> ReplayRig::Trigger() { return std::make_unique<TriggerFace>(this); }
+
+void ReplayRig::StartOnce() {
+  std::lock_guard<std::mutex> l(mu_);
+  if (started_) return;
+  started_ = true;
+  reader_ = std::thread([this] { RunReader(); });
+  timer_ = std::thread([this] { RunTimer(); });
+}
+
+void ReplayRig::StopAll() {
+  stop_ = true;
+  reader_cv_.notify_all();
+  frames_cv_.notify_all();
+  edges_cv_.notify_all();
+  if (reader_.joinable()) reader_.join();
+  if (timer_.joinable()) timer_.join();
+}
+
+void ReplayRig::RunReader() {
+  while (!stop_) {
+    uint64_t sets = 0;
+    Result<std::unique_ptr<formats::LogReader>> reader = formats::LogReader::Open(o_.log);
+    Status s = reader.status();
+    if (s.ok()) {
+      formats::LogReader::Callbacks cb;
+      cb.on_frame_set = [&](const formats::FrameSet& set) -> Status {
+        std::unique_lock<std::mutex> l(mu_);
+        reader_cv_.wait(l, [&] { return stop_ || sets_.size() < kReadAhead; });
+        if (stop_) return CancelledError("stopped");
+        sets_.push_back(set);
+        ++sets;
+        frames_cv_.notify_all();
+        return Status::Ok();
+      };
+      s = (*reader)->Read(cb);
+    }
+    if (stop_) return;
+    {
+      std::lock_guard<std::mutex> l(mu_);
+      reader_done_ = true;  // One pass done (a log shorter than the read-ahead starts the timer).
+      frames_cv_.notify_all();
+    }
+    if (!s.ok() || sets == 0) {
+      std::lock_guard<std::mutex> l(mu_);
+      error_ = s.ok() ? o_.log + ": no frame sets to replay" : "replay: " + s.message();
+      frames_cv_.notify_all();
+      edges_cv_.notify_all();
+      return;
+    }
+  }
+}
+
+void ReplayRig::RunTimer() {
+  std::mt19937_64 rng(o_.seed);
+  std::uniform_real_distribution<double> jitter(-o_.jitter_ms, o_.jitter_ms);
+  // The edges come from the firmware's scheduler on the host clock: a timer woken too late
+  // skips the pulse (as the real trigger does) instead of crowding the next one.
+  {
+    // The first pulse only once the read-ahead is full: opening the log must not cost frames.
+    std::unique_lock<std::mutex> l(mu_);
+    frames_cv_.wait_for(l, std::chrono::seconds(10), [&] { return stop_ || sets_.size() >= kReadAhead || !error_.empty() || reader_done_; });
+  }
+  const uint64_t period_us = static_cast<uint64_t>(std::llround(1e6 / o_.rate_hz));
+  omk_trigger_scheduler sched{};
+  omk_trigger_init(&sched, static_cast<uint64_t>((HostNowNs() + 100'000'000) / 1000), period_us, std::min<uint64_t>(1000, period_us / 2));
+  sched.max_late_us = period_us / 4;
+  std::vector<uint32_t> sequence(num_cameras_, 0);  // Per camera: frames exposed (drops included).
+  struct Delivery {
+    int64_t at;
+    CameraFrame frame;
+    bool operator>(const Delivery& o) const { return at > o.at; }
+  };
+  std::priority_queue<Delivery, std::vector<Delivery>, std::greater<>> pending;
+  const auto fault = [&](ReplayFault::Kind kind, int cam, int64_t k) -> const ReplayFault* {
+    for (const ReplayFault& f : o_.faults) {
+      if (f.kind == kind && f.camera == cam && (kind == ReplayFault::Kind::kStop ? k >= f.edge : k == f.edge)) return &f;
+    }
+    return nullptr;
+  };
+  while (!stop_) {
+    const int64_t due = static_cast<int64_t>(sched.start_us + static_cast<uint64_t>(sched.next_k) * sched.period_us) * 1000;
+    const int64_t wake = pending.empty() ? due : std::min(due, pending.top().at);
+    const int64_t now = HostNowNs();
+    if (now < wake) {
+      SleepUntilNs(std::min(wake, now + 50'000'000));
+      continue;
+    }
+    // Frames whose time has come.
+    std::vector<CameraFrame> ready;
+    while (!pending.empty() && pending.top().at <= now) {
+      ready.push_back(std::move(const_cast<Delivery&>(pending.top()).frame));
+      pending.pop();
+    }
+    if (!ready.empty()) {
+      std::lock_guard<std::mutex> l(mu_);
+      for (CameraFrame& f : ready) delivered_.push_back(std::move(f));
+      frames_cv_.notify_all();
+    }
+    if (now < due) continue;
+    omk_trigger pulse{};
+    if (!omk_trigger_poll(&sched, static_cast<uint64_t>(now / 1000), &pulse)) continue;  // Too late: skipped.
+    const int64_t k = pulse.count;
+    // The edge: its set of images from the read-ahead.
+    formats::FrameSet set;
+    {
+      std::unique_lock<std::mutex> l(mu_);
+      frames_cv_.wait_for(l, std::chrono::milliseconds(20), [&] { return stop_ || !sets_.empty() || !error_.empty(); });
+      if (!sets_.empty()) {  // Else the reader fell behind: the edge fires, the cameras have nothing.
+        set = std::move(sets_.front());
+        sets_.pop_front();
+        reader_cv_.notify_all();
+      }
+    }
+    const int64_t edge_ns = HostNowNs();
+    {
+      std::lock_guard<std::mutex> l(mu_);
+      edges_.push_back({edge_ns, pulse.count});
+      edges_cv_.notify_all();
+    }
+    ++edges_fired_;
+    for (int c = 0; c < num_cameras_; ++c) {
+      if (c >= static_cast<int>(set.images.size()) || !set.images[c] || fault(ReplayFault::Kind::kStop, c, k)) continue;
+      const uint32_t seq = sequence[c]++;
+      if (fault(ReplayFault::Kind::kDrop, c, k)) continue;  // Exposed, lost on the way: a sequence gap.
+      CameraFrame f;
+      f.camera = c;
+      f.sequence = seq;
+      f.stamp_ns = edge_ns + o_.latency_ns[c] + static_cast<int64_t>(jitter(rng) * 1e6);
+      f.image = std::move(*set.images[c]);
+      const ReplayFault* late = fault(ReplayFault::Kind::kLate, c, k);
+      const int64_t at = f.stamp_ns + static_cast<int64_t>((o_.delivery_ms + (late ? late->late_ms : 0)) * 1e6);
+      pending.push({at, std::move(f)});
+    }
+  }
+}
+
+}  // namespace omni::recorder

@@ -1,0 +1,268 @@
+// `omni record` end to end without hardware: fake cameras serving a simulated log (jitter, a
+// dropped frame, a late frame, a camera that stops) with their trigger, and a flight controller
+// streaming MAVLink HIGHRES_IMU over a pseudo-terminal (the real termios, MAVLink and clock-sync
+// path). The recordings are checked with `omni info --json`: every drop accounted for, every
+// complete set present, IMU at 500 Hz. Then the failure cases: SIGKILL mid-recording (omni
+// recover saves all but the last open chunk), garbage on the serial line, a full disk (a file
+// size limit, and the free-space watchdog).
+#include <gtest/gtest.h>
+#include <sys/statvfs.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "fake_fc.h"
+#include "test_data.h"
+
+namespace omni {
+namespace {
+
+struct CmdResult {
+  int code = 0;
+  std::string output;
+};
+
+CmdResult Omni(const std::string& args) {
+  CmdResult r;
+  r.code = testing::RunCommand(std::string(OMNI_BINARY) + " " + args, &r.output);
+  return r;
+}
+
+// A 6 s simulated flight at 320x200 (the replay loops it), made once per test process.
+const std::string& SimLog() {
+  static const std::string path = [] {
+    const std::string p = testing::MakeTempDir() + "/sim.mcap";
+    const CmdResult r = Omni("sim --scenario circle --duration 6 --resolution 320x200 --compression lz4 --out " + p);
+    EXPECT_EQ(r.code, 0) << r.output;
+    return p;
+  }();
+  return path;
+}
+
+std::string WriteConfig(const std::string& dir, const std::string& port, const std::string& faults, const std::string& extra = "") {
+  const std::string path = dir + "/record.yaml";
+  std::ofstream f(path);
+  f << "camchain: " << std::filesystem::absolute("hw/omninxt/fisheye_cams.yaml").string() << "\n"
+    << "imu_calibration: " << std::filesystem::absolute("hw/omninxt/imu.yaml").string() << "\n"
+    << "cameras: {source: replay}\n"
+    << "trigger: {source: replay, rate_hz: 20}\n"
+    << "imu: {port: \"" << port << "\", baud: 921600, protocol: mavlink}\n"
+    // A generous wait: the fake cameras are threads on a loaded test machine.
+    << "sets: {latency_ms: [2.5, 2.5, 2.5, 2.5], max_wait_ms: 300}\n"
+    << "replay: {log: " << SimLog() << ", jitter_ms: 0.5, delivery_ms: 8, faults: [" << faults << "]}\n"
+    << extra;
+  return path;
+}
+
+nlohmann::json Info(const std::string& log) {
+  const CmdResult r = Omni("info --json " + log);
+  EXPECT_EQ(r.code, 0) << r.output;
+  return nlohmann::json::parse(r.output.substr(r.output.find('{')));
+}
+
+uint64_t Count(const nlohmann::json& info, const std::string& topic) {
+  for (const auto& t : info["topics"]) {
+    if (t["topic"] == topic) return t["count"].get<uint64_t>();
+  }
+  return 0;
+}
+double Rate(const nlohmann::json& info, const std::string& topic) {
+  for (const auto& t : info["topics"]) {
+    if (t["topic"] == topic) return t["rate_hz"].get<double>();
+  }
+  return 0;
+}
+uint64_t Md(const nlohmann::json& info, const std::string& key) {
+  return std::stoull(info["metadata"]["omni_record"][key].get<std::string>());
+}
+std::string MdText(const nlohmann::json& info, const std::string& key) { return info["metadata"]["omni_record"][key].get<std::string>(); }
+
+TEST(RecordE2E, TenSecondsFromFakeCamerasAndAPtyFlightController) {
+  const std::string dir = testing::MakeTempDir();
+  testing::FakeFlightController fc({});
+  const std::string port = fc.Start();
+  ASSERT_FALSE(port.empty());
+  // Edge 30: camera 2's frame is dropped; edge 60: camera 1's frame comes 40 ms late (inside the
+  // 100 ms wait: the set stays complete).
+  const std::string config = WriteConfig(dir, port, "\"drop:2:30\", \"late:1:60:40\"");
+  const CmdResult rec = Omni("record --config " + config + " --out " + dir + "/flight.mcap --duration 10");
+  fc.Stop();
+  ASSERT_EQ(rec.code, 0) << rec.output;
+  EXPECT_NE(rec.output.find("] fps "), std::string::npos) << rec.output;  // The status lines.
+  const nlohmann::json info = Info(dir + "/flight.mcap");
+  ASSERT_TRUE(info["metadata"].contains("omni_record")) << info.dump(2);
+  // Every edge became a set and every set was written: the file holds exactly those. (A timer
+  // woken late on a loaded machine skips its pulse, counted as missed; the grid starts once the
+  // fake cameras have read ahead, 0.1-0.5 s in.)
+  const uint64_t edges = Md(info, "trigger_edges");
+  EXPECT_GE(edges, 180u);
+  EXPECT_LE(edges + Md(info, "missed_triggers"), 200u);
+  std::printf("%llu edges, %llu missed\n", static_cast<unsigned long long>(edges), static_cast<unsigned long long>(Md(info, "missed_triggers")));
+  EXPECT_EQ(Md(info, "sets"), edges);
+  EXPECT_EQ(Md(info, "sets_written"), edges);
+  EXPECT_EQ(Md(info, "sets_dropped"), 0u);
+  EXPECT_EQ(Md(info, "sets_incomplete"), 1u) << MdText(info, "flagged_sets");
+  EXPECT_EQ(Md(info, "sets_ambiguous"), 0u) << MdText(info, "flagged_sets");
+  EXPECT_EQ(Md(info, "orphan_frames"), 0u);
+  EXPECT_EQ(MdText(info, "frames_dropped"), "0,0,1,0");
+  EXPECT_NE(MdText(info, "flagged_sets").find("count=30: cameras 2 missing"), std::string::npos) << MdText(info, "flagged_sets");
+  EXPECT_EQ(info["frame_sets"]["complete"].get<uint64_t>(), Md(info, "sets_complete"));
+  EXPECT_EQ(info["frame_sets"]["complete"].get<uint64_t>(), edges - 1);
+  EXPECT_EQ(info["frame_sets"]["incomplete"].get<uint64_t>(), 1u);
+  EXPECT_EQ(info["frame_sets"]["mismatched"].get<uint64_t>(), 0u);
+  EXPECT_EQ(Count(info, "/cam2/image_raw"), edges - 1);
+  EXPECT_EQ(Count(info, "/cam1/image_raw"), edges);
+  // The IMU: 500 Hz, no gap, nothing lost, each sample with its flight-controller stamp.
+  EXPECT_NEAR(Rate(info, "/imu0"), 500.0, 1.0);
+  EXPECT_EQ(info["imu_gaps"].get<uint64_t>(), 0u);
+  EXPECT_EQ(Md(info, "imu_lost"), 0u);
+  EXPECT_EQ(Md(info, "imu_crc_errors"), 0u);
+  EXPECT_EQ(Count(info, "/imu0"), Md(info, "imu_written"));
+  EXPECT_EQ(Count(info, "/imu0/time_reference"), Count(info, "/imu0"));
+  EXPECT_GT(fc.timesync_replies(), 50u);
+  // The mapped IMU stamps cover the recording (the clock mapping is on the camera clock).
+  EXPECT_LT(std::abs(info["start_ns"].get<int64_t>() - info["end_ns"].get<int64_t>() + 10'000'000'000LL), 500'000'000LL);
+  EXPECT_TRUE(info["problems"].empty()) << info["problems"].dump();
+}
+
+TEST(RecordE2E, SigkillLeavesALogThatRecoverSavesButTheLastChunk) {
+  const std::string dir = testing::MakeTempDir();
+  testing::FakeFlightController fc({});
+  const std::string port = fc.Start();
+  const std::string config = WriteConfig(dir, port, "", "writer: {chunk_s: 0.5}\n");
+  const std::string out = dir + "/flight.mcap";
+  std::string output;
+  // Killed 5 s after it started: no summary, no footer.
+  const int code = testing::RunCommand("(" + std::string(OMNI_BINARY) + " record --config " + config + " --out " + out +
+                                           " --duration 60 & pid=$!; sleep 5; kill -9 $pid; wait $pid)",
+                                       &output);
+  fc.Stop();
+  EXPECT_EQ(code, 137) << output;
+  ASSERT_FALSE(testing::PathExists(out));
+  ASSERT_TRUE(testing::PathExists(out + ".partial"));
+  const CmdResult rec = Omni("recover " + out + ".partial --out " + dir + "/recovered.mcap");
+  // The open chunk was never written (chunks go out whole), so what the file holds is intact:
+  // 0; 3 where the kill cut a chunk being written.
+  EXPECT_TRUE(rec.code == 0 || rec.code == 3) << rec.output;
+  const nlohmann::json info = Info(dir + "/recovered.mcap");
+  // ~4.5-4.9 s were recorded (start-up takes 0.1-0.5 s); at most the open 0.5 s chunk is lost.
+  const double span = (info["end_ns"].get<int64_t>() - info["start_ns"].get<int64_t>()) * 1e-9;
+  EXPECT_GT(span, 3.5) << info.dump(2);
+  // The sets trail the IMU by up to their wait (0.3 s here); a loaded machine may skip a pulse.
+  const uint64_t complete = info["frame_sets"]["complete"].get<uint64_t>();
+  EXPECT_GE(static_cast<double>(complete), (span - 0.3) * 20 * 0.95);
+  // With 1 MB chunks an image is about a chunk: the kill may cut the last set between its images.
+  EXPECT_LE(info["frame_sets"]["incomplete"].get<uint64_t>(), 1u);
+  EXPECT_GE(info["imu_samples"].get<uint64_t>(), static_cast<uint64_t>(span * 500 * 0.98));
+  EXPECT_EQ(info["imu_gaps"].get<uint64_t>(), 0u);
+}
+
+TEST(RecordE2E, GarbageOnTheSerialLineIsCountedAndSkipped) {
+  const std::string dir = testing::MakeTempDir();
+  testing::FakeFcOptions o;
+  o.garbage_every = 25;  // 20 bad spots a second.
+  testing::FakeFlightController fc(o);
+  const std::string port = fc.Start();
+  const CmdResult rec = Omni("record --config " + WriteConfig(dir, port, "") + " --out " + dir + "/flight.mcap --duration 4");
+  fc.Stop();
+  ASSERT_EQ(rec.code, 0) << rec.output;
+  EXPECT_NE(rec.output.find("bad packets"), std::string::npos) << rec.output;
+  const nlohmann::json info = Info(dir + "/flight.mcap");
+  // Each truncated frame spends a sequence number: the samples lost are those frames, no more.
+  const uint64_t lost = Md(info, "imu_lost");
+  EXPECT_GE(lost, 70u);
+  EXPECT_LE(lost, fc.truncated_sent());
+  EXPECT_GT(Md(info, "imu_crc_errors") + Md(info, "imu_bytes_skipped"), 0u);
+  // Every good sample made it: 500 Hz less the 20 lost per second.
+  EXPECT_NEAR(Rate(info, "/imu0"), 480.0, 3.0);
+  EXPECT_EQ(Md(info, "sets_incomplete"), 0u);
+}
+
+TEST(RecordE2E, ACameraThatStopsLeavesFlaggedSetsAndAValidFile) {
+  const std::string dir = testing::MakeTempDir();
+  testing::FakeFlightController fc({});
+  const std::string port = fc.Start();
+  const CmdResult rec = Omni("record --config " + WriteConfig(dir, port, "\"stop:3:20\"") + " --out " + dir + "/flight.mcap --duration 4");
+  fc.Stop();
+  ASSERT_EQ(rec.code, 0) << rec.output;
+  EXPECT_NE(rec.output.find("camera 3 silent"), std::string::npos) << rec.output;
+  const nlohmann::json info = Info(dir + "/flight.mcap");
+  const uint64_t edges = Md(info, "trigger_edges");
+  EXPECT_EQ(Md(info, "sets_incomplete"), edges - 20);
+  EXPECT_EQ(info["frame_sets"]["incomplete"].get<uint64_t>(), edges - 20);
+  EXPECT_EQ(Count(info, "/cam3/image_raw"), 20u);
+  EXPECT_EQ(Count(info, "/cam0/image_raw"), edges);
+}
+
+TEST(RecordE2E, AFileSizeLimitFailsClearlyAndTheDataIsRecoverable) {
+  const std::string dir = testing::MakeTempDir();
+  testing::FakeFlightController fc({});
+  const std::string port = fc.Start();
+  const std::string out = dir + "/flight.mcap";
+  std::string output;
+  // 15 MB (sh counts 512-byte blocks): about 3 s of these frames. The write fails with EFBIG.
+  const int code = testing::RunCommand("ulimit -f 30000; " + std::string(OMNI_BINARY) + " record --config " + WriteConfig(dir, port, "") + " --out " + out +
+                                           " --duration 20",
+                                       &output);
+  fc.Stop();
+  EXPECT_EQ(code, 1) << output;
+  EXPECT_NE(output.find("File too large"), std::string::npos) << output;
+  EXPECT_NE(output.find("omni recover " + out + ".partial"), std::string::npos) << output;
+  const CmdResult rec = Omni("recover " + out + ".partial --out " + dir + "/recovered.mcap");
+  EXPECT_EQ(rec.code, 3) << rec.output;
+  const nlohmann::json info = Info(dir + "/recovered.mcap");
+  EXPECT_GT(info["frame_sets"]["complete"].get<uint64_t>(), 40u);
+  EXPECT_EQ(info["imu_gaps"].get<uint64_t>(), 0u);
+}
+
+TEST(RecordE2E, TheDiskWatchdogStopsBeforeTheDiskIsFull) {
+  const std::string dir = testing::MakeTempDir();
+  struct statvfs v {};
+  ASSERT_EQ(statvfs(dir.c_str(), &v), 0);
+  const uint64_t free_mb = static_cast<uint64_t>(v.f_bavail) * v.f_frsize >> 20;
+  testing::FakeFlightController fc({});
+  const std::string port = fc.Start();
+  // The limit 100 MB under the free space: the watchdog (every 64 MB written) stops it.
+  const std::string config = WriteConfig(dir, port, "", "writer: {min_free_mb: " + std::to_string(free_mb - 100) + ", compression: none}\n");
+  const CmdResult rec = Omni("record --config " + config + " --out " + dir + "/flight.mcap --duration 60");
+  fc.Stop();
+  EXPECT_EQ(rec.code, 2) << rec.output;
+  EXPECT_NE(rec.output.find("STOPPED EARLY"), std::string::npos) << rec.output;
+  EXPECT_NE(rec.output.find("below the"), std::string::npos) << rec.output;
+  const nlohmann::json info = Info(dir + "/flight.mcap");  // Closed and valid, with its summary.
+  EXPECT_NE(MdText(info, "stopped").find("below the"), std::string::npos);
+  EXPECT_EQ(info["frame_sets"]["complete"].get<uint64_t>(), Md(info, "sets_written"));
+  EXPECT_GT(Md(info, "sets_written"), 200u);
+}
+
+TEST(RecordE2E, BadConfigsAreRefusedWithTheirKey) {
+  const std::string dir = testing::MakeTempDir();
+  std::ofstream(dir + "/a.yaml") << "cameras: {source: usb}\n";
+  CmdResult r = Omni("record --config " + dir + "/a.yaml --out " + dir + "/f.mcap --duration 1");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("cameras.source: 'usb'"), std::string::npos) << r.output;
+  std::ofstream(dir + "/b.yaml") << "trigger: {sorce: gpio-in}\n";
+  r = Omni("record --config " + dir + "/b.yaml --out " + dir + "/f.mcap");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("trigger.sorce"), std::string::npos) << r.output;
+  std::ofstream(dir + "/c.yaml") << "cameras: {devices: [/dev/omni_no_such_camera]}\ntrigger: {source: gpio-in}\n";
+  r = Omni("record --config " + dir + "/c.yaml --out " + dir + "/f.mcap");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("camera 0 (/dev/omni_no_such_camera): cannot open"), std::string::npos) << r.output;
+  std::ofstream(dir + "/exists.mcap") << "x";
+  r = Omni("record --out " + dir + "/exists.mcap");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("exists already"), std::string::npos) << r.output;
+  EXPECT_FALSE(testing::PathExists(dir + "/f.mcap.partial"));
+}
+
+TEST(RecordE2E, DevicesListsWhatThereIs) {
+  const CmdResult r = Omni("devices");
+  EXPECT_EQ(r.code, 0) << r.output;
+  for (const char* section : {"V4L2 devices:", "GPIO chips:", "Serial ports:"}) EXPECT_NE(r.output.find(section), std::string::npos) << r.output;
+}
+
+}  // namespace
+}  // namespace omni
