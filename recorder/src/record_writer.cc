@@ -105,17 +105,25 @@ bool RecordWriter::Push(const formats::ImuSample& sample, int64_t device_ns) {
 }
 
 void RecordWriter::Run() {
+  const auto flush_period = std::chrono::duration<double>(o_.flush_interval_s);
+  auto last_flush = std::chrono::steady_clock::now();
   while (true) {
     std::deque<formats::FrameSet> sets;
     std::deque<Imu> imu;
     {
       std::unique_lock<std::mutex> l(mu_);
-      cv_.wait(l, [&] { return stopping_ || !sets_.empty() || !imu_.empty(); });
+      cv_.wait_for(l, flush_period, [&] { return stopping_ || !sets_.empty() || !imu_.empty(); });
       if (sets_.empty() && imu_.empty() && stopping_) break;
       sets.swap(sets_);
       imu.swap(imu_);
     }
     Status s = Status::Ok();
+    // The open chunk goes out at least every flush interval of wall time, whatever the log time
+    // does (a stalled stream must not keep data in memory): the most a crash can lose.
+    if (file_ && std::chrono::steady_clock::now() - last_flush >= flush_period) {
+      s = file_->mcap().FlushChunk();
+      last_flush = std::chrono::steady_clock::now();
+    }
     // IMU and frame sets in time order, so that the log's chunks stay time-ordered.
     while (s.ok() && (!sets.empty() || !imu.empty())) {
       const bool take_imu = !imu.empty() && (sets.empty() || imu.front().sample.t_ns <= sets.front().t_ns);

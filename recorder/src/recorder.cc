@@ -176,8 +176,12 @@ std::string RecordSummary::ToText() const {
                    ambiguous);
   s += fmt::format("  written {} sets, dropped by the writer {}; orphan frames {}\n", sets_written, sets_dropped, orphan_frames);
   s += fmt::format("  frames per camera {}; dropped (sequence gaps) {}; driver error frames {}\n", Join(frames), Join(frames_dropped), Join(error_frames));
-  s += fmt::format("  imu {} samples ({:.1f} Hz), written {}, dropped {}, lost {} (link frames lost {}), bad packets {} ({} bytes skipped), clock drift {:.1f} ppm\n",
+  if (!imu_configured) {
+    s += "  imu: none configured\n";
+  } else {
+    s += fmt::format("  imu {} samples ({:.1f} Hz), written {}, dropped {}, lost {} (link frames lost {}), bad packets {} ({} bytes skipped), clock drift {:.1f} ppm\n",
                    imu_samples, imu_rate_hz, imu_written, imu_dropped, imu_lost, imu_link_frames_lost, imu_crc_errors, imu_bytes_skipped, clock_drift_ppm);
+  }
   for (size_t i = 0; i < flagged.size() && i < 10; ++i) s += "  flagged: " + flagged[i] + "\n";
   if (flagged.size() > 10) s += fmt::format("  ... {} more flagged sets (metadata omni_record.flagged_sets)\n", flagged.size() - 10);
   if (!stopped.empty()) s += "  STOPPED EARLY: " + stopped + "\n";
@@ -207,6 +211,7 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
   wo.split_bytes = static_cast<uint64_t>(o.writer.split_mb) << 20;
   wo.split_s = o.writer.split_s;
   wo.min_free_bytes = static_cast<uint64_t>(o.writer.min_free_mb) << 20;
+  wo.flush_interval_s = o.writer.chunk_s;
   wo.log.mcap.compression = *formats::CompressionFromString(o.writer.compression);
   wo.log.mcap.chunk_duration_ns = static_cast<int64_t>(o.writer.chunk_s * 1e9);
   wo.log.mcap.chunk_size_bytes = static_cast<uint64_t>(o.writer.chunk_mb) << 20;
@@ -453,6 +458,7 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
   summary.imu_bytes_skipped = link_stats.bytes_skipped;
   summary.imu_rate_hz = summary.duration_s > 0 ? summary.imu_samples / summary.duration_s : 0;
   summary.clock_drift_ppm = drift_ppm;
+  summary.imu_configured = src.imu_port != nullptr;
   summary.stopped = stopped;
   const auto fill_written = [](const RecordWriterStats& w, RecordSummary* s) {
     s->sets_written = w.sets_written;

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "omni/formats/log.h"
+#include "omni/formats/log_tools.h"
 #include "omni/recorder/record_writer.h"
 #include "reference_rig.h"
 #include "test_data.h"
@@ -149,6 +150,29 @@ TEST(RecordWriter, WatchdogStopsARecordingCleanly) {
   EXPECT_EQ(stats.sets_written + stats.sets_dropped, 40u);
   EXPECT_EQ(ReadBack(o.path).sets, static_cast<int>(stats.sets_written));  // Closed and valid.
   std::printf("watchdog: %llu of %d sets written before it stopped the recording\n", static_cast<unsigned long long>(stats.sets_written), pushed);
+}
+
+// A stream that stalls: what was pushed reaches the file within the flush interval of wall time,
+// though the log time stands still (so a crash then loses nothing of it).
+TEST(RecordWriter, AStalledStreamIsOnDiskWithinTheFlushInterval) {
+  Rig rig = testing::ReferenceRig();
+  RecordWriterOptions o = TestOptions("f.mcap");
+  o.flush_interval_s = 0.2;
+  auto w = RecordWriter::Start(rig, o);
+  ASSERT_TRUE(w.ok()) << w.status().ToString();
+  for (int i = 0; i < 10; ++i) {
+    formats::ImuSample s;
+    s.t_ns = 1'000'000'000 + i * 2'000'000LL;
+    ASSERT_TRUE((*w)->Push(s, s.t_ns));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(700));
+  // The file as a crash would leave it, recovered.
+  const std::string copy = o.path + ".crashed";
+  std::filesystem::copy_file(o.path + ".partial", copy);
+  auto rec = formats::RecoverLog(copy, o.path + ".recovered.mcap");
+  ASSERT_TRUE(rec.ok()) << rec.status().ToString();
+  EXPECT_EQ(rec->messages_saved, 20u);  // 10 samples on /imu0 and 10 time references.
+  ASSERT_TRUE((*w)->Stop().ok());
 }
 
 }  // namespace

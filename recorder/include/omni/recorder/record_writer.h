@@ -1,7 +1,7 @@
 #pragma once
 // The recorder's writer: capture threads push frame sets and IMU samples into bounded queues and
 // never wait for the disk; one writer thread drains them into the log (chunks close after at most
-// 1 s of log time: the most a crash can lose). Drop policy: when the frame-set queue holds
+// flush_interval_s of wall time, and the log's chunk duration: the most a crash can lose). Drop policy: when the frame-set queue holds
 // max_queued_bytes, the incoming frame set is dropped and counted (the IMU queue is separate and
 // small samples are never dropped before the frame sets are). Files split by size or duration
 // (NAME_001.mcap, ...); a disk-space watchdog stops writing cleanly (file closed, valid) before
@@ -30,6 +30,7 @@ struct RecordWriterOptions {
   uint64_t split_bytes = 0;            // Start a new file past this size (0: never).
   double split_s = 0;                  // or this much log time (0: never).
   uint64_t min_free_bytes = 1ull << 30;  // Stop before the disk has less free.
+  double flush_interval_s = 1.0;       // The open chunk is written at least this often (wall time).
   formats::LogWriterOptions log;       // Compression (lz4 for recording), chunking.
 };
 

@@ -104,7 +104,7 @@ struct RecordOptions {
     template <typename V>
     void VisitFields(V& v) {
       v.Field("compression", &compression, "chunk compression: lz4, zstd or none");
-      v.Field("chunk_s", &chunk_s, "a chunk closes after this much log time, s (what a crash can lose)");
+      v.Field("chunk_s", &chunk_s, "a chunk closes after this much log or wall time, s (what a crash can lose)");
       v.Field("chunk_mb", &chunk_mb, "or at this size, MB (1: about an image a chunk; larger chunks cost the kernel more, see scripts/bench_recorder)");
       v.Field("max_queue_mb", &max_queue_mb, "frame-set queue budget, MB; beyond it new sets are dropped and counted");
       v.Field("split_mb", &split_mb, "start a new file past this size, MB (0: never)");
@@ -184,6 +184,7 @@ struct RecordSummary {
   uint64_t imu_lost = 0, imu_link_frames_lost = 0;  // Samples missing (device-time gaps); frames missing (sequence).
   uint64_t imu_crc_errors = 0, imu_bytes_skipped = 0;
   double imu_rate_hz = 0, clock_drift_ppm = 0;
+  bool imu_configured = false;
   std::vector<std::string> flagged;   // "t=..ns count=..: cameras 2 missing" (first 1000).
   std::vector<std::string> files;
   std::string stopped;                // Why the recording ended early ("" for duration / signal).
