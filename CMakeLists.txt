@@ -37,6 +37,7 @@ add_subdirectory(batch_vio)
 add_subdirectory(batch)
 add_subdirectory(firmware)
 add_subdirectory(recorder)
+add_subdirectory(live)
 add_subdirectory(apps)
 
 if(OMNI_BUILD_TESTS)

@@ -9,6 +9,7 @@ add_executable(omni
   src/cmd_depth.cc
   src/cmd_vio.cc
   src/cmd_batch.cc
-  src/cmd_record.cc)
-target_link_libraries(omni PRIVATE omni::core omni::formats omni::evaluation omni::sim omni::depth omni::vio omni::batch omni::recorder CLI11::CLI11)
+  src/cmd_record.cc
+  src/cmd_live.cc)
+target_link_libraries(omni PRIVATE omni::core omni::formats omni::evaluation omni::sim omni::depth omni::vio omni::batch omni::recorder omni::live CLI11::CLI11)
 omni_target_defaults(omni)

@@ -2,6 +2,7 @@
 #include <iostream>
 #include <sstream>
 
+#include "args.h"
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/core/options_schema.h"
@@ -39,16 +40,7 @@ void RegisterVioCommands(CLI::App& app, int* exit_code) {
       return;
     }
     if (a->o.log_path.empty()) return fail(InvalidArgumentError("omni vio: no input log given"));
-    if (!a->cameras.empty()) {
-      std::stringstream ss(a->cameras);
-      std::string item;
-      while (std::getline(ss, item, ',')) {
-        char* end = nullptr;
-        const long v = std::strtol(item.c_str(), &end, 10);
-        if (item.empty() || *end != '\0' || v < 0) return fail(InvalidArgumentError("--cameras: '" + item + "' is not a camera index"));
-        a->o.cameras.push_back(static_cast<int>(v));
-      }
-    }
+    if (Status s = ParseCameraList(a->cameras, &a->o.cameras); !s.ok()) return fail(s);
     ProgressBar bar("vio");
     a->o.progress = [&](int64_t done, int64_t span, const std::string& detail) { bar.Update(span > 0 ? static_cast<double>(done) / span : 0, detail); };
     Result<vio::BatchVioSummary> r = vio::RunBatchVio(a->o);

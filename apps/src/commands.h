@@ -16,5 +16,6 @@ void RegisterDepthCommands(CLI::App& app, int* exit_code);
 void RegisterVioCommands(CLI::App& app, int* exit_code);
 void RegisterBatchCommands(CLI::App& app, int* exit_code);
 void RegisterRecordCommands(CLI::App& app, int* exit_code);
+void RegisterLiveCommands(CLI::App& app, int* exit_code);
 
 }  // namespace omni::apps

@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   omni::apps::RegisterVioCommands(app, &exit_code);
   omni::apps::RegisterBatchCommands(app, &exit_code);
   omni::apps::RegisterRecordCommands(app, &exit_code);
+  omni::apps::RegisterLiveCommands(app, &exit_code);
   app.parse_complete_callback([&] {
     auto level = omni::LogLevelFromString(log_level);
     if (level.ok()) omni::SetLogLevel(*level);

@@ -39,6 +39,20 @@ std::string BatchDepthSummary::BriefReport() const {
   return s;
 }
 
+std::vector<Eigen::Vector3f> PairPointsInWorld(const PairResult& pr, const StereoPair& pair, const SE3& T_world_body, double max_range_m,
+                                               Eigen::Vector3d* origin_world) {
+  const Eigen::Vector3f origin_body = pair.T_body_rect.translation().cast<float>();
+  const double max_range2 = max_range_m * max_range_m;
+  std::vector<Eigen::Vector3f> mapped;
+  mapped.reserve(pr.points_body.size());
+  for (const auto& p : pr.points_body) {
+    if ((p - origin_body).squaredNorm() > max_range2) continue;
+    mapped.push_back((T_world_body * p.cast<double>()).cast<float>());
+  }
+  if (origin_world) *origin_world = (T_world_body * pair.T_body_rect).translation();
+  return mapped;
+}
+
 Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
   OMNI_RETURN_IF_ERROR(o.config.Validate());
   if (o.every < 1) return InvalidArgumentError("--every must be >= 1");
@@ -97,7 +111,6 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
   if (const auto& st = reader->mcap().statistics()) t_first = static_cast<int64_t>(st->message_start_time), t_last = static_cast<int64_t>(st->message_end_time);
   double remap = 0, disparity = 0, cloud = 0, wall = 0;
   int pair_runs = 0;
-  const double max_range2 = o.config.mapping.max_range_m * o.config.mapping.max_range_m;
 
   formats::LogReader::Callbacks cb;
   cb.on_frame_set = [&](const formats::FrameSet& fs) -> Status {
@@ -135,18 +148,13 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
         OMNI_RETURN_IF_ERROR(formats::WriteDepthExr(path.string(), di));
       }
       if (T_world_body) {
-        const SE3 T_world_rect = *T_world_body * pairs[k].T_body_rect;
-        const Eigen::Vector3f origin_body = pairs[k].T_body_rect.translation().cast<float>();
-        std::vector<Eigen::Vector3f> mapped;
-        mapped.reserve(pr.points_body.size());
-        for (const auto& p : pr.points_body) {
-          if ((p - origin_body).squaredNorm() > max_range2) continue;
-          const Eigen::Vector3f pw = (*T_world_body * p.cast<double>()).cast<float>();
-          if (!tsdf) world.Add(pw);
-          mapped.push_back(pw);
+        Eigen::Vector3d origin_world;
+        const std::vector<Eigen::Vector3f> mapped = PairPointsInWorld(pr, pairs[k], *T_world_body, o.config.mapping.max_range_m, &origin_world);
+        if (!tsdf) {
+          for (const auto& pw : mapped) world.Add(pw);
         }
-        if (tsdf && !o.out_cloud.empty()) volume.Integrate(mapped, T_world_rect.translation());
-        if (octomap) octomap->Insert(mapped, T_world_rect.translation());
+        if (tsdf && !o.out_cloud.empty()) volume.Integrate(mapped, origin_world);
+        if (octomap) octomap->Insert(mapped, origin_world);
       }
     }
     if (!any) {

@@ -1,11 +1,13 @@
 #include "omni/vio/batch_vio.h"
 
+#include <algorithm>
 #include <chrono>
 
 #include <fmt/format.h>
 
 #include "omni/core/logging.h"
 #include "omni/formats/trajectory_io.h"
+#include "omni/vio/pipeline.h"
 
 namespace omni::vio {
 
@@ -27,93 +29,120 @@ std::string BatchVioSummary::BriefReport() const {
   return s;
 }
 
+Result<std::unique_ptr<VioPipeline>> VioPipeline::Create(const Rig& rig, std::vector<int> cams, const VioConfig& config) {
+  OMNI_RETURN_IF_ERROR(config.Validate());
+  std::unique_ptr<VioPipeline> p(new VioPipeline());
+  if (cams.empty()) {
+    for (int i = 0; i < rig.num_cameras(); ++i) cams.push_back(i);
+  }
+  p->rig_ = &rig;
+  p->cameras_ = cams;
+  OMNI_ASSIGN_OR_RETURN(p->frontend_, Frontend::Create(rig, cams, config.frontend));
+  OMNI_ASSIGN_OR_RETURN(p->estimator_, Estimator::Create(rig, cams, p->frontend_->focal_px(), config.estimator));
+  p->tracks_.assign(cams.size(), 0.0);
+  return p;
+}
+
+std::optional<NavState> VioPipeline::AddImu(const formats::ImuSample& s) {
+  if (last_imu_ >= 0 && s.t_ns <= last_imu_) return std::nullopt;  // Out of order or duplicate: skipped.
+  if (last_imu_ >= 0 && rig_->imu && rig_->imu->update_rate_hz > 0 && (s.t_ns - last_imu_) * 1e-9 > 3.0 / rig_->imu->update_rate_hz) ++imu_gaps_;
+  last_imu_ = s.t_ns;
+  estimator_->AddImu(s);
+  if (!estimator_->initialized()) return std::nullopt;
+  return estimator_->Propagate(s.t_ns);
+}
+
+Result<std::optional<FrameUpdate>> VioPipeline::AddFrameSet(const formats::FrameSet& fs) {
+  ++frames_;
+  if (last_frame_ >= 0 && (fs.t_ns - last_frame_) > 75'000'000) ++frame_gaps_;  // > 1.5 periods at 20 Hz.
+  last_frame_ = fs.t_ns;
+  if (first_frame_ < 0) first_frame_ = fs.t_ns;
+  OMNI_ASSIGN_OR_RETURN(FrontendFrame ff, frontend_->Process(fs));
+  fe_ms_ += ff.ms;
+  for (size_t k = 0; k < ff.cameras.size(); ++k) tracks_[k] += static_cast<double>(ff.cameras[k].size());
+  double kf_stage_ms = 0;
+  const auto complete = [&](FrontendFrame* f) -> Status {
+    const double before = f->ms;
+    OMNI_RETURN_IF_ERROR(frontend_->CompleteKeyframe(f));
+    kf_stage_ms = f->ms - before;
+    return Status::Ok();
+  };
+  OMNI_ASSIGN_OR_RETURN(std::optional<FrameUpdate> up, estimator_->AddFrame(std::move(ff), complete));
+  fe_ms_ += kf_stage_ms;
+  if (!up) return up;
+  ++estimated_;
+  pre_ms_ += up->preintegration_ms;
+  if (up->keyframe) ++keyframes_, solve_ms_ += up->solve_ms, iterations_ += up->iterations;
+  if (up->reinitialized) {
+    ++failures_;
+    const std::string m = fmt::format("t = {:.2f} s: {}", (fs.t_ns - t0_ns_) * 1e-9, up->failure);
+    LogWarning("vio: {}; re-initialized", m);
+    if (failure_messages_.size() < 5) failure_messages_.push_back(m);
+  }
+  return up;
+}
+
+BatchVioSummary VioPipeline::Summary(double wall_s) const {
+  BatchVioSummary sum;
+  sum.cameras = cameras_;
+  sum.frames = frames_, sum.keyframes = keyframes_, sum.estimated = estimated_;
+  sum.failures = failures_, sum.failure_messages = failure_messages_;
+  sum.imu_gaps = imu_gaps_, sum.frame_gaps = frame_gaps_;
+  sum.started_moving = !estimator_->still_start();
+  sum.mean_tracks = tracks_;
+  for (double& m : sum.mean_tracks) m /= std::max(1, frames_);
+  sum.frontend_ms = fe_ms_ / std::max(1, frames_);
+  sum.preintegration_ms = pre_ms_ / std::max(1, estimated_);
+  if (keyframes_) sum.solve_ms = solve_ms_ / keyframes_, sum.mean_iterations = iterations_ / keyframes_;
+  sum.wall_s = wall_s;
+  sum.log_span_s = first_frame_ >= 0 ? (last_frame_ - first_frame_) * 1e-9 : 0;  // The images' span (IMU may cover more).
+  return sum;
+}
+
 Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   OMNI_RETURN_IF_ERROR(o.config.Validate());
   if (o.out_tum.empty() && o.out_log.empty()) return InvalidArgumentError("nothing to write: give --out and/or --out-log");
   OMNI_ASSIGN_OR_RETURN(auto reader, formats::LogReader::Open(o.log_path));
   if (!reader->rig().ok()) return reader->rig().status();
   const Rig& rig = *reader->rig();
-  std::vector<int> cams = o.cameras;
-  if (cams.empty()) {
-    for (int i = 0; i < rig.num_cameras(); ++i) cams.push_back(i);
-  }
-  OMNI_ASSIGN_OR_RETURN(auto frontend, Frontend::Create(rig, cams, o.config.frontend));
-  OMNI_ASSIGN_OR_RETURN(auto estimator, Estimator::Create(rig, cams, frontend->focal_px(), o.config.estimator));
+  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<VioPipeline> vio, VioPipeline::Create(rig, o.cameras, o.config));
   std::unique_ptr<formats::LogWriter> out;
   if (!o.out_log.empty()) {
     OMNI_ASSIGN_OR_RETURN(out, formats::LogWriter::Create(o.out_log, rig));
   }
-
-  BatchVioSummary sum;
-  sum.cameras = cams;
-  sum.mean_tracks.assign(cams.size(), 0.0);
   std::vector<formats::StampedPose> traj;
   int64_t t_first = 0, t_last = 0;
   if (const auto& st = reader->mcap().statistics()) t_first = static_cast<int64_t>(st->message_start_time), t_last = static_cast<int64_t>(st->message_end_time);
-  int64_t last_imu = -1, last_frame = -1, first_frame = -1;
-  double fe_ms = 0, solve_ms = 0, iters = 0, pre_ms = 0;
+  vio->set_time_origin(t_first);
   const auto wall0 = std::chrono::steady_clock::now();
+  int keyframes = 0;
   formats::LogReader::Callbacks cb;
   cb.on_imu = [&](const formats::ImuSample& s) -> Status {
-    if (last_imu >= 0 && s.t_ns <= last_imu) return Status::Ok();  // Out of order or duplicate: skipped.
-    if (last_imu >= 0 && rig.imu && rig.imu->update_rate_hz > 0 && (s.t_ns - last_imu) * 1e-9 > 3.0 / rig.imu->update_rate_hz) ++sum.imu_gaps;
-    last_imu = s.t_ns;
-    estimator->AddImu(s);
-    if (out && estimator->initialized()) {
-      if (auto st = estimator->Propagate(s.t_ns)) OMNI_RETURN_IF_ERROR(out->WriteOdometry("/vio/odometry_imu", s.t_ns, st->T_world_imu, st->v_world, st->omega));
-    }
+    std::optional<NavState> st = vio->AddImu(s);
+    if (out && st) OMNI_RETURN_IF_ERROR(out->WriteOdometry("/vio/odometry_imu", s.t_ns, st->T_world_imu, st->v_world, st->omega));
     return Status::Ok();
   };
   cb.on_frame_set = [&](const formats::FrameSet& fs) -> Status {
-    ++sum.frames;
-    if (last_frame >= 0 && (fs.t_ns - last_frame) > 75'000'000) ++sum.frame_gaps;  // > 1.5 periods at 20 Hz.
-    last_frame = fs.t_ns;
-    if (first_frame < 0) first_frame = fs.t_ns;
-    OMNI_ASSIGN_OR_RETURN(FrontendFrame ff, frontend->Process(fs));
-    fe_ms += ff.ms;
-    for (size_t k = 0; k < ff.cameras.size(); ++k) sum.mean_tracks[k] += static_cast<double>(ff.cameras[k].size());
-    double kf_stage_ms = 0;
-    const auto complete = [&](FrontendFrame* f) -> Status {
-      const double before = f->ms;
-      OMNI_RETURN_IF_ERROR(frontend->CompleteKeyframe(f));
-      kf_stage_ms = f->ms - before;
-      return Status::Ok();
-    };
-    OMNI_ASSIGN_OR_RETURN(std::optional<FrameUpdate> up, estimator->AddFrame(std::move(ff), complete));
-    fe_ms += kf_stage_ms;
+    OMNI_ASSIGN_OR_RETURN(std::optional<FrameUpdate> up, vio->AddFrameSet(fs));
     if (!up) return Status::Ok();
-    ++sum.estimated;
-    pre_ms += up->preintegration_ms;
-    if (up->keyframe) ++sum.keyframes, solve_ms += up->solve_ms, iters += up->iterations;
-    if (up->reinitialized) {
-      ++sum.failures;
-      const std::string m = fmt::format("t = {:.2f} s: {}", (fs.t_ns - t_first) * 1e-9, up->failure);
-      LogWarning("vio: {}; re-initialized", m);
-      if (sum.failure_messages.size() < 5) sum.failure_messages.push_back(m);
-    }
+    keyframes += up->keyframe;
     traj.push_back({fs.t_ns, up->state.T_world_imu});
     if (out) {
       OMNI_RETURN_IF_ERROR(out->WriteOdometry("/vio/odometry", fs.t_ns, up->state.T_world_imu, up->state.v_world, up->state.omega));
       if (up->keyframe) {
         std::vector<Eigen::Vector3f> pts;
         std::vector<float> cam;
-        estimator->Landmarks(&pts, &cam);
+        vio->estimator().Landmarks(&pts, &cam);
         OMNI_RETURN_IF_ERROR(out->WritePointCloud("/vio/landmarks", fs.t_ns, pts, cam, "camera", "world"));
       }
     }
-    if (o.progress) o.progress(fs.t_ns - t_first, t_last - t_first, fmt::format("{} kf, {} tracks", sum.keyframes, up->tracked));
+    if (o.progress) o.progress(fs.t_ns - t_first, t_last - t_first, fmt::format("{} kf, {} tracks", keyframes, up->tracked));
     return Status::Ok();
   };
   if (o.start_s < 0) return InvalidArgumentError("--start must be >= 0");
   OMNI_RETURN_IF_ERROR(reader->Read(cb, t_first + static_cast<int64_t>(o.start_s * 1e9)));
-  sum.started_moving = !estimator->still_start();
+  const BatchVioSummary sum = vio->Summary(std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count());
   if (sum.estimated == 0) return FailedPreconditionError(o.log_path + ": no frame could be estimated (" + std::to_string(sum.frames) + " frames; is there IMU data before them?)");
-  sum.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-  sum.log_span_s = (last_frame - first_frame) * 1e-9;  // The images' span (IMU may cover more).
-  for (double& m : sum.mean_tracks) m /= sum.frames;
-  sum.frontend_ms = fe_ms / sum.frames;
-  sum.preintegration_ms = pre_ms / sum.estimated;
-  if (sum.keyframes) sum.solve_ms = solve_ms / sum.keyframes, sum.mean_iterations = iters / sum.keyframes;
   if (!o.out_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(o.out_tum, traj));
   if (out) {
     OMNI_RETURN_IF_ERROR(out->WriteMetadata("omni_vio", {{"source", o.log_path}, {"keyframes", std::to_string(sum.keyframes)}}));

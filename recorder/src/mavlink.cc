@@ -87,6 +87,39 @@ Result<HighresImu> DecodeHighresImu(const std::vector<uint8_t>& p) {
   return m;
 }
 
+// Wire order: the non-extension fields by size (u64, then the floats, then the u8s), then the
+// extensions as declared.
+std::vector<uint8_t> EncodeOdometry(const Odometry& m) {
+  std::vector<uint8_t> p(233, 0);
+  Put(&p, 0, m.time_usec);
+  const float f[13] = {m.x, m.y, m.z, m.q[0], m.q[1], m.q[2], m.q[3], m.vx, m.vy, m.vz, m.rollspeed, m.pitchspeed, m.yawspeed};
+  for (int i = 0; i < 13; ++i) Put(&p, 8 + 4 * i, f[i]);
+  for (int i = 0; i < 21; ++i) Put(&p, 60 + 4 * i, m.pose_covariance[i]);
+  for (int i = 0; i < 21; ++i) Put(&p, 144 + 4 * i, m.velocity_covariance[i]);
+  p[228] = m.frame_id;
+  p[229] = m.child_frame_id;
+  p[230] = m.reset_counter;
+  p[231] = m.estimator_type;
+  p[232] = static_cast<uint8_t>(m.quality);
+  return p;
+}
+
+Result<Odometry> DecodeOdometry(const std::vector<uint8_t>& p) {
+  if (p.size() < 233) return DataLossError("ODOMETRY payload of " + std::to_string(p.size()) + " bytes (233 expected)");
+  Odometry m;
+  m.time_usec = Get<uint64_t>(p, 0);
+  float* f[13] = {&m.x, &m.y, &m.z, &m.q[0], &m.q[1], &m.q[2], &m.q[3], &m.vx, &m.vy, &m.vz, &m.rollspeed, &m.pitchspeed, &m.yawspeed};
+  for (int i = 0; i < 13; ++i) *f[i] = Get<float>(p, 8 + 4 * i);
+  for (int i = 0; i < 21; ++i) m.pose_covariance[i] = Get<float>(p, 60 + 4 * i);
+  for (int i = 0; i < 21; ++i) m.velocity_covariance[i] = Get<float>(p, 144 + 4 * i);
+  m.frame_id = p[228];
+  m.child_frame_id = p[229];
+  m.reset_counter = p[230];
+  m.estimator_type = p[231];
+  m.quality = static_cast<int8_t>(p[232]);
+  return m;
+}
+
 std::vector<uint8_t> EncodeTimesync(const Timesync& m) {
   std::vector<uint8_t> p(18, 0);
   Put(&p, 0, m.tc1);

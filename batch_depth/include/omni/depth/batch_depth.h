@@ -78,6 +78,11 @@ struct BatchDepthSummary {
   std::string BriefReport() const;
 };
 
+// A pair's body-frame points mapped into the world (those within max_range_m of the pair's
+// camera), and that camera's world position (the rays' origin for fusion).
+std::vector<Eigen::Vector3f> PairPointsInWorld(const PairResult& pair_result, const StereoPair& pair, const SE3& T_world_body, double max_range_m,
+                                               Eigen::Vector3d* origin_world);
+
 Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& options);
 
 }  // namespace omni::depth

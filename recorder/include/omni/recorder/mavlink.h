@@ -55,6 +55,24 @@ struct Timesync {
 std::vector<uint8_t> EncodeTimesync(const Timesync& m);
 Result<Timesync> DecodeTimesync(const std::vector<uint8_t>& payload);
 
+// ODOMETRY (#331): a visual-inertial estimate for the flight controller (PX4 EKF2 fuses it).
+struct Odometry {
+  uint64_t time_usec = 0;
+  uint8_t frame_id = 20;        // MAV_FRAME_LOCAL_FRD.
+  uint8_t child_frame_id = 12;  // MAV_FRAME_BODY_FRD.
+  float x = 0, y = 0, z = 0;    // m, in frame_id.
+  float q[4] = {1, 0, 0, 0};    // w, x, y, z: body (child) to frame_id.
+  float vx = 0, vy = 0, vz = 0; // m/s, in child_frame_id.
+  float rollspeed = 0, pitchspeed = 0, yawspeed = 0;  // rad/s, body.
+  float pose_covariance[21] = {};      // Upper triangle of the 6x6 (x y z roll pitch yaw), row-major; [0] NaN: unknown.
+  float velocity_covariance[21] = {};
+  uint8_t reset_counter = 0;
+  uint8_t estimator_type = 3;   // MAV_ESTIMATOR_TYPE_VIO.
+  int8_t quality = -1;          // 0..100, -1 unknown.
+};
+std::vector<uint8_t> EncodeOdometry(const Odometry& m);
+Result<Odometry> DecodeOdometry(const std::vector<uint8_t>& payload);
+
 // Streaming parser. Frames of unknown messages cannot be CRC-checked and are skipped.
 class MavlinkParser {
  public:

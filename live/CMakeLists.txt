@@ -1,0 +1,7 @@
+# The live mode (issue #9): the batch kernels on threads fed as data arrives, MAVLink ODOMETRY out.
+find_package(Threads REQUIRED)
+omni_add_library(live
+  SOURCES
+    src/live.cc
+  PUBLIC_DEPS omni::core omni::formats omni::vio omni::depth
+  PRIVATE_DEPS omni::recorder Threads::Threads)

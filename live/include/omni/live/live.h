@@ -1,0 +1,76 @@
+#pragma once
+// The live mode: the batch kernels (vio::VioPipeline, depth::DepthEstimator) fed as data arrives,
+// each stage on its own thread with its queue. VIO takes every frame set and every IMU sample (its
+// queue is never dropped from); depth takes the newest frame set VIO has posed and drops the ones
+// that came while it was busy (counted). VIO's pose goes out as MAVLink ODOMETRY (#331) at frame
+// rate and IMU-propagated in between (over UDP or a serial port), depth into a TSDF world cloud.
+// Sources today: a log replayed as if live (at a rate, or in lockstep: each frame set processed
+// before the next is read, which reproduces `omni vio` exactly).
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "omni/core/status.h"
+#include "omni/depth/batch_depth.h"
+#include "omni/vio/batch_vio.h"
+
+namespace omni::live {
+
+struct LiveOptions {
+  std::string replay_log;         // The source: a log played as if live.
+  double rate = 1.0;              // Replay speed (1: real time).
+  bool lockstep = false;          // No clock: every stage finishes each frame set before the next.
+  std::vector<int> cameras;       // VIO cameras (empty: all).
+  vio::VioConfig vio;
+  bool depth = true;              // Run Omni-Depth.
+  depth::DepthConfig depth_config;  // Its kernel and the TSDF fusion (mapping.tsdf, max_range_m).
+  std::string mavlink;            // "udp:HOST:PORT", "serial:PATH:BAUD" or "" (no output).
+  double odometry_rate_hz = 50;   // IMU-propagated ODOMETRY between frames (0: frames only).
+  // ODOMETRY covariance: the estimator does not compute one yet, so these standard deviations are
+  // sent (diagonal; PX4 EKF2 uses them unless EKF2_EV_NOISE_MD says otherwise).
+  double position_std_m = 0.02, angle_std_rad = 0.01, velocity_std_m_s = 0.05;
+  uint8_t sysid = 1, compid = 197;  // MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY.
+  std::string out_tum;            // VIO trajectory at every frame (TUM).
+  std::string out_cloud;          // World cloud (.ply / .pcd) at the end.
+  double status_interval_s = 1.0;
+  const std::atomic<bool>* stop = nullptr;
+  Status Validate() const;
+};
+
+struct LatencyStats {
+  uint64_t count = 0;
+  double p50_ms = 0, p99_ms = 0, max_ms = 0;
+};
+
+struct LiveStatus {
+  double elapsed_s = 0;
+  double vio_hz = 0, depth_hz = 0, odometry_hz = 0;
+  LatencyStats vio_latency, depth_latency;  // Since the last status.
+  size_t vio_queue = 0;                     // Frame sets waiting for VIO.
+  uint64_t depth_dropped = 0;               // Since the start.
+  double cpu_percent = 0;                   // Of one core, since the last status.
+  double rss_mb = 0;
+  std::string ToLine() const;
+};
+
+struct LiveSummary {
+  double wall_s = 0, log_span_s = 0;
+  uint64_t frame_sets = 0;          // Read from the source.
+  uint64_t vio_frames = 0;          // Processed by VIO (every one of them: nothing is dropped).
+  uint64_t vio_estimated = 0;
+  uint64_t depth_frames = 0, depth_dropped = 0;
+  uint64_t odometry_sent = 0, send_errors = 0;
+  size_t vio_queue_peak = 0;
+  LatencyStats vio_latency, depth_latency;  // Whole run: frame set available -> pose sent / cloud fused.
+  double depth_hz = 0;
+  size_t cloud_points = 0;
+  vio::BatchVioSummary vio;
+  std::string ToText() const;
+};
+
+// Runs until the source ends or *stop.
+Result<LiveSummary> RunLive(const LiveOptions& options, const std::function<void(const LiveStatus&)>& on_status);
+
+}  // namespace omni::live

@@ -1,0 +1,434 @@
+#include "omni/live/live.h"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/resource.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <cstring>
+#include <deque>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "omni/core/logging.h"
+#include "omni/formats/log.h"
+#include "omni/formats/pointcloud_io.h"
+#include "omni/formats/trajectory_io.h"
+#include "omni/recorder/mavlink.h"
+#include "omni/recorder/serial.h"
+#include "omni/recorder/sources.h"
+#include "omni/vio/pipeline.h"
+
+namespace omni::live {
+namespace {
+
+using recorder::HostNowNs;
+
+// Where ODOMETRY goes: a UDP socket (PX4's MAVLink port on the companion link) or a serial port.
+class MavlinkOut {
+ public:
+  static Result<std::unique_ptr<MavlinkOut>> Open(const std::string& url) {
+    std::unique_ptr<MavlinkOut> m(new MavlinkOut());
+    const size_t a = url.find(':'), b = url.rfind(':');
+    if (a == std::string::npos || b == a) return InvalidArgumentError("mavlink: '" + url + "' is not udp:HOST:PORT or serial:PATH:BAUD");
+    const std::string kind = url.substr(0, a), where = url.substr(a + 1, b - a - 1), num = url.substr(b + 1);
+    char* end = nullptr;
+    const long n = std::strtol(num.c_str(), &end, 10);
+    if (num.empty() || *end != '\0' || n <= 0) return InvalidArgumentError("mavlink: '" + num + "' in '" + url + "' is not a port / baud rate");
+    if (kind == "udp") {
+      m->fd_ = socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+      if (m->fd_ < 0) return IoError(std::string("mavlink: socket: ") + std::strerror(errno));
+      m->addr_.sin_family = AF_INET;
+      m->addr_.sin_port = htons(static_cast<uint16_t>(n));
+      if (inet_pton(AF_INET, where.c_str(), &m->addr_.sin_addr) != 1) return InvalidArgumentError("mavlink: '" + where + "' is not an IPv4 address");
+      return m;
+    }
+    if (kind == "serial") {
+      OMNI_ASSIGN_OR_RETURN(recorder::SerialPort port, recorder::SerialPort::Open(where, static_cast<int>(n)));
+      m->serial_ = std::make_unique<recorder::SerialPort>(std::move(port));
+      return m;
+    }
+    return InvalidArgumentError("mavlink: '" + kind + "' in '" + url + "' is not udp or serial");
+  }
+  ~MavlinkOut() {
+    if (fd_ >= 0) close(fd_);
+  }
+  Status Send(const std::vector<uint8_t>& frame) {
+    if (serial_) return serial_->Write(frame.data(), frame.size());
+    const ssize_t n = sendto(fd_, frame.data(), frame.size(), 0, reinterpret_cast<const sockaddr*>(&addr_), sizeof(addr_));
+    if (n != static_cast<ssize_t>(frame.size())) return IoError(std::string("mavlink: sendto: ") + std::strerror(errno));
+    return Status::Ok();
+  }
+
+ private:
+  MavlinkOut() = default;
+  int fd_ = -1;
+  sockaddr_in addr_{};
+  std::unique_ptr<recorder::SerialPort> serial_;
+};
+
+// ODOMETRY from a VIO state. OmniKit's world is gravity-aligned z-up and the IMU frame is taken as
+// the vehicle body (FLU); MAVLink wants LOCAL_FRD / BODY_FRD: both turn by 180 deg about x.
+recorder::Odometry ToOdometry(const vio::NavState& s, const LiveOptions& o, uint8_t reset_counter) {
+  const Eigen::Matrix3d F = Eigen::Vector3d(1, -1, -1).asDiagonal();
+  const Eigen::Matrix3d R = F * s.T_world_imu.rotation() * F;
+  const Eigen::Vector3d p = F * s.T_world_imu.translation();
+  const Eigen::Vector3d v = F * (s.T_world_imu.rotation().transpose() * s.v_world);
+  const Eigen::Vector3d w = F * s.omega;
+  const Eigen::Quaterniond q(R);
+  recorder::Odometry m;
+  m.time_usec = static_cast<uint64_t>(std::max<int64_t>(0, s.t_ns / 1000));
+  m.x = static_cast<float>(p.x()), m.y = static_cast<float>(p.y()), m.z = static_cast<float>(p.z());
+  m.q[0] = static_cast<float>(q.w()), m.q[1] = static_cast<float>(q.x()), m.q[2] = static_cast<float>(q.y()), m.q[3] = static_cast<float>(q.z());
+  m.vx = static_cast<float>(v.x()), m.vy = static_cast<float>(v.y()), m.vz = static_cast<float>(v.z());
+  m.rollspeed = static_cast<float>(w.x()), m.pitchspeed = static_cast<float>(w.y()), m.yawspeed = static_cast<float>(w.z());
+  // Upper-triangle indices of the diagonal of a 6x6: 0, 6, 11, 15, 18, 20.
+  const int diag[6] = {0, 6, 11, 15, 18, 20};
+  for (int i = 0; i < 6; ++i) {
+    const double sp = i < 3 ? o.position_std_m : o.angle_std_rad;
+    m.pose_covariance[diag[i]] = static_cast<float>(sp * sp);
+    m.velocity_covariance[diag[i]] = static_cast<float>(i < 3 ? o.velocity_std_m_s * o.velocity_std_m_s : o.angle_std_rad * o.angle_std_rad);
+  }
+  m.reset_counter = reset_counter;
+  return m;
+}
+
+class Latencies {
+ public:
+  void Add(double ms) {
+    window_.push_back(ms);
+    all_.push_back(ms);
+  }
+  LatencyStats Window() { return Stats(&window_, true); }
+  LatencyStats All() { return Stats(&all_, false); }
+
+ private:
+  static LatencyStats Stats(std::vector<double>* v, bool clear) {
+    LatencyStats s;
+    s.count = v->size();
+    if (!v->empty()) {
+      std::vector<double> c = *v;
+      std::sort(c.begin(), c.end());
+      const auto at = [&](double q) { return c[std::min(c.size() - 1, static_cast<size_t>(q * (c.size() - 1) + 0.5))]; };
+      s.p50_ms = at(0.5), s.p99_ms = at(0.99), s.max_ms = c.back();
+    }
+    if (clear) v->clear();
+    return s;
+  }
+  std::vector<double> window_, all_;
+};
+
+double CpuSeconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec + (u.ru_utime.tv_usec + u.ru_stime.tv_usec) * 1e-6;
+}
+
+double RssMb() {
+  long pages = 0, rss = 0;
+  if (std::FILE* f = std::fopen("/proc/self/statm", "r")) {
+    if (std::fscanf(f, "%ld %ld", &pages, &rss) != 2) rss = 0;
+    std::fclose(f);
+  }
+  return rss * static_cast<double>(sysconf(_SC_PAGESIZE)) / 1e6;
+}
+
+std::string Fmt(const LatencyStats& l) { return l.count ? fmt::format("{:.1f}/{:.1f} ms", l.p50_ms, l.p99_ms) : std::string("-"); }
+
+}  // namespace
+
+Status LiveOptions::Validate() const {
+  if (replay_log.empty()) return InvalidArgumentError("live: no source (--replay LOG)");
+  if (!(rate > 0) || rate > 100) return InvalidArgumentError(fmt::format("live: --rate {} (0 to 100)", rate));
+  if (odometry_rate_hz < 0) return InvalidArgumentError("live: odometry_rate_hz must be >= 0");
+  if (status_interval_s <= 0) return InvalidArgumentError("live: status_interval_s must be > 0");
+  OMNI_RETURN_IF_ERROR(vio.Validate());
+  if (depth) OMNI_RETURN_IF_ERROR(depth_config.Validate());
+  return Status::Ok();
+}
+
+std::string LiveStatus::ToLine() const {
+  return fmt::format("[{:6.1f} s] vio {:.1f} Hz {} (p50/p99) queue {} | depth {:.1f} Hz {} dropped {} | odometry {:.0f} Hz | cpu {:.0f}% rss {:.0f} MB",
+                     elapsed_s, vio_hz, Fmt(vio_latency), vio_queue, depth_hz, Fmt(depth_latency), depth_dropped, odometry_hz, cpu_percent, rss_mb);
+}
+
+std::string LiveSummary::ToText() const {
+  std::string s = fmt::format("live: {:.1f} s of log in {:.1f} s\n", log_span_s, wall_s);
+  s += fmt::format("  vio: {} of {} frame sets processed ({} dropped), {} estimated; latency p50 {:.1f} ms, p99 {:.1f} ms, max {:.1f} ms; queue peak {}\n",
+                   vio_frames, frame_sets, frame_sets - vio_frames, vio_estimated, vio_latency.p50_ms, vio_latency.p99_ms, vio_latency.max_ms, vio_queue_peak);
+  s += fmt::format("  depth: {} frames ({:.1f} Hz), {} dropped while busy; latency p50 {:.1f} ms, p99 {:.1f} ms; world cloud {} points\n", depth_frames,
+                   depth_hz, depth_dropped, depth_latency.p50_ms, depth_latency.p99_ms, cloud_points);
+  s += fmt::format("  odometry: {} ODOMETRY messages sent, {} send errors\n", odometry_sent, send_errors);
+  return s + vio.BriefReport();
+}
+
+Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const LiveStatus&)>& on_status) {
+  OMNI_RETURN_IF_ERROR(o.Validate());
+  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(o.replay_log));
+  if (!reader->rig().ok()) return reader->rig().status().WithContext(o.replay_log);
+  const Rig& rig = *reader->rig();
+  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<vio::VioPipeline> vio, vio::VioPipeline::Create(rig, o.cameras, o.vio));
+  std::unique_ptr<depth::DepthEstimator> depth_kernel;
+  std::unique_ptr<depth::TsdfVolume> volume;
+  if (o.depth) {
+    OMNI_ASSIGN_OR_RETURN(depth_kernel, depth::DepthEstimator::Create(rig, o.depth_config.depth));
+    volume = std::make_unique<depth::TsdfVolume>(o.depth_config.mapping.tsdf);
+  }
+  std::unique_ptr<MavlinkOut> mav;
+  if (!o.mavlink.empty()) {
+    OMNI_ASSIGN_OR_RETURN(mav, MavlinkOut::Open(o.mavlink));
+  }
+  int64_t t_first = 0;
+  if (const auto& st = reader->mcap().statistics()) t_first = static_cast<int64_t>(st->message_start_time);
+  vio->set_time_origin(t_first);
+
+  LiveSummary sum;
+  std::mutex mu;  // Guards everything below shared between the stages.
+  std::condition_variable vio_cv, depth_cv;
+  struct Item {
+    std::optional<formats::ImuSample> imu;
+    std::shared_ptr<const formats::FrameSet> frame;
+    int64_t available_ns = 0;  // When the source had it (the live clock's "now" for that data).
+  };
+  std::deque<Item> vio_queue;
+  struct DepthJob {
+    std::shared_ptr<const formats::FrameSet> frame;
+    SE3 T_world_body;
+    int64_t available_ns = 0;
+  };
+  std::optional<DepthJob> depth_slot;
+  bool source_done = false, vio_done = false;
+  Status failure = Status::Ok();
+  Latencies vio_lat, depth_lat;
+  uint64_t odometry_sent = 0, depth_frames = 0;
+  std::vector<formats::StampedPose> traj;
+  uint8_t reset_counter = 0;
+  uint8_t seq = 0;
+  int64_t next_odometry_ns = 0;
+  const int64_t odometry_period = o.odometry_rate_hz > 0 ? static_cast<int64_t>(1e9 / o.odometry_rate_hz) : 0;
+
+  const auto send = [&](const vio::NavState& s) {
+    if (!mav) return;
+    const auto frame = recorder::EncodeMavlink2(recorder::kMsgOdometry, recorder::EncodeOdometry(ToOdometry(s, o, reset_counter)), seq++, o.sysid, o.compid);
+    if (mav->Send(frame).ok()) ++odometry_sent;
+    else ++sum.send_errors;
+  };
+  // The VIO stage on one item (the same calls, in the same order, as RunBatchVio).
+  const auto vio_step = [&](const Item& it) -> Status {
+    if (it.imu) {
+      std::optional<vio::NavState> st = vio->AddImu(*it.imu);
+      if (st && odometry_period > 0 && it.imu->t_ns >= next_odometry_ns) {
+        next_odometry_ns = it.imu->t_ns + odometry_period;
+        send(*st);
+      }
+      return Status::Ok();
+    }
+    OMNI_ASSIGN_OR_RETURN(std::optional<vio::FrameUpdate> up, vio->AddFrameSet(*it.frame));
+    std::lock_guard<std::mutex> l(mu);
+    ++sum.vio_frames;
+    if (!up) return Status::Ok();
+    ++sum.vio_estimated;
+    if (up->reinitialized) ++reset_counter;
+    send(up->state);
+    next_odometry_ns = it.frame->t_ns + odometry_period;
+    vio_lat.Add((HostNowNs() - it.available_ns) * 1e-6);
+    traj.push_back({it.frame->t_ns, up->state.T_world_imu});
+    if (depth_kernel) {
+      if (depth_slot) ++sum.depth_dropped;  // Depth is still on an older frame set: this one replaces the waiting one.
+      depth_slot = DepthJob{it.frame, up->state.T_world_imu, it.available_ns};
+      depth_cv.notify_one();
+    }
+    return Status::Ok();
+  };
+  const auto depth_step = [&](const DepthJob& job) -> Status {
+    OMNI_ASSIGN_OR_RETURN(depth::DepthFrame frame, depth_kernel->Process(*job.frame));
+    const auto& pairs = depth_kernel->pairs();
+    for (size_t k = 0; k < frame.pairs.size(); ++k) {
+      if (!frame.pairs[k].computed) continue;
+      Eigen::Vector3d origin;
+      const auto mapped = depth::PairPointsInWorld(frame.pairs[k], pairs[k], job.T_world_body, o.depth_config.mapping.max_range_m, &origin);
+      volume->Integrate(mapped, origin);
+    }
+    std::lock_guard<std::mutex> l(mu);
+    ++depth_frames;
+    depth_lat.Add((HostNowNs() - job.available_ns) * 1e-6);
+    return Status::Ok();
+  };
+
+  const int64_t wall0 = HostNowNs();
+  std::thread vio_thread, depth_thread;
+  if (!o.lockstep) {
+    vio_thread = std::thread([&] {
+      for (;;) {
+        Item it;
+        {
+          std::unique_lock<std::mutex> l(mu);
+          vio_cv.wait(l, [&] { return !vio_queue.empty() || source_done || !failure.ok(); });
+          if (vio_queue.empty() || !failure.ok()) break;
+          it = std::move(vio_queue.front());
+          vio_queue.pop_front();
+        }
+        Status s = vio_step(it);
+        if (!s.ok()) {
+          std::lock_guard<std::mutex> l(mu);
+          if (failure.ok()) failure = s.WithContext("vio");
+          break;
+        }
+      }
+      std::lock_guard<std::mutex> l(mu);
+      vio_done = true;
+      depth_cv.notify_all();
+    });
+    if (depth_kernel) {
+      depth_thread = std::thread([&] {
+        // Depth yields to VIO: a lower priority for this thread and the pair workers it starts
+        // (Linux threads inherit the nice value of their creator).
+        setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), 10);
+        for (;;) {
+          DepthJob job;
+          {
+            std::unique_lock<std::mutex> l(mu);
+            depth_cv.wait(l, [&] { return depth_slot || vio_done || !failure.ok(); });
+            if (!depth_slot || !failure.ok()) break;
+            job = std::move(*depth_slot);
+            depth_slot.reset();
+          }
+          Status s = depth_step(job);
+          std::lock_guard<std::mutex> l(mu);
+          if (!s.ok()) {
+            if (failure.ok()) failure = s.WithContext("depth");
+            break;
+          }
+        }
+      });
+    }
+  }
+
+  // Status lines from their own thread (the source sleeps and the stages block).
+  std::atomic<bool> finished{false};
+  std::thread status_thread([&] {
+    int64_t last = wall0;
+    double cpu_last = CpuSeconds();
+    uint64_t vio_last = 0, depth_last = 0, odo_last = 0;
+    const auto period = std::chrono::nanoseconds(static_cast<int64_t>(o.status_interval_s * 1e9));
+    while (!finished) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      const int64_t now = HostNowNs();
+      if (now - last < period.count()) continue;
+      LiveStatus st;
+      const double dt = (now - last) * 1e-9;
+      const double cpu = CpuSeconds();
+      {
+        std::lock_guard<std::mutex> l(mu);
+        st.elapsed_s = (now - wall0) * 1e-9;
+        st.vio_hz = (sum.vio_frames - vio_last) / dt, vio_last = sum.vio_frames;
+        st.depth_hz = (depth_frames - depth_last) / dt, depth_last = depth_frames;
+        st.odometry_hz = (odometry_sent - odo_last) / dt, odo_last = odometry_sent;
+        st.vio_latency = vio_lat.Window();
+        st.depth_latency = depth_lat.Window();
+        for (const Item& it : vio_queue) st.vio_queue += it.frame != nullptr;
+        st.depth_dropped = sum.depth_dropped;
+      }
+      st.cpu_percent = 100 * (cpu - cpu_last) / dt;
+      st.rss_mb = RssMb();
+      cpu_last = cpu, last = now;
+      if (on_status) on_status(st);
+    }
+  });
+
+  // The source: the log in time order, paced by the replay clock (or, in lockstep, each item
+  // through every stage before the next is read).
+  const double rate = o.rate;
+  const auto pace = [&](int64_t t_ns) -> int64_t {
+    const int64_t due = wall0 + static_cast<int64_t>((t_ns - t_first) / rate);
+    for (int64_t now = HostNowNs(); now < due; now = HostNowNs()) {
+      if (o.stop && o.stop->load()) break;
+      std::this_thread::sleep_for(std::chrono::nanoseconds(std::min<int64_t>(due - now, 50'000'000)));
+    }
+    return std::max(due, wall0);
+  };
+  const auto push = [&](Item it) -> Status {
+    if (o.stop && o.stop->load()) return CancelledError("stopped");
+    if (o.lockstep) {
+      OMNI_RETURN_IF_ERROR(vio_step(it));
+      if (depth_slot) {
+        DepthJob job = std::move(*depth_slot);
+        depth_slot.reset();
+        OMNI_RETURN_IF_ERROR(depth_step(job));
+      }
+      return Status::Ok();
+    }
+    std::lock_guard<std::mutex> l(mu);
+    if (!failure.ok()) return failure;
+    size_t frames = 0;
+    for (const Item& q : vio_queue) frames += q.frame != nullptr;
+    sum.vio_queue_peak = std::max(sum.vio_queue_peak, frames + (it.frame != nullptr));
+    vio_queue.push_back(std::move(it));  // Never dropped: VIO sees every sample and frame set.
+    vio_cv.notify_one();
+    return Status::Ok();
+  };
+  formats::LogReader::Callbacks cb;
+  int64_t first_frame = -1, last_frame = -1;
+  cb.on_imu = [&](const formats::ImuSample& s) -> Status {
+    Item it;
+    it.imu = s;
+    it.available_ns = o.lockstep ? HostNowNs() : pace(s.t_ns);
+    return push(std::move(it));
+  };
+  cb.on_frame_set = [&](const formats::FrameSet& fs) -> Status {
+    Item it;
+    it.frame = std::make_shared<const formats::FrameSet>(fs);
+    it.available_ns = o.lockstep ? HostNowNs() : pace(fs.t_ns);
+    {
+      std::lock_guard<std::mutex> l(mu);
+      ++sum.frame_sets;
+    }
+    if (first_frame < 0) first_frame = fs.t_ns;
+    last_frame = fs.t_ns;
+    return push(std::move(it));
+  };
+  Status read = reader->Read(cb);
+  if (read.code() == StatusCode::kCancelled) read = Status::Ok();  // Ctrl-C: finish what is queued.
+  {
+    std::lock_guard<std::mutex> l(mu);
+    source_done = true;
+    if (!read.ok() && failure.ok()) failure = read;
+  }
+  vio_cv.notify_all();
+  if (vio_thread.joinable()) vio_thread.join();
+  {
+    std::lock_guard<std::mutex> l(mu);
+    vio_done = true;
+  }
+  depth_cv.notify_all();
+  if (depth_thread.joinable()) depth_thread.join();
+  finished = true;
+  status_thread.join();
+  if (!failure.ok()) return failure;
+
+  sum.wall_s = (HostNowNs() - wall0) * 1e-9;
+  sum.log_span_s = first_frame >= 0 ? (last_frame - first_frame) * 1e-9 : 0;
+  sum.vio = vio->Summary(sum.wall_s);
+  sum.vio_latency = vio_lat.All();
+  sum.depth_latency = depth_lat.All();
+  sum.depth_frames = depth_frames;
+  sum.depth_hz = sum.wall_s > 0 ? depth_frames / sum.wall_s : 0;
+  sum.odometry_sent = odometry_sent;
+  if (!o.out_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(o.out_tum, traj));
+  if (volume) {
+    const formats::PointCloud cloud = volume->ExtractSurface();
+    sum.cloud_points = cloud.points.size();
+    if (!o.out_cloud.empty()) OMNI_RETURN_IF_ERROR(formats::WritePointCloud(o.out_cloud, cloud));
+  }
+  return sum;
+}
+
+}  // namespace omni::live

@@ -1,0 +1,215 @@
+// The live mode on a simulated flight: in lockstep it reproduces `omni vio` exactly (the same
+// kernel, the same order); a MAVLink receiver on loopback decodes its ODOMETRY stream and checks
+// it against the trajectory; replayed in real time, VIO takes every frame set while depth drops
+// what it cannot keep up with. (Latencies are printed, never asserted: the machines are shared.)
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <thread>
+
+#include "omni/formats/trajectory_io.h"
+#include "omni/live/live.h"
+#include "omni/recorder/mavlink.h"
+#include "omni/sim/simulator.h"
+#include "omni/vio/batch_vio.h"
+#include "reference_rig.h"
+#include "test_data.h"
+
+namespace omni::live {
+namespace {
+
+// A 6 s flight (2 s still, then a circle), made once per test process.
+const std::string& Flight() {
+  static const std::string path = [] {
+    const std::string dir = testing::MakeTempDir();
+    sim::SimOptions so;
+    so.width = 640;
+    so.height = 360;
+    so.trajectory.duration_s = 6.0;
+    so.trajectory.scenario = sim::Scenario::kCircle;
+    auto s = sim::Simulate(testing::ReferenceRig(), so, dir + "/f.mcap", dir + "/gt.tum", "");
+    EXPECT_TRUE(s.ok()) << s.status().ToString();
+    return dir + "/f.mcap";
+  }();
+  return path;
+}
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+TEST(Live, LockstepReproducesTheBatchTrajectoryExactly) {
+  const std::string dir = testing::MakeTempDir();
+  vio::BatchVioOptions b;
+  b.log_path = Flight();
+  b.out_tum = dir + "/batch.tum";
+  auto batch = vio::RunBatchVio(b);
+  ASSERT_TRUE(batch.ok()) << batch.status().ToString();
+  LiveOptions o;
+  o.replay_log = Flight();
+  o.lockstep = true;
+  o.out_tum = dir + "/live.tum";
+  o.depth = true;  // Depth runs too (on every frame in lockstep) and must not change VIO.
+  auto live = RunLive(o, nullptr);
+  ASSERT_TRUE(live.ok()) << live.status().ToString();
+  std::printf("%s", live->ToText().c_str());
+  const std::string a = ReadFile(b.out_tum), l = ReadFile(o.out_tum);
+  EXPECT_GT(a.size(), 1000u);
+  EXPECT_EQ(a, l);  // Byte for byte.
+  EXPECT_EQ(live->vio_frames, static_cast<uint64_t>(batch->frames));
+  EXPECT_EQ(live->depth_dropped, 0u);
+  EXPECT_EQ(live->depth_frames, live->vio_estimated);
+  EXPECT_GT(live->cloud_points, 1000u);
+}
+
+// A UDP socket on 127.0.0.1 (an ephemeral port) that collects every ODOMETRY it is sent.
+class OdometryReceiver {
+ public:
+  OdometryReceiver() {
+    fd_ = socket(AF_INET, SOCK_DGRAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof(a));
+    socklen_t n = sizeof(a);
+    getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &n);
+    port_ = ntohs(a.sin_port);
+    int big = 8 << 20;
+    setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &big, sizeof(big));
+    thread_ = std::thread([this] { Run(); });
+  }
+  ~OdometryReceiver() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+    close(fd_);
+  }
+  int port() const { return port_; }
+  std::vector<recorder::Odometry> Take() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+    return got_;
+  }
+  uint64_t frames = 0, bad = 0;
+
+ private:
+  void Run() {
+    recorder::MavlinkParser parser;
+    std::vector<uint8_t> buf(2048);
+    std::vector<recorder::MavlinkFrame> frames_out;
+    while (!stop_) {
+      pollfd p{fd_, POLLIN, 0};
+      if (poll(&p, 1, 20) <= 0) continue;
+      while (true) {
+        const ssize_t n = recv(fd_, buf.data(), buf.size(), MSG_DONTWAIT);
+        if (n <= 0) break;
+        frames_out.clear();
+        parser.Feed(buf.data(), static_cast<size_t>(n), &frames_out);
+        for (const auto& f : frames_out) {
+          ++frames;
+          auto m = recorder::DecodeOdometry(f.payload);
+          if (f.msgid != recorder::kMsgOdometry || !m.ok()) {
+            ++bad;
+            continue;
+          }
+          got_.push_back(*m);
+        }
+      }
+    }
+  }
+  int fd_ = -1, port_ = 0;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+  std::vector<recorder::Odometry> got_;
+};
+
+TEST(Live, OdometryOverUdpMatchesTheTrajectory) {
+  const std::string dir = testing::MakeTempDir();
+  OdometryReceiver rx;
+  LiveOptions o;
+  o.replay_log = Flight();
+  o.lockstep = true;
+  o.depth = false;
+  o.odometry_rate_hz = 100;
+  o.mavlink = "udp:127.0.0.1:" + std::to_string(rx.port());
+  o.out_tum = dir + "/live.tum";
+  auto live = RunLive(o, nullptr);
+  ASSERT_TRUE(live.ok()) << live.status().ToString();
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const std::vector<recorder::Odometry> got = rx.Take();
+  EXPECT_EQ(rx.bad, 0u);
+  EXPECT_EQ(got.size(), live->odometry_sent);
+  auto traj = formats::ReadTrajectory(o.out_tum);
+  ASSERT_TRUE(traj.ok()) << traj.status().ToString();
+  // Frame-rate messages carry the trajectory's stamps: compare them (FRD = FLU turned about x).
+  std::map<uint64_t, const recorder::Odometry*> by_time;
+  for (const auto& m : got) by_time[m.time_usec] = &m;
+  int matched = 0;
+  double worst_p = 0, worst_q = 0;
+  for (const auto& p : *traj) {
+    auto it = by_time.find(static_cast<uint64_t>(p.t_ns / 1000));
+    if (it == by_time.end()) continue;
+    ++matched;
+    const recorder::Odometry& m = *it->second;
+    const Eigen::Vector3d t = p.pose.translation();
+    worst_p = std::max(worst_p, (Eigen::Vector3d(m.x, m.y, m.z) - Eigen::Vector3d(t.x(), -t.y(), -t.z())).norm());
+    const Eigen::Matrix3d F = Eigen::Vector3d(1, -1, -1).asDiagonal();
+    const Eigen::Quaterniond q_frd(F * p.pose.rotation() * F);
+    const Eigen::Quaterniond q_msg(m.q[0], m.q[1], m.q[2], m.q[3]);
+    worst_q = std::max(worst_q, q_frd.angularDistance(q_msg));
+    EXPECT_EQ(m.frame_id, 20);        // MAV_FRAME_LOCAL_FRD.
+    EXPECT_EQ(m.child_frame_id, 12);  // MAV_FRAME_BODY_FRD.
+    EXPECT_GT(m.pose_covariance[0], 0.f);
+  }
+  std::printf("%zu ODOMETRY received, %d at frame stamps; worst position %.2e m, rotation %.2e rad\n", got.size(), matched, worst_p, worst_q);
+  EXPECT_EQ(matched, static_cast<int>(traj->size()));
+  EXPECT_LT(worst_p, 1e-4);  // float32 in the message.
+  EXPECT_LT(worst_q, 1e-5);
+  // Between frames: IMU-propagated messages at ~100 Hz of log time.
+  EXPECT_GT(got.size(), traj->size() * 4);
+}
+
+TEST(Live, RealTimeReplayKeepsEveryVioFrame) {
+  LiveOptions o;
+  o.replay_log = Flight();
+  o.rate = 1.0;
+  int statuses = 0;
+  auto live = RunLive(o, [&](const LiveStatus& st) {
+    ++statuses;
+    std::printf("%s\n", st.ToLine().c_str());
+  });
+  ASSERT_TRUE(live.ok()) << live.status().ToString();
+  std::printf("%s", live->ToText().c_str());
+  EXPECT_EQ(live->vio_frames, live->frame_sets);  // Nothing dropped from VIO.
+  EXPECT_EQ(live->vio_latency.count, live->vio_estimated);
+  EXPECT_GT(live->depth_frames, 0u);
+  EXPECT_EQ(live->depth_frames + live->depth_dropped, live->vio_estimated);  // Every posed set: fused or dropped.
+  EXPECT_GE(statuses, 4);  // ~6 s at 1x: a line a second.
+  EXPECT_GT(live->wall_s, 5.5);  // Played at the log's pace, not faster.
+}
+
+TEST(Live, BadOptionsAreRefused) {
+  LiveOptions o;
+  EXPECT_NE(RunLive(o, nullptr).status().message().find("no source"), std::string::npos);
+  o.replay_log = Flight();
+  o.mavlink = "tcp:1.2.3.4:5";
+  EXPECT_NE(RunLive(o, nullptr).status().message().find("not udp or serial"), std::string::npos);
+  o.mavlink = "udp:localhost:14540";
+  EXPECT_NE(RunLive(o, nullptr).status().message().find("not an IPv4 address"), std::string::npos);
+  o.mavlink = "";
+  o.rate = 0;
+  EXPECT_NE(RunLive(o, nullptr).status().message().find("--rate"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace omni::live
