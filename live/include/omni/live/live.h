@@ -19,6 +19,7 @@
 namespace omni::live {
 
 struct LiveOptions {
+  LiveOptions() { depth_config.depth.pixel_step = 2; }  // The cloud from every 2nd pixel: TSDF fusion is depth's main cost.
   std::string replay_log;         // The source: a log played as if live.
   double rate = 1.0;              // Replay speed (1: real time).
   bool lockstep = false;          // No clock: every stage finishes each frame set before the next.
