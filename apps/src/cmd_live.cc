@@ -30,6 +30,7 @@ void RegisterLiveCommands(CLI::App& app, int* exit_code) {
   cmd->add_option("--odometry-rate", a->o.odometry_rate_hz, "IMU-propagated ODOMETRY between frames, Hz (0: frames only)");
   cmd->add_option("--out", a->o.out_tum, "VIO trajectory at every frame (TUM)");
   cmd->add_option("--out-cloud", a->o.out_cloud, "world cloud at the end (.ply / .pcd)");
+  cmd->add_option("--out-log", a->o.out_log, "results log: /vio/odometry, /vio/odometry_imu, /depth/points");
   cmd->footer("Depth drops frame sets when it falls behind (counted); VIO never does. Ctrl-C stops the source and finishes what is queued.");
   cmd->callback([=] {
     auto fail = [&](const Status& s) {

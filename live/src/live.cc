@@ -182,6 +182,16 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     OMNI_ASSIGN_OR_RETURN(depth_kernel, depth::DepthEstimator::Create(rig, o.depth_config.depth));
     volume = std::make_unique<depth::TsdfVolume>(o.depth_config.mapping.tsdf);
   }
+  std::unique_ptr<formats::LogWriter> out_log;
+  std::mutex out_mu;  // The results log is written from the VIO and the depth threads.
+  if (!o.out_log.empty()) {
+    OMNI_ASSIGN_OR_RETURN(out_log, formats::LogWriter::Create(o.out_log, rig));
+  }
+  const auto write_result = [&](const std::function<Status(formats::LogWriter*)>& w) -> Status {
+    if (!out_log) return Status::Ok();
+    std::lock_guard<std::mutex> l(out_mu);
+    return w(out_log.get());
+  };
   std::unique_ptr<MavlinkOut> mav;
   if (!o.mavlink.empty()) {
     OMNI_ASSIGN_OR_RETURN(mav, MavlinkOut::Open(o.mavlink));
@@ -228,10 +238,18 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
       if (st && odometry_period > 0 && it.imu->t_ns >= next_odometry_ns) {
         next_odometry_ns = it.imu->t_ns + odometry_period;
         send(*st);
+        OMNI_RETURN_IF_ERROR(write_result([&](formats::LogWriter* w) {
+          return w->WriteOdometry("/vio/odometry_imu", it.imu->t_ns, st->T_world_imu, st->v_world, st->omega);
+        }));
       }
       return Status::Ok();
     }
     OMNI_ASSIGN_OR_RETURN(std::optional<vio::FrameUpdate> up, vio->AddFrameSet(*it.frame));
+    if (up) {
+      OMNI_RETURN_IF_ERROR(write_result([&](formats::LogWriter* w) {
+        return w->WriteOdometry("/vio/odometry", it.frame->t_ns, up->state.T_world_imu, up->state.v_world, up->state.omega);
+      }));
+    }
     std::lock_guard<std::mutex> l(mu);
     ++sum.vio_frames;
     if (!up) return Status::Ok();
@@ -257,6 +275,9 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
       const auto mapped = depth::PairPointsInWorld(frame.pairs[k], pairs[k], job.T_world_body, o.depth_config.mapping.max_range_m, &origin);
       volume->Integrate(mapped, origin);
     }
+    OMNI_RETURN_IF_ERROR(write_result([&](formats::LogWriter* w) {
+      return w->WritePointCloud("/depth/points", job.frame->t_ns, frame.points_body, frame.pair_of_point, "pair", "imu");
+    }));
     std::lock_guard<std::mutex> l(mu);
     ++depth_frames;
     depth_lat.Add((HostNowNs() - job.available_ns) * 1e-6);
@@ -423,6 +444,14 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   sum.depth_hz = sum.wall_s > 0 ? depth_frames / sum.wall_s : 0;
   sum.odometry_sent = odometry_sent;
   if (!o.out_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(o.out_tum, traj));
+  if (out_log) {
+    OMNI_RETURN_IF_ERROR(out_log->WriteMetadata("omni_live", {{"source", o.replay_log},
+                                                              {"vio_frames", std::to_string(sum.vio_frames)},
+                                                              {"depth_frames", std::to_string(sum.depth_frames)},
+                                                              {"depth_dropped", std::to_string(sum.depth_dropped)},
+                                                              {"vio_latency_p99_ms", fmt::format("{:.1f}", sum.vio_latency.p99_ms)}}));
+    OMNI_RETURN_IF_ERROR(out_log->Close());
+  }
   if (volume) {
     const formats::PointCloud cloud = volume->ExtractSurface();
     sum.cloud_points = cloud.points.size();

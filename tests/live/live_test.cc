@@ -15,6 +15,7 @@
 #include <sstream>
 #include <thread>
 
+#include "omni/formats/log_tools.h"
 #include "omni/formats/trajectory_io.h"
 #include "omni/live/live.h"
 #include "omni/recorder/mavlink.h"
@@ -180,9 +181,11 @@ TEST(Live, OdometryOverUdpMatchesTheTrajectory) {
 }
 
 TEST(Live, RealTimeReplayKeepsEveryVioFrame) {
+  const std::string dir = testing::MakeTempDir();
   LiveOptions o;
   o.replay_log = Flight();
   o.rate = 1.0;
+  o.out_log = dir + "/results.mcap";
   int statuses = 0;
   auto live = RunLive(o, [&](const LiveStatus& st) {
     ++statuses;
@@ -196,6 +199,15 @@ TEST(Live, RealTimeReplayKeepsEveryVioFrame) {
   EXPECT_EQ(live->depth_frames + live->depth_dropped, live->vio_estimated);  // Every posed set: fused or dropped.
   EXPECT_GE(statuses, 4);  // ~6 s at 1x: a line a second.
   EXPECT_GT(live->wall_s, 5.5);  // Played at the log's pace, not faster.
+  // The results log: a pose per estimated frame, a cloud per fused set.
+  auto info = formats::InspectLog(o.out_log);
+  ASSERT_TRUE(info.ok()) << info.status().ToString();
+  std::map<std::string, uint64_t> counts;
+  for (const auto& t : info->topics) counts[t.topic] = t.count;
+  EXPECT_EQ(counts["/vio/odometry"], live->vio_estimated);
+  EXPECT_EQ(counts["/depth/points"], live->depth_frames);
+  EXPECT_GT(counts["/vio/odometry_imu"], live->vio_estimated);
+  EXPECT_TRUE(info->problems.empty());
 }
 
 TEST(Live, BadOptionsAreRefused) {

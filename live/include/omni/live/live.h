@@ -35,6 +35,8 @@ struct LiveOptions {
   uint8_t sysid = 1, compid = 197;  // MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY.
   std::string out_tum;            // VIO trajectory at every frame (TUM).
   std::string out_cloud;          // World cloud (.ply / .pcd) at the end.
+  std::string out_log;            // Results as they come: /vio/odometry (frames), /vio/odometry_imu
+                                  // (the propagated stream), /depth/points (body frame, fused sets).
   double status_interval_s = 1.0;
   const std::atomic<bool>* stop = nullptr;
   Status Validate() const;
