@@ -130,6 +130,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     if (out) {
       OMNI_RETURN_IF_ERROR(out->WriteOdometry("/vio/odometry", fs.t_ns, up->state.T_world_imu, up->state.v_world, up->state.omega));
       if (up->keyframe) {
+        vio->FinishKeyframe();  // The window as it goes on (the marginalized keyframe gone).
         std::vector<Eigen::Vector3f> pts;
         std::vector<float> cam;
         vio->estimator().Landmarks(&pts, &cam);

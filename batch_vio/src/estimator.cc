@@ -222,8 +222,23 @@ std::optional<NavState> Estimator::Propagate(int64_t t_ns) const {
   return st;
 }
 
+void Estimator::FinishKeyframe() {
+  if (!finish_pending_) return;
+  finish_pending_ = false;
+  if (static_cast<int>(kfs_.size()) > o_.window) Marginalize();
+  // Re-integrate where the bias estimate moved far from the linearization point.
+  for (size_t i = 1; i < kfs_.size(); ++i) {
+    Preintegration& p = *kfs_[i]->pre;
+    const KeyFrame& prev = *kfs_[i - 1];
+    if ((prev.bg() - p.bg()).norm() > o_.repropagate_gyro_bias || (prev.ba() - p.ba()).norm() > o_.repropagate_accel_bias) {
+      p.Repropagate(prev.bg(), prev.ba());
+    }
+  }
+}
+
 Result<std::optional<FrameUpdate>> Estimator::AddFrame(FrontendFrame frame, const KeyframeHook& complete_keyframe) {
   if (frame.cameras.size() != cameras_.size()) return InvalidArgumentError("frontend frame has the wrong number of cameras");
+  FinishKeyframe();  // The last keyframe's bookkeeping, where the caller left it for now.
   const int64_t t = frame.t_ns + static_cast<int64_t>(std::llround(timeshift_ns_));
   FrameUpdate up;
   for (const auto& c : frame.cameras) up.tracked += static_cast<int>(c.size());
@@ -346,15 +361,7 @@ Result<std::optional<FrameUpdate>> Estimator::AddFrame(FrontendFrame frame, cons
     up.reinitialized = true;
     up.failure = failure;
   }
-  if (static_cast<int>(kfs_.size()) > o_.window) Marginalize();
-  // Re-integrate where the bias estimate moved far from the linearization point.
-  for (size_t i = 1; i < kfs_.size(); ++i) {
-    Preintegration& p = *kfs_[i]->pre;
-    const KeyFrame& prev = *kfs_[i - 1];
-    if ((prev.bg() - p.bg()).norm() > o_.repropagate_gyro_bias || (prev.ba() - p.ba()).norm() > o_.repropagate_accel_bias) {
-      p.Repropagate(prev.bg(), prev.ba());
-    }
-  }
+  finish_pending_ = true;  // Marginalization and re-integration: FinishKeyframe.
   up.state = StateOf(*kfs_.back());
   if (!imu_.empty()) up.state.omega = imu_.back().gyro - up.state.bg;
   return std::optional<FrameUpdate>(up);

@@ -232,7 +232,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     else ++sum.send_errors;
   };
   // The VIO stage on one item (the same calls, in the same order, as RunBatchVio).
-  const auto vio_step = [&](const Item& it) -> Status {
+  const auto vio_publish = [&](const Item& it) -> Status {
     if (it.imu) {
       std::optional<vio::NavState> st = vio->AddImu(*it.imu);
       if (st && odometry_period > 0 && it.imu->t_ns >= next_odometry_ns) {
@@ -264,6 +264,12 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
       depth_slot = DepthJob{it.frame, up->state.T_world_imu, it.available_ns};
       depth_cv.notify_one();
     }
+    return Status::Ok();
+  };
+  // The keyframe's bookkeeping after its pose is out (Estimator::FinishKeyframe).
+  const auto vio_step = [&](const Item& it) -> Status {
+    OMNI_RETURN_IF_ERROR(vio_publish(it));
+    if (it.frame) vio->FinishKeyframe();
     return Status::Ok();
   };
   const auto depth_step = [&](const DepthJob& job) -> Status {

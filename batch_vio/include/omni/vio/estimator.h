@@ -110,6 +110,11 @@ class Estimator {
   // A frame (camera clock; the rig's timeshift maps it to the IMU clock). Returns nothing while
   // initializing (not enough IMU yet).
   Result<std::optional<FrameUpdate>> AddFrame(FrontendFrame frame, const KeyframeHook& complete_keyframe = nullptr);
+  // A keyframe's bookkeeping that the next frame needs but its pose does not: marginalizing the
+  // oldest keyframe out of a full window, re-integrating where the biases moved. AddFrame leaves
+  // it pending and runs it first on the next call; a live caller runs it right after publishing
+  // the pose (off the latency path). Either way the results are the same.
+  void FinishKeyframe();
   // The latest state propagated with the IMU to t_ns (IMU clock), for IMU-rate output.
   std::optional<NavState> Propagate(int64_t t_ns) const;
   // Landmarks of the window in the world frame (with their camera), for inspection.
@@ -131,6 +136,7 @@ class Estimator {
   std::unique_ptr<Preintegration> Integrate(int64_t t0, int64_t t1, const Eigen::Vector3d& bg, const Eigen::Vector3d& ba) const;
   void Solve(FrameUpdate* update);
   void Marginalize();
+  bool finish_pending_ = false;
   void RemoveOutliers();
   std::string CheckFailure(int tracked) const;
   double Sigma(const KeyFrame& anchor, const KeyFrame& obs) const;  // Pixel noise of a factor.

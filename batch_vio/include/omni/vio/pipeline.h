@@ -24,6 +24,8 @@ class VioPipeline {
   std::optional<NavState> AddImu(const formats::ImuSample& sample);
   // A frame set: tracked, then estimated. Nothing while initializing.
   Result<std::optional<FrameUpdate>> AddFrameSet(const formats::FrameSet& frame_set);
+  // See Estimator::FinishKeyframe (run by the next AddFrameSet when not called).
+  void FinishKeyframe() { estimator_->FinishKeyframe(); }
   const Estimator& estimator() const { return *estimator_; }
   const std::vector<int>& cameras() const { return cameras_; }
   // The run so far as a summary (wall_s, log_span_s from the frames seen; failures' times relative
