@@ -103,7 +103,7 @@ struct Case {
 };
 
 // Pushes `seconds` of data paced in real time (flat out when pace is false); returns the wall time.
-double Push(recorder::RecordWriter* w, double seconds, bool pace, uint64_t* pushed) {
+double Push(recorder::RecordWriter* w, double seconds, bool pace) {
   const Frames& fr = TheFrames();
   const auto t0 = std::chrono::steady_clock::now();
   const int imu_per_set = 25;
@@ -122,7 +122,7 @@ double Push(recorder::RecordWriter* w, double seconds, bool pace, uint64_t* push
     if (!pace) {
       while (w->stats().queue_bytes > 64u << 20) std::this_thread::sleep_for(std::chrono::milliseconds(1));
     }
-    *pushed += w->Push(std::move(set));
+    w->Push(std::move(set));  // Drops are the writer's to count (sets_dropped).
   }
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -143,12 +143,11 @@ Case RunWriter(const std::string& dir, formats::Compression c, int chunk_mb, dou
       std::fprintf(stderr, "%s\n", w.status().ToString().c_str());
       std::exit(1);
     }
-    uint64_t pushed = 0;
     const double cpu_before = CpuSeconds(kProcess);
     const double mine_before = CpuSeconds(kThisThread);
     const auto t0 = std::chrono::steady_clock::now();
     const auto us0 = OtherThreadsUserSys();
-    const double wall = Push(w->get(), seconds, pace, &pushed);
+    const double wall = Push(w->get(), seconds, pace);
     const auto us1 = OtherThreadsUserSys();
     if (pace) r.sys_share = (us1.second - us0.second) / wall;
     // The writer's CPU while recording: the process's minus the pushing thread's (copies of the
@@ -172,7 +171,6 @@ Case RunWriter(const std::string& dir, formats::Compression c, int chunk_mb, dou
       r.flat_mb_s = raw / 1e6 / total_wall;
     }
     std::filesystem::remove(o.path);
-    (void)pushed;
   }
   return r;
 }

@@ -209,6 +209,11 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     int64_t available_ns = 0;  // When the source had it (the live clock's "now" for that data).
   };
   std::deque<Item> vio_queue;
+  const auto queued_frames = [&] {  // Frame sets waiting for VIO (the IMU samples between them aside); under mu.
+    size_t n = 0;
+    for (const Item& it : vio_queue) n += it.frame != nullptr;
+    return n;
+  };
   struct DepthJob {
     std::shared_ptr<const formats::FrameSet> frame;
     SE3 T_world_body;
@@ -361,7 +366,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
         st.odometry_hz = (odometry_sent - odo_last) / dt, odo_last = odometry_sent;
         st.vio_latency = vio_lat.Window();
         st.depth_latency = depth_lat.Window();
-        for (const Item& it : vio_queue) st.vio_queue += it.frame != nullptr;
+        st.vio_queue = queued_frames();
         st.depth_dropped = sum.depth_dropped;
       }
       st.cpu_percent = 100 * (cpu - cpu_last) / dt;
@@ -378,7 +383,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     const int64_t due = wall0 + static_cast<int64_t>((t_ns - t_first) / rate);
     for (int64_t now = HostNowNs(); now < due; now = HostNowNs()) {
       if (o.stop && o.stop->load()) break;
-      std::this_thread::sleep_for(std::chrono::nanoseconds(std::min<int64_t>(due - now, 50'000'000)));
+      recorder::SleepUntilNs(std::min<int64_t>(due, now + 50'000'000));  // Slices: a stop is seen within 50 ms.
     }
     return std::max(due, wall0);
   };
@@ -395,9 +400,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     }
     std::lock_guard<std::mutex> l(mu);
     if (!failure.ok()) return failure;
-    size_t frames = 0;
-    for (const Item& q : vio_queue) frames += q.frame != nullptr;
-    sum.vio_queue_peak = std::max(sum.vio_queue_peak, frames + (it.frame != nullptr));
+    sum.vio_queue_peak = std::max(sum.vio_queue_peak, queued_frames() + (it.frame != nullptr));
     vio_queue.push_back(std::move(it));  // Never dropped: VIO sees every sample and frame set.
     vio_cv.notify_one();
     return Status::Ok();
@@ -430,12 +433,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     if (!read.ok() && failure.ok()) failure = read;
   }
   vio_cv.notify_all();
-  if (vio_thread.joinable()) vio_thread.join();
-  {
-    std::lock_guard<std::mutex> l(mu);
-    vio_done = true;
-  }
-  depth_cv.notify_all();
+  if (vio_thread.joinable()) vio_thread.join();  // It sets vio_done and wakes depth on its way out.
   if (depth_thread.joinable()) depth_thread.join();
   finished = true;
   status_thread.join();

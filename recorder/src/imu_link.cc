@@ -17,7 +17,9 @@ std::vector<uint8_t> ImuLink::TimesyncRequest(int64_t host_ns, uint8_t seq, uint
   return EncodeMavlink2(kMsgTimesync, EncodeTimesync(t), seq, sysid, compid);
 }
 
-double ImuLink::drift_ppm() { return round_trip_.size() >= 2 ? round_trip_.drift_ppm() : one_way_.drift_ppm(); }
+ClockFit& ImuLink::Fit() { return round_trip_.size() >= 2 ? round_trip_ : one_way_; }
+
+double ImuLink::drift_ppm() { return Fit().drift_ppm(); }
 
 void ImuLink::Emit(int64_t device_ns, const Eigen::Vector3d& gyro, const Eigen::Vector3d& accel, int64_t recv_ns, std::vector<LinkImuSample>* out) {
   if (device_ns <= last_device_ns_) {
@@ -35,7 +37,7 @@ void ImuLink::Emit(int64_t device_ns, const Eigen::Vector3d& gyro, const Eigen::
   s.gyro = gyro;
   s.accel = accel;
   waiting_.push_back(s);
-  ClockFit& fit = round_trip_.size() >= 2 ? round_trip_ : one_way_;
+  ClockFit& fit = Fit();
   if (fit.size() < 2) return;
   for (LinkImuSample& w : waiting_) {
     w.host_ns = Slew(w.device_ns, *fit.Map(w.device_ns));
@@ -95,7 +97,7 @@ void ImuLink::Feed(const uint8_t* data, size_t n, int64_t recv_ns, std::vector<L
       if (omk_.type == OMK_TYPE_TRIGGER) {
         omk_trigger t;
         if (omk_decode_trigger(omk_.payload, omk_.len, &t) != 0) continue;
-        ClockFit& fit = round_trip_.size() >= 2 ? round_trip_ : one_way_;
+        ClockFit& fit = Fit();
         std::optional<int64_t> host = fit.size() >= 2 ? fit.Map(static_cast<int64_t>(t.mcu_time_us) * 1000) : std::nullopt;
         if (!host || !triggers) {
           ++stats_.triggers_unmapped;

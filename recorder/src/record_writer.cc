@@ -43,13 +43,18 @@ std::string RecordWriter::PathOf(int index) const {
   return (p.parent_path() / fmt::format("{}_{:03d}{}", p.stem().string(), index, p.extension().string())).string();
 }
 
-Status RecordWriter::CheckFreeSpace() const {
-  const std::filesystem::path dir = std::filesystem::absolute(o_.path).parent_path();
+std::optional<uint64_t> FreeBytesFor(const std::string& path) {
+  const std::filesystem::path dir = std::filesystem::absolute(path).parent_path();
   struct statvfs vfs {};
-  if (statvfs(dir.c_str(), &vfs) != 0) return Status::Ok();  // Unknown: the writes will tell.
-  const uint64_t free_bytes = static_cast<uint64_t>(vfs.f_bavail) * vfs.f_frsize;
-  if (free_bytes >= o_.min_free_bytes) return Status::Ok();
-  return FailedPreconditionError(fmt::format("{}: {:.1f} GB free, below the {:.1f} GB limit", dir.string(), free_bytes / 1e9, o_.min_free_bytes / 1e9));
+  if (statvfs(dir.c_str(), &vfs) != 0) return std::nullopt;
+  return static_cast<uint64_t>(vfs.f_bavail) * vfs.f_frsize;
+}
+
+Status RecordWriter::CheckFreeSpace() const {
+  const std::optional<uint64_t> free_bytes = FreeBytesFor(o_.path);
+  if (!free_bytes || *free_bytes >= o_.min_free_bytes) return Status::Ok();  // Unknown: the writes will tell.
+  return FailedPreconditionError(fmt::format("{}: {:.1f} GB free, below the {:.1f} GB limit", std::filesystem::absolute(o_.path).parent_path().string(),
+                                             *free_bytes / 1e9, o_.min_free_bytes / 1e9));
 }
 
 Status RecordWriter::Open() {

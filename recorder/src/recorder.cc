@@ -1,7 +1,5 @@
 #include "omni/recorder/recorder.h"
 
-#include <sys/statvfs.h>
-
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -26,11 +24,10 @@ std::string Resolve(const std::string& dir, const std::string& p) {
   return (fs::path(dir) / p).lexically_normal().string();
 }
 
-double DiskFreeGb(const std::string& out) {
-  struct statvfs v {};
-  const fs::path dir = fs::absolute(out).parent_path();
-  if (statvfs(dir.c_str(), &v) != 0) return -1;
-  return static_cast<double>(v.f_bavail) * v.f_frsize / 1e9;
+std::vector<int64_t> LatenciesNs(const RecordOptions::Sets& sets) {
+  std::vector<int64_t> ns;
+  for (double ms : sets.latency_ms) ns.push_back(static_cast<int64_t>(ms * 1e6));
+  return ns;
 }
 
 V4L2CameraOptions V4L2Of(const RecordOptions::Cameras& c) {
@@ -102,7 +99,7 @@ Result<RecordSources> OpenRecordSources(const RecordOptions& o) {
     ReplayRigOptions r;
     r.log = o.replay.log;
     r.rate_hz = o.trigger.rate_hz;
-    for (double ms : o.sets.latency_ms) r.latency_ns.push_back(static_cast<int64_t>(ms * 1e6));
+    r.latency_ns = LatenciesNs(o.sets);
     r.jitter_ms = o.replay.jitter_ms;
     r.delivery_ms = o.replay.delivery_ms;
     r.seed = o.replay.seed;
@@ -200,7 +197,7 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
   }
   AssemblerOptions ao;
   ao.num_cameras = n;
-  for (double ms : o.sets.latency_ms) ao.latency_ns.push_back(static_cast<int64_t>(ms * 1e6));
+  ao.latency_ns = LatenciesNs(o.sets);
   ao.match_window_ns = static_cast<int64_t>(o.sets.match_window_ms * 1e6);
   ao.max_wait_ns = static_cast<int64_t>(o.sets.max_wait_ms * 1e6);
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<FrameSetAssembler> assembler, FrameSetAssembler::Create(ao));
@@ -223,7 +220,6 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
   std::map<uint64_t, CameraFrame> images;
   uint64_t next_handle = 0, edges = 0;
   std::vector<int64_t> last_frame_ns(n, 0);
-  std::vector<uint64_t> frames_seen(n, 0);
   int64_t last_imu_ns = 0;
   ImuLink link(o.imu.protocol == "mavlink" ? LinkProtocol::kMavlink : LinkProtocol::kOmnikit, 30.0, o.imu.rate_hz);
   ImuLinkStats link_stats;
@@ -275,7 +271,6 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
         const uint64_t h = next_handle++;
         assembler->AddFrame({f.camera, f.stamp_ns, f.sequence, h});
         last_frame_ns[f.camera] = HostNowNs();
-        ++frames_seen[f.camera];
         images.emplace(h, std::move(f));
       }
     }
@@ -396,8 +391,8 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
         std::lock_guard<std::mutex> l(mu);
         const AssemblerStats& as = assembler->stats();
         for (int c = 0; c < n; ++c) {
-          st.fps.push_back((frames_seen[c] - frames_at_status[c]) / dt);
-          frames_at_status[c] = frames_seen[c];
+          st.fps.push_back((as.frames[c] - frames_at_status[c]) / dt);
+          frames_at_status[c] = as.frames[c];
           st.lost_frames += as.dropped[c];
           const double quiet = (now - std::max(last_frame_ns[c], t0)) * 1e-9;
           if (quiet > 0.5 && !cam_silent[c]) st.warnings.push_back(fmt::format("camera {} silent for {:.1f} s", c, quiet));
@@ -422,7 +417,8 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
       st.write_mb_s = (ws.bytes_written - bytes_at_status) / dt / 1e6;
       bytes_at_status = ws.bytes_written;
       st.queue_bytes = ws.queue_bytes;
-      st.disk_free_gb = DiskFreeGb(run.out);
+      const std::optional<uint64_t> free_bytes = FreeBytesFor(run.out);
+      st.disk_free_gb = free_bytes ? *free_bytes / 1e9 : -1;
       last_status_ns = now;
       next_status += status_period;
       if (run.on_status && dt >= 0.5 * o.status_interval_s) run.on_status(st);

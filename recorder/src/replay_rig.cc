@@ -26,14 +26,6 @@ bool ParseNumber(const std::string& s, double* v) {
   return !s.empty() && *end == '\0' && std::isfinite(*v);
 }
 
-void SleepUntilNs(int64_t t_ns) {
-  timespec t{};
-  t.tv_sec = static_cast<time_t>(t_ns / 1'000'000'000);
-  t.tv_nsec = static_cast<long>(t_ns % 1'000'000'000);
-  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &t, nullptr) == EINTR) {
-  }
-}
-
 }  // namespace
 
 Result<ReplayFault> ParseReplayFault(const std::string& text) {

@@ -65,6 +65,7 @@ class ImuLink {
   int64_t period_ns_ = 0;
   int64_t last_out_device_ns_ = INT64_MIN, last_out_host_ns_ = 0;
   int64_t Slew(int64_t device_ns, int64_t mapped_ns);
+  ClockFit& Fit();  // Round trips once there are two, else the one-way envelope.
   int64_t min_rtt_ns_ = INT64_MAX;
   std::vector<LinkImuSample> waiting_;  // Before the mapping exists.
   ImuLinkStats stats_;

@@ -12,6 +12,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <map>
 #include <string>
 #include <thread>
@@ -49,6 +50,10 @@ struct RecordWriterStats {
 // process calls this once at start (mallopt: no trimming, no mmap for image-sized blocks) so
 // that freed images are reused from the heap. Process-wide: mains call it, libraries do not.
 void KeepFreedMemory();
+
+// Bytes free to an unprivileged writer on the file system holding `path` (a file to be written
+// there); nothing when it cannot be asked.
+std::optional<uint64_t> FreeBytesFor(const std::string& path);
 
 class RecordWriter {
  public:

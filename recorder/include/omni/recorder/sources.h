@@ -15,6 +15,8 @@ namespace omni::recorder {
 
 // CLOCK_MONOTONIC now, ns.
 int64_t HostNowNs();
+// Sleeps until CLOCK_MONOTONIC reaches t_ns (absolute, so late wake-ups do not accumulate).
+void SleepUntilNs(int64_t t_ns);
 
 struct CameraFrame {
   int camera = 0;
@@ -82,7 +84,6 @@ class TriggerGrid {
   uint32_t missed() const { return s_.missed; }
 
  private:
-  static void SleepUntilUs(uint64_t t_us);
   omk_trigger_scheduler s_{};
 };
 
@@ -93,7 +94,7 @@ bool TriggerGrid::NextRise(const std::atomic<bool>& stop, TriggerEdge* edge, Ris
     // Sleep in slices so that a stop request is seen within 50 ms.
     for (uint64_t now = static_cast<uint64_t>(HostNowNs() / 1000); now < due; now = static_cast<uint64_t>(HostNowNs() / 1000)) {
       if (stop.load()) return false;
-      SleepUntilUs(std::min<uint64_t>(due, now + 50'000));
+      SleepUntilNs(static_cast<int64_t>(std::min<uint64_t>(due, now + 50'000)) * 1000);
     }
     if (stop.load()) return false;
     omk_trigger m{};
