@@ -71,4 +71,4 @@ omni_add_test(recorder_e2e_test SOURCES recorder/record_e2e_test.cc DEPS omni::r
 target_link_libraries(recorder_e2e_test PRIVATE util)  # openpty
 target_compile_definitions(recorder_e2e_test PRIVATE OMNI_BINARY="$<TARGET_FILE:omni>")
 add_dependencies(recorder_e2e_test omni)
-omni_add_test(live_test SOURCES live/live_test.cc DEPS omni::live omni::recorder omni::sim LABELS live)
+omni_add_test(live_test SOURCES live/live_test.cc DEPS omni::live omni::recorder omni::sim omni::evaluation LABELS live)

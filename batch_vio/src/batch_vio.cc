@@ -29,7 +29,7 @@ std::string BatchVioSummary::BriefReport() const {
   return s;
 }
 
-Result<std::unique_ptr<VioPipeline>> VioPipeline::Create(const Rig& rig, std::vector<int> cams, const VioConfig& config) {
+Result<std::unique_ptr<VioPipeline>> VioPipeline::Create(const Rig& rig, std::vector<int> cams, const VioConfig& config, bool background_window) {
   OMNI_RETURN_IF_ERROR(config.Validate());
   std::unique_ptr<VioPipeline> p(new VioPipeline());
   if (cams.empty()) {
@@ -40,7 +40,43 @@ Result<std::unique_ptr<VioPipeline>> VioPipeline::Create(const Rig& rig, std::ve
   OMNI_ASSIGN_OR_RETURN(p->frontend_, Frontend::Create(rig, cams, config.frontend));
   OMNI_ASSIGN_OR_RETURN(p->estimator_, Estimator::Create(rig, cams, p->frontend_->focal_px(), config.estimator));
   p->tracks_.assign(cams.size(), 0.0);
+  p->background_ = background_window;
+  if (background_window) {
+    VioPipeline* self = p.get();
+    p->window_thread_ = std::thread([self] {
+      std::unique_lock<std::mutex> l(self->mu_);
+      for (;;) {
+        self->cv_.wait(l, [&] { return self->quit_ || self->job_; });
+        if (!self->job_) return;
+        Job job = std::move(*self->job_);
+        self->job_.reset();
+        l.unlock();
+        std::optional<FrameUpdate> done;
+        const Status s = self->RunKeyframe(std::move(job.frame), std::move(job.step), &done);
+        l.lock();
+        if (!s.ok() && self->job_error_.ok()) self->job_error_ = s;
+        self->window_busy_ = self->frontend_busy_ = false;
+        self->cv_.notify_all();
+      }
+    });
+  }
   return p;
+}
+
+VioPipeline::~VioPipeline() {
+  if (!window_thread_.joinable()) return;
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    quit_ = true;
+  }
+  cv_.notify_all();
+  window_thread_.join();
+}
+
+Status VioPipeline::Flush() {
+  std::unique_lock<std::mutex> l(mu_);
+  cv_.wait(l, [&] { return !window_busy_; });
+  return job_error_;
 }
 
 std::optional<NavState> VioPipeline::AddImu(const formats::ImuSample& s) {
@@ -53,6 +89,11 @@ std::optional<NavState> VioPipeline::AddImu(const formats::ImuSample& s) {
 }
 
 Result<std::optional<FrameUpdate>> VioPipeline::AddFrameSet(const formats::FrameSet& fs) {
+  if (background_) {  // The last keyframe's front-end stage must be done before this frame is tracked.
+    std::unique_lock<std::mutex> l(mu_);
+    cv_.wait(l, [&] { return !frontend_busy_; });
+    OMNI_RETURN_IF_ERROR(job_error_);
+  }
   ++frames_;
   if (last_frame_ >= 0 && (fs.t_ns - last_frame_) > 75'000'000) ++frame_gaps_;  // > 1.5 periods at 20 Hz.
   last_frame_ = fs.t_ns;
@@ -60,29 +101,86 @@ Result<std::optional<FrameUpdate>> VioPipeline::AddFrameSet(const formats::Frame
   OMNI_ASSIGN_OR_RETURN(FrontendFrame ff, frontend_->Process(fs));
   fe_ms_ += ff.ms;
   for (size_t k = 0; k < ff.cameras.size(); ++k) tracks_[k] += static_cast<double>(ff.cameras[k].size());
-  double kf_stage_ms = 0;
-  const auto complete = [&](FrontendFrame* f) -> Status {
-    const double before = f->ms;
-    OMNI_RETURN_IF_ERROR(frontend_->CompleteKeyframe(f));
-    kf_stage_ms = f->ms - before;
-    return Status::Ok();
-  };
-  OMNI_ASSIGN_OR_RETURN(std::optional<FrameUpdate> up, estimator_->AddFrame(std::move(ff), complete));
-  fe_ms_ += kf_stage_ms;
-  if (!up) return up;
+  const double track_ms = ff.ms;
+  const auto t_est = std::chrono::steady_clock::now();
+  OMNI_ASSIGN_OR_RETURN(Estimator::Step step, estimator_->Predict(ff));
+  if (background_ && step.keyframe && !step.first) {
+    // A keyframe needs the window: wait for the previous one's solve, then predict again from its
+    // optimized state (as without the background window).
+    bool waited = false;
+    {
+      std::unique_lock<std::mutex> l(mu_);
+      waited = window_busy_;
+      cv_.wait(l, [&] { return !window_busy_; });
+      OMNI_RETURN_IF_ERROR(job_error_);
+    }
+    if (waited) {
+      OMNI_ASSIGN_OR_RETURN(step, estimator_->Predict(ff));
+    }
+  }
+  if (!step.update) return std::optional<FrameUpdate>();
   ++estimated_;
-  pre_ms_ += up->preintegration_ms;
-  if (up->keyframe) ++keyframes_, solve_ms_ += up->solve_ms, iterations_ += up->iterations;
-  if (up->reinitialized) {
+  pre_ms_ += step.update->preintegration_ms;
+  const double predict_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_est).count();
+  if (!step.keyframe) {
+    FrameUpdate up = *step.update;
+    up.track_ms = track_ms;
+    up.estimator_ms = predict_ms;
+    return std::optional<FrameUpdate>(up);
+  }
+  estimator_->AddKeyframe(&step);
+  if (!background_ || step.first) {
+    std::optional<FrameUpdate> up;
+    OMNI_RETURN_IF_ERROR(RunKeyframe(std::move(ff), std::move(step), &up));
+    up->track_ms = track_ms;
+    up->estimator_ms += predict_ms;
+    return up;
+  }
+  FrameUpdate predicted = *step.update;
+  predicted.window_pending = true;
+  predicted.track_ms = track_ms;
+  predicted.estimator_ms = predict_ms;
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    window_busy_ = frontend_busy_ = true;
+    job_ = Job{std::move(ff), std::move(step)};
+  }
+  cv_.notify_all();
+  return std::optional<FrameUpdate>(predicted);
+}
+
+Status VioPipeline::RunKeyframe(FrontendFrame frame, Estimator::Step step, std::optional<FrameUpdate>* out) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const double before = frame.ms;
+  OMNI_RETURN_IF_ERROR(frontend_->CompleteKeyframe(&frame));
+  const double kf_stage_ms = frame.ms - before;
+  estimator_->Observe(frame);
+  if (background_) {  // The front end is free for the next frame.
+    std::lock_guard<std::mutex> l(mu_);
+    frontend_busy_ = false;
+    cv_.notify_all();
+  }
+  FrameUpdate up = estimator_->Optimize(std::move(step));
+  up.keyframe_stage_ms = kf_stage_ms;
+  up.estimator_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() - kf_stage_ms;
+  std::unique_lock<std::mutex> l(mu_, std::defer_lock);
+  if (background_) l.lock();
+  kf_stage_ms_ += kf_stage_ms;
+  ++keyframes_, solve_ms_ += up.solve_ms, iterations_ += up.iterations;
+  if (up.reinitialized) {
     ++failures_;
-    const std::string m = fmt::format("t = {:.2f} s: {}", (fs.t_ns - t0_ns_) * 1e-9, up->failure);
+    const std::string m = fmt::format("t = {:.2f} s: {}", (frame.t_ns - t0_ns_) * 1e-9, up.failure);
     LogWarning("vio: {}; re-initialized", m);
     if (failure_messages_.size() < 5) failure_messages_.push_back(m);
   }
-  return up;
+  if (l.owns_lock()) l.unlock();
+  if (on_keyframe_) on_keyframe_(up);
+  *out = up;
+  return Status::Ok();
 }
 
 BatchVioSummary VioPipeline::Summary(double wall_s) const {
+  std::lock_guard<std::mutex> l(mu_);
   BatchVioSummary sum;
   sum.cameras = cameras_;
   sum.frames = frames_, sum.keyframes = keyframes_, sum.estimated = estimated_;
@@ -91,7 +189,7 @@ BatchVioSummary VioPipeline::Summary(double wall_s) const {
   sum.started_moving = !estimator_->still_start();
   sum.mean_tracks = tracks_;
   for (double& m : sum.mean_tracks) m /= std::max(1, frames_);
-  sum.frontend_ms = fe_ms_ / std::max(1, frames_);
+  sum.frontend_ms = (fe_ms_ + kf_stage_ms_) / std::max(1, frames_);
   sum.preintegration_ms = pre_ms_ / std::max(1, estimated_);
   if (keyframes_) sum.solve_ms = solve_ms_ / keyframes_, sum.mean_iterations = iterations_ / keyframes_;
   sum.wall_s = wall_s;
@@ -129,8 +227,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     traj.push_back({fs.t_ns, up->state.T_world_imu});
     if (out) {
       OMNI_RETURN_IF_ERROR(out->WriteOdometry("/vio/odometry", fs.t_ns, up->state.T_world_imu, up->state.v_world, up->state.omega));
-      if (up->keyframe) {
-        vio->FinishKeyframe();  // The window as it goes on (the marginalized keyframe gone).
+      if (up->keyframe) {  // The window as it goes on (the marginalized keyframe gone).
         std::vector<Eigen::Vector3f> pts;
         std::vector<float> cam;
         vio->estimator().Landmarks(&pts, &cam);

@@ -91,7 +91,12 @@ Result<std::unique_ptr<Estimator>> Estimator::Create(const Rig& rig, const std::
 void Estimator::AddImu(const formats::ImuSample& s) {
   imu_.push_back(s);
   // Keep what the window and the initialization can still need.
-  const int64_t keep_from = kfs_.empty() ? s.t_ns - static_cast<int64_t>(2e9 * o_.init_window_s) - 1'000'000'000 : kfs_.front()->t_ns - 1'000'000'000;
+  int64_t window_start = -1;
+  {
+    std::lock_guard<std::mutex> l(head_mu_);
+    if (head_keyframes_ > 0) window_start = head_window_start_ns_;
+  }
+  const int64_t keep_from = window_start < 0 ? s.t_ns - static_cast<int64_t>(2e9 * o_.init_window_s) - 1'000'000'000 : window_start - 1'000'000'000;
   while (imu_.size() > 2 && imu_[1].t_ns < keep_from) imu_.pop_front();
 }
 
@@ -171,6 +176,7 @@ bool Estimator::Initialize(int64_t t) {
   prior_->r0 = Eigen::VectorXd::Zero(15);
   kfs_.push_back(std::move(kf));
   initialized_ = true;
+  UpdateHead();
   return true;
 }
 
@@ -178,24 +184,47 @@ void Estimator::Reset() {
   kfs_.clear();
   landmarks_.clear();
   prior_.reset();
-  last_kf_bearings_.clear();
-  last_kf_camera_.clear();
   initialized_ = false;
+  std::lock_guard<std::mutex> l(head_mu_);
+  last_kf_bearings_.clear();
+}
+
+void Estimator::UpdateHead() {
+  std::lock_guard<std::mutex> l(head_mu_);
+  head_initialized_ = initialized_;
+  head_keyframes_ = static_cast<int>(kfs_.size());
+  if (kfs_.empty()) return;
+  const KeyFrame& kf = *kfs_.back();
+  head_ = {kf.t_ns, kf.p(), kf.v(), kf.bg(), kf.ba(), kf.q()};
+  head_window_start_ns_ = kfs_.front()->t_ns;
+}
+
+bool Estimator::initialized() const {
+  std::lock_guard<std::mutex> l(head_mu_);
+  return head_initialized_;
 }
 
 std::optional<NavState> Estimator::Propagate(int64_t t_ns) const {
-  if (kfs_.empty() || imu_.empty()) return std::nullopt;
-  const KeyFrame& kf = *kfs_.back();
-  if (t_ns < kf.t_ns) return std::nullopt;
+  Head kf;
+  {
+    std::lock_guard<std::mutex> l(head_mu_);
+    if (head_keyframes_ == 0) return std::nullopt;
+    kf = head_;
+  }
+  if (imu_.empty() || t_ns < kf.t_ns) return std::nullopt;
   // Mean-only midpoint propagation (no covariance): the IMU-rate output.
-  Eigen::Vector3d p = kf.p(), v = kf.v();
-  Eigen::Quaterniond q = kf.q();
-  const Eigen::Vector3d bg = kf.bg(), ba = kf.ba();
+  Eigen::Vector3d p = kf.p, v = kf.v;
+  Eigen::Quaterniond q = kf.q;
+  const Eigen::Vector3d bg = kf.bg, ba = kf.ba;
   int64_t last_t = kf.t_ns;
   Eigen::Vector3d last_g = Eigen::Vector3d::Zero(), last_a = Eigen::Vector3d::Zero();
   bool have = false;
   Eigen::Vector3d omega = Eigen::Vector3d::Zero();
-  for (const auto& s : imu_) {
+  // From the sample before the keyframe on (the deque is in time order).
+  auto from = std::lower_bound(imu_.begin(), imu_.end(), kf.t_ns, [](const formats::ImuSample& s, int64_t x) { return s.t_ns < x; });
+  if (from != imu_.begin()) --from;
+  for (auto it = from; it != imu_.end(); ++it) {
+    const formats::ImuSample& s = *it;
     if (s.t_ns < kf.t_ns) {
       last_g = s.gyro, last_a = s.accel, have = true;
       continue;
@@ -223,8 +252,6 @@ std::optional<NavState> Estimator::Propagate(int64_t t_ns) const {
 }
 
 void Estimator::FinishKeyframe() {
-  if (!finish_pending_) return;
-  finish_pending_ = false;
   if (static_cast<int>(kfs_.size()) > o_.window) Marginalize();
   // Re-integrate where the bias estimate moved far from the linearization point.
   for (size_t i = 1; i < kfs_.size(); ++i) {
@@ -236,16 +263,22 @@ void Estimator::FinishKeyframe() {
   }
 }
 
-Result<std::optional<FrameUpdate>> Estimator::AddFrame(FrontendFrame frame, const KeyframeHook& complete_keyframe) {
+Result<Estimator::Step> Estimator::Predict(const FrontendFrame& frame) {
   if (frame.cameras.size() != cameras_.size()) return InvalidArgumentError("frontend frame has the wrong number of cameras");
-  FinishKeyframe();  // The last keyframe's bookkeeping, where the caller left it for now.
   const int64_t t = frame.t_ns + static_cast<int64_t>(std::llround(timeshift_ns_));
+  Step step;
   FrameUpdate up;
   for (const auto& c : frame.cameras) up.tracked += static_cast<int>(c.size());
-  if (!kfs_.empty() && t <= kfs_.back()->t_ns) return InvalidArgumentError("frame at " + std::to_string(frame.t_ns) + " ns is not after the last keyframe");
-  bool new_kf = false;
-  std::unique_ptr<Preintegration> pre;
-  if (!initialized_) {
+  if (!imu_.empty()) step.have_gyro = true, step.gyro = imu_.back().gyro;
+  Head last;
+  int keyframes = 0;
+  bool initialized = false;
+  {
+    std::lock_guard<std::mutex> l(head_mu_);
+    last = head_, keyframes = head_keyframes_, initialized = head_initialized_;
+  }
+  if (keyframes > 0 && t <= last.t_ns) return InvalidArgumentError("frame at " + std::to_string(frame.t_ns) + " ns is not after the last keyframe");
+  if (!initialized) {
     // Image motion since the previous frame tells a still rig from one at constant velocity (which
     // the IMU alone cannot).
     double flow = 0;
@@ -262,25 +295,31 @@ Result<std::optional<FrameUpdate>> Estimator::AddFrame(FrontendFrame frame, cons
     prev_frame_bearings_ = std::move(bearings);
     image_moving_ = common > 0 && flow / common > 0.3;
     // The first frame has no image motion to look at: initialize from the second on.
-    if (!had_previous || !Initialize(t)) return std::optional<FrameUpdate>();
-    new_kf = true;
-  } else {
-    const KeyFrame& last = *kfs_.back();
-    const auto t_pre = std::chrono::steady_clock::now();
-    pre = Integrate(last.t_ns, t, last.bg(), last.ba());
-    up.preintegration_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_pre).count();
-    Eigen::Vector3d p, v;
-    Eigen::Quaterniond q;
-    pre->Predict(last.p(), last.q(), last.v(), gravity_, &p, &q, &v);
-    up.state.t_ns = t;
-    up.state.T_world_imu = SE3(q, p);
-    up.state.v_world = v;
-    up.state.bg = last.bg();
-    up.state.ba = last.ba();
-    // Keyframe decision: rotation-compensated parallax and survival of the last keyframe's features.
-    const Eigen::Matrix3d R_j_i = q.toRotationMatrix().transpose() * last.q().toRotationMatrix();
-    double parallax = 0;
-    int common = 0;
+    if (!had_previous || !Initialize(t)) return step;
+    step.keyframe = step.first = true;
+    step.update = up;
+    return step;
+  }
+  const auto t_pre = std::chrono::steady_clock::now();
+  step.pre = Integrate(last.t_ns, t, last.bg, last.ba);
+  up.preintegration_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_pre).count();
+  Eigen::Vector3d& p = step.p;
+  Eigen::Vector3d& v = step.v;
+  Eigen::Quaterniond& q = step.q;
+  step.pre->Predict(last.p, last.q, last.v, gravity_, &p, &q, &v);
+  up.state.t_ns = t;
+  up.state.T_world_imu = SE3(q, p);
+  up.state.v_world = v;
+  up.state.bg = last.bg;
+  up.state.ba = last.ba;
+  // Keyframe decision: rotation-compensated parallax and survival of the last keyframe's features.
+  const Eigen::Matrix3d R_j_i = q.toRotationMatrix().transpose() * last.q.toRotationMatrix();
+  double parallax = 0;
+  int common = 0;
+  size_t reference = 0;
+  {
+    std::lock_guard<std::mutex> l(head_mu_);
+    reference = last_kf_bearings_.size();
     for (size_t k = 0; k < frame.cameras.size(); ++k) {
       const Eigen::Matrix3d R = T_imu_cam_[k].rotation().transpose() * R_j_i * T_imu_cam_[k].rotation();
       for (const Feature& f : frame.cameras[k]) {
@@ -290,29 +329,41 @@ Result<std::optional<FrameUpdate>> Estimator::AddFrame(FrontendFrame frame, cons
         ++common;
       }
     }
-    if (common) parallax /= common;
-    const double ratio = last_kf_bearings_.empty() ? 0 : static_cast<double>(common) / last_kf_bearings_.size();
-    new_kf = kfs_.size() < 2 || parallax > o_.keyframe_parallax_px || ratio < o_.keyframe_track_ratio ||
-             (t - last.t_ns) * 1e-9 >= o_.keyframe_max_interval_s;
-    if (!new_kf) {
-      if (!imu_.empty()) up.state.omega = imu_.back().gyro - up.state.bg;
-      return std::optional<FrameUpdate>(up);
-    }
-    auto kf = std::make_unique<KeyFrame>();
-    kf->id = next_kf_id_++;
-    kf->t_ns = t;
-    kf->Set(p, q, v, last.bg(), last.ba());
-    kf->pre = std::move(pre);
-    kfs_.push_back(std::move(kf));
   }
-  up.keyframe = true;
-  if (complete_keyframe) OMNI_RETURN_IF_ERROR(complete_keyframe(&frame));
-  // Observations of the new keyframe.
+  if (common) parallax /= common;
+  const double ratio = reference == 0 ? 0 : static_cast<double>(common) / reference;
+  step.keyframe = keyframes < 2 || parallax > o_.keyframe_parallax_px || ratio < o_.keyframe_track_ratio ||
+                  (t - last.t_ns) * 1e-9 >= o_.keyframe_max_interval_s;
+  if (!step.keyframe && step.have_gyro) up.state.omega = step.gyro - up.state.bg;
+  up.keyframe = step.keyframe;
+  step.update = up;
+  return step;
+}
+
+void Estimator::AddKeyframe(Step* step) {
+  if (step->first) return;  // The initialization put it in the window.
+  const FrameUpdate& up = *step->update;
+  const KeyFrame& last = *kfs_.back();
+  auto kf = std::make_unique<KeyFrame>();
+  kf->id = next_kf_id_++;
+  kf->t_ns = up.state.t_ns;
+  kf->Set(step->p, step->q, step->v, last.bg(), last.ba());
+  kf->pre = std::move(step->pre);
+  kfs_.push_back(std::move(kf));
+  UpdateHead();
+}
+
+void Estimator::Observe(const FrontendFrame& frame) {
   KeyFrame& kf = *kfs_.back();
-  last_kf_bearings_.clear();
+  {
+    std::lock_guard<std::mutex> l(head_mu_);
+    last_kf_bearings_.clear();
+    for (const auto& c : frame.cameras) {
+      for (const Feature& f : c) last_kf_bearings_[f.id] = f.bearing;
+    }
+  }
   for (size_t k = 0; k < frame.cameras.size(); ++k) {
     for (const Feature& f : frame.cameras[k]) {
-      last_kf_bearings_[f.id] = f.bearing;
       auto it = landmarks_.find(f.id);
       if (it == landmarks_.end()) {
         Landmark l;
@@ -332,6 +383,12 @@ Result<std::optional<FrameUpdate>> Estimator::AddFrame(FrontendFrame frame, cons
     if (it == landmarks_.end() || (it->second.anchor_kf == kf.id && it->second.cam == x.to)) continue;
     it->second.obs[{kf.id, x.to}] = x.bearing;
   }
+}
+
+FrameUpdate Estimator::Optimize(Step step) {
+  FrameUpdate up = *step.update;
+  up.keyframe = true;
+  const int64_t t = kfs_.back()->t_ns;
   if (kfs_.size() > 1) {
     Solve(&up);
     RemoveOutliers();
@@ -361,10 +418,11 @@ Result<std::optional<FrameUpdate>> Estimator::AddFrame(FrontendFrame frame, cons
     up.reinitialized = true;
     up.failure = failure;
   }
-  finish_pending_ = true;  // Marginalization and re-integration: FinishKeyframe.
+  FinishKeyframe();
+  UpdateHead();
   up.state = StateOf(*kfs_.back());
-  if (!imu_.empty()) up.state.omega = imu_.back().gyro - up.state.bg;
-  return std::optional<FrameUpdate>(up);
+  if (step.have_gyro) up.state.omega = step.gyro - up.state.bg;
+  return up;
 }
 
 double Estimator::Sigma(const KeyFrame& anchor, const KeyFrame& obs) const {

@@ -32,6 +32,8 @@ namespace {
 
 using recorder::HostNowNs;
 
+constexpr size_t kReadAheadFrames = 40;  // Frame sets the replay reads ahead of its clock (2 s at 20 Hz).
+
 // Where ODOMETRY goes: a UDP socket (PX4's MAVLink port on the companion link) or a serial port.
 class MavlinkOut {
  public:
@@ -156,14 +158,18 @@ Status LiveOptions::Validate() const {
 }
 
 std::string LiveStatus::ToLine() const {
-  return fmt::format("[{:6.1f} s] vio {:.1f} Hz {} (p50/p99) queue {} | depth {:.1f} Hz {} dropped {} | odometry {:.0f} Hz | cpu {:.0f}% rss {:.0f} MB",
-                     elapsed_s, vio_hz, Fmt(vio_latency), vio_queue, depth_hz, Fmt(depth_latency), depth_dropped, odometry_hz, cpu_percent, rss_mb);
+  return fmt::format(
+      "[{:6.1f} s] vio {:.1f} Hz {} (p50/p99; track {}, window {}) queue {} | depth {:.1f} Hz {} dropped {} | odometry {:.0f} Hz | cpu {:.0f}% rss {:.0f} MB",
+      elapsed_s, vio_hz, Fmt(vio_latency), Fmt(track_latency), Fmt(window_latency), vio_queue, depth_hz, Fmt(depth_latency), depth_dropped, odometry_hz,
+      cpu_percent, rss_mb);
 }
 
 std::string LiveSummary::ToText() const {
   std::string s = fmt::format("live: {:.1f} s of log in {:.1f} s\n", log_span_s, wall_s);
   s += fmt::format("  vio: {} of {} frame sets processed ({} dropped), {} estimated; latency p50 {:.1f} ms, p99 {:.1f} ms, max {:.1f} ms; queue peak {}\n",
                    vio_frames, frame_sets, frame_sets - vio_frames, vio_estimated, vio_latency.p50_ms, vio_latency.p99_ms, vio_latency.max_ms, vio_queue_peak);
+  s += fmt::format("  vio stages: tracking p50 {:.1f} ms, p99 {:.1f} ms; keyframe window (behind the pose) p50 {:.1f} ms, p99 {:.1f} ms, max {:.1f} ms\n",
+                   track_latency.p50_ms, track_latency.p99_ms, window_latency.p50_ms, window_latency.p99_ms, window_latency.max_ms);
   s += fmt::format("  depth: {} frames ({:.1f} Hz), {} dropped while busy; latency p50 {:.1f} ms, p99 {:.1f} ms; world cloud {} points\n", depth_frames,
                    depth_hz, depth_dropped, depth_latency.p50_ms, depth_latency.p99_ms, cloud_points);
   s += fmt::format("  odometry: {} ODOMETRY messages sent, {} send errors\n", odometry_sent, send_errors);
@@ -175,7 +181,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(o.replay_log));
   if (!reader->rig().ok()) return reader->rig().status().WithContext(o.replay_log);
   const Rig& rig = *reader->rig();
-  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<vio::VioPipeline> vio, vio::VioPipeline::Create(rig, o.cameras, o.vio));
+  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<vio::VioPipeline> vio, vio::VioPipeline::Create(rig, o.cameras, o.vio, /*background_window=*/!o.lockstep));
   std::unique_ptr<depth::DepthEstimator> depth_kernel;
   std::unique_ptr<depth::TsdfVolume> volume;
   if (o.depth) {
@@ -222,7 +228,11 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   std::optional<DepthJob> depth_slot;
   bool source_done = false, vio_done = false;
   Status failure = Status::Ok();
-  Latencies vio_lat, depth_lat;
+  Latencies vio_lat, depth_lat, track_lat, window_lat;
+  vio->set_on_keyframe([&](const vio::FrameUpdate& k) {
+    std::lock_guard<std::mutex> l(mu);
+    window_lat.Add(k.keyframe_stage_ms + k.estimator_ms);
+  });
   uint64_t odometry_sent = 0, depth_frames = 0;
   std::vector<formats::StampedPose> traj;
   uint8_t reset_counter = 0;
@@ -263,6 +273,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     send(up->state);
     next_odometry_ns = it.frame->t_ns + odometry_period;
     vio_lat.Add((HostNowNs() - it.available_ns) * 1e-6);
+    track_lat.Add(up->track_ms);
     traj.push_back({it.frame->t_ns, up->state.T_world_imu});
     if (depth_kernel) {
       if (depth_slot) ++sum.depth_dropped;  // Depth is still on an older frame set: this one replaces the waiting one.
@@ -271,12 +282,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     }
     return Status::Ok();
   };
-  // The keyframe's bookkeeping after its pose is out (Estimator::FinishKeyframe).
-  const auto vio_step = [&](const Item& it) -> Status {
-    OMNI_RETURN_IF_ERROR(vio_publish(it));
-    if (it.frame) vio->FinishKeyframe();
-    return Status::Ok();
-  };
+  const auto vio_step = vio_publish;
   const auto depth_step = [&](const DepthJob& job) -> Status {
     OMNI_ASSIGN_OR_RETURN(depth::DepthFrame frame, depth_kernel->Process(*job.frame));
     const auto& pairs = depth_kernel->pairs();
@@ -365,6 +371,8 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
         st.depth_hz = (depth_frames - depth_last) / dt, depth_last = depth_frames;
         st.odometry_hz = (odometry_sent - odo_last) / dt, odo_last = odometry_sent;
         st.vio_latency = vio_lat.Window();
+        st.track_latency = track_lat.Window();
+        st.window_latency = window_lat.Window();
         st.depth_latency = depth_lat.Window();
         st.vio_queue = queued_frames();
         st.depth_dropped = sum.depth_dropped;
@@ -405,27 +413,83 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     vio_cv.notify_one();
     return Status::Ok();
   };
-  formats::LogReader::Callbacks cb;
+  // The log is read (and its chunks decompressed) ahead of the replay clock by a thread of its
+  // own, so that a chunk's decompression does not hold frames back past their time as a camera
+  // would not.
   int64_t first_frame = -1, last_frame = -1;
+  std::mutex ahead_mu;
+  std::condition_variable ahead_cv;
+  std::deque<Item> ahead;
+  size_t ahead_frames = 0;
+  bool ahead_done = false, ahead_quit = false;
+  Status read = Status::Ok();
+  const auto produce = [&](Item it) -> Status {
+    if (o.lockstep) {
+      it.available_ns = HostNowNs();
+      if (it.frame) {
+        std::lock_guard<std::mutex> l(mu);
+        ++sum.frame_sets;
+      }
+      return push(std::move(it));
+    }
+    std::unique_lock<std::mutex> l(ahead_mu);
+    ahead_cv.wait(l, [&] { return ahead_frames < kReadAheadFrames || ahead_quit; });
+    if (ahead_quit) return CancelledError("stopped");
+    ahead_frames += it.frame != nullptr;
+    ahead.push_back(std::move(it));
+    ahead_cv.notify_all();
+    return Status::Ok();
+  };
+  formats::LogReader::Callbacks cb;
   cb.on_imu = [&](const formats::ImuSample& s) -> Status {
     Item it;
     it.imu = s;
-    it.available_ns = o.lockstep ? HostNowNs() : pace(s.t_ns);
-    return push(std::move(it));
+    return produce(std::move(it));
   };
   cb.on_frame_set = [&](const formats::FrameSet& fs) -> Status {
     Item it;
     it.frame = std::make_shared<const formats::FrameSet>(fs);
-    it.available_ns = o.lockstep ? HostNowNs() : pace(fs.t_ns);
-    {
-      std::lock_guard<std::mutex> l(mu);
-      ++sum.frame_sets;
-    }
     if (first_frame < 0) first_frame = fs.t_ns;
     last_frame = fs.t_ns;
-    return push(std::move(it));
+    return produce(std::move(it));
   };
-  Status read = reader->Read(cb);
+  const auto read_log = [&] {
+    Status r = reader->Read(cb);
+    std::lock_guard<std::mutex> l(ahead_mu);
+    read = r;
+    ahead_done = true;
+    ahead_cv.notify_all();
+  };
+  if (o.lockstep) {
+    read_log();
+  } else {
+    std::thread reader_thread(read_log);
+    // The pacer: each item leaves when the replay clock reaches its stamp.
+    for (;;) {
+      Item it;
+      {
+        std::unique_lock<std::mutex> l(ahead_mu);
+        ahead_cv.wait(l, [&] { return !ahead.empty() || ahead_done; });
+        if (ahead.empty()) break;
+        it = std::move(ahead.front());
+        ahead.pop_front();
+        ahead_frames -= it.frame != nullptr;
+        ahead_cv.notify_all();
+      }
+      it.available_ns = pace(it.frame ? it.frame->t_ns : it.imu->t_ns);
+      if (it.frame) {
+        std::lock_guard<std::mutex> l(mu);
+        ++sum.frame_sets;
+      }
+      if (!push(std::move(it)).ok()) {  // Stopped, or a stage failed (`failure` says why).
+        std::lock_guard<std::mutex> l(ahead_mu);
+        ahead_quit = true;
+        ahead_cv.notify_all();
+        break;
+      }
+    }
+    reader_thread.join();
+  }
   if (read.code() == StatusCode::kCancelled) read = Status::Ok();  // Ctrl-C: finish what is queued.
   {
     std::lock_guard<std::mutex> l(mu);
@@ -438,11 +502,14 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   finished = true;
   status_thread.join();
   if (!failure.ok()) return failure;
+  OMNI_RETURN_IF_ERROR(vio->Flush().WithContext("vio"));
 
   sum.wall_s = (HostNowNs() - wall0) * 1e-9;
   sum.log_span_s = first_frame >= 0 ? (last_frame - first_frame) * 1e-9 : 0;
   sum.vio = vio->Summary(sum.wall_s);
   sum.vio_latency = vio_lat.All();
+  sum.track_latency = track_lat.All();
+  sum.window_latency = window_lat.All();
   sum.depth_latency = depth_lat.All();
   sum.depth_frames = depth_frames;
   sum.depth_hz = sum.wall_s > 0 ? depth_frames / sum.wall_s : 0;

@@ -21,6 +21,7 @@
 #include "omni/recorder/mavlink.h"
 #include "omni/sim/simulator.h"
 #include "omni/vio/batch_vio.h"
+#include "ate.h"
 #include "reference_rig.h"
 #include "test_data.h"
 
@@ -42,6 +43,9 @@ const std::string& Flight() {
   }();
   return path;
 }
+
+// ATE RMSE (SE3 alignment) of a TUM trajectory against the flight's ground truth.
+double Ate(const std::string& est) { return testing::AteSe3(Flight().substr(0, Flight().size() - 6) + "gt.tum", est); }
 
 std::string ReadFile(const std::string& path) {
   std::ifstream f(path);
@@ -186,6 +190,7 @@ TEST(Live, RealTimeReplayKeepsEveryVioFrame) {
   o.replay_log = Flight();
   o.rate = 1.0;
   o.out_log = dir + "/results.mcap";
+  o.out_tum = dir + "/live.tum";
   int statuses = 0;
   auto live = RunLive(o, [&](const LiveStatus& st) {
     ++statuses;
@@ -195,6 +200,21 @@ TEST(Live, RealTimeReplayKeepsEveryVioFrame) {
   std::printf("%s", live->ToText().c_str());
   EXPECT_EQ(live->vio_frames, live->frame_sets);  // Nothing dropped from VIO.
   EXPECT_EQ(live->vio_latency.count, live->vio_estimated);
+  EXPECT_EQ(live->track_latency.count, live->vio_estimated);
+  // Keyframes are solved behind the pose: each one's window ran (and was timed) once.
+  EXPECT_EQ(live->window_latency.count, static_cast<uint64_t>(live->vio.keyframes));
+  EXPECT_GT(live->vio.keyframes, 5);
+  // What went out in real time (a keyframe's pose is its IMU prediction from the last optimized
+  // keyframe, <= keyframe_max_interval_s plus a solve earlier) is as good as the batch result
+  // within the IMU's drift over that span: well under a centimetre at the simulated noise.
+  vio::BatchVioOptions b;
+  b.log_path = Flight();
+  b.out_tum = dir + "/batch.tum";
+  ASSERT_TRUE(vio::RunBatchVio(b).ok());
+  const double ate_live = Ate(o.out_tum), ate_batch = Ate(b.out_tum);
+  std::printf("ATE real time %.4f m, batch %.4f m\n", ate_live, ate_batch);
+  EXPECT_LT(ate_live, ate_batch + 0.01);
+  EXPECT_LT(ate_live, 0.05);
   EXPECT_GT(live->depth_frames, 0u);
   EXPECT_EQ(live->depth_frames + live->depth_dropped, live->vio_estimated);  // Every posed set: fused or dropped.
   EXPECT_GE(statuses, 4);  // ~6 s at 1x: a line a second.

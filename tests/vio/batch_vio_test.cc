@@ -10,23 +10,14 @@
 #include "omni/formats/trajectory_io.h"
 #include "omni/sim/simulator.h"
 #include "omni/vio/batch_vio.h"
+#include "ate.h"
 #include "reference_rig.h"
 #include "test_data.h"
 
 namespace omni::vio {
 namespace {
 
-// ATE RMSE after SE3 alignment (evo's definition).
-double AteSe3(const std::string& ref, const std::string& est) {
-  auto r = formats::ReadTrajectory(ref);
-  auto e = formats::ReadTrajectory(est);
-  EXPECT_TRUE(r.ok() && e.ok());
-  evaluation::TrajectoryEvalOptions o;
-  o.alignment = evaluation::Alignment::kSE3;
-  auto res = evaluation::EvaluateTrajectory(*r, *e, o);
-  EXPECT_TRUE(res.ok()) << res.status().ToString();
-  return res.ok() ? res->translation.rmse : 1e9;
-}
+using testing::AteSe3;
 
 TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
   const std::string dir = testing::MakeTempDir();

@@ -9,11 +9,13 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "omni/core/rig.h"
 #include "omni/core/se3.h"
@@ -87,6 +89,7 @@ struct NavState {
 struct FrameUpdate {
   NavState state;
   bool keyframe = false;
+  bool window_pending = false;  // A keyframe's predicted state; its window is solved after (VioPipeline's background window).
   bool reinitialized = false;  // The estimator failed and started again at this frame.
   std::string failure;         // Why, when reinitialized.
   int tracked = 0;             // Features of this frame.
@@ -94,6 +97,9 @@ struct FrameUpdate {
   int iterations = 0;
   double solve_ms = 0;
   double preintegration_ms = 0;  // Integrating the IMU since the last keyframe.
+  // Set by VioPipeline: the front end's tracking, its keyframe stage, and the estimator's whole
+  // step (preintegration, solve, outliers, the previous keyframe's bookkeeping), ms.
+  double track_ms = 0, keyframe_stage_ms = 0, estimator_ms = 0;
 };
 
 class Estimator {
@@ -104,26 +110,41 @@ class Estimator {
                                                    const EstimatorOptions& options);
   // IMU samples in time order (IMU clock).
   void AddImu(const formats::ImuSample& sample);
-  // Called on a frame that becomes a keyframe, before its observations are used: the front end's
-  // keyframe stage (Frontend::CompleteKeyframe).
-  using KeyframeHook = std::function<Status(FrontendFrame*)>;
-  // A frame (camera clock; the rig's timeshift maps it to the IMU clock). Returns nothing while
-  // initializing (not enough IMU yet).
-  Result<std::optional<FrameUpdate>> AddFrame(FrontendFrame frame, const KeyframeHook& complete_keyframe = nullptr);
-  // A keyframe's bookkeeping that the next frame needs but its pose does not: marginalizing the
-  // oldest keyframe out of a full window, re-integrating where the biases moved. AddFrame leaves
-  // it pending and runs it first on the next call; a live caller runs it right after publishing
-  // the pose (off the latency path). Either way the results are the same.
-  void FinishKeyframe();
+  // A frame (camera clock; the rig's timeshift maps it to the IMU clock) in steps, so that its pose
+  // can leave before the window is solved (VioPipeline runs them; the live mode solves the window
+  // on another thread):
+  //   Predict -> (keyframe) AddKeyframe -> the front end's keyframe stage -> Observe -> Optimize.
+  // Predict and AddImu/Propagate read only the window's head (the newest keyframe's state and
+  // bearings, under a lock), so they may run while Observe/Optimize work on another thread; a
+  // keyframe's AddKeyframe needs the window idle (the previous keyframe optimized). Before the
+  // first keyframe everything must run on one thread.
+  struct Step {
+    std::optional<FrameUpdate> update;  // The predicted state; nothing while initializing.
+    bool keyframe = false;              // The frame makes a keyframe (AddKeyframe .. Optimize follow).
+    bool first = false;                 // Internal: the initialization made it (it is in the window already).
+    std::unique_ptr<Preintegration> pre;  // Internal: the IMU since the newest keyframe.
+    Eigen::Vector3d p, v;                 // Internal: the prediction as integrated.
+    Eigen::Quaterniond q;
+    bool have_gyro = false;               // Internal: the newest IMU sample's rate.
+    Eigen::Vector3d gyro = Eigen::Vector3d::Zero();
+  };
+  Result<Step> Predict(const FrontendFrame& frame);
+  void AddKeyframe(Step* step);
+  // The keyframe's observations (after the front end's keyframe stage on it); its bearings become
+  // the reference of the next keyframe decisions.
+  void Observe(const FrontendFrame& frame);
+  // The window solve with the new keyframe, outlier removal, failure detection (re-initialization
+  // from the last state), then marginalization of the oldest keyframe of a full window and
+  // re-integration where the biases moved. Returns the keyframe's update.
+  FrameUpdate Optimize(Step step);
+
   // The latest state propagated with the IMU to t_ns (IMU clock), for IMU-rate output.
   std::optional<NavState> Propagate(int64_t t_ns) const;
   // Landmarks of the window in the world frame (with their camera), for inspection.
   void Landmarks(std::vector<Eigen::Vector3f>* points, std::vector<float>* cameras) const;
-  bool initialized() const { return initialized_; }
+  bool initialized() const;
   // Whether the (last) initialization found the rig at rest; false: it started moving.
   bool still_start() const { return still_start_; }
-
-  int num_keyframes() const { return static_cast<int>(kfs_.size()); }
 
   ~Estimator();
 
@@ -136,7 +157,8 @@ class Estimator {
   std::unique_ptr<Preintegration> Integrate(int64_t t0, int64_t t1, const Eigen::Vector3d& bg, const Eigen::Vector3d& ba) const;
   void Solve(FrameUpdate* update);
   void Marginalize();
-  bool finish_pending_ = false;
+  void FinishKeyframe();
+  void UpdateHead();  // After the window changed: its newest keyframe becomes the head.
   void RemoveOutliers();
   std::string CheckFailure(int tracked) const;
   double Sigma(const KeyFrame& anchor, const KeyFrame& obs) const;  // Pixel noise of a factor.
@@ -160,8 +182,18 @@ class Estimator {
   std::map<uint64_t, Landmark> landmarks_;
   std::unique_ptr<Prior> prior_;
   int64_t next_kf_id_ = 0;
-  std::map<uint64_t, Eigen::Vector3d> last_kf_bearings_;  // Feature id -> bearing at the last keyframe (camera frame).
-  std::map<uint64_t, int> last_kf_camera_;
+  // The head: what the pose path reads (guarded by head_mu_; the window's own data is used by
+  // one thread at a time).
+  mutable std::mutex head_mu_;
+  bool head_initialized_ = false;
+  struct Head {  // The newest keyframe (its predicted state until optimized), as stored.
+    int64_t t_ns = 0;
+    Eigen::Vector3d p, v, bg, ba;
+    Eigen::Quaterniond q;
+  } head_;
+  int head_keyframes_ = 0;         // Keyframes in the window.
+  int64_t head_window_start_ns_ = 0;  // The oldest keyframe's time.
+  std::map<uint64_t, Eigen::Vector3d> last_kf_bearings_;  // Feature id -> bearing at the newest keyframe (camera frame).
 };
 
 }  // namespace omni::vio

@@ -2,8 +2,12 @@
 // Omni-VINS over a stream of IMU samples and frame sets: the front end and the estimator wired
 // together, with the run's statistics. The batch driver (RunBatchVio) and the live mode both run
 // this class, so that a live run in lockstep reproduces the batch trajectory exactly.
+#include <condition_variable>
+#include <functional>
 #include <memory>
+#include <mutex>
 #include <optional>
+#include <thread>
 #include <string>
 #include <vector>
 
@@ -17,24 +21,38 @@ struct BatchVioSummary;
 
 class VioPipeline {
  public:
-  // `cameras`: rig indices to use (empty: all).
-  static Result<std::unique_ptr<VioPipeline>> Create(const Rig& rig, std::vector<int> cameras, const VioConfig& config);
+  // `cameras`: rig indices to use (empty: all). `background_window`: keyframes are optimized on a
+  // thread of the pipeline's own (the live mode): AddFrameSet returns a keyframe's predicted pose
+  // at once and the next frames are tracked and predicted while its window is solved; results then
+  // depend on timing. Without it (batch, lockstep) everything runs in the caller's thread, in order.
+  static Result<std::unique_ptr<VioPipeline>> Create(const Rig& rig, std::vector<int> cameras, const VioConfig& config,
+                                                     bool background_window = false);
+  ~VioPipeline();
   // An IMU sample (time order; out-of-order and duplicate samples are skipped). Returns the state
   // propagated to it once initialized (the IMU-rate output).
   std::optional<NavState> AddImu(const formats::ImuSample& sample);
-  // A frame set: tracked, then estimated. Nothing while initializing.
+  // A frame set: tracked, then estimated. Nothing while initializing. With the background window
+  // a keyframe's update is its prediction (window_pending); an error of its window step comes back
+  // from a later call (or Flush).
   Result<std::optional<FrameUpdate>> AddFrameSet(const formats::FrameSet& frame_set);
-  // See Estimator::FinishKeyframe (run by the next AddFrameSet when not called).
-  void FinishKeyframe() { estimator_->FinishKeyframe(); }
+  // Called with each keyframe's final update once its window is solved (on the window's thread
+  // with the background window). Set before the first frame.
+  void set_on_keyframe(std::function<void(const FrameUpdate&)> f) { on_keyframe_ = std::move(f); }
+  // Waits until the background window is idle (the last keyframe optimized); its error if any.
+  Status Flush();
+  // The window's estimator: only while it is idle (after Flush) with the background window.
   const Estimator& estimator() const { return *estimator_; }
   const std::vector<int>& cameras() const { return cameras_; }
   // The run so far as a summary (wall_s, log_span_s from the frames seen; failures' times relative
-  // to t0_ns).
+  // to t0_ns). With the background window: after Flush.
   BatchVioSummary Summary(double wall_s) const;
   void set_time_origin(int64_t t0_ns) { t0_ns_ = t0_ns; }
 
  private:
   VioPipeline() = default;
+  // A keyframe's steps after its prediction: the front end's keyframe stage, observations, the
+  // window solve; statistics.
+  Status RunKeyframe(FrontendFrame frame, Estimator::Step step, std::optional<FrameUpdate>* out);
   const Rig* rig_ = nullptr;
   std::vector<int> cameras_;
   std::unique_ptr<Frontend> frontend_;
@@ -43,7 +61,22 @@ class VioPipeline {
   int frames_ = 0, keyframes_ = 0, estimated_ = 0, failures_ = 0, imu_gaps_ = 0, frame_gaps_ = 0;
   std::vector<std::string> failure_messages_;
   std::vector<double> tracks_;
-  double fe_ms_ = 0, solve_ms_ = 0, iterations_ = 0, pre_ms_ = 0;
+  double fe_ms_ = 0, kf_stage_ms_ = 0, solve_ms_ = 0, iterations_ = 0, pre_ms_ = 0;
+  // The background window: one keyframe job at a time.
+  bool background_ = false;
+  std::function<void(const FrameUpdate&)> on_keyframe_;
+  std::thread window_thread_;
+  mutable std::mutex mu_;  // Guards what follows and the keyframe statistics above.
+  std::condition_variable cv_;
+  struct Job {
+    FrontendFrame frame;
+    Estimator::Step step;
+  };
+  std::optional<Job> job_;       // Waiting for the window thread.
+  bool window_busy_ = false;     // A keyframe job queued or running.
+  bool frontend_busy_ = false;   // Its front-end stage not done yet (the next frame's tracking waits).
+  bool quit_ = false;
+  Status job_error_ = Status::Ok();
 };
 
 }  // namespace omni::vio

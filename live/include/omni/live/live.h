@@ -51,6 +51,9 @@ struct LiveStatus {
   double elapsed_s = 0;
   double vio_hz = 0, depth_hz = 0, odometry_hz = 0;
   LatencyStats vio_latency, depth_latency;  // Since the last status.
+  // VIO's stages: tracking a frame set (front end), and a keyframe's window (keyframe stage +
+  // solve + marginalization, behind the pose).
+  LatencyStats track_latency, window_latency;
   size_t vio_queue = 0;                     // Frame sets waiting for VIO.
   uint64_t depth_dropped = 0;               // Since the start.
   double cpu_percent = 0;                   // Of one core, since the last status.
@@ -67,6 +70,7 @@ struct LiveSummary {
   uint64_t odometry_sent = 0, send_errors = 0;
   size_t vio_queue_peak = 0;
   LatencyStats vio_latency, depth_latency;  // Whole run: frame set available -> pose sent / cloud fused.
+  LatencyStats track_latency, window_latency;  // Whole run, VIO's stages (see LiveStatus).
   double depth_hz = 0;
   size_t cloud_points = 0;
   vio::BatchVioSummary vio;
