@@ -109,18 +109,44 @@ bool RecordWriter::Push(const formats::ImuSample& sample, int64_t device_ns) {
   return true;
 }
 
+bool RecordWriter::PushResult(size_t bytes, ResultFn write) {
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    if (stopping_ || failed_ || stats_.queue_bytes + bytes > o_.max_queued_bytes) {
+      ++stats_.results_dropped;
+      return false;
+    }
+    stats_.queue_bytes += bytes;
+    stats_.queue_peak_bytes = std::max(stats_.queue_peak_bytes, stats_.queue_bytes);
+    results_.push_back({bytes, std::move(write)});
+  }
+  cv_.notify_one();
+  return true;
+}
+
 void RecordWriter::Run() {
   const auto flush_period = std::chrono::duration<double>(o_.flush_interval_s);
   auto last_flush = std::chrono::steady_clock::now();
+  const auto throttle_start = std::chrono::steady_clock::now();
+  uint64_t throttled_bytes = 0;
+  // The throttle (a slow disk): after `bytes` more, wait until the rate allows them.
+  const auto throttle = [&](size_t bytes) {
+    if (o_.throttle_bytes_per_s <= 0) return;
+    throttled_bytes += bytes;
+    std::this_thread::sleep_until(throttle_start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                       std::chrono::duration<double>(throttled_bytes / o_.throttle_bytes_per_s)));
+  };
   while (true) {
     std::deque<formats::FrameSet> sets;
     std::deque<Imu> imu;
+    std::deque<PendingResult> results;
     {
       std::unique_lock<std::mutex> l(mu_);
-      cv_.wait_for(l, flush_period, [&] { return stopping_ || !sets_.empty() || !imu_.empty(); });
-      if (sets_.empty() && imu_.empty() && stopping_) break;
+      cv_.wait_for(l, flush_period, [&] { return stopping_ || !sets_.empty() || !imu_.empty() || !results_.empty(); });
+      if (sets_.empty() && imu_.empty() && results_.empty() && stopping_) break;
       sets.swap(sets_);
       imu.swap(imu_);
+      results.swap(results_);
     }
     Status s = Status::Ok();
     // The open chunk goes out at least every flush interval of wall time, whatever the log time
@@ -162,6 +188,7 @@ void RecordWriter::Run() {
         }
         file_bytes_ += bytes;
         sets.pop_front();
+        throttle(bytes);
       }
       // The watchdog, every 64 MB written.
       if (s.ok() && file_bytes_ - bytes_at_space_check_ >= (64u << 20)) {
@@ -169,6 +196,15 @@ void RecordWriter::Run() {
         s = CheckFreeSpace();
         if (!s.ok()) s = FailedPreconditionError(s.message() + ": recording stopped");
       }
+    }
+    // Results as they came (their stamps lag the sensor data's by the pipeline's latency).
+    while (s.ok() && !results.empty()) {
+      s = results.front().write(file_.get());
+      std::lock_guard<std::mutex> l(mu_);
+      stats_.queue_bytes -= results.front().bytes;
+      if (s.ok()) ++stats_.results_written, stats_.bytes_written += results.front().bytes;
+      file_bytes_ += results.front().bytes;
+      results.pop_front();
     }
     if (!s.ok()) {
       // Stop cleanly: what was written stays in a closed, valid file; the rest is counted.
@@ -178,9 +214,11 @@ void RecordWriter::Run() {
       stats_.stopped = s.message();
       stats_.sets_dropped += sets.size() + sets_.size();
       stats_.imu_dropped += imu.size() + imu_.size();
+      stats_.results_dropped += results.size() + results_.size();
       stats_.queue_bytes = 0;
       sets_.clear();
       imu_.clear();
+      results_.clear();
       break;
     }
   }

@@ -57,6 +57,9 @@ Status RecordOptions::Validate() const {
   if (trigger.source == "serial" && (imu.port.empty() || imu.protocol != "omnikit")) {
     return InvalidArgumentError("trigger.source serial: the MCU's trigger packets need imu.port with imu.protocol omnikit");
   }
+  if (imu.source != "serial" && imu.source != "replay") return InvalidArgumentError("imu.source: '" + imu.source + "' is not serial or replay");
+  if (imu.source == "replay" && cameras.source != "replay") return InvalidArgumentError("imu.source replay: the replayed IMU comes with the replay cameras");
+  if (writer.throttle_mb_s < 0) return InvalidArgumentError("writer.throttle_mb_s must be >= 0");
   if (imu.protocol != "mavlink" && imu.protocol != "omnikit") return InvalidArgumentError("imu.protocol: '" + imu.protocol + "' is not mavlink or omnikit");
   if (imu.timesync_hz < 0 || imu.timesync_hz > 100) return InvalidArgumentError(fmt::format("imu.timesync_hz: {} (0 to 100)", imu.timesync_hz));
   if (imu.rate_hz <= 0) return InvalidArgumentError("imu.rate_hz must be > 0");
@@ -107,6 +110,7 @@ Result<RecordSources> OpenRecordSources(const RecordOptions& o) {
     OMNI_ASSIGN_OR_RETURN(s.replay, ReplayRig::Open(r));
     s.cameras = s.replay->Cameras();
     s.trigger = s.replay->Trigger();
+    if (o.imu.source == "replay") s.imu = s.replay->Imu();
   } else {
     OMNI_ASSIGN_OR_RETURN(std::unique_ptr<V4L2Cameras> cams, V4L2Cameras::Open(V4L2Of(o.cameras)));
     s.cameras = std::move(cams);
@@ -119,7 +123,7 @@ Result<RecordSources> OpenRecordSources(const RecordOptions& o) {
       s.trigger = std::move(t);
     }
   }
-  if (!o.imu.port.empty()) {
+  if (o.imu.source == "serial" && !o.imu.port.empty()) {
     OMNI_ASSIGN_OR_RETURN(SerialPort port, SerialPort::Open(o.imu.port, o.imu.baud));
     s.imu_port = std::make_unique<SerialPort>(std::move(port));
   }
@@ -214,7 +218,12 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
   wo.log.mcap.chunk_size_bytes = static_cast<uint64_t>(o.writer.chunk_mb) << 20;
   wo.log.mcap.compression_level = wo.log.mcap.compression == formats::Compression::kZstd ? 1 : 0;
   wo.log.mcap.data_crc = false;  // Each chunk has its CRC; a second pass over the compressed bytes costs ~5% of a core.
-  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<RecordWriter> writer, RecordWriter::Start(rig, wo));
+  wo.throttle_bytes_per_s = o.writer.throttle_mb_s * 1e6;
+  std::unique_ptr<RecordWriter> writer;  // Null: nothing recorded (a live pipeline only consumes).
+  if (!run.out.empty()) {
+    OMNI_ASSIGN_OR_RETURN(writer, RecordWriter::Start(rig, wo));
+  }
+  if (run.on_writer) run.on_writer(writer.get());
 
   std::mutex mu;  // Guards the assembler, the images and the counters below.
   std::map<uint64_t, CameraFrame> images;
@@ -315,13 +324,39 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
           m.t_ns = s.host_ns;
           m.gyro = s.gyro;
           m.accel = s.accel;
-          writer->Push(m, s.device_ns);
+          if (writer) writer->Push(m, s.device_ns);
+          if (run.on_imu) run.on_imu(m);
         }
         std::lock_guard<std::mutex> l(mu);
         if (!samples.empty()) last_imu_ns = recv;
         add_edges(mcu_edges);
         link_stats = link.stats();
         drift_ppm = link.drift_ppm();
+      }
+    });
+  }
+  if (src.imu) {  // Decoded samples on the host clock (the replay's IMU).
+    OMNI_RETURN_IF_ERROR(src.imu->Start());
+    threads.emplace_back([&] {
+      std::vector<formats::ImuSample> samples;
+      const int64_t period = static_cast<int64_t>(1e9 / o.imu.rate_hz);
+      int64_t last = -1;
+      while (!stop_capture) {
+        samples.clear();
+        Status s = src.imu->Wait(20, &samples);
+        if (!s.ok()) return fail(s.WithContext("imu"));
+        uint64_t lost = 0;
+        for (const formats::ImuSample& m : samples) {
+          // Samples missing from the stream: gaps of more than 1.5 periods.
+          if (last >= 0 && m.t_ns - last > period * 3 / 2) lost += static_cast<uint64_t>(std::llround(static_cast<double>(m.t_ns - last) / period)) - 1;
+          last = m.t_ns;
+          if (writer) writer->Push(m);
+          if (run.on_imu) run.on_imu(m);
+        }
+        std::lock_guard<std::mutex> l(mu);
+        if (!samples.empty()) last_imu_ns = HostNowNs();
+        link_stats.samples += samples.size();
+        link_stats.lost += lost;
       }
     });
   }
@@ -349,7 +384,13 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
         fs.integrity = ambiguous ? formats::FrameSet::Integrity::kMismatched : formats::FrameSet::Integrity::kIncomplete;
         if (summary.flagged.size() < 1000) summary.flagged.push_back(fmt::format("t={} count={}: {}", a.trigger_ns, a.trigger_count, a.problem));
       }
-      writer->Push(std::move(fs));
+      if (!run.on_frame_set) {
+        if (writer) writer->Push(std::move(fs));
+        continue;
+      }
+      auto shared = std::make_shared<const formats::FrameSet>(std::move(fs));
+      run.on_frame_set(shared);
+      if (writer) writer->Push(*shared);  // The recording's own copy.
     }
   };
 
@@ -376,7 +417,7 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
       if (!fatal.ok()) stopped = fatal.message();
     }
     write_sets(std::move(ready));
-    const RecordWriterStats ws = writer->stats();
+    const RecordWriterStats ws = writer ? writer->stats() : RecordWriterStats{};
     if (!ws.stopped.empty()) stopped = ws.stopped;
     const bool failed = !stopped.empty();
     if (closing_ns == INT64_MAX && ((run.duration_s > 0 && now - t0 >= static_cast<int64_t>(run.duration_s * 1e9)) || (run.stop && run.stop->load()))) {
@@ -401,7 +442,7 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
         }
         st.flagged_sets = as.incomplete + as.ambiguous;
         st.imu_lost = link_stats.lost;
-        if (src.imu_port) {
+        if (src.imu_port || src.imu) {
           const double quiet = (now - std::max(last_imu_ns, t0)) * 1e-9;
           const bool silent = quiet > 10.0 / o.imu.rate_hz;
           if (silent && !imu_silent) st.warnings.push_back(fmt::format("imu silent for {:.2f} s", quiet));
@@ -417,7 +458,7 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
       st.write_mb_s = (ws.bytes_written - bytes_at_status) / dt / 1e6;
       bytes_at_status = ws.bytes_written;
       st.queue_bytes = ws.queue_bytes;
-      const std::optional<uint64_t> free_bytes = FreeBytesFor(run.out);
+      const std::optional<uint64_t> free_bytes = writer ? FreeBytesFor(run.out) : std::nullopt;
       st.disk_free_gb = free_bytes ? *free_bytes / 1e9 : -1;
       last_status_ns = now;
       next_status += status_period;
@@ -429,6 +470,7 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
   stop_capture = true;
   src.cameras->Stop();
   if (src.trigger) src.trigger->Stop();
+  if (src.imu) src.imu->Stop();
   for (std::thread& t : threads) t.join();
   std::vector<AssembledSet> rest;
   {
@@ -436,6 +478,7 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
     rest = assembler->Poll(HostNowNs(), /*flush=*/true);
   }
   write_sets(std::move(rest));
+  if (run.before_close) run.before_close();
 
   const AssemblerStats& as = assembler->stats();
   const CameraSourceStats cs = src.cameras->stats();
@@ -454,7 +497,7 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
   summary.imu_bytes_skipped = link_stats.bytes_skipped;
   summary.imu_rate_hz = summary.duration_s > 0 ? summary.imu_samples / summary.duration_s : 0;
   summary.clock_drift_ppm = drift_ppm;
-  summary.imu_configured = src.imu_port != nullptr;
+  summary.imu_configured = src.imu_port != nullptr || src.imu != nullptr;
   summary.stopped = stopped;
   const auto fill_written = [](const RecordWriterStats& w, RecordSummary* s) {
     s->sets_written = w.sets_written;
@@ -466,6 +509,7 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
   };
   std::vector<std::string> cameras = src.cameras->Describe();
   const std::string trigger = src.trigger ? src.trigger->Describe() : std::string("MCU trigger packets on ") + o.imu.port;
+  if (!writer) return summary;
   // The metadata is made by the writer once its queues are drained, so its counts are the file's.
   Result<RecordWriterStats> final_stats = writer->Stop([&](const RecordWriterStats& w) {
     RecordSummary final_summary = summary;
@@ -473,7 +517,7 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
     std::map<std::string, std::string> md = final_summary.ToMetadata();
     for (const std::string& d : cameras) md["cameras"] += d + "\n";
     md["trigger"] = trigger;
-    md["imu"] = src.imu_port ? fmt::format("{} at {} baud, {}", o.imu.port, o.imu.baud, o.imu.protocol) : std::string("none");
+    md["imu"] = src.imu_port ? fmt::format("{} at {} baud, {}", o.imu.port, o.imu.baud, o.imu.protocol) : src.imu ? src.imu->Describe() : std::string("none");
     md["rig"] = o.camchain + " (attached as rig/camchain.yaml, rig/imu.yaml)";
     md["config"] = DumpOptionsYaml(o);
     return md;

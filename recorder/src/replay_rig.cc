@@ -32,21 +32,36 @@ Result<ReplayFault> ParseReplayFault(const std::string& text) {
   const std::vector<std::string> p = Split(text, ':');
   ReplayFault f;
   const auto bad = [&](const std::string& why) {
-    return InvalidArgumentError("replay fault '" + text + "': " + why + " (drop:CAM:EDGE, late:CAM:EDGE:MS or stop:CAM:EDGE)");
+    return InvalidArgumentError("replay fault '" + text + "': " + why +
+                                " (drop:CAM:EDGE, late:CAM:EDGE:MS, stall:CAM:EDGE:COUNT, stop:CAM:EDGE or imu-gap:EDGE:MS)");
   };
   if (p.empty()) return bad("empty");
-  if (p[0] == "drop") f.kind = ReplayFault::Kind::kDrop;
-  else if (p[0] == "late") f.kind = ReplayFault::Kind::kLate;
-  else if (p[0] == "stop") f.kind = ReplayFault::Kind::kStop;
+  using K = ReplayFault::Kind;
+  if (p[0] == "drop") f.kind = K::kDrop;
+  else if (p[0] == "late") f.kind = K::kLate;
+  else if (p[0] == "stall") f.kind = K::kStall;
+  else if (p[0] == "stop") f.kind = K::kStop;
+  else if (p[0] == "imu-gap") f.kind = K::kImuGap;
   else return bad("unknown kind '" + p[0] + "'");
-  if (p.size() != (f.kind == ReplayFault::Kind::kLate ? 4u : 3u)) return bad("wrong number of fields");
-  double cam, edge, ms = 0;
-  if (!ParseNumber(p[1], &cam) || cam < 0 || cam != std::floor(cam)) return bad("camera '" + p[1] + "'");
-  if (!ParseNumber(p[2], &edge) || edge < 0 || edge != std::floor(edge)) return bad("edge '" + p[2] + "'");
-  if (p.size() == 4 && (!ParseNumber(p[3], &ms) || ms <= 0)) return bad("delay '" + p[3] + "' ms");
+  const size_t fields = f.kind == K::kLate || f.kind == K::kStall ? 4u : 3u;
+  if (p.size() != fields) return bad("wrong number of fields");
+  const auto whole = [](const std::string& t, double* v) { return ParseNumber(t, v) && *v >= 0 && *v == std::floor(*v); };
+  double cam = 0, edge = 0, x = 0;
+  if (f.kind == K::kImuGap) {
+    if (!whole(p[1], &edge)) return bad("edge '" + p[1] + "'");
+    if (!ParseNumber(p[2], &x) || x <= 0) return bad("length '" + p[2] + "' ms");
+    f.edge = static_cast<int64_t>(edge);
+    f.late_ms = x;
+    return f;
+  }
+  if (!whole(p[1], &cam)) return bad("camera '" + p[1] + "'");
+  if (!whole(p[2], &edge)) return bad("edge '" + p[2] + "'");
+  if (f.kind == K::kLate && (!ParseNumber(p[3], &x) || x <= 0)) return bad("delay '" + p[3] + "' ms");
+  if (f.kind == K::kStall && (!whole(p[3], &x) || x < 1)) return bad("count '" + p[3] + "' edges");
   f.camera = static_cast<int>(cam);
   f.edge = static_cast<int64_t>(edge);
-  f.late_ms = ms;
+  if (f.kind == K::kLate) f.late_ms = x;
+  if (f.kind == K::kStall) f.count = static_cast<int64_t>(x);
   return f;
 }
 
@@ -113,6 +128,28 @@ class ReplayRig::TriggerFace : public TriggerSource {
   ReplayRig* rig_;
 };
 
+class ReplayRig::ImuFace : public ImuSource {
+ public:
+  explicit ImuFace(ReplayRig* rig) : rig_(rig) {}
+  Status Start() override {
+    rig_->StartOnce();
+    return Status::Ok();
+  }
+  Status Wait(int timeout_ms, std::vector<formats::ImuSample>* out) override {
+    std::unique_lock<std::mutex> l(rig_->mu_);
+    rig_->imu_cv_.wait_for(l, std::chrono::milliseconds(timeout_ms), [&] { return !rig_->imu_out_.empty() || !rig_->error_.empty(); });
+    if (!rig_->error_.empty()) return IoError(rig_->error_);
+    out->insert(out->end(), rig_->imu_out_.begin(), rig_->imu_out_.end());
+    rig_->imu_out_.clear();
+    return Status::Ok();
+  }
+  void Stop() override { rig_->StopAll(); }
+  std::string Describe() const override { return fmt::format("replay of {} IMU", rig_->o_.log); }
+
+ private:
+  ReplayRig* rig_;
+};
+
 Result<std::unique_ptr<ReplayRig>> ReplayRig::Open(const ReplayRigOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(o.log));
@@ -135,6 +172,11 @@ ReplayRig::~ReplayRig() { StopAll(); }
 
 std::unique_ptr<CameraSource> ReplayRig::Cameras() { return std::make_unique<CameraFace>(this); }
 std::unique_ptr<TriggerSource> ReplayRig::Trigger() { return std::make_unique<TriggerFace>(this); }
+std::unique_ptr<ImuSource> ReplayRig::Imu() {
+  std::lock_guard<std::mutex> l(mu_);
+  serve_imu_ = true;
+  return std::make_unique<ImuFace>(this);
+}
 
 void ReplayRig::StartOnce() {
   std::lock_guard<std::mutex> l(mu_);
@@ -149,27 +191,62 @@ void ReplayRig::StopAll() {
   reader_cv_.notify_all();
   frames_cv_.notify_all();
   edges_cv_.notify_all();
+  imu_cv_.notify_all();
   if (reader_.joinable()) reader_.join();
   if (timer_.joinable()) timer_.join();
 }
 
 void ReplayRig::RunReader() {
+  const int64_t period_ns = static_cast<int64_t>(std::llround(1e9 / o_.rate_hz));
+  int64_t index = 0;  // Of the next set, over the passes.
+  bool first_pass = true;
   while (!stop_) {
     uint64_t sets = 0;
     Result<std::unique_ptr<formats::LogReader>> reader = formats::LogReader::Open(o_.log);
     Status s = reader.status();
     if (s.ok()) {
+      // The IMU on the edge grid: a sample at log time t of a pass whose first set is served by
+      // edge k0 (log time t0) is due k0 * period + (t - t0) after the grid's start. Samples before
+      // the pass's first set wait for it (the first pass keeps them, due before the first edge).
+      int64_t pass_k0 = index, pass_t0 = -1;
+      std::vector<formats::ImuSample> early;
+      const auto serve = [&](formats::ImuSample m) {  // Under mu_.
+        m.t_ns = pass_k0 * period_ns + (m.t_ns - pass_t0);
+        imu_ahead_.push_back(m);
+      };
+      bool imu = false;
+      {
+        std::lock_guard<std::mutex> l(mu_);
+        imu = serve_imu_;
+      }
       formats::LogReader::Callbacks cb;
+      if (imu) {
+        cb.on_imu = [&](const formats::ImuSample& m) -> Status {
+          if (pass_t0 < 0) {
+            if (first_pass) early.push_back(m);
+            return Status::Ok();
+          }
+          std::lock_guard<std::mutex> l(mu_);
+          serve(m);
+          return Status::Ok();
+        };
+      }
       cb.on_frame_set = [&](const formats::FrameSet& set) -> Status {
         std::unique_lock<std::mutex> l(mu_);
         reader_cv_.wait(l, [&] { return stop_ || sets_.size() < kReadAhead; });
         if (stop_) return CancelledError("stopped");
-        sets_.push_back(set);
+        if (pass_t0 < 0) {
+          pass_t0 = set.t_ns;
+          for (const formats::ImuSample& m : early) serve(m);
+          early.clear();
+        }
+        sets_.push_back({index++, set});
         ++sets;
         frames_cv_.notify_all();
         return Status::Ok();
       };
       s = (*reader)->Read(cb);
+      first_pass = false;
     }
     if (stop_) return;
     {
@@ -208,21 +285,50 @@ void ReplayRig::RunTimer() {
     bool operator>(const Delivery& o) const { return at > o.at; }
   };
   std::priority_queue<Delivery, std::vector<Delivery>, std::greater<>> pending;
-  const auto fault = [&](ReplayFault::Kind kind, int cam, int64_t k) -> const ReplayFault* {
+  using K = ReplayFault::Kind;
+  const auto fault = [&](K kind, int cam, int64_t k) -> const ReplayFault* {
     for (const ReplayFault& f : o_.faults) {
-      if (f.kind == kind && f.camera == cam && (kind == ReplayFault::Kind::kStop ? k >= f.edge : k == f.edge)) return &f;
+      if (f.kind != kind || f.camera != cam) continue;
+      const bool hit = kind == K::kStop ? k >= f.edge : kind == K::kStall ? k >= f.edge && k < f.edge + f.count : k == f.edge;
+      if (hit) return &f;
     }
     return nullptr;
   };
+  const int64_t grid0 = static_cast<int64_t>(sched.start_us) * 1000;  // The first edge; the IMU's timeline starts here.
+  const auto in_imu_gap = [&](int64_t grid_ns) {
+    for (const ReplayFault& f : o_.faults) {
+      if (f.kind != K::kImuGap) continue;
+      const int64_t from = f.edge * static_cast<int64_t>(period_us) * 1000;
+      if (grid_ns >= from && grid_ns < from + static_cast<int64_t>(f.late_ms * 1e6)) return true;
+    }
+    return false;
+  };
   while (!stop_) {
     const int64_t due = static_cast<int64_t>(sched.start_us + static_cast<uint64_t>(sched.next_k) * sched.period_us) * 1000;
-    const int64_t wake = pending.empty() ? due : std::min(due, pending.top().at);
+    int64_t wake = pending.empty() ? due : std::min(due, pending.top().at);
+    {
+      std::lock_guard<std::mutex> l(mu_);
+      if (!imu_ahead_.empty()) wake = std::min(wake, grid0 + imu_ahead_.front().t_ns);
+    }
     const int64_t now = HostNowNs();
     if (now < wake) {
       SleepUntilNs(std::min(wake, now + 50'000'000));
       continue;
     }
-    // Frames whose time has come.
+    // IMU samples and frames whose time has come.
+    {
+      std::lock_guard<std::mutex> l(mu_);
+      bool any = false;
+      while (!imu_ahead_.empty() && grid0 + imu_ahead_.front().t_ns <= now) {
+        formats::ImuSample m = imu_ahead_.front();
+        imu_ahead_.pop_front();
+        if (in_imu_gap(m.t_ns)) continue;  // Lost on the link.
+        m.t_ns += grid0;
+        imu_out_.push_back(m);
+        any = true;
+      }
+      if (any) imu_cv_.notify_all();
+    }
     std::vector<CameraFrame> ready;
     while (!pending.empty() && pending.top().at <= now) {
       ready.push_back(std::move(const_cast<Delivery&>(pending.top()).frame));
@@ -237,18 +343,23 @@ void ReplayRig::RunTimer() {
     omk_trigger pulse{};
     if (!omk_trigger_poll(&sched, static_cast<uint64_t>(now / 1000), &pulse)) continue;  // Too late: skipped.
     const int64_t k = pulse.count;
-    // The edge: its set of images from the read-ahead.
+    // The edge: its set of images from the read-ahead (the sets of skipped edges are passed over,
+    // so images and IMU stay on one timeline).
     formats::FrameSet set;
     {
       std::unique_lock<std::mutex> l(mu_);
-      frames_cv_.wait_for(l, std::chrono::milliseconds(20), [&] { return stop_ || !sets_.empty() || !error_.empty(); });
-      if (!sets_.empty()) {  // Else the reader fell behind: the edge fires, the cameras have nothing.
-        set = std::move(sets_.front());
+      for (;;) {
+        frames_cv_.wait_for(l, std::chrono::milliseconds(20), [&] { return stop_ || !sets_.empty() || !error_.empty(); });
+        if (sets_.empty() || sets_.front().index > k) break;  // Else the reader fell behind: the edge fires, the cameras have nothing.
+        const bool mine = sets_.front().index == k;
+        if (mine) set = std::move(sets_.front().set);
         sets_.pop_front();
         reader_cv_.notify_all();
+        if (mine) break;
       }
     }
-    const int64_t edge_ns = HostNowNs();
+    // Stamped on the grid (the exposure starts with the edge; the timer's wake-up jitter is not the camera's).
+    const int64_t edge_ns = grid0 + k * static_cast<int64_t>(period_us) * 1000;
     {
       std::lock_guard<std::mutex> l(mu_);
       edges_.push_back({edge_ns, pulse.count});
@@ -256,15 +367,15 @@ void ReplayRig::RunTimer() {
     }
     ++edges_fired_;
     for (int c = 0; c < num_cameras_; ++c) {
-      if (c >= static_cast<int>(set.images.size()) || !set.images[c] || fault(ReplayFault::Kind::kStop, c, k)) continue;
+      if (c >= static_cast<int>(set.images.size()) || !set.images[c] || fault(K::kStop, c, k)) continue;
       const uint32_t seq = sequence[c]++;
-      if (fault(ReplayFault::Kind::kDrop, c, k)) continue;  // Exposed, lost on the way: a sequence gap.
+      if (fault(K::kDrop, c, k) || fault(K::kStall, c, k)) continue;  // Exposed, lost on the way: a sequence gap.
       CameraFrame f;
       f.camera = c;
       f.sequence = seq;
       f.stamp_ns = edge_ns + o_.latency_ns[c] + static_cast<int64_t>(jitter(rng) * 1e6);
       f.image = std::move(*set.images[c]);
-      const ReplayFault* late = fault(ReplayFault::Kind::kLate, c, k);
+      const ReplayFault* late = fault(K::kLate, c, k);
       const int64_t at = f.stamp_ns + static_cast<int64_t>((o_.delivery_ms + (late ? late->late_ms : 0)) * 1e6);
       pending.push({at, std::move(f)});
     }

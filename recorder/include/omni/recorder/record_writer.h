@@ -32,11 +32,13 @@ struct RecordWriterOptions {
   double split_s = 0;                  // or this much log time (0: never).
   uint64_t min_free_bytes = 1ull << 30;  // Stop before the disk has less free.
   double flush_interval_s = 1.0;       // The open chunk is written at least this often (wall time).
+  double throttle_bytes_per_s = 0;     // Write at most this fast (0: no limit; tests of a slow disk).
   formats::LogWriterOptions log;       // Compression (lz4 for recording), chunking.
 };
 
 struct RecordWriterStats {
   uint64_t sets_written = 0, sets_dropped = 0, imu_written = 0, imu_dropped = 0;
+  uint64_t results_written = 0, results_dropped = 0;  // PushResult's messages.
   uint64_t bytes_written = 0;  // Image and IMU payload bytes.
   size_t queue_bytes = 0, queue_peak_bytes = 0;
   int files = 0;
@@ -64,6 +66,10 @@ class RecordWriter {
   // device_ns >= 0: the sample's stamp on the flight controller's clock, kept beside it on
   // /imu0/time_reference (sensor_msgs/TimeReference).
   bool Push(const formats::ImuSample& sample, int64_t device_ns = -1);
+  // A live pipeline's result (odometry, a point cloud: `write` puts it into the log), queued
+  // against the frame sets' budget (`bytes`) and written as it comes; false: dropped (counted).
+  using ResultFn = std::function<Status(formats::LogWriter*)>;
+  bool PushResult(size_t bytes, ResultFn write);
   // Drains the queues, writes `metadata` into the last file, closes it; returns the final stats
   // (an error when writing failed; what was written before is closed and valid).
   Result<RecordWriterStats> Stop(const std::map<std::string, std::string>& metadata = {});
@@ -89,6 +95,11 @@ class RecordWriter {
     int64_t device_ns;
   };
   std::deque<Imu> imu_;
+  struct PendingResult {
+    size_t bytes;
+    ResultFn write;
+  };
+  std::deque<PendingResult> results_;
   bool stopping_ = false, failed_ = false;
   Status error_;
   RecordWriterStats stats_;

@@ -68,6 +68,7 @@ struct RecordOptions {
     }
   } trigger;
   struct Imu {
+    std::string source = "serial";  // serial (a flight controller / MCU on port) or replay (the replay log's IMU).
     std::string port;              // "" records without an IMU.
     int baud = 921600;
     std::string protocol = "mavlink";  // mavlink (PX4 HIGHRES_IMU + TIMESYNC) or omnikit (firmware/).
@@ -75,6 +76,7 @@ struct RecordOptions {
     double rate_hz = 500.0;        // Expected, for the gap warning.
     template <typename V>
     void VisitFields(V& v) {
+      v.Field("source", &source, "serial (the flight controller / MCU on port) or replay (replay.log's IMU, with the replay cameras)");
       v.Field("port", &port, "serial port of the flight controller / MCU (\"\": no IMU)");
       v.Field("baud", &baud, "baud rate");
       v.Field("protocol", &protocol, "mavlink or omnikit");
@@ -101,6 +103,7 @@ struct RecordOptions {
     int split_mb = 0;
     double split_s = 0.0;
     int min_free_mb = 1024;
+    double throttle_mb_s = 0.0;
     template <typename V>
     void VisitFields(V& v) {
       v.Field("compression", &compression, "chunk compression: lz4, zstd or none");
@@ -110,6 +113,7 @@ struct RecordOptions {
       v.Field("split_mb", &split_mb, "start a new file past this size, MB (0: never)");
       v.Field("split_s", &split_s, "or this much log time, s (0: never)");
       v.Field("min_free_mb", &min_free_mb, "stop cleanly before the disk has less free, MB");
+      v.Field("throttle_mb_s", &throttle_mb_s, "write at most this fast, MB/s (0: no limit; for testing a slow disk)");
     }
   } writer;
   struct Replay {
@@ -123,7 +127,7 @@ struct RecordOptions {
       v.Field("log", &log, "log whose frame sets the fake cameras serve (relative to the config file)");
       v.Field("jitter_ms", &jitter_ms, "uniform +- on each frame's stamp, ms");
       v.Field("delivery_ms", &delivery_ms, "stamp -> the frame reaches the host, ms");
-      v.Field("faults", &faults, "drop:CAM:EDGE, late:CAM:EDGE:MS, stop:CAM:EDGE");
+      v.Field("faults", &faults, "drop:CAM:EDGE, late:CAM:EDGE:MS, stall:CAM:EDGE:COUNT, stop:CAM:EDGE, imu-gap:EDGE:MS");
       int64_t s = static_cast<int64_t>(seed);
       v.Field("seed", &s, "jitter seed");
       seed = static_cast<uint64_t>(s);
@@ -156,7 +160,8 @@ struct RecordSources {
   std::unique_ptr<ReplayRig> replay;  // Owner of the replay faces, when used.
   std::unique_ptr<CameraSource> cameras;
   std::unique_ptr<TriggerSource> trigger;  // Null with trigger.source serial.
-  std::unique_ptr<SerialPort> imu_port;    // Null without an IMU.
+  std::unique_ptr<SerialPort> imu_port;    // The serial IMU link (null without one).
+  std::unique_ptr<ImuSource> imu;          // Or an IMU of decoded samples (the replay's).
 };
 Result<RecordSources> OpenRecordSources(const RecordOptions& options);
 
@@ -192,11 +197,24 @@ struct RecordSummary {
   std::string ToText() const;
 };
 
+class RecordWriter;
+
 struct RecordRun {
-  std::string out;                    // FLIGHT.mcap.
+  std::string out;                    // FLIGHT.mcap ("": nothing written, for a live pipeline that only consumes).
   double duration_s = 0;              // 0: until *stop.
   const std::atomic<bool>* stop = nullptr;
   std::function<void(const RecordStatus&)> on_status;
+  // A live pipeline's taps (omni live --config): every assembled set and every IMU sample goes
+  // here as well (called from the recorder's threads; they must not block), the set before the
+  // writer gets its copy.
+  std::function<void(std::shared_ptr<const formats::FrameSet>)> on_frame_set;
+  std::function<void(const formats::ImuSample&)> on_imu;
+  // Once the writer is started (null without `out`): a live pipeline writes its results into the
+  // recording through it (RecordWriter::PushResult).
+  std::function<void(RecordWriter*)> on_writer;
+  // After capture stopped and the last set went to on_frame_set, before the log is closed: a live
+  // pipeline finishes its queues here, so that its last results make it into the file.
+  std::function<void()> before_close;
 };
 
 // Records until the duration, *stop, or a failure that ends it early (disk watchdog, writer or

@@ -1,10 +1,13 @@
 #pragma once
-// Fake cameras and their trigger, from a log: bench set-ups and the recorder's end-to-end tests
-// run the whole capture path without hardware. A timer fires trigger edges at rate_hz on the host
-// clock; for every edge each camera serves the log's next frame set image stamped edge + latency
-// + jitter (mid-exposure) and delivers it delivery_ms later, with the faults asked for: a dropped
-// frame (the sequence number advances, nothing comes), a late one (delivered late, stamp right),
-// a camera that stops. The log loops when it ends.
+// Fake cameras, their trigger and the IMU, from a log: bench set-ups and the recorder's and the
+// live mode's end-to-end tests run the whole capture path without hardware. A timer fires trigger
+// edges at rate_hz on the host clock; for edge k each camera serves the log's k-th frame set image
+// stamped edge + latency + jitter (mid-exposure) and delivers it delivery_ms later; the IMU face
+// serves the log's samples on the same timeline (log time + the offset of the pass's first edge),
+// each when its time comes. Faults on request: a dropped frame (the sequence number advances,
+// nothing comes), a late one (delivered late, stamp right), a camera stalling for a number of
+// edges, a camera that stops, an IMU gap (samples lost). The log loops when it ends (the IMU
+// timeline jumps back with it).
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
@@ -22,13 +25,14 @@
 namespace omni::recorder {
 
 struct ReplayFault {
-  enum class Kind { kDrop, kLate, kStop };
+  enum class Kind { kDrop, kLate, kStall, kStop, kImuGap };
   Kind kind = Kind::kDrop;
-  int camera = 0;
-  int64_t edge = 0;      // Drop / late: the edge index (0 = the first); stop: from this edge on.
-  double late_ms = 0;    // Late: extra delivery delay.
+  int camera = 0;        // Not for the IMU gap.
+  int64_t edge = 0;      // The edge index (0 = the first); stop: from this edge on.
+  double late_ms = 0;    // Late: extra delivery delay; IMU gap: its length, ms.
+  int64_t count = 0;     // Stall: edges without frames (then the camera is back).
 };
-// "drop:CAM:EDGE", "late:CAM:EDGE:MS", "stop:CAM:EDGE".
+// "drop:CAM:EDGE", "late:CAM:EDGE:MS", "stall:CAM:EDGE:COUNT", "stop:CAM:EDGE", "imu-gap:EDGE:MS".
 Result<ReplayFault> ParseReplayFault(const std::string& text);
 
 struct ReplayRigOptions {
@@ -50,11 +54,13 @@ class ReplayRig {
   // The two faces of the rig; each shares this object's timer (started by the first Start).
   std::unique_ptr<CameraSource> Cameras();
   std::unique_ptr<TriggerSource> Trigger();
+  std::unique_ptr<ImuSource> Imu();
   uint64_t edges() const { return edges_fired_.load(); }
 
  private:
   class CameraFace;
   class TriggerFace;
+  class ImuFace;
   explicit ReplayRig(const ReplayRigOptions& o) : o_(o) {}
   void StartOnce();
   void StopAll();
@@ -67,10 +73,17 @@ class ReplayRig {
   bool started_ = false, reader_done_ = false;
   std::thread reader_, timer_;
   std::mutex mu_;
-  std::condition_variable frames_cv_, edges_cv_, reader_cv_;
-  std::deque<formats::FrameSet> sets_;      // Read ahead from the log (bounded).
+  std::condition_variable frames_cv_, edges_cv_, reader_cv_, imu_cv_;
+  struct AheadSet {
+    int64_t index = 0;  // The edge that serves it (sets are numbered over the passes).
+    formats::FrameSet set;
+  };
+  std::deque<AheadSet> sets_;      // Read ahead from the log (bounded).
   std::deque<CameraFrame> delivered_;
   std::deque<TriggerEdge> edges_;
+  std::deque<formats::ImuSample> imu_ahead_;  // Read with the sets, stamped on the edge grid (ns from its start).
+  std::deque<formats::ImuSample> imu_out_;    // Served (host clock), waiting for the IMU face.
+  bool serve_imu_ = false;                    // The IMU face was asked for.
   std::string error_;
   CameraSourceStats stats_;
 };

@@ -60,6 +60,18 @@ class TriggerSource {
   virtual std::string Describe() const = 0;
 };
 
+// An IMU that hands over decoded samples stamped on the host clock (the replay rig; the serial
+// flight-controller link is decoded by the recorder itself, see ImuLink).
+class ImuSource {
+ public:
+  virtual ~ImuSource() = default;
+  virtual Status Start() = 0;
+  // Waits at most timeout_ms and appends the samples that came since the last call.
+  virtual Status Wait(int timeout_ms, std::vector<formats::ImuSample>* out) = 0;
+  virtual void Stop() = 0;
+  virtual std::string Describe() const = 0;
+};
+
 }  // namespace omni::recorder
 
 #include <atomic>
