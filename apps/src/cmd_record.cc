@@ -50,8 +50,8 @@ void RegisterRecordCommands(CLI::App& app, int* exit_code) {
     if (!a->force && (std::filesystem::exists(a->out) || std::filesystem::exists(a->out + ".partial"))) {
       return fail(InvalidArgumentError(a->out + ": exists already (a recording is never overwritten without --force)"));
     }
-    Result<Rig> rig = LoadRig(o.camchain, o.imu_calibration);
-    if (!rig.ok()) return fail(rig.status().WithContext("rig"));
+    Result<Rig> rig = recorder::LoadRecordRig(o);
+    if (!rig.ok()) return fail(rig.status());
     Result<recorder::RecordSources> sources = recorder::OpenRecordSources(o);
     if (!sources.ok()) return fail(sources.status());
     recorder::KeepFreedMemory();

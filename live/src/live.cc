@@ -12,17 +12,22 @@
 #include <condition_variable>
 #include <cstring>
 #include <deque>
+#include <filesystem>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <thread>
 
 #include <fmt/format.h>
 
+#include "omni/core/options_schema.h"
+
 #include "omni/core/logging.h"
 #include "omni/formats/log.h"
 #include "omni/formats/pointcloud_io.h"
 #include "omni/formats/trajectory_io.h"
 #include "omni/recorder/mavlink.h"
+#include "omni/recorder/record_writer.h"
 #include "omni/recorder/serial.h"
 #include "omni/recorder/sources.h"
 #include "omni/vio/pipeline.h"
@@ -33,6 +38,7 @@ namespace {
 using recorder::HostNowNs;
 
 constexpr size_t kReadAheadFrames = 40;  // Frame sets the replay reads ahead of its clock (2 s at 20 Hz).
+constexpr size_t kOdometryBytes = 400;   // A nav_msgs/Odometry, for the recording's queue budget.
 
 // Where ODOMETRY goes: a UDP socket (PX4's MAVLink port on the companion link) or a serial port.
 class MavlinkOut {
@@ -143,12 +149,45 @@ double RssMb() {
   return rss * static_cast<double>(sysconf(_SC_PAGESIZE)) / 1e6;
 }
 
+// The run's figures as the results' metadata "omni_live".
+std::map<std::string, std::string> LiveMetadata(const LiveOptions& o, const LiveSummary& sum, uint64_t depth_frames, Latencies& vio_lat) {
+  return {{"source", o.capture ? "capture (" + o.capture->cameras.source + " cameras)" : o.replay_log},
+          {"frame_sets", std::to_string(sum.frame_sets)},
+          {"vio_frames", std::to_string(sum.vio_frames)},
+          {"depth_frames", std::to_string(depth_frames)},
+          {"depth_dropped", std::to_string(sum.depth_dropped)},
+          {"imu_gaps", std::to_string(sum.imu_gaps)},
+          {"vio_latency_p99_ms", fmt::format("{:.1f}", vio_lat.All().p99_ms)}};
+}
+
 std::string Fmt(const LatencyStats& l) { return l.count ? fmt::format("{:.1f}/{:.1f} ms", l.p50_ms, l.p99_ms) : std::string("-"); }
 
 }  // namespace
 
+Status LoadLiveConfig(const std::string& path, LiveOptions* o) {
+  LiveConfigFile f;
+  OMNI_RETURN_IF_ERROR(LoadOptionsYaml(path, &f));
+  const std::filesystem::path dir = std::filesystem::path(path).parent_path();
+  f.capture.ResolvePaths(dir.string());
+  const auto resolve = [&](const std::string& p) { return p.empty() || std::filesystem::path(p).is_absolute() ? p : (dir / p).lexically_normal().string(); };
+  if (!f.vio_config.empty()) OMNI_RETURN_IF_ERROR(LoadOptionsYaml(resolve(f.vio_config), &o->vio).WithContext(path + ": live.vio_config"));
+  if (!f.depth_config.empty()) OMNI_RETURN_IF_ERROR(LoadOptionsYaml(resolve(f.depth_config), &o->depth_config).WithContext(path + ": live.depth_config"));
+  OMNI_RETURN_IF_ERROR(f.capture.Validate().WithContext(path));
+  o->capture = f.capture;
+  o->depth = f.depth;
+  o->mavlink = f.mavlink;
+  o->odometry_rate_hz = f.odometry_rate_hz;
+  o->imu_wait_ms = f.imu_wait_ms;
+  return Status::Ok();
+}
+
 Status LiveOptions::Validate() const {
-  if (replay_log.empty()) return InvalidArgumentError("live: no source (--replay LOG)");
+  if (!capture && replay_log.empty()) return InvalidArgumentError("live: no source (--config live.yaml or --replay LOG)");
+  if (capture && !replay_log.empty()) return InvalidArgumentError("live: two sources: --config (capture) and --replay");
+  if (capture && lockstep) return InvalidArgumentError("live: --lockstep replays a log; it has no meaning with capture");
+  if (!capture && !record_out.empty()) return InvalidArgumentError("live: --record needs capture (a replayed log is recorded already; --out-log writes the results)");
+  if (duration_s < 0 || imu_wait_ms < 0) return InvalidArgumentError("live: duration_s and imu_wait_ms must be >= 0");
+  if (capture) OMNI_RETURN_IF_ERROR(capture->Validate());
   if (!(rate > 0) || rate > 100) return InvalidArgumentError(fmt::format("live: --rate {} (0 to 100)", rate));
   if (odometry_rate_hz < 0) return InvalidArgumentError("live: odometry_rate_hz must be >= 0");
   if (status_interval_s <= 0) return InvalidArgumentError("live: status_interval_s must be > 0");
@@ -161,7 +200,11 @@ std::string LiveStatus::ToLine() const {
   return fmt::format(
       "[{:6.1f} s] vio {:.1f} Hz {} (p50/p99; track {}, window {}) queue {} | depth {:.1f} Hz {} dropped {} | odometry {:.0f} Hz | cpu {:.0f}% rss {:.0f} MB",
       elapsed_s, vio_hz, Fmt(vio_latency), Fmt(track_latency), Fmt(window_latency), vio_queue, depth_hz, Fmt(depth_latency), depth_dropped, odometry_hz,
-      cpu_percent, rss_mb);
+      cpu_percent, rss_mb) + (capture.empty() ? std::string() : " || " + capture) + [&] {
+    std::string w;
+    for (const std::string& x : warnings) w += " | " + x;
+    return w;
+  }();
 }
 
 std::string LiveSummary::ToText() const {
@@ -173,14 +216,25 @@ std::string LiveSummary::ToText() const {
   s += fmt::format("  depth: {} frames ({:.1f} Hz), {} dropped while busy; latency p50 {:.1f} ms, p99 {:.1f} ms; world cloud {} points\n", depth_frames,
                    depth_hz, depth_dropped, depth_latency.p50_ms, depth_latency.p99_ms, cloud_points);
   s += fmt::format("  odometry: {} ODOMETRY messages sent, {} send errors\n", odometry_sent, send_errors);
-  return s + vio.BriefReport();
+  if (imu_gaps || frames_without_imu) s += fmt::format("  imu: {} gaps seen by VIO; {} frame sets estimated before the IMU reached them\n", imu_gaps, frames_without_imu);
+  s += vio.BriefReport();
+  if (capture) s += "capture:\n" + capture->ToText();
+  return s;
 }
 
 Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const LiveStatus&)>& on_status) {
   OMNI_RETURN_IF_ERROR(o.Validate());
-  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(o.replay_log));
-  if (!reader->rig().ok()) return reader->rig().status().WithContext(o.replay_log);
-  const Rig& rig = *reader->rig();
+  std::unique_ptr<formats::LogReader> reader;
+  Rig rig;
+  std::optional<recorder::RecordSources> sources;
+  if (o.capture) {
+    OMNI_ASSIGN_OR_RETURN(rig, recorder::LoadRecordRig(*o.capture));
+    OMNI_ASSIGN_OR_RETURN(sources, recorder::OpenRecordSources(*o.capture));
+  } else {
+    OMNI_ASSIGN_OR_RETURN(reader, formats::LogReader::Open(o.replay_log));
+    if (!reader->rig().ok()) return reader->rig().status().WithContext(o.replay_log);
+    rig = *reader->rig();
+  }
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<vio::VioPipeline> vio, vio::VioPipeline::Create(rig, o.cameras, o.vio, /*background_window=*/!o.lockstep));
   std::unique_ptr<depth::DepthEstimator> depth_kernel;
   std::unique_ptr<depth::TsdfVolume> volume;
@@ -193,7 +247,11 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   if (!o.out_log.empty()) {
     OMNI_ASSIGN_OR_RETURN(out_log, formats::LogWriter::Create(o.out_log, rig));
   }
-  const auto write_result = [&](const std::function<Status(formats::LogWriter*)>& w) -> Status {
+  // Results go to the results log (--out-log) and into the recording (--record, through the
+  // recorder's writer, which counts what it has to drop). `w` owns what it writes.
+  std::atomic<recorder::RecordWriter*> rec_writer{nullptr};
+  const auto write_result = [&](size_t bytes, const recorder::RecordWriter::ResultFn& w) -> Status {
+    if (recorder::RecordWriter* r = rec_writer.load()) r->PushResult(bytes, w);
     if (!out_log) return Status::Ok();
     std::lock_guard<std::mutex> l(out_mu);
     return w(out_log.get());
@@ -202,8 +260,10 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   if (!o.mavlink.empty()) {
     OMNI_ASSIGN_OR_RETURN(mav, MavlinkOut::Open(o.mavlink));
   }
-  int64_t t_first = 0;
-  if (const auto& st = reader->mcap().statistics()) t_first = static_cast<int64_t>(st->message_start_time);
+  int64_t t_first = o.capture ? HostNowNs() : 0;
+  if (reader) {
+    if (const auto& st = reader->mcap().statistics()) t_first = static_cast<int64_t>(st->message_start_time);
+  }
   vio->set_time_origin(t_first);
 
   LiveSummary sum;
@@ -247,29 +307,42 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     else ++sum.send_errors;
   };
   // The VIO stage on one item (the same calls, in the same order, as RunBatchVio).
+  std::vector<std::string> warnings;  // For the next status line; under mu.
+  int64_t last_imu_ns = -1;          // The newest IMU sample VIO took (VIO's thread).
+  const double imu_period_s = rig.imu && rig.imu->update_rate_hz > 0 ? 1.0 / rig.imu->update_rate_hz : 0.002;
   const auto vio_publish = [&](const Item& it) -> Status {
     if (it.imu) {
+      if (last_imu_ns >= 0 && (it.imu->t_ns - last_imu_ns) * 1e-9 > 3 * imu_period_s) {
+        std::lock_guard<std::mutex> l(mu);
+        ++sum.imu_gaps;
+        warnings.push_back(fmt::format("vio: imu gap of {:.3f} s", (it.imu->t_ns - last_imu_ns) * 1e-9));
+      }
+      last_imu_ns = std::max(last_imu_ns, it.imu->t_ns);
       std::optional<vio::NavState> st = vio->AddImu(*it.imu);
       if (st && odometry_period > 0 && it.imu->t_ns >= next_odometry_ns) {
         next_odometry_ns = it.imu->t_ns + odometry_period;
         send(*st);
-        OMNI_RETURN_IF_ERROR(write_result([&](formats::LogWriter* w) {
-          return w->WriteOdometry("/vio/odometry_imu", it.imu->t_ns, st->T_world_imu, st->v_world, st->omega);
+        OMNI_RETURN_IF_ERROR(write_result(kOdometryBytes, [t = it.imu->t_ns, s = *st](formats::LogWriter* w) {
+          return w->WriteOdometry("/vio/odometry_imu", t, s.T_world_imu, s.v_world, s.omega);
         }));
       }
       return Status::Ok();
     }
     OMNI_ASSIGN_OR_RETURN(std::optional<vio::FrameUpdate> up, vio->AddFrameSet(*it.frame));
     if (up) {
-      OMNI_RETURN_IF_ERROR(write_result([&](formats::LogWriter* w) {
-        return w->WriteOdometry("/vio/odometry", it.frame->t_ns, up->state.T_world_imu, up->state.v_world, up->state.omega);
+      OMNI_RETURN_IF_ERROR(write_result(kOdometryBytes, [t = it.frame->t_ns, s = up->state](formats::LogWriter* w) {
+        return w->WriteOdometry("/vio/odometry", t, s.T_world_imu, s.v_world, s.omega);
       }));
     }
     std::lock_guard<std::mutex> l(mu);
     ++sum.vio_frames;
     if (!up) return Status::Ok();
     ++sum.vio_estimated;
-    if (up->reinitialized) ++reset_counter;
+    if (it.frame->t_ns > last_imu_ns) ++sum.frames_without_imu;
+    if (up->reinitialized) {
+      ++reset_counter;
+      warnings.push_back("vio: re-initialized (" + up->failure + ")");
+    }
     send(up->state);
     next_odometry_ns = it.frame->t_ns + odometry_period;
     vio_lat.Add((HostNowNs() - it.available_ns) * 1e-6);
@@ -292,8 +365,10 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
       const auto mapped = depth::PairPointsInWorld(frame.pairs[k], pairs[k], job.T_world_body, o.depth_config.mapping.max_range_m, &origin);
       volume->Integrate(mapped, origin);
     }
-    OMNI_RETURN_IF_ERROR(write_result([&](formats::LogWriter* w) {
-      return w->WritePointCloud("/depth/points", job.frame->t_ns, frame.points_body, frame.pair_of_point, "pair", "imu");
+    const size_t cloud_bytes = frame.points_body.size() * 16;
+    auto cloud = std::make_shared<const depth::DepthFrame>(std::move(frame));
+    OMNI_RETURN_IF_ERROR(write_result(cloud_bytes, [t = job.frame->t_ns, cloud](formats::LogWriter* w) {
+      return w->WritePointCloud("/depth/points", t, cloud->points_body, cloud->pair_of_point, "pair", "imu");
     }));
     std::lock_guard<std::mutex> l(mu);
     ++depth_frames;
@@ -305,14 +380,34 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   std::thread vio_thread, depth_thread;
   if (!o.lockstep) {
     vio_thread = std::thread([&] {
+      const int64_t imu_wait_ns = static_cast<int64_t>(o.imu_wait_ms * 1e6);
       for (;;) {
         Item it;
         {
           std::unique_lock<std::mutex> l(mu);
-          vio_cv.wait(l, [&] { return !vio_queue.empty() || source_done || !failure.ok(); });
-          if (vio_queue.empty() || !failure.ok()) break;
-          it = std::move(vio_queue.front());
-          vio_queue.pop_front();
+          for (;;) {
+            vio_cv.wait(l, [&] { return !vio_queue.empty() || source_done || !failure.ok(); });
+            if (vio_queue.empty() || !failure.ok()) break;
+            // With capture, a frame set waits (up to imu_wait) for the IMU to reach its stamp: IMU
+            // samples queued behind it go first. A replayed log comes in time order already.
+            auto pick = vio_queue.begin();
+            const Item& front = vio_queue.front();
+            if (o.capture && front.frame && front.frame->t_ns > last_imu_ns && !source_done) {
+              pick = std::find_if(vio_queue.begin(), vio_queue.end(), [](const Item& i) { return i.imu.has_value(); });
+              if (pick == vio_queue.end()) {
+                const int64_t until = front.available_ns + imu_wait_ns;
+                if (HostNowNs() < until) {
+                  vio_cv.wait_for(l, std::chrono::nanoseconds(until - HostNowNs()));
+                  continue;
+                }
+                pick = vio_queue.begin();  // Waited long enough (an IMU gap): on without it.
+              }
+            }
+            it = std::move(*pick);
+            vio_queue.erase(pick);
+            break;
+          }
+          if (!it.imu && !it.frame) break;
         }
         Status s = vio_step(it);
         if (!s.ok()) {
@@ -350,8 +445,11 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     }
   }
 
-  // Status lines from their own thread (the source sleeps and the stages block).
+  // Status lines from their own thread (the source sleeps and the stages block). With capture it
+  // also passes a stop on to the recorder (asked for, or a stage failed).
   std::atomic<bool> finished{false};
+  std::atomic<bool> stop_capture{false};
+  std::string capture_line;  // The recorder's latest status; under mu.
   std::thread status_thread([&] {
     int64_t last = wall0;
     double cpu_last = CpuSeconds();
@@ -359,6 +457,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     const auto period = std::chrono::nanoseconds(static_cast<int64_t>(o.status_interval_s * 1e9));
     while (!finished) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      if (o.stop && o.stop->load()) stop_capture = true;
       const int64_t now = HostNowNs();
       if (now - last < period.count()) continue;
       LiveStatus st;
@@ -376,6 +475,9 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
         st.depth_latency = depth_lat.Window();
         st.vio_queue = queued_frames();
         st.depth_dropped = sum.depth_dropped;
+        st.capture = capture_line;
+        st.warnings.swap(warnings);
+        if (!failure.ok()) stop_capture = true;
       }
       st.cpu_percent = 100 * (cpu - cpu_last) / dt;
       st.rss_mb = RssMb();
@@ -460,7 +562,63 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     ahead_done = true;
     ahead_cv.notify_all();
   };
-  if (o.lockstep) {
+  const auto finish_stages = [&] {  // The source ended: VIO and depth work off their queues.
+    {
+      std::lock_guard<std::mutex> l(mu);
+      source_done = true;
+    }
+    vio_cv.notify_all();
+    if (vio_thread.joinable()) vio_thread.join();  // It sets vio_done and wakes depth on its way out.
+    if (depth_thread.joinable()) depth_thread.join();
+  };
+  if (o.capture) {
+    recorder::RecordRun run;
+    run.out = o.record_out;
+    run.duration_s = o.duration_s;
+    run.stop = &stop_capture;
+    run.on_status = [&](const recorder::RecordStatus& st) {
+      std::string line = st.ToLine();
+      line = line.substr(std::min(line.size(), line.find("] ") + 2));  // Without its clock: the live line has one.
+      std::lock_guard<std::mutex> l(mu);
+      capture_line = line.substr(0, line.find(" | ", line.find("disk")));  // The warnings go with the live ones.
+      for (const std::string& w : st.warnings) warnings.push_back("capture: " + w);
+    };
+    run.on_frame_set = [&](std::shared_ptr<const formats::FrameSet> fs) {
+      Item it;
+      it.frame = std::move(fs);
+      it.available_ns = HostNowNs();
+      {
+        std::lock_guard<std::mutex> l(mu);
+        ++sum.frame_sets;
+      }
+      if (first_frame < 0) first_frame = it.frame->t_ns;
+      last_frame = it.frame->t_ns;
+      if (!push(std::move(it)).ok()) stop_capture = true;
+    };
+    run.on_imu = [&](const formats::ImuSample& m) {
+      Item it;
+      it.imu = m;
+      it.available_ns = HostNowNs();
+      if (!push(std::move(it)).ok()) stop_capture = true;
+    };
+    run.on_writer = [&](recorder::RecordWriter* w) { rec_writer = w; };
+    run.before_close = [&] {  // The last results and the live summary go into the recording before it closes.
+      finish_stages();
+      if (recorder::RecordWriter* w = rec_writer.load()) {
+        std::lock_guard<std::mutex> l(mu);
+        w->PushResult(0, [md = LiveMetadata(o, sum, depth_frames, vio_lat)](formats::LogWriter* lw) { return lw->WriteMetadata("omni_live", md); });
+      }
+    };
+    Result<recorder::RecordSummary> rec = recorder::Record(*o.capture, rig, std::move(*sources), run);
+    rec_writer = nullptr;
+    finish_stages();  // Record failed before its end: the stages stop here.
+    if (!rec.ok()) {
+      std::lock_guard<std::mutex> l(mu);
+      if (failure.ok()) failure = rec.status().WithContext("capture");
+    } else {
+      sum.capture = *rec;
+    }
+  } else if (o.lockstep) {
     read_log();
   } else {
     std::thread reader_thread(read_log);
@@ -491,14 +649,11 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     reader_thread.join();
   }
   if (read.code() == StatusCode::kCancelled) read = Status::Ok();  // Ctrl-C: finish what is queued.
-  {
+  if (!read.ok()) {
     std::lock_guard<std::mutex> l(mu);
-    source_done = true;
-    if (!read.ok() && failure.ok()) failure = read;
+    if (failure.ok()) failure = read;
   }
-  vio_cv.notify_all();
-  if (vio_thread.joinable()) vio_thread.join();  // It sets vio_done and wakes depth on its way out.
-  if (depth_thread.joinable()) depth_thread.join();
+  finish_stages();
   finished = true;
   status_thread.join();
   if (!failure.ok()) return failure;
@@ -516,11 +671,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   sum.odometry_sent = odometry_sent;
   if (!o.out_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(o.out_tum, traj));
   if (out_log) {
-    OMNI_RETURN_IF_ERROR(out_log->WriteMetadata("omni_live", {{"source", o.replay_log},
-                                                              {"vio_frames", std::to_string(sum.vio_frames)},
-                                                              {"depth_frames", std::to_string(sum.depth_frames)},
-                                                              {"depth_dropped", std::to_string(sum.depth_dropped)},
-                                                              {"vio_latency_p99_ms", fmt::format("{:.1f}", sum.vio_latency.p99_ms)}}));
+    OMNI_RETURN_IF_ERROR(out_log->WriteMetadata("omni_live", LiveMetadata(o, sum, depth_frames, vio_lat)));
     OMNI_RETURN_IF_ERROR(out_log->Close());
   }
   if (volume) {

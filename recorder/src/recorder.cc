@@ -46,7 +46,7 @@ std::string Join(const std::vector<uint64_t>& v) {
 }  // namespace
 
 Status RecordOptions::Validate() const {
-  if (camchain.empty()) return InvalidArgumentError("camchain: no rig calibration given");
+  if (camchain.empty() && cameras.source != "replay") return InvalidArgumentError("camchain: no rig calibration given");
   if (cameras.source != "v4l2" && cameras.source != "replay") return InvalidArgumentError("cameras.source: '" + cameras.source + "' is not v4l2 or replay");
   if (trigger.source != "gpio-out" && trigger.source != "gpio-in" && trigger.source != "serial" && trigger.source != "replay") {
     return InvalidArgumentError("trigger.source: '" + trigger.source + "' is not gpio-out, gpio-in, serial or replay");
@@ -93,6 +93,17 @@ Result<RecordOptions> LoadRecordOptions(const std::string& path) {
   OMNI_RETURN_IF_ERROR(LoadOptionsYaml(path, &o));
   o.ResolvePaths(fs::path(path).parent_path().string());
   return o;
+}
+
+Result<Rig> LoadRecordRig(const RecordOptions& o) {
+  if (!o.camchain.empty()) {
+    Result<Rig> r = LoadRig(o.camchain, o.imu_calibration);
+    if (!r.ok()) return r.status().WithContext("rig");
+    return r;
+  }
+  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(o.replay.log));
+  if (!reader->rig().ok()) return reader->rig().status().WithContext(o.replay.log);
+  return *reader->rig();
 }
 
 Result<RecordSources> OpenRecordSources(const RecordOptions& o) {
@@ -518,7 +529,7 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
     for (const std::string& d : cameras) md["cameras"] += d + "\n";
     md["trigger"] = trigger;
     md["imu"] = src.imu_port ? fmt::format("{} at {} baud, {}", o.imu.port, o.imu.baud, o.imu.protocol) : src.imu ? src.imu->Describe() : std::string("none");
-    md["rig"] = o.camchain + " (attached as rig/camchain.yaml, rig/imu.yaml)";
+    md["rig"] = (o.camchain.empty() ? "the rig of " + o.replay.log : o.camchain) + " (attached as rig/camchain.yaml, rig/imu.yaml)";
     md["config"] = DumpOptionsYaml(o);
     return md;
   });

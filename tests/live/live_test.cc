@@ -1,7 +1,9 @@
 // The live mode on a simulated flight: in lockstep it reproduces `omni vio` exactly (the same
 // kernel, the same order); a MAVLink receiver on loopback decodes its ODOMETRY stream and checks
 // it against the trajectory; replayed in real time, VIO takes every frame set while depth drops
-// what it cannot keep up with. (Latencies are printed, never asserted: the machines are shared.)
+// what it cannot keep up with; from the recorder's (fake) sources it records and keeps going
+// through a camera stall, an IMU gap and a slow disk. (Latencies are printed, never asserted:
+// the machines are shared.)
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
@@ -230,6 +232,104 @@ TEST(Live, RealTimeReplayKeepsEveryVioFrame) {
   EXPECT_TRUE(info->problems.empty());
 }
 
+// Live from the recorder's sources (the replay rig: fake cameras, trigger and IMU serving the
+// flight in real time), recording raw data and results into one log, through three faults: camera
+// 2 stalls for 20 edges, the IMU goes silent for 300 ms, and the disk writes at 6 MB/s (the sets
+// come at ~18 MB/s, the writer's 16 MB queue fills and sets are dropped from the recording).
+// VIO takes every set regardless, each fault is reported, and the trajectory stays on the ground
+// truth.
+TEST(Live, CaptureThroughACameraStallAnImuGapAndASlowDisk) {
+  const std::string dir = testing::MakeTempDir();
+  const std::string config = dir + "/live.yaml";
+  {
+    std::ofstream f(config);
+    f << "camchain: \"\"\n"  // The replay log's rig.
+      << "cameras: {source: replay}\n"
+      << "trigger: {source: replay, rate_hz: 20}\n"
+      << "imu: {source: replay, rate_hz: 500}\n"
+      << "sets: {max_wait_ms: 300}\n"  // Generous: the fake cameras are threads on a loaded machine.
+      << "replay: {log: " << Flight() << ", faults: [\"stall:2:40:20\", \"imu-gap:70:300\"]}\n"
+      << "writer: {compression: lz4, max_queue_mb: 16, throttle_mb_s: 6, min_free_mb: 0}\n"
+      << "live: {depth: true, odometry_rate_hz: 50}\n";
+  }
+  LiveOptions o;
+  ASSERT_TRUE(LoadLiveConfig(config, &o).ok());
+  o.duration_s = 5.0;  // Within the 6 s flight (no loop).
+  o.record_out = dir + "/rec.mcap";
+  o.out_tum = dir + "/live.tum";
+  std::string warnings;
+  auto live = RunLive(o, [&](const LiveStatus& st) {
+    std::printf("%s\n", st.ToLine().c_str());
+    for (const std::string& w : st.warnings) warnings += w + "\n";
+  });
+  ASSERT_TRUE(live.ok()) << live.status().ToString();
+  std::printf("%s", live->ToText().c_str());
+  ASSERT_TRUE(live->capture.has_value());
+  const recorder::RecordSummary& rec = *live->capture;
+  // VIO took every set the recorder assembled, whatever the disk did.
+  EXPECT_GE(rec.sets, 90u);
+  EXPECT_EQ(live->frame_sets, rec.sets);
+  EXPECT_EQ(live->vio_frames, rec.sets);
+  // The faults, counted and reported.
+  EXPECT_EQ(rec.frames_dropped[2], 20u);
+  EXPECT_GE(rec.incomplete, 20u);
+  EXPECT_NEAR(static_cast<double>(rec.imu_lost), 150.0, 3.0);  // 300 ms at 500 Hz.
+  EXPECT_GE(live->imu_gaps, 1u);
+  EXPECT_GT(rec.sets_dropped, 0u);  // The slow disk.
+  EXPECT_EQ(rec.sets_written + rec.sets_dropped, rec.sets);
+  EXPECT_NE(warnings.find("capture: camera 2 silent"), std::string::npos) << warnings;
+  EXPECT_NE(warnings.find("capture: camera 2 back"), std::string::npos) << warnings;
+  EXPECT_NE(warnings.find("vio: imu gap"), std::string::npos) << warnings;
+  // One log with the raw data and the results, valid and closed.
+  auto info = formats::InspectLog(o.record_out);
+  ASSERT_TRUE(info.ok()) << info.status().ToString();
+  EXPECT_TRUE(info->problems.empty());
+  std::map<std::string, uint64_t> counts;
+  for (const auto& t : info->topics) counts[t.topic] = t.count;
+  EXPECT_EQ(counts["/cam0/image_raw"], rec.sets_written);
+  EXPECT_GT(counts["/vio/odometry"], 0u);
+  EXPECT_LE(counts["/vio/odometry"], live->vio_estimated);
+  bool has_live_md = false;
+  for (const auto& [name, md] : info->metadata) has_live_md = has_live_md || name == "omni_live";
+  EXPECT_TRUE(has_live_md);
+  // The trajectory (host clock) against the ground truth (log clock): the offset from the IMU,
+  // whose recorded samples are the log's own values.
+  int64_t offset = 0;
+  {
+    std::vector<formats::ImuSample> log_imu;
+    auto reader = formats::LogReader::Open(Flight());
+    ASSERT_TRUE(reader.ok());
+    formats::LogReader::Callbacks cb;
+    cb.on_imu = [&](const formats::ImuSample& m) {
+      log_imu.push_back(m);
+      return Status::Ok();
+    };
+    ASSERT_TRUE((*reader)->Read(cb).ok());
+    auto recorded = formats::LogReader::Open(o.record_out);
+    ASSERT_TRUE(recorded.ok());
+    int n = 0;
+    formats::LogReader::Callbacks cr;
+    cr.on_imu = [&](const formats::ImuSample& m) {
+      if (++n != 200) return Status::Ok();
+      for (const auto& l : log_imu) {
+        if (l.gyro == m.gyro && l.accel == m.accel) offset = m.t_ns - l.t_ns;
+      }
+      return CancelledError("found");
+    };
+    (void)(*recorded)->Read(cr);
+    ASSERT_NE(offset, 0);
+  }
+  auto traj = formats::ReadTrajectory(o.out_tum);
+  ASSERT_TRUE(traj.ok());
+  for (auto& p : *traj) p.t_ns -= offset;
+  const std::string shifted = dir + "/live_log_clock.tum";
+  ASSERT_TRUE(formats::WriteTumTrajectory(shifted, *traj).ok());
+  const double ate = Ate(shifted);
+  std::printf("ATE through the faults %.4f m over %zu poses\n", ate, traj->size());
+  EXPECT_GT(traj->size(), 80u);
+  EXPECT_LT(ate, 0.05);
+}
+
 TEST(Live, BadOptionsAreRefused) {
   LiveOptions o;
   EXPECT_NE(RunLive(o, nullptr).status().message().find("no source"), std::string::npos);
@@ -241,6 +341,21 @@ TEST(Live, BadOptionsAreRefused) {
   o.mavlink = "";
   o.rate = 0;
   EXPECT_NE(RunLive(o, nullptr).status().message().find("--rate"), std::string::npos);
+  o.rate = 1;
+  o.capture = recorder::RecordOptions();
+  EXPECT_NE(RunLive(o, nullptr).status().message().find("two sources"), std::string::npos);
+  o.replay_log = "";
+  o.lockstep = true;
+  EXPECT_NE(RunLive(o, nullptr).status().message().find("--lockstep"), std::string::npos);
+  o.lockstep = false;
+  o.capture->imu.source = "bluetooth";
+  EXPECT_NE(RunLive(o, nullptr).status().message().find("imu.source"), std::string::npos);
+  // A live.yaml with an unknown key names it.
+  const std::string dir = testing::MakeTempDir();
+  std::ofstream(dir + "/live.yaml") << "live: {mavlnk: udp:127.0.0.1:14540}\n";
+  LiveOptions f;
+  const Status bad = LoadLiveConfig(dir + "/live.yaml", &f);
+  EXPECT_NE(bad.message().find("mavlnk"), std::string::npos) << bad.ToString();
 }
 
 }  // namespace

@@ -4,25 +4,36 @@
 // queue is never dropped from); depth takes the newest frame set VIO has posed and drops the ones
 // that came while it was busy (counted). VIO's pose goes out as MAVLink ODOMETRY (#331) at frame
 // rate and IMU-propagated in between (over UDP or a serial port), depth into a TSDF world cloud.
-// Sources today: a log replayed as if live (at a rate, or in lockstep: each frame set processed
-// before the next is read, which reproduces `omni vio` exactly).
+// Sources: the recorder's (cameras, trigger, IMU: `omni live --config live.yaml`, optionally
+// recording the raw data and the results into one log), or a log replayed as if live (at a rate,
+// or in lockstep: each frame set processed before the next is read, which reproduces `omni vio`
+// exactly).
 #include <atomic>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "omni/core/status.h"
 #include "omni/depth/batch_depth.h"
+#include "omni/recorder/recorder.h"
 #include "omni/vio/batch_vio.h"
 
 namespace omni::live {
 
 struct LiveOptions {
   LiveOptions() { depth_config.depth.pixel_step = 2; }  // The cloud from every 2nd pixel: TSDF fusion is depth's main cost.
-  std::string replay_log;         // The source: a log played as if live.
+  // The source: the recorder's sources, or a log played as if live.
+  std::optional<recorder::RecordOptions> capture;
+  std::string record_out;         // With capture: the raw data and the results into this log ("": none).
+  double duration_s = 0;          // With capture: stop after this long (0: until *stop).
+  // With capture: a frame set waits at most this long for the IMU to reach its stamp (the IMU
+  // and the cameras arrive on their own paths); then it is estimated with what there is.
+  double imu_wait_ms = 30;
+  std::string replay_log;
   double rate = 1.0;              // Replay speed (1: real time).
-  bool lockstep = false;          // No clock: every stage finishes each frame set before the next.
+  bool lockstep = false;          // Replay without a clock: every stage finishes each frame set before the next.
   std::vector<int> cameras;       // VIO cameras (empty: all).
   vio::VioConfig vio;
   bool depth = true;              // Run Omni-Depth.
@@ -56,6 +67,8 @@ struct LiveStatus {
   LatencyStats track_latency, window_latency;
   size_t vio_queue = 0;                     // Frame sets waiting for VIO.
   uint64_t depth_dropped = 0;               // Since the start.
+  std::string capture;                      // With capture: the recorder's status (fps, IMU, drops, disk).
+  std::vector<std::string> warnings;        // New since the last status: capture faults, IMU gaps, VIO re-initializations.
   double cpu_percent = 0;                   // Of one core, since the last status.
   double rss_mb = 0;
   std::string ToLine() const;
@@ -74,10 +87,39 @@ struct LiveSummary {
   double depth_hz = 0;
   size_t cloud_points = 0;
   vio::BatchVioSummary vio;
+  uint64_t imu_gaps = 0;            // Seen by VIO (> 3 IMU periods).
+  uint64_t frames_without_imu = 0;  // Frame sets estimated before the IMU reached their stamp (capture).
+  std::optional<recorder::RecordSummary> capture;  // With capture: the recorder's summary.
   std::string ToText() const;
 };
 
-// Runs until the source ends or *stop.
+// live.yaml: the recorder's sources (record.yaml's fields, `omni record --dump-config`) and, in
+// section `live`, the pipeline's files and outputs. Paths are relative to the file.
+struct LiveConfigFile {
+  recorder::RecordOptions capture;
+  std::string vio_config, depth_config;  // YAML files ("": defaults).
+  bool depth = true;
+  std::string mavlink;
+  double odometry_rate_hz = 50;
+  double imu_wait_ms = 30;
+  template <typename V>
+  void VisitFields(V& v) {
+    capture.VisitFields(v);
+    v.Section("live", "the live pipeline", [&](auto& s) {
+      s.Field("vio_config", &vio_config, "VIO YAML (omni vio --dump-config; \"\": defaults)");
+      s.Field("depth_config", &depth_config, "depth YAML (omni depth --dump-config; \"\": the live defaults)");
+      s.Field("depth", &depth, "run Omni-Depth");
+      s.Field("mavlink", &mavlink, "ODOMETRY out: udp:HOST:PORT or serial:PATH:BAUD (\"\": none)");
+      s.Field("odometry_rate_hz", &odometry_rate_hz, "IMU-propagated ODOMETRY between frames, Hz (0: frames only)");
+      s.Field("imu_wait_ms", &imu_wait_ms, "a frame set waits this long for the IMU to reach its stamp, ms");
+    });
+  }
+  Status Validate() const { return capture.Validate(); }
+};
+// Loads live.yaml (and the VIO / depth files it names) onto *options.
+Status LoadLiveConfig(const std::string& path, LiveOptions* options);
+
+// Runs until the source ends, the duration, or *stop.
 Result<LiveSummary> RunLive(const LiveOptions& options, const std::function<void(const LiveStatus&)>& on_status);
 
 }  // namespace omni::live

@@ -155,6 +155,10 @@ struct RecordOptions {
 // Loads record.yaml (paths resolved against its folder) and validates it.
 Result<RecordOptions> LoadRecordOptions(const std::string& path);
 
+// The rig the options name: camchain + imu_calibration, or (camchain "" with the replay cameras)
+// the replay log's own.
+Result<Rig> LoadRecordRig(const RecordOptions& options);
+
 // The sources a RecordOptions names, opened (tests may build their own).
 struct RecordSources {
   std::unique_ptr<ReplayRig> replay;  // Owner of the replay faces, when used.
