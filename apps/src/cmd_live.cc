@@ -39,7 +39,10 @@ void RegisterLiveCommands(CLI::App& app, int* exit_code) {
   cmd->add_option("--odometry-rate", a->o.odometry_rate_hz, "IMU-propagated ODOMETRY between frames, Hz (0: frames only)");
   cmd->add_option("--out", a->o.out_tum, "VIO trajectory at every frame (TUM)");
   cmd->add_option("--out-cloud", a->o.out_cloud, "world cloud at the end (.ply / .pcd)");
-  cmd->add_option("--out-log", a->o.out_log, "results log: /vio/odometry, /vio/odometry_imu, /depth/points");
+  cmd->add_option("--out-octomap", a->o.out_octomap, "OctoMap at the end (.bt: octovis, octomap_server)");
+  cmd->add_option("--map-interval", a->o.map_interval_s, "the map as it grows: /map/points in the results and the map files rewritten every S seconds")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--out-log", a->o.out_log, "results log: /vio/odometry, /vio/odometry_imu, /depth/points, /map/points");
   cmd->footer(
       "Depth drops frame sets when it falls behind (counted); VIO never does. Ctrl-C stops the source and finishes what is queued.\n"
       "Camera, IMU and disk faults are reported on the status line (capture: ..., vio: ...) and in the summary; the run goes on.");

@@ -24,6 +24,7 @@
 
 #include "omni/core/logging.h"
 #include "omni/formats/log.h"
+#include "omni/depth/mapping.h"
 #include "omni/formats/pointcloud_io.h"
 #include "omni/formats/trajectory_io.h"
 #include "omni/recorder/mavlink.h"
@@ -178,6 +179,7 @@ Status LoadLiveConfig(const std::string& path, LiveOptions* o) {
   o->mavlink = f.mavlink;
   o->odometry_rate_hz = f.odometry_rate_hz;
   o->imu_wait_ms = f.imu_wait_ms;
+  o->map_interval_s = f.map_interval_s;
   return Status::Ok();
 }
 
@@ -190,6 +192,8 @@ Status LiveOptions::Validate() const {
   if (capture) OMNI_RETURN_IF_ERROR(capture->Validate());
   if (!(rate > 0) || rate > 100) return InvalidArgumentError(fmt::format("live: --rate {} (0 to 100)", rate));
   if (odometry_rate_hz < 0) return InvalidArgumentError("live: odometry_rate_hz must be >= 0");
+  if (map_interval_s < 0) return InvalidArgumentError("live: map_interval_s must be >= 0");
+  if (!depth && (!out_cloud.empty() || !out_octomap.empty() || map_interval_s > 0)) return InvalidArgumentError("live: the map outputs need depth (no --no-depth)");
   if (status_interval_s <= 0) return InvalidArgumentError("live: status_interval_s must be > 0");
   OMNI_RETURN_IF_ERROR(vio.Validate());
   if (depth) OMNI_RETURN_IF_ERROR(depth_config.Validate());
@@ -215,6 +219,7 @@ std::string LiveSummary::ToText() const {
                    track_latency.p50_ms, track_latency.p99_ms, window_latency.p50_ms, window_latency.p99_ms, window_latency.max_ms);
   s += fmt::format("  depth: {} frames ({:.1f} Hz), {} dropped while busy; latency p50 {:.1f} ms, p99 {:.1f} ms; world cloud {} points\n", depth_frames,
                    depth_hz, depth_dropped, depth_latency.p50_ms, depth_latency.p99_ms, cloud_points);
+  if (octomap_leaves || map_updates) s += fmt::format("  map: {} snapshots while running; octomap {} leaves, {} occupied\n", map_updates, octomap_leaves, octomap_occupied);
   s += fmt::format("  odometry: {} ODOMETRY messages sent, {} send errors\n", odometry_sent, send_errors);
   if (imu_gaps || frames_without_imu) s += fmt::format("  imu: {} gaps seen by VIO; {} frame sets estimated before the IMU reached them\n", imu_gaps, frames_without_imu);
   s += vio.BriefReport();
@@ -238,9 +243,13 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<vio::VioPipeline> vio, vio::VioPipeline::Create(rig, o.cameras, o.vio, /*background_window=*/!o.lockstep));
   std::unique_ptr<depth::DepthEstimator> depth_kernel;
   std::unique_ptr<depth::TsdfVolume> volume;
+  std::unique_ptr<depth::OccupancyMap> octomap;
   if (o.depth) {
     OMNI_ASSIGN_OR_RETURN(depth_kernel, depth::DepthEstimator::Create(rig, o.depth_config.depth));
     volume = std::make_unique<depth::TsdfVolume>(o.depth_config.mapping.tsdf);
+    if (!o.out_octomap.empty()) {
+      OMNI_ASSIGN_OR_RETURN(octomap, depth::OccupancyMap::Create(o.depth_config.mapping.octomap));
+    }
   }
   std::unique_ptr<formats::LogWriter> out_log;
   std::mutex out_mu;  // The results log is written from the VIO and the depth threads.
@@ -356,6 +365,31 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     return Status::Ok();
   };
   const auto vio_step = vio_publish;
+  // The map as it grows (on the depth thread, after a fusion): the world cloud into the results,
+  // the files replaced whole (written beside, then renamed: a reader never sees half a file).
+  const int64_t map_period = static_cast<int64_t>(o.map_interval_s * 1e9);
+  int64_t next_map_ns = HostNowNs() + map_period;
+  uint64_t map_updates = 0;
+  const auto replace_file = [](const std::string& path, const std::function<Status(const std::string&)>& write) -> Status {
+    const std::filesystem::path p(path);
+    const std::string tmp = (p.parent_path() / ("." + p.stem().string() + ".partial" + p.extension().string())).string();
+    OMNI_RETURN_IF_ERROR(write(tmp));
+    std::error_code ec;
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) return IoError(path + ": " + ec.message());
+    return Status::Ok();
+  };
+  const auto write_map = [&](int64_t t_ns) -> Status {
+    auto cloud = std::make_shared<const formats::PointCloud>(volume->ExtractSurface());
+    OMNI_RETURN_IF_ERROR(write_result(cloud->points.size() * 12, [t_ns, cloud](formats::LogWriter* w) {
+      return w->WritePointCloud("/map/points", t_ns, cloud->points, {}, "", "world");
+    }));
+    if (!o.out_cloud.empty()) OMNI_RETURN_IF_ERROR(replace_file(o.out_cloud, [&](const std::string& f) { return formats::WritePointCloud(f, *cloud); }));
+    if (octomap) OMNI_RETURN_IF_ERROR(replace_file(o.out_octomap, [&](const std::string& f) { return octomap->WriteBinary(f); }));
+    std::lock_guard<std::mutex> l(mu);
+    ++map_updates;
+    return Status::Ok();
+  };
   const auto depth_step = [&](const DepthJob& job) -> Status {
     OMNI_ASSIGN_OR_RETURN(depth::DepthFrame frame, depth_kernel->Process(*job.frame));
     const auto& pairs = depth_kernel->pairs();
@@ -364,6 +398,11 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
       Eigen::Vector3d origin;
       const auto mapped = depth::PairPointsInWorld(frame.pairs[k], pairs[k], job.T_world_body, o.depth_config.mapping.max_range_m, &origin);
       volume->Integrate(mapped, origin);
+      if (octomap) octomap->Insert(mapped, origin);
+    }
+    if (map_period > 0 && HostNowNs() >= next_map_ns) {
+      next_map_ns = HostNowNs() + map_period;
+      OMNI_RETURN_IF_ERROR(write_map(job.frame->t_ns));
     }
     const size_t cloud_bytes = frame.points_body.size() * 16;
     auto cloud = std::make_shared<const depth::DepthFrame>(std::move(frame));
@@ -679,6 +718,12 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     sum.cloud_points = cloud.points.size();
     if (!o.out_cloud.empty()) OMNI_RETURN_IF_ERROR(formats::WritePointCloud(o.out_cloud, cloud));
   }
+  if (octomap) {
+    sum.octomap_leaves = octomap->num_leaves();
+    sum.octomap_occupied = octomap->num_occupied();
+    OMNI_RETURN_IF_ERROR(octomap->WriteBinary(o.out_octomap));
+  }
+  sum.map_updates = map_updates;
   return sum;
 }
 

@@ -12,12 +12,14 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
 #include <thread>
 
 #include "omni/formats/log_tools.h"
+#include "omni/formats/pointcloud_io.h"
 #include "omni/formats/trajectory_io.h"
 #include "omni/live/live.h"
 #include "omni/recorder/mavlink.h"
@@ -193,6 +195,9 @@ TEST(Live, RealTimeReplayKeepsEveryVioFrame) {
   o.rate = 1.0;
   o.out_log = dir + "/results.mcap";
   o.out_tum = dir + "/live.tum";
+  o.out_cloud = dir + "/map.ply";
+  o.out_octomap = dir + "/map.bt";
+  o.map_interval_s = 1.0;  // The map as it grows.
   int statuses = 0;
   auto live = RunLive(o, [&](const LiveStatus& st) {
     ++statuses;
@@ -230,6 +235,16 @@ TEST(Live, RealTimeReplayKeepsEveryVioFrame) {
   EXPECT_EQ(counts["/depth/points"], live->depth_frames);
   EXPECT_GT(counts["/vio/odometry_imu"], live->vio_estimated);
   EXPECT_TRUE(info->problems.empty());
+  // The map while it grew: a snapshot a second (of the depth thread's time) in the results, and
+  // the files at the end.
+  EXPECT_GE(live->map_updates, 2u);
+  EXPECT_EQ(counts["/map/points"], live->map_updates);
+  EXPECT_GT(live->octomap_occupied, 100u);
+  EXPECT_GT(std::filesystem::file_size(o.out_octomap), 1000u);
+  auto cloud = formats::ReadPointCloud(o.out_cloud);
+  ASSERT_TRUE(cloud.ok()) << cloud.status().ToString();
+  EXPECT_EQ(cloud->points.size(), live->cloud_points);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/.map.partial.ply"));
 }
 
 // Live from the recorder's sources (the replay rig: fake cameras, trigger and IMU serving the

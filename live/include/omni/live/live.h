@@ -45,7 +45,11 @@ struct LiveOptions {
   double position_std_m = 0.02, angle_std_rad = 0.01, velocity_std_m_s = 0.05;
   uint8_t sysid = 1, compid = 197;  // MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY.
   std::string out_tum;            // VIO trajectory at every frame (TUM).
-  std::string out_cloud;          // World cloud (.ply / .pcd) at the end.
+  std::string out_cloud;          // World cloud (.ply / .pcd) at the end (and every map_interval_s).
+  std::string out_octomap;        // OctoMap (.bt, depth_config.mapping.octomap) at the end (and every map_interval_s).
+  // > 0: the map as it grows: every this many seconds the world cloud goes to the results
+  // (/map/points, world frame) and the files above are rewritten (each replaced whole, atomically).
+  double map_interval_s = 0;
   std::string out_log;            // Results as they come: /vio/odometry (frames), /vio/odometry_imu
                                   // (the propagated stream), /depth/points (body frame, fused sets).
   double status_interval_s = 1.0;
@@ -86,6 +90,8 @@ struct LiveSummary {
   LatencyStats track_latency, window_latency;  // Whole run, VIO's stages (see LiveStatus).
   double depth_hz = 0;
   size_t cloud_points = 0;
+  size_t octomap_leaves = 0, octomap_occupied = 0;
+  uint64_t map_updates = 0;         // Snapshots of the map while running (map_interval_s).
   vio::BatchVioSummary vio;
   uint64_t imu_gaps = 0;            // Seen by VIO (> 3 IMU periods).
   uint64_t frames_without_imu = 0;  // Frame sets estimated before the IMU reached their stamp (capture).
@@ -102,6 +108,7 @@ struct LiveConfigFile {
   std::string mavlink;
   double odometry_rate_hz = 50;
   double imu_wait_ms = 30;
+  double map_interval_s = 0;
   template <typename V>
   void VisitFields(V& v) {
     capture.VisitFields(v);
@@ -112,6 +119,7 @@ struct LiveConfigFile {
       s.Field("mavlink", &mavlink, "ODOMETRY out: udp:HOST:PORT or serial:PATH:BAUD (\"\": none)");
       s.Field("odometry_rate_hz", &odometry_rate_hz, "IMU-propagated ODOMETRY between frames, Hz (0: frames only)");
       s.Field("imu_wait_ms", &imu_wait_ms, "a frame set waits this long for the IMU to reach its stamp, ms");
+      s.Field("map_interval_s", &map_interval_s, "the map as it grows: world cloud to the results (/map/points) and the map files rewritten this often, s (0: at the end)");
     });
   }
   Status Validate() const { return capture.Validate(); }
