@@ -2,6 +2,7 @@
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -68,9 +69,56 @@ class MavlinkOut {
     return InvalidArgumentError("mavlink: '" + kind + "' in '" + url + "' is not udp or serial");
   }
   ~MavlinkOut() {
+    quit_ = true;
+    if (responder_.joinable()) responder_.join();
     if (fd_ >= 0) close(fd_);
   }
+  // Answers the flight controller's TIMESYNC requests with `clock_ns` (the time base of the
+  // ODOMETRY stamps), so that PX4 maps time_usec onto its own clock. On a thread until destroyed.
+  void StartTimesyncResponder(std::function<int64_t()> clock_ns, uint8_t sysid, uint8_t compid) {
+    responder_ = std::thread([this, clock_ns = std::move(clock_ns), sysid, compid] {
+      recorder::MavlinkParser parser;
+      std::vector<uint8_t> buf(2048);
+      std::vector<recorder::MavlinkFrame> frames;
+      uint8_t seq = 0;
+      while (!quit_) {
+        ssize_t n = 0;
+        sockaddr_in from{};
+        if (serial_) {
+          Result<size_t> r = serial_->Read(buf.data(), buf.size(), 20);
+          n = r.ok() ? static_cast<ssize_t>(*r) : -1;
+        } else {
+          pollfd p{fd_, POLLIN, 0};
+          if (poll(&p, 1, 20) <= 0) continue;
+          socklen_t len = sizeof(from);
+          n = recvfrom(fd_, buf.data(), buf.size(), MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), &len);
+        }
+        if (n <= 0) continue;
+        frames.clear();
+        parser.Feed(buf.data(), static_cast<size_t>(n), &frames);
+        for (const recorder::MavlinkFrame& f : frames) {
+          if (f.msgid != recorder::kMsgTimesync) continue;
+          Result<recorder::Timesync> req = recorder::DecodeTimesync(f.payload);
+          if (!req.ok() || req->tc1 != 0) continue;  // Not a request.
+          recorder::Timesync reply;
+          reply.tc1 = clock_ns();
+          reply.ts1 = req->ts1;
+          reply.target_system = f.sysid, reply.target_component = f.compid;
+          const std::vector<uint8_t> out = recorder::EncodeMavlink2(recorder::kMsgTimesync, recorder::EncodeTimesync(reply), seq++, sysid, compid);
+          std::lock_guard<std::mutex> l(write_mu_);
+          if (serial_) {
+            if (!serial_->Write(out.data(), out.size()).ok()) continue;
+          } else if (sendto(fd_, out.data(), out.size(), 0, reinterpret_cast<const sockaddr*>(&from), sizeof(from)) != static_cast<ssize_t>(out.size())) {
+            continue;
+          }
+          ++timesync_replies;
+        }
+      }
+    });
+  }
+  std::atomic<uint64_t> timesync_replies{0};
   Status Send(const std::vector<uint8_t>& frame) {
+    std::lock_guard<std::mutex> l(write_mu_);  // The responder writes too.
     if (serial_) return serial_->Write(frame.data(), frame.size());
     const ssize_t n = sendto(fd_, frame.data(), frame.size(), 0, reinterpret_cast<const sockaddr*>(&addr_), sizeof(addr_));
     if (n != static_cast<ssize_t>(frame.size())) return IoError(std::string("mavlink: sendto: ") + std::strerror(errno));
@@ -82,10 +130,15 @@ class MavlinkOut {
   int fd_ = -1;
   sockaddr_in addr_{};
   std::unique_ptr<recorder::SerialPort> serial_;
+  std::atomic<bool> quit_{false};
+  std::mutex write_mu_;
+  std::thread responder_;
 };
 
 // ODOMETRY from a VIO state. OmniKit's world is gravity-aligned z-up and the IMU frame is taken as
 // the vehicle body (FLU); MAVLink wants LOCAL_FRD / BODY_FRD: both turn by 180 deg about x.
+// time_usec is the data's clock (the host's with capture); PX4 maps it with TIMESYNC, which
+// MavlinkOut answers on the same clock.
 recorder::Odometry ToOdometry(const vio::NavState& s, const LiveOptions& o, uint8_t reset_counter) {
   const Eigen::Matrix3d F = Eigen::Vector3d(1, -1, -1).asDiagonal();
   const Eigen::Matrix3d R = F * s.T_world_imu.rotation() * F;
@@ -220,7 +273,7 @@ std::string LiveSummary::ToText() const {
   s += fmt::format("  depth: {} frames ({:.1f} Hz), {} dropped while busy; latency p50 {:.1f} ms, p99 {:.1f} ms; world cloud {} points\n", depth_frames,
                    depth_hz, depth_dropped, depth_latency.p50_ms, depth_latency.p99_ms, cloud_points);
   if (octomap_leaves || map_updates) s += fmt::format("  map: {} snapshots while running; octomap {} leaves, {} occupied\n", map_updates, octomap_leaves, octomap_occupied);
-  s += fmt::format("  odometry: {} ODOMETRY messages sent, {} send errors\n", odometry_sent, send_errors);
+  s += fmt::format("  odometry: {} ODOMETRY messages sent, {} send errors; {} TIMESYNC requests answered\n", odometry_sent, send_errors, timesync_replies);
   if (imu_gaps || frames_without_imu) s += fmt::format("  imu: {} gaps seen by VIO; {} frame sets estimated before the IMU reached them\n", imu_gaps, frames_without_imu);
   s += vio.BriefReport();
   if (capture) s += "capture:\n" + capture->ToText();
@@ -416,6 +469,18 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   };
 
   const int64_t wall0 = HostNowNs();
+  // The clock of the data's time base (the ODOMETRY stamps), for the TIMESYNC answers: the host
+  // clock with capture, the replay clock, or in lockstep the newest stamp read.
+  auto data_now = std::make_shared<std::atomic<int64_t>>(t_first);
+  if (mav) {
+    mav->StartTimesyncResponder(
+        [data_now, capture = o.capture.has_value(), lockstep = o.lockstep, t_first, wall0, rate = o.rate]() -> int64_t {
+          if (capture) return HostNowNs();
+          if (lockstep) return data_now->load();
+          return t_first + static_cast<int64_t>((HostNowNs() - wall0) * rate);
+        },
+        o.sysid, o.compid);
+  }
   std::thread vio_thread, depth_thread;
   if (!o.lockstep) {
     vio_thread = std::thread([&] {
@@ -567,6 +632,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   const auto produce = [&](Item it) -> Status {
     if (o.lockstep) {
       it.available_ns = HostNowNs();
+      data_now->store(it.frame ? it.frame->t_ns : it.imu->t_ns);
       if (it.frame) {
         std::lock_guard<std::mutex> l(mu);
         ++sum.frame_sets;
@@ -708,6 +774,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   sum.depth_frames = depth_frames;
   sum.depth_hz = sum.wall_s > 0 ? depth_frames / sum.wall_s : 0;
   sum.odometry_sent = odometry_sent;
+  if (mav) sum.timesync_replies = mav->timesync_replies;
   if (!o.out_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(o.out_tum, traj));
   if (out_log) {
     OMNI_RETURN_IF_ERROR(out_log->WriteMetadata("omni_live", LiveMetadata(o, sum, depth_frames, vio_lat)));

@@ -82,7 +82,8 @@ TEST(Live, LockstepReproducesTheBatchTrajectoryExactly) {
   EXPECT_GT(live->cloud_points, 1000u);
 }
 
-// A UDP socket on 127.0.0.1 (an ephemeral port) that collects every ODOMETRY it is sent.
+// A UDP socket on 127.0.0.1 (an ephemeral port) that collects every ODOMETRY it is sent and, as
+// PX4 does, sends TIMESYNC requests back to the sender (every 20 ms) and collects the answers.
 class OdometryReceiver {
  public:
   OdometryReceiver() {
@@ -110,22 +111,45 @@ class OdometryReceiver {
     return got_;
   }
   uint64_t frames = 0, bad = 0;
+  std::vector<recorder::Timesync> timesync_replies;
+  uint64_t timesync_sent = 0;
 
  private:
   void Run() {
     recorder::MavlinkParser parser;
     std::vector<uint8_t> buf(2048);
     std::vector<recorder::MavlinkFrame> frames_out;
+    sockaddr_in sender{};
+    bool have_sender = false;
+    int64_t next_sync = 0;
+    uint8_t seq = 0;
     while (!stop_) {
+      if (have_sender && recorder::HostNowNs() >= next_sync) {
+        next_sync = recorder::HostNowNs() + 20'000'000;
+        recorder::Timesync req;
+        req.ts1 = 1000 + static_cast<int64_t>(timesync_sent);  // The "FC clock": a counter to match the echo.
+        const auto out = recorder::EncodeMavlink2(recorder::kMsgTimesync, recorder::EncodeTimesync(req), seq++, 1, 1);
+        sendto(fd_, out.data(), out.size(), 0, reinterpret_cast<const sockaddr*>(&sender), sizeof(sender));
+        ++timesync_sent;
+      }
       pollfd p{fd_, POLLIN, 0};
-      if (poll(&p, 1, 20) <= 0) continue;
+      if (poll(&p, 1, 5) <= 0) continue;
       while (true) {
-        const ssize_t n = recv(fd_, buf.data(), buf.size(), MSG_DONTWAIT);
+        sockaddr_in from{};
+        socklen_t len = sizeof(from);
+        const ssize_t n = recvfrom(fd_, buf.data(), buf.size(), MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), &len);
         if (n <= 0) break;
+        if (!have_sender) sender = from, have_sender = true;
         frames_out.clear();
         parser.Feed(buf.data(), static_cast<size_t>(n), &frames_out);
         for (const auto& f : frames_out) {
           ++frames;
+          if (f.msgid == recorder::kMsgTimesync) {
+            auto t = recorder::DecodeTimesync(f.payload);
+            if (t.ok()) timesync_replies.push_back(*t);
+            else ++bad;
+            continue;
+          }
           auto m = recorder::DecodeOdometry(f.payload);
           if (f.msgid != recorder::kMsgOdometry || !m.ok()) {
             ++bad;
@@ -158,6 +182,20 @@ TEST(Live, OdometryOverUdpMatchesTheTrajectory) {
   const std::vector<recorder::Odometry> got = rx.Take();
   EXPECT_EQ(rx.bad, 0u);
   EXPECT_EQ(got.size(), live->odometry_sent);
+  // TIMESYNC: every request answered while the run lasted, the request's stamp echoed, the answer
+  // on the data's clock (lockstep: the newest log stamp read, within the flight).
+  std::printf("%llu TIMESYNC requests, %zu answers (%llu by live's count)\n", static_cast<unsigned long long>(rx.timesync_sent),
+              rx.timesync_replies.size(), static_cast<unsigned long long>(live->timesync_replies));
+  EXPECT_GE(rx.timesync_replies.size(), 5u);
+  EXPECT_EQ(rx.timesync_replies.size(), live->timesync_replies);
+  int64_t last_ts1 = 0, last_tc1 = 0;
+  for (const auto& r : rx.timesync_replies) {
+    EXPECT_GT(r.ts1, last_ts1);  // Echoes, in order.
+    EXPECT_GE(r.tc1, last_tc1);  // The data clock never runs back.
+    EXPECT_GE(r.tc1, 0);
+    EXPECT_LE(r.tc1, 10'000'000'000);  // Within the 6 s flight (log clock, ns).
+    last_ts1 = r.ts1, last_tc1 = r.tc1;
+  }
   auto traj = formats::ReadTrajectory(o.out_tum);
   ASSERT_TRUE(traj.ok()) << traj.status().ToString();
   // Frame-rate messages carry the trajectory's stamps: compare them (FRD = FLU turned about x).

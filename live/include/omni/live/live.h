@@ -85,6 +85,7 @@ struct LiveSummary {
   uint64_t vio_estimated = 0;
   uint64_t depth_frames = 0, depth_dropped = 0;
   uint64_t odometry_sent = 0, send_errors = 0;
+  uint64_t timesync_replies = 0;    // The flight controller's TIMESYNC requests answered (PX4 maps time_usec with them).
   size_t vio_queue_peak = 0;
   LatencyStats vio_latency, depth_latency;  // Whole run: frame set available -> pose sent / cloud fused.
   LatencyStats track_latency, window_latency;  // Whole run, VIO's stages (see LiveStatus).
