@@ -195,7 +195,7 @@ void Estimator::UpdateHead() {
   head_keyframes_ = static_cast<int>(kfs_.size());
   if (kfs_.empty()) return;
   const KeyFrame& kf = *kfs_.back();
-  head_ = {kf.t_ns, kf.p(), kf.v(), kf.bg(), kf.ba(), kf.q()};
+  head_ = {kf.t_ns, kf.p(), kf.v(), kf.bg(), kf.ba(), kf.q(), window_has_cov_, window_cov_};
   head_window_start_ns_ = kfs_.front()->t_ns;
 }
 
@@ -248,6 +248,8 @@ std::optional<NavState> Estimator::Propagate(int64_t t_ns) const {
   st.bg = bg;
   st.ba = ba;
   st.omega = omega;
+  st.has_covariance = kf.has_cov;
+  if (kf.has_cov) st.covariance = kf.cov;
   return st;
 }
 
@@ -312,6 +314,8 @@ Result<Estimator::Step> Estimator::Predict(const FrontendFrame& frame) {
   up.state.v_world = v;
   up.state.bg = last.bg;
   up.state.ba = last.ba;
+  up.state.has_covariance = last.has_cov;
+  if (last.has_cov) up.state.covariance = last.cov;
   // Keyframe decision: rotation-compensated parallax and survival of the last keyframe's features.
   const Eigen::Matrix3d R_j_i = q.toRotationMatrix().transpose() * last.q.toRotationMatrix();
   double parallax = 0;
@@ -400,6 +404,7 @@ FrameUpdate Estimator::Optimize(Step step) {
     const KeyFrame& bad = *kfs_.back();
     const NavState keep = up.state.t_ns ? up.state : StateOf(bad);
     Reset();
+    window_has_cov_ = false;
     auto nkf = std::make_unique<KeyFrame>();
     nkf->id = next_kf_id_++;
     nkf->t_ns = t;
@@ -421,6 +426,8 @@ FrameUpdate Estimator::Optimize(Step step) {
   FinishKeyframe();
   UpdateHead();
   up.state = StateOf(*kfs_.back());
+  up.state.has_covariance = window_has_cov_;
+  if (window_has_cov_) up.state.covariance = window_cov_;
   if (step.have_gyro) up.state.omega = step.gyro - up.state.bg;
   return up;
 }
@@ -459,6 +466,7 @@ void Estimator::Solve(FrameUpdate* up) {
     problem.AddResidualBlock(new PriorFactor(prior_->blocks, prior_->J, prior_->r0), nullptr, params);
   }
   int used = 0;
+  std::vector<double*> rhos;
   for (auto& [id, l] : landmarks_) {
     auto anchor = by_id.find(l.anchor_kf);
     if (anchor == by_id.end() || l.obs.empty()) continue;
@@ -475,6 +483,7 @@ void Estimator::Solve(FrameUpdate* up) {
       l.triangulated = true;
     }
     problem.AddParameterBlock(&l.rho, 1);
+    rhos.push_back(&l.rho);
     problem.SetParameterLowerBound(&l.rho, 0, 1.0 / o_.max_landmark_depth_m);
     problem.SetParameterUpperBound(&l.rho, 0, 1.0 / o_.min_landmark_depth_m);
     for (const auto& [key_o, b_o] : l.obs) {
@@ -507,6 +516,55 @@ void Estimator::Solve(FrameUpdate* up) {
   ceres::Solve(so, &problem, &summary);
   up->solve_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   up->iterations = static_cast<int>(summary.iterations.size());
+  if (o_.estimate_covariance) EstimateCovariance(&problem, rhos);
+}
+
+void Estimator::EstimateCovariance(ceres::Problem* problem, const std::vector<double*>& rhos) {
+  // The information H = J^T J at the solution (robust weights applied by Evaluate), in the
+  // tangent spaces: keyframes (pose 6 + speed/biases 9 each) first, then the landmarks' inverse
+  // depths. Each bearing residual touches one landmark, so their block of H is diagonal and the
+  // Schur complement S = A - B C^-1 B^T is cheap; the newest keyframe's covariance is its block
+  // of S^-1.
+  window_has_cov_ = false;
+  ceres::Problem::EvaluateOptions eo;
+  for (auto& kf : kfs_) eo.parameter_blocks.push_back(kf->pose), eo.parameter_blocks.push_back(kf->sb);
+  const int nk = 15 * static_cast<int>(kfs_.size()), nl = static_cast<int>(rhos.size());
+  eo.parameter_blocks.insert(eo.parameter_blocks.end(), rhos.begin(), rhos.end());
+  eo.apply_loss_function = true;
+  ceres::CRSMatrix crs;
+  if (!problem->Evaluate(eo, nullptr, nullptr, nullptr, &crs)) return;
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(nk, nk), B = Eigen::MatrixXd::Zero(nk, nl);
+  Eigen::VectorXd C = Eigen::VectorXd::Zero(nl);
+  std::vector<std::pair<int, double>> kf_cols, l_cols;
+  for (int r = 0; r < crs.num_rows; ++r) {
+    kf_cols.clear(), l_cols.clear();
+    for (int k = crs.rows[r]; k < crs.rows[r + 1]; ++k) {
+      const int c = crs.cols[k];
+      (c < nk ? kf_cols : l_cols).push_back({c, crs.values[k]});
+    }
+    for (const auto& [ci, vi] : kf_cols) {
+      for (const auto& [cj, vj] : kf_cols) A(ci, cj) += vi * vj;
+      for (const auto& [cj, vj] : l_cols) B(ci, cj - nk) += vi * vj;
+    }
+    for (const auto& [ci, vi] : l_cols) C(ci - nk) += vi * vi;
+  }
+  const Eigen::VectorXd c_inv = (C.array() > 1e-12).select(C.cwiseInverse(), 0.0);
+  A.noalias() -= B * c_inv.asDiagonal() * B.transpose();
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(A);
+  if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) return;
+  // The newest keyframe's columns: pose (p, theta) and the speed in its speed/bias block.
+  const int o = nk - 15;
+  Eigen::MatrixXd E = Eigen::MatrixXd::Zero(nk, 9);
+  for (int i = 0; i < 6; ++i) E(o + i, i) = 1;
+  for (int i = 0; i < 3; ++i) E(o + 6 + i, 6 + i) = 1;
+  // Ceres' quaternion tangent d rotates by 2|d| (q_d = [cos|d|, sin|d| d/|d|], applied on the
+  // left, so a world-side perturbation): the attitude's rotation vector is 2d.
+  Eigen::Matrix<double, 9, 1> scale;
+  scale << 1, 1, 1, 2, 2, 2, 1, 1, 1;
+  const Eigen::MatrixXd cov = scale.asDiagonal() * (E.transpose() * ldlt.solve(E)) * scale.asDiagonal();
+  if (!cov.allFinite() || cov.diagonal().minCoeff() <= 0) return;
+  window_cov_ = 0.5 * (cov + cov.transpose());
+  window_has_cov_ = true;
 }
 
 void Estimator::RemoveOutliers() {

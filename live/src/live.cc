@@ -152,12 +152,24 @@ recorder::Odometry ToOdometry(const vio::NavState& s, const LiveOptions& o, uint
   m.q[0] = static_cast<float>(q.w()), m.q[1] = static_cast<float>(q.x()), m.q[2] = static_cast<float>(q.y()), m.q[3] = static_cast<float>(q.z());
   m.vx = static_cast<float>(v.x()), m.vy = static_cast<float>(v.y()), m.vz = static_cast<float>(v.z());
   m.rollspeed = static_cast<float>(w.x()), m.pitchspeed = static_cast<float>(w.y()), m.yawspeed = static_cast<float>(w.z());
-  // Upper-triangle indices of the diagonal of a 6x6: 0, 6, 11, 15, 18, 20.
-  const int diag[6] = {0, 6, 11, 15, 18, 20};
-  for (int i = 0; i < 6; ++i) {
-    const double sp = i < 3 ? o.position_std_m : o.angle_std_rad;
-    m.pose_covariance[diag[i]] = static_cast<float>(sp * sp);
-    m.velocity_covariance[diag[i]] = static_cast<float>(i < 3 ? o.velocity_std_m_s * o.velocity_std_m_s : o.angle_std_rad * o.angle_std_rad);
+  // Covariances (row-major upper triangles of 6x6): pose (x y z, roll pitch yaw) in LOCAL_FRD,
+  // velocity and rates in BODY_FRD. The estimator's when it has one (its attitude perturbation
+  // is world-side, so in FRD it is F d too), else the configured deviations.
+  Eigen::Matrix<double, 6, 6> pose_cov = Eigen::Matrix<double, 6, 6>::Zero(), vel_cov = Eigen::Matrix<double, 6, 6>::Zero();
+  pose_cov.diagonal() << Eigen::Vector3d::Constant(o.position_std_m * o.position_std_m), Eigen::Vector3d::Constant(o.angle_std_rad * o.angle_std_rad);
+  vel_cov.diagonal() << Eigen::Vector3d::Constant(o.velocity_std_m_s * o.velocity_std_m_s), Eigen::Vector3d::Constant(o.angle_std_rad * o.angle_std_rad);
+  if (s.has_covariance) {
+    Eigen::Matrix<double, 6, 6> G = Eigen::Matrix<double, 6, 6>::Zero();
+    G.topLeftCorner<3, 3>() = F, G.bottomRightCorner<3, 3>() = F;
+    pose_cov = G * s.covariance.topLeftCorner<6, 6>() * G.transpose();
+    const Eigen::Matrix3d Rb = F * s.T_world_imu.rotation().transpose();  // World velocity -> BODY_FRD.
+    vel_cov.topLeftCorner<3, 3>() = Rb * s.covariance.bottomRightCorner<3, 3>() * Rb.transpose();
+  }
+  for (int i = 0, k = 0; i < 6; ++i) {
+    for (int j = i; j < 6; ++j, ++k) {
+      m.pose_covariance[k] = static_cast<float>(pose_cov(i, j));
+      m.velocity_covariance[k] = static_cast<float>(vel_cov(i, j));
+    }
   }
   m.reset_counter = reset_counter;
   return m;

@@ -201,7 +201,7 @@ TEST(Live, OdometryOverUdpMatchesTheTrajectory) {
   // Frame-rate messages carry the trajectory's stamps: compare them (FRD = FLU turned about x).
   std::map<uint64_t, const recorder::Odometry*> by_time;
   for (const auto& m : got) by_time[m.time_usec] = &m;
-  int matched = 0;
+  int matched = 0, estimated_cov = 0;
   double worst_p = 0, worst_q = 0;
   for (const auto& p : *traj) {
     auto it = by_time.find(static_cast<uint64_t>(p.t_ns / 1000));
@@ -217,7 +217,20 @@ TEST(Live, OdometryOverUdpMatchesTheTrajectory) {
     EXPECT_EQ(m.frame_id, 20);        // MAV_FRAME_LOCAL_FRD.
     EXPECT_EQ(m.child_frame_id, 12);  // MAV_FRAME_BODY_FRD.
     EXPECT_GT(m.pose_covariance[0], 0.f);
+    // The estimator's covariance (once the first window is solved), not the configured one:
+    // positive definite in position and attitude.
+    if (m.pose_covariance[0] != static_cast<float>(o.position_std_m * o.position_std_m)) {
+      ++estimated_cov;
+      Eigen::Matrix<double, 6, 6> P;
+      for (int i = 0, k = 0; i < 6; ++i) {
+        for (int j = i; j < 6; ++j, ++k) P(i, j) = P(j, i) = m.pose_covariance[k];
+      }
+      const Eigen::LLT<Eigen::Matrix<double, 6, 6>> llt(P);
+      EXPECT_EQ(llt.info(), Eigen::Success);
+    }
   }
+  std::printf("%d frame messages with the estimator's covariance\n", estimated_cov);
+  EXPECT_GT(estimated_cov, matched * 3 / 4);
   std::printf("%zu ODOMETRY received, %d at frame stamps; worst position %.2e m, rotation %.2e rad\n", got.size(), matched, worst_p, worst_q);
   EXPECT_EQ(matched, static_cast<int>(traj->size()));
   EXPECT_LT(worst_p, 1e-4);  // float32 in the message.
@@ -324,8 +337,10 @@ TEST(Live, CaptureThroughACameraStallAnImuGapAndASlowDisk) {
   EXPECT_EQ(live->frame_sets, rec.sets);
   EXPECT_EQ(live->vio_frames, rec.sets);
   // The faults, counted and reported.
-  EXPECT_EQ(rec.frames_dropped[2], 20u);
-  EXPECT_GE(rec.incomplete, 20u);
+  // 20 stalled edges, less any the loaded timer skipped (no exposure then: counted as missed).
+  EXPECT_LE(rec.frames_dropped[2], 20u);
+  EXPECT_GE(rec.frames_dropped[2] + rec.missed_triggers, 20u);
+  EXPECT_GE(rec.incomplete, rec.frames_dropped[2]);
   EXPECT_NEAR(static_cast<double>(rec.imu_lost), 150.0, 3.0);  // 300 ms at 500 Hz.
   EXPECT_GE(live->imu_gaps, 1u);
   EXPECT_GT(rec.sets_dropped, 0u);  // The slow disk.

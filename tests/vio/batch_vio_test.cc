@@ -10,6 +10,7 @@
 #include "omni/formats/trajectory_io.h"
 #include "omni/sim/simulator.h"
 #include "omni/vio/batch_vio.h"
+#include "omni/vio/pipeline.h"
 #include "ate.h"
 #include "reference_rig.h"
 #include "test_data.h"
@@ -68,6 +69,66 @@ TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
   ASSERT_TRUE((*log)->Read(cb).ok());
   EXPECT_GT(counts["/vio/odometry"], 200);
   EXPECT_GT(counts["/vio/odometry_imu"], 4000);
+
+  // The keyframes' covariance (estimate_covariance) against their actual error. The estimate's
+  // frame is fixed at its first keyframe (position and yaw by the prior), so the error is taken
+  // after aligning the two trajectories there; NEES = e^T P^-1 e of the position (3 dof).
+  auto gt = formats::ReadTrajectory(dir + "/gt.tum");
+  ASSERT_TRUE(gt.ok());
+  std::map<int64_t, SE3> gt_at;
+  for (const auto& p : *gt) gt_at[p.t_ns] = p.pose;
+  auto reader = formats::LogReader::Open(o.log_path);
+  ASSERT_TRUE(reader.ok());
+  VioConfig config;
+  config.estimator.estimate_covariance = true;
+  auto vio = VioPipeline::Create((*reader)->rig().value(), {}, config);
+  ASSERT_TRUE(vio.ok());
+  std::optional<SE3> align;
+  std::vector<double> nees, sigma_m, err_m, nees_rot;
+  formats::LogReader::Callbacks feed;
+  feed.on_imu = [&](const formats::ImuSample& m) {
+    (*vio)->AddImu(m);
+    return Status::Ok();
+  };
+  feed.on_frame_set = [&](const formats::FrameSet& fs) -> Status {
+    OMNI_ASSIGN_OR_RETURN(std::optional<FrameUpdate> up, (*vio)->AddFrameSet(fs));
+    auto g = gt_at.lower_bound(fs.t_ns - 1'000'000);
+    if (!up || !up->keyframe || g == gt_at.end() || std::llabs(g->first - fs.t_ns) > 1'000'000) return Status::Ok();
+    if (!align) align = g->second * up->state.T_world_imu.Inverse();
+    if (!up->state.has_covariance) return Status::Ok();
+    const Eigen::Vector3d e = g->second.translation() - (*align * up->state.T_world_imu).translation();
+    const Eigen::Matrix3d P = align->rotation() * up->state.covariance.topLeftCorner<3, 3>() * align->rotation().transpose();
+    nees.push_back(e.dot(P.ldlt().solve(e)));
+    // Attitude: R_gt = Exp(e_r) R_est (aligned), e_r in the world frame.
+    const SE3 est = *align * up->state.T_world_imu;
+    const Eigen::Vector3d er = LogSO3(g->second.so3() * est.so3().inverse());
+    const Eigen::Matrix3d Pr = align->rotation() * up->state.covariance.block<3, 3>(3, 3) * align->rotation().transpose();
+    nees_rot.push_back(er.dot(Pr.ldlt().solve(er)));
+    sigma_m.push_back(std::sqrt(P.trace()));
+    err_m.push_back(e.norm());
+    return Status::Ok();
+  };
+  ASSERT_TRUE((*reader)->Read(feed).ok());
+  ASSERT_GT(nees.size(), 20u);
+  double mean_nees = 0, mean_nees_rot = 0;
+  for (double x : nees) mean_nees += x / nees.size();
+  for (double x : nees_rot) mean_nees_rot += x / nees_rot.size();
+  std::printf("covariance: %zu keyframes, mean NEES position %.2f, attitude %.2f (3 if consistent), last sigma %.4f m, last error %.4f m\n",
+              nees.size(), mean_nees, mean_nees_rot, sigma_m.back(), err_m.back());
+  for (size_t i = 0; i < nees.size(); i += std::max<size_t>(1, nees.size() / 8)) std::printf("  kf %zu: sigma %.4f m, error %.4f m, NEES %.2f\n", i, sigma_m[i], err_m[i], nees[i]);
+  // Measured: position NEES 1.1 (sigma ~1.6x the error's spread: conservative), sigma growing
+  // from 2.5 mm to 3 cm with the distance flown (VIO's unobservable drift); attitude 0.26 (the
+  // configured pixel noise, 0.5 px + 1 px/s, is pessimistic for rendered images). Consistent
+  // would be 3; the bounds allow sigma within about a factor 2.5 (position) / 8 (attitude) of
+  // that, and no single keyframe beyond the chi-square(3) 1e-6 tail (30): a covariance that
+  // ignored the drift or the landmarks' uncertainty, or was scaled wrong, falls outside.
+  EXPECT_GT(mean_nees, 0.5);
+  EXPECT_LT(mean_nees, 12.0);
+  EXPECT_GT(mean_nees_rot, 0.05);
+  EXPECT_LT(mean_nees_rot, 12.0);
+  for (double x : nees) EXPECT_LT(x, 30.0);
+  for (double x : nees_rot) EXPECT_LT(x, 30.0);
+  EXPECT_GT(sigma_m.back(), 3 * sigma_m.front());
 }
 
 TEST(BatchVio, EurocSnippetStereoAgainstVicon) {

@@ -24,6 +24,10 @@
 #include "omni/vio/frontend.h"
 #include "omni/vio/imu_preintegration.h"
 
+namespace ceres {
+class Problem;
+}
+
 namespace omni::vio {
 
 struct EstimatorOptions {
@@ -51,6 +55,10 @@ struct EstimatorOptions {
   // Landmarks anchored in a marginalized keyframe continue from their next observation (VINS-Mono's
   // depth shift; it reuses information already in the prior) or start again as new landmarks.
   bool reanchor_landmarks = false;
+  // After each solve, the newest keyframe's marginal covariance (position, attitude, velocity)
+  // from the window's Gauss-Newton information, the landmarks eliminated (the live mode sends it
+  // in ODOMETRY). Off in batch: it costs a Jacobian evaluation per keyframe.
+  bool estimate_covariance = false;
 
   Status Validate() const;
   template <typename V>
@@ -75,6 +83,7 @@ struct EstimatorOptions {
     v.Field("repropagate_gyro_bias", &repropagate_gyro_bias, "re-integrate the IMU when the gyro bias moved this far, rad/s");
     v.Field("repropagate_accel_bias", &repropagate_accel_bias, "re-integrate when the accelerometer bias moved this far, m/s^2");
     v.Field("reanchor_landmarks", &reanchor_landmarks, "landmarks of a marginalized keyframe continue re-anchored (true) or start anew");
+    v.Field("estimate_covariance", &estimate_covariance, "the newest keyframe's covariance after each solve (live ODOMETRY)");
   }
 };
 
@@ -84,6 +93,11 @@ struct NavState {
   Eigen::Vector3d v_world = Eigen::Vector3d::Zero();
   Eigen::Vector3d bg = Eigen::Vector3d::Zero(), ba = Eigen::Vector3d::Zero();
   Eigen::Vector3d omega = Eigen::Vector3d::Zero();  // Bias-corrected angular rate, body frame.
+  // With estimate_covariance: the covariance of (position, attitude, velocity), world frame; the
+  // attitude as a rotation vector of a world-side perturbation (R = Exp(d) R_est). It is the
+  // newest optimized keyframe's, also for the frames predicted from it.
+  bool has_covariance = false;
+  Eigen::Matrix<double, 9, 9> covariance = Eigen::Matrix<double, 9, 9>::Zero();
 };
 
 struct FrameUpdate {
@@ -190,7 +204,13 @@ class Estimator {
     int64_t t_ns = 0;
     Eigen::Vector3d p, v, bg, ba;
     Eigen::Quaterniond q;
+    bool has_cov = false;
+    Eigen::Matrix<double, 9, 9> cov;
   } head_;
+  // The covariance the last solve found for the newest keyframe (window data; to the head by UpdateHead).
+  bool window_has_cov_ = false;
+  Eigen::Matrix<double, 9, 9> window_cov_;
+  void EstimateCovariance(ceres::Problem* problem, const std::vector<double*>& landmarks);
   int head_keyframes_ = 0;         // Keyframes in the window.
   int64_t head_window_start_ns_ = 0;  // The oldest keyframe's time.
   std::map<uint64_t, Eigen::Vector3d> last_kf_bearings_;  // Feature id -> bearing at the newest keyframe (camera frame).

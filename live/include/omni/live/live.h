@@ -23,7 +23,10 @@
 namespace omni::live {
 
 struct LiveOptions {
-  LiveOptions() { depth_config.depth.pixel_step = 2; }  // The cloud from every 2nd pixel: TSDF fusion is depth's main cost.
+  LiveOptions() {
+    depth_config.depth.pixel_step = 2;       // The cloud from every 2nd pixel: TSDF fusion is depth's main cost.
+    vio.estimator.estimate_covariance = true;  // For ODOMETRY (on the window's thread, behind the pose).
+  }
   // The source: the recorder's sources, or a log played as if live.
   std::optional<recorder::RecordOptions> capture;
   std::string record_out;         // With capture: the raw data and the results into this log ("": none).
@@ -40,8 +43,10 @@ struct LiveOptions {
   depth::DepthConfig depth_config;  // Its kernel and the TSDF fusion (mapping.tsdf, max_range_m).
   std::string mavlink;            // "udp:HOST:PORT", "serial:PATH:BAUD" or "" (no output).
   double odometry_rate_hz = 50;   // IMU-propagated ODOMETRY between frames (0: frames only).
-  // ODOMETRY covariance: the estimator does not compute one yet, so these standard deviations are
-  // sent (diagonal; PX4 EKF2 uses them unless EKF2_EV_NOISE_MD says otherwise).
+  // ODOMETRY covariance: the estimator's (vio.estimator.estimate_covariance: the newest optimized
+  // keyframe's position, attitude and velocity) when it has one; these standard deviations
+  // (diagonal) before the first solve, after a re-initialization, and for the angular rates.
+  // PX4 EKF2 uses them unless EKF2_EV_NOISE_MD says otherwise.
   double position_std_m = 0.02, angle_std_rad = 0.01, velocity_std_m_s = 0.05;
   uint8_t sysid = 1, compid = 197;  // MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY.
   std::string out_tum;            // VIO trajectory at every frame (TUM).
