@@ -100,7 +100,7 @@ void Estimator::AddImu(const formats::ImuSample& s) {
   while (imu_.size() > 2 && imu_[1].t_ns < keep_from) imu_.pop_front();
 }
 
-std::unique_ptr<Preintegration> Estimator::Integrate(int64_t t0, int64_t t1, const Eigen::Vector3d& bg, const Eigen::Vector3d& ba) const {
+std::unique_ptr<Preintegration> Estimator::Integrate(int64_t t0, int64_t t1, const Eigen::Vector3d& bg, const Eigen::Vector3d& ba, bool mean_only) const {
   // Samples interpolated at t0 and t1.
   auto at = [&](int64_t t, Eigen::Vector3d* g, Eigen::Vector3d* a) {
     auto it = std::lower_bound(imu_.begin(), imu_.end(), t, [](const formats::ImuSample& s, int64_t x) { return s.t_ns < x; });
@@ -116,7 +116,7 @@ std::unique_ptr<Preintegration> Estimator::Integrate(int64_t t0, int64_t t1, con
   };
   Eigen::Vector3d g0, a0;
   at(t0, &g0, &a0);
-  auto pre = std::make_unique<Preintegration>(*rig_.imu, g0, a0, bg, ba);
+  auto pre = std::make_unique<Preintegration>(*rig_.imu, g0, a0, bg, ba, mean_only);
   int64_t last = t0;
   for (const auto& s : imu_) {
     if (s.t_ns <= t0) continue;
@@ -302,8 +302,9 @@ Result<Estimator::Step> Estimator::Predict(const FrontendFrame& frame) {
     step.update = up;
     return step;
   }
+  // The prediction needs the mean only; a keyframe's factor gets the full integration below.
   const auto t_pre = std::chrono::steady_clock::now();
-  step.pre = Integrate(last.t_ns, t, last.bg, last.ba);
+  step.pre = Integrate(last.t_ns, t, last.bg, last.ba, /*mean_only=*/true);
   up.preintegration_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_pre).count();
   Eigen::Vector3d& p = step.p;
   Eigen::Vector3d& v = step.v;
@@ -338,6 +339,11 @@ Result<Estimator::Step> Estimator::Predict(const FrontendFrame& frame) {
   const double ratio = reference == 0 ? 0 : static_cast<double>(common) / reference;
   step.keyframe = keyframes < 2 || parallax > o_.keyframe_parallax_px || ratio < o_.keyframe_track_ratio ||
                   (t - last.t_ns) * 1e-9 >= o_.keyframe_max_interval_s;
+  if (step.keyframe) {
+    const auto t_full = std::chrono::steady_clock::now();
+    step.pre = Integrate(last.t_ns, t, last.bg, last.ba);
+    up.preintegration_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_full).count();
+  }
   if (!step.keyframe && step.have_gyro) up.state.omega = step.gyro - up.state.bg;
   up.keyframe = step.keyframe;
   step.update = up;
@@ -696,16 +702,27 @@ void Estimator::Marginalize() {
       }
     }
   }
-  // Schur complement onto the kept blocks.
-  const int k = n - m;
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (H.topLeftCorner(m, m) + H.topLeftCorner(m, m).transpose()));
-  const Eigen::VectorXd lam = es.eigenvalues();
-  Eigen::VectorXd lam_inv(m);
-  for (int i = 0; i < m; ++i) lam_inv[i] = lam[i] > 1e-8 ? 1.0 / lam[i] : 0.0;
-  const Eigen::MatrixXd Hmm_inv = es.eigenvectors() * lam_inv.asDiagonal() * es.eigenvectors().transpose();
-  const Eigen::MatrixXd Hrm = H.block(m, 0, k, m);
-  const Eigen::MatrixXd Hp = H.bottomRightCorner(k, k) - Hrm * Hmm_inv * Hrm.transpose();
-  const Eigen::VectorXd gp = g.tail(k) - Hrm * Hmm_inv * g.head(m);
+  // Schur complement onto the kept blocks: Hp = Hrr - Hrm Hmm^-1 Hmr. The marginalized block is
+  // the old keyframe (15) and its landmarks' inverse depths, whose part of Hmm is diagonal (each
+  // term touches one landmark); so the landmarks go first (a division each) and only the
+  // keyframe's 15x15 remainder needs the (pseudo-)inverse.
+  const int k = n - m, nl = m - 15;
+  const Eigen::MatrixXd A = H.topLeftCorner(15, 15), B = H.block(0, 15, 15, nl);
+  const Eigen::VectorXd D = H.block(15, 15, nl, nl).diagonal();
+  const Eigen::VectorXd d_inv = (D.array() > 1e-8).select(D.cwiseInverse(), 0.0);
+  const Eigen::MatrixXd Hrp = H.block(m, 0, k, 15), Hrl = H.block(m, 15, k, nl);
+  const Eigen::MatrixXd A_red = A - B * d_inv.asDiagonal() * B.transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 15, 15>> es(Eigen::Matrix<double, 15, 15>(0.5 * (A_red + A_red.transpose())));
+  Eigen::Matrix<double, 15, 1> lam_inv;
+  for (int i = 0; i < 15; ++i) lam_inv[i] = es.eigenvalues()[i] > 1e-8 ? 1.0 / es.eigenvalues()[i] : 0.0;
+  const Eigen::Matrix<double, 15, 15> A_inv = es.eigenvectors() * lam_inv.asDiagonal() * es.eigenvectors().transpose();
+  // Hrm Hmm^-1 Hmr = X A_red^-1 X^T + Hrl D^-1 Hlr with X = Hrp - Hrl D^-1 B^T; the same for g.
+  const Eigen::MatrixXd Hrl_d = Hrl * d_inv.asDiagonal();
+  const Eigen::MatrixXd X = Hrp - Hrl_d * B.transpose();
+  const Eigen::VectorXd g_l = g.segment(15, nl);
+  const Eigen::VectorXd y = g.head(15) - B * d_inv.cwiseProduct(g_l);
+  const Eigen::MatrixXd Hp = H.bottomRightCorner(k, k) - X * A_inv * X.transpose() - Hrl_d * Hrl.transpose();
+  const Eigen::VectorXd gp = g.tail(k) - X * (A_inv * y) - Hrl_d * g_l;
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ep(0.5 * (Hp + Hp.transpose()));
   std::vector<int> keep;
   for (int i = 0; i < k; ++i) {

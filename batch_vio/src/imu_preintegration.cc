@@ -7,8 +7,8 @@
 namespace omni::vio {
 
 Preintegration::Preintegration(const ImuNoise& noise, const Eigen::Vector3d& gyro0, const Eigen::Vector3d& accel0, const Eigen::Vector3d& bg,
-                               const Eigen::Vector3d& ba)
-    : noise_(noise), bg_(bg), ba_(ba), last_gyro_(gyro0), last_accel_(accel0), first_gyro_(gyro0), first_accel_(accel0) {}
+                               const Eigen::Vector3d& ba, bool mean_only)
+    : noise_(noise), bg_(bg), ba_(ba), last_gyro_(gyro0), last_accel_(accel0), first_gyro_(gyro0), first_accel_(accel0), mean_only_(mean_only) {}
 
 void Preintegration::Integrate(double dt, const Eigen::Vector3d& gyro, const Eigen::Vector3d& accel) {
   samples_.push_back({dt, gyro, accel});
@@ -25,6 +25,13 @@ void Preintegration::Step(double dt, const Eigen::Vector3d& g0, const Eigen::Vec
   const Eigen::Matrix3d R0 = gamma_.toRotationMatrix(), R1 = gamma_next.toRotationMatrix();
   const Eigen::Vector3d f0 = a0 - ba_, f1 = a1 - ba_;
   const Eigen::Vector3d a = 0.5 * (R0 * f0 + R1 * f1);
+  if (mean_only_) {
+    alpha_ += beta_ * dt + 0.5 * a * dt * dt;
+    beta_ += a * dt;
+    gamma_ = gamma_next;
+    sum_dt_ += dt;
+    return;
+  }
   // Error-state transition (first order, midpoint rotation for the specific force).
   const Eigen::Matrix3d Rm = 0.5 * (R0 + R1);
   const Eigen::Vector3d fm = 0.5 * (f0 + f1);

@@ -69,9 +69,12 @@ class MavlinkOut {
     return InvalidArgumentError("mavlink: '" + kind + "' in '" + url + "' is not udp or serial");
   }
   ~MavlinkOut() {
+    StopResponder();
+    if (fd_ >= 0) close(fd_);
+  }
+  void StopResponder() {
     quit_ = true;
     if (responder_.joinable()) responder_.join();
-    if (fd_ >= 0) close(fd_);
   }
   // Answers the flight controller's TIMESYNC requests with `clock_ns` (the time base of the
   // ODOMETRY stamps), so that PX4 maps time_usec onto its own clock. On a thread until destroyed.
@@ -786,7 +789,10 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   sum.depth_frames = depth_frames;
   sum.depth_hz = sum.wall_s > 0 ? depth_frames / sum.wall_s : 0;
   sum.odometry_sent = odometry_sent;
-  if (mav) sum.timesync_replies = mav->timesync_replies;
+  if (mav) {
+    mav->StopResponder();  // The count is final then.
+    sum.timesync_replies = mav->timesync_replies;
+  }
   if (!o.out_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(o.out_tum, traj));
   if (out_log) {
     OMNI_RETURN_IF_ERROR(out_log->WriteMetadata("omni_live", LiveMetadata(o, sum, depth_frames, vio_lat)));

@@ -168,7 +168,7 @@ class Estimator {
   struct Prior;
   Estimator() = default;
   bool Initialize(int64_t t_ns);
-  std::unique_ptr<Preintegration> Integrate(int64_t t0, int64_t t1, const Eigen::Vector3d& bg, const Eigen::Vector3d& ba) const;
+  std::unique_ptr<Preintegration> Integrate(int64_t t0, int64_t t1, const Eigen::Vector3d& bg, const Eigen::Vector3d& ba, bool mean_only = false) const;
   void Solve(FrameUpdate* update);
   void Marginalize();
   void FinishKeyframe();

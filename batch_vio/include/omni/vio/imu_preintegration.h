@@ -23,8 +23,10 @@ struct ImuMeasurement {
 class Preintegration {
  public:
   using Matrix15 = Eigen::Matrix<double, 15, 15>;
+  // `mean_only`: the preintegrated mean alone (a frame's prediction), no covariance or bias
+  // Jacobians (a factor needs them); its alpha/beta/gamma equal the full integration's exactly.
   Preintegration(const ImuNoise& noise, const Eigen::Vector3d& gyro0, const Eigen::Vector3d& accel0, const Eigen::Vector3d& bg,
-                 const Eigen::Vector3d& ba);
+                 const Eigen::Vector3d& ba, bool mean_only = false);
   // Integrates to a new sample `dt` seconds after the previous one.
   void Integrate(double dt, const Eigen::Vector3d& gyro, const Eigen::Vector3d& accel);
   // Re-integrates every stored sample about new biases (when the estimate moved far).
@@ -57,6 +59,7 @@ class Preintegration {
   Eigen::Quaterniond gamma_ = Eigen::Quaterniond::Identity();
   Matrix15 cov_ = Matrix15::Zero(), jac_ = Matrix15::Identity();
   std::vector<ImuMeasurement> samples_;  // dt to each sample and the sample.
+  bool mean_only_ = false;
 };
 
 }  // namespace omni::vio
