@@ -66,6 +66,7 @@ Status EstimatorOptions::Validate() const {
   if (window < 3) return InvalidArgumentError("estimator.window must be >= 3");
   if (!(pixel_sigma > 0 && huber_px > 0 && outlier_px > 0)) return InvalidArgumentError("estimator: pixel thresholds must be > 0");
   if (max_iterations < 1 || !(max_solver_time_s >= 0)) return InvalidArgumentError("estimator: max_iterations must be >= 1, max_solver_time_s >= 0");
+  if (!(function_tolerance > 0 && function_tolerance < 1)) return InvalidArgumentError("estimator.function_tolerance must be in (0, 1)");
   if (!(keyframe_max_interval_s > 0) || !(init_window_s > 0)) return InvalidArgumentError("estimator: intervals must be > 0");
   if (!(min_landmark_depth_m > 0 && max_landmark_depth_m > min_landmark_depth_m)) return InvalidArgumentError("estimator: bad landmark depth bounds");
   return Status::Ok();
@@ -511,6 +512,7 @@ void Estimator::Solve(FrameUpdate* up) {
   so.linear_solver_type = ceres::DENSE_SCHUR;
   so.trust_region_strategy_type = ceres::DOGLEG;
   so.max_num_iterations = o_.max_iterations;
+  so.function_tolerance = o_.function_tolerance;
   if (o_.max_solver_time_s > 0) so.max_solver_time_in_seconds = o_.max_solver_time_s;
   so.num_threads = 1;
   // The depth bounds are kept by projection; Ceres' projected line search after every bounded

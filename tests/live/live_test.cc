@@ -300,7 +300,8 @@ TEST(Live, RealTimeReplayKeepsEveryVioFrame) {
 
 // Live from the recorder's sources (the replay rig: fake cameras, trigger and IMU serving the
 // flight in real time), recording raw data and results into one log, through three faults: camera
-// 2 stalls for 20 edges, the IMU goes silent for 300 ms, and the disk writes at 6 MB/s (the sets
+// 2 stalls for 40 edges (2 s: the recorder calls a camera silent after 0.5 s, checked once a
+// second), the IMU goes silent for 300 ms, and the disk writes at 6 MB/s (the sets
 // come at ~18 MB/s, the writer's 16 MB queue fills and sets are dropped from the recording).
 // VIO takes every set regardless, each fault is reported, and the trajectory stays on the ground
 // truth.
@@ -314,7 +315,7 @@ TEST(Live, CaptureThroughACameraStallAnImuGapAndASlowDisk) {
       << "trigger: {source: replay, rate_hz: 20}\n"
       << "imu: {source: replay, rate_hz: 500}\n"
       << "sets: {max_wait_ms: 300}\n"  // Generous: the fake cameras are threads on a loaded machine.
-      << "replay: {log: " << Flight() << ", faults: [\"stall:2:40:20\", \"imu-gap:70:300\"]}\n"
+      << "replay: {log: " << Flight() << ", faults: [\"stall:2:30:40\", \"imu-gap:80:300\"]}\n"
       << "writer: {compression: lz4, max_queue_mb: 16, throttle_mb_s: 6, min_free_mb: 0}\n"
       << "live: {depth: true, odometry_rate_hz: 50}\n";
   }
@@ -337,9 +338,9 @@ TEST(Live, CaptureThroughACameraStallAnImuGapAndASlowDisk) {
   EXPECT_EQ(live->frame_sets, rec.sets);
   EXPECT_EQ(live->vio_frames, rec.sets);
   // The faults, counted and reported.
-  // 20 stalled edges, less any the loaded timer skipped (no exposure then: counted as missed).
-  EXPECT_LE(rec.frames_dropped[2], 20u);
-  EXPECT_GE(rec.frames_dropped[2] + rec.missed_triggers, 20u);
+  // 40 stalled edges, less any the loaded timer skipped (no exposure then: counted as missed).
+  EXPECT_LE(rec.frames_dropped[2], 40u);
+  EXPECT_GE(rec.frames_dropped[2] + rec.missed_triggers, 40u);
   EXPECT_GE(rec.incomplete, rec.frames_dropped[2]);
   EXPECT_NEAR(static_cast<double>(rec.imu_lost), 150.0, 3.0);  // 300 ms at 500 Hz.
   EXPECT_GE(live->imu_gaps, 1u);
