@@ -261,6 +261,7 @@ Status LiveOptions::Validate() const {
   if (!(rate > 0) || rate > 100) return InvalidArgumentError(fmt::format("live: --rate {} (0 to 100)", rate));
   if (odometry_rate_hz < 0) return InvalidArgumentError("live: odometry_rate_hz must be >= 0");
   if (map_interval_s < 0) return InvalidArgumentError("live: map_interval_s must be >= 0");
+  if (max_vio_queue_frames < 2) return InvalidArgumentError("live: max_vio_queue_frames must be >= 2");
   if (!depth && (!out_cloud.empty() || !out_octomap.empty() || map_interval_s > 0)) return InvalidArgumentError("live: the map outputs need depth (no --no-depth)");
   if (status_interval_s <= 0) return InvalidArgumentError("live: status_interval_s must be > 0");
   OMNI_RETURN_IF_ERROR(vio.Validate());
@@ -282,7 +283,7 @@ std::string LiveStatus::ToLine() const {
 std::string LiveSummary::ToText() const {
   std::string s = fmt::format("live: {:.1f} s of log in {:.1f} s\n", log_span_s, wall_s);
   s += fmt::format("  vio: {} of {} frame sets processed ({} dropped), {} estimated; latency p50 {:.1f} ms, p99 {:.1f} ms, max {:.1f} ms; queue peak {}\n",
-                   vio_frames, frame_sets, frame_sets - vio_frames, vio_estimated, vio_latency.p50_ms, vio_latency.p99_ms, vio_latency.max_ms, vio_queue_peak);
+                   vio_frames, frame_sets, vio_dropped, vio_estimated, vio_latency.p50_ms, vio_latency.p99_ms, vio_latency.max_ms, vio_queue_peak);
   s += fmt::format("  vio stages: tracking p50 {:.1f} ms, p99 {:.1f} ms; keyframe window (behind the pose) p50 {:.1f} ms, p99 {:.1f} ms, max {:.1f} ms\n",
                    track_latency.p50_ms, track_latency.p99_ms, window_latency.p50_ms, window_latency.p99_ms, window_latency.max_ms);
   s += fmt::format("  depth: {} frames ({:.1f} Hz), {} dropped while busy; latency p50 {:.1f} ms, p99 {:.1f} ms; world cloud {} points\n", depth_frames,
@@ -352,11 +353,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     int64_t available_ns = 0;  // When the source had it (the live clock's "now" for that data).
   };
   std::deque<Item> vio_queue;
-  const auto queued_frames = [&] {  // Frame sets waiting for VIO (the IMU samples between them aside); under mu.
-    size_t n = 0;
-    for (const Item& it : vio_queue) n += it.frame != nullptr;
-    return n;
-  };
+  size_t queued_frames = 0;  // Frame sets in vio_queue (the IMU samples between them aside); under mu.
   struct DepthJob {
     std::shared_ptr<const formats::FrameSet> frame;
     SE3 T_world_body;
@@ -524,6 +521,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
             }
             it = std::move(*pick);
             vio_queue.erase(pick);
+            queued_frames -= it.frame != nullptr;
             break;
           }
           if (!it.imu && !it.frame) break;
@@ -572,7 +570,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   std::thread status_thread([&] {
     int64_t last = wall0;
     double cpu_last = CpuSeconds();
-    uint64_t vio_last = 0, depth_last = 0, odo_last = 0;
+    uint64_t vio_last = 0, depth_last = 0, odo_last = 0, dropped_at_status = 0;
     const auto period = std::chrono::nanoseconds(static_cast<int64_t>(o.status_interval_s * 1e9));
     while (!finished) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
@@ -592,7 +590,12 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
         st.track_latency = track_lat.Window();
         st.window_latency = window_lat.Window();
         st.depth_latency = depth_lat.Window();
-        st.vio_queue = queued_frames();
+        st.vio_queue = queued_frames;
+        if (sum.vio_dropped > dropped_at_status) {
+          st.warnings.push_back(fmt::format("vio: {} frame sets dropped, its queue full ({} s behind)", sum.vio_dropped - dropped_at_status,
+                                            o.max_vio_queue_frames / 20));
+          dropped_at_status = sum.vio_dropped;
+        }
         st.depth_dropped = sum.depth_dropped;
         st.capture = capture_line;
         st.warnings.swap(warnings);
@@ -629,8 +632,15 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     }
     std::lock_guard<std::mutex> l(mu);
     if (!failure.ok()) return failure;
-    sum.vio_queue_peak = std::max(sum.vio_queue_peak, queued_frames() + (it.frame != nullptr));
-    vio_queue.push_back(std::move(it));  // Never dropped: VIO sees every sample and frame set.
+    // VIO sees every sample and frame set unless it falls a whole queue behind (it cannot keep
+    // up at all): then new ones are dropped and counted, so that memory stays bounded.
+    if (it.frame ? queued_frames >= o.max_vio_queue_frames : vio_queue.size() >= 100 * o.max_vio_queue_frames) {
+      ++(it.frame ? sum.vio_dropped : sum.imu_dropped);
+      return Status::Ok();
+    }
+    queued_frames += it.frame != nullptr;
+    sum.vio_queue_peak = std::max(sum.vio_queue_peak, queued_frames);
+    vio_queue.push_back(std::move(it));
     vio_cv.notify_one();
     return Status::Ok();
   };

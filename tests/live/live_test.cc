@@ -257,6 +257,7 @@ TEST(Live, RealTimeReplayKeepsEveryVioFrame) {
   ASSERT_TRUE(live.ok()) << live.status().ToString();
   std::printf("%s", live->ToText().c_str());
   EXPECT_EQ(live->vio_frames, live->frame_sets);  // Nothing dropped from VIO.
+  EXPECT_EQ(live->vio_dropped, 0u);
   EXPECT_EQ(live->vio_latency.count, live->vio_estimated);
   EXPECT_EQ(live->track_latency.count, live->vio_estimated);
   // Keyframes are solved behind the pose: each one's window ran (and was timed) once.
@@ -397,6 +398,23 @@ TEST(Live, CaptureThroughACameraStallAnImuGapAndASlowDisk) {
   std::printf("ATE through the faults %.4f m over %zu poses\n", ate, traj->size());
   EXPECT_GT(traj->size(), 80u);
   EXPECT_LT(ate, 0.05);
+}
+
+// A VIO that cannot keep up at all (the log played 100x faster than real time): its queue stays
+// bounded (max_vio_queue_frames) and what did not fit is dropped and counted, not lost silently.
+TEST(Live, VioQueueIsBoundedWhenVioCannotKeepUp) {
+  LiveOptions o;
+  o.replay_log = Flight();
+  o.rate = 100;
+  o.depth = false;
+  o.max_vio_queue_frames = 4;
+  auto live = RunLive(o, nullptr);
+  ASSERT_TRUE(live.ok()) << live.status().ToString();
+  std::printf("%s", live->ToText().c_str());
+  EXPECT_GT(live->vio_dropped, 0u);
+  EXPECT_EQ(live->vio_frames + live->vio_dropped, live->frame_sets);
+  EXPECT_LE(live->vio_queue_peak, 4u);
+  EXPECT_GT(live->vio_frames, 4u);
 }
 
 TEST(Live, BadOptionsAreRefused) {

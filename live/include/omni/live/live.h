@@ -1,7 +1,7 @@
 #pragma once
 // The live mode: the batch kernels (vio::VioPipeline, depth::DepthEstimator) fed as data arrives,
-// each stage on its own thread with its queue. VIO takes every frame set and every IMU sample (its
-// queue is never dropped from); depth takes the newest frame set VIO has posed and drops the ones
+// each stage on its own thread with a bounded queue. VIO takes every frame set and every IMU sample
+// (only a VIO that falls max_vio_queue_frames behind has new ones dropped, counted); depth takes the newest frame set VIO has posed and drops the ones
 // that came while it was busy (counted). VIO's pose goes out as MAVLink ODOMETRY (#331) at frame
 // rate and IMU-propagated in between (over UDP or a serial port), depth into a TSDF world cloud.
 // Sources: the recorder's (cameras, trigger, IMU: `omni live --config live.yaml`, optionally
@@ -34,6 +34,9 @@ struct LiveOptions {
   // With capture: a frame set waits at most this long for the IMU to reach its stamp (the IMU
   // and the cameras arrive on their own paths); then it is estimated with what there is.
   double imu_wait_ms = 30;
+  // VIO's queue: frame sets waiting (IMU samples: 100 per frame set). VIO takes every one unless
+  // it falls this far behind (it cannot keep up at all); then new ones are dropped and counted.
+  size_t max_vio_queue_frames = 200;  // 10 s at 20 Hz.
   std::string replay_log;
   double rate = 1.0;              // Replay speed (1: real time).
   bool lockstep = false;          // Replay without a clock: every stage finishes each frame set before the next.
@@ -86,7 +89,8 @@ struct LiveStatus {
 struct LiveSummary {
   double wall_s = 0, log_span_s = 0;
   uint64_t frame_sets = 0;          // Read from the source.
-  uint64_t vio_frames = 0;          // Processed by VIO (every one of them: nothing is dropped).
+  uint64_t vio_frames = 0;          // Processed by VIO (all but vio_dropped).
+  uint64_t vio_dropped = 0, imu_dropped = 0;  // Dropped only with VIO's queue full (max_vio_queue_frames).
   uint64_t vio_estimated = 0;
   uint64_t depth_frames = 0, depth_dropped = 0;
   uint64_t odometry_sent = 0, send_errors = 0;
