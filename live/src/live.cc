@@ -591,14 +591,14 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
         st.window_latency = window_lat.Window();
         st.depth_latency = depth_lat.Window();
         st.vio_queue = queued_frames;
-        if (sum.vio_dropped > dropped_at_status) {
-          st.warnings.push_back(fmt::format("vio: {} frame sets dropped, its queue full ({} s behind)", sum.vio_dropped - dropped_at_status,
-                                            o.max_vio_queue_frames / 20));
-          dropped_at_status = sum.vio_dropped;
-        }
         st.depth_dropped = sum.depth_dropped;
         st.capture = capture_line;
         st.warnings.swap(warnings);
+        if (sum.vio_dropped > dropped_at_status) {
+          st.warnings.push_back(fmt::format("vio: {} frame sets dropped, its queue full ({} sets behind)", sum.vio_dropped - dropped_at_status,
+                                            o.max_vio_queue_frames));
+          dropped_at_status = sum.vio_dropped;
+        }
         if (!failure.ok()) stop_capture = true;
       }
       st.cpu_percent = 100 * (cpu - cpu_last) / dt;
