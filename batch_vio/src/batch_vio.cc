@@ -120,15 +120,17 @@ Result<std::optional<FrameUpdate>> VioPipeline::AddFrameSet(const formats::Frame
   }
   if (!step.update) return std::optional<FrameUpdate>();
   ++estimated_;
-  pre_ms_ += step.update->preintegration_ms;
-  const double predict_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_est).count();
   if (!step.keyframe) {
+    pre_ms_ += step.update->preintegration_ms;
+    const double predict_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_est).count();
     FrameUpdate up = *step.update;
     up.track_ms = track_ms;
     up.estimator_ms = predict_ms;
     return std::optional<FrameUpdate>(up);
   }
   estimator_->AddKeyframe(&step);
+  pre_ms_ += step.update->preintegration_ms;
+  const double predict_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_est).count();
   if (!background_ || step.first) {
     std::optional<FrameUpdate> up;
     OMNI_RETURN_IF_ERROR(RunKeyframe(std::move(ff), std::move(step), &up));
@@ -136,8 +138,7 @@ Result<std::optional<FrameUpdate>> VioPipeline::AddFrameSet(const formats::Frame
     up->estimator_ms += predict_ms;
     return up;
   }
-  FrameUpdate predicted = *step.update;
-  predicted.window_pending = true;
+  FrameUpdate predicted = *step.update;  // Its window is solved on the window thread.
   predicted.track_ms = track_ms;
   predicted.estimator_ms = predict_ms;
   {

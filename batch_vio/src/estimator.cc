@@ -303,7 +303,7 @@ Result<Estimator::Step> Estimator::Predict(const FrontendFrame& frame) {
     step.update = up;
     return step;
   }
-  // The prediction needs the mean only; a keyframe's factor gets the full integration below.
+  // The prediction needs the mean only; a keyframe's factor gets the full integration (AddKeyframe).
   const auto t_pre = std::chrono::steady_clock::now();
   step.pre = Integrate(last.t_ns, t, last.bg, last.ba, /*mean_only=*/true);
   up.preintegration_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_pre).count();
@@ -340,11 +340,6 @@ Result<Estimator::Step> Estimator::Predict(const FrontendFrame& frame) {
   const double ratio = reference == 0 ? 0 : static_cast<double>(common) / reference;
   step.keyframe = keyframes < 2 || parallax > o_.keyframe_parallax_px || ratio < o_.keyframe_track_ratio ||
                   (t - last.t_ns) * 1e-9 >= o_.keyframe_max_interval_s;
-  if (step.keyframe) {
-    const auto t_full = std::chrono::steady_clock::now();
-    step.pre = Integrate(last.t_ns, t, last.bg, last.ba);
-    up.preintegration_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_full).count();
-  }
   if (!step.keyframe && step.have_gyro) up.state.omega = step.gyro - up.state.bg;
   up.keyframe = step.keyframe;
   step.update = up;
@@ -353,8 +348,11 @@ Result<Estimator::Step> Estimator::Predict(const FrontendFrame& frame) {
 
 void Estimator::AddKeyframe(Step* step) {
   if (step->first) return;  // The initialization put it in the window.
-  const FrameUpdate& up = *step->update;
+  FrameUpdate& up = *step->update;
   const KeyFrame& last = *kfs_.back();
+  const auto t_full = std::chrono::steady_clock::now();
+  step->pre = Integrate(last.t_ns, up.state.t_ns, last.bg(), last.ba());  // With covariance and bias Jacobians: the factor's.
+  up.preintegration_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_full).count();
   auto kf = std::make_unique<KeyFrame>();
   kf->id = next_kf_id_++;
   kf->t_ns = up.state.t_ns;

@@ -21,11 +21,10 @@
 
 #include <fmt/format.h>
 
-#include "omni/core/options_schema.h"
-
 #include "omni/core/logging.h"
-#include "omni/formats/log.h"
+#include "omni/core/options_schema.h"
 #include "omni/depth/mapping.h"
+#include "omni/formats/log.h"
 #include "omni/formats/pointcloud_io.h"
 #include "omni/formats/trajectory_io.h"
 #include "omni/recorder/mavlink.h"
@@ -380,19 +379,19 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     if (mav->Send(frame).ok()) ++odometry_sent;
     else ++sum.send_errors;
   };
-  // The VIO stage on one item (the same calls, in the same order, as RunBatchVio).
   std::vector<std::string> warnings;  // For the next status line; under mu.
   int64_t last_imu_ns = -1;          // The newest IMU sample VIO took (VIO's thread).
-  const double imu_period_s = rig.imu && rig.imu->update_rate_hz > 0 ? 1.0 / rig.imu->update_rate_hz : 0.002;
-  const auto vio_publish = [&](const Item& it) -> Status {
+  // The VIO stage on one item (the same calls, in the same order, as RunBatchVio).
+  const auto vio_step = [&](const Item& it) -> Status {
     if (it.imu) {
-      if (last_imu_ns >= 0 && (it.imu->t_ns - last_imu_ns) * 1e-9 > 3 * imu_period_s) {
+      const int gaps = vio->imu_gaps();
+      std::optional<vio::NavState> st = vio->AddImu(*it.imu);
+      if (vio->imu_gaps() > gaps) {  // The pipeline's rule (> 3 periods), reported as it happens.
         std::lock_guard<std::mutex> l(mu);
-        ++sum.imu_gaps;
+        sum.imu_gaps = static_cast<uint64_t>(vio->imu_gaps());
         warnings.push_back(fmt::format("vio: imu gap of {:.3f} s", (it.imu->t_ns - last_imu_ns) * 1e-9));
       }
       last_imu_ns = std::max(last_imu_ns, it.imu->t_ns);
-      std::optional<vio::NavState> st = vio->AddImu(*it.imu);
       if (st && odometry_period > 0 && it.imu->t_ns >= next_odometry_ns) {
         next_odometry_ns = it.imu->t_ns + odometry_period;
         send(*st);
@@ -429,7 +428,6 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     }
     return Status::Ok();
   };
-  const auto vio_step = vio_publish;
   // The map as it grows (on the depth thread, after a fusion): the world cloud into the results,
   // the files replaced whole (written beside, then renamed: a reader never sees half a file).
   const int64_t map_period = static_cast<int64_t>(o.map_interval_s * 1e9);
@@ -444,13 +442,18 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     if (ec) return IoError(path + ": " + ec.message());
     return Status::Ok();
   };
+  // The map files (--out-cloud, --out-octomap): while running and at the end.
+  const auto write_map_files = [&](const formats::PointCloud& cloud) -> Status {
+    if (!o.out_cloud.empty()) OMNI_RETURN_IF_ERROR(replace_file(o.out_cloud, [&](const std::string& f) { return formats::WritePointCloud(f, cloud); }));
+    if (octomap) OMNI_RETURN_IF_ERROR(replace_file(o.out_octomap, [&](const std::string& f) { return octomap->WriteBinary(f); }));
+    return Status::Ok();
+  };
   const auto write_map = [&](int64_t t_ns) -> Status {
     auto cloud = std::make_shared<const formats::PointCloud>(volume->ExtractSurface());
     OMNI_RETURN_IF_ERROR(write_result(cloud->points.size() * 12, [t_ns, cloud](formats::LogWriter* w) {
       return w->WritePointCloud("/map/points", t_ns, cloud->points, {}, "", "world");
     }));
-    if (!o.out_cloud.empty()) OMNI_RETURN_IF_ERROR(replace_file(o.out_cloud, [&](const std::string& f) { return formats::WritePointCloud(f, *cloud); }));
-    if (octomap) OMNI_RETURN_IF_ERROR(replace_file(o.out_octomap, [&](const std::string& f) { return octomap->WriteBinary(f); }));
+    OMNI_RETURN_IF_ERROR(write_map_files(*cloud));
     std::lock_guard<std::mutex> l(mu);
     ++map_updates;
     return Status::Ok();
@@ -619,8 +622,15 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     }
     return std::max(due, wall0);
   };
+  int64_t first_frame = -1, last_frame = -1;  // The source's frame sets (their span); under mu.
   const auto push = [&](Item it) -> Status {
     if (o.stop && o.stop->load()) return CancelledError("stopped");
+    if (it.frame) {
+      std::lock_guard<std::mutex> l(mu);
+      ++sum.frame_sets;
+      if (first_frame < 0) first_frame = it.frame->t_ns;
+      last_frame = it.frame->t_ns;
+    }
     if (o.lockstep) {
       OMNI_RETURN_IF_ERROR(vio_step(it));
       if (depth_slot) {
@@ -647,7 +657,6 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   // The log is read (and its chunks decompressed) ahead of the replay clock by a thread of its
   // own, so that a chunk's decompression does not hold frames back past their time as a camera
   // would not.
-  int64_t first_frame = -1, last_frame = -1;
   std::mutex ahead_mu;
   std::condition_variable ahead_cv;
   std::deque<Item> ahead;
@@ -658,10 +667,6 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     if (o.lockstep) {
       it.available_ns = HostNowNs();
       data_now->store(it.frame ? it.frame->t_ns : it.imu->t_ns);
-      if (it.frame) {
-        std::lock_guard<std::mutex> l(mu);
-        ++sum.frame_sets;
-      }
       return push(std::move(it));
     }
     std::unique_lock<std::mutex> l(ahead_mu);
@@ -681,8 +686,6 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   cb.on_frame_set = [&](const formats::FrameSet& fs) -> Status {
     Item it;
     it.frame = std::make_shared<const formats::FrameSet>(fs);
-    if (first_frame < 0) first_frame = fs.t_ns;
-    last_frame = fs.t_ns;
     return produce(std::move(it));
   };
   const auto read_log = [&] {
@@ -707,22 +710,14 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     run.duration_s = o.duration_s;
     run.stop = &stop_capture;
     run.on_status = [&](const recorder::RecordStatus& st) {
-      std::string line = st.ToLine();
-      line = line.substr(std::min(line.size(), line.find("] ") + 2));  // Without its clock: the live line has one.
       std::lock_guard<std::mutex> l(mu);
-      capture_line = line.substr(0, line.find(" | ", line.find("disk")));  // The warnings go with the live ones.
+      capture_line = st.Figures();  // The live line has its own clock; the warnings go with the live ones.
       for (const std::string& w : st.warnings) warnings.push_back("capture: " + w);
     };
     run.on_frame_set = [&](std::shared_ptr<const formats::FrameSet> fs) {
       Item it;
       it.frame = std::move(fs);
       it.available_ns = HostNowNs();
-      {
-        std::lock_guard<std::mutex> l(mu);
-        ++sum.frame_sets;
-      }
-      if (first_frame < 0) first_frame = it.frame->t_ns;
-      last_frame = it.frame->t_ns;
       if (!push(std::move(it)).ok()) stop_capture = true;
     };
     run.on_imu = [&](const formats::ImuSample& m) {
@@ -765,10 +760,6 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
         ahead_cv.notify_all();
       }
       it.available_ns = pace(it.frame ? it.frame->t_ns : it.imu->t_ns);
-      if (it.frame) {
-        std::lock_guard<std::mutex> l(mu);
-        ++sum.frame_sets;
-      }
       if (!push(std::move(it)).ok()) {  // Stopped, or a stage failed (`failure` says why).
         std::lock_guard<std::mutex> l(ahead_mu);
         ahead_quit = true;
@@ -811,13 +802,9 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   if (volume) {
     const formats::PointCloud cloud = volume->ExtractSurface();
     sum.cloud_points = cloud.points.size();
-    if (!o.out_cloud.empty()) OMNI_RETURN_IF_ERROR(formats::WritePointCloud(o.out_cloud, cloud));
+    OMNI_RETURN_IF_ERROR(write_map_files(cloud));
   }
-  if (octomap) {
-    sum.octomap_leaves = octomap->num_leaves();
-    sum.octomap_occupied = octomap->num_occupied();
-    OMNI_RETURN_IF_ERROR(octomap->WriteBinary(o.out_octomap));
-  }
+  if (octomap) sum.octomap_leaves = octomap->num_leaves(), sum.octomap_occupied = octomap->num_occupied();
   sum.map_updates = map_updates;
   return sum;
 }

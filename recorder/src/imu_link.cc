@@ -26,10 +26,7 @@ void ImuLink::Emit(int64_t device_ns, const Eigen::Vector3d& gyro, const Eigen::
     ++stats_.not_monotonic;
     return;
   }
-  if (period_ns_ > 0 && last_device_ns_ != INT64_MIN) {
-    const int64_t gap = device_ns - last_device_ns_;
-    if (2 * gap > 3 * period_ns_) stats_.lost += static_cast<uint64_t>(std::llround(static_cast<double>(gap) / period_ns_)) - 1;
-  }
+  if (last_device_ns_ != INT64_MIN) stats_.lost += SamplesMissing(device_ns - last_device_ns_, period_ns_);
   last_device_ns_ = device_ns;
   one_way_.Add(device_ns, recv_ns);
   LinkImuSample s;

@@ -80,20 +80,25 @@ Status RecordWriter::CloseFile(const std::map<std::string, std::string>* metadat
   return s.ok() ? c : s;
 }
 
-bool RecordWriter::Push(formats::FrameSet set) {
-  const size_t bytes = BytesOf(set);
+template <typename T>
+bool RecordWriter::Enqueue(std::deque<T>* queue, T item, size_t bytes, uint64_t* dropped) {
   {
     std::lock_guard<std::mutex> l(mu_);
     if (stopping_ || failed_ || stats_.queue_bytes + bytes > o_.max_queued_bytes) {
-      ++stats_.sets_dropped;
+      ++*dropped;
       return false;
     }
     stats_.queue_bytes += bytes;
     stats_.queue_peak_bytes = std::max(stats_.queue_peak_bytes, stats_.queue_bytes);
-    sets_.push_back(std::move(set));
+    queue->push_back(std::move(item));
   }
   cv_.notify_one();
   return true;
+}
+
+bool RecordWriter::Push(formats::FrameSet set) {
+  const size_t bytes = BytesOf(set);
+  return Enqueue(&sets_, std::move(set), bytes, &stats_.sets_dropped);
 }
 
 bool RecordWriter::Push(const formats::ImuSample& sample, int64_t device_ns) {
@@ -110,18 +115,7 @@ bool RecordWriter::Push(const formats::ImuSample& sample, int64_t device_ns) {
 }
 
 bool RecordWriter::PushResult(size_t bytes, ResultFn write) {
-  {
-    std::lock_guard<std::mutex> l(mu_);
-    if (stopping_ || failed_ || stats_.queue_bytes + bytes > o_.max_queued_bytes) {
-      ++stats_.results_dropped;
-      return false;
-    }
-    stats_.queue_bytes += bytes;
-    stats_.queue_peak_bytes = std::max(stats_.queue_peak_bytes, stats_.queue_bytes);
-    results_.push_back({bytes, std::move(write)});
-  }
-  cv_.notify_one();
-  return true;
+  return Enqueue(&results_, PendingResult{bytes, std::move(write)}, bytes, &stats_.results_dropped);
 }
 
 void RecordWriter::Run() {

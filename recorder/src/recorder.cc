@@ -141,12 +141,16 @@ Result<RecordSources> OpenRecordSources(const RecordOptions& o) {
   return s;
 }
 
-std::string RecordStatus::ToLine() const {
+std::string RecordStatus::Figures() const {
   std::string fps_s;
   for (size_t i = 0; i < fps.size(); ++i) fps_s += fmt::format("{}{:.1f}", i ? " " : "", fps[i]);
-  std::string line = fmt::format("[{:6.1f} s] fps {} | imu {:.0f} Hz | lost frames {} sets flagged {} writer drops {} imu lost {} | queue {:.1f} MB | {:.1f} MB/s | disk {}",
-                                 elapsed_s, fps_s, imu_hz, lost_frames, flagged_sets, writer_drops, imu_lost, queue_bytes / 1e6, write_mb_s,
-                                 disk_free_gb >= 0 ? fmt::format("{:.1f} GB free", disk_free_gb) : "?");
+  return fmt::format("fps {} | imu {:.0f} Hz | lost frames {} sets flagged {} writer drops {} imu lost {} | queue {:.1f} MB | {:.1f} MB/s | disk {}", fps_s,
+                     imu_hz, lost_frames, flagged_sets, writer_drops, imu_lost, queue_bytes / 1e6, write_mb_s,
+                     disk_free_gb >= 0 ? fmt::format("{:.1f} GB free", disk_free_gb) : "?");
+}
+
+std::string RecordStatus::ToLine() const {
+  std::string line = fmt::format("[{:6.1f} s] ", elapsed_s) + Figures();
   for (const std::string& w : warnings) line += " | " + w;
   return line;
 }
@@ -358,8 +362,7 @@ Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSourc
         if (!s.ok()) return fail(s.WithContext("imu"));
         uint64_t lost = 0;
         for (const formats::ImuSample& m : samples) {
-          // Samples missing from the stream: gaps of more than 1.5 periods.
-          if (last >= 0 && m.t_ns - last > period * 3 / 2) lost += static_cast<uint64_t>(std::llround(static_cast<double>(m.t_ns - last) / period)) - 1;
+          if (last >= 0) lost += SamplesMissing(m.t_ns - last, period);  // As ImuLink counts them.
           last = m.t_ns;
           if (writer) writer->Push(m);
           if (run.on_imu) run.on_imu(m);

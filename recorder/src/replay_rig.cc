@@ -113,14 +113,7 @@ class ReplayRig::TriggerFace : public TriggerSource {
     rig_->StartOnce();
     return Status::Ok();
   }
-  Status Wait(int timeout_ms, std::vector<TriggerEdge>* out) override {
-    std::unique_lock<std::mutex> l(rig_->mu_);
-    rig_->edges_cv_.wait_for(l, std::chrono::milliseconds(timeout_ms), [&] { return !rig_->edges_.empty() || !rig_->error_.empty(); });
-    if (!rig_->error_.empty()) return IoError(rig_->error_);
-    out->insert(out->end(), rig_->edges_.begin(), rig_->edges_.end());
-    rig_->edges_.clear();
-    return Status::Ok();
-  }
+  Status Wait(int timeout_ms, std::vector<TriggerEdge>* out) override { return rig_->Drain(rig_->edges_cv_, rig_->edges_, timeout_ms, out); }
   void Stop() override { rig_->StopAll(); }
   std::string Describe() const override { return fmt::format("replay timer, {} Hz", rig_->o_.rate_hz); }
 
@@ -135,20 +128,23 @@ class ReplayRig::ImuFace : public ImuSource {
     rig_->StartOnce();
     return Status::Ok();
   }
-  Status Wait(int timeout_ms, std::vector<formats::ImuSample>* out) override {
-    std::unique_lock<std::mutex> l(rig_->mu_);
-    rig_->imu_cv_.wait_for(l, std::chrono::milliseconds(timeout_ms), [&] { return !rig_->imu_out_.empty() || !rig_->error_.empty(); });
-    if (!rig_->error_.empty()) return IoError(rig_->error_);
-    out->insert(out->end(), rig_->imu_out_.begin(), rig_->imu_out_.end());
-    rig_->imu_out_.clear();
-    return Status::Ok();
-  }
+  Status Wait(int timeout_ms, std::vector<formats::ImuSample>* out) override { return rig_->Drain(rig_->imu_cv_, rig_->imu_out_, timeout_ms, out); }
   void Stop() override { rig_->StopAll(); }
   std::string Describe() const override { return fmt::format("replay of {} IMU", rig_->o_.log); }
 
  private:
   ReplayRig* rig_;
 };
+
+template <typename T>
+Status ReplayRig::Drain(std::condition_variable& cv, std::deque<T>& queue, int timeout_ms, std::vector<T>* out) {
+  std::unique_lock<std::mutex> l(mu_);
+  cv.wait_for(l, std::chrono::milliseconds(timeout_ms), [&] { return !queue.empty() || !error_.empty(); });
+  if (!error_.empty()) return IoError(error_);
+  out->insert(out->end(), queue.begin(), queue.end());
+  queue.clear();
+  return Status::Ok();
+}
 
 Result<std::unique_ptr<ReplayRig>> ReplayRig::Open(const ReplayRigOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());

@@ -108,7 +108,6 @@ struct NavState {
 struct FrameUpdate {
   NavState state;
   bool keyframe = false;
-  bool window_pending = false;  // A keyframe's predicted state; its window is solved after (VioPipeline's background window).
   bool reinitialized = false;  // The estimator failed and started again at this frame.
   std::string failure;         // Why, when reinitialized.
   int tracked = 0;             // Features of this frame.
@@ -141,7 +140,7 @@ class Estimator {
     std::optional<FrameUpdate> update;  // The predicted state; nothing while initializing.
     bool keyframe = false;              // The frame makes a keyframe (AddKeyframe .. Optimize follow).
     bool first = false;                 // Internal: the initialization made it (it is in the window already).
-    std::unique_ptr<Preintegration> pre;  // Internal: the IMU since the newest keyframe.
+    std::unique_ptr<Preintegration> pre;  // Internal: the IMU since the newest keyframe (mean only until AddKeyframe).
     Eigen::Vector3d p, v;                 // Internal: the prediction as integrated.
     Eigen::Quaterniond q;
     bool have_gyro = false;               // Internal: the newest IMU sample's rate.

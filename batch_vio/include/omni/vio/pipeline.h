@@ -42,6 +42,8 @@ class VioPipeline {
   Status Flush();
   // The window's estimator: only while it is idle (after Flush) with the background window.
   const Estimator& estimator() const { return *estimator_; }
+  // IMU gaps seen so far (> 3 periods; the summary's imu_gaps).
+  int imu_gaps() const { return imu_gaps_; }
   const std::vector<int>& cameras() const { return cameras_; }
   // The run so far as a summary (wall_s, log_span_s from the frames seen; failures' times relative
   // to t0_ns). With the background window: after Flush.

@@ -8,6 +8,7 @@
 // interval (a 1 ms correction takes 100 ms at 500 Hz), so the host intervals stay within 2% of
 // the device's. Both stamps are kept. Read the port promptly: a reply that waits in a buffer has a
 // long round trip and is not used.
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -27,6 +28,13 @@ struct LinkImuSample {
   int64_t device_ns = 0;  // As the device stamped it.
   Eigen::Vector3d gyro = Eigen::Vector3d::Zero(), accel = Eigen::Vector3d::Zero();
 };
+
+// IMU samples missing between two stamps `gap_ns` apart at `period_ns`: a gap of k periods
+// (more than 1.5) misses k - 1.
+inline uint64_t SamplesMissing(int64_t gap_ns, int64_t period_ns) {
+  if (period_ns <= 0 || 2 * gap_ns <= 3 * period_ns) return 0;
+  return static_cast<uint64_t>(std::llround(static_cast<double>(gap_ns) / period_ns)) - 1;
+}
 
 struct ImuLinkStats {
   uint64_t samples = 0, timesync_replies = 0;

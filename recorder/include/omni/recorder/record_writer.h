@@ -81,6 +81,10 @@ class RecordWriter {
  private:
   RecordWriter(const Rig& rig, const RecordWriterOptions& o) : rig_(rig), o_(o) {}
   void Run();
+  // Queues `item` against the byte budget (sets and results share it); false: dropped, counted
+  // in *dropped.
+  template <typename T>
+  bool Enqueue(std::deque<T>* queue, T item, size_t bytes, uint64_t* dropped);
   Status Open();
   Status CheckFreeSpace() const;  // The watchdog: an error below min_free_bytes.
   Status CloseFile(const std::map<std::string, std::string>* metadata);

@@ -181,6 +181,8 @@ struct RecordStatus {
   double disk_free_gb = -1;
   std::vector<std::string> warnings;  // New since the last status (a camera silent, IMU gap, bad packets).
   std::string ToLine() const;
+  // The figures alone (no clock, no warnings): what the live status line shows of capture.
+  std::string Figures() const;
 };
 
 struct RecordSummary {

@@ -66,6 +66,12 @@ class ReplayRig {
   void StopAll();
   void RunReader();
   void RunTimer();
+  // A face's Wait: up to timeout_ms for `queue` to fill (or the rig to fail), then all of it to *out.
+  template <typename T>
+  Status Drain(std::condition_variable& cv, std::deque<T>& queue, int timeout_ms, std::vector<T>* out);
+  // The trigger grid's period (the scheduler's, in whole microseconds), ns: edges and the IMU
+  // timeline both step by it.
+  int64_t GridPeriodNs() const { return static_cast<int64_t>(std::llround(1e6 / o_.rate_hz)) * 1000; }
   ReplayRigOptions o_;
   int num_cameras_ = 0;
   std::atomic<bool> stop_{false};
