@@ -193,7 +193,7 @@ void ReplayRig::StopAll() {
 }
 
 void ReplayRig::RunReader() {
-  const int64_t period_ns = static_cast<int64_t>(std::llround(1e9 / o_.rate_hz));
+  const int64_t period_ns = GridPeriodNs();
   int64_t index = 0;  // Of the next set, over the passes.
   bool first_pass = true;
   while (!stop_) {
@@ -270,7 +270,7 @@ void ReplayRig::RunTimer() {
     std::unique_lock<std::mutex> l(mu_);
     frames_cv_.wait_for(l, std::chrono::seconds(10), [&] { return stop_ || sets_.size() >= kReadAhead || !error_.empty() || reader_done_; });
   }
-  const uint64_t period_us = static_cast<uint64_t>(std::llround(1e6 / o_.rate_hz));
+  const uint64_t period_us = static_cast<uint64_t>(GridPeriodNs() / 1000);
   omk_trigger_scheduler sched{};
   omk_trigger_init(&sched, static_cast<uint64_t>((HostNowNs() + 100'000'000) / 1000), period_us, std::min<uint64_t>(1000, period_us / 2));
   sched.max_late_us = period_us / 4;
@@ -294,7 +294,7 @@ void ReplayRig::RunTimer() {
   const auto in_imu_gap = [&](int64_t grid_ns) {
     for (const ReplayFault& f : o_.faults) {
       if (f.kind != K::kImuGap) continue;
-      const int64_t from = f.edge * static_cast<int64_t>(period_us) * 1000;
+      const int64_t from = f.edge * GridPeriodNs();
       if (grid_ns >= from && grid_ns < from + static_cast<int64_t>(f.late_ms * 1e6)) return true;
     }
     return false;
@@ -355,7 +355,7 @@ void ReplayRig::RunTimer() {
       }
     }
     // Stamped on the grid (the exposure starts with the edge; the timer's wake-up jitter is not the camera's).
-    const int64_t edge_ns = grid0 + k * static_cast<int64_t>(period_us) * 1000;
+    const int64_t edge_ns = grid0 + k * GridPeriodNs();
     {
       std::lock_guard<std::mutex> l(mu_);
       edges_.push_back({edge_ns, pulse.count});
