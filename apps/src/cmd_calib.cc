@@ -1,7 +1,9 @@
 // omni calib show FILE
+// omni calib extract LOG --out CAMCHAIN.yaml [--imu IMU.yaml]
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/core/rig.h"
+#include "omni/formats/log.h"
 
 #include <iostream>
 
@@ -34,6 +36,32 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
       rig->imu = *noise;
     }
     std::cout << *file << ": " << DescribeRig(*rig);
+  });
+
+  CLI::App* extract = calib->add_subcommand("extract", "Write the calibration a log carries as Kalibr files (camchain, IMU noise): to edit, "
+                                                       "or to pass to Kalibr tools and omni vio --camchain");
+  struct ExtractArgs {
+    std::string log, camchain, imu;
+  };
+  auto e = std::make_shared<ExtractArgs>();
+  extract->add_option("LOG", e->log, "OmniKit log (.mcap)")->required();
+  extract->add_option("--out", e->camchain, "Kalibr camchain YAML to write")->required();
+  extract->add_option("--imu", e->imu, "Kalibr IMU noise YAML to write");
+  extract->callback([=] {
+    auto fail = [&](const Status& s) {
+      LogError("{}", s.message());
+      *exit_code = 1;
+    };
+    auto reader = formats::LogReader::Open(e->log);
+    if (!reader.ok()) return fail(reader.status());
+    const Result<Rig>& rig = (*reader)->rig();
+    if (!rig.ok()) return fail(rig.status().WithContext(e->log));
+    if (!e->imu.empty() && !rig->imu) return fail(NotFoundError(e->log + ": the log has no IMU noise parameters"));
+    if (Status s = SaveKalibrCamchain(*rig, e->camchain); !s.ok()) return fail(s);
+    if (!e->imu.empty()) {
+      if (Status s = SaveKalibrImu(*rig->imu, e->imu); !s.ok()) return fail(s);
+    }
+    std::cout << e->camchain << ": " << rig->num_cameras() << " cameras" << (e->imu.empty() ? "" : ", " + e->imu + ": IMU noise") << "\n";
   });
 }
 

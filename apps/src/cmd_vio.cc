@@ -1,4 +1,5 @@
 // omni vio LOG --out TRAJ.tum [--config vio.yaml] [--cameras 0,1,2,3] [--out-log RESULTS.mcap]
+//          [--estimate-extrinsics] [--estimate-time-offset] [--out-camchain CAMCHAIN.yaml]
 #include <iostream>
 #include <sstream>
 
@@ -15,16 +16,20 @@ void RegisterVioCommands(CLI::App& app, int* exit_code) {
   struct Args {
     vio::BatchVioOptions o;
     std::string config, cameras;
-    bool dump_config = false;
+    bool dump_config = false, estimate_extrinsics = false, estimate_time_offset = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("vio", "Omni-VINS: visual-inertial odometry over the rig's cameras, in batch over a log");
   cmd->add_option("log", a->o.log_path, "input log (.mcap)");
   cmd->add_option("--config", a->config, "VIO YAML (see --dump-config)");
+  cmd->add_option("--camchain", a->o.camchain, "Kalibr camchain to use instead of the log's camera calibration");
   cmd->add_option("--cameras", a->cameras, "camera indices to use, e.g. 0,1 (default: all)");
   cmd->add_option("--start", a->o.start_s, "skip the first S seconds of the log (e.g. to start in flight)");
   cmd->add_option("--out", a->o.out_tum, "trajectory T_world_imu at every frame (TUM)");
   cmd->add_option("--out-log", a->o.out_log, "results log: /vio/odometry, /vio/odometry_imu, /vio/landmarks");
+  cmd->add_flag("--estimate-extrinsics", a->estimate_extrinsics, "refine the cameras' extrinsics online (estimator.estimate_extrinsics)");
+  cmd->add_flag("--estimate-time-offset", a->estimate_time_offset, "estimate the camera-IMU time offset online (estimator.estimate_time_offset)");
+  cmd->add_option("--out-camchain", a->o.out_camchain, "the rig's calibration with the online estimate (Kalibr camchain YAML)");
   cmd->add_flag("--dump-config", a->dump_config, "print every option with its default and exit");
   cmd->callback([=] {
     auto fail = [&](const Status& s) {
@@ -35,6 +40,8 @@ void RegisterVioCommands(CLI::App& app, int* exit_code) {
       Status s = LoadOptionsYaml(a->config, &a->o.config);
       if (!s.ok()) return fail(s);
     }
+    if (a->estimate_extrinsics) a->o.config.estimator.estimate_extrinsics = true;
+    if (a->estimate_time_offset) a->o.config.estimator.estimate_time_offset = true;
     if (a->dump_config) {
       std::cout << "# omni vio configuration (" << (a->config.empty() ? "defaults" : a->config) << ")\n" << DumpOptionsYaml(a->o.config);
       return;

@@ -25,8 +25,30 @@ std::string BatchVioSummary::BriefReport() const {
   s += fmt::format("initialized {}; failures (re-initialized): {}\n", started_moving ? "in motion" : "at rest", failures);
   for (const auto& m : failure_messages) s += "  " + m + "\n";
   if (imu_gaps || frame_gaps) s += fmt::format("gaps: {} in the IMU, {} in the images\n", imu_gaps, frame_gaps);
+  if (time_offset_estimated) {
+    s += fmt::format("time offset (estimated): {:+.2f} ms (t_imu = t_cam + offset; {:+.2f} ms beyond the calibration's)\n", calibration.time_offset_s * 1e3,
+                     calibration.td_s * 1e3);
+  }
+  if (extrinsics_estimated) {
+    s += "extrinsics (estimated), change from the calibration:";
+    for (size_t k = 0; k < cameras.size() && k < extrinsic_change_m.size(); ++k) {
+      s += fmt::format(" cam{} {:.1f} mm {:.2f} deg", cameras[k], extrinsic_change_m[k] * 1e3, extrinsic_change_deg[k]);
+    }
+    s += "\n";
+  }
   s += fmt::format("{:.1f} s of log in {:.1f} s: {:.1f}x real time\n", log_span_s, wall_s, wall_s > 0 ? log_span_s / wall_s : 0.0);
   return s;
+}
+
+Rig CalibratedRig(const Rig& rig, const BatchVioSummary& sum) {
+  Rig out = rig;
+  for (size_t k = 0; k < sum.cameras.size() && k < sum.calibration.T_imu_cam.size(); ++k) out.cameras[sum.cameras[k]].T_cam_imu = sum.calibration.T_imu_cam[k].Inverse();
+  for (int c = 1; c < out.num_cameras(); ++c) {
+    RigCamera& cam = out.cameras[c];
+    if (cam.T_cn_cnm1 && cam.T_cam_imu && out.cameras[c - 1].T_cam_imu) cam.T_cn_cnm1 = *cam.T_cam_imu * out.cameras[c - 1].T_cam_imu->Inverse();
+  }
+  for (RigCamera& cam : out.cameras) cam.timeshift_cam_imu_s = sum.calibration.time_offset_s;
+  return out;
 }
 
 Result<std::unique_ptr<VioPipeline>> VioPipeline::Create(const Rig& rig, std::vector<int> cams, const VioConfig& config, bool background_window) {
@@ -40,6 +62,7 @@ Result<std::unique_ptr<VioPipeline>> VioPipeline::Create(const Rig& rig, std::ve
   OMNI_ASSIGN_OR_RETURN(p->frontend_, Frontend::Create(rig, cams, config.frontend));
   OMNI_ASSIGN_OR_RETURN(p->estimator_, Estimator::Create(rig, cams, p->frontend_->focal_px(), config.estimator));
   p->tracks_.assign(cams.size(), 0.0);
+  p->estimate_extrinsics_ = config.estimator.estimate_extrinsics, p->estimate_time_offset_ = config.estimator.estimate_time_offset;
   p->background_ = background_window;
   if (background_window) {
     VioPipeline* self = p.get();
@@ -180,6 +203,8 @@ Status VioPipeline::RunKeyframe(FrontendFrame frame, Estimator::Step step, std::
   return Status::Ok();
 }
 
+int64_t VioPipeline::frame_imu_lag_ns() const { return std::llround(rig_->cameras[cameras_.front()].timeshift_cam_imu_s * 1e9); }
+
 BatchVioSummary VioPipeline::Summary(double wall_s) const {
   std::lock_guard<std::mutex> l(mu_);
   BatchVioSummary sum;
@@ -195,15 +220,39 @@ BatchVioSummary VioPipeline::Summary(double wall_s) const {
   if (keyframes_) sum.solve_ms = solve_ms_ / keyframes_, sum.mean_iterations = iterations_ / keyframes_;
   sum.wall_s = wall_s;
   sum.log_span_s = first_frame_ >= 0 ? (last_frame_ - first_frame_) * 1e-9 : 0;  // The images' span (IMU may cover more).
+  sum.extrinsics_estimated = estimate_extrinsics_, sum.time_offset_estimated = estimate_time_offset_;
+  sum.calibration = estimator_->calibration();
+  for (size_t k = 0; k < cameras_.size(); ++k) {
+    const SE3 d = *rig_->cameras[cameras_[k]].T_cam_imu * sum.calibration.T_imu_cam[k];  // Estimated camera in the calibrated one's frame.
+    sum.extrinsic_change_m.push_back(d.translation().norm());
+    sum.extrinsic_change_deg.push_back(LogSO3(d.so3()).norm() * 180.0 / M_PI);
+  }
   return sum;
 }
 
 Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   OMNI_RETURN_IF_ERROR(o.config.Validate());
   if (o.out_tum.empty() && o.out_log.empty()) return InvalidArgumentError("nothing to write: give --out and/or --out-log");
+  if (!o.out_camchain.empty() && !o.config.estimator.estimate_extrinsics && !o.config.estimator.estimate_time_offset) {
+    return InvalidArgumentError("--out-camchain: nothing is estimated (set estimator.estimate_extrinsics and/or estimator.estimate_time_offset)");
+  }
   OMNI_ASSIGN_OR_RETURN(auto reader, formats::LogReader::Open(o.log_path));
   if (!reader->rig().ok()) return reader->rig().status();
-  const Rig& rig = *reader->rig();
+  Rig rig = *reader->rig();
+  if (!o.camchain.empty()) {
+    OMNI_ASSIGN_OR_RETURN(Rig cal, LoadKalibrCamchain(o.camchain));
+    if (cal.num_cameras() != rig.num_cameras()) {
+      return InvalidArgumentError(fmt::format("{}: {} cameras, the log has {}", o.camchain, cal.num_cameras(), rig.num_cameras()));
+    }
+    for (int c = 0; c < rig.num_cameras(); ++c) {
+      const CameraModel& a = *cal.cameras[c].model;
+      const CameraModel& b = *rig.cameras[c].model;
+      if (a.width() != b.width() || a.height() != b.height()) {
+        return InvalidArgumentError(fmt::format("{}: {} is {}x{}, the log's images are {}x{}", o.camchain, cal.cameras[c].name, a.width(), a.height(), b.width(), b.height()));
+      }
+    }
+    rig.cameras = cal.cameras;
+  }
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<VioPipeline> vio, VioPipeline::Create(rig, o.cameras, o.config));
   std::unique_ptr<formats::LogWriter> out;
   if (!o.out_log.empty()) {
@@ -215,13 +264,18 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   vio->set_time_origin(t_first);
   const auto wall0 = std::chrono::steady_clock::now();
   int keyframes = 0;
-  formats::LogReader::Callbacks cb;
-  cb.on_imu = [&](const formats::ImuSample& s) -> Status {
+  // Frame sets wait for their IMU (a positive timeshift), holding their images.
+  struct Item {
+    std::optional<formats::ImuSample> imu;
+    std::shared_ptr<const formats::FrameSet> frame;
+  };
+  ImuFrameOrder<Item> order(vio->frame_imu_lag_ns());
+  const auto on_imu = [&](const formats::ImuSample& s) -> Status {
     std::optional<NavState> st = vio->AddImu(s);
     if (out && st) OMNI_RETURN_IF_ERROR(out->WriteOdometry("/vio/odometry_imu", s.t_ns, st->T_world_imu, st->v_world, st->omega));
     return Status::Ok();
   };
-  cb.on_frame_set = [&](const formats::FrameSet& fs) -> Status {
+  const auto on_frame_set = [&](const formats::FrameSet& fs) -> Status {
     OMNI_ASSIGN_OR_RETURN(std::optional<FrameUpdate> up, vio->AddFrameSet(fs));
     if (!up) return Status::Ok();
     keyframes += up->keyframe;
@@ -238,13 +292,26 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     if (o.progress) o.progress(fs.t_ns - t_first, t_last - t_first, fmt::format("{} kf, {} tracks", keyframes, up->tracked));
     return Status::Ok();
   };
+  const auto emit = [&](const Item& it) { return it.imu ? on_imu(*it.imu) : on_frame_set(*it.frame); };
+  formats::LogReader::Callbacks cb;
+  cb.on_imu = [&](const formats::ImuSample& s) { return order.Imu(Item{s, nullptr}, s.t_ns, emit); };
+  cb.on_frame_set = [&](const formats::FrameSet& fs) {
+    // Without a lag the frame set goes through at once: no copy of its images.
+    if (vio->frame_imu_lag_ns() <= 0) return on_frame_set(fs);
+    return order.Frame(Item{std::nullopt, std::make_shared<const formats::FrameSet>(fs)}, fs.t_ns, emit);
+  };
   if (o.start_s < 0) return InvalidArgumentError("--start must be >= 0");
   OMNI_RETURN_IF_ERROR(reader->Read(cb, t_first + static_cast<int64_t>(o.start_s * 1e9)));
+  OMNI_RETURN_IF_ERROR(order.Flush(emit));
   const BatchVioSummary sum = vio->Summary(std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count());
   if (sum.estimated == 0) return FailedPreconditionError(o.log_path + ": no frame could be estimated (" + std::to_string(sum.frames) + " frames; is there IMU data before them?)");
   if (!o.out_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(o.out_tum, traj));
+  if (!o.out_camchain.empty()) OMNI_RETURN_IF_ERROR(SaveKalibrCamchain(CalibratedRig(rig, sum), o.out_camchain));
   if (out) {
-    OMNI_RETURN_IF_ERROR(out->WriteMetadata("omni_vio", {{"source", o.log_path}, {"keyframes", std::to_string(sum.keyframes)}}));
+    std::map<std::string, std::string> meta = {{"source", o.log_path}, {"keyframes", std::to_string(sum.keyframes)}};
+    if (sum.time_offset_estimated) meta["time_offset_s"] = fmt::format("{:.6f}", sum.calibration.time_offset_s);
+    if (sum.extrinsics_estimated) meta["camchain"] = ToKalibrCamchainYaml(CalibratedRig(rig, sum));
+    OMNI_RETURN_IF_ERROR(out->WriteMetadata("omni_vio", meta));
     OMNI_RETURN_IF_ERROR(out->Close());
   }
   return sum;

@@ -11,6 +11,7 @@
 namespace omni::vio {
 
 using internal::BearingFactor;
+using internal::CalibratedBearingFactor;
 using internal::ImuFactor;
 using internal::PriorFactor;
 using internal::StereoBearingFactor;
@@ -31,6 +32,10 @@ struct Estimator::KeyFrame {
   double pose[7] = {0, 0, 0, 0, 0, 0, 1};
   double sb[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
   std::unique_ptr<Preintegration> pre;  // From the previous keyframe to this one.
+  // The IMU had not reached the keyframe's time when `pre` was made (a positive camera-IMU
+  // timeshift: the image's IMU time is after its stamp, and the log's or the link's order is by
+  // stamp): its end was extrapolated, and the next keyframe integrates it again.
+  bool imu_incomplete = false;
   Eigen::Vector3d p() const { return Eigen::Vector3d(pose[0], pose[1], pose[2]); }
   Eigen::Quaterniond q() const { return Eigen::Quaterniond(pose[6], pose[3], pose[4], pose[5]); }
   Eigen::Vector3d v() const { return Eigen::Vector3d(sb[0], sb[1], sb[2]); }
@@ -49,11 +54,22 @@ struct Estimator::Landmark {
   int cam = 0;  // Index into cameras_.
   int64_t anchor_kf = 0;
   Eigen::Vector3d b_anchor;
+  Eigen::Vector3d v_anchor = Eigen::Vector3d::Zero();  // Its image velocity (the time offset's model), 1/s.
   double rho = 0.2;
   bool triangulated = false;
-  // (keyframe, camera) -> bearing: other keyframes' observations, and other cameras' in any
+  struct Obs {
+    Eigen::Vector3d b;  // Unit bearing, camera frame.
+    Eigen::Vector3d v;  // Its image velocity, 1/s.
+  };
+  // (keyframe, camera) -> observation: other keyframes' observations, and other cameras' in any
   // keyframe (cross-camera matches); never the anchor itself.
-  std::map<std::pair<int64_t, int>, Eigen::Vector3d> obs;
+  std::map<std::pair<int64_t, int>, Obs> obs;
+};
+
+struct Estimator::BearingCost {
+  std::unique_ptr<ceres::CostFunction> cost;
+  std::vector<double*> params;
+  double sigma = 1;  // The factor's pixel noise (its Huber threshold is huber_px / sigma in its units).
 };
 
 struct Estimator::Prior {
@@ -69,6 +85,8 @@ Status EstimatorOptions::Validate() const {
   if (!(function_tolerance > 0 && function_tolerance < 1)) return InvalidArgumentError("estimator.function_tolerance must be in (0, 1)");
   if (!(keyframe_max_interval_s > 0) || !(init_window_s > 0)) return InvalidArgumentError("estimator: intervals must be > 0");
   if (!(min_landmark_depth_m > 0 && max_landmark_depth_m > min_landmark_depth_m)) return InvalidArgumentError("estimator: bad landmark depth bounds");
+  if (!(extrinsic_sigma_m > 0 && extrinsic_sigma_deg > 0)) return InvalidArgumentError("estimator: extrinsic_sigma_m and extrinsic_sigma_deg must be > 0");
+  if (!(time_offset_sigma_s > 0 && max_time_offset_s > 0)) return InvalidArgumentError("estimator: time_offset_sigma_s and max_time_offset_s must be > 0");
   return Status::Ok();
 }
 
@@ -85,6 +103,14 @@ Result<std::unique_ptr<Estimator>> Estimator::Create(const Rig& rig, const std::
   e->focal_px_ = focal_px;
   e->o_ = o;
   for (int c : cameras) e->T_imu_cam_.push_back(rig.cameras[c].T_cam_imu->Inverse());
+  e->T_imu_cam_calib_ = e->T_imu_cam_;
+  for (const SE3& T : e->T_imu_cam_) {
+    std::array<double, 7> x;
+    const Eigen::Quaterniond q = T.so3();
+    x = {T.translation().x(), T.translation().y(), T.translation().z(), q.x(), q.y(), q.z(), q.w()};
+    e->ext_.push_back(x);
+  }
+  e->calibrated_ = o.estimate_extrinsics || o.estimate_time_offset;
   e->timeshift_ns_ = rig.cameras[cameras.front()].timeshift_cam_imu_s * 1e9;
   return e;
 }
@@ -192,6 +218,13 @@ void Estimator::Reset() {
 
 void Estimator::UpdateHead() {
   std::lock_guard<std::mutex> l(head_mu_);
+  if (o_.estimate_extrinsics) {
+    for (size_t c = 0; c < ext_.size(); ++c) {
+      const double* x = ext_[c].data();
+      T_imu_cam_[c] = SE3(Eigen::Quaterniond(x[6], x[3], x[4], x[5]).normalized(), Eigen::Vector3d(x[0], x[1], x[2]));
+    }
+  }
+  head_td_ = td_;
   head_initialized_ = initialized_;
   head_keyframes_ = static_cast<int>(kfs_.size());
   if (kfs_.empty()) return;
@@ -203,6 +236,15 @@ void Estimator::UpdateHead() {
 bool Estimator::initialized() const {
   std::lock_guard<std::mutex> l(head_mu_);
   return head_initialized_;
+}
+
+VioCalibration Estimator::calibration() const {
+  std::lock_guard<std::mutex> l(head_mu_);
+  VioCalibration c;
+  c.T_imu_cam = T_imu_cam_;
+  c.td_s = head_td_;
+  c.time_offset_s = timeshift_ns_ * 1e-9 + head_td_;
+  return c;
 }
 
 std::optional<NavState> Estimator::Propagate(int64_t t_ns) const {
@@ -351,6 +393,11 @@ void Estimator::AddKeyframe(Step* step) {
   FrameUpdate& up = *step->update;
   const KeyFrame& last = *kfs_.back();
   const auto t_full = std::chrono::steady_clock::now();
+  if (last.imu_incomplete && kfs_.size() > 1 && !imu_.empty() && imu_.back().t_ns >= last.t_ns) {
+    const KeyFrame& before = *kfs_[kfs_.size() - 2];
+    kfs_.back()->pre = Integrate(before.t_ns, last.t_ns, last.pre->bg(), last.pre->ba());
+    kfs_.back()->imu_incomplete = false;
+  }
   step->pre = Integrate(last.t_ns, up.state.t_ns, last.bg(), last.ba());  // With covariance and bias Jacobians: the factor's.
   up.preintegration_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_full).count();
   auto kf = std::make_unique<KeyFrame>();
@@ -358,6 +405,7 @@ void Estimator::AddKeyframe(Step* step) {
   kf->t_ns = up.state.t_ns;
   kf->Set(step->p, step->q, step->v, last.bg(), last.ba());
   kf->pre = std::move(step->pre);
+  kf->imu_incomplete = imu_.empty() || imu_.back().t_ns < kf->t_ns;
   kfs_.push_back(std::move(kf));
   UpdateHead();
 }
@@ -371,8 +419,10 @@ void Estimator::Observe(const FrontendFrame& frame) {
       for (const Feature& f : c) last_kf_bearings_[f.id] = f.bearing;
     }
   }
+  std::map<uint64_t, Eigen::Vector3d> velocity;  // Of this frame's features (cross observations' source).
   for (size_t k = 0; k < frame.cameras.size(); ++k) {
     for (const Feature& f : frame.cameras[k]) {
+      if (o_.estimate_time_offset) velocity[f.id] = f.velocity;
       auto it = landmarks_.find(f.id);
       if (it == landmarks_.end()) {
         Landmark l;
@@ -380,17 +430,24 @@ void Estimator::Observe(const FrontendFrame& frame) {
         l.cam = static_cast<int>(k);
         l.anchor_kf = kf.id;
         l.b_anchor = f.bearing;
+        l.v_anchor = f.velocity;
         l.rho = 1.0 / 4.0;
         landmarks_.emplace(f.id, l);
       } else {
-        it->second.obs[{kf.id, static_cast<int>(k)}] = f.bearing;
+        it->second.obs[{kf.id, static_cast<int>(k)}] = {f.bearing, f.velocity};
       }
     }
   }
   for (const CrossObservation& x : frame.cross) {
     auto it = landmarks_.find(x.id);
     if (it == landmarks_.end() || (it->second.anchor_kf == kf.id && it->second.cam == x.to)) continue;
-    it->second.obs[{kf.id, x.to}] = x.bearing;
+    // A cross match's image velocity: its source's, rotated into the other camera (exact for the
+    // rotation, which dominates image motion; the translation's part differs by the parallax).
+    // Without it (zero) the offset was not found: 0.9 ms for 10 ms on a random flight.
+    Eigen::Vector3d v = Eigen::Vector3d::Zero();
+    auto vel = velocity.find(x.id);
+    if (vel != velocity.end()) v = T_imu_cam_[x.to].rotation().transpose() * (T_imu_cam_[x.from].rotation() * vel->second);
+    it->second.obs[{kf.id, x.to}] = {x.bearing, v};
   }
 }
 
@@ -441,6 +498,39 @@ double Estimator::Sigma(const KeyFrame& anchor, const KeyFrame& obs) const {
   return o_.pixel_sigma + o_.pixel_sigma_per_s * std::abs(obs.t_ns - anchor.t_ns) * 1e-9;
 }
 
+Estimator::BearingCost Estimator::MakeBearingCost(Landmark& l, const std::pair<int64_t, int>& key_o, KeyFrame& anchor, KeyFrame& obs) {
+  const Landmark::Obs& ob = l.obs.at(key_o);
+  BearingCost c;
+  c.sigma = Sigma(anchor, obs);
+  const double scale = focal_px_ / c.sigma;
+  const int co = key_o.second;
+  const bool two_keyframes = key_o.first != l.anchor_kf;
+  if (!calibrated_) {
+    if (two_keyframes) {
+      c.cost = std::make_unique<BearingFactor>(l.b_anchor, ob.b, T_imu_cam_[l.cam], T_imu_cam_[co], scale);
+      c.params = {anchor.pose, obs.pose, &l.rho};
+    } else {
+      c.cost = std::make_unique<StereoBearingFactor>(l.b_anchor, ob.b, T_imu_cam_[l.cam], T_imu_cam_[co], scale);
+      c.params = {&l.rho};
+    }
+    return c;
+  }
+  CalibratedBearingFactor::Layout layout;
+  layout.two_keyframes = two_keyframes;
+  layout.extrinsics = o_.estimate_extrinsics;
+  layout.same_camera = co == l.cam;
+  layout.time_offset = o_.estimate_time_offset;
+  c.cost = std::make_unique<CalibratedBearingFactor>(l.b_anchor, l.v_anchor, ob.b, ob.v, T_imu_cam_[l.cam], T_imu_cam_[co], scale, layout);
+  if (two_keyframes) c.params = {anchor.pose, obs.pose};
+  c.params.push_back(&l.rho);
+  if (layout.extrinsics) {
+    c.params.push_back(ext_[l.cam].data());
+    if (!layout.same_camera) c.params.push_back(ext_[co].data());
+  }
+  if (layout.time_offset) c.params.push_back(&td_);
+  return c;
+}
+
 std::string Estimator::CheckFailure(int tracked) const {
   const KeyFrame& kf = *kfs_.back();
   if (!std::isfinite(kf.p().norm()) || !std::isfinite(kf.v().norm())) return "the state is not finite";
@@ -461,6 +551,28 @@ void Estimator::Solve(FrameUpdate* up) {
     problem.AddParameterBlock(kf->pose, 7, const_cast<PoseManifold*>(&ThePoseManifold()));
     problem.AddParameterBlock(kf->sb, 9);
   }
+  // The calibration's blocks go in before the prior, which may hold them (it would add them without their manifold).
+  if (o_.estimate_extrinsics) {
+    // Each camera's extrinsics near the calibration (the prior's tangent is Ceres' half-angle).
+    Eigen::Matrix<double, 6, 6> J = Eigen::Matrix<double, 6, 6>::Zero();
+    const double sigma_rad = o_.extrinsic_sigma_deg * M_PI / 180.0;
+    for (int i = 0; i < 3; ++i) J(i, i) = 1.0 / o_.extrinsic_sigma_m, J(3 + i, 3 + i) = 2.0 / sigma_rad;
+    for (size_t c = 0; c < ext_.size(); ++c) {
+      problem.AddParameterBlock(ext_[c].data(), 7, const_cast<PoseManifold*>(&ThePoseManifold()));
+      const Eigen::Quaterniond q = T_imu_cam_calib_[c].so3();
+      const Eigen::Vector3d t = T_imu_cam_calib_[c].translation();
+      std::vector<PriorFactor::Block> b = {{ext_[c].data(), {t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w()}, &ThePoseManifold(), 7, 6}};
+      problem.AddResidualBlock(new PriorFactor(std::move(b), J, Eigen::VectorXd::Zero(6)), nullptr, ext_[c].data());
+    }
+  }
+  if (o_.estimate_time_offset) {
+    problem.AddParameterBlock(&td_, 1);
+    problem.SetParameterLowerBound(&td_, 0, -o_.max_time_offset_s);
+    problem.SetParameterUpperBound(&td_, 0, o_.max_time_offset_s);
+    std::vector<PriorFactor::Block> b = {{&td_, {0.0}, nullptr, 1, 1}};
+    problem.AddResidualBlock(new PriorFactor(std::move(b), Eigen::MatrixXd::Constant(1, 1, 1.0 / o_.time_offset_sigma_s), Eigen::VectorXd::Zero(1)), nullptr,
+                             &td_);
+  }
   for (size_t i = 1; i < kfs_.size(); ++i) {
     auto* cost = new ceres::AutoDiffCostFunction<ImuFactor, 15, 7, 9, 7, 9>(new ImuFactor(kfs_[i]->pre.get(), gravity_));
     problem.AddResidualBlock(cost, nullptr, kfs_[i - 1]->pose, kfs_[i - 1]->sb, kfs_[i]->pose, kfs_[i]->sb);
@@ -477,9 +589,9 @@ void Estimator::Solve(FrameUpdate* up) {
     if (anchor == by_id.end() || l.obs.empty()) continue;
     if (!l.triangulated) {
       // Two-ray triangulation between the anchor and the latest observation.
-      const auto& [key_o, b_o] = *l.obs.rbegin();
+      const auto& [key_o, ob] = *l.obs.rbegin();
       const SE3 Ta = anchor->second->T() * T_imu_cam_[l.cam], To = by_id[key_o.first]->T() * T_imu_cam_[key_o.second];
-      const Eigen::Vector3d da = Ta.rotation() * l.b_anchor, d_o = To.rotation() * b_o, w = Ta.translation() - To.translation();
+      const Eigen::Vector3d da = Ta.rotation() * l.b_anchor, d_o = To.rotation() * ob.b, w = Ta.translation() - To.translation();
       const double a = da.dot(da), b = da.dot(d_o), c = d_o.dot(d_o), d = da.dot(w), e = d_o.dot(w), den = a * c - b * b;
       if (den > 1e-6) {
         const double s = (b * e - c * d) / den;
@@ -491,17 +603,11 @@ void Estimator::Solve(FrameUpdate* up) {
     rhos.push_back(&l.rho);
     problem.SetParameterLowerBound(&l.rho, 0, 1.0 / o_.max_landmark_depth_m);
     problem.SetParameterUpperBound(&l.rho, 0, 1.0 / o_.min_landmark_depth_m);
-    for (const auto& [key_o, b_o] : l.obs) {
+    for (const auto& [key_o, ob] : l.obs) {
       auto o = by_id.find(key_o.first);
       if (o == by_id.end()) continue;
-      const double sigma = Sigma(*anchor->second, *o->second);
-      if (key_o.first == l.anchor_kf) {
-        auto* cost = new StereoBearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma);
-        problem.AddResidualBlock(cost, new ceres::HuberLoss(o_.huber_px / sigma), &l.rho);
-        continue;
-      }
-      auto* cost = new BearingFactor(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma);
-      problem.AddResidualBlock(cost, new ceres::HuberLoss(o_.huber_px / sigma), anchor->second->pose, o->second->pose, &l.rho);
+      BearingCost c = MakeBearingCost(l, key_o, *anchor->second, *o->second);
+      problem.AddResidualBlock(c.cost.release(), new ceres::HuberLoss(o_.huber_px / c.sigma), c.params);
     }
     ++used;
   }
@@ -589,11 +695,10 @@ void Estimator::RemoveOutliers() {
         ++ob;
         continue;
       }
-      const double sigma = Sigma(*anchor->second, *o->second);
-      BearingFactor f(l.b_anchor, ob->second, T_imu_cam_[l.cam], T_imu_cam_[ob->first.second], focal_px_ / sigma);
+      const BearingCost c = MakeBearingCost(l, ob->first, *anchor->second, *o->second);
       double r[2];
-      f.Residual(anchor->second->pose, o->second->pose, l.rho, r);
-      ob = std::hypot(r[0], r[1]) * sigma > o_.outlier_px ? l.obs.erase(ob) : std::next(ob);
+      c.cost->Evaluate(c.params.data(), r, nullptr);
+      ob = std::hypot(r[0], r[1]) * c.sigma > o_.outlier_px ? l.obs.erase(ob) : std::next(ob);
     }
     ++it;
   }
@@ -621,17 +726,11 @@ void Estimator::Marginalize() {
   for (auto& [id, l] : landmarks_) {
     if (l.anchor_kf != old->id || !l.triangulated) continue;
     bool any = false;
-    for (const auto& [key_o, b_o] : l.obs) {
+    for (const auto& [key_o, ob] : l.obs) {
       auto o = by_id.find(key_o.first);
       if (o == by_id.end()) continue;
-      const double sigma = Sigma(*old, *o->second);
-      if (key_o.first == old->id) {
-        terms.push_back({std::make_unique<StereoBearingFactor>(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma),
-                         {&l.rho}, o_.huber_px / sigma});
-      } else {
-        terms.push_back({std::make_unique<BearingFactor>(l.b_anchor, b_o, T_imu_cam_[l.cam], T_imu_cam_[key_o.second], focal_px_ / sigma),
-                         {old->pose, o->second->pose, &l.rho}, o_.huber_px / sigma});
-      }
+      BearingCost c = MakeBearingCost(l, key_o, *old, *o->second);
+      terms.push_back({std::move(c.cost), std::move(c.params), o_.huber_px / c.sigma});
       any = true;
     }
     if (any) marg.push_back(&l.rho);
@@ -647,8 +746,9 @@ void Estimator::Marginalize() {
   auto add = [&](double* p) {
     if (index.count(p)) return;
     Info info;
-    bool is_pose = false;
+    bool is_pose = false;  // A keyframe's pose or a camera's extrinsics.
     for (auto& kf : kfs_) is_pose = is_pose || kf->pose == p;
+    for (auto& e : ext_) is_pose = is_pose || e.data() == p;
     bool is_sb = false;
     for (auto& kf : kfs_) is_sb = is_sb || kf->sb == p;
     info.ambient = is_pose ? 7 : is_sb ? 9 : 1;
@@ -767,7 +867,8 @@ void Estimator::Marginalize() {
     const Eigen::Vector3d Xc = (by_id[next->first]->T() * T_imu_cam_[next->second]).Inverse() * X;
     l.anchor_kf = next->first;
     l.cam = next->second;
-    l.b_anchor = l.obs[*next];
+    l.b_anchor = l.obs[*next].b;
+    l.v_anchor = l.obs[*next].v;
     for (auto ob = l.obs.begin(); ob != l.obs.end();) ob = ob->first.first == old->id || ob->first == *next ? l.obs.erase(ob) : std::next(ob);
     const double depth = Xc.norm();
     l.rho = std::clamp(1.0 / std::max(depth, 1e-3), 1.0 / o_.max_landmark_depth_m, 1.0 / o_.min_landmark_depth_m);

@@ -186,16 +186,20 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
       }
     }
     c.tracks.clear();
+    const double dt = c.prev ? (fs.t_ns - c.prev_t_ns) * 1e-9 : 0.0;
     for (Track& tr : tracks) {
       Feature f;
       if (!Bearing(c, tr.pt, &f.bearing)) continue;
       f.id = tr.id;
       f.uv = Eigen::Vector2f(tr.pt.x, tr.pt.y);
       f.age = tr.age;
+      if (tr.age > 0 && dt > 0) f.velocity = (f.bearing - tr.bearing) / dt;
+      tr.bearing = f.bearing;
       out.cameras[k].push_back(f);
       c.tracks.push_back(std::move(tr));
     }
     c.prev = pyr;
+    c.prev_t_ns = fs.t_ns;
     c.in_frame = true;
   }
   last_t_ns_ = fs.t_ns;
@@ -286,6 +290,7 @@ Status Frontend::CompleteKeyframe(FrontendFrame* frame) {
           continue;
         }
         feats[i].uv = Eigen::Vector2f(c.tracks[i].pt.x, c.tracks[i].pt.y);
+        c.tracks[i].bearing = feats[i].bearing;  // The next frame's motion is measured from the re-aligned position.
       }
       DropTracks(c, &feats, drop);
     }

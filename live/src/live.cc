@@ -382,7 +382,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   std::vector<std::string> warnings;  // For the next status line; under mu.
   int64_t last_imu_ns = -1;          // The newest IMU sample VIO took (VIO's thread).
   // The VIO stage on one item (the same calls, in the same order, as RunBatchVio).
-  const auto vio_step = [&](const Item& it) -> Status {
+  const auto vio_apply = [&](const Item& it) -> Status {
     if (it.imu) {
       const int gaps = vio->imu_gaps();
       std::optional<vio::NavState> st = vio->AddImu(*it.imu);
@@ -427,6 +427,12 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
       depth_cv.notify_one();
     }
     return Status::Ok();
+  };
+  // A frame set goes to VIO after the IMU up to its IMU time (a positive camera-IMU timeshift
+  // puts that after its stamp); one thread feeds it (the VIO thread, or the source in lockstep).
+  vio::ImuFrameOrder<Item> imu_order(vio->frame_imu_lag_ns());
+  const auto vio_step = [&](const Item& it) -> Status {
+    return it.imu ? imu_order.Imu(it, it.imu->t_ns, vio_apply) : imu_order.Frame(it, it.frame->t_ns, vio_apply);
   };
   // The map as it grows (on the depth thread, after a fusion): the world cloud into the results,
   // the files replaced whole (written beside, then renamed: a reader never sees half a file).
@@ -536,6 +542,15 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
           break;
         }
       }
+      bool ok = false;
+      {
+        std::lock_guard<std::mutex> l(mu);
+        ok = failure.ok();
+      }
+      if (Status s = ok ? imu_order.Flush(vio_apply) : Status::Ok(); !s.ok()) {  // The frame sets still waiting for IMU.
+        std::lock_guard<std::mutex> l(mu);
+        if (failure.ok()) failure = s.WithContext("vio");
+      }
       std::lock_guard<std::mutex> l(mu);
       vio_done = true;
       depth_cv.notify_all();
@@ -623,6 +638,12 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     return std::max(due, wall0);
   };
   int64_t first_frame = -1, last_frame = -1;  // The source's frame sets (their span); under mu.
+  const auto lockstep_depth = [&]() -> Status {  // In lockstep, depth runs on each frame set VIO estimated.
+    if (!depth_slot) return Status::Ok();
+    DepthJob job = std::move(*depth_slot);
+    depth_slot.reset();
+    return depth_step(job);
+  };
   const auto push = [&](Item it) -> Status {
     if (o.stop && o.stop->load()) return CancelledError("stopped");
     if (it.frame) {
@@ -633,12 +654,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     }
     if (o.lockstep) {
       OMNI_RETURN_IF_ERROR(vio_step(it));
-      if (depth_slot) {
-        DepthJob job = std::move(*depth_slot);
-        depth_slot.reset();
-        OMNI_RETURN_IF_ERROR(depth_step(job));
-      }
-      return Status::Ok();
+      return lockstep_depth();
     }
     std::lock_guard<std::mutex> l(mu);
     if (!failure.ok()) return failure;
@@ -745,6 +761,12 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     }
   } else if (o.lockstep) {
     read_log();
+    if (read.ok()) {
+      read = imu_order.Flush([&](const Item& it) -> Status {
+        OMNI_RETURN_IF_ERROR(vio_apply(it));
+        return lockstep_depth();
+      });
+    }
   } else {
     std::thread reader_thread(read_log);
     // The pacer: each item leaves when the replay clock reaches its stamp.

@@ -2,6 +2,8 @@
 // rig against its ground truth, the real EuRoC snippet (stereo pinhole) against Vicon, options.
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "omni/core/file_util.h"
 #include "omni/core/options_schema.h"
 #include "omni/evaluation/trajectory_eval.h"
@@ -129,6 +131,114 @@ TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
   for (double x : nees) EXPECT_LT(x, 30.0);
   for (double x : nees_rot) EXPECT_LT(x, 30.0);
   EXPECT_GT(sigma_m.back(), 3 * sigma_m.front());
+}
+
+// Online calibration on a flight with rotational excitation (random path, 2 m/s^2, yaw following
+// the path): the images are 10 ms late against the IMU (the log's calibration says so), and the
+// runs are given a calibration that is wrong, through --camchain.
+TEST(BatchVio, OnlineCalibrationRecoversTimeOffsetAndExtrinsics) {
+  const std::string dir = testing::MakeTempDir();
+  sim::SimOptions so;
+  so.width = 640;
+  so.height = 360;
+  so.trajectory.duration_s = 14.0;
+  so.trajectory.scenario = sim::Scenario::kRandom;
+  so.trajectory.yaw = sim::YawMode::kFollow;
+  so.trajectory.max_speed_mps = 2.0;
+  so.trajectory.max_accel_mps2 = 2.0;
+  so.cam_imu_time_offset_s = 0.010;
+  auto s = sim::Simulate(testing::ReferenceRig(), so, dir + "/f.mcap", dir + "/gt.tum", "");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  auto reader = formats::LogReader::Open(dir + "/f.mcap");
+  ASSERT_TRUE(reader.ok());
+  const Rig truth = (*reader)->rig().value();
+  auto run = [&](const std::string& name, const Rig& calib, bool extrinsics, bool time_offset, const std::string& out_camchain = "") {
+    BatchVioOptions o;
+    o.log_path = dir + "/f.mcap";
+    o.camchain = dir + "/" + name + ".yaml";
+    EXPECT_TRUE(SaveKalibrCamchain(calib, o.camchain).ok());
+    o.out_tum = dir + "/" + name + ".tum";
+    o.out_camchain = out_camchain;
+    o.config.estimator.estimate_extrinsics = extrinsics;
+    o.config.estimator.estimate_time_offset = time_offset;
+    auto r = RunBatchVio(o);
+    EXPECT_TRUE(r.ok()) << r.status().ToString();
+    const double ate = r.ok() ? AteSe3(dir + "/gt.tum", o.out_tum) : 1e9;
+    std::printf("%s: ATE %.4f m\n%s", name.c_str(), ate, r.ok() ? r->BriefReport().c_str() : "");
+    return std::make_pair(ate, r.ok() ? *r : BatchVioSummary());
+  };
+
+  // The time offset: a calibration without it (0 instead of 10 ms).
+  Rig no_offset = truth;
+  for (RigCamera& c : no_offset.cameras) c.timeshift_cam_imu_s = 0;
+  const auto [ate_wrong_t, sum_wrong_t] = run("no_offset", no_offset, false, false);
+  const auto [ate_td, sum_td] = run("no_offset_estimated", no_offset, false, true);
+  EXPECT_EQ(sum_td.failures, 0);
+  // Measured 9.8 ms on the 20 s version of this flight (10 ms left unmodelled: ATE 1.5 -> 0.9 cm);
+  // on smooth flights (the 0.6 m/s^2 infinity) the offset is weakly observable (off by ~3 ms).
+  EXPECT_NEAR(sum_td.calibration.time_offset_s, 0.010, 0.002);
+  EXPECT_LT(ate_td, ate_wrong_t);
+
+  // The extrinsics: every camera 1 degree (about its own random axis) and 1 cm off.
+  Rig off = truth;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> n(0, 1);
+  for (RigCamera& c : off.cameras) {
+    const Eigen::Vector3d axis = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized(), dt = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized() * 0.01;
+    c.T_cam_imu = SE3(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 180.0, axis)), dt) * *c.T_cam_imu;
+    c.T_cn_cnm1.reset();
+  }
+  const auto [ate_wrong_x, sum_wrong_x] = run("extrinsics_off", off, false, false);
+  const std::string refined = dir + "/refined.yaml";
+  const auto [ate_x, sum_x] = run("extrinsics_estimated", off, true, false, refined);
+  EXPECT_EQ(sum_x.failures, 0);
+  auto back = LoadKalibrCamchain(refined);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  ASSERT_EQ(sum_x.calibration.T_imu_cam.size(), truth.cameras.size());
+  for (size_t c = 0; c < truth.cameras.size(); ++c) {
+    const SE3 before = *off.cameras[c].T_cam_imu * truth.cameras[c].T_cam_imu->Inverse();
+    const SE3 after = *back->cameras[c].T_cam_imu * truth.cameras[c].T_cam_imu->Inverse();
+    const double rot_before = LogSO3(before.so3()).norm() * 180 / M_PI, rot_after = LogSO3(after.so3()).norm() * 180 / M_PI;
+    std::printf("cam%zu: %.2f deg %.1f mm from the truth (given %.2f deg %.1f mm)\n", c, rot_after, after.translation().norm() * 1e3, rot_before,
+                before.translation().norm() * 1e3);
+    // The file is the summary's estimate.
+    EXPECT_LT((sum_x.calibration.T_imu_cam[c].Inverse().translation() - back->cameras[c].T_cam_imu->translation()).norm(), 1e-9);
+    // Measured 0.07-0.14 deg here (0.05-0.11 on the 20 s flight): the rotation is well observed.
+    // The lever arm is not, on a flight this short (it shows through rotation only): 10-15 mm
+    // here, 3-5 mm on the 20 s flight; it must stay within its prior (2 cm) of the truth.
+    EXPECT_LT(rot_after, 0.3);
+    EXPECT_LT(after.translation().norm(), 0.025);
+    EXPECT_NEAR(back->cameras[c].timeshift_cam_imu_s, 0.010, 1e-12);  // Not estimated: the given one.
+  }
+  // Between cameras (the position of one camera in the next one's frame, which the cross-camera
+  // landmarks measure).
+  for (size_t c = 0; c < truth.cameras.size(); ++c) {
+    const size_t d = (c + 1) % truth.cameras.size();
+    auto rel = [&](const Rig& r) { return *r.cameras[d].T_cam_imu * r.cameras[c].T_cam_imu->Inverse(); };
+    const double e_before = (rel(off).translation() - rel(truth).translation()).norm(), e_after = (rel(*back).translation() - rel(truth).translation()).norm();
+    std::printf("cam%zu in cam%zu: %.1f mm from the truth (given %.1f mm)\n", c, d, e_after * 1e3, e_before * 1e3);
+  }
+  // Measured 7.3 -> 1.4 cm on the 20 s flight (1.0 with the true calibration).
+  EXPECT_LT(ate_x, 0.5 * ate_wrong_x);
+  EXPECT_LT(ate_x, 0.05);
+
+  // Nothing estimated: no calibration file to write.
+  BatchVioOptions bad;
+  bad.log_path = dir + "/f.mcap";
+  bad.out_tum = dir + "/x.tum";
+  bad.out_camchain = dir + "/x.yaml";
+  auto r = RunBatchVio(bad);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("--out-camchain"), std::string::npos);
+  // A camchain of another rig is refused, naming the file.
+  Rig two = truth;
+  two.cameras.resize(2);
+  ASSERT_TRUE(SaveKalibrCamchain(two, dir + "/two.yaml").ok());
+  bad.out_camchain.clear();
+  bad.camchain = dir + "/two.yaml";
+  r = RunBatchVio(bad);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("two.yaml"), std::string::npos) << r.status().message();
 }
 
 TEST(BatchVio, EurocSnippetStereoAgainstVicon) {

@@ -106,5 +106,69 @@ TEST(BearingFactor, JacobiansMatchCentralDifferences) {
   EXPECT_LT(worst, 1e-6);
 }
 
+// The factor with the calibration estimated, in each of its layouts: every block's Jacobian
+// (the extrinsics on the pose manifold; one shared block when both views are of one camera: the
+// sum of both paths), and the residual equal to the fixed-calibration factor's at td = 0.
+TEST(CalibratedBearingFactor, JacobiansMatchCentralDifferences) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0.05, 1.0);
+  PoseManifold pm;
+  double worst = 0;
+  int layouts = 0;
+  for (int mask = 0; mask < 16; ++mask) {
+    CalibratedBearingFactor::Layout l;
+    l.two_keyframes = mask & 1, l.extrinsics = mask & 2, l.same_camera = mask & 4, l.time_offset = mask & 8;
+    if (!l.extrinsics && l.same_camera) continue;  // The same as without it.
+    ++layouts;
+    for (int trial = 0; trial < 40; ++trial) {
+      const SE3 T_w_a = RandomPose(rng, 2.0), T_imu_ca = RandomPose(rng, 0.1);
+      const SE3 T_imu_co = l.same_camera ? T_imu_ca : RandomPose(rng, 0.1);
+      const Eigen::Vector3d b_a = Eigen::Vector3d::Random().normalized();
+      const double rho = u(rng);
+      const Eigen::Vector3d p_w = T_w_a * (T_imu_ca * (b_a / rho));
+      const SE3 T_w_o = l.two_keyframes ? T_w_a * SE3(Eigen::Quaterniond(Eigen::AngleAxisd(0.2, Eigen::Vector3d::Random().normalized())), 0.3 * Eigen::Vector3d::Random())
+                                        : T_w_a;
+      Eigen::Vector3d b_o = (T_imu_co.Inverse() * (T_w_o.Inverse() * p_w)).normalized();
+      b_o = (b_o + 0.01 * Eigen::Vector3d::Random()).normalized();
+      // Image velocities of ~1 rad/s tangent to their bearings, an offset of up to 20 ms.
+      const Eigen::Vector3d v_a = b_a.cross(Eigen::Vector3d::Random()), v_o = b_o.cross(Eigen::Vector3d::Random());
+      double td = 0.02 * (2 * u(rng) - 1);
+      CalibratedBearingFactor f(b_a, v_a, b_o, v_o, T_imu_ca, T_imu_co, 300.0, l);
+      double pa[7], po[7], ea[7], eo[7], r = rho;
+      ToParams(l.two_keyframes ? T_w_a : SE3(), pa), ToParams(l.two_keyframes ? T_w_o : SE3(), po);
+      ToParams(T_imu_ca, ea), ToParams(T_imu_co, eo);
+      std::vector<double*> params;
+      std::vector<const ceres::Manifold*> ms;
+      if (l.two_keyframes) params.push_back(pa), params.push_back(po), ms.push_back(&pm), ms.push_back(&pm);
+      params.push_back(&r), ms.push_back(nullptr);
+      if (l.extrinsics) {
+        params.push_back(ea), ms.push_back(&pm);
+        if (!l.same_camera) params.push_back(eo), ms.push_back(&pm);
+      }
+      if (l.time_offset) params.push_back(&td), ms.push_back(nullptr);
+      ASSERT_EQ(params.size(), f.parameter_block_sizes().size());
+      for (size_t k = 0; k < params.size(); ++k) {
+        worst = std::max(worst, TangentError(f, params, static_cast<int>(k), ms[k], ms[k] ? 7 : 1, ms[k] ? 6 : 1));
+      }
+      // At the fixed calibration and td = 0 it is the plain factor.
+      const double saved_td = td;
+      td = 0;
+      double r1[2], r2[2];
+      f.Residual(params.data(), r1);
+      if (l.two_keyframes) {
+        BearingFactor(b_a, b_o, T_imu_ca, T_imu_co, 300.0).Residual(pa, po, rho, r2);
+      } else {
+        StereoBearingFactor(b_a, b_o, T_imu_ca, T_imu_co, 300.0).Residual(rho, r2);
+      }
+      EXPECT_NEAR(r1[0], r2[0], 1e-9);
+      EXPECT_NEAR(r1[1], r2[1], 1e-9);
+      td = saved_td;
+    }
+  }
+  EXPECT_EQ(layouts, 12);
+  std::printf("worst relative Jacobian error over %d layouts: %.2e\n", layouts, worst);
+  EXPECT_LT(worst, 1e-6);  // As for the plain factor.
+}
+
 }  // namespace
 }  // namespace omni::vio::internal

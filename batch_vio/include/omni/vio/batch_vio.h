@@ -24,10 +24,16 @@ struct VioConfig {
 
 struct BatchVioOptions {
   std::string log_path;
+  // A Kalibr camchain to use instead of the log's camera calibration (the same cameras and
+  // resolutions; the IMU noise stays the log's): reprocessing with a new calibration.
+  std::string camchain;
   std::vector<int> cameras;   // Rig indices; empty: all.
   double start_s = 0;         // Skip this much of the log (from its first message), s.
   std::string out_tum;        // T_world_imu at every frame (TUM).
   std::string out_log;        // /vio/odometry (frame rate), /vio/odometry_imu (IMU rate), /vio/landmarks.
+  // The log's rig with the online calibration's estimate (Kalibr camchain; needs
+  // estimator.estimate_extrinsics and/or estimate_time_offset).
+  std::string out_camchain;
   VioConfig config;
   std::function<void(int64_t done_ns, int64_t span_ns, const std::string& detail)> progress;
 };
@@ -44,9 +50,17 @@ struct BatchVioSummary {
   double preintegration_ms = 0;               // Mean per frame.
   double mean_iterations = 0;
   double wall_s = 0, log_span_s = 0;          // Real-time factor = log_span_s / wall_s.
+  // The online calibration (estimate_extrinsics / estimate_time_offset) at the end of the run.
+  bool extrinsics_estimated = false, time_offset_estimated = false;
+  VioCalibration calibration;
+  std::vector<double> extrinsic_change_m, extrinsic_change_deg;  // Per camera, from the rig's calibration.
   std::string BriefReport() const;
 };
 
 Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& options);
+
+// `rig` with the selected cameras' T_cam_imu (and T_cn_cnm1, where given, to match) and every
+// camera's timeshift_cam_imu replaced by the summary's estimate.
+Rig CalibratedRig(const Rig& rig, const BatchVioSummary& summary);
 
 }  // namespace omni::vio

@@ -4,6 +4,7 @@
 // (one camera over two keyframes, or two cameras over two keyframes), and a marginalization prior
 // (Schur complement at first estimates) for the keyframes that leave the window; solved with
 // Ceres (DENSE_SCHUR, Huber loss, iteration and time caps). Fed sample by sample, no I/O inside.
+#include <array>
 #include <cstdint>
 #include <deque>
 #include <functional>
@@ -63,6 +64,18 @@ struct EstimatorOptions {
   // from the window's Gauss-Newton information, the landmarks eliminated (the live mode sends it
   // in ODOMETRY). Off in batch: it costs a Jacobian evaluation per keyframe.
   bool estimate_covariance = false;
+  // Online calibration (both off by default: a good Kalibr calibration is better held fixed on
+  // short logs). Extrinsics: every camera's T_imu_cam joins the window as a parameter block, held
+  // near the calibration by a prior of these standard deviations and refined by the landmarks.
+  bool estimate_extrinsics = false;
+  double extrinsic_sigma_m = 0.02;    // Prior on each camera's position on the rig, m.
+  double extrinsic_sigma_deg = 1.0;   // On its orientation, degrees.
+  // Camera-IMU time offset: td (s) beyond the calibration's timeshift_cam_imu (an image stamped t
+  // was taken at t + timeshift + td on the IMU clock), one for the rig (the cameras are
+  // triggered together); observations move along their image velocity (VINS-Mono's model).
+  bool estimate_time_offset = false;
+  double time_offset_sigma_s = 0.01;  // Prior on td around 0, s.
+  double max_time_offset_s = 0.05;    // td is kept within +-this, s.
 
   Status Validate() const;
   template <typename V>
@@ -89,6 +102,12 @@ struct EstimatorOptions {
     v.Field("repropagate_accel_bias", &repropagate_accel_bias, "re-integrate when the accelerometer bias moved this far, m/s^2");
     v.Field("reanchor_landmarks", &reanchor_landmarks, "landmarks of a marginalized keyframe continue re-anchored (true) or start anew");
     v.Field("estimate_covariance", &estimate_covariance, "the newest keyframe's covariance after each solve (live ODOMETRY)");
+    v.Field("estimate_extrinsics", &estimate_extrinsics, "refine every camera's T_imu_cam online");
+    v.Field("extrinsic_sigma_m", &extrinsic_sigma_m, "prior on a camera's position on the rig (estimate_extrinsics), m");
+    v.Field("extrinsic_sigma_deg", &extrinsic_sigma_deg, "prior on a camera's orientation on the rig (estimate_extrinsics), degrees");
+    v.Field("estimate_time_offset", &estimate_time_offset, "estimate the camera-IMU time offset online (beyond the calibration's timeshift)");
+    v.Field("time_offset_sigma_s", &time_offset_sigma_s, "prior on the time offset (estimate_time_offset), s");
+    v.Field("max_time_offset_s", &max_time_offset_s, "the time offset is kept within +-this, s");
   }
 };
 
@@ -118,6 +137,13 @@ struct FrameUpdate {
   // Set by VioPipeline: the front end's tracking, its keyframe stage, and the estimator's whole
   // step (preintegration, solve, outliers, the previous keyframe's bookkeeping), ms.
   double track_ms = 0, keyframe_stage_ms = 0, estimator_ms = 0;
+};
+
+// The calibration the estimator works with: the rig's, or its online estimate.
+struct VioCalibration {
+  std::vector<SE3> T_imu_cam;  // Per selected camera (the estimator's camera order).
+  double time_offset_s = 0;    // t_imu = t_cam + time_offset_s: the rig's timeshift plus the estimate.
+  double td_s = 0;             // The estimated part (0 without estimate_time_offset).
 };
 
 class Estimator {
@@ -161,6 +187,8 @@ class Estimator {
   // Landmarks of the window in the world frame (with their camera), for inspection.
   void Landmarks(std::vector<Eigen::Vector3f>* points, std::vector<float>* cameras) const;
   bool initialized() const;
+  // The current calibration (its estimate after the last solve, when estimated).
+  VioCalibration calibration() const;
   // Whether the (last) initialization found the rig at rest; false: it started moving.
   bool still_start() const { return still_start_; }
 
@@ -185,7 +213,18 @@ class Estimator {
 
   Rig rig_;
   std::vector<int> cameras_;
-  std::vector<SE3> T_imu_cam_;  // Per selected camera.
+  // Per selected camera: the extrinsics in use (the estimate, when estimated; written under
+  // head_mu_, which Predict reads them under) and the calibration's.
+  std::vector<SE3> T_imu_cam_, T_imu_cam_calib_;
+  // The calibration's parameter blocks (estimate_extrinsics / estimate_time_offset).
+  std::vector<std::array<double, 7>> ext_;  // t_imu_cam, q_imu_cam (x, y, z, w).
+  double td_ = 0;
+  bool calibrated_ = false;  // Either is estimated.
+  double head_td_ = 0;
+  struct BearingCost;
+  // The residual of one observation of a landmark with its parameter blocks (the same factor for
+  // the solve, the outlier check and the marginalization).
+  BearingCost MakeBearingCost(Landmark& l, const std::pair<int64_t, int>& key_o, KeyFrame& anchor, KeyFrame& obs);
 
   double focal_px_ = 1;
   double timeshift_ns_ = 0;

@@ -69,6 +69,9 @@ struct Feature {
   Eigen::Vector3d bearing;       // Unit, fisheye camera frame.
   Eigen::Vector2f uv;            // In the tracking image.
   int age = 0;                   // Frames tracked.
+  // d bearing / dt from the camera's previous frame, 1/s (zero for a new feature): the estimator
+  // moves observations along it when it estimates the camera-IMU time offset.
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
 };
 
 // A feature of one camera found in another camera of the same frame set.
@@ -113,6 +116,7 @@ class Frontend {
     cv::Point2f ref_pt;
     bool at_keyframe = false;  // Seen in the last keyframe, along kf_bearing (the RANSAC's other view).
     Eigen::Vector3d kf_bearing = Eigen::Vector3d::Zero();
+    Eigen::Vector3d bearing = Eigen::Vector3d::Zero();  // In the last processed image (its velocity's origin).
   };
   struct Camera {
     int rig_index = 0;
@@ -120,6 +124,7 @@ class Frontend {
     std::unique_ptr<CameraModel> tracking_model;  // Cylinder, or null: the fisheye image itself.
     cv::Mat map1, map2, mask;
     Pyramid prev;               // The last processed image.
+    int64_t prev_t_ns = 0;      // Its time.
     bool in_frame = false;      // The last frame set had this camera's image.
     std::vector<Track> tracks;  // In the order of the last FrontendFrame's features.
   };

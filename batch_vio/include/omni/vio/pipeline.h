@@ -3,6 +3,8 @@
 // together, with the run's statistics. The batch driver (RunBatchVio) and the live mode both run
 // this class, so that a live run in lockstep reproduces the batch trajectory exactly.
 #include <condition_variable>
+#include <deque>
+#include <limits>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -18,6 +20,51 @@ namespace omni::vio {
 
 struct VioConfig;
 struct BatchVioSummary;
+
+// Puts a stream ordered by stamp (a log, or a link) into the order the estimator needs: a frame
+// set after the IMU samples up to its IMU time, stamp + lag (the rig's camera-IMU timeshift).
+// With a positive timeshift a frame set arrives before that IMU; it waits here (the estimator
+// would otherwise extrapolate the IMU to it) until an IMU sample reaches it, or until more than
+// max_pending frame sets wait (an IMU gap: on without it). A lag <= 0 lets everything through as it
+// comes. `emit(item)` returns Status; the first error stops and is returned.
+template <typename Item>
+class ImuFrameOrder {
+ public:
+  explicit ImuFrameOrder(int64_t lag_ns, size_t max_pending = 10) : lag_ns_(lag_ns), max_pending_(max_pending) {}
+  template <typename Emit>
+  Status Imu(const Item& it, int64_t t_ns, Emit&& emit) {
+    OMNI_RETURN_IF_ERROR(emit(it));
+    last_imu_ns_ = std::max(last_imu_ns_, t_ns);
+    while (!frames_.empty() && frames_.front().first <= last_imu_ns_) OMNI_RETURN_IF_ERROR(Pop(emit));
+    return Status::Ok();
+  }
+  template <typename Emit>
+  Status Frame(const Item& it, int64_t t_ns, Emit&& emit) {
+    if (lag_ns_ <= 0 || (frames_.empty() && t_ns + lag_ns_ <= last_imu_ns_)) return emit(it);
+    frames_.push_back({t_ns + lag_ns_, it});
+    while (frames_.size() > max_pending_) OMNI_RETURN_IF_ERROR(Pop(emit));
+    return Status::Ok();
+  }
+  // The end of the stream: the frame sets still waiting.
+  template <typename Emit>
+  Status Flush(Emit&& emit) {
+    while (!frames_.empty()) OMNI_RETURN_IF_ERROR(Pop(emit));
+    return Status::Ok();
+  }
+  size_t pending() const { return frames_.size(); }
+
+ private:
+  template <typename Emit>
+  Status Pop(Emit& emit) {
+    Item it = std::move(frames_.front().second);
+    frames_.pop_front();
+    return emit(it);
+  }
+  int64_t lag_ns_;
+  size_t max_pending_;
+  int64_t last_imu_ns_ = std::numeric_limits<int64_t>::min();
+  std::deque<std::pair<int64_t, Item>> frames_;
+};
 
 class VioPipeline {
  public:
@@ -45,6 +92,8 @@ class VioPipeline {
   // IMU gaps seen so far (> 3 periods; the summary's imu_gaps).
   int imu_gaps() const { return imu_gaps_; }
   const std::vector<int>& cameras() const { return cameras_; }
+  // How far after its stamp a frame set's IMU time is (the rig's camera-IMU timeshift), ns.
+  int64_t frame_imu_lag_ns() const;
   // The run so far as a summary (wall_s, log_span_s from the frames seen; failures' times relative
   // to t0_ns). With the background window: after Flush.
   BatchVioSummary Summary(double wall_s) const;
@@ -66,6 +115,7 @@ class VioPipeline {
   double fe_ms_ = 0, kf_stage_ms_ = 0, solve_ms_ = 0, iterations_ = 0, pre_ms_ = 0;
   // The background window: one keyframe job at a time.
   bool background_ = false;
+  bool estimate_extrinsics_ = false, estimate_time_offset_ = false;
   std::function<void(const FrameUpdate&)> on_keyframe_;
   std::thread window_thread_;
   mutable std::mutex mu_;  // Guards what follows and the keyframe statistics above.
