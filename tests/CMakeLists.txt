@@ -4,7 +4,7 @@ add_library(omni_test_support STATIC support/test_data.cc)
 target_include_directories(omni_test_support PUBLIC support)
 target_link_libraries(omni_test_support PUBLIC GTest::gtest)
 
-omni_add_test(core_status_test SOURCES core/status_test.cc core/time_test.cc core/logging_test.cc DEPS omni::core LABELS core)
+omni_add_test(core_status_test SOURCES core/status_test.cc core/time_test.cc core/logging_test.cc core/file_util_test.cc DEPS omni::core LABELS core)
 omni_add_test(core_se3_test SOURCES core/se3_test.cc DEPS omni::core LABELS core)
 omni_add_test(core_options_test SOURCES core/options_test.cc core/csv_test.cc DEPS omni::core LABELS core)
 omni_add_test(core_camera_test SOURCES core/camera_test.cc DEPS omni::core LABELS core)

@@ -28,12 +28,6 @@ namespace {
 
 const std::vector<std::string> kSteps = {"vio", "depth", "eval"};
 
-std::string Absolute(const fs::path& base_dir, const std::string& p) {
-  fs::path q(p);
-  if (q.is_relative()) q = base_dir / q;
-  return q.lexically_normal().string();
-}
-
 std::string Substitute(std::string s, const std::string& dir, const std::string& stem) {
   for (const auto& [key, value] : {std::pair<std::string, std::string>{"{dir}", dir}, {"{stem}", stem}}) {
     for (size_t pos = s.find(key); pos != std::string::npos; pos = s.find(key, pos + value.size())) s.replace(pos, key.size(), value);
@@ -183,12 +177,12 @@ Result<Sweep> LoadSweep(const std::string& path) {
 
   // Base configs: they must load (and validate) as they are.
   if (!s.vio_config.empty()) {
-    s.vio_config = Absolute(base, s.vio_config);
+    s.vio_config = ResolveRelativeTo(base.string(), s.vio_config);
     vio::VioConfig c;
     OMNI_RETURN_IF_ERROR(LoadOptionsYaml(s.vio_config, &c).WithContext(path + ": vio.config"));
   }
   if (!s.depth_config.empty()) {
-    s.depth_config = Absolute(base, s.depth_config);
+    s.depth_config = ResolveRelativeTo(base.string(), s.depth_config);
     depth::DepthConfig c;
     OMNI_RETURN_IF_ERROR(LoadOptionsYaml(s.depth_config, &c).WithContext(path + ": depth.config"));
   }
@@ -204,7 +198,7 @@ Result<Sweep> LoadSweep(const std::string& path) {
     lr.Read("ground_truth", &gt);
     lr.Read("cloud_ground_truth", &cloud_gt);
     OMNI_RETURN_IF_ERROR(lr.Finish());
-    OMNI_ASSIGN_OR_RETURN(std::vector<std::string> matches, Glob(Absolute(base, pattern)));
+    OMNI_ASSIGN_OR_RETURN(std::vector<std::string> matches, Glob(ResolveRelativeTo(base.string(), pattern)));
     if (matches.empty()) return NotFoundError(lr.Where("log") + ": no log matches '" + pattern + "'");
     for (const std::string& m : matches) {
       SweepLog l;
@@ -212,7 +206,7 @@ Result<Sweep> LoadSweep(const std::string& path) {
       const fs::path mp(m);
       auto resolve = [&](const std::string& t, const char* what, std::string* out) -> Status {
         if (t.empty()) return Status::Ok();
-        *out = Absolute(base, Substitute(t, mp.parent_path().string(), mp.stem().string()));
+        *out = ResolveRelativeTo(base.string(), Substitute(t, mp.parent_path().string(), mp.stem().string()));
         if (!fs::exists(*out)) return NotFoundError(lr.Where(what) + ": " + what + " of " + m + " not found: " + *out);
         return Status::Ok();
       };

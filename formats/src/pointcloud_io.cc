@@ -362,23 +362,22 @@ Status WriteDepthExr(const std::string& path, const DepthImage& d) {
   if (d.width <= 0 || d.height <= 0 || d.depth.size() != static_cast<size_t>(d.width) * d.height) {
     return InvalidArgumentError(fmt::format("depth image {}x{} with {} values", d.width, d.height, d.depth.size()));
   }
-  const std::string tmp = path + ".partial.exr";
-  try {
-    Imf::Header header(d.width, d.height);
-    header.compression() = Imf::ZIP_COMPRESSION;
-    header.channels().insert("Z", Imf::Channel(Imf::FLOAT));
-    Imf::OutputFile file(tmp.c_str(), header);
-    Imf::FrameBuffer fb;
-    fb.insert("Z", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(d.depth.data())), sizeof(float),
-                              sizeof(float) * d.width));
-    file.setFrameBuffer(fb);
-    file.writePixels(d.height);
-  } catch (const std::exception& e) {
-    std::remove(tmp.c_str());
-    return IoError("cannot write '" + path + "': " + e.what());
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) return IoError("cannot move '" + tmp + "' to '" + path + "'");
-  return Status::Ok();
+  return ReplaceFileAtomically(path, [&](const std::string& tmp) -> Status {
+    try {
+      Imf::Header header(d.width, d.height);
+      header.compression() = Imf::ZIP_COMPRESSION;
+      header.channels().insert("Z", Imf::Channel(Imf::FLOAT));
+      Imf::OutputFile file(tmp.c_str(), header);
+      Imf::FrameBuffer fb;
+      fb.insert("Z", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(d.depth.data())), sizeof(float),
+                                sizeof(float) * d.width));
+      file.setFrameBuffer(fb);
+      file.writePixels(d.height);
+    } catch (const std::exception& e) {
+      return IoError("cannot write '" + path + "': " + e.what());
+    }
+    return Status::Ok();
+  });
 }
 
 Result<DepthImage> ReadDepthExr(const std::string& path) {

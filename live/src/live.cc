@@ -21,6 +21,7 @@
 
 #include <fmt/format.h>
 
+#include "omni/core/file_util.h"
 #include "omni/core/logging.h"
 #include "omni/core/options_schema.h"
 #include "omni/depth/mapping.h"
@@ -237,7 +238,7 @@ Status LoadLiveConfig(const std::string& path, LiveOptions* o) {
   OMNI_RETURN_IF_ERROR(LoadOptionsYaml(path, &f));
   const std::filesystem::path dir = std::filesystem::path(path).parent_path();
   f.capture.ResolvePaths(dir.string());
-  const auto resolve = [&](const std::string& p) { return p.empty() || std::filesystem::path(p).is_absolute() ? p : (dir / p).lexically_normal().string(); };
+  const auto resolve = [&](const std::string& p) { return ResolveRelativeTo(dir.string(), p); };
   if (!f.vio_config.empty()) OMNI_RETURN_IF_ERROR(LoadOptionsYaml(resolve(f.vio_config), &o->vio).WithContext(path + ": live.vio_config"));
   if (!f.depth_config.empty()) OMNI_RETURN_IF_ERROR(LoadOptionsYaml(resolve(f.depth_config), &o->depth_config).WithContext(path + ": live.depth_config"));
   OMNI_RETURN_IF_ERROR(f.capture.Validate().WithContext(path));
@@ -439,19 +440,10 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   const int64_t map_period = static_cast<int64_t>(o.map_interval_s * 1e9);
   int64_t next_map_ns = HostNowNs() + map_period;
   uint64_t map_updates = 0;
-  const auto replace_file = [](const std::string& path, const std::function<Status(const std::string&)>& write) -> Status {
-    const std::filesystem::path p(path);
-    const std::string tmp = (p.parent_path() / ("." + p.stem().string() + ".partial" + p.extension().string())).string();
-    OMNI_RETURN_IF_ERROR(write(tmp));
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec) return IoError(path + ": " + ec.message());
-    return Status::Ok();
-  };
   // The map files (--out-cloud, --out-octomap): while running and at the end.
   const auto write_map_files = [&](const formats::PointCloud& cloud) -> Status {
-    if (!o.out_cloud.empty()) OMNI_RETURN_IF_ERROR(replace_file(o.out_cloud, [&](const std::string& f) { return formats::WritePointCloud(f, cloud); }));
-    if (octomap) OMNI_RETURN_IF_ERROR(replace_file(o.out_octomap, [&](const std::string& f) { return octomap->WriteBinary(f); }));
+    if (!o.out_cloud.empty()) OMNI_RETURN_IF_ERROR(ReplaceFileAtomically(o.out_cloud, [&](const std::string& f) { return formats::WritePointCloud(f, cloud); }));
+    if (octomap) OMNI_RETURN_IF_ERROR(ReplaceFileAtomically(o.out_octomap, [&](const std::string& f) { return octomap->WriteBinary(f); }));
     return Status::Ok();
   };
   const auto write_map = [&](int64_t t_ns) -> Status {

@@ -8,6 +8,7 @@
 
 #include <fmt/format.h>
 
+#include "omni/core/file_util.h"
 #include "omni/core/logging.h"
 #include "omni/core/options_schema.h"
 #include "omni/recorder/frame_sets.h"
@@ -18,11 +19,6 @@ namespace omni::recorder {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string Resolve(const std::string& dir, const std::string& p) {
-  if (p.empty() || fs::path(p).is_absolute() || dir.empty()) return p;
-  return (fs::path(dir) / p).lexically_normal().string();
-}
 
 std::vector<int64_t> LatenciesNs(const RecordOptions::Sets& sets) {
   std::vector<int64_t> ns;
@@ -82,9 +78,9 @@ void RecordOptions::ResolvePaths(const std::string& dir) {
   // Paths written in the file are relative to it; the defaults stay relative to the working
   // folder (the repository root, where hw/ is).
   const RecordOptions defaults;
-  if (camchain != defaults.camchain) camchain = Resolve(dir, camchain);
-  if (imu_calibration != defaults.imu_calibration) imu_calibration = Resolve(dir, imu_calibration);
-  replay.log = Resolve(dir, replay.log);
+  if (camchain != defaults.camchain) camchain = ResolveRelativeTo(dir, camchain);
+  if (imu_calibration != defaults.imu_calibration) imu_calibration = ResolveRelativeTo(dir, imu_calibration);
+  replay.log = ResolveRelativeTo(dir, replay.log);
 }
 
 Result<RecordOptions> LoadRecordOptions(const std::string& path) {

@@ -396,7 +396,10 @@ TEST(Live, CaptureThroughACameraStallAnImuGapAndASlowDisk) {
   ASSERT_TRUE(formats::WriteTumTrajectory(shifted, *traj).ok());
   const double ate = Ate(shifted);
   std::printf("ATE through the faults %.4f m over %zu poses\n", ate, traj->size());
-  EXPECT_GT(traj->size(), 80u);
+  // A pose for every estimated set; all but the initialization's (0.5 s of IMU at rest = 10 sets,
+  // and the first set, which has no image motion to compare) estimated.
+  EXPECT_EQ(traj->size(), live->vio_estimated);
+  EXPECT_GE(live->vio_estimated + 11, rec.sets);
   EXPECT_LT(ate, 0.05);
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 // Small file helpers shared by every module.
 
+#include <functional>
 #include <string>
 
 #include "omni/core/status.h"
@@ -13,5 +14,15 @@ Result<std::string> ReadFileToString(const std::string& path);
 // Writes `content` to `path` through a temporary file in the same folder and a rename, so that a
 // reader never sees a half-written file and a failure leaves any previous file intact.
 Status WriteFileAtomically(const std::string& path, const std::string& content);
+
+// The same for a file another writer makes: `write(tmp)` fills a temporary file beside `path`
+// (".NAME.partial.EXT": the same folder and extension, for writers that go by the extension), which
+// then replaces `path` by a rename. On failure the temporary file is removed and a previous file at
+// `path` is left as it was.
+Status ReplaceFileAtomically(const std::string& path, const std::function<Status(const std::string& tmp)>& write);
+
+// `p` as seen from the folder `dir` (paths in a config file are relative to the file's folder):
+// unchanged when empty or absolute, or when `dir` is empty.
+std::string ResolveRelativeTo(const std::string& dir, const std::string& p);
 
 }  // namespace omni
