@@ -2,10 +2,13 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstring>
+#include <limits>
 
 #include <fmt/format.h>
 
 #include "omni/core/logging.h"
+#include "omni/formats/ros2_messages.h"
 #include "omni/formats/trajectory_io.h"
 #include "omni/vio/pipeline.h"
 
@@ -39,6 +42,45 @@ std::string BatchVioSummary::BriefReport() const {
   s += fmt::format("{:.1f} s of log in {:.1f} s: {:.1f}x real time\n", log_span_s, wall_s, wall_s > 0 ? log_span_s / wall_s : 0.0);
   return s;
 }
+
+namespace {
+
+// A frame set's tracked features as one sensor_msgs/PointCloud2: x, y, z the unit bearing in its
+// camera's frame, u, v its pixel in that camera's image (NaN outside the model's domain), id, age
+// (frames tracked) and camera (rig index).
+formats::ros2::PointCloud2 TracksMessage(const FrontendFrame& f, const Rig& rig, const std::vector<int>& cameras) {
+  using formats::ros2::PointField;
+  formats::ros2::PointCloud2 m;
+  m.header.stamp = formats::ros2::TimeFromNs(f.t_ns);
+  m.header.frame_id = "camera";
+  m.fields = {{"x", 0, PointField::kFloat32, 1},  {"y", 4, PointField::kFloat32, 1},   {"z", 8, PointField::kFloat32, 1},
+              {"u", 12, PointField::kFloat32, 1}, {"v", 16, PointField::kFloat32, 1},  {"id", 20, PointField::kUint32, 1},
+              {"age", 24, PointField::kUint16, 1}, {"camera", 26, PointField::kUint16, 1}};
+  m.point_step = 28;
+  for (const auto& c : f.cameras) m.width += static_cast<uint32_t>(c.size());
+  m.row_step = m.point_step * m.width;
+  m.data.resize(m.row_step);
+  uint8_t* p = m.data.data();
+  for (size_t k = 0; k < f.cameras.size(); ++k) {
+    const CameraModel& model = *rig.cameras[cameras[k]].model;
+    for (const Feature& ft : f.cameras[k]) {
+      Eigen::Vector2d uv;
+      if (!model.Project(ft.bearing, &uv)) uv.setConstant(std::numeric_limits<double>::quiet_NaN());
+      const float xyzuv[5] = {static_cast<float>(ft.bearing.x()), static_cast<float>(ft.bearing.y()), static_cast<float>(ft.bearing.z()),
+                              static_cast<float>(uv.x()), static_cast<float>(uv.y())};
+      const uint32_t id = static_cast<uint32_t>(ft.id);
+      const uint16_t age = static_cast<uint16_t>(std::min(ft.age, 65535)), cam = static_cast<uint16_t>(cameras[k]);
+      std::memcpy(p, xyzuv, 20);
+      std::memcpy(p + 20, &id, 4);
+      std::memcpy(p + 24, &age, 2);
+      std::memcpy(p + 26, &cam, 2);
+      p += m.point_step;
+    }
+  }
+  return m;
+}
+
+}  // namespace
 
 Rig CalibratedRig(const Rig& rig, const BatchVioSummary& sum) {
   Rig out = rig;
@@ -122,6 +164,7 @@ Result<std::optional<FrameUpdate>> VioPipeline::AddFrameSet(const formats::Frame
   last_frame_ = fs.t_ns;
   if (first_frame_ < 0) first_frame_ = fs.t_ns;
   OMNI_ASSIGN_OR_RETURN(FrontendFrame ff, frontend_->Process(fs));
+  if (keep_tracks_) last_tracked_.t_ns = ff.t_ns, last_tracked_.cameras = ff.cameras;
   fe_ms_ += ff.ms;
   for (size_t k = 0; k < ff.cameras.size(); ++k) tracks_[k] += static_cast<double>(ff.cameras[k].size());
   const double track_ms = ff.ms;
@@ -257,6 +300,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   std::unique_ptr<formats::LogWriter> out;
   if (!o.out_log.empty()) {
     OMNI_ASSIGN_OR_RETURN(out, formats::LogWriter::Create(o.out_log, rig));
+    vio->set_keep_tracks(true);
   }
   std::vector<formats::StampedPose> traj;
   int64_t t_first = 0, t_last = 0;
@@ -277,6 +321,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   };
   const auto on_frame_set = [&](const formats::FrameSet& fs) -> Status {
     OMNI_ASSIGN_OR_RETURN(std::optional<FrameUpdate> up, vio->AddFrameSet(fs));
+    if (out) OMNI_RETURN_IF_ERROR(out->WritePointCloud2("/vio/tracks", fs.t_ns, TracksMessage(vio->last_tracked(), rig, vio->cameras())));
     if (!up) return Status::Ok();
     keyframes += up->keyframe;
     traj.push_back({fs.t_ns, up->state.T_world_imu});

@@ -210,6 +210,13 @@ Status LogWriter::WritePointCloud(const std::string& topic, int64_t t_ns, const 
     std::memcpy(msg.data.data() + i * msg.point_step, points[i].data(), 12);
     if (!scalars.empty()) std::memcpy(msg.data.data() + i * msg.point_step + 12, &scalars[i], 4);
   }
+  return WritePointCloud2(topic, t_ns, msg);
+}
+
+Status LogWriter::WritePointCloud2(const std::string& topic, int64_t t_ns, const ros2::PointCloud2& msg) {
+  if (msg.data.size() != static_cast<size_t>(msg.row_step) * msg.height || msg.row_step < msg.point_step * msg.width) {
+    return InvalidArgumentError(topic + ": PointCloud2 data size does not match its steps");
+  }
   const auto& type = ros2::TypeOf<ros2::PointCloud2>();
   OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(topic, type.name, type.schema));
   return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);

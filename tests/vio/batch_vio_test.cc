@@ -2,13 +2,16 @@
 // rig against its ground truth, the real EuRoC snippet (stereo pinhole) against Vicon, options.
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <random>
+#include <set>
 
 #include "omni/core/file_util.h"
 #include "omni/core/options_schema.h"
 #include "omni/evaluation/trajectory_eval.h"
 #include "omni/evaluation/trajectory_metrics.h"
 #include "omni/formats/euroc.h"
+#include "omni/formats/ros2_messages.h"
 #include "omni/formats/trajectory_io.h"
 #include "omni/sim/simulator.h"
 #include "omni/vio/batch_vio.h"
@@ -71,6 +74,41 @@ TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
   ASSERT_TRUE((*log)->Read(cb).ok());
   EXPECT_GT(counts["/vio/odometry"], 200);
   EXPECT_GT(counts["/vio/odometry_imu"], 4000);
+  // The feature tracks, one PointCloud2 per frame set: each feature's pixel unprojects to its
+  // bearing through its camera's model, and ids continue from frame to frame.
+  const Rig rig = (*log)->rig().value();
+  formats::McapIndexedReader::MessageFilter filter;
+  filter.topics = {"/vio/tracks"};
+  int track_msgs = 0, checked = 0, continued = 0;
+  std::set<uint32_t> prev_ids;
+  ASSERT_TRUE((*log)->mcap().ReadMessages(filter, [&](const formats::mcap::Channel&, const formats::mcap::Message& m) {
+    auto pc = formats::ros2::Decode<formats::ros2::PointCloud2>(m.data);
+    EXPECT_TRUE(pc.ok());
+    if (!pc.ok()) return Status::Ok();
+    EXPECT_EQ(pc->point_step, 28u);
+    EXPECT_EQ(pc->fields.size(), 8u);
+    std::set<uint32_t> ids;
+    for (uint32_t i = 0; i < pc->width; ++i) {
+      const uint8_t* p = pc->data.data() + i * pc->point_step;
+      float xyzuv[5];
+      uint32_t id;
+      uint16_t cam;
+      std::memcpy(xyzuv, p, 20), std::memcpy(&id, p + 20, 4), std::memcpy(&cam, p + 26, 2);
+      ids.insert(id);
+      continued += prev_ids.count(id);
+      if (i % 50 != 0 || !std::isfinite(xyzuv[3])) continue;
+      Eigen::Vector3d ray;
+      EXPECT_TRUE(rig.cameras.at(cam).model->Unproject(Eigen::Vector2d(xyzuv[3], xyzuv[4]), &ray));
+      EXPECT_LT((ray - Eigen::Vector3d(xyzuv[0], xyzuv[1], xyzuv[2]).cast<double>()).norm(), 1e-4);  // float32 storage.
+      ++checked;
+    }
+    prev_ids = std::move(ids);
+    ++track_msgs;
+    return Status::Ok();
+  }).ok());
+  EXPECT_EQ(track_msgs, r->frames);
+  EXPECT_GT(checked, 1000);
+  EXPECT_GT(continued, 300 * (track_msgs - 1));  // ~90 of 100 features a camera carry on.
 
   // The keyframes' covariance (estimate_covariance) against their actual error. The estimate's
   // frame is fixed at its first keyframe (position and yaw by the prior), so the error is taken

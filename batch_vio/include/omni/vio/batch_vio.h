@@ -30,7 +30,7 @@ struct BatchVioOptions {
   std::vector<int> cameras;   // Rig indices; empty: all.
   double start_s = 0;         // Skip this much of the log (from its first message), s.
   std::string out_tum;        // T_world_imu at every frame (TUM).
-  std::string out_log;        // /vio/odometry (frame rate), /vio/odometry_imu (IMU rate), /vio/landmarks.
+  std::string out_log;        // /vio/odometry (frame rate), /vio/odometry_imu (IMU rate), /vio/landmarks, /vio/tracks (features).
   // The log's rig with the online calibration's estimate (Kalibr camchain; needs
   // estimator.estimate_extrinsics and/or estimate_time_offset).
   std::string out_camchain;

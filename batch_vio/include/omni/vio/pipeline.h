@@ -85,6 +85,10 @@ class VioPipeline {
   // Called with each keyframe's final update once its window is solved (on the window's thread
   // with the background window). Set before the first frame.
   void set_on_keyframe(std::function<void(const FrameUpdate&)> f) { on_keyframe_ = std::move(f); }
+  // Keep a copy of each frame set's tracked features (last_tracked()), for the results log.
+  void set_keep_tracks(bool keep) { keep_tracks_ = keep; }
+  // The features of the last frame set AddFrameSet tracked (with set_keep_tracks).
+  const FrontendFrame& last_tracked() const { return last_tracked_; }
   // Waits until the background window is idle (the last keyframe optimized); its error if any.
   Status Flush();
   // The window's estimator: only while it is idle (after Flush) with the background window.
@@ -116,6 +120,8 @@ class VioPipeline {
   // The background window: one keyframe job at a time.
   bool background_ = false;
   bool estimate_extrinsics_ = false, estimate_time_offset_ = false;
+  bool keep_tracks_ = false;
+  FrontendFrame last_tracked_;
   std::function<void(const FrameUpdate&)> on_keyframe_;
   std::thread window_thread_;
   mutable std::mutex mu_;  // Guards what follows and the keyframe statistics above.

@@ -22,6 +22,10 @@
 #include "omni/formats/mcap_reader.h"
 #include "omni/formats/mcap_writer.h"
 
+namespace omni::formats::ros2 {
+struct PointCloud2;
+}  // namespace omni::formats::ros2
+
 namespace omni::formats {
 
 inline constexpr const char* kImuTopic = "/imu0";
@@ -85,6 +89,8 @@ class LogWriter {
   // A sensor_msgs/PointCloud2 (x, y, z float32, plus the scalar field as float32 when present).
   Status WritePointCloud(const std::string& topic, int64_t t_ns, const std::vector<Eigen::Vector3f>& points,
                          const std::vector<float>& scalars, const std::string& scalar_name, const std::string& frame_id);
+  // Any sensor_msgs/PointCloud2 (fields of the caller's choosing: feature tracks, ...).
+  Status WritePointCloud2(const std::string& topic, int64_t t_ns, const ros2::PointCloud2& msg);
   // A sensor_msgs/TimeReference: the measurement stamped t_ns (host) was stamped ref_ns by `source`.
   Status WriteTimeReference(const std::string& topic, int64_t t_ns, int64_t ref_ns, const std::string& source);
   Status WriteMetadata(const std::string& name, const mcap::StringMap& values);
