@@ -112,6 +112,7 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
   double remap = 0, disparity = 0, cloud = 0, wall = 0;
   int pair_runs = 0;
 
+  const int64_t imu_lag_ns = rig.num_cameras() ? std::llround(rig.cameras.front().timeshift_cam_imu_s * 1e9) : 0;
   formats::LogReader::Callbacks cb;
   cb.on_frame_set = [&](const formats::FrameSet& fs) -> Status {
     const int index = sum.frame_sets++;
@@ -123,7 +124,8 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
     }
     std::optional<SE3> T_world_body;
     if (!poses.empty()) {
-      T_world_body = formats::InterpolatePose(poses, fs.t_ns);
+      // Trajectories are on the IMU clock: the images' time there is the stamp plus the timeshift.
+      T_world_body = formats::InterpolatePose(poses, fs.t_ns + imu_lag_ns);
       if (!T_world_body && need_poses) {
         ++sum.skipped_no_pose;
         return Status::Ok();

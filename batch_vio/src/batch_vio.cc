@@ -324,14 +324,15 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     if (out) OMNI_RETURN_IF_ERROR(out->WritePointCloud2("/vio/tracks", fs.t_ns, TracksMessage(vio->last_tracked(), rig, vio->cameras())));
     if (!up) return Status::Ok();
     keyframes += up->keyframe;
-    traj.push_back({fs.t_ns, up->state.T_world_imu});
+    // On the IMU clock (the state's time: the stamp plus the rig's timeshift), as ground truth is.
+    traj.push_back({up->state.t_ns, up->state.T_world_imu});
     if (out) {
-      OMNI_RETURN_IF_ERROR(out->WriteOdometry("/vio/odometry", fs.t_ns, up->state.T_world_imu, up->state.v_world, up->state.omega));
+      OMNI_RETURN_IF_ERROR(out->WriteOdometry("/vio/odometry", up->state.t_ns, up->state.T_world_imu, up->state.v_world, up->state.omega));
       if (up->keyframe) {  // The window as it goes on (the marginalized keyframe gone).
         std::vector<Eigen::Vector3f> pts;
         std::vector<float> cam;
         vio->estimator().Landmarks(&pts, &cam);
-        OMNI_RETURN_IF_ERROR(out->WritePointCloud("/vio/landmarks", fs.t_ns, pts, cam, "camera", "world"));
+        OMNI_RETURN_IF_ERROR(out->WritePointCloud("/vio/landmarks", up->state.t_ns, pts, cam, "camera", "world"));
       }
     }
     if (o.progress) o.progress(fs.t_ns - t_first, t_last - t_first, fmt::format("{} kf, {} tracks", keyframes, up->tracked));

@@ -404,7 +404,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     }
     OMNI_ASSIGN_OR_RETURN(std::optional<vio::FrameUpdate> up, vio->AddFrameSet(*it.frame));
     if (up) {
-      OMNI_RETURN_IF_ERROR(write_result(kOdometryBytes, [t = it.frame->t_ns, s = up->state](formats::LogWriter* w) {
+      OMNI_RETURN_IF_ERROR(write_result(kOdometryBytes, [t = up->state.t_ns, s = up->state](formats::LogWriter* w) {
         return w->WriteOdometry("/vio/odometry", t, s.T_world_imu, s.v_world, s.omega);
       }));
     }
@@ -418,10 +418,10 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
       warnings.push_back("vio: re-initialized (" + up->failure + ")");
     }
     send(up->state);
-    next_odometry_ns = it.frame->t_ns + odometry_period;
+    next_odometry_ns = up->state.t_ns + odometry_period;
     vio_lat.Add((HostNowNs() - it.available_ns) * 1e-6);
     track_lat.Add(up->track_ms);
-    traj.push_back({it.frame->t_ns, up->state.T_world_imu});
+    traj.push_back({up->state.t_ns, up->state.T_world_imu});  // IMU clock (stamp + timeshift).
     if (depth_kernel) {
       if (depth_slot) ++sum.depth_dropped;  // Depth is still on an older frame set: this one replaces the waiting one.
       depth_slot = DepthJob{it.frame, up->state.T_world_imu, it.available_ns};

@@ -206,6 +206,12 @@ TEST(BatchVio, OnlineCalibrationRecoversTimeOffsetAndExtrinsics) {
     return std::make_pair(ate, r.ok() ? *r : BatchVioSummary());
   };
 
+  // With the log's own calibration: the trajectory is on the IMU clock (stamps + 10 ms), as the
+  // ground truth is.
+  const auto [ate_truth, sum_truth] = run("truth", truth, false, false);
+  auto traj = formats::ReadTrajectory(dir + "/truth.tum");
+  ASSERT_TRUE(traj.ok());
+  EXPECT_EQ((traj->front().t_ns - 10'000'000) % 50'000'000, 0) << traj->front().t_ns;  // Frames at 20 Hz from 0.
   // The time offset: a calibration without it (0 instead of 10 ms).
   Rig no_offset = truth;
   for (RigCamera& c : no_offset.cameras) c.timeshift_cam_imu_s = 0;
@@ -216,6 +222,7 @@ TEST(BatchVio, OnlineCalibrationRecoversTimeOffsetAndExtrinsics) {
   // on smooth flights (the 0.6 m/s^2 infinity) the offset is weakly observable (off by ~3 ms).
   EXPECT_NEAR(sum_td.calibration.time_offset_s, 0.010, 0.002);
   EXPECT_LT(ate_td, ate_wrong_t);
+  EXPECT_LT(ate_truth, ate_wrong_t);
 
   // The extrinsics: every camera 1 degree (about its own random axis) and 1 cm off.
   Rig off = truth;
