@@ -25,7 +25,7 @@ void RegisterVioCommands(CLI::App& app, int* exit_code) {
   cmd->add_option("--camchain", a->o.camchain, "Kalibr camchain to use instead of the log's camera calibration");
   cmd->add_option("--cameras", a->cameras, "camera indices to use, e.g. 0,1 (default: all)");
   cmd->add_option("--start", a->o.start_s, "skip the first S seconds of the log (e.g. to start in flight)");
-  cmd->add_option("--out", a->o.out_tum, "trajectory T_world_imu at every frame (TUM)");
+  cmd->add_option("--out", a->o.out_tum, "trajectory T_world_imu at every frame (TUM, IMU clock)");
   cmd->add_option("--out-log", a->o.out_log, "results log: /vio/odometry, /vio/odometry_imu, /vio/landmarks, /vio/tracks");
   cmd->add_flag("--estimate-extrinsics", a->estimate_extrinsics, "refine the cameras' extrinsics online (estimator.estimate_extrinsics)");
   cmd->add_flag("--estimate-time-offset", a->estimate_time_offset, "estimate the camera-IMU time offset online (estimator.estimate_time_offset)");
