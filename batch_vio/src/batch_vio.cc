@@ -43,12 +43,7 @@ std::string BatchVioSummary::BriefReport() const {
   return s;
 }
 
-namespace {
-
-// A frame set's tracked features as one sensor_msgs/PointCloud2: x, y, z the unit bearing in its
-// camera's frame, u, v its pixel in that camera's image (NaN outside the model's domain), id, age
-// (frames tracked) and camera (rig index).
-formats::ros2::PointCloud2 TracksMessage(const FrontendFrame& f, const Rig& rig, const std::vector<int>& cameras) {
+Status WriteTracks(formats::LogWriter* log, const std::string& topic, const FrontendFrame& f, const Rig& rig, const std::vector<int>& cameras) {
   using formats::ros2::PointField;
   formats::ros2::PointCloud2 m;
   m.header.stamp = formats::ros2::TimeFromNs(f.t_ns);
@@ -77,10 +72,8 @@ formats::ros2::PointCloud2 TracksMessage(const FrontendFrame& f, const Rig& rig,
       p += m.point_step;
     }
   }
-  return m;
+  return log->WritePointCloud2(topic, f.t_ns, m);
 }
-
-}  // namespace
 
 Rig CalibratedRig(const Rig& rig, const BatchVioSummary& sum) {
   Rig out = rig;
@@ -321,7 +314,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   };
   const auto on_frame_set = [&](const formats::FrameSet& fs) -> Status {
     OMNI_ASSIGN_OR_RETURN(std::optional<FrameUpdate> up, vio->AddFrameSet(fs));
-    if (out) OMNI_RETURN_IF_ERROR(out->WritePointCloud2("/vio/tracks", fs.t_ns, TracksMessage(vio->last_tracked(), rig, vio->cameras())));
+    if (out) OMNI_RETURN_IF_ERROR(WriteTracks(out.get(), "/vio/tracks", vio->last_tracked(), rig, vio->cameras()));
     if (!up) return Status::Ok();
     keyframes += up->keyframe;
     // On the IMU clock (the state's time: the stamp plus the rig's timeshift), as ground truth is.

@@ -328,6 +328,8 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   // Results go to the results log (--out-log) and into the recording (--record, through the
   // recorder's writer, which counts what it has to drop). `w` owns what it writes.
   std::atomic<recorder::RecordWriter*> rec_writer{nullptr};
+  const bool keep_tracks = !o.out_log.empty() || !o.record_out.empty();
+  vio->set_keep_tracks(keep_tracks);
   const auto write_result = [&](size_t bytes, const recorder::RecordWriter::ResultFn& w) -> Status {
     if (recorder::RecordWriter* r = rec_writer.load()) r->PushResult(bytes, w);
     if (!out_log) return Status::Ok();
@@ -403,6 +405,14 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
       return Status::Ok();
     }
     OMNI_ASSIGN_OR_RETURN(std::optional<vio::FrameUpdate> up, vio->AddFrameSet(*it.frame));
+    if (keep_tracks) {  // The features as tracked, for inspection (as omni vio's results log).
+      auto tracks = std::make_shared<const vio::FrontendFrame>(vio->last_tracked());
+      size_t n = 0;
+      for (const auto& c : tracks->cameras) n += c.size();
+      OMNI_RETURN_IF_ERROR(write_result(28 * n, [tracks, &rig, cams = vio->cameras()](formats::LogWriter* w) {
+        return vio::WriteTracks(w, "/vio/tracks", *tracks, rig, cams);
+      }));
+    }
     if (up) {
       OMNI_RETURN_IF_ERROR(write_result(kOdometryBytes, [t = up->state.t_ns, s = up->state](formats::LogWriter* w) {
         return w->WriteOdometry("/vio/odometry", t, s.T_world_imu, s.v_world, s.omega);

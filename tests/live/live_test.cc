@@ -284,6 +284,7 @@ TEST(Live, RealTimeReplayKeepsEveryVioFrame) {
   std::map<std::string, uint64_t> counts;
   for (const auto& t : info->topics) counts[t.topic] = t.count;
   EXPECT_EQ(counts["/vio/odometry"], live->vio_estimated);
+  EXPECT_EQ(counts["/vio/tracks"], live->vio_frames);  // Tracks of every set VIO took.
   EXPECT_EQ(counts["/depth/points"], live->depth_frames);
   EXPECT_GT(counts["/vio/odometry_imu"], live->vio_estimated);
   EXPECT_TRUE(info->problems.empty());

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "omni/formats/log.h"
 #include "omni/vio/estimator.h"
 #include "omni/vio/frontend.h"
 
@@ -58,6 +59,11 @@ struct BatchVioSummary {
 };
 
 Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& options);
+
+// A frame set's tracked features (`cameras`: the rig indices of frame.cameras) as one
+// sensor_msgs/PointCloud2 on `topic`: x, y, z the unit bearing in its camera's frame, u, v its pixel
+// in that camera's raw image (NaN outside the model's domain), id, age (frames tracked), camera.
+Status WriteTracks(formats::LogWriter* log, const std::string& topic, const FrontendFrame& frame, const Rig& rig, const std::vector<int>& cameras);
 
 // `rig` with the selected cameras' T_cam_imu (and T_cn_cnm1, where given, to match) and every
 // camera's timeshift_cam_imu replaced by the summary's estimate.
