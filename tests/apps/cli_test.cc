@@ -293,6 +293,22 @@ TEST(Cli, SimVioEvalAte) {
   const double rmse = nlohmann::json::parse(*json)["translation"]["rmse"].get<double>();
   std::printf("vio e2e: ATE %.4f m\n", rmse);
   EXPECT_LT(rmse, 0.05);  // Measured 0.008 m.
+  // The log's calibration out as Kalibr files, back in through --camchain with the online
+  // calibration on, and the refined calibration out.
+  r = RunOmni("calib extract " + dir + "/f.mcap --out " + dir + "/cam.yaml --imu " + dir + "/imu.yaml");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(LoadKalibrCamchain(dir + "/cam.yaml").ok());
+  EXPECT_TRUE(LoadKalibrImu(dir + "/imu.yaml").ok());
+  r = RunOmni("vio " + dir + "/f.mcap --camchain " + dir + "/cam.yaml --estimate-extrinsics --estimate-time-offset --out " + dir +
+              "/v2.tum --out-camchain " + dir + "/refined.yaml");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("time offset (estimated)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("extrinsics (estimated)"), std::string::npos) << r.output;
+  EXPECT_TRUE(LoadKalibrCamchain(dir + "/refined.yaml").ok());
+  r = RunOmni("calib extract " + dir + "/missing.mcap --out " + dir + "/x.yaml");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("missing.mcap"), std::string::npos) << r.output;
+  EXPECT_FALSE(testing::PathExists(dir + "/x.yaml"));
 }
 
 }  // namespace
