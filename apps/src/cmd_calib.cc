@@ -10,7 +10,7 @@
 namespace omni::apps {
 
 void RegisterCalibCommands(CLI::App& app, int* exit_code) {
-  CLI::App* calib = app.add_subcommand("calib", "Inspect rig calibrations");
+  CLI::App* calib = app.add_subcommand("calib", "Inspect rig calibrations, and extract the one a log carries");
   calib->require_subcommand(1);
   CLI::App* show = calib->add_subcommand(
       "show", "Print a readable summary of a calibration file (Kalibr camchain or IMU YAML, Basalt JSON, "

@@ -51,7 +51,7 @@ Status WriteTracks(formats::LogWriter* log, const std::string& topic, const Fron
   m.fields = {{"x", 0, PointField::kFloat32, 1},  {"y", 4, PointField::kFloat32, 1},   {"z", 8, PointField::kFloat32, 1},
               {"u", 12, PointField::kFloat32, 1}, {"v", 16, PointField::kFloat32, 1},  {"id", 20, PointField::kUint32, 1},
               {"age", 24, PointField::kUint16, 1}, {"camera", 26, PointField::kUint16, 1}};
-  m.point_step = 28;
+  m.point_step = kTrackPointBytes;
   for (const auto& c : f.cameras) m.width += static_cast<uint32_t>(c.size());
   m.row_step = m.point_step * m.width;
   m.data.resize(m.row_step);
@@ -97,7 +97,6 @@ Result<std::unique_ptr<VioPipeline>> VioPipeline::Create(const Rig& rig, std::ve
   OMNI_ASSIGN_OR_RETURN(p->frontend_, Frontend::Create(rig, cams, config.frontend));
   OMNI_ASSIGN_OR_RETURN(p->estimator_, Estimator::Create(rig, cams, p->frontend_->focal_px(), config.estimator));
   p->tracks_.assign(cams.size(), 0.0);
-  p->estimate_extrinsics_ = config.estimator.estimate_extrinsics, p->estimate_time_offset_ = config.estimator.estimate_time_offset;
   p->background_ = background_window;
   if (background_window) {
     VioPipeline* self = p.get();
@@ -157,7 +156,11 @@ Result<std::optional<FrameUpdate>> VioPipeline::AddFrameSet(const formats::Frame
   last_frame_ = fs.t_ns;
   if (first_frame_ < 0) first_frame_ = fs.t_ns;
   OMNI_ASSIGN_OR_RETURN(FrontendFrame ff, frontend_->Process(fs));
-  if (keep_tracks_) last_tracked_.t_ns = ff.t_ns, last_tracked_.cameras = ff.cameras;
+  if (keep_tracks_) {
+    auto tracked = std::make_shared<FrontendFrame>();
+    tracked->t_ns = ff.t_ns, tracked->cameras = ff.cameras;
+    last_tracked_ = std::move(tracked);
+  }
   fe_ms_ += ff.ms;
   for (size_t k = 0; k < ff.cameras.size(); ++k) tracks_[k] += static_cast<double>(ff.cameras[k].size());
   const double track_ms = ff.ms;
@@ -256,7 +259,7 @@ BatchVioSummary VioPipeline::Summary(double wall_s) const {
   if (keyframes_) sum.solve_ms = solve_ms_ / keyframes_, sum.mean_iterations = iterations_ / keyframes_;
   sum.wall_s = wall_s;
   sum.log_span_s = first_frame_ >= 0 ? (last_frame_ - first_frame_) * 1e-9 : 0;  // The images' span (IMU may cover more).
-  sum.extrinsics_estimated = estimate_extrinsics_, sum.time_offset_estimated = estimate_time_offset_;
+  sum.extrinsics_estimated = estimator_->options().estimate_extrinsics, sum.time_offset_estimated = estimator_->options().estimate_time_offset;
   sum.calibration = estimator_->calibration();
   for (size_t k = 0; k < cameras_.size(); ++k) {
     const SE3 d = *rig_->cameras[cameras_[k]].T_cam_imu * sum.calibration.T_imu_cam[k];  // Estimated camera in the calibrated one's frame.
@@ -314,7 +317,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   };
   const auto on_frame_set = [&](const formats::FrameSet& fs) -> Status {
     OMNI_ASSIGN_OR_RETURN(std::optional<FrameUpdate> up, vio->AddFrameSet(fs));
-    if (out) OMNI_RETURN_IF_ERROR(WriteTracks(out.get(), "/vio/tracks", vio->last_tracked(), rig, vio->cameras()));
+    if (out) OMNI_RETURN_IF_ERROR(WriteTracks(out.get(), "/vio/tracks", *vio->last_tracked(), rig, vio->cameras()));
     if (!up) return Status::Ok();
     keyframes += up->keyframe;
     // On the IMU clock (the state's time: the stamp plus the rig's timeshift), as ground truth is.
@@ -335,8 +338,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   formats::LogReader::Callbacks cb;
   cb.on_imu = [&](const formats::ImuSample& s) { return order.Imu(Item{s, nullptr}, s.t_ns, emit); };
   cb.on_frame_set = [&](const formats::FrameSet& fs) {
-    // Without a lag the frame set goes through at once: no copy of its images.
-    if (vio->frame_imu_lag_ns() <= 0) return on_frame_set(fs);
+    if (order.PassesNow(fs.t_ns)) return on_frame_set(fs);  // No copy of its images to hold.
     return order.Frame(Item{std::nullopt, std::make_shared<const formats::FrameSet>(fs)}, fs.t_ns, emit);
   };
   if (o.start_s < 0) return InvalidArgumentError("--start must be >= 0");
@@ -345,11 +347,12 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   const BatchVioSummary sum = vio->Summary(std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count());
   if (sum.estimated == 0) return FailedPreconditionError(o.log_path + ": no frame could be estimated (" + std::to_string(sum.frames) + " frames; is there IMU data before them?)");
   if (!o.out_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(o.out_tum, traj));
-  if (!o.out_camchain.empty()) OMNI_RETURN_IF_ERROR(SaveKalibrCamchain(CalibratedRig(rig, sum), o.out_camchain));
+  const Rig calibrated = CalibratedRig(rig, sum);
+  if (!o.out_camchain.empty()) OMNI_RETURN_IF_ERROR(SaveKalibrCamchain(calibrated, o.out_camchain));
   if (out) {
     std::map<std::string, std::string> meta = {{"source", o.log_path}, {"keyframes", std::to_string(sum.keyframes)}};
     if (sum.time_offset_estimated) meta["time_offset_s"] = fmt::format("{:.6f}", sum.calibration.time_offset_s);
-    if (sum.extrinsics_estimated) meta["camchain"] = ToKalibrCamchainYaml(CalibratedRig(rig, sum));
+    if (sum.extrinsics_estimated) meta["camchain"] = ToKalibrCamchainYaml(calibrated);
     OMNI_RETURN_IF_ERROR(out->WriteMetadata("omni_vio", meta));
     OMNI_RETURN_IF_ERROR(out->Close());
   }

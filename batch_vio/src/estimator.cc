@@ -110,7 +110,6 @@ Result<std::unique_ptr<Estimator>> Estimator::Create(const Rig& rig, const std::
     x = {T.translation().x(), T.translation().y(), T.translation().z(), q.x(), q.y(), q.z(), q.w()};
     e->ext_.push_back(x);
   }
-  e->calibrated_ = o.estimate_extrinsics || o.estimate_time_offset;
   e->timeshift_ns_ = rig.cameras[cameras.front()].timeshift_cam_imu_s * 1e9;
   return e;
 }
@@ -505,7 +504,7 @@ Estimator::BearingCost Estimator::MakeBearingCost(Landmark& l, const std::pair<i
   const double scale = focal_px_ / c.sigma;
   const int co = key_o.second;
   const bool two_keyframes = key_o.first != l.anchor_kf;
-  if (!calibrated_) {
+  if (!o_.estimate_extrinsics && !o_.estimate_time_offset) {  // The fixed calibration's factors.
     if (two_keyframes) {
       c.cost = std::make_unique<BearingFactor>(l.b_anchor, ob.b, T_imu_cam_[l.cam], T_imu_cam_[co], scale);
       c.params = {anchor.pose, obs.pose, &l.rho};

@@ -406,10 +406,10 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     }
     OMNI_ASSIGN_OR_RETURN(std::optional<vio::FrameUpdate> up, vio->AddFrameSet(*it.frame));
     if (keep_tracks) {  // The features as tracked, for inspection (as omni vio's results log).
-      auto tracks = std::make_shared<const vio::FrontendFrame>(vio->last_tracked());
+      std::shared_ptr<const vio::FrontendFrame> tracks = vio->last_tracked();
       size_t n = 0;
       for (const auto& c : tracks->cameras) n += c.size();
-      OMNI_RETURN_IF_ERROR(write_result(28 * n, [tracks, &rig, cams = vio->cameras()](formats::LogWriter* w) {
+      OMNI_RETURN_IF_ERROR(write_result(vio::kTrackPointBytes * n, [tracks, &rig, cams = vio->cameras()](formats::LogWriter* w) {
         return vio::WriteTracks(w, "/vio/tracks", *tracks, rig, cams);
       }));
     }

@@ -189,6 +189,7 @@ class Estimator {
   bool initialized() const;
   // The current calibration (its estimate after the last solve, when estimated).
   VioCalibration calibration() const;
+  const EstimatorOptions& options() const { return o_; }
   // Whether the (last) initialization found the rig at rest; false: it started moving.
   bool still_start() const { return still_start_; }
 
@@ -219,7 +220,6 @@ class Estimator {
   // The calibration's parameter blocks (estimate_extrinsics / estimate_time_offset).
   std::vector<std::array<double, 7>> ext_;  // t_imu_cam, q_imu_cam (x, y, z, w).
   double td_ = 0;
-  bool calibrated_ = false;  // Either is estimated.
   double head_td_ = 0;
   struct BearingCost;
   // The residual of one observation of a landmark with its parameter blocks (the same factor for

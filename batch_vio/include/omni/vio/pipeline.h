@@ -38,9 +38,12 @@ class ImuFrameOrder {
     while (!frames_.empty() && frames_.front().first <= last_imu_ns_) OMNI_RETURN_IF_ERROR(Pop(emit));
     return Status::Ok();
   }
+  // Whether a frame set stamped t_ns would go through at once (nothing to hold: the caller need
+  // not make an Item that owns a copy of it).
+  bool PassesNow(int64_t t_ns) const { return lag_ns_ <= 0 || (frames_.empty() && t_ns + lag_ns_ <= last_imu_ns_); }
   template <typename Emit>
   Status Frame(const Item& it, int64_t t_ns, Emit&& emit) {
-    if (lag_ns_ <= 0 || (frames_.empty() && t_ns + lag_ns_ <= last_imu_ns_)) return emit(it);
+    if (PassesNow(t_ns)) return emit(it);
     frames_.push_back({t_ns + lag_ns_, it});
     while (frames_.size() > max_pending_) OMNI_RETURN_IF_ERROR(Pop(emit));
     return Status::Ok();
@@ -87,8 +90,9 @@ class VioPipeline {
   void set_on_keyframe(std::function<void(const FrameUpdate&)> f) { on_keyframe_ = std::move(f); }
   // Keep a copy of each frame set's tracked features (last_tracked()), for the results log.
   void set_keep_tracks(bool keep) { keep_tracks_ = keep; }
-  // The features of the last frame set AddFrameSet tracked (with set_keep_tracks).
-  const FrontendFrame& last_tracked() const { return last_tracked_; }
+  // The features of the last frame set AddFrameSet tracked (with set_keep_tracks; t_ns and
+  // cameras only), shared: a writer may hold on to it.
+  const std::shared_ptr<const FrontendFrame>& last_tracked() const { return last_tracked_; }
   // Waits until the background window is idle (the last keyframe optimized); its error if any.
   Status Flush();
   // The window's estimator: only while it is idle (after Flush) with the background window.
@@ -119,9 +123,8 @@ class VioPipeline {
   double fe_ms_ = 0, kf_stage_ms_ = 0, solve_ms_ = 0, iterations_ = 0, pre_ms_ = 0;
   // The background window: one keyframe job at a time.
   bool background_ = false;
-  bool estimate_extrinsics_ = false, estimate_time_offset_ = false;
   bool keep_tracks_ = false;
-  FrontendFrame last_tracked_;
+  std::shared_ptr<const FrontendFrame> last_tracked_;
   std::function<void(const FrameUpdate&)> on_keyframe_;
   std::thread window_thread_;
   mutable std::mutex mu_;  // Guards what follows and the keyframe statistics above.
