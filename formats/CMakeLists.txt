@@ -2,6 +2,8 @@ find_package(PkgConfig REQUIRED)
 find_package(ZLIB REQUIRED)
 pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
+find_package(BZip2 REQUIRED)  # ROS 1 bags' bz2 chunks.
+find_package(SQLite3 REQUIRED)  # ROS 2 bags' .db3 storage.
 
 omni_add_library(formats
   SOURCES
@@ -15,7 +17,10 @@ omni_add_library(formats
     src/mcap_writer.cc
     src/pointcloud_io.cc
     src/ros2_messages.cc
+    src/ros2bag.cc
+    src/rosbag.cc
+    src/rosbag_import.cc
     src/trajectory_io.cc
   PUBLIC_DEPS omni::core
-  PRIVATE_DEPS ZLIB::ZLIB PkgConfig::ZSTD PkgConfig::LZ4 nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs OpenEXR::OpenEXR)
+  PRIVATE_DEPS ZLIB::ZLIB BZip2::BZip2 SQLite::SQLite3 PkgConfig::ZSTD PkgConfig::LZ4 nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_imgproc OpenEXR::OpenEXR)
 target_include_directories(omni_formats PRIVATE ${OpenCV_INCLUDE_DIRS})

@@ -38,6 +38,7 @@ else()
 endif()
 omni_add_test(formats_mcap_interop_test SOURCES formats/mcap_interop_test.cc
               DEPS omni::formats nlohmann_json::nlohmann_json LABELS formats)
+omni_add_test(formats_rosbag_test SOURCES formats/rosbag_test.cc DEPS omni::formats omni::evaluation nlohmann_json::nlohmann_json LABELS formats)
 omni_add_test(evaluation_trajectory_test SOURCES evaluation/trajectory_metrics_test.cc DEPS omni::evaluation LABELS evaluation)
 omni_add_test(evaluation_cloud_test SOURCES evaluation/cloud_metrics_test.cc DEPS omni::evaluation LABELS evaluation)
 omni_add_test(sim_test SOURCES sim/sim_test.cc DEPS omni::sim LABELS sim)
@@ -72,3 +73,13 @@ target_link_libraries(recorder_e2e_test PRIVATE util)  # openpty
 target_compile_definitions(recorder_e2e_test PRIVATE OMNI_BINARY="$<TARGET_FILE:omni>")
 add_dependencies(recorder_e2e_test omni)
 omni_add_test(live_test SOURCES live/live_test.cc DEPS omni::live omni::recorder omni::sim omni::evaluation LABELS live)
+
+# Clouds written by PCL's own PCD/PLY writers, and PCL reading ours (PCL's io only in this test).
+find_package(PCL 1.10 QUIET COMPONENTS io)
+if(PCL_IO_FOUND)
+  omni_add_test(formats_pcl_interop_test SOURCES formats/pcl_interop_test.cc DEPS omni::formats ${PCL_IO_LIBRARIES} ${PCL_COMMON_LIBRARIES} LABELS formats)
+  target_include_directories(formats_pcl_interop_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+  target_compile_definitions(formats_pcl_interop_test PRIVATE ${PCL_DEFINITIONS})
+else()
+  message(WARNING "PCL io not found: formats_pcl_interop_test is not built (scripts/setup installs libpcl-dev)")
+endif()

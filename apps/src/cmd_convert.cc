@@ -4,6 +4,7 @@
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/formats/euroc.h"
+#include "omni/formats/rosbag_import.h"
 #include "omni/formats/trajectory_io.h"
 
 namespace omni::apps {
@@ -37,6 +38,39 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
       return;
     }
     std::cout << ia->out << ": " << r->ToText();
+  });
+
+  struct RosbagArgs {
+    formats::RosbagImportOptions o;
+    std::string out, compression = "zstd";
+  };
+  auto ra = std::make_shared<RosbagArgs>();
+  CLI::App* rosbag = import->add_subcommand(
+      "rosbag", "Import ROS 1 bags (raw or compressed images per camera, IMU, poses) into a log, frame sets by stamp");
+  rosbag->add_option("BAG", ra->o.bags, "ROS 1 bag files (format 2.0; split pieces in order)")->required();
+  rosbag->add_option("--calib", ra->o.calib_path, "Kalibr camchain: camera models, extrinsics and rostopic fields")->required();
+  rosbag->add_option("--imu", ra->o.imu_path, "Kalibr IMU noise file");
+  rosbag->add_option("--topics", ra->o.camera_topics, "camera topics, one per camera (default: the camchain's rostopic)")->delimiter(',');
+  rosbag->add_option("--imu-topic", ra->o.imu_topic, "IMU topic (default: the bag's only sensor_msgs/Imu)");
+  rosbag->add_option("--pose-topics", ra->o.pose_topics, "pose topics to copy (default: every PoseStamped, Odometry, ... topic)")->delimiter(',');
+  rosbag->add_option("--tolerance", ra->o.set_tolerance_s, "images closer than this (s) form one frame set")->capture_default_str();
+  rosbag->add_option("--out", ra->out, "output log (.mcap)")->required();
+  rosbag->add_option("--compression", ra->compression, "chunk compression: zstd, lz4 or none")->capture_default_str();
+  rosbag->callback([=] {
+    Result<formats::Compression> c = formats::CompressionFromString(ra->compression);
+    if (!c.ok()) {
+      LogError("--compression: {}", c.status().message());
+      *exit_code = 1;
+      return;
+    }
+    ra->o.log.mcap.compression = *c;
+    Result<formats::RosbagImportSummary> r = formats::ImportRosbag(ra->o, ra->out);
+    if (!r.ok()) {
+      LogError("{}", r.status().message());
+      *exit_code = 1;
+      return;
+    }
+    std::cout << ra->out << ": " << r->ToText();
   });
 
   CLI::App* exp = app.add_subcommand("export", "Convert OmniKit logs to other formats");

@@ -23,7 +23,8 @@ void RegisterDepthCommands(CLI::App& app, int* exit_code) {
   cmd->add_option("--config", a->config, "depth YAML (see --dump-config)");
   cmd->add_option("--backend", a->backend, "disparity backend: sgbm or onnx (overrides the config)");
   cmd->add_option("--model", a->model, "ONNX stereo model for --backend onnx");
-  cmd->add_option("--out-cloud", a->o.out_cloud, "world cloud, voxel-downsampled (.ply or .pcd)");
+  cmd->add_option("--out-cloud", a->o.out_cloud, "world cloud, voxel-downsampled (.ply, .pcd or .las)");
+  cmd->add_flag("--pcd-compression", a->o.cloud_format.pcd_compressed, "write a .pcd cloud as binary_compressed (LZF, PCL's default)");
   cmd->add_option("--octomap", a->o.octomap_path, "OctoMap occupancy map (.bt)");
   cmd->add_option("--depth-dir", a->o.depth_dir, "per-pair depth maps (OpenEXR, metres) under DIR/pair_<l>-<r>/");
   cmd->add_option("--every", a->o.every, "process every n-th frame set")->capture_default_str();

@@ -12,7 +12,8 @@ namespace omni::apps {
 namespace {
 
 struct EvalArgs {
-  std::string ref, est, ref_topic = "/mocap/pose", est_topic = "/vio/odometry";
+  std::string ref, est, ref_topic = "/mocap/pose", est_topic = "/vio/odometry", ref_times, est_times;
+  std::string ref_frame, est_frame, child_frame, ref_child_frame, est_child_frame;
   std::string align = "se3";
   double t_max_diff = 0.01, t_offset = 0.0;
   int n_to_align = -1;
@@ -22,10 +23,17 @@ struct EvalArgs {
 };
 
 void AddTrajectoryOptions(CLI::App* cmd, EvalArgs* a) {
-  cmd->add_option("--ref", a->ref, "reference: TUM, EuRoC ground-truth CSV, mocap CSV, or a log (.mcap)")->required();
+  cmd->add_option("--ref", a->ref, "reference: TUM, EuRoC ground-truth CSV, KITTI poses, mocap CSV, a log (.mcap) or a ROS 1 bag")->required();
   cmd->add_option("--est", a->est, "estimate: same formats")->required();
-  cmd->add_option("--ref-topic", a->ref_topic, "pose/odometry topic when --ref is a log")->capture_default_str();
-  cmd->add_option("--est-topic", a->est_topic, "pose/odometry topic when --est is a log")->capture_default_str();
+  cmd->add_option("--ref-times", a->ref_times, "stamps (seconds, one a line) when --ref is a KITTI pose file (evo --timestamps)");
+  cmd->add_option("--est-times", a->est_times, "stamps when --est is a KITTI pose file (without: poses pair by index)");
+  cmd->add_option("--ref-topic", a->ref_topic, "pose/odometry/transform topic (or /tf) when --ref is a log or a ROS 1 bag")->capture_default_str();
+  cmd->add_option("--est-topic", a->est_topic, "the same when --est is a log or a bag")->capture_default_str();
+  cmd->add_option("--ref-frame", a->ref_frame, "tf: the parent frame of the reference's transforms (evo: /tf:PARENT.CHILD)");
+  cmd->add_option("--est-frame", a->est_frame, "tf: the parent frame of the estimate's transforms");
+  cmd->add_option("--child-frame", a->child_frame, "tf: the child frame (both, unless --ref-child-frame / --est-child-frame)");
+  cmd->add_option("--ref-child-frame", a->ref_child_frame, "tf: the reference's child frame");
+  cmd->add_option("--est-child-frame", a->est_child_frame, "tf: the estimate's child frame");
   cmd->add_option("--align", a->align, "none, se3 (evo --align), sim3 (--align --correct_scale), posyaw, origin")->capture_default_str();
   cmd->add_option("--n-to-align", a->n_to_align, "align on the first N pairs only (evo --n_to_align)");
   cmd->add_option("--t-max-diff", a->t_max_diff, "largest stamp difference of a pair, s (evo --t_max_diff)")->capture_default_str();
@@ -57,9 +65,11 @@ int RunTrajectory(const EvalArgs& a, bool relative) {
   auto unit = evaluation::DeltaUnitFromString(a.delta_unit);
   if (!align.ok()) s = align.status().WithContext("--align");
   if (s.ok() && !unit.ok()) s = unit.status().WithContext("--delta-unit");
-  Result<std::vector<evaluation::StampedPose>> ref = s.ok() ? evaluation::LoadTrajectory(a.ref, a.ref_topic) : s;
+  const evaluation::TrajectorySource ref_src{a.ref_topic, a.ref_frame, a.ref_child_frame.empty() ? a.child_frame : a.ref_child_frame, a.ref_times};
+  const evaluation::TrajectorySource est_src{a.est_topic, a.est_frame, a.est_child_frame.empty() ? a.child_frame : a.est_child_frame, a.est_times};
+  Result<evaluation::LoadedTrajectory> ref = s.ok() ? evaluation::LoadTrajectory(a.ref, ref_src) : s;
   if (s.ok() && !ref.ok()) s = ref.status();
-  Result<std::vector<evaluation::StampedPose>> est = s.ok() ? evaluation::LoadTrajectory(a.est, a.est_topic) : s;
+  Result<evaluation::LoadedTrajectory> est = s.ok() ? evaluation::LoadTrajectory(a.est, est_src) : s;
   if (s.ok() && !est.ok()) s = est.status();
   if (!s.ok()) {
     LogError("{}", s.message());
@@ -67,6 +77,7 @@ int RunTrajectory(const EvalArgs& a, bool relative) {
   }
   o.alignment = *align;
   o.delta_unit = *unit;
+
   Result<evaluation::TrajectoryEvalResult> r = evaluation::EvaluateTrajectory(*ref, *est, o);
   if (!r.ok()) {
     LogError("{}", r.status().message());
@@ -107,8 +118,8 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code) {
   auto ca = std::make_shared<CloudArgs>();
   CLI::App* cloud = eval->add_subcommand(
       "cloud", "Estimated cloud against a reference: accuracy, completeness, signed point-to-plane bias");
-  cloud->add_option("--ref", ca->ref, "reference cloud (.ply or .pcd): LiDAR or simulator ground truth")->required();
-  cloud->add_option("--est", ca->est, "estimated cloud (.ply or .pcd)")->required();
+  cloud->add_option("--ref", ca->ref, "reference cloud (.ply, .pcd or .las): LiDAR or simulator ground truth")->required();
+  cloud->add_option("--est", ca->est, "estimated cloud (.ply, .pcd or .las)")->required();
   cloud->add_flag("--icp", ca->o.icp, "refine the estimate onto the reference with ICP first");
   cloud->add_option("--max-dist", ca->o.max_dist_m, "estimated points farther from the reference are outliers, m")->capture_default_str();
   cloud->add_option("--threshold", ca->o.threshold_m, "completeness threshold, m")->capture_default_str();
@@ -128,8 +139,14 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code) {
       ca->o.box_min = Eigen::Vector3d(ca->box[0], ca->box[1], ca->box[2]);
       ca->o.box_max = Eigen::Vector3d(ca->box[3], ca->box[4], ca->box[5]);
     }
-    Result<formats::PointCloud> ref = formats::ReadPointCloud(ca->ref);
-    Result<formats::PointCloud> est = ref.ok() ? formats::ReadPointCloud(ca->est) : ref.status();
+    formats::PointCloudFileInfo ref_info, est_info;
+    Result<formats::PointCloud> ref = formats::ReadPointCloud(ca->ref, &ref_info);
+    Result<formats::PointCloud> est = ref.ok() ? formats::ReadPointCloud(ca->est, &est_info) : ref.status();
+    for (const auto* info : {&ref_info, &est_info}) {
+      const std::string& path = info == &ref_info ? ca->ref : ca->est;
+      if (info->dropped_invalid) LogInfo("{}: {} points without coordinates (NaN: an organized cloud's holes) left out", path, info->dropped_invalid);
+      for (const std::string& w : info->warnings) LogWarning("{}", w);
+    }
     if (est.ok() && !ca->align_with.empty()) {
       Result<evaluation::AlignmentResult> a = evaluation::ReadAlignmentJson(ca->align_with);
       if (a.ok()) {

@@ -4,6 +4,7 @@
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/formats/log_tools.h"
+#include "omni/formats/rosbag.h"
 
 namespace omni::apps {
 
@@ -13,9 +14,20 @@ void RegisterLogCommands(CLI::App& app, int* exit_code) {
   CLI::App* info = app.add_subcommand(
       "info", "Summarize a log: topics (schema, count, rate), time span, chunks and compression, frame-set "
               "integrity, IMU gaps, CRC status and any problems");
-  info->add_option("LOG", *info_path, "MCAP log")->required();
+  info->add_option("LOG", *info_path, "MCAP log, a ROS 1 bag (.bag), or a ROS 2 bag (folder with metadata.yaml, or its .db3)")->required();
   info->add_flag("--json", *json, "print the summary as JSON");
   info->callback([=] {
+    if (formats::IsBag(*info_path)) {  // As rosbag info: from the bag's index (or a scan without one).
+      Result<std::unique_ptr<formats::BagReader>> bag = formats::OpenBag(*info_path);
+      if (!bag.ok()) {
+        LogError("{}", bag.status().message());
+        *exit_code = 1;
+        return;
+      }
+      std::cout << (*bag)->info().Summary();
+      *exit_code = (*bag)->info().indexed && (*bag)->info().bytes_lost == 0 ? 0 : 2;
+      return;
+    }
     Result<formats::LogInfo> r = formats::InspectLog(*info_path);
     if (!r.ok()) {
       LogError("{}", r.status().message());

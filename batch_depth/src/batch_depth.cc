@@ -80,7 +80,8 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
     OMNI_RETURN_IF_ERROR(reader->Read(cb));
     if (poses.empty()) return NotFoundError(o.log_path + ": no poses on topic '" + o.poses_topic + "'");
   }
-  std::sort(poses.begin(), poses.end(), [](const auto& a, const auto& b) { return a.t_ns < b.t_ns; });
+  // Interpolation needs increasing stamps: sorted, the first of each repeated stamp kept.
+  if (const size_t dropped = formats::SortByStamp(&poses)) LogWarning("poses: {} repeated stamps dropped", dropped);
 
   OMNI_ASSIGN_OR_RETURN(auto estimator, DepthEstimator::Create(rig, o.config.depth));
   const auto& pairs = estimator->pairs();
@@ -175,7 +176,7 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
   if (!o.out_cloud.empty()) {
     formats::PointCloud c = tsdf ? volume.ExtractSurface() : world.Cloud(o.config.mapping.min_voxel_points);
     sum.world_points = c.size();
-    OMNI_RETURN_IF_ERROR(formats::WritePointCloud(o.out_cloud, c));
+    OMNI_RETURN_IF_ERROR(formats::WritePointCloud(o.out_cloud, c, o.cloud_format));
   }
   if (octomap) {
     sum.octomap_leaves = octomap->num_leaves();

@@ -5,32 +5,125 @@
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "omni/core/file_util.h"
 #include "omni/core/time.h"
 #include "omni/evaluation/svg.h"
+#include "omni/formats/rosbag.h"
 #include "omni/formats/trajectory_io.h"
 
 namespace omni::evaluation {
 
 using nlohmann::ordered_json;
 
-Result<std::vector<StampedPose>> LoadTrajectory(const std::string& path, const std::string& topic) {
+namespace {
+
+Result<LoadedTrajectory> LoadFromBag(const std::string& path, const TrajectorySource& src) {
+  LoadedTrajectory out;
+  OMNI_ASSIGN_OR_RETURN(auto bag, formats::OpenBag(path));
+  const auto conns = bag->info().ConnectionsOf(src.topic);
+  auto available = [&] {
+    std::vector<std::string> t;
+    for (const auto& c : bag->info().connections) {
+      if (formats::IsPoseType(c.type) || formats::IsTfType(c.type)) t.push_back(c.topic + " (" + c.type + ")");
+    }
+    return t.empty() ? std::string("none") : fmt::format("{}", fmt::join(t, ", "));
+  };
+  if (src.topic.empty() || conns.empty()) {
+    return NotFoundError(fmt::format("{}: no topic '{}' (pose topics there: {})", path, src.topic, available()));
+  }
+  const std::string type = conns[0]->type;
+  const bool tf = formats::IsTfType(type);
+  if (!tf && !formats::IsPoseType(type)) {
+    return InvalidArgumentError(fmt::format("{}: topic '{}' is {}, not a pose, odometry, transform or tf topic", path, src.topic, type));
+  }
+  if (tf && src.child_frame.empty()) {
+    return InvalidArgumentError(fmt::format("{}: '{}' is tf: name the transform with --ref-frame/--est-frame and --child-frame", path, src.topic));
+  }
+  std::set<std::string> frames_seen;
+  OMNI_RETURN_IF_ERROR(bag->Read(
+      [&](const formats::BagConnection& c, int64_t, std::string_view data) -> Status {
+        if (tf) {
+          Result<std::vector<formats::BagTransform>> transforms = formats::DecodeTfMessage(c.type, data);
+          if (!transforms.ok()) return transforms.status().WithContext(fmt::format("{} {}", path, src.topic));
+          for (const auto& t : *transforms) {
+            frames_seen.insert(t.parent + " -> " + t.child);
+            if (t.child == src.child_frame && (src.frame.empty() || t.parent == src.frame)) out.poses.push_back(t.pose);
+          }
+          return Status::Ok();
+        }
+        Result<formats::StampedPose> p = formats::DecodePoseMessage(c.type, data);
+        if (!p.ok()) return p.status().WithContext(fmt::format("{} {}", path, src.topic));
+        out.poses.push_back(*p);
+        return Status::Ok();
+      },
+      {src.topic}));
+  if (out.poses.empty()) {
+    return NotFoundError(fmt::format("{}: no poses on '{}'{}", path, src.topic,
+                                     tf ? fmt::format(" from '{}' to '{}' (transforms there: {})", src.frame, src.child_frame, fmt::join(frames_seen, ", ")) : ""));
+  }
+  out.info.format = "bag";
+  OMNI_RETURN_IF_ERROR(formats::ValidateTrajectory(path + " " + src.topic, &out.poses, {}, &out.info));
+  out.warnings = out.info.Warnings(path + " " + src.topic);
+  for (const auto& w : bag->info().warnings) out.warnings.push_back(w);
+  return out;
+}
+
+}  // namespace
+
+Result<LoadedTrajectory> LoadTrajectory(const std::string& path, const TrajectorySource& src) {
+  const std::string& topic = src.topic;
+  LoadedTrajectory out;
+  if (formats::IsBag(path)) return LoadFromBag(path, src);
   if (path.size() > 5 && path.compare(path.size() - 5, 5, ".mcap") == 0) {
+    // An OmniKit log or any ROS 2 bag's MCAP: pose-type topics, or tf with the frames named.
     OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(path));
-    std::vector<StampedPose> poses;
     formats::LogReader::Callbacks cb;
+    std::set<std::string> frames_seen;
+    std::vector<StampedPose> from_tf;
+    cb.on_transform = [&](const std::string& t, const std::string& parent, const std::string& child, const StampedPose& p) {
+      if (t != topic) return Status::Ok();
+      frames_seen.insert(parent + " -> " + child);
+      if (child == src.child_frame && (src.frame.empty() || parent == src.frame)) from_tf.push_back(p);
+      return Status::Ok();
+    };
     cb.on_pose = [&](const std::string& t, const StampedPose& p) {
-      if (t == topic) poses.push_back(p);
+      if (t == topic) out.poses.push_back(p);
       return Status::Ok();
     };
     OMNI_RETURN_IF_ERROR(reader->Read(cb));
-    if (poses.empty()) return NotFoundError(path + ": no poses on topic '" + topic + "'");
-    std::vector<int> lines(poses.size(), 0);
-    OMNI_RETURN_IF_ERROR(formats::ValidateTrajectory(path + " " + topic, &poses, lines));
-    return poses;
+    if (out.poses.empty()) out.poses = std::move(from_tf);
+    if (out.poses.empty()) {
+      return NotFoundError(fmt::format("{}: no poses on topic '{}'{}", path, topic,
+                                       frames_seen.empty() ? ""
+                                       : src.child_frame.empty()
+                                           ? fmt::format(" (a tf topic: name the transform with --child-frame; transforms there: {})", fmt::join(frames_seen, ", "))
+                                           : fmt::format(" from '{}' to '{}' (transforms there: {})", src.frame, src.child_frame, fmt::join(frames_seen, ", "))));
+    }
+    out.info.format = "log";
+    OMNI_RETURN_IF_ERROR(formats::ValidateTrajectory(path + " " + topic, &out.poses, {}, &out.info));
+    out.warnings = out.info.Warnings(path + " " + topic);
+    return out;
   }
-  return formats::ReadTrajectory(path);
+  OMNI_ASSIGN_OR_RETURN(out.poses, formats::ReadTrajectory(path, &out.info, src.kitti_times));
+  out.warnings = out.info.Warnings(path);
+  return out;
+}
+
+Result<TrajectoryEvalResult> EvaluateTrajectory(const LoadedTrajectory& ref, const LoadedTrajectory& est, TrajectoryEvalOptions options) {
+  if (ref.info.stamped != est.info.stamped) {
+    return InvalidArgumentError(fmt::format("{} has no stamps (KITTI) but {} has: give the KITTI file its times file (--{}-times)",
+                                            ref.info.stamped ? options.est_path : options.ref_path,
+                                            ref.info.stamped ? options.ref_path : options.est_path, ref.info.stamped ? "est" : "ref"));
+  }
+  if (!ref.info.stamped && ref.poses.size() != est.poses.size()) {
+    return InvalidArgumentError(fmt::format("KITTI files without stamps pair by index and must hold as many poses: {} has {}, {} has {}",
+                                            options.ref_path, ref.poses.size(), options.est_path, est.poses.size()));
+  }
+  options.warnings.insert(options.warnings.end(), ref.warnings.begin(), ref.warnings.end());
+  options.warnings.insert(options.warnings.end(), est.warnings.begin(), est.warnings.end());
+  return EvaluateTrajectory(ref.poses, est.poses, options);
 }
 
 Result<TrajectoryEvalResult> EvaluateTrajectory(const std::vector<StampedPose>& ref, const std::vector<StampedPose>& est,
@@ -96,6 +189,7 @@ std::string TrajectoryEvalResult::ToJson() const {
   for (const auto& d : drift) {
     j["drift"].push_back({{"length_m", d.length_m}, {"count", d.count}, {"mean_percent", d.mean_percent}, {"rmse_percent", d.rmse_percent}});
   }
+  j["warnings"] = options.warnings;
   return j.dump(2) + "\n";
 }
 
@@ -112,6 +206,7 @@ std::string TrajectoryEvalResult::ToText() const {
   row("translation m", translation);
   row("rotation deg", rotation_deg);
   row("full", full);
+  for (const std::string& w : options.warnings) s += "  warning: " + w + "\n";
   for (const auto& d : drift) {
     // A reference that barely moves (a standing rig) has no meaningful drift in percent.
     if (d.count && d.length_m > 0 && std::isfinite(d.mean_percent)) s += fmt::format("  drift over {:.1f} m: {:.3f}% mean, {:.3f}% rmse ({} segments)\n", d.length_m, d.mean_percent, d.rmse_percent, d.count);

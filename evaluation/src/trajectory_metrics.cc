@@ -23,18 +23,53 @@ Result<Association> Associate(const std::vector<StampedPose>& ref, const std::ve
   const std::vector<StampedPose>& longer = est_longer ? est : ref;
   const int64_t longer_offset = est_longer ? offset : 0;
   const int64_t shorter_offset = est_longer ? 0 : offset;
+  // evo takes argmin |t_long - t| over all stamps of the longer trajectory, the first index among
+  // equal differences; files are kept in their order (repeated and out-of-order stamps included).
+  // The same choice in O(log n): the longer's indices sorted stably by stamp, and per stamp group
+  // its first (lowest) index.
+  std::vector<size_t> order(longer.size());
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(), [&](size_t i, size_t j) { return longer[i].t_ns < longer[j].t_ns; });
+  std::vector<size_t> group_first(order.size());
+  for (size_t k = 0; k < order.size(); ++k) {
+    group_first[k] = k > 0 && longer[order[k]].t_ns == longer[order[k - 1]].t_ns ? group_first[k - 1] : k;
+  }
+  // evo computes in double seconds: the stamps as Python reads them from the text (correctly
+  // rounded), the offset added to the longer's. Exact nanoseconds decide, but where two differences
+  // are within a microsecond of each other (or of max_diff) rounding may order them otherwise, and
+  // evo's own arithmetic is followed, so that the same pairs come out.
+  constexpr int64_t kEvoFloatMargin = 1000;
+  const double offset_long_s = est_longer ? options.offset_s : -options.offset_s;
+  auto evo_seconds = [](int64_t t_ns) { return std::strtod(FormatNsAsSeconds(t_ns).c_str(), nullptr); };
+  auto EvoDiff = [&](const StampedPose& l, const StampedPose& s) {
+    return std::abs((evo_seconds(l.t_ns) + offset_long_s) - evo_seconds(s.t_ns));
+  };
   Association a;
-  size_t lo = 0;  // Both are sorted: a moving window replaces evo's argmin over all stamps.
   for (const StampedPose& s : shorter) {
-    const int64_t t = s.t_ns + shorter_offset;
-    while (lo + 1 < longer.size() && longer[lo + 1].t_ns + longer_offset <= t) ++lo;
-    size_t best = lo;
-    // argmin takes the first of equal differences: prefer the earlier stamp on a tie.
-    if (lo + 1 < longer.size() &&
-        std::llabs(longer[lo + 1].t_ns + longer_offset - t) < std::llabs(longer[lo].t_ns + longer_offset - t)) {
-      best = lo + 1;
+    const int64_t key = s.t_ns + shorter_offset - longer_offset;  // In the longer's own stamps.
+    const size_t above = static_cast<size_t>(
+        std::lower_bound(order.begin(), order.end(), key, [&](size_t i, int64_t t) { return longer[i].t_ns < t; }) - order.begin());
+    // The nearest stamp below and the nearest above, each the first of its group in file order.
+    size_t cand[2];
+    int n = 0;
+    if (above < order.size()) cand[n++] = order[group_first[above]];
+    if (above > 0) cand[n++] = order[group_first[above - 1]];
+    auto diff = [&](size_t i) { return std::llabs(longer[i].t_ns - key); };
+    size_t best = cand[0];
+    if (n == 2) {
+      const int64_t d0 = diff(cand[0]), d1 = diff(cand[1]);
+      if (std::llabs(d0 - d1) < kEvoFloatMargin) {
+        // Within a microsecond of a tie evo's doubles decide (a tie goes to the first in file order).
+        const double e0 = EvoDiff(longer[cand[0]], s), e1 = EvoDiff(longer[cand[1]], s);
+        best = e0 < e1 || (e0 == e1 && cand[0] < cand[1]) ? cand[0] : cand[1];
+      } else {
+        best = d0 < d1 ? cand[0] : cand[1];
+      }
     }
-    if (std::llabs(longer[best].t_ns + longer_offset - t) <= max_diff) {
+    const int64_t best_diff = diff(best);
+    const bool within = std::llabs(best_diff - max_diff) < kEvoFloatMargin ? EvoDiff(longer[best], s) <= options.max_diff_s
+                                                                         : best_diff <= max_diff;
+    if (within) {
       a.ref.push_back(est_longer ? s : longer[best]);
       a.est.push_back(est_longer ? longer[best] : s);
     }

@@ -125,6 +125,7 @@ Result<EurocImportSummary> ImportEuroc(const std::string& dir, const std::string
   if (gt_path.empty() && fs::exists(own_gt)) gt_path = own_gt.string();
   if (!gt_path.empty()) {
     OMNI_ASSIGN_OR_RETURN(gt, ReadTrajectory(gt_path));
+    if (const size_t dropped = SortByStamp(&gt)) summary.warnings.push_back(fmt::format("{}: {} repeated stamps dropped", gt_path, dropped));
   }
 
   // Every stamp any camera has, in order.

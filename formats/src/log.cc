@@ -101,6 +101,11 @@ ros2::Pose ToRosPose(const SE3& T) {
   return p;
 }
 
+SE3 FromRosTransform(const ros2::Transform& t) {
+  return SE3(Eigen::Quaterniond(t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z).normalized(),
+             Eigen::Vector3d(t.translation.x, t.translation.y, t.translation.z));
+}
+
 SE3 FromRosPose(const ros2::Pose& p) {
   return SE3(Eigen::Quaterniond(p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z),
              Eigen::Vector3d(p.position.x, p.position.y, p.position.z));
@@ -321,7 +326,7 @@ Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) co
   if (!cb.on_frame_set || !cb.on_imu || !cb.on_pose) {
     for (const auto& [id, c] : reader_->channels()) {
       const bool cam = CameraIndexOfTopic(c.topic) >= 0, imu = c.topic == kImuTopic;
-      if ((cam && cb.on_frame_set) || (imu && cb.on_imu) || (!cam && !imu && cb.on_pose)) filter.topics.insert(c.topic);
+      if ((cam && cb.on_frame_set) || (imu && cb.on_imu) || (!cam && !imu && (cb.on_pose || cb.on_transform))) filter.topics.insert(c.topic);
     }
     if (filter.topics.empty()) return Status::Ok();
   }
@@ -377,6 +382,27 @@ Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) co
       if (!o.ok()) return o.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
       StampedPose sp{ros2::TimeToNs(o->header.stamp), FromRosPose(o->pose.pose)};
       return other(sp.t_ns, std::make_pair(ch.topic, sp));
+    }
+    if (type == ros2::TypeOf<ros2::PoseWithCovarianceStamped>().name) {
+      Result<ros2::PoseWithCovarianceStamped> o = ros2::Decode<ros2::PoseWithCovarianceStamped>(m.data);
+      if (!o.ok()) return o.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
+      StampedPose sp{ros2::TimeToNs(o->header.stamp), FromRosPose(o->pose.pose)};
+      return other(sp.t_ns, std::make_pair(ch.topic, sp));
+    }
+    if (type == ros2::TypeOf<ros2::TransformStamped>().name) {
+      Result<ros2::TransformStamped> o = ros2::Decode<ros2::TransformStamped>(m.data);
+      if (!o.ok()) return o.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
+      StampedPose sp{ros2::TimeToNs(o->header.stamp), FromRosTransform(o->transform)};
+      return other(sp.t_ns, std::make_pair(ch.topic, sp));
+    }
+    if (type == ros2::TypeOf<ros2::TFMessage>().name && cb.on_transform) {
+      Result<ros2::TFMessage> tf = ros2::Decode<ros2::TFMessage>(m.data);
+      if (!tf.ok()) return tf.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
+      for (const ros2::TransformStamped& t : tf->transforms) {
+        OMNI_RETURN_IF_ERROR(cb.on_transform(ch.topic, t.header.frame_id, t.child_frame_id,
+                                                    StampedPose{ros2::TimeToNs(t.header.stamp), FromRosTransform(t.transform)}));
+      }
+      return Status::Ok();
     }
     return Status::Ok();  // Other topics are not the kernels' business.
   }));

@@ -103,6 +103,41 @@ const MessageType& TypeOf<Odometry>() {
 }
 
 template <>
+const MessageType& TypeOf<PoseWithCovarianceStamped>() {
+  static const MessageType t{"geometry_msgs/msg/PoseWithCovarianceStamped",
+                             Build("std_msgs/Header header\nPoseWithCovariance pose",
+                                   {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef},
+                                    {"geometry_msgs/PoseWithCovariance", kPoseWithCovDef}, {"geometry_msgs/Pose", kPoseDef},
+                                    {"geometry_msgs/Point", kPointDef}, {"geometry_msgs/Quaternion", kQuaternionDef}})};
+  return t;
+}
+
+namespace {
+const char* kTransformDef = "Vector3 translation\nQuaternion rotation";
+const char* kTransformStampedDef = "std_msgs/Header header\nstring child_frame_id\nTransform transform";
+}  // namespace
+
+template <>
+const MessageType& TypeOf<TransformStamped>() {
+  static const MessageType t{"geometry_msgs/msg/TransformStamped",
+                             Build(kTransformStampedDef, {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef},
+                                                          {"geometry_msgs/Transform", kTransformDef},
+                                                          {"geometry_msgs/Vector3", kVector3Def},
+                                                          {"geometry_msgs/Quaternion", kQuaternionDef}})};
+  return t;
+}
+
+template <>
+const MessageType& TypeOf<TFMessage>() {
+  static const MessageType t{"tf2_msgs/msg/TFMessage",
+                             Build("geometry_msgs/TransformStamped[] transforms",
+                                   {{"geometry_msgs/TransformStamped", kTransformStampedDef}, {"std_msgs/Header", kHeaderDef},
+                                    {"builtin_interfaces/Time", kTimeDef}, {"geometry_msgs/Transform", kTransformDef},
+                                    {"geometry_msgs/Vector3", kVector3Def}, {"geometry_msgs/Quaternion", kQuaternionDef}})};
+  return t;
+}
+
+template <>
 const MessageType& TypeOf<PointCloud2>() {
   static const MessageType t{"sensor_msgs/msg/PointCloud2",
                              Build("std_msgs/Header header\nuint32 height\nuint32 width\nPointField[] fields\n"

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <Eigen/SVD>
+
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -66,50 +68,102 @@ Result<Lines> DataLines(const std::string& path) {
 
 }  // namespace
 
-Status ValidateTrajectory(const std::string& name, std::vector<StampedPose>* poses, const std::vector<int>& lines) {
+std::vector<std::string> TrajectoryFileInfo::Warnings(const std::string& name) const {
+  std::vector<std::string> w;
+  if (repeated_stamps) w.push_back(fmt::format("{}: {} repeated stamps (kept, as evo does)", name, repeated_stamps));
+  if (out_of_order_stamps) {
+    w.push_back(fmt::format("{}: {} stamps before the previous one (kept in file order, as evo does)", name, out_of_order_stamps));
+  }
+  if (unnormalized_quaternions) {
+    w.push_back(fmt::format("{}: {} quaternions not of unit norm (within 1e-3), normalized", name, unnormalized_quaternions));
+  }
+  if (!stamped) w.push_back(fmt::format("{}: no stamps (KITTI without a times file): poses are matched by index", name));
+  else if (stamp_decimals < 9) {
+    w.push_back(fmt::format("{}: stamps carry {} decimals of a second (a resolution of {:g} s), not nanoseconds", name,
+                            stamp_decimals, std::pow(10.0, -stamp_decimals)));
+  }
+  return w;
+}
+
+Status ValidateTrajectory(const std::string& name, std::vector<StampedPose>* poses, const std::vector<int>& lines,
+                          TrajectoryFileInfo* info) {
   if (poses->empty()) return ParseError(name + ": no poses");
-  for (size_t i = 0; i < poses->size(); ++i) {
-    if (i > 0 && (*poses)[i].t_ns <= (*poses)[i - 1].t_ns) {
-      return ParseError(fmt::format("{}:{}: timestamp {} is not after the previous one ({}): not monotonic", name,
-                                    lines[i], FormatNsAsSeconds((*poses)[i].t_ns), FormatNsAsSeconds((*poses)[i - 1].t_ns)));
+  size_t repeated = 0, backwards = 0;
+  for (size_t i = 1; i < poses->size(); ++i) {
+    const int64_t t = (*poses)[i].t_ns, prev = (*poses)[i - 1].t_ns;
+    if (t == prev) ++repeated;
+    if (t < prev) {
+      if (backwards == 0 && i < lines.size() && lines[i] > 0) {
+        LogDebug("{}:{}: timestamp {} is before the previous one ({})", name, lines[i], FormatNsAsSeconds(t), FormatNsAsSeconds(prev));
+      }
+      ++backwards;
     }
   }
+  if (info) {
+    info->repeated_stamps = repeated;
+    info->out_of_order_stamps = backwards;
+  }
   return Status::Ok();
+}
+
+size_t SortByStamp(std::vector<StampedPose>* poses) {
+  std::stable_sort(poses->begin(), poses->end(), [](const StampedPose& a, const StampedPose& b) { return a.t_ns < b.t_ns; });
+  const size_t before = poses->size();
+  poses->erase(std::unique(poses->begin(), poses->end(), [](const StampedPose& a, const StampedPose& b) { return a.t_ns == b.t_ns; }),
+               poses->end());
+  return before - poses->size();
 }
 
 namespace {
 
 // Builds a pose from position and quaternion text fields (x y z, then qx qy qz qw).
-Result<StampedPose> MakePose(int64_t t, const std::vector<double>& p, const Eigen::Quaterniond& q, const std::string& where) {
+// evo normalizes whatever quaternion a file holds; so do we, counting those off by more than 1e-3
+// (a zero or non-finite one has no rotation and is an error).
+Result<StampedPose> MakePose(int64_t t, const std::vector<double>& p, const Eigen::Quaterniond& q, const std::string& where,
+                             TrajectoryFileInfo* info) {
   const double n = q.norm();
-  if (std::abs(n - 1.0) > 1e-3) return ParseError(fmt::format("{}: quaternion norm {:.6f} is not 1", where, n));
+  if (!(n > 1e-6) || !std::isfinite(n)) return ParseError(fmt::format("{}: quaternion norm {:.6g} is not a rotation", where, n));
+  if (std::abs(n - 1.0) > 1e-3 && info) ++info->unnormalized_quaternions;
   return StampedPose{t, SE3(q.normalized(), Eigen::Vector3d(p[0], p[1], p[2]))};
 }
 
-// A row of t (seconds), x y z, qx qy qz qw: TUM and plain motion-capture CSV.
-Result<StampedPose> ParseTumRow(const std::vector<std::string>& f, const std::string& where) {
-  if (f.size() != 8) return ParseError(fmt::format("{}: expected 8 columns (t x y z qx qy qz qw), got {}", where, f.size()));
-  Result<int64_t> t = ParseSecondsToNs(f[0]);
+// A stamp in seconds (any notation), with the fewest decimals seen so far kept in `info`.
+Result<int64_t> Stamp(const std::string& text, const std::string& where, TrajectoryFileInfo* info) {
+  int decimals = 9;
+  Result<int64_t> t = ParseSecondsToNs(text, &decimals);
   if (!t.ok()) return t.status().WithContext(where);
+  if (info) info->stamp_decimals = std::min(info->stamp_decimals, decimals);
+  return *t;
+}
+
+// A row of t (seconds), x y z, qx qy qz qw: TUM and plain motion-capture CSV.
+Result<StampedPose> ParseTumRow(const std::vector<std::string>& f, const std::string& where, TrajectoryFileInfo* info) {
+  if (f.size() != 8) return ParseError(fmt::format("{}: expected 8 columns (t x y z qx qy qz qw), got {}", where, f.size()));
+  OMNI_ASSIGN_OR_RETURN(const int64_t t, Stamp(f[0], where, info));
   std::vector<double> v(7);
   for (int k = 0; k < 7; ++k) {
     OMNI_ASSIGN_OR_RETURN(v[k], Number(f[k + 1], where + " column " + std::to_string(k + 2)));
   }
-  return MakePose(*t, v, Eigen::Quaterniond(v[6], v[3], v[4], v[5]), where);
+  return MakePose(t, v, Eigen::Quaterniond(v[6], v[3], v[4], v[5]), where, info);
 }
 
 }  // namespace
 
-Result<std::vector<StampedPose>> ReadTumTrajectory(const std::string& path) {
+Result<std::vector<StampedPose>> ReadTumTrajectory(const std::string& path, TrajectoryFileInfo* info) {
+  TrajectoryFileInfo local;
+  if (!info) info = &local;
+  *info = TrajectoryFileInfo{};
+  info->format = "tum";
   OMNI_ASSIGN_OR_RETURN(const Lines lines, DataLines(path));
   std::vector<StampedPose> poses;
+  poses.reserve(lines.text.size());
   for (size_t i = 0; i < lines.text.size(); ++i) {
     const std::string where = path + ":" + std::to_string(lines.number[i]);
     const std::vector<std::string> f = Split(lines.text[i], lines.text[i].find(',') != std::string::npos ? ',' : ' ');
-    OMNI_ASSIGN_OR_RETURN(StampedPose p, ParseTumRow(f, where));
+    OMNI_ASSIGN_OR_RETURN(StampedPose p, ParseTumRow(f, where, info));
     poses.push_back(p);
   }
-  OMNI_RETURN_IF_ERROR(ValidateTrajectory(path, &poses, lines.number));
+  OMNI_RETURN_IF_ERROR(ValidateTrajectory(path, &poses, lines.number, info));
   return poses;
 }
 
@@ -128,25 +182,32 @@ Status WriteTumTrajectory(const std::string& path, const std::vector<StampedPose
   return WriteFileAtomically(path, ToTumText(poses));
 }
 
-Result<std::vector<StampedPose>> ReadEurocGroundTruth(const std::string& path) {
+Result<std::vector<StampedPose>> ReadEurocGroundTruth(const std::string& path, TrajectoryFileInfo* info) {
+  TrajectoryFileInfo local;
+  if (!info) info = &local;
+  *info = TrajectoryFileInfo{};
+  info->format = "euroc";
   OMNI_ASSIGN_OR_RETURN(const Lines lines, DataLines(path));
   std::vector<StampedPose> poses;
+  poses.reserve(lines.text.size());
   for (size_t i = 0; i < lines.text.size(); ++i) {
     const std::string where = path + ":" + std::to_string(lines.number[i]);
     const std::vector<std::string> f = Split(lines.text[i], ',');
     if (f.size() < 8) return ParseError(fmt::format("{}: expected at least 8 columns (timestamp, p xyz, q wxyz), got {}", where, f.size()));
-    if (f[0].empty() || f[0].find_first_not_of("0123456789") != std::string::npos) {
-      return ParseError(where + ": timestamp '" + f[0] + "' is not an integer number of nanoseconds");
-    }
-    const int64_t t = std::stoll(f[0]);
+    // Nanoseconds, usually an integer; numpy writes "1.403715273262142976e+18".
+    int decimals = 0;
+    Result<int64_t> t = ParseDecimalScaled(f[0], 0, &decimals);
+    if (!t.ok() && i == 0) continue;  // A header line without '#'.
+    if (!t.ok()) return ParseError(where + ": timestamp '" + f[0] + "' is not a number of nanoseconds");
+    info->stamp_decimals = std::min(info->stamp_decimals, 9 + std::min(0, decimals));
     std::vector<double> v(7);
     for (int k = 0; k < 7; ++k) {
       OMNI_ASSIGN_OR_RETURN(v[k], Number(f[k + 1], where + " column " + std::to_string(k + 2)));
     }
-    OMNI_ASSIGN_OR_RETURN(StampedPose p, MakePose(t, v, Eigen::Quaterniond(v[3], v[4], v[5], v[6]), where));
+    OMNI_ASSIGN_OR_RETURN(StampedPose p, MakePose(*t, v, Eigen::Quaterniond(v[3], v[4], v[5], v[6]), where, info));
     poses.push_back(p);
   }
-  OMNI_RETURN_IF_ERROR(ValidateTrajectory(path, &poses, lines.number));
+  OMNI_RETURN_IF_ERROR(ValidateTrajectory(path, &poses, lines.number, info));
   return poses;
 }
 
@@ -161,7 +222,12 @@ Status WriteEurocGroundTruth(const std::string& path, const std::vector<StampedP
   return WriteFileAtomically(path, s);
 }
 
-Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const MocapCsvOptions& options) {
+Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const MocapCsvOptions& options,
+                                              TrajectoryFileInfo* info) {
+  TrajectoryFileInfo local;
+  if (!info) info = &local;
+  *info = TrajectoryFileInfo{};
+  info->format = "mocap";
   OMNI_ASSIGN_OR_RETURN(const std::string content, ReadFileToString(path));
   std::istringstream ss(content);
   std::vector<std::string> rows;
@@ -177,13 +243,14 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
       const std::string where = path + ":" + std::to_string(i + 1);
       const std::vector<std::string> f = Split(rows[i], ',');
       if (i == 0 && !f.empty() && !ParseSecondsToNs(f[0]).ok()) continue;  // Header line.
-      OMNI_ASSIGN_OR_RETURN(StampedPose p, ParseTumRow(f, where));
+      OMNI_ASSIGN_OR_RETURN(StampedPose p, ParseTumRow(f, where, info));
       poses.push_back(p);
       numbers.push_back(static_cast<int>(i + 1));
     }
-    OMNI_RETURN_IF_ERROR(ValidateTrajectory(path, &poses, numbers));
+    OMNI_RETURN_IF_ERROR(ValidateTrajectory(path, &poses, numbers, info));
     return poses;
   }
+  info->format = "motive";
   // Motive: line 1 holds "key,value" pairs (Length Units, ...); then a blank line; then the
   // header rows Type / Name / ID / (Rotation|Position...) / Frame,Time,X,Y,Z,W...
   double scale = 1.0;
@@ -243,36 +310,103 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
       ++untracked;
       continue;
     }
-    Result<int64_t> t = ParseSecondsToNs(f[1]);
-    if (!t.ok()) return t.status().WithContext(where);
+    OMNI_ASSIGN_OR_RETURN(const int64_t t, Stamp(f[1], where, info));
     std::vector<double> v(7);
     for (int k = 0; k < 7; ++k) {
       OMNI_ASSIGN_OR_RETURN(v[k], Number(f[col[k]], where));
     }
     for (int k = 0; k < 3; ++k) v[k] *= scale;
-    OMNI_ASSIGN_OR_RETURN(StampedPose p, MakePose(*t, v, Eigen::Quaterniond(v[6], v[3], v[4], v[5]), where));
+    OMNI_ASSIGN_OR_RETURN(StampedPose p, MakePose(t, v, Eigen::Quaterniond(v[6], v[3], v[4], v[5]), where, info));
     poses.push_back(p);
     numbers.push_back(static_cast<int>(i + 1));
   }
   if (untracked > 0) LogWarning("{}: skipped {} frames where rigid body '{}' is not tracked", path, untracked, body);
-  OMNI_RETURN_IF_ERROR(ValidateTrajectory(path, &poses, numbers));
+  OMNI_RETURN_IF_ERROR(ValidateTrajectory(path, &poses, numbers, info));
   return poses;
 }
 
-Result<std::vector<StampedPose>> ReadTrajectory(const std::string& path) {
+Result<std::vector<StampedPose>> ReadKittiPoses(const std::string& path, const std::string& times_path, TrajectoryFileInfo* info) {
+  TrajectoryFileInfo local;
+  if (!info) info = &local;
+  *info = TrajectoryFileInfo{};
+  info->format = "kitti";
+  OMNI_ASSIGN_OR_RETURN(const Lines lines, DataLines(path));
+  std::vector<int64_t> stamps;
+  if (!times_path.empty()) {
+    OMNI_ASSIGN_OR_RETURN(const Lines times, DataLines(times_path));
+    for (size_t i = 0; i < times.text.size(); ++i) {
+      const std::vector<std::string> f = Split(times.text[i], ' ');
+      const std::string where = times_path + ":" + std::to_string(times.number[i]);
+      if (f.size() != 1) return ParseError(fmt::format("{}: expected one stamp (seconds), got {} columns", where, f.size()));
+      OMNI_ASSIGN_OR_RETURN(const int64_t t, Stamp(f[0], where, info));
+      stamps.push_back(t);
+    }
+    if (stamps.size() != lines.text.size()) {
+      return InvalidArgumentError(fmt::format("{} has {} stamps but {} has {} poses", times_path, stamps.size(), path, lines.text.size()));
+    }
+  } else {
+    info->stamped = false;
+  }
+  std::vector<StampedPose> poses;
+  poses.reserve(lines.text.size());
+  for (size_t i = 0; i < lines.text.size(); ++i) {
+    const std::string where = path + ":" + std::to_string(lines.number[i]);
+    const std::vector<std::string> f = Split(lines.text[i], ' ');
+    if (f.size() != 12) return ParseError(fmt::format("{}: expected 12 numbers (a 3x4 pose, row-major), got {}", where, f.size()));
+    Eigen::Matrix<double, 3, 4> m;
+    for (int k = 0; k < 12; ++k) {
+      OMNI_ASSIGN_OR_RETURN(m(k / 4, k % 4), Number(f[k], where + " column " + std::to_string(k + 1)));
+    }
+    // Printed rotations are orthonormal to their digits: the nearest rotation (SVD), as evo's se3 check allows.
+    const Eigen::Matrix3d R = m.leftCols<3>();
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d Rn = svd.matrixU() * svd.matrixV().transpose();
+    if (Rn.determinant() < 0 || (Rn - R).norm() > 1e-2) {
+      return ParseError(fmt::format("{}: the 3x3 part is not a rotation (off by {:.3g})", where, (Rn - R).norm()));
+    }
+    if ((Rn - R).norm() > 1e-3) ++info->unnormalized_quaternions;
+    const int64_t t = stamps.empty() ? static_cast<int64_t>(i) * kNsPerSecond : stamps[i];
+    poses.push_back({t, SE3(Eigen::Quaterniond(Rn).normalized(), m.col(3))});
+  }
+  OMNI_RETURN_IF_ERROR(ValidateTrajectory(path, &poses, lines.number, info));
+  return poses;
+}
+
+Status WriteKittiPoses(const std::string& path, const std::vector<StampedPose>& poses, const std::string& times_path) {
+  std::string s, times;
+  for (const StampedPose& p : poses) {
+    const Eigen::Matrix4d T = p.pose.Matrix();
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 4; ++c) s += fmt::format("{}{:.17g}", r || c ? " " : "", T(r, c));
+    }
+    s += "\n";
+    times += FormatNsAsSeconds(p.t_ns) + "\n";
+  }
+  OMNI_RETURN_IF_ERROR(WriteFileAtomically(path, s));
+  if (!times_path.empty()) return WriteFileAtomically(times_path, times);
+  return Status::Ok();
+}
+
+Result<std::vector<StampedPose>> ReadTrajectory(const std::string& path, TrajectoryFileInfo* info, const std::string& kitti_times) {
   OMNI_ASSIGN_OR_RETURN(const Lines lines, DataLines(path));
   if (lines.text.empty()) return ParseError(path + ": no data lines");
-  if (lines.text[0].rfind("Format Version", 0) == 0) return ReadMocapCsv(path);
-  const std::vector<std::string> f = Split(lines.text[0], ',');
-  if (f.size() >= 8 && f[0].find_first_not_of("0123456789") == std::string::npos && f[0].size() > 12) {
-    return ReadEurocGroundTruth(path);
+  if (lines.text[0].rfind("Format Version", 0) == 0) return ReadMocapCsv(path, {}, info);
+  // The first data line decides; a header line without '#' ("timestamp,x,...") gives way to the next.
+  const std::string& first_line =
+      lines.text.size() > 1 && !ParseDecimalScaled(Split(lines.text[0], lines.text[0].find(',') != std::string::npos ? ',' : ' ')[0], 0).ok()
+          ? lines.text[1]
+          : lines.text[0];
+  const std::vector<std::string> commas = Split(first_line, ','), spaces = Split(first_line, ' ');
+  if (commas.size() >= 8) {
+    // EuRoC stamps are nanoseconds (>= 1e12 for any real clock); plain mocap CSV holds seconds.
+    Result<int64_t> first = ParseDecimalScaled(commas[0], 0);
+    if (first.ok() && *first >= 1'000'000'000'000LL) return ReadEurocGroundTruth(path, info);
+    if (commas.size() == 8) return ReadMocapCsv(path, {}, info);
   }
-  if (f.size() == 8 || Split(lines.text[0], ' ').size() == 8) {
-    if (f.size() == 8) return ReadMocapCsv(path);
-    return ReadTumTrajectory(path);
-  }
-  return ParseError(path + ": not a TUM, EuRoC or motion-capture trajectory (first data line has " +
-                    std::to_string(std::max(f.size(), Split(lines.text[0], ' ').size())) + " columns)");
+  if (commas.size() == 1 && spaces.size() == 12) return ReadKittiPoses(path, kitti_times, info);
+  if (commas.size() == 1 && spaces.size() == 8) return ReadTumTrajectory(path, info);
+  return ParseError(path + ": not a TUM, EuRoC, KITTI or motion-capture trajectory (first data line has " +
+                    std::to_string(std::max(commas.size(), spaces.size())) + " columns)");
 }
 
 std::optional<SE3> InterpolatePose(const std::vector<StampedPose>& traj, int64_t t_ns, int64_t max_gap_ns) {

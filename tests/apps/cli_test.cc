@@ -43,6 +43,45 @@ TEST(Cli, HelpListsSubcommands) {
   EXPECT_EQ(RunOmni("camera project --help").exit_code, 0);
 }
 
+// Files as other tools write them: numpy's %.18e stamps with a repeated stamp (as evo's V102.txt),
+// a KITTI pair, a LAS reference against a binary_compressed PCD estimate.
+TEST(Cli, EvalReadsOtherToolsFiles) {
+  const std::string dir = testing::MakeTempDir();
+  std::string ref, est, kitti;
+  for (int i = 0; i < 200; ++i) {
+    const double t = 1403715529.1 + 0.05 * i, x = 0.01 * i, y = std::sin(0.05 * i);
+    ref += fmt::format("{:.18e} {:.18e} {:.18e} 1.0e+00 0 0 0 1\n", t, x, y);
+    if (i == 50) ref += fmt::format("{:.18e} {:.18e} {:.18e} 1.0e+00 0 0 0 1\n", t, x, y);  // Repeated.
+    est += fmt::format("{:.6f} {} {} 1.002 0 0 0 1\n", t + 0.001, x, y);
+    kitti += fmt::format("1 0 0 {} 0 1 0 {} 0 0 1 1\n", x, y);
+  }
+  ASSERT_TRUE(WriteFileAtomically(dir + "/ref.txt", ref).ok());
+  ASSERT_TRUE(WriteFileAtomically(dir + "/est.txt", est).ok());
+  ASSERT_TRUE(WriteFileAtomically(dir + "/k.txt", kitti).ok());
+  RunResult r = RunOmni("eval ate --ref " + dir + "/ref.txt --est " + dir + "/est.txt --align none --json " + dir + "/ate.json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("warning: " + dir + "/ref.txt: 1 repeated stamps"), std::string::npos) << r.output;
+  auto j = nlohmann::json::parse(*ReadFileToString(dir + "/ate.json"));
+  EXPECT_EQ(j["n"].get<int>(), 200);
+  EXPECT_NEAR(j["translation"]["rmse"].get<double>(), 0.002, 1e-9);
+  ASSERT_EQ(j["warnings"].size(), 2u);  // The repeat; the estimate's 6 decimals.
+  r = RunOmni("eval ate --ref " + dir + "/k.txt --est " + dir + "/k.txt --align none");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("APE (200 pairs"), std::string::npos) << r.output;
+  r = RunOmni("eval ate --ref " + dir + "/k.txt --est " + dir + "/est.txt");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("--ref-times"), std::string::npos) << r.output;
+  formats::PointCloud c;
+  for (int i = 0; i < 2000; ++i) c.points.emplace_back(0.01f * (i % 50), 0.01f * (i / 50), 1.0f);
+  ASSERT_TRUE(formats::WriteLas(dir + "/ref.las", c).ok());
+  ASSERT_TRUE(formats::WritePcd(dir + "/est.pcd", c, formats::PcdData::kBinaryCompressed).ok());
+  r = RunOmni("eval cloud --ref " + dir + "/ref.las --est " + dir + "/est.pcd --json " + dir + "/cloud.json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = RunOmni("eval cloud --ref " + dir + "/scan.laz --est " + dir + "/est.pcd");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("las2las"), std::string::npos) << r.output;
+}
+
 TEST(Cli, ProjectThenUnprojectRoundTrips) {
   const std::string dir = testing::MakeTempDir();
   std::string points = "x,y,z\n";

@@ -18,10 +18,35 @@ TEST(Time, ParseSecondsIsExact) {
   EXPECT_EQ(*ParseSecondsToNs("1.0000000005"), 1000000001);   // Rounded half away from zero.
   EXPECT_EQ(*ParseSecondsToNs("1.00000000049"), 1000000000);
   EXPECT_EQ(*ParseSecondsToNs(".25"), 250000000);
+  EXPECT_EQ(*ParseSecondsToNs("+3"), 3 * kNsPerSecond);
+}
+
+TEST(Time, ParseSecondsReadsExponentNotationExactly) {
+  // numpy's savetxt default (%.18e): 19 significant digits, exact to the nanosecond.
+  int decimals = -1;
+  EXPECT_EQ(*ParseSecondsToNs("1.403715529112143517e+09", &decimals), 1403715529112143517LL);
+  EXPECT_EQ(decimals, 9);
+  // Python's repr / Java: 17 digits, so 7 decimals of a second (100 ns).
+  EXPECT_EQ(*ParseSecondsToNs("1.4037155291121435E9", &decimals), 1403715529112143500LL);
+  EXPECT_EQ(decimals, 7);
+  EXPECT_EQ(*ParseSecondsToNs("1403715529", &decimals), 1403715529000000000LL);
+  EXPECT_EQ(decimals, 0);
+  EXPECT_EQ(*ParseSecondsToNs("2.5e-3"), 2500000);
+  EXPECT_EQ(*ParseSecondsToNs("-2.5E-3"), -2500000);
+  EXPECT_EQ(*ParseSecondsToNs("+1e0"), kNsPerSecond);
+  EXPECT_EQ(*ParseSecondsToNs("1e9"), 1'000'000'000 * kNsPerSecond);
+  EXPECT_EQ(*ParseSecondsToNs("15e-10"), 2);  // 1.5 ns, half away from zero.
+  EXPECT_EQ(*ParseSecondsToNs("0.00000000001e+1"), 0);
+  EXPECT_EQ(*ParseSecondsToNs("1.403715529112143517499e+09"), 1403715529112143517LL);
+  EXPECT_EQ(*ParseSecondsToNs("1.4037155291121435175e+09"), 1403715529112143518LL);
+  EXPECT_EQ(*ParseSecondsToNs("0e99999999999"), 0);
+  // The same stamps as nanoseconds (EuRoC CSV written by numpy).
+  EXPECT_EQ(*ParseDecimalScaled("1.403715529112143517e+18", 0), 1403715529112143517LL);
+  EXPECT_EQ(*ParseDecimalScaled("1403715529112143517", 0), 1403715529112143517LL);
 }
 
 TEST(Time, ParseSecondsRejectsBadText) {
-  for (const char* bad : {"", "abc", "1.2.3", "1e9", "12s", "-", "99999999999999999999"}) {
+  for (const char* bad : {"", "abc", "1.2.3", "1e", "1e+", "e5", "1e5.5", "12s", "-", "99999999999999999999", "1e10", "nan", "inf", "0x10"}) {
     auto t = ParseSecondsToNs(bad);
     EXPECT_FALSE(t.ok()) << bad;
     if (!t.ok()) {

@@ -10,6 +10,7 @@
 #include "omni/evaluation/cloud_metrics.h"
 #include "omni/evaluation/trajectory_eval.h"
 #include "omni/core/file_util.h"
+#include "omni/core/time.h"
 #include "test_data.h"
 
 namespace omni::evaluation {
@@ -141,6 +142,72 @@ TEST(Associate, DroppedAndJitteredStamps) {
   EXPECT_NE(d.status().message().find("no time overlap"), std::string::npos) << d.status().message();
 }
 
+// evo's matching_time_indices written out as evo does it: for each stamp of the shorter, argmin of
+// |t_long + offset - t| over every stamp of the longer (the first of equal ones).
+std::vector<std::pair<size_t, size_t>> EvoMatches(const std::vector<StampedPose>& shorter, const std::vector<StampedPose>& longer,
+                                                  int64_t offset_long, int64_t max_diff) {
+  std::vector<std::pair<size_t, size_t>> out;
+  for (size_t i = 0; i < shorter.size(); ++i) {
+    size_t best = 0;
+    for (size_t j = 1; j < longer.size(); ++j) {
+      if (std::llabs(longer[j].t_ns + offset_long - shorter[i].t_ns) < std::llabs(longer[best].t_ns + offset_long - shorter[i].t_ns)) best = j;
+    }
+    if (std::llabs(longer[best].t_ns + offset_long - shorter[i].t_ns) <= max_diff) out.emplace_back(i, best);
+  }
+  return out;
+}
+
+TEST(Associate, RepeatedAndOutOfOrderStampsAsEvo) {
+  // Ground truth at 100 Hz with stamps repeated now and then (as TUM RGB-D's fr2_desk) and a few
+  // swapped; each pose distinct, so a wrong choice among equal stamps shows.
+  std::mt19937 rng(7);
+  std::vector<StampedPose> ref = Loop(1500);
+  for (size_t i = 1; i < ref.size(); ++i) {
+    if (rng() % 17 == 0) ref[i].t_ns = ref[i - 1].t_ns;                      // Repeated.
+    if (rng() % 41 == 0 && i + 1 < ref.size()) std::swap(ref[i].t_ns, ref[i + 1].t_ns);  // Out of order.
+  }
+  std::vector<StampedPose> est;
+  std::uniform_int_distribution<int> jitter(-6'000'000, 6'000'000);
+  for (size_t i = 0; i < ref.size(); i += 3) est.push_back({ref[i].t_ns + jitter(rng), ref[i].pose});
+  for (size_t i = 5; i < est.size(); i += 50) est[i].t_ns = est[i - 1].t_ns;  // The estimate repeats too.
+  for (double offset_s : {0.0, 0.013, -0.02}) {
+    AssociationOptions o;
+    o.offset_s = offset_s;
+    for (bool swap : {false, true}) {  // The estimate shorter, then longer than the reference.
+      const auto& r = swap ? est : ref;
+      const auto& e = swap ? ref : est;
+      auto a = Associate(r, e, o);
+      ASSERT_TRUE(a.ok());
+      const bool est_longer = e.size() > r.size();
+      const int64_t off = SecondsToNs(offset_s);
+      const auto expected = est_longer ? EvoMatches(r, e, off, SecondsToNs(o.max_diff_s))
+                                       : EvoMatches(e, r, -off, SecondsToNs(o.max_diff_s));
+      ASSERT_EQ(a->ref.size(), expected.size()) << offset_s << " " << swap;
+      for (size_t k = 0; k < expected.size(); ++k) {
+        const StampedPose& want_ref = est_longer ? r[expected[k].first] : r[expected[k].second];
+        const StampedPose& want_est = est_longer ? e[expected[k].second] : e[expected[k].first];
+        ASSERT_EQ(a->ref[k].t_ns, want_ref.t_ns) << k;
+        ASSERT_EQ(a->ref[k].pose.translation(), want_ref.pose.translation()) << k;
+        ASSERT_EQ(a->est[k].pose.translation(), want_est.pose.translation()) << k;
+      }
+    }
+  }
+}
+
+TEST(Associate, NearTiesGoAsEvosDoublesOrderThem) {
+  // The estimate's stamp lies exactly halfway between two reference stamps. Exactly, it is a tie
+  // (the first would win); in evo's doubles the second is nearer by 2e-7 s, and evo pairs it. The
+  // same pair must come out (TUM RGB-D fr2_desk has such stamps).
+  std::vector<StampedPose> ref = {{*ParseSecondsToNs("1311868164.003732"), SE3()},
+                                  {*ParseSecondsToNs("1311868164.013732"), SE3(Eigen::Quaterniond::Identity(), Eigen::Vector3d(1, 0, 0))},
+                                  {*ParseSecondsToNs("1311868164.023732"), SE3()}};
+  std::vector<StampedPose> est = {{*ParseSecondsToNs("1311868164.008732"), SE3()}};
+  auto a = Associate(ref, est, {});
+  ASSERT_TRUE(a.ok());
+  ASSERT_EQ(a->ref.size(), 1u);
+  EXPECT_EQ(a->ref[0].t_ns, ref[1].t_ns);
+}
+
 TEST(Rpe, PairsAndKnownScaleDrift) {
   // A straight line at 1 m/s sampled at 10 Hz; the estimate is 1% too long.
   std::vector<StampedPose> ref, est;
@@ -253,10 +320,32 @@ TEST(TrajectoryEval, LoadsLogTopicsAndRejectsBadFiles) {
   ASSERT_TRUE(WriteFileAtomically(dir + "/cols.txt", "1.0 0 0 0 0 0 0 1\n2.0 0 0 0 0 1\n").ok());
   auto cols = LoadTrajectory(dir + "/cols.txt", "");
   ASSERT_FALSE(cols.ok());
-  ASSERT_TRUE(WriteFileAtomically(dir + "/mono.txt", "2.0 0 0 0 0 0 0 1\n1.0 0 0 0 0 0 0 1\n").ok());
+  // Out of order and repeated: kept as in the file (as evo), each counted in a warning naming the file.
+  ASSERT_TRUE(WriteFileAtomically(dir + "/mono.txt", "2.0 0 0 0 0 0 0 1\n1.0 0 0 0 0 0 0 1\n1.0 1 0 0 0 0 0 1\n").ok());
   auto mono = LoadTrajectory(dir + "/mono.txt", "");
-  ASSERT_FALSE(mono.ok());
-  EXPECT_NE(mono.status().message().find("not monotonic"), std::string::npos) << mono.status().message();
+  ASSERT_TRUE(mono.ok()) << mono.status().ToString();
+  ASSERT_EQ(mono->poses.size(), 3u);
+  EXPECT_EQ(mono->info.out_of_order_stamps, 1u);
+  EXPECT_EQ(mono->info.repeated_stamps, 1u);
+  ASSERT_EQ(mono->warnings.size(), 3u);  // Repeated, out of order, and stamps with 1 decimal.
+  EXPECT_NE(mono->warnings[0].find("mono.txt: 1 repeated stamps"), std::string::npos) << mono->warnings[0];
+  // The result's summary and JSON carry them.
+  TrajectoryEvalOptions eo;
+  eo.alignment = Alignment::kNone;
+  auto r = EvaluateTrajectory(*mono, *mono, eo);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_NE(r->ToText().find("warning: " + mono->warnings[0]), std::string::npos);
+  EXPECT_NE(r->ToJson().find("\"warnings\""), std::string::npos);
+  EXPECT_NE(r->ToJson().find("1 stamps before the previous one"), std::string::npos);
+  // KITTI without stamps pairs by index only with another such file of the same length.
+  ASSERT_TRUE(WriteFileAtomically(dir + "/k.txt", "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 1 0 1 0 0 0 0 1 0\n").ok());
+  auto k = LoadTrajectory(dir + "/k.txt", "");
+  ASSERT_TRUE(k.ok()) << k.status().ToString();
+  EXPECT_FALSE(k->info.stamped);
+  EXPECT_FALSE(EvaluateTrajectory(*k, *mono, eo).ok());
+  auto kk = EvaluateTrajectory(*k, *k, eo);
+  ASSERT_TRUE(kk.ok());
+  EXPECT_EQ(kk->n, 2u);
   auto rig = LoadRig("hw/omninxt/fisheye_cams.yaml", "");
   auto w = formats::LogWriter::Create(dir + "/log.mcap", *rig);
   ASSERT_TRUE(w.ok());
@@ -265,7 +354,7 @@ TEST(TrajectoryEval, LoadsLogTopicsAndRejectsBadFiles) {
   ASSERT_TRUE((*w)->Close().ok());
   auto fromlog = LoadTrajectory(dir + "/log.mcap", "/mocap/pose");
   ASSERT_TRUE(fromlog.ok()) << fromlog.status().ToString();
-  EXPECT_EQ(fromlog->size(), 300u);
+  EXPECT_EQ(fromlog->poses.size(), 300u);
   auto missing = LoadTrajectory(dir + "/log.mcap", "/vio/odometry");
   ASSERT_FALSE(missing.ok());
   EXPECT_NE(missing.status().message().find("'/vio/odometry'"), std::string::npos);

@@ -11,8 +11,8 @@
 namespace omni::testing {
 
 inline double AteSe3(const std::string& ref, const std::string& est) {
-  auto r = formats::ReadTrajectory(ref);
-  auto e = formats::ReadTrajectory(est);
+  auto r = evaluation::LoadTrajectory(ref, "");
+  auto e = evaluation::LoadTrajectory(est, "");
   EXPECT_TRUE(r.ok() && e.ok()) << ref << ", " << est;
   if (!r.ok() || !e.ok()) return 1e9;
   evaluation::TrajectoryEvalOptions o;

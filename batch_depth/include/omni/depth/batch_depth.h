@@ -7,6 +7,7 @@
 
 #include "omni/depth/depth_estimator.h"
 #include "omni/depth/mapping.h"
+#include "omni/formats/pointcloud_io.h"
 
 namespace omni::depth {
 
@@ -46,7 +47,8 @@ struct BatchDepthOptions {
   std::string log_path;
   std::string poses_path;   // A trajectory file (TUM, EuRoC, mocap CSV) of T_world_body; or
   std::string poses_topic;  // a pose topic in the log (PoseStamped / Odometry).
-  std::string out_cloud;    // World cloud (.ply / .pcd); needs poses.
+  std::string out_cloud;    // World cloud (.ply / .pcd / .las); needs poses.
+  formats::PointCloudWriteOptions cloud_format;  // PLY/PCD binary or ascii, PCD binary_compressed.
   std::string octomap_path; // OctoMap (.bt); needs poses.
   std::string depth_dir;    // Per-pair depth maps: DIR/pair_<l>-<r>/<t_ns>.exr.
   std::string out_log;      // Body-frame clouds as PointCloud2 on /depth/points, per frame set.

@@ -6,12 +6,34 @@
 #include <vector>
 
 #include "omni/evaluation/trajectory_metrics.h"
+#include "omni/formats/trajectory_io.h"
 
 namespace omni::evaluation {
 
-// A trajectory file (TUM, EuRoC ground-truth CSV, motion-capture CSV: detected by content) or a
-// pose / odometry topic of an OmniKit log (paths ending in .mcap; `topic` names it).
-Result<std::vector<StampedPose>> LoadTrajectory(const std::string& path, const std::string& topic);
+struct LoadedTrajectory {
+  std::vector<StampedPose> poses;       // In file order (as evo keeps them).
+  formats::TrajectoryFileInfo info;
+  std::vector<std::string> warnings;    // info's findings, naming the file.
+};
+
+// Where a trajectory comes from besides its path: a topic of a log or bag, tf frames, KITTI times.
+struct TrajectorySource {
+  std::string topic;          // Pose / odometry / transform topic of a log or bag ("/tf" for tf).
+  std::string frame;          // tf: the parent frame (--ref-frame); "" = any.
+  std::string child_frame;    // tf: the child frame (--child-frame); required for tf topics.
+  std::string kitti_times;    // KITTI pose files: the times file.
+};
+
+// A trajectory file (TUM, EuRoC ground-truth CSV, KITTI with an optional times file, motion-capture
+// CSV: detected by content), a pose / odometry topic of an OmniKit log (.mcap), or a topic of a
+// ROS 1 bag (.bag: geometry_msgs/PoseStamped, PoseWithCovarianceStamped, TransformStamped,
+// nav_msgs/Odometry by header stamp; tf2_msgs/TFMessage on /tf or /tf_static: the transforms from
+// `frame` to `child_frame`), as evo_ape bag does.
+Result<LoadedTrajectory> LoadTrajectory(const std::string& path, const TrajectorySource& source);
+inline Result<LoadedTrajectory> LoadTrajectory(const std::string& path, const std::string& topic,
+                                               const std::string& kitti_times = "") {
+  return LoadTrajectory(path, TrajectorySource{topic, "", "", kitti_times});
+}
 
 struct TrajectoryEvalOptions {
   AssociationOptions association;
@@ -24,6 +46,7 @@ struct TrajectoryEvalOptions {
   std::string sequence;                // Names for the results table.
   std::string method;
   std::string ref_path, est_path;      // For the record in the JSON.
+  std::vector<std::string> warnings;   // What loading found (repeated stamps, ...): the summary and JSON carry them.
 };
 
 struct TrajectoryEvalResult {
@@ -46,6 +69,10 @@ struct TrajectoryEvalResult {
 
 Result<TrajectoryEvalResult> EvaluateTrajectory(const std::vector<StampedPose>& ref, const std::vector<StampedPose>& est,
                                                 const TrajectoryEvalOptions& options);
+// The same on loaded files: their warnings join the options' and two unstamped (KITTI) files
+// must hold the same number of poses (evo's kitti mode pairs them by index).
+Result<TrajectoryEvalResult> EvaluateTrajectory(const LoadedTrajectory& ref, const LoadedTrajectory& est,
+                                                TrajectoryEvalOptions options);
 
 // The table across runs (like the seed paper's): sequence, method, metric, RMSE, length, pairs.
 // Inputs are result JSONs of eval ate / rpe. Errors name the file and the missing key.

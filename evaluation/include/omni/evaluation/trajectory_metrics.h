@@ -34,9 +34,10 @@ struct Association {
   std::vector<StampedPose> est;
 };
 
-// evo's rule: for each stamp of the trajectory with fewer poses, the nearest stamp of the other
-// (after the offset); the pair is kept when they differ by at most max_diff. A stamp of the longer
-// trajectory may be used twice. Fails when no pair is found (naming the two time ranges).
+// evo's rule: for each stamp of the trajectory with fewer poses (in its file order), the nearest
+// stamp of the other (after the offset; of equally near ones, the first in file order); the pair is
+// kept when they differ by at most max_diff. A pose of the longer trajectory may be used twice.
+// Neither needs sorted or unique stamps. Fails when no pair is found (naming the two time ranges).
 Result<Association> Associate(const std::vector<StampedPose>& ref, const std::vector<StampedPose>& est,
                               const AssociationOptions& options);
 

@@ -123,8 +123,11 @@ class LogReader {
   struct Callbacks {
     std::function<Status(const ImuSample&)> on_imu;
     std::function<Status(const FrameSet&)> on_frame_set;
-    // geometry_msgs/PoseStamped and nav_msgs/Odometry topics (their poses).
+    // geometry_msgs/PoseStamped, PoseWithCovarianceStamped, TransformStamped and nav_msgs/Odometry
+    // topics (their poses, by header stamp).
     std::function<Status(const std::string& topic, const StampedPose&)> on_pose;
+    // tf2_msgs/TFMessage topics: each transform (child in parent, by header stamp).
+    std::function<Status(const std::string& topic, const std::string& parent, const std::string& child, const StampedPose&)> on_transform;
   };
 
   static Result<std::unique_ptr<LogReader>> Open(const std::string& path, const LogReaderOptions& options = {});

@@ -92,6 +92,25 @@ struct Odometry {
   PoseWithCovariance pose;
   TwistWithCovariance twist;
 };
+// geometry_msgs/msg/PoseWithCovarianceStamped (e.g. amcl_pose)
+struct PoseWithCovarianceStamped {
+  Header header;
+  PoseWithCovariance pose;
+};
+struct Transform {
+  Vector3 translation;
+  Quaternion rotation;
+};
+// geometry_msgs/msg/TransformStamped: child frame in the header's frame.
+struct TransformStamped {
+  Header header;
+  std::string child_frame_id;
+  Transform transform;
+};
+// tf2_msgs/msg/TFMessage (/tf, /tf_static)
+struct TFMessage {
+  std::vector<TransformStamped> transforms;
+};
 // sensor_msgs/msg/TimeReference: a measurement's time on another clock (the flight controller's).
 struct TimeReference {
   Header header;
@@ -138,6 +157,10 @@ template <typename A> void Fields(A& a, Imu& m) {
 }
 template <typename A> void Fields(A& a, PoseStamped& m) { a(m.header); a(m.pose); }
 template <typename A> void Fields(A& a, Odometry& m) { a(m.header); a(m.child_frame_id); a(m.pose); a(m.twist); }
+template <typename A> void Fields(A& a, PoseWithCovarianceStamped& m) { a(m.header); a(m.pose); }
+template <typename A> void Fields(A& a, Transform& m) { a(m.translation); a(m.rotation); }
+template <typename A> void Fields(A& a, TransformStamped& m) { a(m.header); a(m.child_frame_id); a(m.transform); }
+template <typename A> void Fields(A& a, TFMessage& m) { a(m.transforms); }
 template <typename A> void Fields(A& a, TimeReference& m) { a(m.header); a(m.time_ref); a(m.source); }
 template <typename A> void Fields(A& a, PointField& m) { a(m.name); a(m.offset); a(m.datatype); a(m.count); }
 template <typename A> void Fields(A& a, PointCloud2& m) {
@@ -159,6 +182,9 @@ template <> const MessageType& TypeOf<PoseStamped>();
 template <> const MessageType& TypeOf<Odometry>();
 template <> const MessageType& TypeOf<PointCloud2>();
 template <> const MessageType& TypeOf<TimeReference>();
+template <> const MessageType& TypeOf<PoseWithCovarianceStamped>();
+template <> const MessageType& TypeOf<TransformStamped>();
+template <> const MessageType& TypeOf<TFMessage>();
 
 inline constexpr const char* kSchemaEncoding = "ros2msg";
 inline constexpr const char* kMessageEncoding = "cdr";
