@@ -36,6 +36,20 @@ if(OMNI_CLANGXX)
 else()
   message(WARNING "clang++ not found: the fuzz_mcap_reader test is not registered (scripts/setup installs clang)")
 endif()
+# The fuzzers' findings and seeds (tests/fuzz_regressions/<target>/), replayed through each target's
+# entry point as a normal test; scripts/fuzz runs the fuzzers themselves (clang + libFuzzer).
+foreach(target pointcloud trajectory rosbag)
+  add_executable(fuzz_replay_${target} ${OMNI_SOURCE_ROOT}/fuzz/${target}_fuzzer.cc fuzz_replay_main.cc)
+  target_link_libraries(fuzz_replay_${target} PRIVATE omni::formats)
+  omni_target_defaults(fuzz_replay_${target})
+  add_test(NAME fuzz_replay.${target} COMMAND fuzz_replay_${target} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_regressions/${target}
+           WORKING_DIRECTORY ${OMNI_SOURCE_ROOT})
+  set_tests_properties(fuzz_replay.${target} PROPERTIES LABELS fuzz)
+endforeach()
+if(OMNI_CLANGXX)
+  add_test(NAME fuzz_parsers COMMAND ${OMNI_SOURCE_ROOT}/scripts/fuzz 20 WORKING_DIRECTORY ${OMNI_SOURCE_ROOT})
+  set_tests_properties(fuzz_parsers PROPERTIES LABELS fuzz TIMEOUT 900 ENVIRONMENT CLANGXX=${OMNI_CLANGXX})
+endif()
 omni_add_test(formats_mcap_interop_test SOURCES formats/mcap_interop_test.cc
               DEPS omni::formats nlohmann_json::nlohmann_json LABELS formats)
 omni_add_test(formats_rosbag_test SOURCES formats/rosbag_test.cc DEPS omni::formats omni::evaluation nlohmann_json::nlohmann_json LABELS formats)

@@ -24,7 +24,7 @@ void RegisterLogCommands(CLI::App& app, int* exit_code) {
         *exit_code = 1;
         return;
       }
-      std::cout << (*bag)->info().Summary();
+      std::cout << (*json ? (*bag)->info().ToJson() : (*bag)->info().Summary());
       *exit_code = (*bag)->info().indexed && (*bag)->info().bytes_lost == 0 ? 0 : 2;
       return;
     }

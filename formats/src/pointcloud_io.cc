@@ -98,6 +98,16 @@ struct Field {
   size_t bytes() const { return ScalarSize(type) * count; }
 };
 
+// Names that mean an attribute (even where this file's field cannot serve it, e.g. a double
+// "rgb"): never taken as the scalar, so that a cloud written back reads as the same cloud.
+bool Reserved(const std::string& n) {
+  for (const char* r : {"x", "y", "z", "r", "g", "b", "a", "red", "green", "blue", "alpha", "diffuse_red", "diffuse_green", "diffuse_blue",
+                        "diffuse_alpha", "rgb", "rgba", "nx", "ny", "nz", "normal_x", "normal_y", "normal_z", "curvature"}) {
+    if (n == r) return true;
+  }
+  return false;
+}
+
 // Which field serves which attribute; the one place where names map onto the cloud.
 class PointBuilder {
  public:
@@ -117,7 +127,7 @@ class PointBuilder {
       else if (n == "nx" || n == "normal_x") normal_[0] = i;
       else if (n == "ny" || n == "normal_y") normal_[1] = i;
       else if (n == "nz" || n == "normal_z") normal_[2] = i;
-      else if (scalar_ < 0 && n != "alpha" && n != "a" && n != "curvature" && n != "diffuse_alpha" && n.rfind('_', 0) != 0) {
+      else if (scalar_ < 0 && !Reserved(n) && n.rfind('_', 0) != 0) {
         scalar_ = i;
         cloud_->scalar_name = n;
       }
@@ -872,6 +882,10 @@ Result<PointCloud> ParseLas(const std::string& name, std::string_view d, PointCl
     const size_t at = data_offset + i * record;
     Eigen::Vector3d p;
     for (int k = 0; k < 3; ++k) p[k] = Get<int32_t>(d, at + 4 * k) * scale[k] + offset[k];
+    if (!p.cast<float>().allFinite()) {  // A scale or offset beyond float's range: as the other readers' NaN points.
+      ++info->dropped_invalid;
+      continue;
+    }
     largest = std::max(largest, p.cwiseAbs().maxCoeff());
     c.points.push_back(p.cast<float>());
     c.scalars.push_back(Get<uint16_t>(d, at + 12));

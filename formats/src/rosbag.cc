@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cstring>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -178,6 +179,26 @@ std::string BagInfo::Summary() const {
   if (bytes_lost) s += fmt::format("lost:        {} bytes at the end (cut off mid-record)\n", bytes_lost);
   for (const auto& w : warnings) s += "warning:     " + w + "\n";
   return s;
+}
+
+std::string BagInfo::ToJson() const {
+  nlohmann::ordered_json j;
+  j["path"] = path;
+  j["format"] = format;
+  j["indexed"] = indexed;
+  j["start_ns"] = start_ns;
+  j["end_ns"] = end_ns;
+  j["messages"] = messages();
+  j["chunks"] = chunks;
+  j["chunk_compression"] = chunk_compression;
+  j["bytes_lost"] = bytes_lost;
+  j["topics"] = nlohmann::ordered_json::array();
+  for (const auto& c : connections) {
+    auto it = message_counts.find(c.id);
+    j["topics"].push_back({{"topic", c.topic}, {"type", c.type}, {"count", it == message_counts.end() ? 0 : it->second}});
+  }
+  j["warnings"] = warnings;
+  return j.dump(2) + "\n";
 }
 
 bool IsRos1Bag(const std::string& path) {
@@ -551,7 +572,8 @@ Result<ImuSample> DecodeImuMessage(const std::string& type, std::string_view dat
   return s;
 }
 
-Result<CameraImage> DecodeMono8Image(const std::string& type, std::string_view data, int64_t* stamp_ns) {
+namespace {
+Result<CameraImage> DecodeMono8ImageOrThrow(const std::string& type, std::string_view data, int64_t* stamp_ns) {
   const std::string bare = BareType(type);
   cv::Mat m;
   std::string compressed;
@@ -566,8 +588,15 @@ Result<CameraImage> DecodeMono8Image(const std::string& type, std::string_view d
       *stamp_ns = ci.header.stamp_ns;
       compressed = std::move(ci.data);
     }
+    if (compressed.empty() || compressed.size() > static_cast<size_t>(std::numeric_limits<int>::max())) {
+      return DataLossError("compressed image without data");
+    }
     const cv::Mat buf(1, static_cast<int>(compressed.size()), CV_8UC1, compressed.data());
-    m = cv::imdecode(buf, cv::IMREAD_GRAYSCALE);
+    try {
+      m = cv::imdecode(buf, cv::IMREAD_GRAYSCALE);
+    } catch (const cv::Exception& e) {
+      return DataLossError(std::string("compressed image data does not decode: ") + e.what());
+    }
     if (m.empty()) return DataLossError("compressed image data does not decode (JPEG or PNG expected)");
   } else if (bare == "sensor_msgs/Image") {
     if (IsRos2(type)) {
@@ -616,6 +645,16 @@ Result<CameraImage> DecodeMono8Image(const std::string& type, std::string_view d
   out.data.resize(static_cast<size_t>(m.cols) * m.rows);
   for (int r = 0; r < m.rows; ++r) std::memcpy(out.data.data() + static_cast<size_t>(r) * m.cols, m.ptr(r), m.cols);
   return out;
+}
+
+}  // namespace
+
+Result<CameraImage> DecodeMono8Image(const std::string& type, std::string_view data, int64_t* stamp_ns) {
+  try {  // OpenCV reports bad pixels by exceptions; here they are errors like any other.
+    return DecodeMono8ImageOrThrow(type, data, stamp_ns);
+  } catch (const cv::Exception& e) {
+    return DataLossError(std::string("image does not convert: ") + e.what());
+  }
 }
 
 Result<StampedPose> DecodePoseMessage(const std::string& type, std::string_view data) {

@@ -16,9 +16,10 @@ namespace omni::formats {
 namespace {
 
 std::string Trim(const std::string& s) {
-  const size_t b = s.find_first_not_of(" \t\r");
+  constexpr const char* kSpace = " \t\r\v\f";  // What istringstream's >> skips too.
+  const size_t b = s.find_first_not_of(kSpace);
   if (b == std::string::npos) return "";
-  return s.substr(b, s.find_last_not_of(" \t\r") - b + 1);
+  return s.substr(b, s.find_last_not_of(kSpace) - b + 1);
 }
 
 std::vector<std::string> Split(const std::string& line, char sep) {
@@ -392,10 +393,9 @@ Result<std::vector<StampedPose>> ReadTrajectory(const std::string& path, Traject
   if (lines.text.empty()) return ParseError(path + ": no data lines");
   if (lines.text[0].rfind("Format Version", 0) == 0) return ReadMocapCsv(path, {}, info);
   // The first data line decides; a header line without '#' ("timestamp,x,...") gives way to the next.
+  const std::vector<std::string> head = Split(lines.text[0], lines.text[0].find(',') != std::string::npos ? ',' : ' ');
   const std::string& first_line =
-      lines.text.size() > 1 && !ParseDecimalScaled(Split(lines.text[0], lines.text[0].find(',') != std::string::npos ? ',' : ' ')[0], 0).ok()
-          ? lines.text[1]
-          : lines.text[0];
+      lines.text.size() > 1 && (head.empty() || !ParseDecimalScaled(head[0], 0).ok()) ? lines.text[1] : lines.text[0];
   const std::vector<std::string> commas = Split(first_line, ','), spaces = Split(first_line, ' ');
   if (commas.size() >= 8) {
     // EuRoC stamps are nanoseconds (>= 1e12 for any real clock); plain mocap CSV holds seconds.

@@ -49,6 +49,7 @@ struct BagInfo {
   // The connections of a topic (a topic may have several, one per publisher).
   std::vector<const BagConnection*> ConnectionsOf(const std::string& topic) const;
   std::string Summary() const;  // As `rosbag info`: path, duration, messages, compression, topics.
+  std::string ToJson() const;   // The same as JSON (omni info --json).
 };
 
 class BagReader {
