@@ -38,9 +38,16 @@ else()
 endif()
 # The fuzzers' findings and seeds (tests/fuzz_regressions/<target>/), replayed through each target's
 # entry point as a normal test; scripts/fuzz runs the fuzzers themselves (clang + libFuzzer).
-foreach(target pointcloud trajectory rosbag)
+set(fuzz_deps_pointcloud omni::formats)
+set(fuzz_deps_trajectory omni::formats)
+set(fuzz_deps_rosbag omni::formats)
+set(fuzz_deps_calibration omni::core)
+set(fuzz_deps_mavlink omni::recorder)
+set(fuzz_deps_wire omni::firmware)
+set(fuzz_deps_cdr omni::formats)
+foreach(target pointcloud trajectory rosbag calibration mavlink wire cdr)
   add_executable(fuzz_replay_${target} ${OMNI_SOURCE_ROOT}/fuzz/${target}_fuzzer.cc fuzz_replay_main.cc)
-  target_link_libraries(fuzz_replay_${target} PRIVATE omni::formats)
+  target_link_libraries(fuzz_replay_${target} PRIVATE ${fuzz_deps_${target}})
   omni_target_defaults(fuzz_replay_${target})
   add_test(NAME fuzz_replay.${target} COMMAND fuzz_replay_${target} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_regressions/${target}
            WORKING_DIRECTORY ${OMNI_SOURCE_ROOT})

@@ -382,6 +382,8 @@ Result<Rig> LoadBasaltCalib(const std::string& path) {
     root = nlohmann::json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
     return ParseError(fmt::format("{}: invalid JSON at byte {}: {}", path, e.byte, e.what()));
+  } catch (const nlohmann::json::exception& e) {  // A number beyond double's range, say.
+    return ParseError(fmt::format("{}: invalid JSON: {}", path, e.what()));
   }
   std::string key = "value0";
   try {
@@ -616,7 +618,8 @@ Result<Rig> LoadVinsFusionConfig(const std::string& path) {
   return rig;
 }
 
-Result<Rig> LoadCalibration(const std::string& path) {
+namespace {
+Result<Rig> LoadCalibrationOrThrow(const std::string& path) {
   OMNI_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(path));
   size_t first = text.find_first_not_of(" \t\r\n");
   if (first != std::string::npos && text[first] == '{') return LoadBasaltCalib(path);
@@ -632,7 +635,7 @@ Result<Rig> LoadCalibration(const std::string& path) {
     rig.imu = imu;
     return rig;
   }
-  if (root["accelerometer_noise_density"] || (root["imu0"] && root["imu0"]["accelerometer_noise_density"])) {
+  if (root["accelerometer_noise_density"] || (root["imu0"] && root["imu0"].IsMap() && root["imu0"]["accelerometer_noise_density"])) {
     OMNI_ASSIGN_OR_RETURN(ImuNoise imu, LoadKalibrImu(path));
     Rig rig;
     rig.imu = imu;
@@ -641,6 +644,15 @@ Result<Rig> LoadCalibration(const std::string& path) {
   return ParseError(path + ": not a recognised calibration file (expected a Kalibr camchain with cam0..., "
                            "a Kalibr IMU file, Basalt JSON, camodocal, EuRoC sensor.yaml, a VINS-Fusion config or an "
                            "imu_utils Allan-variance result)");
+}
+}  // namespace
+
+Result<Rig> LoadCalibration(const std::string& path) {
+  try {  // The readers check shapes; a node of the wrong kind in a file is an error, never a throw.
+    return LoadCalibrationOrThrow(path);
+  } catch (const YAML::Exception& e) {
+    return ParseError(path + ": " + e.what());
+  }
 }
 
 Result<Rig> LoadRig(const std::string& camchain_path, const std::string& imu_path) {
