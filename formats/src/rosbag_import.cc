@@ -126,21 +126,29 @@ Result<RosbagImportSummary> ImportRosbag(const RosbagImportOptions& o, const std
   // Frame sets wait until no later image can join them; IMU and poses are written before the first
   // set after them, so the log is in time order.
   const int64_t tolerance = SecondsToNs(o.set_tolerance_s);
-  constexpr int64_t kHoldNs = 1'000'000'000;  // How far behind the newest image a set is complete for sure.
+  constexpr int64_t kHoldNs = 1'000'000'000;  // How far behind the newest message a set is complete for sure.
   std::map<int64_t, FrameSet> pending;
   std::map<int64_t, int64_t> spread;  // Set stamp -> latest image stamp in it.
   std::vector<ImuSample> imu;
   std::vector<std::pair<std::string, StampedPose>> poses;
-  int64_t newest = std::numeric_limits<int64_t>::min();
+  int64_t newest = std::numeric_limits<int64_t>::min();      // Newest header stamp of any message.
+  int64_t newest_imu = std::numeric_limits<int64_t>::min();  // A set waits for the IMU to pass it,
+  std::map<std::string, int64_t> newest_pose;                 // and every pose topic.
   auto write_until = [&](int64_t t_ns) -> Status {
     std::stable_sort(imu.begin(), imu.end(), [](const ImuSample& a, const ImuSample& b) { return a.t_ns < b.t_ns; });
     std::stable_sort(poses.begin(), poses.end(), [](const auto& a, const auto& b) { return a.second.t_ns < b.second.t_ns; });
-    size_t k = 0;
-    for (; k < imu.size() && imu[k].t_ns < t_ns; ++k) OMNI_RETURN_IF_ERROR(writer->WriteImu(imu[k]));
-    imu.erase(imu.begin(), imu.begin() + k);
-    for (k = 0; k < poses.size() && poses[k].second.t_ns < t_ns; ++k) {
-      OMNI_RETURN_IF_ERROR(writer->WritePose(poses[k].first, poses[k].second.t_ns, poses[k].second.pose));
+    // The two merged by stamp (IMU first on a tie), so that the file is in time order.
+    size_t i = 0, k = 0;
+    while ((i < imu.size() && imu[i].t_ns < t_ns) || (k < poses.size() && poses[k].second.t_ns < t_ns)) {
+      const bool take_imu = i < imu.size() && imu[i].t_ns < t_ns && (k >= poses.size() || imu[i].t_ns <= poses[k].second.t_ns);
+      if (take_imu) {
+        OMNI_RETURN_IF_ERROR(writer->WriteImu(imu[i++]));
+      } else {
+        OMNI_RETURN_IF_ERROR(writer->WritePose(poses[k].first, poses[k].second.t_ns, poses[k].second.pose));
+        ++k;
+      }
     }
+    imu.erase(imu.begin(), imu.begin() + i);
     poses.erase(poses.begin(), poses.begin() + k);
     return Status::Ok();
   };
@@ -148,7 +156,11 @@ Result<RosbagImportSummary> ImportRosbag(const RosbagImportOptions& o, const std
     while (!pending.empty()) {
       auto it = pending.begin();
       const bool complete = std::all_of(it->second.images.begin(), it->second.images.end(), [](const auto& im) { return im.has_value(); });
-      if (!all && !complete && it->first > newest - kHoldNs) break;
+      // A set goes out once every camera is in and the IMU and the pose topics have passed its stamp
+      // (a bag may record them later than the images), or once the bag is a second past it.
+      bool passed = sum.imu_topic.empty() || newest_imu >= it->first;
+      for (const std::string& t : pose_topics) passed = passed && newest_pose.count(t) && newest_pose[t] >= it->first;
+      if (!all && !(complete && passed) && it->first > newest - kHoldNs) break;
       if (!complete) {
         it->second.integrity = FrameSet::Integrity::kIncomplete;
         ++sum.incomplete_frame_sets;
@@ -213,13 +225,17 @@ Result<RosbagImportSummary> ImportRosbag(const RosbagImportOptions& o, const std
             if (!m.ok()) return skip(c, t, m.status()), Status::Ok();
             imu.push_back(*m);
             ++sum.imu_samples;
-            return Status::Ok();
+            newest_imu = std::max(newest_imu, m->t_ns);
+            newest = std::max(newest, m->t_ns);
+            return flush(false);
           }
           Result<StampedPose> p = DecodePoseMessage(c.type, data);
           if (!p.ok()) return skip(c, t, p.status()), Status::Ok();
           poses.emplace_back(c.topic, *p);
           ++sum.poses;
-          return Status::Ok();
+          newest_pose[c.topic] = std::max(newest_pose.count(c.topic) ? newest_pose[c.topic] : p->t_ns, p->t_ns);
+          newest = std::max(newest, p->t_ns);
+          return flush(false);
         },
         wanted);
     if (!s.ok()) return s;

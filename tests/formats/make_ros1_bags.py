@@ -77,14 +77,14 @@ def write(path, compression):
             p.header.frame_id = "world"
             p.pose.position.x, p.pose.position.y, p.pose.position.z = 0.1 * k, 1.0, -0.5
             p.pose.orientation.w = 1.0
-            msgs.append(("/mocap/pose", p, t + 0.002))
+            msgs.append(("/mocap/pose", p, t + 0.03))  # Motion capture arrives 30 ms late.
             m["poses"].append([p.header.stamp.to_nsec(), 0.1 * k, 1.0, -0.5])
             if k % 2 == 0:
                 o = Odometry()
                 o.header = p.header
                 o.child_frame_id = "base_link"
                 o.pose.pose = p.pose
-                msgs.append(("/odom", o, t + 0.002))
+                msgs.append(("/odom", o, t + 0.03))
                 tf = TransformStamped()
                 tf.header = p.header
                 tf.header.frame_id = "map"
@@ -96,7 +96,7 @@ def write(path, compression):
                 other.header = tf.header
                 other.child_frame_id = "camera"
                 other.transform.rotation.w = 1.0
-                msgs.append(("/tf", TFMessage(transforms=[other, tf]), t + 0.002))
+                msgs.append(("/tf", TFMessage(transforms=[other, tf]), t + 0.03))
         for topic, msg, t in sorted(msgs, key=lambda e: e[2]):
             bag.write(topic, msg, stamp(t))
             count(topic)

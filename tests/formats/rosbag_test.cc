@@ -13,6 +13,8 @@
 
 #include "omni/core/file_util.h"
 #include "omni/evaluation/trajectory_eval.h"
+#include "omni/formats/io.h"
+#include "omni/formats/mcap_reader.h"
 #include "omni/formats/rosbag_import.h"
 #include "test_data.h"
 
@@ -177,6 +179,24 @@ TEST_F(Ros1Bag, ImportMakesFrameSetsByStampAndCopiesImuAndPoses) {
     }
   }
   ASSERT_EQ(imu.size(), m["imu"].size());
+  // In time order although the bag records motion capture 30 ms after the images: the file itself
+  // (as a streaming reader sees it) and what the reader delivers.
+  {
+    auto src = FileSource::Open(*dir_ + "/imported.mcap");
+    ASSERT_TRUE(src.ok());
+    uint64_t last = 0, messages = 0;
+    ASSERT_TRUE(ReadMcapStream(**src, McapStreamOptions{}, [&](const mcap::Record& r, const McapRecordPosition&) {
+                  if (const auto* msg = std::get_if<mcap::Message>(&r)) {
+                    EXPECT_GE(msg->log_time, last) << "message " << messages;
+                    last = msg->log_time;
+                    ++messages;
+                  }
+                  return Status::Ok();
+                }).ok());
+    EXPECT_GT(messages, 300u);
+  }
+  for (size_t i = 1; i < imu.size(); ++i) ASSERT_GT(imu[i].t_ns, imu[i - 1].t_ns) << i;
+  for (size_t i = 1; i < poses.size(); ++i) ASSERT_GT(poses[i].t_ns, poses[i - 1].t_ns) << i;
   EXPECT_EQ(imu[10].t_ns, m["imu"][10][0].get<int64_t>());
   EXPECT_EQ(imu[10].gyro.x(), m["imu"][10][1].get<double>());
   ASSERT_EQ(poses.size(), m["poses"].size());
