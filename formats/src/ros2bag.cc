@@ -106,8 +106,10 @@ class SqliteStorage : public Storage {
       conns->push_back(c);
     }).WithContext(path + " (not a rosbag2 sqlite3 file?)"));
     OMNI_RETURN_IF_ERROR(s->Query("SELECT topic_id, COUNT(*), MIN(timestamp), MAX(timestamp) FROM messages GROUP BY topic_id", [&](sqlite3_stmt* st) {
-      s->counts_[s->topic_of_id_[sqlite3_column_int64(st, 0)]] += static_cast<uint64_t>(sqlite3_column_int64(st, 1));
+      const std::string& topic = s->topic_of_id_[sqlite3_column_int64(st, 0)];
+      s->counts_[topic] += static_cast<uint64_t>(sqlite3_column_int64(st, 1));
       const int64_t lo = sqlite3_column_int64(st, 2), hi = sqlite3_column_int64(st, 3);
+      s->spans_[topic] = {lo, hi};
       s->start_ = s->any_ ? std::min(s->start_, lo) : lo;
       s->end_ = s->any_ ? std::max(s->end_, hi) : hi;
       s->any_ = true;
@@ -130,6 +132,7 @@ class SqliteStorage : public Storage {
     return inner;
   }
   std::map<std::string, uint64_t> counts_;
+  std::map<std::string, std::pair<int64_t, int64_t>> spans_;
   int64_t start_ = 0, end_ = 0;
 
  private:
@@ -202,6 +205,7 @@ class Ros2BagReader : public BagReader {
       info.file_size += fs::file_size(f);
       std::vector<BagConnection> c;
       std::map<std::string, uint64_t> counts;
+      std::map<std::string, std::pair<int64_t, int64_t>> spans;
       int64_t start = 0, end = 0;
       if (storage == "mcap") {
         OMNI_ASSIGN_OR_RETURN(auto s, McapStorage::Open(f, &info, &c));
@@ -211,6 +215,7 @@ class Ros2BagReader : public BagReader {
       } else {
         OMNI_ASSIGN_OR_RETURN(auto s, SqliteStorage::Open(f, &info, &c));
         counts = s->counts_, start = s->start_, end = s->end_;
+        spans = s->spans_;
         r->storages_.push_back(std::move(s));
       }
       for (BagConnection& x : c) {
@@ -219,6 +224,10 @@ class Ros2BagReader : public BagReader {
           conns[x.topic] = x;
         }
         info.message_counts[conns[x.topic].id] += counts[x.topic];
+        if (spans.count(x.topic)) {
+          auto [it, fresh] = info.time_spans.emplace(conns[x.topic].id, spans[x.topic]);
+          if (!fresh) it->second = {std::min(it->second.first, spans[x.topic].first), std::max(it->second.second, spans[x.topic].second)};
+        }
       }
       if (counts.empty()) continue;
       info.start_ns = first ? start : std::min(info.start_ns, start);

@@ -164,17 +164,29 @@ std::string BagInfo::Summary() const {
   s += fmt::format("chunks:      {}", chunks);
   for (const auto& [c, n] : chunk_compression) s += fmt::format(" [{} {}]", n, c);
   s += "\n";
-  std::map<std::string, std::pair<std::string, uint64_t>> topics;
+  struct Topic {
+    std::string type;
+    uint64_t count = 0;
+    int64_t first = std::numeric_limits<int64_t>::max(), last = std::numeric_limits<int64_t>::min();
+  };
+  std::map<std::string, Topic> topics;
   for (const auto& c : connections) {
-    auto& t = topics[c.topic];
-    t.first = c.type;
+    Topic& t = topics[c.topic];
+    t.type = c.type;
     auto it = message_counts.find(c.id);
-    t.second += it == message_counts.end() ? 0 : it->second;
+    t.count += it == message_counts.end() ? 0 : it->second;
+    auto span = time_spans.find(c.id);
+    if (span != time_spans.end()) {
+      t.first = std::min(t.first, span->second.first);
+      t.last = std::max(t.last, span->second.second);
+    }
   }
   s += "topics:\n";
   for (const auto& [name, t] : topics) {
-    s += fmt::format("  {:<40} {:>8} msgs{:>10}  : {}\n", name, t.second,
-                     duration > 0 ? fmt::format("{:.1f} Hz", (t.second > 1 ? t.second - 1 : 0) / duration) : "", t.first);
+    // The topic's own rate where its first and last times are known, else over the bag.
+    const double span_s = t.last > t.first ? NsToSeconds(t.last - t.first) : duration;
+    s += fmt::format("  {:<40} {:>8} msgs{:>10}  : {}\n", name, t.count,
+                     span_s > 0 && t.count > 1 ? fmt::format("{:.1f} Hz", (t.count - 1) / span_s) : "", t.type);
   }
   if (bytes_lost) s += fmt::format("lost:        {} bytes at the end (cut off mid-record)\n", bytes_lost);
   for (const auto& w : warnings) s += "warning:     " + w + "\n";
@@ -276,6 +288,14 @@ Result<std::unique_ptr<Ros1BagReader>> Ros1BagReader::FromBytes(const std::strin
         Result<Record> rec = ReadRecord(d, at, 0);
         if (!rec.ok()) break;
         if (rec->op() == kChunk) ++info.chunk_compression[rec->Text("compression")];
+        if (rec->op() == kIndexData) {  // (time, offset) of each of a connection's messages in the chunk before.
+          Result<uint32_t> conn = rec->Field<uint32_t>("conn"), n = rec->Field<uint32_t>("count");
+          if (conn.ok() && n.ok() && *n > 0 && rec->data.size() >= 12ull * *n) {
+            const int64_t first = RosTimeNs(Get<uint64_t>(rec->data, 0)), last = RosTimeNs(Get<uint64_t>(rec->data, 12ull * (*n - 1)));
+            auto [it, fresh] = info.time_spans.emplace(*conn, std::make_pair(first, last));
+            if (!fresh) it->second = {std::min(it->second.first, first), std::max(it->second.second, last)};
+          }
+        }
         at += rec->size;
       }
       return r;
@@ -313,6 +333,8 @@ Status Ros1BagReader::Scan(const MessageCallback* callback, const std::set<std::
         ++info_.message_counts[id];
         start = std::min(start, t_ns);
         end = std::max(end, t_ns);
+        auto [span, fresh] = info_.time_spans.emplace(id, std::make_pair(t_ns, t_ns));
+        if (!fresh) span->second = {std::min(span->second.first, t_ns), std::max(span->second.second, t_ns)};
       }
       if (callback && (topics.empty() || topics.count(it->second.topic))) OMNI_RETURN_IF_ERROR((*callback)(it->second, t_ns, rec.data));
     }

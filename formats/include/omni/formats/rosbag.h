@@ -38,6 +38,7 @@ struct BagInfo {
   uint64_t file_size = 0;
   std::vector<BagConnection> connections;       // By id.
   std::map<uint32_t, uint64_t> message_counts;  // Per connection id.
+  std::map<uint32_t, std::pair<int64_t, int64_t>> time_spans;  // Per connection id: first and last record time, where known.
   int64_t start_ns = 0, end_ns = 0;             // Record times of the first and last message.
   uint64_t chunks = 0;
   std::map<std::string, uint64_t> chunk_compression;  // "none" / "bz2" / "lz4" -> chunks.
