@@ -198,10 +198,12 @@ class Tokens {
     while (pos_ < s_.size() && !std::isspace(static_cast<unsigned char>(s_[pos_]))) ++pos_;
     return s_.substr(b, pos_ - b);
   }
-  // Skips to the start of the next line.
-  void NextLine() {
+  // Skips to the start of the next line; false when there is none.
+  bool NextLine() {
+    if (pos_ >= s_.size()) return false;
     while (pos_ < s_.size() && s_[pos_] != '\n') ++pos_;
     if (pos_ < s_.size()) ++pos_;
+    return true;
   }
   bool Number(double* v) {
     const std::string_view t = Next();
@@ -386,7 +388,9 @@ Result<PointCloud> ParsePly(const std::string& name, std::string_view data, Poin
       v.assign(e.props.size(), 0.0);
       for (uint64_t k = 0; k < e.count; ++k) {
         if (!is_vertex) {  // One line per element (faces, edges): read past.
-          tokens.NextLine();
+          if (!tokens.NextLine()) {
+            return DataLossError(fmt::format("{}: element '{}' {} of {} is missing (the file ends before the vertices)", name, e.name, k, e.count));
+          }
           continue;
         }
         for (size_t i = 0; i < e.props.size(); ++i) {
