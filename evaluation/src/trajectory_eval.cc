@@ -49,7 +49,7 @@ Result<LoadedTrajectory> LoadFromBag(const std::string& path, const TrajectorySo
           if (!transforms.ok()) return transforms.status().WithContext(fmt::format("{} {}", path, src.topic));
           for (const auto& t : *transforms) {
             frames_seen.insert(t.parent + " -> " + t.child);
-            if (t.child == src.child_frame && (src.frame.empty() || t.parent == src.frame)) out.poses.push_back(t.pose);
+            if (src.Names(t.parent, t.child)) out.poses.push_back(t.pose);
           }
           return Status::Ok();
         }
@@ -85,7 +85,7 @@ Result<LoadedTrajectory> LoadTrajectory(const std::string& path, const Trajector
     cb.on_transform = [&](const std::string& t, const std::string& parent, const std::string& child, const StampedPose& p) {
       if (t != topic) return Status::Ok();
       frames_seen.insert(parent + " -> " + child);
-      if (child == src.child_frame && (src.frame.empty() || parent == src.frame)) from_tf.push_back(p);
+      if (src.Names(parent, child)) from_tf.push_back(p);
       return Status::Ok();
     };
     cb.on_pose = [&](const std::string& t, const StampedPose& p) {

@@ -7,6 +7,7 @@
 #include <variant>
 
 #include "omni/formats/ros2_messages.h"
+#include "omni/formats/rosbag.h"
 
 namespace omni::formats {
 
@@ -99,16 +100,6 @@ ros2::Pose ToRosPose(const SE3& T) {
   p.position = {T.translation().x(), T.translation().y(), T.translation().z()};
   p.orientation = {T.so3().x(), T.so3().y(), T.so3().z(), T.so3().w()};
   return p;
-}
-
-SE3 FromRosTransform(const ros2::Transform& t) {
-  return SE3(Eigen::Quaterniond(t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z).normalized(),
-             Eigen::Vector3d(t.translation.x, t.translation.y, t.translation.z));
-}
-
-SE3 FromRosPose(const ros2::Pose& p) {
-  return SE3(Eigen::Quaterniond(p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z),
-             Eigen::Vector3d(p.position.x, p.position.y, p.position.z));
 }
 
 }  // namespace
@@ -361,47 +352,22 @@ Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) co
       return Status::Ok();
     }
     if (ch.topic == kImuTopic) {
-      Result<ros2::Imu> imu = ros2::Decode<ros2::Imu>(m.data);
-      if (!imu.ok()) return imu.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
-      ImuSample s;
-      s.t_ns = ros2::TimeToNs(imu->header.stamp);
-      s.gyro = {imu->angular_velocity.x, imu->angular_velocity.y, imu->angular_velocity.z};
-      s.accel = {imu->linear_acceleration.x, imu->linear_acceleration.y, imu->linear_acceleration.z};
-      return other(s.t_ns, s);
+      Result<ImuSample> s = DecodeImuMessage(ros2::TypeOf<ros2::Imu>().name, m.data);
+      if (!s.ok()) return s.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
+      return other(s->t_ns, *s);
     }
     const auto schema = reader_->schemas().find(ch.schema_id);
     const std::string type = schema == reader_->schemas().end() ? "" : schema->second.name;
-    if (type == ros2::TypeOf<ros2::PoseStamped>().name) {
-      Result<ros2::PoseStamped> p = ros2::Decode<ros2::PoseStamped>(m.data);
-      if (!p.ok()) return p.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
-      StampedPose sp{ros2::TimeToNs(p->header.stamp), FromRosPose(p->pose)};
-      return other(sp.t_ns, std::make_pair(ch.topic, sp));
+    const auto where = [&] { return ch.topic + " at " + std::to_string(m.log_time) + " ns"; };
+    if (IsPoseType(type)) {  // PoseStamped, PoseWithCovarianceStamped, Odometry, TransformStamped.
+      Result<StampedPose> sp = DecodePoseMessage(type, m.data);
+      if (!sp.ok()) return sp.status().WithContext(where());
+      return other(sp->t_ns, std::make_pair(ch.topic, *sp));
     }
-    if (type == ros2::TypeOf<ros2::Odometry>().name) {
-      Result<ros2::Odometry> o = ros2::Decode<ros2::Odometry>(m.data);
-      if (!o.ok()) return o.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
-      StampedPose sp{ros2::TimeToNs(o->header.stamp), FromRosPose(o->pose.pose)};
-      return other(sp.t_ns, std::make_pair(ch.topic, sp));
-    }
-    if (type == ros2::TypeOf<ros2::PoseWithCovarianceStamped>().name) {
-      Result<ros2::PoseWithCovarianceStamped> o = ros2::Decode<ros2::PoseWithCovarianceStamped>(m.data);
-      if (!o.ok()) return o.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
-      StampedPose sp{ros2::TimeToNs(o->header.stamp), FromRosPose(o->pose.pose)};
-      return other(sp.t_ns, std::make_pair(ch.topic, sp));
-    }
-    if (type == ros2::TypeOf<ros2::TransformStamped>().name) {
-      Result<ros2::TransformStamped> o = ros2::Decode<ros2::TransformStamped>(m.data);
-      if (!o.ok()) return o.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
-      StampedPose sp{ros2::TimeToNs(o->header.stamp), FromRosTransform(o->transform)};
-      return other(sp.t_ns, std::make_pair(ch.topic, sp));
-    }
-    if (type == ros2::TypeOf<ros2::TFMessage>().name && cb.on_transform) {
-      Result<ros2::TFMessage> tf = ros2::Decode<ros2::TFMessage>(m.data);
-      if (!tf.ok()) return tf.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
-      for (const ros2::TransformStamped& t : tf->transforms) {
-        OMNI_RETURN_IF_ERROR(cb.on_transform(ch.topic, t.header.frame_id, t.child_frame_id,
-                                                    StampedPose{ros2::TimeToNs(t.header.stamp), FromRosTransform(t.transform)}));
-      }
+    if (IsTfType(type) && cb.on_transform) {
+      Result<std::vector<BagTransform>> tf = DecodeTfMessage(type, m.data);
+      if (!tf.ok()) return tf.status().WithContext(where());
+      for (const BagTransform& t : *tf) OMNI_RETURN_IF_ERROR(cb.on_transform(ch.topic, t.parent, t.child, t.pose));
       return Status::Ok();
     }
     return Status::Ok();  // Other topics are not the kernels' business.

@@ -224,10 +224,7 @@ class Ros2BagReader : public BagReader {
           conns[x.topic] = x;
         }
         info.message_counts[conns[x.topic].id] += counts[x.topic];
-        if (spans.count(x.topic)) {
-          auto [it, fresh] = info.time_spans.emplace(conns[x.topic].id, spans[x.topic]);
-          if (!fresh) it->second = {std::min(it->second.first, spans[x.topic].first), std::max(it->second.second, spans[x.topic].second)};
-        }
+        if (spans.count(x.topic)) info.AddSpan(conns[x.topic].id, spans[x.topic].first, spans[x.topic].second);
       }
       if (counts.empty()) continue;
       info.start_ns = first ? start : std::min(info.start_ns, start);

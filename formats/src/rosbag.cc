@@ -2,7 +2,6 @@
 
 #include <bzlib.h>
 #include <fmt/format.h>
-#include <lz4frame.h>
 
 #include <algorithm>
 #include <cstring>
@@ -12,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "omni/core/time.h"
+#include "omni/formats/compression.h"
 #include "omni/formats/ros2_messages.h"
 
 namespace omni::formats {
@@ -88,39 +88,23 @@ Result<Record> ReadRecord(std::string_view d, uint64_t at, uint64_t base) {
   return r;
 }
 
+// A chunk's records: "none" and "lz4" (LZ4 frames, as roslz4 writes them) through the MCAP chunks'
+// Decompress; "bz2" through libbz2.
 Result<std::string> DecompressChunk(const std::string& compression, std::string_view in, uint32_t size, uint64_t offset) {
-  std::string out;
-  if (compression == "none") {
-    if (in.size() != size) return DataLossError(fmt::format("chunk at byte {}: {} bytes, its header says {}", offset, in.size(), size));
-    return std::string(in);
+  const std::string where = fmt::format("chunk at byte {}", offset);
+  if (compression == "none" || compression == "lz4") {
+    Result<std::string> out = Decompress(compression == "none" ? Compression::kNone : Compression::kLz4, in, size);
+    if (!out.ok()) return out.status().WithContext(where);
+    return out;
   }
-  out.resize(size);
   if (compression == "bz2") {
+    std::string out(size, '\0');
     unsigned int n = size;
     const int rc = BZ2_bzBuffToBuffDecompress(out.data(), &n, const_cast<char*>(in.data()), static_cast<unsigned int>(in.size()), 0, 0);
-    if (rc != BZ_OK || n != size) return DataLossError(fmt::format("chunk at byte {}: bz2 data does not decompress (code {})", offset, rc));
+    if (rc != BZ_OK || n != size) return DataLossError(fmt::format("{}: bz2 data does not decompress (code {})", where, rc));
     return out;
   }
-  if (compression == "lz4") {
-    LZ4F_dctx* ctx = nullptr;
-    if (LZ4F_isError(LZ4F_createDecompressionContext(&ctx, LZ4F_VERSION))) return InternalError("lz4: no decompression context");
-    size_t in_pos = 0, out_pos = 0;
-    size_t ret = 1;
-    while (ret != 0 && in_pos < in.size() && out_pos <= size) {
-      size_t in_len = in.size() - in_pos, out_len = size - out_pos;
-      ret = LZ4F_decompress(ctx, out.data() + out_pos, &out_len, in.data() + in_pos, &in_len, nullptr);
-      if (LZ4F_isError(ret)) break;
-      in_pos += in_len;
-      out_pos += out_len;
-      if (in_len == 0 && out_len == 0) break;
-    }
-    LZ4F_freeDecompressionContext(ctx);
-    if (LZ4F_isError(ret) || out_pos != size) {
-      return DataLossError(fmt::format("chunk at byte {}: lz4 data does not decompress to {} bytes", offset, size));
-    }
-    return out;
-  }
-  return UnimplementedError(fmt::format("chunk at byte {}: compression '{}' (none, bz2 or lz4)", offset, compression));
+  return UnimplementedError(fmt::format("{}: compression '{}' (none, bz2 or lz4)", where, compression));
 }
 
 Result<BagConnection> ParseConnection(const Record& r) {
@@ -146,6 +130,11 @@ uint64_t BagInfo::messages() const {
   uint64_t n = 0;
   for (const auto& [id, c] : message_counts) n += c;
   return n;
+}
+
+void BagInfo::AddSpan(uint32_t id, int64_t first, int64_t last) {
+  auto [it, fresh] = time_spans.emplace(id, std::make_pair(first, last));
+  if (!fresh) it->second = {std::min(it->second.first, first), std::max(it->second.second, last)};
 }
 
 std::vector<const BagConnection*> BagInfo::ConnectionsOf(const std::string& topic) const {
@@ -291,9 +280,7 @@ Result<std::unique_ptr<Ros1BagReader>> Ros1BagReader::FromBytes(const std::strin
         if (rec->op() == kIndexData) {  // (time, offset) of each of a connection's messages in the chunk before.
           Result<uint32_t> conn = rec->Field<uint32_t>("conn"), n = rec->Field<uint32_t>("count");
           if (conn.ok() && n.ok() && *n > 0 && rec->data.size() >= 12ull * *n) {
-            const int64_t first = RosTimeNs(Get<uint64_t>(rec->data, 0)), last = RosTimeNs(Get<uint64_t>(rec->data, 12ull * (*n - 1)));
-            auto [it, fresh] = info.time_spans.emplace(*conn, std::make_pair(first, last));
-            if (!fresh) it->second = {std::min(it->second.first, first), std::max(it->second.second, last)};
+            info.AddSpan(*conn, RosTimeNs(Get<uint64_t>(rec->data, 0)), RosTimeNs(Get<uint64_t>(rec->data, 12ull * (*n - 1))));
           }
         }
         at += rec->size;
@@ -333,8 +320,7 @@ Status Ros1BagReader::Scan(const MessageCallback* callback, const std::set<std::
         ++info_.message_counts[id];
         start = std::min(start, t_ns);
         end = std::max(end, t_ns);
-        auto [span, fresh] = info_.time_spans.emplace(id, std::make_pair(t_ns, t_ns));
-        if (!fresh) span->second = {std::min(span->second.first, t_ns), std::max(span->second.second, t_ns)};
+        info_.AddSpan(id, t_ns, t_ns);
       }
       if (callback && (topics.empty() || topics.count(it->second.topic))) OMNI_RETURN_IF_ERROR((*callback)(it->second, t_ns, rec.data));
     }
@@ -352,11 +338,9 @@ Status Ros1BagReader::Scan(const MessageCallback* callback, const std::set<std::
       const std::string compression = rec->Text("compression");
       Result<uint32_t> size = rec->Field<uint32_t>("size");
       if (!size.ok()) return size.status().WithContext(path_);
+      // A chunk whole by its lengths that does not decompress is damage, not a cut-off tail: an error.
       Result<std::string> inner = DecompressChunk(compression, rec->data, *size, rec->offset);
-      if (!inner.ok()) {
-        // The last chunk of a cut-off bag may be whole by its lengths yet not decompress: lost.
-        return inner.status().WithContext(path_);
-      }
+      if (!inner.ok()) return inner.status().WithContext(path_);
       if (collect) {
         ++info_.chunks;
         ++info_.chunk_compression[compression];
@@ -558,11 +542,6 @@ SE3 ToSe3(const ros2::Point& p, const ros2::Quaternion& q, bool* bad) {
   }
   return SE3(quat.normalized(), Eigen::Vector3d(p.x, p.y, p.z));
 }
-
-template <typename T>
-Result<T> DecodeRos2(std::string_view data) {
-  return ros2::Decode<T>(data);
-}
 }  // namespace
 
 bool IsImageType(const std::string& t) {
@@ -586,7 +565,7 @@ Result<ImuSample> DecodeImuMessage(const std::string& type, std::string_view dat
     OMNI_ASSIGN_OR_RETURN(const ros1::Imu m, ros1::DecodeImu(data));
     return m.sample;
   }
-  OMNI_ASSIGN_OR_RETURN(const ros2::Imu m, DecodeRos2<ros2::Imu>(data));
+  OMNI_ASSIGN_OR_RETURN(const ros2::Imu m, ros2::Decode<ros2::Imu>(data));
   ImuSample s;
   s.t_ns = ros2::TimeToNs(m.header.stamp);
   s.gyro = {m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z};
@@ -602,7 +581,7 @@ Result<CameraImage> DecodeMono8ImageOrThrow(const std::string& type, std::string
   CameraImage raw;
   if (bare == "sensor_msgs/CompressedImage") {
     if (IsRos2(type)) {
-      OMNI_ASSIGN_OR_RETURN(ros2::CompressedImage ci, DecodeRos2<ros2::CompressedImage>(data));
+      OMNI_ASSIGN_OR_RETURN(ros2::CompressedImage ci, ros2::Decode<ros2::CompressedImage>(data));
       *stamp_ns = ros2::TimeToNs(ci.header.stamp);
       compressed.assign(ci.data.begin(), ci.data.end());
     } else {
@@ -622,14 +601,13 @@ Result<CameraImage> DecodeMono8ImageOrThrow(const std::string& type, std::string
     if (m.empty()) return DataLossError("compressed image data does not decode (JPEG or PNG expected)");
   } else if (bare == "sensor_msgs/Image") {
     if (IsRos2(type)) {
-      OMNI_ASSIGN_OR_RETURN(ros2::Image im, DecodeRos2<ros2::Image>(data));
+      OMNI_ASSIGN_OR_RETURN(ros2::Image im, ros2::Decode<ros2::Image>(data));
       *stamp_ns = ros2::TimeToNs(im.header.stamp);
       raw.width = static_cast<int>(im.width);
       raw.height = static_cast<int>(im.height);
       raw.encoding = im.encoding;
       raw.step = im.step;
       raw.data = std::move(im.data);
-      if (uint64_t{raw.step} * im.height > raw.data.size()) return DataLossError("sensor_msgs/Image: fewer bytes than height x step");
     } else {
       OMNI_ASSIGN_OR_RETURN(ros1::Image im, ros1::DecodeImage(data));
       *stamp_ns = im.header.stamp_ns;
@@ -638,7 +616,8 @@ Result<CameraImage> DecodeMono8ImageOrThrow(const std::string& type, std::string
     auto* px = raw.data.data();
     const std::string& e = raw.encoding;
     const size_t need = (e == "mono8" || e == "8UC1") ? 1 : (e == "mono16" || e == "16UC1") ? 2 : (e == "bgr8" || e == "rgb8") ? 3 : 4;
-    if (raw.width <= 0 || raw.height <= 0 || raw.step < need * static_cast<size_t>(raw.width)) {
+    if (raw.width <= 0 || raw.height <= 0 || raw.step < need * static_cast<size_t>(raw.width) ||
+        uint64_t{raw.step} * static_cast<uint64_t>(raw.height) > raw.data.size()) {
       return DataLossError(fmt::format("sensor_msgs/Image: {}x{} {} with a step of {}", raw.width, raw.height, e, raw.step));
     }
     if (e == "mono8" || e == "8UC1") {
@@ -688,16 +667,16 @@ Result<StampedPose> DecodePoseMessage(const std::string& type, std::string_view 
   bool bad = false;
   StampedPose p;
   if (bare == "geometry_msgs/PoseStamped") {
-    OMNI_ASSIGN_OR_RETURN(const auto m, DecodeRos2<ros2::PoseStamped>(data));
+    OMNI_ASSIGN_OR_RETURN(const auto m, ros2::Decode<ros2::PoseStamped>(data));
     p = {ros2::TimeToNs(m.header.stamp), ToSe3(m.pose.position, m.pose.orientation, &bad)};
   } else if (bare == "geometry_msgs/PoseWithCovarianceStamped") {
-    OMNI_ASSIGN_OR_RETURN(const auto m, DecodeRos2<ros2::PoseWithCovarianceStamped>(data));
+    OMNI_ASSIGN_OR_RETURN(const auto m, ros2::Decode<ros2::PoseWithCovarianceStamped>(data));
     p = {ros2::TimeToNs(m.header.stamp), ToSe3(m.pose.pose.position, m.pose.pose.orientation, &bad)};
   } else if (bare == "nav_msgs/Odometry") {
-    OMNI_ASSIGN_OR_RETURN(const auto m, DecodeRos2<ros2::Odometry>(data));
+    OMNI_ASSIGN_OR_RETURN(const auto m, ros2::Decode<ros2::Odometry>(data));
     p = {ros2::TimeToNs(m.header.stamp), ToSe3(m.pose.pose.position, m.pose.pose.orientation, &bad)};
   } else {
-    OMNI_ASSIGN_OR_RETURN(const auto m, DecodeRos2<ros2::TransformStamped>(data));
+    OMNI_ASSIGN_OR_RETURN(const auto m, ros2::Decode<ros2::TransformStamped>(data));
     const auto& t = m.transform;
     p = {ros2::TimeToNs(m.header.stamp), ToSe3(ros2::Point{t.translation.x, t.translation.y, t.translation.z}, t.rotation, &bad)};
   }
@@ -713,7 +692,7 @@ Result<std::vector<BagTransform>> DecodeTfMessage(const std::string& type, std::
     for (const auto& t : tfs) out.push_back({t.header.frame_id, t.child_frame_id, {t.header.stamp_ns, t.T_parent_child}});
     return out;
   }
-  OMNI_ASSIGN_OR_RETURN(const auto m, DecodeRos2<ros2::TFMessage>(data));
+  OMNI_ASSIGN_OR_RETURN(const auto m, ros2::Decode<ros2::TFMessage>(data));
   for (const auto& t : m.transforms) {
     bool bad = false;
     const auto& tr = t.transform;

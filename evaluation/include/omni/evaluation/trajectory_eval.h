@@ -22,6 +22,10 @@ struct TrajectorySource {
   std::string frame;          // tf: the parent frame (--ref-frame); "" = any.
   std::string child_frame;    // tf: the child frame (--child-frame); required for tf topics.
   std::string kitti_times;    // KITTI pose files: the times file.
+  // Whether a tf transform parent -> child is the one asked for.
+  bool Names(const std::string& parent, const std::string& child) const {
+    return child == child_frame && (frame.empty() || parent == frame);
+  }
 };
 
 // A trajectory file (TUM, EuRoC ground-truth CSV, KITTI with an optional times file, motion-capture

@@ -47,6 +47,8 @@ struct BagInfo {
   std::vector<std::string> warnings;  // Each names the file.
 
   uint64_t messages() const;
+  // Widens connection `id`'s time span to [first, last].
+  void AddSpan(uint32_t id, int64_t first, int64_t last);
   // The connections of a topic (a topic may have several, one per publisher).
   std::vector<const BagConnection*> ConnectionsOf(const std::string& topic) const;
   std::string Summary() const;  // As `rosbag info`: path, duration, messages, compression, topics.
