@@ -46,8 +46,8 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
   };
   auto ra = std::make_shared<RosbagArgs>();
   CLI::App* rosbag = import->add_subcommand(
-      "rosbag", "Import ROS 1 bags (raw or compressed images per camera, IMU, poses) into a log, frame sets by stamp");
-  rosbag->add_option("BAG", ra->o.bags, "ROS 1 bag files (format 2.0; split pieces in order)")->required();
+      "rosbag", "Import ROS 1 or ROS 2 bags (raw or compressed images per camera, IMU, poses) into a log, frame sets by stamp");
+  rosbag->add_option("BAG", ra->o.bags, "ROS 1 bag files (format 2.0; split pieces in order) or ROS 2 bags (folder with metadata.yaml, .db3, .mcap)")->required();
   rosbag->add_option("--calib", ra->o.calib_path, "Kalibr camchain: camera models, extrinsics and rostopic fields")->required();
   rosbag->add_option("--imu", ra->o.imu_path, "Kalibr IMU noise file");
   rosbag->add_option("--topics", ra->o.camera_topics, "camera topics, one per camera (default: the camchain's rostopic)")->delimiter(',');

@@ -23,11 +23,11 @@ struct EvalArgs {
 };
 
 void AddTrajectoryOptions(CLI::App* cmd, EvalArgs* a) {
-  cmd->add_option("--ref", a->ref, "reference: TUM, EuRoC ground-truth CSV, KITTI poses, mocap CSV, a log (.mcap) or a ROS 1 bag")->required();
+  cmd->add_option("--ref", a->ref, "reference: TUM, EuRoC ground-truth CSV, KITTI poses, mocap CSV, a log or any MCAP, a ROS 1 bag, or a ROS 2 bag (folder or .db3)")->required();
   cmd->add_option("--est", a->est, "estimate: same formats")->required();
   cmd->add_option("--ref-times", a->ref_times, "stamps (seconds, one a line) when --ref is a KITTI pose file (evo --timestamps)");
   cmd->add_option("--est-times", a->est_times, "stamps when --est is a KITTI pose file (without: poses pair by index)");
-  cmd->add_option("--ref-topic", a->ref_topic, "pose/odometry/transform topic (or /tf) when --ref is a log or a ROS 1 bag")->capture_default_str();
+  cmd->add_option("--ref-topic", a->ref_topic, "pose/odometry/transform topic (or /tf) when --ref is a log or a bag")->capture_default_str();
   cmd->add_option("--est-topic", a->est_topic, "the same when --est is a log or a bag")->capture_default_str();
   cmd->add_option("--ref-frame", a->ref_frame, "tf: the parent frame of the reference's transforms (evo: /tf:PARENT.CHILD)");
   cmd->add_option("--est-frame", a->est_frame, "tf: the parent frame of the estimate's transforms");
