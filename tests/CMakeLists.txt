@@ -28,13 +28,9 @@ omni_add_test(formats_euroc_test SOURCES formats/euroc_test.cc DEPS omni::format
 omni_add_test(formats_trajectory_io_test SOURCES formats/trajectory_io_test.cc DEPS omni::formats LABELS formats)
 omni_add_test(formats_pointcloud_io_test SOURCES formats/pointcloud_io_test.cc DEPS omni::formats LABELS formats)
 
-# The MCAP reader fuzzer (clang + libFuzzer), run for a bounded time.
 find_program(OMNI_CLANGXX NAMES clang++ clang++-14)
-if(OMNI_CLANGXX)
-  add_test(NAME fuzz_mcap_reader COMMAND ${OMNI_SOURCE_ROOT}/scripts/fuzz_mcap 30 WORKING_DIRECTORY ${OMNI_SOURCE_ROOT})
-  set_tests_properties(fuzz_mcap_reader PROPERTIES LABELS fuzz TIMEOUT 600 ENVIRONMENT CLANGXX=${OMNI_CLANGXX})
-else()
-  message(WARNING "clang++ not found: the fuzz_mcap_reader test is not registered (scripts/setup installs clang)")
+if(NOT OMNI_CLANGXX)
+  message(WARNING "clang++ not found: the fuzz_parsers test is not registered (scripts/setup installs clang)")
 endif()
 # The fuzzers' findings and seeds (tests/fuzz_regressions/<target>/), replayed through each target's
 # entry point as a normal test; scripts/fuzz runs the fuzzers themselves (clang + libFuzzer).
@@ -45,7 +41,9 @@ set(fuzz_deps_calibration omni::core)
 set(fuzz_deps_mavlink omni::recorder)
 set(fuzz_deps_wire omni::firmware)
 set(fuzz_deps_cdr omni::formats)
-foreach(target pointcloud trajectory rosbag calibration mavlink wire cdr)
+set(fuzz_deps_mcap omni::formats)
+set(fuzz_deps_options omni::batch omni::live omni::recorder omni::vio omni::depth)
+foreach(target pointcloud trajectory rosbag calibration mavlink wire cdr mcap options)
   add_executable(fuzz_replay_${target} ${OMNI_SOURCE_ROOT}/fuzz/${target}_fuzzer.cc fuzz_replay_main.cc)
   target_link_libraries(fuzz_replay_${target} PRIVATE ${fuzz_deps_${target}})
   omni_target_defaults(fuzz_replay_${target})
@@ -54,8 +52,10 @@ foreach(target pointcloud trajectory rosbag calibration mavlink wire cdr)
   set_tests_properties(fuzz_replay.${target} PROPERTIES LABELS fuzz)
 endforeach()
 if(OMNI_CLANGXX)
+  # Every target 20 s (9 targets: about 3 minutes plus the first clang build).
   add_test(NAME fuzz_parsers COMMAND ${OMNI_SOURCE_ROOT}/scripts/fuzz 20 WORKING_DIRECTORY ${OMNI_SOURCE_ROOT})
-  set_tests_properties(fuzz_parsers PROPERTIES LABELS fuzz TIMEOUT 900 ENVIRONMENT CLANGXX=${OMNI_CLANGXX})
+  set_tests_properties(fuzz_parsers PROPERTIES LABELS fuzz TIMEOUT 1200
+                       ENVIRONMENT "CLANGXX=${OMNI_CLANGXX};OMNI_BUILD_DIR=${CMAKE_BINARY_DIR}")
 endif()
 omni_add_test(formats_mcap_interop_test SOURCES formats/mcap_interop_test.cc
               DEPS omni::formats nlohmann_json::nlohmann_json LABELS formats)

@@ -27,6 +27,7 @@ using json = nlohmann::ordered_json;
 namespace {
 
 const std::vector<std::string> kSteps = {"vio", "depth", "eval"};
+constexpr size_t kMaxJobs = 100000;  // Each job is a folder and a process: far above any real sweep.
 
 std::string Substitute(std::string s, const std::string& dir, const std::string& stem) {
   for (const auto& [key, value] : {std::pair<std::string, std::string>{"{dir}", dir}, {"{stem}", stem}}) {
@@ -233,17 +234,28 @@ Result<Sweep> LoadSweep(const std::string& path) {
   if (grid && !grid.IsNull()) {
     if (!grid.IsMap()) return InvalidArgumentError(r.Where("grid") + ": grid must be a map of option -> list of values");
     for (const auto& kv : grid) {
-      const std::string name = kv.first.as<std::string>();
       const std::string where = fmt::format("{}:{}", path, kv.first.Mark().line + 1);
+      if (!kv.first.IsScalar()) return InvalidArgumentError(where + ": a grid key is a list or map, not an option name");
+      const std::string name = kv.first.as<std::string>();
       OMNI_ASSIGN_OR_RETURN(GridAxis a, ResolveAxis(name, s, where));
       if (!kv.second.IsSequence()) return InvalidArgumentError(where + ": grid '" + name + "' must be a list of values");
       if (kv.second.size() == 0) return InvalidArgumentError(where + ": grid '" + name + "' is empty (give at least one value)");
-      for (const auto& v : kv.second) a.values.push_back(YamlText(v));
+      for (const auto& v : kv.second) {
+        if (a.is_argument && !v.IsScalar()) return InvalidArgumentError(where + ": grid '" + name + "': the values of a command-line argument are scalars");
+        a.values.push_back(YamlText(v));
+      }
       for (const auto& other : s.grid) {
         if (other.step == a.step && other.key == a.key) return InvalidArgumentError(where + ": grid '" + name + "' repeats '" + other.name + "'");
       }
       s.grid.push_back(a);
     }
+  }
+  // The job count, saturated: a grid of a few dozen short lists multiplies past any machine.
+  size_t jobs = s.logs.size();
+  for (const auto& a : s.grid) jobs = jobs > kMaxJobs / a.values.size() ? kMaxJobs + 1 : jobs * a.values.size();
+  if (jobs > kMaxJobs) {
+    return InvalidArgumentError(fmt::format("{}: the sweep expands to more than {} jobs ({} logs x {} grid axes); split it or shorten the grid's lists",
+                                            path, kMaxJobs, s.logs.size(), s.grid.size()));
   }
   return s;
 }

@@ -142,6 +142,10 @@ Status YamlReader::Finish() const {
   if (!status_.ok()) return status_;
   if (!node_ || !node_.IsMap()) return Status::Ok();
   for (const auto& kv : node_) {
+    if (!kv.first.IsScalar()) {
+      return InvalidArgumentError(file_ + ":" + std::to_string(kv.first.Mark().line + 1) + ": a key" +
+                                  (prefix_.empty() ? std::string() : " in '" + prefix_ + "'") + " is " + Describe(kv.first) + ", not a name");
+    }
     const std::string key = kv.first.as<std::string>();
     if (used_.count(key) == 0) {
       std::string known;

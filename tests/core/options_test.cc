@@ -1,6 +1,12 @@
 // YAML-to-Options helpers: unknown and mistyped keys are reported with file, line and key path.
 #include "omni/core/options.h"
 
+#include <filesystem>
+#include <limits>
+
+#include "omni/core/file_util.h"
+#include "omni/core/options_schema.h"
+
 #include <gtest/gtest.h>
 
 namespace omni {
@@ -52,6 +58,54 @@ TEST(YamlReader, UnknownKeyNamesFileLineAndPath) {
   const Status top = ParseVio("solvr: x\n", &o);
   ASSERT_FALSE(top.ok());
   EXPECT_NE(top.message().find("unknown key 'solvr'"), std::string::npos) << top.message();
+}
+
+// A key that is a list or a map names no option: an error with the line, not a YAML exception.
+TEST(YamlReader, KeyThatIsNotAScalar) {
+  VioOptions o;
+  const Status s = ParseVio("solver: x\n? [a, b]\n: 1\n", &o);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("vio.yaml:2"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("not a name"), std::string::npos) << s.message();
+  const Status nested = ParseVio("tracker:\n  ? {k: 1}\n  : 2\n", &o);
+  ASSERT_FALSE(nested.ok());
+  EXPECT_NE(nested.message().find("'tracker'"), std::string::npos) << nested.message();
+}
+
+struct Paths {
+  std::string file = "a.yaml";
+  double limit = 1.0;
+  std::vector<std::string> names = {"x"};
+  template <typename V>
+  void VisitFields(V& v) {
+    v.Field("file", &file, "a path");
+    v.Field("names", &names, "some names");
+    v.Field("limit", &limit, "a number");
+  }
+  Status Validate() const { return Status::Ok(); }
+};
+
+// --dump-config of strings with quotes, backslashes and control characters reads back the same
+// strings (the dump wrote them inside double quotes unescaped; found by the options fuzzer).
+TEST(OptionsSchema, DumpOfAnyStringReadsBack) {
+  Paths p;
+  p.file = std::string("we\"ird\\path\x01\ttab\n.yaml ") + "\xc3\xa9";
+  p.names = {"a\"", "\\", "", "#not a comment", "x: y"};
+  p.limit = -std::numeric_limits<double>::infinity();  // Dumped as YAML's -.inf, not fmt's -inf.
+  const std::string dir = ::testing::TempDir() + "/options_dump";
+  std::filesystem::create_directories(dir);
+  ASSERT_TRUE(WriteFileAtomically(dir + "/p.yaml", DumpOptionsYaml(p)).ok());
+  Paths back;
+  back.names.clear();
+  const Status s = LoadOptionsYaml(dir + "/p.yaml", &back);
+  ASSERT_TRUE(s.ok()) << s.ToString() << "\n" << DumpOptionsYaml(p);
+  EXPECT_EQ(back.file, p.file);
+  EXPECT_EQ(back.names, p.names);
+  EXPECT_EQ(back.limit, p.limit);
+  p.limit = 0.1 + 0.2;  // Shortest text that reads back to the same double.
+  ASSERT_TRUE(WriteFileAtomically(dir + "/p.yaml", DumpOptionsYaml(p)).ok());
+  ASSERT_TRUE(LoadOptionsYaml(dir + "/p.yaml", &back).ok());
+  EXPECT_EQ(back.limit, p.limit);
 }
 
 TEST(YamlReader, MistypedValues) {

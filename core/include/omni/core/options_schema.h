@@ -9,6 +9,7 @@
 //   }
 //
 // and LoadOptionsYaml / DumpOptionsYaml do the rest. Field types are those YamlReader reads.
+#include <cmath>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -65,8 +66,27 @@ class OptionsYamlDumpVisitor {
   static std::string Format(bool v) { return v ? "true" : "false"; }
   static std::string Format(int v) { return std::to_string(v); }
   static std::string Format(int64_t v) { return std::to_string(v); }
-  static std::string Format(double v) { return fmt::format("{}", v); }
-  static std::string Format(const std::string& v) { return "\"" + v + "\""; }
+  static std::string Format(double v) {  // Shortest text that reads back exactly; YAML's spelling of inf/nan.
+    if (std::isnan(v)) return ".nan";
+    if (std::isinf(v)) return v > 0 ? ".inf" : "-.inf";
+    return fmt::format("{}", v);
+  }
+  // A double-quoted YAML scalar: quotes, backslashes and control characters escaped, so any
+  // string the reader took (a path with a quote in it) dumps to YAML that reads back the same.
+  static std::string Format(const std::string& v) {
+    std::string q = "\"";
+    for (unsigned char c : v) {
+      if (c == '"' || c == '\\') {
+        q += '\\';
+        q += static_cast<char>(c);
+      } else if (c < 0x20 || c == 0x7f) {
+        q += fmt::format("\\x{:02x}", c);
+      } else {
+        q += static_cast<char>(c);
+      }
+    }
+    return q + "\"";
+  }
   template <typename T>
   static std::string Format(const std::vector<T>& v) {
     std::string s = "[";

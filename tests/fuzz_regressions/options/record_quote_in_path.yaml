@@ -1,0 +1,1 @@
+camchain: "a\"b\\c\x01.yaml"
