@@ -16,6 +16,7 @@ option(OMNI_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
 option(OMNI_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(GNUInstallDirs)
 include(OmniHelpers)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -39,6 +40,8 @@ add_subdirectory(firmware)
 add_subdirectory(recorder)
 add_subdirectory(live)
 add_subdirectory(apps)
+
+include(OmniInstall)
 
 if(OMNI_BUILD_TESTS)
   enable_testing()

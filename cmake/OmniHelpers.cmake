@@ -22,10 +22,20 @@ function(omni_add_library module)
   set(target omni_${module})
   add_library(${target} STATIC ${ARG_SOURCES})
   add_library(omni::${module} ALIAS ${target})
-  target_include_directories(${target} PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+  target_include_directories(${target} PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                               $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   target_link_libraries(${target} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
-  set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME ${module})
   omni_target_defaults(${target})
+  omni_install_library(${target})
+endfunction()
+
+# Installs a module's archive and headers into the OmniKit export set (OmniKit::<module> for
+# find_package(OmniKit) users; cmake/OmniKitConfig.cmake.in finds the dependencies).
+function(omni_install_library target)
+  install(TARGETS ${target} EXPORT OmniKitTargets COMPONENT dev
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT dev)
 endfunction()
 
 # omni_add_test(<name> SOURCES ... DEPS ... [LABELS ...])

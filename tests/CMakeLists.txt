@@ -104,3 +104,7 @@ if(PCL_IO_FOUND)
 else()
   message(WARNING "PCL io not found: formats_pcl_interop_test is not built (scripts/setup installs libpcl-dev)")
 endif()
+
+# Install, find_package(OmniKit) from a project of its own, the .deb into an empty dpkg root.
+add_test(NAME install.PrefixFindPackageAndDeb COMMAND ${OMNI_SOURCE_ROOT}/tests/install/install_test.sh ${OMNI_SOURCE_ROOT} ${CMAKE_BINARY_DIR})
+set_tests_properties(install.PrefixFindPackageAndDeb PROPERTIES LABELS install TIMEOUT 900 RUN_SERIAL ON)

@@ -2,6 +2,7 @@
 #include <CLI/CLI.hpp>
 
 #include "commands.h"
+#include "omni/core/data_files.h"
 #include "omni/core/logging.h"
 
 int main(int argc, char** argv) {
@@ -9,6 +10,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   std::string log_level = "info";
   app.add_option("--log-level", log_level, "debug, info, warning, error or off")->capture_default_str();
+  app.set_version_flag("--version", "omni " + omni::OmniKitVersion());
   int exit_code = 0;
   omni::apps::RegisterCalibCommands(app, &exit_code);
   omni::apps::RegisterCameraCommands(app, &exit_code);

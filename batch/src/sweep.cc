@@ -208,7 +208,8 @@ Result<Sweep> LoadSweep(const std::string& path) {
       auto resolve = [&](const std::string& t, const char* what, std::string* out) -> Status {
         if (t.empty()) return Status::Ok();
         *out = ResolveRelativeTo(base.string(), Substitute(t, mp.parent_path().string(), mp.stem().string()));
-        if (!fs::exists(*out)) return NotFoundError(lr.Where(what) + ": " + what + " of " + m + " not found: " + *out);
+        std::error_code ec;  // A name too long for the file system is "not found", not an exception.
+        if (!fs::exists(*out, ec)) return NotFoundError(lr.Where(what) + ": " + what + " of " + m + " not found: " + *out + (ec ? " (" + ec.message() + ")" : ""));
         return Status::Ok();
       };
       OMNI_RETURN_IF_ERROR(resolve(gt, "ground_truth", &l.ground_truth));

@@ -176,7 +176,8 @@ Result<EurocImportSummary> ImportEuroc(const std::string& dir, const std::string
       if (pos >= cam_rows[c].size() || cam_rows[c][pos].t_ns != t) continue;
       const CsvRow& row = cam_rows[c][pos++];
       const fs::path file = mav0 / ("cam" + std::to_string(c)) / "data" / row.rest[0];
-      if (!fs::exists(file)) {
+      std::error_code ec;  // The name comes from data.csv: a bad one is a missing image, not a throw.
+      if (!fs::exists(file, ec)) {
         missing.push_back(file.string());
         continue;
       }

@@ -201,8 +201,10 @@ class Ros2BagReader : public BagReader {
     std::map<std::string, BagConnection> conns;
     bool first = true;
     for (const std::string& f : files) {
-      if (!fs::exists(f)) return NotFoundError(fmt::format("{}: its file '{}' is missing", path, f));
-      info.file_size += fs::file_size(f);
+      std::error_code ec;  // Names come from metadata.yaml: one too long for the file system is missing, not a throw.
+      const uintmax_t size = fs::file_size(f, ec);
+      if (ec) return NotFoundError(fmt::format("{}: its file '{}' is missing ({})", path, f, ec.message()));
+      info.file_size += size;
       std::vector<BagConnection> c;
       std::map<std::string, uint64_t> counts;
       std::map<std::string, std::pair<int64_t, int64_t>> spans;

@@ -8,6 +8,7 @@
 
 #include <fmt/format.h>
 
+#include "omni/core/data_files.h"
 #include "omni/core/file_util.h"
 #include "omni/core/logging.h"
 #include "omni/core/options_schema.h"
@@ -75,8 +76,8 @@ Status RecordOptions::Validate() const {
 }
 
 void RecordOptions::ResolvePaths(const std::string& dir) {
-  // Paths written in the file are relative to it; the defaults stay relative to the working
-  // folder (the repository root, where hw/ is).
+  // Paths written in the file are relative to it; the defaults name the shipped rig (hw/...),
+  // resolved from the executable's data folder when the rig is loaded (ResolveDataFile).
   const RecordOptions defaults;
   if (camchain != defaults.camchain) camchain = ResolveRelativeTo(dir, camchain);
   if (imu_calibration != defaults.imu_calibration) imu_calibration = ResolveRelativeTo(dir, imu_calibration);
@@ -93,7 +94,11 @@ Result<RecordOptions> LoadRecordOptions(const std::string& path) {
 
 Result<Rig> LoadRecordRig(const RecordOptions& o) {
   if (!o.camchain.empty()) {
-    Result<Rig> r = LoadRig(o.camchain, o.imu_calibration);
+    // Defaults name the shipped rig (hw/...), found from the executable; a config's paths are absolute by now.
+    Result<std::string> camchain = ResolveDataFile(o.camchain), imu = ResolveDataFile(o.imu_calibration);
+    if (!camchain.ok()) return camchain.status().WithContext("rig: camchain");
+    if (!imu.ok()) return imu.status().WithContext("rig: imu_calibration");
+    Result<Rig> r = LoadRig(*camchain, *imu);
     if (!r.ok()) return r.status().WithContext("rig");
     return r;
   }
