@@ -1,8 +1,10 @@
 // The shared file helpers: a replaced file is whole or untouched, paths resolve against a folder.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 
+#include "omni/core/data_files.h"
 #include "omni/core/file_util.h"
 #include "test_data.h"
 
@@ -41,6 +43,35 @@ TEST(FileUtil, ResolveRelativeTo) {
   EXPECT_EQ(ResolveRelativeTo("/cfg", "/abs/cams.yaml"), "/abs/cams.yaml");
   EXPECT_EQ(ResolveRelativeTo("/cfg", ""), "");
   EXPECT_EQ(ResolveRelativeTo("", "cams.yaml"), "cams.yaml");
+}
+
+// Shipped files (hw/...) come from the data folders, not the working folder: tests run from the
+// repository root, so a working folder elsewhere is what tells them apart.
+TEST(DataFiles, ResolvesShippedFilesFromAnyFolder) {
+  const std::string here = std::filesystem::current_path().string();
+  const std::string elsewhere = ::testing::TempDir() + "/data_files_cwd";
+  std::filesystem::create_directories(elsewhere);
+  std::filesystem::current_path(elsewhere);
+  Result<std::string> rig = ResolveDataFile("hw/omninxt/fisheye_cams.yaml");
+  Result<std::string> missing = ResolveDataFile("hw/omninxt/no_such_file.yaml");
+  ASSERT_TRUE(WriteFileAtomically(elsewhere + "/mine.yaml", "x").ok());
+  Result<std::string> mine = ResolveDataFile("mine.yaml");  // The user's own file, relative to the working folder.
+  setenv("OMNIKIT_DATA_DIR", elsewhere.c_str(), 1);
+  const std::vector<std::string> dirs = DataDirs();
+  unsetenv("OMNIKIT_DATA_DIR");
+  std::filesystem::current_path(here);
+  ASSERT_TRUE(rig.ok()) << rig.status().ToString();
+  EXPECT_TRUE(std::filesystem::path(*rig).is_absolute()) << *rig;
+  EXPECT_TRUE(std::filesystem::exists(*rig)) << *rig;
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.status().message().find("no_such_file.yaml"), std::string::npos);
+  EXPECT_NE(missing.status().message().find("OMNIKIT_DATA_DIR"), std::string::npos) << missing.status().message();
+  ASSERT_TRUE(mine.ok());
+  EXPECT_EQ(*mine, "mine.yaml");
+  ASSERT_FALSE(dirs.empty());
+  EXPECT_EQ(dirs.front(), std::filesystem::path(elsewhere).lexically_normal().string());  // The variable comes first.
+  EXPECT_EQ(ResolveDataFile("/abs/any.yaml").value(), "/abs/any.yaml");
+  EXPECT_FALSE(OmniKitVersion().empty());
 }
 
 }  // namespace
