@@ -16,6 +16,9 @@ omni_add_test(core_rig_test SOURCES core/rig_test.cc DEPS omni::core LABELS core
 omni_add_test(apps_cli_test SOURCES apps/cli_test.cc DEPS omni::core omni::formats nlohmann_json::nlohmann_json LABELS apps)
 target_compile_definitions(apps_cli_test PRIVATE OMNI_BINARY="$<TARGET_FILE:omni>")
 add_dependencies(apps_cli_test omni)
+omni_add_test(apps_skipped_message_test SOURCES apps/skipped_message_test.cc DEPS omni::formats LABELS apps)
+target_compile_definitions(apps_skipped_message_test PRIVATE OMNI_BINARY="$<TARGET_FILE:omni>")
+add_dependencies(apps_skipped_message_test omni)
 
 omni_add_test(formats_mcap_conformance_test SOURCES formats/mcap_conformance_test.cc
               DEPS omni::formats nlohmann_json::nlohmann_json LABELS formats)

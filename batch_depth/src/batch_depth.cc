@@ -36,6 +36,7 @@ std::string BatchDepthSummary::BriefReport() const {
                    mean_remap_ms, mean_disparity_ms, mean_cloud_ms, mean_frame_ms, mean_frame_ms > 0 ? 1000 / mean_frame_ms : 0.0);
   if (world_points) s += fmt::format("world cloud: {} points\n", world_points);
   if (octomap_leaves) s += fmt::format("octomap: {} leaves, {} occupied\n", octomap_leaves, octomap_occupied);
+  if (skipped.count) s += skipped.Summary() + "\n";
   return s;
 }
 
@@ -64,15 +65,19 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
   if (o.out_cloud.empty() && o.octomap_path.empty() && o.depth_dir.empty() && o.out_log.empty()) {
     return InvalidArgumentError("nothing to write: give --out-cloud, --octomap, --depth-dir or --out-log");
   }
-  OMNI_ASSIGN_OR_RETURN(auto reader, formats::LogReader::Open(o.log_path));
+  formats::LogReaderOptions read_options;
+  read_options.strict = o.strict;
+  OMNI_ASSIGN_OR_RETURN(auto reader, formats::LogReader::Open(o.log_path, read_options));
   if (!reader->rig().ok()) return reader->rig().status();
   const Rig& rig = *reader->rig();
 
   std::vector<formats::StampedPose> poses;
+  formats::SkippedMessages pose_skipped;  // The poses pass's (a --poses-topic of the log).
   if (!o.poses_path.empty()) {
     OMNI_ASSIGN_OR_RETURN(poses, formats::ReadTrajectory(o.poses_path));
   } else if (!o.poses_topic.empty()) {
     formats::LogReader::Callbacks cb;
+    cb.skipped = &pose_skipped;
     cb.on_pose = [&](const std::string& topic, const formats::StampedPose& p) {
       if (topic == o.poses_topic) poses.push_back(p);
       return Status::Ok();
@@ -105,6 +110,7 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
   }
 
   BatchDepthSummary sum;
+  sum.skipped = pose_skipped;
   sum.backend = o.config.depth.backend;
   sum.pairs.resize(pairs.size());
   for (size_t k = 0; k < pairs.size(); ++k) sum.pairs[k].name = pairs[k].Name(), sum.pairs[k].baseline_m = pairs[k].baseline_m;
@@ -115,6 +121,7 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
 
   const int64_t imu_lag_ns = rig.num_cameras() ? std::llround(rig.cameras.front().timeshift_cam_imu_s * 1e9) : 0;
   formats::LogReader::Callbacks cb;
+  cb.skipped = &sum.skipped;
   cb.on_frame_set = [&](const formats::FrameSet& fs) -> Status {
     const int index = sum.frame_sets++;
     if (o.progress) o.progress(fs.t_ns - t_first, t_last - t_first);

@@ -39,6 +39,7 @@ std::string BatchVioSummary::BriefReport() const {
     }
     s += "\n";
   }
+  if (skipped.count) s += skipped.Summary() + "\n";
   s += fmt::format("{:.1f} s of log in {:.1f} s: {:.1f}x real time\n", log_span_s, wall_s, wall_s > 0 ? log_span_s / wall_s : 0.0);
   return s;
 }
@@ -275,7 +276,9 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   if (!o.out_camchain.empty() && !o.config.estimator.estimate_extrinsics && !o.config.estimator.estimate_time_offset) {
     return InvalidArgumentError("--out-camchain: nothing is estimated (set estimator.estimate_extrinsics and/or estimator.estimate_time_offset)");
   }
-  OMNI_ASSIGN_OR_RETURN(auto reader, formats::LogReader::Open(o.log_path));
+  formats::LogReaderOptions read_options;
+  read_options.strict = o.strict;
+  OMNI_ASSIGN_OR_RETURN(auto reader, formats::LogReader::Open(o.log_path, read_options));
   if (!reader->rig().ok()) return reader->rig().status();
   Rig rig = *reader->rig();
   if (!o.camchain.empty()) {
@@ -335,7 +338,9 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     return Status::Ok();
   };
   const auto emit = [&](const Item& it) { return it.imu ? on_imu(*it.imu) : on_frame_set(*it.frame); };
+  formats::SkippedMessages skipped;
   formats::LogReader::Callbacks cb;
+  cb.skipped = &skipped;
   cb.on_imu = [&](const formats::ImuSample& s) { return order.Imu(Item{s, nullptr}, s.t_ns, emit); };
   cb.on_frame_set = [&](const formats::FrameSet& fs) {
     if (order.PassesNow(fs.t_ns)) return on_frame_set(fs);  // No copy of its images to hold.
@@ -344,7 +349,8 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   if (o.start_s < 0) return InvalidArgumentError("--start must be >= 0");
   OMNI_RETURN_IF_ERROR(reader->Read(cb, t_first + static_cast<int64_t>(o.start_s * 1e9)));
   OMNI_RETURN_IF_ERROR(order.Flush(emit));
-  const BatchVioSummary sum = vio->Summary(std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count());
+  BatchVioSummary sum = vio->Summary(std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count());
+  sum.skipped = skipped;
   if (sum.estimated == 0) return FailedPreconditionError(o.log_path + ": no frame could be estimated (" + std::to_string(sum.frames) + " frames; is there IMU data before them?)");
   if (!o.out_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(o.out_tum, traj));
   const Rig calibrated = CalibratedRig(rig, sum);

@@ -50,10 +50,11 @@ Result<Association> Associate(const std::vector<StampedPose>& ref, const std::ve
     const size_t above = static_cast<size_t>(
         std::lower_bound(order.begin(), order.end(), key, [&](size_t i, int64_t t) { return longer[i].t_ns < t; }) - order.begin());
     // The nearest stamp below and the nearest above, each the first of its group in file order.
-    size_t cand[2];
+    size_t cand[2] = {0, 0};
     int n = 0;
     if (above < order.size()) cand[n++] = order[group_first[above]];
     if (above > 0) cand[n++] = order[group_first[above - 1]];
+    if (n == 0) break;  // An empty longer trajectory: nothing to pair with.
     auto diff = [&](size_t i) { return std::llabs(longer[i].t_ns - key); };
     size_t best = cand[0];
     if (n == 2) {

@@ -6,6 +6,10 @@
 #include <cstring>
 #include <variant>
 
+#include <fmt/format.h>
+
+#include "omni/core/logging.h"
+#include "omni/core/time.h"
 #include "omni/formats/ros2_messages.h"
 #include "omni/formats/rosbag.h"
 
@@ -274,6 +278,19 @@ int LogReader::num_cameras() const {
   return n;
 }
 
+void SkippedMessages::Add(SkippedMessage m) {
+  ++count;
+  if (first.size() < kKept) first.push_back(std::move(m));
+}
+
+std::string SkippedMessages::Summary() const {
+  if (count == 0) return "";
+  std::string s = fmt::format("{} message{} skipped (did not decode; --strict stops at the first):", count, count == 1 ? "" : "s");
+  for (const SkippedMessage& m : first) s += fmt::format("\n  {} at log time {} s: {}", m.topic, FormatNsAsSeconds(m.log_time_ns), m.reason);
+  if (static_cast<size_t>(count) > first.size()) s += fmt::format("\n  ... and {} more", count - static_cast<int>(first.size()));
+  return s;
+}
+
 Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) const {
   const int num_cams = num_cameras();
   std::optional<FrameSet> open;
@@ -321,11 +338,20 @@ Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) co
     }
     if (filter.topics.empty()) return Status::Ok();
   }
+  // An undecodable message: the error (strict) or skipped and counted.
+  int warned = 0;
+  const auto undecodable = [&](const mcap::Channel& ch, const mcap::Message& m, const Status& why) -> Status {
+    const int64_t t = static_cast<int64_t>(m.log_time);
+    if (options_.strict) return why.WithContext(ch.topic + " at log time " + FormatNsAsSeconds(t) + " s");
+    if (warned++ < static_cast<int>(SkippedMessages::kKept)) LogWarning("{} at log time {} s: skipped, it does not decode: {}", ch.topic, FormatNsAsSeconds(t), why.message());
+    if (cb.skipped != nullptr) cb.skipped->Add({ch.topic, t, why.message()});
+    return Status::Ok();
+  };
   OMNI_RETURN_IF_ERROR(reader_->ReadMessages(filter, [&](const mcap::Channel& ch, const mcap::Message& m) -> Status {
     const int cam = CameraIndexOfTopic(ch.topic);
     if (cam >= 0 && cam < num_cams) {
       Result<ros2::Image> img = ros2::Decode<ros2::Image>(m.data);
-      if (!img.ok()) return img.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
+      if (!img.ok()) return undecodable(ch, m, img.status());
       const int64_t t = ros2::TimeToNs(img->header.stamp);
       CameraImage out;
       out.width = static_cast<int>(img->width);
@@ -353,20 +379,19 @@ Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) co
     }
     if (ch.topic == kImuTopic) {
       Result<ImuSample> s = DecodeImuMessage(ros2::TypeOf<ros2::Imu>().name, m.data);
-      if (!s.ok()) return s.status().WithContext(ch.topic + " at " + std::to_string(m.log_time) + " ns");
+      if (!s.ok()) return undecodable(ch, m, s.status());
       return other(s->t_ns, *s);
     }
     const auto schema = reader_->schemas().find(ch.schema_id);
     const std::string type = schema == reader_->schemas().end() ? "" : schema->second.name;
-    const auto where = [&] { return ch.topic + " at " + std::to_string(m.log_time) + " ns"; };
     if (IsPoseType(type)) {  // PoseStamped, PoseWithCovarianceStamped, Odometry, TransformStamped.
       Result<StampedPose> sp = DecodePoseMessage(type, m.data);
-      if (!sp.ok()) return sp.status().WithContext(where());
+      if (!sp.ok()) return undecodable(ch, m, sp.status());
       return other(sp->t_ns, std::make_pair(ch.topic, *sp));
     }
     if (IsTfType(type) && cb.on_transform) {
       Result<std::vector<BagTransform>> tf = DecodeTfMessage(type, m.data);
-      if (!tf.ok()) return tf.status().WithContext(where());
+      if (!tf.ok()) return undecodable(ch, m, tf.status());
       for (const BagTransform& t : *tf) OMNI_RETURN_IF_ERROR(cb.on_transform(ch.topic, t.parent, t.child, t.pose));
       return Status::Ok();
     }

@@ -7,6 +7,7 @@
 
 #include "omni/depth/depth_estimator.h"
 #include "omni/depth/mapping.h"
+#include "omni/formats/log.h"
 #include "omni/formats/pointcloud_io.h"
 
 namespace omni::depth {
@@ -54,6 +55,7 @@ struct BatchDepthOptions {
   std::string out_log;      // Body-frame clouds as PointCloud2 on /depth/points, per frame set.
   int every = 1;            // Process every n-th frame set.
   DepthConfig config;
+  bool strict = false;      // A message that does not decode ends the run (default: skipped, counted).
   // Called after each frame set with the log time reached and the log's span.
   std::function<void(int64_t done_ns, int64_t span_ns)> progress;
 };
@@ -77,6 +79,7 @@ struct BatchDepthSummary {
   double mean_remap_ms = 0, mean_disparity_ms = 0, mean_cloud_ms = 0;  // Per pair.
   double mean_frame_ms = 0;                                             // Per frame set (all pairs).
   std::string backend;
+  formats::SkippedMessages skipped;  // Messages of the log that did not decode.
   std::string BriefReport() const;
 };
 

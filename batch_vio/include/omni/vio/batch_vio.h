@@ -36,6 +36,7 @@ struct BatchVioOptions {
   // estimator.estimate_extrinsics and/or estimate_time_offset).
   std::string out_camchain;
   VioConfig config;
+  bool strict = false;        // A message that does not decode ends the run (default: skipped, counted).
   std::function<void(int64_t done_ns, int64_t span_ns, const std::string& detail)> progress;
 };
 
@@ -55,6 +56,7 @@ struct BatchVioSummary {
   bool extrinsics_estimated = false, time_offset_estimated = false;
   VioCalibration calibration;
   std::vector<double> extrinsic_change_m, extrinsic_change_deg;  // Per camera, from the rig's calibration.
+  formats::SkippedMessages skipped;  // Messages of the log that did not decode.
   std::string BriefReport() const;
 };
 

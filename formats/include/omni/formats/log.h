@@ -116,6 +116,27 @@ class LogWriter {
 struct LogReaderOptions {
   // Two image stamps closer than this (but not equal) are a mismatch, not two frame sets.
   int64_t mismatch_window_ns = 5'000'000;
+  // A message that does not decode (a damaged image, a foreign encoding) stops Read with an error
+  // naming it; otherwise it is skipped, counted and reported (Callbacks::skipped) and the rest of
+  // the log is read.
+  bool strict = false;
+};
+
+// A message LogReader::Read could not decode and skipped.
+struct SkippedMessage {
+  std::string topic;
+  int64_t log_time_ns = 0;
+  std::string reason;
+};
+
+// What Read skipped: every one counted, the first few kept for the summary.
+struct SkippedMessages {
+  static constexpr size_t kKept = 5;
+  int count = 0;
+  std::vector<SkippedMessage> first;
+  void Add(SkippedMessage m);
+  // "" when none; else "1 message skipped (did not decode): /cam2/image_raw at log time 12.345678901 s: <why>".
+  std::string Summary() const;
 };
 
 class LogReader {
@@ -128,6 +149,8 @@ class LogReader {
     std::function<Status(const std::string& topic, const StampedPose&)> on_pose;
     // tf2_msgs/TFMessage topics: each transform (child in parent, by header stamp).
     std::function<Status(const std::string& topic, const std::string& parent, const std::string& child, const StampedPose&)> on_transform;
+    // Where the messages skipped as undecodable are counted (not strict); may be null.
+    SkippedMessages* skipped = nullptr;
   };
 
   static Result<std::unique_ptr<LogReader>> Open(const std::string& path, const LogReaderOptions& options = {});
@@ -138,7 +161,9 @@ class LogReader {
   const McapIndexedReader& mcap() const { return *reader_; }
 
   // Delivers everything in [start_ns, end_ns) in time order: a frame set after every message up
-  // to its stamp and before any later one. Topics without a callback are not read at all.
+  // to its stamp and before any later one. Topics without a callback are not read at all. A
+  // message that does not decode is skipped (a warning, Callbacks::skipped) or, with
+  // LogReaderOptions::strict, ends the read with an error naming its topic and time.
   Status Read(const Callbacks& callbacks, int64_t start_ns = 0,
               int64_t end_ns = std::numeric_limits<int64_t>::max()) const;
 
