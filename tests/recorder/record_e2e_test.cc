@@ -159,6 +159,30 @@ TEST(RecordE2E, SigkillLeavesALogThatRecoverSavesButTheLastChunk) {
   EXPECT_EQ(info["imu_gaps"].get<uint64_t>(), 0u);
 }
 
+// What `systemctl stop omnikit-live` does (the packaged unit's KillSignal): SIGTERM stops the
+// recording cleanly, a complete indexed log under its own name, exit code 0.
+TEST(RecordE2E, SigtermClosesTheLogCleanly) {
+  const std::string dir = testing::MakeTempDir();
+  testing::FakeFlightController fc({});
+  const std::string port = fc.Start();
+  const std::string config = WriteConfig(dir, port, "", "");
+  const std::string out = dir + "/flight.mcap";
+  std::string output;
+  const int code = testing::RunCommand("(" + std::string(OMNI_BINARY) + " record --config " + config + " --out " + out +
+                                           " --duration 60 & pid=$!; sleep 3; kill -TERM $pid; wait $pid)",
+                                       &output);
+  fc.Stop();
+  EXPECT_EQ(code, 0) << output;
+  ASSERT_TRUE(testing::PathExists(out)) << output;
+  EXPECT_FALSE(testing::PathExists(out + ".partial"));
+  const nlohmann::json info = Info(out);
+  EXPECT_TRUE(info["problems"].empty()) << info.dump(2);
+  // Everything the recorder counted as written is in the file (nothing lost in the stop).
+  EXPECT_GT(Md(info, "sets_written"), 0u);
+  EXPECT_EQ(info["frame_sets"]["complete"].get<uint64_t>() + info["frame_sets"]["incomplete"].get<uint64_t>(), Md(info, "sets_written"));
+  EXPECT_EQ(Count(info, "/imu0"), Md(info, "imu_written"));
+}
+
 TEST(RecordE2E, GarbageOnTheSerialLineIsCountedAndSkipped) {
   const std::string dir = testing::MakeTempDir();
   testing::FakeFcOptions o;
