@@ -11,3 +11,6 @@ target_compile_options(omni_firmware PRIVATE -Wall -Wextra -Wpedantic -Wconversi
 if(OMNI_SANITIZE)
   target_compile_options(omni_firmware PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer)
 endif()
+if(OMNI_SANITIZE_THREAD)
+  target_compile_options(omni_firmware PRIVATE -fsanitize=thread)
+endif()

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -369,7 +370,10 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     std::lock_guard<std::mutex> l(mu);
     window_lat.Add(k.keyframe_stage_ms + k.estimator_ms);
   });
-  uint64_t odometry_sent = 0, depth_frames = 0;
+  // Counted by the VIO thread (IMU-rate and frame-rate sends), read by the status thread: atomics,
+  // so neither path needs `mu` around the link's write.
+  std::atomic<uint64_t> odometry_sent{0}, send_errors{0};
+  uint64_t depth_frames = 0;
   std::vector<formats::StampedPose> traj;
   uint8_t reset_counter = 0;
   uint8_t seq = 0;
@@ -379,8 +383,8 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   const auto send = [&](const vio::NavState& s) {
     if (!mav) return;
     const auto frame = recorder::EncodeMavlink2(recorder::kMsgOdometry, recorder::EncodeOdometry(ToOdometry(s, o, reset_counter)), seq++, o.sysid, o.compid);
-    if (mav->Send(frame).ok()) ++odometry_sent;
-    else ++sum.send_errors;
+    if (mav->Send(frame).ok()) odometry_sent.fetch_add(1, std::memory_order_relaxed);
+    else send_errors.fetch_add(1, std::memory_order_relaxed);
   };
   std::vector<std::string> warnings;  // For the next status line; under mu.
   int64_t last_imu_ns = -1;          // The newest IMU sample VIO took (VIO's thread).
@@ -418,17 +422,17 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
         return w->WriteOdometry("/vio/odometry", t, s.T_world_imu, s.v_world, s.omega);
       }));
     }
+    if (up) {
+      if (up->reinitialized) ++reset_counter;  // VIO's thread only, as send().
+      send(up->state);  // Outside `mu`: a slow link must not stall the capture callbacks that take it.
+      next_odometry_ns = up->state.t_ns + odometry_period;
+    }
     std::lock_guard<std::mutex> l(mu);
     ++sum.vio_frames;
     if (!up) return Status::Ok();
     ++sum.vio_estimated;
     if (it.frame->t_ns > last_imu_ns) ++sum.frames_without_imu;
-    if (up->reinitialized) {
-      ++reset_counter;
-      warnings.push_back("vio: re-initialized (" + up->failure + ")");
-    }
-    send(up->state);
-    next_odometry_ns = up->state.t_ns + odometry_period;
+    if (up->reinitialized) warnings.push_back("vio: re-initialized (" + up->failure + ")");
     vio_lat.Add((HostNowNs() - it.available_ns) * 1e-6);
     track_lat.Add(up->track_ms);
     traj.push_back({up->state.t_ns, up->state.T_world_imu});  // IMU clock (stamp + timeshift).
@@ -605,7 +609,8 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
         st.elapsed_s = (now - wall0) * 1e-9;
         st.vio_hz = (sum.vio_frames - vio_last) / dt, vio_last = sum.vio_frames;
         st.depth_hz = (depth_frames - depth_last) / dt, depth_last = depth_frames;
-        st.odometry_hz = (odometry_sent - odo_last) / dt, odo_last = odometry_sent;
+        const uint64_t sent = odometry_sent.load(std::memory_order_relaxed);
+        st.odometry_hz = (sent - odo_last) / dt, odo_last = sent;
         st.vio_latency = vio_lat.Window();
         st.track_latency = track_lat.Window();
         st.window_latency = window_lat.Window();
@@ -813,7 +818,8 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   sum.depth_latency = depth_lat.All();
   sum.depth_frames = depth_frames;
   sum.depth_hz = sum.wall_s > 0 ? depth_frames / sum.wall_s : 0;
-  sum.odometry_sent = odometry_sent;
+  sum.odometry_sent = odometry_sent.load();
+  sum.send_errors = send_errors.load();
   if (mav) {
     mav->StopResponder();  // The count is final then.
     sum.timesync_replies = mav->timesync_replies;
