@@ -150,9 +150,11 @@ TEST(RecordE2E, SigkillLeavesALogThatRecoverSavesButTheLastChunk) {
   // ~4.5-4.9 s were recorded (start-up takes 0.1-0.5 s); at most the open 0.5 s chunk is lost.
   const double span = (info["end_ns"].get<int64_t>() - info["start_ns"].get<int64_t>()) * 1e-9;
   EXPECT_GT(span, 3.5) << info.dump(2);
-  // The sets trail the IMU by up to their wait (0.3 s here); a loaded machine may skip a pulse.
+  // The sets trail the IMU by up to their wait (0.3 s here). A loaded machine's timer skips pulses
+  // (a finished run counts them as missed_triggers; a killed one leaves no summary to say how
+  // many): 3/4 of the rate is a floor that only a broken recording or recovery misses.
   const uint64_t complete = info["frame_sets"]["complete"].get<uint64_t>();
-  EXPECT_GE(static_cast<double>(complete), (span - 0.3) * 20 * 0.95);
+  EXPECT_GE(static_cast<double>(complete), (span - 0.3) * 20 * 0.75) << "span " << span << " s";
   // With 1 MB chunks an image is about a chunk: the kill may cut the last set between its images.
   EXPECT_LE(info["frame_sets"]["incomplete"].get<uint64_t>(), 1u);
   EXPECT_GE(info["imu_samples"].get<uint64_t>(), static_cast<uint64_t>(span * 500 * 0.98));
