@@ -32,6 +32,8 @@ std::vector<std::string> DataDirs() {
   if (const char* env = std::getenv("OMNIKIT_DATA_DIR"); env != nullptr && *env != '\0') candidates.emplace_back(env);
   const std::string exe = ExecutablePath();
   if (!exe.empty()) candidates.push_back((fs::path(exe).parent_path().parent_path() / OMNI_INSTALL_DATA_SUBDIR).string());
+  // Without /proc (a bare chroot) the executable's place is unknown: the package's folder.
+  if (exe.empty()) candidates.emplace_back("/usr/" OMNI_INSTALL_DATA_SUBDIR);
   if (*OMNI_SOURCE_DATA_DIR != '\0') candidates.emplace_back(OMNI_SOURCE_DATA_DIR);
   std::vector<std::string> dirs;
   for (const std::string& c : candidates) {

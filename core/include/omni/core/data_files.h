@@ -4,6 +4,7 @@
 //   $OMNIKIT_DATA_DIR                      when set (a user's own copy),
 //   <prefix>/share/omnikit                 beside an installed <prefix>/bin/omni (relocatable:
 //                                          /usr, /opt/omnikit, or a dpkg --root folder),
+//   /usr/share/omnikit                     where /proc/self/exe cannot be read (a bare chroot),
 //   the source tree                        when run from a build folder.
 #include <string>
 #include <vector>
