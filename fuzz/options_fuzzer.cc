@@ -85,9 +85,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     case 4: {
       Result<batch::Sweep> s = batch::LoadSweep(path);
       if (!s.ok()) break;
-      size_t jobs = s->logs.size();  // Saturated at 1e6: LoadSweep must refuse what it cannot expand.
+      size_t jobs = s->logs.size();  // Saturated at 1e6: LoadSweep must refuse more than 10000.
       for (const auto& a : s->grid) jobs = jobs > 1000000 / a.values.size() ? 1000001 : jobs * a.values.size();
-      if (jobs > 100000) std::abort();
+      if (jobs > 10000) std::abort();
       if (batch::ExpandJobs(*s).size() != jobs) std::abort();
       break;
     }

@@ -27,7 +27,7 @@ using json = nlohmann::ordered_json;
 namespace {
 
 const std::vector<std::string> kSteps = {"vio", "depth", "eval"};
-constexpr size_t kMaxJobs = 100000;  // Each job is a folder and a process: far above any real sweep.
+constexpr size_t kMaxJobs = 10000;  // Each job is a folder and a process (Slurm's default MaxArraySize is 1001).
 
 std::string Substitute(std::string s, const std::string& dir, const std::string& stem) {
   for (const auto& [key, value] : {std::pair<std::string, std::string>{"{dir}", dir}, {"{stem}", stem}}) {

@@ -115,7 +115,7 @@ TEST_F(SweepTest, BadSweepsFailBeforeAnythingRuns) {
       // Six axes of ten values: a million jobs from 300 bytes (found by the options fuzzer).
       {std::string(kLogs) + steps + "grid:\n  vio.max_features: [1,2,3,4,5,6,7,8,9,10]\n  vio.min_distance_px: [1,2,3,4,5,6,7,8,9,10]\n"
        "  vio.lk_window_px: [1,2,3,4,5,6,7,8,9,10]\n  vio.lk_levels: [1,2,3,4,5,6,7,8,9,10]\n  vio.window: [1,2,3,4,5,6,7,8,9,10]\n"
-       "  vio.max_iterations: [1,2,3,4,5,6,7,8,9,10]\n", "more than 100000 jobs"},
+       "  vio.max_iterations: [1,2,3,4,5,6,7,8,9,10]\n", "more than 10000 jobs"},
       {std::string(kLogs) + steps + "grid:\n  ? [vio.max_features]\n  : [1]\n", "not an option name"},
       {std::string(kLogs) + steps + "grid:\n  vio.cameras: [{a: 1}]\n", "are scalars"},
   };
