@@ -17,7 +17,7 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
     bool dark_wall = false, no_imu_noise = false;
     double time_offset = 0;
     double max_speed = 1.0, max_accel = 0.6, mocap_noise = 0.0, exposure = 0.0;
-    bool lidar = false;
+    bool lidar = false, strict = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* sim = app.add_subcommand("sim", "Simulate a flight of the rig: rendered fisheye images, IMU, motion capture, ground truth");
@@ -36,6 +36,7 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
   sim->add_option("--mocap-noise", a->mocap_noise, "motion-capture position noise (std, m)")->capture_default_str();
   sim->add_option("--exposure", a->exposure, "motion blur: exposure time, s (0: off)")->capture_default_str();
   sim->add_flag("--lidar", a->lidar, "simulate a Mid-360-like LiDAR (10 Hz, /lidar/points)");
+  sim->add_flag("--strict", a->strict, "refuse a rig whose T_cn_cnm1 chain contradicts its T_cam_imu (default: warn)");
   sim->add_option("--compression", a->compression, "zstd, lz4 or none")->capture_default_str();
   sim->add_option("--out", a->out, "output log (.mcap)")->required();
   sim->add_option("--gt-cloud", a->gt_cloud, "write the scene's surface cloud (.ply or .pcd)");
@@ -76,6 +77,7 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
     if (!imu_path.ok()) return fail(imu_path.status().WithContext("--imu"));
     Result<Rig> rig = LoadRig(*rig_path, *imu_path);
     if (!rig.ok()) return fail(rig.status());
+    if (Status s = CheckRigExtrinsics(*rig, *rig_path, a->strict); !s.ok()) return fail(s);
     Result<sim::SimSummary> r = sim::Simulate(*rig, o, a->out, a->gt_tum, a->gt_cloud);
     if (!r.ok()) return fail(r.status());
     std::cout << a->out << ": " << r->ToText();

@@ -70,6 +70,7 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
   OMNI_ASSIGN_OR_RETURN(auto reader, formats::LogReader::Open(o.log_path, read_options));
   if (!reader->rig().ok()) return reader->rig().status();
   const Rig& rig = *reader->rig();
+  OMNI_RETURN_IF_ERROR(CheckRigExtrinsics(rig, o.log_path + " (its rig)", o.strict));
 
   std::vector<formats::StampedPose> poses;
   formats::SkippedMessages pose_skipped;  // The poses pass's (a --poses-topic of the log).

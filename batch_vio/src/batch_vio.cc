@@ -295,6 +295,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     }
     rig.cameras = cal.cameras;
   }
+  OMNI_RETURN_IF_ERROR(CheckRigExtrinsics(rig, o.camchain.empty() ? o.log_path + " (its rig)" : o.camchain, o.strict));
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<VioPipeline> vio, VioPipeline::Create(rig, o.cameras, o.config));
   std::unique_ptr<formats::LogWriter> out;
   if (!o.out_log.empty()) {

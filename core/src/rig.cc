@@ -226,18 +226,56 @@ Result<SE3> Rig::T_ci_cj(int i, int j) const {
   return Ti * Tj.Inverse();
 }
 
+namespace {
+
+struct ChainDisagreement {
+  std::string line;
+  double m = 0, deg = 0;
+};
+
+std::vector<ChainDisagreement> ChainDisagreements(const Rig& rig) {
+  std::vector<ChainDisagreement> out;
+  for (int i = 1; i < rig.num_cameras(); ++i) {
+    const RigCamera& c = rig.cameras[i];
+    if (!c.T_cn_cnm1 || !c.T_cam_imu || !rig.cameras[i - 1].T_cam_imu) continue;
+    const SE3 from_imu = *c.T_cam_imu * rig.cameras[i - 1].T_cam_imu->Inverse();
+    const SE3 diff = from_imu.Inverse() * *c.T_cn_cnm1;
+    ChainDisagreement d;
+    d.m = (from_imu.translation() - c.T_cn_cnm1->translation()).norm();
+    d.deg = LogSO3(diff.so3()).norm() * 180.0 / M_PI;
+    d.line = fmt::format("{}: T_cn_cnm1 differs from T_cam_imu by {:.2f} cm, {:.2f} deg", c.name, 100.0 * d.m, d.deg);
+    out.push_back(d);
+  }
+  return out;
+}
+
+}  // namespace
+
 std::vector<std::string> Rig::ExtrinsicsConsistency() const {
   std::vector<std::string> lines;
-  for (int i = 1; i < num_cameras(); ++i) {
-    const RigCamera& c = cameras[i];
-    if (!c.T_cn_cnm1 || !c.T_cam_imu || !cameras[i - 1].T_cam_imu) continue;
-    const SE3 from_imu = *c.T_cam_imu * cameras[i - 1].T_cam_imu->Inverse();
-    const SE3 diff = from_imu.Inverse() * *c.T_cn_cnm1;
-    lines.push_back(fmt::format("{}: T_cn_cnm1 differs from T_cam_imu by {:.2f} cm, {:.2f} deg", c.name,
-                                100.0 * (from_imu.translation() - c.T_cn_cnm1->translation()).norm(),
-                                LogSO3(diff.so3()).norm() * 180.0 / M_PI));
+  for (const ChainDisagreement& d : ChainDisagreements(*this)) lines.push_back(d.line);
+  return lines;
+}
+
+std::vector<std::string> Rig::ExtrinsicsContradictions(double max_m, double max_deg) const {
+  std::vector<std::string> lines;
+  for (const ChainDisagreement& d : ChainDisagreements(*this)) {
+    if (d.m > max_m || d.deg > max_deg) lines.push_back(d.line);
   }
   return lines;
+}
+
+Status CheckRigExtrinsics(const Rig& rig, const std::string& source, bool strict) {
+  const std::vector<std::string> bad = rig.ExtrinsicsContradictions();
+  if (bad.empty()) return Status::Ok();
+  std::string all;
+  for (const std::string& l : bad) all += (all.empty() ? "" : "; ") + l;
+  if (strict) {
+    return InvalidArgumentError(source + ": the camera chain contradicts the IMU extrinsics (over 5 cm or 5 deg): " + all +
+                                " (refused with --strict; T_cam_imu is what would be used)");
+  }
+  for (const std::string& l : bad) LogWarning("{}: {} (over 5 cm or 5 deg; T_cam_imu is used; --strict refuses)", source, l);
+  return Status::Ok();
 }
 
 Result<double> Rig::OverlapFraction(int i, int j, int grid_step_px) const {

@@ -309,6 +309,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     OMNI_ASSIGN_OR_RETURN(reader, formats::LogReader::Open(o.replay_log));
     if (!reader->rig().ok()) return reader->rig().status().WithContext(o.replay_log);
     rig = *reader->rig();
+    OMNI_RETURN_IF_ERROR(CheckRigExtrinsics(rig, o.replay_log + " (its rig)", /*strict=*/false));
   }
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<vio::VioPipeline> vio, vio::VioPipeline::Create(rig, o.cameras, o.vio, /*background_window=*/!o.lockstep));
   std::unique_ptr<depth::DepthEstimator> depth_kernel;

@@ -100,6 +100,7 @@ Result<Rig> LoadRecordRig(const RecordOptions& o) {
     if (!imu.ok()) return imu.status().WithContext("rig: imu_calibration");
     Result<Rig> r = LoadRig(*camchain, *imu);
     if (!r.ok()) return r.status().WithContext("rig");
+    OMNI_RETURN_IF_ERROR(CheckRigExtrinsics(*r, *camchain, /*strict=*/false));
     return r;
   }
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(o.replay.log));

@@ -16,6 +16,8 @@
 #include "omni/core/csv.h"
 #include "omni/core/file_util.h"
 #include "omni/core/rig.h"
+#include "omni/core/se3.h"
+#include "omni/formats/log.h"
 #include "omni/formats/pointcloud_io.h"
 
 #include <fmt/format.h>
@@ -137,6 +139,33 @@ TEST(Cli, BadInputFailsCleanly) {
   r = RunOmni("camera project --calib hw/omninxt/fisheye_cams.yaml");  // --points missing.
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("--points"), std::string::npos) << r.output;
+}
+
+// A rig whose camera chain contradicts its IMU extrinsics: omni sim warns and goes on, --strict
+// refuses it naming the file and the camera (the same check runs in vio, depth, live, record).
+TEST(Cli, ContradictingRigIsWarnedOrRefused) {
+  const std::string dir = testing::MakeTempDir();
+  Result<Rig> rig = LoadKalibrCamchain("hw/omninxt/fisheye_cams.yaml");
+  ASSERT_TRUE(rig.ok());
+  rig->cameras[3].T_cn_cnm1 = SE3(ExpSO3(Eigen::Vector3d(0, 2.1, 0)), Eigen::Vector3d::Zero()) * *rig->cameras[3].T_cn_cnm1;
+  ASSERT_TRUE(SaveKalibrCamchain(*rig, dir + "/bad.yaml").ok());
+  RunResult r = RunOmni("sim --rig " + dir + "/bad.yaml --duration 5 --resolution 160x90 --out " + dir + "/f.mcap");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("cam3: T_cn_cnm1 differs from T_cam_imu"), std::string::npos) << r.output;
+  r = RunOmni("sim --rig " + dir + "/bad.yaml --duration 5 --resolution 160x90 --strict --out " + dir + "/g.mcap");
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find(dir + "/bad.yaml"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/g.mcap"));
+  // The log's own rig (rendered at 160x90) with the same contradiction, as --camchain of omni vio.
+  auto log = formats::LogReader::Open(dir + "/f.mcap");
+  ASSERT_TRUE(log.ok() && (*log)->rig().ok());
+  Rig log_rig = *(*log)->rig();
+  log_rig.cameras[3].T_cn_cnm1 = SE3(ExpSO3(Eigen::Vector3d(0, 2.1, 0)), Eigen::Vector3d::Zero()) * *log_rig.cameras[3].T_cn_cnm1;
+  ASSERT_TRUE(SaveKalibrCamchain(log_rig, dir + "/bad_log_rig.yaml").ok());
+  r = RunOmni("vio " + dir + "/f.mcap --camchain " + dir + "/bad_log_rig.yaml --out " + dir + "/t.tum --strict");
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("cam3: T_cn_cnm1"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/t.tum"));
 }
 
 TEST(Cli, CalibShowSummarizesTheReferenceRig) {

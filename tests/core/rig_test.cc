@@ -297,5 +297,39 @@ TEST(Rig, MalformedImuAndBasalt) {
   EXPECT_FALSE(LoadCalibration(dir + "/does_not_exist.yaml").ok());
 }
 
+// A camchain whose T_cn_cnm1 block contradicts its T_cam_imu (D2SLAM's quadcam files, by over
+// 100 deg): a warning by default, an error naming the camera and the file with strict; Kalibr's own
+// few-centimetre disagreements (the reference rig: up to 2.9 cm, 0.5 deg) pass.
+TEST(Rig, ContradictingChainIsWarnedOrRefused) {
+  Result<Rig> rig = LoadRig("hw/omninxt/fisheye_cams.yaml", "hw/omninxt/imu.yaml");
+  ASSERT_TRUE(rig.ok());
+  EXPECT_EQ(rig->ExtrinsicsConsistency().size(), 3u);
+  EXPECT_TRUE(rig->ExtrinsicsContradictions().empty());
+  EXPECT_TRUE(CheckRigExtrinsics(*rig, "ref.yaml", /*strict=*/true).ok());
+  Rig bad = *rig;
+  bad.cameras[2].T_cn_cnm1 = SE3(ExpSO3(Eigen::Vector3d(0, 0, 2.0)), Eigen::Vector3d(0.1, 0, 0)) * *bad.cameras[2].T_cn_cnm1;
+  const std::vector<std::string> lines = bad.ExtrinsicsContradictions();
+  ASSERT_EQ(lines.size(), 1u);  // cam3's own block is relative to cam2: unaffected.
+  EXPECT_NE(lines[0].find("cam2"), std::string::npos) << lines[0];
+  EXPECT_TRUE(CheckRigExtrinsics(bad, "bad.yaml", /*strict=*/false).ok());
+  const Status s = CheckRigExtrinsics(bad, "bad.yaml", /*strict=*/true);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("bad.yaml"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("cam2"), std::string::npos) << s.message();
+  // Just inside and outside the tolerance (5 cm).
+  Rig near = *rig;
+  near.cameras[1].T_cn_cnm1 = SE3(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.03, 0, 0)) * *near.cameras[1].T_cn_cnm1;
+  EXPECT_TRUE(near.ExtrinsicsContradictions().empty());
+  near.cameras[1].T_cn_cnm1 = SE3(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.06, 0, 0)) * *near.cameras[1].T_cn_cnm1;
+  EXPECT_EQ(near.ExtrinsicsContradictions().size(), 1u);
+
+  const std::string d2slam = SharedData("quadcam_rig/config/quadcam/quad_cam_calib-camchain-imucam.yaml");
+  if (testing::PathExists(d2slam)) {
+    Result<Rig> q = LoadCalibration(d2slam);
+    ASSERT_TRUE(q.ok());
+    EXPECT_EQ(q->ExtrinsicsContradictions().size(), 3u);
+  }
+}
+
 }  // namespace
 }  // namespace omni

@@ -36,7 +36,7 @@ struct BatchVioOptions {
   // estimator.estimate_extrinsics and/or estimate_time_offset).
   std::string out_camchain;
   VioConfig config;
-  bool strict = false;        // A message that does not decode ends the run (default: skipped, counted).
+  bool strict = false;        // A message that does not decode ends the run (default: skipped, counted); so does a rig whose T_cn_cnm1 contradicts T_cam_imu (default: a warning).
   std::function<void(int64_t done_ns, int64_t span_ns, const std::string& detail)> progress;
 };
 

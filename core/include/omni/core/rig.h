@@ -54,6 +54,10 @@ struct Rig {
   // extrinsics: one line per camera ("cam2: T_cn_cnm1 differs from T_cam_imu by 2.89 cm, 0.52
   // deg"). Empty when there is nothing to compare.
   std::vector<std::string> ExtrinsicsConsistency() const;
+  // The lines of ExtrinsicsConsistency beyond a tolerance: the default (5 cm, 5 deg) passes
+  // Kalibr's own chains, which differ from its IMU extrinsics by a few centimetres, and catches a
+  // swapped, stale or hand-edited block (tens of degrees).
+  std::vector<std::string> ExtrinsicsContradictions(double max_m = 0.05, double max_deg = 5.0) const;
   // Share of camera i's image (sampled on a grid, rays at infinity) that falls inside camera j's
   // image: the angular overlap of two fields of view, in [0, 1].
   Result<double> OverlapFraction(int i, int j, int grid_step_px = 8) const;
@@ -62,6 +66,10 @@ struct Rig {
 // Kalibr camchain(-imucam) YAML. Unknown per-camera keys are logged and ignored (other tools add
 // their own); malformed known keys are errors naming the file, camera and key.
 Result<Rig> LoadKalibrCamchain(const std::string& path);
+
+// What a command does with a rig whose T_cn_cnm1 contradicts its T_cam_imu (the commands use
+// T_cam_imu): a warning per camera naming `source`, or with `strict` an error.
+Status CheckRigExtrinsics(const Rig& rig, const std::string& source, bool strict);
 // The same for YAML text in memory (a log's attachment); `name` stands for the file in messages.
 Result<Rig> ParseKalibrCamchain(const std::string& text, const std::string& name);
 // Serializes with full double precision; cameras without extrinsics omit T_cam_imu.
