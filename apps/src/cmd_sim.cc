@@ -2,7 +2,6 @@
 #include <iostream>
 
 #include "commands.h"
-#include "omni/core/data_files.h"
 #include "omni/core/logging.h"
 #include "omni/sim/simulator.h"
 
@@ -71,13 +70,9 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
         return fail(InvalidArgumentError("--resolution: expected WxH, got '" + a->resolution + "'"));
       }
     }
-    // The default rig is the shipped one, found from the executable (any working folder).
-    Result<std::string> rig_path = ResolveDataFile(a->rig), imu_path = ResolveDataFile(a->imu);
-    if (!rig_path.ok()) return fail(rig_path.status().WithContext("--rig"));
-    if (!imu_path.ok()) return fail(imu_path.status().WithContext("--imu"));
-    Result<Rig> rig = LoadRig(*rig_path, *imu_path);
+    Result<Rig> rig = LoadRig(a->rig, a->imu);  // The default names the shipped rig (any working folder).
     if (!rig.ok()) return fail(rig.status());
-    if (Status s = CheckRigExtrinsics(*rig, *rig_path, a->strict); !s.ok()) return fail(s);
+    if (Status s = CheckRigExtrinsics(*rig, a->rig, a->strict); !s.ok()) return fail(s);
     Result<sim::SimSummary> r = sim::Simulate(*rig, o, a->out, a->gt_tum, a->gt_cloud);
     if (!r.ok()) return fail(r.status());
     std::cout << a->out << ": " << r->ToText();

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "omni/core/file_util.h"
+#include "omni/core/data_files.h"
 #include "omni/core/logging.h"
 #include "omni/core/options.h"
 
@@ -694,9 +695,13 @@ Result<Rig> LoadCalibration(const std::string& path) {
 }
 
 Result<Rig> LoadRig(const std::string& camchain_path, const std::string& imu_path) {
-  OMNI_ASSIGN_OR_RETURN(Rig rig, LoadKalibrCamchain(camchain_path));
+  // A relative path that is not the user's own file names a shipped one (hw/...), found from the
+  // executable's data folder: every command that loads a rig works from any folder.
+  OMNI_ASSIGN_OR_RETURN(const std::string camchain, ResolveDataFile(camchain_path));
+  OMNI_ASSIGN_OR_RETURN(Rig rig, LoadKalibrCamchain(camchain));
   if (!imu_path.empty()) {
-    OMNI_ASSIGN_OR_RETURN(ImuNoise imu, LoadKalibrImu(imu_path));
+    OMNI_ASSIGN_OR_RETURN(const std::string imu_file, ResolveDataFile(imu_path));
+    OMNI_ASSIGN_OR_RETURN(ImuNoise imu, LoadKalibrImu(imu_file));
     rig.imu = imu;
   }
   return rig;

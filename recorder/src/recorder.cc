@@ -8,7 +8,6 @@
 
 #include <fmt/format.h>
 
-#include "omni/core/data_files.h"
 #include "omni/core/file_util.h"
 #include "omni/core/logging.h"
 #include "omni/core/options_schema.h"
@@ -77,7 +76,7 @@ Status RecordOptions::Validate() const {
 
 void RecordOptions::ResolvePaths(const std::string& dir) {
   // Paths written in the file are relative to it; the defaults name the shipped rig (hw/...),
-  // resolved from the executable's data folder when the rig is loaded (ResolveDataFile).
+  // resolved from the executable's data folder when the rig is loaded (LoadRig).
   const RecordOptions defaults;
   if (camchain != defaults.camchain) camchain = ResolveRelativeTo(dir, camchain);
   if (imu_calibration != defaults.imu_calibration) imu_calibration = ResolveRelativeTo(dir, imu_calibration);
@@ -94,13 +93,10 @@ Result<RecordOptions> LoadRecordOptions(const std::string& path) {
 
 Result<Rig> LoadRecordRig(const RecordOptions& o) {
   if (!o.camchain.empty()) {
-    // Defaults name the shipped rig (hw/...), found from the executable; a config's paths are absolute by now.
-    Result<std::string> camchain = ResolveDataFile(o.camchain), imu = ResolveDataFile(o.imu_calibration);
-    if (!camchain.ok()) return camchain.status().WithContext("rig: camchain");
-    if (!imu.ok()) return imu.status().WithContext("rig: imu_calibration");
-    Result<Rig> r = LoadRig(*camchain, *imu);
+    // Defaults name the shipped rig (hw/...), which LoadRig finds from the executable.
+    Result<Rig> r = LoadRig(o.camchain, o.imu_calibration);
     if (!r.ok()) return r.status().WithContext("rig");
-    OMNI_RETURN_IF_ERROR(CheckRigExtrinsics(*r, *camchain, /*strict=*/false));
+    OMNI_RETURN_IF_ERROR(CheckRigExtrinsics(*r, o.camchain, /*strict=*/false));
     return r;
   }
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(o.replay.log));

@@ -104,7 +104,8 @@ Result<Rig> LoadVinsFusionConfig(const std::string& path);
 // Basalt JSON, camodocal, EuRoC sensor.yaml, VINS-Fusion config or imu_utils. An IMU-only file gives a rig without cameras.
 Result<Rig> LoadCalibration(const std::string& path);
 
-// Loads a camchain and, when imu_path is non-empty, its Kalibr IMU file.
+// Loads a camchain and, when imu_path is non-empty, its Kalibr IMU file. A relative path that is
+// not a file in the working folder names a shipped one (ResolveDataFile: "hw/omninxt/imu.yaml").
 Result<Rig> LoadRig(const std::string& camchain_path, const std::string& imu_path);
 
 }  // namespace omni
