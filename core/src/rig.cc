@@ -271,11 +271,12 @@ Status CheckRigExtrinsics(const Rig& rig, const std::string& source, bool strict
   if (bad.empty()) return Status::Ok();
   std::string all;
   for (const std::string& l : bad) all += (all.empty() ? "" : "; ") + l;
+  const std::string tolerance = fmt::format("over {:g} cm or {:g} deg", 100 * Rig::kChainToleranceM, Rig::kChainToleranceDeg);
   if (strict) {
-    return InvalidArgumentError(source + ": the camera chain contradicts the IMU extrinsics (over 5 cm or 5 deg): " + all +
+    return InvalidArgumentError(source + ": the camera chain contradicts the IMU extrinsics (" + tolerance + "): " + all +
                                 " (refused with --strict; T_cam_imu is what would be used)");
   }
-  for (const std::string& l : bad) LogWarning("{}: {} (over 5 cm or 5 deg; T_cam_imu is used; --strict refuses)", source, l);
+  for (const std::string& l : bad) LogWarning("{}: {} ({}; T_cam_imu is used; --strict refuses)", source, l, tolerance);
   return Status::Ok();
 }
 

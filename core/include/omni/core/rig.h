@@ -57,7 +57,8 @@ struct Rig {
   // The lines of ExtrinsicsConsistency beyond a tolerance: the default (5 cm, 5 deg) passes
   // Kalibr's own chains, which differ from its IMU extrinsics by a few centimetres, and catches a
   // swapped, stale or hand-edited block (tens of degrees).
-  std::vector<std::string> ExtrinsicsContradictions(double max_m = 0.05, double max_deg = 5.0) const;
+  static constexpr double kChainToleranceM = 0.05, kChainToleranceDeg = 5.0;
+  std::vector<std::string> ExtrinsicsContradictions(double max_m = kChainToleranceM, double max_deg = kChainToleranceDeg) const;
   // Share of camera i's image (sampled on a grid, rays at infinity) that falls inside camera j's
   // image: the angular overlap of two fields of view, in [0, 1].
   Result<double> OverlapFraction(int i, int j, int grid_step_px = 8) const;
