@@ -1,5 +1,6 @@
 # Install rules and the Debian package (CPack).
-#   bin/omni                                  the command
+#   bin/omni                                  the command (a front that executes the tool of a command)
+#   libexec/omnikit/omni-<tool>               the tools (apps/src/command_table.h)
 #   share/omnikit/hw/...                      the reference rig and its configs (found from bin/omni)
 #   /etc/omnikit/live.yaml                    the live config the service reads (<prefix>/etc/omnikit
 #                                             for a prefix other than /usr)
@@ -9,6 +10,7 @@ include(CMakePackageConfigHelpers)
 
 set(OMNI_INSTALL_DATA_DIR ${CMAKE_INSTALL_DATADIR}/omnikit)
 install(TARGETS omni RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
+install(TARGETS ${OMNI_TOOLS} RUNTIME DESTINATION ${CMAKE_INSTALL_LIBEXECDIR}/omnikit COMPONENT runtime)
 install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/hw DESTINATION ${OMNI_INSTALL_DATA_DIR} COMPONENT runtime)
 install(FILES ${CMAKE_CURRENT_SOURCE_DIR}/README.md DESTINATION ${OMNI_INSTALL_DATA_DIR} COMPONENT runtime)
 
@@ -46,7 +48,7 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/OmniKitConfig.cmake ${CMAKE_CURRENT_BI
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/OmniKit COMPONENT dev)
 
 # Debian package: scripts/package -> omnikit_<version>_<arch>.deb (runtime and dev in one package:
-# the archives are ~10 MB); dependencies from dpkg-shlibdeps on bin/omni.
+# the archives are ~10 MB); dependencies from dpkg-shlibdeps on bin/omni and the tools.
 set(CPACK_GENERATOR DEB)
 set(CPACK_PACKAGE_NAME omnikit)
 set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})

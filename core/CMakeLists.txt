@@ -15,4 +15,4 @@ omni_add_library(core
 # Where data_files.cc looks for the shipped hw/ files: the install prefix's share/omnikit (found
 # from the executable's own path, so the install is relocatable) and this source tree.
 set_source_files_properties(src/data_files.cc PROPERTIES COMPILE_DEFINITIONS
-  "OMNI_SOURCE_DATA_DIR=\"${OMNI_SOURCE_ROOT}\";OMNI_INSTALL_DATA_SUBDIR=\"${CMAKE_INSTALL_DATADIR}/omnikit\";OMNI_VERSION=\"${PROJECT_VERSION}\"")
+  "OMNI_SOURCE_DATA_DIR=\"${OMNI_SOURCE_ROOT}\";OMNI_INSTALL_DATA_SUBDIR=\"${CMAKE_INSTALL_DATADIR}/omnikit\";OMNI_INSTALL_TOOL_SUBDIR=\"${CMAKE_INSTALL_LIBEXECDIR}/omnikit\";OMNI_VERSION=\"${PROJECT_VERSION}\"")

@@ -18,6 +18,7 @@ omni_add_library(formats
     src/pointcloud_io.cc
     src/ros2_messages.cc
     src/ros2bag.cc
+    src/bag_images.cc
     src/rosbag.cc
     src/rosbag_import.cc
     src/trajectory_io.cc

@@ -12,22 +12,18 @@
 
 #include <fmt/format.h>
 
+#include "command_table.h"
 #include "commands.h"
 #include "omni/batch/collect.h"
 #include "omni/batch/runner.h"
 #include "omni/batch/sweep.h"
+#include "omni/core/data_files.h"
 #include "omni/core/logging.h"
 #include "progress.h"
 #include "signals.h"
 
 namespace omni::apps {
 namespace {
-
-std::string SelfExe() {
-  std::error_code ec;
-  const auto p = std::filesystem::read_symlink("/proc/self/exe", ec);
-  return ec ? std::string("omni") : p.string();
-}
 
 void PrintStates(const batch::Plan& plan, const std::vector<batch::JobOutcome>& states) {
   std::map<batch::JobState, int> count;
@@ -46,7 +42,7 @@ void PrintStates(const batch::Plan& plan, const std::vector<batch::JobOutcome>& 
 }  // namespace
 
 void RegisterBatchCommands(CLI::App& app, int* exit_code) {
-  CLI::App* batch_cmd = app.add_subcommand("batch", "Parameter sweeps over many logs, on this machine or a Slurm cluster");
+  CLI::App* batch_cmd = app.add_subcommand("batch", std::string(CommandSummary("batch")));
   batch_cmd->require_subcommand(1);
   auto fail = [exit_code](const Status& s) {
     LogError("{}", s.message());
@@ -83,7 +79,7 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
     if (ra->cpus_per_task > 0) sweep->slurm.cpus_per_task = ra->cpus_per_task;
     if (ra->max_concurrent >= 0) sweep->slurm.max_concurrent = ra->max_concurrent;
     const std::vector<batch::Job> jobs = batch::ExpandJobs(*sweep);
-    Status s = batch::WritePlan(*sweep, jobs, ra->out, SelfExe());
+    Status s = batch::WritePlan(*sweep, jobs, ra->out, OmniCommandPath());
     if (!s.ok()) return fail(s);
     Result<batch::Plan> plan = batch::LoadPlan(ra->out);
     if (!plan.ok()) return fail(plan.status());

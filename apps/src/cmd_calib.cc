@@ -1,5 +1,6 @@
 // omni calib show FILE
 // omni calib extract LOG --out CAMCHAIN.yaml [--imu IMU.yaml]
+#include "command_table.h"
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/core/rig.h"
@@ -10,7 +11,7 @@
 namespace omni::apps {
 
 void RegisterCalibCommands(CLI::App& app, int* exit_code) {
-  CLI::App* calib = app.add_subcommand("calib", "Inspect rig calibrations, and extract the one a log carries");
+  CLI::App* calib = app.add_subcommand("calib", std::string(CommandSummary("calib")));
   calib->require_subcommand(1);
   CLI::App* show = calib->add_subcommand(
       "show", "Print a readable summary of a calibration file (Kalibr camchain or IMU YAML, Basalt JSON, "

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <iostream>
 
+#include "command_table.h"
 #include "commands.h"
 #include "omni/core/csv.h"
 #include "omni/core/file_util.h"
@@ -64,7 +65,7 @@ void AddCommon(CLI::App* cmd, CameraArgs* a, const char* points_help) {
 }  // namespace
 
 void RegisterCameraCommands(CLI::App& app, int* exit_code) {
-  CLI::App* camera = app.add_subcommand("camera", "Project and unproject through a rig's camera models");
+  CLI::App* camera = app.add_subcommand("camera", std::string(CommandSummary("camera")));
   camera->require_subcommand(1);
 
   auto pa = std::make_shared<CameraArgs>();

@@ -1,6 +1,7 @@
 // omni import euroc DIR --out LOG [--gt FILE]; omni export tum|euroc LOG ...
 #include <iostream>
 
+#include "command_table.h"
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/formats/euroc.h"
@@ -10,7 +11,7 @@
 namespace omni::apps {
 
 void RegisterConvertCommands(CLI::App& app, int* exit_code) {
-  CLI::App* import = app.add_subcommand("import", "Convert datasets into OmniKit logs");
+  CLI::App* import = app.add_subcommand("import", std::string(CommandSummary("import")));
   import->require_subcommand(1);
   struct ImportArgs {
     std::string dir, out, gt, compression = "zstd";
@@ -73,7 +74,7 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
     std::cout << ra->out << ": " << r->ToText();
   });
 
-  CLI::App* exp = app.add_subcommand("export", "Convert OmniKit logs to other formats");
+  CLI::App* exp = app.add_subcommand("export", std::string(CommandSummary("export")));
   exp->require_subcommand(1);
   struct ExportArgs {
     std::string log, topic = "/mocap/pose", out;

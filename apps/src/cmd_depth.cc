@@ -1,6 +1,7 @@
 // omni depth LOG --out-cloud CLOUD.ply [--poses TRAJ | --poses-topic T] [--octomap MAP.bt] ...
 #include <iostream>
 
+#include "command_table.h"
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/core/options_schema.h"
@@ -16,7 +17,7 @@ void RegisterDepthCommands(CLI::App& app, int* exit_code) {
     bool dump_config = false;
   };
   auto a = std::make_shared<Args>();
-  CLI::App* cmd = app.add_subcommand("depth", "Omni-Depth: dense depth from the virtual stereo pairs of a log, world cloud and OctoMap");
+  CLI::App* cmd = app.add_subcommand("depth", std::string(CommandSummary("depth")));
   cmd->add_option("log", a->o.log_path, "input log (.mcap)");
   cmd->add_option("--poses", a->o.poses_path, "T_world_body trajectory (TUM, EuRoC or mocap CSV) for the world cloud and map");
   cmd->add_option("--poses-topic", a->o.poses_topic, "or a pose topic in the log (e.g. /vio/odometry)");

@@ -1,6 +1,8 @@
 // omni eval ate|rpe|table
+#include <future>
 #include <iostream>
 
+#include "command_table.h"
 #include "commands.h"
 #include "omni/core/file_util.h"
 #include "omni/core/logging.h"
@@ -67,9 +69,12 @@ int RunTrajectory(const EvalArgs& a, bool relative) {
   if (s.ok() && !unit.ok()) s = unit.status().WithContext("--delta-unit");
   const evaluation::TrajectorySource ref_src{a.ref_topic, a.ref_frame, a.ref_child_frame.empty() ? a.child_frame : a.ref_child_frame, a.ref_times};
   const evaluation::TrajectorySource est_src{a.est_topic, a.est_frame, a.est_child_frame.empty() ? a.child_frame : a.est_child_frame, a.est_times};
+  // The two files are read at once, one on another core (the reference's error is the one told).
+  std::future<Result<evaluation::LoadedTrajectory>> est_read;
+  if (s.ok()) est_read = std::async(std::launch::async, [&] { return evaluation::LoadTrajectory(a.est, est_src); });
   Result<evaluation::LoadedTrajectory> ref = s.ok() ? evaluation::LoadTrajectory(a.ref, ref_src) : s;
+  Result<evaluation::LoadedTrajectory> est = s.ok() ? est_read.get() : s;
   if (s.ok() && !ref.ok()) s = ref.status();
-  Result<evaluation::LoadedTrajectory> est = s.ok() ? evaluation::LoadTrajectory(a.est, est_src) : s;
   if (s.ok() && !est.ok()) s = est.status();
   if (!s.ok()) {
     LogError("{}", s.message());
@@ -96,7 +101,7 @@ int RunTrajectory(const EvalArgs& a, bool relative) {
 }  // namespace
 
 void RegisterEvalCommands(CLI::App& app, int* exit_code) {
-  CLI::App* eval = app.add_subcommand("eval", "Accuracy against ground truth (evo's definitions)");
+  CLI::App* eval = app.add_subcommand("eval", std::string(CommandSummary("eval")));
   eval->require_subcommand(1);
   auto ate_args = std::make_shared<EvalArgs>();
   CLI::App* ate = eval->add_subcommand("ate", "Absolute trajectory (pose) error, as evo_ape");
@@ -110,6 +115,7 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code) {
   rpe->add_option("--delta-unit", rpe_args->delta_unit, "frames, m or s")->capture_default_str();
   rpe->callback([=] { *exit_code = RunTrajectory(*rpe_args, true); });
 
+#ifndef OMNI_EVAL_TRAJECTORY_ONLY  // omni-eval-trajectory: without the cloud evaluation and its PCL.
   struct CloudArgs {
     std::string ref, est, json, report, colored, align_with;
     std::vector<double> box;
@@ -166,6 +172,8 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code) {
       *exit_code = 1;
     }
   });
+
+#endif
 
   auto files = std::make_shared<std::vector<std::string>>();
   auto csv = std::make_shared<bool>(false);

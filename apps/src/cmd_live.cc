@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "args.h"
+#include "command_table.h"
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/core/options_schema.h"
@@ -22,7 +23,7 @@ void RegisterLiveCommands(CLI::App& app, int* exit_code) {
     bool no_depth = false, dump_config = false, force = false;
   };
   auto a = std::make_shared<Args>();
-  CLI::App* cmd = app.add_subcommand("live", "Run Omni-VINS and Omni-Depth live: stages on threads, ODOMETRY to the flight controller, a status line each second");
+  CLI::App* cmd = app.add_subcommand("live", std::string(CommandSummary("live")));
   cmd->add_option("--config", a->config, "live YAML: the recorder's sources and the pipeline (hw/omninxt/live.yaml; every field: --dump-config)");
   cmd->add_option("--record", a->o.record_out, "with --config: record the raw data and the results into this log");
   cmd->add_option("--duration", a->o.duration_s, "with --config: stop after S seconds (default: until Ctrl-C / SIGTERM)")->check(CLI::NonNegativeNumber);

@@ -1,6 +1,7 @@
 // omni info LOG [--json]; omni recover IN --out OUT
 #include <iostream>
 
+#include "command_table.h"
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/formats/log_tools.h"
@@ -11,11 +12,13 @@ namespace omni::apps {
 void RegisterLogCommands(CLI::App& app, int* exit_code) {
   auto info_path = std::make_shared<std::string>();
   auto json = std::make_shared<bool>(false);
-  CLI::App* info = app.add_subcommand(
-      "info", "Summarize a log: topics (schema, count, rate), time span, chunks and compression, frame-set "
-              "integrity, IMU gaps, CRC status and any problems");
+  auto check = std::make_shared<bool>(false);
+  CLI::App* info = app.add_subcommand("info", std::string(CommandSummary("info")));
   info->add_option("LOG", *info_path, "MCAP log, a ROS 1 bag (.bag), or a ROS 2 bag (folder with metadata.yaml, or its .db3)")->required();
   info->add_flag("--json", *json, "print the summary as JSON");
+  info->add_flag("--check", *check,
+                 "read every byte: validate every CRC, and count frame sets and IMU gaps from the messages' own "
+                 "stamps (without it: from the summary and indexes, in milliseconds for any size)");
   info->callback([=] {
     if (formats::IsBag(*info_path)) {  // As rosbag info: from the bag's index (or a scan without one).
       Result<std::unique_ptr<formats::BagReader>> bag = formats::OpenBag(*info_path);
@@ -28,7 +31,7 @@ void RegisterLogCommands(CLI::App& app, int* exit_code) {
       *exit_code = (*bag)->info().indexed && (*bag)->info().bytes_lost == 0 ? 0 : 2;
       return;
     }
-    Result<formats::LogInfo> r = formats::InspectLog(*info_path);
+    Result<formats::LogInfo> r = formats::InspectLog(*info_path, formats::InspectOptions{*check});
     if (!r.ok()) {
       LogError("{}", r.status().message());
       *exit_code = 1;
@@ -41,9 +44,7 @@ void RegisterLogCommands(CLI::App& app, int* exit_code) {
 
   auto in = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
-  CLI::App* recover = app.add_subcommand(
-      "recover", "Rebuild a valid, indexed log from a damaged one (cut off, bad CRCs) and say what was saved "
-                 "and what was lost");
+  CLI::App* recover = app.add_subcommand("recover", std::string(CommandSummary("recover")));
   recover->add_option("IN", *in, "damaged MCAP file")->required();
   recover->add_option("--out", *out, "recovered MCAP file")->required();
   recover->footer("Exit code: 0 nothing lost, 3 recovered with losses (listed), 1 failure.");

@@ -5,6 +5,7 @@
 #include <iostream>
 #include <memory>
 
+#include "command_table.h"
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/core/options_schema.h"
@@ -21,7 +22,7 @@ void RegisterRecordCommands(CLI::App& app, int* exit_code) {
     bool dump_config = false, force = false;
   };
   auto a = std::make_shared<Args>();
-  CLI::App* cmd = app.add_subcommand("record", "Record the rig: four triggered cameras and the IMU into one log, with a status line each second");
+  CLI::App* cmd = app.add_subcommand("record", std::string(CommandSummary("record")));
   cmd->add_option("--config", a->config, "recorder YAML (hw/omninxt/record.yaml; every field: --dump-config)");
   cmd->add_option("--out", a->out, "log to write (FLIGHT.mcap; splits FLIGHT_001.mcap, ...)");
   cmd->add_option("--duration", a->duration_s, "stop after S seconds (default: until Ctrl-C / SIGTERM)")->check(CLI::NonNegativeNumber);
@@ -70,7 +71,7 @@ void RegisterRecordCommands(CLI::App& app, int* exit_code) {
     if (!r->stopped.empty()) *exit_code = 2;
   });
 
-  CLI::App* dev = app.add_subcommand("devices", "List what the recorder can use: V4L2 cameras with their formats, GPIO chips and lines, serial ports");
+  CLI::App* dev = app.add_subcommand("devices", std::string(CommandSummary("devices")));
   dev->callback([=] {
     const auto cams = recorder::ListVideoDevices();
     std::cout << "V4L2 devices:" << (cams.empty() ? " none" : "") << "\n";

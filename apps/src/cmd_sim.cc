@@ -1,6 +1,7 @@
 // omni sim --scenario ... --out LOG.mcap
 #include <iostream>
 
+#include "command_table.h"
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/sim/simulator.h"
@@ -19,7 +20,7 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
     bool lidar = false, strict = false;
   };
   auto a = std::make_shared<Args>();
-  CLI::App* sim = app.add_subcommand("sim", "Simulate a flight of the rig: rendered fisheye images, IMU, motion capture, ground truth");
+  CLI::App* sim = app.add_subcommand("sim", std::string(CommandSummary("sim")));
   sim->add_option("--scenario", a->scenario, "infinity, circle or random")->capture_default_str();
   sim->add_option("--yaw", a->yaw, "fixed or follow")->capture_default_str();
   sim->add_option("--duration", a->duration, "seconds, including a 2 s still start (0: the scenario's default, ~70 / 55 / 60 m)")->capture_default_str();

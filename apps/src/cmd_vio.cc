@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "args.h"
+#include "command_table.h"
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/core/options_schema.h"
@@ -19,7 +20,7 @@ void RegisterVioCommands(CLI::App& app, int* exit_code) {
     bool dump_config = false, estimate_extrinsics = false, estimate_time_offset = false;
   };
   auto a = std::make_shared<Args>();
-  CLI::App* cmd = app.add_subcommand("vio", "Omni-VINS: visual-inertial odometry over the rig's cameras, in batch over a log");
+  CLI::App* cmd = app.add_subcommand("vio", std::string(CommandSummary("vio")));
   cmd->add_option("log", a->o.log_path, "input log (.mcap)");
   cmd->add_option("--config", a->config, "VIO YAML (see --dump-config)");
   cmd->add_option("--camchain", a->o.camchain, "Kalibr camchain to use instead of the log's camera calibration");

@@ -15,6 +15,9 @@ namespace fs = std::filesystem;
 #ifndef OMNI_INSTALL_DATA_SUBDIR
 #define OMNI_INSTALL_DATA_SUBDIR "share/omnikit"
 #endif
+#ifndef OMNI_INSTALL_TOOL_SUBDIR
+#define OMNI_INSTALL_TOOL_SUBDIR "libexec/omnikit"
+#endif
 #ifndef OMNI_VERSION
 #define OMNI_VERSION "unknown"
 #endif
@@ -27,11 +30,40 @@ std::string ExecutablePath() {
   return ec ? std::string() : p.string();
 }
 
+std::string InstallPrefixOf(const std::string& exe) {
+  fs::path dir = fs::path(exe).parent_path();
+  // <prefix>/libexec/omnikit/omni-vio: as many levels up as the tool folder has.
+  const fs::path tools = fs::path(OMNI_INSTALL_TOOL_SUBDIR);
+  fs::path tail;
+  for (fs::path d = dir; !d.empty() && d != d.root_path(); d = d.parent_path()) {
+    tail = tail.empty() ? d.filename() : d.filename() / tail;
+    if (tail == tools) return d.parent_path().string();
+    if (std::distance(tail.begin(), tail.end()) >= std::distance(tools.begin(), tools.end())) break;
+  }
+  return dir.parent_path().string();
+}
+
+std::string OmniCommandPath() {
+  if (const char* env = std::getenv("OMNIKIT_OMNI"); env != nullptr && *env != '\0') return env;
+  const std::string exe = ExecutablePath();
+  return exe.empty() ? std::string("omni") : exe;
+}
+
+Result<std::string> FindTool(const std::string& exe, const std::string& tool) {
+  const std::string name = "omni-" + tool;
+  const fs::path beside = fs::path(exe).parent_path() / name;
+  const fs::path installed = fs::path(InstallPrefixOf(exe)) / OMNI_INSTALL_TOOL_SUBDIR / name;
+  for (const fs::path& p : {beside, installed})
+    if (::access(p.c_str(), X_OK) == 0) return p.string();
+  return NotFoundError("the tool " + name + " is not installed (looked for " + beside.string() + " and " +
+                       installed.string() + ")");
+}
+
 std::vector<std::string> DataDirs() {
   std::vector<std::string> candidates;
   if (const char* env = std::getenv("OMNIKIT_DATA_DIR"); env != nullptr && *env != '\0') candidates.emplace_back(env);
   const std::string exe = ExecutablePath();
-  if (!exe.empty()) candidates.push_back((fs::path(exe).parent_path().parent_path() / OMNI_INSTALL_DATA_SUBDIR).string());
+  if (!exe.empty()) candidates.push_back((fs::path(InstallPrefixOf(exe)) / OMNI_INSTALL_DATA_SUBDIR).string());
   // Without /proc (a bare chroot) the executable's place is unknown: the package's folder.
   if (exe.empty()) candidates.emplace_back("/usr/" OMNI_INSTALL_DATA_SUBDIR);
   if (*OMNI_SOURCE_DATA_DIR != '\0') candidates.emplace_back(OMNI_SOURCE_DATA_DIR);

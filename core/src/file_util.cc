@@ -1,6 +1,10 @@
 #include "omni/core/file_util.h"
 
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
 #include <unistd.h>
+
 
 #include <cerrno>
 #include <cstdio>
@@ -12,12 +16,59 @@
 namespace omni {
 
 Result<std::string> ReadFileToString(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return NotFoundError("cannot open '" + path + "': " + std::strerror(errno));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) return IoError("error reading '" + path + "'");
-  return ss.str();
+  // One read into a string of the file's size (a stream into an ostringstream copied the bytes
+  // three times; 0.3 s of `omni eval ate` on two 7 MB files); pipes and /proc files, whose size
+  // says nothing, are read on until their end.
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (f == nullptr) return NotFoundError("cannot open '" + path + "': " + std::strerror(errno));
+  std::string out;
+  struct stat st {};
+  if (::fstat(::fileno(f), &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) out.resize(static_cast<size_t>(st.st_size));
+  size_t have = 0;
+  for (;;) {
+    if (have < out.size()) {
+      const size_t n = std::fread(out.data() + have, 1, out.size() - have, f);
+      if (n == 0) break;
+      have += n;
+      continue;
+    }
+    char more[64 * 1024];  // Past the size fstat gave (a file still growing, a pipe).
+    const size_t n = std::fread(more, 1, sizeof more, f);
+    if (n == 0) break;
+    out.append(more, n);
+    have += n;
+  }
+  const bool failed = std::ferror(f) != 0;
+  std::fclose(f);
+  if (failed) return IoError("error reading '" + path + "'");
+  out.resize(have);
+  return out;
+}
+
+FileBytes::~FileBytes() {
+  if (mapped_) ::munmap(const_cast<char*>(data_), size_);
+}
+
+Result<std::shared_ptr<const FileBytes>> MapFile(const std::string& path) {
+  auto bytes = std::make_shared<FileBytes>();
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return NotFoundError("cannot open '" + path + "': " + std::strerror(errno));
+  struct stat st {};
+  if (::fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
+    void* p = ::mmap(nullptr, static_cast<size_t>(st.st_size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+    if (p != MAP_FAILED) {
+      ::close(fd);
+      bytes->data_ = static_cast<const char*>(p);
+      bytes->size_ = static_cast<size_t>(st.st_size);
+      bytes->mapped_ = true;
+      return std::shared_ptr<const FileBytes>(std::move(bytes));
+    }
+  }
+  ::close(fd);
+  OMNI_ASSIGN_OR_RETURN(bytes->copy_, ReadFileToString(path));
+  bytes->data_ = bytes->copy_.data();
+  bytes->size_ = bytes->copy_.size();
+  return std::shared_ptr<const FileBytes>(std::move(bytes));
 }
 
 Status ReplaceFileAtomically(const std::string& path, const std::function<Status(const std::string& tmp)>& write) {

@@ -130,10 +130,10 @@ Result<TrajectoryEvalResult> EvaluateTrajectory(const std::vector<StampedPose>& 
                                                 const TrajectoryEvalOptions& options) {
   TrajectoryEvalResult r;
   r.options = options;
-  OMNI_ASSIGN_OR_RETURN(const Association assoc, Associate(ref, est, options.association));
+  OMNI_ASSIGN_OR_RETURN(Association assoc, Associate(ref, est, options.association));
   OMNI_ASSIGN_OR_RETURN(r.alignment, Align(assoc, options.alignment, options.n_to_align));
-  r.aligned.ref = assoc.ref;
   r.aligned.est = ApplyAlignment(assoc.est, r.alignment);
+  r.aligned.ref = std::move(assoc.ref);
   r.length_m = PathLength(r.aligned.ref);
   if (options.relative) {
     OMNI_ASSIGN_OR_RETURN(const auto pairs, RpePairs(r.aligned.est, options.delta, options.delta_unit));

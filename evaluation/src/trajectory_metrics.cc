@@ -45,6 +45,8 @@ Result<Association> Associate(const std::vector<StampedPose>& ref, const std::ve
     return std::abs((evo_seconds(l.t_ns) + offset_long_s) - evo_seconds(s.t_ns));
   };
   Association a;
+  a.ref.reserve(shorter.size());
+  a.est.reserve(shorter.size());
   for (const StampedPose& s : shorter) {
     const int64_t key = s.t_ns + shorter_offset - longer_offset;  // In the longer's own stamps.
     const size_t above = static_cast<size_t>(
@@ -178,12 +180,13 @@ ErrorStatistics ComputeStatistics(const std::vector<double>& e) {
   double var = 0;
   for (double x : e) var += (x - s.mean) * (x - s.mean);
   s.std = std::sqrt(var / e.size());
-  std::vector<double> sorted = e;
-  std::sort(sorted.begin(), sorted.end());
-  const size_t m = sorted.size() / 2;
-  s.median = sorted.size() % 2 ? sorted[m] : 0.5 * (sorted[m - 1] + sorted[m]);
-  s.min = sorted.front();
-  s.max = sorted.back();
+  const auto [lo, hi] = std::minmax_element(e.begin(), e.end());
+  s.min = *lo;
+  s.max = *hi;
+  std::vector<double> v = e;  // The median by selection: the middle one, and for an even count the largest below it.
+  const size_t m = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + m, v.end());
+  s.median = v.size() % 2 ? v[m] : 0.5 * (*std::max_element(v.begin(), v.begin() + m) + v[m]);
   return s;
 }
 
@@ -267,6 +270,8 @@ std::vector<DriftSegment> ComputeDrift(const Association& a, const std::vector<d
   for (size_t i = 1; i < a.ref.size(); ++i) {
     dist[i] = dist[i - 1] + (a.ref[i].pose.translation() - a.ref[i - 1].pose.translation()).norm();
   }
+  // The translation error of segment i..j is |Q^-1 P| for Q = ref_i^-1 ref_j, P = est_i^-1 est_j, and
+  // as Q's rotation does not change a length: |R_est_i^T (t_est_j - t_est_i) - R_ref_i^T (t_ref_j - t_ref_i)|.
   std::vector<DriftSegment> out;
   for (double L : lengths_m) {
     DriftSegment seg;
@@ -278,9 +283,9 @@ std::vector<DriftSegment> ComputeDrift(const Association& a, const std::vector<d
       // Relative slack of 1e-9: summed distances carry rounding (a 5 m segment must not need 5.1 m).
       while (j < a.ref.size() && dist[j] - dist[i] < L * (1 - 1e-9)) ++j;
       if (j >= a.ref.size()) break;
-      const SE3 Q = a.ref[i].pose.Inverse() * a.ref[j].pose;
-      const SE3 P = a.est[i].pose.Inverse() * a.est[j].pose;
-      const double pct = (Q.Inverse() * P).translation().norm() / L * 100.0;
+      const Eigen::Vector3d q = a.ref[i].pose.so3().conjugate() * (a.ref[j].pose.translation() - a.ref[i].pose.translation());
+      const Eigen::Vector3d p = a.est[i].pose.so3().conjugate() * (a.est[j].pose.translation() - a.est[i].pose.translation());
+      const double pct = (p - q).norm() / L * 100.0;
       sum += pct;
       sq += pct * pct;
       ++seg.count;

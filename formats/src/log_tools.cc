@@ -13,11 +13,186 @@ namespace omni::formats {
 
 using namespace mcap;
 
-Result<LogInfo> InspectLog(const std::string& path) {
+namespace {
+
+// Names, schemas and rates of the per-channel counts, sorted by topic.
+void FinishTopics(std::map<uint16_t, TopicInfo> per_channel, const std::map<uint16_t, Schema>& schemas,
+                  const std::map<uint16_t, Channel>& channels, LogInfo* info) {
+  for (auto& [id, ti] : per_channel) {
+    auto c = channels.find(id);
+    if (c != channels.end()) {
+      ti.topic = c->second.topic;
+      ti.encoding = c->second.message_encoding;
+      auto s = schemas.find(c->second.schema_id);
+      if (s != schemas.end()) ti.schema = s->second.name;
+    } else {
+      ti.topic = "<channel " + std::to_string(id) + ">";
+    }
+    if (ti.count > 1 && ti.last_ns > ti.first_ns) ti.rate_hz = (ti.count - 1) * 1e9 / (ti.last_ns - ti.first_ns);
+    info->topics.push_back(ti);
+  }
+  std::sort(info->topics.begin(), info->topics.end(), [](const auto& a, const auto& b) { return a.topic < b.topic; });
+}
+
+void CountMessage(uint16_t channel, int64_t t, std::map<uint16_t, TopicInfo>* per_channel) {
+  TopicInfo& ti = (*per_channel)[channel];
+  if (ti.count == 0) ti.first_ns = ti.last_ns = t;
+  ti.first_ns = std::min(ti.first_ns, t);
+  ti.last_ns = std::max(ti.last_ns, t);
+  ++ti.count;
+}
+
+std::string CompressionOf(const std::map<std::string, uint64_t>& compressions) {
+  if (compressions.empty()) return "none";
+  return compressions.size() == 1 ? compressions.begin()->first : "mixed";
+}
+
+// Gaps longer than 1.5 nominal periods (the rig's IMU rate, else the median interval).
+void CountImuGaps(const std::vector<int64_t>& imu_t, double nominal_ns, LogInfo* info) {
+  info->imu_samples = imu_t.size();
+  if (imu_t.size() <= 2) return;
+  std::vector<int64_t> dt;
+  for (size_t i = 1; i < imu_t.size(); ++i) dt.push_back(imu_t[i] - imu_t[i - 1]);
+  if (nominal_ns <= 0) {
+    std::vector<int64_t> sorted = dt;
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+    nominal_ns = static_cast<double>(sorted[sorted.size() / 2]);
+  }
+  for (int64_t d : dt) {
+    if (d > 1.5 * nominal_ns) {
+      ++info->imu_gaps;
+      info->imu_max_gap_ns = std::max(info->imu_max_gap_ns, d);
+    }
+  }
+}
+
+double NominalImuPeriodNs(const LogReader& reader) {
+  if (reader.rig().ok() && reader.rig()->imu && reader.rig()->imu->update_rate_hz > 0) return 1e9 / reader.rig()->imu->update_rate_hz;
+  return 0;
+}
+
+// LogReader::Read's frame-set rules on (stamp, camera) in time order: images of one stamp are a
+// set; a camera twice in a set, or the next stamp within the mismatch window, mismatches it; a set
+// short of a camera is incomplete.
+void CountFrameSets(const std::vector<std::pair<int64_t, int>>& images, int num_cams, int64_t window_ns, LogInfo* info) {
+  bool open = false;
+  int64_t open_t = 0;
+  std::vector<bool> have;
+  bool mismatched = false;
+  auto close = [&] {
+    if (!open) return;
+    if (mismatched) ++info->frame_sets_mismatched;
+    else if (std::find(have.begin(), have.end(), false) != have.end()) ++info->frame_sets_incomplete;
+    else ++info->frame_sets_complete;
+    open = false;
+  };
+  for (const auto& [t, cam] : images) {
+    if (open && t == open_t) {
+      if (have[cam]) mismatched = true;
+      have[cam] = true;
+      continue;
+    }
+    const bool mismatch = open && t > open_t && t - open_t < window_ns;
+    if (mismatch) mismatched = true;
+    close();
+    open = true;
+    open_t = t;
+    have.assign(num_cams, false);
+    have[cam] = true;
+    mismatched = mismatch;
+  }
+  close();
+}
+
+// From the summary, chunk and message indexes and metadata alone; false where the log lacks them
+// (then the caller reads it whole).
+Result<bool> InspectFromIndexes(const LogReader& reader, LogInfo* info) {
+  const McapIndexedReader& mcap = reader.mcap();
+  if (!mcap.used_summary() || !mcap.statistics()) return false;
+  for (const ChunkIndex& c : mcap.chunk_indexes()) {
+    if (c.message_index_length == 0 && c.uncompressed_size > 0) return false;
+  }
+  info->problems = mcap.problems();
+  const Statistics& stats = *mcap.statistics();
+  info->message_count = stats.message_count;
+  info->start_ns = static_cast<int64_t>(stats.message_start_time);
+  info->end_ns = static_cast<int64_t>(stats.message_end_time);
+  info->chunk_count = mcap.chunk_indexes().size();
+  std::map<std::string, uint64_t> compressions;
+  for (const ChunkIndex& c : mcap.chunk_indexes()) ++compressions[c.compression.empty() ? "none" : c.compression];
+  info->compression = CompressionOf(compressions);
+  for (const MetadataIndex& m : mcap.metadata_indexes()) {
+    Result<Metadata> md = mcap.ReadMetadata(m);
+    if (!md.ok()) {
+      info->problems.push_back("metadata '" + m.name + "': " + md.status().message());
+      continue;
+    }
+    info->metadata.emplace_back(md->name, md->metadata);
+  }
+  // Every message's log time and place, per channel, from the message indexes.
+  struct Entry {
+    uint64_t t, chunk, offset;
+    int cam;  // -1: the IMU.
+  };
+  std::vector<Entry> entries;
+  std::map<uint16_t, TopicInfo> per_channel;
+  std::map<uint16_t, int> cam_of;  // Camera or IMU channels: their camera index, or -1 for the IMU.
+  const int num_cams = reader.num_cameras();
+  for (const auto& [id, ch] : mcap.channels()) {
+    const int cam = CameraIndexOfTopic(ch.topic);
+    if (cam >= 0 && cam < num_cams) cam_of[id] = cam;
+    if (ch.topic == kImuTopic) cam_of[id] = -1;
+  }
+  uint64_t indexed = 0;
+  for (const ChunkIndex& c : mcap.chunk_indexes()) {
+    OMNI_ASSIGN_OR_RETURN(const std::vector<MessageIndex> indexes, mcap.ReadMessageIndexes(c));
+    for (const MessageIndex& mi : indexes) {
+      const auto role = cam_of.find(mi.channel_id);
+      for (const auto& [t, offset] : mi.records) {
+        CountMessage(mi.channel_id, static_cast<int64_t>(t), &per_channel);
+        if (role != cam_of.end()) entries.push_back({t, c.chunk_start_offset, offset, role->second});
+        ++indexed;
+      }
+    }
+  }
+  if (indexed != stats.message_count) {
+    info->problems.push_back(fmt::format("the message indexes hold {} messages, the statistics {} (omni info --check reads them all)",
+                                         indexed, stats.message_count));
+  }
+  FinishTopics(std::move(per_channel), mcap.schemas(), mcap.channels(), info);
+  // Time order, ties in file order, as LogReader::Read delivers them.
+  std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) { return std::tie(a.t, a.chunk, a.offset) < std::tie(b.t, b.chunk, b.offset); });
+  std::vector<std::pair<int64_t, int>> images;
+  std::vector<int64_t> imu_t;
+  for (const Entry& e : entries) {
+    if (e.cam >= 0) images.emplace_back(static_cast<int64_t>(e.t), e.cam);
+    else imu_t.push_back(static_cast<int64_t>(e.t));
+  }
+  CountFrameSets(images, num_cams, reader.options().mismatch_window_ns, info);
+  CountImuGaps(imu_t, NominalImuPeriodNs(reader), info);
+  return true;
+}
+
+}  // namespace
+
+Result<LogInfo> InspectLog(const std::string& path, const InspectOptions& options) {
   OMNI_ASSIGN_OR_RETURN(const std::unique_ptr<FileSource> src, FileSource::Open(path));
   LogInfo info;
   info.path = path;
   info.file_size = src->Size();
+  if (!options.check) {
+    Result<std::unique_ptr<LogReader>> reader = LogReader::Open(path);
+    if (reader.ok()) {
+      info.has_summary = (*reader)->mcap().used_summary();
+      info.has_rig = (*reader)->rig().ok();
+      OMNI_ASSIGN_OR_RETURN(const bool done, InspectFromIndexes(**reader, &info));
+      if (done) return info;
+      info = LogInfo{};
+      info.path = path;
+      info.file_size = src->Size();
+    }
+  }
+  info.checked = true;
   std::map<uint16_t, Schema> schemas;
   std::map<uint16_t, Channel> channels;
   std::map<uint16_t, TopicInfo> per_channel;
@@ -30,11 +205,7 @@ Result<LogInfo> InspectLog(const std::string& path) {
     if (auto* md = std::get_if<Metadata>(&r)) info.metadata.emplace_back(md->name, md->metadata);
     if (auto* m = std::get_if<Message>(&r)) {
       const int64_t t = static_cast<int64_t>(m->log_time);
-      TopicInfo& ti = per_channel[m->channel_id];
-      if (ti.count == 0) ti.first_ns = ti.last_ns = t;
-      ti.first_ns = std::min(ti.first_ns, t);
-      ti.last_ns = std::max(ti.last_ns, t);
-      ++ti.count;
+      CountMessage(m->channel_id, t, &per_channel);
       ++info.message_count;
       if (!any_message) info.start_ns = info.end_ns = t;
       info.start_ns = std::min(info.start_ns, t);
@@ -49,27 +220,8 @@ Result<LogInfo> InspectLog(const std::string& path) {
     if (p.find("CRC") != std::string::npos) info.crc_ok = false;
   }
   info.chunk_count = stream.chunks + stream.chunks_damaged;
-  if (compressions.empty()) {
-    info.compression = "none";
-  } else if (compressions.size() == 1) {
-    info.compression = compressions.begin()->first;
-  } else {
-    info.compression = "mixed";
-  }
-  for (auto& [id, ti] : per_channel) {
-    auto c = channels.find(id);
-    if (c != channels.end()) {
-      ti.topic = c->second.topic;
-      ti.encoding = c->second.message_encoding;
-      auto s = schemas.find(c->second.schema_id);
-      if (s != schemas.end()) ti.schema = s->second.name;
-    } else {
-      ti.topic = "<channel " + std::to_string(id) + ">";
-    }
-    if (ti.count > 1 && ti.last_ns > ti.first_ns) ti.rate_hz = (ti.count - 1) * 1e9 / (ti.last_ns - ti.first_ns);
-    info.topics.push_back(ti);
-  }
-  std::sort(info.topics.begin(), info.topics.end(), [](const auto& a, const auto& b) { return a.topic < b.topic; });
+  info.compression = CompressionOf(compressions);
+  FinishTopics(std::move(per_channel), schemas, channels, &info);
 
   // Time-ordered pass: frame sets and IMU continuity.
   Result<std::unique_ptr<LogReader>> reader = LogReader::Open(path);
@@ -79,10 +231,6 @@ Result<LogInfo> InspectLog(const std::string& path) {
   }
   info.has_summary = (*reader)->mcap().used_summary();
   info.has_rig = (*reader)->rig().ok();
-  double nominal_ns = 0;
-  if (info.has_rig && (*reader)->rig()->imu && (*reader)->rig()->imu->update_rate_hz > 0) {
-    nominal_ns = 1e9 / (*reader)->rig()->imu->update_rate_hz;
-  }
   std::vector<int64_t> imu_t;
   LogReader::Callbacks cb;
   cb.on_imu = [&](const ImuSample& s) {
@@ -99,22 +247,7 @@ Result<LogInfo> InspectLog(const std::string& path) {
   };
   Status read = (*reader)->Read(cb);
   if (!read.ok()) info.problems.push_back("reading in time order stopped: " + read.message());
-  info.imu_samples = imu_t.size();
-  if (imu_t.size() > 2) {
-    std::vector<int64_t> dt;
-    for (size_t i = 1; i < imu_t.size(); ++i) dt.push_back(imu_t[i] - imu_t[i - 1]);
-    if (nominal_ns <= 0) {
-      std::vector<int64_t> sorted = dt;
-      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-      nominal_ns = static_cast<double>(sorted[sorted.size() / 2]);
-    }
-    for (int64_t d : dt) {
-      if (d > 1.5 * nominal_ns) {
-        ++info.imu_gaps;
-        info.imu_max_gap_ns = std::max(info.imu_max_gap_ns, d);
-      }
-    }
-  }
+  CountImuGaps(imu_t, NominalImuPeriodNs(**reader), &info);
   return info;
 }
 
@@ -136,7 +269,9 @@ std::string LogInfo::ToJson() const {
   j["imu_samples"] = imu_samples;
   j["imu_gaps"] = imu_gaps;
   j["imu_max_gap_ns"] = imu_max_gap_ns;
-  j["crc_ok"] = crc_ok;
+  j["checked"] = checked;
+  if (checked) j["crc_ok"] = crc_ok;
+  else j["crc_ok"] = nullptr;  // Not known without reading every chunk (--check).
   j["has_summary"] = has_summary;
   j["has_rig"] = has_rig;
   j["metadata"] = nlohmann::ordered_json::object();
@@ -154,11 +289,12 @@ std::string LogInfo::ToText() const {
   for (const auto& t : topics) {
     s += fmt::format("    {:<24} {:<34} {:>8} msgs {:>9.2f} Hz\n", t.topic, t.schema.empty() ? t.encoding : t.schema, t.count, t.rate_hz);
   }
-  s += fmt::format("  frame sets: {} complete, {} with a camera missing, {} with a stamp mismatch\n", frame_sets_complete,
-                   frame_sets_incomplete, frame_sets_mismatched);
+  s += fmt::format("  frame sets: {} complete, {} with a camera missing, {} with a stamp mismatch{}\n", frame_sets_complete,
+                   frame_sets_incomplete, frame_sets_mismatched, checked ? "" : " (by indexed log time)");
   s += fmt::format("  imu: {} samples, {} gaps{}\n", imu_samples, imu_gaps,
                    imu_gaps ? fmt::format(" (longest {:.1f} ms)", imu_max_gap_ns * 1e-6) : "");
-  s += fmt::format("  CRCs: {}\n", crc_ok ? "ok" : "MISMATCH");
+  s += checked ? fmt::format("  CRCs: {}\n", crc_ok ? "ok" : "MISMATCH")
+               : "  CRCs: not checked (from the summary and indexes; --check reads every byte, stamps and CRCs)\n";
   for (const auto& [name, values] : metadata) {
     s += "  metadata " + name + ":\n";
     for (const auto& [k, v] : values) {

@@ -368,6 +368,24 @@ Status McapIndexedReader::ReadChunk(const ChunkIndex& index, std::vector<std::pa
   return Status::Ok();
 }
 
+Result<std::vector<MessageIndex>> McapIndexedReader::ReadMessageIndexes(const ChunkIndex& index) const {
+  std::vector<MessageIndex> out;
+  if (index.message_index_length == 0) return out;
+  const uint64_t begin = index.chunk_start_offset + index.chunk_length;
+  if (begin < index.chunk_start_offset || index.message_index_length > source_->Size() || begin > source_->Size() - index.message_index_length) {
+    return DataLossError(At(index.chunk_start_offset) + "chunk's message indexes lie outside the file");
+  }
+  std::string bytes;
+  OMNI_RETURN_IF_ERROR(source_->Read(begin, index.message_index_length, &bytes));
+  std::vector<std::string> problems;
+  for (ChunkRecord& r : SplitChunk(bytes, begin, &problems)) {
+    if (!r.record.ok()) return r.record.status().WithContext(At(begin + r.offset) + "message index");
+    if (auto* m = std::get_if<MessageIndex>(&*r.record)) out.push_back(std::move(*m));
+  }
+  if (!problems.empty()) return DataLossError(problems.front());
+  return out;
+}
+
 Status McapIndexedReader::ReadMessages(const MessageFilter& filter,
                                        const std::function<Status(const Channel&, const Message&)>& fn) const {
   struct Pending {

@@ -6,7 +6,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
+#include <charconv>
+#include <memory>
+#include <string_view>
 
 #include "omni/core/file_util.h"
 #include "omni/core/logging.h"
@@ -15,56 +17,110 @@
 namespace omni::formats {
 namespace {
 
-std::string Trim(const std::string& s) {
-  constexpr const char* kSpace = " \t\r\v\f";  // What istringstream's >> skips too.
-  const size_t b = s.find_first_not_of(kSpace);
-  if (b == std::string::npos) return "";
-  return s.substr(b, s.find_last_not_of(kSpace) - b + 1);
+// What istringstream's >> skips too: " \t\r\v\f" (and '\n', which never is inside a line).
+constexpr bool IsSpace(char c) { return c == ' ' || (c >= '\t' && c <= '\r'); }
+
+std::string_view Trim(std::string_view s) {
+  size_t b = 0, e = s.size();
+  while (b < e && IsSpace(s[b])) ++b;
+  while (e > b && IsSpace(s[e - 1])) --e;
+  return s.substr(b, e - b);
 }
 
-std::vector<std::string> Split(const std::string& line, char sep) {
-  std::vector<std::string> out;
+// The fields of a line: split at `sep` (each trimmed; a trailing separator gives an empty last
+// field), or at runs of white space for ' '. Views into `line`, into *out (reused line by line).
+void SplitInto(std::string_view line, char sep, std::vector<std::string_view>* out) {
+  out->clear();
   if (sep == ' ') {
-    std::istringstream ss(line);
-    std::string c;
-    while (ss >> c) out.push_back(c);
-    return out;
+    for (size_t b = 0; b < line.size();) {
+      if (IsSpace(line[b])) {
+        ++b;
+        continue;
+      }
+      size_t e = b;
+      while (e < line.size() && !IsSpace(line[e])) ++e;
+      out->push_back(line.substr(b, e - b));
+      b = e;
+    }
+    return;
   }
-  std::stringstream ss(line);
-  std::string c;
-  while (std::getline(ss, c, sep)) out.push_back(Trim(c));
-  if (!line.empty() && line.back() == sep) out.push_back("");
+  if (line.empty()) return;
+  for (size_t b = 0;;) {
+    const size_t e = line.find(sep, b);
+    out->push_back(Trim(line.substr(b, e == std::string_view::npos ? std::string_view::npos : e - b)));
+    if (e == std::string_view::npos) break;
+    b = e + 1;
+  }
+}
+
+std::vector<std::string_view> Split(std::string_view line, char sep) {
+  std::vector<std::string_view> out;
+  SplitInto(line, sep, &out);
   return out;
 }
 
-Result<double> Number(const std::string& s, const std::string& where) {
-  char* end = nullptr;
-  const double v = std::strtod(s.c_str(), &end);
-  if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(v)) {
-    return ParseError(where + ": '" + s + "' is not a finite number");
+// Where a field is, for errors ("file.txt:12 column 3"); the text is made only for an error.
+struct Where {
+  const std::string& path;
+  size_t line;
+  int column = 0;
+  Where Column(int c) const { return {path, line, c}; }
+  std::string str() const {
+    return path + ":" + std::to_string(line) + (column > 0 ? " column " + std::to_string(column) : "");
+  }
+};
+
+// A finite decimal number as Python's float() reads it (what numpy.loadtxt / evo accept): an
+// optional sign, digits, a point, an exponent; no hexadecimal.
+Result<double> Number(std::string_view s, const Where& where) {
+  std::string_view digits = s;
+  const bool plus = !digits.empty() && digits[0] == '+';  // from_chars takes only '-'.
+  if (plus) digits.remove_prefix(1);
+  double v = 0;
+  const auto [end, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), v);
+  if (digits.empty() || (plus && digits[0] == '-') || ec != std::errc() || end != digits.data() + digits.size() ||
+      !std::isfinite(v)) {
+    return ParseError(where.str() + ": '" + std::string(s) + "' is not a finite number");
   }
   return v;
 }
 
+// `info`, or `local` where the caller passed none, reset for a file of `format`.
+TrajectoryFileInfo* StartInfo(TrajectoryFileInfo* info, TrajectoryFileInfo* local, const char* format) {
+  if (!info) info = local;
+  *info = TrajectoryFileInfo{};
+  info->format = format;
+  return info;
+}
+
+// A file's data lines (not blank, not '#' comments), trimmed, with their line numbers.
 struct Lines {
-  std::vector<std::string> text;
+  std::shared_ptr<const FileBytes> content;  // What `text` views.
+  std::vector<std::string_view> text;
   std::vector<int> number;
 };
 
-Result<Lines> DataLines(const std::string& path) {
-  OMNI_ASSIGN_OR_RETURN(const std::string content, ReadFileToString(path));
+Lines SplitLines(std::shared_ptr<const FileBytes> content) {
   Lines out;
-  std::istringstream ss(content);
-  std::string line;
+  out.content = std::move(content);
+  const std::string_view all = out.content->view();
   int n = 0;
-  while (std::getline(ss, line)) {
+  for (size_t b = 0; b < all.size();) {
+    const size_t e = std::min(all.find('\n', b), all.size());
     ++n;
-    line = Trim(line);
-    if (line.empty() || line[0] == '#') continue;
-    out.text.push_back(line);
-    out.number.push_back(n);
+    const std::string_view line = Trim(all.substr(b, e - b));
+    if (!line.empty() && line[0] != '#') {
+      out.text.push_back(line);
+      out.number.push_back(n);
+    }
+    b = e + 1;
   }
   return out;
+}
+
+Result<Lines> DataLines(const std::string& path) {
+  OMNI_ASSIGN_OR_RETURN(std::shared_ptr<const FileBytes> content, MapFile(path));
+  return SplitLines(std::move(content));
 }
 
 }  // namespace
@@ -120,52 +176,55 @@ namespace {
 // Builds a pose from position and quaternion text fields (x y z, then qx qy qz qw).
 // evo normalizes whatever quaternion a file holds; so do we, counting those off by more than 1e-3
 // (a zero or non-finite one has no rotation and is an error).
-Result<StampedPose> MakePose(int64_t t, const std::vector<double>& p, const Eigen::Quaterniond& q, const std::string& where,
+Result<StampedPose> MakePose(int64_t t, const double* p, const Eigen::Quaterniond& q, const Where& where,
                              TrajectoryFileInfo* info) {
   const double n = q.norm();
-  if (!(n > 1e-6) || !std::isfinite(n)) return ParseError(fmt::format("{}: quaternion norm {:.6g} is not a rotation", where, n));
+  if (!(n > 1e-6) || !std::isfinite(n)) return ParseError(fmt::format("{}: quaternion norm {:.6g} is not a rotation", where.str(), n));
   if (std::abs(n - 1.0) > 1e-3 && info) ++info->unnormalized_quaternions;
   return StampedPose{t, SE3(q.normalized(), Eigen::Vector3d(p[0], p[1], p[2]))};
 }
 
 // A stamp in seconds (any notation), with the fewest decimals seen so far kept in `info`.
-Result<int64_t> Stamp(const std::string& text, const std::string& where, TrajectoryFileInfo* info) {
+Result<int64_t> Stamp(std::string_view text, const Where& where, TrajectoryFileInfo* info) {
   int decimals = 9;
   Result<int64_t> t = ParseSecondsToNs(text, &decimals);
-  if (!t.ok()) return t.status().WithContext(where);
+  if (!t.ok()) return t.status().WithContext(where.str());
   if (info) info->stamp_decimals = std::min(info->stamp_decimals, decimals);
   return *t;
 }
 
 // A row of t (seconds), x y z, qx qy qz qw: TUM and plain motion-capture CSV.
-Result<StampedPose> ParseTumRow(const std::vector<std::string>& f, const std::string& where, TrajectoryFileInfo* info) {
-  if (f.size() != 8) return ParseError(fmt::format("{}: expected 8 columns (t x y z qx qy qz qw), got {}", where, f.size()));
+Result<StampedPose> ParseTumRow(const std::vector<std::string_view>& f, const Where& where, TrajectoryFileInfo* info) {
+  if (f.size() != 8) return ParseError(fmt::format("{}: expected 8 columns (t x y z qx qy qz qw), got {}", where.str(), f.size()));
   OMNI_ASSIGN_OR_RETURN(const int64_t t, Stamp(f[0], where, info));
-  std::vector<double> v(7);
+  double v[7];
   for (int k = 0; k < 7; ++k) {
-    OMNI_ASSIGN_OR_RETURN(v[k], Number(f[k + 1], where + " column " + std::to_string(k + 2)));
+    OMNI_ASSIGN_OR_RETURN(v[k], Number(f[k + 1], where.Column(k + 2)));
   }
   return MakePose(t, v, Eigen::Quaterniond(v[6], v[3], v[4], v[5]), where, info);
+}
+
+Result<std::vector<StampedPose>> ReadTumLines(const std::string& path, const Lines& lines, TrajectoryFileInfo* info) {
+  std::vector<StampedPose> poses;
+  poses.reserve(lines.text.size());
+  std::vector<std::string_view> f;
+  for (size_t i = 0; i < lines.text.size(); ++i) {
+    const Where where{path, static_cast<size_t>(lines.number[i])};
+    SplitInto(lines.text[i], lines.text[i].find(',') != std::string_view::npos ? ',' : ' ', &f);
+    OMNI_ASSIGN_OR_RETURN(StampedPose p, ParseTumRow(f, where, info));
+    poses.push_back(p);
+  }
+  OMNI_RETURN_IF_ERROR(ValidateTrajectory(path, &poses, lines.number, info));
+  return poses;
 }
 
 }  // namespace
 
 Result<std::vector<StampedPose>> ReadTumTrajectory(const std::string& path, TrajectoryFileInfo* info) {
   TrajectoryFileInfo local;
-  if (!info) info = &local;
-  *info = TrajectoryFileInfo{};
-  info->format = "tum";
+  info = StartInfo(info, &local, "tum");
   OMNI_ASSIGN_OR_RETURN(const Lines lines, DataLines(path));
-  std::vector<StampedPose> poses;
-  poses.reserve(lines.text.size());
-  for (size_t i = 0; i < lines.text.size(); ++i) {
-    const std::string where = path + ":" + std::to_string(lines.number[i]);
-    const std::vector<std::string> f = Split(lines.text[i], lines.text[i].find(',') != std::string::npos ? ',' : ' ');
-    OMNI_ASSIGN_OR_RETURN(StampedPose p, ParseTumRow(f, where, info));
-    poses.push_back(p);
-  }
-  OMNI_RETURN_IF_ERROR(ValidateTrajectory(path, &poses, lines.number, info));
-  return poses;
+  return ReadTumLines(path, lines, info);
 }
 
 std::string ToTumText(const std::vector<StampedPose>& poses) {
@@ -183,33 +242,40 @@ Status WriteTumTrajectory(const std::string& path, const std::vector<StampedPose
   return WriteFileAtomically(path, ToTumText(poses));
 }
 
-Result<std::vector<StampedPose>> ReadEurocGroundTruth(const std::string& path, TrajectoryFileInfo* info) {
-  TrajectoryFileInfo local;
-  if (!info) info = &local;
-  *info = TrajectoryFileInfo{};
-  info->format = "euroc";
-  OMNI_ASSIGN_OR_RETURN(const Lines lines, DataLines(path));
+namespace {
+
+Result<std::vector<StampedPose>> ReadEurocLines(const std::string& path, const Lines& lines, TrajectoryFileInfo* info) {
   std::vector<StampedPose> poses;
   poses.reserve(lines.text.size());
+  std::vector<std::string_view> f;
   for (size_t i = 0; i < lines.text.size(); ++i) {
-    const std::string where = path + ":" + std::to_string(lines.number[i]);
-    const std::vector<std::string> f = Split(lines.text[i], ',');
-    if (f.size() < 8) return ParseError(fmt::format("{}: expected at least 8 columns (timestamp, p xyz, q wxyz), got {}", where, f.size()));
+    const Where where{path, static_cast<size_t>(lines.number[i])};
+    SplitInto(lines.text[i], ',', &f);
+    if (f.size() < 8) return ParseError(fmt::format("{}: expected at least 8 columns (timestamp, p xyz, q wxyz), got {}", where.str(), f.size()));
     // Nanoseconds, usually an integer; numpy writes "1.403715273262142976e+18".
     int decimals = 0;
     Result<int64_t> t = ParseDecimalScaled(f[0], 0, &decimals);
     if (!t.ok() && i == 0) continue;  // A header line without '#'.
-    if (!t.ok()) return ParseError(where + ": timestamp '" + f[0] + "' is not a number of nanoseconds");
+    if (!t.ok()) return ParseError(where.str() + ": timestamp '" + std::string(f[0]) + "' is not a number of nanoseconds");
     info->stamp_decimals = std::min(info->stamp_decimals, 9 + std::min(0, decimals));
-    std::vector<double> v(7);
+    double v[7];
     for (int k = 0; k < 7; ++k) {
-      OMNI_ASSIGN_OR_RETURN(v[k], Number(f[k + 1], where + " column " + std::to_string(k + 2)));
+      OMNI_ASSIGN_OR_RETURN(v[k], Number(f[k + 1], where.Column(k + 2)));
     }
     OMNI_ASSIGN_OR_RETURN(StampedPose p, MakePose(*t, v, Eigen::Quaterniond(v[3], v[4], v[5], v[6]), where, info));
     poses.push_back(p);
   }
   OMNI_RETURN_IF_ERROR(ValidateTrajectory(path, &poses, lines.number, info));
   return poses;
+}
+
+}  // namespace
+
+Result<std::vector<StampedPose>> ReadEurocGroundTruth(const std::string& path, TrajectoryFileInfo* info) {
+  TrajectoryFileInfo local;
+  info = StartInfo(info, &local, "euroc");
+  OMNI_ASSIGN_OR_RETURN(const Lines lines, DataLines(path));
+  return ReadEurocLines(path, lines, info);
 }
 
 Status WriteEurocGroundTruth(const std::string& path, const std::vector<StampedPose>& poses) {
@@ -226,14 +292,14 @@ Status WriteEurocGroundTruth(const std::string& path, const std::vector<StampedP
 Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const MocapCsvOptions& options,
                                               TrajectoryFileInfo* info) {
   TrajectoryFileInfo local;
-  if (!info) info = &local;
-  *info = TrajectoryFileInfo{};
-  info->format = "mocap";
+  info = StartInfo(info, &local, "mocap");
   OMNI_ASSIGN_OR_RETURN(const std::string content, ReadFileToString(path));
-  std::istringstream ss(content);
-  std::vector<std::string> rows;
-  std::string line;
-  while (std::getline(ss, line)) rows.push_back(Trim(line));
+  std::vector<std::string_view> rows;  // Every line, trimmed (Motive's blank line matters).
+  for (size_t b = 0; b < content.size();) {
+    const size_t e = std::min(content.find('\n', b), content.size());
+    rows.push_back(Trim(std::string_view(content).substr(b, e - b)));
+    b = e + 1;
+  }
   if (rows.empty()) return ParseError(path + ": empty file");
   std::vector<StampedPose> poses;
   std::vector<int> numbers;
@@ -241,8 +307,8 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
     // Plain t,x,y,z,qx,qy,qz,qw.
     for (size_t i = 0; i < rows.size(); ++i) {
       if (rows[i].empty() || rows[i][0] == '#') continue;
-      const std::string where = path + ":" + std::to_string(i + 1);
-      const std::vector<std::string> f = Split(rows[i], ',');
+      const Where where{path, i + 1};
+      const std::vector<std::string_view> f = Split(rows[i], ',');
       if (i == 0 && !f.empty() && !ParseSecondsToNs(f[0]).ok()) continue;  // Header line.
       OMNI_ASSIGN_OR_RETURN(StampedPose p, ParseTumRow(f, where, info));
       poses.push_back(p);
@@ -256,21 +322,21 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
   // header rows Type / Name / ID / (Rotation|Position...) / Frame,Time,X,Y,Z,W...
   double scale = 1.0;
   {
-    const std::vector<std::string> meta = Split(rows[0], ',');
+    const std::vector<std::string_view> meta = Split(rows[0], ',');
     for (size_t k = 0; k + 1 < meta.size(); k += 2) {
       if (meta[k] == "Length Units") {
         if (meta[k + 1] == "Millimeters") scale = 1e-3;
         else if (meta[k + 1] == "Centimeters") scale = 1e-2;
-        else if (meta[k + 1] != "Meters") return ParseError(path + ":1: unknown Length Units '" + meta[k + 1] + "'");
+        else if (meta[k + 1] != "Meters") return ParseError(path + ":1: unknown Length Units '" + std::string(meta[k + 1]) + "'");
       }
       if (meta[k] == "Rotation Type" && meta[k + 1] != "Quaternion") {
-        return UnimplementedError(path + ":1: Rotation Type '" + meta[k + 1] + "' (export quaternions from Motive)");
+        return UnimplementedError(path + ":1: Rotation Type '" + std::string(meta[k + 1]) + "' (export quaternions from Motive)");
       }
     }
   }
   int type_row = -1, name_row = -1, kind_row = -1, axis_row = -1;
   for (int i = 1; i < static_cast<int>(rows.size()) && i < 12; ++i) {
-    const std::vector<std::string> f = Split(rows[i], ',');
+    const std::vector<std::string_view> f = Split(rows[i], ',');
     if (f.size() < 2) continue;
     if (f[1] == "Type") type_row = i;
     if (f[1] == "Name") name_row = i;
@@ -287,9 +353,9 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
   std::fill(col, col + 7, -1);
   for (size_t c = 2; c < axes.size() && c < types.size() && c < names.size() && c < kinds.size(); ++c) {
     if (types[c] != "Rigid Body") continue;
-    if (body.empty()) body = names[c];
+    if (body.empty()) body = std::string(names[c]);
     if (names[c] != body) continue;
-    const std::string& a = axes[c];
+    const std::string_view a = axes[c];
     if (kinds[c] == "Position") col[a == "X" ? 0 : a == "Y" ? 1 : 2] = static_cast<int>(c);
     if (kinds[c] == "Rotation") col[a == "X" ? 3 : a == "Y" ? 4 : a == "Z" ? 5 : 6] = static_cast<int>(c);
   }
@@ -302,9 +368,9 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
   int untracked = 0;
   for (size_t i = axis_row + 1; i < rows.size(); ++i) {
     if (rows[i].empty()) continue;
-    const std::string where = path + ":" + std::to_string(i + 1);
-    const std::vector<std::string> f = Split(rows[i], ',');
-    if (f.size() < 2) return ParseError(where + ": expected Frame,Time,...");
+    const Where where{path, i + 1};
+    const std::vector<std::string_view> f = Split(rows[i], ',');
+    if (f.size() < 2) return ParseError(where.str() + ": expected Frame,Time,...");
     bool missing = false;
     for (int k = 0; k < 7; ++k) missing |= static_cast<size_t>(col[k]) >= f.size() || f[col[k]].empty();
     if (missing) {
@@ -312,9 +378,9 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
       continue;
     }
     OMNI_ASSIGN_OR_RETURN(const int64_t t, Stamp(f[1], where, info));
-    std::vector<double> v(7);
+    double v[7];
     for (int k = 0; k < 7; ++k) {
-      OMNI_ASSIGN_OR_RETURN(v[k], Number(f[col[k]], where));
+      OMNI_ASSIGN_OR_RETURN(v[k], Number(f[col[k]], where.Column(col[k] + 1)));
     }
     for (int k = 0; k < 3; ++k) v[k] *= scale;
     OMNI_ASSIGN_OR_RETURN(StampedPose p, MakePose(t, v, Eigen::Quaterniond(v[6], v[3], v[4], v[5]), where, info));
@@ -328,17 +394,15 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
 
 Result<std::vector<StampedPose>> ReadKittiPoses(const std::string& path, const std::string& times_path, TrajectoryFileInfo* info) {
   TrajectoryFileInfo local;
-  if (!info) info = &local;
-  *info = TrajectoryFileInfo{};
-  info->format = "kitti";
+  info = StartInfo(info, &local, "kitti");
   OMNI_ASSIGN_OR_RETURN(const Lines lines, DataLines(path));
   std::vector<int64_t> stamps;
   if (!times_path.empty()) {
     OMNI_ASSIGN_OR_RETURN(const Lines times, DataLines(times_path));
     for (size_t i = 0; i < times.text.size(); ++i) {
-      const std::vector<std::string> f = Split(times.text[i], ' ');
-      const std::string where = times_path + ":" + std::to_string(times.number[i]);
-      if (f.size() != 1) return ParseError(fmt::format("{}: expected one stamp (seconds), got {} columns", where, f.size()));
+      const std::vector<std::string_view> f = Split(times.text[i], ' ');
+      const Where where{times_path, static_cast<size_t>(times.number[i])};
+      if (f.size() != 1) return ParseError(fmt::format("{}: expected one stamp (seconds), got {} columns", where.str(), f.size()));
       OMNI_ASSIGN_OR_RETURN(const int64_t t, Stamp(f[0], where, info));
       stamps.push_back(t);
     }
@@ -351,19 +415,19 @@ Result<std::vector<StampedPose>> ReadKittiPoses(const std::string& path, const s
   std::vector<StampedPose> poses;
   poses.reserve(lines.text.size());
   for (size_t i = 0; i < lines.text.size(); ++i) {
-    const std::string where = path + ":" + std::to_string(lines.number[i]);
-    const std::vector<std::string> f = Split(lines.text[i], ' ');
-    if (f.size() != 12) return ParseError(fmt::format("{}: expected 12 numbers (a 3x4 pose, row-major), got {}", where, f.size()));
+    const Where where{path, static_cast<size_t>(lines.number[i])};
+    const std::vector<std::string_view> f = Split(lines.text[i], ' ');
+    if (f.size() != 12) return ParseError(fmt::format("{}: expected 12 numbers (a 3x4 pose, row-major), got {}", where.str(), f.size()));
     Eigen::Matrix<double, 3, 4> m;
     for (int k = 0; k < 12; ++k) {
-      OMNI_ASSIGN_OR_RETURN(m(k / 4, k % 4), Number(f[k], where + " column " + std::to_string(k + 1)));
+      OMNI_ASSIGN_OR_RETURN(m(k / 4, k % 4), Number(f[k], where.Column(k + 1)));
     }
     // Printed rotations are orthonormal to their digits: the nearest rotation (SVD), as evo's se3 check allows.
     const Eigen::Matrix3d R = m.leftCols<3>();
     Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
     Eigen::Matrix3d Rn = svd.matrixU() * svd.matrixV().transpose();
     if (Rn.determinant() < 0 || (Rn - R).norm() > 1e-2) {
-      return ParseError(fmt::format("{}: the 3x3 part is not a rotation (off by {:.3g})", where, (Rn - R).norm()));
+      return ParseError(fmt::format("{}: the 3x3 part is not a rotation (off by {:.3g})", where.str(), (Rn - R).norm()));
     }
     if ((Rn - R).norm() > 1e-3) ++info->unnormalized_quaternions;
     const int64_t t = stamps.empty() ? static_cast<int64_t>(i) * kNsPerSecond : stamps[i];
@@ -393,18 +457,26 @@ Result<std::vector<StampedPose>> ReadTrajectory(const std::string& path, Traject
   if (lines.text.empty()) return ParseError(path + ": no data lines");
   if (lines.text[0].rfind("Format Version", 0) == 0) return ReadMocapCsv(path, {}, info);
   // The first data line decides; a header line without '#' ("timestamp,x,...") gives way to the next.
-  const std::vector<std::string> head = Split(lines.text[0], lines.text[0].find(',') != std::string::npos ? ',' : ' ');
-  const std::string& first_line =
+  const std::vector<std::string_view> head = Split(lines.text[0], lines.text[0].find(',') != std::string_view::npos ? ',' : ' ');
+  const std::string_view first_line =
       lines.text.size() > 1 && (head.empty() || !ParseDecimalScaled(head[0], 0).ok()) ? lines.text[1] : lines.text[0];
-  const std::vector<std::string> commas = Split(first_line, ','), spaces = Split(first_line, ' ');
+  const std::vector<std::string_view> commas = Split(first_line, ','), spaces = Split(first_line, ' ');
   if (commas.size() >= 8) {
     // EuRoC stamps are nanoseconds (>= 1e12 for any real clock); plain mocap CSV holds seconds.
     Result<int64_t> first = ParseDecimalScaled(commas[0], 0);
-    if (first.ok() && *first >= 1'000'000'000'000LL) return ReadEurocGroundTruth(path, info);
+    if (first.ok() && *first >= 1'000'000'000'000LL) {
+      TrajectoryFileInfo local;
+      info = StartInfo(info, &local, "euroc");
+      return ReadEurocLines(path, lines, info);
+    }
     if (commas.size() == 8) return ReadMocapCsv(path, {}, info);
   }
   if (commas.size() == 1 && spaces.size() == 12) return ReadKittiPoses(path, kitti_times, info);
-  if (commas.size() == 1 && spaces.size() == 8) return ReadTumTrajectory(path, info);
+  if (commas.size() == 1 && spaces.size() == 8) {  // The lines already read.
+    TrajectoryFileInfo local;
+    info = StartInfo(info, &local, "tum");
+    return ReadTumLines(path, lines, info);
+  }
   return ParseError(path + ": not a TUM, EuRoC, KITTI or motion-capture trajectory (first data line has " +
                     std::to_string(std::max(commas.size(), spaces.size())) + " columns)");
 }

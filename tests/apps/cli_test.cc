@@ -37,12 +37,52 @@ RunResult RunOmni(const std::string& args) {
   return r;
 }
 
+// The front lists every command and hands each to its tool, which knows it (its --help works and
+// names it), unknown commands are refused as CLI11 refuses them, --log-level before the command
+// travels on.
 TEST(Cli, HelpListsSubcommands) {
   const RunResult r = RunOmni("--help");
   EXPECT_EQ(r.exit_code, 0);
-  EXPECT_NE(r.output.find("camera"), std::string::npos);
-  EXPECT_NE(r.output.find("calib"), std::string::npos);
-  EXPECT_EQ(RunOmni("camera project --help").exit_code, 0);
+  for (const char* command : {"calib", "camera", "info", "recover", "import", "export", "eval", "sim", "depth", "vio",
+                              "batch", "record", "devices", "live"}) {
+    EXPECT_NE(r.output.find(std::string("\n  ") + command + " "), std::string::npos) << command;
+    const RunResult help = RunOmni(std::string(command) + " --help");
+    EXPECT_EQ(help.exit_code, 0) << command << ": " << help.output;
+    EXPECT_NE(help.output.find(std::string(" ") + command), std::string::npos) << help.output;
+  }
+  for (const char* sub : {"eval ate --help", "eval rpe --help", "eval table --help", "eval cloud --help",
+                          "--log-level warning camera project --help", "--log-level=error info --help"}) {
+    EXPECT_EQ(RunOmni(sub).exit_code, 0) << sub;
+  }
+  const RunResult unknown = RunOmni("bogus");
+  EXPECT_EQ(unknown.exit_code, 106);
+  EXPECT_NE(unknown.output.find("'bogus' is not a subcommand"), std::string::npos) << unknown.output;
+  EXPECT_EQ(RunOmni("").exit_code, 106);
+  EXPECT_NE(RunOmni("--version").output.find("omni 0."), std::string::npos);
+}
+
+// Each tool loads only the libraries of its commands (startup is most of a short command's time):
+// the front none of the heavy ones, `omni info` no OpenCV, `omni eval ate` no PCL (only `eval cloud`
+// needs it), `omni sim` no Ceres or PCL. Read from the executables' ELF dynamic sections.
+TEST(Cli, EachToolLoadsOnlyWhatItsCommandsNeed) {
+  const std::string dir = std::filesystem::path(OMNI_BINARY).parent_path().string();
+  auto needed = [&](const std::string& exe) {
+    std::string out;
+    EXPECT_EQ(testing::RunCommand("readelf -d " + dir + "/" + exe, &out), 0) << out;
+    return out;
+  };
+  const std::string front = needed("omni");
+  for (const char* heavy : {"opencv", "pcl", "ceres", "octomap", "sqlite", "yaml"}) {
+    EXPECT_EQ(front.find(heavy), std::string::npos) << "omni needs " << heavy;
+  }
+  EXPECT_EQ(needed("omni-log").find("opencv"), std::string::npos);
+  EXPECT_EQ(needed("omni-eval-trajectory").find("pcl"), std::string::npos);
+  EXPECT_NE(needed("omni-eval").find("pcl"), std::string::npos);  // So the check above can fail.
+  const std::string sim = needed("omni-sim");
+  EXPECT_EQ(sim.find("ceres"), std::string::npos);
+  EXPECT_EQ(sim.find("pcl"), std::string::npos);
+  EXPECT_EQ(sim.find("imgcodecs"), std::string::npos);
+  EXPECT_EQ(needed("omni-vio").find("octomap"), std::string::npos);
 }
 
 // Files as other tools write them: numpy's %.18e stamps with a repeated stamp (as evo's V102.txt),

@@ -74,5 +74,40 @@ TEST(DataFiles, ResolvesShippedFilesFromAnyFolder) {
   EXPECT_FALSE(OmniKitVersion().empty());
 }
 
+// The front finds a command's tool beside itself (a build folder) or in <prefix>/libexec/omnikit;
+// installed tools find the prefix (and so the shipped files) three levels up, the front two.
+TEST(DataFiles, ToolsAndPrefixesOfTheFrontAndTheTools) {
+  EXPECT_EQ(InstallPrefixOf("/usr/bin/omni"), "/usr");
+  EXPECT_EQ(InstallPrefixOf("/opt/ok/libexec/omnikit/omni-vio"), "/opt/ok");
+  EXPECT_EQ(InstallPrefixOf("/work/build/apps/omni-vio"), "/work/build");  // A build folder: as for bin/.
+  const std::string root = ::testing::TempDir() + "/front_tools";
+  std::filesystem::remove_all(root);
+  std::filesystem::create_directories(root + "/bin");
+  std::filesystem::create_directories(root + "/libexec/omnikit");
+  std::filesystem::create_directories(root + "/build");
+  auto make_tool = [](const std::string& path) {
+    ASSERT_TRUE(WriteFileAtomically(path, "#!/bin/sh\n").ok());
+    std::filesystem::permissions(path, std::filesystem::perms::owner_all);
+  };
+  make_tool(root + "/libexec/omnikit/omni-vio");
+  make_tool(root + "/build/omni-vio");
+  Result<std::string> installed = FindTool(root + "/bin/omni", "vio");
+  ASSERT_TRUE(installed.ok()) << installed.status().ToString();
+  EXPECT_EQ(std::filesystem::path(*installed).lexically_normal(), std::filesystem::path(root + "/libexec/omnikit/omni-vio"));
+  EXPECT_EQ(FindTool(root + "/build/omni", "vio").value(), root + "/build/omni-vio");  // Beside it first.
+  Result<std::string> missing = FindTool(root + "/bin/omni", "depth");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.status().message().find("omni-depth"), std::string::npos);
+  EXPECT_NE(missing.status().message().find("libexec/omnikit"), std::string::npos) << missing.status().message();
+  // A file that is not executable is not a tool.
+  ASSERT_TRUE(WriteFileAtomically(root + "/build/omni-sim", "x").ok());
+  std::filesystem::permissions(root + "/build/omni-sim", std::filesystem::perms::owner_read);
+  EXPECT_FALSE(FindTool(root + "/build/omni", "sim").ok());
+  setenv("OMNIKIT_OMNI", "/somewhere/bin/omni", 1);
+  EXPECT_EQ(OmniCommandPath(), "/somewhere/bin/omni");
+  unsetenv("OMNIKIT_OMNI");
+  EXPECT_EQ(OmniCommandPath(), ExecutablePath());
+}
+
 }  // namespace
 }  // namespace omni

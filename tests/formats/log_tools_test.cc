@@ -15,8 +15,8 @@ namespace omni::formats {
 namespace {
 
 // 4 s at 20 Hz (4 cameras of 16x8) and 500 Hz IMU, one dropped camera frame, one 20 ms IMU gap,
-// 1 s chunks.
-std::string WriteKnownLog(const std::string& dir, Compression compression = Compression::kZstd) {
+// 1 s chunks; with `mismatch`, also a camera-1 image 1 ms after the set at 3 s.
+std::string WriteKnownLog(const std::string& dir, Compression compression = Compression::kZstd, bool mismatch = false) {
   const Rig rig = testing::ReferenceRig();
   const std::string path = dir + "/known.mcap";
   LogWriterOptions o;
@@ -34,6 +34,11 @@ std::string WriteKnownLog(const std::string& dir, Compression compression = Comp
       for (int c = 0; c < 4; ++c) f.images.push_back(CameraImage{16, 8, "mono8", 16, std::vector<uint8_t>(128, static_cast<uint8_t>(c))});
       if (i == 500) f.images[3].reset();
       EXPECT_TRUE((*w)->WriteFrameSet(f).ok());
+      if (mismatch && i == 1500) {
+        f.t_ns += 1'000'000;
+        for (int c = 0; c < 4; ++c) if (c != 1) f.images[c].reset();
+        EXPECT_TRUE((*w)->WriteFrameSet(f).ok());
+      }
     }
     ImuSample s;
     s.t_ns = t;
@@ -47,8 +52,9 @@ std::string WriteKnownLog(const std::string& dir, Compression compression = Comp
 TEST(InspectLog, ReportsCountsRatesIntegrityAndGaps) {
   const std::string dir = testing::MakeTempDir();
   const std::string path = WriteKnownLog(dir);
-  auto info = InspectLog(path);
+  auto info = InspectLog(path, InspectOptions{/*check=*/true});
   ASSERT_TRUE(info.ok()) << info.status().ToString();
+  EXPECT_TRUE(info->checked);
   EXPECT_TRUE(info->problems.empty()) << info->problems.front();
   EXPECT_TRUE(info->crc_ok);
   EXPECT_TRUE(info->has_summary);
@@ -82,6 +88,51 @@ TEST(InspectLog, ReportsCountsRatesIntegrityAndGaps) {
   EXPECT_EQ(j["topics"][0]["topic"], "/cam0/image_raw");
 }
 
+// Without --check, the summary and the message indexes give the same description as reading every
+// byte (CRCs aside): counts, rates, time span, chunks, frame sets (a missing camera, a mismatched
+// stamp), IMU gaps, metadata.
+TEST(InspectLog, FromTheIndexesAsFromEveryByte) {
+  const std::string dir = testing::MakeTempDir();
+  for (const Compression compression : {Compression::kZstd, Compression::kNone}) {
+    const std::string path = WriteKnownLog(dir, compression, /*mismatch=*/true);
+    auto full = InspectLog(path, InspectOptions{/*check=*/true});
+    auto fast = InspectLog(path);
+    ASSERT_TRUE(full.ok() && fast.ok());
+    EXPECT_TRUE(full->checked);
+    EXPECT_FALSE(fast->checked);
+    EXPECT_EQ(full->frame_sets_complete, 78u);
+    EXPECT_EQ(full->frame_sets_incomplete, 1u);
+    EXPECT_EQ(full->frame_sets_mismatched, 2u);  // The set at 3 s and the lone image after it.
+    EXPECT_EQ(fast->frame_sets_complete, full->frame_sets_complete);
+    EXPECT_EQ(fast->frame_sets_incomplete, full->frame_sets_incomplete);
+    EXPECT_EQ(fast->frame_sets_mismatched, full->frame_sets_mismatched);
+    EXPECT_EQ(fast->message_count, full->message_count);
+    EXPECT_EQ(fast->start_ns, full->start_ns);
+    EXPECT_EQ(fast->end_ns, full->end_ns);
+    EXPECT_EQ(fast->chunk_count, full->chunk_count);
+    EXPECT_EQ(fast->compression, full->compression);
+    EXPECT_EQ(fast->imu_samples, full->imu_samples);
+    EXPECT_EQ(fast->imu_gaps, full->imu_gaps);
+    EXPECT_EQ(fast->imu_max_gap_ns, full->imu_max_gap_ns);
+    EXPECT_EQ(fast->has_rig, full->has_rig);
+    EXPECT_EQ(fast->metadata, full->metadata);
+    EXPECT_EQ(fast->problems, full->problems);
+    ASSERT_EQ(fast->topics.size(), full->topics.size());
+    for (size_t i = 0; i < fast->topics.size(); ++i) {
+      EXPECT_EQ(fast->topics[i].topic, full->topics[i].topic);
+      EXPECT_EQ(fast->topics[i].schema, full->topics[i].schema);
+      EXPECT_EQ(fast->topics[i].count, full->topics[i].count);
+      EXPECT_EQ(fast->topics[i].first_ns, full->topics[i].first_ns);
+      EXPECT_EQ(fast->topics[i].last_ns, full->topics[i].last_ns);
+    }
+    // The JSON says the CRCs were not checked rather than that they are fine.
+    const auto j = nlohmann::json::parse(fast->ToJson());
+    EXPECT_TRUE(j["crc_ok"].is_null());
+    EXPECT_EQ(j["checked"], false);
+    EXPECT_NE(fast->ToText().find("not checked"), std::string::npos);
+  }
+}
+
 TEST(InspectLog, ReportsCrcDamage) {
   const std::string dir = testing::MakeTempDir();
   const std::string path = WriteKnownLog(dir, Compression::kNone);
@@ -90,7 +141,7 @@ TEST(InspectLog, ReportsCrcDamage) {
   std::string damaged = *bytes;
   damaged[damaged.size() / 2] ^= 0x10;  // Inside an uncompressed chunk.
   ASSERT_TRUE(WriteFileAtomically(dir + "/damaged.mcap", damaged).ok());
-  auto info = InspectLog(dir + "/damaged.mcap");
+  auto info = InspectLog(dir + "/damaged.mcap", InspectOptions{/*check=*/true});
   ASSERT_TRUE(info.ok());
   EXPECT_FALSE(info->crc_ok);
   EXPECT_FALSE(info->problems.empty());

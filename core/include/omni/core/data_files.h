@@ -16,6 +16,18 @@ namespace omni {
 // The running executable (/proc/self/exe); empty where it cannot be read.
 std::string ExecutablePath();
 
+// The prefix an executable is installed under: <prefix>/bin/omni and the tools in
+// <prefix>/libexec/omnikit/omni-<tool> both give <prefix>.
+std::string InstallPrefixOf(const std::string& exe);
+
+// The `omni` command a user runs: the front sets $OMNIKIT_OMNI to itself before it executes a tool,
+// so a tool that runs other commands (omni batch) runs them through it; else this executable.
+std::string OmniCommandPath();
+
+// The executable omni-<tool> that runs a command (apps/src/command_table.h): beside `exe` (a build
+// folder), else in <prefix>/libexec/omnikit. NotFound naming both places.
+Result<std::string> FindTool(const std::string& exe, const std::string& tool);
+
 // The folders searched for shipped files, in order; only those that exist.
 std::vector<std::string> DataDirs();
 

@@ -2,7 +2,9 @@
 // Small file helpers shared by every module.
 
 #include <functional>
+#include <memory>
 #include <string>
+#include <string_view>
 
 #include "omni/core/status.h"
 
@@ -10,6 +12,25 @@ namespace omni {
 
 // Reads a whole file. Errors name the path.
 Result<std::string> ReadFileToString(const std::string& path);
+
+// A whole file's bytes, read-only: mapped where the file is a regular one (no copy, no zero-fill:
+// a 10 MB trajectory costs its page-cache faults only), read into memory otherwise (a pipe).
+class FileBytes {
+ public:
+  FileBytes() = default;
+  FileBytes(const FileBytes&) = delete;
+  FileBytes& operator=(const FileBytes&) = delete;
+  ~FileBytes();
+  std::string_view view() const { return {data_, size_}; }
+
+ private:
+  friend Result<std::shared_ptr<const FileBytes>> MapFile(const std::string& path);
+  const char* data_ = nullptr;
+  size_t size_ = 0;
+  bool mapped_ = false;
+  std::string copy_;
+};
+Result<std::shared_ptr<const FileBytes>> MapFile(const std::string& path);
 
 // Writes `content` to `path` through a temporary file in the same folder and a rename, so that a
 // reader never sees a half-written file and a failure leaves any previous file intact.

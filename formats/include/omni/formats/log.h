@@ -159,6 +159,7 @@ class LogReader {
   const Result<Rig>& rig() const { return rig_; }
   int num_cameras() const;
   const McapIndexedReader& mcap() const { return *reader_; }
+  const LogReaderOptions& options() const { return options_; }
 
   // Delivers everything in [start_ns, end_ns) in time order: a frame set after every message up
   // to its stamp and before any later one. Topics without a callback are not read at all. A

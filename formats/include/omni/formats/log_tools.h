@@ -39,7 +39,8 @@ struct LogInfo {
   uint64_t imu_samples = 0;
   uint64_t imu_gaps = 0;          // Intervals longer than 1.5 nominal periods.
   int64_t imu_max_gap_ns = 0;
-  bool crc_ok = true;             // No CRC mismatch anywhere.
+  bool crc_ok = true;             // No CRC mismatch anywhere (when checked).
+  bool checked = false;           // Every byte read (CRCs, stamps); else from the summary and indexes.
   std::vector<std::pair<std::string, mcap::StringMap>> metadata;  // Metadata records (the recorder's summary).
   std::vector<std::string> problems;
 
@@ -47,10 +48,19 @@ struct LogInfo {
   std::string ToText() const;  // A readable report.
 };
 
-// Reads the whole log once (streamed, validating every CRC) and once more in time order for the
-// frame-set and IMU checks. Problems in the file are reported in LogInfo::problems; the call fails
-// only for files that are not MCAP at all or cannot be read.
-Result<LogInfo> InspectLog(const std::string& path);
+struct InspectOptions {
+  // Read every byte: the whole log streamed (every CRC validated) and once more in time order
+  // (frame sets by their images' header stamps, IMU continuity by the samples' stamps). Without it,
+  // an indexed log is described from its summary, chunk indexes, message indexes and metadata
+  // alone (milliseconds for any size): counts, rates, chunks, compression; frame sets and IMU gaps
+  // from the indexed log times, which OmniKit's writers set to the stamps. A log without a usable
+  // summary or message indexes is read whole either way.
+  bool check = false;
+};
+
+// Problems in the file are reported in LogInfo::problems; the call fails only for files that are
+// not MCAP at all or cannot be read.
+Result<LogInfo> InspectLog(const std::string& path, const InspectOptions& options = {});
 
 struct RecoverSummary {
   uint64_t messages_saved = 0;

@@ -97,6 +97,10 @@ class McapIndexedReader {
   Status ReadMessages(const MessageFilter& filter,
                       const std::function<Status(const mcap::Channel&, const mcap::Message&)>& fn) const;
 
+  // The MessageIndex records that follow a chunk (one per channel in it: each message's log time
+  // and place), without reading the chunk; empty for a chunk written without them.
+  Result<std::vector<mcap::MessageIndex>> ReadMessageIndexes(const mcap::ChunkIndex& index) const;
+
   Result<mcap::Attachment> ReadAttachment(const mcap::AttachmentIndex& index) const;
   Result<mcap::Metadata> ReadMetadata(const mcap::MetadataIndex& index) const;
 

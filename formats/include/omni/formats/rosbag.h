@@ -100,6 +100,8 @@ bool IsRos1Bag(const std::string& path);
 // ---- Messages of either ROS, by their type name ("sensor_msgs/Image" in ROS 1, "sensor_msgs/msg/Image"
 // in ROS 2, CDR). BareType drops the "/msg" of ROS 2 names.
 std::string BareType(const std::string& type);
+// Whether a type name is ROS 2's ("sensor_msgs/msg/Imu"), whose messages are CDR.
+bool IsRos2Type(const std::string& type);
 bool IsImageType(const std::string& type);   // Image, CompressedImage.
 bool IsImuType(const std::string& type);
 bool IsPoseType(const std::string& type);    // PoseStamped, PoseWithCovarianceStamped, Odometry, TransformStamped.
