@@ -10,15 +10,6 @@
 
 namespace omni::depth {
 
-Status MappingOptions::Validate() const {
-  if (!(voxel_m > 0)) return InvalidArgumentError("mapping.voxel_m must be > 0");
-  if (!(max_range_m > 0)) return InvalidArgumentError("mapping.max_range_m must be > 0");
-  if (min_voxel_points < 1) return InvalidArgumentError("mapping.min_voxel_points must be >= 1");
-  if (fusion != "tsdf" && fusion != "voxel") return InvalidArgumentError("mapping.fusion must be tsdf or voxel, got '" + fusion + "'");
-  OMNI_RETURN_IF_ERROR(tsdf.Validate());
-  return octomap.Validate();
-}
-
 Status DepthConfig::Validate() const {
   OMNI_RETURN_IF_ERROR(depth.Validate());
   return mapping.Validate();
@@ -38,20 +29,6 @@ std::string BatchDepthSummary::BriefReport() const {
   if (octomap_leaves) s += fmt::format("octomap: {} leaves, {} occupied\n", octomap_leaves, octomap_occupied);
   if (skipped.count) s += skipped.Summary() + "\n";
   return s;
-}
-
-std::vector<Eigen::Vector3f> PairPointsInWorld(const PairResult& pr, const StereoPair& pair, const SE3& T_world_body, double max_range_m,
-                                               Eigen::Vector3d* origin_world) {
-  const Eigen::Vector3f origin_body = pair.T_body_rect.translation().cast<float>();
-  const double max_range2 = max_range_m * max_range_m;
-  std::vector<Eigen::Vector3f> mapped;
-  mapped.reserve(pr.points_body.size());
-  for (const auto& p : pr.points_body) {
-    if ((p - origin_body).squaredNorm() > max_range2) continue;
-    mapped.push_back((T_world_body * p.cast<double>()).cast<float>());
-  }
-  if (origin_world) *origin_world = (T_world_body * pair.T_body_rect).translation();
-  return mapped;
 }
 
 Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
@@ -91,13 +68,8 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
 
   OMNI_ASSIGN_OR_RETURN(auto estimator, DepthEstimator::Create(rig, o.config.depth));
   const auto& pairs = estimator->pairs();
-  std::unique_ptr<OccupancyMap> octomap;
-  if (!o.octomap_path.empty()) {
-    OMNI_ASSIGN_OR_RETURN(octomap, OccupancyMap::Create(o.config.mapping.octomap));
-  }
-  const bool tsdf = o.config.mapping.fusion == "tsdf";
-  VoxelCloud world(o.config.mapping.voxel_m);
-  TsdfVolume volume(o.config.mapping.tsdf);
+  // Fusion (and the OctoMap) on its own thread: the next frame set's stereo runs beside it.
+  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<WorldMap> world, WorldMap::Create(o.config.mapping, !o.out_cloud.empty(), !o.octomap_path.empty()));
   std::unique_ptr<formats::LogWriter> out_log;
   if (!o.out_log.empty()) {
     OMNI_ASSIGN_OR_RETURN(out_log, formats::LogWriter::Create(o.out_log, rig));
@@ -158,21 +130,13 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
         const auto path = std::filesystem::path(o.depth_dir) / ("pair_" + pairs[k].Name()) / (std::to_string(fs.t_ns) + ".exr");
         OMNI_RETURN_IF_ERROR(formats::WriteDepthExr(path.string(), di));
       }
-      if (T_world_body) {
-        Eigen::Vector3d origin_world;
-        const std::vector<Eigen::Vector3f> mapped = PairPointsInWorld(pr, pairs[k], *T_world_body, o.config.mapping.max_range_m, &origin_world);
-        if (!tsdf) {
-          for (const auto& pw : mapped) world.Add(pw);
-        }
-        if (tsdf && !o.out_cloud.empty()) volume.Integrate(mapped, origin_world);
-        if (octomap) octomap->Insert(mapped, origin_world);
-      }
     }
     if (!any) {
       ++sum.skipped_incomplete;
       return Status::Ok();
     }
     if (out_log) OMNI_RETURN_IF_ERROR(out_log->WritePointCloud("/depth/points", fs.t_ns, frame.points_body, frame.pair_of_point, "pair", "imu"));
+    if (T_world_body) world->Add(&frame, pairs, *T_world_body);
     ++sum.processed;
     wall += frame.wall_ms;
     return Status::Ok();
@@ -182,11 +146,11 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
   if (pair_runs) sum.mean_remap_ms = remap / pair_runs, sum.mean_disparity_ms = disparity / pair_runs, sum.mean_cloud_ms = cloud / pair_runs;
   sum.mean_frame_ms = wall / sum.processed;
   if (!o.out_cloud.empty()) {
-    formats::PointCloud c = tsdf ? volume.ExtractSurface() : world.Cloud(o.config.mapping.min_voxel_points);
+    formats::PointCloud c = world->Cloud();
     sum.world_points = c.size();
     OMNI_RETURN_IF_ERROR(formats::WritePointCloud(o.out_cloud, c, o.cloud_format));
   }
-  if (octomap) {
+  if (const OccupancyMap* octomap = world->octomap()) {
     sum.octomap_leaves = octomap->num_leaves();
     sum.octomap_occupied = octomap->num_occupied();
     OMNI_RETURN_IF_ERROR(octomap->WriteBinary(o.octomap_path));

@@ -1,5 +1,6 @@
 #include "omni/depth/mapping.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <octomap/OcTree.h>
@@ -53,8 +54,7 @@ int64_t FloorDiv(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) 
 
 TsdfVolume::TsdfVolume(const TsdfOptions& o) : o_(o) {}
 
-TsdfVolume::Voxel* TsdfVolume::Find(int64_t x, int64_t y, int64_t z, bool create) {
-  const int64_t bx = FloorDiv(x, kBlock), by = FloorDiv(y, kBlock), bz = FloorDiv(z, kBlock);
+TsdfVolume::Block* TsdfVolume::FindBlock(int64_t bx, int64_t by, int64_t bz, bool create) {
   const uint64_t key = BlockKey(bx, by, bz);
   auto it = index_.find(key);
   if (it == index_.end()) {
@@ -63,39 +63,99 @@ TsdfVolume::Voxel* TsdfVolume::Find(int64_t x, int64_t y, int64_t z, bool create
     blocks_.push_back(std::make_unique<Block>());
     block_coords_.push_back({bx, by, bz});
   }
-  const int64_t lx = x - bx * kBlock, ly = y - by * kBlock, lz = z - bz * kBlock;
-  return &blocks_[it->second]->v[(lz * kBlock + ly) * kBlock + lx];
+  return blocks_[it->second].get();
+}
+
+TsdfVolume::Voxel* TsdfVolume::Find(int64_t x, int64_t y, int64_t z, bool create) {
+  const int64_t bx = FloorDiv(x, kBlock), by = FloorDiv(y, kBlock), bz = FloorDiv(z, kBlock);
+  Block* b = FindBlock(bx, by, bz, create);
+  if (b == nullptr) return nullptr;
+  return &b->v[((z - bz * kBlock) * kBlock + (y - by * kBlock)) * kBlock + (x - bx * kBlock)];
 }
 
 const TsdfVolume::Voxel* TsdfVolume::Find(int64_t x, int64_t y, int64_t z) const {
   return const_cast<TsdfVolume*>(this)->Find(x, y, z, false);
 }
 
+namespace {
+
+int64_t FloorToInt(double x) {
+  const int64_t i = static_cast<int64_t>(x);
+  return i - (static_cast<double>(i) > x);
+}
+
+}  // namespace
+
 void TsdfVolume::Integrate(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3d& origin) {
-  const double vox = o_.voxel_m, trunc = o_.truncation_m, step = 0.5 * vox;
+  // Merged integration (as voxblox's merged integrator): the measurements that end in one voxel
+  // are nearly the same ray, so they are cast as one, at their weighted mean end point with their
+  // summed weight. A frame's ~60k points per pair end in a few thousand voxels; the per-voxel
+  // update below is a weighted mean, which merging leaves unchanged up to the spread of the
+  // bundled points (within a voxel) and the truncation's clamp at the front of the band.
+  const double trunc = o_.truncation_m, inv_vox = 1.0 / o_.voxel_m;
+  size_t capacity = std::max<size_t>(bundles_.size(), 1024);
+  while (capacity < 2 * points.size()) capacity *= 2;
+  if (bundles_.size() != capacity) bundles_.assign(capacity, Bundle{});  // Grows only; kept empty between calls.
+  bundle_slots_.clear();
+  const size_t mask = capacity - 1;
+  uint64_t last_key = ~uint64_t{0};  // No BlockKey: they use 63 bits.
+  size_t last_slot = 0;
   for (const Eigen::Vector3f& pf : points) {
     const Eigen::Vector3d p = pf.cast<double>();
     const Eigen::Vector3d d = p - origin;
-    const double range = d.norm();
-    if (!(range > trunc)) continue;
-    const Eigen::Vector3d dir = d / range;
-    const float w = static_cast<float>(1.0 / std::max(range * range, 0.25));
-    int64_t last[3] = {INT64_MIN, 0, 0};
-    for (double s = range - trunc; s <= range + trunc; s += step) {
-      const Eigen::Vector3d q = origin + s * dir;
-      const int64_t x = static_cast<int64_t>(std::floor(q.x() / vox)), y = static_cast<int64_t>(std::floor(q.y() / vox)),
-                    z = static_cast<int64_t>(std::floor(q.z() / vox));
-      if (x == last[0] && y == last[1] && z == last[2]) continue;
-      last[0] = x, last[1] = y, last[2] = z;
-      // Signed distance of the voxel centre along the ray, positive in front of the surface.
-      const Eigen::Vector3d centre((x + 0.5) * vox, (y + 0.5) * vox, (z + 0.5) * vox);
-      const double sdf = range - (centre - origin).dot(dir);
-      if (sdf < -trunc) continue;
-      const float t = static_cast<float>(std::min(1.0, sdf / trunc));
-      Voxel* v = Find(x, y, z, true);
-      v->tsdf = (v->tsdf * v->weight + t * w) / (v->weight + w);
-      v->weight += w;
+    const double range2 = d.squaredNorm();
+    if (!(range2 > trunc * trunc)) continue;  // Also drops NaN.
+    const double w = 1.0 / std::max(range2, 0.25);
+    const uint64_t key = BlockKey(FloorToInt(p.x() * inv_vox), FloorToInt(p.y() * inv_vox), FloorToInt(p.z() * inv_vox));
+    if (key != last_key) {  // Neighbouring pixels mostly end in the same voxel: no lookup for them.
+      last_key = key;
+      last_slot = (key * 0x9E3779B97F4A7C15ull) >> 20 & mask;
+      while (bundles_[last_slot].weight > 0 && bundles_[last_slot].key != key) last_slot = (last_slot + 1) & mask;
     }
+    Bundle& b = bundles_[last_slot];
+    if (b.weight == 0) {
+      b.key = key;
+      bundle_slots_.push_back(last_slot);
+    }
+    b.sum += w * p;
+    b.weight += w;
+  }
+  for (const size_t slot : bundle_slots_) {
+    Bundle& b = bundles_[slot];
+    IntegrateRay(b.sum / b.weight, origin, static_cast<float>(b.weight));
+    b = Bundle{};
+  }
+}
+
+void TsdfVolume::IntegrateRay(const Eigen::Vector3d& p, const Eigen::Vector3d& origin, float w) {
+  const double vox = o_.voxel_m, inv_vox = 1.0 / vox, trunc = o_.truncation_m, step = 0.5 * vox;
+  const Eigen::Vector3d d = p - origin;
+  const double range = d.norm();
+  if (!(range > trunc)) return;
+  static_assert(kBlock == 8, "block coordinates by shifts");
+  const Eigen::Vector3d dir = d / range;
+  int64_t last[3] = {INT64_MIN, 0, 0};
+  // The block of the previous voxel: consecutive voxels of a ray are mostly in one 8^3 block.
+  int64_t block_at[3] = {INT64_MIN, 0, 0};
+  Block* block = nullptr;
+  for (double s = range - trunc; s <= range + trunc; s += step) {
+    const Eigen::Vector3d q = origin + s * dir;
+    const int64_t x = FloorToInt(q.x() * inv_vox), y = FloorToInt(q.y() * inv_vox), z = FloorToInt(q.z() * inv_vox);
+    if (x == last[0] && y == last[1] && z == last[2]) continue;
+    last[0] = x, last[1] = y, last[2] = z;
+    // Signed distance of the voxel centre along the ray, positive in front of the surface.
+    const Eigen::Vector3d centre((x + 0.5) * vox, (y + 0.5) * vox, (z + 0.5) * vox);
+    const double sdf = range - (centre - origin).dot(dir);
+    if (sdf < -trunc) continue;
+    const float t = static_cast<float>(std::min(1.0, sdf / trunc));
+    const int64_t bx = x >> 3, by = y >> 3, bz = z >> 3;  // Floor division by 8 (arithmetic shift).
+    if (bx != block_at[0] || by != block_at[1] || bz != block_at[2]) {
+      block = FindBlock(bx, by, bz);
+      block_at[0] = bx, block_at[1] = by, block_at[2] = bz;
+    }
+    Voxel* v = &block->v[((z & 7) * kBlock + (y & 7)) * kBlock + (x & 7)];
+    v->tsdf = (v->tsdf * v->weight + t * w) / (v->weight + w);
+    v->weight += w;
   }
 }
 
@@ -175,6 +235,116 @@ Status OccupancyMap::WriteBinary(const std::string& path) const {
   if (!impl_->tree.writeBinaryConst(tmp)) return IoError("cannot write OctoMap '" + tmp + "'");
   if (std::rename(tmp.c_str(), path.c_str()) != 0) return IoError("cannot move '" + tmp + "' to '" + path + "'");
   return Status::Ok();
+}
+
+Status MappingOptions::Validate() const {
+  if (!(voxel_m > 0)) return InvalidArgumentError("mapping.voxel_m must be > 0");
+  if (!(max_range_m > 0)) return InvalidArgumentError("mapping.max_range_m must be > 0");
+  if (min_voxel_points < 1) return InvalidArgumentError("mapping.min_voxel_points must be >= 1");
+  if (fusion != "tsdf" && fusion != "voxel") return InvalidArgumentError("mapping.fusion must be tsdf or voxel, got '" + fusion + "'");
+  OMNI_RETURN_IF_ERROR(tsdf.Validate());
+  return octomap.Validate();
+}
+
+std::vector<Eigen::Vector3f> PointsInWorld(const std::vector<Eigen::Vector3f>& points_body, const SE3& T_body_rect,
+                                           const SE3& T_world_body, double max_range_m, Eigen::Vector3d* origin_world) {
+  const Eigen::Vector3f origin_body = T_body_rect.translation().cast<float>();
+  const double max_range2 = max_range_m * max_range_m;
+  std::vector<Eigen::Vector3f> mapped;
+  mapped.reserve(points_body.size());
+  for (const auto& p : points_body) {
+    if ((p - origin_body).squaredNorm() > max_range2) continue;
+    mapped.push_back((T_world_body * p.cast<double>()).cast<float>());
+  }
+  if (origin_world) *origin_world = (T_world_body * T_body_rect).translation();
+  return mapped;
+}
+
+Result<std::unique_ptr<WorldMap>> WorldMap::Create(const MappingOptions& options, bool cloud, bool octomap, size_t queue_frames) {
+  OMNI_RETURN_IF_ERROR(options.Validate());
+  std::unique_ptr<WorldMap> m(new WorldMap());
+  m->o_ = options;
+  m->max_queue_ = std::max<size_t>(queue_frames, 1);
+  if (cloud && options.fusion == "tsdf") m->tsdf_ = std::make_unique<TsdfVolume>(options.tsdf);
+  if (cloud && options.fusion == "voxel") m->voxels_ = std::make_unique<VoxelCloud>(options.voxel_m);
+  if (octomap) {
+    OMNI_ASSIGN_OR_RETURN(m->octomap_, OccupancyMap::Create(options.octomap));
+  }
+  m->thread_ = std::thread([p = m.get()] { p->Run(); });
+  return m;
+}
+
+WorldMap::~WorldMap() {
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    stop_ = true;
+  }
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+void WorldMap::Add(DepthFrame* frame, const std::vector<StereoPair>& pairs, const SE3& T_world_body) {
+  if (!tsdf_ && !voxels_ && !octomap_) return;
+  Job job;
+  job.T_world_body = T_world_body;
+  for (PairResult& pr : frame->pairs) {
+    if (!pr.computed || pr.pair < 0 || static_cast<size_t>(pr.pair) >= pairs.size()) continue;
+    job.points_body.push_back(std::move(pr.points_body));
+    job.T_body_rect.push_back(pairs[pr.pair].T_body_rect);
+    pr.points_body.clear();
+  }
+  std::unique_lock<std::mutex> l(mu_);
+  cv_.wait(l, [&] { return queue_.size() < max_queue_; });
+  queue_.push_back(std::move(job));
+  cv_.notify_all();
+}
+
+void WorldMap::Run() {
+  for (;;) {
+    Job job;
+    {
+      std::unique_lock<std::mutex> l(mu_);
+      cv_.wait(l, [&] { return stop_ || !queue_.empty(); });
+      if (queue_.empty()) return;  // Stopped, and nothing left to fuse.
+      job = std::move(queue_.front());
+      queue_.pop_front();
+      busy_ = true;
+    }
+    cv_.notify_all();  // Room in the queue.
+    Fuse(job);
+    {
+      std::lock_guard<std::mutex> l(mu_);
+      busy_ = false;
+    }
+    cv_.notify_all();
+  }
+}
+
+void WorldMap::Fuse(const Job& job) {
+  for (size_t k = 0; k < job.points_body.size(); ++k) {
+    Eigen::Vector3d origin;
+    const std::vector<Eigen::Vector3f> mapped = PointsInWorld(job.points_body[k], job.T_body_rect[k], job.T_world_body, o_.max_range_m, &origin);
+    if (tsdf_) tsdf_->Integrate(mapped, origin);
+    if (voxels_) for (const auto& p : mapped) voxels_->Add(p);
+    if (octomap_) octomap_->Insert(mapped, origin);
+  }
+}
+
+void WorldMap::Wait() {
+  std::unique_lock<std::mutex> l(mu_);
+  cv_.wait(l, [&] { return queue_.empty() && !busy_; });
+}
+
+formats::PointCloud WorldMap::Cloud() {
+  Wait();
+  if (tsdf_) return tsdf_->ExtractSurface();
+  if (voxels_) return voxels_->Cloud(static_cast<size_t>(o_.min_voxel_points));
+  return {};
+}
+
+const OccupancyMap* WorldMap::octomap() {
+  Wait();
+  return octomap_.get();
 }
 
 }  // namespace omni::depth

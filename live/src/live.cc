@@ -313,14 +313,10 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   }
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<vio::VioPipeline> vio, vio::VioPipeline::Create(rig, o.cameras, o.vio, /*background_window=*/!o.lockstep));
   std::unique_ptr<depth::DepthEstimator> depth_kernel;
-  std::unique_ptr<depth::TsdfVolume> volume;
-  std::unique_ptr<depth::OccupancyMap> octomap;
+  std::unique_ptr<depth::WorldMap> world;  // The same stage as omni depth's: mapping.fusion, OctoMap, own thread.
   if (o.depth) {
     OMNI_ASSIGN_OR_RETURN(depth_kernel, depth::DepthEstimator::Create(rig, o.depth_config.depth));
-    volume = std::make_unique<depth::TsdfVolume>(o.depth_config.mapping.tsdf);
-    if (!o.out_octomap.empty()) {
-      OMNI_ASSIGN_OR_RETURN(octomap, depth::OccupancyMap::Create(o.depth_config.mapping.octomap));
-    }
+    OMNI_ASSIGN_OR_RETURN(world, depth::WorldMap::Create(o.depth_config.mapping, /*cloud=*/true, !o.out_octomap.empty()));
   }
   std::unique_ptr<formats::LogWriter> out_log;
   std::mutex out_mu;  // The results log is written from the VIO and the depth threads.
@@ -458,11 +454,13 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   // The map files (--out-cloud, --out-octomap): while running and at the end.
   const auto write_map_files = [&](const formats::PointCloud& cloud) -> Status {
     if (!o.out_cloud.empty()) OMNI_RETURN_IF_ERROR(ReplaceFileAtomically(o.out_cloud, [&](const std::string& f) { return formats::WritePointCloud(f, cloud); }));
-    if (octomap) OMNI_RETURN_IF_ERROR(ReplaceFileAtomically(o.out_octomap, [&](const std::string& f) { return octomap->WriteBinary(f); }));
+    if (const depth::OccupancyMap* octomap = world->octomap()) {
+      OMNI_RETURN_IF_ERROR(ReplaceFileAtomically(o.out_octomap, [&](const std::string& f) { return octomap->WriteBinary(f); }));
+    }
     return Status::Ok();
   };
   const auto write_map = [&](int64_t t_ns) -> Status {
-    auto cloud = std::make_shared<const formats::PointCloud>(volume->ExtractSurface());
+    auto cloud = std::make_shared<const formats::PointCloud>(world->Cloud());
     OMNI_RETURN_IF_ERROR(write_result(cloud->points.size() * 12, [t_ns, cloud](formats::LogWriter* w) {
       return w->WritePointCloud("/map/points", t_ns, cloud->points, {}, "", "world");
     }));
@@ -473,14 +471,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   };
   const auto depth_step = [&](const DepthJob& job) -> Status {
     OMNI_ASSIGN_OR_RETURN(depth::DepthFrame frame, depth_kernel->Process(*job.frame));
-    const auto& pairs = depth_kernel->pairs();
-    for (size_t k = 0; k < frame.pairs.size(); ++k) {
-      if (!frame.pairs[k].computed) continue;
-      Eigen::Vector3d origin;
-      const auto mapped = depth::PairPointsInWorld(frame.pairs[k], pairs[k], job.T_world_body, o.depth_config.mapping.max_range_m, &origin);
-      volume->Integrate(mapped, origin);
-      if (octomap) octomap->Insert(mapped, origin);
-    }
+    world->Add(&frame, depth_kernel->pairs(), job.T_world_body);
     if (map_period > 0 && HostNowNs() >= next_map_ns) {
       next_map_ns = HostNowNs() + map_period;
       OMNI_RETURN_IF_ERROR(write_map(job.frame->t_ns));
@@ -830,12 +821,12 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     OMNI_RETURN_IF_ERROR(out_log->WriteMetadata("omni_live", LiveMetadata(o, sum, depth_frames, vio_lat)));
     OMNI_RETURN_IF_ERROR(out_log->Close());
   }
-  if (volume) {
-    const formats::PointCloud cloud = volume->ExtractSurface();
+  if (world) {
+    const formats::PointCloud cloud = world->Cloud();
     sum.cloud_points = cloud.points.size();
     OMNI_RETURN_IF_ERROR(write_map_files(cloud));
+    if (const depth::OccupancyMap* octomap = world->octomap()) sum.octomap_leaves = octomap->num_leaves(), sum.octomap_occupied = octomap->num_occupied();
   }
-  if (octomap) sum.octomap_leaves = octomap->num_leaves(), sum.octomap_occupied = octomap->num_occupied();
   sum.map_updates = map_updates;
   return sum;
 }

@@ -6,6 +6,9 @@
 // the machines are shared.)
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
 #include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
@@ -80,6 +83,48 @@ TEST(Live, LockstepReproducesTheBatchTrajectoryExactly) {
   EXPECT_EQ(live->depth_dropped, 0u);
   EXPECT_EQ(live->depth_frames, live->vio_estimated);
   EXPECT_GT(live->cloud_points, 1000u);
+}
+
+// mapping.fusion means the same live and in batch (one map stage): live in lockstep with
+// fusion: voxel writes the centroid cloud that omni depth writes from the same poses (the live
+// run's own trajectory), point for point.
+TEST(Live, VoxelFusionIsTheBatchMap) {
+  const std::string dir = testing::MakeTempDir();
+  LiveOptions o;
+  o.replay_log = Flight();
+  o.lockstep = true;
+  o.depth = true;
+  o.depth_config.mapping.fusion = "voxel";
+  o.out_tum = dir + "/live.tum";
+  o.out_cloud = dir + "/live.ply";
+  auto live = RunLive(o, nullptr);
+  ASSERT_TRUE(live.ok()) << live.status().ToString();
+  depth::BatchDepthOptions b;
+  b.log_path = Flight();
+  b.poses_path = o.out_tum;
+  b.config = o.depth_config;
+  b.out_cloud = dir + "/batch.ply";
+  auto batch = depth::RunBatchDepth(b);
+  ASSERT_TRUE(batch.ok()) << batch.status().ToString();
+  EXPECT_EQ(batch->processed, live->depth_frames);
+  auto lc = formats::ReadPointCloud(o.out_cloud), bc = formats::ReadPointCloud(b.out_cloud);
+  ASSERT_TRUE(lc.ok() && bc.ok());
+  EXPECT_EQ(lc->scalar_name, "count");  // Centroids, not the TSDF's surface ("weight").
+  ASSERT_GT(lc->size(), 1000u);
+  ASSERT_EQ(lc->size(), bc->size());
+  auto sorted = [](const formats::PointCloud& c) {
+    std::vector<std::array<float, 4>> v;
+    for (size_t i = 0; i < c.size(); ++i) v.push_back({c.points[i].x(), c.points[i].y(), c.points[i].z(), c.scalars[i]});
+    std::sort(v.begin(), v.end());
+    return v;
+  };
+  const auto l = sorted(*lc), r = sorted(*bc);
+  double worst = 0;
+  for (size_t i = 0; i < l.size(); ++i) {
+    for (int k = 0; k < 3; ++k) worst = std::max(worst, static_cast<double>(std::abs(l[i][k] - r[i][k])));
+    EXPECT_EQ(l[i][3], r[i][3]) << i;
+  }
+  EXPECT_LT(worst, 1e-5) << "m";
 }
 
 // A UDP socket on 127.0.0.1 (an ephemeral port) that collects every ODOMETRY it is sent and, as

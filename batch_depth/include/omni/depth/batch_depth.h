@@ -12,25 +12,6 @@
 
 namespace omni::depth {
 
-struct MappingOptions {
-  std::string fusion = "tsdf";  // tsdf (signed distance fusion, surface at zero crossings) or voxel (centroids).
-  TsdfOptions tsdf;
-  double voxel_m = 0.05;      // World cloud voxel size for fusion: voxel, m.
-  double max_range_m = 5.0;   // Points farther than this from their camera are not mapped, m.
-  int min_voxel_points = 2;   // fusion: voxel: voxels seen fewer times are dropped.
-  OccupancyOptions octomap;
-
-  Status Validate() const;
-  template <typename V>
-  void VisitFields(V& v) {
-    v.Field("fusion", &fusion, "world cloud fusion: tsdf or voxel");
-    v.Section("tsdf", "signed distance fusion", [&](auto& s) { tsdf.VisitFields(s); });
-    v.Field("voxel_m", &voxel_m, "world cloud voxel size for fusion: voxel, m");
-    v.Field("max_range_m", &max_range_m, "points farther than this from their camera are not mapped, m");
-    v.Field("min_voxel_points", &min_voxel_points, "drop voxels with fewer points than this");
-    v.Section("octomap", "occupancy map", [&](auto& s) { octomap.VisitFields(s); });
-  }
-};
 
 // What a depth YAML file holds: the kernel's options at the top level plus `mapping`.
 struct DepthConfig {
@@ -83,10 +64,6 @@ struct BatchDepthSummary {
   std::string BriefReport() const;
 };
 
-// A pair's body-frame points mapped into the world (those within max_range_m of the pair's
-// camera), and that camera's world position (the rays' origin for fusion).
-std::vector<Eigen::Vector3f> PairPointsInWorld(const PairResult& pair_result, const StereoPair& pair, const SE3& T_world_body, double max_range_m,
-                                               Eigen::Vector3d* origin_world);
 
 Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& options);
 

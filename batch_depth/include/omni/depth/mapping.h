@@ -1,6 +1,10 @@
 #pragma once
 // Accumulating depth into a world model: a voxel-downsampled cloud and an OctoMap occupancy map.
 #include <array>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
 #include <memory>
 #include <string>
 #include <unordered_map>
@@ -10,6 +14,8 @@
 
 #include "omni/core/se3.h"
 #include "omni/core/status.h"
+#include "omni/depth/depth_estimator.h"
+#include "omni/depth/virtual_stereo.h"
 #include "omni/formats/pointcloud_io.h"
 
 namespace omni::depth {
@@ -67,12 +73,22 @@ class TsdfVolume {
   struct Block {
     std::array<Voxel, kBlockVoxels> v;
   };
+  Block* FindBlock(int64_t bx, int64_t by, int64_t bz, bool create = true);
   Voxel* Find(int64_t x, int64_t y, int64_t z, bool create);
+  void IntegrateRay(const Eigen::Vector3d& end, const Eigen::Vector3d& origin, float weight);
   const Voxel* Find(int64_t x, int64_t y, int64_t z) const;
   TsdfOptions o_;
   std::unordered_map<uint64_t, size_t> index_;
   std::vector<std::unique_ptr<Block>> blocks_;
   std::vector<std::array<int64_t, 3>> block_coords_;
+  // Integrate's scratch: the measurements bundled per end voxel (open addressing), reused.
+  struct Bundle {
+    uint64_t key = 0;
+    double weight = 0;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  };
+  std::vector<Bundle> bundles_;
+  std::vector<size_t> bundle_slots_;
 };
 
 struct OccupancyOptions {
@@ -103,6 +119,74 @@ class OccupancyMap {
   struct Impl;
   std::unique_ptr<Impl> impl_;
   OccupancyOptions options_;
+};
+
+// What a depth run builds its world model with, in batch (`omni depth`) and live (`omni live`).
+struct MappingOptions {
+  std::string fusion = "tsdf";  // tsdf (signed distance fusion, surface at zero crossings) or voxel (centroids).
+  TsdfOptions tsdf;
+  double voxel_m = 0.05;      // World cloud voxel size for fusion: voxel, m.
+  double max_range_m = 5.0;   // Points farther than this from their camera are not mapped, m.
+  int min_voxel_points = 2;   // fusion: voxel: voxels seen fewer times are dropped.
+  OccupancyOptions octomap;
+
+  Status Validate() const;
+  template <typename V>
+  void VisitFields(V& v) {
+    v.Field("fusion", &fusion, "world cloud fusion: tsdf or voxel");
+    v.Section("tsdf", "signed distance fusion", [&](auto& s) { tsdf.VisitFields(s); });
+    v.Field("voxel_m", &voxel_m, "world cloud voxel size for fusion: voxel, m");
+    v.Field("max_range_m", &max_range_m, "points farther than this from their camera are not mapped, m");
+    v.Field("min_voxel_points", &min_voxel_points, "drop voxels with fewer points than this");
+    v.Section("octomap", "occupancy map", [&](auto& s) { octomap.VisitFields(s); });
+  }
+};
+
+// A pair's body-frame points mapped into the world (those within max_range_m of the pair's
+// rectified camera, at T_body_rect), and that camera's world position (the rays' origin for fusion).
+std::vector<Eigen::Vector3f> PointsInWorld(const std::vector<Eigen::Vector3f>& points_body, const SE3& T_body_rect,
+                                           const SE3& T_world_body, double max_range_m, Eigen::Vector3d* origin_world);
+
+// The world model of a depth run, one stage for batch and live: the fused cloud (mapping.fusion:
+// tsdf, or voxel centroids) and, when asked for, the OctoMap. Fusion runs on a thread of its own
+// behind a bounded queue: Add returns once the frame's points are queued (it waits only while
+// `queue_frames` frames are waiting), so the stereo of the next frame set runs beside the fusion
+// of this one. One thread adds; Cloud() and the OctoMap accessors first wait for the queue.
+class WorldMap {
+ public:
+  static Result<std::unique_ptr<WorldMap>> Create(const MappingOptions& options, bool cloud, bool octomap,
+                                                  size_t queue_frames = 3);
+  ~WorldMap();
+  WorldMap(const WorldMap&) = delete;
+  WorldMap& operator=(const WorldMap&) = delete;
+
+  // The pairs' points (moved out of `frame`), posed by T_world_body.
+  void Add(DepthFrame* frame, const std::vector<StereoPair>& pairs, const SE3& T_world_body);
+  // Every queued frame fused, then the cloud: the TSDF's surface, or the voxel centroids.
+  formats::PointCloud Cloud();
+  const OccupancyMap* octomap();  // After the queue; null without one.
+
+ private:
+  struct Job {
+    std::vector<std::vector<Eigen::Vector3f>> points_body;  // Per pair.
+    std::vector<SE3> T_body_rect;
+    SE3 T_world_body;
+  };
+  WorldMap() = default;
+  void Run();
+  void Fuse(const Job& job);
+  void Wait();
+
+  MappingOptions o_;
+  std::unique_ptr<TsdfVolume> tsdf_;
+  std::unique_ptr<VoxelCloud> voxels_;
+  std::unique_ptr<OccupancyMap> octomap_;
+  size_t max_queue_ = 3;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<Job> queue_;
+  bool busy_ = false, stop_ = false;
+  std::thread thread_;
 };
 
 }  // namespace omni::depth
