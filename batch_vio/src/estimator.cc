@@ -229,6 +229,7 @@ void Estimator::UpdateHead() {
   if (kfs_.empty()) return;
   const KeyFrame& kf = *kfs_.back();
   head_ = {kf.t_ns, kf.p(), kf.v(), kf.bg(), kf.ba(), kf.q(), window_has_cov_, window_cov_};
+  ++head_version_;
   head_window_start_ns_ = kfs_.front()->t_ns;
 }
 
@@ -248,10 +249,12 @@ VioCalibration Estimator::calibration() const {
 
 std::optional<NavState> Estimator::Propagate(int64_t t_ns) const {
   Head kf;
+  uint64_t version = 0;
   {
     std::lock_guard<std::mutex> l(head_mu_);
     if (head_keyframes_ == 0) return std::nullopt;
     kf = head_;
+    version = head_version_;
   }
   if (imu_.empty() || t_ns < kf.t_ns) return std::nullopt;
   // Mean-only midpoint propagation (no covariance): the IMU-rate output.
@@ -262,13 +265,23 @@ std::optional<NavState> Estimator::Propagate(int64_t t_ns) const {
   Eigen::Vector3d last_g = Eigen::Vector3d::Zero(), last_a = Eigen::Vector3d::Zero();
   bool have = false;
   Eigen::Vector3d omega = Eigen::Vector3d::Zero();
-  // From the sample before the keyframe on (the deque is in time order).
+  // From the sample before the keyframe on (the deque is in time order), or on from where the
+  // last call for this head stopped.
   auto from = std::lower_bound(imu_.begin(), imu_.end(), kf.t_ns, [](const formats::ImuSample& s, int64_t x) { return s.t_ns < x; });
   if (from != imu_.begin()) --from;
+  std::lock_guard<std::mutex> cache_lock(propagation_mu_);
+  Propagation& c = propagation_;
+  if (c.head_version == version && c.done_t_ns <= t_ns) {
+    p = c.p, v = c.v, q = c.q, last_t = c.last_t, last_g = c.last_g, last_a = c.last_a, have = c.have, omega = c.omega;
+    from = std::upper_bound(imu_.begin(), imu_.end(), c.done_t_ns, [](int64_t x, const formats::ImuSample& s) { return x < s.t_ns; });
+  }
+  bool stepped = false;
+  int64_t done = 0;
   for (auto it = from; it != imu_.end(); ++it) {
     const formats::ImuSample& s = *it;
     if (s.t_ns < kf.t_ns) {
       last_g = s.gyro, last_a = s.accel, have = true;
+      stepped = true, done = s.t_ns;
       continue;
     }
     if (s.t_ns > t_ns) break;
@@ -282,7 +295,9 @@ std::optional<NavState> Estimator::Propagate(int64_t t_ns) const {
     q = q1;
     omega = s.gyro - bg;
     last_t = s.t_ns, last_g = s.gyro, last_a = s.accel;
+    stepped = true, done = s.t_ns;
   }
+  if (stepped) c = {version, done, last_t, p, v, last_g, last_a, omega, q, have};
   NavState st;
   st.t_ns = t_ns;
   st.T_world_imu = SE3(q, p);

@@ -254,6 +254,19 @@ class Estimator {
   bool window_has_cov_ = false;
   Eigen::Matrix<double, 9, 9> window_cov_;
   void EstimateCovariance(ceres::Problem* problem, const std::vector<double*>& landmarks);
+  uint64_t head_version_ = 0;      // Bumped whenever the head changes.
+  // Propagate's state after the samples up to done_t_ns from the head of head_version: the next
+  // call for a later time goes on from it (the same operations in the same order as from the
+  // keyframe), so IMU-rate output costs one step per sample, not one per sample since the keyframe.
+  struct Propagation {
+    uint64_t head_version = ~uint64_t{0};
+    int64_t done_t_ns = 0, last_t = 0;
+    Eigen::Vector3d p, v, last_g, last_a, omega;
+    Eigen::Quaterniond q;
+    bool have = false;
+  };
+  mutable std::mutex propagation_mu_;
+  mutable Propagation propagation_;
   int head_keyframes_ = 0;         // Keyframes in the window.
   int64_t head_window_start_ns_ = 0;  // The oldest keyframe's time.
   std::map<uint64_t, Eigen::Vector3d> last_kf_bearings_;  // Feature id -> bearing at the newest keyframe (camera frame).
