@@ -1,5 +1,7 @@
 #include "omni/formats/compression.h"
 
+#include <cstring>
+
 #include <lz4frame.h>
 #include <zstd.h>
 
@@ -62,7 +64,7 @@ Result<std::string> Compress(Compression c, std::string_view data, int level) {
   return out;
 }
 
-Result<std::string> Decompress(Compression c, std::string_view data, uint64_t uncompressed_size) {
+Status DecompressInto(Compression c, std::string_view data, uint64_t uncompressed_size, std::string* out) {
   // Refuse absurd sizes before allocating (a corrupt header must not exhaust memory).
   constexpr uint64_t kMaxChunk = uint64_t{4} << 30;
   if (uncompressed_size > kMaxChunk) {
@@ -74,7 +76,9 @@ Result<std::string> Decompress(Compression c, std::string_view data, uint64_t un
         return DataLossError("uncompressed chunk holds " + std::to_string(data.size()) + " bytes, header says " +
                              std::to_string(uncompressed_size));
       }
-      return std::string(data);
+      if (out->size() < uncompressed_size) out->resize(uncompressed_size);
+      std::memcpy(out->data(), data.data(), data.size());
+      return Status::Ok();
     case Compression::kZstd: {
       // Check the frame's own size field before allocating what the chunk header claims.
       const unsigned long long frame_size = ZSTD_getFrameContentSize(data.data(), data.size());
@@ -83,14 +87,14 @@ Result<std::string> Decompress(Compression c, std::string_view data, uint64_t un
         return DataLossError("zstd frame holds " + std::to_string(frame_size) + " bytes, header says " +
                              std::to_string(uncompressed_size));
       }
-      std::string out(uncompressed_size, '\0');
-      const size_t n = ZSTD_decompress(out.data(), out.size(), data.data(), data.size());
+      if (out->size() < uncompressed_size) out->resize(uncompressed_size);  // Grows only: no zero-fill of a reused buffer.
+      const size_t n = ZSTD_decompress(out->data(), uncompressed_size, data.data(), data.size());
       if (ZSTD_isError(n)) return DataLossError(std::string("zstd: ") + ZSTD_getErrorName(n));
       if (n != uncompressed_size) {
         return DataLossError("zstd chunk decompressed to " + std::to_string(n) + " bytes, header says " +
                              std::to_string(uncompressed_size));
       }
-      return out;
+      return Status::Ok();
     }
     case Compression::kLz4: {
       LZ4F_dctx* ctx = nullptr;
@@ -112,11 +116,11 @@ Result<std::string> Decompress(Compression c, std::string_view data, uint64_t un
         }
         in_pos = header_bytes;
       }
-      std::string out(uncompressed_size, '\0');
+      if (out->size() < uncompressed_size) out->resize(uncompressed_size);
       Status status;
       while (in_pos < data.size()) {
-        size_t out_n = out.size() - out_pos, in_n = data.size() - in_pos;
-        const size_t r = LZ4F_decompress(ctx, out.data() + out_pos, &out_n, data.data() + in_pos, &in_n, nullptr);
+        size_t out_n = uncompressed_size - out_pos, in_n = data.size() - in_pos;
+        const size_t r = LZ4F_decompress(ctx, out->data() + out_pos, &out_n, data.data() + in_pos, &in_n, nullptr);
         if (LZ4F_isError(r)) {
           status = DataLossError(std::string("lz4: ") + LZ4F_getErrorName(r));
           break;
@@ -135,10 +139,17 @@ Result<std::string> Decompress(Compression c, std::string_view data, uint64_t un
         return DataLossError("lz4 chunk decompressed to " + std::to_string(out_pos) + " bytes, header says " +
                              std::to_string(uncompressed_size));
       }
-      return out;
+      return Status::Ok();
     }
   }
   return InternalError("unknown compression");
+}
+
+Result<std::string> Decompress(Compression c, std::string_view data, uint64_t uncompressed_size) {
+  std::string out;
+  OMNI_RETURN_IF_ERROR(DecompressInto(c, data, uncompressed_size, &out));
+  out.resize(uncompressed_size);
+  return out;
 }
 
 }  // namespace omni::formats

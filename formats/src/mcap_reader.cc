@@ -14,7 +14,7 @@ namespace {
 
 std::string At(uint64_t offset) { return "byte " + std::to_string(offset) + ": "; }
 
-uint64_t ReadU64(const std::string& s, size_t pos) {
+uint64_t ReadU64(std::string_view s, size_t pos) {
   uint64_t v = 0;
   for (int i = 0; i < 8; ++i) v |= static_cast<uint64_t>(static_cast<uint8_t>(s[pos + i])) << (8 * i);
   return v;
@@ -27,7 +27,7 @@ struct ChunkRecord {
   Result<Record> record;
 };
 
-std::vector<ChunkRecord> SplitChunk(const std::string& data, uint64_t chunk_offset, std::vector<std::string>* problems) {
+std::vector<ChunkRecord> SplitChunk(std::string_view data, uint64_t chunk_offset, std::vector<std::string>* problems) {
   std::vector<ChunkRecord> out;
   size_t pos = 0;
   while (pos < data.size()) {
@@ -348,17 +348,36 @@ Status McapIndexedReader::Scan() {
 }
 
 Status McapIndexedReader::ReadChunk(const ChunkIndex& index, std::vector<std::pair<uint64_t, Message>>* messages) const {
+  // The file's bytes and the decompressed records in buffers this thread reuses chunk after chunk
+  // (no allocation, no zero-fill, no copy of the compressed bytes); the messages are copied out.
+  thread_local std::string content, decompressed;
   uint8_t op;
-  std::string content;
   OMNI_RETURN_IF_ERROR(ReadRecordAt(*source_, index.chunk_start_offset, index.chunk_start_offset + index.chunk_length, &op, &content));
   if (op != static_cast<uint8_t>(Opcode::kChunk)) {
     return DataLossError(At(index.chunk_start_offset) + "chunk index points at a " + OpcodeName(op) + " record");
   }
-  OMNI_ASSIGN_OR_RETURN(const Record rec, DecodeRecord(op, content));
-  Result<std::string> data = ChunkContent(std::get<Chunk>(rec), true);
-  if (!data.ok()) return data.status().WithContext(At(index.chunk_start_offset) + "chunk");
+  OMNI_ASSIGN_OR_RETURN(const ChunkView chunk, DecodeChunkView(content));
+  const std::string where = At(index.chunk_start_offset) + "chunk";
+  Result<Compression> compression = CompressionFromMcapName(chunk.compression);
+  if (!compression.ok()) return compression.status().WithContext(where);
+  std::string_view data = chunk.records;
+  if (*compression != Compression::kNone) {
+    Status s = DecompressInto(*compression, chunk.records, chunk.uncompressed_size, &decompressed);
+    if (!s.ok()) return s.WithContext(where);
+    data = std::string_view(decompressed.data(), chunk.uncompressed_size);
+  } else if (data.size() != chunk.uncompressed_size) {
+    return DataLossError(where + ": uncompressed chunk holds " + std::to_string(data.size()) + " bytes, header says " +
+                         std::to_string(chunk.uncompressed_size));
+  }
+  if (chunk.uncompressed_crc != 0) {
+    const uint32_t crc = Crc32(data.data(), data.size());
+    if (crc != chunk.uncompressed_crc) {
+      return DataLossError(where + ": chunk CRC mismatch (stored " + std::to_string(chunk.uncompressed_crc) + ", computed " +
+                           std::to_string(crc) + ")");
+    }
+  }
   std::vector<std::string> problems;
-  for (ChunkRecord& r : SplitChunk(*data, index.chunk_start_offset, &problems)) {
+  for (ChunkRecord& r : SplitChunk(data, index.chunk_start_offset, &problems)) {
     if (!r.record.ok()) return r.record.status().WithContext(At(index.chunk_start_offset) + "chunk");
     if (auto* s = std::get_if<Schema>(&*r.record)) schemas_[s->id] = *s;
     else if (auto* c = std::get_if<Channel>(&*r.record)) channels_[c->id] = *c;

@@ -154,6 +154,13 @@ class Cursor {
   }
   std::string Str(const char* field) { return Take(Get<uint32_t>(field), field); }
   std::string Bytes64(const char* field) { return Take(Get<uint64_t>(field), field); }
+  std::string_view View64(const char* field) {
+    const uint64_t n = Get<uint64_t>(field);
+    if (!Need(n, field)) return {};
+    const std::string_view v = data_.substr(pos_, n);
+    pos_ += n;
+    return v;
+  }
   std::string Rest() {
     std::string s(data_.substr(std::min(pos_, data_.size())));
     pos_ = data_.size();
@@ -271,6 +278,19 @@ uint32_t AttachmentCrc(const Attachment& a) {
   return Crc32(fields.data(), fields.size());
 }
 
+Result<ChunkView> DecodeChunkView(std::string_view content) {
+  Cursor c(content, OpcodeName(static_cast<uint8_t>(Opcode::kChunk)));
+  ChunkView r;
+  r.message_start_time = c.Get<uint64_t>("message_start_time");
+  r.message_end_time = c.Get<uint64_t>("message_end_time");
+  r.uncompressed_size = c.Get<uint64_t>("uncompressed_size");
+  r.uncompressed_crc = c.Get<uint32_t>("uncompressed_crc");
+  r.compression = c.Str("compression");
+  r.records = c.View64("records");
+  if (!c.ok()) return c.status();
+  return r;
+}
+
 Result<Record> DecodeRecord(uint8_t opcode, std::string_view content) {
   Cursor c(content, OpcodeName(opcode));
   switch (static_cast<Opcode>(opcode)) {
@@ -314,14 +334,15 @@ Result<Record> DecodeRecord(uint8_t opcode, std::string_view content) {
       return Done(c, std::move(r));
     }
     case Opcode::kChunk: {
+      OMNI_ASSIGN_OR_RETURN(ChunkView v, DecodeChunkView(content));
       Chunk r;
-      r.message_start_time = c.Get<uint64_t>("message_start_time");
-      r.message_end_time = c.Get<uint64_t>("message_end_time");
-      r.uncompressed_size = c.Get<uint64_t>("uncompressed_size");
-      r.uncompressed_crc = c.Get<uint32_t>("uncompressed_crc");
-      r.compression = c.Str("compression");
-      r.records = c.Bytes64("records");
-      return Done(c, std::move(r));
+      r.message_start_time = v.message_start_time;
+      r.message_end_time = v.message_end_time;
+      r.uncompressed_size = v.uncompressed_size;
+      r.uncompressed_crc = v.uncompressed_crc;
+      r.compression = std::move(v.compression);
+      r.records = std::string(v.records);
+      return Record(std::move(r));
     }
     case Opcode::kMessageIndex: {
       MessageIndex r;

@@ -23,5 +23,8 @@ Result<std::string> Compress(Compression c, std::string_view data, int level);
 Status CompressInto(Compression c, std::string_view data, int level, std::string* out);
 // Decompresses to exactly `uncompressed_size` bytes; other sizes are an error (kDataLoss).
 Result<std::string> Decompress(Compression c, std::string_view data, uint64_t uncompressed_size);
+// The same into *out's first `uncompressed_size` bytes; *out grows (never shrinks), so a buffer
+// reused chunk after chunk is neither reallocated nor zero-filled again.
+Status DecompressInto(Compression c, std::string_view data, uint64_t uncompressed_size, std::string* out);
 
 }  // namespace omni::formats

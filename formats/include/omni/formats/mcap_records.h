@@ -172,5 +172,16 @@ uint32_t AttachmentCrc(const Attachment& a);
 // Decodes a record's content. Bytes after the last known field are ignored; a content too short
 // for the known fields is an error naming the field.
 Result<Record> DecodeRecord(uint8_t opcode, std::string_view content);
+// A Chunk record's fields with its records viewed in `content`, not copied (the indexed reader's
+// path: the compressed bytes go straight to the decompressor).
+struct ChunkView {
+  uint64_t message_start_time = 0;
+  uint64_t message_end_time = 0;
+  uint64_t uncompressed_size = 0;
+  uint32_t uncompressed_crc = 0;
+  std::string compression;
+  std::string_view records;
+};
+Result<ChunkView> DecodeChunkView(std::string_view content);
 
 }  // namespace omni::formats::mcap
