@@ -1,6 +1,7 @@
 // omni depth LOG --out-cloud CLOUD.ply [--poses TRAJ | --poses-topic T] [--octomap MAP.bt] ...
 #include <iostream>
 
+#include "args.h"
 #include "command_table.h"
 #include "commands.h"
 #include "omni/core/logging.h"
@@ -37,16 +38,11 @@ void RegisterDepthCommands(CLI::App& app, int* exit_code) {
       LogError("{}", s.message());
       *exit_code = 1;
     };
-    if (!a->config.empty()) {
-      Status s = LoadOptionsYaml(a->config, &a->o.config);
-      if (!s.ok()) return fail(s);
-    }
-    if (!a->backend.empty()) a->o.config.depth.backend = a->backend;
-    if (!a->model.empty()) a->o.config.depth.onnx.model = a->model;
-    if (a->dump_config) {
-      std::cout << "# omni depth configuration (" << (a->config.empty() ? "defaults" : a->config) << ")\n" << DumpOptionsYaml(a->o.config);
-      return;
-    }
+    const auto overrides = [&](depth::DepthConfig* c) {
+      if (!a->backend.empty()) c->depth.backend = a->backend;
+      if (!a->model.empty()) c->depth.onnx.model = a->model;
+    };
+    if (!ConfigureFromFlags<depth::DepthConfig>("omni depth", a->config, a->dump_config, &a->o.config, overrides, exit_code)) return;
     if (a->o.log_path.empty()) return fail(InvalidArgumentError("omni depth: no input log given"));
     ProgressBar bar("depth");
     a->o.progress = [&](int64_t done, int64_t span) { bar.Update(span > 0 ? static_cast<double>(done) / span : 0); };

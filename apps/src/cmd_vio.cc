@@ -38,16 +38,11 @@ void RegisterVioCommands(CLI::App& app, int* exit_code) {
       LogError("{}", s.message());
       *exit_code = 1;
     };
-    if (!a->config.empty()) {
-      Status s = LoadOptionsYaml(a->config, &a->o.config);
-      if (!s.ok()) return fail(s);
-    }
-    if (a->estimate_extrinsics) a->o.config.estimator.estimate_extrinsics = true;
-    if (a->estimate_time_offset) a->o.config.estimator.estimate_time_offset = true;
-    if (a->dump_config) {
-      std::cout << "# omni vio configuration (" << (a->config.empty() ? "defaults" : a->config) << ")\n" << DumpOptionsYaml(a->o.config);
-      return;
-    }
+    const auto overrides = [&](vio::VioConfig* c) {
+      if (a->estimate_extrinsics) c->estimator.estimate_extrinsics = true;
+      if (a->estimate_time_offset) c->estimator.estimate_time_offset = true;
+    };
+    if (!ConfigureFromFlags<vio::VioConfig>("omni vio", a->config, a->dump_config, &a->o.config, overrides, exit_code)) return;
     if (a->o.log_path.empty()) return fail(InvalidArgumentError("omni vio: no input log given"));
     if (Status s = ParseCameraList(a->cameras, &a->o.cameras); !s.ok()) return fail(s);
     ProgressBar bar("vio");
