@@ -112,8 +112,14 @@ Result<bool> InspectFromIndexes(const LogReader& reader, LogInfo* info) {
   for (const ChunkIndex& c : mcap.chunk_indexes()) {
     if (c.message_index_length == 0 && c.uncompressed_size > 0) return false;
   }
-  info->problems = mcap.problems();
   const Statistics& stats = *mcap.statistics();
+  // What the summary must hold for the description to be whole: every metadata record indexed,
+  // every channel's schema (the channels are checked against the message indexes below).
+  if (stats.metadata_count != mcap.metadata_indexes().size()) return false;
+  for (const auto& [id, ch] : mcap.channels()) {
+    if (ch.schema_id != 0 && mcap.schemas().count(ch.schema_id) == 0) return false;
+  }
+  info->problems = mcap.problems();
   info->message_count = stats.message_count;
   info->start_ns = static_cast<int64_t>(stats.message_start_time);
   info->end_ns = static_cast<int64_t>(stats.message_end_time);
@@ -143,14 +149,23 @@ Result<bool> InspectFromIndexes(const LogReader& reader, LogInfo* info) {
     if (cam >= 0 && cam < num_cams) cam_of[id] = cam;
     if (ch.topic == kImuTopic) cam_of[id] = -1;
   }
-  uint64_t indexed = 0;
+  std::vector<std::pair<uint64_t, std::vector<MessageIndex>>> chunks;  // (chunk offset, its indexes)
   for (const ChunkIndex& c : mcap.chunk_indexes()) {
-    OMNI_ASSIGN_OR_RETURN(const std::vector<MessageIndex> indexes, mcap.ReadMessageIndexes(c));
+    OMNI_ASSIGN_OR_RETURN(std::vector<MessageIndex> indexes, mcap.ReadMessageIndexes(c));
+    for (const MessageIndex& mi : indexes) {
+      // A channel the summary does not list (its Channel record only inside the chunks): the names
+      // need the chunks, so the log is read whole.
+      if (mcap.channels().count(mi.channel_id) == 0) return false;
+    }
+    chunks.emplace_back(c.chunk_start_offset, std::move(indexes));
+  }
+  uint64_t indexed = 0;
+  for (const auto& [chunk_offset, indexes] : chunks) {
     for (const MessageIndex& mi : indexes) {
       const auto role = cam_of.find(mi.channel_id);
       for (const auto& [t, offset] : mi.records) {
         CountMessage(mi.channel_id, static_cast<int64_t>(t), &per_channel);
-        if (role != cam_of.end()) entries.push_back({t, c.chunk_start_offset, offset, role->second});
+        if (role != cam_of.end()) entries.push_back({t, chunk_offset, offset, role->second});
         ++indexed;
       }
     }

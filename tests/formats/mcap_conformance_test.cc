@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "omni/core/file_util.h"
+#include "omni/formats/log_tools.h"
 #include "omni/formats/mcap_reader.h"
 #include "omni/formats/mcap_writer.h"
 #include "test_data.h"
@@ -133,6 +134,39 @@ TEST(McapConformance, StreamedReaderMatchesExpectedRecords) {
     ++checked;
   }
   EXPECT_EQ(checked, 416);
+}
+
+// omni info without --check (summary and message indexes) describes every file of the suite as
+// reading every byte does, whatever the summary lacks (channels or schemas only in the chunks,
+// unindexed metadata, no message indexes, no summary at all): it falls back to the full read.
+TEST(McapConformance, InfoFromTheIndexesAsFromEveryByte) {
+  OMNI_REQUIRE_DATA(kSuite);
+  int checked = 0, from_indexes = 0;
+  for (const std::string& path : AllFiles()) {
+    SCOPED_TRACE(path);
+    auto fast = InspectLog(path);
+    auto full = InspectLog(path, InspectOptions{/*check=*/true});
+    ASSERT_TRUE(fast.ok() && full.ok());
+    from_indexes += !fast->checked;
+    EXPECT_EQ(fast->message_count, full->message_count);
+    EXPECT_EQ(fast->start_ns, full->start_ns);
+    EXPECT_EQ(fast->end_ns, full->end_ns);
+    EXPECT_EQ(fast->chunk_count, full->chunk_count);
+    EXPECT_EQ(fast->compression, full->compression);
+    EXPECT_EQ(fast->metadata, full->metadata);
+    ASSERT_EQ(fast->topics.size(), full->topics.size());
+    for (size_t i = 0; i < fast->topics.size(); ++i) {
+      EXPECT_EQ(fast->topics[i].topic, full->topics[i].topic);
+      EXPECT_EQ(fast->topics[i].schema, full->topics[i].schema);
+      EXPECT_EQ(fast->topics[i].encoding, full->topics[i].encoding);
+      EXPECT_EQ(fast->topics[i].count, full->topics[i].count);
+      EXPECT_EQ(fast->topics[i].rate_hz, full->topics[i].rate_hz);
+    }
+    ++checked;
+  }
+  EXPECT_EQ(checked, 416);
+  EXPECT_GT(from_indexes, 0);  // Some files are described from their indexes (not all fall back).
+  std::printf("%d of %d files described from their summary and indexes\n", from_indexes, checked);
 }
 
 TEST(McapConformance, IndexedReaderMatchesExpected) {
