@@ -46,17 +46,26 @@ std::string InstallPrefixOf(const std::string& exe) {
 std::string OmniCommandPath() {
   if (const char* env = std::getenv("OMNIKIT_OMNI"); env != nullptr && *env != '\0') return env;
   const std::string exe = ExecutablePath();
-  return exe.empty() ? std::string("omni") : exe;
+  if (exe.empty()) return "omni";
+  // A tool started by hand (omni-batch batch ...): the front beside it, or the installed one.
+  if (fs::path(exe).filename().string().rfind("omni-", 0) == 0) {
+    for (const fs::path& p : {fs::path(exe).parent_path() / "omni", fs::path(InstallPrefixOf(exe)) / "bin" / "omni"}) {
+      if (::access(p.c_str(), X_OK) == 0) return p.string();
+    }
+  }
+  return exe;
 }
 
 Result<std::string> FindTool(const std::string& exe, const std::string& tool) {
   const std::string name = "omni-" + tool;
   const fs::path beside = fs::path(exe).parent_path() / name;
   const fs::path installed = fs::path(InstallPrefixOf(exe)) / OMNI_INSTALL_TOOL_SUBDIR / name;
-  for (const fs::path& p : {beside, installed})
+  // Where /proc/self/exe cannot be read (a bare chroot) `exe` is argv[0]: the package's folder then.
+  const fs::path package = fs::path("/usr") / OMNI_INSTALL_TOOL_SUBDIR / name;
+  for (const fs::path& p : {beside, installed, package})
     if (::access(p.c_str(), X_OK) == 0) return p.string();
-  return NotFoundError("the tool " + name + " is not installed (looked for " + beside.string() + " and " +
-                       installed.string() + ")");
+  return NotFoundError("the tool " + name + " is not installed (looked for " + beside.string() + ", " + installed.string() +
+                       " and " + package.string() + ")");
 }
 
 std::vector<std::string> DataDirs() {

@@ -31,8 +31,10 @@ Result<Association> Associate(const std::vector<StampedPose>& ref, const std::ve
   std::iota(order.begin(), order.end(), size_t{0});
   std::stable_sort(order.begin(), order.end(), [&](size_t i, size_t j) { return longer[i].t_ns < longer[j].t_ns; });
   std::vector<size_t> group_first(order.size());
+  std::vector<int64_t> sorted_t(order.size());  // The stamps in that order, contiguous for the searches.
   for (size_t k = 0; k < order.size(); ++k) {
-    group_first[k] = k > 0 && longer[order[k]].t_ns == longer[order[k - 1]].t_ns ? group_first[k - 1] : k;
+    sorted_t[k] = longer[order[k]].t_ns;
+    group_first[k] = k > 0 && sorted_t[k] == sorted_t[k - 1] ? group_first[k - 1] : k;
   }
   // evo computes in double seconds: the stamps as Python reads them from the text (correctly
   // rounded), the offset added to the longer's. Exact nanoseconds decide, but where two differences
@@ -49,8 +51,7 @@ Result<Association> Associate(const std::vector<StampedPose>& ref, const std::ve
   a.est.reserve(shorter.size());
   for (const StampedPose& s : shorter) {
     const int64_t key = s.t_ns + shorter_offset - longer_offset;  // In the longer's own stamps.
-    const size_t above = static_cast<size_t>(
-        std::lower_bound(order.begin(), order.end(), key, [&](size_t i, int64_t t) { return longer[i].t_ns < t; }) - order.begin());
+    const size_t above = static_cast<size_t>(std::lower_bound(sorted_t.begin(), sorted_t.end(), key) - sorted_t.begin());
     // The nearest stamp below and the nearest above, each the first of its group in file order.
     size_t cand[2] = {0, 0};
     int n = 0;

@@ -21,11 +21,13 @@ std::string ExecutablePath();
 std::string InstallPrefixOf(const std::string& exe);
 
 // The `omni` command a user runs: the front sets $OMNIKIT_OMNI to itself before it executes a tool,
-// so a tool that runs other commands (omni batch) runs them through it; else this executable.
+// so a tool that runs other commands (omni batch) runs them through it; a tool started by hand
+// finds the front beside it or in <prefix>/bin; else this executable.
 std::string OmniCommandPath();
 
 // The executable omni-<tool> that runs a command (apps/src/command_table.h): beside `exe` (a build
-// folder), else in <prefix>/libexec/omnikit. NotFound naming both places.
+// folder), else in <prefix>/libexec/omnikit (/usr/libexec/omnikit where `exe` is only argv[0]).
+// NotFound naming the places looked.
 Result<std::string> FindTool(const std::string& exe, const std::string& tool);
 
 // The folders searched for shipped files, in order; only those that exist.
