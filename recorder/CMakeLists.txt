@@ -10,6 +10,7 @@ omni_add_library(recorder
     src/gpio_trigger.cc
     src/imu_link.cc
     src/mavlink.cc
+    src/mavlink_link.cc
     src/record_writer.cc
     src/recorder.cc
     src/replay_rig.cc

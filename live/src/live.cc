@@ -1,10 +1,6 @@
 #include "omni/live/live.h"
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <poll.h>
 #include <sys/resource.h>
-#include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -30,6 +26,7 @@
 #include "omni/formats/pointcloud_io.h"
 #include "omni/formats/trajectory_io.h"
 #include "omni/recorder/mavlink.h"
+#include "omni/recorder/mavlink_link.h"
 #include "omni/recorder/record_writer.h"
 #include "omni/recorder/serial.h"
 #include "omni/recorder/sources.h"
@@ -43,106 +40,10 @@ using recorder::HostNowNs;
 constexpr size_t kReadAheadFrames = 40;  // Frame sets the replay reads ahead of its clock (2 s at 20 Hz).
 constexpr size_t kOdometryBytes = 400;   // A nav_msgs/Odometry, for the recording's queue budget.
 
-// Where ODOMETRY goes: a UDP socket (PX4's MAVLink port on the companion link) or a serial port.
-class MavlinkOut {
- public:
-  static Result<std::unique_ptr<MavlinkOut>> Open(const std::string& url) {
-    std::unique_ptr<MavlinkOut> m(new MavlinkOut());
-    const size_t a = url.find(':'), b = url.rfind(':');
-    if (a == std::string::npos || b == a) return InvalidArgumentError("mavlink: '" + url + "' is not udp:HOST:PORT or serial:PATH:BAUD");
-    const std::string kind = url.substr(0, a), where = url.substr(a + 1, b - a - 1), num = url.substr(b + 1);
-    char* end = nullptr;
-    const long n = std::strtol(num.c_str(), &end, 10);
-    if (num.empty() || *end != '\0' || n <= 0) return InvalidArgumentError("mavlink: '" + num + "' in '" + url + "' is not a port / baud rate");
-    if (kind == "udp") {
-      m->fd_ = socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
-      if (m->fd_ < 0) return IoError(std::string("mavlink: socket: ") + std::strerror(errno));
-      m->addr_.sin_family = AF_INET;
-      m->addr_.sin_port = htons(static_cast<uint16_t>(n));
-      if (inet_pton(AF_INET, where.c_str(), &m->addr_.sin_addr) != 1) return InvalidArgumentError("mavlink: '" + where + "' is not an IPv4 address");
-      return m;
-    }
-    if (kind == "serial") {
-      OMNI_ASSIGN_OR_RETURN(recorder::SerialPort port, recorder::SerialPort::Open(where, static_cast<int>(n)));
-      m->serial_ = std::make_unique<recorder::SerialPort>(std::move(port));
-      return m;
-    }
-    return InvalidArgumentError("mavlink: '" + kind + "' in '" + url + "' is not udp or serial");
-  }
-  ~MavlinkOut() {
-    StopResponder();
-    if (fd_ >= 0) close(fd_);
-  }
-  void StopResponder() {
-    quit_ = true;
-    if (responder_.joinable()) responder_.join();
-  }
-  // Answers the flight controller's TIMESYNC requests with `clock_ns` (the time base of the
-  // ODOMETRY stamps), so that PX4 maps time_usec onto its own clock. On a thread until destroyed.
-  void StartTimesyncResponder(std::function<int64_t()> clock_ns, uint8_t sysid, uint8_t compid) {
-    responder_ = std::thread([this, clock_ns = std::move(clock_ns), sysid, compid] {
-      recorder::MavlinkParser parser;
-      std::vector<uint8_t> buf(2048);
-      std::vector<recorder::MavlinkFrame> frames;
-      uint8_t seq = 0;
-      while (!quit_) {
-        ssize_t n = 0;
-        sockaddr_in from{};
-        if (serial_) {
-          Result<size_t> r = serial_->Read(buf.data(), buf.size(), 20);
-          n = r.ok() ? static_cast<ssize_t>(*r) : -1;
-        } else {
-          pollfd p{fd_, POLLIN, 0};
-          if (poll(&p, 1, 20) <= 0) continue;
-          socklen_t len = sizeof(from);
-          n = recvfrom(fd_, buf.data(), buf.size(), MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), &len);
-        }
-        if (n <= 0) continue;
-        frames.clear();
-        parser.Feed(buf.data(), static_cast<size_t>(n), &frames);
-        for (const recorder::MavlinkFrame& f : frames) {
-          if (f.msgid != recorder::kMsgTimesync) continue;
-          Result<recorder::Timesync> req = recorder::DecodeTimesync(f.payload);
-          if (!req.ok() || req->tc1 != 0) continue;  // Not a request.
-          recorder::Timesync reply;
-          reply.tc1 = clock_ns();
-          reply.ts1 = req->ts1;
-          reply.target_system = f.sysid, reply.target_component = f.compid;
-          const std::vector<uint8_t> out = recorder::EncodeMavlink2(recorder::kMsgTimesync, recorder::EncodeTimesync(reply), seq++, sysid, compid);
-          std::lock_guard<std::mutex> l(write_mu_);
-          if (serial_) {
-            if (!serial_->Write(out.data(), out.size()).ok()) continue;
-          } else if (sendto(fd_, out.data(), out.size(), 0, reinterpret_cast<const sockaddr*>(&from), sizeof(from)) != static_cast<ssize_t>(out.size())) {
-            continue;
-          }
-          ++timesync_replies;
-        }
-      }
-    });
-  }
-  std::atomic<uint64_t> timesync_replies{0};
-  Status Send(const std::vector<uint8_t>& frame) {
-    std::lock_guard<std::mutex> l(write_mu_);  // The responder writes too.
-    if (serial_) return serial_->Write(frame.data(), frame.size());
-    const ssize_t n = sendto(fd_, frame.data(), frame.size(), 0, reinterpret_cast<const sockaddr*>(&addr_), sizeof(addr_));
-    if (n != static_cast<ssize_t>(frame.size())) return IoError(std::string("mavlink: sendto: ") + std::strerror(errno));
-    return Status::Ok();
-  }
-
- private:
-  MavlinkOut() = default;
-  int fd_ = -1;
-  sockaddr_in addr_{};
-  std::unique_ptr<recorder::SerialPort> serial_;
-  std::atomic<bool> quit_{false};
-  std::mutex write_mu_;
-  std::thread responder_;
-};
-
 // ODOMETRY from a VIO state. OmniKit's world is gravity-aligned z-up and the IMU frame is taken as
 // the vehicle body (FLU); MAVLink wants LOCAL_FRD / BODY_FRD: both turn by 180 deg about x.
 // time_usec is the data's clock (the host's with capture); PX4 maps it with TIMESYNC, which
-// MavlinkOut answers on the same clock.
+// the MavlinkLink answers on the same clock.
 recorder::Odometry ToOdometry(const vio::NavState& s, const LiveOptions& o, uint8_t reset_counter) {
   const Eigen::Matrix3d F = Eigen::Vector3d(1, -1, -1).asDiagonal();
   const Eigen::Matrix3d R = F * s.T_world_imu.rotation() * F;
@@ -334,9 +235,9 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     std::lock_guard<std::mutex> l(out_mu);
     return w(out_log.get());
   };
-  std::unique_ptr<MavlinkOut> mav;
+  std::unique_ptr<recorder::MavlinkLink> mav;
   if (!o.mavlink.empty()) {
-    OMNI_ASSIGN_OR_RETURN(mav, MavlinkOut::Open(o.mavlink));
+    OMNI_ASSIGN_OR_RETURN(mav, recorder::MavlinkLink::Open(o.mavlink));
   }
   int64_t t_first = o.capture ? HostNowNs() : 0;
   if (reader) {

@@ -2,7 +2,11 @@
 // specification, round trips with trailing-zero truncation, a stream with garbage and corrupted
 // frames through a real pseudo-terminal (termios raw mode), and the drift-aware clock mapping.
 #include <gtest/gtest.h>
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
 #include <pty.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -12,6 +16,7 @@
 #include "omni/recorder/clock_sync.h"
 #include "omni/recorder/imu_link.h"
 #include "omni/recorder/mavlink.h"
+#include "omni/recorder/mavlink_link.h"
 #include "omni/recorder/serial.h"
 
 namespace omni::recorder {
@@ -68,6 +73,69 @@ TEST(Mavlink, HighresImuRoundTripsThroughTruncation) {
 
 // 500 HIGHRES_IMU frames (1 s at 500 Hz) and TIMESYNCs written into a pseudo-terminal with
 // garbage, a corrupted frame every 100 and an unknown message; read back through SerialPort.
+// The link live mode sends ODOMETRY through: a frame sent arrives whole at the UDP peer, and the
+// peer's TIMESYNC request is answered from the same socket with the given clock and its ts1 echoed.
+TEST(MavlinkLink, SendsOverUdpAndAnswersTimesync) {
+  const int peer = socket(AF_INET, SOCK_DGRAM, 0);
+  ASSERT_GE(peer, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(bind(peer, reinterpret_cast<sockaddr*>(&a), sizeof(a)), 0);
+  socklen_t n = sizeof(a);
+  ASSERT_EQ(getsockname(peer, reinterpret_cast<sockaddr*>(&a), &n), 0);
+  auto link = MavlinkLink::Open("udp:127.0.0.1:" + std::to_string(ntohs(a.sin_port)));
+  ASSERT_TRUE(link.ok()) << link.status().ToString();
+  Odometry odo;
+  odo.time_usec = 123456789;
+  odo.x = 1.5f;
+  ASSERT_TRUE((*link)->Send(EncodeMavlink2(kMsgOdometry, EncodeOdometry(odo), 7, 1, 197)).ok());
+  (*link)->StartTimesyncResponder([] { return int64_t{42'000'000'000}; }, 1, 197);
+  // Receive the ODOMETRY, learn the link's address from it, and ask it for the time.
+  auto receive = [&](sockaddr_in* from) {
+    std::vector<MavlinkFrame> frames;
+    MavlinkParser parser;
+    std::vector<uint8_t> buf(2048);
+    for (int tries = 0; tries < 200 && frames.empty(); ++tries) {  // Up to 2 s.
+      pollfd p{peer, POLLIN, 0};
+      if (poll(&p, 1, 10) <= 0) continue;
+      socklen_t len = sizeof(*from);
+      const ssize_t got = recvfrom(peer, buf.data(), buf.size(), 0, reinterpret_cast<sockaddr*>(from), &len);
+      if (got > 0) parser.Feed(buf.data(), static_cast<size_t>(got), &frames);
+    }
+    return frames;
+  };
+  sockaddr_in link_addr{};
+  std::vector<MavlinkFrame> frames = receive(&link_addr);
+  ASSERT_EQ(frames.size(), 1u);
+  ASSERT_EQ(frames[0].msgid, kMsgOdometry);
+  auto back = DecodeOdometry(frames[0].payload);
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(back->time_usec, 123456789u);
+  EXPECT_EQ(back->x, 1.5f);
+  Timesync req;
+  req.ts1 = 777;
+  const auto out = EncodeMavlink2(kMsgTimesync, EncodeTimesync(req), 0, 1, 1);
+  ASSERT_EQ(sendto(peer, out.data(), out.size(), 0, reinterpret_cast<const sockaddr*>(&link_addr), sizeof(link_addr)),
+            static_cast<ssize_t>(out.size()));
+  sockaddr_in from{};
+  frames = receive(&from);
+  ASSERT_EQ(frames.size(), 1u);
+  ASSERT_EQ(frames[0].msgid, kMsgTimesync);
+  auto reply = DecodeTimesync(frames[0].payload);
+  ASSERT_TRUE(reply.ok());
+  EXPECT_EQ(reply->tc1, 42'000'000'000);
+  EXPECT_EQ(reply->ts1, 777);
+  EXPECT_EQ((*link)->timesync_replies.load(), 1u);
+  (*link)->StopResponder();
+  close(peer);
+  // Bad addresses are refused, naming what is wrong.
+  for (const char* bad : {"udp:127.0.0.1", "udp:127.0.0.1:0", "udp:127.0.0.1:70000", "udp:localhost:14540", "tcp:1.2.3.4:5"}) {
+    auto r = MavlinkLink::Open(bad);
+    EXPECT_FALSE(r.ok()) << bad;
+  }
+}
+
 TEST(FcLink, ImuStreamOverAPseudoTerminal) {
   int master = -1, slave = -1;
   char name[256];
