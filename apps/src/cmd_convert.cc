@@ -5,6 +5,7 @@
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/formats/euroc.h"
+#include "omni/formats/log.h"
 #include "omni/formats/rosbag_import.h"
 #include "omni/formats/trajectory_io.h"
 
@@ -77,7 +78,7 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
   CLI::App* exp = app.add_subcommand("export", std::string(CommandSummary("export")));
   exp->require_subcommand(1);
   struct ExportArgs {
-    std::string log, topic = "/mocap/pose", out;
+    std::string log, topic = formats::kMocapTopic, out;
   };
   auto ta = std::make_shared<ExportArgs>();
   CLI::App* tum = exp->add_subcommand("tum", "Write a pose topic (PoseStamped or Odometry) as a TUM trajectory");

@@ -8,13 +8,14 @@
 #include "omni/core/logging.h"
 #include "omni/evaluation/cloud_metrics.h"
 #include "omni/evaluation/trajectory_eval.h"
+#include "omni/formats/log.h"
 #include "omni/formats/pointcloud_io.h"
 
 namespace omni::apps {
 namespace {
 
 struct EvalArgs {
-  std::string ref, est, ref_topic = "/mocap/pose", est_topic = "/vio/odometry", ref_times, est_times;
+  std::string ref, est, ref_topic = formats::kMocapTopic, est_topic = formats::kVioOdometryTopic, ref_times, est_times;
   std::string ref_frame, est_frame, child_frame, ref_child_frame, est_child_frame;
   std::string align = "se3";
   double t_max_diff = 0.01, t_offset = 0.0;

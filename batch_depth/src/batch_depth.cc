@@ -135,7 +135,7 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
       ++sum.skipped_incomplete;
       return Status::Ok();
     }
-    if (out_log) OMNI_RETURN_IF_ERROR(out_log->WritePointCloud("/depth/points", fs.t_ns, frame.points_body, frame.pair_of_point, "pair", "imu"));
+    if (out_log) OMNI_RETURN_IF_ERROR(out_log->WritePointCloud(formats::kDepthPointsTopic, fs.t_ns, frame.points_body, frame.pair_of_point, "pair", "imu"));
     if (T_world_body) world->Add(&frame, pairs, *T_world_body);
     ++sum.processed;
     wall += frame.wall_ms;

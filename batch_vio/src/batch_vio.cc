@@ -316,23 +316,23 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   ImuFrameOrder<Item> order(vio->frame_imu_lag_ns());
   const auto on_imu = [&](const formats::ImuSample& s) -> Status {
     std::optional<NavState> st = vio->AddImu(s);
-    if (out && st) OMNI_RETURN_IF_ERROR(out->WriteOdometry("/vio/odometry_imu", s.t_ns, st->T_world_imu, st->v_world, st->omega));
+    if (out && st) OMNI_RETURN_IF_ERROR(out->WriteOdometry(formats::kVioImuOdometryTopic, s.t_ns, st->T_world_imu, st->v_world, st->omega));
     return Status::Ok();
   };
   const auto on_frame_set = [&](const formats::FrameSet& fs) -> Status {
     OMNI_ASSIGN_OR_RETURN(std::optional<FrameUpdate> up, vio->AddFrameSet(fs));
-    if (out) OMNI_RETURN_IF_ERROR(WriteTracks(out.get(), "/vio/tracks", *vio->last_tracked(), rig, vio->cameras()));
+    if (out) OMNI_RETURN_IF_ERROR(WriteTracks(out.get(), formats::kVioTracksTopic, *vio->last_tracked(), rig, vio->cameras()));
     if (!up) return Status::Ok();
     keyframes += up->keyframe;
     // On the IMU clock (the state's time: the stamp plus the rig's timeshift), as ground truth is.
     traj.push_back({up->state.t_ns, up->state.T_world_imu});
     if (out) {
-      OMNI_RETURN_IF_ERROR(out->WriteOdometry("/vio/odometry", up->state.t_ns, up->state.T_world_imu, up->state.v_world, up->state.omega));
+      OMNI_RETURN_IF_ERROR(out->WriteOdometry(formats::kVioOdometryTopic, up->state.t_ns, up->state.T_world_imu, up->state.v_world, up->state.omega));
       if (up->keyframe) {  // The window as it goes on (the marginalized keyframe gone).
         std::vector<Eigen::Vector3f> pts;
         std::vector<float> cam;
         vio->estimator().Landmarks(&pts, &cam);
-        OMNI_RETURN_IF_ERROR(out->WritePointCloud("/vio/landmarks", up->state.t_ns, pts, cam, "camera", "world"));
+        OMNI_RETURN_IF_ERROR(out->WritePointCloud(formats::kVioLandmarksTopic, up->state.t_ns, pts, cam, "camera", "world"));
       }
     }
     if (o.progress) o.progress(fs.t_ns - t_first, t_last - t_first, fmt::format("{} kf, {} tracks", keyframes, up->tracked));

@@ -301,7 +301,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
         next_odometry_ns = it.imu->t_ns + odometry_period;
         send(*st);
         OMNI_RETURN_IF_ERROR(write_result(kOdometryBytes, [t = it.imu->t_ns, s = *st](formats::LogWriter* w) {
-          return w->WriteOdometry("/vio/odometry_imu", t, s.T_world_imu, s.v_world, s.omega);
+          return w->WriteOdometry(formats::kVioImuOdometryTopic, t, s.T_world_imu, s.v_world, s.omega);
         }));
       }
       return Status::Ok();
@@ -312,12 +312,12 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
       size_t n = 0;
       for (const auto& c : tracks->cameras) n += c.size();
       OMNI_RETURN_IF_ERROR(write_result(vio::kTrackPointBytes * n, [tracks, &rig, cams = vio->cameras()](formats::LogWriter* w) {
-        return vio::WriteTracks(w, "/vio/tracks", *tracks, rig, cams);
+        return vio::WriteTracks(w, formats::kVioTracksTopic, *tracks, rig, cams);
       }));
     }
     if (up) {
       OMNI_RETURN_IF_ERROR(write_result(kOdometryBytes, [t = up->state.t_ns, s = up->state](formats::LogWriter* w) {
-        return w->WriteOdometry("/vio/odometry", t, s.T_world_imu, s.v_world, s.omega);
+        return w->WriteOdometry(formats::kVioOdometryTopic, t, s.T_world_imu, s.v_world, s.omega);
       }));
     }
     if (up) {
@@ -363,7 +363,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   const auto write_map = [&](int64_t t_ns) -> Status {
     auto cloud = std::make_shared<const formats::PointCloud>(world->Cloud());
     OMNI_RETURN_IF_ERROR(write_result(cloud->points.size() * 12, [t_ns, cloud](formats::LogWriter* w) {
-      return w->WritePointCloud("/map/points", t_ns, cloud->points, {}, "", "world");
+      return w->WritePointCloud(formats::kMapPointsTopic, t_ns, cloud->points, {}, "", "world");
     }));
     OMNI_RETURN_IF_ERROR(write_map_files(*cloud));
     std::lock_guard<std::mutex> l(mu);
@@ -380,7 +380,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     const size_t cloud_bytes = frame.points_body.size() * 16;
     auto cloud = std::make_shared<const depth::DepthFrame>(std::move(frame));
     OMNI_RETURN_IF_ERROR(write_result(cloud_bytes, [t = job.frame->t_ns, cloud](formats::LogWriter* w) {
-      return w->WritePointCloud("/depth/points", t, cloud->points_body, cloud->pair_of_point, "pair", "imu");
+      return w->WritePointCloud(formats::kDepthPointsTopic, t, cloud->points_body, cloud->pair_of_point, "pair", "imu");
     }));
     std::lock_guard<std::mutex> l(mu);
     ++depth_frames;

@@ -30,6 +30,13 @@ namespace omni::formats {
 
 inline constexpr const char* kImuTopic = "/imu0";
 inline constexpr const char* kMocapTopic = "/mocap/pose";
+// The results topics omni vio / omni depth write and omni live writes alike.
+inline constexpr const char* kVioOdometryTopic = "/vio/odometry";          // Per frame.
+inline constexpr const char* kVioImuOdometryTopic = "/vio/odometry_imu";   // Per IMU sample.
+inline constexpr const char* kVioTracksTopic = "/vio/tracks";
+inline constexpr const char* kVioLandmarksTopic = "/vio/landmarks";
+inline constexpr const char* kDepthPointsTopic = "/depth/points";          // Body-frame clouds per frame set.
+inline constexpr const char* kMapPointsTopic = "/map/points";              // The world map as it grows (live).
 inline constexpr const char* kRigAttachment = "rig/camchain.yaml";
 inline constexpr const char* kImuAttachment = "rig/imu.yaml";
 std::string CameraTopic(int cam);             // "/cam<cam>/image_raw".
