@@ -9,6 +9,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <random>
 #include <thread>
@@ -126,6 +127,10 @@ TEST(MavlinkLink, SendsOverUdpAndAnswersTimesync) {
   ASSERT_TRUE(reply.ok());
   EXPECT_EQ(reply->tc1, 42'000'000'000);
   EXPECT_EQ(reply->ts1, 777);
+  // The responder counts a reply after sending it: wait for the count (up to 2 s), not for time.
+  for (int tries = 0; tries < 200 && (*link)->timesync_replies.load() == 0; ++tries) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
   EXPECT_EQ((*link)->timesync_replies.load(), 1u);
   (*link)->StopResponder();
   close(peer);
