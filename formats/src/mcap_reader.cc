@@ -48,10 +48,19 @@ std::vector<ChunkRecord> SplitChunk(std::string_view data, uint64_t chunk_offset
   return out;
 }
 
-// Decompresses a chunk and checks its CRC.
-Result<std::string> ChunkContent(const Chunk& chunk, bool validate_crc) {
+// A chunk's records decompressed (into *buffer, which grows only: a caller reusing it chunk after
+// chunk neither reallocates nor zero-fills) and checked against the chunk's CRC; an uncompressed
+// chunk's records are returned where they lie.
+Result<std::string_view> ChunkContent(const ChunkView& chunk, bool validate_crc, std::string* buffer) {
   OMNI_ASSIGN_OR_RETURN(const Compression c, CompressionFromMcapName(chunk.compression));
-  OMNI_ASSIGN_OR_RETURN(std::string data, Decompress(c, chunk.records, chunk.uncompressed_size));
+  std::string_view data = chunk.records;
+  if (c != Compression::kNone) {
+    OMNI_RETURN_IF_ERROR(DecompressInto(c, chunk.records, chunk.uncompressed_size, buffer));
+    data = std::string_view(buffer->data(), chunk.uncompressed_size);
+  } else if (data.size() != chunk.uncompressed_size) {
+    return DataLossError("uncompressed chunk holds " + std::to_string(data.size()) + " bytes, header says " +
+                         std::to_string(chunk.uncompressed_size));
+  }
   if (validate_crc && chunk.uncompressed_crc != 0) {
     const uint32_t crc = Crc32(data.data(), data.size());
     if (crc != chunk.uncompressed_crc) {
@@ -157,7 +166,10 @@ Result<McapStreamSummary> ReadMcapStream(
       if (std::holds_alternative<Message>(record)) ++summary.messages;
     }
     if (const auto* chunk = std::get_if<Chunk>(&record)) {
-      Result<std::string> data = ChunkContent(*chunk, options.validate_crcs);
+      std::string buffer;
+      const ChunkView view{chunk->message_start_time, chunk->message_end_time, chunk->uncompressed_size,
+                           chunk->uncompressed_crc, chunk->compression, chunk->records};
+      Result<std::string_view> data = ChunkContent(view, options.validate_crcs, &buffer);
       if (!data.ok()) {
         summary.problems.push_back(At(pos) + "chunk skipped: " + data.status().message());
         ++summary.chunks_damaged;
@@ -357,27 +369,10 @@ Status McapIndexedReader::ReadChunk(const ChunkIndex& index, std::vector<std::pa
     return DataLossError(At(index.chunk_start_offset) + "chunk index points at a " + OpcodeName(op) + " record");
   }
   OMNI_ASSIGN_OR_RETURN(const ChunkView chunk, DecodeChunkView(content));
-  const std::string where = At(index.chunk_start_offset) + "chunk";
-  Result<Compression> compression = CompressionFromMcapName(chunk.compression);
-  if (!compression.ok()) return compression.status().WithContext(where);
-  std::string_view data = chunk.records;
-  if (*compression != Compression::kNone) {
-    Status s = DecompressInto(*compression, chunk.records, chunk.uncompressed_size, &decompressed);
-    if (!s.ok()) return s.WithContext(where);
-    data = std::string_view(decompressed.data(), chunk.uncompressed_size);
-  } else if (data.size() != chunk.uncompressed_size) {
-    return DataLossError(where + ": uncompressed chunk holds " + std::to_string(data.size()) + " bytes, header says " +
-                         std::to_string(chunk.uncompressed_size));
-  }
-  if (chunk.uncompressed_crc != 0) {
-    const uint32_t crc = Crc32(data.data(), data.size());
-    if (crc != chunk.uncompressed_crc) {
-      return DataLossError(where + ": chunk CRC mismatch (stored " + std::to_string(chunk.uncompressed_crc) + ", computed " +
-                           std::to_string(crc) + ")");
-    }
-  }
+  Result<std::string_view> data = ChunkContent(chunk, /*validate_crc=*/true, &decompressed);
+  if (!data.ok()) return data.status().WithContext(At(index.chunk_start_offset) + "chunk");
   std::vector<std::string> problems;
-  for (ChunkRecord& r : SplitChunk(data, index.chunk_start_offset, &problems)) {
+  for (ChunkRecord& r : SplitChunk(*data, index.chunk_start_offset, &problems)) {
     if (!r.record.ok()) return r.record.status().WithContext(At(index.chunk_start_offset) + "chunk");
     if (auto* s = std::get_if<Schema>(&*r.record)) schemas_[s->id] = *s;
     else if (auto* c = std::get_if<Channel>(&*r.record)) channels_[c->id] = *c;
