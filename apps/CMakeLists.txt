@@ -23,7 +23,7 @@ omni_add_tool(convert REGISTER RegisterConvertCommands SOURCES src/cmd_convert.c
 omni_add_tool(eval REGISTER RegisterEvalCommands SOURCES src/cmd_eval.cc DEPS omni::evaluation omni::formats)
 omni_add_tool(eval-trajectory REGISTER RegisterEvalCommands SOURCES src/cmd_eval.cc DEPS omni::evaluation omni::formats)
 target_compile_definitions(omni-eval-trajectory PRIVATE OMNI_EVAL_TRAJECTORY_ONLY)
-omni_add_tool(sim REGISTER RegisterSimCommands SOURCES src/cmd_sim.cc DEPS omni::sim)
+omni_add_tool(sim REGISTER RegisterSimCommands SOURCES src/cmd_sim.cc DEPS omni::sim omni::calibration)
 omni_add_tool(depth REGISTER RegisterDepthCommands SOURCES src/cmd_depth.cc DEPS omni::depth)
 omni_add_tool(vio REGISTER RegisterVioCommands SOURCES src/cmd_vio.cc DEPS omni::vio)
 omni_add_tool(batch REGISTER RegisterBatchCommands SOURCES src/cmd_batch.cc DEPS omni::batch)

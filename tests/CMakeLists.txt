@@ -111,3 +111,7 @@ endif()
 # Install, find_package(OmniKit) from a project of its own, the .deb into an empty dpkg root.
 add_test(NAME install.PrefixFindPackageAndDeb COMMAND ${OMNI_SOURCE_ROOT}/tests/install/install_test.sh ${OMNI_SOURCE_ROOT} ${CMAKE_BINARY_DIR})
 set_tests_properties(install.PrefixFindPackageAndDeb PROPERTIES LABELS install TIMEOUT 900 RUN_SERIAL ON)
+
+omni_add_test(calibration_target_test SOURCES calibration/target_test.cc DEPS omni::calibration LABELS calibration)
+omni_add_test(calibration_detector_test SOURCES calibration/detector_test.cc DEPS omni::calibration omni::sim opencv_imgcodecs LABELS calibration)
+omni_add_test(calibration_intrinsics_test SOURCES calibration/intrinsics_test.cc DEPS omni::calibration opencv_ccalib LABELS calibration)

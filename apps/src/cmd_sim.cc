@@ -3,6 +3,7 @@
 
 #include "command_table.h"
 #include "commands.h"
+#include "omni/calibration/target.h"
 #include "omni/core/logging.h"
 #include "omni/sim/simulator.h"
 
@@ -11,7 +12,8 @@ namespace omni::apps {
 void RegisterSimCommands(CLI::App& app, int* exit_code) {
   struct Args {
     std::string scenario = "infinity", yaw = "fixed", rig = "hw/omninxt/fisheye_cams.yaml", imu = "hw/omninxt/imu.yaml";
-    std::string resolution, compression = "zstd", out, gt_cloud, gt_tum;
+    std::string resolution, compression = "zstd", out, gt_cloud, gt_tum, target;
+    double target_distance = 0;
     double duration = 0;
     uint64_t seed = 1;
     bool dark_wall = false, no_imu_noise = false;
@@ -21,7 +23,11 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
   };
   auto a = std::make_shared<Args>();
   CLI::App* sim = app.add_subcommand("sim", std::string(CommandSummary("sim")));
-  sim->add_option("--scenario", a->scenario, "infinity, circle or random")->capture_default_str();
+  sim->add_option("--scenario", a->scenario, "infinity, circle, random or calibration (hand-held motion in front of --target)")
+      ->capture_default_str();
+  sim->add_option("--target", a->target, "calibration target (Kalibr target YAML or Basalt aprilgrid JSON) standing in front of the start, at +x");
+  sim->add_option("--target-distance", a->target_distance, "metres from the rig's centre to the target (0: 0.87 x its larger side)")
+      ->capture_default_str();
   sim->add_option("--yaw", a->yaw, "fixed or follow")->capture_default_str();
   sim->add_option("--duration", a->duration, "seconds, including a 2 s still start (0: the scenario's default, ~70 / 55 / 60 m)")->capture_default_str();
   sim->add_option("--seed", a->seed, "scene, random trajectory and noise")->capture_default_str();
@@ -70,6 +76,27 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
       if (std::sscanf(a->resolution.c_str(), "%dx%d", &o.width, &o.height) != 2 || o.width <= 0 || o.height <= 0) {
         return fail(InvalidArgumentError("--resolution: expected WxH, got '" + a->resolution + "'"));
       }
+    }
+    if (o.trajectory.scenario == sim::Scenario::kCalibration && a->target.empty()) {
+      return fail(InvalidArgumentError("--scenario calibration needs --target (a Kalibr target YAML or Basalt aprilgrid JSON)"));
+    }
+    if (!a->target.empty()) {
+      Result<calibration::CalibrationTarget> target = calibration::CalibrationTarget::Load(a->target);
+      if (!target.ok()) return fail(target.status());
+      Result<calibration::TargetImage> picture = calibration::RenderTargetImage(*target, 16);
+      if (!picture.ok()) return fail(picture.status().WithContext(a->target));
+      const double distance = a->target_distance > 0 ? a->target_distance : 0.87 * target->Extent().maxCoeff();
+      auto board = std::make_shared<sim::Board>();
+      // The target's centre on the board pose's origin.
+      board->T_world_board = sim::CalibrationBoardPose(sim::Trajectory::WithDefaults(o.trajectory), distance) *
+                             SE3(Eigen::Quaterniond::Identity(), -target->Center());
+      board->width = picture->width;
+      board->height = picture->height;
+      board->pixels = std::move(picture->pixels);
+      board->metres_per_pixel = picture->metres_per_pixel;
+      board->origin_px = picture->origin_px;
+      o.scene.board = board;
+      o.board_description = target->Summary();
     }
     Result<Rig> rig = LoadRig(a->rig, a->imu);  // The default names the shipped rig (any working folder).
     if (!rig.ok()) return fail(rig.status());

@@ -15,7 +15,6 @@ using internal::CalibratedBearingFactor;
 using internal::ImuFactor;
 using internal::PriorFactor;
 using internal::StereoBearingFactor;
-using PoseManifold = ceres::ProductManifold<ceres::EuclideanManifold<3>, ceres::EigenQuaternionManifold>;
 
 namespace {
 

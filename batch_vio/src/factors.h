@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "omni/core/ceres_pose.h"
 #include "omni/core/se3.h"
 #include "omni/vio/imu_preintegration.h"
 
@@ -54,18 +55,6 @@ struct ImuFactor {
   Eigen::Vector3d g_;
   Eigen::Matrix<double, 15, 15> sqrt_info_;
 };
-
-// Ambient Jacobian (rows x 4) of a quaternion block from the Jacobian with respect to a rotation
-// vector applied on the left, R' = Exp(theta) R (rows x 3). Ceres' EigenQuaternionManifold
-// tangent delta is half of theta (Plus = [cos|delta|, sin|delta| delta/|delta|] * q), so
-// J_delta = 2 J_theta; its PlusJacobian P has orthonormal columns for a unit quaternion, so
-// J_q = J_delta P^T gives back J_delta = J_q P in Ceres exactly.
-template <int Rows>
-Eigen::Matrix<double, Rows, 4> QuaternionAmbientJacobian(const double* q, const Eigen::Matrix<double, Rows, 3>& J_theta) {
-  Eigen::Matrix<double, 4, 3, Eigen::RowMajor> P;
-  ceres::EigenQuaternionManifold().PlusJacobian(q, P.data());
-  return (2.0 * J_theta) * P.transpose();
-}
 
 // A landmark seen along unit bearing b_a in camera ca of its anchor keyframe, at inverse depth
 // rho, observed along unit bearing b_o in camera co of another keyframe. The residual is the

@@ -8,6 +8,7 @@ namespace omni::sim {
 namespace {
 
 constexpr int kArenaSurfaces = 6;
+constexpr int kBoardFront = 1 << 20, kBoardBack = kBoardFront + 1;  // Surface ids of the board.
 
 uint64_t Mix(uint64_t x) {  // splitmix64 finalizer.
   x += 0x9E3779B97F4A7C15ull;
@@ -23,9 +24,19 @@ double Hash01(int64_t i, int64_t j, uint64_t salt) {
 
 }  // namespace
 
+Status Board::Validate() const {
+  if (width < 1 || height < 1 || pixels.size() != static_cast<size_t>(width) * height) {
+    return InvalidArgumentError("board picture: size and pixel count disagree");
+  }
+  if (!(metres_per_pixel > 0)) return InvalidArgumentError("board picture: metres_per_pixel must be positive");
+  if (!(black >= 0 && white <= 1 && black < white)) return InvalidArgumentError("board picture: need 0 <= black < white <= 1");
+  return Status::Ok();
+}
+
 Status SceneOptions::Validate() const {
   if (((arena_max - arena_min).array() < 2.0).any()) return InvalidArgumentError("arena must be at least 2 m in every direction");
   if (boxes < 0 || pillars < 0) return InvalidArgumentError("obstacle counts must be >= 0");
+  if (board) OMNI_RETURN_IF_ERROR(board->Validate());
   return Status::Ok();
 }
 
@@ -62,7 +73,49 @@ Result<Scene> Scene::Create(const SceneOptions& o) {
     const Eigen::Vector2d c = wall_spot(0.7);
     s.pillars_.push_back({c, 0.12 + 0.1 * u(rng), o.arena_max.z() - o.arena_min.z()});
   }
+  if (o.board) {
+    const Board& b = *o.board;
+    MipLevel level{b.width, b.height, std::vector<float>(b.pixels.size())};
+    for (size_t i = 0; i < b.pixels.size(); ++i) level.values[i] = static_cast<float>(b.black + (b.white - b.black) * b.pixels[i] / 255.0);
+    s.board_mips_.push_back(std::move(level));
+    while (s.board_mips_.back().width > 1 || s.board_mips_.back().height > 1) {
+      const MipLevel& f = s.board_mips_.back();
+      MipLevel c{std::max(1, f.width / 2), std::max(1, f.height / 2), {}};
+      c.values.resize(static_cast<size_t>(c.width) * c.height);
+      for (int y = 0; y < c.height; ++y) {
+        for (int x = 0; x < c.width; ++x) {
+          float sum = 0;
+          for (int dy = 0; dy < 2; ++dy) {
+            for (int dx = 0; dx < 2; ++dx) sum += f.values[static_cast<size_t>(std::min(2 * y + dy, f.height - 1)) * f.width + std::min(2 * x + dx, f.width - 1)];
+          }
+          c.values[static_cast<size_t>(y) * c.width + x] = 0.25f * sum;
+        }
+      }
+      s.board_mips_.push_back(std::move(c));
+    }
+  }
   return s;
+}
+
+double Scene::BoardShade(const Eigen::Vector2d& px, double footprint_m) const {
+  const Board& b = *options_.board;
+  // Trilinear: the two levels whose texel brackets the footprint, bilinear within each.
+  const double level = std::clamp(std::log2(std::max(footprint_m / b.metres_per_pixel, 1.0)), 0.0, board_mips_.size() - 1.0);
+  auto sample = [&](int l) {
+    const MipLevel& m = board_mips_[l];
+    const double s = std::ldexp(1.0, -l);
+    const double x = (px.x() + 0.5) * s - 0.5, y = (px.y() + 0.5) * s - 0.5;
+    const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+    const double fx = x - x0, fy = y - y0;
+    auto at = [&](int xx, int yy) {
+      if (xx < 0 || yy < 0 || xx >= m.width || yy >= m.height) return b.white;  // Paper beyond the picture.
+      return static_cast<double>(m.values[static_cast<size_t>(yy) * m.width + xx]);
+    };
+    return (1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0)) + fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1));
+  };
+  const int l0 = static_cast<int>(std::floor(level));
+  const double f = level - l0;
+  return f > 0 && l0 + 1 < static_cast<int>(board_mips_.size()) ? (1 - f) * sample(l0) + f * sample(l0 + 1) : sample(l0);
 }
 
 bool Scene::Intersect(const Eigen::Vector3d& o, const Eigen::Vector3d& d, Hit* hit) const {
@@ -119,6 +172,25 @@ bool Scene::Intersect(const Eigen::Vector3d& o, const Eigen::Vector3d& d, Hit* h
     surface = kArenaSurfaces + static_cast<int>(boxes_.size() + p);
     normal = Eigen::Vector3d(ox + t * d.x(), oy + t * d.y(), 0).normalized();
   }
+  // The board: the plane z = 0 of its frame, within the picture.
+  if (options_.board) {
+    const Board& b = *options_.board;
+    const Eigen::Matrix3d Rt = b.T_world_board.rotation().transpose();
+    const Eigen::Vector3d ob = Rt * (o - b.T_world_board.translation()), db = Rt * d;
+    if (std::abs(db.z()) > 1e-12) {
+      const double t = -ob.z() / db.z();
+      if (t > 1e-6 && t < best) {
+        const Eigen::Vector3d p = ob + t * db;
+        const Eigen::Vector2d px(b.origin_px.x() + p.x() / b.metres_per_pixel, b.origin_px.y() - p.y() / b.metres_per_pixel);
+        if (px.x() >= -0.5 && px.y() >= -0.5 && px.x() <= b.width - 0.5 && px.y() <= b.height - 0.5) {
+          best = t;
+          surface = db.z() < 0 ? kBoardFront : kBoardBack;
+          normal = b.T_world_board.rotation().col(2) * (db.z() < 0 ? 1.0 : -1.0);
+          hit->board_px = px;
+        }
+      }
+    }
+  }
   if (surface < 0) return false;
   hit->distance = best;
   hit->point = o + best * d;
@@ -154,6 +226,8 @@ double Scene::Texture(const Eigen::Vector2d& uv, double footprint, uint64_t salt
 double Scene::Shade(const Hit& hit, double footprint_m) const {
   Eigen::Vector2d uv;
   const int s = hit.surface;
+  if (s == kBoardFront) return BoardShade(hit.board_px, footprint_m);
+  if (s == kBoardBack) return options_.board->white;
   if (s < kArenaSurfaces) {
     const int axis = s / 2;
     uv = Eigen::Vector2d(hit.point[(axis + 1) % 3], hit.point[(axis + 2) % 3]);

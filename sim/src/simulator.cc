@@ -281,6 +281,8 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
               {"duration_s", fmt::format("{}", T)}, {"length_m", fmt::format("{:.3f}", summary.length_m)},
               {"dark_wall", so.dark_wall ? "true" : "false"}, {"exposure_s", fmt::format("{}", o.exposure_s)},
               {"lidar", o.lidar.enabled ? "/lidar/points" : ""},
+              {"board", so.board ? o.board_description : ""},
+              {"T_world_board", so.board ? fmt::format("{}", fmt::join(so.board->T_world_board.Matrix().reshaped().eval(), " ")) : ""},
               {"T_body_lidar", fmt::format("{}", fmt::join(o.lidar.T_body_lidar.Matrix().reshaped().eval(), " "))}}));
   OMNI_RETURN_IF_ERROR(writer->Close());
   if (!gt_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(gt_tum, gt));

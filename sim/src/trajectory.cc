@@ -26,14 +26,15 @@ const char* ToString(Scenario s) {
     case Scenario::kInfinity: return "infinity";
     case Scenario::kCircle: return "circle";
     case Scenario::kRandom: return "random";
+    case Scenario::kCalibration: return "calibration";
   }
   return "?";
 }
 Result<Scenario> ScenarioFromString(std::string_view n) {
-  for (Scenario s : {Scenario::kInfinity, Scenario::kCircle, Scenario::kRandom}) {
+  for (Scenario s : {Scenario::kInfinity, Scenario::kCircle, Scenario::kRandom, Scenario::kCalibration}) {
     if (n == ToString(s)) return s;
   }
-  return InvalidArgumentError("unknown scenario '" + std::string(n) + "' (infinity, circle or random)");
+  return InvalidArgumentError("unknown scenario '" + std::string(n) + "' (infinity, circle, random or calibration)");
 }
 const char* ToString(YawMode y) { return y == YawMode::kFixed ? "fixed" : "follow"; }
 Result<YawMode> YawModeFromString(std::string_view n) {
@@ -44,7 +45,10 @@ Result<YawMode> YawModeFromString(std::string_view n) {
 
 TrajectoryOptions Trajectory::WithDefaults(TrajectoryOptions o) {
   if (o.duration_s == 0) {
-    o.duration_s = o.scenario == Scenario::kInfinity ? 118.0 : o.scenario == Scenario::kCircle ? 70.0 : 180.0;
+    o.duration_s = o.scenario == Scenario::kInfinity      ? 118.0
+                   : o.scenario == Scenario::kCircle      ? 70.0
+                   : o.scenario == Scenario::kCalibration ? 60.0
+                                                          : 180.0;
   }
   return o;
 }
@@ -55,6 +59,9 @@ Status TrajectoryOptions::Validate() const {
   if (still_s < 0) return InvalidArgumentError("still period must be >= 0");
   if (!(max_speed_mps > 0) || !(max_accel_mps2 > 0)) return InvalidArgumentError("speed and acceleration limits must be positive");
   if (!(half_extent_x > 0.2) || !(half_extent_y > 0.2)) return InvalidArgumentError("flight region too small");
+  if (!(calib_tilt_rad >= 0 && calib_tilt_rad < 1.2) || !(calib_shift_m >= 0 && calib_shift_m < 1) || !(calib_yaw_period_s > 2)) {
+    return InvalidArgumentError("calibration motion: tilt in [0, 1.2) rad, shift in [0, 1) m, yaw period > 2 s");
+  }
   return Status::Ok();
 }
 
@@ -72,6 +79,10 @@ Result<Trajectory> Trajectory::Create(const TrajectoryOptions& options) {
     }
   }
   for (int k = 0; k < 3; ++k) t.random_yaw_[k] = (0.5 + u(rng)) * (k == 0 ? 2.0 : 1.0);
+  if (o.scenario == Scenario::kCalibration) {
+    t.ramp_s_ = 2.0;  // The motion's own amplitudes bound its speed (~0.3 m/s, ~1 rad/s).
+    return t;
+  }
   // Pick the curve rate so that speed and acceleration stay within the limits: measure the
   // curve's own derivative magnitudes per unit parameter and scale.
   double max_d1 = 0, max_d2 = 0;
@@ -110,6 +121,7 @@ Eigen::Vector3d Trajectory::Curve(double s) const {
       // Normalize into the flight region (amplitude sums are below 2.09 per axis).
       return o.center + Eigen::Vector3d(p.x() / 2.09 * o.half_extent_x, p.y() / 2.09 * o.half_extent_y, p.z() / 2.09 * 0.6);
     }
+    case Scenario::kCalibration: return o.center;  // Position() has its own motion.
   }
   return o.center;
 }
@@ -122,13 +134,37 @@ double Trajectory::Warp(double t) const {
   return rate_ * ramp * SmoothStepIntegral(x);
 }
 
+SE3 CalibrationBoardPose(const TrajectoryOptions& o, double distance_m) {
+  Eigen::Matrix3d R;  // Columns: board x = world -y, board y = world z, board z = world -x.
+  R << 0, 0, -1, -1, 0, 0, 0, 1, 0;
+  return SE3(Eigen::Quaterniond(R), o.center + Eigen::Vector3d(distance_m, 0, 0));
+}
+
+double Trajectory::CalibrationTime(double t) const {
+  const double x = (t - options_.still_s) / ramp_s_;
+  return x <= 0 ? 0.0 : ramp_s_ * SmoothStepIntegral(x);
+}
+
 Eigen::Vector3d Trajectory::Position(double t) const {
+  if (options_.scenario == Scenario::kCalibration) {
+    const double s = CalibrationTime(t), a = options_.calib_shift_m;
+    return options_.center + a * Eigen::Vector3d(std::sin(kTwoPi * s / 4.1), std::sin(kTwoPi * s / 5.3 + 2.0), std::sin(kTwoPi * s / 6.7 + 4.0));
+  }
   const double s = Warp(t);
   // The curve starts at s = 0; subtract the start so the flight begins at Curve(0).
   return Curve(s);
 }
 
 Eigen::Quaterniond Trajectory::Orientation(double t) const {
+  if (options_.scenario == Scenario::kCalibration) {
+    // Hand-held: the rig's attitude is the motion itself (no thrust direction to follow).
+    const double s = CalibrationTime(t), tilt = options_.calib_tilt_rad;
+    const double yaw = kTwoPi * s / options_.calib_yaw_period_s;
+    const double roll = tilt * std::sin(kTwoPi * s / 7.3), pitch = tilt * std::sin(kTwoPi * s / 5.9 + 1.0);
+    return (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+            Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+        .normalized();
+  }
   // Yaw: fixed, or along the curve's tangent (taken from the curve itself, so it is defined while
   // still); tilt: body z along the specific force a - g, as a multirotor flies.
   double yaw = 0;

@@ -8,12 +8,26 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
+#include "omni/core/se3.h"
 #include "omni/core/status.h"
 #include "omni/formats/pointcloud_io.h"
 
 namespace omni::sim {
+
+// A flat picture standing in the arena (a calibration target): one-sided (its back is plain
+// white), shaded from a mip-mapped copy of the picture so that it is band-limited like the rest.
+struct Board {
+  SE3 T_world_board;                 // Board frame: x right, y up as seen from the front, z out of the face.
+  int width = 0, height = 0;         // Picture size, pixels; row 0 at the top (board +y).
+  std::vector<uint8_t> pixels;       // Row-major grey, 0 black .. 255 white.
+  double metres_per_pixel = 0;
+  Eigen::Vector2d origin_px = Eigen::Vector2d::Zero();  // Picture position of the board origin (pixel centres at integers).
+  double black = 0.06, white = 0.9;  // Intensities of ink and paper.
+  Status Validate() const;
+};
 
 struct SceneOptions {
   Eigen::Vector3d arena_min = Eigen::Vector3d(-5, -4, 0);  // Metres.
@@ -22,6 +36,7 @@ struct SceneOptions {
   int pillars = 3;
   bool dark_wall = false;  // The +x wall dark and nearly textureless.
   uint64_t seed = 1;
+  std::shared_ptr<const Board> board;  // Optional picture in the arena (not part of the surface cloud).
   Status Validate() const;
 };
 
@@ -30,6 +45,7 @@ struct Hit {
   Eigen::Vector3d point;   // World.
   Eigen::Vector3d normal;  // Unit, facing the ray.
   int surface = -1;        // Which primitive.
+  Eigen::Vector2d board_px = Eigen::Vector2d::Zero();  // Picture position, where the board was hit.
 };
 
 class Scene {
@@ -60,6 +76,13 @@ class Scene {
   std::vector<Box> boxes_;
   std::vector<Pillar> pillars_;
   std::vector<uint64_t> octave_salt_;  // [surface * 6 + octave].
+  // The board's picture at halving resolutions (level 0 is the picture, intensities in [0, 1]).
+  struct MipLevel {
+    int width, height;
+    std::vector<float> values;
+  };
+  std::vector<MipLevel> board_mips_;
+  double BoardShade(const Eigen::Vector2d& px, double footprint_m) const;
 };
 
 }  // namespace omni::sim

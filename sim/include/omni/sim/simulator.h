@@ -48,6 +48,7 @@ struct SimOptions {
   int blur_samples = 4;                  // Renders per image when motion blur is on.
   LidarOptions lidar;                    // Scans on /lidar/points (sensor frame "lidar").
   uint64_t seed = 1;                     // Noise; the scene and random trajectory use it too.
+  std::string board_description;        // What scene.board shows, for the log's metadata.
   formats::Compression compression = formats::Compression::kZstd;
   int threads = 0;                       // Render threads (0: hardware concurrency).
   Status Validate() const;

@@ -1,6 +1,9 @@
 #pragma once
 // Smooth synthetic flight trajectories with exact kinematics: infinity (figure eight), circle and
-// random, yaw fixed or following the direction of travel, a still period at the start, speed and
+// random, yaw fixed or following the direction of travel; and `calibration`, a hand-held-like
+// motion in front of a target at +x of the centre (a slow yaw sweep that brings the target into
+// every camera and every adjacent pair's overlap, with roll, pitch and small translations that
+// excite every axis), a still period at the start, speed and
 // acceleration limits. Positions are analytic (C-infinity curves under a C3 time warp); the
 // derivatives the IMU needs come from 5-point central differences of the analytic functions
 // (error ~1e-10 m/s^2), so the IMU is the trajectory's derivative to well below sensor noise.
@@ -16,7 +19,7 @@
 
 namespace omni::sim {
 
-enum class Scenario { kInfinity, kCircle, kRandom };
+enum class Scenario { kInfinity, kCircle, kRandom, kCalibration };
 enum class YawMode { kFixed, kFollow };
 const char* ToString(Scenario s);
 Result<Scenario> ScenarioFromString(std::string_view name);
@@ -27,7 +30,8 @@ struct TrajectoryOptions {
   Scenario scenario = Scenario::kInfinity;
   YawMode yaw = YawMode::kFixed;
   double duration_s = 0.0;        // Total, including the still period; 0: the scenario's default
-                                  // (infinity 118 s ~70 m, circle 70 s ~58 m, random 180 s ~60 m).
+                                  // (infinity 118 s ~70 m, circle 70 s ~58 m, random 180 s ~60 m,
+                                  // calibration 60 s: three yaw turns).
   double still_s = 2.0;           // Hover at the start (IMU initialization from rest).
   double max_speed_mps = 1.0;     // The path is slowed until these limits hold.
   double max_accel_mps2 = 0.6;
@@ -35,6 +39,10 @@ struct TrajectoryOptions {
   double half_extent_x = 4.0;     // Horizontal half sizes of the flown region (the 10 x 8 m arena
   double half_extent_y = 2.8;     // keeps 1 m to the walls).
   uint64_t seed = 1;              // For kRandom.
+  // kCalibration: the amplitudes of the hand-held motion.
+  double calib_tilt_rad = 0.45;       // Roll and pitch swing.
+  double calib_shift_m = 0.1;         // Translation swing per axis.
+  double calib_yaw_period_s = 20.0;   // One full yaw turn.
   Status Validate() const;
 };
 
@@ -46,6 +54,10 @@ struct KinematicState {
   Eigen::Vector3d omega_body = Eigen::Vector3d::Zero();  // rad/s, body frame.
   SE3 T_world_body() const { return SE3(q_world_body, p_world); }
 };
+
+// Where the calibration scenario's target stands: its centre `distance_m` in front (+x) of the
+// trajectory's centre, facing it (board frame: x right and y up as seen from the rig, z towards it).
+SE3 CalibrationBoardPose(const TrajectoryOptions& options, double distance_m);
 
 class Trajectory {
  public:
@@ -67,6 +79,7 @@ class Trajectory {
   double Warp(double t) const;             // Time warp: still, then a smooth ramp to full speed.
   double ramp_s_ = 2.0;                    // Duration of the ramp.
   Eigen::Vector3d Position(double t) const;
+  double CalibrationTime(double t) const;  // kCalibration: seconds of full motion (smooth start).
   Eigen::Quaterniond Orientation(double t) const;
 
   TrajectoryOptions options_;

@@ -1,0 +1,12 @@
+# Rig calibration from recordings of a target: AprilGrid / checkerboard detection (OpenCV aruco),
+# per-camera intrinsics, camera-camera extrinsics (Ceres). OpenCV's aruco is linked here only.
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d aruco)
+find_package(Ceres REQUIRED)
+omni_add_library(calibration
+  SOURCES
+    src/detector.cc
+    src/intrinsics.cc
+    src/target.cc
+  PUBLIC_DEPS omni::core opencv_core
+  PRIVATE_DEPS opencv_imgproc opencv_calib3d opencv_aruco nlohmann_json::nlohmann_json Ceres::ceres)
+target_include_directories(omni_calibration SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

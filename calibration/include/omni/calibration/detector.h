@@ -1,0 +1,55 @@
+#pragma once
+// AprilGrid detection on one grey image: candidate quadrilaterals from a thresholded image whose
+// black regions are shrunk (so that each tag's border comes loose from the gap squares it touches
+// at its corners), every candidate's corners refined to sub-pixel on the original image (they are
+// X-junctions with the gap squares), its 10 x 10 cells read and decoded against the 36h11 family
+// (OpenCV's aruco dictionary), then the grid completed: a tag that no candidate found is looked for
+// where its detected neighbours put it (a local homography over the target plane) and kept only if
+// it decodes to the expected id there. Each tag's quad must be convex, turn the way the printed
+// target does (no mirror) and agree with its neighbours' homography.
+//
+// Corner pixels follow the camera model convention (pixel centres at integers).
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "omni/calibration/target.h"
+#include "omni/core/status.h"
+
+namespace omni::calibration {
+
+struct DetectorOptions {
+  // Candidate passes, black shrunk by 1..max_shrink_px pixels (at the candidate resolution).
+  int max_shrink_px = 3;
+  // Candidates are searched on an image downsampled by this factor (1 or 2); corners are refined
+  // and tags decoded at full resolution.
+  int candidate_downsample = 1;
+  double min_contrast = 15;            // Grey levels between the tag's black and white cells.
+  double max_correction_rate = 0.6;    // Of the family's correctable bits (OpenCV's convention).
+  double max_border_errors = 0.1;      // Fraction of border cells allowed to read white.
+  bool complete_grid = true;           // Look for missing tags next to detected ones.
+  int min_tags = 1;                    // Fewer decoded tags: no detection.
+  double max_neighbour_error = 0.3;    // Of the tag's side: corners vs. the neighbours' homography.
+  Status Validate() const;
+};
+
+// The target corners seen in one image.
+struct TargetObservation {
+  std::vector<int> ids;                  // Point ids (CalibrationTarget numbering), ascending.
+  std::vector<Eigen::Vector2d> corners;  // Pixels, same order.
+  int tags = 0;                          // Tags decoded.
+  int tags_from_completion = 0;          // Of those, found by grid completion.
+  bool empty() const { return ids.empty(); }
+};
+
+// Detects the target in a mono8 image. An image without the target gives an empty observation
+// (not an error); errors are for bad arguments (image type, options, a target type the detector
+// does not handle).
+Result<TargetObservation> DetectTarget(const CalibrationTarget& target, const cv::Mat& gray,
+                                       const DetectorOptions& options = {});
+
+}  // namespace omni::calibration

@@ -1,0 +1,540 @@
+#include "omni/calibration/intrinsics.h"
+
+#include <ceres/ceres.h>
+#include <fmt/format.h>
+#include <opencv2/calib3d.hpp>
+
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "omni/core/ceres_pose.h"
+#include "omni/core/logging.h"
+
+namespace omni::calibration {
+namespace {
+
+using camera_math::DomainLimits;
+
+Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d S;
+  S << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return S;
+}
+
+// Calls f with the camera_math struct of a model type (a value of it, for its type).
+template <typename F>
+Status WithMath(CameraModelType type, F&& f) {
+  switch (type) {
+    case CameraModelType::kPinholeRadtan: return f(camera_math::PinholeRadtanMath{});
+    case CameraModelType::kPinholeEquidistant: return f(camera_math::EquidistantMath{});
+    case CameraModelType::kMeiRadtan: return f(camera_math::MeiRadtanMath{});
+    case CameraModelType::kDoubleSphere: return f(camera_math::DoubleSphereMath{});
+    case CameraModelType::kExtendedUnified: return f(camera_math::EucmMath{});
+    case CameraModelType::kCylindrical: break;
+  }
+  return UnimplementedError(fmt::format("intrinsic calibration of the {} model is not supported", ToString(type)));
+}
+
+// Projection without Jacobians.
+template <typename Math>
+bool ProjectOnly(const double* k, const Eigen::Vector3d& p, Eigen::Vector2d* uv) {
+  return Math::Project(k, DomainLimits{}, p, uv, static_cast<Eigen::Matrix<double, 2, 3>*>(nullptr),
+                       static_cast<Eigen::Matrix<double, 2, Math::kNumParams>*>(nullptr));
+}
+
+// A target corner seen at `uv`: r = project(R p + t) - uv, pixels.
+template <typename Math>
+class CornerCost : public ceres::SizedCostFunction<2, Math::kNumParams, 7> {
+ public:
+  CornerCost(const Eigen::Vector3d& p_target, const Eigen::Vector2d& uv) : p_(p_target), uv_(uv) {}
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    const double* k = params[0];
+    const double* pose = params[1];
+    const Eigen::Map<const Eigen::Vector3d> t(pose);
+    const Eigen::Map<const Eigen::Quaterniond> q(pose + 3);
+    const Eigen::Vector3d Rp = q * p_;
+    const Eigen::Vector3d p_cam = Rp + t;
+    Eigen::Vector2d uv;
+    Eigen::Matrix<double, 2, 3> J_p;
+    Eigen::Matrix<double, 2, Math::kNumParams> J_k;
+    const bool want = jacobians != nullptr;
+    if (!Math::Project(k, DomainLimits{}, p_cam, &uv, want ? &J_p : nullptr, want && jacobians[0] ? &J_k : static_cast<decltype(&J_k)>(nullptr))) {
+      return false;
+    }
+    Eigen::Map<Eigen::Vector2d> r(residuals);
+    r = uv - uv_;
+    if (!want) return true;
+    if (jacobians[0]) {
+      Eigen::Map<Eigen::Matrix<double, 2, Math::kNumParams, Eigen::RowMajor>> Jk(jacobians[0]);
+      Jk = J_k;
+    }
+    if (jacobians[1]) {
+      Eigen::Map<Eigen::Matrix<double, 2, 7, Eigen::RowMajor>> J(jacobians[1]);
+      J.leftCols<3>() = J_p;
+      J.rightCols<4>() = QuaternionAmbientJacobian<2>(pose + 3, Eigen::Matrix<double, 2, 3>(-J_p * Skew(Rp)));
+    }
+    return true;
+  }
+
+ private:
+  Eigen::Vector3d p_;
+  Eigen::Vector2d uv_;
+};
+
+// A ray that another model projects to `uv`: fits one model to another (model conversion).
+template <typename Math>
+class RayCost : public ceres::SizedCostFunction<2, Math::kNumParams> {
+ public:
+  RayCost(const Eigen::Vector3d& ray, const Eigen::Vector2d& uv) : ray_(ray), uv_(uv) {}
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    Eigen::Vector2d uv;
+    Eigen::Matrix<double, 2, Math::kNumParams> J_k;
+    if (!Math::Project(params[0], DomainLimits{}, ray_, &uv, static_cast<Eigen::Matrix<double, 2, 3>*>(nullptr),
+                       jacobians && jacobians[0] ? &J_k : static_cast<decltype(&J_k)>(nullptr))) {
+      return false;
+    }
+    Eigen::Map<Eigen::Vector2d> r(residuals);
+    r = uv - uv_;
+    if (jacobians && jacobians[0]) {
+      Eigen::Map<Eigen::Matrix<double, 2, Math::kNumParams, Eigen::RowMajor>> Jk(jacobians[0]);
+      Jk = J_k;
+    }
+    return true;
+  }
+
+ private:
+  Eigen::Vector3d ray_;
+  Eigen::Vector2d uv_;
+};
+
+// The pose of the target from corners unprojected to rays: in a virtual pinhole turned towards
+// the rays' mean direction (so that a target at the edge of a fisheye's view works as well), a
+// homography between the target plane and the normalized plane, decomposed as Zhang's method
+// does with K = I.
+bool PoseFromRays(const std::vector<Eigen::Vector3d>& plane, const std::vector<Eigen::Vector3d>& rays, SE3* T_cam_target) {
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3d& r : rays) mean += r;
+  if (!(mean.norm() > 1e-6)) return false;
+  const Eigen::Matrix3d R_virtual_cam = Eigen::Quaterniond::FromTwoVectors(mean.normalized(), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  std::vector<cv::Point2d> src, dst;
+  for (size_t i = 0; i < rays.size(); ++i) {
+    const Eigen::Vector3d r = R_virtual_cam * rays[i];
+    if (r.z() < 0.17) continue;  // Within 80 deg of the virtual axis.
+    src.emplace_back(plane[i].x(), plane[i].y());
+    dst.emplace_back(r.x() / r.z(), r.y() / r.z());
+  }
+  if (src.size() < 6) return false;
+  const cv::Mat Hc = cv::findHomography(src, dst, 0);
+  if (Hc.empty()) return false;
+  Eigen::Matrix3d H;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) H(r, c) = Hc.at<double>(r, c);
+  const double lambda = 1.0 / H.col(0).norm();
+  Eigen::Vector3d r1 = lambda * H.col(0), r2 = lambda * H.col(1), t = lambda * H.col(2);
+  if (t.z() < 0) r1 = -r1, r2 = -r2, t = -t;
+  Eigen::Matrix3d R;
+  R << r1, r2, r1.cross(r2);
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  R = svd.matrixU() * svd.matrixV().transpose();
+  if (R.determinant() < 0) return false;
+  const Eigen::Matrix3d R_cam_virtual = R_virtual_cam.transpose();
+  *T_cam_target = SE3(Eigen::Quaterniond(R_cam_virtual * R), R_cam_virtual * t);
+  return true;
+}
+
+// The pose of the target in one view from a camera model (its unprojected corners).
+bool PoseFromModel(const CalibrationTarget& target, const TargetObservation& v, const CameraModel& model, SE3* T) {
+  std::vector<Eigen::Vector3d> plane, rays;
+  for (size_t j = 0; j < v.ids.size(); ++j) {
+    Eigen::Vector3d ray;
+    if (!model.Unproject(v.corners[j], &ray)) continue;
+    plane.push_back(target.Point(v.ids[j]));
+    rays.push_back(ray);
+  }
+  return PoseFromRays(plane, rays, T);
+}
+
+// Whether a view's corners span the target plane in both directions (a view of one row of corners
+// does not determine a pose): the smaller spread of the points is at least half a tag.
+bool SpansThePlane(const CalibrationTarget& target, const TargetObservation& v) {
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (int id : v.ids) mean += target.Point(id).head<2>();
+  mean /= static_cast<double>(v.ids.size());
+  Eigen::Matrix2d C = Eigen::Matrix2d::Zero();
+  for (int id : v.ids) {
+    const Eigen::Vector2d d = target.Point(id).head<2>() - mean;
+    C += d * d.transpose();
+  }
+  C /= static_cast<double>(v.ids.size());
+  const double side = target.type == TargetType::kAprilGrid ? target.tag_size_m : std::min(target.row_spacing_m, target.col_spacing_m);
+  const double smallest = 0.5 * (C.trace() - std::sqrt(std::pow(C(0, 0) - C(1, 1), 2) + 4 * C(0, 1) * C(0, 1)));
+  return smallest >= 0.25 * side * side;
+}
+
+// Reprojection errors of one view under a model and pose; +inf where a corner does not project.
+template <typename Math>
+std::vector<double> ViewErrors(const CalibrationTarget& target, const TargetObservation& v, const double* k, const SE3& T) {
+  std::vector<double> e;
+  e.reserve(v.ids.size());
+  for (size_t i = 0; i < v.ids.size(); ++i) {
+    Eigen::Vector2d uv;
+    e.push_back(ProjectOnly<Math>(k, T * target.Point(v.ids[i]), &uv) ? (uv - v.corners[i]).norm()
+                    : std::numeric_limits<double>::infinity());
+  }
+  return e;
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return std::numeric_limits<double>::infinity();
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+// Over the corners that project (a corner the model cannot project has an infinite error).
+double Rms(const std::vector<double>& e) {
+  double s = 0;
+  int n = 0;
+  for (double x : e) {
+    if (!std::isfinite(x)) continue;
+    s += x * x;
+    ++n;
+  }
+  return n == 0 ? std::numeric_limits<double>::infinity() : std::sqrt(s / n);
+}
+
+// Unit rays of a view's corners under MEI with xi = 1, no distortion, focal f, centre c.
+std::vector<Eigen::Vector3d> UnitSphereRays(const TargetObservation& v, double f, const Eigen::Vector2d& c) {
+  std::vector<Eigen::Vector3d> rays;
+  for (const Eigen::Vector2d& uv : v.corners) {
+    const Eigen::Vector2d m = (uv - c) / f;
+    const double r2 = m.squaredNorm();
+    // xi = 1: the lifting factor is 2 / (1 + r2).
+    const double s = 2.0 / (1.0 + r2);
+    rays.push_back(Eigen::Vector3d(s * m.x(), s * m.y(), s - 1.0).normalized());
+  }
+  return rays;
+}
+
+struct Init {
+  double focal = 0;
+  std::vector<SE3> poses;
+  std::vector<bool> ok;
+};
+
+// The focal-length sweep of the header comment.
+Init InitializeMei(const CalibrationTarget& target, const CameraViews& cv, const std::vector<int>& use, Eigen::Vector2d* centre) {
+  *centre = Eigen::Vector2d((cv.width - 1) / 2.0, (cv.height - 1) / 2.0);
+  Init init;
+  std::vector<double> best_focals;
+  const double diag = std::hypot(cv.width, cv.height);
+  for (int i : use) {
+    const TargetObservation& v = cv.views[i];
+    std::vector<Eigen::Vector3d> plane;
+    for (int id : v.ids) plane.push_back(target.Point(id));
+    double best = std::numeric_limits<double>::infinity(), best_f = 0;
+    for (double f = 0.05 * diag; f < 1.5 * diag; f *= 1.04) {
+      SE3 T;
+      if (!PoseFromRays(plane, UnitSphereRays(v, f, *centre), &T)) continue;
+      const double k[9] = {1.0, f, f, centre->x(), centre->y(), 0, 0, 0, 0};
+      const double err = Median(ViewErrors<camera_math::MeiRadtanMath>(target, v, k, T));
+      if (err < best) best = err, best_f = f;
+    }
+    if (best_f > 0) best_focals.push_back(best_f);
+  }
+  init.focal = Median(best_focals);
+  init.poses.resize(cv.views.size());
+  init.ok.assign(cv.views.size(), false);
+  if (!std::isfinite(init.focal)) return init;
+  for (int i : use) {
+    std::vector<Eigen::Vector3d> plane;
+    for (int id : cv.views[i].ids) plane.push_back(target.Point(id));
+    init.ok[i] = PoseFromRays(plane, UnitSphereRays(cv.views[i], init.focal, *centre), &init.poses[i]);
+  }
+  return init;
+}
+
+// Starting parameters of `type` from a MEI calibration [xi, fu, fv, pu, pv, ...]: MEI without
+// distortion is the unified model, which EUCM is with alpha = xi / (1 + xi), beta = 1 and focal
+// lengths f / (1 + xi), and DS with its xi = 0 and the same alpha; Kannala-Brandt and pinhole
+// start from the focal length on the axis, f / (1 + xi), without distortion.
+Eigen::VectorXd FromMei(CameraModelType type, const Eigen::VectorXd& mei) {
+  const double xi = mei[0], s = 1.0 / (1.0 + xi), alpha = xi / (1.0 + xi);
+  const double fu = mei[1] * s, fv = mei[2] * s, cu = mei[3], cv = mei[4];
+  Eigen::VectorXd k(NumParams(type));
+  switch (type) {
+    case CameraModelType::kPinholeRadtan: k << fu, fv, cu, cv, 0, 0, 0, 0; break;
+    case CameraModelType::kPinholeEquidistant: k << fu, fv, cu, cv, 0, 0, 0, 0; break;
+    case CameraModelType::kMeiRadtan: k = mei; break;
+    case CameraModelType::kDoubleSphere: k << 0.0, alpha, fu, fv, cu, cv; break;
+    case CameraModelType::kExtendedUnified: k << alpha, 1.0, fu, fv, cu, cv; break;
+    default: break;
+  }
+  return k;
+}
+
+// Fits `type`'s parameters to the projection of a MEI model over a grid of its image (the rays
+// that the new model can represent: all for the fisheye models, within 70 deg of the axis for a
+// pinhole).
+Result<Eigen::VectorXd> ConvertModel(const CameraModel& mei, CameraModelType type, int threads) {
+  Eigen::VectorXd k = FromMei(type, mei.params());
+  Status st = WithMath(type, [&](auto math) -> Status {
+    using Math = decltype(math);
+    ceres::Problem problem;
+    const double min_z = type == CameraModelType::kPinholeRadtan ? std::cos(70.0 * M_PI / 180) : -1.0;
+    int n = 0;
+    const int step = std::max(4, std::min(mei.width(), mei.height()) / 40);
+    for (int y = 0; y < mei.height(); y += step) {
+      for (int x = 0; x < mei.width(); x += step) {
+        Eigen::Vector3d ray;
+        Eigen::Vector2d p;
+        const Eigen::Vector2d uv(x, y);
+        // Rays that the starting parameters project, so that every residual evaluates.
+        if (!mei.Unproject(uv, &ray) || ray.z() < min_z || !ProjectOnly<Math>(k.data(), ray, &p)) continue;
+        problem.AddResidualBlock(new RayCost<Math>(ray, uv), nullptr, k.data());
+        ++n;
+      }
+    }
+    if (n < 20) return FailedPreconditionError(fmt::format("model conversion to {}: too few rays", ToString(type)));
+    ceres::Solver::Options so;
+    so.max_num_iterations = 200;
+    so.max_num_consecutive_invalid_steps = 60;
+    so.num_threads = threads;
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, &problem, &summary);
+    return Status::Ok();
+  });
+  if (!st.ok()) return st;
+  return k;
+}
+
+}  // namespace
+
+Status IntrinsicsOptions::Validate() const {
+  if (model == CameraModelType::kCylindrical) return InvalidArgumentError("the cylindrical model is a virtual camera: nothing to calibrate");
+  if (!(huber_px > 0)) return InvalidArgumentError("huber_px must be positive");
+  if (min_corners < 6) return InvalidArgumentError("min_corners must be >= 6");
+  if (max_views < 3) return InvalidArgumentError("max_views must be >= 3");
+  if (!(drop_view_rms_px > 0) || !(drop_view_factor > 1)) return InvalidArgumentError("drop_view_rms_px > 0 and drop_view_factor > 1");
+  if (max_iterations < 1 || threads < 1) return InvalidArgumentError("max_iterations and threads must be >= 1");
+  if (initial && initial->type() != model) return InvalidArgumentError("the initial intrinsics are of another model");
+  return Status::Ok();
+}
+
+std::string IntrinsicsResult::BriefReport() const {
+  return fmt::format("{}: rms {:.3f} px over {} corners of {} views ({} dropped)", model ? model->Summary() : std::string("none"), rms_px,
+                     corners, used_views, dropped_views);
+}
+
+double MaxProjectionDifference(const CameraModel& a, const CameraModel& b, int step, double* rms, Eigen::Vector2d* where,
+                               double max_angle_rad) {
+  const double min_z = std::cos(max_angle_rad);
+  double worst = 0, sum2 = 0;
+  int n = 0;
+  for (int y = 0; y < a.height(); y += step) {
+    for (int x = 0; x < a.width(); x += step) {
+      Eigen::Vector3d ray;
+      Eigen::Vector2d ua, ub;
+      if (!a.Unproject(Eigen::Vector2d(x, y), &ray) || ray.z() < min_z || !a.Project(ray, &ua) || !a.InImage(ua)) continue;
+      if (!b.Project(ray, &ub) || !b.InImage(ub)) continue;
+      const double e = (ua - ub).norm();
+      if (e > worst && where) *where = ua;
+      worst = std::max(worst, e);
+      sum2 += e * e;
+      ++n;
+    }
+  }
+  if (rms) *rms = n ? std::sqrt(sum2 / n) : 0.0;
+  return worst;
+}
+
+Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, const CameraViews& cv, const IntrinsicsOptions& o) {
+  OMNI_RETURN_IF_ERROR(o.Validate());
+  OMNI_RETURN_IF_ERROR(target.Validate());
+  if (cv.width <= 0 || cv.height <= 0) return InvalidArgumentError("camera image size unknown");
+  if (cv.t_ns.size() != cv.views.size()) return InvalidArgumentError("one stamp per view expected");
+  IntrinsicsResult result;
+  result.views.resize(cv.views.size());
+  std::vector<int> usable;
+  for (size_t i = 0; i < cv.views.size(); ++i) {
+    result.views[i].t_ns = cv.t_ns[i];
+    result.views[i].corners = static_cast<int>(cv.views[i].ids.size());
+    if (result.views[i].corners < o.min_corners) {
+      result.views[i].why_not = cv.views[i].empty() ? "no target" : fmt::format("{} corners (< {})", result.views[i].corners, o.min_corners);
+    } else if (!SpansThePlane(target, cv.views[i])) {
+      result.views[i].why_not = "corners along one line of the target (no pose)";
+    } else {
+      usable.push_back(static_cast<int>(i));
+    }
+  }
+  if (usable.size() < 3) {
+    return FailedPreconditionError(fmt::format("{} views with at least {} target corners: at least 3 are needed", usable.size(), o.min_corners));
+  }
+  // Evenly spread subsample.
+  std::vector<int> use;
+  if (static_cast<int>(usable.size()) > o.max_views) {
+    for (int j = 0; j < o.max_views; ++j) use.push_back(usable[static_cast<size_t>(j) * usable.size() / o.max_views]);
+    std::vector<bool> in(cv.views.size(), false);
+    for (int i : use) in[i] = true;
+    for (int i : usable)
+      if (!in[i]) result.views[i].why_not = "not sampled";
+  } else {
+    use = usable;
+  }
+
+  // MEI first (from the sweep or the given intrinsics), then the asked-for model from it.
+  Eigen::VectorXd k;
+  std::vector<SE3> poses(cv.views.size());
+  std::vector<bool> pose_ok(cv.views.size(), false);
+  CameraModelType stage_model = CameraModelType::kMeiRadtan;
+  if (o.initial) {
+    stage_model = o.initial->type();
+    k = o.initial->params();
+    for (int i : use) pose_ok[i] = PoseFromModel(target, cv.views[i], *o.initial, &poses[i]);
+  } else {
+    Eigen::Vector2d centre;
+    const Init init = InitializeMei(target, cv, use, &centre);
+    if (!std::isfinite(init.focal)) return FailedPreconditionError("intrinsics initialisation: no focal length explains the views");
+    result.initial_focal_px = init.focal;
+    k = Eigen::VectorXd(9);
+    k << 1.0, init.focal, init.focal, centre.x(), centre.y(), 0, 0, 0, 0;
+    poses = init.poses;
+    pose_ok = init.ok;
+  }
+
+  // One bundle adjustment over the views in `active` with `type`'s parameters k.
+  const double max_start_error = 0.1 * std::hypot(cv.width, cv.height);
+  auto adjust = [&](CameraModelType type, const std::vector<int>& active) -> Status {
+    return WithMath(type, [&](auto math) -> Status {
+      using Math = decltype(math);
+      ceres::Problem::Options po;
+      po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+      ceres::Problem problem(po);
+      PoseManifold manifold;
+      std::vector<std::array<double, 7>> blocks(cv.views.size());
+      int residuals = 0;
+      for (int i : active) {
+        const SE3& T = poses[i];
+        const Eigen::Quaterniond q = T.so3();
+        blocks[i] = {T.translation().x(), T.translation().y(), T.translation().z(), q.x(), q.y(), q.z(), q.w()};
+        problem.AddParameterBlock(blocks[i].data(), 7, &manifold);
+        const TargetObservation& v = cv.views[i];
+        for (size_t j = 0; j < v.ids.size(); ++j) {
+          // Only corners that the current model projects near where they were seen: a pinhole
+          // cannot see behind itself, and a corner near the edge of a model's domain (a poor first
+          // pose) has Jacobians so large that they stall the whole adjustment.
+          Eigen::Vector2d uv;
+          if (!ProjectOnly<Math>(k.data(), T * target.Point(v.ids[j]), &uv) || !((uv - v.corners[j]).norm() < max_start_error)) continue;
+          problem.AddResidualBlock(new CornerCost<Math>(target.Point(v.ids[j]), v.corners[j]), new ceres::HuberLoss(o.huber_px), k.data(),
+                                   blocks[i].data());
+          ++residuals;
+        }
+      }
+      if (residuals < 3 * Math::kNumParams) return FailedPreconditionError("too few target corners for the intrinsics");
+      // No bounds: Ceres' projection of LM steps onto bounds stalls the solve where the first step
+      // leaves them; the model's own checks (CameraModel::Create) judge the result.
+      ceres::Solver::Options so;
+      so.linear_solver_type = ceres::SPARSE_SCHUR;
+      so.max_num_iterations = o.max_iterations;
+      so.num_threads = o.threads;
+      so.function_tolerance = 1e-10;
+      // A step that moves a corner out of the model's valid domain fails to evaluate; let the trust
+      // region shrink until steps stay inside (Ceres gives up after 5 by default).
+      so.max_num_consecutive_invalid_steps = 60;
+      so.parameter_tolerance = 1e-10;
+      ceres::Solver::Summary summary;
+      ceres::Solve(so, &problem, &summary);
+      result.iterations += static_cast<int>(summary.iterations.size());
+      if (!summary.IsSolutionUsable()) return InternalError("intrinsics adjustment failed: " + summary.message);
+      for (int i : active) {
+        poses[i] = SE3(Eigen::Quaterniond(blocks[i][6], blocks[i][3], blocks[i][4], blocks[i][5]).normalized(),
+                       Eigen::Vector3d(blocks[i][0], blocks[i][1], blocks[i][2]));
+        result.views[i].rms_px = Rms(ViewErrors<Math>(target, cv.views[i], k.data(), poses[i]));
+      }
+      return Status::Ok();
+    });
+  };
+
+  std::vector<int> active;
+  for (int i : use) {
+    if (pose_ok[i]) {
+      active.push_back(i);
+    } else {
+      result.views[i].why_not = "no initial pose";
+    }
+  }
+  if (active.size() < 3) return FailedPreconditionError("intrinsics initialisation: fewer than 3 views with a target pose");
+  OMNI_RETURN_IF_ERROR(adjust(stage_model, active));
+  if (stage_model != o.model) {
+    OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> staged, CameraModel::Create(stage_model, k, cv.width, cv.height));
+    OMNI_ASSIGN_OR_RETURN(k, ConvertModel(*staged, o.model, o.threads));
+    OMNI_RETURN_IF_ERROR(adjust(o.model, active));
+  }
+  // With intrinsics close to right, every view gets its pose again (one that the first guess
+  // could not start, or that converged to a wrong minimum, now starts well), and all adjust.
+  {
+    OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> current, CameraModel::Create(o.model, k, cv.width, cv.height));
+    active.clear();
+    OMNI_RETURN_IF_ERROR(WithMath(o.model, [&](auto math) -> Status {
+      using Math = decltype(math);
+      for (int i : use) {
+        SE3 T;
+        if (PoseFromModel(target, cv.views[i], *current, &T)) {
+          const double fresh = Rms(ViewErrors<Math>(target, cv.views[i], k.data(), T));
+          if (!pose_ok[i] || !(result.views[i].rms_px <= fresh)) poses[i] = T, result.views[i].rms_px = fresh;
+          pose_ok[i] = true;
+        }
+        if (pose_ok[i]) {
+          active.push_back(i);
+          result.views[i].why_not.clear();
+        }
+      }
+      return Status::Ok();
+    }));
+    OMNI_RETURN_IF_ERROR(adjust(o.model, active));
+  }
+  // Drop the views that stay far above the others, then adjust again.
+  std::vector<double> view_rms;
+  for (int i : active) view_rms.push_back(result.views[i].rms_px);
+  const double median = Median(view_rms);
+  std::vector<int> kept;
+  for (int i : active) {
+    const double r = result.views[i].rms_px;
+    if (!std::isfinite(r) || (r > o.drop_view_rms_px && r > o.drop_view_factor * median)) {
+      result.views[i].why_not = fmt::format("rms {:.2f} px (median {:.2f})", r, median);
+      ++result.dropped_views;
+    } else {
+      kept.push_back(i);
+    }
+  }
+  if (kept.size() < 3) return FailedPreconditionError("fewer than 3 views fit the intrinsics");
+  if (kept.size() != active.size()) OMNI_RETURN_IF_ERROR(adjust(o.model, kept));
+
+  OMNI_ASSIGN_OR_RETURN(result.model, CameraModel::Create(o.model, k, cv.width, cv.height));
+  double sum2 = 0;
+  int n = 0;
+  OMNI_RETURN_IF_ERROR(WithMath(o.model, [&](auto math) -> Status {
+    using Math = decltype(math);
+    for (int i : kept) {
+      for (double e : ViewErrors<Math>(target, cv.views[i], k.data(), poses[i])) {
+        if (!std::isfinite(e)) continue;
+        sum2 += e * e;
+        ++n;
+      }
+    }
+    return Status::Ok();
+  }));
+  for (int i : kept) {
+    result.views[i].used = true;
+    result.views[i].T_cam_target = poses[i];
+  }
+  result.used_views = static_cast<int>(kept.size());
+  result.corners = n;
+  result.rms_px = n ? std::sqrt(sum2 / n) : 0.0;
+  return result;
+}
+
+}  // namespace omni::calibration

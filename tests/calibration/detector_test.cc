@@ -1,0 +1,145 @@
+#include "omni/calibration/detector.h"
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include <random>
+
+#include "omni/sim/scene.h"
+#include "omni/sim/simulator.h"
+#include "reference_rig.h"
+#include "test_data.h"
+
+namespace omni::calibration {
+namespace {
+
+// A scene holding only the target (the arena far away), and one camera image of it.
+struct BoardView {
+  cv::Mat image;
+  SE3 T_cam_target;
+};
+
+std::shared_ptr<sim::Board> MakeBoard(const CalibrationTarget& t) {
+  Result<TargetImage> pic = RenderTargetImage(t, 16);
+  EXPECT_TRUE(pic.ok());
+  auto b = std::make_shared<sim::Board>();
+  b->width = pic->width;
+  b->height = pic->height;
+  b->pixels = pic->pixels;
+  b->metres_per_pixel = pic->metres_per_pixel;
+  b->origin_px = pic->origin_px;
+  return b;
+}
+
+BoardView Render(const CalibrationTarget& t, const CameraModel& cam, const SE3& T_cam_target, double noise, uint64_t seed) {
+  sim::SceneOptions so;
+  so.boxes = so.pillars = 0;
+  so.arena_min = Eigen::Vector3d(-20, -20, -20);
+  so.arena_max = Eigen::Vector3d(20, 20, 20);
+  auto board = MakeBoard(t);
+  board->T_world_board = SE3();  // World = target frame; the camera sits at T_cam_target^-1.
+  so.board = board;
+  Result<sim::Scene> scene = sim::Scene::Create(so);
+  EXPECT_TRUE(scene.ok());
+  sim::Renderer r(&*scene, &cam, 2);
+  BoardView v;
+  v.T_cam_target = T_cam_target;
+  v.image = cv::Mat(cam.height(), cam.width(), CV_8UC1);
+  r.Render(T_cam_target.Inverse(), v.image.data, 1.0, 2);
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n(0, noise);
+  for (int i = 0; i < v.image.rows * v.image.cols; ++i) {
+    v.image.data[i] = static_cast<uint8_t>(std::clamp<long>(std::lround(v.image.data[i] + n(rng)), 0, 255));
+  }
+  return v;
+}
+
+// The target's pose in front of a camera: `distance` along a view direction `yaw`/`pitch` off the
+// axis, tilted by `tilt` about the target's own x axis.
+SE3 Pose(const CalibrationTarget& t, double distance, double yaw, double pitch, double tilt) {
+  const Eigen::Vector3d dir = (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitX()) *
+                               Eigen::Vector3d::UnitZ());
+  // Target facing the camera: its z towards the camera, its y "up" (camera -y).
+  Eigen::Matrix3d R;
+  const Eigen::Vector3d z = -dir, x = Eigen::Vector3d::UnitY().cross(z).normalized() * -1.0, y = z.cross(x);
+  R.col(0) = x;
+  R.col(1) = y;
+  R.col(2) = z;
+  const Eigen::Matrix3d Rt = R * Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  return SE3(Eigen::Quaterniond(Rt), distance * dir - Rt * t.Center());
+}
+
+TEST(Detector, FindsEveryCornerOfARenderedFisheyeViewToSubPixel) {
+  const Rig rig = testing::ReferenceRig();
+  ASSERT_FALSE(rig.cameras.empty());
+  const CameraModel& cam = *rig.cameras[0].model;
+  const CalibrationTarget t = CalibrationTarget::KalibrAprilGrid6x6();
+  struct Case {
+    double distance, yaw, pitch, tilt;
+    double max_rms, max_error;  // Pixels.
+  };
+  // On the axis, off to the side, tilted: within 0.15 px rms. Towards the edge of the field of view
+  // (the grid's outer column 85-95 deg off the axis, tags squeezed to a third of their width), the
+  // junctions' sub-pixel refinement on the distorted image is biased up to ~1.3 px.
+  for (const Case& c : {Case{0.6, 0, 0, 0, 0.15, 0.3}, Case{0.8, -0.6, -0.5, -0.5, 0.15, 0.4}, Case{0.6, 1.1, -0.1, 0.3, 0.3, 1.5}}) {
+    const BoardView v = Render(t, cam, Pose(t, c.distance, c.yaw, c.pitch, c.tilt), 2.0, 7);
+    Result<TargetObservation> obs = DetectTarget(t, v.image);
+    ASSERT_TRUE(obs.ok()) << obs.status().ToString();
+    int visible = 0;  // Tags with all four corners in the image.
+    for (int tag = 0; tag < t.NumTags(); ++tag) {
+      bool in = true;
+      for (int id : t.TagCorners(tag)) {
+        Eigen::Vector2d uv;
+        in = in && cam.Project(v.T_cam_target * t.Point(id), &uv) && cam.InImage(uv, 8);
+      }
+      visible += in;
+      if (in && std::find(obs->ids.begin(), obs->ids.end(), t.TagCorners(tag)[0]) == obs->ids.end()) {
+        Eigen::Vector2d uv;
+        cam.Project(v.T_cam_target * t.Center(), &uv);
+        std::cout << "  tag " << tag << " in view but not detected (target centre at " << uv.transpose() << ")\n";
+      }
+    }
+    EXPECT_GE(obs->tags, visible) << c.distance << " " << c.yaw;
+    EXPECT_EQ(obs->ids.size(), 4u * obs->tags);
+    double sum2 = 0, worst = 0;
+    for (size_t i = 0; i < obs->ids.size(); ++i) {
+      Eigen::Vector2d uv;
+      ASSERT_TRUE(cam.Project(v.T_cam_target * t.Point(obs->ids[i]), &uv));
+      const double e = (uv - obs->corners[i]).norm();
+      sum2 += e * e;
+      worst = std::max(worst, e);
+    }
+    const double rms = std::sqrt(sum2 / std::max<size_t>(1, obs->ids.size()));
+    std::cout << "view " << c.distance << "/" << c.yaw << ": " << obs->tags << " tags (" << obs->tags_from_completion
+              << " by completion), corner rms " << rms << " px, worst " << worst << " px\n";
+    EXPECT_LT(rms, c.max_rms);
+    EXPECT_LT(worst, c.max_error);
+  }
+}
+
+TEST(Detector, EmptyImageAndNoTargetAreNotErrors) {
+  const CalibrationTarget t = CalibrationTarget::KalibrAprilGrid6x6();
+  cv::Mat grey(400, 640, CV_8UC1, cv::Scalar(128));
+  Result<TargetObservation> obs = DetectTarget(t, grey);
+  ASSERT_TRUE(obs.ok());
+  EXPECT_TRUE(obs->empty());
+  EXPECT_FALSE(DetectTarget(t, cv::Mat()).ok());
+  EXPECT_FALSE(DetectTarget(t, cv::Mat(10, 10, CV_8UC3)).ok());
+}
+
+// The real frame of the reference platform: a 6 x 6 Kalibr AprilGrid, every tag in view (counted
+// by eye: 36).
+TEST(Detector, RealQuadcamFrame) {
+  const std::string path = testing::SharedData("quadcam_rig/sample_data/fisheye.jpg");
+  if (!testing::PathExists(path)) GTEST_SKIP() << path << " absent";
+  const cv::Mat img = cv::imread(path, cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(img.empty());
+  const CalibrationTarget t = CalibrationTarget::KalibrAprilGrid6x6();
+  Result<TargetObservation> obs = DetectTarget(t, img);
+  ASSERT_TRUE(obs.ok());
+  std::cout << obs->tags << " tags (" << obs->tags_from_completion << " by grid completion)\n";
+  EXPECT_GE(obs->tags, 33);  // 90% of 36.
+}
+
+}  // namespace
+}  // namespace omni::calibration

@@ -1,0 +1,215 @@
+#include "omni/calibration/intrinsics.h"
+
+#include <gtest/gtest.h>
+#include <opencv2/ccalib/omnidir.hpp>
+
+#include <random>
+
+#include "reference_rig.h"
+#include "test_data.h"
+
+namespace omni::calibration {
+namespace {
+
+// A target pose in front of the camera: its centre `distance` away along a direction up to
+// `max_off_axis` rad from the optical axis, facing the camera within +-0.6 rad.
+SE3 RandomPose(const CalibrationTarget& t, std::mt19937_64& rng, double max_off_axis) {
+  std::uniform_real_distribution<double> u(-1, 1), d(0.45, 0.9);
+  // Off-axis angles spread so that the outer field of view gets as many views as the centre.
+  const double off = max_off_axis * std::sqrt(0.5 * (1 + u(rng))), azimuth = M_PI * u(rng);
+  const Eigen::Vector3d dir(std::sin(off) * std::cos(azimuth), std::sin(off) * std::sin(azimuth), std::cos(off));
+  // Facing the camera: target z towards it, then a random tilt and roll.
+  const Eigen::Vector3d z = -dir;
+  const Eigen::Vector3d x = Eigen::Vector3d::UnitY().cross(z).normalized() * -1.0;
+  Eigen::Matrix3d R;
+  R << x, z.cross(x), z;
+  R = R * (Eigen::AngleAxisd(0.6 * u(rng), Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(0.6 * u(rng), Eigen::Vector3d::UnitY()) *
+           Eigen::AngleAxisd(M_PI * u(rng), Eigen::Vector3d::UnitZ()))
+              .toRotationMatrix();
+  return SE3(Eigen::Quaterniond(R), d(rng) * dir - R * t.Center());
+}
+
+// The corners a camera sees of the target at T (inside the image, 5 px from its border), with
+// Gaussian noise.
+TargetObservation Observe(const CalibrationTarget& t, const CameraModel& cam, const SE3& T, double sigma, std::mt19937_64& rng) {
+  std::normal_distribution<double> n(0, sigma);
+  TargetObservation o;
+  for (int id = 0; id < t.NumPoints(); ++id) {
+    const Eigen::Vector3d p = T * t.Point(id);
+    Eigen::Vector2d uv;
+    if (p.z() < -0.3 * p.norm() || !cam.Project(p, &uv) || !cam.InImage(uv, 5)) continue;  // The board seen from the front only.
+    o.ids.push_back(id);
+    o.corners.push_back(uv + Eigen::Vector2d(n(rng), n(rng)));
+  }
+  o.tags = static_cast<int>(o.ids.size() / 4);
+  return o;
+}
+
+CameraViews MakeViews(const CalibrationTarget& t, const CameraModel& cam, int n, double sigma, uint64_t seed, std::vector<SE3>* truth = nullptr) {
+  std::mt19937_64 rng(seed);
+  CameraViews v;
+  v.width = cam.width();
+  v.height = cam.height();
+  for (int i = 0; i < n; ++i) {
+    const SE3 T = RandomPose(t, rng, 1.75);
+    v.views.push_back(Observe(t, cam, T, sigma, rng));
+    v.t_ns.push_back(i * 50'000'000LL);
+    if (truth) truth->push_back(T);
+  }
+  return v;
+}
+
+// OpenCV's MEI calibration (cv::omnidir::calibrate) on the same corners: its model and rms.
+struct OpenCvFit {
+  std::unique_ptr<CameraModel> model;
+  double rms = 0;
+  std::vector<int> views;  // The views it used (it drops those its initialisation fails on).
+};
+OpenCvFit OmnidirCalibrate(const CalibrationTarget& t, const CameraViews& views) {
+  std::vector<cv::Mat> object, image;
+  std::vector<int> index;
+  for (size_t n = 0; n < views.views.size(); ++n) {
+    const TargetObservation& v = views.views[n];
+    if (v.ids.size() < 12) continue;
+    index.push_back(static_cast<int>(n));
+    cv::Mat o(1, static_cast<int>(v.ids.size()), CV_64FC3), p(1, static_cast<int>(v.ids.size()), CV_64FC2);
+    for (size_t i = 0; i < v.ids.size(); ++i) {
+      const Eigen::Vector3d q = t.Point(v.ids[i]);
+      o.at<cv::Vec3d>(0, static_cast<int>(i)) = cv::Vec3d(q.x(), q.y(), q.z());
+      p.at<cv::Vec2d>(0, static_cast<int>(i)) = cv::Vec2d(v.corners[i].x(), v.corners[i].y());
+    }
+    object.push_back(o);
+    image.push_back(p);
+  }
+  cv::Mat K, xi, D, idx;
+  std::vector<cv::Mat> rvecs, tvecs;
+  OpenCvFit fit;
+  try {
+    fit.rms = cv::omnidir::calibrate(object, image, cv::Size(views.width, views.height), K, xi, D, rvecs, tvecs, cv::omnidir::CALIB_FIX_SKEW,
+                                     cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 300, 1e-10), idx);
+  } catch (const cv::Exception& e) {
+    ADD_FAILURE() << "cv::omnidir::calibrate: " << e.what();
+    return fit;
+  }
+  for (size_t i = 0; i < idx.total(); ++i) fit.views.push_back(index[idx.at<int>(static_cast<int>(i))]);
+  Eigen::VectorXd k(9);
+  k << xi.at<double>(0), K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2), K.at<double>(1, 2), D.at<double>(0), D.at<double>(1),
+      D.at<double>(2), D.at<double>(3);
+  Result<std::unique_ptr<CameraModel>> m = CameraModel::Create(CameraModelType::kMeiRadtan, k, views.width, views.height);
+  EXPECT_TRUE(m.ok()) << m.status().ToString();
+  if (m.ok()) fit.model = std::move(*m);
+  return fit;
+}
+
+TEST(Intrinsics, MeiFromNoGuessMatchesTheTrueModel) {
+  const Rig rig = testing::ReferenceRig();
+  ASSERT_FALSE(rig.cameras.empty());
+  const CalibrationTarget t = CalibrationTarget::KalibrAprilGrid6x6();
+  for (const auto& [w, h] : {std::pair{640, 400}, std::pair{1280, 800}}) {
+    Result<std::unique_ptr<CameraModel>> cam = rig.cameras[1].model->Scaled(w, h);
+    ASSERT_TRUE(cam.ok());
+    const double sigma = 0.1 * w / 640.0;
+    const CameraViews views = MakeViews(t, **cam, 100, sigma, 3);
+    Result<IntrinsicsResult> r = CalibrateIntrinsics(t, views);
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    double rms = 0;
+    Eigen::Vector2d where;
+    // Over the field of view that the views cover (their corners reach 107 deg off the axis).
+    const double worst = MaxProjectionDifference(**cam, *r->model, 8, &rms, &where, 105 * M_PI / 180);
+    Eigen::Vector3d ray;
+    (*cam)->Unproject(where, &ray);
+    std::cout << "  worst at " << where.transpose() << ", " << std::acos(ray.z()) * 180 / M_PI << " deg off the axis\n";
+    std::cout << w << "x" << h << ": " << r->BriefReport() << "\n  true " << (*cam)->Summary() << "\n  projection difference rms "
+              << rms << " px, max " << worst << " px (initial focal " << r->initial_focal_px << ", " << r->iterations << " iterations)\n";
+    for (const ViewFit& v : r->views)
+      if (!v.used) std::cout << "  view at " << v.t_ns * 1e-9 << " s not used: " << v.why_not << "\n";
+    EXPECT_LT(r->rms_px, 1.5 * sigma);  // The rms of 2-D errors of sigma per axis is sqrt(2) sigma.
+    EXPECT_LT(worst, 0.1);
+    EXPECT_EQ(r->dropped_views, 0);
+  }
+}
+
+// The same corners through OpenCV's MEI calibration (cv::omnidir::calibrate, no skew): OmniKit's
+// result at least as close to the true model, and its rms over the views OpenCV used no higher.
+TEST(Intrinsics, AtLeastAsGoodAsOpenCvOmnidir) {
+  const Rig rig = testing::ReferenceRig();
+  ASSERT_FALSE(rig.cameras.empty());
+  const CalibrationTarget t = CalibrationTarget::KalibrAprilGrid6x6();
+  for (const auto& [w, h] : {std::pair{640, 400}, std::pair{1280, 800}}) {
+    Result<std::unique_ptr<CameraModel>> cam = rig.cameras[2].model->Scaled(w, h);
+    ASSERT_TRUE(cam.ok());
+    const CameraViews views = MakeViews(t, **cam, 30, 0.1 * w / 640.0, 11);
+    Result<IntrinsicsResult> r = CalibrateIntrinsics(t, views);
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    const OpenCvFit cvfit = OmnidirCalibrate(t, views);
+    ASSERT_TRUE(cvfit.model);
+    double sum2 = 0;
+    int n = 0;
+    for (int i : cvfit.views) {
+      ASSERT_TRUE(r->views[i].used) << i;
+      sum2 += r->views[i].rms_px * r->views[i].rms_px * r->views[i].corners;
+      n += r->views[i].corners;
+    }
+    const double ours_rms = std::sqrt(sum2 / n);
+    double rms = 0, cv_rms = 0;
+    const double worst = MaxProjectionDifference(**cam, *r->model, 8, &rms, nullptr, 105 * M_PI / 180);
+    const double cv_worst = MaxProjectionDifference(**cam, *cvfit.model, 8, &cv_rms, nullptr, 105 * M_PI / 180);
+    std::cout << w << "x" << h << ": OmniKit rms " << ours_rms << " px over OpenCV's " << cvfit.views.size() << " views (" << r->rms_px
+              << " over its own " << r->used_views << "), projection difference to the truth rms " << rms << " max " << worst
+              << " px\n  cv::omnidir::calibrate rms " << cvfit.rms << " px, projection difference rms " << cv_rms << " max " << cv_worst << " px\n";
+    EXPECT_LE(worst, cv_worst);
+    EXPECT_LE(ours_rms, cvfit.rms * 1.001);
+  }
+}
+
+TEST(Intrinsics, EveryModelFitsAFisheye) {
+  const Rig rig = testing::ReferenceRig();
+  ASSERT_FALSE(rig.cameras.empty());
+  Result<std::unique_ptr<CameraModel>> cam = rig.cameras[0].model->Scaled(640, 400);
+  ASSERT_TRUE(cam.ok());
+  const CalibrationTarget t = CalibrationTarget::KalibrAprilGrid6x6();
+  const CameraViews views = MakeViews(t, **cam, 40, 0.1, 5);
+  for (CameraModelType m : {CameraModelType::kDoubleSphere, CameraModelType::kExtendedUnified, CameraModelType::kPinholeEquidistant}) {
+    IntrinsicsOptions o;
+    o.model = m;
+    Result<IntrinsicsResult> r = CalibrateIntrinsics(t, views, o);
+    ASSERT_TRUE(r.ok()) << ToString(m) << ": " << r.status().ToString();
+    double rms = 0;
+    MaxProjectionDifference(**cam, *r->model, 8, &rms);
+    std::cout << r->BriefReport() << "; projection difference rms " << rms << " px (initial focal " << r->initial_focal_px << ", " << r->iterations << " iterations)\n";
+    // Another model of a MEI lens: not exact, but a fraction of a pixel (Usenko et al. report the
+    // same for DS/EUCM/KB4 on real fisheyes).
+    EXPECT_LT(r->rms_px, 0.5) << ToString(m);
+  }
+}
+
+TEST(Intrinsics, OutlierViewsAreDroppedAndListed) {
+  const Rig rig = testing::ReferenceRig();
+  Result<std::unique_ptr<CameraModel>> cam = rig.cameras[0].model->Scaled(640, 400);
+  ASSERT_TRUE(cam.ok());
+  const CalibrationTarget t = CalibrationTarget::KalibrAprilGrid6x6();
+  CameraViews views = MakeViews(t, **cam, 30, 0.1, 9);
+  // Two views whose corners were moved (a mis-detection): 3 px shifts of every other corner.
+  for (int i : {4, 17}) {
+    for (size_t j = 0; j < views.views[i].corners.size(); j += 2) views.views[i].corners[j] += Eigen::Vector2d(3, -3);
+  }
+  Result<IntrinsicsResult> r = CalibrateIntrinsics(t, views);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(r->dropped_views, 2);
+  EXPECT_FALSE(r->views[4].used);
+  EXPECT_FALSE(r->views[17].used);
+  EXPECT_NE(r->views[4].why_not.find("rms"), std::string::npos);
+  EXPECT_LT(MaxProjectionDifference(**cam, *r->model), 0.15);
+}
+
+TEST(Intrinsics, TooFewViewsIsAClearError) {
+  const Rig rig = testing::ReferenceRig();
+  const CalibrationTarget t = CalibrationTarget::KalibrAprilGrid6x6();
+  CameraViews views = MakeViews(t, *rig.cameras[0].model, 2, 0.1, 1);
+  Result<IntrinsicsResult> r = CalibrateIntrinsics(t, views);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("at least 3"), std::string::npos) << r.status().message();
+}
+
+}  // namespace
+}  // namespace omni::calibration
