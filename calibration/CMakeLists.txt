@@ -4,9 +4,11 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d aruco)
 find_package(Ceres REQUIRED)
 omni_add_library(calibration
   SOURCES
+    src/detections.cc
     src/detector.cc
+    src/extrinsics.cc
     src/intrinsics.cc
     src/target.cc
-  PUBLIC_DEPS omni::core opencv_core
+  PUBLIC_DEPS omni::core omni::formats opencv_core
   PRIVATE_DEPS opencv_imgproc opencv_calib3d opencv_aruco nlohmann_json::nlohmann_json Ceres::ceres)
 target_include_directories(omni_calibration SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

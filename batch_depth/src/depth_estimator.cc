@@ -1,5 +1,7 @@
 #include "omni/depth/depth_estimator.h"
 
+#include "omni/formats/grey_image.h"
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -26,30 +28,6 @@ Status DepthOptions::Validate() const {
   if (pixel_step < 1) return InvalidArgumentError("pixel_step must be >= 1");
   if (threads < 0) return InvalidArgumentError("threads must be >= 0");
   return Status::Ok();
-}
-
-Result<cv::Mat> GreyImage(const formats::CameraImage& image) {
-  const uint32_t step = image.step ? image.step : static_cast<uint32_t>(image.width);
-  auto need = [&](int channels) -> Status {
-    if (image.width <= 0 || image.height <= 0 || step < static_cast<uint32_t>(image.width * channels) ||
-        image.data.size() < static_cast<size_t>(step) * image.height) {
-      return DataLossError("image " + std::to_string(image.width) + "x" + std::to_string(image.height) + " " + image.encoding + ": " +
-                           std::to_string(image.data.size()) + " bytes is too short");
-    }
-    return Status::Ok();
-  };
-  auto* data = const_cast<uint8_t*>(image.data.data());
-  if (image.encoding == "mono8" || image.encoding == "8UC1") {
-    OMNI_RETURN_IF_ERROR(need(1));
-    return cv::Mat(image.height, image.width, CV_8UC1, data, step);
-  }
-  if (image.encoding == "bgr8" || image.encoding == "rgb8") {
-    OMNI_RETURN_IF_ERROR(need(3));
-    cv::Mat grey;
-    cv::cvtColor(cv::Mat(image.height, image.width, CV_8UC3, data, step), grey, image.encoding == "bgr8" ? cv::COLOR_BGR2GRAY : cv::COLOR_RGB2GRAY);
-    return grey;
-  }
-  return InvalidArgumentError("image encoding '" + image.encoding + "' is not supported (mono8, bgr8, rgb8)");
 }
 
 Result<std::unique_ptr<DepthEstimator>> DepthEstimator::Create(const Rig& rig, const DepthOptions& options) {
@@ -116,7 +94,7 @@ Result<DepthFrame> DepthEstimator::Process(const formats::FrameSet& fs) {
   std::vector<std::optional<cv::Mat>> grey(fs.images.size());
   for (size_t c = 0; c < fs.images.size(); ++c) {
     if (!fs.images[c]) continue;
-    Result<cv::Mat> g = GreyImage(*fs.images[c]);
+    Result<cv::Mat> g = formats::GreyImage(*fs.images[c]);
     if (!g.ok()) return g.status().WithContext("camera " + std::to_string(c) + " at " + std::to_string(fs.t_ns) + " ns");
     const CameraModel& m = *rig_.cameras[c].model;
     if (g->cols != m.width() || g->rows != m.height()) {

@@ -12,78 +12,16 @@
 #include <numeric>
 
 #include "omni/core/ceres_pose.h"
+#include "reprojection.h"
 #include "omni/core/logging.h"
 
 namespace omni::calibration {
 namespace {
 
 using camera_math::DomainLimits;
-
-Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
-  Eigen::Matrix3d S;
-  S << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-  return S;
-}
-
-// Calls f with the camera_math struct of a model type (a value of it, for its type).
-template <typename F>
-Status WithMath(CameraModelType type, F&& f) {
-  switch (type) {
-    case CameraModelType::kPinholeRadtan: return f(camera_math::PinholeRadtanMath{});
-    case CameraModelType::kPinholeEquidistant: return f(camera_math::EquidistantMath{});
-    case CameraModelType::kMeiRadtan: return f(camera_math::MeiRadtanMath{});
-    case CameraModelType::kDoubleSphere: return f(camera_math::DoubleSphereMath{});
-    case CameraModelType::kExtendedUnified: return f(camera_math::EucmMath{});
-    case CameraModelType::kCylindrical: break;
-  }
-  return UnimplementedError(fmt::format("intrinsic calibration of the {} model is not supported", ToString(type)));
-}
-
-// Projection without Jacobians.
-template <typename Math>
-bool ProjectOnly(const double* k, const Eigen::Vector3d& p, Eigen::Vector2d* uv) {
-  return Math::Project(k, DomainLimits{}, p, uv, static_cast<Eigen::Matrix<double, 2, 3>*>(nullptr),
-                       static_cast<Eigen::Matrix<double, 2, Math::kNumParams>*>(nullptr));
-}
-
-// A target corner seen at `uv`: r = project(R p + t) - uv, pixels.
-template <typename Math>
-class CornerCost : public ceres::SizedCostFunction<2, Math::kNumParams, 7> {
- public:
-  CornerCost(const Eigen::Vector3d& p_target, const Eigen::Vector2d& uv) : p_(p_target), uv_(uv) {}
-  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
-    const double* k = params[0];
-    const double* pose = params[1];
-    const Eigen::Map<const Eigen::Vector3d> t(pose);
-    const Eigen::Map<const Eigen::Quaterniond> q(pose + 3);
-    const Eigen::Vector3d Rp = q * p_;
-    const Eigen::Vector3d p_cam = Rp + t;
-    Eigen::Vector2d uv;
-    Eigen::Matrix<double, 2, 3> J_p;
-    Eigen::Matrix<double, 2, Math::kNumParams> J_k;
-    const bool want = jacobians != nullptr;
-    if (!Math::Project(k, DomainLimits{}, p_cam, &uv, want ? &J_p : nullptr, want && jacobians[0] ? &J_k : static_cast<decltype(&J_k)>(nullptr))) {
-      return false;
-    }
-    Eigen::Map<Eigen::Vector2d> r(residuals);
-    r = uv - uv_;
-    if (!want) return true;
-    if (jacobians[0]) {
-      Eigen::Map<Eigen::Matrix<double, 2, Math::kNumParams, Eigen::RowMajor>> Jk(jacobians[0]);
-      Jk = J_k;
-    }
-    if (jacobians[1]) {
-      Eigen::Map<Eigen::Matrix<double, 2, 7, Eigen::RowMajor>> J(jacobians[1]);
-      J.leftCols<3>() = J_p;
-      J.rightCols<4>() = QuaternionAmbientJacobian<2>(pose + 3, Eigen::Matrix<double, 2, 3>(-J_p * Skew(Rp)));
-    }
-    return true;
-  }
-
- private:
-  Eigen::Vector3d p_;
-  Eigen::Vector2d uv_;
-};
+using internal::CornerCost;
+using internal::ProjectOnly;
+using internal::WithMath;
 
 // A ray that another model projects to `uv`: fits one model to another (model conversion).
 template <typename Math>
@@ -123,7 +61,7 @@ bool PoseFromRays(const std::vector<Eigen::Vector3d>& plane, const std::vector<E
   std::vector<cv::Point2d> src, dst;
   for (size_t i = 0; i < rays.size(); ++i) {
     const Eigen::Vector3d r = R_virtual_cam * rays[i];
-    if (r.z() < 0.17) continue;  // Within 80 deg of the virtual axis.
+    if (r.z() < 0.17) continue;  // Within 80 deg of the virtual axis (and not a zero ray).
     src.emplace_back(plane[i].x(), plane[i].y());
     dst.emplace_back(r.x() / r.z(), r.y() / r.z());
   }
@@ -206,29 +144,28 @@ double Rms(const std::vector<double>& e) {
   return n == 0 ? std::numeric_limits<double>::infinity() : std::sqrt(s / n);
 }
 
-// Unit rays of a view's corners under MEI with xi = 1, no distortion, focal f, centre c.
-std::vector<Eigen::Vector3d> UnitSphereRays(const TargetObservation& v, double f, const Eigen::Vector2d& c) {
+// Unit rays of a view's corners under MEI without distortion (xi, focal f, centre c); corners
+// outside the model's domain get a zero ray (PoseFromRays skips them).
+std::vector<Eigen::Vector3d> UnitSphereRays(const TargetObservation& v, double xi, double f, const Eigen::Vector2d& c) {
   std::vector<Eigen::Vector3d> rays;
   for (const Eigen::Vector2d& uv : v.corners) {
     const Eigen::Vector2d m = (uv - c) / f;
     const double r2 = m.squaredNorm();
-    // xi = 1: the lifting factor is 2 / (1 + r2).
-    const double s = 2.0 / (1.0 + r2);
-    rays.push_back(Eigen::Vector3d(s * m.x(), s * m.y(), s - 1.0).normalized());
+    const double disc = 1.0 + (1.0 - xi * xi) * r2;
+    if (disc < 0) {
+      rays.push_back(Eigen::Vector3d::Zero());
+      continue;
+    }
+    const double s = (xi + std::sqrt(disc)) / (1.0 + r2);
+    rays.push_back(Eigen::Vector3d(s * m.x(), s * m.y(), s - xi).normalized());
   }
   return rays;
 }
 
-struct Init {
-  double focal = 0;
-  std::vector<SE3> poses;
-  std::vector<bool> ok;
-};
-
-// The focal-length sweep of the header comment.
-Init InitializeMei(const CalibrationTarget& target, const CameraViews& cv, const std::vector<int>& use, Eigen::Vector2d* centre) {
-  *centre = Eigen::Vector2d((cv.width - 1) / 2.0, (cv.height - 1) / 2.0);
-  Init init;
+// The focal-length sweep of the header comment, for MEI with the given xi and no distortion:
+// the median over the views of each view's best focal length (infinite when none fits).
+double InitialMeiFocal(const CalibrationTarget& target, const CameraViews& cv, const std::vector<int>& use, double xi,
+                       const Eigen::Vector2d& centre) {
   std::vector<double> best_focals;
   const double diag = std::hypot(cv.width, cv.height);
   for (int i : use) {
@@ -236,25 +173,16 @@ Init InitializeMei(const CalibrationTarget& target, const CameraViews& cv, const
     std::vector<Eigen::Vector3d> plane;
     for (int id : v.ids) plane.push_back(target.Point(id));
     double best = std::numeric_limits<double>::infinity(), best_f = 0;
-    for (double f = 0.05 * diag; f < 1.5 * diag; f *= 1.04) {
+    for (double f = 0.03 * diag * (1 + xi); f < 0.8 * diag * (1 + xi); f *= 1.04) {
       SE3 T;
-      if (!PoseFromRays(plane, UnitSphereRays(v, f, *centre), &T)) continue;
-      const double k[9] = {1.0, f, f, centre->x(), centre->y(), 0, 0, 0, 0};
+      if (!PoseFromRays(plane, UnitSphereRays(v, xi, f, centre), &T)) continue;
+      const double k[9] = {xi, f, f, centre.x(), centre.y(), 0, 0, 0, 0};
       const double err = Median(ViewErrors<camera_math::MeiRadtanMath>(target, v, k, T));
       if (err < best) best = err, best_f = f;
     }
     if (best_f > 0) best_focals.push_back(best_f);
   }
-  init.focal = Median(best_focals);
-  init.poses.resize(cv.views.size());
-  init.ok.assign(cv.views.size(), false);
-  if (!std::isfinite(init.focal)) return init;
-  for (int i : use) {
-    std::vector<Eigen::Vector3d> plane;
-    for (int id : cv.views[i].ids) plane.push_back(target.Point(id));
-    init.ok[i] = PoseFromRays(plane, UnitSphereRays(cv.views[i], init.focal, *centre), &init.poses[i]);
-  }
-  return init;
+  return Median(best_focals);
 }
 
 // Starting parameters of `type` from a MEI calibration [xi, fu, fv, pu, pv, ...]: MEI without
@@ -329,6 +257,44 @@ std::string IntrinsicsResult::BriefReport() const {
                      corners, used_views, dropped_views);
 }
 
+Result<SE3> EstimateTargetPose(const CalibrationTarget& target, const TargetObservation& v, const CameraModel& model, double* rms_px) {
+  if (v.ids.size() < 6 || !SpansThePlane(target, v)) return FailedPreconditionError("the view's corners do not span the target");
+  SE3 T;
+  if (!PoseFromModel(target, v, model, &T)) return FailedPreconditionError("no pose from the view's corners");
+  Eigen::VectorXd k = model.params();
+  Status st = WithMath(model.type(), [&](auto math) -> Status {
+    using Math = decltype(math);
+    const Eigen::Quaterniond q = T.so3();
+    std::array<double, 7> block = {T.translation().x(), T.translation().y(), T.translation().z(), q.x(), q.y(), q.z(), q.w()};
+    ceres::Problem::Options po;
+    po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    ceres::Problem problem(po);
+    PoseManifold manifold;
+    problem.AddParameterBlock(block.data(), 7, &manifold);
+    problem.AddParameterBlock(k.data(), static_cast<int>(k.size()));
+    problem.SetParameterBlockConstant(k.data());
+    int n = 0;
+    for (size_t j = 0; j < v.ids.size(); ++j) {
+      Eigen::Vector2d uv;
+      if (!ProjectOnly<Math>(k.data(), T * target.Point(v.ids[j]), &uv) || (uv - v.corners[j]).norm() > 0.1 * std::hypot(model.width(), model.height())) continue;
+      problem.AddResidualBlock(new CornerCost<Math>(target.Point(v.ids[j]), v.corners[j]), new ceres::HuberLoss(1.0), k.data(), block.data());
+      ++n;
+    }
+    if (n < 6) return FailedPreconditionError("too few corners project near where they were seen");
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_QR;
+    so.max_num_iterations = 30;
+    so.max_num_consecutive_invalid_steps = 60;
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, &problem, &summary);
+    T = SE3(Eigen::Quaterniond(block[6], block[3], block[4], block[5]).normalized(), Eigen::Vector3d(block[0], block[1], block[2]));
+    if (rms_px) *rms_px = Rms(ViewErrors<Math>(target, v, k.data(), T));
+    return Status::Ok();
+  });
+  if (!st.ok()) return st;
+  return T;
+}
+
 double MaxProjectionDifference(const CameraModel& a, const CameraModel& b, int step, double* rms, Eigen::Vector2d* where,
                                double max_angle_rad) {
   const double min_z = std::cos(max_angle_rad);
@@ -388,23 +354,11 @@ Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, co
   // MEI first (from the sweep or the given intrinsics), then the asked-for model from it.
   Eigen::VectorXd k;
   std::vector<SE3> poses(cv.views.size());
-  std::vector<bool> pose_ok(cv.views.size(), false);
   CameraModelType stage_model = CameraModelType::kMeiRadtan;
   if (o.initial) {
     stage_model = o.initial->type();
     k = o.initial->params();
-    for (int i : use) pose_ok[i] = PoseFromModel(target, cv.views[i], *o.initial, &poses[i]);
-  } else {
-    Eigen::Vector2d centre;
-    const Init init = InitializeMei(target, cv, use, &centre);
-    if (!std::isfinite(init.focal)) return FailedPreconditionError("intrinsics initialisation: no focal length explains the views");
-    result.initial_focal_px = init.focal;
-    k = Eigen::VectorXd(9);
-    k << 1.0, init.focal, init.focal, centre.x(), centre.y(), 0, 0, 0, 0;
-    poses = init.poses;
-    pose_ok = init.ok;
   }
-
   // One bundle adjustment over the views in `active` with `type`'s parameters k.
   const double max_start_error = 0.1 * std::hypot(cv.width, cv.height);
   auto adjust = [&](CameraModelType type, const std::vector<int>& active) -> Status {
@@ -458,60 +412,77 @@ Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, co
     });
   };
 
-  std::vector<int> active;
-  for (int i : use) {
-    if (pose_ok[i]) {
-      active.push_back(i);
-    } else {
-      result.views[i].why_not = "no initial pose";
+  // Rounds of: every view's target pose under the current intrinsics (refined on its own), the
+  // views that fit (within drop_view_factor of the median, or drop_view_rms_px) adjusted jointly;
+  // until the set of views stops changing. A view whose pose the first guess could not start, or
+  // that converged to a wrong minimum, starts well in a later round.
+  std::vector<int> kept;
+  auto rounds = [&](CameraModelType type, const std::vector<int>& use) -> Status {
+    std::vector<int> previous;
+    for (int round = 0; round < 4; ++round) {
+      OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> current, CameraModel::Create(type, k, cv.width, cv.height));
+      std::vector<double> rms(cv.views.size(), std::numeric_limits<double>::infinity());
+      std::vector<double> finite;
+      for (int i : use) {
+        Result<SE3> T = EstimateTargetPose(target, cv.views[i], *current, &rms[i]);
+        if (!T.ok()) {
+          rms[i] = std::numeric_limits<double>::infinity();
+          continue;
+        }
+        poses[i] = *T;
+        if (std::isfinite(rms[i])) finite.push_back(rms[i]);
+      }
+      const double median = Median(finite);
+      const double limit = std::max(o.drop_view_rms_px, o.drop_view_factor * median);
+      kept.clear();
+      for (int i : use) {
+        if (rms[i] <= limit) {
+          kept.push_back(i);
+          result.views[i].why_not.clear();
+        } else {
+          result.views[i].rms_px = rms[i];
+          result.views[i].why_not = std::isfinite(rms[i]) ? fmt::format("rms {:.2f} px (median {:.2f})", rms[i], median) : "no target pose";
+        }
+      }
+      if (kept.size() < 3) return FailedPreconditionError(fmt::format("{} views fit the intrinsics: at least 3 are needed", kept.size()));
+      if (kept == previous) break;
+      OMNI_RETURN_IF_ERROR(adjust(type, kept));
+      previous = kept;
     }
+    return Status::Ok();
+  };
+  if (!o.initial) {
+    // Multi-start on a subsample of the views: the sweep and a first adjustment from xi = 1, 1.5,
+    // 2 and 3 (MEI has long valleys between xi, the focal length and k2: one start can stop in a
+    // local minimum when the views do not cover the field of view evenly); the best fit goes on.
+    std::vector<int> probe;
+    const size_t n_probe = std::min<size_t>(use.size(), 40);
+    for (size_t j = 0; j < n_probe; ++j) probe.push_back(use[j * use.size() / n_probe]);
+    double best = std::numeric_limits<double>::infinity();
+    Eigen::VectorXd best_k;
+    for (double xi0 : {1.0, 1.5, 2.0, 3.0}) {
+      const Eigen::Vector2d centre((cv.width - 1) / 2.0, (cv.height - 1) / 2.0);
+      const double focal = InitialMeiFocal(target, cv, probe, xi0, centre);
+      if (!std::isfinite(focal)) continue;
+      k = Eigen::VectorXd(9);
+      k << xi0, focal, focal, centre.x(), centre.y(), 0, 0, 0, 0;
+      if (!rounds(CameraModelType::kMeiRadtan, probe).ok()) continue;
+      // Scored by the median view rms over the probe (views stuck in a wrong pose do not decide).
+      std::vector<double> view_rms;
+      for (int i : probe) view_rms.push_back(result.views[i].why_not.empty() ? result.views[i].rms_px : std::numeric_limits<double>::infinity());
+      const double score = Median(view_rms);
+      if (score < best) best = score, best_k = k, result.initial_focal_px = focal;
+    }
+    if (!std::isfinite(best)) return FailedPreconditionError("intrinsics initialisation: no focal length explains the views");
+    k = best_k;
   }
-  if (active.size() < 3) return FailedPreconditionError("intrinsics initialisation: fewer than 3 views with a target pose");
-  OMNI_RETURN_IF_ERROR(adjust(stage_model, active));
+  OMNI_RETURN_IF_ERROR(rounds(stage_model, use));
   if (stage_model != o.model) {
     OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> staged, CameraModel::Create(stage_model, k, cv.width, cv.height));
     OMNI_ASSIGN_OR_RETURN(k, ConvertModel(*staged, o.model, o.threads));
-    OMNI_RETURN_IF_ERROR(adjust(o.model, active));
+    OMNI_RETURN_IF_ERROR(rounds(o.model, use));
   }
-  // With intrinsics close to right, every view gets its pose again (one that the first guess
-  // could not start, or that converged to a wrong minimum, now starts well), and all adjust.
-  {
-    OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> current, CameraModel::Create(o.model, k, cv.width, cv.height));
-    active.clear();
-    OMNI_RETURN_IF_ERROR(WithMath(o.model, [&](auto math) -> Status {
-      using Math = decltype(math);
-      for (int i : use) {
-        SE3 T;
-        if (PoseFromModel(target, cv.views[i], *current, &T)) {
-          const double fresh = Rms(ViewErrors<Math>(target, cv.views[i], k.data(), T));
-          if (!pose_ok[i] || !(result.views[i].rms_px <= fresh)) poses[i] = T, result.views[i].rms_px = fresh;
-          pose_ok[i] = true;
-        }
-        if (pose_ok[i]) {
-          active.push_back(i);
-          result.views[i].why_not.clear();
-        }
-      }
-      return Status::Ok();
-    }));
-    OMNI_RETURN_IF_ERROR(adjust(o.model, active));
-  }
-  // Drop the views that stay far above the others, then adjust again.
-  std::vector<double> view_rms;
-  for (int i : active) view_rms.push_back(result.views[i].rms_px);
-  const double median = Median(view_rms);
-  std::vector<int> kept;
-  for (int i : active) {
-    const double r = result.views[i].rms_px;
-    if (!std::isfinite(r) || (r > o.drop_view_rms_px && r > o.drop_view_factor * median)) {
-      result.views[i].why_not = fmt::format("rms {:.2f} px (median {:.2f})", r, median);
-      ++result.dropped_views;
-    } else {
-      kept.push_back(i);
-    }
-  }
-  if (kept.size() < 3) return FailedPreconditionError("fewer than 3 views fit the intrinsics");
-  if (kept.size() != active.size()) OMNI_RETURN_IF_ERROR(adjust(o.model, kept));
+  for (int i : use) result.dropped_views += !result.views[i].why_not.empty() && result.views[i].why_not.rfind("rms", 0) == 0;
 
   OMNI_ASSIGN_OR_RETURN(result.model, CameraModel::Create(o.model, k, cv.width, cv.height));
   double sum2 = 0;

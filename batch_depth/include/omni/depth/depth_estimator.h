@@ -79,7 +79,4 @@ class DepthEstimator {
   std::vector<std::unique_ptr<DisparityBackend>> backends_;  // One per pair.
 };
 
-// A frame-set image as a CV_8UC1 Mat (shares the data for mono8).
-Result<cv::Mat> GreyImage(const formats::CameraImage& image);
-
 }  // namespace omni::depth

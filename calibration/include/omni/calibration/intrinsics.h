@@ -71,6 +71,12 @@ struct IntrinsicsResult {
 Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, const CameraViews& views,
                                              const IntrinsicsOptions& options = {});
 
+// The target's pose in one view under known intrinsics: from the unprojected corners (a homography
+// in a virtual pinhole turned towards them), refined on the reprojection error (Huber, 1 px).
+// *rms_px receives the view's reprojection rms. Fails for views that do not span the target.
+Result<SE3> EstimateTargetPose(const CalibrationTarget& target, const TargetObservation& view, const CameraModel& model,
+                               double* rms_px = nullptr);
+
 // The largest difference (pixels) between two models' projections of the rays behind a grid of
 // pixels (every `step` px) of `reference`'s image that `reference` unprojects (at most
 // `max_angle_rad` off its axis) and both project back inside the image: how far apart two

@@ -1,0 +1,269 @@
+#include "omni/calibration/detections.h"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
+
+#include "omni/core/file_util.h"
+#include "omni/formats/grey_image.h"
+#include "omni/formats/log.h"
+
+namespace omni::calibration {
+namespace {
+
+Status FileKey(const std::string& path, uint64_t* size, int64_t* mtime_ns) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) return NotFoundError(path + ": cannot stat the log");
+  *size = static_cast<uint64_t>(st.st_size);
+  *mtime_ns = static_cast<int64_t>(st.st_mtim.tv_sec) * 1'000'000'000 + st.st_mtim.tv_nsec;
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status DetectOptions::Validate() const {
+  OMNI_RETURN_IF_ERROR(detector.Validate());
+  if (every_nth < 1) return InvalidArgumentError("every_nth must be >= 1");
+  if (threads < 0) return InvalidArgumentError("threads must be >= 0");
+  for (int c : cameras)
+    if (c < 0) return InvalidArgumentError(fmt::format("camera index {} must be >= 0", c));
+  return Status::Ok();
+}
+
+std::string DescribeDetector(const DetectorOptions& o) {
+  return fmt::format("shrink {} downsample {} contrast {} correction {} border {} completion {} min_tags {} neighbour {} every", o.max_shrink_px,
+                     o.candidate_downsample, o.min_contrast, o.max_correction_rate, o.max_border_errors, o.complete_grid, o.min_tags,
+                     o.max_neighbour_error);
+}
+
+int RecordingDetections::Entry(int camera) const {
+  for (size_t i = 0; i < cameras.size(); ++i)
+    if (cameras[i] == camera) return static_cast<int>(i);
+  return -1;
+}
+
+std::string RecordingDetections::Summary() const {
+  std::string s;
+  for (size_t e = 0; e < cameras.size(); ++e) {
+    int seen = 0, tags = 0;
+    size_t corners = 0;
+    for (const TargetObservation& v : views[e]) {
+      if (v.empty()) continue;
+      ++seen;
+      tags += v.tags;
+      corners += v.ids.size();
+    }
+    s += fmt::format("cam{}: target in {} of {} frame sets ({:.1f} tags, {:.0f} corners per view)\n", cameras[e], seen, t_ns.size(),
+                     seen ? static_cast<double>(tags) / seen : 0.0, seen ? static_cast<double>(corners) / seen : 0.0);
+  }
+  if (frame_sets_without_image > 0) s += fmt::format("{} frame sets missed an image\n", frame_sets_without_image);
+  return s;
+}
+
+Status RecordingDetections::Save(const std::string& path) const {
+  nlohmann::json j;
+  j["format"] = "omnikit-target-detections-1";
+  j["log"] = log;
+  j["log_size"] = log_size;
+  j["log_mtime_ns"] = log_mtime_ns;
+  j["target"] = target;
+  j["detector"] = detector;
+  j["cameras"] = cameras;
+  j["widths"] = widths;
+  j["heights"] = heights;
+  j["t_ns"] = t_ns;
+  j["frame_sets_without_image"] = frame_sets_without_image;
+  nlohmann::json cams = nlohmann::json::array();
+  for (size_t e = 0; e < cameras.size(); ++e) {
+    nlohmann::json frames = nlohmann::json::array();
+    for (const TargetObservation& v : views[e]) {
+      // Per view: [tags, tags by completion, [id, u, v, id, u, v, ...]] (pixels to 1e-4).
+      nlohmann::json flat = nlohmann::json::array();
+      for (size_t i = 0; i < v.ids.size(); ++i) {
+        flat.push_back(v.ids[i]);
+        flat.push_back(std::round(v.corners[i].x() * 1e4) / 1e4);
+        flat.push_back(std::round(v.corners[i].y() * 1e4) / 1e4);
+      }
+      frames.push_back({v.tags, v.tags_from_completion, flat});
+    }
+    cams.push_back(frames);
+  }
+  j["views"] = cams;
+  return WriteFileAtomically(path, j.dump());
+}
+
+Result<RecordingDetections> RecordingDetections::Load(const std::string& path) {
+  OMNI_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(path));
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+  if (j.is_discarded() || !j.is_object() || j.value("format", "") != "omnikit-target-detections-1") {
+    return ParseError(path + ": not an OmniKit target-detections file");
+  }
+  RecordingDetections d;
+  try {
+    d.log = j.at("log").get<std::string>();
+    d.log_size = j.at("log_size").get<uint64_t>();
+    d.log_mtime_ns = j.at("log_mtime_ns").get<int64_t>();
+    d.target = j.at("target").get<std::string>();
+    d.detector = j.at("detector").get<std::string>();
+    d.cameras = j.at("cameras").get<std::vector<int>>();
+    d.widths = j.at("widths").get<std::vector<int>>();
+    d.heights = j.at("heights").get<std::vector<int>>();
+    d.t_ns = j.at("t_ns").get<std::vector<int64_t>>();
+    d.frame_sets_without_image = j.at("frame_sets_without_image").get<int>();
+    const nlohmann::json& cams = j.at("views");
+    if (!cams.is_array() || cams.size() != d.cameras.size() || d.widths.size() != d.cameras.size() || d.heights.size() != d.cameras.size()) {
+      return ParseError(path + ": the per-camera arrays disagree in length");
+    }
+    for (const nlohmann::json& frames : cams) {
+      if (!frames.is_array() || frames.size() != d.t_ns.size()) return ParseError(path + ": a camera's views do not match the frame sets");
+      std::vector<TargetObservation> views;
+      for (const nlohmann::json& f : frames) {
+        TargetObservation v;
+        v.tags = f.at(0).get<int>();
+        v.tags_from_completion = f.at(1).get<int>();
+        const nlohmann::json& flat = f.at(2);
+        if (flat.size() % 3 != 0) return ParseError(path + ": a view's corner list is not (id, u, v) triples");
+        for (size_t i = 0; i < flat.size(); i += 3) {
+          v.ids.push_back(flat[i].get<int>());
+          v.corners.emplace_back(flat[i + 1].get<double>(), flat[i + 2].get<double>());
+        }
+        views.push_back(std::move(v));
+      }
+      d.views.push_back(std::move(views));
+    }
+  } catch (const nlohmann::json::exception& e) {
+    return ParseError(fmt::format("{}: {}", path, e.what()));
+  }
+  return d;
+}
+
+Result<RecordingDetections> LoadMatchingDetections(const std::string& cache, const std::string& log, const CalibrationTarget& target,
+                                                   const DetectOptions& options) {
+  struct stat st;
+  if (::stat(cache.c_str(), &st) != 0) return NotFoundError(cache + ": no cached detections");
+  OMNI_ASSIGN_OR_RETURN(RecordingDetections d, RecordingDetections::Load(cache));
+  uint64_t size = 0;
+  int64_t mtime = 0;
+  OMNI_RETURN_IF_ERROR(FileKey(log, &size, &mtime));
+  if (d.log_size != size || d.log_mtime_ns != mtime) return NotFoundError(cache + ": made from another version of the log");
+  if (d.target != target.Summary()) return NotFoundError(cache + ": made for another target (" + d.target + ")");
+  if (d.detector != DescribeDetector(options.detector) + std::to_string(options.every_nth)) return NotFoundError(cache + ": made with other detector options");
+  if (!options.cameras.empty() && d.cameras != options.cameras) return NotFoundError(cache + ": made for other cameras");
+  return d;
+}
+
+Result<RecordingDetections> DetectInLog(const std::string& log, const CalibrationTarget& target, const DetectOptions& o) {
+  OMNI_RETURN_IF_ERROR(o.Validate());
+  OMNI_RETURN_IF_ERROR(target.Validate());
+  RecordingDetections d;
+  d.log = log;
+  OMNI_RETURN_IF_ERROR(FileKey(log, &d.log_size, &d.log_mtime_ns));
+  d.target = target.Summary();
+  d.detector = DescribeDetector(o.detector) + std::to_string(o.every_nth);
+  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(log));
+  const int num_cameras = reader->num_cameras();
+  if (num_cameras == 0) return NotFoundError(log + ": the log has no camera topics");
+  d.cameras = o.cameras;
+  if (d.cameras.empty()) {
+    for (int c = 0; c < num_cameras; ++c) d.cameras.push_back(c);
+  }
+  for (int c : d.cameras) {
+    if (c >= num_cameras) return NotFoundError(fmt::format("{}: camera {} is not in the log (it has {})", log, c, num_cameras));
+  }
+  d.widths.assign(d.cameras.size(), 0);
+  d.heights.assign(d.cameras.size(), 0);
+  d.views.resize(d.cameras.size());
+  int64_t total = 0;
+  if (reader->mcap().statistics()) {
+    const auto& s = *reader->mcap().statistics();
+    total = static_cast<int64_t>((s.message_end_time - s.message_start_time) / 50'000'000 + 1);  // ~20 Hz, for progress only.
+  }
+
+  // Reading and decompressing on this thread, detection on the workers: a bounded queue between.
+  struct Job {
+    size_t frame;
+    int entry;
+    std::shared_ptr<const formats::FrameSet> set;
+    int camera;
+  };
+  std::mutex mu;
+  std::condition_variable cv_jobs, cv_space;
+  std::deque<Job> jobs;
+  bool closed = false;
+  Status worker_error;
+  const int threads = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
+  const size_t max_queue = static_cast<size_t>(4 * threads);
+  std::vector<std::thread> workers;
+  for (int w = 0; w < threads; ++w) {
+    workers.emplace_back([&] {
+      for (;;) {
+        Job job;
+        {
+          std::unique_lock<std::mutex> lock(mu);
+          cv_jobs.wait(lock, [&] { return closed || !jobs.empty(); });
+          if (jobs.empty()) return;
+          job = std::move(jobs.front());
+          jobs.pop_front();
+        }
+        cv_space.notify_one();
+        Result<cv::Mat> grey = formats::GreyImage(*job.set->images[job.camera]);
+        Result<TargetObservation> obs = grey.ok() ? DetectTarget(target, *grey, o.detector) : Result<TargetObservation>(grey.status());
+        std::lock_guard<std::mutex> lock(mu);
+        if (!obs.ok()) {
+          if (worker_error.ok()) worker_error = obs.status().WithContext(fmt::format("{}: cam{} at {} ns", log, job.camera, job.set->t_ns));
+          continue;
+        }
+        d.views[job.entry][job.frame] = std::move(*obs);
+      }
+    });
+  }
+  int64_t seen = 0;
+  formats::LogReader::Callbacks cb;
+  cb.on_frame_set = [&](const formats::FrameSet& fs) -> Status {
+    if (seen++ % o.every_nth != 0) return Status::Ok();
+    const size_t frame = d.t_ns.size();
+    auto set = std::make_shared<const formats::FrameSet>(fs);
+    {
+      std::unique_lock<std::mutex> lock(mu);
+      if (!worker_error.ok()) return worker_error;
+      d.t_ns.push_back(fs.t_ns);
+      for (auto& v : d.views) v.emplace_back();
+      bool missing = false;
+      for (size_t e = 0; e < d.cameras.size(); ++e) {
+        const int c = d.cameras[e];
+        if (c >= static_cast<int>(fs.images.size()) || !fs.images[c]) {
+          missing = true;
+          continue;
+        }
+        d.widths[e] = fs.images[c]->width;
+        d.heights[e] = fs.images[c]->height;
+        cv_space.wait(lock, [&] { return jobs.size() < max_queue; });
+        jobs.push_back({frame, static_cast<int>(e), set, c});
+        cv_jobs.notify_one();
+      }
+      d.frame_sets_without_image += missing;
+    }
+    if (o.progress && frame % 10 == 0) o.progress(static_cast<int64_t>(frame) * o.every_nth, std::max<int64_t>(total, seen));
+    return Status::Ok();
+  };
+  Status read = reader->Read(cb);
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    closed = true;
+  }
+  cv_jobs.notify_all();
+  for (std::thread& t : workers) t.join();
+  if (!read.ok()) return read;
+  if (!worker_error.ok()) return worker_error;
+  if (d.t_ns.empty()) return NotFoundError(log + ": the log has no frame sets");
+  if (o.progress) o.progress(seen, seen);
+  return d;
+}
+
+}  // namespace omni::calibration
