@@ -7,7 +7,9 @@ omni_add_library(calibration
     src/detections.cc
     src/detector.cc
     src/extrinsics.cc
+    src/imu_calibration.cc
     src/intrinsics.cc
+    src/rig_calibration.cc
     src/target.cc
   PUBLIC_DEPS omni::core omni::formats opencv_core
   PRIVATE_DEPS opencv_imgproc opencv_calib3d opencv_aruco nlohmann_json::nlohmann_json Ceres::ceres)

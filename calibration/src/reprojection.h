@@ -46,6 +46,19 @@ bool ProjectOnly(const double* k, const Eigen::Vector3d& p, Eigen::Vector2d* uv)
                        static_cast<Eigen::Matrix<double, 2, Math::kNumParams>*>(nullptr));
 }
 
+// Whether p projects and stays projectable when its direction turns by `margin_rad` any way (a
+// residual near the edge of a model's domain makes the solver's steps fail to evaluate).
+template <typename Math>
+bool ProjectsWithMargin(const double* k, const Eigen::Vector3d& p, double margin_rad) {
+  Eigen::Vector2d uv;
+  if (!ProjectOnly<Math>(k, p, &uv)) return false;
+  const Eigen::Vector3d a = p.unitOrthogonal(), b = p.normalized().cross(a);
+  for (const Eigen::Vector3d& axis : {a, Eigen::Vector3d(-a), b, Eigen::Vector3d(-b)}) {
+    if (!ProjectOnly<Math>(k, Eigen::AngleAxisd(margin_rad, axis) * p, &uv)) return false;
+  }
+  return true;
+}
+
 // A target corner seen at `uv`: r = project(R p + t) - uv, pixels; blocks: intrinsics, T_cam_target.
 template <typename Math>
 class CornerCost : public ceres::SizedCostFunction<2, Math::kNumParams, 7> {

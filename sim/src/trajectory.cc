@@ -80,7 +80,7 @@ Result<Trajectory> Trajectory::Create(const TrajectoryOptions& options) {
   }
   for (int k = 0; k < 3; ++k) t.random_yaw_[k] = (0.5 + u(rng)) * (k == 0 ? 2.0 : 1.0);
   if (o.scenario == Scenario::kCalibration) {
-    t.ramp_s_ = 2.0;  // The motion's own amplitudes bound its speed (~0.3 m/s, ~1 rad/s).
+    t.ramp_s_ = 2.0;  // The motion's own amplitudes bound its speed (~0.3 m/s, ~1.2 rad/s).
     return t;
   }
   // Pick the curve rate so that speed and acceleration stay within the limits: measure the
@@ -148,7 +148,7 @@ double Trajectory::CalibrationTime(double t) const {
 Eigen::Vector3d Trajectory::Position(double t) const {
   if (options_.scenario == Scenario::kCalibration) {
     const double s = CalibrationTime(t), a = options_.calib_shift_m;
-    return options_.center + a * Eigen::Vector3d(std::sin(kTwoPi * s / 4.1), std::sin(kTwoPi * s / 5.3 + 2.0), std::sin(kTwoPi * s / 6.7 + 4.0));
+    return options_.center + a * Eigen::Vector3d(std::sin(kTwoPi * s / 2.3), std::sin(kTwoPi * s / 2.9 + 2.0), std::sin(kTwoPi * s / 3.7 + 4.0));
   }
   const double s = Warp(t);
   // The curve starts at s = 0; subtract the start so the flight begins at Curve(0).
@@ -160,7 +160,9 @@ Eigen::Quaterniond Trajectory::Orientation(double t) const {
     // Hand-held: the rig's attitude is the motion itself (no thrust direction to follow).
     const double s = CalibrationTime(t), tilt = options_.calib_tilt_rad;
     const double yaw = kTwoPi * s / options_.calib_yaw_period_s;
-    const double roll = tilt * std::sin(kTwoPi * s / 7.3), pitch = tilt * std::sin(kTwoPi * s / 5.9 + 1.0);
+    // Swings of ~3 s (peak rates ~1 rad/s, accelerations ~0.7 m/s^2): what Kalibr's guidelines ask
+    // of a camera-IMU recording, slow enough for sharp images.
+    const double roll = tilt * std::sin(kTwoPi * s / 3.3), pitch = tilt * std::sin(kTwoPi * s / 2.9 + 1.0);
     return (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
             Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
         .normalized();

@@ -1,0 +1,77 @@
+#pragma once
+// Target recordings without rendering, for the calibration tests: the calibration scenario's
+// motion, the target's corners projected into every camera of a rig with Gaussian noise.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+
+#include "omni/calibration/detections.h"
+#include "omni/calibration/target.h"
+#include "omni/core/rig.h"
+#include "omni/formats/log.h"
+#include "omni/sim/trajectory.h"
+
+namespace omni::testing {
+
+// Detections of the calibration scenario's motion, projected (no rendering): every camera's view of
+// the target in every frame set, with Gaussian corner noise.
+// With `imu`, also the IMU's samples at the rig's IMU rate (its noise model, exact otherwise) and
+// the cameras' views taken `time_offset_s` later than their stamps (Kalibr's timeshift_cam_imu).
+inline calibration::RecordingDetections ProjectedRecording(const Rig& rig, const calibration::CalibrationTarget& t, double duration_s,
+                                                           double sigma, uint64_t seed, std::vector<formats::ImuSample>* imu = nullptr,
+                                                           double time_offset_s = 0.0) {
+  using namespace calibration;
+  sim::TrajectoryOptions to;
+  to.scenario = sim::Scenario::kCalibration;
+  to.duration_s = duration_s;
+  Result<sim::Trajectory> traj = sim::Trajectory::Create(to);
+  EXPECT_TRUE(traj.ok());
+  const SE3 T_world_target = sim::CalibrationBoardPose(to, 0.87 * t.Extent().maxCoeff()) * SE3(Eigen::Quaterniond::Identity(), -t.Center());
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n(0, sigma);
+  RecordingDetections d;
+  for (int c = 0; c < rig.num_cameras(); ++c) {
+    d.cameras.push_back(c);
+    d.widths.push_back(rig.cameras[c].model->width());
+    d.heights.push_back(rig.cameras[c].model->height());
+  }
+  d.views.resize(rig.num_cameras());
+  for (double time = 0; time < duration_s; time += 0.05) {
+    d.t_ns.push_back(static_cast<int64_t>(std::llround(time * 1e9)));
+    const SE3 T_world_imu = traj->Pose(std::clamp(time + time_offset_s, 0.0, duration_s));
+    for (int c = 0; c < rig.num_cameras(); ++c) {
+      const CameraModel& m = *rig.cameras[c].model;
+      const SE3 T_cam_target = *rig.cameras[c].T_cam_imu * T_world_imu.Inverse() * T_world_target;
+      TargetObservation o;
+      for (int id = 0; id < t.NumPoints(); ++id) {
+        const Eigen::Vector3d p = T_cam_target * t.Point(id);
+        // Seen from the front only (the target's z towards the camera).
+        const Eigen::Vector3d normal = T_cam_target.rotation().col(2);
+        Eigen::Vector2d uv;
+        if (normal.dot(-p) <= 0.2 * p.norm() || !m.Project(p, &uv) || !m.InImage(uv, 5)) continue;
+        o.ids.push_back(id);
+        o.corners.push_back(uv + Eigen::Vector2d(n(rng), n(rng)));
+      }
+      if (o.ids.size() < 16) o = TargetObservation();
+      o.tags = static_cast<int>(o.ids.size() / 4);
+      d.views[c].push_back(o);
+    }
+  }
+  if (imu) {
+    const double rate = rig.imu ? rig.imu->update_rate_hz : 200.0;
+    std::normal_distribution<double> unit(0, 1);
+    const double sg = rig.imu ? rig.imu->gyroscope_noise_density * std::sqrt(rate) : 0, sa = rig.imu ? rig.imu->accelerometer_noise_density * std::sqrt(rate) : 0;
+    for (double time = 0; time < duration_s; time += 1.0 / rate) {
+      const sim::KinematicState k = traj->State(time);
+      formats::ImuSample s;
+      s.t_ns = static_cast<int64_t>(std::llround(time * 1e9));
+      s.gyro = k.omega_body + sg * Eigen::Vector3d(unit(rng), unit(rng), unit(rng));
+      s.accel = k.q_world_body.conjugate() * (k.a_world - Eigen::Vector3d(0, 0, -9.81)) + sa * Eigen::Vector3d(unit(rng), unit(rng), unit(rng));
+      imu->push_back(s);
+    }
+  }
+  return d;
+}
+
+}  // namespace omni::testing
