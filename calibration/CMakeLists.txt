@@ -9,8 +9,9 @@ omni_add_library(calibration
     src/extrinsics.cc
     src/imu_calibration.cc
     src/intrinsics.cc
+    src/report.cc
     src/rig_calibration.cc
     src/target.cc
-  PUBLIC_DEPS omni::core omni::formats opencv_core
+  PUBLIC_DEPS omni::core omni::formats omni::evaluation opencv_core
   PRIVATE_DEPS opencv_imgproc opencv_calib3d opencv_aruco nlohmann_json::nlohmann_json Ceres::ceres)
 target_include_directories(omni_calibration SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

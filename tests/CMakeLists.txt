@@ -46,7 +46,8 @@ set(fuzz_deps_wire omni::firmware)
 set(fuzz_deps_cdr omni::formats)
 set(fuzz_deps_mcap omni::formats)
 set(fuzz_deps_options omni::batch omni::live omni::recorder omni::vio omni::depth)
-foreach(target pointcloud trajectory rosbag calibration mavlink wire cdr mcap options)
+set(fuzz_deps_target omni::calibration)
+foreach(target pointcloud trajectory rosbag calibration mavlink wire cdr mcap options target)
   add_executable(fuzz_replay_${target} ${OMNI_SOURCE_ROOT}/fuzz/${target}_fuzzer.cc fuzz_replay_main.cc)
   target_link_libraries(fuzz_replay_${target} PRIVATE ${fuzz_deps_${target}})
   omni_target_defaults(fuzz_replay_${target})
@@ -55,7 +56,7 @@ foreach(target pointcloud trajectory rosbag calibration mavlink wire cdr mcap op
   set_tests_properties(fuzz_replay.${target} PROPERTIES LABELS fuzz)
 endforeach()
 if(OMNI_CLANGXX)
-  # Every target 20 s (9 targets: about 3 minutes plus the first clang build).
+  # Every target 20 s (10 targets: about 3.5 minutes plus the first clang build).
   add_test(NAME fuzz_parsers COMMAND ${OMNI_SOURCE_ROOT}/scripts/fuzz 20 WORKING_DIRECTORY ${OMNI_SOURCE_ROOT})
   set_tests_properties(fuzz_parsers PROPERTIES LABELS fuzz TIMEOUT 1200
                        ENVIRONMENT "CLANGXX=${OMNI_CLANGXX};OMNI_BUILD_DIR=${CMAKE_BINARY_DIR}")
@@ -118,3 +119,4 @@ omni_add_test(calibration_intrinsics_test SOURCES calibration/intrinsics_test.cc
 omni_add_test(calibration_extrinsics_test SOURCES calibration/extrinsics_test.cc DEPS omni::calibration omni::sim LABELS calibration)
 omni_add_test(calibration_reprojection_test SOURCES calibration/reprojection_test.cc DEPS omni::calibration Ceres::ceres LABELS calibration)
 omni_add_test(calibration_imu_test SOURCES calibration/imu_calibration_test.cc DEPS omni::calibration omni::sim LABELS calibration)
+omni_add_test(calibration_e2e_test SOURCES calibration/calib_e2e_test.cc DEPS omni::calibration omni::sim LABELS calibration)

@@ -1,14 +1,98 @@
 // omni calib show FILE
 // omni calib extract LOG --out CAMCHAIN.yaml [--imu IMU.yaml]
+// omni calib run LOG --target T.yaml [--imu IMU.yaml] [--models ...] [--cameras ...] --out DIR [--from STAGE]
+// omni calib detect LOG --target T.yaml --out DIR
+// omni calib report DIR
 #include "command_table.h"
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/core/rig.h"
 #include "omni/formats/log.h"
 
+#ifndef OMNI_CALIB_FILES_ONLY  // omni-calib-files: show and extract, without OpenCV and Ceres.
+#include "omni/calibration/report.h"
+#include "omni/calibration/rig_calibration.h"
+#include "progress.h"
+#endif
+
+#include <array>
+#include <cmath>
+#include <filesystem>
 #include <iostream>
+#include <sstream>
 
 namespace omni::apps {
+#ifndef OMNI_CALIB_FILES_ONLY
+namespace {
+
+struct CalibArgs {
+  std::string log, target, imu, out, models = "omni-radtan", cameras, from;
+  int threads = 0, every = 1;
+  bool no_completion = false;
+};
+
+void AddCalibOptions(CLI::App* cmd, CalibArgs* a, bool full) {
+  cmd->add_option("LOG", a->log, "OmniKit log (.mcap) of the target, e.g. from omni record or omni sim --scenario calibration")->required();
+  cmd->add_option("--target", a->target, "Kalibr target YAML (aprilgrid or checkerboard) or Basalt aprilgrid JSON")->required();
+  cmd->add_option("--out", a->out, "output folder (each stage's result; reused by later runs)")->required();
+  cmd->add_option("--cameras", a->cameras, "rig cameras to calibrate, comma-separated (default: all)");
+  cmd->add_option("--threads", a->threads, "detection threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--every", a->every, "detect on every n-th frame set")->capture_default_str();
+  cmd->add_flag("--no-grid-completion", a->no_completion, "only tags found by the candidate search (no tags predicted from their neighbours)");
+  if (!full) return;
+  cmd->add_option("--imu", a->imu, "Kalibr IMU noise YAML: calibrate the cameras to the IMU too (the log must have /imu0)");
+  cmd->add_option("--models", a->models,
+                  "camera model for all cameras, or one per camera, comma-separated: omni-radtan, ds, eucm, pinhole-equi, pinhole-radtan")
+      ->capture_default_str();
+  cmd->add_option("--from", a->from, "rerun from this stage: detect, intrinsics, extrinsics or imu (the earlier ones are read back)");
+}
+
+Result<std::vector<std::string>> SplitList(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  for (std::string item; std::getline(ss, item, ',');) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+Result<calibration::RigCalibrationOptions> ToOptions(const CalibArgs& a) {
+  calibration::RigCalibrationOptions o;
+  o.detect.threads = a.threads;
+  o.detect.every_nth = a.every;
+  o.detect.detector.complete_grid = !a.no_completion;
+  OMNI_ASSIGN_OR_RETURN(std::vector<std::string> cams, SplitList(a.cameras));
+  for (const std::string& c : cams) {
+    char* end = nullptr;
+    const long v = std::strtol(c.c_str(), &end, 10);
+    if (end != c.c_str() + c.size() || v < 0 || v > 64) return InvalidArgumentError("--cameras: '" + c + "' is not a camera index");
+    o.detect.cameras.push_back(static_cast<int>(v));
+  }
+  OMNI_ASSIGN_OR_RETURN(std::vector<std::string> models, SplitList(a.models));
+  o.models.clear();
+  for (const std::string& m : models) {
+    Result<CameraModelType> t = CameraModelTypeFromString(m);
+    if (!t.ok()) return t.status().WithContext("--models");
+    o.models.push_back(*t);
+  }
+  o.imu_file = a.imu;
+  if (!a.from.empty()) {
+    Result<calibration::CalibStage> s = calibration::CalibStageFromString(a.from);
+    if (!s.ok()) return s.status().WithContext("--from");
+    o.from = *s;
+  }
+  return o;
+}
+
+// The target file and the options of a run or detect command.
+Status LoadTargetAndOptions(const CalibArgs& a, calibration::CalibrationTarget* target, calibration::RigCalibrationOptions* options) {
+  OMNI_ASSIGN_OR_RETURN(*target, calibration::CalibrationTarget::Load(a.target));
+  OMNI_ASSIGN_OR_RETURN(*options, ToOptions(a));
+  return Status::Ok();
+}
+
+}  // namespace
+#endif
 
 void RegisterCalibCommands(CLI::App& app, int* exit_code) {
   CLI::App* calib = app.add_subcommand("calib", std::string(CommandSummary("calib")));
@@ -64,6 +148,96 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
     }
     std::cout << e->camchain << ": " << rig->num_cameras() << " cameras" << (e->imu.empty() ? "" : ", " + e->imu + ": IMU noise") << "\n";
   });
+#ifndef OMNI_CALIB_FILES_ONLY
+  auto fail_with = [exit_code](const Status& s) {
+    LogError("{}", s.message());
+    *exit_code = 1;
+  };
+
+  CLI::App* run = calib->add_subcommand(
+      "run", "Calibrate the rig from a recording of a target: detection, intrinsics, camera-camera extrinsics and (with --imu) cameras to IMU, "
+             "each stage's result in --out; writes camchain.yaml / camchain-imucam.yaml and report.html");
+  auto r = std::make_shared<CalibArgs>();
+  AddCalibOptions(run, r.get(), true);
+  run->callback([=] {
+    auto target = std::make_unique<calibration::CalibrationTarget>();
+    auto o = std::make_unique<calibration::RigCalibrationOptions>();
+    if (Status st = LoadTargetAndOptions(*r, target.get(), o.get()); !st.ok()) return fail_with(st);
+    std::unique_ptr<ProgressBar> bar;
+    std::string stage;
+    o->progress = [&](const std::string& name, int64_t done, int64_t total) {
+      if (name != stage) bar = std::make_unique<ProgressBar>("calib " + name), stage = name;
+      bar->Update(total > 0 ? static_cast<double>(done) / total : 0.0);
+    };
+    Result<calibration::RigCalibrationSummary> s = calibration::CalibrateRig(r->log, *target, r->out, *o);
+    bar.reset();
+    if (!s.ok()) {
+      fail_with(s.status());
+      LogError("the stages that finished are kept in {} (omni calib run ... --from STAGE reruns from one)", r->out);
+      return;
+    }
+    Result<calibration::ReportSummary> rep = calibration::WriteCalibrationReport(r->out);
+    std::cout << s->report;
+    std::string ran, reused;
+    for (const std::string& x : s->ran) ran += (ran.empty() ? "" : ", ") + x;
+    for (const std::string& x : s->reused) reused += (reused.empty() ? "" : ", ") + x;
+    std::cout << "stages run: " << (ran.empty() ? "none" : ran) << (reused.empty() ? "" : "; read back: " + reused) << "\n";
+    std::cout << r->out << "/" << (r->imu.empty() ? "camchain.yaml" : "camchain-imucam.yaml") << ": the calibrated rig\n";
+    if (rep.ok()) {
+      std::cout << rep->html_path << ": the report\n";
+    } else {
+      LogWarning("report: {}", rep.status().message());
+    }
+  });
+
+  CLI::App* detect = calib->add_subcommand("detect", "Detect the target in every camera image of a log (the calibration's first stage) and "
+                                                     "write detections.json and a coverage report");
+  auto d = std::make_shared<CalibArgs>();
+  AddCalibOptions(detect, d.get(), false);
+  detect->callback([=] {
+    auto target = std::make_unique<calibration::CalibrationTarget>();
+    auto o = std::make_unique<calibration::RigCalibrationOptions>();
+    if (Status st = LoadTargetAndOptions(*d, target.get(), o.get()); !st.ok()) return fail_with(st);
+    ProgressBar bar("calib detect");
+    o->detect.progress = [&](int64_t done, int64_t total) { bar.Update(total > 0 ? static_cast<double>(done) / total : 0.0); };
+    Result<calibration::RecordingDetections> det = calibration::DetectInLog(d->log, *target, o->detect);
+    bar.Finish();
+    if (!det.ok()) return fail_with(det.status());
+    std::error_code ec;
+    std::filesystem::create_directories(d->out, ec);
+    if (Status st = det->Save(d->out + "/detections.json"); !st.ok()) return fail_with(st);
+    if (Status st = target->SaveKalibr(d->out + "/target.yaml"); !st.ok()) return fail_with(st);
+    Result<calibration::ReportSummary> rep = calibration::WriteCalibrationReport(d->out);
+    std::cout << det->Summary() << d->out << "/detections.json\n";
+    if (rep.ok()) std::cout << rep->html_path << ": coverage of each camera\n";
+  });
+
+  CLI::App* compare = calib->add_subcommand("compare", "How far apart two calibrations of one rig are: projections, T_cn_cnm1, T_cam_imu, time shift "
+                                                       "(e.g. a calibration against the simulator's truth from omni calib extract)");
+  auto cmp = std::make_shared<std::array<std::string, 2>>();
+  auto max_deg = std::make_shared<double>(100.0);
+  compare->add_option("REFERENCE", (*cmp)[0], "calibration file (any format omni calib show reads)")->required();
+  compare->add_option("OTHER", (*cmp)[1], "calibration file to compare")->required();
+  compare->add_option("--max-angle", *max_deg, "compare projections within this angle of the optical axis, deg")->capture_default_str();
+  compare->callback([=] {
+    Result<Rig> a = LoadCalibration((*cmp)[0]);
+    if (!a.ok()) return fail_with(a.status());
+    Result<Rig> b = LoadCalibration((*cmp)[1]);
+    if (!b.ok()) return fail_with(b.status());
+    Result<std::string> text = calibration::CompareRigs(*a, *b, *max_deg * M_PI / 180);
+    if (!text.ok()) return fail_with(text.status());
+    std::cout << *text;
+  });
+
+  CLI::App* report = calib->add_subcommand("report", "Write report.html for a calibration folder (coverage, residuals, dropped views, extrinsics)");
+  auto dir = std::make_shared<std::string>();
+  report->add_option("DIR", *dir, "the --out folder of omni calib run or detect")->required();
+  report->callback([=] {
+    Result<calibration::ReportSummary> rep = calibration::WriteCalibrationReport(*dir);
+    if (!rep.ok()) return fail_with(rep.status());
+    std::cout << rep->text << rep->html_path << "\n";
+  });
+#endif
 }
 
 }  // namespace omni::apps

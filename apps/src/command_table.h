@@ -18,7 +18,8 @@ struct CommandEntry {
 };
 
 inline constexpr CommandEntry kCommands[] = {
-    {"calib", "calib", "Inspect rig calibrations, and extract the one a log carries"},
+    {"calib", "calib", "Calibrate a rig from a recording of a target (intrinsics, extrinsics, cameras to IMU); inspect and extract calibrations",
+     "show extract", "calib-files"},
     {"camera", "camera", "Project and unproject through a rig's camera models"},
     {"info", "log",
      "Summarize a log: topics (schema, count, rate), time span, chunks and compression, frame-set integrity, IMU "

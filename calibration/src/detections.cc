@@ -158,34 +158,21 @@ Result<RecordingDetections> LoadMatchingDetections(const std::string& cache, con
   return d;
 }
 
-Result<RecordingDetections> DetectInLog(const std::string& log, const CalibrationTarget& target, const DetectOptions& o) {
-  OMNI_RETURN_IF_ERROR(o.Validate());
-  OMNI_RETURN_IF_ERROR(target.Validate());
-  RecordingDetections d;
-  d.log = log;
-  OMNI_RETURN_IF_ERROR(FileKey(log, &d.log_size, &d.log_mtime_ns));
-  d.target = target.Summary();
-  d.detector = DescribeDetector(o.detector) + std::to_string(o.every_nth);
+namespace {
+
+// Reads the log's frame sets on this thread and hands every image of the listed cameras to
+// `work(frame, entry, grey)` on `threads` workers (bounded queue between). `on_set(t_ns, images
+// present per entry)` runs on this thread, in order, before the set's images are handed out.
+Status ForEachImage(const std::string& log, const std::vector<int>& cameras, int every_nth, int threads_opt,
+                    const std::function<void(int64_t t_ns, const std::vector<const formats::CameraImage*>& images)>& on_set,
+                    const std::function<Status(size_t frame, int entry, const cv::Mat& grey)>& work,
+                    const std::function<void(int64_t done, int64_t total)>& progress) {
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(log));
-  const int num_cameras = reader->num_cameras();
-  if (num_cameras == 0) return NotFoundError(log + ": the log has no camera topics");
-  d.cameras = o.cameras;
-  if (d.cameras.empty()) {
-    for (int c = 0; c < num_cameras; ++c) d.cameras.push_back(c);
-  }
-  for (int c : d.cameras) {
-    if (c >= num_cameras) return NotFoundError(fmt::format("{}: camera {} is not in the log (it has {})", log, c, num_cameras));
-  }
-  d.widths.assign(d.cameras.size(), 0);
-  d.heights.assign(d.cameras.size(), 0);
-  d.views.resize(d.cameras.size());
   int64_t total = 0;
   if (reader->mcap().statistics()) {
-    const auto& s = *reader->mcap().statistics();
-    total = static_cast<int64_t>((s.message_end_time - s.message_start_time) / 50'000'000 + 1);  // ~20 Hz, for progress only.
+    const auto& st = *reader->mcap().statistics();
+    total = static_cast<int64_t>((st.message_end_time - st.message_start_time) / 50'000'000 + 1);  // ~20 Hz, for progress only.
   }
-
-  // Reading and decompressing on this thread, detection on the workers: a bounded queue between.
   struct Job {
     size_t frame;
     int entry;
@@ -197,7 +184,7 @@ Result<RecordingDetections> DetectInLog(const std::string& log, const Calibratio
   std::deque<Job> jobs;
   bool closed = false;
   Status worker_error;
-  const int threads = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
+  const int threads = threads_opt > 0 ? threads_opt : std::max(1u, std::thread::hardware_concurrency());
   const size_t max_queue = static_cast<size_t>(4 * threads);
   std::vector<std::thread> workers;
   for (int w = 0; w < threads; ++w) {
@@ -213,43 +200,38 @@ Result<RecordingDetections> DetectInLog(const std::string& log, const Calibratio
         }
         cv_space.notify_one();
         Result<cv::Mat> grey = formats::GreyImage(*job.set->images[job.camera]);
-        Result<TargetObservation> obs = grey.ok() ? DetectTarget(target, *grey, o.detector) : Result<TargetObservation>(grey.status());
-        std::lock_guard<std::mutex> lock(mu);
-        if (!obs.ok()) {
-          if (worker_error.ok()) worker_error = obs.status().WithContext(fmt::format("{}: cam{} at {} ns", log, job.camera, job.set->t_ns));
-          continue;
+        Status st = grey.ok() ? work(job.frame, job.entry, *grey) : grey.status();
+        if (!st.ok()) {
+          std::lock_guard<std::mutex> lock(mu);
+          if (worker_error.ok()) worker_error = st.WithContext(fmt::format("{}: cam{} at {} ns", log, job.camera, job.set->t_ns));
         }
-        d.views[job.entry][job.frame] = std::move(*obs);
       }
     });
   }
   int64_t seen = 0;
+  size_t frame = 0;
   formats::LogReader::Callbacks cb;
   cb.on_frame_set = [&](const formats::FrameSet& fs) -> Status {
-    if (seen++ % o.every_nth != 0) return Status::Ok();
-    const size_t frame = d.t_ns.size();
+    if (seen++ % every_nth != 0) return Status::Ok();
     auto set = std::make_shared<const formats::FrameSet>(fs);
+    std::vector<const formats::CameraImage*> present(cameras.size(), nullptr);
+    for (size_t e = 0; e < cameras.size(); ++e) {
+      const int c = cameras[e];
+      if (c < static_cast<int>(set->images.size()) && set->images[c]) present[e] = &*set->images[c];
+    }
     {
       std::unique_lock<std::mutex> lock(mu);
       if (!worker_error.ok()) return worker_error;
-      d.t_ns.push_back(fs.t_ns);
-      for (auto& v : d.views) v.emplace_back();
-      bool missing = false;
-      for (size_t e = 0; e < d.cameras.size(); ++e) {
-        const int c = d.cameras[e];
-        if (c >= static_cast<int>(fs.images.size()) || !fs.images[c]) {
-          missing = true;
-          continue;
-        }
-        d.widths[e] = fs.images[c]->width;
-        d.heights[e] = fs.images[c]->height;
+      on_set(fs.t_ns, present);
+      for (size_t e = 0; e < cameras.size(); ++e) {
+        if (!present[e]) continue;
         cv_space.wait(lock, [&] { return jobs.size() < max_queue; });
-        jobs.push_back({frame, static_cast<int>(e), set, c});
+        jobs.push_back({frame, static_cast<int>(e), set, cameras[e]});
         cv_jobs.notify_one();
       }
-      d.frame_sets_without_image += missing;
     }
-    if (o.progress && frame % 10 == 0) o.progress(static_cast<int64_t>(frame) * o.every_nth, std::max<int64_t>(total, seen));
+    if (progress && frame % 10 == 0) progress(static_cast<int64_t>(frame) * every_nth, std::max<int64_t>(total, seen));
+    ++frame;
     return Status::Ok();
   };
   Status read = reader->Read(cb);
@@ -259,11 +241,91 @@ Result<RecordingDetections> DetectInLog(const std::string& log, const Calibratio
   }
   cv_jobs.notify_all();
   for (std::thread& t : workers) t.join();
-  if (!read.ok()) return read;
-  if (!worker_error.ok()) return worker_error;
+  OMNI_RETURN_IF_ERROR(read);
+  OMNI_RETURN_IF_ERROR(worker_error);
+  if (progress) progress(seen, seen);
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<RecordingDetections> DetectInLog(const std::string& log, const CalibrationTarget& target, const DetectOptions& o) {
+  OMNI_RETURN_IF_ERROR(o.Validate());
+  OMNI_RETURN_IF_ERROR(target.Validate());
+  RecordingDetections d;
+  d.log = log;
+  OMNI_RETURN_IF_ERROR(FileKey(log, &d.log_size, &d.log_mtime_ns));
+  d.target = target.Summary();
+  d.detector = DescribeDetector(o.detector) + std::to_string(o.every_nth);
+  int num_cameras = 0;
+  {
+    OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(log));
+    num_cameras = reader->num_cameras();
+  }
+  if (num_cameras == 0) return NotFoundError(log + ": the log has no camera topics");
+  d.cameras = o.cameras;
+  if (d.cameras.empty()) {
+    for (int c = 0; c < num_cameras; ++c) d.cameras.push_back(c);
+  }
+  for (int c : d.cameras) {
+    if (c >= num_cameras) return NotFoundError(fmt::format("{}: camera {} is not in the log (it has {})", log, c, num_cameras));
+  }
+  d.widths.assign(d.cameras.size(), 0);
+  d.heights.assign(d.cameras.size(), 0);
+  d.views.resize(d.cameras.size());
+  std::mutex results;  // The workers write into views that on_set grows: both under this lock.
+  OMNI_RETURN_IF_ERROR(ForEachImage(
+      log, d.cameras, o.every_nth, o.threads,
+      [&](int64_t t_ns, const std::vector<const formats::CameraImage*>& present) {
+        std::lock_guard<std::mutex> lock(results);
+        d.t_ns.push_back(t_ns);
+        bool missing = false;
+        for (size_t e = 0; e < present.size(); ++e) {
+          d.views[e].emplace_back();
+          if (!present[e]) {
+            missing = true;
+            continue;
+          }
+          d.widths[e] = present[e]->width;
+          d.heights[e] = present[e]->height;
+        }
+        d.frame_sets_without_image += missing;
+      },
+      [&](size_t frame, int entry, const cv::Mat& grey) -> Status {
+        OMNI_ASSIGN_OR_RETURN(TargetObservation obs, DetectTarget(target, grey, o.detector));
+        std::lock_guard<std::mutex> lock(results);
+        d.views[entry][frame] = std::move(obs);
+        return Status::Ok();
+      },
+      o.progress));
   if (d.t_ns.empty()) return NotFoundError(log + ": the log has no frame sets");
-  if (o.progress) o.progress(seen, seen);
   return d;
+}
+
+Result<RecordingDetections> RefineDetectionsInLog(const std::string& log, const CalibrationTarget& target, const RecordingDetections& det,
+                                                  const std::vector<const CameraModel*>& models, int every_nth, int threads,
+                                                  const std::function<void(int64_t done, int64_t total)>& progress) {
+  if (models.size() != det.cameras.size()) return InvalidArgumentError("one model per detected camera expected");
+  RecordingDetections out = det;
+  size_t frames = 0;
+  std::mutex results;
+  OMNI_RETURN_IF_ERROR(ForEachImage(
+      log, det.cameras, every_nth, threads,
+      [&](int64_t t_ns, const std::vector<const formats::CameraImage*>&) {
+        std::lock_guard<std::mutex> lock(results);
+        if (frames < det.t_ns.size() && det.t_ns[frames] != t_ns) frames = det.t_ns.size();  // Marks a mismatch.
+        ++frames;
+      },
+      [&](size_t frame, int entry, const cv::Mat& grey) -> Status {
+        if (frame >= det.t_ns.size() || det.views[entry][frame].empty()) return Status::Ok();
+        TargetObservation refined = RefineCornersUndistorted(target, grey, det.views[entry][frame], *models[entry]);
+        std::lock_guard<std::mutex> lock(results);
+        out.views[entry][frame] = std::move(refined);
+        return Status::Ok();
+      },
+      progress));
+  if (frames != det.t_ns.size()) return FailedPreconditionError(log + ": the log's frame sets differ from the detections' (was the log replaced?)");
+  return out;
 }
 
 }  // namespace omni::calibration

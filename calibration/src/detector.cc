@@ -6,6 +6,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -38,31 +40,37 @@ bool PlausibleQuad(const Quad& q, double min_side) {
   return true;
 }
 
-// Candidate quadrilaterals (image corners in contour order) from one threshold of the image with
-// the black regions shrunk by `shrink` pixels; returned grown back by that amount.
-void FindCandidates(const cv::Mat& gray, int shrink, double min_side, std::vector<Quad>* out) {
+// Candidate quadrilaterals (clockwise on screen) from one adaptive threshold of the image, its
+// black regions shrunk by 1 .. max_shrink pixels in turn (one contour search per shrink); each
+// returned grown back by its shrink.
+void FindCandidates(const cv::Mat& gray, int max_shrink, double min_side, std::vector<Quad>* out) {
   cv::Mat bin;
   const int block = std::max(3, (std::min(gray.cols, gray.rows) / 40) | 1);
   cv::adaptiveThreshold(gray, bin, 255, cv::ADAPTIVE_THRESH_MEAN_C, cv::THRESH_BINARY_INV, block, 7);
-  if (shrink > 0) cv::erode(bin, bin, cv::getStructuringElement(cv::MORPH_RECT, {2 * shrink + 1, 2 * shrink + 1}));
+  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, {3, 3});
   std::vector<std::vector<cv::Point>> contours;
-  cv::findContours(bin, contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE);
   std::vector<cv::Point> poly;
-  for (const auto& c : contours) {
-    if (c.size() < 4 * min_side) continue;
-    cv::approxPolyDP(c, poly, 0.04 * cv::arcLength(c, true), true);
-    if (poly.size() != 4 || !cv::isContourConvex(poly)) continue;
-    Quad q;
-    cv::Point2f centre(0, 0);
-    for (int k = 0; k < 4; ++k) centre += cv::Point2f(poly[k]) * 0.25f;
-    for (int k = 0; k < 4; ++k) {
-      cv::Point2f v = cv::Point2f(poly[k]) - centre;
-      const float n = std::sqrt(v.dot(v));
-      q[k] = cv::Point2f(poly[k]) + v * ((shrink + 0.5f) * 1.41421356f / std::max(n, 1e-3f));
+  for (int shrink = max_shrink > 0 ? 1 : 0; shrink <= max_shrink; ++shrink) {
+    if (shrink > 0) cv::erode(bin, bin, kernel);  // Cumulative: `shrink` pixels in all.
+    contours.clear();
+    cv::findContours(bin.clone(), contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE);
+    for (const auto& c : contours) {
+      if (c.size() < 4 * min_side) continue;
+      cv::approxPolyDP(c, poly, 0.04 * cv::arcLength(c, true), true);
+      if (poly.size() != 4 || !cv::isContourConvex(poly)) continue;
+      Quad q;
+      cv::Point2f centre(0, 0);
+      for (int k = 0; k < 4; ++k) centre += cv::Point2f(poly[k]) * 0.25f;
+      for (int k = 0; k < 4; ++k) {
+        cv::Point2f v = cv::Point2f(poly[k]) - centre;
+        const float n = std::sqrt(v.dot(v));
+        q[k] = cv::Point2f(poly[k]) + v * ((shrink + 0.5f) * 1.41421356f / std::max(n, 1e-3f));
+      }
+      // Contours come either way round: make it clockwise on screen.
+      if (Cross(q[0], q[1], q[2]) < 0) std::swap(q[1], q[3]);
+      out->push_back(q);
     }
-    // Contours come either way round: make it clockwise on screen.
-    if (Cross(q[0], q[1], q[2]) < 0) std::swap(q[1], q[3]);
-    out->push_back(q);
+    if (max_shrink == 0) break;
   }
 }
 
@@ -276,7 +284,7 @@ Result<TargetObservation> DetectCheckerboard(const CalibrationTarget& t, const c
 
 Status DetectorOptions::Validate() const {
   if (max_shrink_px < 0 || max_shrink_px > 8) return InvalidArgumentError(fmt::format("max_shrink_px {} must be 0..8", max_shrink_px));
-  if (candidate_downsample != 1 && candidate_downsample != 2) return InvalidArgumentError("candidate_downsample must be 1 or 2");
+  if (candidate_downsample < 0 || candidate_downsample > 2) return InvalidArgumentError("candidate_downsample must be 0 (automatic), 1 or 2");
   if (!(max_correction_rate >= 0 && max_correction_rate <= 1)) return InvalidArgumentError("max_correction_rate must be in [0, 1]");
   if (!(max_border_errors >= 0 && max_border_errors < 0.5)) return InvalidArgumentError("max_border_errors must be in [0, 0.5)");
   if (min_tags < 1) return InvalidArgumentError("min_tags must be >= 1");
@@ -292,12 +300,10 @@ Result<TargetObservation> DetectTarget(const CalibrationTarget& t, const cv::Mat
   const double min_side = 1.2 * (6 + 2 * t.tag_border_bits);  // 1.2 px per cell at least.
 
   std::vector<Quad> candidates;
-  const int ds = o.candidate_downsample;
+  const int ds = o.candidate_downsample != 0 ? o.candidate_downsample : gray.cols >= 1000 ? 2 : 1;
   cv::Mat small = gray;
   if (ds == 2) cv::pyrDown(gray, small);
-  for (int shrink = 1; shrink <= std::max(1, o.max_shrink_px); ++shrink) {
-    FindCandidates(small, o.max_shrink_px == 0 ? 0 : shrink, min_side / ds, &candidates);
-  }
+  FindCandidates(small, o.max_shrink_px, min_side / ds, &candidates);
   if (ds == 2) {
     for (Quad& q : candidates) {
       for (cv::Point2f& p : q) p = p * 2.0f + cv::Point2f(0.5f, 0.5f);
@@ -306,12 +312,21 @@ Result<TargetObservation> DetectTarget(const CalibrationTarget& t, const cv::Mat
 
   // Every decoded candidate per id (the shrink passes find most tags more than once).
   std::map<int, std::vector<Quad>> decoded;
+  std::vector<Quad> found;  // Decoded quads: a later candidate centred inside one is the same tag.
   for (Quad q : candidates) {
+    const cv::Point2f centre = (q[0] + q[1] + q[2] + q[3]) * 0.25f;
+    bool seen = false;
+    for (const Quad& f : found) {
+      seen = seen || cv::pointPolygonTest(std::vector<cv::Point2f>(f.begin(), f.end()), centre, false) > 0;
+      if (seen) break;
+    }
+    if (seen) continue;
     RefineCorners(gray, &q);
     if (!PlausibleQuad(q, min_side)) continue;
     int id = -1, rotation = 0;
     if (!Decode(gray, q, *dict, t.tag_border_bits, o, &id, &rotation) || id >= t.NumTags()) continue;
     decoded[id].push_back(ToKalibrOrder(q, rotation));
+    found.push_back(q);
   }
   std::map<int, TagHit> hits;
   std::vector<int> ambiguous;  // Found in places that disagree by more than a pixel.
@@ -392,6 +407,74 @@ Result<TargetObservation> DetectTarget(const CalibrationTarget& t, const cv::Mat
   }
   obs.tags = static_cast<int>(hits.size());
   return obs;
+}
+
+TargetObservation RefineCornersUndistorted(const CalibrationTarget& t, const cv::Mat& gray, const TargetObservation& obs, const CameraModel& model,
+                                           double max_move_px) {
+  TargetObservation out = obs;
+  if (t.type != TargetType::kAprilGrid || gray.empty()) return out;
+  std::map<int, size_t> index;
+  for (size_t i = 0; i < obs.ids.size(); ++i) index[obs.ids[i]] = i;
+  for (int tag = 0; tag < t.NumTags(); ++tag) {
+    const std::array<int, 4> ids = t.TagCorners(tag);
+    std::array<size_t, 4> at;
+    bool all = true;
+    for (int k = 0; k < 4; ++k) {
+      auto it = index.find(ids[k]);
+      all = all && it != index.end();
+      if (all) at[k] = it->second;
+    }
+    if (!all) continue;
+    for (int k = 0; k < 4; ++k) {
+      const Eigen::Vector2d c = obs.corners[at[k]];
+      Eigen::Vector3d ray;
+      if (!model.Unproject(c, &ray)) continue;
+      // The virtual pinhole: z along the ray, the fisheye's larger local scale (pixels per radian).
+      const Eigen::Vector3d x_axis = ray.unitOrthogonal(), y_axis = ray.cross(x_axis);
+      Eigen::Matrix3d R_cam_virtual;
+      R_cam_virtual << x_axis, y_axis, ray;
+      double f = 0;
+      for (const Eigen::Vector3d& axis : {x_axis, y_axis}) {
+        Eigen::Vector2d uv;
+        if (model.Project(Eigen::AngleAxisd(1e-3, axis) * ray, &uv)) f = std::max(f, (uv - c).norm() / 1e-3);
+      }
+      if (!(f > 0)) continue;
+      // The tag's side in the virtual view sets the window: 0.8 cells either side (tried 0.8 - 1.5 on
+      // rendered views: wider windows reach the tag's data bits where perspective shortens a side).
+      double side = 0;
+      for (int m = 0; m < 4; ++m) {
+        Eigen::Vector3d a, b;
+        if (!model.Unproject(obs.corners[at[m]], &a) || !model.Unproject(obs.corners[at[(m + 1) % 4]], &b)) continue;
+        side += 0.25 * f * std::acos(std::clamp(a.dot(b), -1.0, 1.0));
+      }
+      const int win = std::clamp(static_cast<int>(std::lround(0.8 * side / 10.0)), 2, 16);
+      const int half = win + 4, size = 2 * half + 1;
+      cv::Mat mapx(size, size, CV_32FC1), mapy(size, size, CV_32FC1);
+      bool ok = true;
+      for (int y = 0; y < size && ok; ++y) {
+        for (int x = 0; x < size; ++x) {
+          const Eigen::Vector3d rv((x - half) / f, (y - half) / f, 1.0);
+          Eigen::Vector2d uv;
+          if (!model.Project(R_cam_virtual * rv, &uv)) {
+            ok = false;
+            break;
+          }
+          mapx.at<float>(y, x) = static_cast<float>(uv.x());
+          mapy.at<float>(y, x) = static_cast<float>(uv.y());
+        }
+      }
+      if (!ok) continue;
+      cv::Mat patch;
+      cv::remap(gray, patch, mapx, mapy, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      std::vector<cv::Point2f> p = {cv::Point2f(static_cast<float>(half), static_cast<float>(half))};
+      cv::cornerSubPix(patch, p, {win, win}, {-1, -1}, cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 40, 0.001));
+      const Eigen::Vector3d rv((p[0].x - half) / f, (p[0].y - half) / f, 1.0);
+      Eigen::Vector2d uv;
+      if (!model.Project(R_cam_virtual * rv, &uv) || (uv - c).norm() > max_move_px) continue;
+      out.corners[at[k]] = uv;
+    }
+  }
+  return out;
 }
 
 }  // namespace omni::calibration

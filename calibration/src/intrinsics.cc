@@ -295,6 +295,41 @@ Result<SE3> EstimateTargetPose(const CalibrationTarget& target, const TargetObse
   return T;
 }
 
+Result<std::string> CompareRigs(const Rig& ref, const Rig& other, double max_angle_rad) {
+  if (ref.num_cameras() != other.num_cameras()) {
+    return InvalidArgumentError(fmt::format("{} cameras against {}: the rigs do not match", ref.num_cameras(), other.num_cameras()));
+  }
+  auto deg = [](const SE3& T) { return 2 * std::asin(std::min(1.0, T.so3().vec().norm())) * 180 / M_PI; };
+  std::string out;
+  for (int c = 0; c < ref.num_cameras(); ++c) {
+    const RigCamera& a = ref.cameras[c];
+    const RigCamera& b = other.cameras[c];
+    std::unique_ptr<CameraModel> scaled;
+    const CameraModel* bm = b.model.get();
+    if (bm->width() != a.model->width() || bm->height() != a.model->height()) {
+      OMNI_ASSIGN_OR_RETURN(scaled, bm->Scaled(a.model->width(), a.model->height()));
+      bm = scaled.get();
+    }
+    double rms = 0;
+    const double worst = MaxProjectionDifference(*a.model, *bm, 8, &rms, nullptr, max_angle_rad);
+    out += fmt::format("cam{}: projections differ by {:.3f} px rms, {:.3f} px at most", c, rms, worst);
+    if (c > 0) {
+      Result<SE3> ta = ref.T_ci_cj(c, c - 1), tb = other.T_ci_cj(c, c - 1);
+      if (ta.ok() && tb.ok()) {
+        const SE3 e = ta->Inverse() * *tb;
+        out += fmt::format("; T_cn_cnm1 {:.3f} mm, {:.4f} deg", 1e3 * e.translation().norm(), deg(e));
+      }
+    }
+    if (a.T_cam_imu && b.T_cam_imu) {
+      const SE3 e = a.T_cam_imu->Inverse() * *b.T_cam_imu;
+      out += fmt::format("; T_cam_imu {:.3f} mm, {:.4f} deg; time shift {:.3f} ms", 1e3 * e.translation().norm(), deg(e),
+                         1e3 * (b.timeshift_cam_imu_s - a.timeshift_cam_imu_s));
+    }
+    out += "\n";
+  }
+  return out;
+}
+
 double MaxProjectionDifference(const CameraModel& a, const CameraModel& b, int step, double* rms, Eigen::Vector2d* where,
                                double max_angle_rad) {
   const double min_z = std::cos(max_angle_rad);

@@ -26,9 +26,9 @@ std::string IntrinsicsInputs(const RecordingDetections& d, const RigCalibrationO
   std::string models;
   for (CameraModelType m : o.models) models += std::string(ToString(m)) + " ";
   const IntrinsicsOptions& i = o.intrinsics;
-  return fmt::format("{} {} {} {} | models {}| huber {} min_corners {} max_views {} drop {} {} iterations {}", d.log_size, d.log_mtime_ns,
-                     d.target, d.detector, models, i.huber_px, i.min_corners, i.max_views, i.drop_view_rms_px, i.drop_view_factor,
-                     i.max_iterations);
+  return fmt::format("{} {} {} {} | models {}| huber {} min_corners {} max_views {} drop {} {} iterations {} refine {}", d.log_size,
+                     d.log_mtime_ns, d.target, d.detector, models, i.huber_px, i.min_corners, i.max_views, i.drop_view_rms_px,
+                     i.drop_view_factor, i.max_iterations, o.refine_undistorted);
 }
 std::string ExtrinsicsInputs(const std::string& intrinsics_json, const ExtrinsicsOptions& o) {
   return fmt::format("{} | frames {} shared {} view_rms {} huber {} refine {} iterations {}", std::hash<std::string>()(intrinsics_json),
@@ -117,6 +117,7 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
   std::filesystem::create_directories(out, ec);
   if (ec) return IoError(fmt::format("{}: cannot create the output folder: {}", out, ec.message()));
   RigCalibrationSummary summary;
+  OMNI_RETURN_IF_ERROR(target.SaveKalibr(out + "/target.yaml"));  // For the report.
   auto forced = [&](CalibStage s) { return o.from && static_cast<int>(*o.from) <= static_cast<int>(s); };
   // The IMU noise file and the log's IMU are checked before any work (a missing IMU is not found
   // after an hour of detection).
@@ -160,50 +161,75 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
   }
 
   // intrinsics
-  const std::string intr_path = out + "/intrinsics.json";
+  const std::string intr_path = out + "/intrinsics.json", refined_path = out + "/detections_refined.json";
   std::vector<std::unique_ptr<CameraModel>> models;
   std::string intrinsics_json;
   {
     const std::string inputs = IntrinsicsInputs(det, o);
     std::optional<nlohmann::json> j = forced(CalibStage::kIntrinsics) ? std::nullopt : ReadStage(intr_path, inputs);
+    if (j && o.refine_undistorted && !Exists(refined_path)) j.reset();
     if (j) {
       for (const nlohmann::json& c : j->at("cameras")) {
         OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> m, ModelFromJson(c, intr_path));
         models.push_back(std::move(m));
       }
+      if (o.refine_undistorted) {
+        OMNI_ASSIGN_OR_RETURN(det, RecordingDetections::Load(refined_path));
+      }
       summary.reused.push_back("intrinsics");
       intrinsics_json = j->dump();
     } else {
       nlohmann::json doc = {{"inputs", inputs}, {"cameras", nlohmann::json::array()}};
-      for (size_t e = 0; e < det.cameras.size(); ++e) {
-        if (o.progress) o.progress("intrinsics", static_cast<int64_t>(e), static_cast<int64_t>(det.cameras.size()));
-        CameraViews v;
-        v.width = det.widths[e];
-        v.height = det.heights[e];
-        v.t_ns = det.t_ns;
-        v.views = det.views[e];
-        IntrinsicsOptions io = o.intrinsics;
-        io.model = o.models.size() == 1 ? o.models[0] : o.models[e];
-        Result<IntrinsicsResult> r = CalibrateIntrinsics(target, v, io);
-        if (!r.ok()) return r.status().WithContext(fmt::format("cam{} intrinsics", det.cameras[e]));
-        nlohmann::json c = ModelJson(*r->model);
-        c["camera"] = det.cameras[e];
-        c["rms_px"] = r->rms_px;
-        c["corners"] = r->corners;
-        c["used_views"] = r->used_views;
-        c["dropped_views"] = r->dropped_views;
-        nlohmann::json views = nlohmann::json::array();
-        for (const ViewFit& f : r->views) {
-          if (f.corners == 0) continue;
-          views.push_back({{"t_ns", f.t_ns}, {"corners", f.corners}, {"rms_px", std::isfinite(f.rms_px) ? f.rms_px : -1.0}, {"used", f.used},
-                           {"why_not", f.why_not}});
+      // Per camera from the given detections; `initial` (one per camera, or none) starts each.
+      auto calibrate_all = [&](const RecordingDetections& from, const std::vector<std::unique_ptr<CameraModel>>* initial,
+                               const std::string& pass) -> Status {
+        doc["cameras"] = nlohmann::json::array();
+        std::vector<std::unique_ptr<CameraModel>> fitted;
+        for (size_t e = 0; e < from.cameras.size(); ++e) {
+          if (o.progress) o.progress("intrinsics" + pass, static_cast<int64_t>(e), static_cast<int64_t>(from.cameras.size()));
+          CameraViews v;
+          v.width = from.widths[e];
+          v.height = from.heights[e];
+          v.t_ns = from.t_ns;
+          v.views = from.views[e];
+          IntrinsicsOptions io = o.intrinsics;
+          io.model = o.models.size() == 1 ? o.models[0] : o.models[e];
+          if (initial) io.initial = std::shared_ptr<const CameraModel>((*initial)[e]->Clone());
+          Result<IntrinsicsResult> r = CalibrateIntrinsics(target, v, io);
+          if (!r.ok()) return r.status().WithContext(fmt::format("cam{} intrinsics", from.cameras[e]));
+          nlohmann::json c = ModelJson(*r->model);
+          c["camera"] = from.cameras[e];
+          c["rms_px"] = r->rms_px;
+          c["corners"] = r->corners;
+          c["used_views"] = r->used_views;
+          c["dropped_views"] = r->dropped_views;
+          nlohmann::json views = nlohmann::json::array();
+          for (const ViewFit& f : r->views) {
+            if (f.corners == 0) continue;
+            views.push_back({{"t_ns", f.t_ns}, {"corners", f.corners}, {"rms_px", std::isfinite(f.rms_px) ? f.rms_px : -1.0}, {"used", f.used},
+                             {"why_not", f.why_not}});
+          }
+          c["views"] = views;
+          doc["cameras"].push_back(c);
+          summary.report += fmt::format("intrinsics{} cam{}: {}\n", pass, from.cameras[e], r->BriefReport());
+          fitted.push_back(std::move(r->model));
+          // Written after every camera: a later camera's failure keeps the earlier ones' results.
+          OMNI_RETURN_IF_ERROR(WriteFileAtomically(intr_path, doc.dump(1)));
         }
-        c["views"] = views;
-        doc["cameras"].push_back(c);
-        summary.report += fmt::format("intrinsics cam{}: {}\n", det.cameras[e], r->BriefReport());
-        models.push_back(std::move(r->model));
-        // Written after every camera: a later camera's failure keeps the earlier ones' results.
-        OMNI_RETURN_IF_ERROR(WriteFileAtomically(intr_path, doc.dump(1)));
+        models = std::move(fitted);
+        return Status::Ok();
+      };
+      OMNI_RETURN_IF_ERROR(calibrate_all(det, nullptr, ""));
+      if (o.refine_undistorted) {
+        std::vector<const CameraModel*> first;
+        for (const auto& m : models) first.push_back(m.get());
+        std::function<void(int64_t, int64_t)> progress;
+        if (o.progress) progress = [&](int64_t done, int64_t total) { o.progress("refine corners", done, total); };
+        OMNI_ASSIGN_OR_RETURN(RecordingDetections refined, RefineDetectionsInLog(log, target, det, first, o.detect.every_nth, o.detect.threads, progress));
+        OMNI_RETURN_IF_ERROR(refined.Save(refined_path));
+        det = std::move(refined);
+        const std::vector<std::unique_ptr<CameraModel>> pass1 = std::move(models);
+        OMNI_RETURN_IF_ERROR(calibrate_all(det, &pass1, " (undistorted corners)"));
       }
       summary.ran.push_back("intrinsics");
       intrinsics_json = doc.dump();
@@ -257,8 +283,18 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
     for (const auto& m : models) ptrs.push_back(m.get());
   }
   // The rig so far: Kalibr's chain T_cn_cnm1, cam_overlaps from the shared views.
+  std::vector<std::vector<int>> overlaps(det.cameras.size());
+  for (size_t a = 0; a < det.cameras.size(); ++a) {
+    for (size_t b = 0; b < det.cameras.size(); ++b) {
+      if (a == b) continue;
+      int shared = 0;
+      for (size_t f = 0; f < det.t_ns.size(); ++f) shared += det.views[a][f].ids.size() >= 12 && det.views[b][f].ids.size() >= 12;
+      if (shared >= o.extrinsics.min_shared_views) overlaps[a].push_back(static_cast<int>(b));
+    }
+  }
   for (size_t e = 0; e < det.cameras.size(); ++e) {
     RigCamera c;
+    c.overlaps = overlaps[e];
     c.name = "cam" + std::to_string(det.cameras[e]);
     c.model = std::shared_ptr<const CameraModel>(models[e]->Clone());
     c.rostopic = formats::CameraTopic(det.cameras[e]);

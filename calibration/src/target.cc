@@ -27,7 +27,10 @@ class KeyReader {
     used_.insert(key);
     auto it = values_.find(key);
     if (it == values_.end()) {
-      return required ? ParseError(fmt::format("{}: missing key '{}'", path_, key)) : Status::Ok();
+      if (!required) return Status::Ok();
+      std::string present;
+      for (const auto& [k, v] : values_) present += (present.empty() ? "" : ", ") + k;
+      return ParseError(fmt::format("{}: missing key '{}' (the file has: {})", path_, key, present));
     }
     char* end = nullptr;
     const double v = std::strtod(it->second.c_str(), &end);

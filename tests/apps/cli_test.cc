@@ -50,7 +50,8 @@ TEST(Cli, HelpListsSubcommands) {
     EXPECT_EQ(help.exit_code, 0) << command << ": " << help.output;
     EXPECT_NE(help.output.find(std::string(" ") + command), std::string::npos) << help.output;
   }
-  for (const char* sub : {"eval ate --help", "eval rpe --help", "eval table --help", "eval cloud --help",
+  for (const char* sub : {"eval ate --help", "eval rpe --help", "eval table --help", "eval cloud --help", "calib run --help",
+                          "calib detect --help", "calib report --help", "calib compare --help", "calib show --help",
                           "--log-level warning camera project --help", "--log-level=error info --help"}) {
     EXPECT_EQ(RunOmni(sub).exit_code, 0) << sub;
   }
@@ -83,6 +84,32 @@ TEST(Cli, EachToolLoadsOnlyWhatItsCommandsNeed) {
   EXPECT_EQ(sim.find("pcl"), std::string::npos);
   EXPECT_EQ(sim.find("imgcodecs"), std::string::npos);
   EXPECT_EQ(needed("omni-vio").find("octomap"), std::string::npos);
+  EXPECT_EQ(needed("omni-calib-files").find("opencv"), std::string::npos);  // calib show / extract.
+  EXPECT_NE(needed("omni-calib").find("opencv_aruco"), std::string::npos);
+}
+
+// omni calib's errors name the file or key: a target file with a typo, a log that is not there,
+// a stage name that does not exist; compare of two real calibrations prints per camera.
+TEST(Cli, CalibErrorsNameTheProblem) {
+  const std::string dir = testing::MakeTempDir();
+  {
+    std::ofstream(dir + "/t.yaml") << "target_type: aprilgrid\ntagCols: 6\ntagRows: 6\ntagSize: 0.088\ntagSpaceing: 0.3\n";
+  }
+  RunResult r = RunOmni("calib run " + dir + "/none.mcap --target " + dir + "/t.yaml --out " + dir + "/out");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("tagSpaceing"), std::string::npos) << r.output;
+  {
+    std::ofstream(dir + "/t.yaml") << "target_type: aprilgrid\ntagCols: 6\ntagRows: 6\ntagSize: 0.088\ntagSpacing: 0.3\n";
+  }
+  r = RunOmni("calib run " + dir + "/none.mcap --target " + dir + "/t.yaml --out " + dir + "/out");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("none.mcap"), std::string::npos) << r.output;
+  r = RunOmni("calib run " + dir + "/none.mcap --target " + dir + "/t.yaml --out " + dir + "/out --from everything");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("--from"), std::string::npos) << r.output;
+  r = RunOmni("calib compare hw/omninxt/fisheye_cams.yaml hw/omninxt/fisheye_cams.yaml");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("cam3: projections differ by 0.000 px rms"), std::string::npos) << r.output;
 }
 
 // Files as other tools write them: numpy's %.18e stamps with a repeated stamp (as evo's V102.txt),

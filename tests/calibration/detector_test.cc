@@ -114,6 +114,20 @@ TEST(Detector, FindsEveryCornerOfARenderedFisheyeViewToSubPixel) {
               << " by completion), corner rms " << rms << " px, worst " << worst << " px\n";
     EXPECT_LT(rms, c.max_rms);
     EXPECT_LT(worst, c.max_error);
+    // Refined again in undistorted views through the camera's model: the edge's bias goes.
+    const TargetObservation refined = RefineCornersUndistorted(t, v.image, *obs, cam);
+    double sum2r = 0, worst_r = 0;
+    for (size_t i = 0; i < refined.ids.size(); ++i) {
+      Eigen::Vector2d uv;
+      ASSERT_TRUE(cam.Project(v.T_cam_target * t.Point(refined.ids[i]), &uv));
+      const double e = (uv - refined.corners[i]).norm();
+      sum2r += e * e;
+      worst_r = std::max(worst_r, e);
+    }
+    const double rms_r = std::sqrt(sum2r / std::max<size_t>(1, refined.ids.size()));
+    std::cout << "  refined in undistorted views: rms " << rms_r << " px, worst " << worst_r << " px\n";
+    EXPECT_LT(rms_r, 0.1);
+    EXPECT_LT(worst_r, 0.3);
   }
 }
 

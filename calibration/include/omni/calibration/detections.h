@@ -11,6 +11,7 @@
 
 #include "omni/calibration/detector.h"
 #include "omni/calibration/target.h"
+#include "omni/core/camera.h"
 #include "omni/core/status.h"
 
 namespace omni::calibration {
@@ -51,6 +52,13 @@ std::string DescribeDetector(const DetectorOptions& o);
 // Detects the target in every camera image of the log. A camera the log's rig does not have is
 // an error naming it; frame sets missing an image are counted.
 Result<RecordingDetections> DetectInLog(const std::string& log, const CalibrationTarget& target, const DetectOptions& options);
+
+// The detections refined again in undistorted views through each camera's model (detector.h:
+// RefineCornersUndistorted), reading the log's images again; `every_nth` and `threads` as the
+// detection used.
+Result<RecordingDetections> RefineDetectionsInLog(const std::string& log, const CalibrationTarget& target, const RecordingDetections& detections,
+                                                  const std::vector<const CameraModel*>& models, int every_nth, int threads,
+                                                  const std::function<void(int64_t done, int64_t total)>& progress = {});
 
 // The cached detections at `cache` when they were made from this log (same size and time), target
 // and detector options; otherwise kNotFound saying what differs.

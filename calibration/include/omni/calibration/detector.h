@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "omni/calibration/target.h"
+#include "omni/core/camera.h"
 #include "omni/core/status.h"
 
 namespace omni::calibration {
@@ -25,8 +26,9 @@ namespace omni::calibration {
 struct DetectorOptions {
   // Candidate passes, black shrunk by 1..max_shrink_px pixels (at the candidate resolution).
   int max_shrink_px = 3;
-  // Candidates are searched on an image downsampled by this factor (1 or 2); corners are refined
-  // and tags decoded at full resolution.
+  // Candidates are searched on an image downsampled by this factor (1 or 2; 0: 2 for images 1000
+  // pixels wide or more, else 1); corners are refined and tags decoded at full resolution. (2 loses
+  // accuracy on rendered 1280x800 views: the grid completion then accepts tags a cell off.)
   int candidate_downsample = 1;
   double min_contrast = 15;            // Grey levels between the tag's black and white cells.
   double max_correction_rate = 0.6;    // Of the family's correctable bits (OpenCV's convention).
@@ -51,5 +53,14 @@ struct TargetObservation {
 // does not handle).
 Result<TargetObservation> DetectTarget(const CalibrationTarget& target, const cv::Mat& gray,
                                        const DetectorOptions& options = {});
+
+// Refines detected AprilGrid corners again in undistorted views (TartanCalib's idea): once a
+// model of the camera exists, each corner's neighbourhood is resampled into a small virtual pinhole
+// image looking along the corner's ray, at the fisheye's own scale there, where the X-junction is
+// straight again; the sub-pixel refinement runs there and the result maps back through the model.
+// Towards a fisheye's edge this removes the bias of refining on the distorted image (up to ~1 px).
+// Corners whose refinement moves more than `max_move_px` keep their first position.
+TargetObservation RefineCornersUndistorted(const CalibrationTarget& target, const cv::Mat& gray, const TargetObservation& obs,
+                                           const CameraModel& model, double max_move_px = 1.5);
 
 }  // namespace omni::calibration

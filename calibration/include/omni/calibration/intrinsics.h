@@ -22,6 +22,7 @@
 #include "omni/calibration/detector.h"
 #include "omni/calibration/target.h"
 #include "omni/core/camera.h"
+#include "omni/core/rig.h"
 #include "omni/core/se3.h"
 #include "omni/core/status.h"
 
@@ -76,6 +77,11 @@ Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, co
 // *rms_px receives the view's reprojection rms. Fails for views that do not span the target.
 Result<SE3> EstimateTargetPose(const CalibrationTarget& target, const TargetObservation& view, const CameraModel& model,
                                double* rms_px = nullptr);
+
+// How far apart two calibrations of one rig are, one line per camera: projection difference
+// (rms and max over `max_angle_rad` of the reference's field of view, at the reference's
+// resolution), T_cn_cnm1 and T_cam_imu differences (mm, deg), time shift difference (ms).
+Result<std::string> CompareRigs(const Rig& reference, const Rig& other, double max_angle_rad = M_PI);
 
 // The largest difference (pixels) between two models' projections of the rays behind a grid of
 // pixels (every `step` px) of `reference`'s image that `reference` unprojects (at most

@@ -2,7 +2,9 @@
 // The whole calibration of a rig from one recording of a target, in resumable stages, each
 // leaving its result in the output folder:
 //   detect      detections.json    the target's corners in every camera image (the slow stage)
-//   intrinsics  intrinsics.json    per camera: model, rms, used and dropped views
+//   intrinsics  intrinsics.json    per camera: model, rms, used and dropped views; with
+//               detections_refined.json: the corners refined again in undistorted views through
+//               the first intrinsics (TartanCalib's idea), then the intrinsics again from them
 //   extrinsics  extrinsics.json, camchain.yaml   the joint adjustment: cameras in camera 0's frame
 //   imu         imu.json, camchain-imucam.yaml   cameras to IMU, time offset (with an IMU file)
 // A stage runs when its file is missing, when what it was made from (the earlier stage's result
@@ -33,6 +35,7 @@ struct RigCalibrationOptions {
   // One model for every camera, or one per camera (in the order of detect.cameras or the log's).
   std::vector<CameraModelType> models = {CameraModelType::kMeiRadtan};
   IntrinsicsOptions intrinsics;   // Its model is set per camera from `models`.
+  bool refine_undistorted = true; // The second intrinsics pass on corners refined in undistorted views.
   ExtrinsicsOptions extrinsics;
   std::string imu_file;           // Kalibr IMU noise YAML: runs the imu stage (the log must have IMU).
   ImuCalibrationOptions imu;

@@ -1,0 +1,131 @@
+// The whole calibration on rendered recordings of the simulator's calibration scenario: from no
+// intrinsics at all to the rig and its IMU, against the simulated truth; resumable stages; bad input.
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "omni/calibration/intrinsics.h"
+#include "omni/calibration/rig_calibration.h"
+#include "omni/sim/simulator.h"
+#include "reference_rig.h"
+#include "test_data.h"
+
+namespace omni::calibration {
+namespace {
+
+struct Recording {
+  std::string log;
+  Rig truth;  // The rendered rig.
+  CalibrationTarget target;
+};
+
+double AngleDeg(const SE3& a, const SE3& b) { return 2 * std::asin(std::min(1.0, (a.so3().conjugate() * b.so3()).vec().norm())) * 180 / M_PI; }
+
+Recording Simulate(int width, int height, double duration, double time_offset, uint64_t seed, int supersampling) {
+  Recording r;
+  r.target = CalibrationTarget::KalibrAprilGrid6x6();
+  const Rig rig = testing::ReferenceRig();
+  sim::SimOptions o;
+  o.trajectory.scenario = sim::Scenario::kCalibration;
+  o.trajectory.duration_s = duration;
+  o.width = width;
+  o.height = height;
+  o.seed = seed;
+  o.cam_imu_time_offset_s = time_offset;
+  o.supersampling = supersampling;
+  o.mocap_rate_hz = 10;
+  Result<TargetImage> pic = RenderTargetImage(r.target, 16);
+  EXPECT_TRUE(pic.ok());
+  auto board = std::make_shared<sim::Board>();
+  board->T_world_board = sim::CalibrationBoardPose(sim::Trajectory::WithDefaults(o.trajectory), 0.87 * r.target.Extent().maxCoeff()) *
+                         SE3(Eigen::Quaterniond::Identity(), -r.target.Center());
+  board->width = pic->width;
+  board->height = pic->height;
+  board->pixels = pic->pixels;
+  board->metres_per_pixel = pic->metres_per_pixel;
+  board->origin_px = pic->origin_px;
+  o.scene.board = board;
+  r.log = testing::MakeTempDir() + "/calib.mcap";
+  Result<sim::SimSummary> s = sim::Simulate(rig, o, r.log);
+  EXPECT_TRUE(s.ok()) << s.status().ToString();
+  Result<Rig> rendered = sim::RenderedRig(rig, width, height);
+  EXPECT_TRUE(rendered.ok());
+  r.truth = *rendered;
+  return r;
+}
+
+TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
+  const Recording rec = Simulate(640, 400, 12.0, 0.004, 31, 1);
+  const std::string out = testing::MakeTempDir() + "/calib";
+  RigCalibrationOptions o;
+  o.imu_file = "hw/omninxt/imu.yaml";
+  Result<RigCalibrationSummary> s = CalibrateRig(rec.log, rec.target, out, o);
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  std::cout << s->report;
+  const Rig& rig = s->rig;
+  ASSERT_EQ(rig.num_cameras(), 4);
+  for (int c = 0; c < 4; ++c) {
+    double rms = 0;
+    const double worst = MaxProjectionDifference(*rec.truth.cameras[c].model, *rig.cameras[c].model, 8, &rms, nullptr, 100 * M_PI / 180);
+    const SE3 err_imu = rec.truth.cameras[c].T_cam_imu->Inverse() * *rig.cameras[c].T_cam_imu;
+    std::cout << "cam" << c << ": projections vs truth rms " << rms << " max " << worst << " px; T_cam_imu " << 1e3 * err_imu.translation().norm()
+              << " mm " << AngleDeg(SE3(), err_imu) << " deg\n";
+    if (c > 0) {
+      const SE3 truth = *rec.truth.cameras[c].T_cam_imu * rec.truth.cameras[c - 1].T_cam_imu->Inverse();
+      const SE3 err = truth.Inverse() * *rig.cameras[c].T_cn_cnm1;
+      std::cout << "  T_cn_cnm1: " << 1e3 * err.translation().norm() << " mm, " << AngleDeg(SE3(), err) << " deg\n";
+      EXPECT_LT(1e3 * err.translation().norm(), 1.0);
+      EXPECT_LT(AngleDeg(SE3(), err), 0.05);
+    }
+    // 12 s of recording (CI-sized) covers each camera's field of view only in part: the model
+    // extrapolates beyond, so its projections are held to 0.3 px over 100 deg here; the 60 s
+    // recordings of scripts/bench_calib meet 0.1 px.
+    EXPECT_LT(rms, 0.3);
+    EXPECT_LT(1e3 * err_imu.translation().norm(), 2.0);
+    EXPECT_LT(AngleDeg(SE3(), err_imu), 0.1);
+  }
+  std::cout << "time offset " << 1e3 * rig.cameras[0].timeshift_cam_imu_s << " ms (truth 4 ms)\n";
+  EXPECT_NEAR(rig.cameras[0].timeshift_cam_imu_s, 0.004, 0.0003);
+  // The camchain loads where OmniKit takes one.
+  Result<Rig> loaded = LoadRig(out + "/camchain-imucam.yaml", "hw/omninxt/imu.yaml");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  EXPECT_EQ(loaded->num_cameras(), 4);
+  EXPECT_TRUE(loaded->HasImuExtrinsics());
+
+  // A rerun reads every stage back; a changed stage reruns alone with what follows it.
+  Result<RigCalibrationSummary> again = CalibrateRig(rec.log, rec.target, out, o);
+  ASSERT_TRUE(again.ok());
+  EXPECT_TRUE(again->ran.empty());
+  EXPECT_EQ(again->reused.size(), 4u);
+  o.extrinsics.max_frame_sets = 200;
+  Result<RigCalibrationSummary> changed = CalibrateRig(rec.log, rec.target, out, o);
+  ASSERT_TRUE(changed.ok());
+  EXPECT_EQ(changed->ran, (std::vector<std::string>{"extrinsics", "imu"}));
+  o.from = CalibStage::kIntrinsics;
+  Result<RigCalibrationSummary> from = CalibrateRig(rec.log, rec.target, out, o);
+  ASSERT_TRUE(from.ok());
+  EXPECT_EQ(from->ran, (std::vector<std::string>{"intrinsics", "extrinsics", "imu"}));
+  EXPECT_EQ(from->reused, (std::vector<std::string>{"detect"}));
+}
+
+TEST(CalibE2E, BadInputNamesTheProblemAndKeepsWhatWasDone) {
+  const Recording rec = Simulate(320, 200, 5.0, 0.0, 5, 1);
+  const std::string out = testing::MakeTempDir() + "/calib";
+  RigCalibrationOptions o;
+  // A target that the recording does not show (another family size): every camera misses it.
+  CalibrationTarget other = rec.target;
+  other.tag_rows = other.tag_cols = 2;
+  other.tag_size_m = 0.3;
+  Result<RigCalibrationSummary> s = CalibrateRig(rec.log, other, out, o);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.status().message().find("never sees the target"), std::string::npos) << s.status().message();
+  EXPECT_TRUE(testing::PathExists(out + "/detections.json"));  // Detection is kept.
+  // --imu with a missing noise file.
+  o.imu_file = "/nonexistent/imu.yaml";
+  s = CalibrateRig(rec.log, rec.target, out, o);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.status().message().find("/nonexistent/imu.yaml"), std::string::npos) << s.status().message();
+}
+
+}  // namespace
+}  // namespace omni::calibration
