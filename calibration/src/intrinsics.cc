@@ -257,42 +257,77 @@ std::string IntrinsicsResult::BriefReport() const {
                      corners, used_views, dropped_views);
 }
 
+// One view's target pose T (and, unless hold_intrinsics, the intrinsics k) adjusted on its corners
+// (Huber, 1 px), over the corners that project within max_start_error px of where they were seen.
+template <typename Math>
+Status SolveSingleView(const CalibrationTarget& target, const TargetObservation& v, Eigen::VectorXd* k, SE3* T, bool hold_intrinsics,
+                       double max_start_error, int iterations) {
+  std::array<double, 7> block = internal::ToBlock(*T);
+  ceres::Problem::Options po;
+  po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(po);
+  PoseManifold manifold;
+  problem.AddParameterBlock(block.data(), 7, &manifold);
+  problem.AddParameterBlock(k->data(), static_cast<int>(k->size()));
+  if (hold_intrinsics) problem.SetParameterBlockConstant(k->data());
+  int n = 0;
+  for (size_t j = 0; j < v.ids.size(); ++j) {
+    Eigen::Vector2d uv;
+    if (!ProjectOnly<Math>(k->data(), *T * target.Point(v.ids[j]), &uv) || (uv - v.corners[j]).norm() > max_start_error) continue;
+    problem.AddResidualBlock(new CornerCost<Math>(target.Point(v.ids[j]), v.corners[j]), new ceres::HuberLoss(1.0), k->data(), block.data());
+    ++n;
+  }
+  if (n < 6) return FailedPreconditionError("too few corners project near where they were seen");
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = iterations;
+  so.max_num_consecutive_invalid_steps = 60;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  if (!summary.IsSolutionUsable()) return InternalError("single-view adjustment failed: " + summary.message);
+  *T = internal::FromBlock(block.data());
+  return Status::Ok();
+}
+
 Result<SE3> EstimateTargetPose(const CalibrationTarget& target, const TargetObservation& v, const CameraModel& model, double* rms_px) {
   if (v.ids.size() < 6 || !SpansThePlane(target, v)) return FailedPreconditionError("the view's corners do not span the target");
   SE3 T;
   if (!PoseFromModel(target, v, model, &T)) return FailedPreconditionError("no pose from the view's corners");
   Eigen::VectorXd k = model.params();
-  Status st = WithMath(model.type(), [&](auto math) -> Status {
+  OMNI_RETURN_IF_ERROR(WithMath(model.type(), [&](auto math) -> Status {
     using Math = decltype(math);
-    const Eigen::Quaterniond q = T.so3();
-    std::array<double, 7> block = {T.translation().x(), T.translation().y(), T.translation().z(), q.x(), q.y(), q.z(), q.w()};
-    ceres::Problem::Options po;
-    po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-    ceres::Problem problem(po);
-    PoseManifold manifold;
-    problem.AddParameterBlock(block.data(), 7, &manifold);
-    problem.AddParameterBlock(k.data(), static_cast<int>(k.size()));
-    problem.SetParameterBlockConstant(k.data());
-    int n = 0;
-    for (size_t j = 0; j < v.ids.size(); ++j) {
-      Eigen::Vector2d uv;
-      if (!ProjectOnly<Math>(k.data(), T * target.Point(v.ids[j]), &uv) || (uv - v.corners[j]).norm() > 0.1 * std::hypot(model.width(), model.height())) continue;
-      problem.AddResidualBlock(new CornerCost<Math>(target.Point(v.ids[j]), v.corners[j]), new ceres::HuberLoss(1.0), k.data(), block.data());
-      ++n;
-    }
-    if (n < 6) return FailedPreconditionError("too few corners project near where they were seen");
-    ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_QR;
-    so.max_num_iterations = 30;
-    so.max_num_consecutive_invalid_steps = 60;
-    ceres::Solver::Summary summary;
-    ceres::Solve(so, &problem, &summary);
-    T = SE3(Eigen::Quaterniond(block[6], block[3], block[4], block[5]).normalized(), Eigen::Vector3d(block[0], block[1], block[2]));
+    OMNI_RETURN_IF_ERROR(SolveSingleView<Math>(target, v, &k, &T, true, 0.1 * std::hypot(model.width(), model.height()), 30));
     if (rms_px) *rms_px = Rms(ViewErrors<Math>(target, v, k.data(), T));
     return Status::Ok();
-  });
-  if (!st.ok()) return st;
+  }));
   return T;
+}
+
+Result<SingleViewFit> FitSingleView(const CalibrationTarget& target, const TargetObservation& view, const CameraModel& start) {
+  OMNI_ASSIGN_OR_RETURN(SE3 T, EstimateTargetPose(target, view, start));
+  Eigen::VectorXd k = start.params();
+  SingleViewFit fit;
+  OMNI_RETURN_IF_ERROR(WithMath(start.type(), [&](auto math) -> Status {
+    using Math = decltype(math);
+    OMNI_RETURN_IF_ERROR(SolveSingleView<Math>(target, view, &k, &T, false, 20.0, 50));
+    // Leave out the corners more than 3 px off, once, and adjust again.
+    const std::vector<double> e = ViewErrors<Math>(target, view, k.data(), T);
+    TargetObservation kept;
+    for (size_t j = 0; j < view.ids.size(); ++j) {
+      if (e[j] <= 3.0) {
+        kept.ids.push_back(view.ids[j]);
+        kept.corners.push_back(view.corners[j]);
+      } else {
+        ++fit.outlier_corners;
+      }
+    }
+    if (fit.outlier_corners > 0) OMNI_RETURN_IF_ERROR(SolveSingleView<Math>(target, kept, &k, &T, false, 20.0, 50));
+    fit.rms_px = Rms(ViewErrors<Math>(target, kept, k.data(), T));
+    return Status::Ok();
+  }));
+  fit.T_cam_target = T;
+  OMNI_ASSIGN_OR_RETURN(fit.model, CameraModel::Create(start.type(), k, start.width(), start.height()));
+  return fit;
 }
 
 Result<std::string> CompareRigs(const Rig& ref, const Rig& other, double max_angle_rad) {

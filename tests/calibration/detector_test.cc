@@ -1,4 +1,5 @@
 #include "omni/calibration/detector.h"
+#include "omni/calibration/intrinsics.h"
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
@@ -153,6 +154,29 @@ TEST(Detector, RealQuadcamFrame) {
   ASSERT_TRUE(obs.ok());
   std::cout << obs->tags << " tags (" << obs->tags_from_completion << " by grid completion)\n";
   EXPECT_GE(obs->tags, 33);  // 90% of 36.
+  // From the intrinsics of the rig's 1280x800 cameras (which camera took the frame is not recorded:
+  // the best of the four), the target's pose and then intrinsics and pose on this one view.
+  const std::string rig_file = testing::SharedData("quadcam_rig/config/quadcam/quad_cam_calib-camchain-imucam.yaml");
+  if (!testing::PathExists(rig_file)) GTEST_SKIP() << rig_file << " absent";
+  Result<Rig> rig = LoadCalibration(rig_file);
+  ASSERT_TRUE(rig.ok()) << rig.status().ToString();
+  double best = 1e9, best_fit = 1e9;
+  int dropped = -1;
+  for (const RigCamera& c : rig->cameras) {
+    double rms = 0;
+    if (!EstimateTargetPose(t, *obs, *c.model, &rms).ok()) continue;
+    best = std::min(best, rms);
+    // As the calibration does: fit, refine the corners in undistorted views through the fit, fit again.
+    Result<SingleViewFit> fit = FitSingleView(t, *obs, *c.model);
+    if (!fit.ok()) continue;
+    const TargetObservation refined = RefineCornersUndistorted(t, img, *obs, *fit->model);
+    Result<SingleViewFit> again = FitSingleView(t, refined, *fit->model);
+    if (again.ok() && again->rms_px < best_fit) best_fit = again->rms_px, dropped = again->outlier_corners;
+  }
+  std::cout << "pose only: " << best << " px rms; intrinsics and pose: " << best_fit << " px rms (corners more than 3 px off left out: "
+            << dropped << ")\n";
+  EXPECT_LT(best_fit, 1.0);
+  EXPECT_LE(dropped, 4);  // Of ~136.
 }
 
 }  // namespace

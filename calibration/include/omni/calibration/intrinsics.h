@@ -78,6 +78,19 @@ Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, co
 Result<SE3> EstimateTargetPose(const CalibrationTarget& target, const TargetObservation& view, const CameraModel& model,
                                double* rms_px = nullptr);
 
+// One view's intrinsics and target pose together, from a starting model (e.g. the same camera
+// type's calibration): the pose as EstimateTargetPose finds it, then both adjusted (Huber, 1 px).
+// Corners more than 3 px off after the first fit are left out and the fit repeated (a corner the
+// refinement lost to the background). A single view determines the focal lengths, centre and
+// low-order distortion only loosely: this checks a model against a frame, it is not a calibration.
+struct SingleViewFit {
+  std::unique_ptr<CameraModel> model;
+  SE3 T_cam_target;
+  double rms_px = 0;        // Over the corners kept.
+  int outlier_corners = 0;  // Left out.
+};
+Result<SingleViewFit> FitSingleView(const CalibrationTarget& target, const TargetObservation& view, const CameraModel& start);
+
 // How far apart two calibrations of one rig are, one line per camera: projection difference
 // (rms and max over `max_angle_rad` of the reference's field of view, at the reference's
 // resolution), T_cn_cnm1 and T_cam_imu differences (mm, deg), time shift difference (ms).
