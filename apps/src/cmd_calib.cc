@@ -10,6 +10,8 @@
 #include "omni/formats/log.h"
 
 #ifndef OMNI_CALIB_FILES_ONLY  // omni-calib-files: show and extract, without OpenCV and Ceres.
+#include <glog/logging.h>
+
 #include "omni/calibration/report.h"
 #include "omni/calibration/rig_calibration.h"
 #include "progress.h"
@@ -149,6 +151,9 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
     std::cout << e->camchain << ": " << rig->num_cameras() << " cameras" << (e->imu.empty() ? "" : ", " + e->imu + ": IMU noise") << "\n";
   });
 #ifndef OMNI_CALIB_FILES_ONLY
+  // Ceres warns through glog of every trust-region step that leaves a camera model's domain ("Step
+  // failed to evaluate": expected, the solver shrinks its step); the stages report their own outcome.
+  FLAGS_minloglevel = google::GLOG_ERROR;
   auto fail_with = [exit_code](const Status& s) {
     LogError("{}", s.message());
     *exit_code = 1;
