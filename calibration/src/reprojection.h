@@ -59,6 +59,26 @@ bool ProjectsWithMargin(const double* k, const Eigen::Vector3d& p, double margin
   return true;
 }
 
+// The residual project(p_cam) - uv_seen into `residuals`; with `jacobians`, the intrinsics block
+// (jacobians[0], when asked for) and *J_p = d(uv)/d(p_cam) for the caller's pose blocks.
+template <typename Math>
+bool ProjectResidual(const double* k, const Eigen::Vector3d& p_cam, const Eigen::Vector2d& uv_seen, double* residuals, double** jacobians,
+                     Eigen::Matrix<double, 2, 3>* J_p) {
+  Eigen::Vector2d uv;
+  Eigen::Matrix<double, 2, Math::kNumParams> J_k;
+  const bool want = jacobians != nullptr;
+  if (!Math::Project(k, DomainLimits{}, p_cam, &uv, want ? J_p : nullptr, want && jacobians[0] ? &J_k : static_cast<decltype(&J_k)>(nullptr))) {
+    return false;
+  }
+  Eigen::Map<Eigen::Vector2d> r(residuals);
+  r = uv - uv_seen;
+  if (want && jacobians[0]) {
+    Eigen::Map<Eigen::Matrix<double, 2, Math::kNumParams, Eigen::RowMajor>> Jk(jacobians[0]);
+    Jk = J_k;
+  }
+  return true;
+}
+
 // A target corner seen at `uv`: r = project(R p + t) - uv, pixels; blocks: intrinsics, T_cam_target.
 template <typename Math>
 class CornerCost : public ceres::SizedCostFunction<2, Math::kNumParams, 7> {
@@ -71,20 +91,9 @@ class CornerCost : public ceres::SizedCostFunction<2, Math::kNumParams, 7> {
     const Eigen::Map<const Eigen::Quaterniond> q(pose + 3);
     const Eigen::Vector3d Rp = q * p_;
     const Eigen::Vector3d p_cam = Rp + t;
-    Eigen::Vector2d uv;
     Eigen::Matrix<double, 2, 3> J_p;
-    Eigen::Matrix<double, 2, Math::kNumParams> J_k;
-    const bool want = jacobians != nullptr;
-    if (!Math::Project(k, DomainLimits{}, p_cam, &uv, want ? &J_p : nullptr, want && jacobians[0] ? &J_k : static_cast<decltype(&J_k)>(nullptr))) {
-      return false;
-    }
-    Eigen::Map<Eigen::Vector2d> r(residuals);
-    r = uv - uv_;
-    if (!want) return true;
-    if (jacobians[0]) {
-      Eigen::Map<Eigen::Matrix<double, 2, Math::kNumParams, Eigen::RowMajor>> Jk(jacobians[0]);
-      Jk = J_k;
-    }
+    if (!ProjectResidual<Math>(k, p_cam, uv_, residuals, jacobians, &J_p)) return false;
+    if (!jacobians) return true;
     if (jacobians[1]) {
       Eigen::Map<Eigen::Matrix<double, 2, 7, Eigen::RowMajor>> J(jacobians[1]);
       J.leftCols<3>() = J_p;
@@ -113,20 +122,9 @@ class RigCornerCost : public ceres::SizedCostFunction<2, Math::kNumParams, 7, 7>
     const Eigen::Matrix3d Ra = qa.toRotationMatrix();
     const Eigen::Vector3d Ra_q0 = Ra * q0;
     const Eigen::Vector3d p_cam = Ra_q0 + ta;
-    Eigen::Vector2d uv;
     Eigen::Matrix<double, 2, 3> J_p;
-    Eigen::Matrix<double, 2, Math::kNumParams> J_k;
-    const bool want = jacobians != nullptr;
-    if (!Math::Project(k, DomainLimits{}, p_cam, &uv, want ? &J_p : nullptr, want && jacobians[0] ? &J_k : static_cast<decltype(&J_k)>(nullptr))) {
-      return false;
-    }
-    Eigen::Map<Eigen::Vector2d> r(residuals);
-    r = uv - uv_;
-    if (!want) return true;
-    if (jacobians[0]) {
-      Eigen::Map<Eigen::Matrix<double, 2, Math::kNumParams, Eigen::RowMajor>> Jk(jacobians[0]);
-      Jk = J_k;
-    }
+    if (!ProjectResidual<Math>(k, p_cam, uv_, residuals, jacobians, &J_p)) return false;
+    if (!jacobians) return true;
     if (jacobians[1]) {
       Eigen::Map<Eigen::Matrix<double, 2, 7, Eigen::RowMajor>> J(jacobians[1]);
       J.leftCols<3>() = J_p;
