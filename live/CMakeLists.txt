@@ -3,5 +3,6 @@ find_package(Threads REQUIRED)
 omni_add_library(live
   SOURCES
     src/live.cc
+    src/stages.cc
   PUBLIC_DEPS omni::core omni::formats omni::vio omni::depth
   PRIVATE_DEPS omni::recorder Threads::Threads)

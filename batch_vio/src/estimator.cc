@@ -2,11 +2,13 @@
 
 #include <chrono>
 #include <cmath>
+#include <numeric>
 
 #include <Eigen/Eigenvalues>
 #include <ceres/ceres.h>
 
 #include "factors.h"
+#include "schur.h"
 
 namespace omni::vio {
 
@@ -22,6 +24,13 @@ const PoseManifold& ThePoseManifold() {
   static const PoseManifold m;
   return m;
 }
+
+// A block's place in the linearized system: its offset and sizes (ambient as stored, tangent as
+// perturbed) and its manifold (null: Euclidean).
+struct BlockInfo {
+  int offset = 0, ambient = 0, tangent = 0;
+  const ceres::Manifold* manifold = nullptr;
+};
 
 }  // namespace
 
@@ -673,9 +682,7 @@ void Estimator::EstimateCovariance(ceres::Problem* problem, const std::vector<do
     }
     for (const auto& [ci, vi] : l_cols) C(ci - nk) += vi * vi;
   }
-  const Eigen::VectorXd c_inv = (C.array() > 1e-12).select(C.cwiseInverse(), 0.0);
-  A.noalias() -= B * c_inv.asDiagonal() * B.transpose();
-  const Eigen::LDLT<Eigen::MatrixXd> ldlt(A);
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(EliminateDiagonalBlock(A, B, C, 1e-12).H);
   if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) return;
   // The newest keyframe's columns: pose (p, theta) and the speed in its speed/bias block.
   const int o = nk - 15;
@@ -717,15 +724,25 @@ void Estimator::RemoveOutliers() {
   }
 }
 
-void Estimator::Marginalize() {
+struct Estimator::MarginalTerm {
+  std::unique_ptr<ceres::CostFunction> cost;
+  std::vector<double*> params;
+  double huber = 0;  // 0: no loss.
+};
+
+struct Estimator::Linearization {
+  // Blocks in order: the eliminated ones first (the keyframe's pose and speed/biases, then its
+  // landmarks' inverse depths), then the kept ones.
+  std::vector<double*> order;
+  std::map<double*, BlockInfo> index;
+  int eliminated_dim = 0;
+  Eigen::MatrixXd H;  // J^T J (robust weights applied), tangent space.
+  Eigen::VectorXd g;  // J^T r.
+};
+
+std::vector<Estimator::MarginalTerm> Estimator::MarginalTerms(std::vector<double*>* eliminated) {
   KeyFrame* old = kfs_.front().get();
-  // The factors that touch the oldest keyframe, as (cost, parameter blocks, loss).
-  struct Term {
-    std::unique_ptr<ceres::CostFunction> cost;
-    std::vector<double*> params;
-    double huber = 0;  // 0: no loss.
-  };
-  std::vector<Term> terms;
+  std::vector<MarginalTerm> terms;
   terms.push_back({std::make_unique<ceres::AutoDiffCostFunction<ImuFactor, 15, 7, 9, 7, 9>>(new ImuFactor(kfs_[1]->pre.get(), gravity_)),
                    {old->pose, old->sb, kfs_[1]->pose, kfs_[1]->sb}, 0});
   if (prior_) {
@@ -735,7 +752,7 @@ void Estimator::Marginalize() {
   }
   std::map<int64_t, KeyFrame*> by_id;
   for (auto& kf : kfs_) by_id[kf->id] = kf.get();
-  std::vector<double*> marg = {old->pose, old->sb};
+  *eliminated = {old->pose, old->sb};
   for (auto& [id, l] : landmarks_) {
     if (l.anchor_kf != old->id || !l.triangulated) continue;
     bool any = false;
@@ -746,50 +763,47 @@ void Estimator::Marginalize() {
       terms.push_back({std::move(c.cost), std::move(c.params), o_.huber_px / c.sigma});
       any = true;
     }
-    if (any) marg.push_back(&l.rho);
+    if (any) eliminated->push_back(&l.rho);
   }
-  // Index the blocks: marginalized first, then the kept ones.
-  struct Info {
-    int offset = 0, ambient = 0, tangent = 0;
-    const ceres::Manifold* manifold = nullptr;
-  };
-  std::map<double*, Info> index;
-  std::vector<double*> order;
+  return terms;
+}
+
+Estimator::Linearization Estimator::Linearize(const std::vector<MarginalTerm>& terms, const std::vector<double*>& eliminated) const {
+  Linearization lin;
   int n = 0;
-  auto add = [&](double* p) {
-    if (index.count(p)) return;
-    Info info;
-    bool is_pose = false;  // A keyframe's pose or a camera's extrinsics.
-    for (auto& kf : kfs_) is_pose = is_pose || kf->pose == p;
-    for (auto& e : ext_) is_pose = is_pose || e.data() == p;
-    bool is_sb = false;
-    for (auto& kf : kfs_) is_sb = is_sb || kf->sb == p;
+  const auto add = [&](double* p) {
+    if (lin.index.count(p)) return;
+    bool is_pose = false, is_sb = false;  // A keyframe's pose or a camera's extrinsics; a speed/biases block.
+    for (const auto& kf : kfs_) is_pose = is_pose || kf->pose == p, is_sb = is_sb || kf->sb == p;
+    for (const auto& e : ext_) is_pose = is_pose || e.data() == p;
+    BlockInfo info;
     info.ambient = is_pose ? 7 : is_sb ? 9 : 1;
     info.tangent = is_pose ? 6 : info.ambient;
     info.manifold = is_pose ? &ThePoseManifold() : nullptr;
     info.offset = n;
     n += info.tangent;
-    index[p] = info;
-    order.push_back(p);
+    lin.index[p] = info;
+    lin.order.push_back(p);
   };
-  for (double* p : marg) add(p);
-  const int m = n;
-  for (const Term& t : terms) {
+  for (double* p : eliminated) add(p);
+  lin.eliminated_dim = n;
+  for (const MarginalTerm& t : terms) {
     for (double* p : t.params) add(p);
   }
-  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
-  Eigen::VectorXd g = Eigen::VectorXd::Zero(n);
-  for (const Term& t : terms) {
+  lin.H = Eigen::MatrixXd::Zero(n, n);
+  lin.g = Eigen::VectorXd::Zero(n);
+  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  for (const MarginalTerm& t : terms) {
     const int nr = t.cost->num_residuals();
     Eigen::VectorXd r(nr);
-    std::vector<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(t.params.size());
+    std::vector<RowMajor> J(t.params.size());
     std::vector<double*> jac_ptrs;
     for (size_t k = 0; k < t.params.size(); ++k) {
-      J[k].resize(nr, index[t.params[k]].ambient);
+      J[k].resize(nr, lin.index.at(t.params[k]).ambient);
       jac_ptrs.push_back(J[k].data());
     }
     if (!t.cost->Evaluate(t.params.data(), r.data(), jac_ptrs.data())) continue;
-    double w = 1.0;
+    double w = 1.0;  // Huber as a weight on residual and Jacobian (Ceres' first-order correction aside).
     if (t.huber > 0) {
       const double s = r.squaredNorm();
       if (s > t.huber * t.huber) w = std::sqrt(t.huber / std::sqrt(s));
@@ -797,9 +811,9 @@ void Estimator::Marginalize() {
     r *= w;
     std::vector<Eigen::MatrixXd> Jt(t.params.size());
     for (size_t k = 0; k < t.params.size(); ++k) {
-      const Info& info = index[t.params[k]];
+      const BlockInfo& info = lin.index.at(t.params[k]);
       if (info.manifold) {
-        Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> P(info.ambient, info.tangent);
+        RowMajor P(info.ambient, info.tangent);
         info.manifold->PlusJacobian(t.params[k], P.data());
         Jt[k] = w * J[k] * P;
       } else {
@@ -807,56 +821,63 @@ void Estimator::Marginalize() {
       }
     }
     for (size_t a = 0; a < t.params.size(); ++a) {
-      const Info& ia = index[t.params[a]];
-      g.segment(ia.offset, ia.tangent) += Jt[a].transpose() * r;
+      const BlockInfo& ia = lin.index.at(t.params[a]);
+      lin.g.segment(ia.offset, ia.tangent) += Jt[a].transpose() * r;
       for (size_t b = 0; b < t.params.size(); ++b) {
-        const Info& ib = index[t.params[b]];
-        H.block(ia.offset, ib.offset, ia.tangent, ib.tangent) += Jt[a].transpose() * Jt[b];
+        const BlockInfo& ib = lin.index.at(t.params[b]);
+        lin.H.block(ia.offset, ib.offset, ia.tangent, ib.tangent) += Jt[a].transpose() * Jt[b];
       }
     }
   }
-  // Schur complement onto the kept blocks: Hp = Hrr - Hrm Hmm^-1 Hmr. The marginalized block is
-  // the old keyframe (15) and its landmarks' inverse depths, whose part of Hmm is diagonal (each
-  // term touches one landmark); so the landmarks go first (a division each) and only the
-  // keyframe's 15x15 remainder needs the (pseudo-)inverse.
-  const int k = n - m, nl = m - 15;
-  const Eigen::MatrixXd A = H.topLeftCorner(15, 15), B = H.block(0, 15, 15, nl);
-  const Eigen::VectorXd D = H.block(15, 15, nl, nl).diagonal();
-  const Eigen::VectorXd d_inv = (D.array() > 1e-8).select(D.cwiseInverse(), 0.0);
-  const Eigen::MatrixXd Hrp = H.block(m, 0, k, 15), Hrl = H.block(m, 15, k, nl);
-  const Eigen::MatrixXd A_red = A - B * d_inv.asDiagonal() * B.transpose();
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 15, 15>> es(Eigen::Matrix<double, 15, 15>(0.5 * (A_red + A_red.transpose())));
-  Eigen::Matrix<double, 15, 1> lam_inv;
-  for (int i = 0; i < 15; ++i) lam_inv[i] = es.eigenvalues()[i] > 1e-8 ? 1.0 / es.eigenvalues()[i] : 0.0;
-  const Eigen::Matrix<double, 15, 15> A_inv = es.eigenvectors() * lam_inv.asDiagonal() * es.eigenvectors().transpose();
-  // Hrm Hmm^-1 Hmr = X A_red^-1 X^T + Hrl D^-1 Hlr with X = Hrp - Hrl D^-1 B^T; the same for g.
-  const Eigen::MatrixXd Hrl_d = Hrl * d_inv.asDiagonal();
-  const Eigen::MatrixXd X = Hrp - Hrl_d * B.transpose();
-  const Eigen::VectorXd g_l = g.segment(15, nl);
-  const Eigen::VectorXd y = g.head(15) - B * d_inv.cwiseProduct(g_l);
-  const Eigen::MatrixXd Hp = H.bottomRightCorner(k, k) - X * A_inv * X.transpose() - Hrl_d * Hrl.transpose();
-  const Eigen::VectorXd gp = g.tail(k) - X * (A_inv * y) - Hrl_d * g_l;
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ep(0.5 * (Hp + Hp.transpose()));
+  return lin;
+}
+
+void Estimator::Marginalize() {
+  std::vector<double*> eliminated;
+  const std::vector<MarginalTerm> terms = MarginalTerms(&eliminated);
+  const Linearization lin = Linearize(terms, eliminated);
+  // Schur complement onto the kept blocks. The eliminated part is the keyframe (15) and its
+  // landmarks, whose block is diagonal: the landmarks go first (a division each), then the
+  // keyframe's 15 x 15 through its pseudo-inverse.
+  constexpr int kKeyframeDim = 15;
+  const int n = static_cast<int>(lin.g.size()), m = lin.eliminated_dim, nl = m - kKeyframeDim;
+  std::vector<int> dense(kKeyframeDim), land(nl);
+  std::iota(dense.begin(), dense.end(), 0);
+  for (int i = m; i < n; ++i) dense.push_back(i);
+  std::iota(land.begin(), land.end(), kKeyframeDim);
+  const Eigen::VectorXd g_d = lin.g(dense), g_l = lin.g(land);
+  const SchurReduced no_landmarks = EliminateDiagonalBlock(lin.H(dense, dense), lin.H(dense, land), lin.H.diagonal()(land), 1e-8, &g_d, &g_l);
+  const SchurReduced kept = EliminateLeadingBlock(no_landmarks.H, no_landmarks.g, kKeyframeDim, 1e-8);
+  // The prior as a linear residual J dx + r0 with J^T J = H and J^T r0 = g, over the
+  // information's well-determined directions.
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ep(0.5 * (kept.H + kept.H.transpose()));
   std::vector<int> keep;
-  for (int i = 0; i < k; ++i) {
+  for (int i = 0; i < kept.H.rows(); ++i) {
     if (ep.eigenvalues()[i] > 1e-8) keep.push_back(i);
   }
   auto prior = std::make_unique<Prior>();
-  prior->J.resize(static_cast<int>(keep.size()), k);
+  prior->J.resize(static_cast<int>(keep.size()), kept.H.rows());
   prior->r0.resize(static_cast<int>(keep.size()));
   for (size_t i = 0; i < keep.size(); ++i) {
     const double l = ep.eigenvalues()[keep[i]];
     const Eigen::VectorXd v = ep.eigenvectors().col(keep[i]);
     prior->J.row(static_cast<int>(i)) = std::sqrt(l) * v.transpose();
-    prior->r0[static_cast<int>(i)] = v.dot(gp) / std::sqrt(l);
+    prior->r0[static_cast<int>(i)] = v.dot(kept.g) / std::sqrt(l);
   }
-  for (size_t i = marg.size(); i < order.size(); ++i) {
-    double* p = order[i];
-    const Info& info = index[p];
+  for (size_t i = eliminated.size(); i < lin.order.size(); ++i) {
+    double* p = lin.order[i];
+    const BlockInfo& info = lin.index.at(p);
     prior->blocks.push_back({p, std::vector<double>(p, p + info.ambient), info.manifold, info.ambient, info.tangent});
   }
   prior_ = std::move(prior);
-  // Drop the keyframe; its landmarks move to their next observation (shifting their depth).
+  DropOldestKeyframe();
+}
+
+void Estimator::DropOldestKeyframe() {
+  // Its landmarks move to their next observation (shifting their depth) or go.
+  const KeyFrame* old = kfs_.front().get();
+  std::map<int64_t, KeyFrame*> by_id;
+  for (auto& kf : kfs_) by_id[kf->id] = kf.get();
   const SE3 T_old = old->T();
   for (auto it = landmarks_.begin(); it != landmarks_.end();) {
     Landmark& l = it->second;

@@ -203,7 +203,16 @@ class Estimator {
   bool Initialize(int64_t t_ns);
   std::unique_ptr<Preintegration> Integrate(int64_t t0, int64_t t1, const Eigen::Vector3d& bg, const Eigen::Vector3d& ba, bool mean_only = false) const;
   void Solve(FrameUpdate* update);
+  // The marginalization of the oldest keyframe, in steps: the factors that touch it and the
+  // blocks to eliminate (its pose, speed/biases and the landmarks anchored in it), their
+  // linearization (H, g in tangent space), the Schur complement onto the kept blocks as the new
+  // prior, and the keyframe dropped (its landmarks re-anchored).
+  struct MarginalTerm;
+  struct Linearization;
   void Marginalize();
+  std::vector<MarginalTerm> MarginalTerms(std::vector<double*>* eliminated);
+  Linearization Linearize(const std::vector<MarginalTerm>& terms, const std::vector<double*>& eliminated) const;
+  void DropOldestKeyframe();
   void FinishKeyframe();
   void UpdateHead();  // After the window changed: its newest keyframe becomes the head.
   void RemoveOutliers();
