@@ -88,17 +88,24 @@ add_test(NAME batch.SweepLocalAndSlurm COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/batch
 set_tests_properties(batch.SweepLocalAndSlurm PROPERTIES LABELS batch SKIP_RETURN_CODE 77 TIMEOUT 900)
 
 omni_add_test(firmware_wire_test SOURCES firmware/wire_test.cc DEPS omni::firmware LABELS firmware)
-omni_add_test(recorder_fc_link_test SOURCES recorder/fc_link_test.cc DEPS omni::recorder LABELS recorder)
-target_link_libraries(recorder_fc_link_test PRIVATE util)  # openpty
+# TSAN: the tests CI runs under ThreadSanitizer (scripts/test --tsan-subset): the live stages'
+# threads and queues, the recorder's writer thread and its flight-controller link.
+if(OMNI_TSAN_SUBSET)
+  add_custom_target(omni_tsan_tests)
+endif()
+omni_add_test(recorder_fc_link_test SOURCES recorder/fc_link_test.cc DEPS omni::recorder util LABELS recorder TSAN "*")  # util: openpty
 omni_add_test(recorder_frame_sets_test SOURCES recorder/frame_sets_test.cc DEPS omni::recorder LABELS recorder)
-omni_add_test(recorder_record_writer_test SOURCES recorder/record_writer_test.cc DEPS omni::recorder LABELS recorder)
+omni_add_test(recorder_record_writer_test SOURCES recorder/record_writer_test.cc DEPS omni::recorder LABELS recorder TSAN "*")
 omni_add_test(recorder_capture_test SOURCES recorder/capture_test.cc DEPS omni::recorder opencv_core opencv_imgcodecs LABELS recorder)
 target_include_directories(recorder_capture_test PRIVATE ${OpenCV_INCLUDE_DIRS})
 omni_add_test(recorder_e2e_test SOURCES recorder/record_e2e_test.cc DEPS omni::recorder nlohmann_json::nlohmann_json LABELS recorder)
 target_link_libraries(recorder_e2e_test PRIVATE util)  # openpty
 target_compile_definitions(recorder_e2e_test PRIVATE OMNI_BINARY="$<TARGET_FILE:omni>")
 add_dependencies(recorder_e2e_test omni)
-omni_add_test(live_test SOURCES live/live_test.cc DEPS omni::live omni::recorder omni::sim omni::evaluation LABELS live)
+# Under TSan the capture test's 5 s of real-time capture reach ~40 of the ~100 trigger edges its
+# faults are placed on (stall at 30-70, IMU gap at 80): left out of the tsan.* run, not for a race.
+omni_add_test(live_test SOURCES live/live_test.cc DEPS omni::live omni::recorder omni::sim omni::evaluation LABELS live
+              TSAN "-Live.CaptureThroughACameraStallAnImuGapAndASlowDisk")
 
 # Clouds written by PCL's own PCD/PLY writers, and PCL reading ours (PCL's io only in this test).
 find_package(PCL 1.10 QUIET COMPONENTS io)

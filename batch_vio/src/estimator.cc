@@ -4,8 +4,8 @@
 #include <cmath>
 #include <numeric>
 
-#include <Eigen/Eigenvalues>
 #include <ceres/ceres.h>
+#include <Eigen/Eigenvalues>
 
 #include "factors.h"
 #include "schur.h"
@@ -100,8 +100,7 @@ Status EstimatorOptions::Validate() const {
 
 Estimator::~Estimator() = default;
 
-Result<std::unique_ptr<Estimator>> Estimator::Create(const Rig& rig, const std::vector<int>& cameras, double focal_px,
-                                                     const EstimatorOptions& o) {
+Result<std::unique_ptr<Estimator>> Estimator::Create(const Rig& rig, const std::vector<int>& cameras, double focal_px, const EstimatorOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());
   if (!rig.imu) return FailedPreconditionError("the rig has no IMU noise parameters (Kalibr imu.yaml)");
   if (!rig.HasImuExtrinsics()) return FailedPreconditionError("the rig lacks camera-IMU extrinsics (T_cam_imu)");
@@ -402,8 +401,8 @@ Result<Estimator::Step> Estimator::Predict(const FrontendFrame& frame) {
   }
   if (common) parallax /= common;
   const double ratio = reference == 0 ? 0 : static_cast<double>(common) / reference;
-  step.keyframe = keyframes < 2 || parallax > o_.keyframe_parallax_px || ratio < o_.keyframe_track_ratio ||
-                  (t - last.t_ns) * 1e-9 >= o_.keyframe_max_interval_s;
+  step.keyframe =
+      keyframes < 2 || parallax > o_.keyframe_parallax_px || ratio < o_.keyframe_track_ratio || (t - last.t_ns) * 1e-9 >= o_.keyframe_max_interval_s;
   if (!step.keyframe && step.have_gyro) up.state.omega = step.gyro - up.state.bg;
   up.keyframe = step.keyframe;
   step.update = up;
@@ -744,7 +743,8 @@ std::vector<Estimator::MarginalTerm> Estimator::MarginalTerms(std::vector<double
   KeyFrame* old = kfs_.front().get();
   std::vector<MarginalTerm> terms;
   terms.push_back({std::make_unique<ceres::AutoDiffCostFunction<ImuFactor, 15, 7, 9, 7, 9>>(new ImuFactor(kfs_[1]->pre.get(), gravity_)),
-                   {old->pose, old->sb, kfs_[1]->pose, kfs_[1]->sb}, 0});
+                   {old->pose, old->sb, kfs_[1]->pose, kfs_[1]->sb},
+                   0});
   if (prior_) {
     std::vector<double*> params;
     for (const auto& b : prior_->blocks) params.push_back(b.param);

@@ -21,9 +21,7 @@ struct SchurReduced {
   Eigen::VectorXd g;  // g_a - B D^-1 g_l (empty when no g was given)
 };
 
-inline Eigen::VectorXd InverseOrZero(const Eigen::VectorXd& d, double min_information) {
-  return (d.array() > min_information).select(d.cwiseInverse(), 0.0);
-}
+inline Eigen::VectorXd InverseOrZero(const Eigen::VectorXd& d, double min_information) { return (d.array() > min_information).select(d.cwiseInverse(), 0.0); }
 
 // Eliminates the diagonal block (diagonal `d`) of [A B; B^T diag(d)] (and of g = [g_a; g_l] when
 // both are non-null).

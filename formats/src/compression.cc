@@ -7,21 +7,9 @@
 
 namespace omni::formats {
 
-const char* ToString(Compression c) {
-  switch (c) {
-    case Compression::kNone: return "none";
-    case Compression::kLz4: return "lz4";
-    case Compression::kZstd: return "zstd";
-  }
-  return "?";
-}
+const char* ToString(Compression c) { return EnumToString(c, kCompressionNames); }
 
-Result<Compression> CompressionFromString(std::string_view name) {
-  if (name == "none") return Compression::kNone;
-  if (name == "lz4") return Compression::kLz4;
-  if (name == "zstd") return Compression::kZstd;
-  return InvalidArgumentError("unknown compression '" + std::string(name) + "' (expected none, lz4 or zstd)");
-}
+Result<Compression> CompressionFromString(std::string_view name) { return EnumFromString(name, kCompressionNames); }
 
 const char* McapName(Compression c) { return c == Compression::kNone ? "" : ToString(c); }
 
@@ -73,8 +61,7 @@ Status DecompressInto(Compression c, std::string_view data, uint64_t uncompresse
   switch (c) {
     case Compression::kNone:
       if (data.size() != uncompressed_size) {
-        return DataLossError("uncompressed chunk holds " + std::to_string(data.size()) + " bytes, header says " +
-                             std::to_string(uncompressed_size));
+        return DataLossError("uncompressed chunk holds " + std::to_string(data.size()) + " bytes, header says " + std::to_string(uncompressed_size));
       }
       if (out->size() < uncompressed_size) out->resize(uncompressed_size);
       std::memcpy(out->data(), data.data(), data.size());
@@ -84,15 +71,13 @@ Status DecompressInto(Compression c, std::string_view data, uint64_t uncompresse
       const unsigned long long frame_size = ZSTD_getFrameContentSize(data.data(), data.size());
       if (frame_size == ZSTD_CONTENTSIZE_ERROR) return DataLossError("zstd: not a zstd frame");
       if (frame_size != ZSTD_CONTENTSIZE_UNKNOWN && frame_size != uncompressed_size) {
-        return DataLossError("zstd frame holds " + std::to_string(frame_size) + " bytes, header says " +
-                             std::to_string(uncompressed_size));
+        return DataLossError("zstd frame holds " + std::to_string(frame_size) + " bytes, header says " + std::to_string(uncompressed_size));
       }
       if (out->size() < uncompressed_size) out->resize(uncompressed_size);  // Grows only: no zero-fill of a reused buffer.
       const size_t n = ZSTD_decompress(out->data(), uncompressed_size, data.data(), data.size());
       if (ZSTD_isError(n)) return DataLossError(std::string("zstd: ") + ZSTD_getErrorName(n));
       if (n != uncompressed_size) {
-        return DataLossError("zstd chunk decompressed to " + std::to_string(n) + " bytes, header says " +
-                             std::to_string(uncompressed_size));
+        return DataLossError("zstd chunk decompressed to " + std::to_string(n) + " bytes, header says " + std::to_string(uncompressed_size));
       }
       return Status::Ok();
     }
@@ -111,8 +96,7 @@ Status DecompressInto(Compression c, std::string_view data, uint64_t uncompresse
         }
         if (frame_info.contentSize != 0 && frame_info.contentSize != uncompressed_size) {
           LZ4F_freeDecompressionContext(ctx);
-          return DataLossError("lz4 frame holds " + std::to_string(frame_info.contentSize) + " bytes, header says " +
-                               std::to_string(uncompressed_size));
+          return DataLossError("lz4 frame holds " + std::to_string(frame_info.contentSize) + " bytes, header says " + std::to_string(uncompressed_size));
         }
         in_pos = header_bytes;
       }
@@ -136,8 +120,7 @@ Status DecompressInto(Compression c, std::string_view data, uint64_t uncompresse
       LZ4F_freeDecompressionContext(ctx);
       if (!status.ok()) return status;
       if (out_pos != uncompressed_size) {
-        return DataLossError("lz4 chunk decompressed to " + std::to_string(out_pos) + " bytes, header says " +
-                             std::to_string(uncompressed_size));
+        return DataLossError("lz4 chunk decompressed to " + std::to_string(out_pos) + " bytes, header says " + std::to_string(uncompressed_size));
       }
       return Status::Ok();
     }

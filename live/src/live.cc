@@ -17,7 +17,7 @@ namespace {
 
 // The run's figures as the results' metadata "omni_live".
 std::map<std::string, std::string> LiveMetadata(const LiveOptions& o, const LiveSummary& sum) {
-  return {{"source", o.capture ? "capture (" + o.capture->cameras.source + " cameras)" : o.replay_log},
+  return {{"source", o.capture ? std::string("capture (") + EnumToString(o.capture->cameras.source, recorder::kCameraSourceNames) + " cameras)" : o.replay_log},
           {"frame_sets", std::to_string(sum.frame_sets)},
           {"vio_frames", std::to_string(sum.vio_frames)},
           {"depth_frames", std::to_string(sum.depth_frames)},
@@ -52,14 +52,16 @@ Status LiveOptions::Validate() const {
   if (!capture && replay_log.empty()) return InvalidArgumentError("live: no source (--config live.yaml or --replay LOG)");
   if (capture && !replay_log.empty()) return InvalidArgumentError("live: two sources: --config (capture) and --replay");
   if (capture && lockstep) return InvalidArgumentError("live: --lockstep replays a log; it has no meaning with capture");
-  if (!capture && !record_out.empty()) return InvalidArgumentError("live: --record needs capture (a replayed log is recorded already; --out-log writes the results)");
+  if (!capture && !record_out.empty())
+    return InvalidArgumentError("live: --record needs capture (a replayed log is recorded already; --out-log writes the results)");
   if (duration_s < 0 || imu_wait_ms < 0) return InvalidArgumentError("live: duration_s and imu_wait_ms must be >= 0");
   if (capture) OMNI_RETURN_IF_ERROR(capture->Validate());
   if (!(rate > 0) || rate > 100) return InvalidArgumentError(fmt::format("live: --rate {} (0 to 100)", rate));
   if (odometry_rate_hz < 0) return InvalidArgumentError("live: odometry_rate_hz must be >= 0");
   if (map_interval_s < 0) return InvalidArgumentError("live: map_interval_s must be >= 0");
   if (max_vio_queue_frames < 2) return InvalidArgumentError("live: max_vio_queue_frames must be >= 2");
-  if (!depth && (!out_cloud.empty() || !out_octomap.empty() || map_interval_s > 0)) return InvalidArgumentError("live: the map outputs need depth (no --no-depth)");
+  if (!depth && (!out_cloud.empty() || !out_octomap.empty() || map_interval_s > 0))
+    return InvalidArgumentError("live: the map outputs need depth (no --no-depth)");
   if (status_interval_s <= 0) return InvalidArgumentError("live: status_interval_s must be > 0");
   OMNI_RETURN_IF_ERROR(vio.Validate());
   if (depth) OMNI_RETURN_IF_ERROR(depth_config.Validate());
@@ -68,13 +70,15 @@ Status LiveOptions::Validate() const {
 
 std::string LiveStatus::ToLine() const {
   return fmt::format(
-      "[{:6.1f} s] vio {:.1f} Hz {} (p50/p99; track {}, window {}) queue {} | depth {:.1f} Hz {} dropped {} | odometry {:.0f} Hz | cpu {:.0f}% rss {:.0f} MB",
-      elapsed_s, vio_hz, Fmt(vio_latency), Fmt(track_latency), Fmt(window_latency), vio_queue, depth_hz, Fmt(depth_latency), depth_dropped, odometry_hz,
-      cpu_percent, rss_mb) + (capture.empty() ? std::string() : " || " + capture) + [&] {
-    std::string w;
-    for (const std::string& x : warnings) w += " | " + x;
-    return w;
-  }();
+             "[{:6.1f} s] vio {:.1f} Hz {} (p50/p99; track {}, window {}) queue {} | depth {:.1f} Hz {} dropped {} | odometry {:.0f} Hz | cpu {:.0f}% rss "
+             "{:.0f} MB",
+             elapsed_s, vio_hz, Fmt(vio_latency), Fmt(track_latency), Fmt(window_latency), vio_queue, depth_hz, Fmt(depth_latency), depth_dropped, odometry_hz,
+             cpu_percent, rss_mb) +
+         (capture.empty() ? std::string() : " || " + capture) + [&] {
+           std::string w;
+           for (const std::string& x : warnings) w += " | " + x;
+           return w;
+         }();
 }
 
 std::string LiveSummary::ToText() const {
@@ -85,9 +89,11 @@ std::string LiveSummary::ToText() const {
                    track_latency.p50_ms, track_latency.p99_ms, window_latency.p50_ms, window_latency.p99_ms, window_latency.max_ms);
   s += fmt::format("  depth: {} frames ({:.1f} Hz), {} dropped while busy; latency p50 {:.1f} ms, p99 {:.1f} ms; world cloud {} points\n", depth_frames,
                    depth_hz, depth_dropped, depth_latency.p50_ms, depth_latency.p99_ms, cloud_points);
-  if (octomap_leaves || map_updates) s += fmt::format("  map: {} snapshots while running; octomap {} leaves, {} occupied\n", map_updates, octomap_leaves, octomap_occupied);
+  if (octomap_leaves || map_updates)
+    s += fmt::format("  map: {} snapshots while running; octomap {} leaves, {} occupied\n", map_updates, octomap_leaves, octomap_occupied);
   s += fmt::format("  odometry: {} ODOMETRY messages sent, {} send errors; {} TIMESYNC requests answered\n", odometry_sent, send_errors, timesync_replies);
-  if (imu_gaps || frames_without_imu) s += fmt::format("  imu: {} gaps seen by VIO; {} frame sets estimated before the IMU reached them\n", imu_gaps, frames_without_imu);
+  if (imu_gaps || frames_without_imu)
+    s += fmt::format("  imu: {} gaps seen by VIO; {} frame sets estimated before the IMU reached them\n", imu_gaps, frames_without_imu);
   s += vio.BriefReport();
   if (capture) s += "capture:\n" + capture->ToText();
   return s;
@@ -215,8 +221,10 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   Status read = Status::Ok();
   if (o.capture) {
     Result<recorder::RecordSummary> rec = RunCapture(o, rig, std::move(*sources), st.get());
-    if (rec.ok()) sum.capture = *rec;
-    else st->failure.Set(rec.status(), "capture");
+    if (rec.ok())
+      sum.capture = *rec;
+    else
+      st->failure.Set(rec.status(), "capture");
   } else {
     read = replay->Run(wall0, [&](SourceItem it) { return st->vio->Push(std::move(it)); });
     if (read.ok() && o.lockstep) read = st->vio->FlushLockstep();

@@ -19,8 +19,8 @@ namespace {
 
 using recorder::HostNowNs;
 
-constexpr size_t kReadAheadFrames = 40;  // Frame sets the replay reads ahead of its clock (2 s at 20 Hz).
-constexpr size_t kOdometryBytes = 400;   // A nav_msgs/Odometry, for the recording's queue budget.
+constexpr size_t kReadAheadFrames = 40;    // Frame sets the replay reads ahead of its clock (2 s at 20 Hz).
+constexpr size_t kOdometryBytes = 400;     // A nav_msgs/Odometry, for the recording's queue budget.
 constexpr size_t kImuItemsPerFrame = 100;  // VIO's queue bound for IMU samples, per frame set it holds.
 
 LatencyStats Percentiles(std::vector<double> v) {
@@ -50,7 +50,8 @@ double RssMb() {
 }
 
 Status WriteOdometryResult(ResultsWriter* results, const char* topic, const vio::NavState& s) {
-  return results->Write(kOdometryBytes, [topic, t = s.t_ns, s](formats::LogWriter* w) { return w->WriteOdometry(topic, t, s.T_world_imu, s.v_world, s.omega); });
+  return results->Write(kOdometryBytes,
+                        [topic, t = s.t_ns, s](formats::LogWriter* w) { return w->WriteOdometry(topic, t, s.T_world_imu, s.v_world, s.omega); });
 }
 
 // The reader's callbacks as source items.
@@ -71,7 +72,6 @@ formats::LogReader::Callbacks ItemCallbacks(Produce& produce) {
 }
 
 }  // namespace
-
 
 // --- Latencies, FailureLatch, WarningBoard ---
 
@@ -198,8 +198,10 @@ Result<std::unique_ptr<OdometrySink>> OdometrySink::Open(const LiveOptions& o) {
 void OdometrySink::Send(const vio::NavState& s) {
   if (!link_) return;
   const auto frame = recorder::EncodeMavlink2(recorder::kMsgOdometry, recorder::EncodeOdometry(ToOdometry(s, o_, reset_counter_)), seq_++, o_.sysid, o_.compid);
-  if (link_->Send(frame).ok()) sent_.fetch_add(1, std::memory_order_relaxed);
-  else errors_.fetch_add(1, std::memory_order_relaxed);
+  if (link_->Send(frame).ok())
+    sent_.fetch_add(1, std::memory_order_relaxed);
+  else
+    errors_.fetch_add(1, std::memory_order_relaxed);
 }
 
 void OdometrySink::StartTimesync(std::function<int64_t()> data_clock) {
@@ -307,7 +309,8 @@ Status DepthStage::WriteSnapshot(int64_t t_ns) {
 }
 
 Status DepthStage::WriteMapFiles(const formats::PointCloud& cloud) {
-  if (!o_.out_cloud.empty()) OMNI_RETURN_IF_ERROR(ReplaceFileAtomically(o_.out_cloud, [&](const std::string& f) { return formats::WritePointCloud(f, cloud); }));
+  if (!o_.out_cloud.empty())
+    OMNI_RETURN_IF_ERROR(ReplaceFileAtomically(o_.out_cloud, [&](const std::string& f) { return formats::WritePointCloud(f, cloud); }));
   if (const depth::OccupancyMap* octomap = world_->octomap()) {
     OMNI_RETURN_IF_ERROR(ReplaceFileAtomically(o_.out_octomap, [&](const std::string& f) { return octomap->WriteBinary(f); }));
   }
@@ -607,9 +610,7 @@ LiveStatus StatusReporter::Collect(int64_t /*now*/, double dt) {
 
 // --- ReplaySource ---
 
-Status ReplaySource::Run(int64_t wall0, const std::function<Status(SourceItem)>& push) {
-  return o_.lockstep ? RunLockstep(push) : RunPaced(wall0, push);
-}
+Status ReplaySource::Run(int64_t wall0, const std::function<Status(SourceItem)>& push) { return o_.lockstep ? RunLockstep(push) : RunPaced(wall0, push); }
 
 int64_t ReplaySource::DataNow(int64_t wall0) const {
   if (o_.lockstep) return data_now_.load();

@@ -198,13 +198,13 @@ class VioStage {
   Figures TakeFigures();
   // The summary's VIO figures; the pipeline flushed (its background window) first.
   Status Close(int64_t wall0, LiveSummary* sum);  // Also the summary's wall_s, after the flush.
-  void Count(LiveSummary* sum);  // What is counted so far (frame sets, VIO frames, gaps, latency).
+  void Count(LiveSummary* sum);                   // What is counted so far (frame sets, VIO frames, gaps, latency).
   const std::vector<formats::StampedPose>& trajectory() const { return trajectory_; }
 
  private:
   VioStage(const LiveOptions& o, ResultsWriter* results, OdometrySink* odometry, DepthStage* depth, WarningBoard* warnings, FailureLatch* failure)
       : o_(o), results_(results), odometry_(odometry), depth_(depth), warnings_(warnings), failure_(failure) {}
-  Status Step(const SourceItem& it);  // Through the IMU/frame order.
+  Status Step(const SourceItem& it);   // Through the IMU/frame order.
   Status Apply(const SourceItem& it);  // The pipeline's call for one item (as RunBatchVio).
   Status ApplyImu(const formats::ImuSample& s);
   Status ApplyFrame(const SourceItem& it);

@@ -5,12 +5,18 @@
 namespace omni::recorder {
 
 Status AssemblerOptions::Validate() const {
-  if (num_cameras < 1) return InvalidArgumentError("assembler: num_cameras must be >= 1");
-  if (!latency_ns.empty() && static_cast<int>(latency_ns.size()) != num_cameras) {
-    return InvalidArgumentError("assembler: latency_ns needs one value per camera (" + std::to_string(num_cameras) + ")");
+  if (num_cameras < 1) return InvalidArgumentError("sets: num_cameras must be >= 1");
+  if (!latency_ms.empty() && static_cast<int>(latency_ms.size()) != num_cameras) {
+    return InvalidArgumentError("sets.latency_ms: " + std::to_string(latency_ms.size()) + " values for " + std::to_string(num_cameras) + " cameras");
   }
-  if (match_window_ns <= 0 || max_wait_ns <= 0) return InvalidArgumentError("assembler: match_window_ns and max_wait_ns must be > 0");
+  if (!(match_window_ms > 0) || !(max_wait_ms > match_window_ms)) return InvalidArgumentError("sets: need 0 < match_window_ms < max_wait_ms");
   return Status::Ok();
+}
+
+std::vector<int64_t> AssemblerOptions::LatenciesNs() const {
+  std::vector<int64_t> ns(num_cameras, 0);
+  for (size_t c = 0; c < latency_ms.size() && c < ns.size(); ++c) ns[c] = static_cast<int64_t>(latency_ms[c] * 1e6);
+  return ns;
 }
 
 Result<std::unique_ptr<FrameSetAssembler>> FrameSetAssembler::Create(const AssemblerOptions& o) {
@@ -18,8 +24,8 @@ Result<std::unique_ptr<FrameSetAssembler>> FrameSetAssembler::Create(const Assem
   return std::unique_ptr<FrameSetAssembler>(new FrameSetAssembler(o));
 }
 
-FrameSetAssembler::FrameSetAssembler(const AssemblerOptions& o) : o_(o) {
-  if (o_.latency_ns.empty()) o_.latency_ns.assign(o_.num_cameras, 0);
+FrameSetAssembler::FrameSetAssembler(const AssemblerOptions& o)
+    : o_(o), latency_ns_(o.LatenciesNs()), match_window_ns_(o.match_window_ns()), max_wait_ns_(o.max_wait_ns()) {
   last_seq_.resize(o_.num_cameras);
   missing_.resize(o_.num_cameras);
   stats_.dropped.assign(o_.num_cameras, 0);
@@ -45,8 +51,8 @@ bool FrameSetAssembler::Match(const CapturedFrame& f) {
   int64_t best_err = 0;
   int candidates = 0;
   for (Pending& p : pending_) {
-    const int64_t err = std::llabs(f.stamp_ns - (p.edge_ns + o_.latency_ns[f.camera]));
-    if (err > o_.match_window_ns) continue;
+    const int64_t err = std::llabs(f.stamp_ns - (p.edge_ns + latency_ns_[f.camera]));
+    if (err > match_window_ns_) continue;
     ++candidates;
     if (!best || err < best_err) best = &p, best_err = err;
   }
@@ -77,7 +83,7 @@ void FrameSetAssembler::AddFrame(const CapturedFrame& f) {
   }
   if (Match(f)) return;
   // Its edge may not have arrived yet (the trigger line and the cameras are separate paths).
-  if (f.stamp_ns > newest_edge_ + o_.latency_ns[f.camera] + o_.match_window_ns || pending_.empty()) {
+  if (f.stamp_ns > newest_edge_ + latency_ns_[f.camera] + match_window_ns_ || pending_.empty()) {
     early_.push_back(f);
   } else {
     ++stats_.orphan_frames;
@@ -90,15 +96,17 @@ std::vector<AssembledSet> FrameSetAssembler::Poll(int64_t now_ns, bool flush) {
     Pending& p = pending_.front();
     bool full = true;
     for (const auto& c : p.frames) full = full && c.size() == 1;
-    if (!flush && !full && now_ns < p.edge_ns + o_.max_wait_ns) break;
+    if (!flush && !full && now_ns < p.edge_ns + max_wait_ns_) break;
     AssembledSet s;
     s.trigger_ns = p.edge_ns;
     s.trigger_count = p.count;
     s.frames.resize(o_.num_cameras);
     std::string missing, doubled;
     for (int c = 0; c < o_.num_cameras; ++c) {
-      if (p.frames[c].empty()) missing += (missing.empty() ? "" : ",") + std::to_string(c);
-      else s.frames[c] = p.frames[c].front();
+      if (p.frames[c].empty())
+        missing += (missing.empty() ? "" : ",") + std::to_string(c);
+      else
+        s.frames[c] = p.frames[c].front();
       if (p.frames[c].size() > 1) {
         doubled += (doubled.empty() ? "" : ",") + std::to_string(c);
         s.ambiguous_cameras.push_back(c);
@@ -120,7 +128,7 @@ std::vector<AssembledSet> FrameSetAssembler::Poll(int64_t now_ns, bool flush) {
     pending_.pop_front();
   }
   // Early frames that no edge claimed in time are orphans.
-  while (!early_.empty() && (flush || early_.front().stamp_ns + o_.max_wait_ns < now_ns)) {
+  while (!early_.empty() && (flush || early_.front().stamp_ns + max_wait_ns_ < now_ns)) {
     ++stats_.orphan_frames;
     early_.pop_front();
   }

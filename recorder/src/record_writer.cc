@@ -24,6 +24,28 @@ size_t BytesOf(const formats::FrameSet& s) {
 
 }  // namespace
 
+formats::LogWriterOptions RecordingLogOptions() {
+  formats::LogWriterOptions o;
+  o.mcap.compression = formats::Compression::kLz4;
+  o.mcap.compression_level = 0;
+  o.mcap.chunk_size_bytes = 1u << 20;
+  o.mcap.chunk_duration_ns = 1'000'000'000;
+  o.mcap.data_crc = false;
+  return o;
+}
+
+Status RecordWriterOptions::Validate() const {
+  const double chunk_s = log.mcap.chunk_duration_ns * 1e-9;
+  if (!(chunk_s > 0) || chunk_s > 10) return InvalidArgumentError(fmt::format("writer.chunk_s: {} (0 to 10 s)", chunk_s));
+  constexpr uint64_t kNegative = ~uint64_t{0};  // A negative MB count in the file (VisitFields).
+  const bool negative = log.mcap.chunk_size_bytes == kNegative || max_queued_bytes == kNegative || split_bytes == kNegative || min_free_bytes == kNegative;
+  if (negative || log.mcap.chunk_size_bytes < (1u << 20) || max_queued_bytes < (16u << 20) || !(split_s >= 0)) {
+    return InvalidArgumentError("writer: chunk_mb >= 1, max_queue_mb >= 16, split_mb / split_s / min_free_mb >= 0");
+  }
+  if (!(throttle_mb_s >= 0)) return InvalidArgumentError("writer.throttle_mb_s must be >= 0");
+  return Status::Ok();
+}
+
 Result<std::unique_ptr<RecordWriter>> RecordWriter::Start(const Rig& rig, const RecordWriterOptions& o) {
   if (o.path.empty()) return InvalidArgumentError("record: no output path");
   if (o.split_s < 0) return InvalidArgumentError("record: split duration must be >= 0");
@@ -125,10 +147,10 @@ void RecordWriter::Run() {
   uint64_t throttled_bytes = 0;
   // The throttle (a slow disk): after `bytes` more, wait until the rate allows them.
   const auto throttle = [&](size_t bytes) {
-    if (o_.throttle_bytes_per_s <= 0) return;
+    if (o_.throttle_mb_s <= 0) return;
     throttled_bytes += bytes;
     std::this_thread::sleep_until(throttle_start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                                       std::chrono::duration<double>(throttled_bytes / o_.throttle_bytes_per_s)));
+                                                       std::chrono::duration<double>(throttled_bytes / (o_.throttle_mb_s * 1e6))));
   };
   while (true) {
     std::deque<formats::FrameSet> sets;

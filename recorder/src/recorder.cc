@@ -20,19 +20,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::vector<int64_t> LatenciesNs(const RecordOptions::Sets& sets) {
-  std::vector<int64_t> ns;
-  for (double ms : sets.latency_ms) ns.push_back(static_cast<int64_t>(ms * 1e6));
-  return ns;
-}
-
-V4L2CameraOptions V4L2Of(const RecordOptions::Cameras& c) {
-  V4L2CameraOptions v;
-  v.devices = c.devices, v.width = c.width, v.height = c.height, v.format = c.format, v.fps = c.fps;
-  v.buffers = c.buffers, v.exposure_us = c.exposure_us, v.gain = c.gain, v.readout_us = c.readout_us;
-  return v;
-}
-
 std::string Join(const std::vector<uint64_t>& v) {
   std::string s;
   for (size_t i = 0; i < v.size(); ++i) s += (i ? "," : "") + std::to_string(v[i]);
@@ -41,37 +28,51 @@ std::string Join(const std::vector<uint64_t>& v) {
 
 }  // namespace
 
+Status RecordOptions::Imu::Validate() const {
+  if (timesync_hz < 0 || timesync_hz > 100) return InvalidArgumentError(fmt::format("imu.timesync_hz: {} (0 to 100)", timesync_hz));
+  if (!(rate_hz > 0)) return InvalidArgumentError("imu.rate_hz must be > 0");
+  return Status::Ok();
+}
+
 Status RecordOptions::Validate() const {
-  if (camchain.empty() && cameras.source != "replay") return InvalidArgumentError("camchain: no rig calibration given");
-  if (cameras.source != "v4l2" && cameras.source != "replay") return InvalidArgumentError("cameras.source: '" + cameras.source + "' is not v4l2 or replay");
-  if (trigger.source != "gpio-out" && trigger.source != "gpio-in" && trigger.source != "serial" && trigger.source != "replay") {
-    return InvalidArgumentError("trigger.source: '" + trigger.source + "' is not gpio-out, gpio-in, serial or replay");
-  }
-  if ((trigger.source == "replay") != (cameras.source == "replay")) {
+  using C = CameraSourceKind;
+  using T = TriggerSourceKind;
+  const bool replay_cameras = cameras.source == C::kReplay;
+  if (camchain.empty() && !replay_cameras) return InvalidArgumentError("camchain: no rig calibration given");
+  if ((trigger.source == T::kReplay) != replay_cameras) {
     return InvalidArgumentError("cameras.source and trigger.source: replay cameras come with the replay trigger (both or neither)");
   }
-  if (trigger.source == "serial" && (imu.port.empty() || imu.protocol != "omnikit")) {
+  if (trigger.source == T::kSerial && (imu.port.empty() || imu.protocol != LinkProtocol::kOmnikit)) {
     return InvalidArgumentError("trigger.source serial: the MCU's trigger packets need imu.port with imu.protocol omnikit");
   }
-  if (imu.source != "serial" && imu.source != "replay") return InvalidArgumentError("imu.source: '" + imu.source + "' is not serial or replay");
-  if (imu.source == "replay" && cameras.source != "replay") return InvalidArgumentError("imu.source replay: the replayed IMU comes with the replay cameras");
-  if (writer.throttle_mb_s < 0) return InvalidArgumentError("writer.throttle_mb_s must be >= 0");
-  if (imu.protocol != "mavlink" && imu.protocol != "omnikit") return InvalidArgumentError("imu.protocol: '" + imu.protocol + "' is not mavlink or omnikit");
-  if (imu.timesync_hz < 0 || imu.timesync_hz > 100) return InvalidArgumentError(fmt::format("imu.timesync_hz: {} (0 to 100)", imu.timesync_hz));
-  if (imu.rate_hz <= 0) return InvalidArgumentError("imu.rate_hz must be > 0");
-  if (sets.match_window_ms <= 0 || sets.max_wait_ms <= sets.match_window_ms) return InvalidArgumentError("sets: need 0 < match_window_ms < max_wait_ms");
-  if (!formats::CompressionFromString(writer.compression).ok()) return InvalidArgumentError("writer.compression: '" + writer.compression + "' is not lz4, zstd or none");
-  if (writer.chunk_s <= 0 || writer.chunk_s > 10) return InvalidArgumentError(fmt::format("writer.chunk_s: {} (0 to 10 s)", writer.chunk_s));
-  if (writer.chunk_mb < 1 || writer.max_queue_mb < 16 || writer.split_mb < 0 || writer.split_s < 0 || writer.min_free_mb < 0) {
-    return InvalidArgumentError("writer: chunk_mb >= 1, max_queue_mb >= 16, split_mb / split_s / min_free_mb >= 0");
-  }
+  if (imu.source == ImuSourceKind::kReplay && !replay_cameras) return InvalidArgumentError("imu.source replay: the replayed IMU comes with the replay cameras");
+  OMNI_RETURN_IF_ERROR(imu.Validate());
+  AssemblerOptions timing = sets;  // The camera count is the source's; checked against it by Record.
+  if (!timing.latency_ms.empty()) timing.num_cameras = static_cast<int>(timing.latency_ms.size());
+  OMNI_RETURN_IF_ERROR(timing.Validate());
+  OMNI_RETURN_IF_ERROR(writer.Validate());
   if (status_interval_s <= 0) return InvalidArgumentError("status_interval_s must be > 0");
-  if (cameras.source == "replay" && replay.log.empty()) return InvalidArgumentError("replay.log: the replay cameras need a log");
-  for (const std::string& f : replay.faults) OMNI_RETURN_IF_ERROR(ParseReplayFault(f).status());
-  if (cameras.source == "v4l2") {
-    OMNI_RETURN_IF_ERROR(V4L2Of(cameras).Validate());
+  if (replay_cameras) {
+    if (replay.log.empty()) return InvalidArgumentError("replay.log: the replay cameras need a log");
+    OMNI_RETURN_IF_ERROR(ReplayOptions().Validate());
+  } else {
+    OMNI_RETURN_IF_ERROR(cameras.v4l2.Validate());
+    if (trigger.source != T::kSerial) OMNI_RETURN_IF_ERROR(GpioOptions().Validate());
   }
   return Status::Ok();
+}
+
+ReplayRigOptions RecordOptions::ReplayOptions() const {
+  ReplayRigOptions r = replay;
+  r.rate_hz = trigger.gpio.rate_hz;
+  r.latency_ms = sets.latency_ms;
+  return r;
+}
+
+GpioTriggerOptions RecordOptions::GpioOptions() const {
+  GpioTriggerOptions g = trigger.gpio;
+  g.mode = trigger.source == TriggerSourceKind::kGpioOut ? GpioTriggerOptions::Mode::kOutput : GpioTriggerOptions::Mode::kInput;
+  return g;
 }
 
 void RecordOptions::ResolvePaths(const std::string& dir) {
@@ -107,32 +108,20 @@ Result<Rig> LoadRecordRig(const RecordOptions& o) {
 Result<RecordSources> OpenRecordSources(const RecordOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());
   RecordSources s;
-  if (o.cameras.source == "replay") {
-    ReplayRigOptions r;
-    r.log = o.replay.log;
-    r.rate_hz = o.trigger.rate_hz;
-    r.latency_ns = LatenciesNs(o.sets);
-    r.jitter_ms = o.replay.jitter_ms;
-    r.delivery_ms = o.replay.delivery_ms;
-    r.seed = o.replay.seed;
-    for (const std::string& f : o.replay.faults) r.faults.push_back(*ParseReplayFault(f));
-    OMNI_ASSIGN_OR_RETURN(s.replay, ReplayRig::Open(r));
+  if (o.cameras.source == CameraSourceKind::kReplay) {
+    OMNI_ASSIGN_OR_RETURN(s.replay, ReplayRig::Open(o.ReplayOptions()));
     s.cameras = s.replay->Cameras();
     s.trigger = s.replay->Trigger();
-    if (o.imu.source == "replay") s.imu = s.replay->Imu();
+    if (o.imu.source == ImuSourceKind::kReplay) s.imu = s.replay->Imu();
   } else {
-    OMNI_ASSIGN_OR_RETURN(std::unique_ptr<V4L2Cameras> cams, V4L2Cameras::Open(V4L2Of(o.cameras)));
+    OMNI_ASSIGN_OR_RETURN(std::unique_ptr<V4L2Cameras> cams, V4L2Cameras::Open(o.cameras.v4l2));
     s.cameras = std::move(cams);
-    if (o.trigger.source != "serial") {
-      GpioTriggerOptions g;
-      g.mode = o.trigger.source == "gpio-out" ? GpioTriggerOptions::Mode::kOutput : GpioTriggerOptions::Mode::kInput;
-      g.chip = o.trigger.chip, g.line = o.trigger.line, g.active_low = o.trigger.active_low;
-      g.rate_hz = o.trigger.rate_hz, g.pulse_us = o.trigger.pulse_us;
-      OMNI_ASSIGN_OR_RETURN(std::unique_ptr<GpioTrigger> t, GpioTrigger::Open(g));
+    if (o.trigger.source != TriggerSourceKind::kSerial) {
+      OMNI_ASSIGN_OR_RETURN(std::unique_ptr<GpioTrigger> t, GpioTrigger::Open(o.GpioOptions()));
       s.trigger = std::move(t);
     }
   }
-  if (o.imu.source == "serial" && !o.imu.port.empty()) {
+  if (o.imu.source == ImuSourceKind::kSerial && !o.imu.port.empty()) {
     OMNI_ASSIGN_OR_RETURN(SerialPort port, SerialPort::Open(o.imu.port, o.imu.baud));
     s.imu_port = std::make_unique<SerialPort>(std::move(port));
   }
@@ -185,16 +174,19 @@ std::map<std::string, std::string> RecordSummary::ToMetadata() const {
 }
 
 std::string RecordSummary::ToText() const {
-  std::string s = fmt::format("recorded {:.1f} s into {}\n", duration_s, files.empty() ? std::string("(nothing)") : files.front() + (files.size() > 1 ? fmt::format(" (+{} splits)", files.size() - 1) : ""));
-  s += fmt::format("  trigger edges {} (missed {}); frame sets {}: {} complete, {} incomplete, {} ambiguous\n", trigger_edges, missed_triggers, sets, complete, incomplete,
-                   ambiguous);
+  std::string s =
+      fmt::format("recorded {:.1f} s into {}\n", duration_s,
+                  files.empty() ? std::string("(nothing)") : files.front() + (files.size() > 1 ? fmt::format(" (+{} splits)", files.size() - 1) : ""));
+  s += fmt::format("  trigger edges {} (missed {}); frame sets {}: {} complete, {} incomplete, {} ambiguous\n", trigger_edges, missed_triggers, sets, complete,
+                   incomplete, ambiguous);
   s += fmt::format("  written {} sets, dropped by the writer {}; orphan frames {}\n", sets_written, sets_dropped, orphan_frames);
   s += fmt::format("  frames per camera {}; dropped (sequence gaps) {}; driver error frames {}\n", Join(frames), Join(frames_dropped), Join(error_frames));
   if (!imu_configured) {
     s += "  imu: none configured\n";
   } else {
-    s += fmt::format("  imu {} samples ({:.1f} Hz), written {}, dropped {}, lost {} (link frames lost {}), bad packets {} ({} bytes skipped), clock drift {:.1f} ppm\n",
-                   imu_samples, imu_rate_hz, imu_written, imu_dropped, imu_lost, imu_link_frames_lost, imu_crc_errors, imu_bytes_skipped, clock_drift_ppm);
+    s += fmt::format(
+        "  imu {} samples ({:.1f} Hz), written {}, dropped {}, lost {} (link frames lost {}), bad packets {} ({} bytes skipped), clock drift {:.1f} ppm\n",
+        imu_samples, imu_rate_hz, imu_written, imu_dropped, imu_lost, imu_link_frames_lost, imu_crc_errors, imu_bytes_skipped, clock_drift_ppm);
   }
   for (size_t i = 0; i < flagged.size() && i < 10; ++i) s += "  flagged: " + flagged[i] + "\n";
   if (flagged.size() > 10) s += fmt::format("  ... {} more flagged sets (metadata omni_record.flagged_sets)\n", flagged.size() - 10);
@@ -202,351 +194,420 @@ std::string RecordSummary::ToText() const {
   return s;
 }
 
-Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSources src, const RecordRun& run) {
-  OMNI_RETURN_IF_ERROR(o.Validate());
-  if (!src.cameras) return InvalidArgumentError("record: no camera source");
-  const int n = src.cameras->num_cameras();
-  if (n != rig.num_cameras()) {
-    return InvalidArgumentError(fmt::format("record: {} cameras in the source, {} in the rig ({})", n, rig.num_cameras(), o.camchain));
-  }
-  if (!o.sets.latency_ms.empty() && static_cast<int>(o.sets.latency_ms.size()) != n) {
-    return InvalidArgumentError(fmt::format("sets.latency_ms: {} values for {} cameras", o.sets.latency_ms.size(), n));
-  }
-  AssemblerOptions ao;
-  ao.num_cameras = n;
-  ao.latency_ns = LatenciesNs(o.sets);
-  ao.match_window_ns = static_cast<int64_t>(o.sets.match_window_ms * 1e6);
-  ao.max_wait_ns = static_cast<int64_t>(o.sets.max_wait_ms * 1e6);
-  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<FrameSetAssembler> assembler, FrameSetAssembler::Create(ao));
+namespace {
 
-  RecordWriterOptions wo;
-  wo.path = run.out;
-  wo.max_queued_bytes = static_cast<uint64_t>(o.writer.max_queue_mb) << 20;
-  wo.split_bytes = static_cast<uint64_t>(o.writer.split_mb) << 20;
-  wo.split_s = o.writer.split_s;
-  wo.min_free_bytes = static_cast<uint64_t>(o.writer.min_free_mb) << 20;
-  wo.flush_interval_s = o.writer.chunk_s;
-  wo.log.mcap.compression = *formats::CompressionFromString(o.writer.compression);
-  wo.log.mcap.chunk_duration_ns = static_cast<int64_t>(o.writer.chunk_s * 1e9);
-  wo.log.mcap.chunk_size_bytes = static_cast<uint64_t>(o.writer.chunk_mb) << 20;
-  wo.log.mcap.compression_level = wo.log.mcap.compression == formats::Compression::kZstd ? 1 : 0;
-  wo.log.mcap.data_crc = false;  // Each chunk has its CRC; a second pass over the compressed bytes costs ~5% of a core.
-  wo.throttle_bytes_per_s = o.writer.throttle_mb_s * 1e6;
-  std::unique_ptr<RecordWriter> writer;  // Null: nothing recorded (a live pipeline only consumes).
-  if (!run.out.empty()) {
-    OMNI_ASSIGN_OR_RETURN(writer, RecordWriter::Start(rig, wo));
-  }
-  if (run.on_writer) run.on_writer(writer.get());
+// One recording, in stages: Setup (the assembler, the writer), StartCapture (the sources and a
+// capture thread each: cameras, trigger, the IMU link or the decoded IMU), Run (the main loop:
+// sets written as their cameras arrive or their wait ends, the status once a second, until the
+// duration, the stop or a failure), StopCapture (threads joined, the last sets written, the
+// caller's before_close), Finish (the summary and the last file closed with it as metadata).
+class Recording {
+ public:
+  Recording(const RecordOptions& o, const Rig& rig, RecordSources src, const RecordRun& run)
+      : o_(o), rig_(rig), src_(std::move(src)), run_(run), n_(src_.cameras ? src_.cameras->num_cameras() : 0) {}
+  ~Recording() { JoinCapture(); }
+  Status Setup();
+  Status StartCapture();
+  void Run();
+  void StopCapture();
+  Result<RecordSummary> Finish();
 
-  std::mutex mu;  // Guards the assembler, the images and the counters below.
-  std::map<uint64_t, CameraFrame> images;
-  uint64_t next_handle = 0, edges = 0;
-  std::vector<int64_t> last_frame_ns(n, 0);
-  int64_t last_imu_ns = 0;
-  ImuLink link(o.imu.protocol == "mavlink" ? LinkProtocol::kMavlink : LinkProtocol::kOmnikit, 30.0, o.imu.rate_hz);
-  ImuLinkStats link_stats;
-  double drift_ppm = 0;
-  Status fatal = Status::Ok();
-  std::atomic<bool> stop_capture{false};
+ private:
+  void CameraLoop();
+  void TriggerLoop();
+  void SerialImuLoop();
+  void DecodedImuLoop();
+  void Fail(const Status& s);
+  void AddEdges(const std::vector<TriggerEdge>& edges);   // Under mu_.
+  bool BelongsToIgnoredEdge(const CameraFrame& f) const;  // Under mu_.
+  void WriteSets(std::vector<AssembledSet> sets);
+  bool Step(int64_t now);  // One pass of the main loop; true when the recording is done.
+  RecordStatus MakeStatus(int64_t now, const RecordWriterStats& ws);
+  void JoinCapture();
+  std::map<std::string, std::string> Metadata(const RecordSummary& s) const;
+
+  const RecordOptions& o_;
+  const Rig& rig_;
+  RecordSources src_;
+  const RecordRun& run_;
+  const int n_;
+  std::vector<int64_t> latency_ns_;
+  int64_t match_window_ns_ = 0, max_wait_ns_ = 0, max_latency_ns_ = 0;
+  std::unique_ptr<RecordWriter> writer_;  // Null: nothing recorded (a live pipeline that only consumes).
+  std::vector<std::thread> threads_;
+  std::atomic<bool> stop_capture_{false};
   // Once the recording ends, edges after this are ignored and the frames of the edges before it
   // get their max wait to arrive (the last sets are not cut short).
-  std::atomic<int64_t> closing_ns{INT64_MAX};
-  int64_t max_latency_ns = 0;
-  for (int64_t l : ao.latency_ns) max_latency_ns = std::max(max_latency_ns, l);
-  std::vector<int64_t> ignored_edges;  // After closing_ns; their frames are not orphans.
-  const auto belongs_to_ignored_edge = [&](const CameraFrame& f) {
-    const int64_t latency = ao.latency_ns.empty() ? 0 : ao.latency_ns[f.camera];
-    for (int64_t e : ignored_edges) {
-      if (std::llabs(f.stamp_ns - e - latency) <= ao.match_window_ns) return true;
-    }
-    return f.stamp_ns - latency > closing_ns + ao.match_window_ns;  // Its edge is not reported yet.
-  };
+  std::atomic<int64_t> closing_ns_{INT64_MAX};
+  int64_t t0_ = 0, t_end_ = 0;
+  // Under mu_: the assembler, the images, the capture threads' counters and the first failure.
+  std::mutex mu_;
+  std::unique_ptr<FrameSetAssembler> assembler_;
+  std::map<uint64_t, CameraFrame> images_;
+  uint64_t next_handle_ = 0, edges_ = 0;
+  std::vector<int64_t> last_frame_ns_;
+  int64_t last_imu_ns_ = 0;
+  std::vector<int64_t> ignored_edges_;  // After closing_ns_; their frames are not orphans.
+  ImuLinkStats link_stats_;
+  double drift_ppm_ = 0;
+  Status fatal_ = Status::Ok();
+  // The main loop's.
+  RecordSummary summary_;
+  std::string stopped_;
+  int64_t next_status_ = 0, last_status_ns_ = 0;
+  std::vector<uint64_t> frames_at_status_;
+  uint64_t imu_at_status_ = 0, bytes_at_status_ = 0, crc_at_status_ = 0;
+  std::vector<bool> cam_silent_;
+  bool imu_silent_ = false;
+};
 
-  const auto add_edges = [&](const std::vector<TriggerEdge>& e) {
-    for (const TriggerEdge& t : e) {
-      if (t.stamp_ns > closing_ns) {
-        ignored_edges.push_back(t.stamp_ns);
-        continue;
-      }
-      assembler->AddTrigger(t.stamp_ns, t.count);
-      ++edges;
-    }
-  };
-  const auto fail = [&](const Status& s) {
-    std::lock_guard<std::mutex> l(mu);
-    if (fatal.ok()) fatal = s;
-  };
-
-  OMNI_RETURN_IF_ERROR(src.cameras->Start());
-  if (src.trigger) OMNI_RETURN_IF_ERROR(src.trigger->Start());
-  const int64_t t0 = HostNowNs();
-  std::vector<std::thread> threads;
-  threads.emplace_back([&] {
-    std::vector<CameraFrame> frames;
-    while (!stop_capture) {
-      frames.clear();
-      Status s = src.cameras->Wait(20, &frames);
-      if (!s.ok()) return fail(s.WithContext("cameras"));
-      std::lock_guard<std::mutex> l(mu);
-      for (CameraFrame& f : frames) {
-        if (closing_ns != INT64_MAX && belongs_to_ignored_edge(f)) continue;
-        const uint64_t h = next_handle++;
-        assembler->AddFrame({f.camera, f.stamp_ns, f.sequence, h});
-        last_frame_ns[f.camera] = HostNowNs();
-        images.emplace(h, std::move(f));
-      }
-    }
-  });
-  if (src.trigger) {
-    threads.emplace_back([&] {
-      std::vector<TriggerEdge> e;
-      while (!stop_capture) {
-        e.clear();
-        Status s = src.trigger->Wait(20, &e);
-        if (!s.ok()) return fail(s.WithContext("trigger"));
-        std::lock_guard<std::mutex> l(mu);
-        add_edges(e);
-      }
-    });
+Status Recording::Setup() {
+  if (!src_.cameras) return InvalidArgumentError("record: no camera source");
+  if (n_ != rig_.num_cameras()) {
+    return InvalidArgumentError(fmt::format("record: {} cameras in the source, {} in the rig ({})", n_, rig_.num_cameras(), o_.camchain));
   }
-  if (src.imu_port) {
-    threads.emplace_back([&] {
-      std::vector<uint8_t> buf(4096);
-      std::vector<LinkImuSample> samples;
-      std::vector<TriggerEdge> mcu_edges;
-      const bool mavlink = o.imu.protocol == "mavlink";
-      const int64_t sync_period = o.imu.timesync_hz > 0 ? static_cast<int64_t>(1e9 / o.imu.timesync_hz) : 0;
-      int64_t next_sync = HostNowNs();
-      uint8_t seq = 0;
-      while (!stop_capture) {
-        if (mavlink && sync_period > 0 && HostNowNs() >= next_sync) {
-          const std::vector<uint8_t> req = link.TimesyncRequest(HostNowNs(), seq++);
-          Status w = src.imu_port->Write(req.data(), req.size());
-          if (!w.ok()) return fail(w.WithContext("imu"));
-          next_sync += sync_period;
-        }
-        Result<size_t> got = src.imu_port->Read(buf.data(), buf.size(), 10);
-        if (!got.ok()) return fail(got.status().WithContext("imu"));
-        if (*got == 0) continue;
-        const int64_t recv = HostNowNs();
-        samples.clear();
-        mcu_edges.clear();
-        link.Feed(buf.data(), *got, recv, &samples, &mcu_edges);
-        for (const LinkImuSample& s : samples) {
-          formats::ImuSample m;
-          m.t_ns = s.host_ns;
-          m.gyro = s.gyro;
-          m.accel = s.accel;
-          if (writer) writer->Push(m, s.device_ns);
-          if (run.on_imu) run.on_imu(m);
-        }
-        std::lock_guard<std::mutex> l(mu);
-        if (!samples.empty()) last_imu_ns = recv;
-        add_edges(mcu_edges);
-        link_stats = link.stats();
-        drift_ppm = link.drift_ppm();
-      }
-    });
+  AssemblerOptions ao = o_.sets;
+  ao.num_cameras = n_;
+  OMNI_ASSIGN_OR_RETURN(assembler_, FrameSetAssembler::Create(ao));
+  latency_ns_ = ao.LatenciesNs();
+  match_window_ns_ = ao.match_window_ns(), max_wait_ns_ = ao.max_wait_ns();
+  for (int64_t l : latency_ns_) max_latency_ns_ = std::max(max_latency_ns_, l);
+  if (!run_.out.empty()) {
+    RecordWriterOptions wo = o_.writer;
+    wo.path = run_.out;
+    wo.log.mcap.compression_level = wo.log.mcap.compression == formats::Compression::kZstd ? 1 : 0;  // Fast enough to keep up.
+    OMNI_ASSIGN_OR_RETURN(writer_, RecordWriter::Start(rig_, wo));
   }
-  if (src.imu) {  // Decoded samples on the host clock (the replay's IMU).
-    OMNI_RETURN_IF_ERROR(src.imu->Start());
-    threads.emplace_back([&] {
-      std::vector<formats::ImuSample> samples;
-      const int64_t period = static_cast<int64_t>(1e9 / o.imu.rate_hz);
-      int64_t last = -1;
-      while (!stop_capture) {
-        samples.clear();
-        Status s = src.imu->Wait(20, &samples);
-        if (!s.ok()) return fail(s.WithContext("imu"));
-        uint64_t lost = 0;
-        for (const formats::ImuSample& m : samples) {
-          if (last >= 0) lost += SamplesMissing(m.t_ns - last, period);  // As ImuLink counts them.
-          last = m.t_ns;
-          if (writer) writer->Push(m);
-          if (run.on_imu) run.on_imu(m);
-        }
-        std::lock_guard<std::mutex> l(mu);
-        if (!samples.empty()) last_imu_ns = HostNowNs();
-        link_stats.samples += samples.size();
-        link_stats.lost += lost;
-      }
-    });
-  }
+  if (run_.on_writer) run_.on_writer(writer_.get());
+  last_frame_ns_.assign(n_, 0);
+  frames_at_status_.assign(n_, 0);
+  cam_silent_.assign(n_, false);
+  return Status::Ok();
+}
 
-  RecordSummary summary;
-  const auto write_sets = [&](std::vector<AssembledSet> sets) {
-    for (AssembledSet& a : sets) {
-      formats::FrameSet fs;
-      fs.t_ns = a.trigger_ns;
-      fs.images.resize(n);
-      const bool ambiguous = a.state == AssembledSet::State::kAmbiguous;
-      std::vector<bool> doubled(n, false);  // Their frames are left out: which one is right is unknown.
-      for (int c : a.ambiguous_cameras) doubled[c] = true;
-      {
-        std::lock_guard<std::mutex> l(mu);
-        for (int c = 0; c < n; ++c) {
-          if (!a.frames[c]) continue;
-          auto it = images.find(a.frames[c]->handle);
-          if (it == images.end()) continue;
-          if (!doubled[c]) fs.images[c] = std::move(it->second.image);
-          images.erase(it);
-        }
-      }
-      if (a.state != AssembledSet::State::kComplete) {
-        fs.integrity = ambiguous ? formats::FrameSet::Integrity::kMismatched : formats::FrameSet::Integrity::kIncomplete;
-        if (summary.flagged.size() < 1000) summary.flagged.push_back(fmt::format("t={} count={}: {}", a.trigger_ns, a.trigger_count, a.problem));
-      }
-      if (!run.on_frame_set) {
-        if (writer) writer->Push(std::move(fs));
-        continue;
-      }
-      auto shared = std::make_shared<const formats::FrameSet>(std::move(fs));
-      run.on_frame_set(shared);
-      if (writer) writer->Push(*shared);  // The recording's own copy.
+Status Recording::StartCapture() {
+  OMNI_RETURN_IF_ERROR(src_.cameras->Start());
+  if (src_.trigger) OMNI_RETURN_IF_ERROR(src_.trigger->Start());
+  if (src_.imu) OMNI_RETURN_IF_ERROR(src_.imu->Start());
+  t0_ = HostNowNs();
+  next_status_ = t0_ + static_cast<int64_t>(o_.status_interval_s * 1e9);
+  last_status_ns_ = t0_;
+  threads_.emplace_back([this] { CameraLoop(); });
+  if (src_.trigger) threads_.emplace_back([this] { TriggerLoop(); });
+  if (src_.imu_port) threads_.emplace_back([this] { SerialImuLoop(); });
+  if (src_.imu) threads_.emplace_back([this] { DecodedImuLoop(); });
+  return Status::Ok();
+}
+
+void Recording::Fail(const Status& s) {
+  std::lock_guard<std::mutex> l(mu_);
+  if (fatal_.ok()) fatal_ = s;
+}
+
+bool Recording::BelongsToIgnoredEdge(const CameraFrame& f) const {
+  const int64_t latency = latency_ns_[f.camera];
+  for (int64_t e : ignored_edges_) {
+    if (std::llabs(f.stamp_ns - e - latency) <= match_window_ns_) return true;
+  }
+  return f.stamp_ns - latency > closing_ns_ + match_window_ns_;  // Its edge is not reported yet.
+}
+
+void Recording::AddEdges(const std::vector<TriggerEdge>& edges) {
+  for (const TriggerEdge& t : edges) {
+    if (t.stamp_ns > closing_ns_) {
+      ignored_edges_.push_back(t.stamp_ns);
+      continue;
     }
-  };
+    assembler_->AddTrigger(t.stamp_ns, t.count);
+    ++edges_;
+  }
+}
 
-  const int64_t status_period = static_cast<int64_t>(o.status_interval_s * 1e9);
-  int64_t next_status = t0 + status_period;
-  std::vector<uint64_t> frames_at_status(n, 0);
-  uint64_t imu_at_status = 0, bytes_at_status = 0;
-  int64_t last_status_ns = t0;
-  std::vector<bool> cam_silent(n, false);
-  bool imu_silent = false;
-  uint64_t crc_at_status = 0;
-  std::string stopped;
-  for (;;) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    const int64_t now = HostNowNs();
-    std::vector<AssembledSet> ready;
+void Recording::CameraLoop() {
+  std::vector<CameraFrame> frames;
+  while (!stop_capture_) {
+    frames.clear();
+    if (Status s = src_.cameras->Wait(20, &frames); !s.ok()) return Fail(s.WithContext("cameras"));
+    std::lock_guard<std::mutex> l(mu_);
+    for (CameraFrame& f : frames) {
+      if (closing_ns_ != INT64_MAX && BelongsToIgnoredEdge(f)) continue;
+      const uint64_t h = next_handle_++;
+      assembler_->AddFrame({f.camera, f.stamp_ns, f.sequence, h});
+      last_frame_ns_[f.camera] = HostNowNs();
+      images_.emplace(h, std::move(f));
+    }
+  }
+}
+
+void Recording::TriggerLoop() {
+  std::vector<TriggerEdge> e;
+  while (!stop_capture_) {
+    e.clear();
+    if (Status s = src_.trigger->Wait(20, &e); !s.ok()) return Fail(s.WithContext("trigger"));
+    std::lock_guard<std::mutex> l(mu_);
+    AddEdges(e);
+  }
+}
+
+void Recording::SerialImuLoop() {
+  ImuLink link(o_.imu.protocol, 30.0, o_.imu.rate_hz);
+  std::vector<uint8_t> buf(4096);
+  std::vector<LinkImuSample> samples;
+  std::vector<TriggerEdge> mcu_edges;
+  const bool mavlink = o_.imu.protocol == LinkProtocol::kMavlink;
+  const int64_t sync_period = o_.imu.timesync_hz > 0 ? static_cast<int64_t>(1e9 / o_.imu.timesync_hz) : 0;
+  int64_t next_sync = HostNowNs();
+  uint8_t seq = 0;
+  while (!stop_capture_) {
+    if (mavlink && sync_period > 0 && HostNowNs() >= next_sync) {
+      const std::vector<uint8_t> req = link.TimesyncRequest(HostNowNs(), seq++);
+      if (Status w = src_.imu_port->Write(req.data(), req.size()); !w.ok()) return Fail(w.WithContext("imu"));
+      next_sync += sync_period;
+    }
+    Result<size_t> got = src_.imu_port->Read(buf.data(), buf.size(), 10);
+    if (!got.ok()) return Fail(got.status().WithContext("imu"));
+    if (*got == 0) continue;
+    const int64_t recv = HostNowNs();
+    samples.clear();
+    mcu_edges.clear();
+    link.Feed(buf.data(), *got, recv, &samples, &mcu_edges);
+    for (const LinkImuSample& s : samples) {
+      formats::ImuSample m;
+      m.t_ns = s.host_ns;
+      m.gyro = s.gyro;
+      m.accel = s.accel;
+      if (writer_) writer_->Push(m, s.device_ns);
+      if (run_.on_imu) run_.on_imu(m);
+    }
+    std::lock_guard<std::mutex> l(mu_);
+    if (!samples.empty()) last_imu_ns_ = recv;
+    AddEdges(mcu_edges);
+    link_stats_ = link.stats();
+    drift_ppm_ = link.drift_ppm();
+  }
+}
+
+void Recording::DecodedImuLoop() {  // Samples on the host clock already (the replay's IMU).
+  std::vector<formats::ImuSample> samples;
+  const int64_t period = static_cast<int64_t>(1e9 / o_.imu.rate_hz);
+  int64_t last = -1;
+  while (!stop_capture_) {
+    samples.clear();
+    if (Status s = src_.imu->Wait(20, &samples); !s.ok()) return Fail(s.WithContext("imu"));
+    uint64_t lost = 0;
+    for (const formats::ImuSample& m : samples) {
+      if (last >= 0) lost += SamplesMissing(m.t_ns - last, period);  // As ImuLink counts them.
+      last = m.t_ns;
+      if (writer_) writer_->Push(m);
+      if (run_.on_imu) run_.on_imu(m);
+    }
+    std::lock_guard<std::mutex> l(mu_);
+    if (!samples.empty()) last_imu_ns_ = HostNowNs();
+    link_stats_.samples += samples.size();
+    link_stats_.lost += lost;
+  }
+}
+
+void Recording::WriteSets(std::vector<AssembledSet> sets) {
+  for (AssembledSet& a : sets) {
+    formats::FrameSet fs;
+    fs.t_ns = a.trigger_ns;
+    fs.images.resize(n_);
+    const bool ambiguous = a.state == AssembledSet::State::kAmbiguous;
+    std::vector<bool> doubled(n_, false);  // Their frames are left out: which one is right is unknown.
+    for (int c : a.ambiguous_cameras) doubled[c] = true;
     {
-      std::lock_guard<std::mutex> l(mu);
-      ready = assembler->Poll(now);
-      // Frames no set took (orphans, ambiguous leftovers) are freed once no set can claim them.
-      for (auto it = images.begin(); it != images.end();) {
-        it = it->second.stamp_ns < now - 2 * ao.max_wait_ns - 1'000'000'000 ? images.erase(it) : std::next(it);
+      std::lock_guard<std::mutex> l(mu_);
+      for (int c = 0; c < n_; ++c) {
+        if (!a.frames[c]) continue;
+        auto it = images_.find(a.frames[c]->handle);
+        if (it == images_.end()) continue;
+        if (!doubled[c]) fs.images[c] = std::move(it->second.image);
+        images_.erase(it);
       }
-      if (!fatal.ok()) stopped = fatal.message();
     }
-    write_sets(std::move(ready));
-    const RecordWriterStats ws = writer ? writer->stats() : RecordWriterStats{};
-    if (!ws.stopped.empty()) stopped = ws.stopped;
-    const bool failed = !stopped.empty();
-    if (closing_ns == INT64_MAX && ((run.duration_s > 0 && now - t0 >= static_cast<int64_t>(run.duration_s * 1e9)) || (run.stop && run.stop->load()))) {
-      closing_ns = now;
+    if (a.state != AssembledSet::State::kComplete) {
+      fs.integrity = ambiguous ? formats::FrameSet::Integrity::kMismatched : formats::FrameSet::Integrity::kIncomplete;
+      if (summary_.flagged.size() < 1000) summary_.flagged.push_back(fmt::format("t={} count={}: {}", a.trigger_ns, a.trigger_count, a.problem));
     }
-    const bool done = failed || (closing_ns != INT64_MAX && now >= closing_ns + max_latency_ns + ao.max_wait_ns + 20'000'000);
-    if (now >= next_status || done) {
-      RecordStatus st;
-      st.elapsed_s = (now - t0) * 1e-9;
-      const double dt = std::max(1e-3, (now - last_status_ns) * 1e-9);
-      {
-        std::lock_guard<std::mutex> l(mu);
-        const AssemblerStats& as = assembler->stats();
-        for (int c = 0; c < n; ++c) {
-          st.fps.push_back((as.frames[c] - frames_at_status[c]) / dt);
-          frames_at_status[c] = as.frames[c];
-          st.lost_frames += as.dropped[c];
-          const double quiet = (now - std::max(last_frame_ns[c], t0)) * 1e-9;
-          if (quiet > 0.5 && !cam_silent[c]) st.warnings.push_back(fmt::format("camera {} silent for {:.1f} s", c, quiet));
-          if (quiet <= 0.5 && cam_silent[c]) st.warnings.push_back(fmt::format("camera {} back", c));
-          cam_silent[c] = quiet > 0.5;
-        }
-        st.flagged_sets = as.incomplete + as.ambiguous;
-        st.imu_lost = link_stats.lost;
-        if (src.imu_port || src.imu) {
-          const double quiet = (now - std::max(last_imu_ns, t0)) * 1e-9;
-          const bool silent = quiet > 10.0 / o.imu.rate_hz;
-          if (silent && !imu_silent) st.warnings.push_back(fmt::format("imu silent for {:.2f} s", quiet));
-          if (!silent && imu_silent) st.warnings.push_back("imu back");
-          imu_silent = silent;
-          if (link_stats.crc_errors > crc_at_status) st.warnings.push_back(fmt::format("imu: {} bad packets", link_stats.crc_errors - crc_at_status));
-          crc_at_status = link_stats.crc_errors;
-        }
-      }
-      st.writer_drops = ws.sets_dropped + ws.imu_dropped;
-      st.imu_hz = (ws.imu_written - imu_at_status) / dt;
-      imu_at_status = ws.imu_written;
-      st.write_mb_s = (ws.bytes_written - bytes_at_status) / dt / 1e6;
-      bytes_at_status = ws.bytes_written;
-      st.queue_bytes = ws.queue_bytes;
-      const std::optional<uint64_t> free_bytes = writer ? FreeBytesFor(run.out) : std::nullopt;
-      st.disk_free_gb = free_bytes ? *free_bytes / 1e9 : -1;
-      last_status_ns = now;
-      next_status += status_period;
-      if (run.on_status && dt >= 0.5 * o.status_interval_s) run.on_status(st);
+    if (!run_.on_frame_set) {
+      if (writer_) writer_->Push(std::move(fs));
+      continue;
     }
-    if (done) break;
+    auto shared = std::make_shared<const formats::FrameSet>(std::move(fs));
+    run_.on_frame_set(shared);
+    if (writer_) writer_->Push(*shared);  // The recording's own copy.
   }
-  const int64_t t_end = std::min(closing_ns.load(), HostNowNs());
-  stop_capture = true;
-  src.cameras->Stop();
-  if (src.trigger) src.trigger->Stop();
-  if (src.imu) src.imu->Stop();
-  for (std::thread& t : threads) t.join();
+}
+
+void Recording::Run() {
+  while (!Step(HostNowNs())) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+}
+
+bool Recording::Step(int64_t now) {
+  std::vector<AssembledSet> ready;
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    ready = assembler_->Poll(now);
+    // Frames no set took (orphans, ambiguous leftovers) are freed once no set can claim them.
+    for (auto it = images_.begin(); it != images_.end();) {
+      it = it->second.stamp_ns < now - 2 * max_wait_ns_ - 1'000'000'000 ? images_.erase(it) : std::next(it);
+    }
+    if (!fatal_.ok()) stopped_ = fatal_.message();
+  }
+  WriteSets(std::move(ready));
+  const RecordWriterStats ws = writer_ ? writer_->stats() : RecordWriterStats{};
+  if (!ws.stopped.empty()) stopped_ = ws.stopped;
+  const bool failed = !stopped_.empty();
+  if (closing_ns_ == INT64_MAX && ((run_.duration_s > 0 && now - t0_ >= static_cast<int64_t>(run_.duration_s * 1e9)) || (run_.stop && run_.stop->load()))) {
+    closing_ns_ = now;
+  }
+  const bool done = failed || (closing_ns_ != INT64_MAX && now >= closing_ns_ + max_latency_ns_ + max_wait_ns_ + 20'000'000);
+  if (now >= next_status_ || done) {
+    const double dt = std::max(1e-3, (now - last_status_ns_) * 1e-9);
+    const RecordStatus st = MakeStatus(now, ws);
+    last_status_ns_ = now;
+    next_status_ += static_cast<int64_t>(o_.status_interval_s * 1e9);
+    if (run_.on_status && dt >= 0.5 * o_.status_interval_s) run_.on_status(st);
+  }
+  return done;
+}
+
+RecordStatus Recording::MakeStatus(int64_t now, const RecordWriterStats& ws) {
+  RecordStatus st;
+  st.elapsed_s = (now - t0_) * 1e-9;
+  const double dt = std::max(1e-3, (now - last_status_ns_) * 1e-9);
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    const AssemblerStats& as = assembler_->stats();
+    for (int c = 0; c < n_; ++c) {
+      st.fps.push_back((as.frames[c] - frames_at_status_[c]) / dt);
+      frames_at_status_[c] = as.frames[c];
+      st.lost_frames += as.dropped[c];
+      const double quiet = (now - std::max(last_frame_ns_[c], t0_)) * 1e-9;
+      if (quiet > 0.5 && !cam_silent_[c]) st.warnings.push_back(fmt::format("camera {} silent for {:.1f} s", c, quiet));
+      if (quiet <= 0.5 && cam_silent_[c]) st.warnings.push_back(fmt::format("camera {} back", c));
+      cam_silent_[c] = quiet > 0.5;
+    }
+    st.flagged_sets = as.incomplete + as.ambiguous;
+    st.imu_lost = link_stats_.lost;
+    if (src_.imu_port || src_.imu) {
+      const double quiet = (now - std::max(last_imu_ns_, t0_)) * 1e-9;
+      const bool silent = quiet > 10.0 / o_.imu.rate_hz;
+      if (silent && !imu_silent_) st.warnings.push_back(fmt::format("imu silent for {:.2f} s", quiet));
+      if (!silent && imu_silent_) st.warnings.push_back("imu back");
+      imu_silent_ = silent;
+      if (link_stats_.crc_errors > crc_at_status_) st.warnings.push_back(fmt::format("imu: {} bad packets", link_stats_.crc_errors - crc_at_status_));
+      crc_at_status_ = link_stats_.crc_errors;
+    }
+  }
+  st.writer_drops = ws.sets_dropped + ws.imu_dropped;
+  st.imu_hz = (ws.imu_written - imu_at_status_) / dt;
+  imu_at_status_ = ws.imu_written;
+  st.write_mb_s = (ws.bytes_written - bytes_at_status_) / dt / 1e6;
+  bytes_at_status_ = ws.bytes_written;
+  st.queue_bytes = ws.queue_bytes;
+  const std::optional<uint64_t> free_bytes = writer_ ? FreeBytesFor(run_.out) : std::nullopt;
+  st.disk_free_gb = free_bytes ? *free_bytes / 1e9 : -1;
+  return st;
+}
+
+void Recording::JoinCapture() {
+  stop_capture_ = true;
+  for (std::thread& t : threads_) {
+    if (t.joinable()) t.join();
+  }
+}
+
+void Recording::StopCapture() {
+  t_end_ = std::min(closing_ns_.load(), HostNowNs());
+  stop_capture_ = true;
+  src_.cameras->Stop();
+  if (src_.trigger) src_.trigger->Stop();
+  if (src_.imu) src_.imu->Stop();
+  JoinCapture();
   std::vector<AssembledSet> rest;
   {
-    std::lock_guard<std::mutex> l(mu);
-    rest = assembler->Poll(HostNowNs(), /*flush=*/true);
+    std::lock_guard<std::mutex> l(mu_);
+    rest = assembler_->Poll(HostNowNs(), /*flush=*/true);
   }
-  write_sets(std::move(rest));
-  if (run.before_close) run.before_close();
+  WriteSets(std::move(rest));
+  if (run_.before_close) run_.before_close();
+}
 
-  const AssemblerStats& as = assembler->stats();
-  const CameraSourceStats cs = src.cameras->stats();
-  summary.duration_s = (t_end - t0) * 1e-9;
-  summary.trigger_edges = edges;
+std::map<std::string, std::string> Recording::Metadata(const RecordSummary& s) const {
+  std::map<std::string, std::string> md = s.ToMetadata();
+  for (const std::string& d : src_.cameras->Describe()) md["cameras"] += d + "\n";
+  md["trigger"] = src_.trigger ? src_.trigger->Describe() : std::string("MCU trigger packets on ") + o_.imu.port;
+  md["imu"] = src_.imu_port ? fmt::format("{} at {} baud, {}", o_.imu.port, o_.imu.baud, EnumToString(o_.imu.protocol, kLinkProtocolNames))
+              : src_.imu    ? src_.imu->Describe()
+                            : std::string("none");
+  md["rig"] = (o_.camchain.empty() ? "the rig of " + o_.replay.log : o_.camchain) + " (attached as rig/camchain.yaml, rig/imu.yaml)";
+  md["config"] = DumpOptionsYaml(o_);
+  return md;
+}
+
+void FillWritten(const RecordWriterStats& w, RecordSummary* s) {
+  s->sets_written = w.sets_written;
+  s->sets_dropped = w.sets_dropped;
+  s->imu_written = w.imu_written;
+  s->imu_dropped = w.imu_dropped;
+  s->files = w.paths;
+  if (s->stopped.empty()) s->stopped = w.stopped;
+}
+
+Result<RecordSummary> Recording::Finish() {
+  RecordSummary& summary = summary_;
+  const AssemblerStats& as = assembler_->stats();
+  summary.duration_s = (t_end_ - t0_) * 1e-9;
+  summary.trigger_edges = edges_;
   summary.missed_triggers = as.missed_triggers;
   summary.sets = as.sets, summary.complete = as.complete, summary.incomplete = as.incomplete, summary.ambiguous = as.ambiguous;
   summary.orphan_frames = as.orphan_frames;
   summary.frames = as.frames;
   summary.frames_dropped = as.dropped;
-  summary.error_frames = cs.error_frames;
-  summary.imu_samples = link_stats.samples;
-  summary.imu_lost = link_stats.lost;
-  summary.imu_link_frames_lost = link_stats.link_frames_lost;
-  summary.imu_crc_errors = link_stats.crc_errors;
-  summary.imu_bytes_skipped = link_stats.bytes_skipped;
+  summary.error_frames = src_.cameras->stats().error_frames;
+  summary.imu_samples = link_stats_.samples;
+  summary.imu_lost = link_stats_.lost;
+  summary.imu_link_frames_lost = link_stats_.link_frames_lost;
+  summary.imu_crc_errors = link_stats_.crc_errors;
+  summary.imu_bytes_skipped = link_stats_.bytes_skipped;
   summary.imu_rate_hz = summary.duration_s > 0 ? summary.imu_samples / summary.duration_s : 0;
-  summary.clock_drift_ppm = drift_ppm;
-  summary.imu_configured = src.imu_port != nullptr || src.imu != nullptr;
-  summary.stopped = stopped;
-  const auto fill_written = [](const RecordWriterStats& w, RecordSummary* s) {
-    s->sets_written = w.sets_written;
-    s->sets_dropped = w.sets_dropped;
-    s->imu_written = w.imu_written;
-    s->imu_dropped = w.imu_dropped;
-    s->files = w.paths;
-    if (s->stopped.empty()) s->stopped = w.stopped;
-  };
-  std::vector<std::string> cameras = src.cameras->Describe();
-  const std::string trigger = src.trigger ? src.trigger->Describe() : std::string("MCU trigger packets on ") + o.imu.port;
-  if (!writer) return summary;
+  summary.clock_drift_ppm = drift_ppm_;
+  summary.imu_configured = src_.imu_port != nullptr || src_.imu != nullptr;
+  summary.stopped = stopped_;
+  if (!writer_) return summary;
   // The metadata is made by the writer once its queues are drained, so its counts are the file's.
-  Result<RecordWriterStats> final_stats = writer->Stop([&](const RecordWriterStats& w) {
+  Result<RecordWriterStats> final_stats = writer_->Stop([&](const RecordWriterStats& w) {
     RecordSummary final_summary = summary;
-    fill_written(w, &final_summary);
-    std::map<std::string, std::string> md = final_summary.ToMetadata();
-    for (const std::string& d : cameras) md["cameras"] += d + "\n";
-    md["trigger"] = trigger;
-    md["imu"] = src.imu_port ? fmt::format("{} at {} baud, {}", o.imu.port, o.imu.baud, o.imu.protocol) : src.imu ? src.imu->Describe() : std::string("none");
-    md["rig"] = (o.camchain.empty() ? "the rig of " + o.replay.log : o.camchain) + " (attached as rig/camchain.yaml, rig/imu.yaml)";
-    md["config"] = DumpOptionsYaml(o);
-    return md;
+    FillWritten(w, &final_summary);
+    return Metadata(final_summary);
   });
   if (!final_stats.ok()) {
-    const RecordWriterStats w = writer->stats();
-    const std::string last = w.paths.empty() ? run.out : w.paths.back();
+    const RecordWriterStats w = writer_->stats();
+    const std::string last = w.paths.empty() ? run_.out : w.paths.back();
     if (fs::exists(last)) {  // Stopped early (watchdog, write error) but closed and valid.
-      fill_written(w, &summary);
+      FillWritten(w, &summary);
       if (summary.stopped.empty()) summary.stopped = final_stats.status().message();
       return summary;
     }
     return final_stats.status().WithContext(
         fmt::format("record: {} could not be finished; {}.partial holds what was written (omni recover {}.partial --out {})", last, last, last, last));
   }
-  fill_written(*final_stats, &summary);
+  FillWritten(*final_stats, &summary);
   return summary;
+}
+
+}  // namespace
+
+Result<RecordSummary> Record(const RecordOptions& o, const Rig& rig, RecordSources src, const RecordRun& run) {
+  OMNI_RETURN_IF_ERROR(o.Validate());
+  Recording r(o, rig, std::move(src), run);
+  OMNI_RETURN_IF_ERROR(r.Setup());
+  OMNI_RETURN_IF_ERROR(r.StartCapture());
+  r.Run();
+  r.StopCapture();
+  return r.Finish();
 }
 
 }  // namespace omni::recorder

@@ -37,12 +37,18 @@ Result<ReplayFault> ParseReplayFault(const std::string& text) {
   };
   if (p.empty()) return bad("empty");
   using K = ReplayFault::Kind;
-  if (p[0] == "drop") f.kind = K::kDrop;
-  else if (p[0] == "late") f.kind = K::kLate;
-  else if (p[0] == "stall") f.kind = K::kStall;
-  else if (p[0] == "stop") f.kind = K::kStop;
-  else if (p[0] == "imu-gap") f.kind = K::kImuGap;
-  else return bad("unknown kind '" + p[0] + "'");
+  if (p[0] == "drop")
+    f.kind = K::kDrop;
+  else if (p[0] == "late")
+    f.kind = K::kLate;
+  else if (p[0] == "stall")
+    f.kind = K::kStall;
+  else if (p[0] == "stop")
+    f.kind = K::kStop;
+  else if (p[0] == "imu-gap")
+    f.kind = K::kImuGap;
+  else
+    return bad("unknown kind '" + p[0] + "'");
   const size_t fields = f.kind == K::kLate || f.kind == K::kStall ? 4u : 3u;
   if (p.size() != fields) return bad("wrong number of fields");
   const auto whole = [](const std::string& t, double* v) { return ParseNumber(t, v) && *v >= 0 && *v == std::floor(*v); };
@@ -69,6 +75,7 @@ Status ReplayRigOptions::Validate() const {
   if (log.empty()) return InvalidArgumentError("replay: no log given");
   if (rate_hz <= 0 || rate_hz > 1000) return InvalidArgumentError(fmt::format("replay: rate_hz {} (0 to 1000)", rate_hz));
   if (jitter_ms < 0 || delivery_ms < 0) return InvalidArgumentError("replay: jitter_ms and delivery_ms must be >= 0");
+  for (const std::string& f : faults) OMNI_RETURN_IF_ERROR(ParseReplayFault(f).status());
   return Status::Ok();
 }
 
@@ -152,12 +159,15 @@ Result<std::unique_ptr<ReplayRig>> ReplayRig::Open(const ReplayRigOptions& o) {
   std::unique_ptr<ReplayRig> rig(new ReplayRig(o));
   rig->num_cameras_ = reader->num_cameras();
   if (rig->num_cameras_ < 1) return InvalidArgumentError(o.log + ": no cameras in the log's rig");
-  if (!o.latency_ns.empty() && static_cast<int>(o.latency_ns.size()) != rig->num_cameras_) {
-    return InvalidArgumentError(fmt::format("replay: {} latencies for {} cameras", o.latency_ns.size(), rig->num_cameras_));
+  if (!o.latency_ms.empty() && static_cast<int>(o.latency_ms.size()) != rig->num_cameras_) {
+    return InvalidArgumentError(fmt::format("replay: {} latencies for {} cameras", o.latency_ms.size(), rig->num_cameras_));
   }
-  if (rig->o_.latency_ns.empty()) rig->o_.latency_ns.assign(rig->num_cameras_, 0);
-  for (const ReplayFault& f : o.faults) {
+  rig->latency_ns_.assign(rig->num_cameras_, 0);
+  for (size_t c = 0; c < o.latency_ms.size(); ++c) rig->latency_ns_[c] = static_cast<int64_t>(o.latency_ms[c] * 1e6);
+  for (const std::string& text : o.faults) {
+    const ReplayFault f = *ParseReplayFault(text);  // Validate parsed them.
     if (f.camera >= rig->num_cameras_) return InvalidArgumentError(fmt::format("replay fault: camera {} (the log has {})", f.camera, rig->num_cameras_));
+    rig->faults_.push_back(f);
   }
   rig->stats_.frames.assign(rig->num_cameras_, 0);
   rig->stats_.error_frames.assign(rig->num_cameras_, 0);
@@ -283,7 +293,7 @@ void ReplayRig::RunTimer() {
   std::priority_queue<Delivery, std::vector<Delivery>, std::greater<>> pending;
   using K = ReplayFault::Kind;
   const auto fault = [&](K kind, int cam, int64_t k) -> const ReplayFault* {
-    for (const ReplayFault& f : o_.faults) {
+    for (const ReplayFault& f : faults_) {
       if (f.kind != kind || f.camera != cam) continue;
       const bool hit = kind == K::kStop ? k >= f.edge : kind == K::kStall ? k >= f.edge && k < f.edge + f.count : k == f.edge;
       if (hit) return &f;
@@ -292,7 +302,7 @@ void ReplayRig::RunTimer() {
   };
   const int64_t grid0 = static_cast<int64_t>(sched.start_us) * 1000;  // The first edge; the IMU's timeline starts here.
   const auto in_imu_gap = [&](int64_t grid_ns) {
-    for (const ReplayFault& f : o_.faults) {
+    for (const ReplayFault& f : faults_) {
       if (f.kind != K::kImuGap) continue;
       const int64_t from = f.edge * GridPeriodNs();
       if (grid_ns >= from && grid_ns < from + static_cast<int64_t>(f.late_ms * 1e6)) return true;
@@ -369,7 +379,7 @@ void ReplayRig::RunTimer() {
       CameraFrame f;
       f.camera = c;
       f.sequence = seq;
-      f.stamp_ns = edge_ns + o_.latency_ns[c] + static_cast<int64_t>(jitter(rng) * 1e6);
+      f.stamp_ns = edge_ns + latency_ns_[c] + static_cast<int64_t>(jitter(rng) * 1e6);
       f.image = std::move(*set.images[c]);
       const ReplayFault* late = fault(K::kLate, c, k);
       const int64_t at = f.stamp_ns + static_cast<int64_t>((o_.delivery_ms + (late ? late->late_ms : 0)) * 1e6);

@@ -108,12 +108,46 @@ TEST(OptionsSchema, DumpOfAnyStringReadsBack) {
   EXPECT_EQ(back.limit, p.limit);
 }
 
+enum class Fusion { kTsdf, kVoxel, kNone };
+constexpr EnumName<Fusion> kFusionNames[] = {{Fusion::kTsdf, "tsdf"}, {Fusion::kVoxel, "voxel"}, {Fusion::kNone, "none"}};
+struct Mapping {
+  Fusion fusion = Fusion::kTsdf;
+  template <typename V>
+  void VisitFields(V& v) {
+    v.Enum("fusion", &fusion, kFusionNames, "world cloud fusion");
+  }
+  Status Validate() const { return Status::Ok(); }
+};
+
+// An enum field reads its names, dumps its name, and refuses anything else listing the names.
+TEST(OptionsSchema, EnumFieldsByName) {
+  const std::string dir = ::testing::TempDir() + "/options_enum";
+  std::filesystem::create_directories(dir);
+  Mapping m;
+  m.fusion = Fusion::kNone;
+  const std::string dump = DumpOptionsYaml(m);
+  EXPECT_NE(dump.find("fusion: \"none\""), std::string::npos) << dump;
+  ASSERT_TRUE(WriteFileAtomically(dir + "/m.yaml", dump).ok());
+  Mapping back;
+  ASSERT_TRUE(LoadOptionsYaml(dir + "/m.yaml", &back).ok());
+  EXPECT_EQ(back.fusion, Fusion::kNone);
+  ASSERT_TRUE(WriteFileAtomically(dir + "/m.yaml", "fusion: voxel\n").ok());
+  ASSERT_TRUE(LoadOptionsYaml(dir + "/m.yaml", &back).ok());
+  EXPECT_EQ(back.fusion, Fusion::kVoxel);
+  ASSERT_TRUE(WriteFileAtomically(dir + "/m.yaml", "\nfusion: octree\n").ok());
+  const Status bad = LoadOptionsYaml(dir + "/m.yaml", &back);
+  EXPECT_NE(bad.message().find("m.yaml:2: key 'fusion': 'octree' is not tsdf, voxel or none"), std::string::npos) << bad.ToString();
+  EXPECT_EQ(back.fusion, Fusion::kVoxel);  // Unchanged by the bad file.
+  EXPECT_EQ(OptionKeys(m), std::vector<std::string>{"fusion"});
+  EXPECT_STREQ(EnumToString(Fusion::kVoxel, kFusionNames), "voxel");
+  EXPECT_FALSE(EnumFromString("", kFusionNames).ok());
+}
+
 TEST(YamlReader, MistypedValues) {
   VioOptions o;
   Status s = ParseVio("tracker:\n  max_features: lots\n", &o);
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("vio.yaml:2: key 'tracker.max_features': expected an integer, got 'lots'"),
-            std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("vio.yaml:2: key 'tracker.max_features': expected an integer, got 'lots'"), std::string::npos) << s.message();
   s = ParseVio("tracker:\n  max_features: 1.5\n", &o);
   EXPECT_FALSE(s.ok());
   s = ParseVio("estimate_extrinsics: maybe\n", &o);

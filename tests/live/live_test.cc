@@ -7,12 +7,12 @@
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
 
-#include <algorithm>
-#include <array>
 #include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
+#include <algorithm>
+#include <array>
 
 #include <atomic>
 #include <filesystem>
@@ -21,6 +21,7 @@
 #include <sstream>
 #include <thread>
 
+#include "ate.h"
 #include "omni/formats/log_tools.h"
 #include "omni/formats/pointcloud_io.h"
 #include "omni/formats/trajectory_io.h"
@@ -28,7 +29,6 @@
 #include "omni/recorder/mavlink.h"
 #include "omni/sim/simulator.h"
 #include "omni/vio/batch_vio.h"
-#include "ate.h"
 #include "reference_rig.h"
 #include "test_data.h"
 
@@ -191,8 +191,10 @@ class OdometryReceiver {
           ++frames;
           if (f.msgid == recorder::kMsgTimesync) {
             auto t = recorder::DecodeTimesync(f.payload);
-            if (t.ok()) timesync_replies.push_back(*t);
-            else ++bad;
+            if (t.ok())
+              timesync_replies.push_back(*t);
+            else
+              ++bad;
             continue;
           }
           auto m = recorder::DecodeOdometry(f.payload);
@@ -229,8 +231,8 @@ TEST(Live, OdometryOverUdpMatchesTheTrajectory) {
   EXPECT_EQ(got.size(), live->odometry_sent);
   // TIMESYNC: every request answered while the run lasted, the request's stamp echoed, the answer
   // on the data's clock (lockstep: the newest log stamp read, within the flight).
-  std::printf("%llu TIMESYNC requests, %zu answers (%llu by live's count)\n", static_cast<unsigned long long>(rx.timesync_sent),
-              rx.timesync_replies.size(), static_cast<unsigned long long>(live->timesync_replies));
+  std::printf("%llu TIMESYNC requests, %zu answers (%llu by live's count)\n", static_cast<unsigned long long>(rx.timesync_sent), rx.timesync_replies.size(),
+              static_cast<unsigned long long>(live->timesync_replies));
   EXPECT_GE(rx.timesync_replies.size(), 5u);
   EXPECT_EQ(rx.timesync_replies.size(), live->timesync_replies);
   int64_t last_ts1 = 0, last_tc1 = 0;
@@ -321,8 +323,8 @@ TEST(Live, RealTimeReplayKeepsEveryVioFrame) {
   EXPECT_LT(ate_live, 0.05);
   EXPECT_GT(live->depth_frames, 0u);
   EXPECT_EQ(live->depth_frames + live->depth_dropped, live->vio_estimated);  // Every posed set: fused or dropped.
-  EXPECT_GE(statuses, 4);  // ~6 s at 1x: a line a second.
-  EXPECT_GT(live->wall_s, 5.5);  // Played at the log's pace, not faster.
+  EXPECT_GE(statuses, 4);                                                    // ~6 s at 1x: a line a second.
+  EXPECT_GT(live->wall_s, 5.5);                                              // Played at the log's pace, not faster.
   // The results log: a pose per estimated frame, a cloud per fused set.
   auto info = formats::InspectLog(o.out_log);
   ASSERT_TRUE(info.ok()) << info.status().ToString();
@@ -488,8 +490,8 @@ TEST(Live, BadOptionsAreRefused) {
   o.lockstep = true;
   EXPECT_NE(RunLive(o, nullptr).status().message().find("--lockstep"), std::string::npos);
   o.lockstep = false;
-  o.capture->imu.source = "bluetooth";
-  EXPECT_NE(RunLive(o, nullptr).status().message().find("imu.source"), std::string::npos);
+  o.capture->imu.rate_hz = 0;
+  EXPECT_NE(RunLive(o, nullptr).status().message().find("imu.rate_hz"), std::string::npos);
   // A live.yaml with an unknown key names it.
   const std::string dir = testing::MakeTempDir();
   std::ofstream(dir + "/live.yaml") << "live: {mavlnk: udp:127.0.0.1:14540}\n";

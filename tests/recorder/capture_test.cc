@@ -64,7 +64,7 @@ TEST(V4L2Convert, MjpegDecodesToGreyAndChecksItsSize) {
   for (int y = 0; y < 40; ++y) {
     for (int x = 0; x < 64; ++x) worst = std::max(worst, std::abs(double(im->data[y * 64 + x]) - grey.at<uint8_t>(y, x)));
   }
-  EXPECT_LE(worst, 4.0);  // JPEG at quality 98 on a smooth ramp.
+  EXPECT_LE(worst, 4.0);                                                                // JPEG at quality 98 on a smooth ramp.
   EXPECT_FALSE(ToMono8(V4L2_PIX_FMT_MJPEG, 80, 40, 0, jpeg.data(), jpeg.size()).ok());  // Not the stream's size.
   auto broken = ToMono8(V4L2_PIX_FMT_MJPEG, 64, 40, 0, jpeg.data(), 20);
   ASSERT_FALSE(broken.ok());
@@ -95,7 +95,9 @@ TEST(V4L2Options, FourccNamesAndValidation) {
   EXPECT_EQ(FourccFromName("MJPG"), V4L2_PIX_FMT_MJPEG);
   EXPECT_EQ(FourccName(V4L2_PIX_FMT_YUYV), "YUYV");
   V4L2CameraOptions o;
-  EXPECT_FALSE(o.Validate().ok());  // No devices.
+  EXPECT_TRUE(o.Validate().ok());  // The reference rig's four devices.
+  o.devices.clear();
+  EXPECT_NE(o.Validate().message().find("no V4L2 device"), std::string::npos);
   o.devices = {"/dev/video0"};
   EXPECT_TRUE(o.Validate().ok());
   o.format = "RGB3";
@@ -143,8 +145,8 @@ TEST(ImuLinkTriggers, McuEdgesAreMappedToTheHostClock) {
   std::vector<TriggerEdge> edges;
   uint8_t buf[OMK_MAX_FRAME];
   const int64_t host0 = 1'000'000'000'000, mcu0_us = 3'000'000;  // The MCU clock is 3 s at host0.
-  uint8_t seq = 0, trigger_seq = 0;  // Per type.
-  for (int k = 0; k < 200; ++k) {  // 200 IMU samples at 500 Hz, a trigger every 25.
+  uint8_t seq = 0, trigger_seq = 0;                              // Per type.
+  for (int k = 0; k < 200; ++k) {                                // 200 IMU samples at 500 Hz, a trigger every 25.
     omk_raw_imu m{};
     m.mcu_time_us = static_cast<uint64_t>(mcu0_us + 2000 * k);
     m.gyro_scale = 1e-3f, m.accel_scale = 1e-2f;
@@ -163,7 +165,7 @@ TEST(ImuLinkTriggers, McuEdgesAreMappedToTheHostClock) {
   for (size_t i = 0; i < edges.size(); ++i) {
     EXPECT_EQ(edges[i].count, i);
     const int64_t truth = host0 + 2'000'000LL * (25 * i + 10) + 500'000;  // On the host clock, without the wire latency.
-    EXPECT_NEAR((edges[i].stamp_ns - truth) * 1e-6, 0.3, 0.05) << i;  // The one-way fit keeps the 0.3 ms minimum latency.
+    EXPECT_NEAR((edges[i].stamp_ns - truth) * 1e-6, 0.3, 0.05) << i;      // The one-way fit keeps the 0.3 ms minimum latency.
   }
   EXPECT_EQ(link.stats().triggers, 8u);
   EXPECT_EQ(link.stats().lost, 0u);

@@ -14,7 +14,8 @@ namespace {
 TEST(FrameSets, EveryFrameAndEverySetIsAccountedFor) {
   AssemblerOptions o;
   o.num_cameras = 4;
-  o.latency_ns = {3'000'000, 3'100'000, 3'200'000, 3'300'000};  // Mid-exposure after the edge.
+  o.latency_ms = {3.0, 3.1, 3.2, 3.3};  // Mid-exposure after the edge.
+  const std::vector<int64_t> latency_ns = o.LatenciesNs();
   auto a = FrameSetAssembler::Create(o);
   ASSERT_TRUE(a.ok()) << a.status().ToString();
   struct Event {
@@ -33,10 +34,10 @@ TEST(FrameSets, EveryFrameAndEverySetIsAccountedFor) {
     if (k != 170) ev.push_back({edge + 2'000'000, true, edge, k, {}});  // The trigger message comes over serial, 2 ms later.
     for (int c = 0; c < 4; ++c) {
       if (k == 50 && c == 1) continue;  // Dropped by the driver: a sequence gap.
-      CapturedFrame f{c, edge + o.latency_ns[c] + jitter_us(rng) * 1000, k, 1000u * k + c};
+      CapturedFrame f{c, edge + latency_ns[c] + jitter_us(rng) * 1000, k, 1000u * k + c};
       int64_t arrival = f.stamp_ns + delay_us(rng) * 1000;
-      if (k == 80 && c == 2) arrival += 60'000'000;   // Late, within the 100 ms wait.
-      if (k == 120 && c == 3) arrival += 200'000'000; // Too late.
+      if (k == 80 && c == 2) arrival += 60'000'000;    // Late, within the 100 ms wait.
+      if (k == 120 && c == 3) arrival += 200'000'000;  // Too late.
       ev.push_back({arrival, false, 0, 0, f});
       if (k == 30 && c == 2) {  // The same camera twice for one edge.
         CapturedFrame d = f;
@@ -95,11 +96,17 @@ TEST(FrameSets, EveryFrameAndEverySetIsAccountedFor) {
 
 TEST(FrameSets, BadOptions) {
   AssemblerOptions o;
-  o.latency_ns = {1, 2};
+  o.latency_ms = {1, 2};
+  const auto two = FrameSetAssembler::Create(o);
+  ASSERT_FALSE(two.ok());
+  EXPECT_NE(two.status().message().find("sets.latency_ms: 2 values for 4 cameras"), std::string::npos) << two.status().ToString();
+  o.latency_ms.clear();
+  o.match_window_ms = 0;
   EXPECT_FALSE(FrameSetAssembler::Create(o).ok());
-  o.latency_ns.clear();
-  o.match_window_ns = 0;
+  o.match_window_ms = 200;  // Longer than the wait: a set would close before its frames could match.
   EXPECT_FALSE(FrameSetAssembler::Create(o).ok());
+  o.match_window_ms = 5;
+  EXPECT_TRUE(FrameSetAssembler::Create(o).ok());
 }
 
 }  // namespace

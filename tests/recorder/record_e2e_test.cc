@@ -14,6 +14,8 @@
 #include <sstream>
 
 #include "fake_fc.h"
+#include "omni/core/options_schema.h"
+#include "omni/recorder/recorder.h"
 #include "test_data.h"
 
 namespace omni {
@@ -48,7 +50,8 @@ std::string WriteConfig(const std::string& dir, const std::string& port, const s
     << "imu_calibration: " << std::filesystem::absolute("hw/omninxt/imu.yaml").string() << "\n"
     << "cameras: {source: replay}\n"
     << "trigger: {source: replay, rate_hz: 20}\n"
-    << "imu: {port: \"" << port << "\", baud: 921600, protocol: mavlink}\n"
+    << "imu: {port: \"" << port
+    << "\", baud: 921600, protocol: mavlink}\n"
     // A generous wait: the fake cameras are threads on a loaded test machine.
     << "sets: {latency_ms: [2.5, 2.5, 2.5, 2.5], max_wait_ms: 300}\n"
     << "replay: {log: " << SimLog() << ", jitter_ms: 0.5, delivery_ms: 8, faults: [" << faults << "]}\n"
@@ -74,9 +77,7 @@ double Rate(const nlohmann::json& info, const std::string& topic) {
   }
   return 0;
 }
-uint64_t Md(const nlohmann::json& info, const std::string& key) {
-  return std::stoull(info["metadata"]["omni_record"][key].get<std::string>());
-}
+uint64_t Md(const nlohmann::json& info, const std::string& key) { return std::stoull(info["metadata"]["omni_record"][key].get<std::string>()); }
 std::string MdText(const nlohmann::json& info, const std::string& key) { return info["metadata"]["omni_record"][key].get<std::string>(); }
 
 TEST(RecordE2E, TenSecondsFromFakeCamerasAndAPtyFlightController) {
@@ -135,9 +136,8 @@ TEST(RecordE2E, SigkillLeavesALogThatRecoverSavesButTheLastChunk) {
   const std::string out = dir + "/flight.mcap";
   std::string output;
   // Killed 5 s after it started: no summary, no footer.
-  const int code = testing::RunCommand("(" + std::string(OMNI_BINARY) + " record --config " + config + " --out " + out +
-                                           " --duration 60 & pid=$!; sleep 5; kill -9 $pid; wait $pid)",
-                                       &output);
+  const int code = testing::RunCommand(
+      "(" + std::string(OMNI_BINARY) + " record --config " + config + " --out " + out + " --duration 60 & pid=$!; sleep 5; kill -9 $pid; wait $pid)", &output);
   fc.Stop();
   EXPECT_EQ(code, 137) << output;
   ASSERT_FALSE(testing::PathExists(out));
@@ -170,9 +170,9 @@ TEST(RecordE2E, SigtermClosesTheLogCleanly) {
   const std::string config = WriteConfig(dir, port, "", "");
   const std::string out = dir + "/flight.mcap";
   std::string output;
-  const int code = testing::RunCommand("(" + std::string(OMNI_BINARY) + " record --config " + config + " --out " + out +
-                                           " --duration 60 & pid=$!; sleep 3; kill -TERM $pid; wait $pid)",
-                                       &output);
+  const int code = testing::RunCommand(
+      "(" + std::string(OMNI_BINARY) + " record --config " + config + " --out " + out + " --duration 60 & pid=$!; sleep 3; kill -TERM $pid; wait $pid)",
+      &output);
   fc.Stop();
   EXPECT_EQ(code, 0) << output;
   ASSERT_TRUE(testing::PathExists(out)) << output;
@@ -229,9 +229,8 @@ TEST(RecordE2E, AFileSizeLimitFailsClearlyAndTheDataIsRecoverable) {
   const std::string out = dir + "/flight.mcap";
   std::string output;
   // 15 MB (sh counts 512-byte blocks): about 3 s of these frames. The write fails with EFBIG.
-  const int code = testing::RunCommand("ulimit -f 30000; " + std::string(OMNI_BINARY) + " record --config " + WriteConfig(dir, port, "") + " --out " + out +
-                                           " --duration 20",
-                                       &output);
+  const int code = testing::RunCommand(
+      "ulimit -f 30000; " + std::string(OMNI_BINARY) + " record --config " + WriteConfig(dir, port, "") + " --out " + out + " --duration 20", &output);
   fc.Stop();
   EXPECT_EQ(code, 1) << output;
   EXPECT_NE(output.find("File too large"), std::string::npos) << output;
@@ -263,12 +262,73 @@ TEST(RecordE2E, TheDiskWatchdogStopsBeforeTheDiskIsFull) {
   EXPECT_GT(Md(info, "sets_written"), 200u);
 }
 
+// record.yaml's sections are the components' own options: a file with every field changed from
+// its default loads into them (enums by name, MB and ms in the file's units) and dumps back to
+// the same text.
+TEST(RecordOptions, EveryFieldReadsIntoItsComponentAndDumpsBack) {
+  const std::string dir = testing::MakeTempDir();
+  std::ofstream(dir + "/r.yaml") << "camchain: rig.yaml\nimu_calibration: \"\"\n"
+                                 << "cameras: {source: replay, devices: [/dev/a, /dev/b], width: 640, height: 400, format: YUYV, fps: 30, buffers: 4,"
+                                 << " exposure_us: 500, gain: 2, readout_us: 12.5}\n"
+                                 << "trigger: {source: replay, chip: gpiochip2, line: 7, active_low: true, rate_hz: 25, pulse_us: 300}\n"
+                                 << "imu: {source: replay, port: /dev/ttyS9, baud: 115200, protocol: omnikit, timesync_hz: 2, rate_hz: 400}\n"
+                                 << "sets: {latency_ms: [1.25, 2.5], match_window_ms: 3, max_wait_ms: 80}\n"
+                                 << "writer: {compression: zstd, chunk_s: 0.5, chunk_mb: 2, max_queue_mb: 64, split_mb: 100, split_s: 30, min_free_mb: 10,"
+                                 << " throttle_mb_s: 12.5}\n"
+                                 << "replay: {log: f.mcap, jitter_ms: 0.25, delivery_ms: 3, faults: [\"drop:1:5\", \"imu-gap:3:40\"], seed: 9}\n"
+                                 << "status_interval_s: 0.5\n";
+  Result<recorder::RecordOptions> o = recorder::LoadRecordOptions(dir + "/r.yaml");
+  ASSERT_TRUE(o.ok()) << o.status().ToString();
+  EXPECT_EQ(o->cameras.source, recorder::CameraSourceKind::kReplay);
+  EXPECT_EQ(o->cameras.v4l2.devices, (std::vector<std::string>{"/dev/a", "/dev/b"}));
+  EXPECT_EQ(o->cameras.v4l2.readout_us, 12.5);
+  EXPECT_EQ(o->trigger.source, recorder::TriggerSourceKind::kReplay);
+  EXPECT_EQ(o->trigger.gpio.line, 7);
+  EXPECT_EQ(o->imu.protocol, recorder::LinkProtocol::kOmnikit);
+  EXPECT_EQ(o->sets.latency_ms, (std::vector<double>{1.25, 2.5}));
+  EXPECT_EQ(o->sets.match_window_ns(), 3'000'000);
+  EXPECT_EQ(o->writer.log.mcap.compression, formats::Compression::kZstd);
+  EXPECT_EQ(o->writer.log.mcap.chunk_duration_ns, 500'000'000);
+  EXPECT_EQ(o->writer.flush_interval_s, 0.5);
+  EXPECT_EQ(o->writer.log.mcap.chunk_size_bytes, 2u << 20);
+  EXPECT_EQ(o->writer.max_queued_bytes, 64u << 20);
+  EXPECT_EQ(o->writer.min_free_bytes, 10u << 20);
+  EXPECT_EQ(o->writer.throttle_mb_s, 12.5);
+  EXPECT_EQ(o->replay.faults.size(), 2u);
+  EXPECT_EQ(o->replay.seed, 9u);
+  // What the components get from the other sections.
+  const recorder::ReplayRigOptions r = o->ReplayOptions();
+  EXPECT_EQ(r.rate_hz, 25);
+  EXPECT_EQ(r.latency_ms, o->sets.latency_ms);
+  o->trigger.source = recorder::TriggerSourceKind::kGpioIn;
+  EXPECT_EQ(o->GpioOptions().mode, recorder::GpioTriggerOptions::Mode::kInput);
+  o->trigger.source = recorder::TriggerSourceKind::kReplay;
+  // Dump -> load -> dump is the same text.
+  const std::string dump = DumpOptionsYaml(*o);
+  std::ofstream(dir + "/d.yaml") << dump;
+  Result<recorder::RecordOptions> back = recorder::LoadRecordOptions(dir + "/d.yaml");
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(DumpOptionsYaml(*back), dump);
+  // Bad values name their key.
+  std::ofstream(dir + "/b.yaml") << "writer: {compression: bz2}\n";
+  EXPECT_NE(recorder::LoadRecordOptions(dir + "/b.yaml").status().message().find("key 'writer.compression': 'bz2' is not lz4, zstd or none"),
+            std::string::npos);
+  std::ofstream(dir + "/b.yaml") << "writer: {max_queue_mb: -5}\n";
+  EXPECT_NE(recorder::LoadRecordOptions(dir + "/b.yaml").status().message().find("max_queue_mb >= 16"), std::string::npos);
+  std::ofstream(dir + "/b.yaml") << "imu: {protocol: sbus}\n";
+  EXPECT_NE(recorder::LoadRecordOptions(dir + "/b.yaml").status().message().find("'sbus' is not mavlink or omnikit"), std::string::npos);
+  std::ofstream(dir + "/b.yaml") << "sets: {match_window_ms: 50, max_wait_ms: 40}\n";
+  EXPECT_NE(recorder::LoadRecordOptions(dir + "/b.yaml").status().message().find("0 < match_window_ms < max_wait_ms"), std::string::npos);
+  std::ofstream(dir + "/b.yaml") << "cameras: {source: replay}\ntrigger: {source: replay}\nreplay: {log: f.mcap, faults: [\"melt:1:2\"]}\n";
+  EXPECT_NE(recorder::LoadRecordOptions(dir + "/b.yaml").status().message().find("melt"), std::string::npos);
+}
+
 TEST(RecordE2E, BadConfigsAreRefusedWithTheirKey) {
   const std::string dir = testing::MakeTempDir();
   std::ofstream(dir + "/a.yaml") << "cameras: {source: usb}\n";
   CmdResult r = Omni("record --config " + dir + "/a.yaml --out " + dir + "/f.mcap --duration 1");
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.output.find("cameras.source: 'usb'"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("a.yaml:1: key 'cameras.source': 'usb' is not v4l2 or replay"), std::string::npos) << r.output;
   std::ofstream(dir + "/b.yaml") << "trigger: {sorce: gpio-in}\n";
   r = Omni("record --config " + dir + "/b.yaml --out " + dir + "/f.mcap");
   EXPECT_EQ(r.code, 1);

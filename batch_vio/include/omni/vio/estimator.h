@@ -32,15 +32,15 @@ class Problem;
 namespace omni::vio {
 
 struct EstimatorOptions {
-  int window = 10;                       // Keyframes in the window.
-  double pixel_sigma = 0.5;              // Feature noise in the tracking image, px.
+  int window = 10;           // Keyframes in the window.
+  double pixel_sigma = 0.5;  // Feature noise in the tracking image, px.
   // Growth of the noise with the time between the two observations of a factor, px/s: tracks
   // drift (a translation-only tracker follows a patch that perspective keeps deforming).
   double pixel_sigma_per_s = 1.0;
-  double huber_px = 2.0;                 // Huber threshold, px.
-  double outlier_px = 6.0;               // Observations with a larger error after a solve are dropped, px.
-  int max_iterations = 10;               // Ceres iterations per solve.
-  double max_solver_time_s = 0.0;        // Ceres time cap per solve, s (0: none, so that batch results do not depend on the machine's load).
+  double huber_px = 2.0;           // Huber threshold, px.
+  double outlier_px = 6.0;         // Observations with a larger error after a solve are dropped, px.
+  int max_iterations = 10;         // Ceres iterations per solve.
+  double max_solver_time_s = 0.0;  // Ceres time cap per solve, s (0: none, so that batch results do not depend on the machine's load).
   // Ceres stops when the cost changes by less than this fraction. 1e-4 against 1e-6: 2.6 against
   // 5.2 iterations a solve, 19% fewer instructions for the whole run, ATE within -1.5..+6.8% (mean
   // +1.2%) on the six simulated cases (25 s each).
@@ -68,8 +68,8 @@ struct EstimatorOptions {
   // short logs). Extrinsics: every camera's T_imu_cam joins the window as a parameter block, held
   // near the calibration by a prior of these standard deviations and refined by the landmarks.
   bool estimate_extrinsics = false;
-  double extrinsic_sigma_m = 0.02;    // Prior on each camera's position on the rig, m.
-  double extrinsic_sigma_deg = 1.0;   // On its orientation, degrees.
+  double extrinsic_sigma_m = 0.02;   // Prior on each camera's position on the rig, m.
+  double extrinsic_sigma_deg = 1.0;  // On its orientation, degrees.
   // Camera-IMU time offset: td (s) beyond the calibration's timeshift_cam_imu (an image stamped t
   // was taken at t + timeshift + td on the IMU clock), one for the rig (the cameras are
   // triggered together); observations move along their image velocity (VINS-Mono's model).
@@ -150,8 +150,7 @@ class Estimator {
  public:
   // `cameras`: rig indices the front end tracks (its FrontendFrame order). `focal_px` scales
   // bearing errors to pixels.
-  static Result<std::unique_ptr<Estimator>> Create(const Rig& rig, const std::vector<int>& cameras, double focal_px,
-                                                   const EstimatorOptions& options);
+  static Result<std::unique_ptr<Estimator>> Create(const Rig& rig, const std::vector<int>& cameras, double focal_px, const EstimatorOptions& options);
   // IMU samples in time order (IMU clock).
   void AddImu(const formats::ImuSample& sample);
   // A frame (camera clock; the rig's timeshift maps it to the IMU clock) in steps, so that its pose
@@ -163,13 +162,13 @@ class Estimator {
   // keyframe's AddKeyframe needs the window idle (the previous keyframe optimized). Before the
   // first keyframe everything must run on one thread.
   struct Step {
-    std::optional<FrameUpdate> update;  // The predicted state; nothing while initializing.
-    bool keyframe = false;              // The frame makes a keyframe (AddKeyframe .. Optimize follow).
-    bool first = false;                 // Internal: the initialization made it (it is in the window already).
+    std::optional<FrameUpdate> update;    // The predicted state; nothing while initializing.
+    bool keyframe = false;                // The frame makes a keyframe (AddKeyframe .. Optimize follow).
+    bool first = false;                   // Internal: the initialization made it (it is in the window already).
     std::unique_ptr<Preintegration> pre;  // Internal: the IMU since the newest keyframe (mean only until AddKeyframe).
     Eigen::Vector3d p, v;                 // Internal: the prediction as integrated.
     Eigen::Quaterniond q;
-    bool have_gyro = false;               // Internal: the newest IMU sample's rate.
+    bool have_gyro = false;  // Internal: the newest IMU sample's rate.
     Eigen::Vector3d gyro = Eigen::Vector3d::Zero();
   };
   Result<Step> Predict(const FrontendFrame& frame);
@@ -242,7 +241,7 @@ class Estimator {
   std::deque<formats::ImuSample> imu_;
   bool initialized_ = false;
   bool still_start_ = true;
-  bool image_moving_ = false;                               // Before initialization: features moved.
+  bool image_moving_ = false;                                // Before initialization: features moved.
   std::map<uint64_t, Eigen::Vector3d> prev_frame_bearings_;  // Before initialization.
   std::deque<std::unique_ptr<KeyFrame>> kfs_;
   std::map<uint64_t, Landmark> landmarks_;
@@ -263,7 +262,7 @@ class Estimator {
   bool window_has_cov_ = false;
   Eigen::Matrix<double, 9, 9> window_cov_;
   void EstimateCovariance(ceres::Problem* problem, const std::vector<double*>& landmarks);
-  uint64_t head_version_ = 0;      // Bumped whenever the head changes.
+  uint64_t head_version_ = 0;  // Bumped whenever the head changes.
   // Propagate's state after the samples up to done_t_ns from the head of head_version: the next
   // call for a later time goes on from it (the same operations in the same order as from the
   // keyframe), so IMU-rate output costs one step per sample, not one per sample since the keyframe.
@@ -276,8 +275,8 @@ class Estimator {
   };
   mutable std::mutex propagation_mu_;
   mutable Propagation propagation_;
-  int head_keyframes_ = 0;         // Keyframes in the window.
-  int64_t head_window_start_ns_ = 0;  // The oldest keyframe's time.
+  int head_keyframes_ = 0;                                // Keyframes in the window.
+  int64_t head_window_start_ns_ = 0;                      // The oldest keyframe's time.
   std::map<uint64_t, Eigen::Vector3d> last_kf_bearings_;  // Feature id -> bearing at the newest keyframe (camera frame).
 };
 

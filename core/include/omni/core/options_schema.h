@@ -8,14 +8,22 @@
 //     v.Section("tracker", "Lucas-Kanade tracking", [&](auto& s) { tracker.VisitFields(s); });
 //   }
 //
-// and LoadOptionsYaml / DumpOptionsYaml do the rest. Field types are those YamlReader reads.
+// and LoadOptionsYaml / DumpOptionsYaml do the rest. Field types are those YamlReader reads; an
+// enum is a field with its names,
+//
+//   static constexpr EnumName<Source> kSourceNames[] = {{Source::kV4l2, "v4l2"}, {Source::kReplay, "replay"}};
+//   v.Enum("source", &source, kSourceNames, "v4l2 or replay");
+//
+// read from its name (any other is an error listing the names) and dumped as it.
 #include <cmath>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <fmt/format.h>
 
+#include "omni/core/enum_names.h"
 #include "omni/core/options.h"
 
 namespace omni {
@@ -26,6 +34,10 @@ class OptionsYamlReadVisitor {
   template <typename T>
   void Field(const std::string& key, T* value, const char* /*doc*/) {
     reader_->Read(key, value);
+  }
+  template <typename E, size_t N>
+  void Enum(const std::string& key, E* value, const EnumName<E> (&names)[N], const char* /*doc*/) {
+    reader_->ReadEnum<E>(key, value, [&names](std::string_view n) { return EnumFromString(n, names); });
   }
   template <typename Fn>
   void Section(const std::string& key, const char* /*doc*/, Fn fn) {
@@ -50,6 +62,11 @@ class OptionsYamlDumpVisitor {
   void Field(const std::string& key, T* value, const char* doc) {
     Line("# " + std::string(doc));
     Line(key + ": " + Format(*value));
+  }
+  template <typename E, size_t N>
+  void Enum(const std::string& key, E* value, const EnumName<E> (&names)[N], const char* doc) {
+    std::string name = EnumToString(*value, names);
+    Field(key, &name, doc);
   }
   template <typename Fn>
   void Section(const std::string& key, const char* doc, Fn fn) {
@@ -103,6 +120,10 @@ class OptionsKeysVisitor {
   explicit OptionsKeysVisitor(std::string prefix = "") : prefix_(std::move(prefix)) {}
   template <typename T>
   void Field(const std::string& key, T* /*value*/, const char* /*doc*/) {
+    keys_.push_back(prefix_ + key);
+  }
+  template <typename E, size_t N>
+  void Enum(const std::string& key, E* /*value*/, const EnumName<E> (&/*names*/)[N], const char* /*doc*/) {
     keys_.push_back(prefix_ + key);
   }
   template <typename Fn>

@@ -4,12 +4,15 @@
 #include <string>
 #include <string_view>
 
+#include "omni/core/enum_names.h"
 #include "omni/core/status.h"
 
 namespace omni::formats {
 
 enum class Compression { kNone, kLz4, kZstd };
 
+// Their names in options and on the command line (omni sim --compression, record.yaml's writer).
+inline constexpr EnumName<Compression> kCompressionNames[] = {{Compression::kLz4, "lz4"}, {Compression::kZstd, "zstd"}, {Compression::kNone, "none"}};
 // "none", "lz4", "zstd".
 const char* ToString(Compression c);
 Result<Compression> CompressionFromString(std::string_view name);

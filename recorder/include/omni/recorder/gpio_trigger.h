@@ -21,6 +21,7 @@ struct gpiod_line;
 
 namespace omni::recorder {
 
+// record.yaml's `trigger` (with its source, which sets the mode).
 struct GpioTriggerOptions {
   enum class Mode { kOutput, kInput };
   Mode mode = Mode::kOutput;
@@ -29,6 +30,14 @@ struct GpioTriggerOptions {
   bool active_low = false;         // The camera's trigger input is inverted.
   double rate_hz = 20.0;           // Pulse rate (input: expected, to count missed edges).
   double pulse_us = 1000.0;        // Output: pulse width.
+  template <typename V>
+  void VisitFields(V& v) {
+    v.Field("chip", &chip, "GPIO chip: name, path, label or number");
+    v.Field("line", &line, "GPIO line offset");
+    v.Field("active_low", &active_low, "the trigger line is inverted");
+    v.Field("rate_hz", &rate_hz, "trigger rate, Hz (gpio-in: expected, to count missed edges)");
+    v.Field("pulse_us", &pulse_us, "gpio-out pulse width, us");
+  }
   Status Validate() const;
 };
 

@@ -6,40 +6,75 @@
 // small samples are never dropped before the frame sets are). Files split by size or duration
 // (NAME_001.mcap, ...); a disk-space watchdog stops writing cleanly (file closed, valid) before
 // the disk is full.
+#include <algorithm>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
-#include <map>
 #include <string>
 #include <thread>
 
 #include "omni/core/rig.h"
 #include "omni/core/status.h"
+#include "omni/formats/compression.h"
 #include "omni/formats/log.h"
 
 namespace omni::recorder {
 
 inline constexpr const char* kImuTimeReferenceTopic = "/imu0/time_reference";
 
+// The recording's log: lz4 chunks of about an image (1 MB) closed at least every second, no
+// data-section CRC (each chunk has its own; a second pass over the compressed bytes costs ~5% of
+// a core).
+formats::LogWriterOptions RecordingLogOptions();
+
+// record.yaml's `writer` (in its units: MB, s, and the chunk time for both the chunk duration
+// and the wall-time flush).
 struct RecordWriterOptions {
-  std::string path;                    // FLIGHT.mcap; splits are FLIGHT_001.mcap, FLIGHT_002.mcap, ...
-  uint64_t max_queued_bytes = 512ull << 20;  // Frame-set queue budget (4 x 1280x800 x 20 Hz = 82 MB/s).
-  uint64_t split_bytes = 0;            // Start a new file past this size (0: never).
-  double split_s = 0;                  // or this much log time (0: never).
-  uint64_t min_free_bytes = 1ull << 30;  // Stop before the disk has less free.
-  double flush_interval_s = 1.0;       // The open chunk is written at least this often (wall time).
-  double throttle_bytes_per_s = 0;     // Write at most this fast (0: no limit; tests of a slow disk).
-  formats::LogWriterOptions log;       // Compression (lz4 for recording), chunking.
+  std::string path;                                       // FLIGHT.mcap; splits are FLIGHT_001.mcap, FLIGHT_002.mcap, ...
+  uint64_t max_queued_bytes = 512ull << 20;               // Frame-set queue budget (4 x 1280x800 x 20 Hz = 82 MB/s).
+  uint64_t split_bytes = 0;                               // Start a new file past this size (0: never).
+  double split_s = 0;                                     // or this much log time (0: never).
+  uint64_t min_free_bytes = 1ull << 30;                   // Stop before the disk has less free.
+  double flush_interval_s = 1.0;                          // The open chunk is written at least this often (wall time).
+  double throttle_mb_s = 0;                               // Write at most this many MB (1e6 bytes) a second (0: no limit; tests of a slow disk).
+  formats::LogWriterOptions log = RecordingLogOptions();  // Compression, chunking.
+  template <typename V>
+  void VisitFields(V& v) {
+    v.Enum("compression", &log.mcap.compression, formats::kCompressionNames, "chunk compression: lz4, zstd or none");
+    double chunk_s = flush_interval_s;
+    v.Field("chunk_s", &chunk_s, "a chunk closes after this much log or wall time, s (what a crash can lose)");
+    flush_interval_s = chunk_s;
+    log.mcap.chunk_duration_ns = static_cast<int64_t>(chunk_s * 1e9);
+    MbField(v, "chunk_mb", &log.mcap.chunk_size_bytes,
+            "or at this size, MB (1: about an image a chunk; larger chunks cost the kernel more, see scripts/bench_recorder)");
+    MbField(v, "max_queue_mb", &max_queued_bytes, "frame-set queue budget, MB; beyond it new sets are dropped and counted");
+    MbField(v, "split_mb", &split_bytes, "start a new file past this size, MB (0: never)");
+    v.Field("split_s", &split_s, "or this much log time, s (0: never)");
+    MbField(v, "min_free_mb", &min_free_bytes, "stop cleanly before the disk has less free, MB");
+    v.Field("throttle_mb_s", &throttle_mb_s, "write at most this fast, MB/s (0: no limit; for testing a slow disk)");
+  }
+  // The file's limits (record.yaml's: a queue of at least 16 MB, chunks of 0-10 s).
+  Status Validate() const;
+
+ private:
+  template <typename V>
+  static void MbField(V& v, const char* key, uint64_t* bytes, const char* doc) {  // MiB in the file, exact both ways.
+    int mb = static_cast<int>(*bytes >> 20);
+    v.Field(key, &mb, doc);
+    *bytes = static_cast<uint64_t>(std::max(mb, 0)) << 20;
+    if (mb < 0) *bytes = ~uint64_t{0};  // Refused by Validate.
+  }
 };
 
 struct RecordWriterStats {
   uint64_t sets_written = 0, sets_dropped = 0, imu_written = 0, imu_dropped = 0;
   uint64_t results_written = 0, results_dropped = 0;  // PushResult's messages.
-  uint64_t bytes_written = 0;  // Image and IMU payload bytes.
+  uint64_t bytes_written = 0;                         // Image and IMU payload bytes.
   size_t queue_bytes = 0, queue_peak_bytes = 0;
   int files = 0;
   std::vector<std::string> paths;

@@ -12,9 +12,13 @@
 #include <string>
 #include <vector>
 
+#include "omni/core/enum_names.h"
 #include "omni/core/rig.h"
 #include "omni/core/status.h"
+#include "omni/recorder/frame_sets.h"
 #include "omni/recorder/gpio_trigger.h"
+#include "omni/recorder/imu_link.h"
+#include "omni/recorder/record_writer.h"
 #include "omni/recorder/replay_rig.h"
 #include "omni/recorder/serial.h"
 #include "omni/recorder/sources.h"
@@ -22,117 +26,62 @@
 
 namespace omni::recorder {
 
-// record.yaml (every field: `omni record --dump-config`).
+// record.yaml (every field: `omni record --dump-config`): each section is its component's own
+// options struct (defaults and units written once, there), with the sources as enums.
+enum class CameraSourceKind { kV4l2, kReplay };
+inline constexpr EnumName<CameraSourceKind> kCameraSourceNames[] = {{CameraSourceKind::kV4l2, "v4l2"}, {CameraSourceKind::kReplay, "replay"}};
+enum class TriggerSourceKind { kGpioOut, kGpioIn, kSerial, kReplay };
+inline constexpr EnumName<TriggerSourceKind> kTriggerSourceNames[] = {{TriggerSourceKind::kGpioOut, "gpio-out"},
+                                                                      {TriggerSourceKind::kGpioIn, "gpio-in"},
+                                                                      {TriggerSourceKind::kSerial, "serial"},
+                                                                      {TriggerSourceKind::kReplay, "replay"}};
+enum class ImuSourceKind { kSerial, kReplay };
+inline constexpr EnumName<ImuSourceKind> kImuSourceNames[] = {{ImuSourceKind::kSerial, "serial"}, {ImuSourceKind::kReplay, "replay"}};
+inline constexpr EnumName<LinkProtocol> kLinkProtocolNames[] = {{LinkProtocol::kMavlink, "mavlink"}, {LinkProtocol::kOmnikit, "omnikit"}};
+
 struct RecordOptions {
   std::string camchain = "hw/omninxt/fisheye_cams.yaml";  // Kalibr camchain of the rig (relative to the config file).
   std::string imu_calibration = "hw/omninxt/imu.yaml";    // Kalibr IMU noise file ("" for none).
   struct Cameras {
-    std::string source = "v4l2";  // v4l2, or replay (frames from replay.log).
-    std::vector<std::string> devices = {"/dev/video0", "/dev/video1", "/dev/video2", "/dev/video3"};
-    int width = 1280, height = 800;
-    std::string format = "GREY";
-    double fps = 20.0;
-    int buffers = 6;
-    double exposure_us = 0.0;
-    double gain = -1.0;
-    double readout_us = 0.0;
+    CameraSourceKind source = CameraSourceKind::kV4l2;
+    V4L2CameraOptions v4l2;  // The v4l2 source's devices and settings.
     template <typename V>
     void VisitFields(V& v) {
-      v.Field("source", &source, "v4l2 or replay (frames served from replay.log)");
-      v.Field("devices", &devices, "V4L2 device per rig camera, in the rig's order");
-      v.Field("width", &width, "pixels (the driver must offer exactly this)");
-      v.Field("height", &height, "pixels");
-      v.Field("format", &format, "GREY, YUYV or MJPG (stored as mono8)");
-      v.Field("fps", &fps, "frame interval asked of the driver, Hz (triggered sensors follow the trigger)");
-      v.Field("buffers", &buffers, "mmap buffers per camera");
-      v.Field("exposure_us", &exposure_us, "manual exposure, us (0: keep the camera's setting)");
-      v.Field("gain", &gain, "V4L2 gain (-1: keep)");
-      v.Field("readout_us", &readout_us, "end-of-frame stamps: exposure end to stamp, us (sensor readout)");
+      v.Enum("source", &source, kCameraSourceNames, "v4l2 or replay (frames served from replay.log)");
+      v4l2.VisitFields(v);
     }
   } cameras;
   struct Trigger {
-    std::string source = "gpio-out";  // gpio-out, gpio-in, serial (the MCU's trigger packets) or replay.
-    std::string chip = "gpiochip0";
-    int line = 0;
-    bool active_low = false;
-    double rate_hz = 20.0;
-    double pulse_us = 1000.0;
+    TriggerSourceKind source = TriggerSourceKind::kGpioOut;  // serial: the MCU's trigger packets on imu.port.
+    GpioTriggerOptions gpio;                                 // The line (gpio-out / gpio-in; the mode follows the source) and the rate of every source.
     template <typename V>
     void VisitFields(V& v) {
-      v.Field("source", &source, "gpio-out (drive the line), gpio-in (stamp an external trigger), serial (MCU packets on imu.port) or replay");
-      v.Field("chip", &chip, "GPIO chip: name, path, label or number");
-      v.Field("line", &line, "GPIO line offset");
-      v.Field("active_low", &active_low, "the trigger line is inverted");
-      v.Field("rate_hz", &rate_hz, "trigger rate, Hz (gpio-in: expected, to count missed edges)");
-      v.Field("pulse_us", &pulse_us, "gpio-out pulse width, us");
+      v.Enum("source", &source, kTriggerSourceNames,
+             "gpio-out (drive the line), gpio-in (stamp an external trigger), serial (MCU packets on imu.port) or replay");
+      gpio.VisitFields(v);
     }
   } trigger;
   struct Imu {
-    std::string source = "serial";  // serial (a flight controller / MCU on port) or replay (the replay log's IMU).
-    std::string port;              // "" records without an IMU.
+    ImuSourceKind source = ImuSourceKind::kSerial;  // serial (a flight controller / MCU on port) or replay (the replay log's IMU).
+    std::string port;                               // "" records without an IMU.
     int baud = 921600;
-    std::string protocol = "mavlink";  // mavlink (PX4 HIGHRES_IMU + TIMESYNC) or omnikit (firmware/).
+    LinkProtocol protocol = LinkProtocol::kMavlink;  // mavlink (PX4 HIGHRES_IMU + TIMESYNC) or omnikit (firmware/).
     double timesync_hz = 10.0;
-    double rate_hz = 500.0;        // Expected, for the gap warning.
+    double rate_hz = 500.0;  // Expected, for the gap warning.
     template <typename V>
     void VisitFields(V& v) {
-      v.Field("source", &source, "serial (the flight controller / MCU on port) or replay (replay.log's IMU, with the replay cameras)");
+      v.Enum("source", &source, kImuSourceNames, "serial (the flight controller / MCU on port) or replay (replay.log's IMU, with the replay cameras)");
       v.Field("port", &port, "serial port of the flight controller / MCU (\"\": no IMU)");
       v.Field("baud", &baud, "baud rate");
-      v.Field("protocol", &protocol, "mavlink or omnikit");
+      v.Enum("protocol", &protocol, kLinkProtocolNames, "mavlink or omnikit");
       v.Field("timesync_hz", &timesync_hz, "MAVLink TIMESYNC requests per second (0: none)");
       v.Field("rate_hz", &rate_hz, "expected IMU rate, Hz (gaps of 10 periods are reported)");
     }
+    Status Validate() const;
   } imu;
-  struct Sets {
-    std::vector<double> latency_ms;  // Per camera (empty: all 0).
-    double match_window_ms = 5.0;
-    double max_wait_ms = 100.0;
-    template <typename V>
-    void VisitFields(V& v) {
-      v.Field("latency_ms", &latency_ms, "per camera: mid-exposure stamp - trigger edge, ms (empty: 0)");
-      v.Field("match_window_ms", &match_window_ms, "a frame belongs to an edge within this, ms");
-      v.Field("max_wait_ms", &max_wait_ms, "a set waits this long for its cameras, ms");
-    }
-  } sets;
-  struct Writer {
-    std::string compression = "lz4";
-    double chunk_s = 1.0;
-    int chunk_mb = 1;
-    int max_queue_mb = 512;
-    int split_mb = 0;
-    double split_s = 0.0;
-    int min_free_mb = 1024;
-    double throttle_mb_s = 0.0;
-    template <typename V>
-    void VisitFields(V& v) {
-      v.Field("compression", &compression, "chunk compression: lz4, zstd or none");
-      v.Field("chunk_s", &chunk_s, "a chunk closes after this much log or wall time, s (what a crash can lose)");
-      v.Field("chunk_mb", &chunk_mb, "or at this size, MB (1: about an image a chunk; larger chunks cost the kernel more, see scripts/bench_recorder)");
-      v.Field("max_queue_mb", &max_queue_mb, "frame-set queue budget, MB; beyond it new sets are dropped and counted");
-      v.Field("split_mb", &split_mb, "start a new file past this size, MB (0: never)");
-      v.Field("split_s", &split_s, "or this much log time, s (0: never)");
-      v.Field("min_free_mb", &min_free_mb, "stop cleanly before the disk has less free, MB");
-      v.Field("throttle_mb_s", &throttle_mb_s, "write at most this fast, MB/s (0: no limit; for testing a slow disk)");
-    }
-  } writer;
-  struct Replay {
-    std::string log;
-    double jitter_ms = 0.5;
-    double delivery_ms = 8.0;
-    std::vector<std::string> faults;
-    uint64_t seed = 1;
-    template <typename V>
-    void VisitFields(V& v) {
-      v.Field("log", &log, "log whose frame sets the fake cameras serve (relative to the config file)");
-      v.Field("jitter_ms", &jitter_ms, "uniform +- on each frame's stamp, ms");
-      v.Field("delivery_ms", &delivery_ms, "stamp -> the frame reaches the host, ms");
-      v.Field("faults", &faults, "drop:CAM:EDGE, late:CAM:EDGE:MS, stall:CAM:EDGE:COUNT, stop:CAM:EDGE, imu-gap:EDGE:MS");
-      int64_t s = static_cast<int64_t>(seed);
-      v.Field("seed", &s, "jitter seed");
-      seed = static_cast<uint64_t>(s);
-    }
-  } replay;
+  AssemblerOptions sets;       // num_cameras: the camera source's.
+  RecordWriterOptions writer;  // path: the command's --out.
+  ReplayRigOptions replay;     // rate_hz and latency_ms: the trigger's and the sets'.
   double status_interval_s = 1.0;
   template <typename V>
   void VisitFields(V& v) {
@@ -147,6 +96,9 @@ struct RecordOptions {
     v.Field("status_interval_s", &status_interval_s, "status line period, s");
   }
   Status Validate() const;
+  // The components' options with what they take from the other sections.
+  ReplayRigOptions ReplayOptions() const;  // The replay rig at the trigger's rate, with the sets' latencies.
+  GpioTriggerOptions GpioOptions() const;  // The mode from trigger.source.
   // Relative paths set in the file (camchain, imu_calibration, replay.log) taken against `dir`
   // (the defaults stay relative to the working folder).
   void ResolvePaths(const std::string& dir);
@@ -171,7 +123,7 @@ Result<RecordSources> OpenRecordSources(const RecordOptions& options);
 
 struct RecordStatus {
   double elapsed_s = 0;
-  std::vector<double> fps;          // Per camera, since the last status.
+  std::vector<double> fps;  // Per camera, since the last status.
   double imu_hz = 0;
   // Since the start: camera frames lost (sequence gaps), sets flagged (incomplete or ambiguous),
   // sets and IMU samples the writer dropped, IMU samples lost on the link (sequence gaps).
@@ -189,16 +141,16 @@ struct RecordSummary {
   double duration_s = 0;
   uint64_t trigger_edges = 0, missed_triggers = 0;
   uint64_t sets = 0, complete = 0, incomplete = 0, ambiguous = 0, orphan_frames = 0;
-  uint64_t sets_written = 0, sets_dropped = 0;       // Writer: written, dropped (queue full or stopped).
+  uint64_t sets_written = 0, sets_dropped = 0;                 // Writer: written, dropped (queue full or stopped).
   std::vector<uint64_t> frames, frames_dropped, error_frames;  // Per camera.
   uint64_t imu_samples = 0, imu_written = 0, imu_dropped = 0;
   uint64_t imu_lost = 0, imu_link_frames_lost = 0;  // Samples missing (device-time gaps); frames missing (sequence).
   uint64_t imu_crc_errors = 0, imu_bytes_skipped = 0;
   double imu_rate_hz = 0, clock_drift_ppm = 0;
   bool imu_configured = false;
-  std::vector<std::string> flagged;   // "t=..ns count=..: cameras 2 missing" (first 1000).
+  std::vector<std::string> flagged;  // "t=..ns count=..: cameras 2 missing" (first 1000).
   std::vector<std::string> files;
-  std::string stopped;                // Why the recording ended early ("" for duration / signal).
+  std::string stopped;  // Why the recording ended early ("" for duration / signal).
   std::map<std::string, std::string> ToMetadata() const;
   std::string ToText() const;
 };
@@ -206,8 +158,8 @@ struct RecordSummary {
 class RecordWriter;
 
 struct RecordRun {
-  std::string out;                    // FLIGHT.mcap ("": nothing written, for a live pipeline that only consumes).
-  double duration_s = 0;              // 0: until *stop.
+  std::string out;        // FLIGHT.mcap ("": nothing written, for a live pipeline that only consumes).
+  double duration_s = 0;  // 0: until *stop.
   const std::atomic<bool>* stop = nullptr;
   std::function<void(const RecordStatus&)> on_status;
   // A live pipeline's taps (omni live --config): every assembled set and every IMU sample goes

@@ -27,23 +27,34 @@ namespace omni::recorder {
 struct ReplayFault {
   enum class Kind { kDrop, kLate, kStall, kStop, kImuGap };
   Kind kind = Kind::kDrop;
-  int camera = 0;        // Not for the IMU gap.
-  int64_t edge = 0;      // The edge index (0 = the first); stop: from this edge on.
-  double late_ms = 0;    // Late: extra delivery delay; IMU gap: its length, ms.
-  int64_t count = 0;     // Stall: edges without frames (then the camera is back).
+  int camera = 0;      // Not for the IMU gap.
+  int64_t edge = 0;    // The edge index (0 = the first); stop: from this edge on.
+  double late_ms = 0;  // Late: extra delivery delay; IMU gap: its length, ms.
+  int64_t count = 0;   // Stall: edges without frames (then the camera is back).
 };
 // "drop:CAM:EDGE", "late:CAM:EDGE:MS", "stall:CAM:EDGE:COUNT", "stop:CAM:EDGE", "imu-gap:EDGE:MS".
 Result<ReplayFault> ParseReplayFault(const std::string& text);
 
+// record.yaml's `replay` (the trigger's rate and the sets' latencies come from those sections).
 struct ReplayRigOptions {
-  std::string log;                 // Frames come from this log's frame sets, in order.
-  double rate_hz = 20.0;           // Trigger rate.
-  std::vector<int64_t> latency_ns; // Per camera: mid-exposure - edge (empty: 0).
-  double jitter_ms = 0.5;          // Uniform +- on each frame's stamp.
-  double delivery_ms = 8.0;        // Stamp -> the frame reaches the host (readout, USB).
-  std::vector<ReplayFault> faults;
+  std::string log;                  // Frames come from this log's frame sets, in order.
+  double rate_hz = 20.0;            // Trigger rate.
+  std::vector<double> latency_ms;   // Per camera: mid-exposure - edge (empty: 0).
+  double jitter_ms = 0.5;           // Uniform +- on each frame's stamp.
+  double delivery_ms = 8.0;         // Stamp -> the frame reaches the host (readout, USB).
+  std::vector<std::string> faults;  // ParseReplayFault's spelling.
   uint64_t seed = 1;
-  Status Validate() const;
+  template <typename V>
+  void VisitFields(V& v) {
+    v.Field("log", &log, "log whose frame sets the fake cameras serve (relative to the config file)");
+    v.Field("jitter_ms", &jitter_ms, "uniform +- on each frame's stamp, ms");
+    v.Field("delivery_ms", &delivery_ms, "stamp -> the frame reaches the host, ms");
+    v.Field("faults", &faults, "drop:CAM:EDGE, late:CAM:EDGE:MS, stall:CAM:EDGE:COUNT, stop:CAM:EDGE, imu-gap:EDGE:MS");
+    int64_t s = static_cast<int64_t>(seed);
+    v.Field("seed", &s, "jitter seed");
+    seed = static_cast<uint64_t>(s);
+  }
+  Status Validate() const;  // Faults parsed too.
 };
 
 class ReplayRig {
@@ -73,6 +84,8 @@ class ReplayRig {
   // timeline both step by it.
   int64_t GridPeriodNs() const { return static_cast<int64_t>(std::llround(1e6 / o_.rate_hz)) * 1000; }
   ReplayRigOptions o_;
+  std::vector<int64_t> latency_ns_;  // Per camera.
+  std::vector<ReplayFault> faults_;
   int num_cameras_ = 0;
   std::atomic<bool> stop_{false};
   std::atomic<uint64_t> edges_fired_{0};
@@ -84,7 +97,7 @@ class ReplayRig {
     int64_t index = 0;  // The edge that serves it (sets are numbered over the passes).
     formats::FrameSet set;
   };
-  std::deque<AheadSet> sets_;      // Read ahead from the log (bounded).
+  std::deque<AheadSet> sets_;  // Read ahead from the log (bounded).
   std::deque<CameraFrame> delivered_;
   std::deque<TriggerEdge> edges_;
   std::deque<formats::ImuSample> imu_ahead_;  // Read with the sets, stamped on the edge grid (ns from its start).

@@ -19,21 +19,33 @@ struct v4l2_buffer;
 
 namespace omni::recorder {
 
+// record.yaml's `cameras` (with its source).
 struct V4L2CameraOptions {
-  std::vector<std::string> devices;  // One per rig camera, in the rig's order (/dev/video0, ...).
-  int width = 1280, height = 800;    // Pixels; the driver must accept exactly this.
-  std::string format = "GREY";       // GREY, YUYV or MJPG (fourcc).
-  double fps = 20.0;                 // Frame interval asked for (VIDIOC_S_PARM; ignored where unsupported).
-  int buffers = 6;                   // mmap buffers per camera (>= 2).
-  double exposure_us = 0.0;          // Manual exposure (> 0), else the camera's setting is kept.
-  double gain = -1.0;                // V4L2_CID_GAIN (>= 0), else kept.
-  double readout_us = 0.0;           // End-of-frame stamps: exposure end -> stamp (sensor readout).
+  std::vector<std::string> devices = {"/dev/video0", "/dev/video1", "/dev/video2", "/dev/video3"};  // One per rig camera, in the rig's order.
+  int width = 1280, height = 800;                                                                   // Pixels; the driver must accept exactly this.
+  std::string format = "GREY";                                                                      // GREY, YUYV or MJPG (fourcc).
+  double fps = 20.0;         // Frame interval asked for (VIDIOC_S_PARM; ignored where unsupported).
+  int buffers = 6;           // mmap buffers per camera (>= 2).
+  double exposure_us = 0.0;  // Manual exposure (> 0), else the camera's setting is kept.
+  double gain = -1.0;        // V4L2_CID_GAIN (>= 0), else kept.
+  double readout_us = 0.0;   // End-of-frame stamps: exposure end -> stamp (sensor readout).
+  template <typename V>
+  void VisitFields(V& v) {
+    v.Field("devices", &devices, "V4L2 device per rig camera, in the rig's order");
+    v.Field("width", &width, "pixels (the driver must offer exactly this)");
+    v.Field("height", &height, "pixels");
+    v.Field("format", &format, "GREY, YUYV or MJPG (stored as mono8)");
+    v.Field("fps", &fps, "frame interval asked of the driver, Hz (triggered sensors follow the trigger)");
+    v.Field("buffers", &buffers, "mmap buffers per camera");
+    v.Field("exposure_us", &exposure_us, "manual exposure, us (0: keep the camera's setting)");
+    v.Field("gain", &gain, "V4L2 gain (-1: keep)");
+    v.Field("readout_us", &readout_us, "end-of-frame stamps: exposure end to stamp, us (sensor readout)");
+  }
   Status Validate() const;
 };
 
 // Frame payload -> mono8 (rows packed; bytesperline may pad the source rows).
-Result<formats::CameraImage> ToMono8(uint32_t fourcc, int width, int height, uint32_t bytesperline, const uint8_t* data,
-                                     size_t bytesused);
+Result<formats::CameraImage> ToMono8(uint32_t fourcc, int width, int height, uint32_t bytesperline, const uint8_t* data, size_t bytesused);
 // The mid-exposure host time of a dequeued buffer (see the header comment). *clock_ok is false
 // when the buffer's clock is not CLOCK_MONOTONIC and dequeue_ns was used.
 int64_t MidExposureNs(const v4l2_buffer& buffer, int64_t exposure_ns, int64_t readout_ns, int64_t dequeue_ns, bool* clock_ok);
