@@ -12,15 +12,17 @@
 #include <numeric>
 
 #include "omni/core/ceres_pose.h"
-#include "reprojection.h"
 #include "omni/core/logging.h"
+#include "reprojection.h"
 
 namespace omni::calibration {
 namespace {
 
 using camera_math::DomainLimits;
 using internal::CornerCost;
+using internal::FromBlock;
 using internal::ProjectOnly;
+using internal::ToBlock;
 using internal::WithMath;
 
 // A ray that another model projects to `uv`: fits one model to another (model conversion).
@@ -120,8 +122,7 @@ std::vector<double> ViewErrors(const CalibrationTarget& target, const TargetObse
   e.reserve(v.ids.size());
   for (size_t i = 0; i < v.ids.size(); ++i) {
     Eigen::Vector2d uv;
-    e.push_back(ProjectOnly<Math>(k, T * target.Point(v.ids[i]), &uv) ? (uv - v.corners[i]).norm()
-                    : std::numeric_limits<double>::infinity());
+    e.push_back(ProjectOnly<Math>(k, T * target.Point(v.ids[i]), &uv) ? (uv - v.corners[i]).norm() : std::numeric_limits<double>::infinity());
   }
   return e;
 }
@@ -164,8 +165,7 @@ std::vector<Eigen::Vector3d> UnitSphereRays(const TargetObservation& v, double x
 
 // The focal-length sweep of the header comment, for MEI with the given xi and no distortion:
 // the median over the views of each view's best focal length (infinite when none fits).
-double InitialMeiFocal(const CalibrationTarget& target, const CameraViews& cv, const std::vector<int>& use, double xi,
-                       const Eigen::Vector2d& centre) {
+double InitialMeiFocal(const CalibrationTarget& target, const CameraViews& cv, const std::vector<int>& use, double xi, const Eigen::Vector2d& centre) {
   std::vector<double> best_focals;
   const double diag = std::hypot(cv.width, cv.height);
   for (int i : use) {
@@ -194,12 +194,23 @@ Eigen::VectorXd FromMei(CameraModelType type, const Eigen::VectorXd& mei) {
   const double fu = mei[1] * s, fv = mei[2] * s, cu = mei[3], cv = mei[4];
   Eigen::VectorXd k(NumParams(type));
   switch (type) {
-    case CameraModelType::kPinholeRadtan: k << fu, fv, cu, cv, 0, 0, 0, 0; break;
-    case CameraModelType::kPinholeEquidistant: k << fu, fv, cu, cv, 0, 0, 0, 0; break;
-    case CameraModelType::kMeiRadtan: k = mei; break;
-    case CameraModelType::kDoubleSphere: k << 0.0, alpha, fu, fv, cu, cv; break;
-    case CameraModelType::kExtendedUnified: k << alpha, 1.0, fu, fv, cu, cv; break;
-    default: break;
+    case CameraModelType::kPinholeRadtan:
+      k << fu, fv, cu, cv, 0, 0, 0, 0;
+      break;
+    case CameraModelType::kPinholeEquidistant:
+      k << fu, fv, cu, cv, 0, 0, 0, 0;
+      break;
+    case CameraModelType::kMeiRadtan:
+      k = mei;
+      break;
+    case CameraModelType::kDoubleSphere:
+      k << 0.0, alpha, fu, fv, cu, cv;
+      break;
+    case CameraModelType::kExtendedUnified:
+      k << alpha, 1.0, fu, fv, cu, cv;
+      break;
+    default:
+      break;
   }
   return k;
 }
@@ -253,15 +264,15 @@ Status IntrinsicsOptions::Validate() const {
 }
 
 std::string IntrinsicsResult::BriefReport() const {
-  return fmt::format("{}: rms {:.3f} px over {} corners of {} views ({} dropped)", model ? model->Summary() : std::string("none"), rms_px,
-                     corners, used_views, dropped_views);
+  return fmt::format("{}: rms {:.3f} px over {} corners of {} views ({} dropped)", model ? model->Summary() : std::string("none"), rms_px, corners, used_views,
+                     dropped_views);
 }
 
 // One view's target pose T (and, unless hold_intrinsics, the intrinsics k) adjusted on its corners
 // (Huber, 1 px), over the corners that project within max_start_error px of where they were seen.
 template <typename Math>
-Status SolveSingleView(const CalibrationTarget& target, const TargetObservation& v, Eigen::VectorXd* k, SE3* T, bool hold_intrinsics,
-                       double max_start_error, int iterations) {
+Status SolveSingleView(const CalibrationTarget& target, const TargetObservation& v, Eigen::VectorXd* k, SE3* T, bool hold_intrinsics, double max_start_error,
+                       int iterations) {
   std::array<double, 7> block = internal::ToBlock(*T);
   ceres::Problem::Options po;
   po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
@@ -365,8 +376,7 @@ Result<std::string> CompareRigs(const Rig& ref, const Rig& other, double max_ang
   return out;
 }
 
-double MaxProjectionDifference(const CameraModel& a, const CameraModel& b, int step, double* rms, Eigen::Vector2d* where,
-                               double max_angle_rad) {
+double MaxProjectionDifference(const CameraModel& a, const CameraModel& b, int step, double* rms, Eigen::Vector2d* where, double max_angle_rad) {
   const double min_z = std::cos(max_angle_rad);
   double worst = 0, sum2 = 0;
   int n = 0;
@@ -387,180 +397,209 @@ double MaxProjectionDifference(const CameraModel& a, const CameraModel& b, int s
   return worst;
 }
 
-Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, const CameraViews& cv, const IntrinsicsOptions& o) {
-  OMNI_RETURN_IF_ERROR(o.Validate());
-  OMNI_RETURN_IF_ERROR(target.Validate());
-  if (cv.width <= 0 || cv.height <= 0) return InvalidArgumentError("camera image size unknown");
-  if (cv.t_ns.size() != cv.views.size()) return InvalidArgumentError("one stamp per view expected");
-  IntrinsicsResult result;
-  result.views.resize(cv.views.size());
+namespace {
+
+// One camera's intrinsics, in steps: the views that can serve (and an evenly spread subsample),
+// the multi-start over xi (no initial intrinsics given), rounds of per-view poses and joint
+// adjustment in the staging model (MEI) and in the asked-for one, the result.
+class IntrinsicsSolver {
+ public:
+  IntrinsicsSolver(const CalibrationTarget& target, const CameraViews& cv, const IntrinsicsOptions& o)
+      : target_(target), cv_(cv), o_(o), poses_(cv.views.size()), max_start_error_(0.1 * std::hypot(cv.width, cv.height)) {}
+  Status SelectViews();
+  Status MultiStart();
+  Status Solve();
+  Result<IntrinsicsResult> Finish();
+
+ private:
+  Status Adjust(CameraModelType type, const std::vector<int>& active);
+  Status Rounds(CameraModelType type, const std::vector<int>& use);
+
+  const CalibrationTarget& target_;
+  const CameraViews& cv_;
+  const IntrinsicsOptions& o_;
+  IntrinsicsResult result_;
+  std::vector<int> use_;   // The views taking part (usable, subsampled).
+  std::vector<int> kept_;  // Those the last round kept.
+  Eigen::VectorXd k_;      // The current model's parameters.
+  std::vector<SE3> poses_;
+  const double max_start_error_;  // Corners the current model projects farther off are left out of an adjustment.
+};
+
+Status IntrinsicsSolver::SelectViews() {
+  result_.views.resize(cv_.views.size());
   std::vector<int> usable;
-  for (size_t i = 0; i < cv.views.size(); ++i) {
-    result.views[i].t_ns = cv.t_ns[i];
-    result.views[i].corners = static_cast<int>(cv.views[i].ids.size());
-    if (result.views[i].corners < o.min_corners) {
-      result.views[i].why_not = cv.views[i].empty() ? "no target" : fmt::format("{} corners (< {})", result.views[i].corners, o.min_corners);
-    } else if (!SpansThePlane(target, cv.views[i])) {
-      result.views[i].why_not = "corners along one line of the target (no pose)";
+  for (size_t i = 0; i < cv_.views.size(); ++i) {
+    ViewFit& v = result_.views[i];
+    v.t_ns = cv_.t_ns[i];
+    v.corners = static_cast<int>(cv_.views[i].ids.size());
+    if (v.corners < o_.min_corners) {
+      v.why_not = cv_.views[i].empty() ? "no target" : fmt::format("{} corners (< {})", v.corners, o_.min_corners);
+    } else if (!SpansThePlane(target_, cv_.views[i])) {
+      v.why_not = "corners along one line of the target (no pose)";
     } else {
       usable.push_back(static_cast<int>(i));
     }
   }
   if (usable.size() < 3) {
-    return FailedPreconditionError(fmt::format("{} views with at least {} target corners: at least 3 are needed", usable.size(), o.min_corners));
+    return FailedPreconditionError(fmt::format("{} views with at least {} target corners: at least 3 are needed", usable.size(), o_.min_corners));
+  }
+  if (static_cast<int>(usable.size()) <= o_.max_views) {
+    use_ = usable;
+    return Status::Ok();
   }
   // Evenly spread subsample.
-  std::vector<int> use;
-  if (static_cast<int>(usable.size()) > o.max_views) {
-    for (int j = 0; j < o.max_views; ++j) use.push_back(usable[static_cast<size_t>(j) * usable.size() / o.max_views]);
-    std::vector<bool> in(cv.views.size(), false);
-    for (int i : use) in[i] = true;
-    for (int i : usable)
-      if (!in[i]) result.views[i].why_not = "not sampled";
-  } else {
-    use = usable;
+  for (int j = 0; j < o_.max_views; ++j) use_.push_back(usable[static_cast<size_t>(j) * usable.size() / o_.max_views]);
+  std::vector<bool> in(cv_.views.size(), false);
+  for (int i : use_) in[i] = true;
+  for (int i : usable) {
+    if (!in[i]) result_.views[i].why_not = "not sampled";
   }
+  return Status::Ok();
+}
 
-  // MEI first (from the sweep or the given intrinsics), then the asked-for model from it.
-  Eigen::VectorXd k;
-  std::vector<SE3> poses(cv.views.size());
-  CameraModelType stage_model = CameraModelType::kMeiRadtan;
-  if (o.initial) {
-    stage_model = o.initial->type();
-    k = o.initial->params();
-  }
-  // One bundle adjustment over the views in `active` with `type`'s parameters k.
-  const double max_start_error = 0.1 * std::hypot(cv.width, cv.height);
-  auto adjust = [&](CameraModelType type, const std::vector<int>& active) -> Status {
-    return WithMath(type, [&](auto math) -> Status {
-      using Math = decltype(math);
-      ceres::Problem::Options po;
-      po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-      ceres::Problem problem(po);
-      PoseManifold manifold;
-      std::vector<std::array<double, 7>> blocks(cv.views.size());
-      int residuals = 0;
-      for (int i : active) {
-        const SE3& T = poses[i];
-        const Eigen::Quaterniond q = T.so3();
-        blocks[i] = {T.translation().x(), T.translation().y(), T.translation().z(), q.x(), q.y(), q.z(), q.w()};
-        problem.AddParameterBlock(blocks[i].data(), 7, &manifold);
-        const TargetObservation& v = cv.views[i];
-        for (size_t j = 0; j < v.ids.size(); ++j) {
-          // Only corners that the current model projects near where they were seen: a pinhole
-          // cannot see behind itself, and a corner near the edge of a model's domain (a poor first
-          // pose) has Jacobians so large that they stall the whole adjustment.
-          Eigen::Vector2d uv;
-          if (!ProjectOnly<Math>(k.data(), T * target.Point(v.ids[j]), &uv) || !((uv - v.corners[j]).norm() < max_start_error)) continue;
-          problem.AddResidualBlock(new CornerCost<Math>(target.Point(v.ids[j]), v.corners[j]), new ceres::HuberLoss(o.huber_px), k.data(),
-                                   blocks[i].data());
-          ++residuals;
-        }
+// One bundle adjustment over the views in `active` with `type`'s parameters k_.
+Status IntrinsicsSolver::Adjust(CameraModelType type, const std::vector<int>& active) {
+  return WithMath(type, [&](auto math) -> Status {
+    using Math = decltype(math);
+    ceres::Problem::Options po;
+    po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    ceres::Problem problem(po);
+    PoseManifold manifold;
+    std::vector<std::array<double, 7>> blocks(cv_.views.size());
+    int residuals = 0;
+    for (int i : active) {
+      blocks[i] = ToBlock(poses_[i]);
+      problem.AddParameterBlock(blocks[i].data(), 7, &manifold);
+      const TargetObservation& v = cv_.views[i];
+      for (size_t j = 0; j < v.ids.size(); ++j) {
+        // Only corners that the current model projects near where they were seen: a pinhole
+        // cannot see behind itself, and a corner near the edge of a model's domain (a poor first
+        // pose) has Jacobians so large that they stall the whole adjustment.
+        Eigen::Vector2d uv;
+        if (!ProjectOnly<Math>(k_.data(), poses_[i] * target_.Point(v.ids[j]), &uv) || !((uv - v.corners[j]).norm() < max_start_error_)) continue;
+        problem.AddResidualBlock(new CornerCost<Math>(target_.Point(v.ids[j]), v.corners[j]), new ceres::HuberLoss(o_.huber_px), k_.data(), blocks[i].data());
+        ++residuals;
       }
-      if (residuals < 3 * Math::kNumParams) return FailedPreconditionError("too few target corners for the intrinsics");
-      // No bounds: Ceres' projection of LM steps onto bounds stalls the solve where the first step
-      // leaves them; the model's own checks (CameraModel::Create) judge the result.
-      ceres::Solver::Options so;
-      so.linear_solver_type = ceres::SPARSE_SCHUR;
-      so.max_num_iterations = o.max_iterations;
-      so.num_threads = o.threads;
-      so.function_tolerance = 1e-10;
-      // A step that moves a corner out of the model's valid domain fails to evaluate; let the trust
-      // region shrink until steps stay inside (Ceres gives up after 5 by default).
-      so.max_num_consecutive_invalid_steps = 60;
-      so.parameter_tolerance = 1e-10;
-      ceres::Solver::Summary summary;
-      ceres::Solve(so, &problem, &summary);
-      result.iterations += static_cast<int>(summary.iterations.size());
-      if (!summary.IsSolutionUsable()) return InternalError("intrinsics adjustment failed: " + summary.message);
-      for (int i : active) {
-        poses[i] = SE3(Eigen::Quaterniond(blocks[i][6], blocks[i][3], blocks[i][4], blocks[i][5]).normalized(),
-                       Eigen::Vector3d(blocks[i][0], blocks[i][1], blocks[i][2]));
-        result.views[i].rms_px = Rms(ViewErrors<Math>(target, cv.views[i], k.data(), poses[i]));
-      }
-      return Status::Ok();
-    });
-  };
-
-  // Rounds of: every view's target pose under the current intrinsics (refined on its own), the
-  // views that fit (within drop_view_factor of the median, or drop_view_rms_px) adjusted jointly;
-  // until the set of views stops changing. A view whose pose the first guess could not start, or
-  // that converged to a wrong minimum, starts well in a later round.
-  std::vector<int> kept;
-  auto rounds = [&](CameraModelType type, const std::vector<int>& use) -> Status {
-    std::vector<int> previous;
-    for (int round = 0; round < 4; ++round) {
-      OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> current, CameraModel::Create(type, k, cv.width, cv.height));
-      std::vector<double> rms(cv.views.size(), std::numeric_limits<double>::infinity());
-      std::vector<double> finite;
-      for (int i : use) {
-        Result<SE3> T = EstimateTargetPose(target, cv.views[i], *current, &rms[i]);
-        if (!T.ok()) {
-          rms[i] = std::numeric_limits<double>::infinity();
-          continue;
-        }
-        poses[i] = *T;
-        if (std::isfinite(rms[i])) finite.push_back(rms[i]);
-      }
-      const double median = Median(finite);
-      const double limit = std::max(o.drop_view_rms_px, o.drop_view_factor * median);
-      kept.clear();
-      for (int i : use) {
-        if (rms[i] <= limit) {
-          kept.push_back(i);
-          result.views[i].why_not.clear();
-        } else {
-          result.views[i].rms_px = rms[i];
-          result.views[i].why_not = std::isfinite(rms[i]) ? fmt::format("rms {:.2f} px (median {:.2f})", rms[i], median) : "no target pose";
-        }
-      }
-      if (kept.size() < 3) return FailedPreconditionError(fmt::format("{} views fit the intrinsics: at least 3 are needed", kept.size()));
-      if (kept == previous) break;
-      OMNI_RETURN_IF_ERROR(adjust(type, kept));
-      previous = kept;
+    }
+    if (residuals < 3 * Math::kNumParams) return FailedPreconditionError("too few target corners for the intrinsics");
+    // No bounds: Ceres' projection of LM steps onto bounds stalls the solve where the first step
+    // leaves them; the model's own checks (CameraModel::Create) judge the result.
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::SPARSE_SCHUR;
+    so.max_num_iterations = o_.max_iterations;
+    so.num_threads = o_.threads;
+    so.function_tolerance = 1e-10;
+    // A step that moves a corner out of the model's valid domain fails to evaluate; let the trust
+    // region shrink until steps stay inside (Ceres gives up after 5 by default).
+    so.max_num_consecutive_invalid_steps = 60;
+    so.parameter_tolerance = 1e-10;
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, &problem, &summary);
+    result_.iterations += static_cast<int>(summary.iterations.size());
+    if (!summary.IsSolutionUsable()) return InternalError("intrinsics adjustment failed: " + summary.message);
+    for (int i : active) {
+      poses_[i] = FromBlock(blocks[i].data());
+      result_.views[i].rms_px = Rms(ViewErrors<Math>(target_, cv_.views[i], k_.data(), poses_[i]));
     }
     return Status::Ok();
-  };
-  if (!o.initial) {
-    // Multi-start on a subsample of the views: the sweep and a first adjustment from xi = 1, 1.5,
-    // 2 and 3 (MEI has long valleys between xi, the focal length and k2: one start can stop in a
-    // local minimum when the views do not cover the field of view evenly); the best fit goes on.
-    std::vector<int> probe;
-    const size_t n_probe = std::min<size_t>(use.size(), 40);
-    for (size_t j = 0; j < n_probe; ++j) probe.push_back(use[j * use.size() / n_probe]);
-    double best = std::numeric_limits<double>::infinity();
-    Eigen::VectorXd best_k;
-    for (double xi0 : {1.0, 1.5, 2.0, 3.0}) {
-      const Eigen::Vector2d centre((cv.width - 1) / 2.0, (cv.height - 1) / 2.0);
-      const double focal = InitialMeiFocal(target, cv, probe, xi0, centre);
-      if (!std::isfinite(focal)) continue;
-      k = Eigen::VectorXd(9);
-      k << xi0, focal, focal, centre.x(), centre.y(), 0, 0, 0, 0;
-      if (!rounds(CameraModelType::kMeiRadtan, probe).ok()) continue;
-      // Scored by the median view rms over the probe (views stuck in a wrong pose do not decide).
-      std::vector<double> view_rms;
-      for (int i : probe) view_rms.push_back(result.views[i].why_not.empty() ? result.views[i].rms_px : std::numeric_limits<double>::infinity());
-      const double score = Median(view_rms);
-      if (score < best) best = score, best_k = k, result.initial_focal_px = focal;
-    }
-    if (!std::isfinite(best)) return FailedPreconditionError("intrinsics initialisation: no focal length explains the views");
-    k = best_k;
-  }
-  OMNI_RETURN_IF_ERROR(rounds(stage_model, use));
-  if (stage_model != o.model) {
-    OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> staged, CameraModel::Create(stage_model, k, cv.width, cv.height));
-    OMNI_ASSIGN_OR_RETURN(k, ConvertModel(*staged, o.model, o.threads));
-    OMNI_RETURN_IF_ERROR(rounds(o.model, use));
-  }
-  for (int i : use) result.dropped_views += !result.views[i].why_not.empty() && result.views[i].why_not.rfind("rms", 0) == 0;
+  });
+}
 
-  OMNI_ASSIGN_OR_RETURN(result.model, CameraModel::Create(o.model, k, cv.width, cv.height));
+// Rounds of: every view's target pose under the current intrinsics (refined on its own), the
+// views that fit (within drop_view_factor of the median, or drop_view_rms_px) adjusted jointly;
+// until the set of views stops changing. A view whose pose the first guess could not start, or
+// that converged to a wrong minimum, starts well in a later round.
+Status IntrinsicsSolver::Rounds(CameraModelType type, const std::vector<int>& use) {
+  std::vector<int> previous;
+  for (int round = 0; round < 4; ++round) {
+    OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> current, CameraModel::Create(type, k_, cv_.width, cv_.height));
+    std::vector<double> rms(cv_.views.size(), std::numeric_limits<double>::infinity());
+    std::vector<double> finite;
+    for (int i : use) {
+      Result<SE3> T = EstimateTargetPose(target_, cv_.views[i], *current, &rms[i]);
+      if (!T.ok()) {
+        rms[i] = std::numeric_limits<double>::infinity();
+        continue;
+      }
+      poses_[i] = *T;
+      if (std::isfinite(rms[i])) finite.push_back(rms[i]);
+    }
+    const double median = Median(finite);
+    const double limit = std::max(o_.drop_view_rms_px, o_.drop_view_factor * median);
+    kept_.clear();
+    for (int i : use) {
+      if (rms[i] <= limit) {
+        kept_.push_back(i);
+        result_.views[i].why_not.clear();
+      } else {
+        result_.views[i].rms_px = rms[i];
+        result_.views[i].why_not = std::isfinite(rms[i]) ? fmt::format("rms {:.2f} px (median {:.2f})", rms[i], median) : "no target pose";
+      }
+    }
+    if (kept_.size() < 3) return FailedPreconditionError(fmt::format("{} views fit the intrinsics: at least 3 are needed", kept_.size()));
+    if (kept_ == previous) break;
+    OMNI_RETURN_IF_ERROR(Adjust(type, kept_));
+    previous = kept_;
+  }
+  return Status::Ok();
+}
+
+// Without initial intrinsics: on a subsample of the views, the focal sweep and a first adjustment
+// from xi = 1, 1.5, 2 and 3 (MEI has long valleys between xi, the focal length and k2: one start
+// can stop in a local minimum when the views do not cover the field of view evenly); the best fit
+// goes on.
+Status IntrinsicsSolver::MultiStart() {
+  std::vector<int> probe;
+  const size_t n_probe = std::min<size_t>(use_.size(), 40);
+  for (size_t j = 0; j < n_probe; ++j) probe.push_back(use_[j * use_.size() / n_probe]);
+  double best = std::numeric_limits<double>::infinity();
+  Eigen::VectorXd best_k;
+  const Eigen::Vector2d centre((cv_.width - 1) / 2.0, (cv_.height - 1) / 2.0);
+  for (double xi0 : {1.0, 1.5, 2.0, 3.0}) {
+    const double focal = InitialMeiFocal(target_, cv_, probe, xi0, centre);
+    if (!std::isfinite(focal)) continue;
+    k_ = Eigen::VectorXd(9);
+    k_ << xi0, focal, focal, centre.x(), centre.y(), 0, 0, 0, 0;
+    if (!Rounds(CameraModelType::kMeiRadtan, probe).ok()) continue;
+    // Scored by the median view rms over the probe (views stuck in a wrong pose do not decide).
+    std::vector<double> view_rms;
+    for (int i : probe) view_rms.push_back(result_.views[i].why_not.empty() ? result_.views[i].rms_px : std::numeric_limits<double>::infinity());
+    const double score = Median(view_rms);
+    if (score < best) best = score, best_k = k_, result_.initial_focal_px = focal;
+  }
+  if (!std::isfinite(best)) return FailedPreconditionError("intrinsics initialisation: no focal length explains the views");
+  k_ = best_k;
+  return Status::Ok();
+}
+
+// MEI first (from the multi-start or the given intrinsics), then the asked-for model from it.
+Status IntrinsicsSolver::Solve() {
+  CameraModelType stage_model = CameraModelType::kMeiRadtan;
+  if (o_.initial) {
+    stage_model = o_.initial->type();
+    k_ = o_.initial->params();
+  } else {
+    OMNI_RETURN_IF_ERROR(MultiStart());
+  }
+  OMNI_RETURN_IF_ERROR(Rounds(stage_model, use_));
+  if (stage_model != o_.model) {
+    OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> staged, CameraModel::Create(stage_model, k_, cv_.width, cv_.height));
+    OMNI_ASSIGN_OR_RETURN(k_, ConvertModel(*staged, o_.model, o_.threads));
+    OMNI_RETURN_IF_ERROR(Rounds(o_.model, use_));
+  }
+  return Status::Ok();
+}
+
+Result<IntrinsicsResult> IntrinsicsSolver::Finish() {
+  for (int i : use_) result_.dropped_views += !result_.views[i].why_not.empty() && result_.views[i].why_not.rfind("rms", 0) == 0;
+  OMNI_ASSIGN_OR_RETURN(result_.model, CameraModel::Create(o_.model, k_, cv_.width, cv_.height));
   double sum2 = 0;
   int n = 0;
-  OMNI_RETURN_IF_ERROR(WithMath(o.model, [&](auto math) -> Status {
+  OMNI_RETURN_IF_ERROR(WithMath(o_.model, [&](auto math) -> Status {
     using Math = decltype(math);
-    for (int i : kept) {
-      for (double e : ViewErrors<Math>(target, cv.views[i], k.data(), poses[i])) {
+    for (int i : kept_) {
+      for (double e : ViewErrors<Math>(target_, cv_.views[i], k_.data(), poses_[i])) {
         if (!std::isfinite(e)) continue;
         sum2 += e * e;
         ++n;
@@ -568,14 +607,27 @@ Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, co
     }
     return Status::Ok();
   }));
-  for (int i : kept) {
-    result.views[i].used = true;
-    result.views[i].T_cam_target = poses[i];
+  for (int i : kept_) {
+    result_.views[i].used = true;
+    result_.views[i].T_cam_target = poses_[i];
   }
-  result.used_views = static_cast<int>(kept.size());
-  result.corners = n;
-  result.rms_px = n ? std::sqrt(sum2 / n) : 0.0;
-  return result;
+  result_.used_views = static_cast<int>(kept_.size());
+  result_.corners = n;
+  result_.rms_px = n ? std::sqrt(sum2 / n) : 0.0;
+  return std::move(result_);
+}
+
+}  // namespace
+
+Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, const CameraViews& cv, const IntrinsicsOptions& o) {
+  OMNI_RETURN_IF_ERROR(o.Validate());
+  OMNI_RETURN_IF_ERROR(target.Validate());
+  if (cv.width <= 0 || cv.height <= 0) return InvalidArgumentError("camera image size unknown");
+  if (cv.t_ns.size() != cv.views.size()) return InvalidArgumentError("one stamp per view expected");
+  IntrinsicsSolver solver(target, cv, o);
+  OMNI_RETURN_IF_ERROR(solver.SelectViews());
+  OMNI_RETURN_IF_ERROR(solver.Solve());
+  return solver.Finish();
 }
 
 }  // namespace omni::calibration

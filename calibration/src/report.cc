@@ -1,8 +1,8 @@
 #include "omni/calibration/report.h"
 
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 #include <sys/stat.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -46,8 +46,7 @@ std::string CoverageSvg(const std::vector<TargetObservation>& views, int width, 
   const int peak = std::max(1, *std::max_element(count.begin(), count.end()));
   const double scale = 480.0 / std::max(width, height);
   std::ostringstream s;
-  s << fmt::format("<svg xmlns='http://www.w3.org/2000/svg' width='{:.0f}' height='{:.0f}' viewBox='0 0 {} {}'>", width * scale, height * scale,
-                   width, height);
+  s << fmt::format("<svg xmlns='http://www.w3.org/2000/svg' width='{:.0f}' height='{:.0f}' viewBox='0 0 {} {}'>", width * scale, height * scale, width, height);
   s << fmt::format("<rect width='{}' height='{}' fill='#fff' stroke='#999'/>", width, height);
   int covered = 0;
   for (int y = 0; y < rows; ++y) {
@@ -64,51 +63,110 @@ std::string CoverageSvg(const std::vector<TargetObservation>& views, int width, 
   return s.str();
 }
 
-}  // namespace
+// What the stages left in the output folder (each file but the detections optional).
+struct ReportInputs {
+  RecordingDetections det;
+  std::optional<CalibrationTarget> target;
+  std::optional<nlohmann::json> intr, extr, imu;
+  std::vector<std::unique_ptr<CameraModel>> models;  // Per camera: the extrinsics stage's refined model where it ran, else the intrinsics'.
+};
 
-Result<ReportSummary> WriteCalibrationReport(const std::string& dir) {
+Result<ReportInputs> LoadReportInputs(const std::string& dir) {
   const std::string det_path = dir + "/detections.json";
   if (!Exists(det_path)) return NotFoundError(dir + ": no detections.json (run omni calib detect or omni calib run first)");
-  OMNI_ASSIGN_OR_RETURN(const RecordingDetections det, RecordingDetections::Load(det_path));
-  std::optional<CalibrationTarget> target;
+  ReportInputs in;
+  OMNI_ASSIGN_OR_RETURN(in.det, RecordingDetections::Load(det_path));
   if (Exists(dir + "/target.yaml")) {
     OMNI_ASSIGN_OR_RETURN(CalibrationTarget t, CalibrationTarget::Load(dir + "/target.yaml"));
-    target = t;
+    in.target = t;
   }
-  std::optional<nlohmann::json> intr, extr, imu;
-  for (auto [name, slot] : {std::pair{"intrinsics.json", &intr}, std::pair{"extrinsics.json", &extr}, std::pair{"imu.json", &imu}}) {
+  for (auto [name, slot] : {std::pair{"intrinsics.json", &in.intr}, std::pair{"extrinsics.json", &in.extr}, std::pair{"imu.json", &in.imu}}) {
     if (!Exists(dir + "/" + name)) continue;
     Result<nlohmann::json> j = ReadJson(dir + "/" + name);
     if (!j.ok()) return j.status();
     *slot = std::move(*j);
   }
+  in.models.resize(in.det.cameras.size());
+  const nlohmann::json* model_src = in.extr ? &(*in.extr)["cameras"] : in.intr ? &(*in.intr)["cameras"] : nullptr;
+  for (size_t e = 0; model_src && e < in.det.cameras.size() && e < model_src->size(); ++e) {
+    const nlohmann::json& c = (*model_src)[e];
+    Result<CameraModelType> type = CameraModelTypeFromString(c.value("model", ""));
+    if (!type.ok()) return type.status().WithContext(dir);
+    const std::vector<double> p = c.at("params").get<std::vector<double>>();
+    Result<std::unique_ptr<CameraModel>> m = CameraModel::Create(*type, Eigen::Map<const Eigen::VectorXd>(p.data(), static_cast<Eigen::Index>(p.size())),
+                                                                 c.at("width").get<int>(), c.at("height").get<int>());
+    if (!m.ok()) return m.status().WithContext(dir);
+    in.models[e] = std::move(*m);
+  }
+  return in;
+}
 
-  ReportSummary out;
-  std::ostringstream h;
-  h << "<!DOCTYPE html><html><head><meta charset='utf-8'><title>OmniKit calibration</title><style>"
-       "body{font-family:sans-serif;margin:2em;max-width:1200px}table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 8px}"
-       "th{background:#eee}.cam{display:flex;gap:2em;flex-wrap:wrap;align-items:flex-start}small{color:#666}</style></head><body>";
-  h << "<h1>Rig calibration</h1><p>Log <code>" << HtmlEscape(det.log) << "</code>, target " << HtmlEscape(det.target) << ", "
-    << det.t_ns.size() << " frame sets.</p>";
-  out.text += fmt::format("{}: {} frame sets\n", det.log, det.t_ns.size());
-
-  // Models (the extrinsics stage's refined ones where it ran).
-  std::vector<std::unique_ptr<CameraModel>> models(det.cameras.size());
-  const nlohmann::json* model_src = extr ? &(*extr)["cameras"] : intr ? &(*intr)["cameras"] : nullptr;
-  if (model_src) {
-    for (size_t e = 0; e < det.cameras.size() && e < model_src->size(); ++e) {
-      const nlohmann::json& c = (*model_src)[e];
-      Result<CameraModelType> type = CameraModelTypeFromString(c.value("model", ""));
-      if (!type.ok()) return type.status().WithContext(dir);
-      const std::vector<double> p = c.at("params").get<std::vector<double>>();
-      Result<std::unique_ptr<CameraModel>> m =
-          CameraModel::Create(*type, Eigen::Map<const Eigen::VectorXd>(p.data(), static_cast<Eigen::Index>(p.size())), c.at("width").get<int>(),
-                              c.at("height").get<int>());
-      if (!m.ok()) return m.status().WithContext(dir);
-      models[e] = std::move(*m);
+// A camera's intrinsics table and its views' rms over time (the dropped ones listed).
+void IntrinsicsPart(const ReportInputs& in, size_t e, std::ostringstream& h, ReportSummary* out) {
+  const nlohmann::json& c = (*in.intr)["cameras"][e];
+  h << "<div><table><tr><th>model</th><td>" << HtmlEscape(c.value("model", "")) << "</td></tr><tr><th>parameters</th><td>";
+  for (double p : c["params"]) h << fmt::format("{:.6g} ", p);
+  h << "</td></tr>"
+    << fmt::format("<tr><th>rms (intrinsics)</th><td>{:.3f} px over {} corners</td></tr><tr><th>views</th><td>{} used, {} dropped</td></tr>",
+                   c.value("rms_px", 0.0), c.value("corners", 0), c.value("used_views", 0), c.value("dropped_views", 0));
+  if (in.extr && e < (*in.extr)["cameras"].size()) {
+    h << fmt::format("<tr><th>rms (joint)</th><td>{:.3f} px</td></tr>", (*in.extr)["cameras"][e].value("rms_px", 0.0));
+  }
+  h << "</table>";
+  out->text += fmt::format(", intrinsics rms {:.3f} px", c.value("rms_px", 0.0));
+  evaluation::Series used{"used", "#1f4e9b", {}, {}, true}, dropped{"dropped", "#c0392b", {}, {}, true};
+  std::string dropped_list;
+  for (const nlohmann::json& v : c["views"]) {
+    const double t = (v.value("t_ns", int64_t{0}) - in.det.t_ns.front()) * 1e-9;
+    const double r = v.value("rms_px", -1.0);
+    if (v.value("used", false)) {
+      used.x.push_back(t), used.y.push_back(r);
+    } else if (v.value("why_not", "").rfind("rms", 0) == 0) {
+      dropped.x.push_back(t), dropped.y.push_back(std::min(r, 10.0));
+      dropped_list += fmt::format("<li>{:.2f} s: {}</li>", t, HtmlEscape(v.value("why_not", "")));
     }
   }
+  evaluation::PlotOptions po;
+  po.width = 520;
+  po.height = 260;
+  po.title = "reprojection rms per view";
+  po.x_label = "time, s";
+  po.y_label = "px";
+  h << evaluation::LinePlotSvg({used, dropped}, po);
+  if (!dropped_list.empty()) h << "<p>Dropped views:</p><ul>" << dropped_list << "</ul>";
+  h << "</div>";
+}
 
+// The final model's residuals over a sample of the views (each view's pose from the model).
+void ResidualScatter(const ReportInputs& in, size_t e, std::ostringstream& h) {
+  const CameraModel& model = *in.models[e];
+  const CalibrationTarget& target = *in.target;
+  const std::vector<TargetObservation>& views = in.det.views[e];
+  evaluation::Series s{"residual", "#1f4e9b", {}, {}, true};
+  for (size_t f = 0; f < views.size() && s.x.size() < 20000; f += std::max<size_t>(1, views.size() / 200)) {
+    const TargetObservation& v = views[f];
+    if (v.ids.size() < 12) continue;
+    Result<SE3> T = EstimateTargetPose(target, v, model);
+    if (!T.ok()) continue;
+    for (size_t j = 0; j < v.ids.size(); ++j) {
+      Eigen::Vector2d uv;
+      if (!model.Project(*T * target.Point(v.ids[j]), &uv)) continue;
+      s.x.push_back(uv.x() - v.corners[j].x());
+      s.y.push_back(uv.y() - v.corners[j].y());
+    }
+  }
+  evaluation::PlotOptions po;
+  po.width = 360;
+  po.height = 360;
+  po.equal_aspect = true;
+  po.title = "residuals (projected - detected)";
+  po.x_label = "du, px";
+  po.y_label = "dv, px";
+  h << "<div>" << evaluation::LinePlotSvg({s}, po) << "</div>";
+}
+
+void CamerasSection(const ReportInputs& in, std::ostringstream& h, ReportSummary* out) {
+  const RecordingDetections& det = in.det;
   h << "<h2>Cameras</h2>";
   for (size_t e = 0; e < det.cameras.size(); ++e) {
     const int cam = det.cameras[e];
@@ -116,135 +174,105 @@ Result<ReportSummary> WriteCalibrationReport(const std::string& dir) {
     const std::string coverage = CoverageSvg(det.views[e], det.widths[e], det.heights[e], &covered);
     int seen = 0;
     for (const TargetObservation& v : det.views[e]) seen += !v.empty();
-    h << "<h3>cam" << cam << "</h3><div class='cam'><div>" << coverage << "<br><small>Detected corners per cell (" << det.widths[e] << "x"
-      << det.heights[e] << "): " << fmt::format("{:.0f}% of the image covered", 100 * covered) << ", target in " << seen << " frame sets</small></div>";
-    out.text += fmt::format("cam{}: target in {} frame sets, {:.0f}% of the image covered", cam, seen, 100 * covered);
-    if (intr && e < (*intr)["cameras"].size()) {
-      const nlohmann::json& c = (*intr)["cameras"][e];
-      h << "<div><table><tr><th>model</th><td>" << HtmlEscape(c.value("model", "")) << "</td></tr><tr><th>parameters</th><td>";
-      for (double p : c["params"]) h << fmt::format("{:.6g} ", p);
-      h << "</td></tr>"
-        << fmt::format("<tr><th>rms (intrinsics)</th><td>{:.3f} px over {} corners</td></tr><tr><th>views</th><td>{} used, {} dropped</td></tr>",
-                       c.value("rms_px", 0.0), c.value("corners", 0), c.value("used_views", 0), c.value("dropped_views", 0));
-      if (extr && e < (*extr)["cameras"].size()) {
-        h << fmt::format("<tr><th>rms (joint)</th><td>{:.3f} px</td></tr>", (*extr)["cameras"][e].value("rms_px", 0.0));
-      }
-      h << "</table>";
-      out.text += fmt::format(", intrinsics rms {:.3f} px", c.value("rms_px", 0.0));
-      // Each view's rms over time.
-      evaluation::Series used{"used", "#1f4e9b", {}, {}, true}, dropped{"dropped", "#c0392b", {}, {}, true};
-      std::string dropped_list;
-      for (const nlohmann::json& v : c["views"]) {
-        const double t = (v.value("t_ns", int64_t{0}) - det.t_ns.front()) * 1e-9;
-        const double r = v.value("rms_px", -1.0);
-        if (v.value("used", false)) {
-          used.x.push_back(t), used.y.push_back(r);
-        } else if (v.value("why_not", "").rfind("rms", 0) == 0) {
-          dropped.x.push_back(t), dropped.y.push_back(std::min(r, 10.0));
-          dropped_list += fmt::format("<li>{:.2f} s: {}</li>", t, HtmlEscape(v.value("why_not", "")));
-        }
-      }
-      evaluation::PlotOptions po;
-      po.width = 520;
-      po.height = 260;
-      po.title = "reprojection rms per view";
-      po.x_label = "time, s";
-      po.y_label = "px";
-      h << evaluation::LinePlotSvg({used, dropped}, po);
-      if (!dropped_list.empty()) h << "<p>Dropped views:</p><ul>" << dropped_list << "</ul>";
-      h << "</div>";
-    }
-    // Residual scatter of the final model (needs the target).
-    if (models[e] && target) {
-      evaluation::Series s{"residual", "#1f4e9b", {}, {}, true};
-      for (size_t f = 0; f < det.views[e].size() && s.x.size() < 20000; f += std::max<size_t>(1, det.views[e].size() / 200)) {
-        const TargetObservation& v = det.views[e][f];
-        if (v.ids.size() < 12) continue;
-        Result<SE3> T = EstimateTargetPose(*target, v, *models[e]);
-        if (!T.ok()) continue;
-        for (size_t j = 0; j < v.ids.size(); ++j) {
-          Eigen::Vector2d uv;
-          if (!models[e]->Project(*T * target->Point(v.ids[j]), &uv)) continue;
-          s.x.push_back(uv.x() - v.corners[j].x());
-          s.y.push_back(uv.y() - v.corners[j].y());
-        }
-      }
-      evaluation::PlotOptions po;
-      po.width = 360;
-      po.height = 360;
-      po.equal_aspect = true;
-      po.title = "residuals (projected - detected)";
-      po.x_label = "du, px";
-      po.y_label = "dv, px";
-      h << "<div>" << evaluation::LinePlotSvg({s}, po) << "</div>";
-    }
+    h << "<h3>cam" << cam << "</h3><div class='cam'><div>" << coverage << "<br><small>Detected corners per cell (" << det.widths[e] << "x" << det.heights[e]
+      << "): " << fmt::format("{:.0f}% of the image covered", 100 * covered) << ", target in " << seen << " frame sets</small></div>";
+    out->text += fmt::format("cam{}: target in {} frame sets, {:.0f}% of the image covered", cam, seen, 100 * covered);
+    if (in.intr && e < (*in.intr)["cameras"].size()) IntrinsicsPart(in, e, h, out);
+    if (in.models[e] && in.target) ResidualScatter(in, e, h);
     h << "</div>";
-    out.text += "\n";
+    out->text += "\n";
   }
+}
 
-  if (extr) {
-    h << "<h2>Extrinsics</h2><p>" << fmt::format("Joint adjustment: rms {:.3f} px over {} frame sets.", extr->value("rms_px", 0.0),
-                                                   extr->value("frame_sets", 0))
-      << "</p><table><tr><th>camera</th><th>position in cam" << det.cameras[0] << " (m)</th><th>optical axis in cam" << det.cameras[0] << "</th></tr>";
-    out.text += fmt::format("extrinsics: joint rms {:.3f} px\n", extr->value("rms_px", 0.0));
-    Rig calibrated;
-    for (size_t e = 0; e < (*extr)["cameras"].size(); ++e) {
-      const std::vector<double> m = (*extr)["cameras"][e]["T_cam_cam0"].get<std::vector<double>>();
-      Eigen::Matrix4d M;
-      for (int r = 0; r < 4; ++r)
-        for (int c = 0; c < 4; ++c) M(r, c) = m[r * 4 + c];
-      const Eigen::Matrix4d Minv = M.inverse();
-      h << fmt::format("<tr><td>cam{}</td><td>{:.4f} {:.4f} {:.4f}</td><td>{:.3f} {:.3f} {:.3f}</td></tr>", det.cameras[e], Minv(0, 3), Minv(1, 3),
-                       Minv(2, 3), Minv(0, 2), Minv(1, 2), Minv(2, 2));
-      RigCamera c;
-      c.model = models[e] ? std::shared_ptr<const CameraModel>(models[e]->Clone()) : nullptr;
-      Result<SE3> T = SE3::FromMatrix(M, 1e-6);
-      if (T.ok()) c.T_cam_imu = *T;  // Camera 0's frame stands in for the IMU's: baselines only.
-      calibrated.cameras.push_back(c);
-    }
-    h << "</table><h3>Links</h3><table><tr><th>pair</th><th>shared frame sets</th><th>spread of the per-view poses</th></tr>";
-    for (const nlohmann::json& l : (*extr)["links"]) {
-      h << fmt::format("<tr><td>cam{}-cam{}</td><td>{}</td><td>{:.2f} deg, {:.1f} mm</td></tr>", l.value("a", 0), l.value("b", 0),
-                       l.value("shared_views", 0), l.value("rotation_spread_deg", 0.0), 1e3 * l.value("translation_spread_m", 0.0));
-    }
-    h << "</table>";
-    // Virtual stereo pairs (adjacent cameras) beside the recording's own calibration.
-    Result<std::unique_ptr<formats::LogReader>> reader = formats::LogReader::Open(det.log);
-    const Rig* recorded = reader.ok() && (*reader)->rig().ok() ? &*(*reader)->rig() : nullptr;
-    h << "<h3>Adjacent pairs</h3><table><tr><th>pair</th><th>baseline (calibrated)</th><th>baseline (the log's calibration)</th><th>relative rotation "
-         "difference</th></tr>";
-    const size_t n = calibrated.cameras.size();
-    for (size_t e = 0; e < n && n >= 2; ++e) {
-      const size_t f = (e + 1) % n;
-      Result<SE3> a = calibrated.T_ci_cj(static_cast<int>(e), static_cast<int>(f));
-      if (!a.ok()) continue;
-      std::string theirs = "-", rot = "-";
-      if (recorded && det.cameras[e] < recorded->num_cameras() && det.cameras[f] < recorded->num_cameras()) {
-        Result<SE3> b = recorded->T_ci_cj(det.cameras[e], det.cameras[f]);
-        if (b.ok()) {
-          theirs = fmt::format("{:.4f} m", b->translation().norm());
-          rot = fmt::format("{:.3f} deg", 2 * std::asin(std::min(1.0, (a->so3().conjugate() * b->so3()).vec().norm())) * 180 / M_PI);
-        }
+// The rig as calibrated (camera 0's frame standing in for the IMU's: baselines only).
+Rig CalibratedRig(const ReportInputs& in, std::ostringstream& h) {
+  Rig calibrated;
+  const nlohmann::json& cams = (*in.extr)["cameras"];
+  for (size_t e = 0; e < cams.size(); ++e) {
+    const std::vector<double> m = cams[e]["T_cam_cam0"].get<std::vector<double>>();
+    Eigen::Matrix4d M;
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c) M(r, c) = m[r * 4 + c];
+    const Eigen::Matrix4d Minv = M.inverse();
+    h << fmt::format("<tr><td>cam{}</td><td>{:.4f} {:.4f} {:.4f}</td><td>{:.3f} {:.3f} {:.3f}</td></tr>", in.det.cameras[e], Minv(0, 3), Minv(1, 3), Minv(2, 3),
+                     Minv(0, 2), Minv(1, 2), Minv(2, 2));
+    RigCamera c;
+    c.model = e < in.models.size() && in.models[e] ? std::shared_ptr<const CameraModel>(in.models[e]->Clone()) : nullptr;
+    Result<SE3> T = SE3::FromMatrix(M, 1e-6);
+    if (T.ok()) c.T_cam_imu = *T;
+    calibrated.cameras.push_back(c);
+  }
+  return calibrated;
+}
+
+void ExtrinsicsSection(const ReportInputs& in, std::ostringstream& h, ReportSummary* out) {
+  const RecordingDetections& det = in.det;
+  const nlohmann::json& extr = *in.extr;
+  h << "<h2>Extrinsics</h2><p>" << fmt::format("Joint adjustment: rms {:.3f} px over {} frame sets.", extr.value("rms_px", 0.0), extr.value("frame_sets", 0))
+    << "</p><table><tr><th>camera</th><th>position in cam" << det.cameras[0] << " (m)</th><th>optical axis in cam" << det.cameras[0] << "</th></tr>";
+  out->text += fmt::format("extrinsics: joint rms {:.3f} px\n", extr.value("rms_px", 0.0));
+  const Rig calibrated = CalibratedRig(in, h);
+  h << "</table><h3>Links</h3><table><tr><th>pair</th><th>shared frame sets</th><th>spread of the per-view poses</th></tr>";
+  for (const nlohmann::json& l : extr["links"]) {
+    h << fmt::format("<tr><td>cam{}-cam{}</td><td>{}</td><td>{:.2f} deg, {:.1f} mm</td></tr>", l.value("a", 0), l.value("b", 0), l.value("shared_views", 0),
+                     l.value("rotation_spread_deg", 0.0), 1e3 * l.value("translation_spread_m", 0.0));
+  }
+  h << "</table>";
+  // Virtual stereo pairs (adjacent cameras) beside the recording's own calibration.
+  Result<std::unique_ptr<formats::LogReader>> reader = formats::LogReader::Open(det.log);
+  const Rig* recorded = reader.ok() && (*reader)->rig().ok() ? &*(*reader)->rig() : nullptr;
+  h << "<h3>Adjacent pairs</h3><table><tr><th>pair</th><th>baseline (calibrated)</th><th>baseline (the log's calibration)</th><th>relative rotation "
+       "difference</th></tr>";
+  const size_t n = calibrated.cameras.size();
+  for (size_t e = 0; e < n && n >= 2; ++e) {
+    const size_t f = (e + 1) % n;
+    Result<SE3> a = calibrated.T_ci_cj(static_cast<int>(e), static_cast<int>(f));
+    if (!a.ok()) continue;
+    std::string theirs = "-", rot = "-";
+    if (recorded && det.cameras[e] < recorded->num_cameras() && det.cameras[f] < recorded->num_cameras()) {
+      Result<SE3> b = recorded->T_ci_cj(det.cameras[e], det.cameras[f]);
+      if (b.ok()) {
+        theirs = fmt::format("{:.4f} m", b->translation().norm());
+        rot = fmt::format("{:.3f} deg", 2 * std::asin(std::min(1.0, (a->so3().conjugate() * b->so3()).vec().norm())) * 180 / M_PI);
       }
-      h << fmt::format("<tr><td>cam{}-cam{}</td><td>{:.4f} m</td><td>{}</td><td>{}</td></tr>", det.cameras[e], det.cameras[f], a->translation().norm(),
-                       theirs, rot);
-      out.text += fmt::format("cam{}-cam{}: baseline {:.4f} m (the log's calibration: {}, rotation difference {})\n", det.cameras[e], det.cameras[f],
-                              a->translation().norm(), theirs, rot);
     }
-    h << "</table>";
+    h << fmt::format("<tr><td>cam{}-cam{}</td><td>{:.4f} m</td><td>{}</td><td>{}</td></tr>", det.cameras[e], det.cameras[f], a->translation().norm(), theirs,
+                     rot);
+    out->text += fmt::format("cam{}-cam{}: baseline {:.4f} m (the log's calibration: {}, rotation difference {})\n", det.cameras[e], det.cameras[f],
+                             a->translation().norm(), theirs, rot);
   }
-  if (imu) {
-    const std::vector<double> m = (*imu)["T_cam0_imu"].get<std::vector<double>>();
-    h << "<h2>Cameras to IMU</h2><table>"
-      << fmt::format("<tr><th>T_cam{}_imu translation</th><td>{:.4f} {:.4f} {:.4f} m</td></tr>", det.cameras[0], m[3], m[7], m[11])
-      << fmt::format("<tr><th>time offset (t_imu = t_cam + offset)</th><td>{:.3f} ms (cross-correlation: {:.3f} ms)</td></tr>",
-                     1e3 * imu->value("time_offset_s", 0.0), 1e3 * imu->value("initial_time_offset_s", 0.0))
-      << fmt::format("<tr><th>residuals</th><td>{:.3f} px, gyro {:.4f} rad/s, accel {:.3f} m/s&sup2;</td></tr>", imu->value("reprojection_rms_px", 0.0),
-                     imu->value("gyro_rms", 0.0), imu->value("accel_rms", 0.0))
-      << "</table>";
-    out.text += fmt::format("imu: time offset {:.3f} ms, residuals {:.3f} px, gyro {:.4f} rad/s, accel {:.3f} m/s^2\n", 1e3 * imu->value("time_offset_s", 0.0),
-                            imu->value("reprojection_rms_px", 0.0), imu->value("gyro_rms", 0.0), imu->value("accel_rms", 0.0));
-  }
+  h << "</table>";
+}
+
+void ImuSection(const ReportInputs& in, std::ostringstream& h, ReportSummary* out) {
+  const nlohmann::json& imu = *in.imu;
+  const std::vector<double> m = imu["T_cam0_imu"].get<std::vector<double>>();
+  h << "<h2>Cameras to IMU</h2><table>"
+    << fmt::format("<tr><th>T_cam{}_imu translation</th><td>{:.4f} {:.4f} {:.4f} m</td></tr>", in.det.cameras[0], m[3], m[7], m[11])
+    << fmt::format("<tr><th>time offset (t_imu = t_cam + offset)</th><td>{:.3f} ms (cross-correlation: {:.3f} ms)</td></tr>",
+                   1e3 * imu.value("time_offset_s", 0.0), 1e3 * imu.value("initial_time_offset_s", 0.0))
+    << fmt::format("<tr><th>residuals</th><td>{:.3f} px, gyro {:.4f} rad/s, accel {:.3f} m/s&sup2;</td></tr>", imu.value("reprojection_rms_px", 0.0),
+                   imu.value("gyro_rms", 0.0), imu.value("accel_rms", 0.0))
+    << "</table>";
+  out->text += fmt::format("imu: time offset {:.3f} ms, residuals {:.3f} px, gyro {:.4f} rad/s, accel {:.3f} m/s^2\n", 1e3 * imu.value("time_offset_s", 0.0),
+                           imu.value("reprojection_rms_px", 0.0), imu.value("gyro_rms", 0.0), imu.value("accel_rms", 0.0));
+}
+
+}  // namespace
+
+Result<ReportSummary> WriteCalibrationReport(const std::string& dir) {
+  OMNI_ASSIGN_OR_RETURN(const ReportInputs in, LoadReportInputs(dir));
+  ReportSummary out;
+  std::ostringstream h;
+  h << "<!DOCTYPE html><html><head><meta charset='utf-8'><title>OmniKit calibration</title><style>"
+       "body{font-family:sans-serif;margin:2em;max-width:1200px}table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 8px}"
+       "th{background:#eee}.cam{display:flex;gap:2em;flex-wrap:wrap;align-items:flex-start}small{color:#666}</style></head><body>";
+  h << "<h1>Rig calibration</h1><p>Log <code>" << HtmlEscape(in.det.log) << "</code>, target " << HtmlEscape(in.det.target) << ", " << in.det.t_ns.size()
+    << " frame sets.</p>";
+  out.text += fmt::format("{}: {} frame sets\n", in.det.log, in.det.t_ns.size());
+  CamerasSection(in, h, &out);
+  if (in.extr) ExtrinsicsSection(in, h, &out);
+  if (in.imu) ImuSection(in, h, &out);
   h << "</body></html>\n";
   out.html_path = dir + "/report.html";
   OMNI_RETURN_IF_ERROR(WriteFileAtomically(out.html_path, h.str()));

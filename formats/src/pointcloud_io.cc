@@ -47,10 +47,20 @@ enum class Scalar { kI8, kU8, kI16, kU16, kI32, kU32, kI64, kU64, kF32, kF64 };
 
 size_t ScalarSize(Scalar t) {
   switch (t) {
-    case Scalar::kI8: case Scalar::kU8: return 1;
-    case Scalar::kI16: case Scalar::kU16: return 2;
-    case Scalar::kI32: case Scalar::kU32: case Scalar::kF32: return 4;
-    case Scalar::kI64: case Scalar::kU64: case Scalar::kF64: return 8;
+    case Scalar::kI8:
+    case Scalar::kU8:
+      return 1;
+    case Scalar::kI16:
+    case Scalar::kU16:
+      return 2;
+    case Scalar::kI32:
+    case Scalar::kU32:
+    case Scalar::kF32:
+      return 4;
+    case Scalar::kI64:
+    case Scalar::kU64:
+    case Scalar::kF64:
+      return 8;
   }
   return 0;
 }
@@ -68,16 +78,26 @@ double Load(Scalar t, const char* p, bool big_endian = false) {
     return static_cast<double>(v);
   };
   switch (t) {
-    case Scalar::kI8: return get(int8_t{});
-    case Scalar::kU8: return get(uint8_t{});
-    case Scalar::kI16: return get(int16_t{});
-    case Scalar::kU16: return get(uint16_t{});
-    case Scalar::kI32: return get(int32_t{});
-    case Scalar::kU32: return get(uint32_t{});
-    case Scalar::kI64: return get(int64_t{});
-    case Scalar::kU64: return get(uint64_t{});
-    case Scalar::kF32: return get(float{});
-    case Scalar::kF64: return get(double{});
+    case Scalar::kI8:
+      return get(int8_t{});
+    case Scalar::kU8:
+      return get(uint8_t{});
+    case Scalar::kI16:
+      return get(int16_t{});
+    case Scalar::kU16:
+      return get(uint16_t{});
+    case Scalar::kI32:
+      return get(int32_t{});
+    case Scalar::kU32:
+      return get(uint32_t{});
+    case Scalar::kI64:
+      return get(int64_t{});
+    case Scalar::kU64:
+      return get(uint64_t{});
+    case Scalar::kF32:
+      return get(float{});
+    case Scalar::kF64:
+      return get(double{});
   }
   return 0;
 }
@@ -92,8 +112,8 @@ uint32_t LoadBits(const char* p) {
 struct Field {
   std::string name;
   Scalar type = Scalar::kF32;
-  size_t count = 1;       // Values per point (PCD COUNT).
-  bool is_list = false;   // PLY list property: a count (list_count_type) then that many values.
+  size_t count = 1;      // Values per point (PCD COUNT).
+  bool is_list = false;  // PLY list property: a count (list_count_type) then that many values.
   Scalar list_count_type = Scalar::kU8;
   size_t bytes() const { return ScalarSize(type) * count; }
 };
@@ -101,8 +121,30 @@ struct Field {
 // Names that mean an attribute (even where this file's field cannot serve it, e.g. a double
 // "rgb"): never taken as the scalar, so that a cloud written back reads as the same cloud.
 bool Reserved(const std::string& n) {
-  for (const char* r : {"x", "y", "z", "r", "g", "b", "a", "red", "green", "blue", "alpha", "diffuse_red", "diffuse_green", "diffuse_blue",
-                        "diffuse_alpha", "rgb", "rgba", "nx", "ny", "nz", "normal_x", "normal_y", "normal_z", "curvature"}) {
+  for (const char* r : {"x",
+                        "y",
+                        "z",
+                        "r",
+                        "g",
+                        "b",
+                        "a",
+                        "red",
+                        "green",
+                        "blue",
+                        "alpha",
+                        "diffuse_red",
+                        "diffuse_green",
+                        "diffuse_blue",
+                        "diffuse_alpha",
+                        "rgb",
+                        "rgba",
+                        "nx",
+                        "ny",
+                        "nz",
+                        "normal_x",
+                        "normal_y",
+                        "normal_z",
+                        "curvature"}) {
     if (n == r) return true;
   }
   return false;
@@ -117,16 +159,26 @@ class PointBuilder {
       info_->fields.push_back(f.name);
       if (f.is_list || f.count != 1) continue;
       const std::string& n = f.name;
-      if (n == "x") xyz_[0] = i;
-      else if (n == "y") xyz_[1] = i;
-      else if (n == "z") xyz_[2] = i;
-      else if (n == "red" || n == "r" || n == "diffuse_red") rgb_[0] = i;
-      else if (n == "green" || n == "g" || n == "diffuse_green") rgb_[1] = i;
-      else if (n == "blue" || n == "b" || n == "diffuse_blue") rgb_[2] = i;
-      else if ((n == "rgb" || n == "rgba") && f.bytes() == 4) packed_ = i;
-      else if (n == "nx" || n == "normal_x") normal_[0] = i;
-      else if (n == "ny" || n == "normal_y") normal_[1] = i;
-      else if (n == "nz" || n == "normal_z") normal_[2] = i;
+      if (n == "x")
+        xyz_[0] = i;
+      else if (n == "y")
+        xyz_[1] = i;
+      else if (n == "z")
+        xyz_[2] = i;
+      else if (n == "red" || n == "r" || n == "diffuse_red")
+        rgb_[0] = i;
+      else if (n == "green" || n == "g" || n == "diffuse_green")
+        rgb_[1] = i;
+      else if (n == "blue" || n == "b" || n == "diffuse_blue")
+        rgb_[2] = i;
+      else if ((n == "rgb" || n == "rgba") && f.bytes() == 4)
+        packed_ = i;
+      else if (n == "nx" || n == "normal_x")
+        normal_[0] = i;
+      else if (n == "ny" || n == "normal_y")
+        normal_[1] = i;
+      else if (n == "nz" || n == "normal_z")
+        normal_[2] = i;
       else if (scalar_ < 0 && !Reserved(n) && n.rfind('_', 0) != 0) {
         scalar_ = i;
         cloud_->scalar_name = n;
@@ -172,8 +224,7 @@ class PointBuilder {
       cloud_->colors.push_back({static_cast<uint8_t>(v >> 16), static_cast<uint8_t>(v >> 8), static_cast<uint8_t>(v)});
     }
     if (has_normal_) {
-      cloud_->normals.emplace_back(static_cast<float>(value(normal_[0])), static_cast<float>(value(normal_[1])),
-                                   static_cast<float>(value(normal_[2])));
+      cloud_->normals.emplace_back(static_cast<float>(value(normal_[0])), static_cast<float>(value(normal_[1])), static_cast<float>(value(normal_[2])));
     }
     if (scalar_ >= 0) cloud_->scalars.push_back(static_cast<float>(value(scalar_)));
   }
@@ -236,8 +287,7 @@ size_t Capacity(size_t available, size_t stride, size_t n) { return stride == 0 
 
 Status WritePly(const std::string& path, const PointCloud& c, bool binary) {
   OMNI_RETURN_IF_ERROR(c.Validate());
-  std::string s = fmt::format("ply\nformat {} 1.0\ncomment written by OmniKit\nelement vertex {}\n",
-                              binary ? "binary_little_endian" : "ascii", c.size());
+  std::string s = fmt::format("ply\nformat {} 1.0\ncomment written by OmniKit\nelement vertex {}\n", binary ? "binary_little_endian" : "ascii", c.size());
   s += "property float x\nproperty float y\nproperty float z\n";
   if (!c.colors.empty()) s += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
   if (!c.normals.empty()) s += "property float nx\nproperty float ny\nproperty float nz\n";
@@ -246,8 +296,10 @@ Status WritePly(const std::string& path, const PointCloud& c, bool binary) {
   for (size_t i = 0; i < c.size(); ++i) {
     if (binary) {
       for (int k = 0; k < 3; ++k) Append(&s, c.points[i][k]);
-      if (!c.colors.empty()) for (int k = 0; k < 3; ++k) Append(&s, c.colors[i][k]);
-      if (!c.normals.empty()) for (int k = 0; k < 3; ++k) Append(&s, c.normals[i][k]);
+      if (!c.colors.empty())
+        for (int k = 0; k < 3; ++k) Append(&s, c.colors[i][k]);
+      if (!c.normals.empty())
+        for (int k = 0; k < 3; ++k) Append(&s, c.normals[i][k]);
       if (!c.scalars.empty()) Append(&s, c.scalars[i]);
     } else {
       s += fmt::format("{:.9g} {:.9g} {:.9g}", c.points[i].x(), c.points[i].y(), c.points[i].z());
@@ -424,17 +476,17 @@ Result<PointCloud> ParsePly(const std::string& name, std::string_view data, Poin
     if (is_vertex) builder.Reserve(Capacity(body.size() - pos, min_bytes, e.count));
     for (uint64_t k = 0; k < e.count; ++k) {
       if (!ReadBinaryElement(e, body, &pos, big, &v)) {
-        return DataLossError(fmt::format("{}: {} {} of {} is cut off (the file ends at byte {})", name, e.name, k, e.count,
-                                         body_start + body.size()));
+        return DataLossError(fmt::format("{}: {} {} of {} is cut off (the file ends at byte {})", name, e.name, k, e.count, body_start + body.size()));
       }
       if (is_vertex) {
-        builder.Add([&](int i) { return v[i]; }, [&](int i) {
-          if (!IsFloat(e.props[i].type)) return static_cast<uint32_t>(v[i]);
-          const float f = static_cast<float>(v[i]);  // A packed float colour: its bits.
-          uint32_t bits;
-          std::memcpy(&bits, &f, 4);
-          return bits;
-        });
+        builder.Add([&](int i) { return v[i]; },
+                    [&](int i) {
+                      if (!IsFloat(e.props[i].type)) return static_cast<uint32_t>(v[i]);
+                      const float f = static_cast<float>(v[i]);  // A packed float colour: its bits.
+                      uint32_t bits;
+                      std::memcpy(&bits, &f, 4);
+                      return bits;
+                    });
       }
     }
     if (is_vertex) break;
@@ -451,9 +503,12 @@ Result<PointCloud> ReadPly(const std::string& path, PointCloudFileInfo* info) {
 
 const char* ToString(PcdData d) {
   switch (d) {
-    case PcdData::kAscii: return "ascii";
-    case PcdData::kBinary: return "binary";
-    case PcdData::kBinaryCompressed: return "binary_compressed";
+    case PcdData::kAscii:
+      return "ascii";
+    case PcdData::kBinary:
+      return "binary";
+    case PcdData::kBinaryCompressed:
+      return "binary_compressed";
   }
   return "?";
 }
@@ -470,22 +525,31 @@ Status WritePcd(const std::string& path, const PointCloud& c, PcdData data) {
   std::string fields = "x y z", sizes = "4 4 4", types = "F F F", counts = "1 1 1";
   int columns = 3;
   if (!c.colors.empty()) {
-    fields += " rgb"; sizes += " 4"; types += " U"; counts += " 1";  // As PCL 1.13 writes it.
+    fields += " rgb";
+    sizes += " 4";
+    types += " U";
+    counts += " 1";  // As PCL 1.13 writes it.
     ++columns;
   }
   if (!c.normals.empty()) {
-    fields += " normal_x normal_y normal_z"; sizes += " 4 4 4"; types += " F F F"; counts += " 1 1 1";
+    fields += " normal_x normal_y normal_z";
+    sizes += " 4 4 4";
+    types += " F F F";
+    counts += " 1 1 1";
     columns += 3;
   }
   if (!c.scalars.empty()) {
-    fields += " " + c.scalar_name; sizes += " 4"; types += " F"; counts += " 1";
+    fields += " " + c.scalar_name;
+    sizes += " 4";
+    types += " F";
+    counts += " 1";
     ++columns;
   }
   const auto& vp = c.viewpoint;
-  std::string s = fmt::format("# .PCD v0.7 - Point Cloud Data file format, written by OmniKit\nVERSION 0.7\nFIELDS {}\nSIZE {}\nTYPE {}\n"
-                              "COUNT {}\nWIDTH {}\nHEIGHT 1\nVIEWPOINT {} {} {} {} {} {} {}\nPOINTS {}\nDATA {}\n",
-                              fields, sizes, types, counts, c.size(), vp[0], vp[1], vp[2], vp[3], vp[4], vp[5], vp[6], c.size(),
-                              ToString(data));
+  std::string s = fmt::format(
+      "# .PCD v0.7 - Point Cloud Data file format, written by OmniKit\nVERSION 0.7\nFIELDS {}\nSIZE {}\nTYPE {}\n"
+      "COUNT {}\nWIDTH {}\nHEIGHT 1\nVIEWPOINT {} {} {} {} {} {} {}\nPOINTS {}\nDATA {}\n",
+      fields, sizes, types, counts, c.size(), vp[0], vp[1], vp[2], vp[3], vp[4], vp[5], vp[6], c.size(), ToString(data));
   // One row of 4-byte values per point; the colour as PCL packs it: 0xAARRGGBB (alpha 255).
   auto row = [&](size_t i, float* v) {
     int k = 0;
@@ -494,7 +558,8 @@ Status WritePcd(const std::string& path, const PointCloud& c, PcdData data) {
       const uint32_t packed = 0xFF000000u | (uint32_t{c.colors[i][0]} << 16) | (uint32_t{c.colors[i][1]} << 8) | c.colors[i][2];
       std::memcpy(&v[k++], &packed, 4);
     }
-    if (!c.normals.empty()) for (int d = 0; d < 3; ++d) v[k++] = c.normals[i][d];
+    if (!c.normals.empty())
+      for (int d = 0; d < 3; ++d) v[k++] = c.normals[i][d];
     if (!c.scalars.empty()) v[k++] = c.scalars[i];
   };
   float v[8];
@@ -534,21 +599,26 @@ Status WritePcd(const std::string& path, const PointCloud& c, PcdData data) {
   return WriteFileAtomically(path, s);
 }
 
-Result<PointCloud> ParsePcd(const std::string& name, std::string_view data, PointCloudFileInfo* info) {
-  PointCloudFileInfo local;
-  if (!info) info = &local;
-  *info = PointCloudFileInfo{};
-  info->format = "pcd";
+namespace {
+
+// A PCD header: its fields as declared and the layout of the data after it.
+struct PcdHeader {
   std::vector<std::string> names;
   std::vector<size_t> sizes, counts;
   std::vector<char> types;
   uint64_t points = 0, width = 0, height = 1;
   bool have_points = false;
-  std::string mode;
+  std::string mode;  // DATA: ascii, binary or binary_compressed.
   std::array<double, 7> viewpoint = {0, 0, 0, 1, 0, 0, 0};
+  size_t data_offset = 0;  // Where the data starts.
+};
+
+// The header lines up to DATA, each checked (errors name the file and line).
+Result<PcdHeader> ParsePcdHeader(const std::string& name, std::string_view data) {
+  PcdHeader hd;
   size_t pos = 0;
   int n = 0;
-  while (pos < data.size() && mode.empty()) {
+  while (pos < data.size() && hd.mode.empty()) {
     size_t eol = data.find('\n', pos);
     if (eol == std::string_view::npos) eol = data.size();
     std::string line(data.substr(pos, eol - pos));
@@ -580,111 +650,114 @@ Result<PointCloud> ParsePcd(const std::string& name, std::string_view data, Poin
     if (key == "VERSION") {
     } else if (key == "FIELDS" || key == "COLUMNS") {
       std::string f;
-      while (ls >> f) names.push_back(f);
+      while (ls >> f) hd.names.push_back(f);
     } else if (key == "SIZE") {
-      OMNI_RETURN_IF_ERROR(numbers(&sizes));
+      OMNI_RETURN_IF_ERROR(numbers(&hd.sizes));
     } else if (key == "TYPE") {
       std::string t;
       while (ls >> t) {
         if (t.size() != 1 || (t[0] != 'F' && t[0] != 'U' && t[0] != 'I')) return ParseError(where + ": TYPE '" + t + "' (F, U or I)");
-        types.push_back(t[0]);
+        hd.types.push_back(t[0]);
       }
     } else if (key == "COUNT") {
-      OMNI_RETURN_IF_ERROR(numbers(&counts));
+      OMNI_RETURN_IF_ERROR(numbers(&hd.counts));
     } else if (key == "WIDTH") {
-      OMNI_RETURN_IF_ERROR(one(&width));
+      OMNI_RETURN_IF_ERROR(one(&hd.width));
     } else if (key == "HEIGHT") {
-      OMNI_RETURN_IF_ERROR(one(&height));
+      OMNI_RETURN_IF_ERROR(one(&hd.height));
     } else if (key == "POINTS") {
-      OMNI_RETURN_IF_ERROR(one(&points));
-      have_points = true;
+      OMNI_RETURN_IF_ERROR(one(&hd.points));
+      hd.have_points = true;
     } else if (key == "VIEWPOINT") {
-      for (double& x : viewpoint) {
+      for (double& x : hd.viewpoint) {
         if (!(ls >> x)) return ParseError(where + ": VIEWPOINT needs 7 numbers (tx ty tz qw qx qy qz)");
       }
     } else if (key == "DATA") {
-      ls >> mode;
-      if (mode.empty()) return ParseError(where + ": DATA without a type");
+      ls >> hd.mode;
+      if (hd.mode.empty()) return ParseError(where + ": DATA without a type");
     } else {
       return ParseError(where + ": unknown PCD header line '" + line + "'");
     }
   }
-  if (mode.empty()) return ParseError(name + ": not a PCD file (no DATA line)");
-  if (counts.empty()) counts.assign(names.size(), 1);
-  if (names.empty() || names.size() != sizes.size() || names.size() != types.size() || names.size() != counts.size()) {
-    return ParseError(fmt::format("{}: FIELDS ({}), SIZE ({}), TYPE ({}) and COUNT ({}) must list the same number of fields", name,
-                                  names.size(), sizes.size(), types.size(), counts.size()));
+  hd.data_offset = pos;
+  if (hd.mode.empty()) return ParseError(name + ": not a PCD file (no DATA line)");
+  if (hd.counts.empty()) hd.counts.assign(hd.names.size(), 1);
+  if (hd.names.empty() || hd.names.size() != hd.sizes.size() || hd.names.size() != hd.types.size() || hd.names.size() != hd.counts.size()) {
+    return ParseError(fmt::format("{}: FIELDS ({}), SIZE ({}), TYPE ({}) and COUNT ({}) must list the same number of fields", name, hd.names.size(),
+                                  hd.sizes.size(), hd.types.size(), hd.counts.size()));
   }
-  if (width > (uint64_t{1} << 32) || height > (uint64_t{1} << 32)) return ParseError(fmt::format("{}: WIDTH {} x HEIGHT {}", name, width, height));
-  for (size_t i = 0; i < names.size(); ++i) {
-    if (counts[i] == 0) return ParseError(name + ": field '" + names[i] + "' has COUNT 0");
+  if (hd.width > (uint64_t{1} << 32) || hd.height > (uint64_t{1} << 32)) return ParseError(fmt::format("{}: WIDTH {} x HEIGHT {}", name, hd.width, hd.height));
+  for (size_t i = 0; i < hd.names.size(); ++i) {
+    if (hd.counts[i] == 0) return ParseError(name + ": field '" + hd.names[i] + "' has COUNT 0");
   }
-  if (!have_points) points = width * height;
-  if (have_points && width * height != points && width != 0) {
-    return ParseError(fmt::format("{}: WIDTH x HEIGHT ({} x {}) is not POINTS ({})", name, width, height, points));
+  if (!hd.have_points) hd.points = hd.width * hd.height;
+  if (hd.have_points && hd.width * hd.height != hd.points && hd.width != 0) {
+    return ParseError(fmt::format("{}: WIDTH x HEIGHT ({} x {}) is not POINTS ({})", name, hd.width, hd.height, hd.points));
   }
-  info->width = width;
-  info->height = height;
-  info->encoding = mode;
+  return hd;
+}
+
+// The header's fields as scalar types (TYPE and SIZE together), and a record's size.
+Result<std::vector<Field>> PcdFields(const std::string& name, const PcdHeader& hd, size_t* stride) {
   std::vector<Field> fields;
-  size_t stride = 0;
-  for (size_t i = 0; i < names.size(); ++i) {
+  *stride = 0;
+  for (size_t i = 0; i < hd.names.size(); ++i) {
     Field f;
-    f.name = names[i];
-    f.count = counts[i];
-    const size_t sz = sizes[i];
-    if (types[i] == 'F' && (sz == 4 || sz == 8)) f.type = sz == 4 ? Scalar::kF32 : Scalar::kF64;
-    else if (types[i] == 'U' && (sz == 1 || sz == 2 || sz == 4 || sz == 8))
+    f.name = hd.names[i];
+    f.count = hd.counts[i];
+    const size_t sz = hd.sizes[i];
+    const char t = hd.types[i];
+    if (t == 'F' && (sz == 4 || sz == 8))
+      f.type = sz == 4 ? Scalar::kF32 : Scalar::kF64;
+    else if (t == 'U' && (sz == 1 || sz == 2 || sz == 4 || sz == 8))
       f.type = sz == 1 ? Scalar::kU8 : sz == 2 ? Scalar::kU16 : sz == 4 ? Scalar::kU32 : Scalar::kU64;
-    else if (types[i] == 'I' && (sz == 1 || sz == 2 || sz == 4 || sz == 8))
+    else if (t == 'I' && (sz == 1 || sz == 2 || sz == 4 || sz == 8))
       f.type = sz == 1 ? Scalar::kI8 : sz == 2 ? Scalar::kI16 : sz == 4 ? Scalar::kI32 : Scalar::kI64;
-    else return ParseError(fmt::format("{}: field '{}' has TYPE {} with SIZE {}", name, f.name, types[i], sz));
+    else
+      return ParseError(fmt::format("{}: field '{}' has TYPE {} with SIZE {}", name, f.name, t, sz));
     fields.push_back(f);
-    stride += f.bytes();
+    *stride += f.bytes();
   }
-  PointCloud c;
-  c.viewpoint = viewpoint;
-  PointBuilder builder(fields, &c, info);
-  OMNI_RETURN_IF_ERROR(builder.Check(name));
-  const std::string_view body = data.substr(pos);
-  if (mode == "ascii") {
-    builder.Reserve(Capacity(body.size(), 2 * fields.size(), points));
-    Tokens tokens(body);
-    std::vector<double> v(fields.size());
-    std::vector<uint32_t> bits(fields.size());
-    for (uint64_t k = 0; k < points; ++k) {
-      for (size_t i = 0; i < fields.size(); ++i) {
-        for (size_t j = 0; j < fields[i].count; ++j) {
-          double x;
-          if (!tokens.Number(&x)) {
-            return DataLossError(fmt::format("{}: point {} of {}: field '{}' is missing or malformed", name, k, points, fields[i].name));
-          }
-          if (j == 0) {
-            v[i] = x;
-            // A packed colour: PCL prints rgb (F) as the packed integer; other writers print the float.
-            if (fields[i].bytes() == 4 && tokens.last_was_integer() && x >= 0 && x <= 4294967295.0) bits[i] = static_cast<uint32_t>(x);
-            else {
-              const float f = static_cast<float>(x);
-              std::memcpy(&bits[i], &f, 4);
-            }
-          }
+  return fields;
+}
+
+Status ReadPcdAscii(const std::string& name, std::string_view body, const std::vector<Field>& fields, uint64_t points, PointBuilder* builder) {
+  builder->Reserve(Capacity(body.size(), 2 * fields.size(), points));
+  Tokens tokens(body);
+  std::vector<double> v(fields.size());
+  std::vector<uint32_t> bits(fields.size());
+  for (uint64_t k = 0; k < points; ++k) {
+    for (size_t i = 0; i < fields.size(); ++i) {
+      for (size_t j = 0; j < fields[i].count; ++j) {
+        double x;
+        if (!tokens.Number(&x)) return DataLossError(fmt::format("{}: point {} of {}: field '{}' is missing or malformed", name, k, points, fields[i].name));
+        if (j > 0) continue;
+        v[i] = x;
+        // A packed colour: PCL prints rgb (F) as the packed integer; other writers print the float.
+        if (fields[i].bytes() == 4 && tokens.last_was_integer() && x >= 0 && x <= 4294967295.0) {
+          bits[i] = static_cast<uint32_t>(x);
+        } else {
+          const float f = static_cast<float>(x);
+          std::memcpy(&bits[i], &f, 4);
         }
       }
-      builder.Add([&](int i) { return v[i]; }, [&](int i) { return bits[i]; });
     }
-    return c;
+    builder->Add([&](int i) { return v[i]; }, [&](int i) { return bits[i]; });
   }
+  return Status::Ok();
+}
+
+// binary (interleaved records) or binary_compressed (LZF, one column per field).
+Status ReadPcdBinary(const std::string& name, std::string_view body, const std::string& mode, const std::vector<Field>& fields, size_t stride, uint64_t points,
+                     PointBuilder* builder) {
   std::string decompressed;
   std::string_view raw = body;
   if (mode == "binary_compressed") {
     if (body.size() < 8) return DataLossError(name + ": binary_compressed data without its sizes");
     const uint32_t packed_size = LoadBits(body.data()), raw_size = LoadBits(body.data() + 4);
-    if (packed_size > body.size() - 8) {
+    if (packed_size > body.size() - 8)
       return DataLossError(fmt::format("{}: compressed data of {} bytes, the file holds {}", name, packed_size, body.size() - 8));
-    }
-    if (raw_size != stride * points) {
-      return DataLossError(fmt::format("{}: uncompressed size {} is not {} points x {} bytes", name, raw_size, points, stride));
-    }
+    if (raw_size != stride * points) return DataLossError(fmt::format("{}: uncompressed size {} is not {} points x {} bytes", name, raw_size, points, stride));
     Result<std::string> out = LzfDecompress(body.substr(8, packed_size), raw_size);
     if (!out.ok()) return out.status().WithContext(name);
     decompressed = std::move(*out);
@@ -695,7 +768,7 @@ Result<PointCloud> ParsePcd(const std::string& name, std::string_view data, Poin
   if (raw.size() / std::max<size_t>(stride, 1) < points) {
     return DataLossError(fmt::format("{}: {} points need {} bytes, the file has {}", name, points, stride * points, raw.size()));
   }
-  builder.Reserve(points);
+  builder->Reserve(points);
   // Where field i of point k starts: interleaved records (binary) or one column per field (compressed).
   std::vector<size_t> offset(fields.size());
   const bool columns = mode == "binary_compressed";
@@ -706,7 +779,33 @@ Result<PointCloud> ParsePcd(const std::string& name, std::string_view data, Poin
   const char* base = raw.data();
   for (uint64_t k = 0; k < points; ++k) {
     auto at = [&](int i) { return base + offset[i] + (columns ? k * fields[i].bytes() : k * stride); };
-    builder.Add([&](int i) { return Load(fields[i].type, at(i)); }, [&](int i) { return LoadBits(at(i)); });
+    builder->Add([&](int i) { return Load(fields[i].type, at(i)); }, [&](int i) { return LoadBits(at(i)); });
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<PointCloud> ParsePcd(const std::string& name, std::string_view data, PointCloudFileInfo* info) {
+  PointCloudFileInfo local;
+  if (!info) info = &local;
+  *info = PointCloudFileInfo{};
+  info->format = "pcd";
+  OMNI_ASSIGN_OR_RETURN(const PcdHeader hd, ParsePcdHeader(name, data));
+  info->width = hd.width;
+  info->height = hd.height;
+  info->encoding = hd.mode;
+  size_t stride = 0;
+  OMNI_ASSIGN_OR_RETURN(const std::vector<Field> fields, PcdFields(name, hd, &stride));
+  PointCloud c;
+  c.viewpoint = hd.viewpoint;
+  PointBuilder builder(fields, &c, info);
+  OMNI_RETURN_IF_ERROR(builder.Check(name));
+  const std::string_view body = data.substr(hd.data_offset);
+  if (hd.mode == "ascii") {
+    OMNI_RETURN_IF_ERROR(ReadPcdAscii(name, body, fields, hd.points, &builder));
+  } else {
+    OMNI_RETURN_IF_ERROR(ReadPcdBinary(name, body, hd.mode, fields, stride, hd.points, &builder));
   }
   return c;
 }
@@ -820,8 +919,7 @@ T Get(std::string_view d, size_t at) {
 struct LasFormat {
   size_t size, rgb;
 };
-constexpr LasFormat kLasFormats[] = {{20, 0}, {28, 0}, {26, 20}, {34, 28}, {57, 0}, {63, 28},
-                                     {30, 0}, {36, 30}, {38, 30}, {59, 0}, {67, 30}};
+constexpr LasFormat kLasFormats[] = {{20, 0}, {28, 0}, {26, 20}, {34, 28}, {57, 0}, {63, 28}, {30, 0}, {36, 30}, {38, 30}, {59, 0}, {67, 30}};
 
 }  // namespace
 
@@ -863,8 +961,8 @@ Result<PointCloud> ParseLas(const std::string& name, std::string_view d, PointCl
   }
   const size_t room = (d.size() - data_offset) / record;
   if (count > room) {
-    return DataLossError(fmt::format("{}: the header says {} points, the file holds {} ({} bytes of {}-byte records)", name, count, room,
-                                     d.size() - data_offset, record));
+    return DataLossError(
+        fmt::format("{}: the header says {} points, the file holds {} ({} bytes of {}-byte records)", name, count, room, d.size() - data_offset, record));
   }
   double scale[3], offset[3];
   for (int k = 0; k < 3; ++k) {
@@ -905,12 +1003,15 @@ Result<PointCloud> ParseLas(const std::string& name, std::string_view d, PointCl
   // Clouds are float (as PCL's): survey coordinates (UTM, say) lose their millimetres.
   const double spacing = largest * std::numeric_limits<float>::epsilon();
   if (spacing > 1e-3) {
-    info->warnings.push_back(fmt::format("{}: coordinates up to {:.1f} m are kept as float to {:.3g} m; move the cloud into a local "
-                                         "frame first (e.g. pdal translate with a transformation filter)", name, largest, spacing));
+    info->warnings.push_back(
+        fmt::format("{}: coordinates up to {:.1f} m are kept as float to {:.3g} m; move the cloud into a local "
+                    "frame first (e.g. pdal translate with a transformation filter)",
+                    name, largest, spacing));
   }
   // The spec asks for 16-bit colour; many writers store 8-bit values. Scaled only if any exceeds 8 bits.
   const int shift = max_channel > 255 ? 8 : 0;
-  for (const auto& v : rgb16) c.colors.push_back({static_cast<uint8_t>(v[0] >> shift), static_cast<uint8_t>(v[1] >> shift), static_cast<uint8_t>(v[2] >> shift)});
+  for (const auto& v : rgb16)
+    c.colors.push_back({static_cast<uint8_t>(v[0] >> shift), static_cast<uint8_t>(v[1] >> shift), static_cast<uint8_t>(v[2] >> shift)});
   return c;
 }
 
@@ -1006,8 +1107,7 @@ Status WriteDepthExr(const std::string& path, const DepthImage& d) {
       header.channels().insert("Z", Imf::Channel(Imf::FLOAT));
       Imf::OutputFile file(tmp.c_str(), header);
       Imf::FrameBuffer fb;
-      fb.insert("Z", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(d.depth.data())), sizeof(float),
-                                sizeof(float) * d.width));
+      fb.insert("Z", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(d.depth.data())), sizeof(float), sizeof(float) * d.width));
       file.setFrameBuffer(fb);
       file.writePixels(d.height);
     } catch (const std::exception& e) {

@@ -3,7 +3,9 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <limits>
 #include <map>
+#include <set>
 
 #include "omni/core/logging.h"
 #include "omni/core/time.h"
@@ -19,10 +21,11 @@ Status RosbagImportOptions::Validate() const {
 }
 
 std::string RosbagImportSummary::ToText() const {
-  std::string s = fmt::format("{} frame sets from {} cameras ({} incomplete), {} images, {} IMU samples ({}), {} poses\n", frame_sets,
-                              cameras, incomplete_frame_sets, images, imu_samples, imu_topic.empty() ? "no IMU topic" : imu_topic, poses);
+  std::string s = fmt::format("{} frame sets from {} cameras ({} incomplete), {} images, {} IMU samples ({}), {} poses\n", frame_sets, cameras,
+                              incomplete_frame_sets, images, imu_samples, imu_topic.empty() ? "no IMU topic" : imu_topic, poses);
   for (int i = 0; i < cameras; ++i) s += fmt::format("  cam{}: {}\n", i, camera_topics[i]);
-  if (spread_frame_sets) s += fmt::format("  {} sets had images with different stamps (up to {:.3f} ms): stamped with the first\n", spread_frame_sets, max_spread_ms);
+  if (spread_frame_sets)
+    s += fmt::format("  {} sets had images with different stamps (up to {:.3f} ms): stamped with the first\n", spread_frame_sets, max_spread_ms);
   if (undecodable) s += fmt::format("  {} messages did not decode and were skipped\n", undecodable);
   if (bytes_lost) s += fmt::format("  {} bytes lost at the end of a cut-off bag\n", bytes_lost);
   for (const auto& w : warnings) s += "  warning: " + w + "\n";
@@ -38,213 +41,270 @@ std::string FindTopic(const std::string& want, const std::map<std::string, std::
   return "";
 }
 
-}  // namespace
-
-Result<RosbagImportSummary> ImportRosbag(const RosbagImportOptions& o, const std::string& out_log) {
-  OMNI_RETURN_IF_ERROR(o.Validate());
-  OMNI_ASSIGN_OR_RETURN(Rig rig, LoadRig(o.calib_path, o.imu_path));
-  const int n = rig.num_cameras();
-  if (n == 0) return InvalidArgumentError(o.calib_path + ": no cameras");
+// The bags, opened, and the type of every topic in them.
+struct Bags {
   std::vector<std::unique_ptr<BagReader>> readers;
   std::map<std::string, std::string> types;  // Topic -> type over every bag.
-  RosbagImportSummary sum;
-  sum.cameras = n;
-  for (const std::string& path : o.bags) {
-    OMNI_ASSIGN_OR_RETURN(auto r, OpenBag(path));
-    for (const auto& c : r->info().connections) types[c.topic] = c.type;
-    sum.warnings.insert(sum.warnings.end(), r->info().warnings.begin(), r->info().warnings.end());
-    readers.push_back(std::move(r));
-  }
-  auto list = [&](auto pred) {
+  std::string names;                         // "a.bag, b.bag" for messages.
+  // "topic (type), ..." of the topics whose type passes `pred`, or "none".
+  template <typename Pred>
+  std::string List(Pred pred) const {
     std::vector<std::string> out;
     for (const auto& [t, ty] : types) {
       if (pred(ty)) out.push_back(t + " (" + ty + ")");
     }
     return out.empty() ? std::string("none") : fmt::format("{}", fmt::join(out, ", "));
-  };
-  const std::string bag_names = fmt::format("{}", fmt::join(o.bags, ", "));
-  // Cameras: given topics or the camchain's rostopic fields.
+  }
+};
+
+Result<Bags> OpenBags(const RosbagImportOptions& o, RosbagImportSummary* sum) {
+  Bags b;
+  for (const std::string& path : o.bags) {
+    OMNI_ASSIGN_OR_RETURN(auto r, OpenBag(path));
+    for (const auto& c : r->info().connections) b.types[c.topic] = c.type;
+    sum->warnings.insert(sum->warnings.end(), r->info().warnings.begin(), r->info().warnings.end());
+    b.readers.push_back(std::move(r));
+  }
+  b.names = fmt::format("{}", fmt::join(o.bags, ", "));
+  return b;
+}
+
+// Which topics the log takes: a camera's (given, or the camchain's rostopic), the IMU (given, or
+// the only one), the poses (given, or all of them).
+struct ImportTopics {
+  std::map<std::string, int> camera_of;  // Image topic -> rig camera.
+  std::set<std::string> poses;
+  std::set<std::string> All(const std::string& imu) const {
+    std::set<std::string> all = poses;
+    for (const auto& [t, i] : camera_of) all.insert(t);
+    if (!imu.empty()) all.insert(imu);
+    return all;
+  }
+};
+
+Result<ImportTopics> SelectTopics(const RosbagImportOptions& o, const Rig& rig, const Bags& bags, RosbagImportSummary* sum) {
+  const int n = rig.num_cameras();
+  const auto& types = bags.types;
   if (!o.camera_topics.empty() && static_cast<int>(o.camera_topics.size()) != n) {
     return InvalidArgumentError(fmt::format("--topics gives {} camera topics, {} has {} cameras", o.camera_topics.size(), o.calib_path, n));
   }
-  std::map<std::string, int> camera_of;
+  ImportTopics sel;
   for (int i = 0; i < n; ++i) {
     const std::string want = o.camera_topics.empty() ? rig.cameras[i].rostopic : o.camera_topics[i];
     if (want.empty()) {
-      return InvalidArgumentError(fmt::format("{}: cam{} has no rostopic; give the camera topics with --topics (image topics in {}: {})",
-                                              o.calib_path, i, bag_names, list(IsImageType)));
+      return InvalidArgumentError(fmt::format("{}: cam{} has no rostopic; give the camera topics with --topics (image topics in {}: {})", o.calib_path, i,
+                                              bags.names, bags.List(IsImageType)));
     }
     const std::string topic = FindTopic(want, types);
     if (topic.empty()) {
-      return NotFoundError(fmt::format("cam{}: topic '{}' is not in {} (image topics there: {})", i, want, bag_names, list(IsImageType)));
+      return NotFoundError(fmt::format("cam{}: topic '{}' is not in {} (image topics there: {})", i, want, bags.names, bags.List(IsImageType)));
     }
-    if (!IsImageType(types[topic])) return InvalidArgumentError(fmt::format("cam{}: topic '{}' is {}, not an image", i, topic, types[topic]));
-    if (camera_of.count(topic)) return InvalidArgumentError(fmt::format("cam{} and cam{} both read '{}'", camera_of[topic], i, topic));
-    camera_of[topic] = i;
-    sum.camera_topics.push_back(topic);
+    if (!IsImageType(types.at(topic))) return InvalidArgumentError(fmt::format("cam{}: topic '{}' is {}, not an image", i, topic, types.at(topic)));
+    if (sel.camera_of.count(topic)) return InvalidArgumentError(fmt::format("cam{} and cam{} both read '{}'", sel.camera_of[topic], i, topic));
+    sel.camera_of[topic] = i;
+    sum->camera_topics.push_back(topic);
   }
-  // IMU.
   if (!o.imu_topic.empty()) {
-    if (!types.count(o.imu_topic)) return NotFoundError(fmt::format("IMU topic '{}' is not in {} (IMU topics there: {})", o.imu_topic, bag_names, list(IsImuType)));
-    if (!IsImuType(types[o.imu_topic])) return InvalidArgumentError(fmt::format("IMU topic '{}' is {}", o.imu_topic, types[o.imu_topic]));
-    sum.imu_topic = o.imu_topic;
+    if (!types.count(o.imu_topic)) {
+      return NotFoundError(fmt::format("IMU topic '{}' is not in {} (IMU topics there: {})", o.imu_topic, bags.names, bags.List(IsImuType)));
+    }
+    if (!IsImuType(types.at(o.imu_topic))) return InvalidArgumentError(fmt::format("IMU topic '{}' is {}", o.imu_topic, types.at(o.imu_topic)));
+    sum->imu_topic = o.imu_topic;
   } else {
     std::vector<std::string> imus;
     for (const auto& [t, ty] : types) {
       if (IsImuType(ty)) imus.push_back(t);
     }
-    if (imus.size() > 1) return InvalidArgumentError(fmt::format("{} has several IMU topics ({}): choose one with --imu-topic", bag_names, fmt::join(imus, ", ")));
-    if (imus.empty()) sum.warnings.push_back(bag_names + ": no sensor_msgs/Imu topic: the log has no IMU (omni vio needs one)");
-    else sum.imu_topic = imus[0];
+    if (imus.size() > 1) {
+      return InvalidArgumentError(fmt::format("{} has several IMU topics ({}): choose one with --imu-topic", bags.names, fmt::join(imus, ", ")));
+    }
+    if (imus.empty())
+      sum->warnings.push_back(bags.names + ": no sensor_msgs/Imu topic: the log has no IMU (omni vio needs one)");
+    else
+      sum->imu_topic = imus[0];
   }
-  std::set<std::string> pose_topics(o.pose_topics.begin(), o.pose_topics.end());
-  for (const auto& t : pose_topics) {
-    if (!types.count(t) || !IsPoseType(types[t])) {
-      return NotFoundError(fmt::format("pose topic '{}' is not a pose topic of {} (pose topics there: {})", t, bag_names, list(IsPoseType)));
+  sel.poses.insert(o.pose_topics.begin(), o.pose_topics.end());
+  for (const auto& t : sel.poses) {
+    if (!types.count(t) || !IsPoseType(types.at(t))) {
+      return NotFoundError(fmt::format("pose topic '{}' is not a pose topic of {} (pose topics there: {})", t, bags.names, bags.List(IsPoseType)));
     }
   }
   if (o.pose_topics.empty()) {
     for (const auto& [t, ty] : types) {
-      if (IsPoseType(ty)) pose_topics.insert(t);
+      if (IsPoseType(ty)) sel.poses.insert(t);
     }
   }
+  return sel;
+}
 
-  OMNI_ASSIGN_OR_RETURN(auto writer, LogWriter::Create(out_log, rig, o.log));
-  // The bags' connections, so that what the messages were stays with the log.
-  {
-    mcap::StringMap meta;
-    meta["bags"] = bag_names;
-    for (const auto& r : readers) {
-      for (const auto& c : r->info().connections) {
-        meta["topic:" + c.topic] = c.type + " md5sum=" + c.md5sum;
-        meta["definition:" + c.type] = c.message_definition;
+// The bags' connections, so that what the messages were stays with the log.
+Status WriteConnections(const Bags& bags, LogWriter* writer) {
+  mcap::StringMap meta;
+  meta["bags"] = bags.names;
+  for (const auto& r : bags.readers) {
+    for (const auto& c : r->info().connections) {
+      meta["topic:" + c.topic] = c.type + " md5sum=" + c.md5sum;
+      meta["definition:" + c.type] = c.message_definition;
+    }
+  }
+  return writer->WriteMetadata("ros1_connections", meta);
+}
+
+// The messages into the log in time order. Frame sets wait until no later image can join them;
+// IMU and poses are written before the first set after them. A set goes out once every camera is
+// in and the IMU and the pose topics have passed its stamp (a bag may record them later than the
+// images), or once the bags are a second past it.
+class ImportAssembler {
+ public:
+  ImportAssembler(const RosbagImportOptions& o, const Rig& rig, const ImportTopics& topics, LogWriter* writer, RosbagImportSummary* sum)
+      : o_(o), rig_(rig), topics_(topics), writer_(writer), sum_(sum), tolerance_(SecondsToNs(o.set_tolerance_s)) {}
+  // One message of the bags (a camera's, the IMU's or a pose topic's).
+  Status Add(const BagConnection& c, int64_t t, std::string_view data) {
+    auto cam = topics_.camera_of.find(c.topic);
+    if (cam != topics_.camera_of.end()) return AddImage(c, t, data, cam->second);
+    if (c.topic == sum_->imu_topic) {
+      Result<ImuSample> m = DecodeImuMessage(c.type, data);
+      if (!m.ok()) return Skip(c, t, m.status());
+      imu_.push_back(*m);
+      ++sum_->imu_samples;
+      newest_imu_ = std::max(newest_imu_, m->t_ns);
+      newest_ = std::max(newest_, m->t_ns);
+      return Flush(false);
+    }
+    Result<StampedPose> p = DecodePoseMessage(c.type, data);
+    if (!p.ok()) return Skip(c, t, p.status());
+    poses_.emplace_back(c.topic, *p);
+    ++sum_->poses;
+    newest_pose_[c.topic] = std::max(newest_pose_.count(c.topic) ? newest_pose_[c.topic] : p->t_ns, p->t_ns);
+    newest_ = std::max(newest_, p->t_ns);
+    return Flush(false);
+  }
+  // The end of the bags: every set and every sample left.
+  Status Finish() {
+    OMNI_RETURN_IF_ERROR(Flush(true));
+    return WriteUntil(std::numeric_limits<int64_t>::max());
+  }
+
+ private:
+  static constexpr int64_t kHoldNs = 1'000'000'000;  // How far behind the newest message a set is complete for sure.
+
+  Status Skip(const BagConnection& c, int64_t t, const Status& why) {
+    ++sum_->undecodable;
+    if (sum_->undecodable <= 20) sum_->warnings.push_back(fmt::format("{} at {} s: skipped ({})", c.topic, FormatNsAsSeconds(t), why.message()));
+    return Status::Ok();
+  }
+
+  Status AddImage(const BagConnection& c, int64_t t, std::string_view data, int camera) {
+    int64_t stamp = 0;
+    Result<CameraImage> img = DecodeMono8Image(c.type, data, &stamp);
+    if (!img.ok()) return Skip(c, t, img.status());
+    const RigCamera& rc = rig_.cameras[camera];
+    if (img->width != rc.model->width() || img->height != rc.model->height()) {
+      return InvalidArgumentError(fmt::format("{}: images are {}x{}, {} says cam{} is {}x{}", c.topic, img->width, img->height, o_.calib_path, camera,
+                                              rc.model->width(), rc.model->height()));
+    }
+    ++sum_->images;
+    newest_ = std::max(newest_, stamp);
+    // The pending set within the tolerance whose slot is free, else a new set.
+    FrameSet* set = nullptr;
+    for (auto it = pending_.lower_bound(stamp - tolerance_); it != pending_.end() && it->first <= stamp + tolerance_; ++it) {
+      if (!it->second.images[camera]) {
+        set = &it->second;
+        spread_[it->first] = std::max(spread_[it->first], stamp);
+        break;
       }
     }
-    OMNI_RETURN_IF_ERROR(writer->WriteMetadata("ros1_connections", meta));
+    if (!set) {
+      if (pending_.count(stamp)) return Skip(c, t, DataLossError("a second image of this camera at the same stamp"));
+      set = &pending_[stamp];
+      set->t_ns = stamp;
+      set->images.resize(rig_.num_cameras());
+      spread_[stamp] = stamp;
+    }
+    set->images[camera] = std::move(*img);
+    return Flush(false);
   }
 
-  // Frame sets wait until no later image can join them; IMU and poses are written before the first
-  // set after them, so the log is in time order.
-  const int64_t tolerance = SecondsToNs(o.set_tolerance_s);
-  constexpr int64_t kHoldNs = 1'000'000'000;  // How far behind the newest message a set is complete for sure.
-  std::map<int64_t, FrameSet> pending;
-  std::map<int64_t, int64_t> spread;  // Set stamp -> latest image stamp in it.
-  std::vector<ImuSample> imu;
-  std::vector<std::pair<std::string, StampedPose>> poses;
-  int64_t newest = std::numeric_limits<int64_t>::min();      // Newest header stamp of any message.
-  int64_t newest_imu = std::numeric_limits<int64_t>::min();  // A set waits for the IMU to pass it,
-  std::map<std::string, int64_t> newest_pose;                 // and every pose topic.
-  auto write_until = [&](int64_t t_ns) -> Status {
-    std::stable_sort(imu.begin(), imu.end(), [](const ImuSample& a, const ImuSample& b) { return a.t_ns < b.t_ns; });
-    std::stable_sort(poses.begin(), poses.end(), [](const auto& a, const auto& b) { return a.second.t_ns < b.second.t_ns; });
-    // The two merged by stamp (IMU first on a tie), so that the file is in time order.
+  // IMU samples and poses before t_ns, merged by stamp (IMU first on a tie).
+  Status WriteUntil(int64_t t_ns) {
+    std::stable_sort(imu_.begin(), imu_.end(), [](const ImuSample& a, const ImuSample& b) { return a.t_ns < b.t_ns; });
+    std::stable_sort(poses_.begin(), poses_.end(), [](const auto& a, const auto& b) { return a.second.t_ns < b.second.t_ns; });
     size_t i = 0, k = 0;
-    while ((i < imu.size() && imu[i].t_ns < t_ns) || (k < poses.size() && poses[k].second.t_ns < t_ns)) {
-      const bool take_imu = i < imu.size() && imu[i].t_ns < t_ns && (k >= poses.size() || imu[i].t_ns <= poses[k].second.t_ns);
+    while ((i < imu_.size() && imu_[i].t_ns < t_ns) || (k < poses_.size() && poses_[k].second.t_ns < t_ns)) {
+      const bool take_imu = i < imu_.size() && imu_[i].t_ns < t_ns && (k >= poses_.size() || imu_[i].t_ns <= poses_[k].second.t_ns);
       if (take_imu) {
-        OMNI_RETURN_IF_ERROR(writer->WriteImu(imu[i++]));
+        OMNI_RETURN_IF_ERROR(writer_->WriteImu(imu_[i++]));
       } else {
-        OMNI_RETURN_IF_ERROR(writer->WritePose(poses[k].first, poses[k].second.t_ns, poses[k].second.pose));
+        OMNI_RETURN_IF_ERROR(writer_->WritePose(poses_[k].first, poses_[k].second.t_ns, poses_[k].second.pose));
         ++k;
       }
     }
-    imu.erase(imu.begin(), imu.begin() + i);
-    poses.erase(poses.begin(), poses.begin() + k);
+    imu_.erase(imu_.begin(), imu_.begin() + i);
+    poses_.erase(poses_.begin(), poses_.begin() + k);
     return Status::Ok();
-  };
-  auto flush = [&](bool all) -> Status {
-    while (!pending.empty()) {
-      auto it = pending.begin();
+  }
+
+  Status Flush(bool all) {
+    while (!pending_.empty()) {
+      auto it = pending_.begin();
       const bool complete = std::all_of(it->second.images.begin(), it->second.images.end(), [](const auto& im) { return im.has_value(); });
-      // A set goes out once every camera is in and the IMU and the pose topics have passed its stamp
-      // (a bag may record them later than the images), or once the bag is a second past it.
-      bool passed = sum.imu_topic.empty() || newest_imu >= it->first;
-      for (const std::string& t : pose_topics) passed = passed && newest_pose.count(t) && newest_pose[t] >= it->first;
-      if (!all && !(complete && passed) && it->first > newest - kHoldNs) break;
+      bool passed = sum_->imu_topic.empty() || newest_imu_ >= it->first;
+      for (const std::string& t : topics_.poses) passed = passed && newest_pose_.count(t) && newest_pose_[t] >= it->first;
+      if (!all && !(complete && passed) && it->first > newest_ - kHoldNs) break;
       if (!complete) {
         it->second.integrity = FrameSet::Integrity::kIncomplete;
-        ++sum.incomplete_frame_sets;
+        ++sum_->incomplete_frame_sets;
       }
-      const int64_t d = spread[it->first] - it->first;
+      const int64_t d = spread_[it->first] - it->first;
       if (d > 0) {
-        ++sum.spread_frame_sets;
-        sum.max_spread_ms = std::max(sum.max_spread_ms, d * 1e-6);
+        ++sum_->spread_frame_sets;
+        sum_->max_spread_ms = std::max(sum_->max_spread_ms, d * 1e-6);
       }
-      OMNI_RETURN_IF_ERROR(write_until(it->first));
-      OMNI_RETURN_IF_ERROR(writer->WriteFrameSet(it->second));
-      ++sum.frame_sets;
-      spread.erase(it->first);
-      pending.erase(it);
+      OMNI_RETURN_IF_ERROR(WriteUntil(it->first));
+      OMNI_RETURN_IF_ERROR(writer_->WriteFrameSet(it->second));
+      ++sum_->frame_sets;
+      spread_.erase(it->first);
+      pending_.erase(it);
     }
     return Status::Ok();
-  };
-  std::set<std::string> wanted = pose_topics;
-  for (const auto& [t, i] : camera_of) wanted.insert(t);
-  if (!sum.imu_topic.empty()) wanted.insert(sum.imu_topic);
-  auto skip = [&](const BagConnection& c, int64_t t, const Status& why) {
-    ++sum.undecodable;
-    if (sum.undecodable <= 20) sum.warnings.push_back(fmt::format("{} at {} s: skipped ({})", c.topic, FormatNsAsSeconds(t), why.message()));
-  };
-  for (auto& reader : readers) {
-    Status s = reader->Read(
-        [&](const BagConnection& c, int64_t t, std::string_view data) -> Status {
-          auto cam = camera_of.find(c.topic);
-          if (cam != camera_of.end()) {
-            int64_t stamp = 0;
-            Result<CameraImage> img = DecodeMono8Image(c.type, data, &stamp);
-            if (!img.ok()) return skip(c, t, img.status()), Status::Ok();
-            const RigCamera& rc = rig.cameras[cam->second];
-            if (img->width != rc.model->width() || img->height != rc.model->height()) {
-              return InvalidArgumentError(fmt::format("{}: images are {}x{}, {} says cam{} is {}x{}", c.topic, img->width, img->height,
-                                                      o.calib_path, cam->second, rc.model->width(), rc.model->height()));
-            }
-            ++sum.images;
-            newest = std::max(newest, stamp);
-            // The pending set within the tolerance whose slot is free, else a new set.
-            FrameSet* set = nullptr;
-            auto lo = pending.lower_bound(stamp - tolerance);
-            for (auto it = lo; it != pending.end() && it->first <= stamp + tolerance; ++it) {
-              if (!it->second.images[cam->second]) {
-                set = &it->second;
-                spread[it->first] = std::max(spread[it->first], stamp);
-                break;
-              }
-            }
-            if (!set) {
-              if (pending.count(stamp)) return skip(c, t, DataLossError("a second image of this camera at the same stamp")), Status::Ok();
-              set = &pending[stamp];
-              set->t_ns = stamp;
-              set->images.resize(n);
-              spread[stamp] = stamp;
-            }
-            set->images[cam->second] = std::move(*img);
-            return flush(false);
-          }
-          if (c.topic == sum.imu_topic) {
-            Result<ImuSample> m = DecodeImuMessage(c.type, data);
-            if (!m.ok()) return skip(c, t, m.status()), Status::Ok();
-            imu.push_back(*m);
-            ++sum.imu_samples;
-            newest_imu = std::max(newest_imu, m->t_ns);
-            newest = std::max(newest, m->t_ns);
-            return flush(false);
-          }
-          Result<StampedPose> p = DecodePoseMessage(c.type, data);
-          if (!p.ok()) return skip(c, t, p.status()), Status::Ok();
-          poses.emplace_back(c.topic, *p);
-          ++sum.poses;
-          newest_pose[c.topic] = std::max(newest_pose.count(c.topic) ? newest_pose[c.topic] : p->t_ns, p->t_ns);
-          newest = std::max(newest, p->t_ns);
-          return flush(false);
-        },
-        wanted);
-    if (!s.ok()) return s;
+  }
+
+  const RosbagImportOptions& o_;
+  const Rig& rig_;
+  const ImportTopics& topics_;
+  LogWriter* writer_;
+  RosbagImportSummary* sum_;
+  const int64_t tolerance_;
+  std::map<int64_t, FrameSet> pending_;
+  std::map<int64_t, int64_t> spread_;  // Set stamp -> latest image stamp in it.
+  std::vector<ImuSample> imu_;
+  std::vector<std::pair<std::string, StampedPose>> poses_;
+  int64_t newest_ = std::numeric_limits<int64_t>::min();      // Newest header stamp of any message.
+  int64_t newest_imu_ = std::numeric_limits<int64_t>::min();  // A set waits for the IMU to pass it,
+  std::map<std::string, int64_t> newest_pose_;                // and every pose topic.
+};
+
+}  // namespace
+
+Result<RosbagImportSummary> ImportRosbag(const RosbagImportOptions& o, const std::string& out_log) {
+  OMNI_RETURN_IF_ERROR(o.Validate());
+  OMNI_ASSIGN_OR_RETURN(Rig rig, LoadRig(o.calib_path, o.imu_path));
+  if (rig.num_cameras() == 0) return InvalidArgumentError(o.calib_path + ": no cameras");
+  RosbagImportSummary sum;
+  sum.cameras = rig.num_cameras();
+  OMNI_ASSIGN_OR_RETURN(Bags bags, OpenBags(o, &sum));
+  OMNI_ASSIGN_OR_RETURN(const ImportTopics topics, SelectTopics(o, rig, bags, &sum));
+  OMNI_ASSIGN_OR_RETURN(auto writer, LogWriter::Create(out_log, rig, o.log));
+  OMNI_RETURN_IF_ERROR(WriteConnections(bags, writer.get()));
+  ImportAssembler assembler(o, rig, topics, writer.get(), &sum);
+  const std::set<std::string> wanted = topics.All(sum.imu_topic);
+  for (auto& reader : bags.readers) {
+    OMNI_RETURN_IF_ERROR(reader->Read([&](const BagConnection& c, int64_t t, std::string_view data) { return assembler.Add(c, t, data); }, wanted));
     sum.bytes_lost += reader->info().bytes_lost;
   }
-  OMNI_RETURN_IF_ERROR(flush(true));
-  OMNI_RETURN_IF_ERROR(write_until(std::numeric_limits<int64_t>::max()));
+  OMNI_RETURN_IF_ERROR(assembler.Finish());
   if (sum.undecodable > 20) sum.warnings.push_back(fmt::format("... and {} more skipped messages", sum.undecodable - 20));
-  if (sum.frame_sets == 0) return NotFoundError(fmt::format("{}: no images on the camera topics", bag_names));
+  if (sum.frame_sets == 0) return NotFoundError(fmt::format("{}: no images on the camera topics", bags.names));
   OMNI_RETURN_IF_ERROR(writer->Close());
   return sum;
 }

@@ -305,7 +305,7 @@ void Recording::Fail(const Status& s) {
 }
 
 bool Recording::BelongsToIgnoredEdge(const CameraFrame& f) const {
-  const int64_t latency = latency_ns_[f.camera];
+  const int64_t latency = f.camera >= 0 && f.camera < n_ ? latency_ns_[f.camera] : 0;  // The assembler counts a bad index.
   for (int64_t e : ignored_edges_) {
     if (std::llabs(f.stamp_ns - e - latency) <= match_window_ns_) return true;
   }

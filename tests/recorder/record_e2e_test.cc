@@ -9,6 +9,7 @@
 #include <sys/statvfs.h>
 
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -242,16 +243,28 @@ TEST(RecordE2E, AFileSizeLimitFailsClearlyAndTheDataIsRecoverable) {
   EXPECT_EQ(info["imu_gaps"].get<uint64_t>(), 0u);
 }
 
+// The watchdog against the disk's real free space, which anything else on the machine changes
+// (a build beside the tests writes hundreds of MB): the limit is set 120 MB under the free space
+// measured just before the start, and a start the recorder refuses (the others took the margin
+// first: nothing recorded, exit 1) is tried again with a new measurement. What is asserted is the
+// run's own account: stopped early by the watchdog, the file closed and valid, and every set it
+// says it wrote in it.
 TEST(RecordE2E, TheDiskWatchdogStopsBeforeTheDiskIsFull) {
   const std::string dir = testing::MakeTempDir();
-  struct statvfs v {};
-  ASSERT_EQ(statvfs(dir.c_str(), &v), 0);
-  const uint64_t free_mb = static_cast<uint64_t>(v.f_bavail) * v.f_frsize >> 20;
+  constexpr uint64_t kMarginMb = 120;
   testing::FakeFlightController fc({});
   const std::string port = fc.Start();
-  // The limit 100 MB under the free space: the watchdog (every 64 MB written) stops it.
-  const std::string config = WriteConfig(dir, port, "", "writer: {min_free_mb: " + std::to_string(free_mb - 100) + ", compression: none}\n");
-  const CmdResult rec = Omni("record --config " + config + " --out " + dir + "/flight.mcap --duration 60");
+  CmdResult rec;
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    struct statvfs v {};
+    ASSERT_EQ(statvfs(dir.c_str(), &v), 0);
+    const uint64_t free_mb = static_cast<uint64_t>(v.f_bavail) * v.f_frsize >> 20;
+    const std::string config = WriteConfig(dir, port, "", "writer: {min_free_mb: " + std::to_string(free_mb - kMarginMb) + ", compression: none}\n");
+    rec = Omni("record --config " + config + " --out " + dir + "/flight.mcap --duration 60");
+    const bool refused_at_start = rec.code == 1 && rec.output.find("below the") != std::string::npos && !std::filesystem::exists(dir + "/flight.mcap");
+    if (!refused_at_start) break;
+    std::printf("attempt %d: the free space fell below the limit before the start (another writer); measuring again\n", attempt + 1);
+  }
   fc.Stop();
   EXPECT_EQ(rec.code, 2) << rec.output;
   EXPECT_NE(rec.output.find("STOPPED EARLY"), std::string::npos) << rec.output;
@@ -259,7 +272,9 @@ TEST(RecordE2E, TheDiskWatchdogStopsBeforeTheDiskIsFull) {
   const nlohmann::json info = Info(dir + "/flight.mcap");  // Closed and valid, with its summary.
   EXPECT_NE(MdText(info, "stopped").find("below the"), std::string::npos);
   EXPECT_EQ(info["frame_sets"]["complete"].get<uint64_t>(), Md(info, "sets_written"));
-  EXPECT_GT(Md(info, "sets_written"), 200u);
+  EXPECT_GT(Md(info, "sets_written"), 20u);  // It recorded a while (~300 sets with the disk to itself) before the watchdog.
+  // It stopped within a watchdog interval (64 MB written) past the margin it had.
+  EXPECT_LT(std::filesystem::file_size(dir + "/flight.mcap"), (kMarginMb + 64 + 16) << 20);
 }
 
 // record.yaml's sections are the components' own options: a file with every field changed from
