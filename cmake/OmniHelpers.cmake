@@ -99,6 +99,6 @@ function(omni_add_test name)
     omni_tsan_flags(${name}_tsan)
     add_dependencies(omni_tsan_tests ${name}_tsan)
     gtest_discover_tests(${name}_tsan WORKING_DIRECTORY ${OMNI_SOURCE_ROOT} TEST_PREFIX "tsan." TEST_FILTER "${ARG_TSAN}"
-                         PROPERTIES LABELS tsan ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1 second_deadlock_stack=1" DISCOVERY_TIMEOUT 60)
+                         PROPERTIES LABELS tsan ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1 second_deadlock_stack=1 suppressions=${OMNI_SOURCE_ROOT}/tests/tsan.supp" DISCOVERY_TIMEOUT 60)
   endif()
 endfunction()
