@@ -217,10 +217,17 @@ TEST(RecordE2E, ACameraThatStopsLeavesFlaggedSetsAndAValidFile) {
   EXPECT_NE(rec.output.find("camera 3 silent"), std::string::npos) << rec.output;
   const nlohmann::json info = Info(dir + "/flight.mcap");
   const uint64_t edges = Md(info, "trigger_edges");
-  EXPECT_EQ(Md(info, "sets_incomplete"), edges - 20);
-  EXPECT_EQ(info["frame_sets"]["incomplete"].get<uint64_t>(), edges - 20);
   EXPECT_EQ(Count(info, "/cam3/image_raw"), 20u);
-  EXPECT_EQ(Count(info, "/cam0/image_raw"), edges);
+  // Every set after the stop is flagged; on a loaded machine a few more may be (another camera's
+  // frame later than the set's wait: 53 against 51 beside a -j2 build), each explained by a frame
+  // that camera lacks in the file.
+  uint64_t others_missing = 0;
+  for (int c = 0; c < 3; ++c) others_missing += edges - Count(info, "/cam" + std::to_string(c) + "/image_raw");
+  const uint64_t incomplete = Md(info, "sets_incomplete");
+  EXPECT_GE(incomplete, edges - 20);
+  EXPECT_LE(incomplete, edges - 20 + others_missing);
+  EXPECT_EQ(info["frame_sets"]["incomplete"].get<uint64_t>(), incomplete);
+  EXPECT_LE(others_missing, edges / 10) << "cameras 0-2 lost " << others_missing << " of " << edges << " frames";
 }
 
 TEST(RecordE2E, AFileSizeLimitFailsClearlyAndTheDataIsRecoverable) {
