@@ -221,8 +221,8 @@ class Recording {
   void AddEdges(const std::vector<TriggerEdge>& edges);   // Under mu_.
   bool BelongsToIgnoredEdge(const CameraFrame& f) const;  // Under mu_.
   void WriteSets(std::vector<AssembledSet> sets);
-  bool Step(int64_t now);  // One pass of the main loop; true when the recording is done.
-  RecordStatus MakeStatus(int64_t now, const RecordWriterStats& ws);
+  bool Step(int64_t now);                                                        // One pass of the main loop; true when the recording is done.
+  RecordStatus MakeStatus(int64_t now, double dt, const RecordWriterStats& ws);  // dt: since the last status, s.
   void JoinCapture();
   std::map<std::string, std::string> Metadata(const RecordSummary& s) const;
 
@@ -465,7 +465,7 @@ bool Recording::Step(int64_t now) {
   const bool done = failed || (closing_ns_ != INT64_MAX && now >= closing_ns_ + max_latency_ns_ + max_wait_ns_ + 20'000'000);
   if (now >= next_status_ || done) {
     const double dt = std::max(1e-3, (now - last_status_ns_) * 1e-9);
-    const RecordStatus st = MakeStatus(now, ws);
+    const RecordStatus st = MakeStatus(now, dt, ws);
     last_status_ns_ = now;
     next_status_ += static_cast<int64_t>(o_.status_interval_s * 1e9);
     if (run_.on_status && dt >= 0.5 * o_.status_interval_s) run_.on_status(st);
@@ -473,10 +473,9 @@ bool Recording::Step(int64_t now) {
   return done;
 }
 
-RecordStatus Recording::MakeStatus(int64_t now, const RecordWriterStats& ws) {
+RecordStatus Recording::MakeStatus(int64_t now, double dt, const RecordWriterStats& ws) {
   RecordStatus st;
   st.elapsed_s = (now - t0_) * 1e-9;
-  const double dt = std::max(1e-3, (now - last_status_ns_) * 1e-9);
   {
     std::lock_guard<std::mutex> l(mu_);
     const AssemblerStats& as = assembler_->stats();
