@@ -9,6 +9,7 @@ omni_add_library(formats
   SOURCES
     src/compression.cc
     src/euroc.cc
+    src/feature_tracks.cc
     src/grey_image.cc
     src/io.cc
     src/log.cc

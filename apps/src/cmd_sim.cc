@@ -19,15 +19,16 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
     bool dark_wall = false, no_imu_noise = false;
     double time_offset = 0;
     double max_speed = 1.0, max_accel = 0.6, mocap_noise = 0.0, exposure = 0.0;
+    double image_noise = sim::SimOptions().image_noise_sigma, exposure_variation = sim::SimOptions().exposure_variation;
+    bool no_vignetting = false;
+    int supersampling = 1, oracle_tracks = 0;
     bool lidar = false, strict = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* sim = app.add_subcommand("sim", std::string(CommandSummary("sim")));
-  sim->add_option("--scenario", a->scenario, "infinity, circle, random or calibration (hand-held motion in front of --target)")
-      ->capture_default_str();
+  sim->add_option("--scenario", a->scenario, "infinity, circle, random or calibration (hand-held motion in front of --target)")->capture_default_str();
   sim->add_option("--target", a->target, "calibration target (Kalibr target YAML or Basalt aprilgrid JSON) standing in front of the start, at +x");
-  sim->add_option("--target-distance", a->target_distance, "metres from the rig's centre to the target (0: 0.87 x its larger side)")
-      ->capture_default_str();
+  sim->add_option("--target-distance", a->target_distance, "metres from the rig's centre to the target (0: 0.87 x its larger side)")->capture_default_str();
   sim->add_option("--yaw", a->yaw, "fixed or follow")->capture_default_str();
   sim->add_option("--duration", a->duration, "seconds, including a 2 s still start (0: the scenario's default, ~70 / 55 / 60 m)")->capture_default_str();
   sim->add_option("--seed", a->seed, "scene, random trajectory and noise")->capture_default_str();
@@ -41,6 +42,12 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
   sim->add_option("--max-accel", a->max_accel, "acceleration limit, m/s^2")->capture_default_str();
   sim->add_option("--mocap-noise", a->mocap_noise, "motion-capture position noise (std, m)")->capture_default_str();
   sim->add_option("--exposure", a->exposure, "motion blur: exposure time, s (0: off)")->capture_default_str();
+  sim->add_option("--image-noise", a->image_noise, "image noise, grey levels (std; 0: off)")->capture_default_str();
+  sim->add_option("--exposure-variation", a->exposure_variation, "slow gain change of every camera, +- this fraction (0: off)")->capture_default_str();
+  sim->add_flag("--no-vignetting", a->no_vignetting, "flat lenses (no fall-off towards the image border)");
+  sim->add_option("--supersampling", a->supersampling, "rays per pixel side, 1..4 (1: one ray through a band-limited texture)")->capture_default_str();
+  sim->add_option("--oracle-tracks", a->oracle_tracks, "also write the exact observations of N scene points per camera (/sim/tracks; omni vio --oracle-tracks)")
+      ->capture_default_str();
   sim->add_flag("--lidar", a->lidar, "simulate a Mid-360-like LiDAR (10 Hz, /lidar/points)");
   sim->add_flag("--strict", a->strict, "refuse a rig whose T_cn_cnm1 chain contradicts its T_cam_imu (default: warn)");
   sim->add_option("--compression", a->compression, "zstd, lz4 or none")->capture_default_str();
@@ -62,6 +69,11 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
     o.trajectory.max_accel_mps2 = a->max_accel;
     o.mocap_noise_m = a->mocap_noise;
     o.exposure_s = a->exposure;
+    o.image_noise_sigma = a->image_noise;
+    o.exposure_variation = a->exposure_variation;
+    o.vignetting = !a->no_vignetting;
+    o.supersampling = a->supersampling;
+    o.oracle_tracks = a->oracle_tracks;
     o.lidar.enabled = a->lidar;
     auto sc = sim::ScenarioFromString(a->scenario);
     if (!sc.ok()) return fail(sc.status().WithContext("--scenario"));
@@ -88,8 +100,8 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
       const double distance = a->target_distance > 0 ? a->target_distance : 0.87 * target->Extent().maxCoeff();
       auto board = std::make_shared<sim::Board>();
       // The target's centre on the board pose's origin.
-      board->T_world_board = sim::CalibrationBoardPose(sim::Trajectory::WithDefaults(o.trajectory), distance) *
-                             SE3(Eigen::Quaterniond::Identity(), -target->Center());
+      board->T_world_board =
+          sim::CalibrationBoardPose(sim::Trajectory::WithDefaults(o.trajectory), distance) * SE3(Eigen::Quaterniond::Identity(), -target->Center());
       board->width = picture->width;
       board->height = picture->height;
       board->pixels = std::move(picture->pixels);

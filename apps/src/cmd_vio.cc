@@ -31,7 +31,11 @@ void RegisterVioCommands(CLI::App& app, int* exit_code) {
   cmd->add_flag("--estimate-extrinsics", a->estimate_extrinsics, "refine the cameras' extrinsics online (estimator.estimate_extrinsics)");
   cmd->add_flag("--estimate-time-offset", a->estimate_time_offset, "estimate the camera-IMU time offset online (estimator.estimate_time_offset)");
   cmd->add_option("--out-camchain", a->o.out_camchain, "the rig's calibration with the online estimate (Kalibr camchain YAML)");
-  cmd->add_flag("--strict", a->o.strict, "stop at a message that does not decode (default: skip it, count it, name it in the summary), refuse a rig whose T_cn_cnm1 chain contradicts its T_cam_imu (default: warn)");
+  cmd->add_flag("--oracle-tracks", a->o.oracle_tracks,
+                "features from the simulator's exact observations (/sim/tracks of omni sim --oracle-tracks) instead of the tracker");
+  cmd->add_flag("--strict", a->o.strict,
+                "stop at a message that does not decode (default: skip it, count it, name it in the summary), refuse a rig whose T_cn_cnm1 chain contradicts "
+                "its T_cam_imu (default: warn)");
   cmd->add_flag("--dump-config", a->dump_config, "print every option with its default and exit");
   cmd->callback([=] {
     auto fail = [&](const Status& s) {

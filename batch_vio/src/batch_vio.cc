@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include "omni/core/logging.h"
+#include "omni/formats/feature_tracks.h"
 #include "omni/formats/ros2_messages.h"
 #include "omni/formats/trajectory_io.h"
 #include "omni/vio/pipeline.h"
@@ -23,6 +24,7 @@ std::string BatchVioSummary::BriefReport() const {
   std::string s = fmt::format("frames: {} ({} keyframes, {} with an estimate)\n", frames, keyframes, estimated);
   s += "tracks per frame:";
   for (size_t k = 0; k < cameras.size(); ++k) s += fmt::format(" cam{} {:.1f}", cameras[k], mean_tracks[k]);
+  s += fmt::format("; cross-camera matches per keyframe {:.1f}", mean_cross);
   s += fmt::format("\nfront end {:.2f} ms/frame; preintegration {:.3f} ms/frame; solver {:.2f} ms/keyframe, {:.1f} iterations\n", frontend_ms,
                    preintegration_ms, solve_ms, mean_iterations);
   s += fmt::format("initialized {}; failures (re-initialized): {}\n", started_moving ? "in motion" : "at rest", failures);
@@ -45,40 +47,42 @@ std::string BatchVioSummary::BriefReport() const {
 }
 
 Status WriteTracks(formats::LogWriter* log, const std::string& topic, const FrontendFrame& f, const Rig& rig, const std::vector<int>& cameras) {
-  using formats::ros2::PointField;
-  formats::ros2::PointCloud2 m;
-  m.header.stamp = formats::ros2::TimeFromNs(f.t_ns);
-  m.header.frame_id = "camera";
-  m.fields = {{"x", 0, PointField::kFloat32, 1},  {"y", 4, PointField::kFloat32, 1},   {"z", 8, PointField::kFloat32, 1},
-              {"u", 12, PointField::kFloat32, 1}, {"v", 16, PointField::kFloat32, 1},  {"id", 20, PointField::kUint32, 1},
-              {"age", 24, PointField::kUint16, 1}, {"camera", 26, PointField::kUint16, 1}};
-  m.point_step = kTrackPointBytes;
-  for (const auto& c : f.cameras) m.width += static_cast<uint32_t>(c.size());
-  m.row_step = m.point_step * m.width;
-  m.data.resize(m.row_step);
-  uint8_t* p = m.data.data();
+  std::vector<formats::TrackPoint> points;
   for (size_t k = 0; k < f.cameras.size(); ++k) {
     const CameraModel& model = *rig.cameras[cameras[k]].model;
     for (const Feature& ft : f.cameras[k]) {
       Eigen::Vector2d uv;
       if (!model.Project(ft.bearing, &uv)) uv.setConstant(std::numeric_limits<double>::quiet_NaN());
-      const float xyzuv[5] = {static_cast<float>(ft.bearing.x()), static_cast<float>(ft.bearing.y()), static_cast<float>(ft.bearing.z()),
-                              static_cast<float>(uv.x()), static_cast<float>(uv.y())};
-      const uint32_t id = static_cast<uint32_t>(ft.id);
-      const uint16_t age = static_cast<uint16_t>(std::min(ft.age, 65535)), cam = static_cast<uint16_t>(cameras[k]);
-      std::memcpy(p, xyzuv, 20);
-      std::memcpy(p + 20, &id, 4);
-      std::memcpy(p + 24, &age, 2);
-      std::memcpy(p + 26, &cam, 2);
-      p += m.point_step;
+      points.push_back({ft.bearing.cast<float>(), uv.cast<float>(), static_cast<uint32_t>(ft.id), static_cast<uint16_t>(std::min(ft.age, 65535)),
+                        static_cast<uint16_t>(cameras[k])});
     }
   }
-  return log->WritePointCloud2(topic, f.t_ns, m);
+  return log->WritePointCloud2(topic, f.t_ns, formats::EncodeTracks(f.t_ns, points));
 }
+
+namespace {
+
+Result<std::shared_ptr<const Frontend::OracleTracks>> ReadOracleTracks(const formats::LogReader& reader) {
+  auto tracks = std::make_shared<Frontend::OracleTracks>();
+  formats::McapIndexedReader::MessageFilter filter;
+  filter.topics = {formats::kSimTracksTopic};
+  OMNI_RETURN_IF_ERROR(reader.mcap().ReadMessages(filter, [&](const formats::mcap::Channel&, const formats::mcap::Message& m) -> Status {
+    OMNI_ASSIGN_OR_RETURN(formats::ros2::PointCloud2 pc, formats::ros2::Decode<formats::ros2::PointCloud2>(m.data));
+    OMNI_ASSIGN_OR_RETURN(std::vector<formats::TrackPoint> points, formats::DecodeTracks(pc));
+    (*tracks)[formats::ros2::TimeToNs(pc.header.stamp)] = std::move(points);
+    return Status::Ok();
+  }));
+  if (tracks->empty())
+    return NotFoundError(std::string("--oracle-tracks: the log has no ") + formats::kSimTracksTopic + " (omni sim --oracle-tracks N writes it)");
+  return std::shared_ptr<const Frontend::OracleTracks>(std::move(tracks));
+}
+
+}  // namespace
 
 Rig CalibratedRig(const Rig& rig, const BatchVioSummary& sum) {
   Rig out = rig;
-  for (size_t k = 0; k < sum.cameras.size() && k < sum.calibration.T_imu_cam.size(); ++k) out.cameras[sum.cameras[k]].T_cam_imu = sum.calibration.T_imu_cam[k].Inverse();
+  for (size_t k = 0; k < sum.cameras.size() && k < sum.calibration.T_imu_cam.size(); ++k)
+    out.cameras[sum.cameras[k]].T_cam_imu = sum.calibration.T_imu_cam[k].Inverse();
   for (int c = 1; c < out.num_cameras(); ++c) {
     RigCamera& cam = out.cameras[c];
     if (cam.T_cn_cnm1 && cam.T_cam_imu && out.cameras[c - 1].T_cam_imu) cam.T_cn_cnm1 = *cam.T_cam_imu * out.cameras[c - 1].T_cam_imu->Inverse();
@@ -230,6 +234,7 @@ Status VioPipeline::RunKeyframe(FrontendFrame frame, Estimator::Step step, std::
   std::unique_lock<std::mutex> l(mu_, std::defer_lock);
   if (background_) l.lock();
   kf_stage_ms_ += kf_stage_ms;
+  cross_matches_ += static_cast<double>(frame.cross.size());
   ++keyframes_, solve_ms_ += up.solve_ms, iterations_ += up.iterations;
   if (up.reinitialized) {
     ++failures_;
@@ -257,7 +262,7 @@ BatchVioSummary VioPipeline::Summary(double wall_s) const {
   for (double& m : sum.mean_tracks) m /= std::max(1, frames_);
   sum.frontend_ms = (fe_ms_ + kf_stage_ms_) / std::max(1, frames_);
   sum.preintegration_ms = pre_ms_ / std::max(1, estimated_);
-  if (keyframes_) sum.solve_ms = solve_ms_ / keyframes_, sum.mean_iterations = iterations_ / keyframes_;
+  if (keyframes_) sum.solve_ms = solve_ms_ / keyframes_, sum.mean_iterations = iterations_ / keyframes_, sum.mean_cross = cross_matches_ / keyframes_;
   sum.wall_s = wall_s;
   sum.log_span_s = first_frame_ >= 0 ? (last_frame_ - first_frame_) * 1e-9 : 0;  // The images' span (IMU may cover more).
   sum.extrinsics_estimated = estimator_->options().estimate_extrinsics, sum.time_offset_estimated = estimator_->options().estimate_time_offset;
@@ -290,13 +295,18 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
       const CameraModel& a = *cal.cameras[c].model;
       const CameraModel& b = *rig.cameras[c].model;
       if (a.width() != b.width() || a.height() != b.height()) {
-        return InvalidArgumentError(fmt::format("{}: {} is {}x{}, the log's images are {}x{}", o.camchain, cal.cameras[c].name, a.width(), a.height(), b.width(), b.height()));
+        return InvalidArgumentError(
+            fmt::format("{}: {} is {}x{}, the log's images are {}x{}", o.camchain, cal.cameras[c].name, a.width(), a.height(), b.width(), b.height()));
       }
     }
     rig.cameras = cal.cameras;
   }
   OMNI_RETURN_IF_ERROR(CheckRigExtrinsics(rig, o.camchain.empty() ? o.log_path + " (its rig)" : o.camchain, o.strict));
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<VioPipeline> vio, VioPipeline::Create(rig, o.cameras, o.config));
+  if (o.oracle_tracks) {
+    OMNI_ASSIGN_OR_RETURN(auto oracle, ReadOracleTracks(*reader));
+    vio->UseOracle(std::move(oracle));
+  }
   std::unique_ptr<formats::LogWriter> out;
   if (!o.out_log.empty()) {
     OMNI_ASSIGN_OR_RETURN(out, formats::LogWriter::Create(o.out_log, rig));
@@ -352,7 +362,8 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   OMNI_RETURN_IF_ERROR(order.Flush(emit));
   BatchVioSummary sum = vio->Summary(std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count());
   sum.skipped = skipped;
-  if (sum.estimated == 0) return FailedPreconditionError(o.log_path + ": no frame could be estimated (" + std::to_string(sum.frames) + " frames; is there IMU data before them?)");
+  if (sum.estimated == 0)
+    return FailedPreconditionError(o.log_path + ": no frame could be estimated (" + std::to_string(sum.frames) + " frames; is there IMU data before them?)");
   if (!o.out_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(o.out_tum, traj));
   const Rig calibrated = CalibratedRig(rig, sum);
   if (!o.out_camchain.empty()) OMNI_RETURN_IF_ERROR(SaveKalibrCamchain(calibrated, o.out_camchain));

@@ -1,9 +1,11 @@
 #include "omni/vio/frontend.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <map>
 
+#include <fmt/format.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
@@ -60,17 +62,34 @@ Result<std::unique_ptr<Frontend>> Frontend::Create(const Rig& rig, const std::ve
     f->cams_.push_back(std::move(c));
     f->T_cam_imu_.push_back(*rig.cameras[idx].T_cam_imu);
   }
-  // Cross-camera pairs: neighbours in the given order whose optical axes are less than 100 deg
-  // apart (adjacent fisheyes, 90 deg; a forward stereo pair, 0 deg).
+  // Cross-camera pairs: every two cameras whose tracking images share at least a tenth of their
+  // directions (at infinity: the rig's rotations only), whatever the rig's geometry (adjacent
+  // fisheyes of the reference rig share about half; its opposite ones, 180 deg apart, 5%).
   if (o.cross_camera && cameras.size() >= 2 && rig.HasImuExtrinsics()) {
-    const size_t n = cameras.size();
-    for (size_t k = 0; k < (n == 2 ? 1 : n); ++k) {
-      const size_t j = (k + 1) % n;
-      const Eigen::Vector3d zk = f->T_cam_imu_[k].rotation().row(2), zj = f->T_cam_imu_[j].rotation().row(2);
-      if (zk.dot(zj) > std::cos(100 * M_PI / 180)) f->cross_pairs_.push_back({k, j}), f->cross_pairs_.push_back({j, k});
+    for (size_t k = 0; k < f->cams_.size(); ++k) {
+      for (size_t j = k + 1; j < f->cams_.size(); ++j) {
+        if (f->SharedView(k, j) >= kMinSharedView && f->SharedView(j, k) >= kMinSharedView)
+          f->cross_pairs_.push_back({k, j}), f->cross_pairs_.push_back({j, k});
+      }
     }
   }
   return f;
+}
+
+double Frontend::SharedView(size_t from, size_t to) const {
+  const Camera& a = cams_[from];
+  const Eigen::Matrix3d R_to_from = T_cam_imu_[to].rotation() * T_cam_imu_[from].rotation().transpose();
+  int inside = 0, seen = 0;
+  for (int v = 0; v < a.mask.rows; v += 4) {
+    for (int u = 0; u < a.mask.cols; u += 4) {
+      Eigen::Vector3d b;
+      if (!a.mask.at<uint8_t>(v, u) || !Bearing(a, cv::Point2f(u, v), &b)) continue;
+      cv::Point2f q;
+      ++inside;
+      seen += Pixel(cams_[to], R_to_from * b, &q);
+    }
+  }
+  return inside ? static_cast<double>(seen) / inside : 0.0;
 }
 
 bool Frontend::Pixel(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* out) const {
@@ -121,7 +140,62 @@ bool Frontend::Bearing(const Camera& c, const cv::Point2f& p, Eigen::Vector3d* b
   return c.tracking_model ? c.tracking_model->Unproject(uv, b) : c.model->Unproject(uv, b);
 }
 
+Result<FrontendFrame> Frontend::ProcessOracle(const formats::FrameSet& fs) {
+  auto it = oracle_->find(fs.t_ns);
+  if (it == oracle_->end()) return NotFoundError(fmt::format("oracle tracks: none for the frame set at {:.3f} s", fs.t_ns * 1e-9));
+  FrontendFrame out;
+  out.t_ns = fs.t_ns;
+  out.cameras.resize(cams_.size());
+  std::map<int, size_t> selected;  // Rig index -> index into cams_.
+  for (size_t k = 0; k < cams_.size(); ++k) selected[cams_[k].rig_index] = k;
+  std::map<uint32_t, std::vector<std::pair<size_t, Eigen::Vector3d>>> seen;  // Point id -> (camera, bearing), this frame.
+  for (const formats::TrackPoint& p : it->second) {
+    auto cam = selected.find(p.camera);
+    if (cam == selected.end()) continue;
+    seen[p.id].push_back({cam->second, p.bearing.cast<double>().normalized()});
+  }
+  const double dt = last_t_ns_ >= 0 ? (fs.t_ns - last_t_ns_) * 1e-9 : 0.0;
+  std::map<uint32_t, size_t> owners;
+  oracle_cross_.clear();
+  for (auto& [id, obs] : seen) {
+    auto prev = oracle_owner_.find(id);
+    size_t owner = prev != oracle_owner_.end() ? prev->second : obs.front().first;
+    const auto own = std::find_if(obs.begin(), obs.end(), [&](const auto& o) { return o.first == owner; });
+    if (own == obs.end()) continue;  // The owner lost it: the track ended.
+    Camera& c = cams_[owner];
+    Feature f;
+    f.id = id;
+    f.bearing = own->second;
+    cv::Point2f uv;
+    if (!Pixel(c, f.bearing, &uv)) continue;  // Outside the tracking image.
+    f.uv = Eigen::Vector2f(uv.x, uv.y);
+    if (prev != oracle_owner_.end()) {
+      auto b = oracle_bearings_.find(id);
+      f.age = b->second.second + 1;
+      if (dt > 0) f.velocity = (f.bearing - b->second.first) / dt;
+    } else {
+      ++out.new_features;
+    }
+    owners[id] = owner;
+    out.cameras[owner].push_back(f);
+    for (const auto& [k, bearing] : obs) {
+      cv::Point2f q;
+      const bool paired = std::find(cross_pairs_.begin(), cross_pairs_.end(), std::make_pair(owner, k)) != cross_pairs_.end();
+      if (k != owner && paired && Pixel(cams_[k], bearing, &q)) oracle_cross_.push_back({id, static_cast<int>(owner), static_cast<int>(k), bearing});
+    }
+  }
+  oracle_bearings_.clear();
+  for (size_t k = 0; k < out.cameras.size(); ++k) {
+    for (const Feature& f : out.cameras[k]) oracle_bearings_[static_cast<uint32_t>(f.id)] = {f.bearing, f.age};
+  }
+  oracle_owner_ = std::move(owners);
+  for (Camera& c : cams_) c.in_frame = true;
+  last_t_ns_ = fs.t_ns;
+  return out;
+}
+
 Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
+  if (oracle_) return ProcessOracle(fs);
   const auto t0 = std::chrono::steady_clock::now();
   FrontendFrame out;
   out.t_ns = fs.t_ns;
@@ -274,7 +348,13 @@ void Frontend::RejectOutliers(Camera& c, std::vector<Feature>* feats, FrontendFr
 
 Status Frontend::CompleteKeyframe(FrontendFrame* frame) {
   if (frame->keyframe_completed) return Status::Ok();
-  if (frame->cameras.size() != cams_.size() || frame->t_ns != last_t_ns_) return FailedPreconditionError("CompleteKeyframe: the frame is not the last one processed");
+  if (frame->cameras.size() != cams_.size() || frame->t_ns != last_t_ns_)
+    return FailedPreconditionError("CompleteKeyframe: the frame is not the last one processed");
+  if (oracle_) {
+    frame->cross = oracle_cross_;
+    frame->keyframe_completed = true;
+    return Status::Ok();
+  }
   const auto t0 = std::chrono::steady_clock::now();
   for (size_t k = 0; k < cams_.size(); ++k) {
     Camera& c = cams_[k];

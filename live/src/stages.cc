@@ -10,6 +10,7 @@
 #include <fmt/format.h>
 
 #include "omni/core/file_util.h"
+#include "omni/formats/feature_tracks.h"
 #include "omni/formats/pointcloud_io.h"
 #include "omni/recorder/mavlink.h"
 #include "omni/recorder/sources.h"
@@ -488,7 +489,7 @@ Status VioStage::ApplyFrame(const SourceItem& it) {
     std::shared_ptr<const vio::FrontendFrame> tracks = vio_->last_tracked();
     size_t n = 0;
     for (const auto& c : tracks->cameras) n += c.size();
-    OMNI_RETURN_IF_ERROR(results_->Write(vio::kTrackPointBytes * n, [tracks, rig = rig_, cams = vio_->cameras()](formats::LogWriter* w) {
+    OMNI_RETURN_IF_ERROR(results_->Write(formats::kTrackPointBytes * n, [tracks, rig = rig_, cams = vio_->cameras()](formats::LogWriter* w) {
       return vio::WriteTracks(w, formats::kVioTracksTopic, *tracks, *rig, cams);
     }));
   }

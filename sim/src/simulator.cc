@@ -3,12 +3,15 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <random>
-#include <atomic>
 #include <thread>
 
+#include "omni/formats/feature_tracks.h"
 #include "omni/formats/pointcloud_io.h"
 #include "omni/formats/trajectory_io.h"
 
@@ -43,6 +46,8 @@ Status SimOptions::Validate() const {
   if (width < 0 || height < 0 || (width == 0) != (height == 0)) return InvalidArgumentError("resolution must be WxH with both positive");
   if (!(camera_rate_hz > 0) || imu_rate_hz < 0 || !(mocap_rate_hz > 0)) return InvalidArgumentError("sensor rates must be positive");
   if (image_noise_sigma < 0 || supersampling < 1 || supersampling > 4) return InvalidArgumentError("image noise >= 0, supersampling 1..4");
+  if (!(exposure_variation >= 0 && exposure_variation < 1)) return InvalidArgumentError("exposure variation must be in [0, 1)");
+  if (oracle_tracks < 0 || oracle_tracks > 10000) return InvalidArgumentError("oracle tracks per camera must be in 0..10000");
   if (exposure_s < 0 || blur_samples < 1) return InvalidArgumentError("exposure_s >= 0 and blur_samples >= 1");
   if (lidar.enabled && (!(lidar.rate_hz > 0) || lidar.points_per_scan < 1)) return InvalidArgumentError("lidar rate and points per scan must be positive");
   return Status::Ok();
@@ -54,8 +59,7 @@ std::string SimSummary::ToText() const {
                      render_seconds > 0 ? frame_sets / render_seconds : 0.0);
 }
 
-std::vector<Eigen::Vector3f> LidarScan(const Scene& scene, const SE3& T_world_lidar, const LidarOptions& o, int64_t scan,
-                                       uint64_t seed) {
+std::vector<Eigen::Vector3f> LidarScan(const Scene& scene, const SE3& T_world_lidar, const LidarOptions& o, int64_t scan, uint64_t seed) {
   std::mt19937_64 rng(seed * 1315423911ull + static_cast<uint64_t>(scan));
   std::normal_distribution<double> noise(0.0, 1.0);
   std::vector<Eigen::Vector3f> points;
@@ -96,7 +100,7 @@ Result<Rig> RenderedRig(const Rig& rig, int width, int height) {
   return out;
 }
 
-Renderer::Renderer(const Scene* scene, const CameraModel* camera, int ss) : scene_(scene), camera_(camera), ss_(ss) {
+Renderer::Renderer(const Scene* scene, const CameraModel* camera, int ss, bool vignetting) : scene_(scene), camera_(camera), ss_(ss) {
   const int w = camera->width(), h = camera->height();
   rays_.assign(static_cast<size_t>(w) * h * ss * ss, Eigen::Vector3f::Zero());
   pixel_angle_.assign(static_cast<size_t>(w) * h, 0.f);
@@ -115,6 +119,7 @@ Renderer::Renderer(const Scene* scene, const CameraModel* camera, int ss) : scen
       if (camera->Unproject(Eigen::Vector2d(u, v), &r0) && camera->Unproject(Eigen::Vector2d(u + 1, v), &r1)) {
         pixel_angle_[px] = static_cast<float>(std::acos(std::clamp(r0.dot(r1), -1.0, 1.0)));
         // Fall-off with the angle from the optical axis (fisheye lenses lose ~40% at 90 deg).
+        if (!vignetting) continue;
         const double off_axis = std::acos(std::clamp(r0.z(), -1.0, 1.0));
         vignette_[px] = static_cast<float>(1.0 - 0.4 * std::pow(std::min(off_axis / (M_PI / 2), 1.3), 2) / 1.69);
       }
@@ -159,8 +164,109 @@ bool Renderer::PointAt(const SE3& T_world_cam, const Eigen::Vector2d& uv, Eigen:
   return true;
 }
 
-Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::string& out_log, const std::string& gt_tum,
-                            const std::string& gt_cloud) {
+namespace {
+
+// Exact observations of scene points, kept as a feature tracker keeps its tracks: each camera owns
+// up to `per_camera` points (rays through random pixels within 70 deg of its axis, onto the
+// scene), a point lives while its owner sees it, and it is observed in every camera that sees it
+// (in front, inside the image, nothing nearer on the ray), the owner's observation first.
+class OracleTracks {
+ public:
+  OracleTracks(const Scene* scene, const Rig* rig, int per_camera, uint64_t seed)
+      : scene_(scene), rig_(rig), per_camera_(per_camera), rng_(seed * 0x9E3779B97F4A7C15ull + 5) {}
+
+  std::vector<formats::TrackPoint> Observe(const SE3& T_world_body) {
+    const int n = rig_->num_cameras();
+    std::vector<SE3> T_world_cam;
+    for (const RigCamera& c : rig_->cameras) T_world_cam.push_back(T_world_body * c.T_cam_imu->Inverse());
+    std::vector<formats::TrackPoint> out;
+    std::vector<int> owned(n, 0);
+    std::vector<Point> alive;
+    for (Point& p : points_) {
+      const size_t first = out.size();
+      bool owner_sees = false;
+      for (int j = 0; j < n; ++j) {  // The owner's observation first.
+        const int c = (p.owner + j) % n;
+        formats::TrackPoint t;
+        if (!See(c, T_world_cam[c], p.world, &t)) continue;
+        owner_sees |= c == p.owner;
+        t.id = p.id;
+        t.age = static_cast<uint16_t>(std::min(p.age, 65535));
+        out.push_back(t);
+      }
+      if (!owner_sees) {
+        out.resize(first);
+        continue;
+      }
+      ++p.age;
+      ++owned[p.owner];
+      alive.push_back(p);
+    }
+    points_ = std::move(alive);
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    for (int c = 0; c < n; ++c) {
+      const CameraModel& m = *rig_->cameras[c].model;
+      for (int tries = 0; owned[c] < per_camera_ && tries < 20 * per_camera_; ++tries) {
+        const Eigen::Vector2d uv(unit(rng_) * (m.width() - 1), unit(rng_) * (m.height() - 1));
+        Eigen::Vector3d ray;
+        if (!m.Unproject(uv, &ray) || ray.z() < std::cos(70 * M_PI / 180)) continue;
+        Hit hit;
+        if (!scene_->Intersect(T_world_cam[c].translation(), T_world_cam[c].rotation() * ray, &hit)) continue;
+        Point p{next_id_++, c, 0, hit.point};
+        const size_t first = out.size();
+        bool owner_sees = false;
+        for (int j = 0; j < n; ++j) {
+          const int k = (c + j) % n;
+          formats::TrackPoint t;
+          if (!See(k, T_world_cam[k], p.world, &t)) continue;
+          owner_sees |= k == c;
+          t.id = p.id;
+          out.push_back(t);
+        }
+        if (!owner_sees) {  // Grazing or at the image edge.
+          out.resize(first);
+          continue;
+        }
+        p.age = 1;
+        points_.push_back(p);
+        ++owned[c];
+      }
+    }
+    return out;
+  }
+
+ private:
+  struct Point {
+    uint32_t id;
+    int owner;
+    int age;
+    Eigen::Vector3d world;
+  };
+  bool See(int c, const SE3& T_world_cam, const Eigen::Vector3d& world, formats::TrackPoint* t) const {
+    const CameraModel& m = *rig_->cameras[c].model;
+    const Eigen::Vector3d pc = T_world_cam.Inverse() * world;
+    Eigen::Vector2d uv;
+    if (!m.Project(pc, &uv) || !m.InImage(uv)) return false;
+    const double d = pc.norm();
+    Hit hit;
+    const Eigen::Vector3d dir = (world - T_world_cam.translation()) / d;
+    if (scene_->Intersect(T_world_cam.translation(), dir, &hit) && hit.distance < d - 1e-3 - 1e-4 * d) return false;  // Occluded.
+    t->bearing = (pc / d).cast<float>();
+    t->uv = uv.cast<float>();
+    t->camera = static_cast<uint16_t>(c);
+    return true;
+  }
+  const Scene* scene_;
+  const Rig* rig_;
+  int per_camera_;
+  std::mt19937_64 rng_;
+  uint32_t next_id_ = 1;
+  std::vector<Point> points_;
+};
+
+}  // namespace
+
+Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::string& out_log, const std::string& gt_tum, const std::string& gt_cloud) {
   OMNI_RETURN_IF_ERROR(o.Validate());
   if (rig_in.num_cameras() == 0 || !rig_in.HasImuExtrinsics()) {
     return InvalidArgumentError("the rig needs cameras with T_cam_imu");
@@ -184,8 +290,10 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
   const int threads = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
   std::vector<Renderer> renderers;
   renderers.reserve(rig.num_cameras());
-  for (const RigCamera& c : rig.cameras) renderers.emplace_back(&scene, c.model.get(), o.supersampling);
+  for (const RigCamera& c : rig.cameras) renderers.emplace_back(&scene, c.model.get(), o.supersampling, o.vignetting);
 
+  std::optional<OracleTracks> oracle;
+  if (o.oracle_tracks > 0) oracle.emplace(&scene, &rig, o.oracle_tracks, o.seed);
   std::mt19937_64 rng(o.seed * 0x5DEECE66Dull + 11);
   std::normal_distribution<double> normal(0.0, 1.0);
   const ImuNoise& n = *rig.imu;
@@ -244,6 +352,10 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
       }
       render_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       OMNI_RETURN_IF_ERROR(writer->WriteFrameSet(set));
+      if (oracle) {
+        const std::vector<formats::TrackPoint> seen = oracle->Observe(traj.Pose(std::clamp(tc + o.cam_imu_time_offset_s, 0.0, T)));
+        OMNI_RETURN_IF_ERROR(writer->WritePointCloud2(formats::kSimTracksTopic, set.t_ns, formats::EncodeTracks(set.t_ns, seen)));
+      }
       ++summary.frame_sets;
       ++ic;
     }
@@ -276,14 +388,19 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
     ++summary.imu_samples;
   }
   summary.render_seconds = render_s;
-  OMNI_RETURN_IF_ERROR(writer->WriteMetadata(
-      "sim", {{"scenario", ToString(to.scenario)}, {"yaw", ToString(to.yaw)}, {"seed", std::to_string(o.seed)},
-              {"duration_s", fmt::format("{}", T)}, {"length_m", fmt::format("{:.3f}", summary.length_m)},
-              {"dark_wall", so.dark_wall ? "true" : "false"}, {"exposure_s", fmt::format("{}", o.exposure_s)},
-              {"lidar", o.lidar.enabled ? "/lidar/points" : ""},
-              {"board", so.board ? o.board_description : ""},
-              {"T_world_board", so.board ? fmt::format("{}", fmt::join(so.board->T_world_board.Matrix().reshaped().eval(), " ")) : ""},
-              {"T_body_lidar", fmt::format("{}", fmt::join(o.lidar.T_body_lidar.Matrix().reshaped().eval(), " "))}}));
+  OMNI_RETURN_IF_ERROR(
+      writer->WriteMetadata("sim", {{"scenario", ToString(to.scenario)},
+                                    {"yaw", ToString(to.yaw)},
+                                    {"seed", std::to_string(o.seed)},
+                                    {"duration_s", fmt::format("{}", T)},
+                                    {"length_m", fmt::format("{:.3f}", summary.length_m)},
+                                    {"dark_wall", so.dark_wall ? "true" : "false"},
+                                    {"exposure_s", fmt::format("{}", o.exposure_s)},
+                                    {"lidar", o.lidar.enabled ? "/lidar/points" : ""},
+                                    {"oracle_tracks", o.oracle_tracks ? formats::kSimTracksTopic : ""},
+                                    {"board", so.board ? o.board_description : ""},
+                                    {"T_world_board", so.board ? fmt::format("{}", fmt::join(so.board->T_world_board.Matrix().reshaped().eval(), " ")) : ""},
+                                    {"T_body_lidar", fmt::format("{}", fmt::join(o.lidar.T_body_lidar.Matrix().reshaped().eval(), " "))}}));
   OMNI_RETURN_IF_ERROR(writer->Close());
   if (!gt_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(gt_tum, gt));
   if (!gt_cloud.empty()) OMNI_RETURN_IF_ERROR(formats::WritePointCloud(gt_cloud, scene.SurfaceCloud(0.02)));

@@ -5,11 +5,16 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
+#include <set>
+
 #include "omni/core/file_util.h"
+#include "omni/formats/feature_tracks.h"
 #include "omni/formats/ros2_messages.h"
 #include "omni/formats/trajectory_io.h"
 #include "reference_rig.h"
 #include "test_data.h"
+#include "tracks.h"
 
 namespace omni::sim {
 namespace {
@@ -37,7 +42,10 @@ TEST(Sim, NoiseFreeImuIntegratesToTheGroundTruth) {
   auto reader = formats::LogReader::Open(dir + "/a.mcap");
   ASSERT_TRUE(reader.ok());
   formats::LogReader::Callbacks cb;
-  cb.on_imu = [&](const formats::ImuSample& s) { imu.push_back(s); return Status::Ok(); };
+  cb.on_imu = [&](const formats::ImuSample& s) {
+    imu.push_back(s);
+    return Status::Ok();
+  };
   ASSERT_TRUE((*reader)->Read(cb).ok());
   ASSERT_EQ(imu.size(), gt->size());
   const Eigen::Vector3d g(0, 0, -9.81);
@@ -47,9 +55,7 @@ TEST(Sim, NoiseFreeImuIntegratesToTheGroundTruth) {
   struct D {
     Eigen::Vector3d dtheta, dv, dp;
   };
-  auto deriv = [&](const Eigen::Quaterniond& qq, const Eigen::Vector3d& vv, const formats::ImuSample& s) {
-    return D{s.gyro, qq * s.accel + g, vv};
-  };
+  auto deriv = [&](const Eigen::Quaterniond& qq, const Eigen::Vector3d& vv, const formats::ImuSample& s) { return D{s.gyro, qq * s.accel + g, vv}; };
   double worst = 0;
   for (size_t k = 0; k + 2 < imu.size(); k += 2) {
     const double h = 2e-3;
@@ -145,6 +151,70 @@ TEST(Sim, SameSeedSameBytesDifferentSeedDifferentNoise) {
   ASSERT_TRUE(a.ok() && b.ok() && c.ok());
   EXPECT_EQ(*a, *b);
   EXPECT_NE(*a, *c);
+}
+
+// The oracle's tracks (/sim/tracks): every observation is the exact projection of one fixed scene
+// point (the ray of its first observation onto the scene), in every camera that sees it, and the
+// points live on as a tracker's features do.
+TEST(Sim, OracleTracksObserveFixedScenePointsExactly) {
+  const std::string dir = testing::MakeTempDir();
+  SimOptions o = Tiny(5.0);
+  o.oracle_tracks = 40;
+  auto sum = Simulate(ReferenceRig(), o, dir + "/a.mcap", dir + "/gt.tum");
+  ASSERT_TRUE(sum.ok()) << sum.status().ToString();
+  auto gt = formats::ReadTumTrajectory(dir + "/gt.tum");
+  ASSERT_TRUE(gt.ok());
+  std::map<int64_t, SE3> pose_at;
+  for (const auto& p : *gt) pose_at[p.t_ns] = p.pose;
+  SceneOptions so = o.scene;
+  so.seed = o.seed;
+  auto scene = Scene::Create(so);
+  ASSERT_TRUE(scene.ok());
+  auto reader = formats::LogReader::Open(dir + "/a.mcap");
+  ASSERT_TRUE(reader.ok());
+  const Rig rig = (*reader)->rig().value();
+  std::map<uint32_t, Eigen::Vector3d> world;  // Point id -> the scene point of its first observation.
+  std::map<uint32_t, std::set<int>> cameras_of;
+  int messages = 0, checked = 0, continued = 0;
+  size_t observations = 0;
+  double worst_rad = 0, worst_px = 0;
+  std::set<uint32_t> prev;
+  ASSERT_TRUE(testing::ForEachTrackMessage(**reader, formats::kSimTracksTopic, [&](int64_t t_ns, const std::vector<formats::TrackPoint>& points) {
+    const SE3& T_world_body = pose_at.at(t_ns);
+    std::set<uint32_t> ids;
+    for (const formats::TrackPoint& t : points) {
+      const SE3 T_world_cam = T_world_body * rig.cameras.at(t.camera).T_cam_imu->Inverse();
+      const Eigen::Vector3d b = t.bearing.cast<double>();
+      Eigen::Vector2d uv;
+      EXPECT_TRUE(rig.cameras[t.camera].model->Project(b, &uv));
+      worst_px = std::max(worst_px, (uv - t.uv.cast<double>()).norm());
+      auto [it, first] = world.try_emplace(t.id);
+      if (first) {
+        Hit hit;
+        EXPECT_TRUE(scene->Intersect(T_world_cam.translation(), T_world_cam.rotation() * b.normalized(), &hit));
+        it->second = hit.point;
+      } else {
+        const Eigen::Vector3d want = (T_world_cam.Inverse() * it->second).normalized();
+        worst_rad = std::max(worst_rad, std::acos(std::clamp(want.dot(b.normalized()), -1.0, 1.0)));
+        ++checked;
+      }
+      cameras_of[t.id].insert(t.camera);
+      continued += !ids.count(t.id) && prev.count(t.id);
+      ids.insert(t.id);
+    }
+    observations += points.size();
+    prev = std::move(ids);
+    ++messages;
+  }));
+  EXPECT_EQ(messages, 101);                // One per frame set: 5 s at 20 Hz, both ends.
+  EXPECT_GE(observations, 101u * 4 * 40);  // Each camera's points, at least in their own camera.
+  EXPECT_GT(checked, 10000);
+  EXPECT_LT(worst_px, 1e-3);                 // float32 storage of the bearing and the pixel.
+  EXPECT_LT(worst_rad, 2e-6);                // The same scene point in every later observation (float32 bearings).
+  EXPECT_GT(continued, 100 * 4 * 40 * 0.8);  // Most points carry on from frame to frame.
+  int in_two = 0;
+  for (const auto& [id, cams] : cameras_of) in_two += cams.size() >= 2;
+  EXPECT_GT(in_two, 40);  // Seen across cameras (the fisheyes overlap).
 }
 
 TEST(Sim, LogOpensWithTheScaledRigAndAllCameras) {
@@ -250,15 +320,18 @@ TEST(Sim, LidarScansAndMotionBlurInTheLog) {
   int scans = 0;
   formats::McapIndexedReader::MessageFilter f;
   f.topics = {"/lidar/points"};
-  ASSERT_TRUE((*reader)->ReadMessages(f, [&](const formats::mcap::Channel&, const formats::mcap::Message& m) {
-    auto pc = formats::ros2::Decode<formats::ros2::PointCloud2>(m.data);
-    EXPECT_TRUE(pc.ok());
-    EXPECT_GT(pc->width, 1800u);
-    EXPECT_EQ(pc->point_step, 12u);
-    EXPECT_EQ(pc->header.frame_id, "lidar");
-    ++scans;
-    return Status::Ok();
-  }).ok());
+  ASSERT_TRUE((*reader)
+                  ->ReadMessages(f,
+                                 [&](const formats::mcap::Channel&, const formats::mcap::Message& m) {
+                                   auto pc = formats::ros2::Decode<formats::ros2::PointCloud2>(m.data);
+                                   EXPECT_TRUE(pc.ok());
+                                   EXPECT_GT(pc->width, 1800u);
+                                   EXPECT_EQ(pc->point_step, 12u);
+                                   EXPECT_EQ(pc->header.frame_id, "lidar");
+                                   ++scans;
+                                   return Status::Ok();
+                                 })
+                  .ok());
   EXPECT_EQ(scans, 111);
 }
 

@@ -6,6 +6,7 @@
 #include <random>
 #include <set>
 
+#include "ate.h"
 #include "omni/core/file_util.h"
 #include "omni/core/options_schema.h"
 #include "omni/evaluation/trajectory_eval.h"
@@ -16,9 +17,9 @@
 #include "omni/sim/simulator.h"
 #include "omni/vio/batch_vio.h"
 #include "omni/vio/pipeline.h"
-#include "ate.h"
 #include "reference_rig.h"
 #include "test_data.h"
+#include "tracks.h"
 
 namespace omni::vio {
 namespace {
@@ -77,35 +78,23 @@ TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
   // The feature tracks, one PointCloud2 per frame set: each feature's pixel unprojects to its
   // bearing through its camera's model, and ids continue from frame to frame.
   const Rig rig = (*log)->rig().value();
-  formats::McapIndexedReader::MessageFilter filter;
-  filter.topics = {"/vio/tracks"};
   int track_msgs = 0, checked = 0, continued = 0;
   std::set<uint32_t> prev_ids;
-  ASSERT_TRUE((*log)->mcap().ReadMessages(filter, [&](const formats::mcap::Channel&, const formats::mcap::Message& m) {
-    auto pc = formats::ros2::Decode<formats::ros2::PointCloud2>(m.data);
-    EXPECT_TRUE(pc.ok());
-    if (!pc.ok()) return Status::Ok();
-    EXPECT_EQ(pc->point_step, 28u);
-    EXPECT_EQ(pc->fields.size(), 8u);
+  ASSERT_TRUE(testing::ForEachTrackMessage(**log, "/vio/tracks", [&](int64_t, const std::vector<formats::TrackPoint>& points) {
     std::set<uint32_t> ids;
-    for (uint32_t i = 0; i < pc->width; ++i) {
-      const uint8_t* p = pc->data.data() + i * pc->point_step;
-      float xyzuv[5];
-      uint32_t id;
-      uint16_t cam;
-      std::memcpy(xyzuv, p, 20), std::memcpy(&id, p + 20, 4), std::memcpy(&cam, p + 26, 2);
-      ids.insert(id);
-      continued += prev_ids.count(id);
-      if (i % 50 != 0 || !std::isfinite(xyzuv[3])) continue;
+    for (size_t i = 0; i < points.size(); ++i) {
+      const formats::TrackPoint& t = points[i];
+      ids.insert(t.id);
+      continued += prev_ids.count(t.id);
+      if (i % 50 != 0 || !std::isfinite(t.uv.x())) continue;
       Eigen::Vector3d ray;
-      EXPECT_TRUE(rig.cameras.at(cam).model->Unproject(Eigen::Vector2d(xyzuv[3], xyzuv[4]), &ray));
-      EXPECT_LT((ray - Eigen::Vector3d(xyzuv[0], xyzuv[1], xyzuv[2]).cast<double>()).norm(), 1e-4);  // float32 storage.
+      EXPECT_TRUE(rig.cameras.at(t.camera).model->Unproject(t.uv.cast<double>(), &ray));
+      EXPECT_LT((ray - t.bearing.cast<double>()).norm(), 1e-4);  // float32 storage.
       ++checked;
     }
     prev_ids = std::move(ids);
     ++track_msgs;
-    return Status::Ok();
-  }).ok());
+  }));
   EXPECT_EQ(track_msgs, r->frames);
   EXPECT_GT(checked, 1000);
   EXPECT_GT(continued, 300 * (track_msgs - 1));  // ~90 of 100 features a camera carry on.
@@ -153,9 +142,10 @@ TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
   double mean_nees = 0, mean_nees_rot = 0;
   for (double x : nees) mean_nees += x / nees.size();
   for (double x : nees_rot) mean_nees_rot += x / nees_rot.size();
-  std::printf("covariance: %zu keyframes, mean NEES position %.2f, attitude %.2f (3 if consistent), last sigma %.4f m, last error %.4f m\n",
-              nees.size(), mean_nees, mean_nees_rot, sigma_m.back(), err_m.back());
-  for (size_t i = 0; i < nees.size(); i += std::max<size_t>(1, nees.size() / 8)) std::printf("  kf %zu: sigma %.4f m, error %.4f m, NEES %.2f\n", i, sigma_m[i], err_m[i], nees[i]);
+  std::printf("covariance: %zu keyframes, mean NEES position %.2f, attitude %.2f (3 if consistent), last sigma %.4f m, last error %.4f m\n", nees.size(),
+              mean_nees, mean_nees_rot, sigma_m.back(), err_m.back());
+  for (size_t i = 0; i < nees.size(); i += std::max<size_t>(1, nees.size() / 8))
+    std::printf("  kf %zu: sigma %.4f m, error %.4f m, NEES %.2f\n", i, sigma_m[i], err_m[i], nees[i]);
   // Measured: position NEES 1.1 (sigma ~1.6x the error's spread: conservative), sigma growing
   // from 2.5 mm to 3 cm with the distance flown (VIO's unobservable drift); attitude 0.26 (the
   // configured pixel noise, 0.5 px + 1 px/s, is pessimistic for rendered images). Consistent
@@ -174,6 +164,54 @@ TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
 // Online calibration on a flight with rotational excitation (random path, 2 m/s^2, yaw following
 // the path): the images are 10 ms late against the IMU (the log's calibration says so), and the
 // runs are given a calibration that is wrong, through --camchain.
+// The estimator against the simulator as an oracle: fed the exact observations of scene points
+// (/sim/tracks) instead of tracked ones, with a perfect IMU it reproduces the ground truth (the
+// factors, the marginalization prior and the IMU integration add no error of their own); with the
+// IMU's noise it stays within a few millimetres; without the cross-camera observations (the
+// rig's baselines) the same noisy IMU leaves it several times worse. A log without /sim/tracks is
+// refused by name.
+TEST(BatchVio, ExactFeaturesGiveTheEstimatorsOwnFloor) {
+  const std::string dir = testing::MakeTempDir();
+  sim::SimOptions so;
+  so.width = 64;  // The oracle's features do not come from the images.
+  so.height = 36;
+  so.trajectory.duration_s = 12.0;
+  so.trajectory.scenario = sim::Scenario::kCircle;
+  so.oracle_tracks = 100;
+  const auto ate_of = [&](const std::string& name, bool imu_noise, bool cross) {
+    so.imu_noise = imu_noise;
+    auto s = sim::Simulate(testing::ReferenceRig(), so, dir + "/" + name + ".mcap", dir + "/" + name + ".gt.tum", "");
+    EXPECT_TRUE(s.ok()) << s.status().ToString();
+    BatchVioOptions o;
+    o.log_path = dir + "/" + name + ".mcap";
+    o.out_tum = dir + "/" + name + ".tum";
+    o.oracle_tracks = true;
+    o.config.frontend.cross_camera = cross;
+    auto r = RunBatchVio(o);
+    EXPECT_TRUE(r.ok()) << r.status().ToString();
+    if (!r.ok()) return 1e9;
+    EXPECT_EQ(r->failures, 0);
+    if (cross) EXPECT_GT(r->mean_cross, 100);
+    const double ate = AteSe3(dir + "/" + name + ".gt.tum", o.out_tum);
+    std::printf("%s: ATE %.6f m\n%s", name.c_str(), ate, r->BriefReport().c_str());
+    return ate;
+  };
+  EXPECT_LT(ate_of("exact", false, true), 1e-4);  // Measured < 1e-6 m (30 s, 640x360).
+  const double noisy = ate_of("imu_noise", true, true);
+  EXPECT_LT(noisy, 0.006);  // Measured 0.0031 m on a 30 s circle.
+  EXPECT_GT(ate_of("imu_noise_no_cross", true, false), 2 * noisy);
+  BatchVioOptions none;
+  none.log_path = dir + "/none.mcap";
+  so.oracle_tracks = 0;
+  so.trajectory.duration_s = 5.0;
+  ASSERT_TRUE(sim::Simulate(testing::ReferenceRig(), so, none.log_path, "", "").ok());
+  none.oracle_tracks = true;
+  none.out_tum = dir + "/none.tum";
+  auto r = RunBatchVio(none);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().ToString().find("/sim/tracks"), std::string::npos) << r.status().ToString();
+}
+
 TEST(BatchVio, OnlineCalibrationRecoversTimeOffsetAndExtrinsics) {
   const std::string dir = testing::MakeTempDir();
   sim::SimOptions so;

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <map>
+#include <set>
 
 #include "omni/sim/simulator.h"
 #include "omni/vio/frontend.h"
@@ -24,7 +25,7 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
   ASSERT_TRUE(fe.ok()) << fe.status().ToString();
   const double t0 = 20.0;
   std::map<uint64_t, std::pair<int, Eigen::Vector3d>> first;  // id -> camera, bearing at t0.
-  std::map<int, std::vector<double>> err_px;  // Frames tracked -> errors.
+  std::map<int, std::vector<double>> err_px;                  // Frames tracked -> errors.
   std::vector<double> cross_px;
   for (int k = 0; k <= 40; ++k) {
     const double t = t0 + 0.05 * k;
@@ -86,14 +87,60 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
     ASSERT_GT(e.size(), 100u);
     std::sort(e.begin(), e.end());
     const double median = e[e.size() / 2], p90 = e[e.size() * 9 / 10];
-    std::printf("%zu tracks over %d frames: median error %.3f px, p90 %.3f px (cylinder f = %.1f px/rad)\n", e.size(), k, median, p90,
-                (*fe)->focal_px());
+    std::printf("%zu tracks over %d frames: median error %.3f px, p90 %.3f px (cylinder f = %.1f px/rad)\n", e.size(), k, median, p90, (*fe)->focal_px());
     // The error grows with the perspective change of the patch (translation-only alignment):
     // measured 0.20 / 0.88 px medians at 8 / 40 frames, which the estimator models as noise that
     // grows with the time between two observations (estimator.pixel_sigma_per_s).
     EXPECT_LT(median, k == 8 ? 0.3 : 1.2);
     EXPECT_LT(p90, k == 8 ? 0.8 : 3.5);
   }
+}
+
+}  // namespace
+}  // namespace omni::vio
+
+namespace omni::vio {
+namespace {
+
+// The rig's cameras turned about the body's z axis by `deg` (positions and directions alike).
+Rig Yawed(Rig rig, const std::vector<double>& deg) {
+  std::vector<RigCamera> cams;
+  for (size_t k = 0; k < deg.size(); ++k) {
+    RigCamera c = rig.cameras[0];
+    const SE3 turn(Eigen::Quaterniond(Eigen::AngleAxisd(deg[k] * M_PI / 180, Eigen::Vector3d::UnitZ())), Eigen::Vector3d::Zero());
+    c.T_cam_imu = *c.T_cam_imu * turn.Inverse();
+    c.T_cn_cnm1.reset();
+    cams.push_back(c);
+  }
+  rig.cameras = cams;
+  return rig;
+}
+
+std::set<std::pair<size_t, size_t>> Pairs(const Rig& rig, const std::vector<int>& cameras) {
+  auto fe = Frontend::Create(rig, cameras, FrontendOptions{});
+  EXPECT_TRUE(fe.ok()) << fe.status().ToString();
+  if (!fe.ok()) return {};
+  return {(*fe)->cross_pairs().begin(), (*fe)->cross_pairs().end()};
+}
+
+// Cameras are matched across where their views overlap, whatever their order or number: the
+// reference rig's neighbours (not its opposite cameras, 180 deg apart), the same neighbours when
+// the cameras are given in another order, every pair of a three-camera rig 120 deg apart.
+TEST(Frontend, CrossCameraPairsFollowTheViewsNotTheOrder) {
+  const Rig rig = testing::ReferenceRig();
+  using P = std::set<std::pair<size_t, size_t>>;
+  EXPECT_EQ(Pairs(rig, {0, 1, 2, 3}), (P{{0, 1}, {1, 0}, {1, 2}, {2, 1}, {2, 3}, {3, 2}, {3, 0}, {0, 3}}));
+  // Rig cameras 0, 2, 1, 3 at positions 0..3: rig neighbours 0-1 are positions 0-2, 1-2 are 2-1, ...
+  EXPECT_EQ(Pairs(rig, {0, 2, 1, 3}), (P{{0, 2}, {2, 0}, {2, 1}, {1, 2}, {1, 3}, {3, 1}, {3, 0}, {0, 3}}));
+  EXPECT_EQ(Pairs(rig, {0, 2}), P{});
+  EXPECT_EQ(Pairs(Yawed(rig, {0, 120, 240}), {0, 1, 2}), (P{{0, 1}, {1, 0}, {1, 2}, {2, 1}, {0, 2}, {2, 0}}));
+  // Two cameras looking the same way (a forward stereo pair) overlap almost wholly.
+  EXPECT_EQ(Pairs(Yawed(rig, {0, 10}), {0, 1}), (P{{0, 1}, {1, 0}}));
+  FrontendOptions off;
+  off.cross_camera = false;
+  auto fe = Frontend::Create(rig, {0, 1, 2, 3}, off);
+  ASSERT_TRUE(fe.ok());
+  EXPECT_TRUE((*fe)->cross_pairs().empty());
 }
 
 }  // namespace

@@ -28,15 +28,19 @@ struct BatchVioOptions {
   // A Kalibr camchain to use instead of the log's camera calibration (the same cameras and
   // resolutions; the IMU noise stays the log's): reprocessing with a new calibration.
   std::string camchain;
-  std::vector<int> cameras;   // Rig indices; empty: all.
-  double start_s = 0;         // Skip this much of the log (from its first message), s.
-  std::string out_tum;        // T_world_imu at every frame (TUM).
-  std::string out_log;        // /vio/odometry (frame rate), /vio/odometry_imu (IMU rate), /vio/landmarks, /vio/tracks (features).
+  std::vector<int> cameras;  // Rig indices; empty: all.
+  double start_s = 0;        // Skip this much of the log (from its first message), s.
+  std::string out_tum;       // T_world_imu at every frame (TUM).
+  std::string out_log;       // /vio/odometry (frame rate), /vio/odometry_imu (IMU rate), /vio/landmarks, /vio/tracks (features).
   // The log's rig with the online calibration's estimate (Kalibr camchain; needs
   // estimator.estimate_extrinsics and/or estimate_time_offset).
   std::string out_camchain;
   VioConfig config;
-  bool strict = false;        // A message that does not decode ends the run (default: skipped, counted); so does a rig whose T_cn_cnm1 contradicts T_cam_imu (default: a warning).
+  // The simulator's exact observations (/sim/tracks, omni sim --oracle-tracks) in place of the
+  // tracker: what the estimator gives with perfect features.
+  bool oracle_tracks = false;
+  bool strict = false;  // A message that does not decode ends the run (default: skipped, counted); so does a rig whose T_cn_cnm1 contradicts T_cam_imu
+                        // (default: a warning).
   std::function<void(int64_t done_ns, int64_t span_ns, const std::string& detail)> progress;
 };
 
@@ -44,19 +48,20 @@ struct BatchVioSummary {
   int frames = 0, keyframes = 0, estimated = 0;
   std::vector<int> cameras;
   std::vector<double> mean_tracks;  // Per camera, features per frame.
-  bool started_moving = false;  // The initialization found the rig in motion.
+  double mean_cross = 0;            // Cross-camera matches per keyframe.
+  bool started_moving = false;      // The initialization found the rig in motion.
   int failures = 0;
   std::vector<std::string> failure_messages;  // "t = 12.35 s: speed ..." (first few).
   int imu_gaps = 0, frame_gaps = 0;           // Gaps > 3 samples / > 1.5 frame periods.
   double frontend_ms = 0, solve_ms = 0;       // Means per frame / per keyframe.
   double preintegration_ms = 0;               // Mean per frame.
   double mean_iterations = 0;
-  double wall_s = 0, log_span_s = 0;          // Real-time factor = log_span_s / wall_s.
+  double wall_s = 0, log_span_s = 0;  // Real-time factor = log_span_s / wall_s.
   // The online calibration (estimate_extrinsics / estimate_time_offset) at the end of the run.
   bool extrinsics_estimated = false, time_offset_estimated = false;
   VioCalibration calibration;
   std::vector<double> extrinsic_change_m, extrinsic_change_deg;  // Per camera, from the rig's calibration.
-  formats::SkippedMessages skipped;  // Messages of the log that did not decode.
+  formats::SkippedMessages skipped;                              // Messages of the log that did not decode.
   std::string BriefReport() const;
 };
 
@@ -65,7 +70,6 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& options);
 // A frame set's tracked features (`cameras`: the rig indices of frame.cameras) as one
 // sensor_msgs/PointCloud2 on `topic`: x, y, z the unit bearing in its camera's frame, u, v its pixel
 // in that camera's raw image (NaN outside the model's domain), id, age (frames tracked), camera.
-inline constexpr size_t kTrackPointBytes = 28;  // One feature in that message.
 Status WriteTracks(formats::LogWriter* log, const std::string& topic, const FrontendFrame& frame, const Rig& rig, const std::vector<int>& cameras);
 
 // `rig` with the selected cameras' T_cam_imu (and T_cn_cnm1, where given, to match) and every

@@ -11,6 +11,7 @@
 // otherwise see), the RANSAC against the last keyframe (a wider baseline than one frame's) and
 // the cross-camera matches. The estimator calls the second through its keyframe hook.
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <vector>
 
@@ -20,24 +21,25 @@
 #include "omni/core/camera.h"
 #include "omni/core/rig.h"
 #include "omni/core/status.h"
+#include "omni/formats/feature_tracks.h"
 #include "omni/formats/log.h"
 
 namespace omni::vio {
 
 struct FrontendOptions {
-  int cylinder_width = 320;          // Cylindrical virtual camera width, px.
-  int cylinder_height = 240;         // Height, px (f_y = f_phi).
-  double cylinder_fov_deg = 190;     // Horizontal field of view, degrees.
-  int max_features = 100;            // Per camera (80: 25% faster, ATE 5.3 against 3.3 cm on infinity/follow).
-  double redetect_ratio = 0.8;       // New corners when fewer than this share of the budget is tracked.
-  int min_distance_px = 12;          // Between features.
-  double quality_level = 0.01;       // Good-features-to-track quality, relative to the best corner.
-  int lk_window_px = 11;            // 11: as accurate as 21 on the simulated flights, half the time.
+  int cylinder_width = 320;       // Cylindrical virtual camera width, px.
+  int cylinder_height = 240;      // Height, px (f_y = f_phi).
+  double cylinder_fov_deg = 190;  // Horizontal field of view, degrees.
+  int max_features = 100;         // Per camera (80: 25% faster, ATE 5.3 against 3.3 cm on infinity/follow).
+  double redetect_ratio = 0.8;    // New corners when fewer than this share of the budget is tracked.
+  int min_distance_px = 12;       // Between features.
+  double quality_level = 0.01;    // Good-features-to-track quality, relative to the best corner.
+  int lk_window_px = 11;          // 11: as accurate as 21 on the simulated flights, half the time.
   int lk_levels = 3;
   double fb_threshold_px = 1.0;      // Forward-backward error allowed.
   double ransac_threshold_px = 1.5;  // Essential-matrix RANSAC threshold (0: off).
   bool refine_to_reference = true;   // Re-align each track to its first appearance at keyframes.
-  bool cross_camera = true;          // Track features into adjacent cameras with overlapping views.
+  bool cross_camera = true;          // Track features into the cameras whose views overlap theirs.
   double cross_depth_m = 3.0;        // Depth assumed to seed the cross-camera search.
   double cross_epipolar_px = 2.0;    // Cross-camera matches must lie this close to the epipolar plane.
   double refine_max_shift_px = 2.0;  // Larger corrections are not trusted (the track is dropped).
@@ -57,7 +59,7 @@ struct FrontendOptions {
     v.Field("fb_threshold_px", &fb_threshold_px, "forward-backward tracking error allowed, px");
     v.Field("ransac_threshold_px", &ransac_threshold_px, "essential-matrix RANSAC threshold, px (0: off)");
     v.Field("refine_to_reference", &refine_to_reference, "re-align tracks to their first appearance (no drift)");
-    v.Field("cross_camera", &cross_camera, "track features into adjacent cameras where their views overlap");
+    v.Field("cross_camera", &cross_camera, "track features into the other cameras where their views overlap");
     v.Field("cross_depth_m", &cross_depth_m, "depth assumed to seed the cross-camera search, m");
     v.Field("cross_epipolar_px", &cross_epipolar_px, "cross-camera matches must lie this close to the epipolar plane, px");
     v.Field("refine_max_shift_px", &refine_max_shift_px, "larger re-alignments drop the track, px");
@@ -65,10 +67,10 @@ struct FrontendOptions {
 };
 
 struct Feature {
-  uint64_t id = 0;               // Unique over cameras and time.
-  Eigen::Vector3d bearing;       // Unit, fisheye camera frame.
-  Eigen::Vector2f uv;            // In the tracking image.
-  int age = 0;                   // Frames tracked.
+  uint64_t id = 0;          // Unique over cameras and time.
+  Eigen::Vector3d bearing;  // Unit, fisheye camera frame.
+  Eigen::Vector2f uv;       // In the tracking image.
+  int age = 0;              // Frames tracked.
   // d bearing / dt from the camera's previous frame, 1/s (zero for a new feature): the estimator
   // moves observations along it when it estimates the camera-IMU time offset.
   Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
@@ -101,6 +103,16 @@ class Frontend {
   // cross-camera matches added.
   Status CompleteKeyframe(FrontendFrame* frame);
   const std::vector<int>& cameras() const { return cameras_; }
+  // An oracle in place of the tracker (the simulator's exact observations, /sim/tracks, by frame
+  // set stamp): Process() takes each frame set's features from it instead of its images. A point is
+  // a feature of the first selected camera that saw it (its owner) while the owner sees it; its
+  // observations in the other selected cameras are the keyframe's cross-camera matches, as the
+  // tracker's would be. A frame set without an entry is an error.
+  using OracleTracks = std::map<int64_t, std::vector<formats::TrackPoint>>;
+  void UseOracle(std::shared_ptr<const OracleTracks> tracks) { oracle_ = std::move(tracks); }
+  // The camera pairs matched across (indices into cameras(), both directions): every two whose
+  // tracking images share at least kMinSharedView of their directions.
+  const std::vector<std::pair<size_t, size_t>>& cross_pairs() const { return cross_pairs_; }
   // Pixels per radian of the tracking images (scales bearing residuals to pixels).
   double focal_px() const { return focal_px_; }
 
@@ -130,7 +142,11 @@ class Frontend {
   };
   Frontend() = default;
   bool Bearing(const Camera& c, const cv::Point2f& uv, Eigen::Vector3d* b) const;
+  Result<FrontendFrame> ProcessOracle(const formats::FrameSet& frame_set);
   bool Pixel(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* uv) const;
+  // The share of camera `from`'s tracking image whose directions camera `to`'s also sees.
+  double SharedView(size_t from, size_t to) const;
+  static constexpr double kMinSharedView = 0.1;  // Below it two cameras are not matched across.
   void MatchAcross(size_t from, size_t to, const std::vector<Feature>& feats, FrontendFrame* out) const;
   // Re-aligns camera k's tracks to their references; returns the dropped ones' flags.
   std::vector<bool> RefineToReference(Camera& c) const;
@@ -144,6 +160,10 @@ class Frontend {
   std::vector<int> cameras_;
   std::vector<Camera> cams_;
   uint64_t next_id_ = 1;
+  std::shared_ptr<const OracleTracks> oracle_;
+  std::map<uint32_t, size_t> oracle_owner_;                              // Point id -> its owner (index into cams_).
+  std::vector<CrossObservation> oracle_cross_;                           // The last oracle frame's other observations.
+  std::map<uint32_t, std::pair<Eigen::Vector3d, int>> oracle_bearings_;  // Point id -> last bearing, age.
   int64_t last_t_ns_ = -1;
   double focal_px_ = 0;
 };

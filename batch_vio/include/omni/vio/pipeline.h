@@ -4,13 +4,13 @@
 // this class, so that a live run in lockstep reproduces the batch trajectory exactly.
 #include <condition_variable>
 #include <deque>
-#include <limits>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <optional>
-#include <thread>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "omni/vio/estimator.h"
@@ -75,8 +75,7 @@ class VioPipeline {
   // thread of the pipeline's own (the live mode): AddFrameSet returns a keyframe's predicted pose
   // at once and the next frames are tracked and predicted while its window is solved; results then
   // depend on timing. Without it (batch, lockstep) everything runs in the caller's thread, in order.
-  static Result<std::unique_ptr<VioPipeline>> Create(const Rig& rig, std::vector<int> cameras, const VioConfig& config,
-                                                     bool background_window = false);
+  static Result<std::unique_ptr<VioPipeline>> Create(const Rig& rig, std::vector<int> cameras, const VioConfig& config, bool background_window = false);
   ~VioPipeline();
   // An IMU sample (time order; out-of-order and duplicate samples are skipped). Returns the state
   // propagated to it once initialized (the IMU-rate output).
@@ -106,6 +105,8 @@ class VioPipeline {
   // to t0_ns). With the background window: after Flush.
   BatchVioSummary Summary(double wall_s) const;
   void set_time_origin(int64_t t0_ns) { t0_ns_ = t0_ns; }
+  // The front end takes its features from an oracle (Frontend::UseOracle); before the first frame set.
+  void UseOracle(std::shared_ptr<const Frontend::OracleTracks> tracks) { frontend_->UseOracle(std::move(tracks)); }
 
  private:
   VioPipeline() = default;
@@ -120,7 +121,7 @@ class VioPipeline {
   int frames_ = 0, keyframes_ = 0, estimated_ = 0, failures_ = 0, imu_gaps_ = 0, frame_gaps_ = 0;
   std::vector<std::string> failure_messages_;
   std::vector<double> tracks_;
-  double fe_ms_ = 0, kf_stage_ms_ = 0, solve_ms_ = 0, iterations_ = 0, pre_ms_ = 0;
+  double fe_ms_ = 0, kf_stage_ms_ = 0, solve_ms_ = 0, iterations_ = 0, pre_ms_ = 0, cross_matches_ = 0;
   // The background window: one keyframe job at a time.
   bool background_ = false;
   bool keep_tracks_ = false;
@@ -133,9 +134,9 @@ class VioPipeline {
     FrontendFrame frame;
     Estimator::Step step;
   };
-  std::optional<Job> job_;       // Waiting for the window thread.
-  bool window_busy_ = false;     // A keyframe job queued or running.
-  bool frontend_busy_ = false;   // Its front-end stage not done yet (the next frame's tracking waits).
+  std::optional<Job> job_;      // Waiting for the window thread.
+  bool window_busy_ = false;    // A keyframe job queued or running.
+  bool frontend_busy_ = false;  // Its front-end stage not done yet (the next frame's tracking waits).
   bool quit_ = false;
   Status job_error_ = Status::Ok();
 };

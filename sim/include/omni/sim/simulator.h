@@ -22,7 +22,7 @@ struct LidarOptions {
   bool enabled = false;
   double rate_hz = 10.0;
   int points_per_scan = 20000;
-  double range_noise_m = 0.02;      // Std along the beam.
+  double range_noise_m = 0.02;  // Std along the beam.
   double min_range_m = 0.1, max_range_m = 40.0;
   double fov_down_deg = -7.0, fov_up_deg = 52.0;
   SE3 T_body_lidar = SE3(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 0, 0.1));
@@ -31,26 +31,30 @@ struct LidarOptions {
 struct SimOptions {
   TrajectoryOptions trajectory;
   SceneOptions scene;
-  int width = 0, height = 0;             // Rendered resolution (0: the rig's own); intrinsics scaled.
+  int width = 0, height = 0;  // Rendered resolution (0: the rig's own); intrinsics scaled.
   double camera_rate_hz = 20.0;
-  double imu_rate_hz = 0.0;              // 0: the rig's IMU file rate (500 Hz for hw/omninxt).
+  double imu_rate_hz = 0.0;  // 0: the rig's IMU file rate (500 Hz for hw/omninxt).
   double mocap_rate_hz = 100.0;
-  bool imu_noise = true;                 // White noise and bias random walks from the IMU file.
-  double cam_imu_time_offset_s = 0.0;    // Images show the scene at stamp + offset (Kalibr timeshift).
-  double image_noise_sigma = 2.0;        // Grey levels (0 to disable).
-  bool vignetting = true;                // cos^4-like fall-off towards the image border.
-  double exposure_variation = 0.1;       // Slow gain change, +- this fraction.
-  double mocap_noise_m = 0.0;            // Position noise of the motion capture (std, m).
+  bool imu_noise = true;               // White noise and bias random walks from the IMU file.
+  double cam_imu_time_offset_s = 0.0;  // Images show the scene at stamp + offset (Kalibr timeshift).
+  double image_noise_sigma = 2.0;      // Grey levels (0 to disable).
+  bool vignetting = true;              // cos^4-like fall-off towards the image border.
+  double exposure_variation = 0.1;     // Slow gain change, +- this fraction (0..1).
+  double mocap_noise_m = 0.0;          // Position noise of the motion capture (std, m).
   double mocap_noise_rad = 0.0;
-  SE3 T_body_marker;                     // Motion-capture marker in the body frame.
-  int supersampling = 1;                 // Rays per pixel side (1: one ray, band-limited texture).
-  double exposure_s = 0.0;               // Motion blur: renders averaged over the exposure (0: off).
-  int blur_samples = 4;                  // Renders per image when motion blur is on.
-  LidarOptions lidar;                    // Scans on /lidar/points (sensor frame "lidar").
-  uint64_t seed = 1;                     // Noise; the scene and random trajectory use it too.
-  std::string board_description;        // What scene.board shows, for the log's metadata.
+  SE3 T_body_marker;        // Motion-capture marker in the body frame.
+  int supersampling = 1;    // Rays per pixel side (1: one ray, band-limited texture).
+  double exposure_s = 0.0;  // Motion blur: renders averaged over the exposure (0: off).
+  int blur_samples = 4;     // Renders per image when motion blur is on.
+  LidarOptions lidar;       // Scans on /lidar/points (sensor frame "lidar").
+  // Exact observations of this many scene points per camera on /sim/tracks, one message per frame
+  // set (formats/feature_tracks.h; 0: none): the oracle omni vio --oracle-tracks uses in place of
+  // its tracker.
+  int oracle_tracks = 0;
+  uint64_t seed = 1;              // Noise; the scene and random trajectory use it too.
+  std::string board_description;  // What scene.board shows, for the log's metadata.
   formats::Compression compression = formats::Compression::kZstd;
-  int threads = 0;                       // Render threads (0: hardware concurrency).
+  int threads = 0;  // Render threads (0: hardware concurrency).
   Status Validate() const;
 };
 
@@ -63,8 +67,7 @@ struct SimSummary {
 
 // One scan of the scanner at T_world_lidar: points in the lidar frame (noisy ranges); scan_index
 // advances the non-repetitive pattern.
-std::vector<Eigen::Vector3f> LidarScan(const Scene& scene, const SE3& T_world_lidar, const LidarOptions& options,
-                                       int64_t scan_index, uint64_t seed);
+std::vector<Eigen::Vector3f> LidarScan(const Scene& scene, const SE3& T_world_lidar, const LidarOptions& options, int64_t scan_index, uint64_t seed);
 
 // A rig's camera models at the rendered resolution (the log's calibration), with T_cn_cnm1 made
 // consistent with T_cam_imu (the simulated rig is exact).
@@ -73,7 +76,8 @@ Result<Rig> RenderedRig(const Rig& rig, int width, int height);
 // Renders one camera image (mono8, row-major) of the scene from T_world_cam.
 class Renderer {
  public:
-  Renderer(const Scene* scene, const CameraModel* camera, int supersampling = 1);
+  // vignetting: the fisheye's fall-off towards the border (off: a flat response).
+  Renderer(const Scene* scene, const CameraModel* camera, int supersampling = 1, bool vignetting = true);
   void Render(const SE3& T_world_cam, uint8_t* image, double gain, int threads) const;
   // The scene point the renderer's ray through pixel position uv hits (pixel centres at integers;
   // for tests), false where there is no ray or hit.
@@ -83,14 +87,14 @@ class Renderer {
   const Scene* scene_;
   const CameraModel* camera_;
   int ss_;
-  std::vector<Eigen::Vector3f> rays_;   // Per sub-sample, camera frame; zero = invalid.
-  std::vector<float> pixel_angle_;      // Angular size of a pixel (rad), per pixel.
+  std::vector<Eigen::Vector3f> rays_;  // Per sub-sample, camera frame; zero = invalid.
+  std::vector<float> pixel_angle_;     // Angular size of a pixel (rad), per pixel.
   std::vector<float> vignette_;
 };
 
 // Simulates the whole flight and writes the log (and, when their paths are non-empty, the
 // ground-truth TUM trajectory of the IMU and the scene's surface cloud).
-Result<SimSummary> Simulate(const Rig& rig, const SimOptions& options, const std::string& out_log,
-                            const std::string& gt_tum = "", const std::string& gt_cloud = "");
+Result<SimSummary> Simulate(const Rig& rig, const SimOptions& options, const std::string& out_log, const std::string& gt_tum = "",
+                            const std::string& gt_cloud = "");
 
 }  // namespace omni::sim
