@@ -183,21 +183,7 @@ class OracleTracks {
     std::vector<int> owned(n, 0);
     std::vector<Point> alive;
     for (Point& p : points_) {
-      const size_t first = out.size();
-      bool owner_sees = false;
-      for (int j = 0; j < n; ++j) {  // The owner's observation first.
-        const int c = (p.owner + j) % n;
-        formats::TrackPoint t;
-        if (!See(c, T_world_cam[c], p.world, &t)) continue;
-        owner_sees |= c == p.owner;
-        t.id = p.id;
-        t.age = static_cast<uint16_t>(std::min(p.age, 65535));
-        out.push_back(t);
-      }
-      if (!owner_sees) {
-        out.resize(first);
-        continue;
-      }
+      if (!ObservePoint(p, T_world_cam, &out)) continue;
       ++p.age;
       ++owned[p.owner];
       alive.push_back(p);
@@ -213,20 +199,7 @@ class OracleTracks {
         Hit hit;
         if (!scene_->Intersect(T_world_cam[c].translation(), T_world_cam[c].rotation() * ray, &hit)) continue;
         Point p{next_id_++, c, 0, hit.point};
-        const size_t first = out.size();
-        bool owner_sees = false;
-        for (int j = 0; j < n; ++j) {
-          const int k = (c + j) % n;
-          formats::TrackPoint t;
-          if (!See(k, T_world_cam[k], p.world, &t)) continue;
-          owner_sees |= k == c;
-          t.id = p.id;
-          out.push_back(t);
-        }
-        if (!owner_sees) {  // Grazing or at the image edge.
-          out.resize(first);
-          continue;
-        }
+        if (!ObservePoint(p, T_world_cam, &out)) continue;  // Grazing or at the image edge.
         p.age = 1;
         points_.push_back(p);
         ++owned[c];
@@ -242,6 +215,23 @@ class OracleTracks {
     int age;
     Eigen::Vector3d world;
   };
+  // Appends p's observations in every camera that sees it, its owner's first; false, appending
+  // nothing, where its owner does not see it.
+  bool ObservePoint(const Point& p, const std::vector<SE3>& T_world_cam, std::vector<formats::TrackPoint>* out) const {
+    const int n = rig_->num_cameras();
+    for (int j = 0; j < n; ++j) {
+      const int c = (p.owner + j) % n;
+      formats::TrackPoint t;
+      if (!See(c, T_world_cam[c], p.world, &t)) {
+        if (j == 0) return false;
+        continue;
+      }
+      t.id = p.id;
+      t.age = static_cast<uint16_t>(std::min(p.age, 65535));
+      out->push_back(t);
+    }
+    return true;
+  }
   bool See(int c, const SE3& T_world_cam, const Eigen::Vector3d& world, formats::TrackPoint* t) const {
     const CameraModel& m = *rig_->cameras[c].model;
     const Eigen::Vector3d pc = T_world_cam.Inverse() * world;
