@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "command_table.h"
+#include "malloc_tunables.h"
 #include "omni/core/data_files.h"
 
 namespace {
@@ -20,14 +21,12 @@ namespace {
 using omni::apps::kCommands;
 
 void PrintHelp(std::FILE* out, const char* argv0) {
-  std::fprintf(out, "%.*s\nUsage: %s [OPTIONS] SUBCOMMAND\n\n", static_cast<int>(omni::apps::kOmniDescription.size()),
-               omni::apps::kOmniDescription.data(), argv0);
-  std::fprintf(out, "Options:\n  %-28s%s\n  %-28s%s\n  %-28s%s\n\nSubcommands:\n", "-h,--help",
-               "Print this help message and exit", "--log-level TEXT=info", "debug, info, warning, error or off",
-               "--version", "Display program version information and exit");
+  std::fprintf(out, "%.*s\nUsage: %s [OPTIONS] SUBCOMMAND\n\n", static_cast<int>(omni::apps::kOmniDescription.size()), omni::apps::kOmniDescription.data(),
+               argv0);
+  std::fprintf(out, "Options:\n  %-28s%s\n  %-28s%s\n  %-28s%s\n\nSubcommands:\n", "-h,--help", "Print this help message and exit", "--log-level TEXT=info",
+               "debug, info, warning, error or off", "--version", "Display program version information and exit");
   for (const auto& c : kCommands)
-    std::fprintf(out, "  %-28.*s%.*s\n", static_cast<int>(c.name.size()), c.name.data(),
-                 static_cast<int>(c.summary.size()), c.summary.data());
+    std::fprintf(out, "  %-28.*s%.*s\n", static_cast<int>(c.name.size()), c.name.data(), static_cast<int>(c.summary.size()), c.summary.data());
   std::fprintf(out, "\n'%s SUBCOMMAND --help' describes a subcommand.\n", argv0);
 }
 
@@ -64,8 +63,7 @@ int main(int argc, char** argv) {
   for (const auto& c : kCommands)
     if (c.name == name) command = &c;
   if (command == nullptr) {
-    std::fprintf(stderr, "%s: '%s' is not a subcommand of omni (%s --help lists them)\n", argv[0], argv[i],
-                 argv[0]);
+    std::fprintf(stderr, "%s: '%s' is not a subcommand of omni (%s --help lists them)\n", argv[0], argv[i], argv[0]);
     return kUsageError;
   }
   const std::string self = omni::ExecutablePath();
@@ -77,6 +75,7 @@ int main(int argc, char** argv) {
   }
   // A tool that runs other commands (omni batch) runs them through this front.
   if (!self.empty()) ::setenv("OMNIKIT_OMNI", self.c_str(), 1);
+  ::setenv("GLIBC_TUNABLES", omni::apps::ToolMallocTunables(std::getenv("GLIBC_TUNABLES")).c_str(), 1);
   std::vector<char*> args(argv, argv + argc);
   args.push_back(nullptr);
   ::execv(tool->c_str(), args.data());  // argv[0] kept: the tool's usage lines say `omni ...`.

@@ -60,8 +60,9 @@ Result<LoadedTrajectory> LoadFromBag(const std::string& path, const TrajectorySo
       },
       {src.topic}));
   if (out.poses.empty()) {
-    return NotFoundError(fmt::format("{}: no poses on '{}'{}", path, src.topic,
-                                     tf ? fmt::format(" from '{}' to '{}' (transforms there: {})", src.frame, src.child_frame, fmt::join(frames_seen, ", ")) : ""));
+    return NotFoundError(
+        fmt::format("{}: no poses on '{}'{}", path, src.topic,
+                    tf ? fmt::format(" from '{}' to '{}' (transforms there: {})", src.frame, src.child_frame, fmt::join(frames_seen, ", ")) : ""));
   }
   out.info.format = "bag";
   OMNI_RETURN_IF_ERROR(formats::ValidateTrajectory(path + " " + src.topic, &out.poses, {}, &out.info));
@@ -95,11 +96,11 @@ Result<LoadedTrajectory> LoadTrajectory(const std::string& path, const Trajector
     OMNI_RETURN_IF_ERROR(reader->Read(cb));
     if (out.poses.empty()) out.poses = std::move(from_tf);
     if (out.poses.empty()) {
-      return NotFoundError(fmt::format("{}: no poses on topic '{}'{}", path, topic,
-                                       frames_seen.empty() ? ""
-                                       : src.child_frame.empty()
-                                           ? fmt::format(" (a tf topic: name the transform with --child-frame; transforms there: {})", fmt::join(frames_seen, ", "))
-                                           : fmt::format(" from '{}' to '{}' (transforms there: {})", src.frame, src.child_frame, fmt::join(frames_seen, ", "))));
+      return NotFoundError(fmt::format(
+          "{}: no poses on topic '{}'{}", path, topic,
+          frames_seen.empty()       ? ""
+          : src.child_frame.empty() ? fmt::format(" (a tf topic: name the transform with --child-frame; transforms there: {})", fmt::join(frames_seen, ", "))
+                                    : fmt::format(" from '{}' to '{}' (transforms there: {})", src.frame, src.child_frame, fmt::join(frames_seen, ", "))));
     }
     out.info.format = "log";
     OMNI_RETURN_IF_ERROR(formats::ValidateTrajectory(path + " " + topic, &out.poses, {}, &out.info));
@@ -114,12 +115,12 @@ Result<LoadedTrajectory> LoadTrajectory(const std::string& path, const Trajector
 Result<TrajectoryEvalResult> EvaluateTrajectory(const LoadedTrajectory& ref, const LoadedTrajectory& est, TrajectoryEvalOptions options) {
   if (ref.info.stamped != est.info.stamped) {
     return InvalidArgumentError(fmt::format("{} has no stamps (KITTI) but {} has: give the KITTI file its times file (--{}-times)",
-                                            ref.info.stamped ? options.est_path : options.ref_path,
-                                            ref.info.stamped ? options.ref_path : options.est_path, ref.info.stamped ? "est" : "ref"));
+                                            ref.info.stamped ? options.est_path : options.ref_path, ref.info.stamped ? options.ref_path : options.est_path,
+                                            ref.info.stamped ? "est" : "ref"));
   }
   if (!ref.info.stamped && ref.poses.size() != est.poses.size()) {
-    return InvalidArgumentError(fmt::format("KITTI files without stamps pair by index and must hold as many poses: {} has {}, {} has {}",
-                                            options.ref_path, ref.poses.size(), options.est_path, est.poses.size()));
+    return InvalidArgumentError(fmt::format("KITTI files without stamps pair by index and must hold as many poses: {} has {}, {} has {}", options.ref_path,
+                                            ref.poses.size(), options.est_path, est.poses.size()));
   }
   options.warnings.insert(options.warnings.end(), ref.warnings.begin(), ref.warnings.end());
   options.warnings.insert(options.warnings.end(), est.warnings.begin(), est.warnings.end());
@@ -132,7 +133,8 @@ Result<TrajectoryEvalResult> EvaluateTrajectory(const std::vector<StampedPose>& 
   r.options = options;
   OMNI_ASSIGN_OR_RETURN(Association assoc, Associate(ref, est, options.association));
   OMNI_ASSIGN_OR_RETURN(r.alignment, Align(assoc, options.alignment, options.n_to_align));
-  r.aligned.est = ApplyAlignment(assoc.est, r.alignment);
+  r.aligned.est = std::move(assoc.est);
+  ApplyAlignmentTo(&r.aligned.est, r.alignment);
   r.aligned.ref = std::move(assoc.ref);
   r.length_m = PathLength(r.aligned.ref);
   if (options.relative) {
@@ -156,8 +158,7 @@ Result<TrajectoryEvalResult> EvaluateTrajectory(const std::vector<StampedPose>& 
 namespace {
 
 ordered_json StatsJson(const ErrorStatistics& s) {
-  return ordered_json{{"rmse", s.rmse}, {"mean", s.mean}, {"median", s.median}, {"std", s.std},
-                      {"min", s.min},   {"max", s.max},   {"sse", s.sse}};
+  return ordered_json{{"rmse", s.rmse}, {"mean", s.mean}, {"median", s.median}, {"std", s.std}, {"min", s.min}, {"max", s.max}, {"sse", s.sse}};
 }
 
 }  // namespace
@@ -196,12 +197,11 @@ std::string TrajectoryEvalResult::ToJson() const {
 std::string TrajectoryEvalResult::ToText() const {
   const char* kind = options.relative ? "RPE" : "APE";
   std::string s = fmt::format("{} ({} pairs, align {}{}, reference length {:.3f} m{})\n", kind, n, ToString(options.alignment),
-                              options.alignment == Alignment::kSim3 ? fmt::format(", scale {:.6f}", alignment.scale) : "",
-                              length_m,
+                              options.alignment == Alignment::kSim3 ? fmt::format(", scale {:.6f}", alignment.scale) : "", length_m,
                               options.relative ? fmt::format(", delta {} {}", options.delta, ToString(options.delta_unit)) : "");
   auto row = [&](const char* name, const ErrorStatistics& st) {
-    s += fmt::format("  {:<14} rmse {:.6f}  mean {:.6f}  median {:.6f}  std {:.6f}  min {:.6f}  max {:.6f}  sse {:.6f}\n", name,
-                     st.rmse, st.mean, st.median, st.std, st.min, st.max, st.sse);
+    s += fmt::format("  {:<14} rmse {:.6f}  mean {:.6f}  median {:.6f}  std {:.6f}  min {:.6f}  max {:.6f}  sse {:.6f}\n", name, st.rmse, st.mean, st.median,
+                     st.std, st.min, st.max, st.sse);
   };
   row("translation m", translation);
   row("rotation deg", rotation_deg);
@@ -209,7 +209,8 @@ std::string TrajectoryEvalResult::ToText() const {
   for (const std::string& w : options.warnings) s += "  warning: " + w + "\n";
   for (const auto& d : drift) {
     // A reference that barely moves (a standing rig) has no meaningful drift in percent.
-    if (d.count && d.length_m > 0 && std::isfinite(d.mean_percent)) s += fmt::format("  drift over {:.1f} m: {:.3f}% mean, {:.3f}% rmse ({} segments)\n", d.length_m, d.mean_percent, d.rmse_percent, d.count);
+    if (d.count && d.length_m > 0 && std::isfinite(d.mean_percent))
+      s += fmt::format("  drift over {:.1f} m: {:.3f}% mean, {:.3f}% rmse ({} segments)\n", d.length_m, d.mean_percent, d.rmse_percent, d.count);
   }
   return s;
 }
@@ -240,8 +241,8 @@ std::string TrajectoryEvalResult::ToHtml() const {
                       options.relative ? fmt::format(", delta {} {}", options.delta, ToString(options.delta_unit)) : "");
   html += "<table><tr><th></th><th>rmse</th><th>mean</th><th>median</th><th>std</th><th>min</th><th>max</th><th>sse</th></tr>\n";
   auto row = [&](const char* name, const ErrorStatistics& s) {
-    html += fmt::format("<tr><th>{}</th><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td></tr>\n",
-                        name, s.rmse, s.mean, s.median, s.std, s.min, s.max, s.sse);
+    html += fmt::format("<tr><th>{}</th><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td></tr>\n", name,
+                        s.rmse, s.mean, s.median, s.std, s.min, s.max, s.sse);
   };
   row("translation [m]", translation);
   row("rotation [deg]", rotation_deg);
@@ -276,16 +277,13 @@ Result<std::string> ResultsTable(const std::vector<std::string>& paths, bool csv
     const std::string stem = std::filesystem::path(path).stem().string();
     const std::string seq = j.value("sequence", "").empty() ? stem : j.value("sequence", "");
     const std::string method = j.value("method", "");
-    const std::string metric = j["kind"].get<std::string>() == "rpe"
-                                   ? fmt::format("RPE {} {}", j.value("delta", 0.0), j.value("delta_unit", ""))
-                                   : "ATE";
+    const std::string metric = j["kind"].get<std::string>() == "rpe" ? fmt::format("RPE {} {}", j.value("delta", 0.0), j.value("delta_unit", "")) : "ATE";
     const double rmse = j["translation"]["rmse"], mean = j["translation"]["mean"], len = j["length_m"];
     const size_t n = j["n"];
     if (csv) {
       out += fmt::format("{},{},{},{},{:.6f},{:.6f},{:.3f},{}\n", seq, method, metric, j["align"].get<std::string>(), rmse, mean, len, n);
     } else {
-      out += fmt::format("| {} | {} | {} | {} | {:.4f} | {:.4f} | {:.2f} | {} |\n", seq, method, metric, j["align"].get<std::string>(), rmse,
-                         mean, len, n);
+      out += fmt::format("| {} | {} | {} | {} | {:.4f} | {:.4f} | {:.2f} | {} |\n", seq, method, metric, j["align"].get<std::string>(), rmse, mean, len, n);
     }
   }
   return out;

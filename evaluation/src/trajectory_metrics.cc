@@ -11,8 +11,7 @@
 
 namespace omni::evaluation {
 
-Result<Association> Associate(const std::vector<StampedPose>& ref, const std::vector<StampedPose>& est,
-                              const AssociationOptions& options) {
+Result<Association> Associate(const std::vector<StampedPose>& ref, const std::vector<StampedPose>& est, const AssociationOptions& options) {
   if (ref.empty() || est.empty()) return InvalidArgumentError("cannot associate an empty trajectory");
   if (!(options.max_diff_s >= 0)) return InvalidArgumentError("t_max_diff must be >= 0");
   const int64_t max_diff = SecondsToNs(options.max_diff_s);
@@ -27,15 +26,30 @@ Result<Association> Associate(const std::vector<StampedPose>& ref, const std::ve
   // equal differences; files are kept in their order (repeated and out-of-order stamps included).
   // The same choice in O(log n): the longer's indices sorted stably by stamp, and per stamp group
   // its first (lowest) index.
-  std::vector<size_t> order(longer.size());
-  std::iota(order.begin(), order.end(), size_t{0});
-  std::stable_sort(order.begin(), order.end(), [&](size_t i, size_t j) { return longer[i].t_ns < longer[j].t_ns; });
-  std::vector<size_t> group_first(order.size());
-  std::vector<int64_t> sorted_t(order.size());  // The stamps in that order, contiguous for the searches.
-  for (size_t k = 0; k < order.size(); ++k) {
-    sorted_t[k] = longer[order[k]].t_ns;
-    group_first[k] = k > 0 && sorted_t[k] == sorted_t[k - 1] ? group_first[k - 1] : k;
+  // A longer trajectory already in strictly increasing stamps (what most files are) is its own
+  // order: no index, no copies.
+  bool increasing = true;
+  for (size_t k = 1; k < longer.size() && increasing; ++k) increasing = longer[k].t_ns > longer[k - 1].t_ns;
+  std::vector<size_t> order, group_first;
+  std::vector<int64_t> sorted_t;  // The stamps in that order, contiguous for the searches.
+  if (!increasing) {
+    order.resize(longer.size());
+    std::iota(order.begin(), order.end(), size_t{0});
+    std::stable_sort(order.begin(), order.end(), [&](size_t i, size_t j) { return longer[i].t_ns < longer[j].t_ns; });
+    group_first.resize(order.size());
+    sorted_t.resize(order.size());
+    for (size_t k = 0; k < order.size(); ++k) {
+      sorted_t[k] = longer[order[k]].t_ns;
+      group_first[k] = k > 0 && sorted_t[k] == sorted_t[k - 1] ? group_first[k - 1] : k;
+    }
   }
+  // The first stamp at or after `key`, as a position in the sorted order; the file index of the
+  // first pose of the stamp group at a position.
+  auto lower = [&](int64_t key) -> size_t {
+    if (!increasing) return static_cast<size_t>(std::lower_bound(sorted_t.begin(), sorted_t.end(), key) - sorted_t.begin());
+    return static_cast<size_t>(std::partition_point(longer.begin(), longer.end(), [&](const StampedPose& p) { return p.t_ns < key; }) - longer.begin());
+  };
+  auto first_at = [&](size_t k) { return increasing ? k : order[group_first[k]]; };
   // evo computes in double seconds: the stamps as Python reads them from the text (correctly
   // rounded), the offset added to the longer's. Exact nanoseconds decide, but where two differences
   // are within a microsecond of each other (or of max_diff) rounding may order them otherwise, and
@@ -43,20 +57,18 @@ Result<Association> Associate(const std::vector<StampedPose>& ref, const std::ve
   constexpr int64_t kEvoFloatMargin = 1000;
   const double offset_long_s = est_longer ? options.offset_s : -options.offset_s;
   auto evo_seconds = [](int64_t t_ns) { return std::strtod(FormatNsAsSeconds(t_ns).c_str(), nullptr); };
-  auto EvoDiff = [&](const StampedPose& l, const StampedPose& s) {
-    return std::abs((evo_seconds(l.t_ns) + offset_long_s) - evo_seconds(s.t_ns));
-  };
+  auto EvoDiff = [&](const StampedPose& l, const StampedPose& s) { return std::abs((evo_seconds(l.t_ns) + offset_long_s) - evo_seconds(s.t_ns)); };
   Association a;
   a.ref.reserve(shorter.size());
   a.est.reserve(shorter.size());
   for (const StampedPose& s : shorter) {
     const int64_t key = s.t_ns + shorter_offset - longer_offset;  // In the longer's own stamps.
-    const size_t above = static_cast<size_t>(std::lower_bound(sorted_t.begin(), sorted_t.end(), key) - sorted_t.begin());
+    const size_t above = lower(key);
     // The nearest stamp below and the nearest above, each the first of its group in file order.
     size_t cand[2] = {0, 0};
     int n = 0;
-    if (above < order.size()) cand[n++] = order[group_first[above]];
-    if (above > 0) cand[n++] = order[group_first[above - 1]];
+    if (above < longer.size()) cand[n++] = first_at(above);
+    if (above > 0) cand[n++] = first_at(above - 1);
     if (n == 0) break;  // An empty longer trajectory: nothing to pair with.
     auto diff = [&](size_t i) { return std::llabs(longer[i].t_ns - key); };
     size_t best = cand[0];
@@ -71,29 +83,32 @@ Result<Association> Associate(const std::vector<StampedPose>& ref, const std::ve
       }
     }
     const int64_t best_diff = diff(best);
-    const bool within = std::llabs(best_diff - max_diff) < kEvoFloatMargin ? EvoDiff(longer[best], s) <= options.max_diff_s
-                                                                         : best_diff <= max_diff;
+    const bool within = std::llabs(best_diff - max_diff) < kEvoFloatMargin ? EvoDiff(longer[best], s) <= options.max_diff_s : best_diff <= max_diff;
     if (within) {
       a.ref.push_back(est_longer ? s : longer[best]);
       a.est.push_back(est_longer ? longer[best] : s);
     }
   }
   if (a.ref.empty()) {
-    return InvalidArgumentError(fmt::format(
-        "no pose pairs within {} s: reference spans {} .. {} s, estimate {} .. {} s (offset {} s); no time overlap?",
-        options.max_diff_s, FormatNsAsSeconds(ref.front().t_ns), FormatNsAsSeconds(ref.back().t_ns),
-        FormatNsAsSeconds(est.front().t_ns), FormatNsAsSeconds(est.back().t_ns), options.offset_s));
+    return InvalidArgumentError(fmt::format("no pose pairs within {} s: reference spans {} .. {} s, estimate {} .. {} s (offset {} s); no time overlap?",
+                                            options.max_diff_s, FormatNsAsSeconds(ref.front().t_ns), FormatNsAsSeconds(ref.back().t_ns),
+                                            FormatNsAsSeconds(est.front().t_ns), FormatNsAsSeconds(est.back().t_ns), options.offset_s));
   }
   return a;
 }
 
 const char* ToString(Alignment a) {
   switch (a) {
-    case Alignment::kNone: return "none";
-    case Alignment::kSE3: return "se3";
-    case Alignment::kSim3: return "sim3";
-    case Alignment::kPosYaw: return "posyaw";
-    case Alignment::kOrigin: return "origin";
+    case Alignment::kNone:
+      return "none";
+    case Alignment::kSE3:
+      return "se3";
+    case Alignment::kSim3:
+      return "sim3";
+    case Alignment::kPosYaw:
+      return "posyaw";
+    case Alignment::kOrigin:
+      return "origin";
   }
   return "?";
 }
@@ -156,13 +171,13 @@ Result<AlignmentResult> Align(const Association& a, Alignment method, int n_to_a
   return r;
 }
 
+void ApplyAlignmentTo(std::vector<StampedPose>* est, const AlignmentResult& al) {
+  for (StampedPose& p : *est) p.pose = al.T_ref_est * SE3(p.pose.so3(), al.scale * p.pose.translation());
+}
+
 std::vector<StampedPose> ApplyAlignment(const std::vector<StampedPose>& est, const AlignmentResult& al) {
-  std::vector<StampedPose> out;
-  out.reserve(est.size());
-  for (const StampedPose& p : est) {
-    const SE3 scaled(p.pose.so3(), al.scale * p.pose.translation());
-    out.push_back({p.t_ns, al.T_ref_est * scaled});
-  }
+  std::vector<StampedPose> out = est;
+  ApplyAlignmentTo(&out, al);
   return out;
 }
 
@@ -210,9 +225,12 @@ TrajectoryErrors ComputeApe(const Association& a) {
 
 const char* ToString(DeltaUnit u) {
   switch (u) {
-    case DeltaUnit::kFrames: return "frames";
-    case DeltaUnit::kMeters: return "m";
-    case DeltaUnit::kSeconds: return "s";
+    case DeltaUnit::kFrames:
+      return "frames";
+    case DeltaUnit::kMeters:
+      return "m";
+    case DeltaUnit::kSeconds:
+      return "s";
   }
   return "?";
 }
@@ -235,8 +253,7 @@ Result<std::vector<std::pair<size_t, size_t>>> RpePairs(const std::vector<Stampe
     std::vector<size_t> ids;
     double acc = 0;
     for (size_t i = 1; i < est.size(); ++i) {
-      acc += unit == DeltaUnit::kMeters ? (est[i].pose.translation() - est[i - 1].pose.translation()).norm()
-                                        : NsToSeconds(est[i].t_ns - est[i - 1].t_ns);
+      acc += unit == DeltaUnit::kMeters ? (est[i].pose.translation() - est[i - 1].pose.translation()).norm() : NsToSeconds(est[i].t_ns - est[i - 1].t_ns);
       if (acc >= delta) {
         ids.push_back(i);
         acc = 0;

@@ -5,8 +5,8 @@
 #include <Eigen/SVD>
 
 #include <algorithm>
-#include <cmath>
 #include <charconv>
+#include <cmath>
 #include <memory>
 #include <string_view>
 
@@ -65,9 +65,7 @@ struct Where {
   size_t line;
   int column = 0;
   Where Column(int c) const { return {path, line, c}; }
-  std::string str() const {
-    return path + ":" + std::to_string(line) + (column > 0 ? " column " + std::to_string(column) : "");
-  }
+  std::string str() const { return path + ":" + std::to_string(line) + (column > 0 ? " column " + std::to_string(column) : ""); }
 };
 
 // A finite decimal number as Python's float() reads it (what numpy.loadtxt / evo accept): an
@@ -78,8 +76,7 @@ Result<double> Number(std::string_view s, const Where& where) {
   if (plus) digits.remove_prefix(1);
   double v = 0;
   const auto [end, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), v);
-  if (digits.empty() || (plus && digits[0] == '-') || ec != std::errc() || end != digits.data() + digits.size() ||
-      !std::isfinite(v)) {
+  if (digits.empty() || (plus && digits[0] == '-') || ec != std::errc() || end != digits.data() + digits.size() || !std::isfinite(v)) {
     return ParseError(where.str() + ": '" + std::string(s) + "' is not a finite number");
   }
   return v;
@@ -104,6 +101,9 @@ Lines SplitLines(std::shared_ptr<const FileBytes> content) {
   Lines out;
   out.content = std::move(content);
   const std::string_view all = out.content->view();
+  const size_t newlines = static_cast<size_t>(std::count(all.begin(), all.end(), '\n'));
+  out.text.reserve(newlines + 1);
+  out.number.reserve(newlines + 1);
   int n = 0;
   for (size_t b = 0; b < all.size();) {
     const size_t e = std::min(all.find('\n', b), all.size());
@@ -134,16 +134,16 @@ std::vector<std::string> TrajectoryFileInfo::Warnings(const std::string& name) c
   if (unnormalized_quaternions) {
     w.push_back(fmt::format("{}: {} quaternions not of unit norm (within 1e-3), normalized", name, unnormalized_quaternions));
   }
-  if (!stamped) w.push_back(fmt::format("{}: no stamps (KITTI without a times file): poses are matched by index", name));
+  if (!stamped)
+    w.push_back(fmt::format("{}: no stamps (KITTI without a times file): poses are matched by index", name));
   else if (stamp_decimals < 9) {
-    w.push_back(fmt::format("{}: stamps carry {} decimals of a second (a resolution of {:g} s), not nanoseconds", name,
-                            stamp_decimals, std::pow(10.0, -stamp_decimals)));
+    w.push_back(fmt::format("{}: stamps carry {} decimals of a second (a resolution of {:g} s), not nanoseconds", name, stamp_decimals,
+                            std::pow(10.0, -stamp_decimals)));
   }
   return w;
 }
 
-Status ValidateTrajectory(const std::string& name, std::vector<StampedPose>* poses, const std::vector<int>& lines,
-                          TrajectoryFileInfo* info) {
+Status ValidateTrajectory(const std::string& name, std::vector<StampedPose>* poses, const std::vector<int>& lines, TrajectoryFileInfo* info) {
   if (poses->empty()) return ParseError(name + ": no poses");
   size_t repeated = 0, backwards = 0;
   for (size_t i = 1; i < poses->size(); ++i) {
@@ -166,8 +166,7 @@ Status ValidateTrajectory(const std::string& name, std::vector<StampedPose>* pos
 size_t SortByStamp(std::vector<StampedPose>* poses) {
   std::stable_sort(poses->begin(), poses->end(), [](const StampedPose& a, const StampedPose& b) { return a.t_ns < b.t_ns; });
   const size_t before = poses->size();
-  poses->erase(std::unique(poses->begin(), poses->end(), [](const StampedPose& a, const StampedPose& b) { return a.t_ns == b.t_ns; }),
-               poses->end());
+  poses->erase(std::unique(poses->begin(), poses->end(), [](const StampedPose& a, const StampedPose& b) { return a.t_ns == b.t_ns; }), poses->end());
   return before - poses->size();
 }
 
@@ -176,8 +175,7 @@ namespace {
 // Builds a pose from position and quaternion text fields (x y z, then qx qy qz qw).
 // evo normalizes whatever quaternion a file holds; so do we, counting those off by more than 1e-3
 // (a zero or non-finite one has no rotation and is an error).
-Result<StampedPose> MakePose(int64_t t, const double* p, const Eigen::Quaterniond& q, const Where& where,
-                             TrajectoryFileInfo* info) {
+Result<StampedPose> MakePose(int64_t t, const double* p, const Eigen::Quaterniond& q, const Where& where, TrajectoryFileInfo* info) {
   const double n = q.norm();
   if (!(n > 1e-6) || !std::isfinite(n)) return ParseError(fmt::format("{}: quaternion norm {:.6g} is not a rotation", where.str(), n));
   if (std::abs(n - 1.0) > 1e-3 && info) ++info->unnormalized_quaternions;
@@ -232,15 +230,13 @@ std::string ToTumText(const std::vector<StampedPose>& poses) {
   for (const StampedPose& p : poses) {
     const Eigen::Vector3d& t = p.pose.translation();
     const Eigen::Quaterniond& q = p.pose.so3();
-    s += fmt::format("{} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", FormatNsAsSeconds(p.t_ns), t.x(), t.y(),
-                     t.z(), q.x(), q.y(), q.z(), q.w());
+    s +=
+        fmt::format("{} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", FormatNsAsSeconds(p.t_ns), t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w());
   }
   return s;
 }
 
-Status WriteTumTrajectory(const std::string& path, const std::vector<StampedPose>& poses) {
-  return WriteFileAtomically(path, ToTumText(poses));
-}
+Status WriteTumTrajectory(const std::string& path, const std::vector<StampedPose>& poses) { return WriteFileAtomically(path, ToTumText(poses)); }
 
 namespace {
 
@@ -283,14 +279,12 @@ Status WriteEurocGroundTruth(const std::string& path, const std::vector<StampedP
   for (const StampedPose& p : poses) {
     const Eigen::Vector3d& t = p.pose.translation();
     const Eigen::Quaterniond& q = p.pose.so3();
-    s += fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n", p.t_ns, t.x(), t.y(), t.z(), q.w(),
-                     q.x(), q.y(), q.z());
+    s += fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n", p.t_ns, t.x(), t.y(), t.z(), q.w(), q.x(), q.y(), q.z());
   }
   return WriteFileAtomically(path, s);
 }
 
-Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const MocapCsvOptions& options,
-                                              TrajectoryFileInfo* info) {
+Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const MocapCsvOptions& options, TrajectoryFileInfo* info) {
   TrajectoryFileInfo local;
   info = StartInfo(info, &local, "mocap");
   OMNI_ASSIGN_OR_RETURN(const std::string content, ReadFileToString(path));
@@ -325,9 +319,12 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
     const std::vector<std::string_view> meta = Split(rows[0], ',');
     for (size_t k = 0; k + 1 < meta.size(); k += 2) {
       if (meta[k] == "Length Units") {
-        if (meta[k + 1] == "Millimeters") scale = 1e-3;
-        else if (meta[k + 1] == "Centimeters") scale = 1e-2;
-        else if (meta[k + 1] != "Meters") return ParseError(path + ":1: unknown Length Units '" + std::string(meta[k + 1]) + "'");
+        if (meta[k + 1] == "Millimeters")
+          scale = 1e-3;
+        else if (meta[k + 1] == "Centimeters")
+          scale = 1e-2;
+        else if (meta[k + 1] != "Meters")
+          return ParseError(path + ":1: unknown Length Units '" + std::string(meta[k + 1]) + "'");
       }
       if (meta[k] == "Rotation Type" && meta[k + 1] != "Quaternion") {
         return UnimplementedError(path + ":1: Rotation Type '" + std::string(meta[k + 1]) + "' (export quaternions from Motive)");
@@ -346,8 +343,7 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
   if (type_row < 0 || name_row < 0 || kind_row < 0 || axis_row < 0) {
     return ParseError(path + ": Motive header rows (Type, Name, Rotation/Position, Frame) not found");
   }
-  const auto types = Split(rows[type_row], ','), names = Split(rows[name_row], ','), kinds = Split(rows[kind_row], ','),
-             axes = Split(rows[axis_row], ',');
+  const auto types = Split(rows[type_row], ','), names = Split(rows[name_row], ','), kinds = Split(rows[kind_row], ','), axes = Split(rows[axis_row], ',');
   std::string body = options.rigid_body;
   int col[7];  // x y z (position), qx qy qz qw.
   std::fill(col, col + 7, -1);
@@ -361,8 +357,7 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
   }
   for (int k = 0; k < 7; ++k) {
     if (col[k] < 0) {
-      return NotFoundError(path + ": rigid body '" + (body.empty() ? "<none>" : body) +
-                           "' with Position X,Y,Z and Rotation X,Y,Z,W not found");
+      return NotFoundError(path + ": rigid body '" + (body.empty() ? "<none>" : body) + "' with Position X,Y,Z and Rotation X,Y,Z,W not found");
     }
   }
   int untracked = 0;
@@ -458,8 +453,7 @@ Result<std::vector<StampedPose>> ReadTrajectory(const std::string& path, Traject
   if (lines.text[0].rfind("Format Version", 0) == 0) return ReadMocapCsv(path, {}, info);
   // The first data line decides; a header line without '#' ("timestamp,x,...") gives way to the next.
   const std::vector<std::string_view> head = Split(lines.text[0], lines.text[0].find(',') != std::string_view::npos ? ',' : ' ');
-  const std::string_view first_line =
-      lines.text.size() > 1 && (head.empty() || !ParseDecimalScaled(head[0], 0).ok()) ? lines.text[1] : lines.text[0];
+  const std::string_view first_line = lines.text.size() > 1 && (head.empty() || !ParseDecimalScaled(head[0], 0).ok()) ? lines.text[1] : lines.text[0];
   const std::vector<std::string_view> commas = Split(first_line, ','), spaces = Split(first_line, ' ');
   if (commas.size() >= 8) {
     // EuRoC stamps are nanoseconds (>= 1e12 for any real clock); plain mocap CSV holds seconds.

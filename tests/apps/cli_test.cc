@@ -43,16 +43,15 @@ RunResult RunOmni(const std::string& args) {
 TEST(Cli, HelpListsSubcommands) {
   const RunResult r = RunOmni("--help");
   EXPECT_EQ(r.exit_code, 0);
-  for (const char* command : {"calib", "camera", "info", "recover", "import", "export", "eval", "sim", "depth", "vio",
-                              "batch", "record", "devices", "live"}) {
+  for (const char* command : {"calib", "camera", "info", "recover", "import", "export", "eval", "sim", "depth", "vio", "batch", "record", "devices", "live"}) {
     EXPECT_NE(r.output.find(std::string("\n  ") + command + " "), std::string::npos) << command;
     const RunResult help = RunOmni(std::string(command) + " --help");
     EXPECT_EQ(help.exit_code, 0) << command << ": " << help.output;
     EXPECT_NE(help.output.find(std::string(" ") + command), std::string::npos) << help.output;
   }
-  for (const char* sub : {"eval ate --help", "eval rpe --help", "eval table --help", "eval cloud --help", "calib run --help",
-                          "calib detect --help", "calib report --help", "calib compare --help", "calib show --help",
-                          "--log-level warning camera project --help", "--log-level=error info --help"}) {
+  for (const char* sub :
+       {"eval ate --help", "eval rpe --help", "eval table --help", "eval cloud --help", "calib run --help", "calib detect --help", "calib report --help",
+        "calib compare --help", "calib show --help", "--log-level warning camera project --help", "--log-level=error info --help"}) {
     EXPECT_EQ(RunOmni(sub).exit_code, 0) << sub;
   }
   const RunResult unknown = RunOmni("bogus");
@@ -88,19 +87,36 @@ TEST(Cli, EachToolLoadsOnlyWhatItsCommandsNeed) {
   EXPECT_NE(needed("omni-calib").find("opencv_aruco"), std::string::npos);
 }
 
+// The front hands each tool glibc's malloc on transparent huge pages (apps/src/malloc_tunables.h)
+// and keeps what the user set: seen by a stand-in tool beside a copy of the front that prints its
+// environment's GLIBC_TUNABLES.
+TEST(Cli, TheFrontAsksForHugePagesUnlessTheUserSaidOtherwise) {
+  const std::string dir = testing::MakeTempDir();
+  std::filesystem::copy_file(OMNI_BINARY, dir + "/omni");
+  { std::ofstream(dir + "/omni-log") << "#!/bin/sh\necho \"tunables=[$GLIBC_TUNABLES]\"\n"; }
+  std::filesystem::permissions(dir + "/omni-log", std::filesystem::perms::owner_all);
+  auto seen = [&](const std::string& env) {
+    std::string out;
+    EXPECT_EQ(testing::RunCommand(env + " " + dir + "/omni info x.mcap", &out), 0) << out;
+    return out;
+  };
+  EXPECT_NE(seen("env -u GLIBC_TUNABLES").find("tunables=[glibc.malloc.hugetlb=1]"), std::string::npos);
+  EXPECT_NE(seen("GLIBC_TUNABLES=").find("tunables=[glibc.malloc.hugetlb=1]"), std::string::npos);
+  EXPECT_NE(seen("GLIBC_TUNABLES=glibc.malloc.hugetlb=0").find("tunables=[glibc.malloc.hugetlb=0]"), std::string::npos);
+  EXPECT_NE(seen("GLIBC_TUNABLES=glibc.malloc.check=0").find("tunables=[glibc.malloc.check=0:glibc.malloc.hugetlb=1]"), std::string::npos);
+  EXPECT_NE(seen("GLIBC_TUNABLES=glibc.malloc.check=0:glibc.malloc.hugetlb=0").find("tunables=[glibc.malloc.check=0:glibc.malloc.hugetlb=0]"),
+            std::string::npos);
+}
+
 // omni calib's errors name the file or key: a target file with a typo, a log that is not there,
 // a stage name that does not exist; compare of two real calibrations prints per camera.
 TEST(Cli, CalibErrorsNameTheProblem) {
   const std::string dir = testing::MakeTempDir();
-  {
-    std::ofstream(dir + "/t.yaml") << "target_type: aprilgrid\ntagCols: 6\ntagRows: 6\ntagSize: 0.088\ntagSpaceing: 0.3\n";
-  }
+  { std::ofstream(dir + "/t.yaml") << "target_type: aprilgrid\ntagCols: 6\ntagRows: 6\ntagSize: 0.088\ntagSpaceing: 0.3\n"; }
   RunResult r = RunOmni("calib run " + dir + "/none.mcap --target " + dir + "/t.yaml --out " + dir + "/out");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.output.find("tagSpaceing"), std::string::npos) << r.output;
-  {
-    std::ofstream(dir + "/t.yaml") << "target_type: aprilgrid\ntagCols: 6\ntagRows: 6\ntagSize: 0.088\ntagSpacing: 0.3\n";
-  }
+  { std::ofstream(dir + "/t.yaml") << "target_type: aprilgrid\ntagCols: 6\ntagRows: 6\ntagSize: 0.088\ntagSpacing: 0.3\n"; }
   r = RunOmni("calib run " + dir + "/none.mcap --target " + dir + "/t.yaml --out " + dir + "/out");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.output.find("none.mcap"), std::string::npos) << r.output;
@@ -255,8 +271,8 @@ TEST(Cli, ImportInfoExportRecover) {
   const std::string euroc = testing::SharedData("euroc_v1_01_micro");
   OMNI_REQUIRE_DATA(euroc);
   const std::string dir = testing::MakeTempDir();
-  RunResult r = RunOmni("import euroc " + euroc + " --out " + dir + "/v1.mcap --gt " + euroc +
-                        "/groundtruth_V1_01_easy_raw_tum_from_open_vins.txt --compression lz4");
+  RunResult r =
+      RunOmni("import euroc " + euroc + " --out " + dir + "/v1.mcap --gt " + euroc + "/groundtruth_V1_01_easy_raw_tum_from_open_vins.txt --compression lz4");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("95 frame sets"), std::string::npos) << r.output;
 
@@ -321,8 +337,8 @@ TEST(Cli, EvalAteRpeTableAndCloud) {
   }
   ASSERT_TRUE(WriteFileAtomically(dir + "/ref.tum", ref).ok());
   ASSERT_TRUE(WriteFileAtomically(dir + "/est.tum", est).ok());
-  RunResult r = RunOmni("eval ate --ref " + dir + "/ref.tum --est " + dir + "/est.tum --align sim3 --json " + dir +
-                        "/ate.json --report " + dir + "/ate.html --sequence loop --method test");
+  RunResult r = RunOmni("eval ate --ref " + dir + "/ref.tum --est " + dir + "/est.tum --align sim3 --json " + dir + "/ate.json --report " + dir +
+                        "/ate.html --sequence loop --method test");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   auto json = ReadFileToString(dir + "/ate.json");
   ASSERT_TRUE(json.ok());
@@ -350,8 +366,8 @@ TEST(Cli, EvalAteRpeTableAndCloud) {
   }
   ASSERT_TRUE(formats::WritePly(dir + "/ref.ply", a).ok());
   ASSERT_TRUE(formats::WritePcd(dir + "/est.pcd", b).ok());
-  r = RunOmni("eval cloud --ref " + dir + "/ref.ply --est " + dir + "/est.pcd --json " + dir + "/cloud.json --colored " + dir +
-              "/err.ply --report " + dir + "/cloud.html");
+  r = RunOmni("eval cloud --ref " + dir + "/ref.ply --est " + dir + "/est.pcd --json " + dir + "/cloud.json --colored " + dir + "/err.ply --report " + dir +
+              "/cloud.html");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("bias (signed, along reference normals) mean +0.0100"), std::string::npos) << r.output;
   auto colored = formats::ReadPly(dir + "/err.ply");
@@ -364,8 +380,8 @@ TEST(Cli, EvalAteRpeTableAndCloud) {
 // omni eval cloud against the simulator's surface cloud.
 TEST(Cli, SimDepthEvalCloud) {
   const std::string dir = testing::MakeTempDir();
-  RunResult r = RunOmni("sim --scenario circle --duration 4.5 --resolution 640x360 --out " + dir + "/f.mcap --gt-tum " + dir +
-                        "/gt.tum --gt-cloud " + dir + "/gt.ply");
+  RunResult r =
+      RunOmni("sim --scenario circle --duration 4.5 --resolution 640x360 --out " + dir + "/f.mcap --gt-tum " + dir + "/gt.tum --gt-cloud " + dir + "/gt.ply");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   r = RunOmni("depth " + dir + "/f.mcap --out-cloud " + dir + "/cloud.ply");
   EXPECT_NE(r.exit_code, 0);
@@ -378,8 +394,8 @@ TEST(Cli, SimDepthEvalCloud) {
   r = RunOmni("depth " + dir + "/f.mcap --poses " + dir + "/gt.tum --out-cloud " + dir + "/cloud.ply --config " + dir + "/bad.yaml");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("mapping.voxel_size"), std::string::npos) << r.output;
-  r = RunOmni("depth " + dir + "/f.mcap --poses " + dir + "/gt.tum --out-cloud " + dir + "/cloud.ply --octomap " + dir +
-              "/map.bt --depth-dir " + dir + "/depth --every 3");
+  r = RunOmni("depth " + dir + "/f.mcap --poses " + dir + "/gt.tum --out-cloud " + dir + "/cloud.ply --octomap " + dir + "/map.bt --depth-dir " + dir +
+              "/depth --every 3");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("3-0"), std::string::npos) << r.output;
   EXPECT_TRUE(testing::PathExists(dir + "/map.bt"));
@@ -434,8 +450,8 @@ TEST(Cli, SimVioEvalAte) {
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_TRUE(LoadKalibrCamchain(dir + "/cam.yaml").ok());
   EXPECT_TRUE(LoadKalibrImu(dir + "/imu.yaml").ok());
-  r = RunOmni("vio " + dir + "/f.mcap --camchain " + dir + "/cam.yaml --estimate-extrinsics --estimate-time-offset --out " + dir +
-              "/v2.tum --out-camchain " + dir + "/refined.yaml");
+  r = RunOmni("vio " + dir + "/f.mcap --camchain " + dir + "/cam.yaml --estimate-extrinsics --estimate-time-offset --out " + dir + "/v2.tum --out-camchain " +
+              dir + "/refined.yaml");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("time offset (estimated)"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("extrinsics (estimated)"), std::string::npos) << r.output;

@@ -38,15 +38,14 @@ struct Association {
 // stamp of the other (after the offset; of equally near ones, the first in file order); the pair is
 // kept when they differ by at most max_diff. A pose of the longer trajectory may be used twice.
 // Neither needs sorted or unique stamps. Fails when no pair is found (naming the two time ranges).
-Result<Association> Associate(const std::vector<StampedPose>& ref, const std::vector<StampedPose>& est,
-                              const AssociationOptions& options);
+Result<Association> Associate(const std::vector<StampedPose>& ref, const std::vector<StampedPose>& est, const AssociationOptions& options);
 
 enum class Alignment { kNone, kSE3, kSim3, kPosYaw, kOrigin };
 const char* ToString(Alignment a);
 Result<Alignment> AlignmentFromString(std::string_view name);
 
 struct AlignmentResult {
-  SE3 T_ref_est;       // Applied after the scale: p_ref = R (s p_est) + t.
+  SE3 T_ref_est;  // Applied after the scale: p_ref = R (s p_est) + t.
   double scale = 1.0;
 };
 
@@ -55,6 +54,7 @@ struct AlignmentResult {
 Result<AlignmentResult> Align(const Association& a, Alignment method, int n_to_align = -1);
 // The estimate after the alignment (each pose: position scaled, then T_ref_est applied).
 std::vector<StampedPose> ApplyAlignment(const std::vector<StampedPose>& est, const AlignmentResult& alignment);
+void ApplyAlignmentTo(std::vector<StampedPose>* est, const AlignmentResult& alignment);  // In place.
 
 struct ErrorStatistics {
   double rmse = 0, mean = 0, median = 0, std = 0, min = 0, max = 0, sse = 0;
@@ -64,10 +64,10 @@ struct ErrorStatistics {
 ErrorStatistics ComputeStatistics(const std::vector<double>& errors);
 
 struct TrajectoryErrors {
-  std::vector<int64_t> t_ns;           // Stamp of each error (the reference's; for RPE the pair's end).
+  std::vector<int64_t> t_ns;  // Stamp of each error (the reference's; for RPE the pair's end).
   std::vector<double> translation_m;
   std::vector<double> rotation_deg;
-  std::vector<double> full;            // |E - I| (Frobenius).
+  std::vector<double> full;  // |E - I| (Frobenius).
 };
 
 // APE: E_i = Q_i^-1 P_i with Q the reference and P the aligned estimate.
