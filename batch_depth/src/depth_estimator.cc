@@ -3,9 +3,11 @@
 #include "omni/formats/grey_image.h"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <functional>
+#include <mutex>
 #include <thread>
 
 #include <opencv2/imgproc.hpp>
@@ -13,11 +15,87 @@
 namespace omni::depth {
 namespace {
 
-double MsSince(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
+double MsSince(std::chrono::steady_clock::time_point t0) { return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count(); }
 
 }  // namespace
+
+// Threads started once and given each frame set's pairs, instead of threads started and joined for
+// every frame set. Run(n, fn) calls fn(0..n-1) on the workers and the calling thread, each index
+// once, and returns when all are done.
+class WorkerPool {
+ public:
+  explicit WorkerPool(int threads) {
+    for (int i = 0; i < threads - 1; ++i) workers_.emplace_back([this] { Work(); });  // The caller is one more.
+  }
+  ~WorkerPool() {
+    {
+      std::lock_guard<std::mutex> l(mu_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    for (std::thread& t : workers_) t.join();
+  }
+  void Run(size_t n, const std::function<void(size_t)>& fn) {
+    {
+      std::lock_guard<std::mutex> l(mu_);
+      fn_ = &fn;
+      n_ = n;
+      next_ = 0;
+      running_ = workers_.size();
+      ++generation_;
+    }
+    wake_.notify_all();
+    Drain(fn, n);
+    std::unique_lock<std::mutex> l(mu_);
+    done_.wait(l, [&] { return running_ == 0; });
+    fn_ = nullptr;
+  }
+
+ private:
+  // Takes indices until none is left.
+  void Drain(const std::function<void(size_t)>& fn, size_t n) {
+    for (;;) {
+      size_t k;
+      {
+        std::lock_guard<std::mutex> l(mu_);
+        if (next_ >= n) return;
+        k = next_++;
+      }
+      fn(k);
+    }
+  }
+  void Work() {
+    uint64_t seen = 0;
+    for (;;) {
+      const std::function<void(size_t)>* fn;
+      size_t n;
+      {
+        std::unique_lock<std::mutex> l(mu_);
+        wake_.wait(l, [&] { return stop_ || generation_ != seen; });
+        if (stop_) return;
+        seen = generation_;
+        fn = fn_;
+        n = n_;
+      }
+      Drain(*fn, n);
+      {
+        std::lock_guard<std::mutex> l(mu_);
+        --running_;
+      }
+      done_.notify_one();
+    }
+  }
+
+  std::vector<std::thread> workers_;
+  std::mutex mu_;
+  std::condition_variable wake_, done_;
+  const std::function<void(size_t)>* fn_ = nullptr;
+  size_t n_ = 0, next_ = 0, running_ = 0;
+  uint64_t generation_ = 0;
+  bool stop_ = false;
+};
+
+DepthEstimator::~DepthEstimator() = default;
 
 Status DepthOptions::Validate() const {
   OMNI_RETURN_IF_ERROR(stereo.Validate());
@@ -37,8 +115,7 @@ Result<std::unique_ptr<DepthEstimator>> DepthEstimator::Create(const Rig& rig, c
   e->options_ = options;
   OMNI_ASSIGN_OR_RETURN(e->pairs_, BuildStereoPairs(rig, options.stereo));
   for (size_t k = 0; k < e->pairs_.size(); ++k) {
-    Result<std::unique_ptr<DisparityBackend>> b =
-        options.backend == "sgbm" ? CreateSgbmBackend(options.sgbm) : CreateOnnxBackend(options.onnx);
+    Result<std::unique_ptr<DisparityBackend>> b = options.backend == "sgbm" ? CreateSgbmBackend(options.sgbm) : CreateOnnxBackend(options.onnx);
     if (!b.ok()) return b.status();
     e->backends_.push_back(std::move(*b));
   }
@@ -88,8 +165,8 @@ Status DepthEstimator::ComputePair(size_t k, const cv::Mat& left_fisheye, const 
 Result<DepthFrame> DepthEstimator::Process(const formats::FrameSet& fs) {
   const auto t_start = std::chrono::steady_clock::now();
   if (static_cast<int>(fs.images.size()) != rig_.num_cameras()) {
-    return InvalidArgumentError("frame set at " + std::to_string(fs.t_ns) + " ns has " + std::to_string(fs.images.size()) +
-                                " image slots, the rig has " + std::to_string(rig_.num_cameras()) + " cameras");
+    return InvalidArgumentError("frame set at " + std::to_string(fs.t_ns) + " ns has " + std::to_string(fs.images.size()) + " image slots, the rig has " +
+                                std::to_string(rig_.num_cameras()) + " cameras");
   }
   std::vector<std::optional<cv::Mat>> grey(fs.images.size());
   for (size_t c = 0; c < fs.images.size(); ++c) {
@@ -107,20 +184,16 @@ Result<DepthFrame> DepthEstimator::Process(const formats::FrameSet& fs) {
   frame.t_ns = fs.t_ns;
   frame.pairs.resize(pairs_.size());
   std::vector<Status> status(pairs_.size());
-  std::atomic<size_t> next{0};
-  auto work = [&] {
-    for (size_t k = next.fetch_add(1); k < pairs_.size(); k = next.fetch_add(1)) {
-      frame.pairs[k].pair = static_cast<int>(k);
-      const auto& l = grey[pairs_[k].left_camera];
-      const auto& r = grey[pairs_[k].right_camera];
-      if (l && r) status[k] = ComputePair(k, *l, *r, &frame.pairs[k]);
-    }
-  };
-  const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  const int threads = std::min<int>(options_.threads > 0 ? options_.threads : hw, static_cast<int>(pairs_.size()));
-  std::vector<std::thread> pool;
-  for (int i = 0; i < threads; ++i) pool.emplace_back(work);
-  for (auto& t : pool) t.join();
+  if (!pool_) {
+    const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    pool_ = std::make_unique<WorkerPool>(std::min<int>(options_.threads > 0 ? options_.threads : hw, static_cast<int>(pairs_.size())));
+  }
+  pool_->Run(pairs_.size(), [&](size_t k) {
+    frame.pairs[k].pair = static_cast<int>(k);
+    const auto& l = grey[pairs_[k].left_camera];
+    const auto& r = grey[pairs_[k].right_camera];
+    if (l && r) status[k] = ComputePair(k, *l, *r, &frame.pairs[k]);
+  });
   for (size_t k = 0; k < pairs_.size(); ++k) {
     if (!status[k].ok()) return status[k].WithContext("pair " + pairs_[k].Name());
     const PairResult& pr = frame.pairs[k];

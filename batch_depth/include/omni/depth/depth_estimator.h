@@ -21,10 +21,10 @@ struct DepthOptions {
   std::string backend = "sgbm";  // sgbm or onnx.
   SgbmOptions sgbm;
   OnnxOptions onnx;
-  double min_depth_m = 0.2;      // Depth range kept (along the rectified ray's depth), m.
+  double min_depth_m = 0.2;  // Depth range kept (along the rectified ray's depth), m.
   double max_depth_m = 10.0;
-  int pixel_step = 1;            // Cloud from every n-th pixel in u and v.
-  int threads = 0;               // Pairs computed in parallel (0: one per core, at most one per pair).
+  int pixel_step = 1;  // Cloud from every n-th pixel in u and v.
+  int threads = 0;     // Pairs computed in parallel (0: one per core, at most one per pair).
 
   Status Validate() const;
   template <typename V>
@@ -42,11 +42,11 @@ struct DepthOptions {
 
 struct PairResult {
   int pair = 0;
-  bool computed = false;       // False when an image of the pair was missing.
-  cv::Mat left, right;         // Rectified images, CV_8UC1.
-  cv::Mat disparity;           // CV_32FC1, px, NaN = none.
-  cv::Mat depth;               // CV_32FC1, m along the rectified ray's depth (z, or r), NaN = none.
-  double valid_fraction = 0;   // Share of the pair's visible pixels with a depth in range.
+  bool computed = false;      // False when an image of the pair was missing.
+  cv::Mat left, right;        // Rectified images, CV_8UC1.
+  cv::Mat disparity;          // CV_32FC1, px, NaN = none.
+  cv::Mat depth;              // CV_32FC1, m along the rectified ray's depth (z, or r), NaN = none.
+  double valid_fraction = 0;  // Share of the pair's visible pixels with a depth in range.
   std::vector<Eigen::Vector3f> points_body;
   double remap_ms = 0, disparity_ms = 0, cloud_ms = 0;
 };
@@ -60,9 +60,12 @@ struct DepthFrame {
   double wall_ms = 0;
 };
 
+class WorkerPool;  // depth_estimator.cc: the pairs' threads, started once.
+
 class DepthEstimator {
  public:
   static Result<std::unique_ptr<DepthEstimator>> Create(const Rig& rig, const DepthOptions& options);
+  ~DepthEstimator();
   // Images must be mono8 (bgr8/rgb8 are converted) at the rig's resolution.
   Result<DepthFrame> Process(const formats::FrameSet& frame_set);
 
@@ -77,6 +80,7 @@ class DepthEstimator {
   DepthOptions options_;
   std::vector<StereoPair> pairs_;
   std::vector<std::unique_ptr<DisparityBackend>> backends_;  // One per pair.
+  std::unique_ptr<WorkerPool> pool_;
 };
 
 }  // namespace omni::depth
