@@ -20,12 +20,14 @@ double MsSince(std::chrono::steady_clock::time_point t0) { return std::chrono::d
 }  // namespace
 
 // Threads started once and given each frame set's pairs, instead of threads started and joined for
-// every frame set. Run(n, fn) calls fn(0..n-1) on the workers and the calling thread, each index
-// once, and returns when all are done.
+// every frame set. Run(n, fn) calls fn(0..n-1) on the workers, each index once, and returns when all
+// are done. The caller only waits: taking pairs on the calling thread too made a frame set 1.6x
+// slower in depth_bench (26-28 -> 41-53 ms; the SGBM's own TBB parallelism then competes with the
+// caller's), dedicated workers 21 ms against 21-23 ms for threads per frame set.
 class WorkerPool {
  public:
   explicit WorkerPool(int threads) {
-    for (int i = 0; i < threads - 1; ++i) workers_.emplace_back([this] { Work(); });  // The caller is one more.
+    for (int i = 0; i < threads; ++i) workers_.emplace_back([this] { Work(); });
   }
   ~WorkerPool() {
     {
@@ -45,25 +47,12 @@ class WorkerPool {
       ++generation_;
     }
     wake_.notify_all();
-    Drain(fn, n);
     std::unique_lock<std::mutex> l(mu_);
     done_.wait(l, [&] { return running_ == 0; });
     fn_ = nullptr;
   }
 
  private:
-  // Takes indices until none is left.
-  void Drain(const std::function<void(size_t)>& fn, size_t n) {
-    for (;;) {
-      size_t k;
-      {
-        std::lock_guard<std::mutex> l(mu_);
-        if (next_ >= n) return;
-        k = next_++;
-      }
-      fn(k);
-    }
-  }
   void Work() {
     uint64_t seen = 0;
     for (;;) {
@@ -77,7 +66,15 @@ class WorkerPool {
         fn = fn_;
         n = n_;
       }
-      Drain(*fn, n);
+      for (;;) {  // Indices until none is left.
+        size_t k;
+        {
+          std::lock_guard<std::mutex> l(mu_);
+          if (next_ >= n) break;
+          k = next_++;
+        }
+        (*fn)(k);
+      }
       {
         std::lock_guard<std::mutex> l(mu_);
         --running_;
