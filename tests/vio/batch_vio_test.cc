@@ -191,7 +191,9 @@ TEST(BatchVio, ExactFeaturesGiveTheEstimatorsOwnFloor) {
     EXPECT_TRUE(r.ok()) << r.status().ToString();
     if (!r.ok()) return 1e9;
     EXPECT_EQ(r->failures, 0);
-    if (cross) EXPECT_GT(r->mean_cross, 100);
+    if (cross) {
+      EXPECT_GT(r->mean_cross, 100);
+    }
     const double ate = AteSe3(dir + "/" + name + ".gt.tum", o.out_tum);
     std::printf("%s: ATE %.6f m\n%s", name.c_str(), ate, r->BriefReport().c_str());
     return ate;
