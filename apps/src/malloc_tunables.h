@@ -2,9 +2,11 @@
 // (glibc.malloc.hugetlb=1: its heap and its large mmap'd blocks madvise'd MADV_HUGEPAGE, on a
 // kernel whose THP mode is "madvise", Debian's default). The tools stream large buffers (images,
 // decompressed chunks, trajectories of 100k poses) that glibc maps and unmaps block after block,
-// each 4 KiB page faulted in again: on this project's 2-core VM `omni info --check` took 348k page
-// faults and 7.7 s on one core, 4.9k and 1.9 s with huge pages; `omni eval ate` on 2 x 100k poses
-// 0.24 -> 0.14 s; one-core `omni vio` 4.2x -> 5.1-5.7x real time (scripts/bench_commands).
+// each 4 KiB page faulted in again: on this project's 2-core VM one-core `omni info --check` of a
+// 506 MB log took 348k page faults and 7.7 s, 4.9k and 1.9 s with huge pages (/usr/bin/time, one
+// run each). scripts/bench_commands, then the same with glibc.malloc.hugetlb=0 right after: `omni
+// info --check` 4.85 -> 1.19 s, `omni eval ate` (2 x 100k poses) 0.260 -> 0.144 s, one-core `omni
+// vio` 3.9x -> 6.0x real time, `omni depth` 19.5 -> 24.6 frame sets/s.
 // A user's own setting of glibc.malloc.hugetlb (0 switches it off) is kept; other tunables too.
 #pragma once
 
