@@ -198,8 +198,13 @@ TEST(RecordE2E, GarbageOnTheSerialLineIsCountedAndSkipped) {
   EXPECT_NE(rec.output.find("bad packets"), std::string::npos) << rec.output;
   const nlohmann::json info = Info(dir + "/flight.mcap");
   // Each truncated frame spends a sequence number: the samples lost are those frames, no more.
+  // Every 25th sample is truncated, so between the first and the last sample written one in 25 of
+  // (written + lost) is lost, less at most one at the ends: counted against what this run wrote
+  // (a loaded machine records less of the 4 s: 65 lost in a run beside a -j2 build, where a fixed
+  // floor of 70 failed).
   const uint64_t lost = Md(info, "imu_lost");
-  EXPECT_GE(lost, 70u);
+  EXPECT_GE(lost * 24 + 25, Md(info, "imu_written")) << lost << " lost";
+  EXPECT_GT(lost, 0u);
   EXPECT_LE(lost, fc.truncated_sent());
   EXPECT_GT(Md(info, "imu_crc_errors") + Md(info, "imu_bytes_skipped"), 0u);
   // Every good sample made it: 500 Hz less the 20 lost per second.
