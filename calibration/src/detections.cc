@@ -1,8 +1,8 @@
 #include "omni/calibration/detections.h"
 
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 #include <sys/stat.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <condition_variable>
@@ -38,8 +38,7 @@ Status DetectOptions::Validate() const {
 
 std::string DescribeDetector(const DetectorOptions& o) {
   return fmt::format("shrink {} downsample {} contrast {} correction {} border {} completion {} min_tags {} neighbour {} every", o.max_shrink_px,
-                     o.candidate_downsample, o.min_contrast, o.max_correction_rate, o.max_border_errors, o.complete_grid, o.min_tags,
-                     o.max_neighbour_error);
+                     o.candidate_downsample, o.min_contrast, o.max_correction_rate, o.max_border_errors, o.complete_grid, o.min_tags, o.max_neighbour_error);
 }
 
 int RecordingDetections::Entry(int camera) const {
@@ -319,6 +318,7 @@ Result<RecordingDetections> RefineDetectionsInLog(const std::string& log, const 
       [&](size_t frame, int entry, const cv::Mat& grey) -> Status {
         if (frame >= det.t_ns.size() || det.views[entry][frame].empty()) return Status::Ok();
         TargetObservation refined = RefineCornersUndistorted(target, grey, det.views[entry][frame], *models[entry]);
+        refined = DetectTagsThroughModel(target, grey, refined, *models[entry]);
         std::lock_guard<std::mutex> lock(results);
         out.views[entry][frame] = std::move(refined);
         return Status::Ok();

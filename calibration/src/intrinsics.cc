@@ -259,13 +259,14 @@ Status IntrinsicsOptions::Validate() const {
   if (max_views < 3) return InvalidArgumentError("max_views must be >= 3");
   if (!(drop_view_rms_px > 0) || !(drop_view_factor > 1)) return InvalidArgumentError("drop_view_rms_px > 0 and drop_view_factor > 1");
   if (max_iterations < 1 || threads < 1) return InvalidArgumentError("max_iterations and threads must be >= 1");
+  if (!(outlier_corner_px > 0)) return InvalidArgumentError("outlier_corner_px must be positive");
   if (initial && initial->type() != model) return InvalidArgumentError("the initial intrinsics are of another model");
   return Status::Ok();
 }
 
 std::string IntrinsicsResult::BriefReport() const {
-  return fmt::format("{}: rms {:.3f} px over {} corners of {} views ({} dropped)", model ? model->Summary() : std::string("none"), rms_px, corners, used_views,
-                     dropped_views);
+  return fmt::format("{}: rms {:.3f} px over {} corners of {} views ({} dropped, {} outlier corners left out)", model ? model->Summary() : std::string("none"),
+                     rms_px, corners, used_views, dropped_views, outlier_corners);
 }
 
 // One view's target pose T (and, unless hold_intrinsics, the intrinsics k) adjusted on its corners
@@ -406,6 +407,8 @@ class IntrinsicsSolver {
  public:
   IntrinsicsSolver(const CalibrationTarget& target, const CameraViews& cv, const IntrinsicsOptions& o)
       : target_(target), cv_(cv), o_(o), poses_(cv.views.size()), max_start_error_(0.1 * std::hypot(cv.width, cv.height)) {}
+  // Leaves out corners far off the fit (a junction the detector lost) and adjusts again.
+  Status DropOutlierCorners(CameraModelType type);
   Status SelectViews();
   Status MultiStart();
   Status Solve();
@@ -416,7 +419,7 @@ class IntrinsicsSolver {
   Status Rounds(CameraModelType type, const std::vector<int>& use);
 
   const CalibrationTarget& target_;
-  const CameraViews& cv_;
+  CameraViews cv_;  // A copy: outlier corners are taken out of it.
   const IntrinsicsOptions& o_;
   IntrinsicsResult result_;
   std::vector<int> use_;   // The views taking part (usable, subsampled).
@@ -583,12 +586,45 @@ Status IntrinsicsSolver::Solve() {
     OMNI_RETURN_IF_ERROR(MultiStart());
   }
   OMNI_RETURN_IF_ERROR(Rounds(stage_model, use_));
+  OMNI_RETURN_IF_ERROR(DropOutlierCorners(stage_model));
   if (stage_model != o_.model) {
     OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> staged, CameraModel::Create(stage_model, k_, cv_.width, cv_.height));
     OMNI_ASSIGN_OR_RETURN(k_, ConvertModel(*staged, o_.model, o_.threads));
     OMNI_RETURN_IF_ERROR(Rounds(o_.model, use_));
   }
   return Status::Ok();
+}
+
+// A corner more than max(outlier_corner_px, 6 x the median corner error) from where the fit puts
+// it is not the junction the target has there (seen: 4.2 px off on a grazing view at the image's
+// top, against a median of 0.03 px; repeated over the 40 views the rig stood still it doubled
+// the camera's rms). Those corners are listed per view and left out; the rounds run again.
+Status IntrinsicsSolver::DropOutlierCorners(CameraModelType type) {
+  std::vector<std::vector<double>> errors(cv_.views.size());
+  std::vector<double> all;
+  OMNI_RETURN_IF_ERROR(WithMath(type, [&](auto math) -> Status {
+    using Math = decltype(math);
+    for (int i : kept_) {
+      errors[i] = ViewErrors<Math>(target_, cv_.views[i], k_.data(), poses_[i]);
+      all.insert(all.end(), errors[i].begin(), errors[i].end());
+    }
+    return Status::Ok();
+  }));
+  const double limit = std::max(o_.outlier_corner_px, 6 * Median(all));
+  int dropped = 0;
+  for (int i : kept_) {
+    TargetObservation& v = cv_.views[i];
+    auto inlier = [&](size_t j) { return !(errors[i][j] > limit && std::isfinite(errors[i][j])); };
+    int here = 0;
+    for (size_t j = 0; j < v.ids.size(); ++j) {
+      if (!inlier(j)) result_.views[i].outlier_ids.push_back(v.ids[j]), ++here;
+    }
+    if (here > 0) v = v.Filtered(inlier);
+    dropped += here;
+  }
+  result_.outlier_corners += dropped;
+  if (dropped == 0) return Status::Ok();
+  return Rounds(type, use_);
 }
 
 Result<IntrinsicsResult> IntrinsicsSolver::Finish() {

@@ -1,9 +1,10 @@
 #include "omni/calibration/rig_calibration.h"
 
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 #include <sys/stat.h>
+#include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
@@ -26,22 +27,23 @@ std::string IntrinsicsInputs(const RecordingDetections& d, const RigCalibrationO
   std::string models;
   for (CameraModelType m : o.models) models += std::string(ToString(m)) + " ";
   const IntrinsicsOptions& i = o.intrinsics;
-  return fmt::format("{} {} {} {} | models {}| huber {} min_corners {} max_views {} drop {} {} iterations {} refine {}", d.log_size,
-                     d.log_mtime_ns, d.target, d.detector, models, i.huber_px, i.min_corners, i.max_views, i.drop_view_rms_px,
-                     i.drop_view_factor, i.max_iterations, o.refine_undistorted);
+  return fmt::format("{} {} {} {} | models {}| huber {} min_corners {} max_views {} drop {} {} outlier {} iterations {} refine {}", d.log_size, d.log_mtime_ns,
+                     d.target, d.detector, models, i.huber_px, i.min_corners, i.max_views, i.drop_view_rms_px, i.drop_view_factor, i.outlier_corner_px,
+                     i.max_iterations, o.refine_undistorted);
 }
 std::string ExtrinsicsInputs(const std::string& intrinsics_json, const ExtrinsicsOptions& o) {
-  return fmt::format("{} | frames {} shared {} view_rms {} huber {} refine {} iterations {}", std::hash<std::string>()(intrinsics_json),
-                     o.max_frame_sets, o.min_shared_views, o.max_view_rms_px, o.huber_px, o.refine_intrinsics, o.max_iterations);
+  return fmt::format("{} | frames {} shared {} view_rms {} huber {} refine {} iterations {}", std::hash<std::string>()(intrinsics_json), o.max_frame_sets,
+                     o.min_shared_views, o.max_view_rms_px, o.huber_px, o.refine_intrinsics, o.max_iterations);
 }
 std::string ImuInputs(const std::string& extrinsics_json, const std::string& imu_file_text, const ImuCalibrationOptions& o) {
   return fmt::format("{} {} | offset {} knots {} rate {} huber {} iterations {}", std::hash<std::string>()(extrinsics_json),
-                     std::hash<std::string>()(imu_file_text), o.max_time_offset_s, o.knot_spacing_s, o.camera_rate_hz, o.huber_px,
-                     o.max_iterations);
+                     std::hash<std::string>()(imu_file_text), o.max_time_offset_s, o.knot_spacing_s, o.camera_rate_hz, o.huber_px, o.max_iterations);
 }
 
 nlohmann::json ModelJson(const CameraModel& m) {
-  return {{"model", ToString(m.type())}, {"width", m.width()}, {"height", m.height()},
+  return {{"model", ToString(m.type())},
+          {"width", m.width()},
+          {"height", m.height()},
           {"params", std::vector<double>(m.params().data(), m.params().data() + m.num_params())}};
 }
 Result<std::unique_ptr<CameraModel>> ModelFromJson(const nlohmann::json& j, const std::string& file) {
@@ -83,10 +85,14 @@ std::optional<nlohmann::json> ReadStage(const std::string& path, const std::stri
 
 const char* ToString(CalibStage s) {
   switch (s) {
-    case CalibStage::kDetect: return "detect";
-    case CalibStage::kIntrinsics: return "intrinsics";
-    case CalibStage::kExtrinsics: return "extrinsics";
-    case CalibStage::kImu: return "imu";
+    case CalibStage::kDetect:
+      return "detect";
+    case CalibStage::kIntrinsics:
+      return "intrinsics";
+    case CalibStage::kExtrinsics:
+      return "extrinsics";
+    case CalibStage::kImu:
+      return "imu";
   }
   return "?";
 }
@@ -110,8 +116,7 @@ Status RigCalibrationOptions::Validate() const {
   return Status::Ok();
 }
 
-Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const CalibrationTarget& target, const std::string& out,
-                                           const RigCalibrationOptions& o) {
+Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const CalibrationTarget& target, const std::string& out, const RigCalibrationOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());
   std::error_code ec;
   std::filesystem::create_directories(out, ec);
@@ -137,8 +142,8 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
   const std::string det_path = out + "/detections.json";
   RecordingDetections det;
   {
-    Result<RecordingDetections> cached = forced(CalibStage::kDetect) ? Result<RecordingDetections>(NotFoundError("forced"))
-                                                                        : LoadMatchingDetections(det_path, log, target, o.detect);
+    Result<RecordingDetections> cached =
+        forced(CalibStage::kDetect) ? Result<RecordingDetections>(NotFoundError("forced")) : LoadMatchingDetections(det_path, log, target, o.detect);
     if (cached.ok()) {
       det = std::move(*cached);
       summary.reused.push_back("detect");
@@ -180,9 +185,9 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
       intrinsics_json = j->dump();
     } else {
       nlohmann::json doc = {{"inputs", inputs}, {"cameras", nlohmann::json::array()}};
+      std::vector<std::vector<std::vector<int>>> outliers(det.cameras.size());  // [entry][frame set]: corner ids.
       // Per camera from the given detections; `initial` (one per camera, or none) starts each.
-      auto calibrate_all = [&](const RecordingDetections& from, const std::vector<std::unique_ptr<CameraModel>>* initial,
-                               const std::string& pass) -> Status {
+      auto calibrate_all = [&](const RecordingDetections& from, const std::vector<std::unique_ptr<CameraModel>>* initial, const std::string& pass) -> Status {
         doc["cameras"] = nlohmann::json::array();
         std::vector<std::unique_ptr<CameraModel>> fitted;
         for (size_t e = 0; e < from.cameras.size(); ++e) {
@@ -203,11 +208,14 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
           c["corners"] = r->corners;
           c["used_views"] = r->used_views;
           c["dropped_views"] = r->dropped_views;
+          c["outlier_corners"] = r->outlier_corners;
+          outliers[e].assign(r->views.size(), {});
+          for (size_t f = 0; f < r->views.size(); ++f) outliers[e][f] = r->views[f].outlier_ids;
           nlohmann::json views = nlohmann::json::array();
           for (const ViewFit& f : r->views) {
             if (f.corners == 0) continue;
-            views.push_back({{"t_ns", f.t_ns}, {"corners", f.corners}, {"rms_px", std::isfinite(f.rms_px) ? f.rms_px : -1.0}, {"used", f.used},
-                             {"why_not", f.why_not}});
+            views.push_back(
+                {{"t_ns", f.t_ns}, {"corners", f.corners}, {"rms_px", std::isfinite(f.rms_px) ? f.rms_px : -1.0}, {"used", f.used}, {"why_not", f.why_not}});
           }
           c["views"] = views;
           doc["cameras"].push_back(c);
@@ -230,6 +238,17 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
         det = std::move(refined);
         const std::vector<std::unique_ptr<CameraModel>> pass1 = std::move(models);
         OMNI_RETURN_IF_ERROR(calibrate_all(det, &pass1, " (undistorted corners)"));
+        // The corners the intrinsics left out as outliers are not used by the later stages either
+        // (the saved refined detections are the ones they read on a rerun).
+        for (size_t e = 0; e < det.cameras.size(); ++e) {
+          for (size_t f = 0; f < outliers[e].size() && f < det.views[e].size(); ++f) {
+            if (outliers[e][f].empty()) continue;
+            TargetObservation& v = det.views[e][f];
+            const std::vector<int>& out_ids = outliers[e][f];
+            v = v.Filtered([&](size_t k) { return std::find(out_ids.begin(), out_ids.end(), v.ids[k]) == out_ids.end(); });
+          }
+        }
+        OMNI_RETURN_IF_ERROR(det.Save(refined_path));
       }
       summary.ran.push_back("intrinsics");
       intrinsics_json = doc.dump();
@@ -258,7 +277,10 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
     } else {
       if (o.progress) o.progress("extrinsics", 0, 1);
       OMNI_ASSIGN_OR_RETURN(ExtrinsicsResult x, CalibrateExtrinsics(target, det, ptrs, o.extrinsics));
-      nlohmann::json doc = {{"inputs", inputs}, {"rms_px", x.rms_px}, {"frame_sets", x.frame_sets_used}, {"cameras", nlohmann::json::array()},
+      nlohmann::json doc = {{"inputs", inputs},
+                            {"rms_px", x.rms_px},
+                            {"frame_sets", x.frame_sets_used},
+                            {"cameras", nlohmann::json::array()},
                             {"links", nlohmann::json::array()}};
       for (size_t e = 0; e < det.cameras.size(); ++e) {
         nlohmann::json c = ModelJson(*x.models[e]);
@@ -270,7 +292,10 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
         T_cam_cam0[e] = x.T_cam_cam0[e];
       }
       for (const CameraLink& l : x.links) {
-        doc["links"].push_back({{"a", l.a}, {"b", l.b}, {"shared_views", l.shared_views}, {"rotation_spread_deg", l.rotation_spread_deg},
+        doc["links"].push_back({{"a", l.a},
+                                {"b", l.b},
+                                {"shared_views", l.shared_views},
+                                {"rotation_spread_deg", l.rotation_spread_deg},
                                 {"translation_spread_m", l.translation_spread_m}});
       }
       models = std::move(x.models);

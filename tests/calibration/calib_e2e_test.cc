@@ -4,8 +4,11 @@
 
 #include <fstream>
 
+#include <nlohmann/json.hpp>
+
 #include "omni/calibration/intrinsics.h"
 #include "omni/calibration/rig_calibration.h"
+#include "omni/core/file_util.h"
 #include "omni/sim/simulator.h"
 #include "reference_rig.h"
 #include "test_data.h"
@@ -68,8 +71,8 @@ TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
     double rms = 0;
     const double worst = MaxProjectionDifference(*rec.truth.cameras[c].model, *rig.cameras[c].model, 8, &rms, nullptr, 100 * M_PI / 180);
     const SE3 err_imu = rec.truth.cameras[c].T_cam_imu->Inverse() * *rig.cameras[c].T_cam_imu;
-    std::cout << "cam" << c << ": projections vs truth rms " << rms << " max " << worst << " px; T_cam_imu " << 1e3 * err_imu.translation().norm()
-              << " mm " << AngleDeg(SE3(), err_imu) << " deg\n";
+    std::cout << "cam" << c << ": projections vs truth rms " << rms << " max " << worst << " px; T_cam_imu " << 1e3 * err_imu.translation().norm() << " mm "
+              << AngleDeg(SE3(), err_imu) << " deg\n";
     if (c > 0) {
       const SE3 truth = *rec.truth.cameras[c].T_cam_imu * rec.truth.cameras[c - 1].T_cam_imu->Inverse();
       const SE3 err = truth.Inverse() * *rig.cameras[c].T_cn_cnm1;
@@ -78,12 +81,20 @@ TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
       EXPECT_LT(AngleDeg(SE3(), err), 0.05);
     }
     // 12 s of recording (CI-sized) covers each camera's field of view only in part: the model
-    // extrapolates beyond, so its projections are held to 0.3 px over 100 deg here; the 60 s
-    // recordings of scripts/bench_calib meet 0.1 px.
-    EXPECT_LT(rms, 0.3);
+    // extrapolates beyond. Measured 0.021-0.094 px rms, 0.08-0.28 px at most over 100 deg (with
+    // the junction fit and outlier corners left out; 0.095-0.28 rms and up to 1.5 px before).
+    EXPECT_LT(rms, 0.15);
+    EXPECT_LT(worst, 0.6);
     EXPECT_LT(1e3 * err_imu.translation().norm(), 2.0);
     EXPECT_LT(AngleDeg(SE3(), err_imu), 0.1);
   }
+  // The reprojection rms (<= 0.2 px) over the joint adjustment of every camera's corners
+  // (measured 0.069 px).
+  Result<std::string> extrinsics = ReadFileToString(out + "/extrinsics.json");
+  ASSERT_TRUE(extrinsics.ok());
+  const double joint_rms = nlohmann::json::parse(*extrinsics).at("rms_px").get<double>();
+  std::cout << "joint reprojection rms " << joint_rms << " px\n";
+  EXPECT_LT(joint_rms, 0.2);
   std::cout << "time offset " << 1e3 * rig.cameras[0].timeshift_cam_imu_s << " ms (truth 4 ms)\n";
   EXPECT_NEAR(rig.cameras[0].timeshift_cam_imu_s, 0.004, 0.0003);
   // The camchain loads where OmniKit takes one.

@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include <map>
 #include <random>
+#include <set>
 
 #include "omni/sim/scene.h"
 #include "omni/sim/simulator.h"
@@ -58,8 +60,8 @@ BoardView Render(const CalibrationTarget& t, const CameraModel& cam, const SE3& 
 // The target's pose in front of a camera: `distance` along a view direction `yaw`/`pitch` off the
 // axis, tilted by `tilt` about the target's own x axis.
 SE3 Pose(const CalibrationTarget& t, double distance, double yaw, double pitch, double tilt) {
-  const Eigen::Vector3d dir = (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitX()) *
-                               Eigen::Vector3d::UnitZ());
+  const Eigen::Vector3d dir =
+      (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitZ());
   // Target facing the camera: its z towards the camera, its y "up" (camera -y).
   Eigen::Matrix3d R;
   const Eigen::Vector3d z = -dir, x = Eigen::Vector3d::UnitY().cross(z).normalized() * -1.0, y = z.cross(x);
@@ -111,8 +113,8 @@ TEST(Detector, FindsEveryCornerOfARenderedFisheyeViewToSubPixel) {
       worst = std::max(worst, e);
     }
     const double rms = std::sqrt(sum2 / std::max<size_t>(1, obs->ids.size()));
-    std::cout << "view " << c.distance << "/" << c.yaw << ": " << obs->tags << " tags (" << obs->tags_from_completion
-              << " by completion), corner rms " << rms << " px, worst " << worst << " px\n";
+    std::cout << "view " << c.distance << "/" << c.yaw << ": " << obs->tags << " tags (" << obs->tags_from_completion << " by completion), corner rms " << rms
+              << " px, worst " << worst << " px\n";
     EXPECT_LT(rms, c.max_rms);
     EXPECT_LT(worst, c.max_error);
     // Refined again in undistorted views through the camera's model: the edge's bias goes.
@@ -127,8 +129,8 @@ TEST(Detector, FindsEveryCornerOfARenderedFisheyeViewToSubPixel) {
     }
     const double rms_r = std::sqrt(sum2r / std::max<size_t>(1, refined.ids.size()));
     std::cout << "  refined in undistorted views: rms " << rms_r << " px, worst " << worst_r << " px\n";
-    EXPECT_LT(rms_r, 0.1);
-    EXPECT_LT(worst_r, 0.3);
+    EXPECT_LT(rms_r, 0.06);  // Measured 0.016-0.030 px with the junction fit (0.05-0.08 without).
+    EXPECT_LT(worst_r, 0.2);
   }
 }
 
@@ -140,6 +142,84 @@ TEST(Detector, EmptyImageAndNoTargetAreNotErrors) {
   EXPECT_TRUE(obs->empty());
   EXPECT_FALSE(DetectTarget(t, cv::Mat()).ok());
   EXPECT_FALSE(DetectTarget(t, cv::Mat(10, 10, CV_8UC3)).ok());
+}
+
+// 640x400 views (3-4 px cells on the target) with image noise 2, half of them towards the edge of
+// the field of view (70-95 deg off the axis): the corners refined in undistorted views with the
+// junction fit against the gradient refinement alone, both against the true projections; then
+// the tags the first pass missed, looked for through the model.
+TEST(Detector, JunctionFitAndTagsThroughTheModelOnNoisySmallCellViews) {
+  const Rig full = testing::ReferenceRig();
+  Result<Rig> rig = sim::RenderedRig(full, 640, 400);
+  ASSERT_TRUE(rig.ok());
+  const CameraModel& cam = *rig->cameras[0].model;
+  const CalibrationTarget t = CalibrationTarget::KalibrAprilGrid6x6();
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  double sum_grad = 0, sum_fit = 0, sum_added = 0, worst_added = 0;
+  size_t n = 0, n_added = 0;
+  int visible = 0, detected = 0, added = 0;
+  auto error = [&](const SE3& T_cam_target, int id, const Eigen::Vector2d& corner) {
+    Eigen::Vector2d uv;
+    EXPECT_TRUE(cam.Project(T_cam_target * t.Point(id), &uv));
+    return (uv - corner).norm();
+  };
+  for (int i = 0; i < 12; ++i) {
+    const double yaw = i % 2 ? 0.9 * u(rng) : (u(rng) > 0 ? 1 : -1) * (1.25 + 0.4 * std::abs(u(rng)));
+    const SE3 pose = Pose(t, 0.7 + 0.3 * u(rng), yaw, 0.6 * u(rng), 0.5 * u(rng));
+    const BoardView v = Render(t, cam, pose, 2.0, 100 + i);
+    Result<TargetObservation> obs = DetectTarget(t, v.image);
+    ASSERT_TRUE(obs.ok());
+    for (int tag = 0; tag < t.NumTags(); ++tag) {
+      bool in = true;
+      for (int id : t.TagCorners(tag)) {
+        Eigen::Vector2d uv;
+        const Eigen::Vector3d p = v.T_cam_target * t.Point(id);
+        in = in && p.z() > 0 && cam.Project(p, &uv) && cam.InImage(uv, 4);
+      }
+      visible += in;
+    }
+    if (obs->empty()) continue;
+    detected += obs->tags;
+    const TargetObservation grad = RefineCornersUndistorted(t, v.image, *obs, cam, 1.5, false);
+    const TargetObservation fit = RefineCornersUndistorted(t, v.image, *obs, cam, 1.5, true);
+    // Both refinements leave out the same corners (those the first pass lost): compared over the
+    // corners both kept.
+    std::map<int, Eigen::Vector2d> by_id;
+    for (size_t k = 0; k < fit.ids.size(); ++k) by_id[fit.ids[k]] = fit.corners[k];
+    for (size_t k = 0; k < grad.ids.size(); ++k) {
+      auto it = by_id.find(grad.ids[k]);
+      if (it == by_id.end()) continue;
+      sum_grad += std::pow(error(v.T_cam_target, grad.ids[k], grad.corners[k]), 2);
+      sum_fit += std::pow(error(v.T_cam_target, it->first, it->second), 2);
+      ++n;
+    }
+    int more_tags = 0;
+    const TargetObservation more = DetectTagsThroughModel(t, v.image, fit, cam, {}, &more_tags);
+    EXPECT_EQ(more.tags, fit.tags + more_tags);
+    EXPECT_EQ(more.ids.size(), fit.ids.size() + 4u * more_tags);
+    EXPECT_TRUE(std::is_sorted(more.ids.begin(), more.ids.end()));
+    added += more_tags;
+    const std::set<int> had(obs->ids.begin(), obs->ids.end());
+    for (size_t k = 0; k < more.ids.size(); ++k) {
+      if (had.count(more.ids[k])) continue;
+      const double e = error(v.T_cam_target, more.ids[k], more.corners[k]);
+      sum_added += e * e, worst_added = std::max(worst_added, e), ++n_added;
+    }
+  }
+  ASSERT_GT(n, 0u);
+  const double rms_grad = std::sqrt(sum_grad / n), rms_fit = std::sqrt(sum_fit / n);
+  std::cout << n << " corners: gradient refinement rms " << rms_grad << " px, with the junction fit " << rms_fit << " px; tags: " << visible
+            << " in the images, " << detected << " detected, " << added << " more through the model (corners rms "
+            << std::sqrt(sum_added / std::max<size_t>(1, n_added)) << ", worst " << worst_added << " px)\n";
+  // Measured 0.115 against 0.035 px (seed 5): the fit uses the whole clean neighbourhood.
+  EXPECT_LT(rms_fit, 0.6 * rms_grad);
+  EXPECT_LT(rms_fit, 0.08);
+  // The first pass leaves a few tags at the edge (measured 5 of 314); the model finds some (3), each
+  // to its true corners (a wrong tag or a corner a cell off would be >= 3 px off).
+  EXPECT_GE(added, 1);
+  EXPECT_LE(detected + added, visible + 2);  // The prediction's "in the image" is the estimate's.
+  EXPECT_LT(worst_added, 0.15);
 }
 
 // The real frame of the reference platform: a 6 x 6 Kalibr AprilGrid, every tag in view (counted
@@ -173,8 +253,7 @@ TEST(Detector, RealQuadcamFrame) {
     Result<SingleViewFit> again = FitSingleView(t, refined, *fit->model);
     if (again.ok() && again->rms_px < best_fit) best_fit = again->rms_px, dropped = again->outlier_corners;
   }
-  std::cout << "pose only: " << best << " px rms; intrinsics and pose: " << best_fit << " px rms (corners more than 3 px off left out: "
-            << dropped << ")\n";
+  std::cout << "pose only: " << best << " px rms; intrinsics and pose: " << best_fit << " px rms (corners more than 3 px off left out: " << dropped << ")\n";
   EXPECT_LT(best_fit, 1.0);
   EXPECT_LE(dropped, 4);  // Of ~136.
 }

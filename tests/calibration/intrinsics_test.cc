@@ -93,8 +93,8 @@ OpenCvFit OmnidirCalibrate(const CalibrationTarget& t, const CameraViews& views)
   }
   for (size_t i = 0; i < idx.total(); ++i) fit.views.push_back(index[idx.at<int>(static_cast<int>(i))]);
   Eigen::VectorXd k(9);
-  k << xi.at<double>(0), K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2), K.at<double>(1, 2), D.at<double>(0), D.at<double>(1),
-      D.at<double>(2), D.at<double>(3);
+  k << xi.at<double>(0), K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2), K.at<double>(1, 2), D.at<double>(0), D.at<double>(1), D.at<double>(2),
+      D.at<double>(3);
   Result<std::unique_ptr<CameraModel>> m = CameraModel::Create(CameraModelType::kMeiRadtan, k, views.width, views.height);
   EXPECT_TRUE(m.ok()) << m.status().ToString();
   if (m.ok()) fit.model = std::move(*m);
@@ -119,8 +119,8 @@ TEST(Intrinsics, MeiFromNoGuessMatchesTheTrueModel) {
     Eigen::Vector3d ray;
     (*cam)->Unproject(where, &ray);
     std::cout << "  worst at " << where.transpose() << ", " << std::acos(ray.z()) * 180 / M_PI << " deg off the axis\n";
-    std::cout << w << "x" << h << ": " << r->BriefReport() << "\n  true " << (*cam)->Summary() << "\n  projection difference rms "
-              << rms << " px, max " << worst << " px (initial focal " << r->initial_focal_px << ", " << r->iterations << " iterations)\n";
+    std::cout << w << "x" << h << ": " << r->BriefReport() << "\n  true " << (*cam)->Summary() << "\n  projection difference rms " << rms << " px, max "
+              << worst << " px (initial focal " << r->initial_focal_px << ", " << r->iterations << " iterations)\n";
     for (const ViewFit& v : r->views)
       if (!v.used) std::cout << "  view at " << v.t_ns * 1e-9 << " s not used: " << v.why_not << "\n";
     EXPECT_LT(r->rms_px, 1.5 * sigma);  // The rms of 2-D errors of sigma per axis is sqrt(2) sigma.
@@ -154,9 +154,9 @@ TEST(Intrinsics, AtLeastAsGoodAsOpenCvOmnidir) {
     double rms = 0, cv_rms = 0;
     const double worst = MaxProjectionDifference(**cam, *r->model, 8, &rms, nullptr, 105 * M_PI / 180);
     const double cv_worst = MaxProjectionDifference(**cam, *cvfit.model, 8, &cv_rms, nullptr, 105 * M_PI / 180);
-    std::cout << w << "x" << h << ": OmniKit rms " << ours_rms << " px over OpenCV's " << cvfit.views.size() << " views (" << r->rms_px
-              << " over its own " << r->used_views << "), projection difference to the truth rms " << rms << " max " << worst
-              << " px\n  cv::omnidir::calibrate rms " << cvfit.rms << " px, projection difference rms " << cv_rms << " max " << cv_worst << " px\n";
+    std::cout << w << "x" << h << ": OmniKit rms " << ours_rms << " px over OpenCV's " << cvfit.views.size() << " views (" << r->rms_px << " over its own "
+              << r->used_views << "), projection difference to the truth rms " << rms << " max " << worst << " px\n  cv::omnidir::calibrate rms " << cvfit.rms
+              << " px, projection difference rms " << cv_rms << " max " << cv_worst << " px\n";
     EXPECT_LE(worst, cv_worst);
     EXPECT_LE(ours_rms, cvfit.rms * 1.001);
   }
@@ -176,7 +176,8 @@ TEST(Intrinsics, EveryModelFitsAFisheye) {
     ASSERT_TRUE(r.ok()) << ToString(m) << ": " << r.status().ToString();
     double rms = 0;
     MaxProjectionDifference(**cam, *r->model, 8, &rms);
-    std::cout << r->BriefReport() << "; projection difference rms " << rms << " px (initial focal " << r->initial_focal_px << ", " << r->iterations << " iterations)\n";
+    std::cout << r->BriefReport() << "; projection difference rms " << rms << " px (initial focal " << r->initial_focal_px << ", " << r->iterations
+              << " iterations)\n";
     // Another model of a MEI lens: not exact, but a fraction of a pixel (Usenko et al. report the
     // same for DS/EUCM/KB4 on real fisheyes).
     EXPECT_LT(r->rms_px, 0.5) << ToString(m);
@@ -200,6 +201,43 @@ TEST(Intrinsics, OutlierViewsAreDroppedAndListed) {
   EXPECT_FALSE(r->views[17].used);
   EXPECT_NE(r->views[4].why_not.find("rms"), std::string::npos);
   EXPECT_LT(MaxProjectionDifference(**cam, *r->model), 0.15);
+}
+
+// One corner a junction off in many views (as the detector loses one on a grazing view, repeated
+// while the rig stands still): left out and listed, the fit as without it.
+TEST(Intrinsics, OutlierCornersAreLeftOutAndListed) {
+  const Rig rig = testing::ReferenceRig();
+  Result<std::unique_ptr<CameraModel>> cam = rig.cameras[0].model->Scaled(640, 400);
+  ASSERT_TRUE(cam.ok());
+  const CalibrationTarget t = CalibrationTarget::KalibrAprilGrid6x6();
+  const CameraViews clean = MakeViews(t, **cam, 30, 0.05, 9);
+  CameraViews views = clean;
+  std::vector<int> moved;  // Per view, the id of the corner moved (-1: none).
+  for (size_t i = 0; i < views.views.size(); ++i) {
+    TargetObservation& v = views.views[i];
+    if (i % 2 || v.ids.size() < 20) {
+      moved.push_back(-1);
+      continue;
+    }
+    v.corners[v.ids.size() / 2] += Eigen::Vector2d(3.0, 2.5);
+    moved.push_back(v.ids[v.ids.size() / 2]);
+  }
+  Result<IntrinsicsResult> r = CalibrateIntrinsics(t, views);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  Result<IntrinsicsResult> reference = CalibrateIntrinsics(t, clean);
+  ASSERT_TRUE(reference.ok());
+  int expected = 0;
+  for (size_t i = 0; i < views.views.size(); ++i) {
+    if (moved[i] < 0 || !r->views[i].used) continue;
+    ++expected;
+    EXPECT_EQ(r->views[i].outlier_ids, std::vector<int>{moved[i]}) << "view " << i;
+  }
+  EXPECT_GT(expected, 5);
+  EXPECT_EQ(r->outlier_corners, expected);
+  // With sigma 0.05 px the fit is as good as on the clean views (rms ~0.07 px: 2D of 0.05 per axis).
+  EXPECT_LT(r->rms_px, 1.2 * reference->rms_px);
+  EXPECT_LT(MaxProjectionDifference(**cam, *r->model), 0.1);
+  std::cout << r->BriefReport() << "\n";
 }
 
 TEST(Intrinsics, TooFewViewsIsAClearError) {

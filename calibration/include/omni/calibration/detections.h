@@ -17,16 +17,16 @@
 namespace omni::calibration {
 
 struct RecordingDetections {
-  std::string log;                  // The log's path as given.
-  uint64_t log_size = 0;            // Bytes, and modification time (ns): the cache key with the below.
+  std::string log;        // The log's path as given.
+  uint64_t log_size = 0;  // Bytes, and modification time (ns): the cache key with the below.
   int64_t log_mtime_ns = 0;
-  std::string target;               // CalibrationTarget::Summary().
-  std::string detector;             // The detector options that mattered, as text.
-  std::vector<int> cameras;         // Rig indices detected on.
-  std::vector<int> widths, heights; // Per entry of `cameras`.
-  std::vector<int64_t> t_ns;        // Frame-set stamps.
+  std::string target;                                 // CalibrationTarget::Summary().
+  std::string detector;                               // The detector options that mattered, as text.
+  std::vector<int> cameras;                           // Rig indices detected on.
+  std::vector<int> widths, heights;                   // Per entry of `cameras`.
+  std::vector<int64_t> t_ns;                          // Frame-set stamps.
   std::vector<std::vector<TargetObservation>> views;  // [camera entry][frame set].
-  int frame_sets_without_image = 0; // Sets where a camera's image was missing (not detected).
+  int frame_sets_without_image = 0;                   // Sets where a camera's image was missing (not detected).
 
   // Index into `cameras` of rig camera `camera`, or -1.
   int Entry(int camera) const;
@@ -38,9 +38,9 @@ struct RecordingDetections {
 
 struct DetectOptions {
   DetectorOptions detector;
-  std::vector<int> cameras;     // Empty: every camera of the log's rig.
-  int every_nth = 1;            // Detect on every n-th frame set (1: all).
-  int threads = 0;              // 0: hardware concurrency.
+  std::vector<int> cameras;  // Empty: every camera of the log's rig.
+  int every_nth = 1;         // Detect on every n-th frame set (1: all).
+  int threads = 0;           // 0: hardware concurrency.
   // Called now and then with the frame sets done and the total.
   std::function<void(int64_t done, int64_t total)> progress;
   Status Validate() const;
@@ -54,7 +54,8 @@ std::string DescribeDetector(const DetectorOptions& o);
 Result<RecordingDetections> DetectInLog(const std::string& log, const CalibrationTarget& target, const DetectOptions& options);
 
 // The detections refined again in undistorted views through each camera's model (detector.h:
-// RefineCornersUndistorted), reading the log's images again; `every_nth` and `threads` as the
+// RefineCornersUndistorted), and the tags the first pass missed looked for where the model puts
+// them (DetectTagsThroughModel), reading the log's images again; `every_nth` and `threads` as the
 // detection used.
 Result<RecordingDetections> RefineDetectionsInLog(const std::string& log, const CalibrationTarget& target, const RecordingDetections& detections,
                                                   const std::vector<const CameraModel*>& models, int every_nth, int threads,

@@ -31,18 +31,21 @@ namespace omni::calibration {
 // One camera's views of the target.
 struct CameraViews {
   int width = 0, height = 0;
-  std::vector<int64_t> t_ns;               // One stamp per view.
+  std::vector<int64_t> t_ns;  // One stamp per view.
   std::vector<TargetObservation> views;
 };
 
 struct IntrinsicsOptions {
   CameraModelType model = CameraModelType::kMeiRadtan;
-  double huber_px = 1.0;              // Robust loss scale.
-  int min_corners = 12;               // Views with fewer corners are not used.
-  int max_views = 150;                // Evenly subsampled above this (a 60 s recording has ~1000).
-  double drop_view_rms_px = 1.0;      // After the first adjustment, views above this and above
-  double drop_view_factor = 3.0;      //   this times the median view rms are dropped.
+  double huber_px = 1.0;          // Robust loss scale.
+  int min_corners = 12;           // Views with fewer corners are not used.
+  int max_views = 150;            // Evenly subsampled above this (a 60 s recording has ~1000).
+  double drop_view_rms_px = 1.0;  // After the first adjustment, views above this and above
+  double drop_view_factor = 3.0;  //   this times the median view rms are dropped.
   int max_iterations = 60;
+  // After the first fit, corners farther than this (or 6 x the median corner error, if more) from
+  // where the fit puts them are left out and listed (ViewFit::outlier_ids).
+  double outlier_corner_px = 1.0;
   int threads = 2;
   // Start from these intrinsics instead of the automatic initialisation (a model of the same
   // type and image size), e.g. a previous calibration.
@@ -55,28 +58,28 @@ struct ViewFit {
   SE3 T_cam_target;
   double rms_px = 0;
   int corners = 0;
-  bool used = false;        // In the final adjustment.
-  std::string why_not;      // Why it was not ("too few corners", "rms 3.2 px (median 0.21)", "not sampled").
+  bool used = false;             // In the final adjustment.
+  std::string why_not;           // Why it was not ("too few corners", "rms 3.2 px (median 0.21)", "not sampled").
+  std::vector<int> outlier_ids;  // Corners left out as outliers (IntrinsicsOptions::outlier_corner_px).
 };
 
 struct IntrinsicsResult {
   std::unique_ptr<CameraModel> model;
-  std::vector<ViewFit> views;     // One per input view, same order.
-  double rms_px = 0;              // Over the corners of the used views.
+  std::vector<ViewFit> views;  // One per input view, same order.
+  double rms_px = 0;           // Over the corners of the used views.
   int used_views = 0, dropped_views = 0, corners = 0;
-  double initial_focal_px = 0;    // The MEI focal length the sweep found.
+  int outlier_corners = 0;      // Left out over all views.
+  double initial_focal_px = 0;  // The MEI focal length the sweep found.
   int iterations = 0;
   std::string BriefReport() const;
 };
 
-Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, const CameraViews& views,
-                                             const IntrinsicsOptions& options = {});
+Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, const CameraViews& views, const IntrinsicsOptions& options = {});
 
 // The target's pose in one view under known intrinsics: from the unprojected corners (a homography
 // in a virtual pinhole turned towards them), refined on the reprojection error (Huber, 1 px).
 // *rms_px receives the view's reprojection rms. Fails for views that do not span the target.
-Result<SE3> EstimateTargetPose(const CalibrationTarget& target, const TargetObservation& view, const CameraModel& model,
-                               double* rms_px = nullptr);
+Result<SE3> EstimateTargetPose(const CalibrationTarget& target, const TargetObservation& view, const CameraModel& model, double* rms_px = nullptr);
 
 // One view's intrinsics and target pose together, from a starting model (e.g. the same camera
 // type's calibration): the pose as EstimateTargetPose finds it, then both adjusted (Huber, 1 px).
@@ -100,7 +103,7 @@ Result<std::string> CompareRigs(const Rig& reference, const Rig& other, double m
 // pixels (every `step` px) of `reference`'s image that `reference` unprojects (at most
 // `max_angle_rad` off its axis) and both project back inside the image: how far apart two
 // calibrations of one camera are. *rms receives the rms difference and *where the pixel of the largest.
-double MaxProjectionDifference(const CameraModel& reference, const CameraModel& other, int step = 8, double* rms = nullptr,
-                               Eigen::Vector2d* where = nullptr, double max_angle_rad = M_PI);
+double MaxProjectionDifference(const CameraModel& reference, const CameraModel& other, int step = 8, double* rms = nullptr, Eigen::Vector2d* where = nullptr,
+                               double max_angle_rad = M_PI);
 
 }  // namespace omni::calibration
