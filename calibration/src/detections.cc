@@ -5,11 +5,14 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <condition_variable>
 #include <deque>
+#include <limits>
 #include <mutex>
 #include <thread>
 
+#include "omni/calibration/intrinsics.h"
 #include "omni/core/file_util.h"
 #include "omni/formats/grey_image.h"
 #include "omni/formats/log.h"
@@ -326,6 +329,46 @@ Result<RecordingDetections> RefineDetectionsInLog(const std::string& log, const 
       progress));
   if (frames != det.t_ns.size()) return FailedPreconditionError(log + ": the log's frame sets differ from the detections' (was the log replaced?)");
   return out;
+}
+
+std::vector<int> LeaveOutOutlierCorners(const CalibrationTarget& target, const std::vector<const CameraModel*>& models, RecordingDetections* det, double min_px,
+                                        int threads) {
+  std::vector<int> dropped(det->cameras.size(), 0);
+  if (threads <= 0) threads = std::max(1u, std::thread::hardware_concurrency());
+  for (size_t e = 0; e < det->cameras.size() && e < models.size(); ++e) {
+    std::vector<TargetObservation>& views = det->views[e];
+    // Every view's corner errors under its own target pose (views without one are left alone).
+    std::vector<std::vector<double>> errors(views.size());
+    std::atomic<size_t> next{0};
+    auto work = [&] {
+      for (size_t f = next++; f < views.size(); f = next++) {
+        if (views[f].ids.size() < 6) continue;
+        Result<SE3> T = EstimateTargetPose(target, views[f], *models[e]);
+        if (!T.ok()) continue;
+        for (size_t k = 0; k < views[f].ids.size(); ++k) {
+          Eigen::Vector2d uv;
+          errors[f].push_back(models[e]->Project(*T * target.Point(views[f].ids[k]), &uv) ? (uv - views[f].corners[k]).norm()
+                                                                                          : std::numeric_limits<double>::infinity());
+        }
+      }
+    };
+    std::vector<std::thread> pool;
+    for (int i = 1; i < threads; ++i) pool.emplace_back(work);
+    work();
+    for (std::thread& t : pool) t.join();
+    std::vector<double> all;
+    for (const std::vector<double>& v : errors) all.insert(all.end(), v.begin(), v.end());
+    if (all.empty()) continue;
+    std::nth_element(all.begin(), all.begin() + all.size() / 2, all.end());
+    const double limit = std::max(min_px, 6 * all[all.size() / 2]);
+    for (size_t f = 0; f < views.size(); ++f) {
+      if (errors[f].empty()) continue;
+      const size_t before = views[f].ids.size();
+      views[f] = views[f].Filtered([&](size_t k) { return !(errors[f][k] > limit); });
+      dropped[e] += static_cast<int>(before - views[f].ids.size());
+    }
+  }
+  return dropped;
 }
 
 }  // namespace omni::calibration

@@ -185,7 +185,6 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
       intrinsics_json = j->dump();
     } else {
       nlohmann::json doc = {{"inputs", inputs}, {"cameras", nlohmann::json::array()}};
-      std::vector<std::vector<std::vector<int>>> outliers(det.cameras.size());  // [entry][frame set]: corner ids.
       // Per camera from the given detections; `initial` (one per camera, or none) starts each.
       auto calibrate_all = [&](const RecordingDetections& from, const std::vector<std::unique_ptr<CameraModel>>* initial, const std::string& pass) -> Status {
         doc["cameras"] = nlohmann::json::array();
@@ -209,8 +208,6 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
           c["used_views"] = r->used_views;
           c["dropped_views"] = r->dropped_views;
           c["outlier_corners"] = r->outlier_corners;
-          outliers[e].assign(r->views.size(), {});
-          for (size_t f = 0; f < r->views.size(); ++f) outliers[e][f] = r->views[f].outlier_ids;
           nlohmann::json views = nlohmann::json::array();
           for (const ViewFit& f : r->views) {
             if (f.corners == 0) continue;
@@ -238,15 +235,14 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
         det = std::move(refined);
         const std::vector<std::unique_ptr<CameraModel>> pass1 = std::move(models);
         OMNI_RETURN_IF_ERROR(calibrate_all(det, &pass1, " (undistorted corners)"));
-        // The corners the intrinsics left out as outliers are not used by the later stages either
-        // (the saved refined detections are the ones they read on a rerun).
-        for (size_t e = 0; e < det.cameras.size(); ++e) {
-          for (size_t f = 0; f < outliers[e].size() && f < det.views[e].size(); ++f) {
-            if (outliers[e][f].empty()) continue;
-            TargetObservation& v = det.views[e][f];
-            const std::vector<int>& out_ids = outliers[e][f];
-            v = v.Filtered([&](size_t k) { return std::find(out_ids.begin(), out_ids.end(), v.ids[k]) == out_ids.end(); });
-          }
+        // Outlier corners (against the final intrinsics, in every view, not only the views the
+        // intrinsics sampled) are not used by the later stages either; the saved refined
+        // detections are the ones they read on a rerun.
+        std::vector<const CameraModel*> final_models;
+        for (const auto& m : models) final_models.push_back(m.get());
+        const std::vector<int> outliers = LeaveOutOutlierCorners(target, final_models, &det, o.intrinsics.outlier_corner_px, o.detect.threads);
+        for (size_t e = 0; e < outliers.size(); ++e) {
+          summary.report += fmt::format("outlier corners cam{}: {} left out of {} frame sets\n", det.cameras[e], outliers[e], det.t_ns.size());
         }
         OMNI_RETURN_IF_ERROR(det.Save(refined_path));
       }

@@ -81,7 +81,7 @@ TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
       EXPECT_LT(AngleDeg(SE3(), err), 0.05);
     }
     // 12 s of recording (CI-sized) covers each camera's field of view only in part: the model
-    // extrapolates beyond. Measured 0.021-0.094 px rms, 0.08-0.28 px at most over 100 deg (with
+    // extrapolates beyond. Measured 0.008-0.088 px rms, 0.02-0.24 px at most over 100 deg (with
     // the junction fit and outlier corners left out; 0.095-0.28 rms and up to 1.5 px before).
     EXPECT_LT(rms, 0.15);
     EXPECT_LT(worst, 0.6);
@@ -89,7 +89,7 @@ TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
     EXPECT_LT(AngleDeg(SE3(), err_imu), 0.1);
   }
   // The reprojection rms (<= 0.2 px) over the joint adjustment of every camera's corners
-  // (measured 0.069 px).
+  // (measured 0.028 px).
   Result<std::string> extrinsics = ReadFileToString(out + "/extrinsics.json");
   ASSERT_TRUE(extrinsics.ok());
   const double joint_rms = nlohmann::json::parse(*extrinsics).at("rms_px").get<double>();

@@ -10,6 +10,7 @@
 
 #include "omni/sim/scene.h"
 #include "omni/sim/simulator.h"
+#include "projected_recording.h"
 #include "reference_rig.h"
 #include "test_data.h"
 
@@ -220,6 +221,63 @@ TEST(Detector, JunctionFitAndTagsThroughTheModelOnNoisySmallCellViews) {
   EXPECT_GE(added, 1);
   EXPECT_LE(detected + added, visible + 2);  // The prediction's "in the image" is the estimate's.
   EXPECT_LT(worst_added, 0.15);
+}
+
+// From rendered views alone, no intrinsics given, at both resolutions the issue names: detect,
+// fit, refine the corners in undistorted views through the fit and look for the tags the first
+// pass missed, fit again from the first; the result against the true model. (The rig pipeline's
+// intrinsics stage on one camera, without a recording.)
+TEST(Detector, RenderedViewsCalibrateTheCameraFromNoGuess) {
+  const Rig full = testing::ReferenceRig();
+  const CalibrationTarget t = CalibrationTarget::KalibrAprilGrid6x6();
+  for (const auto& [w, h] : {std::pair{640, 400}, std::pair{1280, 800}}) {
+    Result<Rig> rig = sim::RenderedRig(full, w, h);
+    ASSERT_TRUE(rig.ok());
+    const CameraModel& cam = *rig->cameras[0].model;
+    std::mt19937_64 rng(w);
+    CameraViews views;
+    views.width = w;
+    views.height = h;
+    std::vector<cv::Mat> images;
+    for (int i = 0; i < 40; ++i) {
+      // Views up to 83 deg off the axis (the target's far corners beyond 100 deg), noise 2.
+      const BoardView v = Render(t, cam, testing::RandomPose(t, rng, 1.45), 2.0, 200 + i);
+      Result<TargetObservation> obs = DetectTarget(t, v.image);
+      ASSERT_TRUE(obs.ok());
+      views.t_ns.push_back(i);
+      views.views.push_back(*obs);
+      images.push_back(v.image);
+    }
+    Result<IntrinsicsResult> first = CalibrateIntrinsics(t, views);
+    ASSERT_TRUE(first.ok()) << first.status().ToString();
+    CameraViews refined = views;
+    int added = 0;
+    for (size_t i = 0; i < views.views.size(); ++i) {
+      if (views.views[i].empty()) continue;
+      int more = 0;
+      refined.views[i] = RefineCornersUndistorted(t, images[i], views.views[i], *first->model);
+      refined.views[i] = DetectTagsThroughModel(t, images[i], refined.views[i], *first->model, {}, &more);
+      added += more;
+    }
+    IntrinsicsOptions io;
+    io.initial = std::shared_ptr<const CameraModel>(first->model->Clone());
+    Result<IntrinsicsResult> second = CalibrateIntrinsics(t, refined, io);
+    ASSERT_TRUE(second.ok()) << second.status().ToString();
+    double rms_first = 0, rms_100 = 0, rms_all = 0;
+    const double max_first = MaxProjectionDifference(cam, *first->model, 8, &rms_first, nullptr, 100 * M_PI / 180);
+    const double max_100 = MaxProjectionDifference(cam, *second->model, 8, &rms_100, nullptr, 100 * M_PI / 180);
+    const double max_all = MaxProjectionDifference(cam, *second->model, 8, &rms_all);
+    std::cout << w << "x" << h << ": first fit " << first->BriefReport() << "; vs truth rms " << rms_first << " max " << max_first
+              << " px (100 deg)\n  refined (" << added << " tags added through the model): " << second->BriefReport() << "; vs truth rms " << rms_100 << " max "
+              << max_100 << " px (100 deg), whole image rms " << rms_all << " max " << max_all << " px\n";
+    // The issue's figures: reprojection rms <= 0.2 px, projections within 0.1 px of the true
+    // model's over the whole valid image. Measured 0.043 px and 0.074 px at most (640x400), 0.019
+    // px and 0.044 px (1280x800); the first fit, on corners refined on the distorted images, was
+    // 0.31 and 0.11 px rms from the truth.
+    EXPECT_LT(second->rms_px, 0.2);
+    EXPECT_LT(max_all, 0.1);
+    EXPECT_LT(rms_100, rms_first);
+  }
 }
 
 // The real frame of the reference platform: a 6 x 6 Kalibr AprilGrid, every tag in view (counted

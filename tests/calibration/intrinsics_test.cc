@@ -5,29 +5,14 @@
 
 #include <random>
 
+#include "projected_recording.h"
 #include "reference_rig.h"
 #include "test_data.h"
 
 namespace omni::calibration {
 namespace {
 
-// A target pose in front of the camera: its centre `distance` away along a direction up to
-// `max_off_axis` rad from the optical axis, facing the camera within +-0.6 rad.
-SE3 RandomPose(const CalibrationTarget& t, std::mt19937_64& rng, double max_off_axis) {
-  std::uniform_real_distribution<double> u(-1, 1), d(0.45, 0.9);
-  // Off-axis angles spread so that the outer field of view gets as many views as the centre.
-  const double off = max_off_axis * std::sqrt(0.5 * (1 + u(rng))), azimuth = M_PI * u(rng);
-  const Eigen::Vector3d dir(std::sin(off) * std::cos(azimuth), std::sin(off) * std::sin(azimuth), std::cos(off));
-  // Facing the camera: target z towards it, then a random tilt and roll.
-  const Eigen::Vector3d z = -dir;
-  const Eigen::Vector3d x = Eigen::Vector3d::UnitY().cross(z).normalized() * -1.0;
-  Eigen::Matrix3d R;
-  R << x, z.cross(x), z;
-  R = R * (Eigen::AngleAxisd(0.6 * u(rng), Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(0.6 * u(rng), Eigen::Vector3d::UnitY()) *
-           Eigen::AngleAxisd(M_PI * u(rng), Eigen::Vector3d::UnitZ()))
-              .toRotationMatrix();
-  return SE3(Eigen::Quaterniond(R), d(rng) * dir - R * t.Center());
-}
+using testing::RandomPose;
 
 // The corners a camera sees of the target at T (inside the image, 5 px from its border), with
 // Gaussian noise.

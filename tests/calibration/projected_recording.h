@@ -14,13 +14,30 @@
 
 namespace omni::testing {
 
+// A target pose in front of the camera: its centre 0.45-0.9 m away along a direction up to
+// `max_off_axis` rad from the optical axis, facing the camera within +-0.6 rad.
+inline SE3 RandomPose(const calibration::CalibrationTarget& t, std::mt19937_64& rng, double max_off_axis) {
+  std::uniform_real_distribution<double> u(-1, 1), d(0.45, 0.9);
+  // Off-axis angles spread so that the outer field of view gets as many views as the centre.
+  const double off = max_off_axis * std::sqrt(0.5 * (1 + u(rng))), azimuth = M_PI * u(rng);
+  const Eigen::Vector3d dir(std::sin(off) * std::cos(azimuth), std::sin(off) * std::sin(azimuth), std::cos(off));
+  // Facing the camera: target z towards it, then a random tilt and roll.
+  const Eigen::Vector3d z = -dir;
+  const Eigen::Vector3d x = Eigen::Vector3d::UnitY().cross(z).normalized() * -1.0;
+  Eigen::Matrix3d R;
+  R << x, z.cross(x), z;
+  R = R * (Eigen::AngleAxisd(0.6 * u(rng), Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(0.6 * u(rng), Eigen::Vector3d::UnitY()) *
+           Eigen::AngleAxisd(M_PI * u(rng), Eigen::Vector3d::UnitZ()))
+              .toRotationMatrix();
+  return SE3(Eigen::Quaterniond(R), d(rng) * dir - R * t.Center());
+}
+
 // Detections of the calibration scenario's motion, projected (no rendering): every camera's view of
 // the target in every frame set, with Gaussian corner noise.
 // With `imu`, also the IMU's samples at the rig's IMU rate (its noise model, exact otherwise) and
 // the cameras' views taken `time_offset_s` later than their stamps (Kalibr's timeshift_cam_imu).
-inline calibration::RecordingDetections ProjectedRecording(const Rig& rig, const calibration::CalibrationTarget& t, double duration_s,
-                                                           double sigma, uint64_t seed, std::vector<formats::ImuSample>* imu = nullptr,
-                                                           double time_offset_s = 0.0) {
+inline calibration::RecordingDetections ProjectedRecording(const Rig& rig, const calibration::CalibrationTarget& t, double duration_s, double sigma,
+                                                           uint64_t seed, std::vector<formats::ImuSample>* imu = nullptr, double time_offset_s = 0.0) {
   using namespace calibration;
   sim::TrajectoryOptions to;
   to.scenario = sim::Scenario::kCalibration;
@@ -61,7 +78,8 @@ inline calibration::RecordingDetections ProjectedRecording(const Rig& rig, const
   if (imu) {
     const double rate = rig.imu ? rig.imu->update_rate_hz : 200.0;
     std::normal_distribution<double> unit(0, 1);
-    const double sg = rig.imu ? rig.imu->gyroscope_noise_density * std::sqrt(rate) : 0, sa = rig.imu ? rig.imu->accelerometer_noise_density * std::sqrt(rate) : 0;
+    const double sg = rig.imu ? rig.imu->gyroscope_noise_density * std::sqrt(rate) : 0,
+                 sa = rig.imu ? rig.imu->accelerometer_noise_density * std::sqrt(rate) : 0;
     for (double time = 0; time < duration_s; time += 1.0 / rate) {
       const sim::KinematicState k = traj->State(time);
       formats::ImuSample s;

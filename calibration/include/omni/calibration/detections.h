@@ -61,6 +61,14 @@ Result<RecordingDetections> RefineDetectionsInLog(const std::string& log, const 
                                                   const std::vector<const CameraModel*>& models, int every_nth, int threads,
                                                   const std::function<void(int64_t done, int64_t total)>& progress = {});
 
+// Leaves out, in every view of every camera entry, the corners farther than max(min_px, 6 x the
+// camera's median corner error) from where its model and the view's own target pose
+// (EstimateTargetPose) put them: junctions the detector lost (seen 4 px off on grazing views at
+// the image's border), which would otherwise weigh in every later stage. Views too small for a
+// pose are left as they are. Returns the number left out per camera entry.
+std::vector<int> LeaveOutOutlierCorners(const CalibrationTarget& target, const std::vector<const CameraModel*>& models, RecordingDetections* detections,
+                                        double min_px = 1.0, int threads = 2);
+
 // The cached detections at `cache` when they were made from this log (same size and time), target
 // and detector options; otherwise kNotFound saying what differs.
 Result<RecordingDetections> LoadMatchingDetections(const std::string& cache, const std::string& log, const CalibrationTarget& target,
