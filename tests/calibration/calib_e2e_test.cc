@@ -10,6 +10,7 @@
 #include "omni/calibration/rig_calibration.h"
 #include "omni/core/file_util.h"
 #include "omni/sim/simulator.h"
+#include "projected_recording.h"
 #include "reference_rig.h"
 #include "test_data.h"
 
@@ -21,8 +22,6 @@ struct Recording {
   Rig truth;  // The rendered rig.
   CalibrationTarget target;
 };
-
-double AngleDeg(const SE3& a, const SE3& b) { return 2 * std::asin(std::min(1.0, (a.so3().conjugate() * b.so3()).vec().norm())) * 180 / M_PI; }
 
 Recording Simulate(int width, int height, double duration, double time_offset, uint64_t seed, int supersampling) {
   Recording r;
@@ -72,13 +71,13 @@ TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
     const double worst = MaxProjectionDifference(*rec.truth.cameras[c].model, *rig.cameras[c].model, 8, &rms, nullptr, 100 * M_PI / 180);
     const SE3 err_imu = rec.truth.cameras[c].T_cam_imu->Inverse() * *rig.cameras[c].T_cam_imu;
     std::cout << "cam" << c << ": projections vs truth rms " << rms << " max " << worst << " px; T_cam_imu " << 1e3 * err_imu.translation().norm() << " mm "
-              << AngleDeg(SE3(), err_imu) << " deg\n";
+              << testing::RotationDeg(err_imu) << " deg\n";
     if (c > 0) {
       const SE3 truth = *rec.truth.cameras[c].T_cam_imu * rec.truth.cameras[c - 1].T_cam_imu->Inverse();
       const SE3 err = truth.Inverse() * *rig.cameras[c].T_cn_cnm1;
-      std::cout << "  T_cn_cnm1: " << 1e3 * err.translation().norm() << " mm, " << AngleDeg(SE3(), err) << " deg\n";
+      std::cout << "  T_cn_cnm1: " << 1e3 * err.translation().norm() << " mm, " << testing::RotationDeg(err) << " deg\n";
       EXPECT_LT(1e3 * err.translation().norm(), 1.0);
-      EXPECT_LT(AngleDeg(SE3(), err), 0.05);
+      EXPECT_LT(testing::RotationDeg(err), 0.05);
     }
     // 12 s of recording (CI-sized) covers each camera's field of view only in part: the model
     // extrapolates beyond. Measured 0.008-0.088 px rms, 0.02-0.24 px at most over 100 deg (with
@@ -86,7 +85,7 @@ TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
     EXPECT_LT(rms, 0.15);
     EXPECT_LT(worst, 0.6);
     EXPECT_LT(1e3 * err_imu.translation().norm(), 2.0);
-    EXPECT_LT(AngleDeg(SE3(), err_imu), 0.1);
+    EXPECT_LT(testing::RotationDeg(err_imu), 0.1);
   }
   // The reprojection rms (<= 0.2 px) over the joint adjustment of every camera's corners
   // (measured 0.028 px).

@@ -36,12 +36,11 @@ TEST(Extrinsics, FourFisheyesFromOneTargetRecording) {
   Result<ExtrinsicsResult> x = CalibrateExtrinsics(t, det, ptrs);
   ASSERT_TRUE(x.ok()) << x.status().ToString();
   std::cout << x->BriefReport();
-  const SE3 T_c0_imu = *rig->cameras[0].T_cam_imu;
+  const testing::TrueCameras truth = testing::TrueCamerasOf(*rig);
   for (size_t e = 1; e < det.cameras.size(); ++e) {
-    const SE3 truth = *rig->cameras[e].T_cam_imu * T_c0_imu.Inverse();
-    const SE3 err = truth.Inverse() * x->T_cam_cam0[e];
+    const SE3 err = truth.T_cam_cam0[e].Inverse() * x->T_cam_cam0[e];
     const double dt_mm = 1e3 * err.translation().norm();
-    const double dr_deg = 2 * std::asin(std::min(1.0, err.so3().vec().norm())) * 180 / M_PI;
+    const double dr_deg = testing::RotationDeg(err);
     std::cout << "cam" << e << ": " << dt_mm << " mm, " << dr_deg << " deg from the truth\n";
     EXPECT_LT(dt_mm, 1.0);
     EXPECT_LT(dr_deg, 0.05);

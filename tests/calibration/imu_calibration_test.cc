@@ -19,18 +19,13 @@ TEST(ImuCalibration, CamerasToImuAndTimeOffsetFromATargetRecording) {
   const double offset = 0.0063;  // Images 6.3 ms after their stamps.
   const RecordingDetections det = testing::ProjectedRecording(*rig, t, 30.0, 0.1, 5, &imu, offset);
   // The true cameras (the intrinsics and extrinsics stages are tested on their own).
-  std::vector<const CameraModel*> models;
-  std::vector<SE3> T_cam_cam0;
-  for (const RigCamera& c : rig->cameras) {
-    models.push_back(c.model.get());
-    T_cam_cam0.push_back(*c.T_cam_imu * rig->cameras[0].T_cam_imu->Inverse());
-  }
-  Result<ImuCalibrationResult> r = CalibrateImu(t, det, models, T_cam_cam0, imu, *rig->imu);
+  const testing::TrueCameras truth = testing::TrueCamerasOf(*rig);
+  Result<ImuCalibrationResult> r = CalibrateImu(t, det, truth.models, truth.T_cam_cam0, imu, *rig->imu);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   std::cout << r->BriefReport();
   const SE3 err = rig->cameras[0].T_cam_imu->Inverse() * r->T_cam0_imu;
   const double dt_mm = 1e3 * err.translation().norm();
-  const double dr_deg = 2 * std::asin(std::min(1.0, err.so3().vec().norm())) * 180 / M_PI;
+  const double dr_deg = testing::RotationDeg(err);
   std::cout << "T_cam0_imu: " << dt_mm << " mm, " << dr_deg << " deg from the truth; offset error " << 1e3 * (r->time_offset_s - offset) << " ms\n";
   EXPECT_LT(dt_mm, 2.0);
   EXPECT_LT(dr_deg, 0.1);
@@ -47,13 +42,8 @@ TEST(ImuCalibration, UncorrelatedImuIsAClearError) {
   std::vector<formats::ImuSample> imu;
   const RecordingDetections det = testing::ProjectedRecording(*rig, t, 12.0, 0.1, 5, &imu);
   for (formats::ImuSample& s : imu) s.gyro = Eigen::Vector3d(0.01, 0, 0) * std::sin(s.t_ns * 1e-9 * 37.0);  // Another IMU's motion.
-  std::vector<const CameraModel*> models;
-  std::vector<SE3> T_cam_cam0;
-  for (const RigCamera& c : rig->cameras) {
-    models.push_back(c.model.get());
-    T_cam_cam0.push_back(*c.T_cam_imu * rig->cameras[0].T_cam_imu->Inverse());
-  }
-  Result<ImuCalibrationResult> r = CalibrateImu(t, det, models, T_cam_cam0, imu, *rig->imu);
+  const testing::TrueCameras truth = testing::TrueCamerasOf(*rig);
+  Result<ImuCalibrationResult> r = CalibrateImu(t, det, truth.models, truth.T_cam_cam0, imu, *rig->imu);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("do not correlate"), std::string::npos) << r.status().message();
 }

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 
 #include "omni/calibration/detections.h"
@@ -13,6 +14,24 @@
 #include "omni/sim/trajectory.h"
 
 namespace omni::testing {
+
+// The rotation angle of an error pose, degrees.
+inline double RotationDeg(const SE3& err) { return 2 * std::asin(std::min(1.0, err.so3().vec().norm())) * 180 / M_PI; }
+
+// A rig's true cameras and their poses in cam0 (what the intrinsics and extrinsics stages should
+// give): for the stages tested on their own.
+struct TrueCameras {
+  std::vector<const CameraModel*> models;
+  std::vector<SE3> T_cam_cam0;
+};
+inline TrueCameras TrueCamerasOf(const Rig& rig) {
+  TrueCameras t;
+  for (const RigCamera& c : rig.cameras) {
+    t.models.push_back(c.model.get());
+    t.T_cam_cam0.push_back(*c.T_cam_imu * rig.cameras[0].T_cam_imu->Inverse());
+  }
+  return t;
+}
 
 // A target pose in front of the camera: its centre 0.45-0.9 m away along a direction up to
 // `max_off_axis` rad from the optical axis, facing the camera within +-0.6 rad.
