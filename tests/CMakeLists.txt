@@ -122,7 +122,7 @@ add_test(NAME install.PrefixFindPackageAndDeb COMMAND ${OMNI_SOURCE_ROOT}/tests/
 set_tests_properties(install.PrefixFindPackageAndDeb PROPERTIES LABELS install TIMEOUT 900 RUN_SERIAL ON)
 
 omni_add_test(calibration_target_test SOURCES calibration/target_test.cc DEPS omni::calibration LABELS calibration)
-omni_add_test(calibration_detector_test SOURCES calibration/detector_test.cc DEPS omni::calibration omni::sim opencv_imgcodecs LABELS calibration)
+omni_add_test(calibration_detector_test SOURCES calibration/detector_test.cc DEPS omni::calibration omni::sim opencv_imgcodecs opencv_ccalib LABELS calibration)
 omni_add_test(calibration_intrinsics_test SOURCES calibration/intrinsics_test.cc DEPS omni::calibration omni::sim opencv_ccalib LABELS calibration)
 omni_add_test(calibration_extrinsics_test SOURCES calibration/extrinsics_test.cc DEPS omni::calibration omni::sim LABELS calibration)
 omni_add_test(calibration_reprojection_test SOURCES calibration/reprojection_test.cc DEPS omni::calibration Ceres::ceres LABELS calibration)

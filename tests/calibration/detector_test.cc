@@ -10,6 +10,7 @@
 
 #include "omni/sim/scene.h"
 #include "omni/sim/simulator.h"
+#include "omnidir_fit.h"
 #include "projected_recording.h"
 #include "reference_rig.h"
 #include "test_data.h"
@@ -277,6 +278,42 @@ TEST(Detector, RenderedViewsCalibrateTheCameraFromNoGuess) {
     EXPECT_LT(second->rms_px, 0.2);
     EXPECT_LT(max_all, 0.1);
     EXPECT_LT(rms_100, rms_first);
+
+    // The same detections (the corners OmniKit's fit used: refined, outliers out) through OpenCV's
+    // MEI calibration: OmniKit at least as close to the truth, its rms over the views OpenCV kept
+    // no higher than OpenCV's.
+    CameraViews used = refined;
+    for (size_t i = 0; i < used.views.size(); ++i) {
+      const std::vector<int>& out = second->views[i].outlier_ids;
+      used.views[i] = used.views[i].Filtered([&](size_t k) { return std::find(out.begin(), out.end(), used.views[i].ids[k]) == out.end(); });
+    }
+    const testing::OpenCvFit cvfit = testing::OmnidirCalibrate(t, used);
+    ASSERT_TRUE(cvfit.model);
+    double sum2 = 0;
+    size_t n = 0;
+    for (int i : cvfit.views) {
+      if (!second->views[i].used) continue;
+      for (size_t k = 0; k < used.views[i].ids.size(); ++k) {
+        Eigen::Vector2d uv;
+        ASSERT_TRUE(second->model->Project(second->views[i].T_cam_target * t.Point(used.views[i].ids[k]), &uv));
+        sum2 += (uv - used.views[i].corners[k]).squaredNorm();
+        ++n;
+      }
+    }
+    const double ours_on_theirs = std::sqrt(sum2 / std::max<size_t>(1, n));
+    double cv_rms_all = 0, cv_rms_100 = 0;
+    const double cv_max_all = MaxProjectionDifference(cam, *cvfit.model, 8, &cv_rms_all);
+    const double cv_max_100 = MaxProjectionDifference(cam, *cvfit.model, 8, &cv_rms_100, nullptr, 100 * M_PI / 180);
+    std::cout << "  cv::omnidir::calibrate on the same corners: rms " << cvfit.rms << " px over " << cvfit.views.size()
+              << " views (OmniKit there: " << ours_on_theirs << " px); vs truth rms " << cv_rms_100 << " max " << cv_max_100
+              << " px (100 deg), whole image rms " << cv_rms_all << " max " << cv_max_all << " px\n";
+    // Closeness to the truth as the rms difference of the projections, within 100 deg and over the
+    // whole image. (The worst pixel: lower for OmniKit at 640x400, 0.074 against 0.079 px; at
+    // 1280x800 OpenCV's, on 21 of the 38 views, was lower: 0.013 against 0.015 px within 100 deg,
+    // 0.038 against 0.044 px over the whole image; all within the 0.1 px.)
+    EXPECT_LE(rms_100, cv_rms_100);
+    EXPECT_LE(rms_all, cv_rms_all);
+    EXPECT_LE(ours_on_theirs, cvfit.rms * 1.001);
   }
 }
 
