@@ -359,8 +359,7 @@ std::vector<int> LeaveOutOutlierCorners(const CalibrationTarget& target, const s
     std::vector<double> all;
     for (const std::vector<double>& v : errors) all.insert(all.end(), v.begin(), v.end());
     if (all.empty()) continue;
-    std::nth_element(all.begin(), all.begin() + all.size() / 2, all.end());
-    const double limit = std::max(min_px, 6 * all[all.size() / 2]);
+    const double limit = OutlierCornerLimit(std::move(all), min_px);
     for (size_t f = 0; f < views.size(); ++f) {
       if (errors[f].empty()) continue;
       const size_t before = views[f].ids.size();

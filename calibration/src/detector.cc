@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <map>
 
 namespace omni::calibration {
@@ -258,6 +259,17 @@ std::vector<int> Neighbours(const CalibrationTarget& t, const std::map<int, TagH
   return out;
 }
 
+// The observation's corners: these (point id, pixel) pairs, ids ascending.
+void SetCorners(std::vector<std::pair<int, Eigen::Vector2d>> points, TargetObservation* obs) {
+  std::sort(points.begin(), points.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  obs->ids.clear();
+  obs->corners.clear();
+  for (const auto& [id, uv] : points) {
+    obs->ids.push_back(id);
+    obs->corners.push_back(uv);
+  }
+}
+
 double MaxCornerDistance(const Quad& a, const Quad& b) {
   double m = 0;
   for (int k = 0; k < 4; ++k) {
@@ -493,11 +505,7 @@ Result<TargetObservation> DetectTarget(const CalibrationTarget& t, const cv::Mat
     for (int k = 0; k < 4; ++k) points.emplace_back(ids[k], Eigen::Vector2d(hit.corners[k].x, hit.corners[k].y));
     obs.tags_from_completion += hit.from_completion;
   }
-  std::sort(points.begin(), points.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-  for (const auto& [id, uv] : points) {
-    obs.ids.push_back(id);
-    obs.corners.push_back(uv);
-  }
+  SetCorners(std::move(points), &obs);
   obs.tags = static_cast<int>(hits.size());
   return obs;
 }
@@ -634,6 +642,7 @@ TargetObservation DetectTagsThroughModel(const CalibrationTarget& t, const cv::M
   const cv::Ptr<cv::aruco::Dictionary> dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
   const int cells = 6 + 2 * t.tag_border_bits;
   std::vector<std::pair<int, Eigen::Vector2d>> found;
+  int new_tags = 0;
   for (int tag = 0; tag < t.NumTags(); ++tag) {
     std::array<size_t, 4> at;
     if (TagInObservation(t, index, tag, &at)) continue;
@@ -644,12 +653,12 @@ TargetObservation DetectTagsThroughModel(const CalibrationTarget& t, const cv::M
       const Eigen::Vector3d p = *pose * t.Point(ids[k]);
       in = p.z() > 0 && model.Project(p, &predicted[k]) && model.InImage(predicted[k], 4);
     }
-    // Tags a cell of which spans under 1.5 pixels are not read.
-    for (int k = 0; k < 4 && in; ++k) in = (predicted[(k + 1) % 4] - predicted[k]).norm() >= 1.5 * cells;
     if (!in) continue;
-    std::array<Eigen::Vector2d, 4> refined;
-    double cell = 1e9;
+    // Tags a cell of which spans under 1.5 pixels are not read.
+    double cell = std::numeric_limits<double>::infinity();
     for (int k = 0; k < 4; ++k) cell = std::min(cell, (predicted[(k + 1) % 4] - predicted[k]).norm() / cells);
+    if (cell < 1.5) continue;
+    std::array<Eigen::Vector2d, 4> refined;
     for (int k = 0; k < 4 && in; ++k)
       in = RefineCornerUndistorted(t, gray, model, predicted, k, true, &refined[k]) && (refined[k] - predicted[k]).norm() < 0.5 * cell;
     if (!in) continue;
@@ -657,19 +666,14 @@ TargetObservation DetectTagsThroughModel(const CalibrationTarget& t, const cv::M
     for (int k = 0; k < 4; ++k) kalibr[k] = cv::Point2f(static_cast<float>(refined[k].x()), static_cast<float>(refined[k].y()));
     if (!Verify(gray, ToMarkerOrder(kalibr), *dict, t.tag_border_bits, o, tag, 4)) continue;
     for (int k = 0; k < 4; ++k) found.emplace_back(ids[k], refined[k]);
-    if (added) ++*added;
+    ++new_tags;
   }
-  if (found.empty()) return obs;
+  if (added) *added = new_tags;
+  if (new_tags == 0) return obs;
   TargetObservation out = obs;
   for (size_t i = 0; i < obs.ids.size(); ++i) found.emplace_back(obs.ids[i], obs.corners[i]);
-  std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-  out.ids.clear();
-  out.corners.clear();
-  for (const auto& [id, uv] : found) {
-    out.ids.push_back(id);
-    out.corners.push_back(uv);
-  }
-  out.tags += static_cast<int>(found.size() - obs.ids.size()) / 4;
+  SetCorners(std::move(found), &out);
+  out.tags += new_tags;
   return out;
 }
 

@@ -610,7 +610,7 @@ Status IntrinsicsSolver::DropOutlierCorners(CameraModelType type) {
     }
     return Status::Ok();
   }));
-  const double limit = std::max(o_.outlier_corner_px, 6 * Median(all));
+  const double limit = OutlierCornerLimit(std::move(all), o_.outlier_corner_px);
   int dropped = 0;
   for (int i : kept_) {
     TargetObservation& v = cv_.views[i];
@@ -654,6 +654,8 @@ Result<IntrinsicsResult> IntrinsicsSolver::Finish() {
 }
 
 }  // namespace
+
+double OutlierCornerLimit(std::vector<double> errors, double min_px) { return std::max(min_px, 6 * Median(std::move(errors))); }
 
 Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, const CameraViews& cv, const IntrinsicsOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());

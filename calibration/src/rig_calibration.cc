@@ -71,6 +71,12 @@ Result<SE3> PoseFromJson(const nlohmann::json& j) {
   return SE3::FromMatrix(M, 1e-6);
 }
 
+std::vector<const CameraModel*> Pointers(const std::vector<std::unique_ptr<CameraModel>>& models) {
+  std::vector<const CameraModel*> out;
+  for (const auto& m : models) out.push_back(m.get());
+  return out;
+}
+
 // Reads a stage file when it exists and was made from `inputs`.
 std::optional<nlohmann::json> ReadStage(const std::string& path, const std::string& inputs) {
   if (!Exists(path)) return std::nullopt;
@@ -226,11 +232,10 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
       };
       OMNI_RETURN_IF_ERROR(calibrate_all(det, nullptr, ""));
       if (o.refine_undistorted) {
-        std::vector<const CameraModel*> first;
-        for (const auto& m : models) first.push_back(m.get());
         std::function<void(int64_t, int64_t)> progress;
         if (o.progress) progress = [&](int64_t done, int64_t total) { o.progress("refine corners", done, total); };
-        OMNI_ASSIGN_OR_RETURN(RecordingDetections refined, RefineDetectionsInLog(log, target, det, first, o.detect.every_nth, o.detect.threads, progress));
+        OMNI_ASSIGN_OR_RETURN(RecordingDetections refined,
+                              RefineDetectionsInLog(log, target, det, Pointers(models), o.detect.every_nth, o.detect.threads, progress));
         OMNI_RETURN_IF_ERROR(refined.Save(refined_path));
         det = std::move(refined);
         const std::vector<std::unique_ptr<CameraModel>> pass1 = std::move(models);
@@ -238,9 +243,7 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
         // Outlier corners (against the final intrinsics, in every view, not only the views the
         // intrinsics sampled) are not used by the later stages either; the saved refined
         // detections are the ones they read on a rerun.
-        std::vector<const CameraModel*> final_models;
-        for (const auto& m : models) final_models.push_back(m.get());
-        const std::vector<int> outliers = LeaveOutOutlierCorners(target, final_models, &det, o.intrinsics.outlier_corner_px, o.detect.threads);
+        const std::vector<int> outliers = LeaveOutOutlierCorners(target, Pointers(models), &det, o.intrinsics.outlier_corner_px, o.detect.threads);
         for (size_t e = 0; e < outliers.size(); ++e) {
           summary.report += fmt::format("outlier corners cam{}: {} left out of {} frame sets\n", det.cameras[e], outliers[e], det.t_ns.size());
         }
@@ -250,8 +253,7 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
       intrinsics_json = doc.dump();
     }
   }
-  std::vector<const CameraModel*> ptrs;
-  for (const auto& m : models) ptrs.push_back(m.get());
+  std::vector<const CameraModel*> ptrs = Pointers(models);
 
   // extrinsics
   const std::string extr_path = out + "/extrinsics.json";
@@ -300,8 +302,7 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
       summary.report += "extrinsics: " + x.BriefReport();
       extrinsics_json = doc.dump();
     }
-    ptrs.clear();
-    for (const auto& m : models) ptrs.push_back(m.get());
+    ptrs = Pointers(models);
   }
   // The rig so far: Kalibr's chain T_cn_cnm1, cam_overlaps from the shared views.
   std::vector<std::vector<int>> overlaps(det.cameras.size());

@@ -76,6 +76,10 @@ struct IntrinsicsResult {
 
 Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, const CameraViews& views, const IntrinsicsOptions& options = {});
 
+// The corner error above which a corner is an outlier: max(min_px, 6 x the median of `errors`)
+// (pixels; the intrinsics' own outliers and LeaveOutOutlierCorners, detections.h).
+double OutlierCornerLimit(std::vector<double> errors, double min_px);
+
 // The target's pose in one view under known intrinsics: from the unprojected corners (a homography
 // in a virtual pinhole turned towards them), refined on the reprojection error (Huber, 1 px).
 // *rms_px receives the view's reprojection rms. Fails for views that do not span the target.
