@@ -7,6 +7,7 @@ omni_add_library(calibration
     src/detections.cc
     src/detector.cc
     src/extrinsics.cc
+    src/homography.cc
     src/imu_calibration.cc
     src/intrinsics.cc
     src/report.cc

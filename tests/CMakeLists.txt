@@ -125,6 +125,7 @@ omni_add_test(calibration_target_test SOURCES calibration/target_test.cc DEPS om
 omni_add_test(calibration_detector_test SOURCES calibration/detector_test.cc DEPS omni::calibration omni::sim opencv_imgcodecs opencv_ccalib LABELS calibration)
 omni_add_test(calibration_intrinsics_test SOURCES calibration/intrinsics_test.cc DEPS omni::calibration omni::sim opencv_ccalib LABELS calibration)
 omni_add_test(calibration_extrinsics_test SOURCES calibration/extrinsics_test.cc DEPS omni::calibration omni::sim LABELS calibration)
+omni_add_test(calibration_homography_test SOURCES calibration/homography_test.cc DEPS omni::calibration opencv_calib3d LABELS calibration)
 omni_add_test(calibration_reprojection_test SOURCES calibration/reprojection_test.cc DEPS omni::calibration Ceres::ceres LABELS calibration)
 omni_add_test(calibration_imu_test SOURCES calibration/imu_calibration_test.cc DEPS omni::calibration omni::sim LABELS calibration)
 omni_add_test(calibration_e2e_test SOURCES calibration/calib_e2e_test.cc DEPS omni::calibration omni::sim LABELS calibration)

@@ -40,8 +40,8 @@ Status DetectOptions::Validate() const {
 }
 
 std::string DescribeDetector(const DetectorOptions& o) {
-  return fmt::format("shrink {} downsample {} contrast {} correction {} border {} completion {} min_tags {} neighbour {} every", o.max_shrink_px,
-                     o.candidate_downsample, o.min_contrast, o.max_correction_rate, o.max_border_errors, o.complete_grid, o.min_tags, o.max_neighbour_error);
+  return fmt::format("shrink {} half-resolution {} contrast {} correction {} border {} completion {} min_tags {} neighbour {} every", o.max_shrink_px,
+                     o.half_resolution_passes, o.min_contrast, o.max_correction_rate, o.max_border_errors, o.complete_grid, o.min_tags, o.max_neighbour_error);
 }
 
 int RecordingDetections::Entry(int camera) const {

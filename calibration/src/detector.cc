@@ -2,6 +2,8 @@
 
 #include "omni/calibration/intrinsics.h"
 
+#include "homography.h"
+
 #include <fmt/format.h>
 #include <Eigen/Cholesky>
 #include <opencv2/aruco.hpp>
@@ -44,8 +46,8 @@ bool PlausibleQuad(const Quad& q, double min_side) {
 
 // Candidate quadrilaterals (clockwise on screen) from one adaptive threshold of the image, its
 // black regions shrunk by 1 .. max_shrink pixels in turn (one contour search per shrink); each
-// returned grown back by its shrink.
-void FindCandidates(const cv::Mat& gray, int max_shrink, double min_side, std::vector<Quad>* out) {
+// returned grown back by its shrink, in the pixels of an image `scale` times larger.
+void FindCandidates(const cv::Mat& gray, int max_shrink, double min_side, float scale, std::vector<Quad>* out) {
   cv::Mat bin;
   const int block = std::max(3, (std::min(gray.cols, gray.rows) / 40) | 1);
   cv::adaptiveThreshold(gray, bin, 255, cv::ADAPTIVE_THRESH_MEAN_C, cv::THRESH_BINARY_INV, block, 7);
@@ -55,7 +57,7 @@ void FindCandidates(const cv::Mat& gray, int max_shrink, double min_side, std::v
   for (int shrink = max_shrink > 0 ? 1 : 0; shrink <= max_shrink; ++shrink) {
     if (shrink > 0) cv::erode(bin, bin, kernel);  // Cumulative: `shrink` pixels in all.
     contours.clear();
-    cv::findContours(bin.clone(), contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE);
+    cv::findContours(bin, contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE);  // Leaves `bin` as it is (OpenCV >= 3.2).
     for (const auto& c : contours) {
       if (c.size() < 4 * min_side) continue;
       cv::approxPolyDP(c, poly, 0.04 * cv::arcLength(c, true), true);
@@ -70,6 +72,8 @@ void FindCandidates(const cv::Mat& gray, int max_shrink, double min_side, std::v
       }
       // Contours come either way round: make it clockwise on screen.
       if (Cross(q[0], q[1], q[2]) < 0) std::swap(q[1], q[3]);
+      // Pixel centres: pixel i of the smaller image covers pixels scale * i .. scale * (i + 1) - 1.
+      for (cv::Point2f& p : q) p = p * scale + cv::Point2f(0.5f, 0.5f) * (scale - 1);
       out->push_back(q);
     }
     if (max_shrink == 0) break;
@@ -99,6 +103,23 @@ void RefineCorners(const cv::Mat& gray, Quad* q) {
   std::copy(pts.begin(), pts.end(), q->begin());
 }
 
+// The image at (x, y), bilinear, its border replicated (images of 2 x 2 pixels or more).
+double BilinearClamped(const cv::Mat& gray, double x, double y) {
+  x = std::clamp(x, 0.0, gray.cols - 1.0);
+  y = std::clamp(y, 0.0, gray.rows - 1.0);
+  const int x0 = std::min(static_cast<int>(x), gray.cols - 2), y0 = std::min(static_cast<int>(y), gray.rows - 2);
+  const double fx = x - x0, fy = y - y0;
+  const uint8_t* r0 = gray.ptr<uint8_t>(y0) + x0;
+  const uint8_t* r1 = gray.ptr<uint8_t>(y0 + 1) + x0;
+  return (1 - fy) * ((1 - fx) * r0[0] + fx * r0[1]) + fy * ((1 - fx) * r1[0] + fx * r1[1]);
+}
+
+// The same inside the image, -1 where (x, y) is not between four pixels.
+double Bilinear(const cv::Mat& gray, double x, double y) {
+  if (!(x >= 0 && y >= 0 && x < gray.cols - 1 && y < gray.rows - 1)) return -1;
+  return BilinearClamped(gray, x, y);
+}
+
 // Reads the data bits of the quad (corners clockwise on screen, starting anywhere): 6 x 6 cells of
 // 0/1 (white = 1) inside a black border that must read black. False where the quad has too little
 // contrast or its border is not black.
@@ -107,15 +128,24 @@ bool ReadBits(const cv::Mat& gray, const Quad& q, int border_bits, const Detecto
   const float size = static_cast<float>(cells * px);
   const cv::Point2f dst[4] = {{0, 0}, {size, 0}, {size, size}, {0, size}};
   const cv::Point2f src[4] = {q[0], q[1], q[2], q[3]};
-  const cv::Mat H = cv::getPerspectiveTransform(src, dst);
-  cv::Mat warped;
-  cv::warpPerspective(gray, warped, H, {cells * px, cells * px}, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  // Each cell's value: the mean of the image (bilinear, its border replicated) at the central
+  // (px - 2)^2 pixels of the cell in a px-pixel-per-cell fronto-parallel view of the quad.
+  if (gray.cols < 2 || gray.rows < 2) return false;
+  const cv::Matx33d H(cv::getPerspectiveTransform(dst, src));
+  auto sample = [&](double x, double y) {
+    const cv::Vec3d p = H * cv::Vec3d(x, y, 1);
+    return BilinearClamped(gray, p[0] / p[2], p[1] / p[2]);
+  };
   auto is_border = [&](int r, int c) { return r < border_bits || c < border_bits || r >= cells - border_bits || c >= cells - border_bits; };
   std::vector<double> border, inner;
   cv::Mat values(cells, cells, CV_64F);
   for (int r = 0; r < cells; ++r) {
     for (int c = 0; c < cells; ++c) {
-      const double v = cv::mean(warped(cv::Rect(c * px + 1, r * px + 1, px - 2, px - 2)))[0];
+      double v = 0;
+      for (int i = 1; i < px - 1; ++i) {
+        for (int j = 1; j < px - 1; ++j) v += sample(c * px + j, r * px + i);
+      }
+      v /= (px - 2) * (px - 2);
       values.at<double>(r, c) = v;
       (is_border(r, c) ? border : inner).push_back(v);
     }
@@ -179,31 +209,27 @@ Quad ToMarkerOrder(const Quad& kalibr) {
 }
 
 // Fits the homography target-plane -> image over the given tags' corners.
-bool FitHomography(const CalibrationTarget& t, const std::map<int, TagHit>& hits, const std::vector<int>& tags, cv::Mat* H) {
-  std::vector<cv::Point2f> plane, image;
+bool FitTagHomography(const CalibrationTarget& t, const std::map<int, TagHit>& hits, const std::vector<int>& tags, Eigen::Matrix3d* H) {
+  std::vector<Eigen::Vector2d> plane, image;
   for (int tag : tags) {
     const std::array<int, 4> ids = t.TagCorners(tag);
     const TagHit& h = hits.at(tag);
     for (int k = 0; k < 4; ++k) {
-      const Eigen::Vector3d p = t.Point(ids[k]);
-      plane.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
-      image.push_back(h.corners[k]);
+      plane.push_back(t.Point(ids[k]).head<2>());
+      image.emplace_back(h.corners[k].x, h.corners[k].y);
     }
   }
-  if (plane.size() < 4) return false;
-  *H = cv::findHomography(plane, image, 0);
-  return !H->empty();
+  return internal::FitHomography(plane, image, H);
 }
 
-Quad Predict(const CalibrationTarget& t, const cv::Mat& H, int tag) {
+Quad Predict(const CalibrationTarget& t, const Eigen::Matrix3d& H, int tag) {
   const std::array<int, 4> ids = t.TagCorners(tag);
-  std::vector<cv::Point2f> plane, image;
+  Quad q;
   for (int k = 0; k < 4; ++k) {
-    const Eigen::Vector3d p = t.Point(ids[k]);
-    plane.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+    const Eigen::Vector2d p = internal::ApplyHomography(H, t.Point(ids[k]).head<2>());
+    q[k] = cv::Point2f(static_cast<float>(p.x()), static_cast<float>(p.y()));
   }
-  cv::perspectiveTransform(plane, image, H);
-  return {image[0], image[1], image[2], image[3]};
+  return q;
 }
 
 // Predicts a missing tag's corners from the tags around it: a homography (the perspective) plus a
@@ -211,8 +237,8 @@ Quad Predict(const CalibrationTarget& t, const cv::Mat& H, int tag) {
 // a homography extrapolates by up to a cell one tag away). The quadratic is ridge-regularised
 // so that support along one row only still gives a stable (then nearly linear) correction.
 bool PredictTag(const CalibrationTarget& t, const std::map<int, TagHit>& hits, const std::vector<int>& support, int tag, Quad* out) {
-  cv::Mat H;
-  if (!FitHomography(t, hits, support, &H)) return false;
+  Eigen::Matrix3d H;
+  if (!FitTagHomography(t, hits, support, &H)) return false;
   *out = Predict(t, H, tag);
   if (support.size() < 2) return true;
   const double pitch = t.tag_size_m * (1 + t.tag_spacing);
@@ -299,14 +325,6 @@ Result<TargetObservation> DetectCheckerboard(const CalibrationTarget& t, const c
 // the image's; on noisy views it uses every pixel of the clean neighbourhood, where a gradient
 // refinement's window has to stay small.
 // The grey value at (x, y) (pixel centres at integers), bilinear; -1 outside the image.
-double Bilinear(const cv::Mat& gray, double x, double y) {
-  const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
-  if (x0 < 0 || y0 < 0 || x0 + 1 >= gray.cols || y0 + 1 >= gray.rows) return -1;
-  const double fx = x - x0, fy = y - y0;
-  const uint8_t* r0 = gray.ptr<uint8_t>(y0) + x0;
-  const uint8_t* r1 = gray.ptr<uint8_t>(y0 + 1) + x0;
-  return (1 - fy) * ((1 - fx) * r0[0] + fx * r0[1]) + fy * ((1 - fx) * r1[0] + fx * r1[1]);
-}
 
 struct JunctionSample {
   double x, y, v;
@@ -389,7 +407,8 @@ bool FitXJunction(const std::vector<JunctionSample>& samples, double t1, double 
 
 Status DetectorOptions::Validate() const {
   if (max_shrink_px < 0 || max_shrink_px > 8) return InvalidArgumentError(fmt::format("max_shrink_px {} must be 0..8", max_shrink_px));
-  if (candidate_downsample < 0 || candidate_downsample > 2) return InvalidArgumentError("candidate_downsample must be 0 (automatic), 1 or 2");
+  if (half_resolution_passes < 0 || half_resolution_passes > 4)
+    return InvalidArgumentError(fmt::format("half_resolution_passes {} must be 0..4", half_resolution_passes));
   if (!(max_correction_rate >= 0 && max_correction_rate <= 1)) return InvalidArgumentError("max_correction_rate must be in [0, 1]");
   if (!(max_border_errors >= 0 && max_border_errors < 0.5)) return InvalidArgumentError("max_border_errors must be in [0, 0.5)");
   if (min_tags < 1) return InvalidArgumentError("min_tags must be >= 1");
@@ -405,14 +424,11 @@ Result<TargetObservation> DetectTarget(const CalibrationTarget& t, const cv::Mat
   const double min_side = 1.2 * (6 + 2 * t.tag_border_bits);  // 1.2 px per cell at least.
 
   std::vector<Quad> candidates;
-  const int ds = o.candidate_downsample != 0 ? o.candidate_downsample : gray.cols >= 1000 ? 2 : 1;
-  cv::Mat small = gray;
-  if (ds == 2) cv::pyrDown(gray, small);
-  FindCandidates(small, o.max_shrink_px, min_side / ds, &candidates);
-  if (ds == 2) {
-    for (Quad& q : candidates) {
-      for (cv::Point2f& p : q) p = p * 2.0f + cv::Point2f(0.5f, 0.5f);
-    }
+  FindCandidates(gray, o.max_shrink_px, min_side, 1, &candidates);
+  if (o.half_resolution_passes > 0) {
+    cv::Mat half;
+    cv::pyrDown(gray, half);
+    FindCandidates(half, o.half_resolution_passes, min_side / 2, 2, &candidates);
   }
 
   // Every decoded candidate per id (the shrink passes find most tags more than once).
@@ -457,7 +473,10 @@ Result<TargetObservation> DetectTarget(const CalibrationTarget& t, const cv::Mat
     }
   }
 
-  // Grid completion: tags next to detected ones, where their neighbours' homography puts them.
+  // Grid completion: tags next to detected ones, where their neighbours' homography puts them. A
+  // tag that failed is tried again only once its support has grown (the same support predicts the
+  // same place: the same failure).
+  std::map<int, std::vector<int>> failed_support;
   for (int round = 0; o.complete_grid && round < std::max(t.tag_rows, t.tag_cols) && !hits.empty(); ++round) {
     int added = 0;
     for (int tag = 0; tag < t.NumTags(); ++tag) {
@@ -472,8 +491,12 @@ Result<TargetObservation> DetectTarget(const CalibrationTarget& t, const cv::Mat
       if (near.empty()) continue;
       // With a quadratic correction, the wider neighbourhood (two steps) helps.
       const std::vector<int> wide = Neighbours(t, hits, tag, 2);
+      const std::vector<int>& support = wide.size() >= 3 ? wide : near;
+      auto failed = failed_support.find(tag);
+      if (failed != failed_support.end() && failed->second == support) continue;
+      failed_support[tag] = support;
       Quad q;
-      if (!PredictTag(t, hits, wide.size() >= 3 ? wide : near, tag, &q)) continue;
+      if (!PredictTag(t, hits, support, tag, &q)) continue;
       bool inside = true;
       for (const cv::Point2f& p : q) inside = inside && p.x >= 0 && p.y >= 0 && p.x <= gray.cols - 1 && p.y <= gray.rows - 1;
       if (!inside) continue;

@@ -2,7 +2,6 @@
 
 #include <ceres/ceres.h>
 #include <fmt/format.h>
-#include <opencv2/calib3d.hpp>
 
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
@@ -11,6 +10,7 @@
 #include <cmath>
 #include <numeric>
 
+#include "homography.h"
 #include "omni/core/ceres_pose.h"
 #include "omni/core/logging.h"
 #include "reprojection.h"
@@ -60,19 +60,15 @@ bool PoseFromRays(const std::vector<Eigen::Vector3d>& plane, const std::vector<E
   for (const Eigen::Vector3d& r : rays) mean += r;
   if (!(mean.norm() > 1e-6)) return false;
   const Eigen::Matrix3d R_virtual_cam = Eigen::Quaterniond::FromTwoVectors(mean.normalized(), Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  std::vector<cv::Point2d> src, dst;
+  std::vector<Eigen::Vector2d> src, dst;
   for (size_t i = 0; i < rays.size(); ++i) {
     const Eigen::Vector3d r = R_virtual_cam * rays[i];
     if (r.z() < 0.17) continue;  // Within 80 deg of the virtual axis (and not a zero ray).
-    src.emplace_back(plane[i].x(), plane[i].y());
-    dst.emplace_back(r.x() / r.z(), r.y() / r.z());
+    src.push_back(plane[i].head<2>());
+    dst.push_back(r.hnormalized());
   }
-  if (src.size() < 6) return false;
-  const cv::Mat Hc = cv::findHomography(src, dst, 0);
-  if (Hc.empty()) return false;
   Eigen::Matrix3d H;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) H(r, c) = Hc.at<double>(r, c);
+  if (src.size() < 6 || !internal::FitHomography(src, dst, &H)) return false;
   const double lambda = 1.0 / H.col(0).norm();
   Eigen::Vector3d r1 = lambda * H.col(0), r2 = lambda * H.col(1), t = lambda * H.col(2);
   if (t.z() < 0) r1 = -r1, r2 = -r2, t = -t;

@@ -24,12 +24,16 @@
 namespace omni::calibration {
 
 struct DetectorOptions {
-  // Candidate passes, black shrunk by 1..max_shrink_px pixels (at the candidate resolution).
-  int max_shrink_px = 3;
-  // Candidates are searched on an image downsampled by this factor (1 or 2; 0: 2 for images 1000
-  // pixels wide or more, else 1); corners are refined and tags decoded at full resolution. (2 loses
-  // accuracy on rendered 1280x800 views: the grid completion then accepts tags a cell off.)
-  int candidate_downsample = 1;
+  // Candidate passes on the image, black shrunk by 1..max_shrink_px pixels: a tag's border touches
+  // the gap squares at its corners, shrinking separates them.
+  int max_shrink_px = 1;
+  // Then candidate passes on the image downsampled by 2 (black shrunk by 1..half_resolution_passes
+  // pixels there, 2..2n full-resolution pixels): the large, close tags whose corners join their
+  // neighbours' over more than a pixel, at a quarter of a full-resolution pass's cost. Corners
+  // are refined and tags decoded at full resolution. (Only downsampled passes lose small tags:
+  // 4% of the visible ones on rendered 1280x800 views; full-resolution passes shrunk by 2 and 3
+  // found what this finds, at three times the cost.)
+  int half_resolution_passes = 1;
   double min_contrast = 15;          // Grey levels between the tag's black and white cells.
   double max_correction_rate = 0.6;  // Of the family's correctable bits (OpenCV's convention).
   double max_border_errors = 0.1;    // Fraction of border cells allowed to read white.
