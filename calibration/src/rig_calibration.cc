@@ -178,15 +178,13 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
   {
     const std::string inputs = IntrinsicsInputs(det, o);
     std::optional<nlohmann::json> j = forced(CalibStage::kIntrinsics) ? std::nullopt : ReadStage(intr_path, inputs);
-    if (j && o.refine_undistorted && !Exists(refined_path)) j.reset();
+    if (j && !Exists(refined_path)) j.reset();
     if (j) {
       for (const nlohmann::json& c : j->at("cameras")) {
         OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> m, ModelFromJson(c, intr_path));
         models.push_back(std::move(m));
       }
-      if (o.refine_undistorted) {
-        OMNI_ASSIGN_OR_RETURN(det, RecordingDetections::Load(refined_path));
-      }
+      OMNI_ASSIGN_OR_RETURN(det, RecordingDetections::Load(refined_path));
       summary.reused.push_back("intrinsics");
       intrinsics_json = j->dump();
     } else {
@@ -240,15 +238,15 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
         det = std::move(refined);
         const std::vector<std::unique_ptr<CameraModel>> pass1 = std::move(models);
         OMNI_RETURN_IF_ERROR(calibrate_all(det, &pass1, " (undistorted corners)"));
-        // Outlier corners (against the final intrinsics, in every view, not only the views the
-        // intrinsics sampled) are not used by the later stages either; the saved refined
-        // detections are the ones they read on a rerun.
-        const std::vector<int> outliers = LeaveOutOutlierCorners(target, Pointers(models), &det, o.intrinsics.outlier_corner_px, o.detect.threads);
-        for (size_t e = 0; e < outliers.size(); ++e) {
-          summary.report += fmt::format("outlier corners cam{}: {} left out of {} frame sets\n", det.cameras[e], outliers[e], det.t_ns.size());
-        }
-        OMNI_RETURN_IF_ERROR(det.Save(refined_path));
       }
+      // Outlier corners (against the final intrinsics, in every view, not only the views the
+      // intrinsics sampled) are not used by the later stages either; the saved detections are the
+      // ones they read on a rerun (with or without the undistorted refinement).
+      const std::vector<int> outliers = LeaveOutOutlierCorners(target, Pointers(models), &det, o.intrinsics.outlier_corner_px, o.detect.threads);
+      for (size_t e = 0; e < outliers.size(); ++e) {
+        summary.report += fmt::format("outlier corners cam{}: {} left out of {} frame sets\n", det.cameras[e], outliers[e], det.t_ns.size());
+      }
+      OMNI_RETURN_IF_ERROR(det.Save(refined_path));
       summary.ran.push_back("intrinsics");
       intrinsics_json = doc.dump();
     }

@@ -116,6 +116,28 @@ TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
   ASSERT_TRUE(from.ok());
   EXPECT_EQ(from->ran, (std::vector<std::string>{"intrinsics", "extrinsics", "imu"}));
   EXPECT_EQ(from->reused, (std::vector<std::string>{"detect"}));
+  // Without the undistorted refinement the corners far off the intrinsics still stay out of the
+  // later stages: the saved detections (read back on a rerun) are the filtered ones.
+  o.imu_file.clear();
+  o.from.reset();
+  o.refine_undistorted = false;
+  Result<RigCalibrationSummary> plain = CalibrateRig(rec.log, rec.target, out, o);
+  ASSERT_TRUE(plain.ok()) << plain.status().ToString();
+  EXPECT_EQ(plain->ran, (std::vector<std::string>{"intrinsics", "extrinsics"}));
+  EXPECT_NE(plain->report.find("outlier corners cam0:"), std::string::npos) << plain->report;
+  Result<RecordingDetections> all = RecordingDetections::Load(out + "/detections.json");
+  Result<RecordingDetections> kept = RecordingDetections::Load(out + "/detections_refined.json");
+  ASSERT_TRUE(all.ok() && kept.ok());
+  size_t n_all = 0, n_kept = 0;
+  for (const auto& cam : all->views)
+    for (const TargetObservation& v : cam) n_all += v.ids.size();
+  for (const auto& cam : kept->views)
+    for (const TargetObservation& v : cam) n_kept += v.ids.size();
+  EXPECT_LT(n_kept, n_all);  // Some are (the detector loses a few junctions on grazing views).
+  std::cout << "without the refinement: " << n_kept << " of " << n_all << " corners kept\n" << plain->report;
+  Result<RigCalibrationSummary> reread = CalibrateRig(rec.log, rec.target, out, o);
+  ASSERT_TRUE(reread.ok());
+  EXPECT_TRUE(reread->ran.empty());
 }
 
 TEST(CalibE2E, BadInputNamesTheProblemAndKeepsWhatWasDone) {
