@@ -307,12 +307,14 @@ TEST(Detector, RenderedViewsCalibrateTheCameraFromNoGuess) {
     std::cout << "  cv::omnidir::calibrate on the same corners: rms " << cvfit.rms << " px over " << cvfit.views.size()
               << " views (OmniKit there: " << ours_on_theirs << " px); vs truth rms " << cv_rms_100 << " max " << cv_max_100
               << " px (100 deg), whole image rms " << cv_rms_all << " max " << cv_max_all << " px\n";
-    // Closeness to the truth as the rms difference of the projections, within 100 deg and over the
-    // whole image. (The worst pixel: lower for OmniKit at 640x400, 0.074 against 0.079 px; at
-    // 1280x800 OpenCV's, on 21 of the 38 views, was lower: 0.013 against 0.015 px within 100 deg,
-    // 0.038 against 0.044 px over the whole image; all within the 0.1 px.)
+    // Closeness to the truth: the rms difference of the projections and their worst pixel, within
+    // 100 deg and over the whole image. (Measured: 640x400 0.062 / 0.074 px against OpenCV's
+    // 0.066 / 0.079; 1280x800, OpenCV on 21 of the 38 views, worst pixel 0.011 against 0.013 px
+    // within 100 deg and 0.024 against 0.039 px over the whole image.)
     EXPECT_LE(rms_100, cv_rms_100);
     EXPECT_LE(rms_all, cv_rms_all);
+    EXPECT_LE(max_100, cv_max_100);
+    EXPECT_LE(max_all, cv_max_all);
     EXPECT_LE(ours_on_theirs, cvfit.rms * 1.001);
   }
 }
