@@ -316,6 +316,10 @@ Result<TargetObservation> DetectCheckerboard(const CalibrationTarget& t, const c
   return obs;
 }
 
+struct JunctionSample {
+  double x, y, v;
+};
+
 // A blurred ideal X-junction: I(p) = m + a * erf(n1.(p - c) / s) * erf(n2.(p - c) / s), the two
 // edges through c with unit normals n_k = (cos t_k, sin t_k). Fitted by Levenberg-Marquardt
 // (analytic derivatives) to the samples within the window, starting at *c with the edges' normal
@@ -324,12 +328,6 @@ Result<TargetObservation> DetectCheckerboard(const CalibrationTarget& t, const c
 // that of any point-symmetric blur, so the fit is unbiased where the model's single blur is not
 // the image's; on noisy views it uses every pixel of the clean neighbourhood, where a gradient
 // refinement's window has to stay small.
-// The grey value at (x, y) (pixel centres at integers), bilinear; -1 outside the image.
-
-struct JunctionSample {
-  double x, y, v;
-};
-
 bool FitXJunction(const std::vector<JunctionSample>& samples, double t1, double t2, double window, Eigen::Vector2d* c) {
   if (samples.size() < 20) return false;
   using Vec7 = Eigen::Matrix<double, 7, 1>;

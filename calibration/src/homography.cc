@@ -53,16 +53,17 @@ bool FitHomography(const std::vector<Eigen::Vector2d>& from, const std::vector<E
   Hn /= Hn(2, 2);
 
   // Levenberg-Marquardt on the reprojection error (in the normalised `to` frame, a similarity of
-  // the pixels': the same minimiser), H(2, 2) held at 1: 8 parameters.
+  // the pixels': the same minimiser), H(2, 2) held at 1: 8 parameters. `cost` returns the squared
+  // error of G and fills its normal equations.
   auto cost = [&](const Eigen::Matrix3d& G, Eigen::Matrix<double, 8, 8>* JtJ, Eigen::Matrix<double, 8, 1>* Jtr) {
     double c = 0;
-    if (JtJ) JtJ->setZero(), Jtr->setZero();
+    JtJ->setZero();
+    Jtr->setZero();
     for (size_t i = 0; i < n; ++i) {
       const Eigen::Vector3d p = G * x[i].homogeneous();
       const double w = 1.0 / p.z();
       const Eigen::Vector2d e(p.x() * w - u[i].x(), p.y() * w - u[i].y());
       c += e.squaredNorm();
-      if (!JtJ) continue;
       const double px = p.x() * w, py = p.y() * w, a = x[i].x() * w, b = x[i].y() * w;
       Eigen::Matrix<double, 2, 8> J;
       J << a, b, w, 0, 0, 0, -px * a, -px * b, 0, 0, 0, a, b, w, -py * a, -py * b;
@@ -81,11 +82,16 @@ bool FitHomography(const std::vector<Eigen::Vector2d>& from, const std::vector<E
     if (!step.allFinite()) break;
     Eigen::Matrix3d G = Hn;
     for (int k = 0; k < 8; ++k) G(k / 3, k % 3) += step(k);
-    const double cg = cost(G, nullptr, nullptr);
+    // The candidate's normal equations with its cost: kept if the step is taken (most are).
+    Eigen::Matrix<double, 8, 8> JtJ_g;
+    Eigen::Matrix<double, 8, 1> Jtr_g;
+    const double cg = cost(G, &JtJ_g, &Jtr_g);
     if (cg < c) {
       const bool done = step.norm() < 1e-12 * (1 + Hn.norm()) || c - cg < 1e-15 * c;
       Hn = G;
-      c = cost(Hn, &JtJ, &Jtr);
+      c = cg;
+      JtJ = JtJ_g;
+      Jtr = Jtr_g;
       lambda = std::max(lambda / 10, 1e-9);
       if (done) break;
     } else {

@@ -128,11 +128,13 @@ TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
   Result<RecordingDetections> all = RecordingDetections::Load(out + "/detections.json");
   Result<RecordingDetections> kept = RecordingDetections::Load(out + "/detections_refined.json");
   ASSERT_TRUE(all.ok() && kept.ok());
-  size_t n_all = 0, n_kept = 0;
-  for (const auto& cam : all->views)
-    for (const TargetObservation& v : cam) n_all += v.ids.size();
-  for (const auto& cam : kept->views)
-    for (const TargetObservation& v : cam) n_kept += v.ids.size();
+  auto corners = [](const RecordingDetections& d) {
+    size_t n = 0;
+    for (const auto& cam : d.views)
+      for (const TargetObservation& v : cam) n += v.ids.size();
+    return n;
+  };
+  const size_t n_all = corners(*all), n_kept = corners(*kept);
   EXPECT_LT(n_kept, n_all);  // Some are (the detector loses a few junctions on grazing views).
   std::cout << "without the refinement: " << n_kept << " of " << n_all << " corners kept\n" << plain->report;
   Result<RigCalibrationSummary> reread = CalibrateRig(rec.log, rec.target, out, o);
