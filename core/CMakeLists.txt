@@ -6,6 +6,7 @@ omni_add_library(core
     src/file_util.cc
     src/logging.cc
     src/options.cc
+    src/remap.cc
     src/rig.cc
     src/se3.cc
     src/status.cc

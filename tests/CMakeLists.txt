@@ -12,6 +12,8 @@ omni_add_test(core_camera_opencv_test SOURCES core/camera_opencv_test.cc
               DEPS omni::core opencv_core opencv_calib3d opencv_ccalib LABELS core)
 target_include_directories(core_camera_opencv_test PRIVATE ${OpenCV_INCLUDE_DIRS})
 omni_add_test(core_rig_test SOURCES core/rig_test.cc DEPS omni::core LABELS core)
+omni_add_test(core_remap_test SOURCES core/remap_test.cc DEPS omni::core opencv_core opencv_imgproc LABELS core)
+target_include_directories(core_remap_test PRIVATE ${OpenCV_INCLUDE_DIRS})
 
 omni_add_test(apps_cli_test SOURCES apps/cli_test.cc DEPS omni::core omni::formats nlohmann_json::nlohmann_json LABELS apps)
 target_compile_definitions(apps_cli_test PRIVATE OMNI_BINARY="$<TARGET_FILE:omni>")

@@ -122,7 +122,7 @@ Result<std::unique_ptr<DepthEstimator>> DepthEstimator::Create(const Rig& rig, c
 Status DepthEstimator::ComputePair(size_t k, const cv::Mat& left_fisheye, const cv::Mat& right_fisheye, PairResult* out) {
   const StereoPair& p = pairs_[k];
   auto t0 = std::chrono::steady_clock::now();
-  Rectify(p, left_fisheye, right_fisheye, &out->left, &out->right);
+  OMNI_RETURN_IF_ERROR(Rectify(p, left_fisheye, right_fisheye, &out->left, &out->right));
   out->remap_ms = MsSince(t0);
   t0 = std::chrono::steady_clock::now();
   OMNI_ASSIGN_OR_RETURN(out->disparity, backends_[k]->Compute(out->left, out->right));

@@ -20,8 +20,8 @@ double Deg(double d) { return d * M_PI / 180.0; }
 struct Side {
   int camera = 0;
   double yaw = 0;
-  Eigen::Matrix3d R_cam_virt_ideal;  // The ideal yawed view in its fisheye.
-  SE3 T_body_virt;                   // The view used for the geometry (calibrated when given).
+  Eigen::Matrix3d R_cam_virt_ideal;               // The ideal yawed view in its fisheye.
+  SE3 T_body_virt;                                // The view used for the geometry (calibrated when given).
   std::shared_ptr<const CameraModel> calibrated;  // Pixel model of the virtual view, or null.
 };
 
@@ -58,8 +58,8 @@ Eigen::Vector3d StereoPair::Ray(double u, double v) const {
 
 namespace {
 
-Status BuildMaps(const Rig& rig, const std::vector<SE3>& T_body_cam, const StereoPair& pair, const Eigen::Matrix3d& R_body_rect,
-                 const Side& side, const VirtualStereoOptions& o, cv::Mat* map1, cv::Mat* map2, cv::Mat* valid) {
+Status BuildMaps(const Rig& rig, const std::vector<SE3>& T_body_cam, const StereoPair& pair, const Eigen::Matrix3d& R_body_rect, const Side& side,
+                 const VirtualStereoOptions& o, RemapTable* remap, cv::Mat* valid) {
   const CameraModel& fisheye = *rig.cameras[side.camera].model;
   const SE3 T_cam_body = T_body_cam[side.camera].Inverse();
   const Eigen::Matrix3d R_virt_rect = side.T_body_virt.rotation().transpose() * R_body_rect;
@@ -83,8 +83,7 @@ Status BuildMaps(const Rig& rig, const std::vector<SE3>& T_body_cam, const Stere
         ray_cam = R_cam_rect * ray;
       }
       Eigen::Vector2d uv;
-      const bool ok = fisheye.Project(ray_cam, &uv) && uv.x() >= 0 && uv.y() >= 0 && uv.x() <= fisheye.width() - 1 &&
-                      uv.y() <= fisheye.height() - 1;
+      const bool ok = fisheye.Project(ray_cam, &uv) && uv.x() >= 0 && uv.y() >= 0 && uv.x() <= fisheye.width() - 1 && uv.y() <= fisheye.height() - 1;
       mx.at<float>(v, u) = ok ? static_cast<float>(uv.x()) : -1.f;
       my.at<float>(v, u) = ok ? static_cast<float>(uv.y()) : -1.f;
       if (ok) valid->at<uint8_t>(v, u) = 255;
@@ -94,7 +93,7 @@ Status BuildMaps(const Rig& rig, const std::vector<SE3>& T_body_cam, const Stere
     return FailedPreconditionError("stereo pair " + pair.Name() + ": camera " + std::to_string(side.camera) +
                                    " sees nothing of its rectified view (wrong pair or yaw?)");
   }
-  cv::convertMaps(mx, my, *map1, *map2, CV_16SC2);
+  OMNI_ASSIGN_OR_RETURN(*remap, RemapTable::Create(fisheye.width(), fisheye.height(), pair.width, pair.height, mx.ptr<float>(), my.ptr<float>()));
   return Status::Ok();
 }
 
@@ -191,17 +190,26 @@ Result<std::vector<StereoPair>> BuildStereoPairs(const Rig& rig, const VirtualSt
     p.T_rightvirt_leftvirt = b.T_body_virt.Inverse() * a.T_body_virt;
     p.from_calibration = from_calibration;
     if (p.baseline_m < 1e-3) return FailedPreconditionError("stereo pair " + p.Name() + ": the cameras share a centre (baseline < 1 mm)");
-    OMNI_RETURN_IF_ERROR(BuildMaps(rig, T_body_cam, p, R_body_rect, a, o, &p.left_map1, &p.left_map2, &p.left_valid));
-    OMNI_RETURN_IF_ERROR(BuildMaps(rig, T_body_cam, p, R_body_rect, b, o, &p.right_map1, &p.right_map2, &p.right_valid));
+    OMNI_RETURN_IF_ERROR(BuildMaps(rig, T_body_cam, p, R_body_rect, a, o, &p.left_remap, &p.left_valid));
+    OMNI_RETURN_IF_ERROR(BuildMaps(rig, T_body_cam, p, R_body_rect, b, o, &p.right_remap, &p.right_valid));
     out.push_back(std::move(p));
   }
   return out;
 }
 
-void Rectify(const StereoPair& pair, const cv::Mat& left_fisheye, const cv::Mat& right_fisheye, cv::Mat* left,
-             cv::Mat* right) {
-  cv::remap(left_fisheye, *left, pair.left_map1, pair.left_map2, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
-  cv::remap(right_fisheye, *right, pair.right_map1, pair.right_map2, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+Status Rectify(const StereoPair& pair, const cv::Mat& left_fisheye, const cv::Mat& right_fisheye, cv::Mat* left, cv::Mat* right) {
+  const auto apply = [&](const RemapTable& t, const cv::Mat& fisheye, int camera, cv::Mat* out) -> Status {
+    if (fisheye.type() != CV_8UC1 || fisheye.cols != t.src_width() || fisheye.rows != t.src_height()) {
+      return InvalidArgumentError("stereo pair " + pair.Name() + ": camera " + std::to_string(camera) + " needs a mono8 " + std::to_string(t.src_width()) +
+                                  "x" + std::to_string(t.src_height()) + " image, got " + std::to_string(fisheye.cols) + "x" + std::to_string(fisheye.rows) +
+                                  " of type " + std::to_string(fisheye.type()));
+    }
+    out->create(t.out_height(), t.out_width(), CV_8UC1);
+    t.Apply(fisheye.data, fisheye.step, out->data, out->step);
+    return Status::Ok();
+  };
+  OMNI_RETURN_IF_ERROR(apply(pair.left_remap, left_fisheye, pair.left_camera, left));
+  return apply(pair.right_remap, right_fisheye, pair.right_camera, right);
 }
 
 }  // namespace omni::depth

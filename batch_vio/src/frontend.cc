@@ -56,7 +56,8 @@ Result<std::unique_ptr<Frontend>> Frontend::Create(const Rig& rig, const std::ve
         }
       }
       cv::erode(c.mask, c.mask, cv::Mat(), cv::Point(-1, -1), 4);  // Keep corners off the image edge.
-      cv::convertMaps(mx, my, c.map1, c.map2, CV_16SC2);
+      OMNI_ASSIGN_OR_RETURN(c.remap,
+                            RemapTable::Create(c.model->width(), c.model->height(), o.cylinder_width, o.cylinder_height, mx.ptr<float>(), my.ptr<float>()));
       f->focal_px_ = std::max(f->focal_px_, f_cyl);
     }
     f->cams_.push_back(std::move(c));
@@ -216,7 +217,8 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
     const cv::Mat raw(img.height, img.width, CV_8UC1, const_cast<uint8_t*>(img.data.data()), img.step ? img.step : img.width);
     cv::Mat cur;
     if (c.tracking_model) {
-      cv::remap(raw, cur, c.map1, c.map2, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+      cur.create(c.remap.out_height(), c.remap.out_width(), CV_8UC1);
+      c.remap.Apply(raw.data, raw.step, cur.data, cur.step);
     } else {
       cur = raw.clone();
     }

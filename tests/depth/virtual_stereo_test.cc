@@ -27,8 +27,7 @@ TEST(VirtualStereo, AgreesWithRealKalibrationsOfTheVirtualPairs) {
   Result<std::vector<StereoPair>> pairs = BuildStereoPairs(rig, VirtualStereoOptions{});
   ASSERT_TRUE(pairs.ok()) << pairs.status().ToString();
   ASSERT_EQ(pairs->size(), 4u);
-  const char* files[] = {"stereo_calib_0_1_240_320.yaml", "stereo_calib_1_2_240_320.yaml", "stereo_calib_2_3_240_320.yaml",
-                         "stereo_calib_3_0_240_320.yaml"};
+  const char* files[] = {"stereo_calib_0_1_240_320.yaml", "stereo_calib_1_2_240_320.yaml", "stereo_calib_2_3_240_320.yaml", "stereo_calib_3_0_240_320.yaml"};
   for (int k = 0; k < 4; ++k) {
     const StereoPair& p = (*pairs)[k];
     EXPECT_EQ(p.left_camera, k);
@@ -38,9 +37,10 @@ TEST(VirtualStereo, AgreesWithRealKalibrationsOfTheVirtualPairs) {
     const SE3 T_kalibr = *cal->cameras[1].T_cn_cnm1;
     const double baseline_kalibr = T_kalibr.translation().norm();
     const double rot_diff = AngleDeg(T_kalibr.rotation().transpose() * p.T_rightvirt_leftvirt.rotation());
-    const double dir_diff = std::acos(std::clamp(T_kalibr.translation().normalized().dot(p.T_rightvirt_leftvirt.translation().normalized()), -1.0, 1.0)) * 180 / M_PI;
-    std::printf("pair %s: baseline %.4f m (Kalibr %.4f), rotation differs by %.2f deg, baseline direction by %.2f deg\n", p.Name().c_str(),
-                p.baseline_m, baseline_kalibr, rot_diff, dir_diff);
+    const double dir_diff =
+        std::acos(std::clamp(T_kalibr.translation().normalized().dot(p.T_rightvirt_leftvirt.translation().normalized()), -1.0, 1.0)) * 180 / M_PI;
+    std::printf("pair %s: baseline %.4f m (Kalibr %.4f), rotation differs by %.2f deg, baseline direction by %.2f deg\n", p.Name().c_str(), p.baseline_m,
+                baseline_kalibr, rot_diff, dir_diff);
     EXPECT_NEAR(p.baseline_m, baseline_kalibr, 0.01) << p.Name();
     // Kalibr's fit of the virtual views absorbs ~1 deg of fisheye model error; more means a wrong yaw or pair.
     EXPECT_LT(rot_diff, 2.0) << p.Name();
@@ -52,8 +52,7 @@ TEST(VirtualStereo, KalibrPairCalibrationsOverrideTheGeometry) {
   const std::string dir = testing::SharedData("quadcam_rig/config/quadcam_drone_nxt_tmp/");
   OMNI_REQUIRE_DATA(dir + "stereo_calib_0_1_240_320.yaml");
   VirtualStereoOptions o;
-  for (const char* f : {"stereo_calib_0_1_240_320.yaml", "stereo_calib_1_2_240_320.yaml", "stereo_calib_2_3_240_320.yaml",
-                        "stereo_calib_3_0_240_320.yaml"}) {
+  for (const char* f : {"stereo_calib_0_1_240_320.yaml", "stereo_calib_1_2_240_320.yaml", "stereo_calib_2_3_240_320.yaml", "stereo_calib_3_0_240_320.yaml"}) {
     o.calibrations.push_back(dir + f);
   }
   Result<std::vector<StereoPair>> pairs = BuildStereoPairs(testing::ReferenceRig(), o);
@@ -84,9 +83,6 @@ TEST(VirtualStereo, RectificationAndRemapTablesMatchTheCameraModels) {
     double worst = 0;
     int checked = 0;
     for (const StereoPair& p : *pairs) {
-      cv::Mat lx, ly, rx, ry;
-      cv::convertMaps(p.left_map1, p.left_map2, lx, ly, CV_32FC1);
-      cv::convertMaps(p.right_map1, p.right_map2, rx, ry, CV_32FC1);
       const SE3 T_body_right_rect = p.T_body_rect * SE3(Eigen::Matrix3d::Identity(), Eigen::Vector3d(p.baseline_m, 0, 0));
       for (int v = 10; v < p.height; v += 23) {
         for (int u = 10; u < p.width; u += 29) {
@@ -105,18 +101,20 @@ TEST(VirtualStereo, RectificationAndRemapTablesMatchTheCameraModels) {
             Eigen::Vector2d uv_l, uv_r;
             ASSERT_TRUE(rig.cameras[p.left_camera].model->Project((*T_body_cam)[p.left_camera].Inverse() * X_body, &uv_l));
             ASSERT_TRUE(rig.cameras[p.right_camera].model->Project((*T_body_cam)[p.right_camera].Inverse() * X_body, &uv_r));
-            worst = std::max(worst, std::hypot(lx.at<float>(v, u) - uv_l.x(), ly.at<float>(v, u) - uv_l.y()));
+            const Eigen::Vector2f l = p.left_remap.Source(u, v);
+            worst = std::max(worst, std::hypot(l.x() - uv_l.x(), l.y() - uv_l.y()));
             // Right map at a fractional column: interpolate the table linearly (it is smooth).
             const int u0 = static_cast<int>(std::floor(ur));
             const double a = ur - u0;
-            const double mx = (1 - a) * rx.at<float>(v, u0) + a * rx.at<float>(v, u0 + 1), my = (1 - a) * ry.at<float>(v, u0) + a * ry.at<float>(v, u0 + 1);
+            const Eigen::Vector2f r = static_cast<float>(1 - a) * p.right_remap.Source(u0, v) + static_cast<float>(a) * p.right_remap.Source(u0 + 1, v);
+            const double mx = r.x(), my = r.y();
             worst = std::max(worst, std::hypot(mx - uv_r.x(), my - uv_r.y()) - 0.05);  // Linear interpolation of the table.
             ++checked;
           }
         }
       }
     }
-    std::printf("%s: %d points, worst remap error %.4f px (fixed-point tables: 1/32 px)\n", projection, checked, worst);
+    std::printf("%s: %d points, worst remap error %.4f px (tables in 1/128 px)\n", projection, checked, worst);
     EXPECT_GT(checked, 300);
     EXPECT_LT(worst, 0.05);
   }

@@ -15,6 +15,7 @@
 #include <opencv2/core.hpp>
 
 #include "omni/core/camera.h"
+#include "omni/core/remap.h"
 #include "omni/core/rig.h"
 #include "omni/core/se3.h"
 #include "omni/core/status.h"
@@ -29,10 +30,10 @@ const char* ToString(RectifiedProjection p);
 Result<RectifiedProjection> RectifiedProjectionFromString(std::string_view s);
 
 struct VirtualStereoOptions {
-  int width = 320;                   // Rectified image size, px.
+  int width = 320;  // Rectified image size, px.
   int height = 240;
-  double fov_deg = 100;              // Horizontal field of view of each virtual view, degrees.
-  double yaw_deg = 45;               // Virtual views are yawed -yaw and +yaw about the camera's Y axis.
+  double fov_deg = 100;                // Horizontal field of view of each virtual view, degrees.
+  double yaw_deg = 45;                 // Virtual views are yawed -yaw and +yaw about the camera's Y axis.
   std::string projection = "pinhole";  // pinhole or cylindrical (rectified images).
   // Pairs as camera indices, two per pair: left0, right0, left1, right1, ... Empty: adjacent
   // cameras 0-1, 1-2, ..., (N-1)-0. Which of the two is left follows from the geometry.
@@ -59,20 +60,20 @@ struct VirtualStereoOptions {
 };
 
 struct StereoPair {
-  int left_camera = 0;   // Rig camera indices.
+  int left_camera = 0;  // Rig camera indices.
   int right_camera = 0;
-  double left_yaw_rad = 0;   // The virtual views' yaw about their fisheye's Y axis.
+  double left_yaw_rad = 0;  // The virtual views' yaw about their fisheye's Y axis.
   double right_yaw_rad = 0;
   int width = 0, height = 0;
   RectifiedProjection projection = RectifiedProjection::kPinhole;
   double f = 0, cx = 0, cy = 0;  // Rectified intrinsics, px (same for both images).
   double baseline_m = 0;
-  SE3 T_body_rect;               // Left rectified camera in the body frame.
-  SE3 T_rightvirt_leftvirt;      // Between the unrectified virtual views (as a Kalibr pair has it).
+  SE3 T_body_rect;                // Left rectified camera in the body frame.
+  SE3 T_rightvirt_leftvirt;       // Between the unrectified virtual views (as a Kalibr pair has it).
   bool from_calibration = false;  // Rectified from a Kalibr pair calibration.
-  // Remap tables (CV_16SC2 + CV_16UC1, cv::convertMaps) from each fisheye to its rectified image,
-  // and masks of rectified pixels that see into their fisheye's image.
-  cv::Mat left_map1, left_map2, right_map1, right_map2;
+  // Remap tables from each fisheye to its rectified image, and masks of rectified pixels that see
+  // into their fisheye's image.
+  RemapTable left_remap, right_remap;
   cv::Mat left_valid, right_valid;  // CV_8UC1, 255 = valid.
 
   std::string Name() const;  // "0-1".
@@ -88,8 +89,8 @@ Result<std::vector<SE3>> CameraPosesInBody(const Rig& rig, const VirtualStereoOp
 // Builds the pairs of `rig` (whose cameras must be able to see the virtual views).
 Result<std::vector<StereoPair>> BuildStereoPairs(const Rig& rig, const VirtualStereoOptions& options);
 
-// Rectifies fisheye images into the pair's left and right images (CV_8UC1; black outside).
-void Rectify(const StereoPair& pair, const cv::Mat& left_fisheye, const cv::Mat& right_fisheye, cv::Mat* left,
-             cv::Mat* right);
+// Rectifies fisheye images into the pair's left and right images (CV_8UC1; black outside). The
+// fisheye images must be CV_8UC1 at their calibration's size (else kInvalidArgument, naming the camera).
+Status Rectify(const StereoPair& pair, const cv::Mat& left_fisheye, const cv::Mat& right_fisheye, cv::Mat* left, cv::Mat* right);
 
 }  // namespace omni::depth

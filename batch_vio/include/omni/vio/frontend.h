@@ -19,6 +19,7 @@
 #include <opencv2/core.hpp>
 
 #include "omni/core/camera.h"
+#include "omni/core/remap.h"
 #include "omni/core/rig.h"
 #include "omni/core/status.h"
 #include "omni/formats/feature_tracks.h"
@@ -134,7 +135,8 @@ class Frontend {
     int rig_index = 0;
     std::shared_ptr<const CameraModel> model;     // The fisheye.
     std::unique_ptr<CameraModel> tracking_model;  // Cylinder, or null: the fisheye image itself.
-    cv::Mat map1, map2, mask;
+    RemapTable remap;                             // Fisheye -> cylinder.
+    cv::Mat mask;
     Pyramid prev;               // The last processed image.
     int64_t prev_t_ns = 0;      // Its time.
     bool in_frame = false;      // The last frame set had this camera's image.

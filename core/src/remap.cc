@@ -1,0 +1,77 @@
+#include "omni/core/remap.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace omni {
+
+Result<RemapTable> RemapTable::Create(int src_width, int src_height, int out_width, int out_height, const float* map_x, const float* map_y) {
+  constexpr int kMax = std::numeric_limits<int16_t>::max();
+  if (src_width < 2 || src_height < 2 || src_width > kMax || src_height > kMax)
+    return InvalidArgumentError("RemapTable: source size " + std::to_string(src_width) + "x" + std::to_string(src_height) +
+                                " is not within 2x2 .. 32767x32767");
+  if (out_width < 1 || out_height < 1 || out_width > kMax || out_height > kMax)
+    return InvalidArgumentError("RemapTable: output size " + std::to_string(out_width) + "x" + std::to_string(out_height) +
+                                " is not within 1x1 .. 32767x32767");
+  RemapTable t;
+  t.src_width_ = src_width, t.src_height_ = src_height, t.out_width_ = out_width, t.out_height_ = out_height;
+  const size_t n = static_cast<size_t>(out_width) * out_height;
+  t.taps_.resize(n);
+  constexpr float kScale = 1 << kFractionBits;
+  for (size_t i = 0; i < n; ++i) {
+    const float x = map_x[i], y = map_y[i];
+    // Off by more than a pixel (or not a number): no tap of the footprint inside.
+    if (!(x > -1.f && y > -1.f && x < src_width && y < src_height)) {
+      t.empty_.push_back(static_cast<uint32_t>(i));
+      continue;
+    }
+    int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+    int fx = static_cast<int>(std::lround((x - x0) * kScale)), fy = static_cast<int>(std::lround((y - y0) * kScale));
+    if (fx == (1 << kFractionBits)) ++x0, fx = 0;
+    if (fy == (1 << kFractionBits)) ++y0, fy = 0;
+    const Tap tap{static_cast<int16_t>(x0), static_cast<int16_t>(y0), static_cast<uint8_t>(fx), static_cast<uint8_t>(fy)};
+    if (x0 >= 0 && y0 >= 0 && x0 + 1 < src_width && y0 + 1 < src_height) {
+      t.taps_[i] = tap;
+    } else {
+      t.checked_.push_back(static_cast<uint32_t>(i));
+      t.taps_edge_.push_back(tap);
+    }
+  }
+  return t;
+}
+
+void RemapTable::Apply(const uint8_t* src, size_t src_step, uint8_t* dst, size_t dst_step) const {
+  constexpr int kOne = 1 << kFractionBits, kShift = 2 * kFractionBits, kHalf = 1 << (kShift - 1);
+  for (int v = 0; v < out_height_; ++v) {
+    const Tap* tap = taps_.data() + static_cast<size_t>(v) * out_width_;
+    uint8_t* out = dst + v * dst_step;
+    for (int u = 0; u < out_width_; ++u) {
+      const uint8_t* s = src + tap[u].y * src_step + tap[u].x;
+      const int fx = tap[u].fx, fy = tap[u].fy;
+      const int top = s[0] * (kOne - fx) + s[1] * fx;
+      const int bottom = s[src_step] * (kOne - fx) + s[src_step + 1] * fx;
+      out[u] = static_cast<uint8_t>((top * (kOne - fy) + bottom * fy + kHalf) >> kShift);
+    }
+  }
+  // Footprints partly off the image: the taps outside count as 0.
+  const auto at = [&](int x, int y) -> int { return x >= 0 && y >= 0 && x < src_width_ && y < src_height_ ? src[y * src_step + x] : 0; };
+  for (size_t k = 0; k < checked_.size(); ++k) {
+    const Tap& t = taps_edge_[k];
+    const int top = at(t.x, t.y) * (kOne - t.fx) + at(t.x + 1, t.y) * t.fx;
+    const int bottom = at(t.x, t.y + 1) * (kOne - t.fx) + at(t.x + 1, t.y + 1) * t.fx;
+    dst[(checked_[k] / out_width_) * dst_step + checked_[k] % out_width_] = static_cast<uint8_t>((top * (kOne - t.fy) + bottom * t.fy + kHalf) >> kShift);
+  }
+  for (uint32_t i : empty_) dst[(i / out_width_) * dst_step + i % out_width_] = 0;
+}
+
+Eigen::Vector2f RemapTable::Source(int u, int v) const {
+  const uint32_t i = static_cast<uint32_t>(v) * out_width_ + u;
+  if (std::binary_search(empty_.begin(), empty_.end(), i)) return Eigen::Vector2f::Constant(std::numeric_limits<float>::quiet_NaN());
+  const auto edge = std::lower_bound(checked_.begin(), checked_.end(), i);  // Both lists ascend.
+  const Tap* t = edge != checked_.end() && *edge == i ? &taps_edge_[edge - checked_.begin()] : &taps_[i];
+  constexpr float kScale = 1 << kFractionBits;
+  return Eigen::Vector2f(t->x + t->fx / kScale, t->y + t->fy / kScale);
+}
+
+}  // namespace omni
