@@ -2,7 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace omni {
 
@@ -17,7 +22,7 @@ Result<RemapTable> RemapTable::Create(int src_width, int src_height, int out_wid
   RemapTable t;
   t.src_width_ = src_width, t.src_height_ = src_height, t.out_width_ = out_width, t.out_height_ = out_height;
   const size_t n = static_cast<size_t>(out_width) * out_height;
-  t.taps_.resize(n);
+  t.x_.assign(n, 0), t.y_.assign(n, 0), t.fx_.assign(n, 0), t.fy_.assign(n, 0);
   constexpr float kScale = 1 << kFractionBits;
   for (size_t i = 0; i < n; ++i) {
     const float x = map_x[i], y = map_y[i];
@@ -32,7 +37,7 @@ Result<RemapTable> RemapTable::Create(int src_width, int src_height, int out_wid
     if (fy == (1 << kFractionBits)) ++y0, fy = 0;
     const Tap tap{static_cast<int16_t>(x0), static_cast<int16_t>(y0), static_cast<uint8_t>(fx), static_cast<uint8_t>(fy)};
     if (x0 >= 0 && y0 >= 0 && x0 + 1 < src_width && y0 + 1 < src_height) {
-      t.taps_[i] = tap;
+      t.x_[i] = tap.x, t.y_[i] = tap.y, t.fx_[i] = tap.fx, t.fy_[i] = tap.fy;
     } else {
       t.checked_.push_back(static_cast<uint32_t>(i));
       t.taps_edge_.push_back(tap);
@@ -41,14 +46,56 @@ Result<RemapTable> RemapTable::Create(int src_width, int src_height, int out_wid
   return t;
 }
 
+namespace {
+
+uint16_t Load16(const uint8_t* p) {
+  uint16_t v;
+  std::memcpy(&v, p, 2);
+  return v;
+}
+
+}  // namespace
+
 void RemapTable::Apply(const uint8_t* src, size_t src_step, uint8_t* dst, size_t dst_step) const {
   constexpr int kOne = 1 << kFractionBits, kShift = 2 * kFractionBits, kHalf = 1 << (kShift - 1);
   for (int v = 0; v < out_height_; ++v) {
-    const Tap* tap = taps_.data() + static_cast<size_t>(v) * out_width_;
+    const size_t row = static_cast<size_t>(v) * out_width_;
+    const int16_t* xs = x_.data() + row;
+    const int16_t* ys = y_.data() + row;
+    const uint8_t* fxs = fx_.data() + row;
+    const uint8_t* fys = fy_.data() + row;
     uint8_t* out = dst + v * dst_step;
-    for (int u = 0; u < out_width_; ++u) {
-      const uint8_t* s = src + tap[u].y * src_step + tap[u].x;
-      const int fx = tap[u].fx, fy = tap[u].fy;
+    int u = 0;
+#if defined(__SSE2__)
+    // Eight pixels at a time: each pixel's two taps of a row are one 16-bit load; the weighted sums
+    // are the scalar loop's, exactly (16-bit products summed in pairs into 32 bits).
+    const __m128i zero = _mm_setzero_si128(), one = _mm_set1_epi16(kOne), half = _mm_set1_epi32(kHalf);
+    for (; u + 8 <= out_width_; u += 8) {
+      __m128i top = zero, bottom = zero;
+#define OMNI_REMAP_LANE(k)                                                                                 \
+  {                                                                                                        \
+    const uint8_t* s = src + ys[u + k] * src_step + xs[u + k];                                             \
+    top = _mm_insert_epi16(top, Load16(s), k), bottom = _mm_insert_epi16(bottom, Load16(s + src_step), k); \
+  }
+      OMNI_REMAP_LANE(0)
+      OMNI_REMAP_LANE(1) OMNI_REMAP_LANE(2) OMNI_REMAP_LANE(3) OMNI_REMAP_LANE(4) OMNI_REMAP_LANE(5) OMNI_REMAP_LANE(6) OMNI_REMAP_LANE(7)
+#undef OMNI_REMAP_LANE
+          const __m128i fx = _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(fxs + u)), zero);
+      const __m128i fy = _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(fys + u)), zero);
+      const __m128i gx = _mm_sub_epi16(one, fx), gy = _mm_sub_epi16(one, fy);
+      // Rows: a * (1 - fx) + b * fx per pixel, as 32 bits, packed back to 16 (at most 255 * 128).
+      const __m128i wx_lo = _mm_unpacklo_epi16(gx, fx), wx_hi = _mm_unpackhi_epi16(gx, fx);
+      const __m128i t = _mm_packs_epi32(_mm_madd_epi16(_mm_unpacklo_epi8(top, zero), wx_lo), _mm_madd_epi16(_mm_unpackhi_epi8(top, zero), wx_hi));
+      const __m128i b = _mm_packs_epi32(_mm_madd_epi16(_mm_unpacklo_epi8(bottom, zero), wx_lo), _mm_madd_epi16(_mm_unpackhi_epi8(bottom, zero), wx_hi));
+      // Columns: top * (1 - fy) + bottom * fy, rounded.
+      const __m128i lo = _mm_srai_epi32(_mm_add_epi32(_mm_madd_epi16(_mm_unpacklo_epi16(t, b), _mm_unpacklo_epi16(gy, fy)), half), kShift);
+      const __m128i hi = _mm_srai_epi32(_mm_add_epi32(_mm_madd_epi16(_mm_unpackhi_epi16(t, b), _mm_unpackhi_epi16(gy, fy)), half), kShift);
+      _mm_storel_epi64(reinterpret_cast<__m128i*>(out + u), _mm_packus_epi16(_mm_packs_epi32(lo, hi), zero));
+    }
+#endif
+    for (; u < out_width_; ++u) {
+      const uint8_t* s = src + ys[u] * src_step + xs[u];
+      const int fx = fxs[u], fy = fys[u];
       const int top = s[0] * (kOne - fx) + s[1] * fx;
       const int bottom = s[src_step] * (kOne - fx) + s[src_step + 1] * fx;
       out[u] = static_cast<uint8_t>((top * (kOne - fy) + bottom * fy + kHalf) >> kShift);
@@ -69,9 +116,9 @@ Eigen::Vector2f RemapTable::Source(int u, int v) const {
   const uint32_t i = static_cast<uint32_t>(v) * out_width_ + u;
   if (std::binary_search(empty_.begin(), empty_.end(), i)) return Eigen::Vector2f::Constant(std::numeric_limits<float>::quiet_NaN());
   const auto edge = std::lower_bound(checked_.begin(), checked_.end(), i);  // Both lists ascend.
-  const Tap* t = edge != checked_.end() && *edge == i ? &taps_edge_[edge - checked_.begin()] : &taps_[i];
+  const Tap t = edge != checked_.end() && *edge == i ? taps_edge_[edge - checked_.begin()] : Tap{x_[i], y_[i], fx_[i], fy_[i]};
   constexpr float kScale = 1 << kFractionBits;
-  return Eigen::Vector2f(t->x + t->fx / kScale, t->y + t->fy / kScale);
+  return Eigen::Vector2f(t.x + t.fx / kScale, t.y + t.fy / kScale);
 }
 
 }  // namespace omni

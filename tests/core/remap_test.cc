@@ -33,11 +33,14 @@ std::pair<double, double> LocalSteps(const cv::Mat& src, double x, double y) {
   return {sx, sy};
 }
 
+// Output size of the cases: not a multiple of 8 wide, so both the vector loop and its scalar tail run.
+constexpr int kOutW = 163, kOutH = 120;
+
 struct Case {
   cv::Mat src, mx, my;
 };
 
-// A fisheye-like warp of a w x h source into a 160x120 output: a smooth map that runs over and
+// A fisheye-like warp of a w x h source into a kOutW x kOutH output: a smooth map that runs over and
 // past every border (positions from -3 to size + 3), so every path of the table is exercised.
 Case MakeCase(int w, int h, bool smooth, uint32_t seed) {
   std::mt19937 rng(seed);
@@ -50,11 +53,11 @@ Case MakeCase(int w, int h, bool smooth, uint32_t seed) {
   } else {
     cv::randu(c.src, 0, 256);
   }
-  c.mx = cv::Mat(120, 160, CV_32FC1), c.my = cv::Mat(120, 160, CV_32FC1);
+  c.mx = cv::Mat(kOutH, kOutW, CV_32FC1), c.my = cv::Mat(kOutH, kOutW, CV_32FC1);
   std::uniform_real_distribution<double> jitter(-0.5, 0.5);
-  for (int v = 0; v < 120; ++v) {
-    for (int u = 0; u < 160; ++u) {
-      const double s = u / 159.0, t = v / 119.0;
+  for (int v = 0; v < kOutH; ++v) {
+    for (int u = 0; u < kOutW; ++u) {
+      const double s = u / (kOutW - 1.0), t = v / (kOutH - 1.0);
       c.mx.at<float>(v, u) = static_cast<float>(-3 + (w + 6) * (s + 0.05 * std::sin(6 * t)) + jitter(rng));
       c.my.at<float>(v, u) = static_cast<float>(-3 + (h + 6) * (t + 0.05 * std::sin(5 * s)) + jitter(rng));
     }
@@ -77,13 +80,13 @@ TEST(RemapTable, MatchesExactBilinearInterpolationWithZeroBorder) {
   for (const bool smooth : {true, false}) {
     for (const auto& [w, h] : {std::pair{640, 360}, std::pair{97, 61}}) {
       const Case c = MakeCase(w, h, smooth, 7);
-      Result<RemapTable> t = RemapTable::Create(w, h, 160, 120, c.mx.ptr<float>(), c.my.ptr<float>());
+      Result<RemapTable> t = RemapTable::Create(w, h, kOutW, kOutH, c.mx.ptr<float>(), c.my.ptr<float>());
       ASSERT_TRUE(t.ok()) << t.status().ToString();
       const cv::Mat out = Apply(*t, c.src);
       double worst = 0;  // Error over the pixel's bound.
       int edge = 0, empty = 0;
-      for (int v = 0; v < 120; ++v) {
-        for (int u = 0; u < 160; ++u) {
+      for (int v = 0; v < kOutH; ++v) {
+        for (int u = 0; u < kOutW; ++u) {
           const double x = c.mx.at<float>(v, u), y = c.my.at<float>(v, u);
           const auto [sx, sy] = LocalSteps(c.src, x, y);
           worst = std::max(worst, std::abs(out.at<uint8_t>(v, u) - Exact(c.src, x, y)) - (0.5 + (sx + sy) / 256 + 1e-9));
@@ -102,14 +105,14 @@ TEST(RemapTable, MatchesExactBilinearInterpolationWithZeroBorder) {
 // off). Nearer to the exact values than it on average, and within both quantisations of it.
 TEST(RemapTable, AgreesWithOpenCvRemapAndIsCloserToExact) {
   const Case c = MakeCase(640, 360, true, 11);
-  Result<RemapTable> t = RemapTable::Create(640, 360, 160, 120, c.mx.ptr<float>(), c.my.ptr<float>());
+  Result<RemapTable> t = RemapTable::Create(640, 360, kOutW, kOutH, c.mx.ptr<float>(), c.my.ptr<float>());
   ASSERT_TRUE(t.ok());
   const cv::Mat ours = Apply(*t, c.src);
   cv::Mat cv_out;
   cv::remap(c.src, cv_out, c.mx, c.my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
   double ours_err = 0, cv_err = 0, worst_diff = 0;
-  for (int v = 0; v < 120; ++v) {
-    for (int u = 0; u < 160; ++u) {
+  for (int v = 0; v < kOutH; ++v) {
+    for (int u = 0; u < kOutW; ++u) {
       const double e = Exact(c.src, c.mx.at<float>(v, u), c.my.at<float>(v, u));
       const auto [sx, sy] = LocalSteps(c.src, c.mx.at<float>(v, u), c.my.at<float>(v, u));
       ours_err += std::abs(ours.at<uint8_t>(v, u) - e);
@@ -118,7 +121,8 @@ TEST(RemapTable, AgreesWithOpenCvRemapAndIsCloserToExact) {
       worst_diff = std::max(worst_diff, std::abs(double(ours.at<uint8_t>(v, u)) - cv_out.at<uint8_t>(v, u)) - bound);
     }
   }
-  std::printf("mean error against exact: ours %.4f, cv::remap %.4f; worst difference over its bound %.2f\n", ours_err / 19200, cv_err / 19200, worst_diff);
+  std::printf("mean error against exact: ours %.4f, cv::remap %.4f; worst difference over its bound %.2f\n", ours_err / (kOutW * kOutH),
+              cv_err / (kOutW * kOutH), worst_diff);
   EXPECT_LT(ours_err, cv_err);
   EXPECT_LE(worst_diff, 0);
 }

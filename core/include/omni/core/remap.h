@@ -46,7 +46,10 @@ class RemapTable {
     uint8_t fx = 0, fy = 0;  // Weights of the right column / bottom row, in 1/128.
   };
   int src_width_ = 0, src_height_ = 0, out_width_ = 0, out_height_ = 0;
-  std::vector<Tap> taps_;          // Per output pixel; the checked ones read a safe (0, 0) here.
+  // Per output pixel, in arrays of their own (eight pixels' weights load as one vector); the
+  // checked and empty pixels read a safe (0, 0) with weight 0 here and are written afterwards.
+  std::vector<int16_t> x_, y_;
+  std::vector<uint8_t> fx_, fy_;
   std::vector<uint32_t> checked_;  // Output pixels whose footprint leaves the image (with taps_edge_).
   std::vector<Tap> taps_edge_;
   std::vector<uint32_t> empty_;  // Output pixels without a source (set to 0).
