@@ -101,6 +101,9 @@ Result<std::unique_ptr<VioPipeline>> VioPipeline::Create(const Rig& rig, std::ve
   p->cameras_ = cams;
   OMNI_ASSIGN_OR_RETURN(p->frontend_, Frontend::Create(rig, cams, config.frontend));
   OMNI_ASSIGN_OR_RETURN(p->estimator_, Estimator::Create(rig, cams, p->frontend_->focal_px(), config.estimator));
+  // The gyro predicts the tracks (the IMU samples and the head are read on the caller's thread).
+  const Estimator* est = p->estimator_.get();
+  p->frontend_->set_rotation_predictor([est](int64_t t0, int64_t t1) { return est->RotationBetweenFrames(t0, t1); });
   p->tracks_.assign(cams.size(), 0.0);
   p->background_ = background_window;
   if (background_window) {

@@ -163,6 +163,18 @@ std::unique_ptr<Preintegration> Estimator::Integrate(int64_t t0, int64_t t1, con
   return pre;
 }
 
+std::optional<Eigen::Matrix3d> Estimator::RotationBetweenFrames(int64_t t0_ns, int64_t t1_ns) const {
+  const int64_t shift = static_cast<int64_t>(std::llround(timeshift_ns_));
+  const int64_t t0 = t0_ns + shift, t1 = t1_ns + shift;
+  if (t1 < t0 || imu_.empty() || imu_.front().t_ns > t0 || imu_.back().t_ns < t1) return std::nullopt;
+  Eigen::Vector3d bg = Eigen::Vector3d::Zero();
+  {
+    std::lock_guard<std::mutex> l(head_mu_);
+    if (head_keyframes_ > 0) bg = head_.bg;
+  }
+  return Integrate(t0, t1, bg, Eigen::Vector3d::Zero(), /*mean_only=*/true)->gamma().toRotationMatrix();
+}
+
 NavState Estimator::StateOf(const KeyFrame& kf) const {
   NavState s;
   s.t_ns = kf.t_ns;

@@ -17,7 +17,8 @@ Status FrontendOptions::Validate() const {
   if (!(cylinder_fov_deg > 30 && cylinder_fov_deg <= 360)) return InvalidArgumentError("frontend.cylinder_fov_deg must be in (30, 360]");
   if (!(redetect_ratio > 0 && redetect_ratio <= 1)) return InvalidArgumentError("frontend.redetect_ratio must be in (0, 1]");
   if (max_features < 8) return InvalidArgumentError("frontend.max_features must be >= 8");
-  if (min_distance_px < 1 || lk_window_px < 5 || lk_levels < 0) return InvalidArgumentError("frontend: bad tracking window settings");
+  if (min_distance_px < 1 || lk_window_px < 5 || lk_levels < 0 || lk_levels_predicted < 0)
+    return InvalidArgumentError("frontend: bad tracking window settings");
   if (!(quality_level > 0 && quality_level < 1)) return InvalidArgumentError("frontend.quality_level must be in (0, 1)");
   if (!(fb_threshold_px > 0) || ransac_threshold_px < 0) return InvalidArgumentError("frontend: thresholds must be positive");
   return Status::Ok();
@@ -231,7 +232,19 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
       for (const Track& tr : c.tracks) prev_pts.push_back(tr.pt);
       std::vector<uint8_t> st1, st2;
       std::vector<float> err;
-      cv::calcOpticalFlowPyrLK(*c.prev, *pyr, prev_pts, fwd, st1, err, win, o_.lk_levels, crit);
+      // The gyro's prediction: each bearing turned by the camera's rotation since its last image.
+      std::optional<Eigen::Matrix3d> R_imu = predict_rotation_ ? predict_rotation_(c.prev_t_ns, fs.t_ns) : std::nullopt;
+      if (R_imu) {
+        const Eigen::Matrix3d& R_cam_imu = T_cam_imu_[k].rotation();
+        const Eigen::Matrix3d R_cur_prev = R_cam_imu * R_imu->transpose() * R_cam_imu.transpose();
+        fwd.resize(prev_pts.size());
+        for (size_t i = 0; i < prev_pts.size(); ++i) {
+          if (!Pixel(c, R_cur_prev * c.tracks[i].bearing, &fwd[i])) fwd[i] = prev_pts[i];
+        }
+      }
+      const int levels = R_imu ? std::min(o_.lk_levels, o_.lk_levels_predicted) : o_.lk_levels;
+      cv::calcOpticalFlowPyrLK(*c.prev, *pyr, prev_pts, fwd, st1, err, win, levels, crit, R_imu ? cv::OPTFLOW_USE_INITIAL_FLOW : 0);
+      ++(R_imu ? out.predicted : out.unpredicted);
       // The backward pass starts where a consistent track ends (its origin): two levels suffice.
       back = prev_pts;
       cv::calcOpticalFlowPyrLK(*pyr, *c.prev, fwd, back, st2, err, win, std::min(o_.lk_levels, 1), crit, cv::OPTFLOW_USE_INITIAL_FLOW);

@@ -78,7 +78,9 @@ void RemapTable::Apply(const uint8_t* src, size_t src_step, uint8_t* dst, size_t
     top = _mm_insert_epi16(top, Load16(s), k), bottom = _mm_insert_epi16(bottom, Load16(s + src_step), k); \
   }
       OMNI_REMAP_LANE(0)
-      OMNI_REMAP_LANE(1) OMNI_REMAP_LANE(2) OMNI_REMAP_LANE(3) OMNI_REMAP_LANE(4) OMNI_REMAP_LANE(5) OMNI_REMAP_LANE(6) OMNI_REMAP_LANE(7)
+      OMNI_REMAP_LANE(1)
+      OMNI_REMAP_LANE(2)
+      OMNI_REMAP_LANE(3) OMNI_REMAP_LANE(4) OMNI_REMAP_LANE(5) OMNI_REMAP_LANE(6) OMNI_REMAP_LANE(7)
 #undef OMNI_REMAP_LANE
           const __m128i fx = _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(fxs + u)), zero);
       const __m128i fy = _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(fys + u)), zero);

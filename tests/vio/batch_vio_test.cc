@@ -374,3 +374,34 @@ TEST(BatchVio, ConfigRoundTripAndErrors) {
 
 }  // namespace
 }  // namespace omni::vio
+
+namespace omni::vio {
+namespace {
+
+// The front end's gyro prediction: the IMU's rotation between two frame stamps, from a constant
+// rate (exact for midpoint integration), shifted by the rig's camera-IMU timeshift, and nothing
+// where the samples do not cover the interval.
+TEST(Estimator, RotationBetweenFramesIntegratesTheGyro) {
+  Rig rig = testing::ReferenceRig();
+  for (RigCamera& c : rig.cameras) c.timeshift_cam_imu_s = 0.002;
+  Result<std::unique_ptr<Estimator>> e = Estimator::Create(rig, {0, 1, 2, 3}, 100.0, EstimatorOptions{});
+  ASSERT_TRUE(e.ok()) << e.status().ToString();
+  const Eigen::Vector3d w(0.3, -1.2, 2.5);  // rad/s
+  for (int i = 0; i <= 100; ++i) {
+    formats::ImuSample s;
+    s.t_ns = 1'000'000'000LL + 2'000'000LL * i;  // 500 Hz, 1.0 .. 1.2 s.
+    s.gyro = w, s.accel = Eigen::Vector3d(0, 0, 9.81);
+    (*e)->AddImu(s);
+  }
+  // Image stamps 1.01 .. 1.06 s are IMU times 1.012 .. 1.062 s.
+  std::optional<Eigen::Matrix3d> R = (*e)->RotationBetweenFrames(1'010'000'000LL, 1'060'000'000LL);
+  ASSERT_TRUE(R.has_value());
+  const Eigen::Matrix3d expect = ExpSO3(w * 0.05).toRotationMatrix();
+  EXPECT_LT((*R - expect).norm(), 1e-9);
+  EXPECT_FALSE((*e)->RotationBetweenFrames(990'000'000LL, 1'050'000'000LL).has_value());    // Before the first sample.
+  EXPECT_FALSE((*e)->RotationBetweenFrames(1'150'000'000LL, 1'199'000'000LL).has_value());  // 1.201 s: past the last.
+  EXPECT_FALSE((*e)->RotationBetweenFrames(1'060'000'000LL, 1'010'000'000LL).has_value());  // Backwards.
+}
+
+}  // namespace
+}  // namespace omni::vio

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <map>
+#include <memory>
+#include <optional>
 #include <set>
 
 #include "omni/sim/simulator.h"
@@ -13,14 +15,44 @@
 namespace omni::vio {
 namespace {
 
-TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
-  Result<Rig> rig = sim::RenderedRig(testing::ReferenceRig(), 640, 360);
-  ASSERT_TRUE(rig.ok());
-  auto scene = sim::Scene::Create(sim::SceneOptions{});
-  auto traj = sim::Trajectory::Create(sim::TrajectoryOptions{});
-  ASSERT_TRUE(scene.ok() && traj.ok());
+// The reference rig at 640x360 rendering the default scene, with the default flight's poses.
+struct RenderedWorld {
+  Rig rig;
+  std::optional<sim::Scene> scene;
+  std::optional<sim::Trajectory> traj;
   std::vector<sim::Renderer> renderers;
-  for (const auto& c : rig->cameras) renderers.emplace_back(&*scene, c.model.get());
+
+  static std::unique_ptr<RenderedWorld> Create() {
+    auto w = std::make_unique<RenderedWorld>();
+    Result<Rig> rig = sim::RenderedRig(testing::ReferenceRig(), 640, 360);
+    auto scene = sim::Scene::Create(sim::SceneOptions{});
+    auto traj = sim::Trajectory::Create(sim::TrajectoryOptions{});
+    if (!rig.ok() || !scene.ok() || !traj.ok()) return nullptr;
+    w->rig = std::move(*rig), w->scene.emplace(std::move(*scene)), w->traj.emplace(std::move(*traj));
+    for (const auto& c : w->rig.cameras) w->renderers.emplace_back(&*w->scene, c.model.get());
+    return w;
+  }
+  // Every camera's image with the IMU at T_world_imu.
+  formats::FrameSet Render(int64_t t_ns, const SE3& T_world_imu) {
+    formats::FrameSet fs;
+    fs.t_ns = t_ns;
+    for (size_t c = 0; c < rig.cameras.size(); ++c) {
+      formats::CameraImage img;
+      img.width = rig.cameras[c].model->width(), img.height = rig.cameras[c].model->height(), img.step = img.width;
+      img.data.resize(static_cast<size_t>(img.width) * img.height);
+      renderers[c].Render(T_world_imu * rig.cameras[c].T_cam_imu->Inverse(), img.data.data(), 1.0, 2);
+      fs.images.push_back(img);
+    }
+    return fs;
+  }
+};
+
+TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
+  std::unique_ptr<RenderedWorld> world = RenderedWorld::Create();
+  ASSERT_TRUE(world);
+  const Rig* rig = &world->rig;
+  const sim::Scene* scene = &*world->scene;
+  const sim::Trajectory* traj = &*world->traj;
   Result<std::unique_ptr<Frontend>> fe = Frontend::Create(*rig, {0, 1, 2, 3}, FrontendOptions{});
   ASSERT_TRUE(fe.ok()) << fe.status().ToString();
   const double t0 = 20.0;
@@ -29,15 +61,7 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
   std::vector<double> cross_px;
   for (int k = 0; k <= 40; ++k) {
     const double t = t0 + 0.05 * k;
-    formats::FrameSet fs;
-    fs.t_ns = static_cast<int64_t>(t * 1e9);
-    for (size_t c = 0; c < rig->cameras.size(); ++c) {
-      formats::CameraImage img;
-      img.width = rig->cameras[c].model->width(), img.height = rig->cameras[c].model->height(), img.step = img.width;
-      img.data.resize(static_cast<size_t>(img.width) * img.height);
-      renderers[c].Render(traj->Pose(t) * rig->cameras[c].T_cam_imu->Inverse(), img.data.data(), 1.0, 2);
-      fs.images.push_back(img);
-    }
+    const formats::FrameSet fs = world->Render(static_cast<int64_t>(t * 1e9), traj->Pose(t));
     Result<FrontendFrame> f = (*fe)->Process(fs);
     ASSERT_TRUE(f.ok()) << f.status().ToString();
     // Every 4th frame set is a keyframe (re-aligned tracks, cross-camera matches), as the
@@ -141,6 +165,76 @@ TEST(Frontend, CrossCameraPairsFollowTheViewsNotTheOrder) {
   auto fe = Frontend::Create(rig, {0, 1, 2, 3}, off);
   ASSERT_TRUE(fe.ok());
   EXPECT_TRUE((*fe)->cross_pairs().empty());
+}
+
+}  // namespace
+}  // namespace omni::vio
+
+namespace omni::vio {
+namespace {
+
+// The rig spinning in place at 300 deg/s (15 deg, about 25 px of the cylinder, between frame sets):
+// with the gyro's rotation as the prediction, two pyramid levels keep nearly every track, at the
+// scene's geometry (frame to frame); the same two levels without it lose most of them.
+TEST(Frontend, GyroPredictionKeepsTracksThroughFastRotation) {
+  std::unique_ptr<RenderedWorld> world = RenderedWorld::Create();
+  ASSERT_TRUE(world);
+  const Rig* rig = &world->rig;
+  const sim::Scene* scene = &*world->scene;
+  const Eigen::Vector3d p = world->traj->Pose(20.0).translation();
+  const double rate = 300 * M_PI / 180;  // rad/s about the body's z axis.
+  auto pose = [&](int64_t t_ns) { return SE3(Eigen::Quaterniond(Eigen::AngleAxisd(rate * t_ns * 1e-9, Eigen::Vector3d::UnitZ())), p); };
+  FrontendOptions o;
+  o.lk_levels_predicted = 1;
+  Result<std::unique_ptr<Frontend>> predicted = Frontend::Create(*rig, {0, 1, 2, 3}, o);
+  o.lk_levels = 1;  // The same two levels, unpredicted.
+  Result<std::unique_ptr<Frontend>> plain = Frontend::Create(*rig, {0, 1, 2, 3}, o);
+  ASSERT_TRUE(predicted.ok() && plain.ok());
+  (*predicted)->set_rotation_predictor([&](int64_t t0, int64_t t1) -> std::optional<Eigen::Matrix3d> {
+    return (pose(t0).rotation().transpose() * pose(t1).rotation()).eval();
+  });
+  std::map<Frontend*, std::pair<int, int>> kept;  // Tracks carried on / tracks before, over the run.
+  std::vector<double> err_px;
+  std::map<uint64_t, Eigen::Vector3d> prev_bearing[4];
+  for (int k = 0; k < 8; ++k) {
+    const formats::FrameSet fs = world->Render(50'000'000LL * k, pose(50'000'000LL * k));
+    for (Frontend* fe : {predicted->get(), plain->get()}) {
+      Result<FrontendFrame> f = fe->Process(fs);
+      ASSERT_TRUE(f.ok()) << f.status().ToString();
+      EXPECT_EQ(f->predicted, fe == predicted->get() && k > 0 ? 4 : 0);
+      for (size_t c = 0; c < f->cameras.size(); ++c) {
+        int carried = 0;
+        for (const Feature& ft : f->cameras[c]) {
+          carried += ft.age > 0;
+          if (fe != predicted->get() || ft.age == 0) continue;
+          // The scene point behind the last bearing, seen from this frame's camera (the cameras sit
+          // off the rotation's axis: not a pure rotation).
+          const SE3 T0 = pose(fs.t_ns - 50'000'000) * rig->cameras[c].T_cam_imu->Inverse(), T1 = pose(fs.t_ns) * rig->cameras[c].T_cam_imu->Inverse();
+          sim::Hit hit;
+          if (!scene->Intersect(T0.translation(), T0.rotation() * prev_bearing[c][ft.id], &hit)) continue;
+          const Eigen::Vector3d expect = (T1.Inverse() * hit.point).normalized();
+          err_px.push_back(std::acos(std::clamp(expect.dot(ft.bearing), -1.0, 1.0)) * fe->focal_px());
+        }
+        if (k > 0) kept[fe].first += carried;
+        if (fe == predicted->get()) {
+          prev_bearing[c].clear();
+          for (const Feature& ft : f->cameras[c]) prev_bearing[c][ft.id] = ft.bearing;
+        }
+      }
+      if (k < 7) {
+        for (const auto& cam : f->cameras) kept[fe].second += static_cast<int>(cam.size());
+      }
+    }
+  }
+  const double with = double(kept[predicted->get()].first) / kept[predicted->get()].second;
+  const double without = double(kept[plain->get()].first) / kept[plain->get()].second;
+  ASSERT_GT(err_px.size(), 500u);
+  std::sort(err_px.begin(), err_px.end());
+  std::printf("tracks carried on: %.0f%% predicted, %.0f%% unpredicted; predicted tracks' median error %.3f px\n", 100 * with, 100 * without,
+              err_px[err_px.size() / 2]);
+  EXPECT_GT(with, 0.85);
+  EXPECT_LT(without, 0.5);
+  EXPECT_LT(err_px[err_px.size() / 2], 0.25);  // Measured 0.15 px (the 8-frame tracks of the test above: 0.2).
 }
 
 }  // namespace

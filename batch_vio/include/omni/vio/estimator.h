@@ -183,6 +183,10 @@ class Estimator {
 
   // The latest state propagated with the IMU to t_ns (IMU clock), for IMU-rate output.
   std::optional<NavState> Propagate(int64_t t_ns) const;
+  // The IMU's rotation between two frames' stamps (camera clock; R_imu(t0)_imu(t1)), from the
+  // gyro less the newest keyframe's bias (zero before the first); nothing unless the samples so
+  // far cover [t0, t1]. Reads what AddImu does (the same thread) and the head, like Propagate.
+  std::optional<Eigen::Matrix3d> RotationBetweenFrames(int64_t t0_ns, int64_t t1_ns) const;
   // Landmarks of the window in the world frame (with their camera), for inspection.
   void Landmarks(std::vector<Eigen::Vector3f>* points, std::vector<float>* cameras) const;
   bool initialized() const;

@@ -11,8 +11,10 @@
 // otherwise see), the RANSAC against the last keyframe (a wider baseline than one frame's) and
 // the cross-camera matches. The estimator calls the second through its keyframe hook.
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include <Eigen/Core>
@@ -37,6 +39,11 @@ struct FrontendOptions {
   double quality_level = 0.01;    // Good-features-to-track quality, relative to the best corner.
   int lk_window_px = 11;          // 11: as accurate as 21 on the simulated flights, half the time.
   int lk_levels = 3;
+  // Levels of the temporal tracking where the gyro predicts each track's position (the IMU's
+  // rotation since the last image, Frontend::set_rotation_predictor): only the translation's
+  // part of the motion is left to search for. 2: VIO 4% fewer instructions than with 3, ATE of
+  // six 30 s flights the same (mean 1.24 against 1.25 cm unpredicted); 1: 8% fewer, 1.32 cm.
+  int lk_levels_predicted = 2;
   double fb_threshold_px = 1.0;      // Forward-backward error allowed.
   double ransac_threshold_px = 1.5;  // Essential-matrix RANSAC threshold (0: off).
   bool refine_to_reference = true;   // Re-align each track to its first appearance at keyframes.
@@ -57,6 +64,7 @@ struct FrontendOptions {
     v.Field("quality_level", &quality_level, "good-features-to-track quality level");
     v.Field("lk_window_px", &lk_window_px, "Lucas-Kanade window, px");
     v.Field("lk_levels", &lk_levels, "Lucas-Kanade pyramid levels");
+    v.Field("lk_levels_predicted", &lk_levels_predicted, "Lucas-Kanade pyramid levels where the gyro predicts the tracks");
     v.Field("fb_threshold_px", &fb_threshold_px, "forward-backward tracking error allowed, px");
     v.Field("ransac_threshold_px", &ransac_threshold_px, "essential-matrix RANSAC threshold, px (0: off)");
     v.Field("refine_to_reference", &refine_to_reference, "re-align tracks to their first appearance (no drift)");
@@ -89,8 +97,9 @@ struct FrontendFrame {
   std::vector<std::vector<Feature>> cameras;  // Per selected camera (in Frontend::cameras() order).
   std::vector<CrossObservation> cross;
   int new_features = 0, rejected_fb = 0, rejected_ransac = 0, rejected_refine = 0;
-  bool keyframe_completed = false;  // CompleteKeyframe() ran on it.
-  double ms = 0;                    // Both stages.
+  int predicted = 0, unpredicted = 0;  // Cameras tracked from the gyro's prediction / without one.
+  bool keyframe_completed = false;     // CompleteKeyframe() ran on it.
+  double ms = 0;                       // Both stages.
 };
 
 class Frontend {
@@ -104,6 +113,11 @@ class Frontend {
   // cross-camera matches added.
   Status CompleteKeyframe(FrontendFrame* frame);
   const std::vector<int>& cameras() const { return cameras_; }
+  // Where set, the temporal tracking starts each track where the IMU's rotation between the two
+  // images' stamps (R_imu(t0)_imu(t1); nothing: not known) moves its bearing, and searches
+  // FrontendOptions::lk_levels_predicted levels instead of lk_levels.
+  using RotationPredictor = std::function<std::optional<Eigen::Matrix3d>(int64_t t0_ns, int64_t t1_ns)>;
+  void set_rotation_predictor(RotationPredictor f) { predict_rotation_ = std::move(f); }
   // An oracle in place of the tracker (the simulator's exact observations, /sim/tracks, by frame
   // set stamp): Process() takes each frame set's features from it instead of its images. A point is
   // a feature of the first selected camera that saw it (its owner) while the owner sees it; its
@@ -163,6 +177,7 @@ class Frontend {
   std::vector<Camera> cams_;
   uint64_t next_id_ = 1;
   std::shared_ptr<const OracleTracks> oracle_;
+  RotationPredictor predict_rotation_;
   std::map<uint32_t, size_t> oracle_owner_;                              // Point id -> its owner (index into cams_).
   std::vector<CrossObservation> oracle_cross_;                           // The last oracle frame's other observations.
   std::map<uint32_t, std::pair<Eigen::Vector3d, int>> oracle_bearings_;  // Point id -> last bearing, age.
