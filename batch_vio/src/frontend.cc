@@ -19,6 +19,7 @@ Status FrontendOptions::Validate() const {
   if (max_features < 8) return InvalidArgumentError("frontend.max_features must be >= 8");
   if (min_distance_px < 1 || lk_window_px < 5 || lk_levels < 0 || lk_levels_predicted < 0)
     return InvalidArgumentError("frontend: bad tracking window settings");
+  if (!(lk_epsilon_px > 0 && lk_epsilon_px <= 1)) return InvalidArgumentError("frontend.lk_epsilon_px must be in (0, 1]");
   if (!(quality_level > 0 && quality_level < 1)) return InvalidArgumentError("frontend.quality_level must be in (0, 1)");
   if (!(fb_threshold_px > 0) || ransac_threshold_px < 0) return InvalidArgumentError("frontend: thresholds must be positive");
   return Status::Ok();
@@ -203,7 +204,9 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
   out.t_ns = fs.t_ns;
   out.cameras.resize(cams_.size());
   const cv::Size win(o_.lk_window_px, o_.lk_window_px);
-  const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
+  // Between keyframes a track's position only seeds the keyframe's re-alignment to its first
+  // appearance (RefineToReference, to 0.01 px) and the checks: a coarser stop suffices.
+  const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, o_.lk_epsilon_px);
   for (size_t k = 0; k < cams_.size(); ++k) {
     Camera& c = cams_[k];
     c.in_frame = false;

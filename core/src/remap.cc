@@ -80,7 +80,8 @@ void RemapTable::Apply(const uint8_t* src, size_t src_step, uint8_t* dst, size_t
       OMNI_REMAP_LANE(0)
       OMNI_REMAP_LANE(1)
       OMNI_REMAP_LANE(2)
-      OMNI_REMAP_LANE(3) OMNI_REMAP_LANE(4) OMNI_REMAP_LANE(5) OMNI_REMAP_LANE(6) OMNI_REMAP_LANE(7)
+      OMNI_REMAP_LANE(3)
+      OMNI_REMAP_LANE(4) OMNI_REMAP_LANE(5) OMNI_REMAP_LANE(6) OMNI_REMAP_LANE(7)
 #undef OMNI_REMAP_LANE
           const __m128i fx = _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(fxs + u)), zero);
       const __m128i fy = _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(fys + u)), zero);

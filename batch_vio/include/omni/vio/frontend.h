@@ -44,6 +44,9 @@ struct FrontendOptions {
   // part of the motion is left to search for. 2: VIO 4% fewer instructions than with 3, ATE of
   // six 30 s flights the same (mean 1.24 against 1.25 cm unpredicted); 1: 8% fewer, 1.32 cm.
   int lk_levels_predicted = 2;
+  // The temporal tracking stops when an iteration moves a track less than this, px (the keyframes'
+  // re-alignment and the cross-camera matches stop at 0.01 px).
+  double lk_epsilon_px = 0.05;
   double fb_threshold_px = 1.0;      // Forward-backward error allowed.
   double ransac_threshold_px = 1.5;  // Essential-matrix RANSAC threshold (0: off).
   bool refine_to_reference = true;   // Re-align each track to its first appearance at keyframes.
@@ -65,6 +68,7 @@ struct FrontendOptions {
     v.Field("lk_window_px", &lk_window_px, "Lucas-Kanade window, px");
     v.Field("lk_levels", &lk_levels, "Lucas-Kanade pyramid levels");
     v.Field("lk_levels_predicted", &lk_levels_predicted, "Lucas-Kanade pyramid levels where the gyro predicts the tracks");
+    v.Field("lk_epsilon_px", &lk_epsilon_px, "temporal Lucas-Kanade stops below this step, px");
     v.Field("fb_threshold_px", &fb_threshold_px, "forward-backward tracking error allowed, px");
     v.Field("ransac_threshold_px", &ransac_threshold_px, "essential-matrix RANSAC threshold, px (0: off)");
     v.Field("refine_to_reference", &refine_to_reference, "re-align tracks to their first appearance (no drift)");
