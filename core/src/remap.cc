@@ -54,6 +54,16 @@ uint16_t Load16(const uint8_t* p) {
   return v;
 }
 
+#if defined(__SSE2__)
+// Lane k of the eight: pixel k's two taps of the top row into `top`, of the bottom row into `bottom`.
+template <int k>
+inline void Lane(const uint8_t* src, size_t src_step, const int16_t* xs, const int16_t* ys, __m128i* top, __m128i* bottom) {
+  const uint8_t* s = src + ys[k] * src_step + xs[k];
+  *top = _mm_insert_epi16(*top, Load16(s), k);
+  *bottom = _mm_insert_epi16(*bottom, Load16(s + src_step), k);
+}
+#endif
+
 }  // namespace
 
 void RemapTable::Apply(const uint8_t* src, size_t src_step, uint8_t* dst, size_t dst_step) const {
@@ -72,18 +82,15 @@ void RemapTable::Apply(const uint8_t* src, size_t src_step, uint8_t* dst, size_t
     const __m128i zero = _mm_setzero_si128(), one = _mm_set1_epi16(kOne), half = _mm_set1_epi32(kHalf);
     for (; u + 8 <= out_width_; u += 8) {
       __m128i top = zero, bottom = zero;
-#define OMNI_REMAP_LANE(k)                                                                                 \
-  {                                                                                                        \
-    const uint8_t* s = src + ys[u + k] * src_step + xs[u + k];                                             \
-    top = _mm_insert_epi16(top, Load16(s), k), bottom = _mm_insert_epi16(bottom, Load16(s + src_step), k); \
-  }
-      OMNI_REMAP_LANE(0)
-      OMNI_REMAP_LANE(1)
-      OMNI_REMAP_LANE(2)
-      OMNI_REMAP_LANE(3)
-      OMNI_REMAP_LANE(4) OMNI_REMAP_LANE(5) OMNI_REMAP_LANE(6) OMNI_REMAP_LANE(7)
-#undef OMNI_REMAP_LANE
-          const __m128i fx = _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(fxs + u)), zero);
+      Lane<0>(src, src_step, xs + u, ys + u, &top, &bottom);
+      Lane<1>(src, src_step, xs + u, ys + u, &top, &bottom);
+      Lane<2>(src, src_step, xs + u, ys + u, &top, &bottom);
+      Lane<3>(src, src_step, xs + u, ys + u, &top, &bottom);
+      Lane<4>(src, src_step, xs + u, ys + u, &top, &bottom);
+      Lane<5>(src, src_step, xs + u, ys + u, &top, &bottom);
+      Lane<6>(src, src_step, xs + u, ys + u, &top, &bottom);
+      Lane<7>(src, src_step, xs + u, ys + u, &top, &bottom);
+      const __m128i fx = _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(fxs + u)), zero);
       const __m128i fy = _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(fys + u)), zero);
       const __m128i gx = _mm_sub_epi16(one, fx), gy = _mm_sub_epi16(one, fy);
       // Rows: a * (1 - fx) + b * fx per pixel, as 32 bits, packed back to 16 (at most 255 * 128).
