@@ -120,6 +120,24 @@ TEST(VirtualStereo, RectificationAndRemapTablesMatchTheCameraModels) {
   }
 }
 
+// Images that are not their calibration's size or type are refused by name, not read past.
+TEST(VirtualStereo, RectifyRefusesImagesOfTheWrongSize) {
+  Result<std::vector<StereoPair>> pairs = BuildStereoPairs(testing::ReferenceRig(), VirtualStereoOptions{});
+  ASSERT_TRUE(pairs.ok()) << pairs.status().ToString();
+  const StereoPair& p = pairs->front();
+  const cv::Mat good(p.left_remap.src_height(), p.left_remap.src_width(), CV_8UC1, cv::Scalar(100));
+  const cv::Mat small(good.rows / 2, good.cols / 2, CV_8UC1, cv::Scalar(100));
+  const cv::Mat color(good.rows, good.cols, CV_8UC3, cv::Scalar(100, 100, 100));
+  cv::Mat left, right;
+  ASSERT_TRUE(Rectify(p, good, good, &left, &right).ok());
+  EXPECT_EQ(left.size(), cv::Size(p.width, p.height));
+  EXPECT_EQ(left.at<uint8_t>(p.height / 2, p.width / 2), 100);
+  const Status s = Rectify(p, good, small, &left, &right);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("camera " + std::to_string(p.right_camera)), std::string::npos) << s.message();
+  EXPECT_EQ(Rectify(p, color, good, &left, &right).code(), StatusCode::kInvalidArgument);
+}
+
 TEST(VirtualStereo, BadOptionsAreRejected) {
   const Rig rig = testing::ReferenceRig();
   VirtualStereoOptions o;
