@@ -39,14 +39,21 @@ Result<RemapTable> RemapTable::Create(int src_width, int src_height, int out_wid
     if (x0 >= 0 && y0 >= 0 && x0 + 1 < src_width && y0 + 1 < src_height) {
       t.x_[i] = tap.x, t.y_[i] = tap.y, t.fx_[i] = tap.fx, t.fy_[i] = tap.fy;
     } else {
-      t.checked_.push_back(static_cast<uint32_t>(i));
-      t.taps_edge_.push_back(tap);
+      t.edge_.push_back({static_cast<uint32_t>(i), tap});
     }
   }
   return t;
 }
 
 namespace {
+
+constexpr int kOne = 1 << RemapTable::kFractionBits, kShift = 2 * RemapTable::kFractionBits, kHalf = 1 << (kShift - 1);
+
+// The fixed-point bilinear value of taps a b (top row), c d (bottom row), weights in 1/128.
+inline uint8_t Blend(int a, int b, int c, int d, int fx, int fy) {
+  const int top = a * (kOne - fx) + b * fx, bottom = c * (kOne - fx) + d * fx;
+  return static_cast<uint8_t>((top * (kOne - fy) + bottom * fy + kHalf) >> kShift);
+}
 
 uint16_t Load16(const uint8_t* p) {
   uint16_t v;
@@ -67,7 +74,6 @@ inline void Lane(const uint8_t* src, size_t src_step, const int16_t* xs, const i
 }  // namespace
 
 void RemapTable::Apply(const uint8_t* src, size_t src_step, uint8_t* dst, size_t dst_step) const {
-  constexpr int kOne = 1 << kFractionBits, kShift = 2 * kFractionBits, kHalf = 1 << (kShift - 1);
   for (int v = 0; v < out_height_; ++v) {
     const size_t row = static_cast<size_t>(v) * out_width_;
     const int16_t* xs = x_.data() + row;
@@ -105,19 +111,13 @@ void RemapTable::Apply(const uint8_t* src, size_t src_step, uint8_t* dst, size_t
 #endif
     for (; u < out_width_; ++u) {
       const uint8_t* s = src + ys[u] * src_step + xs[u];
-      const int fx = fxs[u], fy = fys[u];
-      const int top = s[0] * (kOne - fx) + s[1] * fx;
-      const int bottom = s[src_step] * (kOne - fx) + s[src_step + 1] * fx;
-      out[u] = static_cast<uint8_t>((top * (kOne - fy) + bottom * fy + kHalf) >> kShift);
+      out[u] = Blend(s[0], s[1], s[src_step], s[src_step + 1], fxs[u], fys[u]);
     }
   }
   // Footprints partly off the image: the taps outside count as 0.
   const auto at = [&](int x, int y) -> int { return x >= 0 && y >= 0 && x < src_width_ && y < src_height_ ? src[y * src_step + x] : 0; };
-  for (size_t k = 0; k < checked_.size(); ++k) {
-    const Tap& t = taps_edge_[k];
-    const int top = at(t.x, t.y) * (kOne - t.fx) + at(t.x + 1, t.y) * t.fx;
-    const int bottom = at(t.x, t.y + 1) * (kOne - t.fx) + at(t.x + 1, t.y + 1) * t.fx;
-    dst[(checked_[k] / out_width_) * dst_step + checked_[k] % out_width_] = static_cast<uint8_t>((top * (kOne - t.fy) + bottom * t.fy + kHalf) >> kShift);
+  for (const auto& [i, t] : edge_) {
+    dst[(i / out_width_) * dst_step + i % out_width_] = Blend(at(t.x, t.y), at(t.x + 1, t.y), at(t.x, t.y + 1), at(t.x + 1, t.y + 1), t.fx, t.fy);
   }
   for (uint32_t i : empty_) dst[(i / out_width_) * dst_step + i % out_width_] = 0;
 }
@@ -125,8 +125,8 @@ void RemapTable::Apply(const uint8_t* src, size_t src_step, uint8_t* dst, size_t
 Eigen::Vector2f RemapTable::Source(int u, int v) const {
   const uint32_t i = static_cast<uint32_t>(v) * out_width_ + u;
   if (std::binary_search(empty_.begin(), empty_.end(), i)) return Eigen::Vector2f::Constant(std::numeric_limits<float>::quiet_NaN());
-  const auto edge = std::lower_bound(checked_.begin(), checked_.end(), i);  // Both lists ascend.
-  const Tap t = edge != checked_.end() && *edge == i ? taps_edge_[edge - checked_.begin()] : Tap{x_[i], y_[i], fx_[i], fy_[i]};
+  const auto edge = std::lower_bound(edge_.begin(), edge_.end(), i, [](const std::pair<uint32_t, Tap>& e, uint32_t x) { return e.first < x; });
+  const Tap t = edge != edge_.end() && edge->first == i ? edge->second : Tap{x_[i], y_[i], fx_[i], fy_[i]};
   constexpr float kScale = 1 << kFractionBits;
   return Eigen::Vector2f(t.x + t.fx / kScale, t.y + t.fy / kScale);
 }

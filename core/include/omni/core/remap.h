@@ -9,6 +9,7 @@
 // inside the image take a separate, checked pass, and those without a source are set to 0).
 #include <cstddef>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -50,9 +51,8 @@ class RemapTable {
   // checked and empty pixels read a safe (0, 0) with weight 0 here and are written afterwards.
   std::vector<int16_t> x_, y_;
   std::vector<uint8_t> fx_, fy_;
-  std::vector<uint32_t> checked_;  // Output pixels whose footprint leaves the image (with taps_edge_).
-  std::vector<Tap> taps_edge_;
-  std::vector<uint32_t> empty_;  // Output pixels without a source (set to 0).
+  std::vector<std::pair<uint32_t, Tap>> edge_;  // Output pixels (ascending) whose footprint leaves the image.
+  std::vector<uint32_t> empty_;                 // Output pixels without a source (set to 0), ascending.
 };
 
 }  // namespace omni
