@@ -207,6 +207,14 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
   // Between keyframes a track's position only seeds the keyframe's re-alignment to its first
   // appearance (RefineToReference, to 0.01 px) and the checks: a coarser stop suffices.
   const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, o_.lk_epsilon_px);
+  // The gyro's rotation since a camera's last image, integrated once per distinct last stamp (the
+  // cameras of a rig share it unless one missed an image).
+  std::map<int64_t, std::optional<Eigen::Matrix3d>> rotation_since;
+  const auto rotation = [&](int64_t t0) -> const std::optional<Eigen::Matrix3d>& {
+    auto it = rotation_since.find(t0);
+    if (it == rotation_since.end()) it = rotation_since.emplace(t0, predict_rotation_ ? predict_rotation_(t0, fs.t_ns) : std::nullopt).first;
+    return it->second;
+  };
   for (size_t k = 0; k < cams_.size(); ++k) {
     Camera& c = cams_[k];
     c.in_frame = false;
@@ -236,7 +244,7 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
       std::vector<uint8_t> st1, st2;
       std::vector<float> err;
       // The gyro's prediction: each bearing turned by the camera's rotation since its last image.
-      std::optional<Eigen::Matrix3d> R_imu = predict_rotation_ ? predict_rotation_(c.prev_t_ns, fs.t_ns) : std::nullopt;
+      const std::optional<Eigen::Matrix3d>& R_imu = rotation(c.prev_t_ns);
       if (R_imu) {
         const Eigen::Matrix3d& R_cam_imu = T_cam_imu_[k].rotation();
         const Eigen::Matrix3d R_cur_prev = R_cam_imu * R_imu->transpose() * R_cam_imu.transpose();
