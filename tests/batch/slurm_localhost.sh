@@ -8,9 +8,17 @@ set -euo pipefail
 cmd="${1:?start|stop}"
 dir="$(mkdir -p "${2:?DIR}" && cd "$2" && pwd)"
 conf="$dir/slurm.conf"
+# Stopped means exited: slurmctld writes its state as it shuts down, so a caller that removes DIR
+# right after a bare kill races with it ("rm: Directory not empty").
 stop() {
   for p in slurmd slurmctld munged; do
-    if [[ -f "$dir/$p.pid" ]]; then kill "$(cat "$dir/$p.pid")" 2>/dev/null || true; rm -f "$dir/$p.pid"; fi
+    if [[ -f "$dir/$p.pid" ]]; then
+      local pid
+      pid="$(cat "$dir/$p.pid")"
+      kill "$pid" 2>/dev/null || true
+      for _ in $(seq 100); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+      rm -f "$dir/$p.pid"
+    fi
   done
 }
 if [[ "$cmd" == stop ]]; then stop; exit 0; fi
