@@ -27,6 +27,7 @@ omni_add_test(formats_mcap_conformance_test SOURCES formats/mcap_conformance_tes
 omni_add_test(formats_mcap_test SOURCES formats/mcap_test.cc DEPS omni::formats LABELS formats)
 omni_add_test(formats_ros2_messages_test SOURCES formats/ros2_messages_test.cc DEPS omni::formats LABELS formats)
 omni_add_test(formats_log_test SOURCES formats/log_test.cc DEPS omni::formats LABELS formats)
+omni_add_test(formats_crc_test SOURCES formats/crc_test.cc DEPS omni::formats LABELS formats)
 omni_add_test(formats_log_tools_test SOURCES formats/log_tools_test.cc
               DEPS omni::formats nlohmann_json::nlohmann_json LABELS formats)
 omni_add_test(formats_euroc_test SOURCES formats/euroc_test.cc DEPS omni::formats LABELS formats)
