@@ -9,7 +9,7 @@ endfunction()
 
 omni_add_table_benchmark(camera_bench SOURCES camera_bench.cc DEPS omni::core opencv_core opencv_ccalib)
 target_include_directories(camera_bench PRIVATE ${OpenCV_INCLUDE_DIRS})
-omni_add_table_benchmark(mcap_bench SOURCES mcap_bench.cc DEPS omni::formats)
+omni_add_table_benchmark(mcap_bench SOURCES mcap_bench.cc DEPS omni::formats ZLIB::ZLIB)
 omni_add_table_benchmark(eval_bench SOURCES eval_bench.cc DEPS omni::evaluation ${PCL_LIBRARIES})
 target_include_directories(eval_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 omni_add_table_benchmark(sim_bench SOURCES sim_bench.cc DEPS omni::sim)

@@ -11,7 +11,10 @@
 #include <cstring>
 #include <random>
 
+#include <zlib.h>
+
 #include "bench_table.h"
+#include "omni/formats/io.h"
 #include "omni/formats/mcap_reader.h"
 #include "omni/formats/mcap_writer.h"
 #include "omni/formats/ros2_messages.h"
@@ -30,7 +33,7 @@ std::vector<uint8_t> MakeImage(int cam, int frame) { return omni::bench::CameraL
 struct Load {
   std::vector<std::string> image_msgs;  // CDR, per frame set and camera.
   std::vector<std::string> imu_msgs;
-  uint64_t bytes = 0;                   // Message payload bytes per iteration.
+  uint64_t bytes = 0;  // Message payload bytes per iteration.
 };
 
 const Load& TheLoad() {
@@ -118,6 +121,31 @@ void BM_MemcpyBaseline(benchmark::State& state) {
   state.SetLabel("memory");
 }
 
+// The CRC every chunk carries, over the same bytes: OmniKit's (carry-less multiplication on
+// x86-64) and zlib's crc32, which it used before.
+template <bool kZlib>
+void BM_Crc32(benchmark::State& state) {
+  const Load& load = TheLoad();
+  uint32_t crc = 0;
+  for (auto _ : state) {
+    for (int f = 0; f < kFrameSets; ++f) {
+      for (int c = 0; c < kCameras; ++c) {
+        const std::string& m = load.image_msgs[(f % 8) * kCameras + c];
+        crc = kZlib ? static_cast<uint32_t>(::crc32(crc, reinterpret_cast<const Bytef*>(m.data()), static_cast<uInt>(m.size())))
+                    : Crc32Update(crc, m.data(), m.size());
+      }
+    }
+    for (int i = 0; i < kImu; ++i) {
+      const std::string& m = load.imu_msgs[0];
+      crc = kZlib ? static_cast<uint32_t>(::crc32(crc, reinterpret_cast<const Bytef*>(m.data()), static_cast<uInt>(m.size())))
+                  : Crc32Update(crc, m.data(), m.size());
+    }
+    benchmark::DoNotOptimize(crc);
+  }
+  SetCounters(state);
+  state.SetLabel(kZlib ? "zlib crc32" : "omni Crc32");
+}
+
 std::string TempPath() { return "/tmp/omni_mcap_bench_" + std::to_string(::getpid()) + ".bin"; }
 
 void BM_FileWriteBaseline(benchmark::State& state) {
@@ -171,10 +199,13 @@ void BM_WriteFile(benchmark::State& state) {
 bool ReadAll(const ByteSource& src) {
   auto reader = McapIndexedReader::Open(&src);
   uint64_t n = 0;
-  const bool ok = reader.ok() && (*reader)->ReadMessages({}, [&](const mcap::Channel&, const mcap::Message& m) {
-    n += m.data.size();
-    return omni::Status::Ok();
-  }).ok();
+  const bool ok = reader.ok() && (*reader)
+                                     ->ReadMessages({},
+                                                    [&](const mcap::Channel&, const mcap::Message& m) {
+                                                      n += m.data.size();
+                                                      return omni::Status::Ok();
+                                                    })
+                                     .ok();
   benchmark::DoNotOptimize(n);
   return ok;
 }
@@ -207,10 +238,11 @@ void BM_ReadFile(benchmark::State& state) {
   state.SetLabel(std::string(ToString(c)) + " file");
 }
 
-constexpr int kNone = static_cast<int>(Compression::kNone), kLz4 = static_cast<int>(Compression::kLz4),
-              kZstd = static_cast<int>(Compression::kZstd);
+constexpr int kNone = static_cast<int>(Compression::kNone), kLz4 = static_cast<int>(Compression::kLz4), kZstd = static_cast<int>(Compression::kZstd);
 BENCHMARK(BM_MemcpyBaseline)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_FileWriteBaseline)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Crc32<false>)->Name("BM_Crc32")->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Crc32<true>)->Name("BM_Crc32Zlib")->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_WriteMemory)->Arg(kNone)->Arg(kLz4)->Arg(kZstd)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_WriteFile)->Arg(kNone)->Arg(kLz4)->Arg(kZstd)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_ReadMemory)->Arg(kNone)->Arg(kLz4)->Arg(kZstd)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -226,16 +258,15 @@ int main(int argc, char** argv) {
     if (r.run_name.function_name == "BM_FileWriteBaseline") file_s = r.GetAdjustedRealTime();
   }
   const double mb = TheLoad().bytes / 1e6;
-  std::printf("\nLoad: %d s of 4 x %dx%d mono8 at 20 Hz + 500 Hz IMU = %.1f MB of messages per iteration\n\n", static_cast<int>(kSeconds),
-              kWidth, kHeight, mb);
+  std::printf("\nLoad: %d s of 4 x %dx%d mono8 at 20 Hz + 500 Hz IMU = %.1f MB of messages per iteration\n\n", static_cast<int>(kSeconds), kWidth, kHeight, mb);
   std::printf("| operation | target | MB/s | x real time | time vs memcpy | time vs plain file write | compression ratio |\n");
   std::printf("|---|---|---:|---:|---:|---:|---:|\n");
   for (const auto& r : runs) {
     const double ms = r.GetAdjustedRealTime();
     const auto ratio = r.counters.find("ratio");
-    std::printf("| %s | %s | %.0f | %.1f | %.2fx | %.2fx | %s |\n", r.run_name.function_name.substr(3).c_str(),
-                r.report_label.c_str(), mb / (ms * 1e-3), kSeconds / (ms * 1e-3), memcpy_s > 0 ? ms / memcpy_s : 0.0,
-                file_s > 0 ? ms / file_s : 0.0, ratio != r.counters.end() ? std::to_string(ratio->second.value).substr(0, 4).c_str() : "-");
+    std::printf("| %s | %s | %.0f | %.1f | %.2fx | %.2fx | %s |\n", r.run_name.function_name.substr(3).c_str(), r.report_label.c_str(), mb / (ms * 1e-3),
+                kSeconds / (ms * 1e-3), memcpy_s > 0 ? ms / memcpy_s : 0.0, file_s > 0 ? ms / file_s : 0.0,
+                ratio != r.counters.end() ? std::to_string(ratio->second.value).substr(0, 4).c_str() : "-");
   }
   return 0;
 }
