@@ -647,6 +647,19 @@ void Estimator::Solve(FrameUpdate* up) {
   up->landmarks = used;
   ceres::Solver::Options so;
   so.linear_solver_type = ceres::DENSE_SCHUR;
+  // The Schur complement eliminates the landmarks' inverse depths and nothing else. Left to
+  // itself Ceres eliminates a larger independent set: every other keyframe's speed/bias block
+  // joins the depths, and with residual and parameter blocks of several sizes in the eliminated
+  // rows it falls back to its slowest, fully dynamic eliminator. Depths alone: every eliminated
+  // row is a 2-vector bearing residual, which Ceres' <2, *, *> specialisation serves.
+  auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+  for (double* rho : rhos) ordering->AddElementToGroup(rho, 0);
+  std::vector<double*> others;
+  problem.GetParameterBlocks(&others);
+  for (double* b : others) {
+    if (!ordering->IsMember(b)) ordering->AddElementToGroup(b, 1);
+  }
+  so.linear_solver_ordering = ordering;
   so.trust_region_strategy_type = ceres::DOGLEG;
   so.max_num_iterations = o_.max_iterations;
   so.function_tolerance = o_.function_tolerance;
