@@ -19,6 +19,7 @@ Status FrontendOptions::Validate() const {
   if (max_features < 8) return InvalidArgumentError("frontend.max_features must be >= 8");
   if (min_distance_px < 1 || lk_window_px < 5 || lk_levels < 0 || lk_levels_predicted < 0)
     return InvalidArgumentError("frontend: bad tracking window settings");
+  if (cross_lk_levels < 0 || cross_fb_levels < 0) return InvalidArgumentError("frontend.cross_lk_levels and cross_fb_levels must be >= 0");
   if (!(lk_epsilon_px > 0 && lk_epsilon_px <= 1)) return InvalidArgumentError("frontend.lk_epsilon_px must be in (0, 1]");
   if (!(quality_level > 0 && quality_level < 1)) return InvalidArgumentError("frontend.quality_level must be in (0, 1)");
   if (!(fb_threshold_px > 0) || ransac_threshold_px < 0) return InvalidArgumentError("frontend: thresholds must be positive");
@@ -121,9 +122,9 @@ void Frontend::MatchAcross(size_t from, size_t to, const std::vector<Feature>& f
   const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
   std::vector<uint8_t> st1, st2;
   std::vector<float> err;
-  cv::calcOpticalFlowPyrLK(*a.prev, *b.prev, pa, pb, st1, err, win, o_.lk_levels, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+  cv::calcOpticalFlowPyrLK(*a.prev, *b.prev, pa, pb, st1, err, win, std::min(o_.lk_levels, o_.cross_lk_levels), crit, cv::OPTFLOW_USE_INITIAL_FLOW);
   std::vector<cv::Point2f> back = pa;
-  cv::calcOpticalFlowPyrLK(*b.prev, *a.prev, pb, back, st2, err, win, o_.lk_levels, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+  cv::calcOpticalFlowPyrLK(*b.prev, *a.prev, pb, back, st2, err, win, std::min(o_.lk_levels, o_.cross_fb_levels), crit, cv::OPTFLOW_USE_INITIAL_FLOW);
   // The epipolar plane of each feature: through both camera centres and the feature's ray.
   const Eigen::Vector3d t = T_b_a.translation();
   for (size_t k = 0; k < pa.size(); ++k) {

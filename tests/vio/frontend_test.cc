@@ -105,8 +105,11 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
   std::sort(cross_px.begin(), cross_px.end());
   std::printf("%zu cross-camera matches: median error %.3f px, p90 %.3f px\n", cross_px.size(), cross_px[cross_px.size() / 2],
               cross_px[cross_px.size() * 9 / 10]);
-  EXPECT_LT(cross_px[cross_px.size() / 2], 0.3);
-  EXPECT_LT(cross_px[cross_px.size() * 9 / 10], 1.0);
+  // With the cross-camera search on 2 pyramid levels and its check on 3 (FrontendOptions): 3493
+  // matches, median 0.311 px, p90 1.004 px; on 4 and 4 levels: 2782 matches, 0.288 and 0.946 px
+  // (the added matches are harder ones; VIO's ATE over six flights improved with them).
+  EXPECT_LT(cross_px[cross_px.size() / 2], 0.33);
+  EXPECT_LT(cross_px[cross_px.size() * 9 / 10], 1.05);
   for (auto& [k, e] : err_px) {
     ASSERT_GT(e.size(), 100u);
     std::sort(e.begin(), e.end());

@@ -53,6 +53,13 @@ struct FrontendOptions {
   bool cross_camera = true;          // Track features into the cameras whose views overlap theirs.
   double cross_depth_m = 3.0;        // Depth assumed to seed the cross-camera search.
   double cross_epipolar_px = 2.0;    // Cross-camera matches must lie this close to the epipolar plane.
+  // Pyramid levels (OpenCV's maxLevel) of the cross-camera search from that seed and of its
+  // backward check. Two cameras 90 degrees apart see a point's surroundings differently, and the
+  // coarse levels of the two pyramids mislead more than they help: with 3 and 3 (4 levels each)
+  // a keyframe found 4% fewer matches and VIO spent 8% more instructions than with 1 and 2, for
+  // a mean ATE of six 30 s flights of 1.17 against 1.07 cm (RPE 1 m 1.01 and 1.00 cm).
+  int cross_lk_levels = 1;
+  int cross_fb_levels = 2;
   double refine_max_shift_px = 2.0;  // Larger corrections are not trusted (the track is dropped).
 
   Status Validate() const;
@@ -75,6 +82,8 @@ struct FrontendOptions {
     v.Field("cross_camera", &cross_camera, "track features into the other cameras where their views overlap");
     v.Field("cross_depth_m", &cross_depth_m, "depth assumed to seed the cross-camera search, m");
     v.Field("cross_epipolar_px", &cross_epipolar_px, "cross-camera matches must lie this close to the epipolar plane, px");
+    v.Field("cross_lk_levels", &cross_lk_levels, "Lucas-Kanade pyramid levels (maxLevel) of the cross-camera search");
+    v.Field("cross_fb_levels", &cross_fb_levels, "pyramid levels (maxLevel) of the cross-camera backward check");
     v.Field("refine_max_shift_px", &refine_max_shift_px, "larger re-alignments drop the track, px");
   }
 };
