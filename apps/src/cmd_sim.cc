@@ -12,7 +12,7 @@ namespace omni::apps {
 void RegisterSimCommands(CLI::App& app, int* exit_code) {
   struct Args {
     std::string scenario = "infinity", yaw = "fixed", rig = "hw/omninxt/fisheye_cams.yaml", imu = "hw/omninxt/imu.yaml";
-    std::string resolution, compression = "zstd", out, gt_cloud, gt_tum, target;
+    std::string resolution, compression = "lz4", out, gt_cloud, gt_tum, target;
     double target_distance = 0;
     double duration = 0;
     uint64_t seed = 1;
@@ -50,7 +50,7 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
       ->capture_default_str();
   sim->add_flag("--lidar", a->lidar, "simulate a Mid-360-like LiDAR (10 Hz, /lidar/points)");
   sim->add_flag("--strict", a->strict, "refuse a rig whose T_cn_cnm1 chain contradicts its T_cam_imu (default: warn)");
-  sim->add_option("--compression", a->compression, "zstd, lz4 or none")->capture_default_str();
+  sim->add_option("--compression", a->compression, "chunk compression: lz4 (as the recorder writes a flight), zstd or none")->capture_default_str();
   sim->add_option("--out", a->out, "output log (.mcap)")->required();
   sim->add_option("--gt-cloud", a->gt_cloud, "write the scene's surface cloud (.ply or .pcd)");
   sim->add_option("--gt-tum", a->gt_tum, "write the IMU's ground-truth trajectory (TUM)");

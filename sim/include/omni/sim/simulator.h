@@ -53,7 +53,10 @@ struct SimOptions {
   int oracle_tracks = 0;
   uint64_t seed = 1;              // Noise; the scene and random trajectory use it too.
   std::string board_description;  // What scene.board shows, for the log's metadata.
-  formats::Compression compression = formats::Compression::kZstd;
+  // As the recorder writes a flight (recorder::RecordingLogOptions): lz4, which costs a reader
+  // about a memcpy; zstd saves ~8% on these images (their noise leaves it little to find) for ten
+  // instructions a byte when read, 9% of one-core omni vio.
+  formats::Compression compression = formats::Compression::kLz4;
   int threads = 0;  // Render threads (0: hardware concurrency).
   Status Validate() const;
 };
