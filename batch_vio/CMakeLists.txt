@@ -5,5 +5,6 @@ omni_add_library(vio
     src/estimator.cc
     src/frontend.cc
     src/imu_preintegration.cc
+    src/window_solver.cc
   PUBLIC_DEPS omni::core omni::formats ${OpenCV_LIBS}
   PRIVATE_DEPS Ceres::ceres)

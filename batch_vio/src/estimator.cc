@@ -9,6 +9,7 @@
 
 #include "factors.h"
 #include "schur.h"
+#include "window_solver.h"
 
 namespace omni::vio {
 
@@ -17,6 +18,7 @@ using internal::CalibratedBearingFactor;
 using internal::ImuFactor;
 using internal::PriorFactor;
 using internal::StereoBearingFactor;
+using internal::WindowSolver;
 
 namespace {
 
@@ -577,46 +579,46 @@ std::string Estimator::CheckFailure(int tracked) const {
 void Estimator::Solve(FrameUpdate* up) {
   std::map<int64_t, KeyFrame*> by_id;
   for (auto& kf : kfs_) by_id[kf->id] = kf.get();
-  ceres::Problem::Options po;
-  po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  ceres::Problem problem(po);
+  // The window's problem (window_solver.h): keyframes' blocks first (the covariance reads them
+  // at the start of the tangent vector), then the calibration's, then the landmarks' depths.
+  WindowSolver ws;
+  std::vector<std::unique_ptr<ceres::CostFunction>> costs;
+  const auto add = [&](ceres::CostFunction* c, double huber, const std::vector<double*>& params) {
+    costs.emplace_back(c);
+    ws.AddResidual(c, huber, params);
+  };
   for (auto& kf : kfs_) {
-    problem.AddParameterBlock(kf->pose, 7, const_cast<PoseManifold*>(&ThePoseManifold()));
-    problem.AddParameterBlock(kf->sb, 9);
+    ws.AddDenseBlock(kf->pose, 7, &ThePoseManifold());
+    ws.AddDenseBlock(kf->sb, 9);
   }
-  // The calibration's blocks go in before the prior, which may hold them (it would add them without their manifold).
   if (o_.estimate_extrinsics) {
     // Each camera's extrinsics near the calibration (the prior's tangent is Ceres' half-angle).
     Eigen::Matrix<double, 6, 6> J = Eigen::Matrix<double, 6, 6>::Zero();
     const double sigma_rad = o_.extrinsic_sigma_deg * M_PI / 180.0;
     for (int i = 0; i < 3; ++i) J(i, i) = 1.0 / o_.extrinsic_sigma_m, J(3 + i, 3 + i) = 2.0 / sigma_rad;
     for (size_t c = 0; c < ext_.size(); ++c) {
-      problem.AddParameterBlock(ext_[c].data(), 7, const_cast<PoseManifold*>(&ThePoseManifold()));
+      ws.AddDenseBlock(ext_[c].data(), 7, &ThePoseManifold());
       const Eigen::Quaterniond q = T_imu_cam_calib_[c].so3();
       const Eigen::Vector3d t = T_imu_cam_calib_[c].translation();
       std::vector<PriorFactor::Block> b = {{ext_[c].data(), {t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w()}, &ThePoseManifold(), 7, 6}};
-      problem.AddResidualBlock(new PriorFactor(std::move(b), J, Eigen::VectorXd::Zero(6)), nullptr, ext_[c].data());
+      add(new PriorFactor(std::move(b), J, Eigen::VectorXd::Zero(6)), 0, {ext_[c].data()});
     }
   }
   if (o_.estimate_time_offset) {
-    problem.AddParameterBlock(&td_, 1);
-    problem.SetParameterLowerBound(&td_, 0, -o_.max_time_offset_s);
-    problem.SetParameterUpperBound(&td_, 0, o_.max_time_offset_s);
+    ws.AddDenseBlock(&td_, 1, nullptr, -o_.max_time_offset_s, o_.max_time_offset_s);
     std::vector<PriorFactor::Block> b = {{&td_, {0.0}, nullptr, 1, 1}};
-    problem.AddResidualBlock(new PriorFactor(std::move(b), Eigen::MatrixXd::Constant(1, 1, 1.0 / o_.time_offset_sigma_s), Eigen::VectorXd::Zero(1)), nullptr,
-                             &td_);
+    add(new PriorFactor(std::move(b), Eigen::MatrixXd::Constant(1, 1, 1.0 / o_.time_offset_sigma_s), Eigen::VectorXd::Zero(1)), 0, {&td_});
   }
   for (size_t i = 1; i < kfs_.size(); ++i) {
-    auto* cost = new ceres::AutoDiffCostFunction<ImuFactor, 15, 7, 9, 7, 9>(new ImuFactor(kfs_[i]->pre.get(), gravity_));
-    problem.AddResidualBlock(cost, nullptr, kfs_[i - 1]->pose, kfs_[i - 1]->sb, kfs_[i]->pose, kfs_[i]->sb);
+    add(new ceres::AutoDiffCostFunction<ImuFactor, 15, 7, 9, 7, 9>(new ImuFactor(kfs_[i]->pre.get(), gravity_)), 0,
+        {kfs_[i - 1]->pose, kfs_[i - 1]->sb, kfs_[i]->pose, kfs_[i]->sb});
   }
   if (prior_) {
     std::vector<double*> params;
     for (const auto& b : prior_->blocks) params.push_back(b.param);
-    problem.AddResidualBlock(new PriorFactor(prior_->blocks, prior_->J, prior_->r0), nullptr, params);
+    add(new PriorFactor(prior_->blocks, prior_->J, prior_->r0), 0, params);
   }
   int used = 0;
-  std::vector<double*> rhos;
   for (auto& [id, l] : landmarks_) {
     auto anchor = by_id.find(l.anchor_kf);
     if (anchor == by_id.end() || l.obs.empty()) continue;
@@ -632,80 +634,38 @@ void Estimator::Solve(FrameUpdate* up) {
       }
       l.triangulated = true;
     }
-    problem.AddParameterBlock(&l.rho, 1);
-    rhos.push_back(&l.rho);
-    problem.SetParameterLowerBound(&l.rho, 0, 1.0 / o_.max_landmark_depth_m);
-    problem.SetParameterUpperBound(&l.rho, 0, 1.0 / o_.min_landmark_depth_m);
+    ws.AddScalarBlock(&l.rho, 1.0 / o_.max_landmark_depth_m, 1.0 / o_.min_landmark_depth_m);
     for (const auto& [key_o, ob] : l.obs) {
       auto o = by_id.find(key_o.first);
       if (o == by_id.end()) continue;
       BearingCost c = MakeBearingCost(l, key_o, *anchor->second, *o->second);
-      problem.AddResidualBlock(c.cost.release(), new ceres::HuberLoss(o_.huber_px / c.sigma), c.params);
+      add(c.cost.release(), o_.huber_px / c.sigma, c.params);
     }
     ++used;
   }
   up->landmarks = used;
-  ceres::Solver::Options so;
-  so.linear_solver_type = ceres::DENSE_SCHUR;
-  // The Schur complement eliminates the landmarks' inverse depths and nothing else. Left to
-  // itself Ceres eliminates a larger independent set: every other keyframe's speed/bias block
-  // joins the depths, and with residual and parameter blocks of several sizes in the eliminated
-  // rows it falls back to its slowest, fully dynamic eliminator. Depths alone: every eliminated
-  // row is a 2-vector bearing residual, which Ceres' <2, *, *> specialisation serves.
-  auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
-  for (double* rho : rhos) ordering->AddElementToGroup(rho, 0);
-  std::vector<double*> others;
-  problem.GetParameterBlocks(&others);
-  for (double* b : others) {
-    if (!ordering->IsMember(b)) ordering->AddElementToGroup(b, 1);
-  }
-  so.linear_solver_ordering = ordering;
-  so.trust_region_strategy_type = ceres::DOGLEG;
-  so.max_num_iterations = o_.max_iterations;
+  WindowSolver::Options so;
+  so.max_iterations = o_.max_iterations;
   so.function_tolerance = o_.function_tolerance;
-  if (o_.max_solver_time_s > 0) so.max_solver_time_in_seconds = o_.max_solver_time_s;
-  so.num_threads = 1;
-  // The depth bounds are kept by projection; Ceres' projected line search after every bounded
-  // step took a quarter of the solve and changed the result by < 0.01 mm (infinity flight).
-  so.max_num_line_search_step_size_iterations = 0;
-  so.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
+  so.max_time_s = o_.max_solver_time_s;
   const auto t0 = std::chrono::steady_clock::now();
-  ceres::Solve(so, &problem, &summary);
+  const WindowSolver::Summary summary = ws.Solve(so);
   up->solve_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  up->iterations = static_cast<int>(summary.iterations.size());
-  if (o_.estimate_covariance) EstimateCovariance(&problem, rhos);
+  up->iterations = summary.iterations;
+  if (o_.estimate_covariance) EstimateCovariance(&ws);
 }
 
-void Estimator::EstimateCovariance(ceres::Problem* problem, const std::vector<double*>& rhos) {
-  // The information H = J^T J at the solution (robust weights applied by Evaluate), in the
-  // tangent spaces: keyframes (pose 6 + speed/biases 9 each) first, then the landmarks' inverse
-  // depths. Each bearing residual touches one landmark, so their block of H is diagonal and the
-  // Schur complement S = A - B C^-1 B^T is cheap; the newest keyframe's covariance is its block
-  // of S^-1.
+void Estimator::EstimateCovariance(WindowSolver* ws) {
+  // The information H = J^T J at the solution (robust weights applied), in the tangent spaces:
+  // keyframes (pose 6 + speed/biases 9 each) first, then the landmarks' inverse depths; the
+  // calibration's blocks, when estimated, are held (conditioned on). Each bearing residual
+  // touches one landmark, so their block of H is diagonal and the Schur complement
+  // S = A - B C^-1 B^T is cheap; the newest keyframe's covariance is its block of S^-1.
   window_has_cov_ = false;
-  ceres::Problem::EvaluateOptions eo;
-  for (auto& kf : kfs_) eo.parameter_blocks.push_back(kf->pose), eo.parameter_blocks.push_back(kf->sb);
-  const int nk = 15 * static_cast<int>(kfs_.size()), nl = static_cast<int>(rhos.size());
-  eo.parameter_blocks.insert(eo.parameter_blocks.end(), rhos.begin(), rhos.end());
-  eo.apply_loss_function = true;
-  ceres::CRSMatrix crs;
-  if (!problem->Evaluate(eo, nullptr, nullptr, nullptr, &crs)) return;
-  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(nk, nk), B = Eigen::MatrixXd::Zero(nk, nl);
-  Eigen::VectorXd C = Eigen::VectorXd::Zero(nl);
-  std::vector<std::pair<int, double>> kf_cols, l_cols;
-  for (int r = 0; r < crs.num_rows; ++r) {
-    kf_cols.clear(), l_cols.clear();
-    for (int k = crs.rows[r]; k < crs.rows[r + 1]; ++k) {
-      const int c = crs.cols[k];
-      (c < nk ? kf_cols : l_cols).push_back({c, crs.values[k]});
-    }
-    for (const auto& [ci, vi] : kf_cols) {
-      for (const auto& [cj, vj] : kf_cols) A(ci, cj) += vi * vj;
-      for (const auto& [cj, vj] : l_cols) B(ci, cj - nk) += vi * vj;
-    }
-    for (const auto& [ci, vi] : l_cols) C(ci - nk) += vi * vi;
-  }
+  const int nk = 15 * static_cast<int>(kfs_.size());
+  Eigen::MatrixXd A, B;
+  Eigen::VectorXd C;
+  if (!ws->Information(nk, &A, &B, &C)) return;
   const Eigen::LDLT<Eigen::MatrixXd> ldlt(EliminateDiagonalBlock(A, B, C, 1e-12).H);
   if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) return;
   // The newest keyframe's columns: pose (p, theta) and the speed in its speed/bias block.

@@ -25,11 +25,10 @@
 #include "omni/vio/frontend.h"
 #include "omni/vio/imu_preintegration.h"
 
-namespace ceres {
-class Problem;
-}
-
 namespace omni::vio {
+namespace internal {
+class WindowSolver;
+}
 
 struct EstimatorOptions {
   int window = 10;           // Keyframes in the window.
@@ -265,8 +264,8 @@ class Estimator {
   // The covariance the last solve found for the newest keyframe (window data; to the head by UpdateHead).
   bool window_has_cov_ = false;
   Eigen::Matrix<double, 9, 9> window_cov_;
-  void EstimateCovariance(ceres::Problem* problem, const std::vector<double*>& landmarks);
-  uint64_t head_version_ = 0;  // Bumped whenever the head changes.
+  void EstimateCovariance(internal::WindowSolver* solver);  // At the solver's current point.
+  uint64_t head_version_ = 0;                               // Bumped whenever the head changes.
   // Propagate's state after the samples up to done_t_ns from the head of head_version: the next
   // call for a later time goes on from it (the same operations in the same order as from the
   // keyframe), so IMU-rate output costs one step per sample, not one per sample since the keyframe.

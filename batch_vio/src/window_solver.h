@@ -1,0 +1,115 @@
+#pragma once
+// The sliding window's nonlinear least squares (internal): Levenberg-Marquardt on the normal
+// equations, the landmarks' inverse depths eliminated by their Schur complement.
+//
+// The window's structure is fixed: a few dense blocks (keyframe poses and speed/biases, the
+// calibration when estimated; ~150-170 tangent dimensions) and many scalar blocks (inverse
+// depths) that each residual touches at most once, so their block of J^T J is diagonal:
+//
+//   [ A    W ] [dx]     [g_x]
+//   [ W^T  D ] [dl] = - [g_l],   D diagonal,
+//
+//   (A - W D^-1 W^T) dx = -g_x + W D^-1 g_l,   dl = -D^-1 (g_l + W^T dx).
+//
+// Ceres (DENSE_SCHUR) solves the same system, but a scalar eliminated block sends it to its
+// dynamic-size Schur eliminator, and building and preprocessing a problem per solve cost as much
+// again: 140 M instructions per window solve on the 6 s flight, against 25 M here. Residuals are
+// Ceres cost functions (the same objects the marginalization and the outlier check evaluate);
+// manifolds are Ceres manifolds; the Huber loss scales a residual and its Jacobian by
+// sqrt(rho'(s)) as Ceres' Corrector does for a loss with rho'' <= 0.
+//
+// The trust region is Ceres' Levenberg-Marquardt's: J^T J + diag(J^T J) / radius, clamped
+// diagonal, radius from 1e6 (Ceres: 1e4; window_solver.cc says why), a step kept when the cost falls by more than 1e-3 of the model's
+// decrease, the radius grown by 1 / max(1/3, 1 - (2 rho - 1)^3) after a kept step and shrunk
+// by a doubling factor after a rejected one. Bounds (inverse depths; a scalar dense block) are
+// kept by projecting the step, as Ceres does without a line search. It stops after
+// max_iterations steps (kept or not), when a kept step changed the cost by less than
+// function_tolerance of it, or when the step is below 1e-8 of the parameters.
+#include <limits>
+#include <unordered_map>
+#include <vector>
+
+#include <ceres/ceres.h>
+
+#include <Eigen/Core>
+
+namespace omni::vio::internal {
+
+class WindowSolver {
+ public:
+  struct Options {
+    int max_iterations = 10;
+    double function_tolerance = 1e-4;
+    double max_time_s = 0;  // 0: none.
+  };
+  struct Summary {
+    int iterations = 0;  // Steps tried.
+    int accepted = 0;
+    double initial_cost = 0, final_cost = 0;  // 1/2 sum of rho(|r|^2).
+    bool converged = false;                   // A tolerance was met (not the iteration or time cap).
+  };
+
+  // A block solved densely; `manifold` null: Euclidean. Bounds only for a block of size 1.
+  void AddDenseBlock(double* x, int ambient, const ceres::Manifold* manifold = nullptr, double lower = -std::numeric_limits<double>::infinity(),
+                     double upper = std::numeric_limits<double>::infinity());
+  // A scalar block eliminated by the Schur complement; every residual touches it at most once.
+  void AddScalarBlock(double* x, double lower, double upper);
+  // A residual over registered blocks (at most one of them scalar; a block not registered joins
+  // as a dense Euclidean one, as Ceres adds it), with a Huber loss of threshold `huber` (0: none).
+  // The cost function must outlive Solve().
+  void AddResidual(const ceres::CostFunction* cost, double huber, const std::vector<double*>& params);
+
+  Summary Solve(const Options& options);
+
+  // J^T J at the current parameters (robust weights applied) over the first `dense_dims` dense
+  // tangent dimensions and every scalar block: A (dense_dims^2), W (dense_dims x scalars) and the
+  // diagonal d of the scalar blocks. False when a cost function fails.
+  bool Information(int dense_dims, Eigen::MatrixXd* A, Eigen::MatrixXd* W, Eigen::VectorXd* d);
+
+  // The problem's size, for summaries.
+  int num_scalar_blocks() const { return static_cast<int>(scalars_.size()); }
+
+ private:
+  struct Dense {
+    double* x;
+    int ambient, tangent, offset;  // offset: into the dense tangent vector.
+    const ceres::Manifold* manifold;
+    double lower, upper;
+  };
+  struct Scalar {
+    double* x;
+    double lower, upper;
+  };
+  struct Residual {
+    const ceres::CostFunction* cost;
+    double huber;
+    std::vector<double*> params;
+    std::vector<int> dense;  // Per parameter: index into dense_, or -1 for the scalar block.
+    int scalar = -1;         // Index into scalars_ (or -1).
+  };
+  // The linearized system at the current point, landmark parts kept per scalar block.
+  struct Linear {
+    std::vector<double> A, g;                                // n x n (row-major), n.
+    std::vector<double> h, gl;                               // Per scalar block: J^T J and J^T r.
+    std::vector<std::vector<std::pair<int, int>>> w_ranges;  // Per scalar: (dense offset, length) of W's column segments.
+    std::vector<std::vector<double>> w;                      // Their values, in that order.
+  };
+
+  // Evaluates the cost (and, with `lin`, the linear system) at the current parameters; false
+  // when a cost function fails or gives a non-finite value.
+  bool Evaluate(double* cost, Linear* lin);
+  // Solves the damped system; false when the reduced matrix is not positive definite.
+  bool SolveDamped(const Linear& lin, double inv_radius, std::vector<double>* dx, std::vector<double>* dl) const;
+  // Scalar block l's column of W times a dense vector.
+  double WDot(const Linear& lin, size_t l, const double* x) const;
+  // The model's decrease -(g^T d + d^T H d / 2) of a step (undamped H).
+  double ModelDecrease(const Linear& lin, const std::vector<double>& dx, const std::vector<double>& dl) const;
+
+  std::vector<Dense> dense_;
+  std::vector<Scalar> scalars_;
+  std::vector<Residual> residuals_;
+  int n_ = 0;  // Dense tangent dimensions.
+  std::unordered_map<const double*, int> dense_index_, scalar_index_;
+};
+
+}  // namespace omni::vio::internal
