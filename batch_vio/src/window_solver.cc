@@ -43,7 +43,7 @@ void WindowSolver::AddScalarBlock(double* x, double lower, double upper) {
 }
 
 void WindowSolver::AddResidual(const ceres::CostFunction* cost, double huber, const std::vector<double*>& params) {
-  Residual r{cost, huber, params, {}, -1};
+  Residual r{cost, huber, params, {}, -1, {}};
   const std::vector<int32_t>& sizes = cost->parameter_block_sizes();
   for (size_t k = 0; k < params.size(); ++k) {
     auto s = scalar_index_.find(params[k]);
@@ -56,6 +56,32 @@ void WindowSolver::AddResidual(const ceres::CostFunction* cost, double huber, co
     r.dense.push_back(dense_index_.at(params[k]));
   }
   residuals_.push_back(std::move(r));
+  layout_ready_ = false;
+}
+
+void WindowSolver::PrepareLayout() {
+  w_ranges_.assign(scalars_.size(), {});
+  for (Residual& res : residuals_) {
+    res.w_at.assign(res.params.size(), -1);
+    if (res.scalar < 0) continue;
+    auto& ranges = w_ranges_[res.scalar];
+    for (size_t k = 0; k < res.params.size(); ++k) {
+      if (res.dense[k] < 0) continue;
+      const Dense& d = dense_[res.dense[k]];
+      int at = 0;
+      bool found = false;
+      for (const auto& [off, len] : ranges) {
+        if (off == d.offset) {
+          found = true;
+          break;
+        }
+        at += len;
+      }
+      if (!found) ranges.push_back({d.offset, d.tangent});
+      res.w_at[k] = at;
+    }
+  }
+  layout_ready_ = true;
 }
 
 bool WindowSolver::Evaluate(double* cost, Linear* lin) {
@@ -73,8 +99,13 @@ bool WindowSolver::Evaluate(double* cost, Linear* lin) {
     lin->g.assign(n_, 0.0);
     lin->h.assign(scalars_.size(), 0.0);
     lin->gl.assign(scalars_.size(), 0.0);
-    lin->w_ranges.assign(scalars_.size(), {});
-    lin->w.assign(scalars_.size(), {});
+    if (!layout_ready_) PrepareLayout();
+    lin->w.resize(scalars_.size());
+    for (size_t l = 0; l < scalars_.size(); ++l) {
+      int size = 0;
+      for (const auto& range : w_ranges_[l]) size += range.second;
+      lin->w[l].assign(size, 0.0);
+    }
   }
   std::vector<double> r, J_amb, J_tan;
   std::vector<double*> J_ptr;
@@ -145,10 +176,17 @@ bool WindowSolver::Evaluate(double* cost, Linear* lin) {
       if (res.dense[a] < 0) continue;
       const Dense& da = dense_[res.dense[a]];
       const double* Ja = J_tan.data() + tan_at[a];
-      for (int i = 0; i < da.tangent; ++i) {
-        double gi = 0;
-        for (int row = 0; row < m; ++row) gi += Ja[row * da.tangent + i] * r[row];
-        lin->g[da.offset + i] += gi;
+      const bool fixed = m == 2 && da.tangent == 6;  // A bearing residual's pose block.
+      using M26 = Eigen::Matrix<double, 2, 6, Eigen::RowMajor>;
+      using V6 = Eigen::Matrix<double, 6, 1>;
+      if (fixed) {
+        Eigen::Map<V6>(lin->g.data() + da.offset).noalias() += Eigen::Map<const M26>(Ja).transpose() * Eigen::Map<const Eigen::Vector2d>(r.data());
+      } else {
+        for (int i = 0; i < da.tangent; ++i) {
+          double gi = 0;
+          for (int row = 0; row < m; ++row) gi += Ja[row * da.tangent + i] * r[row];
+          lin->g[da.offset + i] += gi;
+        }
       }
       for (size_t b = 0; b < np; ++b) {
         if (res.dense[b] < 0) continue;
@@ -156,8 +194,7 @@ bool WindowSolver::Evaluate(double* cost, Linear* lin) {
         // Blocks on or above the diagonal only (the lower triangle is mirrored at the end).
         if (db.offset < da.offset) continue;
         const double* Jb = J_tan.data() + tan_at[b];
-        if (m == 2 && da.tangent == 6 && db.tangent == 6) {
-          using M26 = Eigen::Matrix<double, 2, 6, Eigen::RowMajor>;
+        if (fixed && db.tangent == 6) {
           Eigen::Map<Eigen::Matrix<double, 6, 6, Eigen::RowMajor>, 0, Eigen::OuterStride<>> Ab(lin->A.data() + static_cast<size_t>(da.offset) * n_ + db.offset,
                                                                                                Eigen::OuterStride<>(n_));
           Ab.noalias() += Eigen::Map<const M26>(Ja).transpose() * Eigen::Map<const M26>(Jb);
@@ -174,25 +211,15 @@ bool WindowSolver::Evaluate(double* cost, Linear* lin) {
         }
       }
       if (c) {  // This block's part of the scalar's column of J^T J.
-        auto& ranges = lin->w_ranges[res.scalar];
-        auto& w = lin->w[res.scalar];
-        size_t at = 0;
-        bool found = false;
-        for (const auto& [off, len] : ranges) {
-          if (off == da.offset) {
-            found = true;
-            break;
-          }
-          at += len;
-        }
-        if (!found) {
-          ranges.push_back({da.offset, da.tangent});
-          w.resize(w.size() + da.tangent, 0.0);
+        double* w = lin->w[res.scalar].data() + res.w_at[a];
+        if (fixed) {
+          Eigen::Map<V6>(w).noalias() += Eigen::Map<const M26>(Ja).transpose() * Eigen::Map<const Eigen::Vector2d>(c);
+          continue;
         }
         for (int i = 0; i < da.tangent; ++i) {
           double v = 0;
           for (int row = 0; row < m; ++row) v += Ja[row * da.tangent + i] * c[row];
-          w[at + i] += v;
+          w[i] += v;
         }
       }
     }
@@ -223,7 +250,7 @@ bool WindowSolver::SolveDamped(const Linear& lin, double inv_radius, std::vector
       continue;
     }
     inv[l] = 1.0 / (lin.h[l] + Clamped(lin.h[l]) * inv_radius);
-    const auto& ranges = lin.w_ranges[l];
+    const auto& ranges = w_ranges_[l];
     const std::vector<double>& w = lin.w[l];
     size_t at_p = 0;
     for (const auto& [op, lp] : ranges) {
@@ -264,7 +291,7 @@ bool WindowSolver::SolveDamped(const Linear& lin, double inv_radius, std::vector
 double WindowSolver::WDot(const Linear& lin, size_t l, const double* x) const {
   double wx = 0;
   size_t at = 0;
-  for (const auto& [off, len] : lin.w_ranges[l]) {
+  for (const auto& [off, len] : w_ranges_[l]) {
     for (int i = 0; i < len; ++i) wx += lin.w[l][at + i] * x[off + i];
     at += len;
   }
@@ -377,7 +404,7 @@ bool WindowSolver::Information(int dense_dims, Eigen::MatrixXd* A, Eigen::Matrix
   *d = Eigen::Map<const Eigen::VectorXd>(lin.h.data(), static_cast<Eigen::Index>(lin.h.size()));
   for (size_t l = 0; l < scalars_.size(); ++l) {
     size_t at = 0;
-    for (const auto& [off, len] : lin.w_ranges[l]) {
+    for (const auto& [off, len] : w_ranges_[l]) {
       for (int i = 0; i < len; ++i) {
         if (off + i < dense_dims) (*W)(off + i, static_cast<Eigen::Index>(l)) = lin.w[l][at + i];
       }

@@ -86,13 +86,13 @@ class WindowSolver {
     std::vector<double*> params;
     std::vector<int> dense;  // Per parameter: index into dense_, or -1 for the scalar block.
     int scalar = -1;         // Index into scalars_ (or -1).
+    std::vector<int> w_at;   // Per dense parameter: where its segment starts in the scalar's W column.
   };
   // The linearized system at the current point, landmark parts kept per scalar block.
   struct Linear {
-    std::vector<double> A, g;                                // n x n (row-major), n.
-    std::vector<double> h, gl;                               // Per scalar block: J^T J and J^T r.
-    std::vector<std::vector<std::pair<int, int>>> w_ranges;  // Per scalar: (dense offset, length) of W's column segments.
-    std::vector<std::vector<double>> w;                      // Their values, in that order.
+    std::vector<double> A, g;            // n x n (row-major), n.
+    std::vector<double> h, gl;           // Per scalar block: J^T J and J^T r.
+    std::vector<std::vector<double>> w;  // Per scalar block: its W column's segments (w_ranges_), in order.
   };
 
   // Evaluates the cost (and, with `lin`, the linear system) at the current parameters; false
@@ -110,6 +110,11 @@ class WindowSolver {
   std::vector<Residual> residuals_;
   int n_ = 0;  // Dense tangent dimensions.
   std::unordered_map<const double*, int> dense_index_, scalar_index_;
+  // W's sparsity, the same at every linearization: per scalar block, the (dense offset, length)
+  // of the segments its column has (the dense blocks its residuals share with it).
+  std::vector<std::vector<std::pair<int, int>>> w_ranges_;
+  bool layout_ready_ = false;
+  void PrepareLayout();
 };
 
 }  // namespace omni::vio::internal
