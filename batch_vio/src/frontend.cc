@@ -121,10 +121,9 @@ void Frontend::MatchAcross(size_t from, size_t to, const std::vector<Feature>& f
   const cv::Size win(o_.lk_window_px, o_.lk_window_px);
   const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
   std::vector<uint8_t> st1, st2;
-  std::vector<float> err;
-  cv::calcOpticalFlowPyrLK(*a.prev, *b.prev, pa, pb, st1, err, win, std::min(o_.lk_levels, o_.cross_lk_levels), crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+  cv::calcOpticalFlowPyrLK(*a.prev, *b.prev, pa, pb, st1, cv::noArray(), win, std::min(o_.lk_levels, o_.cross_lk_levels), crit, cv::OPTFLOW_USE_INITIAL_FLOW);
   std::vector<cv::Point2f> back = pa;
-  cv::calcOpticalFlowPyrLK(*b.prev, *a.prev, pb, back, st2, err, win, std::min(o_.lk_levels, o_.cross_fb_levels), crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+  cv::calcOpticalFlowPyrLK(*b.prev, *a.prev, pb, back, st2, cv::noArray(), win, std::min(o_.lk_levels, o_.cross_fb_levels), crit, cv::OPTFLOW_USE_INITIAL_FLOW);
   // The epipolar plane of each feature: through both camera centres and the feature's ray.
   const Eigen::Vector3d t = T_b_a.translation();
   for (size_t k = 0; k < pa.size(); ++k) {
@@ -243,8 +242,7 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
       std::vector<cv::Point2f> prev_pts, fwd, back;
       for (const Track& tr : c.tracks) prev_pts.push_back(tr.pt);
       std::vector<uint8_t> st1, st2;
-      std::vector<float> err;
-      // The gyro's prediction: each bearing turned by the camera's rotation since its last image.
+          // The gyro's prediction: each bearing turned by the camera's rotation since its last image.
       const std::optional<Eigen::Matrix3d>& R_imu = rotation(c.prev_t_ns);
       if (R_imu) {
         const Eigen::Matrix3d& R_cam_imu = T_cam_imu_[k].rotation();
@@ -255,11 +253,11 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
         }
       }
       const int levels = R_imu ? std::min(o_.lk_levels, o_.lk_levels_predicted) : o_.lk_levels;
-      cv::calcOpticalFlowPyrLK(*c.prev, *pyr, prev_pts, fwd, st1, err, win, levels, crit, R_imu ? cv::OPTFLOW_USE_INITIAL_FLOW : 0);
+      cv::calcOpticalFlowPyrLK(*c.prev, *pyr, prev_pts, fwd, st1, cv::noArray(), win, levels, crit, R_imu ? cv::OPTFLOW_USE_INITIAL_FLOW : 0);
       ++(R_imu ? out.predicted : out.unpredicted);
       // The backward pass starts where a consistent track ends (its origin): two levels suffice.
       back = prev_pts;
-      cv::calcOpticalFlowPyrLK(*pyr, *c.prev, fwd, back, st2, err, win, std::min(o_.lk_levels, 1), crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+      cv::calcOpticalFlowPyrLK(*pyr, *c.prev, fwd, back, st2, cv::noArray(), win, std::min(o_.lk_levels, 1), crit, cv::OPTFLOW_USE_INITIAL_FLOW);
       for (size_t i = 0; i < prev_pts.size(); ++i) {
         const cv::Point2f& p = fwd[i];
         const bool inside = p.x >= 0 && p.y >= 0 && p.x < cur.cols && p.y < cur.rows && c.mask.at<uint8_t>(static_cast<int>(p.y), static_cast<int>(p.x));
@@ -322,8 +320,7 @@ std::vector<bool> Frontend::RefineToReference(Camera& c) const {
     std::vector<cv::Point2f> from, to;
     for (size_t i : idx) from.push_back(c.tracks[i].ref_pt), to.push_back(c.tracks[i].pt);
     std::vector<uint8_t> st;
-    std::vector<float> err;
-    cv::calcOpticalFlowPyrLK(*ref, *c.prev, from, to, st, err, win, 0, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+      cv::calcOpticalFlowPyrLK(*ref, *c.prev, from, to, st, cv::noArray(), win, 0, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
     for (size_t j = 0; j < idx.size(); ++j) {
       Track& tr = c.tracks[idx[j]];
       if (!st[j] || cv::norm(to[j] - tr.pt) > o_.refine_max_shift_px) {
