@@ -242,7 +242,7 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
       std::vector<cv::Point2f> prev_pts, fwd, back;
       for (const Track& tr : c.tracks) prev_pts.push_back(tr.pt);
       std::vector<uint8_t> st1, st2;
-          // The gyro's prediction: each bearing turned by the camera's rotation since its last image.
+      // The gyro's prediction: each bearing turned by the camera's rotation since its last image.
       const std::optional<Eigen::Matrix3d>& R_imu = rotation(c.prev_t_ns);
       if (R_imu) {
         const Eigen::Matrix3d& R_cam_imu = T_cam_imu_[k].rotation();
@@ -320,7 +320,7 @@ std::vector<bool> Frontend::RefineToReference(Camera& c) const {
     std::vector<cv::Point2f> from, to;
     for (size_t i : idx) from.push_back(c.tracks[i].ref_pt), to.push_back(c.tracks[i].pt);
     std::vector<uint8_t> st;
-      cv::calcOpticalFlowPyrLK(*ref, *c.prev, from, to, st, cv::noArray(), win, 0, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+    cv::calcOpticalFlowPyrLK(*ref, *c.prev, from, to, st, cv::noArray(), win, 0, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
     for (size_t j = 0; j < idx.size(); ++j) {
       Track& tr = c.tracks[idx[j]];
       if (!st[j] || cv::norm(to[j] - tr.pt) > o_.refine_max_shift_px) {

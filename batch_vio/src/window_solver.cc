@@ -43,31 +43,32 @@ void WindowSolver::AddScalarBlock(double* x, double lower, double upper) {
 }
 
 void WindowSolver::AddResidual(const ceres::CostFunction* cost, double huber, const std::vector<double*>& params) {
-  Residual r{cost, huber, params, {}, -1, {}};
+  Residual r{cost, huber, static_cast<int>(params_.size()), static_cast<int>(params.size()), -1};
   const std::vector<int32_t>& sizes = cost->parameter_block_sizes();
   for (size_t k = 0; k < params.size(); ++k) {
+    params_.push_back(params[k]);
     auto s = scalar_index_.find(params[k]);
     if (s != scalar_index_.end()) {
       r.scalar = s->second;
-      r.dense.push_back(-1);
+      dense_of_.push_back(-1);
       continue;
     }
     AddDenseBlock(params[k], sizes[k]);  // Registers an unknown block (Euclidean); a known one stays.
-    r.dense.push_back(dense_index_.at(params[k]));
+    dense_of_.push_back(dense_index_.at(params[k]));
   }
-  residuals_.push_back(std::move(r));
+  residuals_.push_back(r);
   layout_ready_ = false;
 }
 
 void WindowSolver::PrepareLayout() {
   w_ranges_.assign(scalars_.size(), {});
-  for (Residual& res : residuals_) {
-    res.w_at.assign(res.params.size(), -1);
+  w_at_.assign(params_.size(), -1);
+  for (const Residual& res : residuals_) {
     if (res.scalar < 0) continue;
     auto& ranges = w_ranges_[res.scalar];
-    for (size_t k = 0; k < res.params.size(); ++k) {
-      if (res.dense[k] < 0) continue;
-      const Dense& d = dense_[res.dense[k]];
+    for (int k = res.first; k < res.first + res.count; ++k) {
+      if (dense_of_[k] < 0) continue;
+      const Dense& d = dense_[dense_of_[k]];
       int at = 0;
       bool found = false;
       for (const auto& [off, len] : ranges) {
@@ -78,7 +79,7 @@ void WindowSolver::PrepareLayout() {
         at += len;
       }
       if (!found) ranges.push_back({d.offset, d.tangent});
-      res.w_at[k] = at;
+      w_at_[k] = at;
     }
   }
   layout_ready_ = true;
@@ -113,7 +114,10 @@ bool WindowSolver::Evaluate(double* cost, Linear* lin) {
   for (const Residual& res : residuals_) {
     const int m = res.cost->num_residuals();
     const std::vector<int32_t>& sizes = res.cost->parameter_block_sizes();
-    const size_t np = res.params.size();
+    const size_t np = res.count;
+    double* const* params = params_.data() + res.first;
+    const int* dense = dense_of_.data() + res.first;
+    const int* w_at = w_at_.data() + res.first;
     r.resize(m);
     if (lin) {
       size_t total = 0;
@@ -123,7 +127,7 @@ bool WindowSolver::Evaluate(double* cost, Linear* lin) {
       total = 0;
       for (size_t k = 0; k < np; ++k) J_ptr[k] = J_amb.data() + total, total += static_cast<size_t>(m) * sizes[k];
     }
-    if (!res.cost->Evaluate(res.params.data(), r.data(), lin ? J_ptr.data() : nullptr)) return false;
+    if (!res.cost->Evaluate(params, r.data(), lin ? J_ptr.data() : nullptr)) return false;
     double s = 0;
     for (int i = 0; i < m; ++i) s += r[i] * r[i];
     if (!std::isfinite(s)) return false;
@@ -140,21 +144,21 @@ bool WindowSolver::Evaluate(double* cost, Linear* lin) {
     // Tangent Jacobians (m x tangent, row-major), robust-scaled.
     tan_at.resize(np);
     size_t total = 0;
-    for (size_t k = 0; k < np; ++k) tan_at[k] = total, total += static_cast<size_t>(m) * (res.dense[k] >= 0 ? dense_[res.dense[k]].tangent : 1);
+    for (size_t k = 0; k < np; ++k) tan_at[k] = total, total += static_cast<size_t>(m) * (dense[k] >= 0 ? dense_[dense[k]].tangent : 1);
     J_tan.assign(total, 0.0);
     for (size_t k = 0; k < np; ++k) {
       const double* Ja = J_ptr[k];
       double* Jt = J_tan.data() + tan_at[k];
       const int amb = sizes[k];
-      if (res.dense[k] >= 0 && dense_[res.dense[k]].manifold && m == 2 && amb == 7 && dense_[res.dense[k]].tangent == 6) {
+      if (dense[k] >= 0 && dense_[dense[k]].manifold && m == 2 && amb == 7 && dense_[dense[k]].tangent == 6) {
         // A bearing residual's pose block (the common case, fixed sizes).
         using M27 = Eigen::Matrix<double, 2, 7, Eigen::RowMajor>;
         using M76 = Eigen::Matrix<double, 7, 6, Eigen::RowMajor>;
         using M26 = Eigen::Matrix<double, 2, 6, Eigen::RowMajor>;
-        Eigen::Map<M26>(Jt).noalias() = scale * (Eigen::Map<const M27>(Ja) * Eigen::Map<const M76>(plus[res.dense[k]].data()));
-      } else if (res.dense[k] >= 0 && dense_[res.dense[k]].manifold) {
-        const int tan = dense_[res.dense[k]].tangent;
-        const double* P = plus[res.dense[k]].data();
+        Eigen::Map<M26>(Jt).noalias() = scale * (Eigen::Map<const M27>(Ja) * Eigen::Map<const M76>(plus[dense[k]].data()));
+      } else if (dense[k] >= 0 && dense_[dense[k]].manifold) {
+        const int tan = dense_[dense[k]].tangent;
+        const double* P = plus[dense[k]].data();
         for (int i = 0; i < m; ++i) {
           for (int a = 0; a < amb; ++a) {
             const double v = Ja[i * amb + a];
@@ -170,11 +174,11 @@ bool WindowSolver::Evaluate(double* cost, Linear* lin) {
     // Accumulate J^T J and J^T r.
     const double* c = nullptr;  // The scalar block's Jacobian column (m).
     for (size_t k = 0; k < np; ++k) {
-      if (res.dense[k] < 0) c = J_tan.data() + tan_at[k];
+      if (dense[k] < 0) c = J_tan.data() + tan_at[k];
     }
     for (size_t a = 0; a < np; ++a) {
-      if (res.dense[a] < 0) continue;
-      const Dense& da = dense_[res.dense[a]];
+      if (dense[a] < 0) continue;
+      const Dense& da = dense_[dense[a]];
       const double* Ja = J_tan.data() + tan_at[a];
       const bool fixed = m == 2 && da.tangent == 6;  // A bearing residual's pose block.
       using M26 = Eigen::Matrix<double, 2, 6, Eigen::RowMajor>;
@@ -189,8 +193,8 @@ bool WindowSolver::Evaluate(double* cost, Linear* lin) {
         }
       }
       for (size_t b = 0; b < np; ++b) {
-        if (res.dense[b] < 0) continue;
-        const Dense& db = dense_[res.dense[b]];
+        if (dense[b] < 0) continue;
+        const Dense& db = dense_[dense[b]];
         // Blocks on or above the diagonal only (the lower triangle is mirrored at the end).
         if (db.offset < da.offset) continue;
         const double* Jb = J_tan.data() + tan_at[b];
@@ -211,7 +215,7 @@ bool WindowSolver::Evaluate(double* cost, Linear* lin) {
         }
       }
       if (c) {  // This block's part of the scalar's column of J^T J.
-        double* w = lin->w[res.scalar].data() + res.w_at[a];
+        double* w = lin->w[res.scalar].data() + w_at[a];
         if (fixed) {
           Eigen::Map<V6>(w).noalias() += Eigen::Map<const M26>(Ja).transpose() * Eigen::Map<const Eigen::Vector2d>(c);
           continue;

@@ -83,10 +83,8 @@ class WindowSolver {
   struct Residual {
     const ceres::CostFunction* cost;
     double huber;
-    std::vector<double*> params;
-    std::vector<int> dense;  // Per parameter: index into dense_, or -1 for the scalar block.
-    int scalar = -1;         // Index into scalars_ (or -1).
-    std::vector<int> w_at;   // Per dense parameter: where its segment starts in the scalar's W column.
+    int first, count;  // Its parameters in params_, dense_of_ and w_at_ (one flat store: no allocations per residual).
+    int scalar = -1;   // Index into scalars_ (or -1).
   };
   // The linearized system at the current point, landmark parts kept per scalar block.
   struct Linear {
@@ -108,7 +106,10 @@ class WindowSolver {
   std::vector<Dense> dense_;
   std::vector<Scalar> scalars_;
   std::vector<Residual> residuals_;
-  int n_ = 0;  // Dense tangent dimensions.
+  std::vector<double*> params_;  // Per residual parameter: the block,
+  std::vector<int> dense_of_;    // its index into dense_ (-1: the scalar block),
+  std::vector<int> w_at_;        // and where its segment starts in the scalar's W column (dense ones).
+  int n_ = 0;                    // Dense tangent dimensions.
   std::unordered_map<const double*, int> dense_index_, scalar_index_;
   // W's sparsity, the same at every linearization: per scalar block, the (dense offset, length)
   // of the segments its column has (the dense blocks its residuals share with it).
