@@ -14,7 +14,8 @@ constexpr double kMinDiagonal = 1e-6, kMaxDiagonal = 1e32;  // Ceres' min/max_lm
 // Ceres starts at 1e4; the window starts near its optimum (the last solve's, one keyframe on),
 // where a nearly Gauss-Newton first step pays: 3.5 steps per solve from 1e4 on the 6 s flight,
 // 2.7 from 1e6, 2.5 from 1e8 (whose rejected steps take longer to shrink, the window re-started
-// after a failure). Six 30 s flights: mean ATE 1.20, 1.11, 1.08 cm; RPE 1 m 0.99, 0.94, 1.00 cm.
+// after a failure). Six 30 s flights, before depths on a bound were held: mean ATE 1.20, 1.11,
+// 1.08 cm, RPE 1 m 0.99, 0.94, 1.00 cm; with them, from 1e6: 1.03 and 0.97 cm.
 constexpr double kInitialRadius = 1e6;
 constexpr double kMaxRadius = 1e16, kMinRadius = 1e-32;
 constexpr double kMinRelativeDecrease = 1e-3;

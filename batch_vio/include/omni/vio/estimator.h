@@ -2,8 +2,9 @@
 // Omni-VINS sliding-window estimator: keyframes with pose, velocity and biases, IMU
 // preintegration factors between them, bearing reprojection factors of inverse-depth landmarks
 // (one camera over two keyframes, or two cameras over two keyframes), and a marginalization prior
-// (Schur complement at first estimates) for the keyframes that leave the window; solved with
-// Ceres (DENSE_SCHUR, Huber loss, iteration and time caps). Fed sample by sample, no I/O inside.
+// (Schur complement at first estimates) for the keyframes that leave the window; solved by
+// Levenberg-Marquardt with the landmarks eliminated (window_solver.h: Ceres cost functions and
+// manifolds, Huber loss, iteration and time caps). Fed sample by sample, no I/O inside.
 #include <array>
 #include <cstdint>
 #include <deque>
@@ -38,11 +39,12 @@ struct EstimatorOptions {
   double pixel_sigma_per_s = 1.0;
   double huber_px = 2.0;           // Huber threshold, px.
   double outlier_px = 6.0;         // Observations with a larger error after a solve are dropped, px.
-  int max_iterations = 10;         // Ceres iterations per solve.
-  double max_solver_time_s = 0.0;  // Ceres time cap per solve, s (0: none, so that batch results do not depend on the machine's load).
-  // Ceres stops when the cost changes by less than this fraction. 1e-4 against 1e-6: 2.6 against
-  // 5.2 iterations a solve, 19% fewer instructions for the whole run, ATE within -1.5..+6.8% (mean
-  // +1.2%) on the six simulated cases (25 s each).
+  int max_iterations = 10;         // Solver steps per solve (kept or not).
+  double max_solver_time_s = 0.0;  // Solver time cap per solve, s (0: none, so that batch results do not depend on the machine's load).
+  // The solve stops when a kept step changes the cost by less than this fraction. 1e-4 against
+  // 1e-6 (measured with Ceres' solver, before window_solver.h): 2.6 against 5.2 iterations a
+  // solve, 19% fewer instructions for the whole run, ATE within -1.5..+6.8% (mean +1.2%) on the
+  // six simulated cases (25 s each).
   double function_tolerance = 1e-4;
   double keyframe_parallax_px = 8.0;     // Mean rotation-compensated parallax that makes a keyframe, px.
   double keyframe_track_ratio = 0.6;     // Or when fewer of the last keyframe's features are still tracked.
@@ -84,9 +86,9 @@ struct EstimatorOptions {
     v.Field("pixel_sigma_per_s", &pixel_sigma_per_s, "noise growth with the time between two observations, px/s");
     v.Field("huber_px", &huber_px, "Huber loss threshold, px");
     v.Field("outlier_px", &outlier_px, "observations with a larger error after a solve are dropped, px");
-    v.Field("max_iterations", &max_iterations, "Ceres iterations per solve");
-    v.Field("max_solver_time_s", &max_solver_time_s, "Ceres time cap per solve, s (0: none; batch results then do not depend on load)");
-    v.Field("function_tolerance", &function_tolerance, "Ceres stops when the cost changes by less than this fraction");
+    v.Field("max_iterations", &max_iterations, "solver steps per window solve");
+    v.Field("max_solver_time_s", &max_solver_time_s, "solver time cap per window solve, s (0: none; batch results then do not depend on load)");
+    v.Field("function_tolerance", &function_tolerance, "the solver stops when a step changes the cost by less than this fraction");
     v.Field("keyframe_parallax_px", &keyframe_parallax_px, "rotation-compensated parallax that makes a keyframe, px");
     v.Field("keyframe_track_ratio", &keyframe_track_ratio, "keyframe when fewer of the last keyframe's features survive");
     v.Field("keyframe_max_interval_s", &keyframe_max_interval_s, "keyframe at least this often, s");
