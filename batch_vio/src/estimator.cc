@@ -788,11 +788,7 @@ Estimator::Linearization Estimator::Linearize(const std::vector<MarginalTerm>& t
       jac_ptrs.push_back(J[k].data());
     }
     if (!t.cost->Evaluate(t.params.data(), r.data(), jac_ptrs.data())) continue;
-    double w = 1.0;  // Huber as a weight on residual and Jacobian (Ceres' first-order correction aside).
-    if (t.huber > 0) {
-      const double s = r.squaredNorm();
-      if (s > t.huber * t.huber) w = std::sqrt(t.huber / std::sqrt(s));
-    }
+    const double w = internal::HuberOf(r.squaredNorm(), t.huber).scale;  // On residual and Jacobian.
     r *= w;
     std::vector<Eigen::MatrixXd> Jt(t.params.size());
     for (size_t k = 0; k < t.params.size(); ++k) {

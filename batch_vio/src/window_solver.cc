@@ -132,14 +132,9 @@ bool WindowSolver::Evaluate(double* cost, Linear* lin) {
     double s = 0;
     for (int i = 0; i < m; ++i) s += r[i] * r[i];
     if (!std::isfinite(s)) return false;
-    double scale = 1;
-    if (res.huber > 0 && s > res.huber * res.huber) {
-      const double sqrt_s = std::sqrt(s);
-      *cost += 0.5 * (2 * res.huber * sqrt_s - res.huber * res.huber);
-      scale = std::sqrt(res.huber / sqrt_s);  // sqrt(rho'(s)); rho'' < 0 here: Ceres scales only.
-    } else {
-      *cost += 0.5 * s;
-    }
+    const Robust robust = HuberOf(s, res.huber);
+    *cost += robust.cost;
+    const double scale = robust.scale;
     if (!lin) continue;
     for (int i = 0; i < m; ++i) r[i] *= scale;
     // Tangent Jacobians (m x tangent, row-major), robust-scaled.

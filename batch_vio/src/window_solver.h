@@ -25,6 +25,7 @@
 // kept by projecting the step, as Ceres does without a line search. It stops after
 // max_iterations steps (kept or not), when a kept step changed the cost by less than
 // function_tolerance of it, or when the step is below 1e-8 of the parameters.
+#include <cmath>
 #include <limits>
 #include <unordered_map>
 #include <vector>
@@ -34,6 +35,20 @@
 #include <Eigen/Core>
 
 namespace omni::vio::internal {
+
+// Ceres' HuberLoss(huber) on a residual of squared norm s (huber 0: none): its share of the cost,
+// rho(s) / 2, and sqrt(rho'(s)), the weight Ceres' Corrector puts on the residual and its Jacobian
+// (rho'' <= 0: no second-order term). The window's solve and its marginalization both use it.
+struct Robust {
+  double cost, scale;
+};
+inline Robust HuberOf(double s, double huber) {
+  if (huber > 0 && s > huber * huber) {
+    const double sqrt_s = std::sqrt(s);
+    return {0.5 * (2 * huber * sqrt_s - huber * huber), std::sqrt(huber / sqrt_s)};
+  }
+  return {0.5 * s, 1.0};
+}
 
 class WindowSolver {
  public:
