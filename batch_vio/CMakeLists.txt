@@ -4,7 +4,11 @@ omni_add_library(vio
     src/batch_vio.cc
     src/estimator.cc
     src/frontend.cc
+    src/lucas_kanade.cc
     src/imu_preintegration.cc
     src/window_solver.cc
   PUBLIC_DEPS omni::core omni::formats ${OpenCV_LIBS}
   PRIVATE_DEPS Ceres::ceres)
+# The Lucas-Kanade kernel's helpers pass 32-byte vectors by value, all inlined into one function
+# per code path: no call crosses the ABI that -Wpsabi warns about.
+set_source_files_properties(src/lucas_kanade.cc PROPERTIES COMPILE_OPTIONS -Wno-psabi)

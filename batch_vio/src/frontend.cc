@@ -8,17 +8,33 @@
 #include <fmt/format.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
-#include <opencv2/video/tracking.hpp>
+
+#include "lucas_kanade.h"
 
 namespace omni::vio {
+namespace {
+
+internal::LkOptions Lk(int window, int max_level, int max_iterations, double epsilon, bool use_initial) {
+  internal::LkOptions o;
+  o.window = window;
+  o.max_level = max_level;
+  o.max_iterations = max_iterations;
+  o.epsilon = epsilon;
+  o.use_initial = use_initial;
+  return o;
+}
+
+}  // namespace
 
 Status FrontendOptions::Validate() const {
   if (cylinder_width < 32 || cylinder_height < 32) return InvalidArgumentError("frontend.cylinder_width/height must be >= 32 px");
   if (!(cylinder_fov_deg > 30 && cylinder_fov_deg <= 360)) return InvalidArgumentError("frontend.cylinder_fov_deg must be in (30, 360]");
   if (!(redetect_ratio > 0 && redetect_ratio <= 1)) return InvalidArgumentError("frontend.redetect_ratio must be in (0, 1]");
   if (max_features < 8) return InvalidArgumentError("frontend.max_features must be >= 8");
-  if (min_distance_px < 1 || lk_window_px < 5 || lk_levels < 0 || lk_levels_predicted < 0)
-    return InvalidArgumentError("frontend: bad tracking window settings");
+  if (min_distance_px < 1 || lk_levels < 0 || lk_levels_predicted < 0) return InvalidArgumentError("frontend: bad tracking window settings");
+  if (lk_window_px < 5 || lk_window_px > internal::LkPyramid::kMaxWindow)
+    return InvalidArgumentError("frontend.lk_window_px must be in [5, " + std::to_string(internal::LkPyramid::kMaxWindow) + "], got " +
+                                std::to_string(lk_window_px));
   if (cross_lk_levels < 0 || cross_fb_levels < 0) return InvalidArgumentError("frontend.cross_lk_levels and cross_fb_levels must be >= 0");
   if (!(lk_epsilon_px > 0 && lk_epsilon_px <= 1)) return InvalidArgumentError("frontend.lk_epsilon_px must be in (0, 1]");
   if (!(quality_level > 0 && quality_level < 1)) return InvalidArgumentError("frontend.quality_level must be in (0, 1)");
@@ -118,12 +134,10 @@ void Frontend::MatchAcross(size_t from, size_t to, const std::vector<Feature>& f
     which.push_back(i);
   }
   if (pa.empty()) return;
-  const cv::Size win(o_.lk_window_px, o_.lk_window_px);
-  const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
   std::vector<uint8_t> st1, st2;
-  cv::calcOpticalFlowPyrLK(*a.prev, *b.prev, pa, pb, st1, cv::noArray(), win, std::min(o_.lk_levels, o_.cross_lk_levels), crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+  internal::TrackLk(*a.prev, *b.prev, pa, &pb, &st1, Lk(o_.lk_window_px, std::min(o_.lk_levels, o_.cross_lk_levels), 30, 0.01, true));
   std::vector<cv::Point2f> back = pa;
-  cv::calcOpticalFlowPyrLK(*b.prev, *a.prev, pb, back, st2, cv::noArray(), win, std::min(o_.lk_levels, o_.cross_fb_levels), crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+  internal::TrackLk(*b.prev, *a.prev, pb, &back, &st2, Lk(o_.lk_window_px, std::min(o_.lk_levels, o_.cross_fb_levels), 30, 0.01, true));
   // The epipolar plane of each feature: through both camera centres and the feature's ray.
   const Eigen::Vector3d t = T_b_a.translation();
   for (size_t k = 0; k < pa.size(); ++k) {
@@ -203,10 +217,8 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
   FrontendFrame out;
   out.t_ns = fs.t_ns;
   out.cameras.resize(cams_.size());
-  const cv::Size win(o_.lk_window_px, o_.lk_window_px);
   // Between keyframes a track's position only seeds the keyframe's re-alignment to its first
   // appearance (RefineToReference, to 0.01 px) and the checks: a coarser stop suffices.
-  const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, o_.lk_epsilon_px);
   // The gyro's rotation since a camera's last image, integrated once per distinct last stamp (the
   // cameras of a rig share it unless one missed an image).
   std::map<int64_t, std::optional<Eigen::Matrix3d>> rotation_since;
@@ -227,16 +239,17 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
                                   std::to_string(img.height));
     }
     const cv::Mat raw(img.height, img.width, CV_8UC1, const_cast<uint8_t*>(img.data.data()), img.step ? img.step : img.width);
-    cv::Mat cur;
+    // One pyramid per image, shared by the forward, backward, reference and cross-camera
+    // alignments; the tracking image is written straight into its padded base level.
+    auto pyr = c.tracking_model ? std::make_shared<internal::LkPyramid>(c.remap.out_width(), c.remap.out_height())
+                                : std::make_shared<internal::LkPyramid>(raw.cols, raw.rows);
+    const cv::Mat cur = pyr->base();  // A view of it (Build adds levels).
     if (c.tracking_model) {
-      cur.create(c.remap.out_height(), c.remap.out_width(), CV_8UC1);
       c.remap.Apply(raw.data, raw.step, cur.data, cur.step);
     } else {
-      cur = raw.clone();
+      raw.copyTo(cur);
     }
-    // One pyramid per image, shared by the forward, backward, reference and cross-camera alignments.
-    auto pyr = std::make_shared<std::vector<cv::Mat>>();
-    cv::buildOpticalFlowPyramid(cur, *pyr, win, o_.lk_levels);
+    pyr->Build(o_.lk_levels, o_.lk_window_px);
     std::vector<Track> tracks;
     if (c.prev && !c.tracks.empty()) {
       std::vector<cv::Point2f> prev_pts, fwd, back;
@@ -253,11 +266,11 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
         }
       }
       const int levels = R_imu ? std::min(o_.lk_levels, o_.lk_levels_predicted) : o_.lk_levels;
-      cv::calcOpticalFlowPyrLK(*c.prev, *pyr, prev_pts, fwd, st1, cv::noArray(), win, levels, crit, R_imu ? cv::OPTFLOW_USE_INITIAL_FLOW : 0);
+      internal::TrackLk(*c.prev, *pyr, prev_pts, &fwd, &st1, Lk(o_.lk_window_px, levels, 30, o_.lk_epsilon_px, R_imu.has_value()));
       ++(R_imu ? out.predicted : out.unpredicted);
       // The backward pass starts where a consistent track ends (its origin): two levels suffice.
       back = prev_pts;
-      cv::calcOpticalFlowPyrLK(*pyr, *c.prev, fwd, back, st2, cv::noArray(), win, std::min(o_.lk_levels, 1), crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+      internal::TrackLk(*pyr, *c.prev, fwd, &back, &st2, Lk(o_.lk_window_px, std::min(o_.lk_levels, 1), 30, o_.lk_epsilon_px, true));
       for (size_t i = 0; i < prev_pts.size(); ++i) {
         const cv::Point2f& p = fwd[i];
         const bool inside = p.x >= 0 && p.y >= 0 && p.x < cur.cols && p.y < cur.rows && c.mask.at<uint8_t>(static_cast<int>(p.y), static_cast<int>(p.x));
@@ -310,17 +323,15 @@ std::vector<bool> Frontend::RefineToReference(Camera& c) const {
   std::vector<bool> drop(c.tracks.size(), false);
   // One LK call per reference image, starting at the tracked position, on the finest level only
   // (the tracked position is already within a pixel or two).
-  std::map<const std::vector<cv::Mat>*, std::vector<size_t>> groups;
+  std::map<const internal::LkPyramid*, std::vector<size_t>> groups;
   for (size_t i = 0; i < c.tracks.size(); ++i) {
     if (c.tracks[i].ref_img != c.prev) groups[c.tracks[i].ref_img.get()].push_back(i);  // New corners are their own reference.
   }
-  const cv::Size win(o_.lk_window_px, o_.lk_window_px);
-  const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.01);
   for (const auto& [ref, idx] : groups) {
     std::vector<cv::Point2f> from, to;
     for (size_t i : idx) from.push_back(c.tracks[i].ref_pt), to.push_back(c.tracks[i].pt);
     std::vector<uint8_t> st;
-    cv::calcOpticalFlowPyrLK(*ref, *c.prev, from, to, st, cv::noArray(), win, 0, crit, cv::OPTFLOW_USE_INITIAL_FLOW);
+    internal::TrackLk(*ref, *c.prev, from, &to, &st, Lk(o_.lk_window_px, 0, 20, 0.01, true));
     for (size_t j = 0; j < idx.size(); ++j) {
       Track& tr = c.tracks[idx[j]];
       if (!st[j] || cv::norm(to[j] - tr.pt) > o_.refine_max_shift_px) {

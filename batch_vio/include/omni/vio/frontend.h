@@ -28,6 +28,9 @@
 #include "omni/formats/log.h"
 
 namespace omni::vio {
+namespace internal {
+class LkPyramid;
+}  // namespace internal
 
 struct FrontendOptions {
   int cylinder_width = 320;       // Cylindrical virtual camera width, px.
@@ -146,7 +149,7 @@ class Frontend {
   double focal_px() const { return focal_px_; }
 
  private:
-  using Pyramid = std::shared_ptr<const std::vector<cv::Mat>>;  // cv::buildOpticalFlowPyramid.
+  using Pyramid = std::shared_ptr<const internal::LkPyramid>;  // lucas_kanade.h.
   struct Track {
     cv::Point2f pt;  // In the last processed image.
     uint64_t id = 0;

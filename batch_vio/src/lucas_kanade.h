@@ -1,0 +1,70 @@
+#pragma once
+// Pyramidal Lucas-Kanade tracking of sparse points (internal): the front end's temporal tracks,
+// their backward checks, the keyframes' re-alignment and the cross-camera matches.
+//
+// The algorithm and its stopping rules are OpenCV's calcOpticalFlowPyrLK (Bouguet's pyramidal
+// formulation): per level, coarsest first, the template's gradient matrix G = sum g g^T over the
+// window is built once at the point in the first image, and each iteration samples the second
+// image bilinearly, b = sum (J - I) g, and steps by -G^-1 b; it stops after max_iterations, when
+// the step is below epsilon, or when a step undoes the one before (then half of it is taken
+// back). A point fails (status 0) where its window leaves the image or G's smaller eigenvalue,
+// divided by the window's area, is below OpenCV's default threshold (1e-4 in OpenCV's units: a
+// Scharr gradient of 32 per grey level per pixel, sums scaled by 2^-20) at the finest level.
+//
+// What differs, for speed: the gradient is taken on the template (a Scharr kernel on the
+// (win+2)^2 bilinearly sampled patch, which is OpenCV's Scharr image sampled bilinearly at the
+// same point: both are linear filters and commute; a window reaching past the image takes the
+// per-pixel gradients there as zero, as OpenCV's zero-padded derivative images do), so a pyramid
+// holds images only, not their derivative images (OpenCV builds those for every level of every
+// image); sums are in float over
+// the window as one flat array eight lanes at a time (OpenCV: 16-bit fixed point, four lanes and a
+// scalar tail per 11 px row), compiled for AVX2/FMA where the CPU has it.
+#include <cstdint>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace omni::vio::internal {
+
+// An image pyramid whose levels are views into buffers with kBorder px of reflected border on
+// every side (OpenCV's BORDER_REFLECT_101, as cv::buildOpticalFlowPyramid pads), so a window near
+// the edge reads defined pixels.
+class LkPyramid {
+ public:
+  static constexpr int kBorder = 32;
+  static constexpr int kMaxWindow = 23;  // The border covers a window this wide plus the template's 1 px ring and a vector's over-read.
+
+  // Level 0 of a width x height image, to be written (e.g. by a remap) before Build.
+  LkPyramid(int width, int height);
+  cv::Mat& base() { return levels_[0]; }
+  // Pads level 0 and builds levels 1..max_level by cv::pyrDown (each (w+1)/2 x (h+1)/2), stopping
+  // early at a level narrower or lower than min_size px.
+  void Build(int max_level, int min_size);
+  // From an existing image (copied).
+  static LkPyramid FromImage(const cv::Mat& gray, int max_level, int min_size);
+
+  int levels() const { return static_cast<int>(levels_.size()); }
+  const cv::Mat& level(int i) const { return levels_[i]; }
+
+ private:
+  std::vector<cv::Mat> padded_, levels_;
+};
+
+struct LkOptions {
+  int window = 11;    // 3..LkPyramid::kMaxWindow px (the window spans (window - 1) / 2 px before the point).
+  int max_level = 3;  // Coarsest level used (0: the image only); at most the pyramids' levels - 1.
+  int max_iterations = 30;
+  double epsilon = 0.01;     // Stop when a step is shorter than this, px.
+  bool use_initial = false;  // next_pts holds the starting guesses (else the search starts at prev_pts).
+};
+
+// Tracks prev_pts from `prev` into `next`: next_pts (resized; read as guesses with use_initial) and
+// status (1: tracked) per point.
+void TrackLk(const LkPyramid& prev, const LkPyramid& next, const std::vector<cv::Point2f>& prev_pts, std::vector<cv::Point2f>* next_pts,
+             std::vector<uint8_t>* status, const LkOptions& o);
+
+// The same on the portable code path only (no AVX2 dispatch): for tests that compare the two.
+void TrackLkPortable(const LkPyramid& prev, const LkPyramid& next, const std::vector<cv::Point2f>& prev_pts, std::vector<cv::Point2f>* next_pts,
+                     std::vector<uint8_t>* status, const LkOptions& o);
+
+}  // namespace omni::vio::internal
