@@ -73,9 +73,7 @@ TsdfVolume::Voxel* TsdfVolume::Find(int64_t x, int64_t y, int64_t z, bool create
   return &b->v[((z - bz * kBlock) * kBlock + (y - by * kBlock)) * kBlock + (x - bx * kBlock)];
 }
 
-const TsdfVolume::Voxel* TsdfVolume::Find(int64_t x, int64_t y, int64_t z) const {
-  return const_cast<TsdfVolume*>(this)->Find(x, y, z, false);
-}
+const TsdfVolume::Voxel* TsdfVolume::Find(int64_t x, int64_t y, int64_t z) const { return const_cast<TsdfVolume*>(this)->Find(x, y, z, false); }
 
 namespace {
 
@@ -127,34 +125,50 @@ void TsdfVolume::Integrate(const std::vector<Eigen::Vector3f>& points, const Eig
   }
 }
 
+namespace {
+
+// Voxel coordinates are within +-2^20 (the 21-bit keys): shifted by 2^20 they are positive, and a
+// conversion to integer (truncation) floors them.
+constexpr int64_t kOffsetInt = int64_t{1} << 20;
+constexpr double kOffset = static_cast<double>(kOffsetInt);
+
+}  // namespace
+
 void TsdfVolume::IntegrateRay(const Eigen::Vector3d& p, const Eigen::Vector3d& origin, float w) {
-  const double vox = o_.voxel_m, inv_vox = 1.0 / vox, trunc = o_.truncation_m, step = 0.5 * vox;
+  const double vox = o_.voxel_m, inv_vox = 1.0 / vox, trunc = o_.truncation_m, inv_trunc = 1.0 / trunc;
   const Eigen::Vector3d d = p - origin;
   const double range = d.norm();
   if (!(range > trunc)) return;
   static_assert(kBlock == 8, "block coordinates by shifts");
-  const Eigen::Vector3d dir = d / range;
+  // In voxel units: samples every half voxel along the unit direction u, from trunc before the
+  // end point to trunc behind it.
+  const Eigen::Vector3d u = d / range, o = origin * inv_vox;
+  const double range_v = range * inv_vox, trunc_v = trunc * inv_vox;
+  const int steps = static_cast<int>(std::floor(4.0 * trunc_v + 1e-9)) + 1;
   int64_t last[3] = {INT64_MIN, 0, 0};
   // The block of the previous voxel: consecutive voxels of a ray are mostly in one 8^3 block.
   int64_t block_at[3] = {INT64_MIN, 0, 0};
   Block* block = nullptr;
-  for (double s = range - trunc; s <= range + trunc; s += step) {
-    const Eigen::Vector3d q = origin + s * dir;
-    const int64_t x = FloorToInt(q.x() * inv_vox), y = FloorToInt(q.y() * inv_vox), z = FloorToInt(q.z() * inv_vox);
+  // The sample, offset by 2^20 voxels (the keys' range) so that truncation is the floor.
+  const Eigen::Vector3d half_u = 0.5 * u;
+  const double centre_along = (Eigen::Vector3d::Constant(0.5) - o).dot(u);  // Voxel (x, y, z)'s centre is at (x, y, z) . u + this along the ray.
+  Eigen::Vector3d q = o + (range_v - trunc_v) * u + Eigen::Vector3d::Constant(kOffset);
+  for (int k = 0; k < steps; ++k, q += half_u) {
+    const int64_t x = static_cast<int64_t>(q.x()) - kOffsetInt, y = static_cast<int64_t>(q.y()) - kOffsetInt, z = static_cast<int64_t>(q.z()) - kOffsetInt;
     if (x == last[0] && y == last[1] && z == last[2]) continue;
     last[0] = x, last[1] = y, last[2] = z;
     // Signed distance of the voxel centre along the ray, positive in front of the surface.
-    const Eigen::Vector3d centre((x + 0.5) * vox, (y + 0.5) * vox, (z + 0.5) * vox);
-    const double sdf = range - (centre - origin).dot(dir);
+    const double along = static_cast<double>(x) * u.x() + static_cast<double>(y) * u.y() + static_cast<double>(z) * u.z() + centre_along;
+    const double sdf = (range_v - along) * vox;
     if (sdf < -trunc) continue;
-    const float t = static_cast<float>(std::min(1.0, sdf / trunc));
+    const float t = static_cast<float>(std::min(1.0, sdf * inv_trunc));
     const int64_t bx = x >> 3, by = y >> 3, bz = z >> 3;  // Floor division by 8 (arithmetic shift).
     if (bx != block_at[0] || by != block_at[1] || bz != block_at[2]) {
       block = FindBlock(bx, by, bz);
       block_at[0] = bx, block_at[1] = by, block_at[2] = bz;
     }
     Voxel* v = &block->v[((z & 7) * kBlock + (y & 7)) * kBlock + (x & 7)];
-    v->tsdf = (v->tsdf * v->weight + t * w) / (v->weight + w);
+    v->sum += t * w;
     v->weight += w;
   }
 }
@@ -171,6 +185,7 @@ formats::PointCloud TsdfVolume::ExtractSurface() const {
         for (int lx = 0; lx < kBlock; ++lx) {
           const Voxel& a = blocks_[b]->v[(lz * kBlock + ly) * kBlock + lx];
           if (a.weight < wmin) continue;
+          const float ta = a.tsdf();
           const int64_t x = bc[0] * kBlock + lx, y = bc[1] * kBlock + ly, z = bc[2] * kBlock + lz;
           const Eigen::Vector3d pa((x + 0.5) * vox, (y + 0.5) * vox, (z + 0.5) * vox);
           const int64_t nb[3][3] = {{x + 1, y, z}, {x, y + 1, z}, {x, y, z + 1}};
@@ -178,8 +193,9 @@ formats::PointCloud TsdfVolume::ExtractSurface() const {
             const Voxel* n = Find(nb[k][0], nb[k][1], nb[k][2]);
             if (n == nullptr || n->weight < wmin) continue;
             // A crossing between observed values only (a truncated +1/-1 jump is not a surface).
-            if ((a.tsdf > 0) == (n->tsdf > 0) || std::abs(a.tsdf - n->tsdf) > 1.5f) continue;
-            const double s = a.tsdf / (a.tsdf - n->tsdf);
+            const float tn = n->tsdf();
+            if ((ta > 0) == (tn > 0) || std::abs(ta - tn) > 1.5f) continue;
+            const double s = ta / (ta - tn);
             Eigen::Vector3d p = pa;
             p[k] += s * vox;
             c.points.push_back(p.cast<float>());
@@ -246,15 +262,18 @@ Status MappingOptions::Validate() const {
   return octomap.Validate();
 }
 
-std::vector<Eigen::Vector3f> PointsInWorld(const std::vector<Eigen::Vector3f>& points_body, const SE3& T_body_rect,
-                                           const SE3& T_world_body, double max_range_m, Eigen::Vector3d* origin_world) {
+std::vector<Eigen::Vector3f> PointsInWorld(const std::vector<Eigen::Vector3f>& points_body, const SE3& T_body_rect, const SE3& T_world_body, double max_range_m,
+                                           Eigen::Vector3d* origin_world) {
   const Eigen::Vector3f origin_body = T_body_rect.translation().cast<float>();
   const double max_range2 = max_range_m * max_range_m;
   std::vector<Eigen::Vector3f> mapped;
   mapped.reserve(points_body.size());
+  // The pose as a matrix once (SE3's quaternion product per point costs twice the multiplications).
+  const Eigen::Matrix3d R = T_world_body.rotation();
+  const Eigen::Vector3d t = T_world_body.translation();
   for (const auto& p : points_body) {
     if ((p - origin_body).squaredNorm() > max_range2) continue;
-    mapped.push_back((T_world_body * p.cast<double>()).cast<float>());
+    mapped.push_back((R * p.cast<double>() + t).cast<float>());
   }
   if (origin_world) *origin_world = (T_world_body * T_body_rect).translation();
   return mapped;
@@ -325,7 +344,8 @@ void WorldMap::Fuse(const Job& job) {
     Eigen::Vector3d origin;
     const std::vector<Eigen::Vector3f> mapped = PointsInWorld(job.points_body[k], job.T_body_rect[k], job.T_world_body, o_.max_range_m, &origin);
     if (tsdf_) tsdf_->Integrate(mapped, origin);
-    if (voxels_) for (const auto& p : mapped) voxels_->Add(p);
+    if (voxels_)
+      for (const auto& p : mapped) voxels_->Add(p);
     if (octomap_) octomap_->Insert(mapped, origin);
   }
 }

@@ -68,7 +68,8 @@ class TsdfVolume {
  private:
   static constexpr int kBlock = 8, kBlockVoxels = kBlock * kBlock * kBlock;
   struct Voxel {
-    float tsdf = 0, weight = 0;
+    float sum = 0, weight = 0;  // Of the measurements' weighted truncated distances: an update is two adds.
+    float tsdf() const { return weight > 0 ? sum / weight : 0.0f; }
   };
   struct Block {
     std::array<Voxel, kBlockVoxels> v;
