@@ -463,13 +463,18 @@ TEST(Live, VioQueueIsBoundedWhenVioCannotKeepUp) {
   o.rate = 100;
   o.depth = false;
   o.max_vio_queue_frames = 4;
+  // A VIO many times slower than the replay can feed it on any build: eight times the features in
+  // windows of 23 px instead of 11 (the default keeps up with a 100x replay under TSan, whose
+  // reader is slow too).
+  o.vio.frontend.max_features = 800;
+  o.vio.frontend.lk_window_px = 23;
   auto live = RunLive(o, nullptr);
   ASSERT_TRUE(live.ok()) << live.status().ToString();
   std::printf("%s", live->ToText().c_str());
   EXPECT_GT(live->vio_dropped, 0u);
   EXPECT_EQ(live->vio_frames + live->vio_dropped, live->frame_sets);
   EXPECT_LE(live->vio_queue_peak, 4u);
-  EXPECT_GT(live->vio_frames, 4u);
+  EXPECT_GE(live->vio_frames, 4u);  // At least the queue's last four.
 }
 
 TEST(Live, BadOptionsAreRefused) {

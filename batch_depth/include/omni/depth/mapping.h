@@ -3,10 +3,10 @@
 #include <array>
 #include <condition_variable>
 #include <deque>
-#include <mutex>
-#include <thread>
 #include <memory>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <unordered_map>
 #include <vector>
 
@@ -44,9 +44,9 @@ class VoxelCloud {
 // weight that falls with range, and the surface is extracted at the zero crossings. Averaging
 // along the rays is what turns noisy far-range stereo into a thin surface.
 struct TsdfOptions {
-  double voxel_m = 0.05;        // Voxel size.
-  double truncation_m = 0.25;   // Signed distances are cut at +-this.
-  double min_weight = 4.0;      // Voxels with less accumulated weight do not make surface points.
+  double voxel_m = 0.05;       // Voxel size.
+  double truncation_m = 0.25;  // Signed distances are cut at +-this.
+  double min_weight = 4.0;     // Voxels with less accumulated weight do not make surface points.
   Status Validate() const;
   template <typename V>
   void VisitFields(V& v) {
@@ -126,9 +126,9 @@ class OccupancyMap {
 struct MappingOptions {
   std::string fusion = "tsdf";  // tsdf (signed distance fusion, surface at zero crossings) or voxel (centroids).
   TsdfOptions tsdf;
-  double voxel_m = 0.05;      // World cloud voxel size for fusion: voxel, m.
-  double max_range_m = 5.0;   // Points farther than this from their camera are not mapped, m.
-  int min_voxel_points = 2;   // fusion: voxel: voxels seen fewer times are dropped.
+  double voxel_m = 0.05;     // World cloud voxel size for fusion: voxel, m.
+  double max_range_m = 5.0;  // Points farther than this from their camera are not mapped, m.
+  int min_voxel_points = 2;  // fusion: voxel: voxels seen fewer times are dropped.
   OccupancyOptions octomap;
 
   Status Validate() const;
@@ -145,8 +145,8 @@ struct MappingOptions {
 
 // A pair's body-frame points mapped into the world (those within max_range_m of the pair's
 // rectified camera, at T_body_rect), and that camera's world position (the rays' origin for fusion).
-std::vector<Eigen::Vector3f> PointsInWorld(const std::vector<Eigen::Vector3f>& points_body, const SE3& T_body_rect,
-                                           const SE3& T_world_body, double max_range_m, Eigen::Vector3d* origin_world);
+std::vector<Eigen::Vector3f> PointsInWorld(const std::vector<Eigen::Vector3f>& points_body, const SE3& T_body_rect, const SE3& T_world_body, double max_range_m,
+                                           Eigen::Vector3d* origin_world);
 
 // The world model of a depth run, one stage for batch and live: the fused cloud (mapping.fusion:
 // tsdf, or voxel centroids) and, when asked for, the OctoMap. Fusion runs on a thread of its own
@@ -155,8 +155,7 @@ std::vector<Eigen::Vector3f> PointsInWorld(const std::vector<Eigen::Vector3f>& p
 // of this one. One thread adds; Cloud() and the OctoMap accessors first wait for the queue.
 class WorldMap {
  public:
-  static Result<std::unique_ptr<WorldMap>> Create(const MappingOptions& options, bool cloud, bool octomap,
-                                                  size_t queue_frames = 3);
+  static Result<std::unique_ptr<WorldMap>> Create(const MappingOptions& options, bool cloud, bool octomap, size_t queue_frames = 3);
   ~WorldMap();
   WorldMap(const WorldMap&) = delete;
   WorldMap& operator=(const WorldMap&) = delete;
