@@ -44,6 +44,20 @@ OMNI_LK_INLINE float Sum(V8 v) {
   return s;
 }
 
+// Scharr's x and y differences at lanes c.. of the middle of three rows (unnormalised).
+OMNI_LK_INLINE void Scharr(const float* up, const float* mid, const float* down, int c, V8* gx, V8* gy) {
+  *gx = 3.0f * (Load(up + c + 2) - Load(up + c)) + 10.0f * (Load(mid + c + 2) - Load(mid + c)) + 3.0f * (Load(down + c + 2) - Load(down + c));
+  *gy = 3.0f * (Load(down + c) - Load(up + c)) + 10.0f * (Load(down + c + 1) - Load(up + c + 1)) + 3.0f * (Load(down + c + 2) - Load(up + c + 2));
+}
+
+// Bilinear weights of a sub-pixel offset (a, b), and their blend of the four taps at t, t + 1,
+// t + stride, t + stride + 1.
+struct Bilinear {
+  V8 w00, w01, w10, w11;
+  OMNI_LK_INLINE Bilinear(float a, float b) : w00(Splat((1 - a) * (1 - b))), w01(Splat(a * (1 - b))), w10(Splat((1 - a) * b)), w11(Splat(a * b)) {}
+  OMNI_LK_INLINE V8 At(const float* t, int stride) const { return w00 * Load(t) + w01 * Load(t + 1) + w10 * Load(t + stride) + w11 * Load(t + stride + 1); }
+};
+
 // OpenCV's rejection of a window (its units: Scharr gradients, 32 per grey level per px; sums
 // scaled by 2^-20, i.e. ours times 2^-10).
 constexpr float kMinEigThreshold = 1e-4f;
@@ -105,20 +119,18 @@ OMNI_LK_INLINE void BorderGradients(const cv::Mat& I, int x0, int y0, float a, f
     for (int c = 0; c <= win; c += kLanes) {
       const I8 X = kIota + (x0 + c);
       const I8 keep = row_in & (X >= 0) & (X < I.cols);
-      const V8 gx = 3.0f * (Load(up + c + 2) - Load(up + c)) + 10.0f * (Load(mid + c + 2) - Load(mid + c)) + 3.0f * (Load(down + c + 2) - Load(down + c));
-      const V8 gy = 3.0f * (Load(down + c) - Load(up + c)) + 10.0f * (Load(down + c + 1) - Load(up + c + 1)) + 3.0f * (Load(down + c + 2) - Load(up + c + 2));
+      V8 gx, gy;
+      Scharr(up, mid, down, c, &gx, &gy);
       Store(s.gx + j * T + c, Mask(gx * kScharrNorm, keep));
       Store(s.gy + j * T + c, Mask(gy * kScharrNorm, keep));
     }
   }
-  const V8 w00 = Splat((1 - a) * (1 - b)), w01 = Splat(a * (1 - b)), w10 = Splat((1 - a) * b), w11 = Splat(a * b);
+  const Bilinear w(a, b);
   for (int j = 0; j < win; ++j) {
     for (int c = 0; c < S; c += kLanes) {
       const I8 keep = (kIota + c) < win;
-      const float* gx = s.gx + j * T + c;
-      const float* gy = s.gy + j * T + c;
-      Store(s.ix + j * S + c, Mask(w00 * Load(gx) + w01 * Load(gx + 1) + w10 * Load(gx + T) + w11 * Load(gx + T + 1), keep));
-      Store(s.iy + j * S + c, Mask(w00 * Load(gy) + w01 * Load(gy + 1) + w10 * Load(gy + T) + w11 * Load(gy + T + 1), keep));
+      Store(s.ix + j * S + c, Mask(w.At(s.gx + j * T + c, T), keep));
+      Store(s.iy + j * S + c, Mask(w.At(s.gy + j * T + c, T), keep));
     }
   }
 }
@@ -148,13 +160,10 @@ OMNI_LK_INLINE void TrackPoint(const LkPyramid& prev, const LkPyramid& next, cv:
     // The template: the (win + 2)^2 patch sampled at the point, its Scharr gradients inside.
     {
       const float a = p.x - x0, b = p.y - y0;
-      const V8 w00 = Splat((1 - a) * (1 - b)), w01 = Splat(a * (1 - b)), w10 = Splat((1 - a) * b), w11 = Splat(a * b);
+      const Bilinear w(a, b);
       ConvertRows(I, x0 - 1, y0 - 1, win + 3, win + 3, T, s.rows);
       for (int r = 0; r < win + 2; ++r) {
-        for (int c = 0; c < T; c += kLanes) {
-          const float* t = s.rows + r * T + c;
-          Store(s.patch + r * T + c, w00 * Load(t) + w01 * Load(t + 1) + w10 * Load(t + T) + w11 * Load(t + T + 1));
-        }
+        for (int c = 0; c < T; c += kLanes) Store(s.patch + r * T + c, w.At(s.rows + r * T + c, T));
       }
       V8 a11{}, a12{}, a22{};
       for (int r = 0; r < win; ++r) {
@@ -166,9 +175,8 @@ OMNI_LK_INLINE void TrackPoint(const LkPyramid& prev, const LkPyramid& next, cv:
         // row's first lanes, which that row overwrites) get zero gradient and value.
         for (int c = 0; c < S; c += kLanes) {
           const I8 keep = (kIota + c) < win;
-          const V8 gx = 3.0f * (Load(up + c + 2) - Load(up + c)) + 10.0f * (Load(mid + c + 2) - Load(mid + c)) + 3.0f * (Load(down + c + 2) - Load(down + c));
-          const V8 gy =
-              3.0f * (Load(down + c) - Load(up + c)) + 10.0f * (Load(down + c + 1) - Load(up + c + 1)) + 3.0f * (Load(down + c + 2) - Load(up + c + 2));
+          V8 gx, gy;
+          Scharr(up, mid, down, c, &gx, &gy);
           Store(s.ix + at + c, Mask(gx * kScharrNorm, keep));
           Store(s.iy + at + c, Mask(gy * kScharrNorm, keep));
           Store(s.iv + at + c, Mask(Load(mid + c + 1), keep));
@@ -201,12 +209,11 @@ OMNI_LK_INLINE void TrackPoint(const LkPyramid& prev, const LkPyramid& next, cv:
           break;
         }
         const float u = q.x - x1, v = q.y - y1;
-        const V8 v00 = Splat((1 - u) * (1 - v)), v01 = Splat(u * (1 - v)), v10 = Splat((1 - u) * v), v11 = Splat(u * v);
+        const Bilinear wj(u, v);
         ConvertRows(J, x1, y1, win + 1, S, S, s.j);
         V8 b1{}, b2{};
         for (int k = 0; k < N; k += kLanes) {
-          const float* t = s.j + k;
-          const V8 d = v00 * Load(t) + v01 * Load(t + 1) + v10 * Load(t + S) + v11 * Load(t + S + 1) - Load(s.iv + k);
+          const V8 d = wj.At(s.j + k, S) - Load(s.iv + k);
           b1 += d * Load(s.ix + k);
           b2 += d * Load(s.iy + k);
         }
