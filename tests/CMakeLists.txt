@@ -73,6 +73,7 @@ omni_add_test(sim_test SOURCES sim/sim_test.cc DEPS omni::sim LABELS sim)
 omni_add_test(depth_sim_test SOURCES depth/depth_sim_test.cc DEPS omni::depth omni::sim omni::evaluation ${OCTOMAP_LIBRARIES} LABELS depth)
 target_include_directories(depth_sim_test SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 omni_add_test(depth_virtual_stereo_test SOURCES depth/virtual_stereo_test.cc DEPS omni::depth LABELS depth)
+omni_add_test(depth_mapping_test SOURCES depth/mapping_test.cc DEPS omni::depth LABELS depth)
 omni_add_test(depth_onnx_backend_test SOURCES depth/onnx_backend_test.cc DEPS omni::depth LABELS depth)
 omni_add_test(vio_preintegration_test SOURCES vio/preintegration_test.cc DEPS omni::vio omni::sim LABELS vio)
 find_package(Ceres REQUIRED)  # The factor test reaches the internal Ceres cost functions.

@@ -52,18 +52,63 @@ int64_t FloorDiv(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) 
 
 }  // namespace
 
+// Fibonacci hashing: the product's top bits, which every bit of the key reaches.
+size_t KeyIndex::SlotOf(uint64_t key) const { return static_cast<size_t>((key * 0x9E3779B97F4A7C15ull) >> shift_); }
+
+void KeyIndex::Grow() {
+  std::vector<Slot> old;
+  old.swap(slots_);
+  slots_.assign(std::max<size_t>(2 * old.size(), 4096), Slot{});
+  shift_ = 64 - __builtin_ctzll(slots_.size());
+  for (size_t& u : used_) {
+    size_t s = SlotOf(old[u].key);
+    while (slots_[s].key != kNoKey) s = (s + 1) & (slots_.size() - 1);
+    slots_[s] = old[u];
+    u = s;
+  }
+}
+
+uint32_t KeyIndex::FindOrInsert(uint64_t key, uint32_t value_if_new) {
+  if (2 * (used_.size() + 1) > slots_.size()) Grow();
+  size_t s = SlotOf(key);
+  while (slots_[s].key != kNoKey) {
+    if (slots_[s].key == key) return slots_[s].value;
+    s = (s + 1) & (slots_.size() - 1);
+  }
+  slots_[s] = Slot{key, value_if_new};
+  used_.push_back(s);
+  return value_if_new;
+}
+
+const uint32_t* KeyIndex::Find(uint64_t key) const {
+  if (slots_.empty()) return nullptr;
+  size_t s = SlotOf(key);
+  while (slots_[s].key != kNoKey) {
+    if (slots_[s].key == key) return &slots_[s].value;
+    s = (s + 1) & (slots_.size() - 1);
+  }
+  return nullptr;
+}
+
+void KeyIndex::Clear() {
+  for (const size_t u : used_) slots_[u] = Slot{};
+  used_.clear();
+}
+
 TsdfVolume::TsdfVolume(const TsdfOptions& o) : o_(o) {}
 
 TsdfVolume::Block* TsdfVolume::FindBlock(int64_t bx, int64_t by, int64_t bz, bool create) {
   const uint64_t key = BlockKey(bx, by, bz);
-  auto it = index_.find(key);
-  if (it == index_.end()) {
-    if (!create) return nullptr;
-    it = index_.emplace(key, blocks_.size()).first;
+  if (!create) {
+    const uint32_t* i = index_.Find(key);
+    return i ? blocks_[*i].get() : nullptr;
+  }
+  const uint32_t i = index_.FindOrInsert(key, static_cast<uint32_t>(blocks_.size()));
+  if (i == blocks_.size()) {
     blocks_.push_back(std::make_unique<Block>());
     block_coords_.push_back({bx, by, bz});
   }
-  return blocks_[it->second].get();
+  return blocks_[i].get();
 }
 
 TsdfVolume::Voxel* TsdfVolume::Find(int64_t x, int64_t y, int64_t z, bool create) {
@@ -87,17 +132,14 @@ int64_t FloorToInt(double x) {
 void TsdfVolume::Integrate(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3d& origin) {
   // Merged integration (as voxblox's merged integrator): the measurements that end in one voxel
   // are nearly the same ray, so they are cast as one, at their weighted mean end point with their
-  // summed weight. A frame's ~60k points per pair end in a few thousand voxels; the per-voxel
-  // update below is a weighted mean, which merging leaves unchanged up to the spread of the
-  // bundled points (within a voxel) and the truncation's clamp at the front of the band.
+  // summed weight. A frame's ~50k points per pair end in ~12k voxels; the per-voxel update below
+  // is a weighted mean, which merging leaves unchanged up to the spread of the bundled points
+  // (within a voxel) and the truncation's clamp at the front of the band.
   const double trunc = o_.truncation_m, inv_vox = 1.0 / o_.voxel_m;
-  size_t capacity = std::max<size_t>(bundles_.size(), 1024);
-  while (capacity < 2 * points.size()) capacity *= 2;
-  if (bundles_.size() != capacity) bundles_.assign(capacity, Bundle{});  // Grows only; kept empty between calls.
-  bundle_slots_.clear();
-  const size_t mask = capacity - 1;
-  uint64_t last_key = ~uint64_t{0};  // No BlockKey: they use 63 bits.
-  size_t last_slot = 0;
+  bundles_.clear();
+  bundle_index_.Clear();
+  uint64_t last_key = ~uint64_t{0};  // No key: they use 63 bits.
+  size_t last = 0;                   // The bundle of last_key.
   for (const Eigen::Vector3f& pf : points) {
     const Eigen::Vector3d p = pf.cast<double>();
     const Eigen::Vector3d d = p - origin;
@@ -107,22 +149,14 @@ void TsdfVolume::Integrate(const std::vector<Eigen::Vector3f>& points, const Eig
     const uint64_t key = BlockKey(FloorToInt(p.x() * inv_vox), FloorToInt(p.y() * inv_vox), FloorToInt(p.z() * inv_vox));
     if (key != last_key) {  // Neighbouring pixels mostly end in the same voxel: no lookup for them.
       last_key = key;
-      last_slot = (key * 0x9E3779B97F4A7C15ull) >> 20 & mask;
-      while (bundles_[last_slot].weight > 0 && bundles_[last_slot].key != key) last_slot = (last_slot + 1) & mask;
+      last = bundle_index_.FindOrInsert(key, static_cast<uint32_t>(bundles_.size()));
+      if (last == bundles_.size()) bundles_.emplace_back();
     }
-    Bundle& b = bundles_[last_slot];
-    if (b.weight == 0) {
-      b.key = key;
-      bundle_slots_.push_back(last_slot);
-    }
+    Bundle& b = bundles_[last];
     b.sum += w * p;
     b.weight += w;
   }
-  for (const size_t slot : bundle_slots_) {
-    Bundle& b = bundles_[slot];
-    IntegrateRay(b.sum / b.weight, origin, static_cast<float>(b.weight));
-    b = Bundle{};
-  }
+  for (const Bundle& b : bundles_) IntegrateRay(b.sum / b.weight, origin, static_cast<float>(b.weight));
 }
 
 namespace {

@@ -56,6 +56,30 @@ struct TsdfOptions {
   }
 };
 
+// Voxel and block keys (63 bits) -> indices, by open addressing with Fibonacci hashing; at most half
+// full. Clear() costs its entries, not its capacity.
+class KeyIndex {
+ public:
+  // The index stored for `key`, or `value_if_new` stored and returned if there is none.
+  uint32_t FindOrInsert(uint64_t key, uint32_t value_if_new);
+  // Nullptr if `key` has no index.
+  const uint32_t* Find(uint64_t key) const;
+  void Clear();
+  size_t size() const { return used_.size(); }
+
+ private:
+  static constexpr uint64_t kNoKey = ~uint64_t{0};
+  struct Slot {
+    uint64_t key = kNoKey;
+    uint32_t value = 0;
+  };
+  size_t SlotOf(uint64_t key) const;
+  void Grow();
+  std::vector<Slot> slots_;
+  std::vector<size_t> used_;  // Occupied slots, in insertion order.
+  int shift_ = 64;            // 64 - log2(capacity).
+};
+
 class TsdfVolume {
  public:
   explicit TsdfVolume(const TsdfOptions& options);
@@ -79,17 +103,17 @@ class TsdfVolume {
   void IntegrateRay(const Eigen::Vector3d& end, const Eigen::Vector3d& origin, float weight);
   const Voxel* Find(int64_t x, int64_t y, int64_t z) const;
   TsdfOptions o_;
-  std::unordered_map<uint64_t, size_t> index_;
+  KeyIndex index_;  // Block key -> blocks_.
   std::vector<std::unique_ptr<Block>> blocks_;
   std::vector<std::array<int64_t, 3>> block_coords_;
-  // Integrate's scratch: the measurements bundled per end voxel (open addressing), reused.
+  // Integrate's scratch, reused: the measurements bundled per end voxel, in the order their voxels
+  // were first met, and their index by voxel key (a few thousand per pair: it stays in cache).
   struct Bundle {
-    uint64_t key = 0;
-    double weight = 0;
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    double weight = 0;
   };
   std::vector<Bundle> bundles_;
-  std::vector<size_t> bundle_slots_;
+  KeyIndex bundle_index_;
 };
 
 struct OccupancyOptions {
