@@ -35,6 +35,9 @@ Status FrontendOptions::Validate() const {
   if (lk_window_px < 5 || lk_window_px > internal::LkPyramid::kMaxWindow)
     return InvalidArgumentError("frontend.lk_window_px must be in [5, " + std::to_string(internal::LkPyramid::kMaxWindow) + "], got " +
                                 std::to_string(lk_window_px));
+  if (refine_window_px < 5 || refine_window_px > internal::LkPyramid::kMaxWindow || refine_window_px % 2 == 0)
+    return InvalidArgumentError("frontend.refine_window_px must be odd and in [5, " + std::to_string(internal::LkPyramid::kMaxWindow) + "], got " +
+                                std::to_string(refine_window_px));
   if (cross_lk_levels < 0 || cross_fb_levels < 0) return InvalidArgumentError("frontend.cross_lk_levels and cross_fb_levels must be >= 0");
   if (!(lk_epsilon_px > 0 && lk_epsilon_px <= 1)) return InvalidArgumentError("frontend.lk_epsilon_px must be in (0, 1]");
   if (!(quality_level > 0 && quality_level < 1)) return InvalidArgumentError("frontend.quality_level must be in (0, 1)");
@@ -112,6 +115,14 @@ double Frontend::SharedView(size_t from, size_t to) const {
   return inside ? static_cast<double>(seen) / inside : 0.0;
 }
 
+bool Frontend::Project(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* out) const {
+  Eigen::Vector2d uv;
+  const CameraModel& m = c.tracking_model ? *c.tracking_model : *c.model;
+  if (!m.Project(p, &uv)) return false;
+  *out = cv::Point2f(static_cast<float>(uv.x()), static_cast<float>(uv.y()));
+  return true;
+}
+
 bool Frontend::Pixel(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* out) const {
   Eigen::Vector2d uv;
   const CameraModel& m = c.tracking_model ? *c.tracking_model : *c.model;
@@ -142,6 +153,25 @@ void Frontend::MatchAcross(size_t from, size_t to, const std::vector<Feature>& f
   const Eigen::Vector3d t = T_b_a.translation();
   for (size_t k = 0; k < pa.size(); ++k) {
     if (!st1[k] || !st2[k] || cv::norm(back[k] - pa[k]) > o_.fb_threshold_px) continue;
+    if (o_.cross_affine) {
+      // The match re-aligned with an affine warp, started from the local map between the two
+      // cylinders at the assumed depth (cameras far apart see the patch sheared and scaled).
+      const cv::Point2f p0 = pa[k];
+      cv::Matx22f A;
+      bool ok = true;
+      cv::Point2f c0, cx, cy;
+      Eigen::Vector3d r0, rx, ry;
+      ok = Bearing(a, p0, &r0) && Bearing(a, p0 + cv::Point2f(1, 0), &rx) && Bearing(a, p0 + cv::Point2f(0, 1), &ry) &&
+           Project(b, T_b_a * (o_.cross_depth_m * r0), &c0) && Project(b, T_b_a * (o_.cross_depth_m * rx), &cx) &&
+           Project(b, T_b_a * (o_.cross_depth_m * ry), &cy);
+      if (!ok) continue;
+      A = cv::Matx22f(cx.x - c0.x, cy.x - c0.x, cx.y - c0.y, cy.y - c0.y);
+      internal::AffineOptions ao;
+      ao.window = o_.refine_window_px;
+      cv::Point2f q = pb[k];
+      if (!internal::AlignAffine(*a.prev, p0, *b.prev, &q, &A, ao) || cv::norm(q - pb[k]) > o_.refine_max_shift_px) continue;
+      pb[k] = q;
+    }
     const cv::Point2f& q = pb[k];
     if (q.x < 0 || q.y < 0 || q.x >= b.mask.cols || q.y >= b.mask.rows || !b.mask.at<uint8_t>(static_cast<int>(q.y), static_cast<int>(q.x))) continue;
     Eigen::Vector3d bb;
@@ -326,6 +356,23 @@ std::vector<bool> Frontend::RefineToReference(Camera& c) const {
   std::map<const internal::LkPyramid*, std::vector<size_t>> groups;
   for (size_t i = 0; i < c.tracks.size(); ++i) {
     if (c.tracks[i].ref_img != c.prev) groups[c.tracks[i].ref_img.get()].push_back(i);  // New corners are their own reference.
+  }
+  if (o_.refine_affine) {
+    internal::AffineOptions ao;
+    ao.window = o_.refine_window_px;
+    for (const auto& [ref, idx] : groups) {
+      for (size_t i : idx) {
+        Track& tr = c.tracks[i];
+        cv::Point2f p = tr.pt;
+        cv::Matx22f A = tr.ref_A;
+        if (!internal::AlignAffine(*ref, tr.ref_pt, *c.prev, &p, &A, ao) || cv::norm(p - tr.pt) > o_.refine_max_shift_px) {
+          drop[i] = true;
+          continue;
+        }
+        tr.pt = p, tr.ref_A = A;
+      }
+    }
+    return drop;
   }
   for (const auto& [ref, idx] : groups) {
     std::vector<cv::Point2f> from, to;

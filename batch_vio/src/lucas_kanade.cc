@@ -83,3 +83,155 @@ void TrackLk(const LkPyramid& prev, const LkPyramid& next, const std::vector<cv:
 }
 
 }  // namespace omni::vio::internal
+
+namespace omni::vio::internal {
+namespace {
+
+// A padded level's pixels addressed from its buffer's corner: coordinates shifted by the border are
+// positive inside it, so a conversion to integer floors them.
+struct PaddedLevel {
+  const uint8_t* origin;  // Pixel (-kBorder, -kBorder).
+  size_t step;
+  int cols, rows;
+  explicit PaddedLevel(const cv::Mat& m)
+      : origin(m.ptr<uint8_t>(0) - LkPyramid::kBorder * m.step[0] - LkPyramid::kBorder), step(m.step[0]), cols(m.cols), rows(m.rows) {}
+  // Bilinear sample at (x, y) of the level (border-shifted by the caller: xs = x + kBorder).
+  float Sample(float xs, float ys) const {
+    const int ix = static_cast<int>(xs), iy = static_cast<int>(ys);
+    const float ax = xs - static_cast<float>(ix), ay = ys - static_cast<float>(iy);
+    const uint8_t* r0 = origin + static_cast<size_t>(iy) * step + ix;
+    const uint8_t* r1 = r0 + step;
+    const float top = r0[0] + ax * (static_cast<float>(r0[1]) - r0[0]), bottom = r1[0] + ax * (static_cast<float>(r1[1]) - r1[0]);
+    return top + ay * (bottom - top);
+  }
+  // Whether a window of half-width h (plus a 1 px ring) warped by (c, A) stays inside the border.
+  bool WindowInside(const cv::Point2d& c, const cv::Matx22d& A, int h) const {
+    const double reach = h + 1.0;
+    const double ex = (std::abs(A(0, 0)) + std::abs(A(0, 1))) * reach, ey = (std::abs(A(1, 0)) + std::abs(A(1, 1))) * reach;
+    const double lo = -LkPyramid::kBorder + 2.0;
+    return c.x - ex >= lo && c.y - ey >= lo && c.x + ex <= cols - lo - 2 && c.y + ey <= rows - lo - 2;
+  }
+};
+
+// Sums over a window's arrays, padded with zeros to a multiple of 8: eight independent partial
+// sums, which the compiler keeps in vector lanes (a single running sum is one long dependency
+// chain that strict floating point may not reorder).
+constexpr int kLanes = 8;
+int Padded(int n) { return (n + kLanes - 1) / kLanes * kLanes; }
+float Dot(const float* a, const float* b, int n) {
+  float acc[kLanes] = {};
+  for (int i = 0; i < n; i += kLanes)
+    for (int l = 0; l < kLanes; ++l) acc[l] += a[i + l] * b[i + l];
+  float s = 0;
+  for (float x : acc) s += x;
+  return s;
+}
+float Sum(const float* a, int n) {
+  float acc[kLanes] = {};
+  for (int i = 0; i < n; i += kLanes)
+    for (int l = 0; l < kLanes; ++l) acc[l] += a[i + l];
+  float s = 0;
+  for (float x : acc) s += x;
+  return s;
+}
+
+}  // namespace
+
+bool AlignAffine(const LkPyramid& ref, cv::Point2f ref_pt, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A_io, const AffineOptions& o) {
+  const PaddedLevel T_img(ref.level(0)), I_img(cur.level(0));
+  const int h = o.window / 2, n = 2 * h + 1, np = n * n;
+  constexpr int kMaxN = LkPyramid::kMaxWindow, kMaxG = kMaxN + 2;
+  if (n > kMaxN) return false;
+  const cv::Point2d r(ref_pt.x, ref_pt.y);
+  if (!T_img.WindowInside(r, cv::Matx22d::eye(), h)) return false;
+  const float B = static_cast<float>(LkPyramid::kBorder);
+  // The template on an (n+2)^2 grid (a 1 px ring for central-difference gradients); every sample
+  // has the same sub-pixel weights.
+  const int g = n + 2;
+  float Tg[kMaxG * kMaxG];
+  for (int v = 0; v < g; ++v)
+    for (int u = 0; u < g; ++u) Tg[v * g + u] = T_img.Sample(static_cast<float>(r.x) + B + (u - h - 1), static_cast<float>(r.y) + B + (v - h - 1));
+  // The template (zero mean) and its steepest-descent images d T / d p, one array per parameter
+  // of W(x; p) = ((1 + p0) x + p2 y + p4, p1 x + (1 + p3) y + p5), at p = 0.
+  const int npp = Padded(np);
+  constexpr int kMaxP = (kMaxN * kMaxN + kLanes - 1) / kLanes * kLanes;
+  float T[kMaxP], sd[6][kMaxP], I[kMaxP];
+  for (int i = np; i < npp; ++i) {  // The padding: zero in every array, so it adds nothing.
+    T[i] = I[i] = 0;
+    for (auto& s : sd) s[i] = 0;
+  }
+  for (int v = 0; v < n; ++v) {
+    for (int u = 0; u < n; ++u) {
+      const int i = v * n + u, gi = (v + 1) * g + (u + 1);
+      T[i] = Tg[gi];
+      const float tx = 0.5f * (Tg[gi + 1] - Tg[gi - 1]), ty = 0.5f * (Tg[gi + g] - Tg[gi - g]);
+      const float x = static_cast<float>(u - h), y = static_cast<float>(v - h);
+      sd[0][i] = tx * x, sd[1][i] = ty * x, sd[2][i] = tx * y, sd[3][i] = ty * y, sd[4][i] = tx, sd[5][i] = ty;
+    }
+  }
+  const float t_mean = Sum(T, npp) / static_cast<float>(np);
+  for (int i = 0; i < np; ++i) T[i] -= t_mean;
+  const double t_var = Dot(T, T, npp);
+  if (!(t_var > np * 1.0)) return false;  // Under 1 grey level of deviation: no texture to align.
+  cv::Matx<double, 6, 6> H;
+  for (int a = 0; a < 6; ++a) {
+    for (int b = a; b < 6; ++b) {
+      H(a, b) = H(b, a) = Dot(sd[a], sd[b], npp);
+    }
+  }
+  // The translation block's smaller eigenvalue per pixel (grey levels^2 per px^2): too little
+  // gradient makes the warp unobservable.
+  const double ha = H(4, 4), hb = H(4, 5), hc = H(5, 5);
+  if ((ha + hc - std::sqrt((ha - hc) * (ha - hc) + 4 * hb * hb)) / (2.0 * np) < 1.0) return false;
+  cv::Matx<double, 6, 6> H_inv;
+  if (cv::invert(H, H_inv, cv::DECOMP_CHOLESKY) == 0) return false;
+  const double t_dev = std::sqrt(t_var / np);
+
+  cv::Matx22d A(A_io->val[0], A_io->val[1], A_io->val[2], A_io->val[3]);
+  cv::Point2d p(pt->x, pt->y);
+  bool converged = false;
+  for (int it = 0; it < o.max_iterations; ++it) {
+    if (!I_img.WindowInside(p, A, h)) return false;
+    // The current image under the warp, row by row (x steps by A's first column).
+    const float a00 = static_cast<float>(A(0, 0)), a01 = static_cast<float>(A(0, 1)), a10 = static_cast<float>(A(1, 0)), a11 = static_cast<float>(A(1, 1));
+    for (int v = 0; v < n; ++v) {
+      const float y = static_cast<float>(v - h), x0 = static_cast<float>(-h);
+      float xs = static_cast<float>(p.x) + B + a00 * x0 + a01 * y, ys = static_cast<float>(p.y) + B + a10 * x0 + a11 * y;
+      for (int u = 0; u < n; ++u, xs += a00, ys += a10) {
+        I[v * n + u] = I_img.Sample(xs, ys);
+      }
+    }
+    const float i_mean = Sum(I, npp) / static_cast<float>(np);
+    for (int i = 0; i < np; ++i) I[i] -= i_mean;
+    const float i_var = Dot(I, I, npp);
+    if (!(i_var > np * 1.0f)) return false;
+    const float scale = static_cast<float>(t_dev / std::sqrt(i_var / np));
+    for (int i = 0; i < np; ++i) I[i] = I[i] * scale - T[i];  // The error.
+    cv::Vec<double, 6> rhs;
+    for (int k = 0; k < 6; ++k) rhs[k] = Dot(sd[k], I, npp);
+    const cv::Vec<double, 6> dp = H_inv * rhs;
+    // W <- W o W(dp)^-1, with W(dp) = (I + D, t): A' = A (I + D)^-1, p' = p - A' t.
+    const cv::Matx22d M(1 + dp[0], dp[2], dp[1], 1 + dp[3]);
+    const double det = M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0);
+    if (!(std::abs(det) > 1e-6)) return false;
+    A = A * (cv::Matx22d(M(1, 1), -M(0, 1), -M(1, 0), M(0, 0)) * (1.0 / det));
+    const cv::Vec2d shift = A * cv::Vec2d(dp[4], dp[5]);
+    p.x -= shift[0], p.y -= shift[1];
+    if (std::hypot(shift[0], shift[1]) < o.epsilon) {
+      converged = true;
+      break;
+    }
+  }
+  if (!converged) return false;
+  // A's singular values: the patch neither shrank nor grew by more than 2x, nor folded.
+  const cv::Matx22d AtA = A.t() * A;
+  const double tr = AtA(0, 0) + AtA(1, 1), disc = std::sqrt(std::max(0.0, (AtA(0, 0) - AtA(1, 1)) * (AtA(0, 0) - AtA(1, 1)) + 4 * AtA(0, 1) * AtA(0, 1)));
+  const double s_max = std::sqrt(0.5 * (tr + disc)), s_min = std::sqrt(std::max(0.0, 0.5 * (tr - disc)));
+  const double detA = A(0, 0) * A(1, 1) - A(0, 1) * A(1, 0);
+  if (!(detA > 0 && s_max <= 2.0 && s_min >= 0.5)) return false;
+  *pt = cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y));
+  *A_io = cv::Matx22f(static_cast<float>(A(0, 0)), static_cast<float>(A(0, 1)), static_cast<float>(A(1, 0)), static_cast<float>(A(1, 1)));
+  return true;
+}
+
+}  // namespace omni::vio::internal

@@ -68,3 +68,24 @@ void TrackLkPortable(const LkPyramid& prev, const LkPyramid& next, const std::ve
                      std::vector<uint8_t>* status, const LkOptions& o);
 
 }  // namespace omni::vio::internal
+
+namespace omni::vio::internal {
+
+// Affine re-alignment of a feature to its first appearance (the keyframes' drift correction):
+// the template is `ref`'s level 0 around ref_pt; it finds the warp x -> pt + A x (x relative to
+// ref_pt, in px) under which `cur`'s level 0 matches it, up to a gain and an offset of brightness
+// (the current patch is normalised to the template's mean and deviation each iteration), by
+// inverse-compositional Gauss-Newton on the six affine parameters (Baker & Matthews 2004). A
+// translation-only alignment is biased once the patch has changed its scale or shape (0.2 px of
+// median error after 8 frames, 0.9 px after 40 on the simulated flights); the affine one follows
+// that change. *pt and *A hold the starting warp (the track's position and its last A) and get
+// the result; false where the template has too little texture, the window leaves the images, the
+// warp degenerates (A's singular values outside [0.5, 2]) or it does not converge.
+struct AffineOptions {
+  int window = 15;  // 5..LkPyramid::kMaxWindow px, odd.
+  int max_iterations = 20;
+  double epsilon = 0.01;  // Stop when the window's centre moves less than this, px.
+};
+bool AlignAffine(const LkPyramid& ref, cv::Point2f ref_pt, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A, const AffineOptions& o);
+
+}  // namespace omni::vio::internal

@@ -105,21 +105,22 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
   std::sort(cross_px.begin(), cross_px.end());
   std::printf("%zu cross-camera matches: median error %.3f px, p90 %.3f px\n", cross_px.size(), cross_px[cross_px.size() / 2],
               cross_px[cross_px.size() * 9 / 10]);
-  // With the cross-camera search on 2 pyramid levels and its check on 3 (FrontendOptions): 3493
-  // matches, median 0.311 px, p90 1.004 px; on 4 and 4 levels: 2782 matches, 0.288 and 0.946 px
-  // (the added matches are harder ones; VIO's ATE over six flights improved with them).
-  EXPECT_LT(cross_px[cross_px.size() / 2], 0.33);
-  EXPECT_LT(cross_px[cross_px.size() * 9 / 10], 1.05);
+  // Each match re-aligned by an affine warp seeded from the two cylinders' local map
+  // (frontend.cross_affine): 3347 matches, median 0.111 px, p90 0.283 px; translation-only (as
+  // the LK search leaves them): 3414, 0.307 and 1.010 px.
+  EXPECT_LT(cross_px[cross_px.size() / 2], 0.15);
+  EXPECT_LT(cross_px[cross_px.size() * 9 / 10], 0.40);
   for (auto& [k, e] : err_px) {
     ASSERT_GT(e.size(), 100u);
     std::sort(e.begin(), e.end());
     const double median = e[e.size() / 2], p90 = e[e.size() * 9 / 10];
     std::printf("%zu tracks over %d frames: median error %.3f px, p90 %.3f px (cylinder f = %.1f px/rad)\n", e.size(), k, median, p90, (*fe)->focal_px());
-    // The error grows with the perspective change of the patch (translation-only alignment):
-    // measured 0.20 / 0.88 px medians at 8 / 40 frames, which the estimator models as noise that
-    // grows with the time between two observations (estimator.pixel_sigma_per_s).
-    EXPECT_LT(median, k == 8 ? 0.3 : 1.2);
-    EXPECT_LT(p90, k == 8 ? 0.8 : 3.5);
+    // Re-aligned to their first appearance by an affine warp at the keyframes
+    // (frontend.refine_affine): medians 0.111 / 0.159 px at 8 / 40 frames (380 / 275 tracks), p90
+    // 0.285 / 0.460 px. By translation only, whose error grows with the perspective change of the
+    // patch: 0.178 / 0.556 px (385 / 331 tracks), p90 0.400 / 1.325 px.
+    EXPECT_LT(median, k == 8 ? 0.15 : 0.22);
+    EXPECT_LT(p90, k == 8 ? 0.40 : 0.65);
   }
 }
 

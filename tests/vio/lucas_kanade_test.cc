@@ -39,7 +39,9 @@ struct Pair {
   cv::Matx23d A;  // b(A p) = a(p).
 };
 
-Pair MakePair(double angle, double dx, double dy, uint32_t seed) {
+// The second image is the first moved by the linear map L about the image centre and shifted by
+// (dx, dy), its brightness scaled by gain and offset.
+Pair MakeWarpedPair(const cv::Matx22d& L, double dx, double dy, uint32_t seed, double gain = 1, double offset = 0) {
   const cv::Mat tex = Texture(seed);
   cv::Mat a32, b32;
   // Both images are sampled from the texture (bicubic, downscaled by 2), so neither is a bilinear
@@ -47,19 +49,23 @@ Pair MakePair(double angle, double dx, double dy, uint32_t seed) {
   const cv::Point2d c(kW / 2.0, kH / 2.0);
   const cv::Matx23d to_tex(2, 0, 0.5, 0, 2, 0.5);  // Image px -> texture px (centres).
   cv::Matx33d A = cv::Matx33d::eye();
-  const double ca = std::cos(angle), sa = std::sin(angle);
-  A(0, 0) = ca, A(0, 1) = -sa, A(1, 0) = sa, A(1, 1) = ca;
-  A(0, 2) = c.x - ca * c.x + sa * c.y + dx;
-  A(1, 2) = c.y - sa * c.x - ca * c.y + dy;
+  A(0, 0) = L(0, 0), A(0, 1) = L(0, 1), A(1, 0) = L(1, 0), A(1, 1) = L(1, 1);
+  A(0, 2) = c.x - L(0, 0) * c.x - L(0, 1) * c.y + dx;
+  A(1, 2) = c.y - L(1, 0) * c.x - L(1, 1) * c.y + dy;
   const cv::Matx33d T(to_tex(0, 0), 0, to_tex(0, 2), 0, to_tex(1, 1), to_tex(1, 2), 0, 0, 1);
   const cv::Matx33d Ma = T, Mb = T * A.inv();
   cv::warpAffine(tex, a32, cv::Mat(Ma).rowRange(0, 2), cv::Size(kW, kH), cv::INTER_CUBIC | cv::WARP_INVERSE_MAP, cv::BORDER_REFLECT_101);
   cv::warpAffine(tex, b32, cv::Mat(Mb).rowRange(0, 2), cv::Size(kW, kH), cv::INTER_CUBIC | cv::WARP_INVERSE_MAP, cv::BORDER_REFLECT_101);
   Pair p;
   a32.convertTo(p.a, CV_8U);
-  b32.convertTo(p.b, CV_8U);
+  b32.convertTo(p.b, CV_8U, gain, offset);
   p.A = cv::Matx23d(A(0, 0), A(0, 1), A(0, 2), A(1, 0), A(1, 1), A(1, 2));
   return p;
+}
+
+Pair MakePair(double angle, double dx, double dy, uint32_t seed) {
+  const double ca = std::cos(angle), sa = std::sin(angle);
+  return MakeWarpedPair(cv::Matx22d(ca, -sa, sa, ca), dx, dy, seed);
 }
 
 cv::Point2f Apply(const cv::Matx23d& A, const cv::Point2f& p) {
@@ -234,6 +240,57 @@ TEST(LucasKanade, PyramidLevelsAreOpenCvs) {
     cv::copyMakeBorder(cv_pyr[l], theirs, 11, 11, 11, 11, cv::BORDER_REFLECT_101);
     EXPECT_EQ(cv::norm(whole, theirs, cv::NORM_INF), 0) << "level " << l;
   }
+}
+
+// The keyframes' affine re-alignment on a patch scaled by 1.15, turned by 8 deg and sheared, with
+// its brightness scaled by 0.8 and offset by 20 grey levels: started from the truth's position
+// rounded to the pixel and an identity warp, it lands on the truth (165 points, median 0.009 px,
+// against 0.353 px of a translation-only alignment started the same way) and recovers the linear
+// map (entries within 0.011); a flat template and a window off the image fail.
+TEST(AlignAffine, RecoversAScaledTurnedShearedPatch) {
+  const double ang = 8 * M_PI / 180, ca = std::cos(ang), sa = std::sin(ang);
+  const cv::Matx22d L = cv::Matx22d(ca, -sa, sa, ca) * cv::Matx22d(1.15, 0.06, 0, 1.15);
+  const Pair pr = MakeWarpedPair(L, 3.3, -2.6, 11, 0.8, 20);
+  const LkPyramid a = LkPyramid::FromImage(pr.a, 0, 8), b = LkPyramid::FromImage(pr.b, 0, 8);
+  std::vector<double> err_affine, err_translation;
+  double worst_map = 0;
+  int failed = 0;
+  for (const cv::Point2f& p : Corners(pr.a)) {
+    const cv::Point2f truth = Apply(pr.A, p);
+    if (truth.x < 20 || truth.y < 20 || truth.x > kW - 20 || truth.y > kH - 20 || p.x < 20 || p.y < 20 || p.x > kW - 20 || p.y > kH - 20) continue;
+    cv::Point2f q(std::round(truth.x), std::round(truth.y));
+    cv::Matx22f A = cv::Matx22f::eye();
+    if (!AlignAffine(a, p, b, &q, &A, AffineOptions{})) {
+      ++failed;
+      continue;
+    }
+    err_affine.push_back(cv::norm(q - truth));
+    for (int k = 0; k < 4; ++k) worst_map = std::max(worst_map, std::abs(A.val[k] - L.val[k]));
+    std::vector<cv::Point2f> to{cv::Point2f(std::round(truth.x), std::round(truth.y))};
+    std::vector<uint8_t> st;
+    LkOptions o;
+    o.window = 15, o.max_level = 0, o.use_initial = true;
+    TrackLk(a, b, {p}, &to, &st, o);
+    if (st[0]) err_translation.push_back(cv::norm(to[0] - truth));
+  }
+  ASSERT_GT(err_affine.size(), 100u);
+  EXPECT_LT(failed, static_cast<int>(err_affine.size()) / 20);
+  const double med = Median(err_affine), med_t = Median(err_translation);
+  std::printf("affine: %zu points, median error %.3f px (translation only: %.3f px), worst linear-map entry error %.4f, %d failed\n", err_affine.size(), med,
+              med_t, worst_map, failed);
+  EXPECT_LT(med, 0.05);
+  EXPECT_LT(med, 0.5 * med_t);
+  EXPECT_LT(worst_map, 0.05);
+
+  // No texture: refused.
+  const cv::Mat flat(kH, kW, CV_8UC1, cv::Scalar(128));
+  const LkPyramid f = LkPyramid::FromImage(flat, 0, 8);
+  cv::Point2f q(100, 100);
+  cv::Matx22f A = cv::Matx22f::eye();
+  EXPECT_FALSE(AlignAffine(f, cv::Point2f(100, 100), f, &q, &A, AffineOptions{}));
+  // A window past the image's border.
+  q = cv::Point2f(-30, 50);
+  EXPECT_FALSE(AlignAffine(a, cv::Point2f(100, 100), b, &q, &A, AffineOptions{}));
 }
 
 }  // namespace

@@ -32,11 +32,16 @@ class WindowSolver;
 }
 
 struct EstimatorOptions {
-  int window = 10;           // Keyframes in the window.
-  double pixel_sigma = 0.5;  // Feature noise in the tracking image, px.
-  // Growth of the noise with the time between the two observations of a factor, px/s: tracks
-  // drift (a translation-only tracker follows a patch that perspective keeps deforming).
-  double pixel_sigma_per_s = 1.0;
+  int window = 10;  // Keyframes in the window.
+  // Feature noise in the tracking image, px. The front end's tracks against the simulator's scene
+  // (Frontend.TracksAgreeWithTheSceneGeometry): median error 0.11 px after 8 frames, 0.16 px after
+  // 40, cross-camera matches 0.11 px (p90 0.28-0.46 px), i.e. about 0.1-0.15 px per axis with
+  // heavier tails; 0.2 px keeps the covariance consistent (NEES in BatchVio's test).
+  double pixel_sigma = 0.2;
+  // Growth of the noise with the time between the two observations of a factor, px/s: what is
+  // left of the tracks' drift after the affine re-alignment to their first appearance (0.11 ->
+  // 0.16 px from 0.4 s to 2 s).
+  double pixel_sigma_per_s = 0.1;
   double huber_px = 2.0;           // Huber threshold, px.
   double outlier_px = 6.0;         // Observations with a larger error after a solve are dropped, px.
   int max_iterations = 10;         // Solver steps per solve (kept or not).

@@ -65,6 +65,11 @@ struct FrontendOptions {
   int cross_lk_levels = 1;
   int cross_fb_levels = 2;
   double refine_max_shift_px = 2.0;  // Larger corrections are not trusted (the track is dropped).
+  // The re-alignment's warp: affine (the patch's change of scale and shape followed, with a gain
+  // and offset of brightness) or translation only; and its window.
+  bool refine_affine = true;
+  bool cross_affine = true;  // The cross-camera matches re-aligned the same way (from the cylinders' local map).
+  int refine_window_px = 15;
 
   Status Validate() const;
   template <typename V>
@@ -89,6 +94,9 @@ struct FrontendOptions {
     v.Field("cross_lk_levels", &cross_lk_levels, "Lucas-Kanade pyramid levels (maxLevel) of the cross-camera search");
     v.Field("cross_fb_levels", &cross_fb_levels, "pyramid levels (maxLevel) of the cross-camera backward check");
     v.Field("refine_max_shift_px", &refine_max_shift_px, "larger re-alignments drop the track, px");
+    v.Field("refine_affine", &refine_affine, "re-align with an affine warp and brightness gain/offset (false: translation only)");
+    v.Field("cross_affine", &cross_affine, "re-align cross-camera matches with an affine warp seeded by the rig's geometry");
+    v.Field("refine_window_px", &refine_window_px, "window of the affine re-alignment, px (odd)");
   }
 };
 
@@ -158,7 +166,8 @@ class Frontend {
     // frame-to-frame drift does not accumulate along a track.
     Pyramid ref_img;
     cv::Point2f ref_pt;
-    bool at_keyframe = false;  // Seen in the last keyframe, along kf_bearing (the RANSAC's other view).
+    cv::Matx22f ref_A = cv::Matx22f::eye();  // The affine re-alignment's last warp of the reference patch.
+    bool at_keyframe = false;                // Seen in the last keyframe, along kf_bearing (the RANSAC's other view).
     Eigen::Vector3d kf_bearing = Eigen::Vector3d::Zero();
     Eigen::Vector3d bearing = Eigen::Vector3d::Zero();  // In the last processed image (its velocity's origin).
   };
@@ -176,6 +185,8 @@ class Frontend {
   Frontend() = default;
   bool Bearing(const Camera& c, const cv::Point2f& uv, Eigen::Vector3d* b) const;
   Result<FrontendFrame> ProcessOracle(const formats::FrameSet& frame_set);
+  // The tracking image position of a point in the camera frame, inside the image or not.
+  bool Project(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* uv) const;
   bool Pixel(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* uv) const;
   // The share of camera `from`'s tracking image whose directions camera `to`'s also sees.
   double SharedView(size_t from, size_t to) const;
