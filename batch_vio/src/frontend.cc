@@ -323,7 +323,9 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
       std::vector<cv::Point2f> corners;
       cv::goodFeaturesToTrack(cur, corners, o_.max_features - static_cast<int>(tracks.size()), o_.quality_level, o_.min_distance_px, mask);
       for (const auto& p : corners) {
-        tracks.push_back({p, next_id_++, 0, pyr, p});
+        Track tr;
+        tr.pt = tr.ref_pt = p, tr.id = next_id_++, tr.ref_img = pyr;
+        tracks.push_back(std::move(tr));
         ++out.new_features;
       }
     }
@@ -363,9 +365,14 @@ std::vector<bool> Frontend::RefineToReference(Camera& c) const {
     for (const auto& [ref, idx] : groups) {
       for (size_t i : idx) {
         Track& tr = c.tracks[i];
+        if (!tr.ref_template) {
+          auto t = std::make_shared<internal::AffineTemplate>();
+          t->Build(*ref, tr.ref_pt, ao.window);  // A failed build is kept (not ok): the track is dropped below.
+          tr.ref_template = std::move(t);
+        }
         cv::Point2f p = tr.pt;
         cv::Matx22f A = tr.ref_A;
-        if (!internal::AlignAffine(*ref, tr.ref_pt, *c.prev, &p, &A, ao) || cv::norm(p - tr.pt) > o_.refine_max_shift_px) {
+        if (!internal::AlignAffine(*tr.ref_template, *c.prev, &p, &A, ao) || cv::norm(p - tr.pt) > o_.refine_max_shift_px) {
           drop[i] = true;
           continue;
         }

@@ -113,6 +113,44 @@ struct PaddedLevel {
   }
 };
 
+// n bilinear samples along a row of the warped window: at (xs + u dx, ys + u dy), u = 0..n-1
+// (border-shifted coordinates, inside the border).
+void SampleRowPortable(const PaddedLevel& img, float xs, float ys, float dx, float dy, int n, float* out) {
+  for (int u = 0; u < n; ++u) out[u] = img.Sample(xs + static_cast<float>(u) * dx, ys + static_cast<float>(u) * dy);
+}
+
+#if defined(__x86_64__)
+// Eight samples at a time: the four neighbours of each by two 32-bit gathers (a pixel and the one
+// right of it in the low bytes, from this row and the next).
+__attribute__((target("avx2,fma"))) void SampleRowAvx2(const PaddedLevel& img, float xs, float ys, float dx, float dy, int n, float* out) {
+  const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i step = _mm256_set1_epi32(static_cast<int>(img.step)), low = _mm256_set1_epi32(0xFF);
+  const int* base = reinterpret_cast<const int*>(img.origin);
+  if (n < 8) return SampleRowPortable(img, xs, ys, dx, dy, n, out);
+  for (int u0 = 0; u0 < n; u0 += 8) {
+    const int u = std::min(u0, n - 8);  // The last eight overlap the ones before (same values).
+    const __m256 uu = _mm256_add_ps(lane, _mm256_set1_ps(static_cast<float>(u)));
+    const __m256 x = _mm256_fmadd_ps(uu, _mm256_set1_ps(dx), _mm256_set1_ps(xs)), y = _mm256_fmadd_ps(uu, _mm256_set1_ps(dy), _mm256_set1_ps(ys));
+    const __m256i ix = _mm256_cvttps_epi32(x), iy = _mm256_cvttps_epi32(y);
+    const __m256 ax = _mm256_sub_ps(x, _mm256_cvtepi32_ps(ix)), ay = _mm256_sub_ps(y, _mm256_cvtepi32_ps(iy));
+    const __m256i off = _mm256_add_epi32(_mm256_mullo_epi32(iy, step), ix);
+    const __m256i top = _mm256_i32gather_epi32(base, off, 1), bot = _mm256_i32gather_epi32(base, _mm256_add_epi32(off, step), 1);
+    const __m256 p00 = _mm256_cvtepi32_ps(_mm256_and_si256(top, low)), p01 = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(top, 8), low));
+    const __m256 p10 = _mm256_cvtepi32_ps(_mm256_and_si256(bot, low)), p11 = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(bot, 8), low));
+    const __m256 t = _mm256_fmadd_ps(ax, _mm256_sub_ps(p01, p00), p00), b = _mm256_fmadd_ps(ax, _mm256_sub_ps(p11, p10), p10);
+    _mm256_storeu_ps(out + u, _mm256_fmadd_ps(ay, _mm256_sub_ps(b, t), t));
+  }
+}
+#endif
+
+void SampleRow(const PaddedLevel& img, float xs, float ys, float dx, float dy, int n, float* out) {
+#if defined(__x86_64__)
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  if (avx2) return SampleRowAvx2(img, xs, ys, dx, dy, n, out);
+#endif
+  SampleRowPortable(img, xs, ys, dx, dy, n, out);
+}
+
 // Sums over a window's arrays, padded with zeros to a multiple of 8: eight independent partial
 // sums, which the compiler keeps in vector lanes (a single running sum is one long dependency
 // chain that strict floating point may not reorder).
@@ -137,56 +175,67 @@ float Sum(const float* a, int n) {
 
 }  // namespace
 
-bool AlignAffine(const LkPyramid& ref, cv::Point2f ref_pt, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A_io, const AffineOptions& o) {
-  const PaddedLevel T_img(ref.level(0)), I_img(cur.level(0));
-  const int h = o.window / 2, n = 2 * h + 1, np = n * n;
-  constexpr int kMaxN = LkPyramid::kMaxWindow, kMaxG = kMaxN + 2;
-  if (n > kMaxN) return false;
+bool AffineTemplate::Build(const LkPyramid& ref, cv::Point2f ref_pt, int window) {
+  data_.clear();
+  t_dev_ = 0;
+  const PaddedLevel T_img(ref.level(0));
+  h_ = window / 2, n_ = 2 * h_ + 1, np_ = n_ * n_, npp_ = Padded(np_);
+  constexpr int kMaxG = LkPyramid::kMaxWindow + 2;
+  if (n_ > LkPyramid::kMaxWindow) return false;
   const cv::Point2d r(ref_pt.x, ref_pt.y);
-  if (!T_img.WindowInside(r, cv::Matx22d::eye(), h)) return false;
+  if (!T_img.WindowInside(r, cv::Matx22d::eye(), h_)) return false;
   const float B = static_cast<float>(LkPyramid::kBorder);
   // The template on an (n+2)^2 grid (a 1 px ring for central-difference gradients); every sample
   // has the same sub-pixel weights.
-  const int g = n + 2;
+  const int g = n_ + 2;
   float Tg[kMaxG * kMaxG];
   for (int v = 0; v < g; ++v)
-    for (int u = 0; u < g; ++u) Tg[v * g + u] = T_img.Sample(static_cast<float>(r.x) + B + (u - h - 1), static_cast<float>(r.y) + B + (v - h - 1));
+    for (int u = 0; u < g; ++u) Tg[v * g + u] = T_img.Sample(static_cast<float>(r.x) + B + (u - h_ - 1), static_cast<float>(r.y) + B + (v - h_ - 1));
   // The template (zero mean) and its steepest-descent images d T / d p, one array per parameter
-  // of W(x; p) = ((1 + p0) x + p2 y + p4, p1 x + (1 + p3) y + p5), at p = 0.
-  const int npp = Padded(np);
-  constexpr int kMaxP = (kMaxN * kMaxN + kLanes - 1) / kLanes * kLanes;
-  float T[kMaxP], sd[6][kMaxP], I[kMaxP];
-  for (int i = np; i < npp; ++i) {  // The padding: zero in every array, so it adds nothing.
-    T[i] = I[i] = 0;
-    for (auto& s : sd) s[i] = 0;
-  }
-  for (int v = 0; v < n; ++v) {
-    for (int u = 0; u < n; ++u) {
-      const int i = v * n + u, gi = (v + 1) * g + (u + 1);
+  // of W(x; p) = ((1 + p0) x + p2 y + p4, p1 x + (1 + p3) y + p5), at p = 0; the padding past
+  // np_ is zero in every array, so it adds nothing to the sums.
+  data_.assign(static_cast<size_t>(7) * npp_, 0.0f);
+  float* T = data_.data();
+  for (int v = 0; v < n_; ++v) {
+    for (int u = 0; u < n_; ++u) {
+      const int i = v * n_ + u, gi = (v + 1) * g + (u + 1);
       T[i] = Tg[gi];
       const float tx = 0.5f * (Tg[gi + 1] - Tg[gi - 1]), ty = 0.5f * (Tg[gi + g] - Tg[gi - g]);
-      const float x = static_cast<float>(u - h), y = static_cast<float>(v - h);
-      sd[0][i] = tx * x, sd[1][i] = ty * x, sd[2][i] = tx * y, sd[3][i] = ty * y, sd[4][i] = tx, sd[5][i] = ty;
+      const float x = static_cast<float>(u - h_), y = static_cast<float>(v - h_);
+      const float d[6] = {tx * x, ty * x, tx * y, ty * y, tx, ty};
+      for (int k = 0; k < 6; ++k) sd(k)[i] = d[k];
     }
   }
-  const float t_mean = Sum(T, npp) / static_cast<float>(np);
-  for (int i = 0; i < np; ++i) T[i] -= t_mean;
-  const double t_var = Dot(T, T, npp);
-  if (!(t_var > np * 1.0)) return false;  // Under 1 grey level of deviation: no texture to align.
+  const float t_mean = Sum(T, npp_) / static_cast<float>(np_);
+  for (int i = 0; i < np_; ++i) T[i] -= t_mean;
+  const double t_var = Dot(T, T, npp_);
+  if (!(t_var > np_ * 1.0)) return false;  // Under 1 grey level of deviation: no texture to align.
   cv::Matx<double, 6, 6> H;
-  for (int a = 0; a < 6; ++a) {
-    for (int b = a; b < 6; ++b) {
-      H(a, b) = H(b, a) = Dot(sd[a], sd[b], npp);
-    }
-  }
+  for (int a = 0; a < 6; ++a)
+    for (int b = a; b < 6; ++b) H(a, b) = H(b, a) = Dot(sd(a), sd(b), npp_);
   // The translation block's smaller eigenvalue per pixel (grey levels^2 per px^2): too little
   // gradient makes the warp unobservable.
   const double ha = H(4, 4), hb = H(4, 5), hc = H(5, 5);
-  if ((ha + hc - std::sqrt((ha - hc) * (ha - hc) + 4 * hb * hb)) / (2.0 * np) < 1.0) return false;
-  cv::Matx<double, 6, 6> H_inv;
-  if (cv::invert(H, H_inv, cv::DECOMP_CHOLESKY) == 0) return false;
-  const double t_dev = std::sqrt(t_var / np);
+  if ((ha + hc - std::sqrt((ha - hc) * (ha - hc) + 4 * hb * hb)) / (2.0 * np_) < 1.0) return false;
+  if (cv::invert(H, H_inv_, cv::DECOMP_CHOLESKY) == 0) return false;
+  t_dev_ = std::sqrt(t_var / np_);
+  return true;
+}
 
+bool AlignAffine(const LkPyramid& ref, cv::Point2f ref_pt, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A_io, const AffineOptions& o) {
+  AffineTemplate t;
+  return t.Build(ref, ref_pt, o.window) && AlignAffine(t, cur, pt, A_io, o);
+}
+
+bool AlignAffine(const AffineTemplate& tmpl, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A_io, const AffineOptions& o) {
+  if (!tmpl.ok()) return false;
+  const PaddedLevel I_img(cur.level(0));
+  const int h = tmpl.h_, n = tmpl.n_, np = tmpl.np_, npp = tmpl.npp_;
+  const float* T = tmpl.data_.data();
+  const float B = static_cast<float>(LkPyramid::kBorder);
+  constexpr int kMaxP = (LkPyramid::kMaxWindow * LkPyramid::kMaxWindow + kLanes - 1) / kLanes * kLanes;
+  float I[kMaxP];
+  for (int i = np; i < npp; ++i) I[i] = 0;
   cv::Matx22d A(A_io->val[0], A_io->val[1], A_io->val[2], A_io->val[3]);
   cv::Point2d p(pt->x, pt->y);
   bool converged = false;
@@ -196,20 +245,17 @@ bool AlignAffine(const LkPyramid& ref, cv::Point2f ref_pt, const LkPyramid& cur,
     const float a00 = static_cast<float>(A(0, 0)), a01 = static_cast<float>(A(0, 1)), a10 = static_cast<float>(A(1, 0)), a11 = static_cast<float>(A(1, 1));
     for (int v = 0; v < n; ++v) {
       const float y = static_cast<float>(v - h), x0 = static_cast<float>(-h);
-      float xs = static_cast<float>(p.x) + B + a00 * x0 + a01 * y, ys = static_cast<float>(p.y) + B + a10 * x0 + a11 * y;
-      for (int u = 0; u < n; ++u, xs += a00, ys += a10) {
-        I[v * n + u] = I_img.Sample(xs, ys);
-      }
+      SampleRow(I_img, static_cast<float>(p.x) + B + a00 * x0 + a01 * y, static_cast<float>(p.y) + B + a10 * x0 + a11 * y, a00, a10, n, I + v * n);
     }
     const float i_mean = Sum(I, npp) / static_cast<float>(np);
     for (int i = 0; i < np; ++i) I[i] -= i_mean;
     const float i_var = Dot(I, I, npp);
     if (!(i_var > np * 1.0f)) return false;
-    const float scale = static_cast<float>(t_dev / std::sqrt(i_var / np));
+    const float scale = static_cast<float>(tmpl.t_dev_ / std::sqrt(i_var / np));
     for (int i = 0; i < np; ++i) I[i] = I[i] * scale - T[i];  // The error.
     cv::Vec<double, 6> rhs;
-    for (int k = 0; k < 6; ++k) rhs[k] = Dot(sd[k], I, npp);
-    const cv::Vec<double, 6> dp = H_inv * rhs;
+    for (int k = 0; k < 6; ++k) rhs[k] = Dot(tmpl.sd(k), I, npp);
+    const cv::Vec<double, 6> dp = tmpl.H_inv_ * rhs;
     // W <- W o W(dp)^-1, with W(dp) = (I + D, t): A' = A (I + D)^-1, p' = p - A' t.
     const cv::Matx22d M(1 + dp[0], dp[2], dp[1], 1 + dp[3]);
     const double det = M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0);

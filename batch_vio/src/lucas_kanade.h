@@ -88,4 +88,25 @@ struct AffineOptions {
 };
 bool AlignAffine(const LkPyramid& ref, cv::Point2f ref_pt, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A, const AffineOptions& o);
 
+// The template's part of the alignment (the patch, its steepest-descent images and the inverse
+// Gauss-Newton matrix), built once and kept with a track: its reference never changes.
+class AffineTemplate {
+ public:
+  // From `ref`'s level 0 around ref_pt; false (and not ok()) where the window leaves the image or
+  // the patch has too little texture.
+  bool Build(const LkPyramid& ref, cv::Point2f ref_pt, int window);
+  bool ok() const { return !data_.empty() && t_dev_ > 0; }
+
+ private:
+  friend bool AlignAffine(const AffineTemplate&, const LkPyramid&, cv::Point2f*, cv::Matx22f*, const AffineOptions&);
+  const float* sd(int k) const { return data_.data() + static_cast<size_t>(k + 1) * npp_; }
+  float* sd(int k) { return data_.data() + static_cast<size_t>(k + 1) * npp_; }
+  int h_ = 0, n_ = 0, np_ = 0, npp_ = 0;
+  std::vector<float> data_;  // The zero-mean template, then its six steepest-descent images, npp_ each.
+  cv::Matx<double, 6, 6> H_inv_;
+  double t_dev_ = 0;
+};
+// The same from a template built before (its window is the template's; o.window is not used).
+bool AlignAffine(const AffineTemplate& tmpl, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A, const AffineOptions& o);
+
 }  // namespace omni::vio::internal

@@ -30,6 +30,7 @@
 namespace omni::vio {
 namespace internal {
 class LkPyramid;
+class AffineTemplate;
 }  // namespace internal
 
 struct FrontendOptions {
@@ -166,8 +167,9 @@ class Frontend {
     // frame-to-frame drift does not accumulate along a track.
     Pyramid ref_img;
     cv::Point2f ref_pt;
-    cv::Matx22f ref_A = cv::Matx22f::eye();  // The affine re-alignment's last warp of the reference patch.
-    bool at_keyframe = false;                // Seen in the last keyframe, along kf_bearing (the RANSAC's other view).
+    cv::Matx22f ref_A = cv::Matx22f::eye();                        // The affine re-alignment's last warp of the reference patch.
+    std::shared_ptr<const internal::AffineTemplate> ref_template;  // Built at the first re-alignment.
+    bool at_keyframe = false;                                      // Seen in the last keyframe, along kf_bearing (the RANSAC's other view).
     Eigen::Vector3d kf_bearing = Eigen::Vector3d::Zero();
     Eigen::Vector3d bearing = Eigen::Vector3d::Zero();  // In the last processed image (its velocity's origin).
   };
