@@ -189,8 +189,7 @@ bool AffineTemplate::Build(const LkPyramid& ref, cv::Point2f ref_pt, int window)
   // has the same sub-pixel weights.
   const int g = n_ + 2;
   float Tg[kMaxG * kMaxG];
-  for (int v = 0; v < g; ++v)
-    for (int u = 0; u < g; ++u) Tg[v * g + u] = T_img.Sample(static_cast<float>(r.x) + B + (u - h_ - 1), static_cast<float>(r.y) + B + (v - h_ - 1));
+  for (int v = 0; v < g; ++v) SampleRow(T_img, static_cast<float>(r.x) + B - (h_ + 1), static_cast<float>(r.y) + B + (v - h_ - 1), 1.0f, 0.0f, g, Tg + v * g);
   // The template (zero mean) and its steepest-descent images d T / d p, one array per parameter
   // of W(x; p) = ((1 + p0) x + p2 y + p4, p1 x + (1 + p3) y + p5), at p = 0; the padding past
   // np_ is zero in every array, so it adds nothing to the sums.
