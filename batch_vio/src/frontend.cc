@@ -157,15 +157,13 @@ void Frontend::MatchAcross(size_t from, size_t to, const std::vector<Feature>& f
       // The match re-aligned with an affine warp, started from the local map between the two
       // cylinders at the assumed depth (cameras far apart see the patch sheared and scaled).
       const cv::Point2f p0 = pa[k];
-      cv::Matx22f A;
-      bool ok = true;
       cv::Point2f c0, cx, cy;
       Eigen::Vector3d r0, rx, ry;
-      ok = Bearing(a, p0, &r0) && Bearing(a, p0 + cv::Point2f(1, 0), &rx) && Bearing(a, p0 + cv::Point2f(0, 1), &ry) &&
-           Project(b, T_b_a * (o_.cross_depth_m * r0), &c0) && Project(b, T_b_a * (o_.cross_depth_m * rx), &cx) &&
-           Project(b, T_b_a * (o_.cross_depth_m * ry), &cy);
-      if (!ok) continue;
-      A = cv::Matx22f(cx.x - c0.x, cy.x - c0.x, cx.y - c0.y, cy.y - c0.y);
+      const bool seeded = Bearing(a, p0, &r0) && Bearing(a, p0 + cv::Point2f(1, 0), &rx) && Bearing(a, p0 + cv::Point2f(0, 1), &ry) &&
+                          Project(b, T_b_a * (o_.cross_depth_m * r0), &c0) && Project(b, T_b_a * (o_.cross_depth_m * rx), &cx) &&
+                          Project(b, T_b_a * (o_.cross_depth_m * ry), &cy);
+      if (!seeded) continue;
+      cv::Matx22f A(cx.x - c0.x, cy.x - c0.x, cx.y - c0.y, cy.y - c0.y);  // d(pixel in b) / d(pixel in a).
       internal::AffineOptions ao;
       ao.window = o_.refine_window_px;
       cv::Point2f q = pb[k];
