@@ -143,10 +143,18 @@ __attribute__((target("avx2,fma"))) void SampleRowAvx2(const PaddedLevel& img, f
 }
 #endif
 
-void SampleRow(const PaddedLevel& img, float xs, float ys, float dx, float dy, int n, float* out) {
+bool HaveAvx2() {
 #if defined(__x86_64__)
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  if (avx2) return SampleRowAvx2(img, xs, ys, dx, dy, n, out);
+  return avx2;
+#else
+  return false;
+#endif
+}
+
+void SampleRow(const PaddedLevel& img, float xs, float ys, float dx, float dy, int n, float* out, bool simd = true) {
+#if defined(__x86_64__)
+  if (simd && HaveAvx2()) return SampleRowAvx2(img, xs, ys, dx, dy, n, out);
 #endif
   SampleRowPortable(img, xs, ys, dx, dy, n, out);
 }
@@ -227,6 +235,16 @@ bool AlignAffine(const LkPyramid& ref, cv::Point2f ref_pt, const LkPyramid& cur,
 }
 
 bool AlignAffine(const AffineTemplate& tmpl, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A_io, const AffineOptions& o) {
+  return detail::AlignAffineImpl(tmpl, cur, pt, A_io, o, true);
+}
+
+bool AlignAffinePortable(const AffineTemplate& tmpl, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A_io, const AffineOptions& o) {
+  return detail::AlignAffineImpl(tmpl, cur, pt, A_io, o, false);
+}
+
+namespace detail {
+
+bool AlignAffineImpl(const AffineTemplate& tmpl, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A_io, const AffineOptions& o, bool simd) {
   if (!tmpl.ok()) return false;
   const PaddedLevel I_img(cur.level(0));
   const int h = tmpl.h_, n = tmpl.n_, np = tmpl.np_, npp = tmpl.npp_;
@@ -244,7 +262,7 @@ bool AlignAffine(const AffineTemplate& tmpl, const LkPyramid& cur, cv::Point2f* 
     const float a00 = static_cast<float>(A(0, 0)), a01 = static_cast<float>(A(0, 1)), a10 = static_cast<float>(A(1, 0)), a11 = static_cast<float>(A(1, 1));
     for (int v = 0; v < n; ++v) {
       const float y = static_cast<float>(v - h), x0 = static_cast<float>(-h);
-      SampleRow(I_img, static_cast<float>(p.x) + B + a00 * x0 + a01 * y, static_cast<float>(p.y) + B + a10 * x0 + a11 * y, a00, a10, n, I + v * n);
+      SampleRow(I_img, static_cast<float>(p.x) + B + a00 * x0 + a01 * y, static_cast<float>(p.y) + B + a10 * x0 + a11 * y, a00, a10, n, I + v * n, simd);
     }
     const float i_mean = Sum(I, npp) / static_cast<float>(np);
     for (int i = 0; i < np; ++i) I[i] -= i_mean;
@@ -278,5 +296,7 @@ bool AlignAffine(const AffineTemplate& tmpl, const LkPyramid& cur, cv::Point2f* 
   *A_io = cv::Matx22f(static_cast<float>(A(0, 0)), static_cast<float>(A(0, 1)), static_cast<float>(A(1, 0)), static_cast<float>(A(1, 1)));
   return true;
 }
+
+}  // namespace detail
 
 }  // namespace omni::vio::internal

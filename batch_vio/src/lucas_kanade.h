@@ -88,6 +88,11 @@ struct AffineOptions {
 };
 bool AlignAffine(const LkPyramid& ref, cv::Point2f ref_pt, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A, const AffineOptions& o);
 
+class AffineTemplate;
+namespace detail {
+bool AlignAffineImpl(const AffineTemplate& tmpl, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A, const AffineOptions& o, bool simd);
+}  // namespace detail
+
 // The template's part of the alignment (the patch, its steepest-descent images and the inverse
 // Gauss-Newton matrix), built once and kept with a track: its reference never changes.
 class AffineTemplate {
@@ -98,7 +103,7 @@ class AffineTemplate {
   bool ok() const { return !data_.empty() && t_dev_ > 0; }
 
  private:
-  friend bool AlignAffine(const AffineTemplate&, const LkPyramid&, cv::Point2f*, cv::Matx22f*, const AffineOptions&);
+  friend bool detail::AlignAffineImpl(const AffineTemplate&, const LkPyramid&, cv::Point2f*, cv::Matx22f*, const AffineOptions&, bool);
   const float* sd(int k) const { return data_.data() + static_cast<size_t>(k + 1) * npp_; }
   float* sd(int k) { return data_.data() + static_cast<size_t>(k + 1) * npp_; }
   int h_ = 0, n_ = 0, np_ = 0, npp_ = 0;
@@ -108,5 +113,7 @@ class AffineTemplate {
 };
 // The same from a template built before (its window is the template's; o.window is not used).
 bool AlignAffine(const AffineTemplate& tmpl, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A, const AffineOptions& o);
+// The same on the portable code path only (no AVX2 gathers): for tests that compare the two.
+bool AlignAffinePortable(const AffineTemplate& tmpl, const LkPyramid& cur, cv::Point2f* pt, cv::Matx22f* A, const AffineOptions& o);
 
 }  // namespace omni::vio::internal

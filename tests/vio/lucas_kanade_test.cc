@@ -282,6 +282,27 @@ TEST(AlignAffine, RecoversAScaledTurnedShearedPatch) {
   EXPECT_LT(med, 0.5 * med_t);
   EXPECT_LT(worst_map, 0.05);
 
+  // The portable path (no AVX2 gathers) lands on the same points: the two differ only in rounding
+  // (fused multiply-adds).
+  int compared = 0;
+  double worst_paths = 0;
+  for (const cv::Point2f& p : Corners(pr.a)) {
+    if (p.x < 20 || p.y < 20 || p.x > kW - 20 || p.y > kH - 20) continue;
+    AffineTemplate t;
+    if (!t.Build(a, p, AffineOptions{}.window)) continue;
+    const cv::Point2f truth = Apply(pr.A, p);
+    cv::Point2f q1(std::round(truth.x), std::round(truth.y)), q2 = q1;
+    cv::Matx22f A1 = cv::Matx22f::eye(), A2 = A1;
+    const bool ok1 = AlignAffine(t, b, &q1, &A1, AffineOptions{}), ok2 = AlignAffinePortable(t, b, &q2, &A2, AffineOptions{});
+    EXPECT_EQ(ok1, ok2);
+    if (!ok1 || !ok2) continue;
+    ++compared;
+    worst_paths = std::max(worst_paths, static_cast<double>(cv::norm(q1 - q2)));
+  }
+  std::printf("portable against AVX2: %d points, worst difference %.2e px\n", compared, worst_paths);
+  EXPECT_GT(compared, 100);
+  EXPECT_LT(worst_paths, 1e-3);  // px; the alignment itself stops at 0.01 px steps.
+
   // No texture: refused.
   const cv::Mat flat(kH, kW, CV_8UC1, cv::Scalar(128));
   const LkPyramid f = LkPyramid::FromImage(flat, 0, 8);
