@@ -55,26 +55,29 @@ int64_t FloorDiv(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) 
 // Fibonacci hashing: the product's top bits, which every bit of the key reaches.
 size_t KeyIndex::SlotOf(uint64_t key) const { return static_cast<size_t>((key * 0x9E3779B97F4A7C15ull) >> shift_); }
 
+// The slot that holds `key`, or the empty one where it would go.
+size_t KeyIndex::Probe(uint64_t key) const {
+  size_t s = SlotOf(key);
+  while (slots_[s].key != kNoKey && slots_[s].key != key) s = (s + 1) & (slots_.size() - 1);
+  return s;
+}
+
 void KeyIndex::Grow() {
   std::vector<Slot> old;
   old.swap(slots_);
   slots_.assign(std::max<size_t>(2 * old.size(), 4096), Slot{});
   shift_ = 64 - __builtin_ctzll(slots_.size());
   for (size_t& u : used_) {
-    size_t s = SlotOf(old[u].key);
-    while (slots_[s].key != kNoKey) s = (s + 1) & (slots_.size() - 1);
-    slots_[s] = old[u];
-    u = s;
+    const Slot moved = old[u];
+    u = Probe(moved.key);  // The keys are distinct: an empty slot.
+    slots_[u] = moved;
   }
 }
 
 uint32_t KeyIndex::FindOrInsert(uint64_t key, uint32_t value_if_new) {
   if (2 * (used_.size() + 1) > slots_.size()) Grow();
-  size_t s = SlotOf(key);
-  while (slots_[s].key != kNoKey) {
-    if (slots_[s].key == key) return slots_[s].value;
-    s = (s + 1) & (slots_.size() - 1);
-  }
+  const size_t s = Probe(key);
+  if (slots_[s].key == key) return slots_[s].value;
   slots_[s] = Slot{key, value_if_new};
   used_.push_back(s);
   return value_if_new;
@@ -82,12 +85,8 @@ uint32_t KeyIndex::FindOrInsert(uint64_t key, uint32_t value_if_new) {
 
 const uint32_t* KeyIndex::Find(uint64_t key) const {
   if (slots_.empty()) return nullptr;
-  size_t s = SlotOf(key);
-  while (slots_[s].key != kNoKey) {
-    if (slots_[s].key == key) return &slots_[s].value;
-    s = (s + 1) & (slots_.size() - 1);
-  }
-  return nullptr;
+  const size_t s = Probe(key);
+  return slots_[s].key == key ? &slots_[s].value : nullptr;
 }
 
 void KeyIndex::Clear() {

@@ -115,20 +115,16 @@ double Frontend::SharedView(size_t from, size_t to) const {
   return inside ? static_cast<double>(seen) / inside : 0.0;
 }
 
-bool Frontend::Project(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* out) const {
+bool Frontend::Project(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* out, bool in_image) const {
   Eigen::Vector2d uv;
   const CameraModel& m = c.tracking_model ? *c.tracking_model : *c.model;
-  if (!m.Project(p, &uv)) return false;
+  if (!m.Project(p, &uv) || (in_image && !m.InImage(uv))) return false;
   *out = cv::Point2f(static_cast<float>(uv.x()), static_cast<float>(uv.y()));
   return true;
 }
 
 bool Frontend::Pixel(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* out) const {
-  Eigen::Vector2d uv;
-  const CameraModel& m = c.tracking_model ? *c.tracking_model : *c.model;
-  if (!m.Project(p, &uv) || !m.InImage(uv)) return false;
-  *out = cv::Point2f(static_cast<float>(uv.x()), static_cast<float>(uv.y()));
-  return c.mask.at<uint8_t>(static_cast<int>(out->y), static_cast<int>(out->x)) != 0;
+  return Project(c, p, out, /*in_image=*/true) && c.mask.at<uint8_t>(static_cast<int>(out->y), static_cast<int>(out->x)) != 0;
 }
 
 void Frontend::MatchAcross(size_t from, size_t to, const std::vector<Feature>& feats, FrontendFrame* out) const {
@@ -351,33 +347,32 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
 
 std::vector<bool> Frontend::RefineToReference(Camera& c) const {
   std::vector<bool> drop(c.tracks.size(), false);
-  // One LK call per reference image, starting at the tracked position, on the finest level only
-  // (the tracked position is already within a pixel or two).
-  std::map<const internal::LkPyramid*, std::vector<size_t>> groups;
-  for (size_t i = 0; i < c.tracks.size(); ++i) {
-    if (c.tracks[i].ref_img != c.prev) groups[c.tracks[i].ref_img.get()].push_back(i);  // New corners are their own reference.
-  }
   if (o_.refine_affine) {
     internal::AffineOptions ao;
     ao.window = o_.refine_window_px;
-    for (const auto& [ref, idx] : groups) {
-      for (size_t i : idx) {
-        Track& tr = c.tracks[i];
-        if (!tr.ref_template) {
-          auto t = std::make_shared<internal::AffineTemplate>();
-          t->Build(*ref, tr.ref_pt, ao.window);  // A failed build is kept (not ok): the track is dropped below.
-          tr.ref_template = std::move(t);
-        }
-        cv::Point2f p = tr.pt;
-        cv::Matx22f A = tr.ref_A;
-        if (!internal::AlignAffine(*tr.ref_template, *c.prev, &p, &A, ao) || cv::norm(p - tr.pt) > o_.refine_max_shift_px) {
-          drop[i] = true;
-          continue;
-        }
-        tr.pt = p, tr.ref_A = A;
+    for (size_t i = 0; i < c.tracks.size(); ++i) {
+      Track& tr = c.tracks[i];
+      if (tr.ref_img == c.prev) continue;  // A new corner is its own reference.
+      if (!tr.ref_template) {
+        auto t = std::make_shared<internal::AffineTemplate>();
+        t->Build(*tr.ref_img, tr.ref_pt, ao.window);  // A failed build is kept (not ok): the track is dropped below.
+        tr.ref_template = std::move(t);
       }
+      cv::Point2f p = tr.pt;
+      cv::Matx22f A = tr.ref_A;
+      if (!internal::AlignAffine(*tr.ref_template, *c.prev, &p, &A, ao) || cv::norm(p - tr.pt) > o_.refine_max_shift_px) {
+        drop[i] = true;
+        continue;
+      }
+      tr.pt = p, tr.ref_A = A;
     }
     return drop;
+  }
+  // Translation only: one LK call per reference image, starting at the tracked position, on the
+  // finest level only (the tracked position is already within a pixel or two).
+  std::map<const internal::LkPyramid*, std::vector<size_t>> groups;
+  for (size_t i = 0; i < c.tracks.size(); ++i) {
+    if (c.tracks[i].ref_img != c.prev) groups[c.tracks[i].ref_img.get()].push_back(i);  // New corners are their own reference.
   }
   for (const auto& [ref, idx] : groups) {
     std::vector<cv::Point2f> from, to;

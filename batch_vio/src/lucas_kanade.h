@@ -67,20 +67,15 @@ void TrackLk(const LkPyramid& prev, const LkPyramid& next, const std::vector<cv:
 void TrackLkPortable(const LkPyramid& prev, const LkPyramid& next, const std::vector<cv::Point2f>& prev_pts, std::vector<cv::Point2f>* next_pts,
                      std::vector<uint8_t>* status, const LkOptions& o);
 
-}  // namespace omni::vio::internal
-
-namespace omni::vio::internal {
-
 // Affine re-alignment of a feature to its first appearance (the keyframes' drift correction):
 // the template is `ref`'s level 0 around ref_pt; it finds the warp x -> pt + A x (x relative to
 // ref_pt, in px) under which `cur`'s level 0 matches it, up to a gain and an offset of brightness
 // (the current patch is normalised to the template's mean and deviation each iteration), by
 // inverse-compositional Gauss-Newton on the six affine parameters (Baker & Matthews 2004). A
-// translation-only alignment is biased once the patch has changed its scale or shape (0.2 px of
-// median error after 8 frames, 0.9 px after 40 on the simulated flights); the affine one follows
-// that change. *pt and *A hold the starting warp (the track's position and its last A) and get
-// the result; false where the template has too little texture, the window leaves the images, the
-// warp degenerates (A's singular values outside [0.5, 2]) or it does not converge.
+// translation-only alignment is biased once the patch has changed its scale or shape (0.18 px of
+// median error after 8 frames, 0.56 px after 40 on a simulated flight; affine: 0.11 and 0.16 px). *pt and *A hold the starting warp (the track's position and
+// its last A) and get the result; false where the template has too little texture, the window leaves the images, the warp degenerates (A's singular values
+// outside [0.5, 2]) or it does not converge.
 struct AffineOptions {
   int window = 15;  // 5..LkPyramid::kMaxWindow px, odd.
   int max_iterations = 20;

@@ -74,6 +74,7 @@ class KeyIndex {
     uint32_t value = 0;
   };
   size_t SlotOf(uint64_t key) const;
+  size_t Probe(uint64_t key) const;
   void Grow();
   std::vector<Slot> slots_;
   std::vector<size_t> used_;  // Occupied slots, in insertion order.

@@ -187,8 +187,9 @@ class Frontend {
   Frontend() = default;
   bool Bearing(const Camera& c, const cv::Point2f& uv, Eigen::Vector3d* b) const;
   Result<FrontendFrame> ProcessOracle(const formats::FrameSet& frame_set);
-  // The tracking image position of a point in the camera frame, inside the image or not.
-  bool Project(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* uv) const;
+  // The tracking image position of a point in the camera frame (with in_image: only inside the image).
+  bool Project(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* uv, bool in_image = false) const;
+  // The same, inside the image and its mask only.
   bool Pixel(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* uv) const;
   // The share of camera `from`'s tracking image whose directions camera `to`'s also sees.
   double SharedView(size_t from, size_t to) const;
