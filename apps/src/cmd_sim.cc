@@ -17,6 +17,7 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
     double duration = 0;
     uint64_t seed = 1;
     bool dark_wall = false, no_imu_noise = false;
+    double accel_bias = 0, gyro_bias = 0;
     double time_offset = 0;
     double max_speed = 1.0, max_accel = 0.6, mocap_noise = 0.0, exposure = 0.0;
     double image_noise = sim::SimOptions().image_noise_sigma, exposure_variation = sim::SimOptions().exposure_variation;
@@ -37,6 +38,9 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
   sim->add_option("--resolution", a->resolution, "WxH to render (default: the rig's); intrinsics are scaled");
   sim->add_flag("--dark-wall", a->dark_wall, "make one wall dark and nearly textureless");
   sim->add_flag("--no-imu-noise", a->no_imu_noise, "perfect IMU (no white noise, no bias walk)");
+  sim->add_option("--accel-bias", a->accel_bias, "turn-on accelerometer bias: each axis drawn from N(0, this^2), m/s^2 (0: starts at zero)")
+      ->capture_default_str();
+  sim->add_option("--gyro-bias", a->gyro_bias, "turn-on gyro bias: each axis drawn from N(0, this^2), rad/s (0: starts at zero)")->capture_default_str();
   sim->add_option("--time-offset", a->time_offset, "camera-IMU time offset, s (Kalibr timeshift_cam_imu)")->capture_default_str();
   sim->add_option("--max-speed", a->max_speed, "speed limit, m/s (faster presets: e.g. 2.5)")->capture_default_str();
   sim->add_option("--max-accel", a->max_accel, "acceleration limit, m/s^2")->capture_default_str();
@@ -64,6 +68,8 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
     o.trajectory.duration_s = a->duration;
     o.scene.dark_wall = a->dark_wall;
     o.imu_noise = !a->no_imu_noise;
+    o.accel_turn_on_bias = a->accel_bias;
+    o.gyro_turn_on_bias = a->gyro_bias;
     o.cam_imu_time_offset_s = a->time_offset;
     o.trajectory.max_speed_mps = a->max_speed;
     o.trajectory.max_accel_mps2 = a->max_accel;

@@ -94,6 +94,7 @@ Status EstimatorOptions::Validate() const {
   if (max_iterations < 1 || !(max_solver_time_s >= 0)) return InvalidArgumentError("estimator: max_iterations must be >= 1, max_solver_time_s >= 0");
   if (!(function_tolerance > 0 && function_tolerance < 1)) return InvalidArgumentError("estimator.function_tolerance must be in (0, 1)");
   if (!(keyframe_max_interval_s > 0) || !(init_window_s > 0)) return InvalidArgumentError("estimator: intervals must be > 0");
+  if (!(init_accel_bias_sigma > 0)) return InvalidArgumentError("estimator.init_accel_bias_sigma must be > 0");
   if (!(min_landmark_depth_m > 0 && max_landmark_depth_m > min_landmark_depth_m)) return InvalidArgumentError("estimator: bad landmark depth bounds");
   if (!(extrinsic_sigma_m > 0 && extrinsic_sigma_deg > 0)) return InvalidArgumentError("estimator: extrinsic_sigma_m and extrinsic_sigma_deg must be > 0");
   if (!(time_offset_sigma_s > 0 && max_time_offset_s > 0)) return InvalidArgumentError("estimator: time_offset_sigma_s and max_time_offset_s must be > 0");
@@ -215,10 +216,11 @@ bool Estimator::Initialize(int64_t t) {
                     {kf->sb, std::vector<double>(kf->sb, kf->sb + 9), nullptr, 9, 9}};
   Eigen::VectorXd sigma(15);
   if (still_start_) {
-    sigma << 1e-3, 1e-3, 1e-3, 0.02, 0.02, 1e-3, 0.05, 0.05, 0.05, 0.005, 0.005, 0.005, 0.1, 0.1, 0.1;
+    sigma << 1e-3, 1e-3, 1e-3, 0.02, 0.02, 1e-3, 0.05, 0.05, 0.05, 0.005, 0.005, 0.005, 0, 0, 0;
   } else {
-    sigma << 1e-3, 1e-3, 1e-3, 0.1, 0.1, 1e-3, 2.0, 2.0, 2.0, 0.02, 0.02, 0.02, 0.1, 0.1, 0.1;
+    sigma << 1e-3, 1e-3, 1e-3, 0.1, 0.1, 1e-3, 2.0, 2.0, 2.0, 0.02, 0.02, 0.02, 0, 0, 0;
   }
+  sigma.tail<3>().setConstant(o_.init_accel_bias_sigma);
   prior_->J = sigma.cwiseInverse().asDiagonal();
   prior_->r0 = Eigen::VectorXd::Zero(15);
   kfs_.push_back(std::move(kf));

@@ -50,13 +50,21 @@ Status SimOptions::Validate() const {
   if (oracle_tracks < 0 || oracle_tracks > 10000) return InvalidArgumentError("oracle tracks per camera must be in 0..10000");
   if (exposure_s < 0 || blur_samples < 1) return InvalidArgumentError("exposure_s >= 0 and blur_samples >= 1");
   if (lidar.enabled && (!(lidar.rate_hz > 0) || lidar.points_per_scan < 1)) return InvalidArgumentError("lidar rate and points per scan must be positive");
+  if (!(accel_turn_on_bias >= 0 && accel_turn_on_bias < 10) || !(gyro_turn_on_bias >= 0 && gyro_turn_on_bias < 1)) {
+    return InvalidArgumentError(fmt::format("turn-on biases must be in [0, 10) m/s^2 and [0, 1) rad/s, got {} and {}", accel_turn_on_bias, gyro_turn_on_bias));
+  }
   return Status::Ok();
 }
 
 std::string SimSummary::ToText() const {
-  return fmt::format("{} frame sets, {} IMU samples, {} mocap poses, {} lidar scans over {:.1f} s ({:.1f} m flown); rendering {:.1f} s ({:.1f} frame sets/s)\n",
-                     frame_sets, imu_samples, mocap_poses, lidar_scans, duration_s, length_m, render_seconds,
-                     render_seconds > 0 ? frame_sets / render_seconds : 0.0);
+  std::string s = fmt::format(
+      "{} frame sets, {} IMU samples, {} mocap poses, {} lidar scans over {:.1f} s ({:.1f} m flown); rendering {:.1f} s ({:.1f} frame sets/s)\n", frame_sets,
+      imu_samples, mocap_poses, lidar_scans, duration_s, length_m, render_seconds, render_seconds > 0 ? frame_sets / render_seconds : 0.0);
+  if (!accel_bias0.isZero() || !gyro_bias0.isZero()) {
+    s += fmt::format("IMU turn-on biases: accelerometer [{:.4f}, {:.4f}, {:.4f}] m/s^2, gyro [{:.5f}, {:.5f}, {:.5f}] rad/s\n", accel_bias0.x(),
+                     accel_bias0.y(), accel_bias0.z(), gyro_bias0.x(), gyro_bias0.y(), gyro_bias0.z());
+  }
+  return s;
 }
 
 std::vector<Eigen::Vector3f> LidarScan(const Scene& scene, const SE3& T_world_lidar, const LidarOptions& o, int64_t scan, uint64_t seed) {
@@ -294,6 +302,9 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
   const double wg = o.imu_noise ? n.gyroscope_random_walk * std::sqrt(dt_imu) : 0.0;
   Eigen::Vector3d ba = Eigen::Vector3d::Zero(), bg = Eigen::Vector3d::Zero();
   auto randn3 = [&] { return Eigen::Vector3d(normal(rng), normal(rng), normal(rng)); };
+  // Drawn only when asked for, so that flights without them keep their noise sequence.
+  if (o.accel_turn_on_bias > 0) ba = o.accel_turn_on_bias * randn3();
+  if (o.gyro_turn_on_bias > 0) bg = o.gyro_turn_on_bias * randn3();
 
   const int64_t t0_ns = 1'000'000'000;  // Stamps start at 1 s.
   const double T = traj.duration();
@@ -303,6 +314,8 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
   SimSummary summary;
   summary.duration_s = T;
   summary.length_m = traj.Length();
+  summary.accel_bias0 = ba;
+  summary.gyro_bias0 = bg;
   const int64_t n_lidar = o.lidar.enabled ? static_cast<int64_t>(std::floor(T * o.lidar.rate_hz)) + 1 : 0;
   int64_t ic = 0, im = 0, il = 0;
   std::vector<formats::StampedPose> gt;

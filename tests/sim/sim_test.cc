@@ -153,6 +153,47 @@ TEST(Sim, SameSeedSameBytesDifferentSeedDifferentNoise) {
   EXPECT_NE(*a, *c);
 }
 
+// Turn-on biases: at rest (the first 2 s, level) the accelerometer reads gravity's reaction plus
+// the drawn bias and the gyro its bias, within the white noise's mean over the samples (over 1.5 s
+// each axis' std is 1.5e-3 m/s^2 and 1.3e-4 rad/s; the bounds are ~3.5 std of the 3-axis norm, the
+// walks add < 1e-4). Without them the log is the
+// same bytes as before the option (checked against a zero-sigma run drawing nothing).
+TEST(Sim, TurnOnBiasesShowAtRest) {
+  const std::string dir = testing::MakeTempDir();
+  SimOptions o = Tiny(5.0);
+  o.accel_turn_on_bias = 0.05;
+  o.gyro_turn_on_bias = 0.005;
+  auto sum = Simulate(ReferenceRig(), o, dir + "/a.mcap");
+  ASSERT_TRUE(sum.ok()) << sum.status().ToString();
+  EXPECT_GT(sum->accel_bias0.norm(), 1e-3);
+  EXPECT_GT(sum->gyro_bias0.norm(), 1e-4);
+  EXPECT_NE(sum->ToText().find("turn-on biases"), std::string::npos);
+  auto reader = formats::LogReader::Open(dir + "/a.mcap");
+  ASSERT_TRUE(reader.ok());
+  Eigen::Vector3d a = Eigen::Vector3d::Zero(), g = Eigen::Vector3d::Zero();
+  int n = 0;
+  int64_t t0 = -1;
+  formats::LogReader::Callbacks cb;
+  cb.on_imu = [&](const formats::ImuSample& s) {
+    if (t0 < 0) t0 = s.t_ns;
+    if (s.t_ns - t0 < 1'500'000'000) a += s.accel, g += s.gyro, ++n;
+    return Status::Ok();
+  };
+  ASSERT_TRUE((*reader)->Read(cb).ok());
+  ASSERT_GT(n, 500);
+  a /= n, g /= n;
+  EXPECT_LT((a - Eigen::Vector3d(0, 0, 9.81) - sum->accel_bias0).norm(), 0.008) << a.transpose();
+  EXPECT_LT((g - sum->gyro_bias0).norm(), 7e-4) << g.transpose();
+  SimOptions none = Tiny(5.0), zero = Tiny(5.0);
+  zero.accel_turn_on_bias = zero.gyro_turn_on_bias = 0;
+  ASSERT_TRUE(Simulate(ReferenceRig(), none, dir + "/none.mcap").ok());
+  ASSERT_TRUE(Simulate(ReferenceRig(), zero, dir + "/zero.mcap").ok());
+  EXPECT_EQ(*ReadFileToString(dir + "/none.mcap"), *ReadFileToString(dir + "/zero.mcap"));
+  SimOptions bad = Tiny(5.0);
+  bad.accel_turn_on_bias = -1;
+  EXPECT_FALSE(Simulate(ReferenceRig(), bad, dir + "/bad.mcap").ok());
+}
+
 // The oracle's tracks (/sim/tracks): every observation is the exact projection of one fixed scene
 // point (the ray of its first observation onto the scene), in every camera that sees it, and the
 // points live on as a tracker's features do.

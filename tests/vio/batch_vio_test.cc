@@ -164,6 +164,17 @@ TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
 // Online calibration on a flight with rotational excitation (random path, 2 m/s^2, yaw following
 // the path): the images are 10 ms late against the IMU (the log's calibration says so), and the
 // runs are given a calibration that is wrong, through --camchain.
+// A 12 s circle with the simulator's exact observations (/sim/tracks), 100 points per camera.
+sim::SimOptions OracleCircle() {
+  sim::SimOptions so;
+  so.width = 64;  // The oracle's features do not come from the images.
+  so.height = 36;
+  so.trajectory.duration_s = 12.0;
+  so.trajectory.scenario = sim::Scenario::kCircle;
+  so.oracle_tracks = 100;
+  return so;
+}
+
 // The estimator against the simulator as an oracle: fed the exact observations of scene points
 // (/sim/tracks) instead of tracked ones, with a perfect IMU it reproduces the ground truth (the
 // factors, the marginalization prior and the IMU integration add no error of their own); with the
@@ -172,12 +183,7 @@ TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
 // refused by name.
 TEST(BatchVio, ExactFeaturesGiveTheEstimatorsOwnFloor) {
   const std::string dir = testing::MakeTempDir();
-  sim::SimOptions so;
-  so.width = 64;  // The oracle's features do not come from the images.
-  so.height = 36;
-  so.trajectory.duration_s = 12.0;
-  so.trajectory.scenario = sim::Scenario::kCircle;
-  so.oracle_tracks = 100;
+  sim::SimOptions so = OracleCircle();
   const auto ate_of = [&](const std::string& name, bool imu_noise, bool cross) {
     so.imu_noise = imu_noise;
     auto s = sim::Simulate(testing::ReferenceRig(), so, dir + "/" + name + ".mcap", dir + "/" + name + ".gt.tum", "");
@@ -212,6 +218,44 @@ TEST(BatchVio, ExactFeaturesGiveTheEstimatorsOwnFloor) {
   auto r = RunBatchVio(none);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().ToString().find("/sim/tracks"), std::string::npos) << r.status().ToString();
+}
+
+// A fixed-yaw flight keeps its attitude: the accelerometer's bias across gravity and a tilt of the
+// whole trajectory cannot be told apart, and only the start's bias prior holds that direction.
+// With exact features and a noisy IMU whose bias did not start at zero (omni sim --accel-bias:
+// [0.014, -0.028, -0.060] m/s^2 here), a loose prior (0.1 m/s^2, the value before) let the window
+// tilt by a few mrad and back, the keyframes' positions following; the default holds it.
+// Measured (12 s circle): 0.0047 m against 0.0010 m.
+TEST(BatchVio, FixedYawTiltHeldByTheStartsBiasPrior) {
+  const std::string dir = testing::MakeTempDir();
+  sim::SimOptions so = OracleCircle();
+  so.trajectory.yaw = sim::YawMode::kFixed;
+  so.accel_turn_on_bias = 0.05;
+  auto s = sim::Simulate(testing::ReferenceRig(), so, dir + "/f.mcap", dir + "/gt.tum", "");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  std::printf("%s", s->ToText().c_str());
+  const auto ate_of = [&](double sigma) {
+    BatchVioOptions o;
+    o.log_path = dir + "/f.mcap";
+    o.out_tum = dir + "/" + std::to_string(sigma) + ".tum";
+    o.oracle_tracks = true;
+    o.config.estimator.init_accel_bias_sigma = sigma;
+    auto r = RunBatchVio(o);
+    EXPECT_TRUE(r.ok()) << r.status().ToString();
+    if (!r.ok()) return 1e9;
+    EXPECT_EQ(r->failures, 0);
+    const double ate = AteSe3(dir + "/gt.tum", o.out_tum);
+    std::printf("init_accel_bias_sigma %.3f: ATE %.5f m\n", sigma, ate);
+    return ate;
+  };
+  const double held = ate_of(EstimatorOptions().init_accel_bias_sigma), loose = ate_of(0.1);
+  EXPECT_LT(held, 0.0025);
+  EXPECT_LT(held, 0.5 * loose);
+  BatchVioOptions bad;
+  bad.log_path = dir + "/f.mcap";
+  bad.out_tum = dir + "/bad.tum";
+  bad.config.estimator.init_accel_bias_sigma = 0;
+  EXPECT_FALSE(RunBatchVio(bad).ok());
 }
 
 TEST(BatchVio, OnlineCalibrationRecoversTimeOffsetAndExtrinsics) {

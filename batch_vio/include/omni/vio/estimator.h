@@ -55,7 +55,15 @@ struct EstimatorOptions {
   double keyframe_track_ratio = 0.6;     // Or when fewer of the last keyframe's features are still tracked.
   double keyframe_max_interval_s = 0.3;  // Or after this long.
   double init_window_s = 0.5;            // IMU averaged for the initialization from rest, s.
-  double min_landmark_depth_m = 0.1;     // Landmark depth bounds, m.
+  // The start's prior on the accelerometer bias (each axis, around zero), m/s^2. While the
+  // attitude barely changes (a fixed-yaw flight) the bias across gravity and a tilt of the whole
+  // trajectory cannot be told apart: nothing but this prior holds that direction, and a loose one
+  // (0.1) let the window's tilt wander by +-5 mrad over a 30 s circle with exact features, each
+  // keyframe's position following it by its distance times the tilt (0.69 cm ATE; 0.02: 0.2 cm).
+  // A wrong bias within it costs little: the tilt takes it up, a constant that the alignment
+  // removes (measured with omni sim --accel-bias).
+  double init_accel_bias_sigma = 0.02;
+  double min_landmark_depth_m = 0.1;  // Landmark depth bounds, m.
   double max_landmark_depth_m = 50.0;
   double max_speed_mps = 15.0;           // Failure detection: speed, gyro bias, accel bias limits.
   double max_gyro_bias = 0.3;            // rad/s.
@@ -98,6 +106,7 @@ struct EstimatorOptions {
     v.Field("keyframe_track_ratio", &keyframe_track_ratio, "keyframe when fewer of the last keyframe's features survive");
     v.Field("keyframe_max_interval_s", &keyframe_max_interval_s, "keyframe at least this often, s");
     v.Field("init_window_s", &init_window_s, "IMU averaged for the initialization, s");
+    v.Field("init_accel_bias_sigma", &init_accel_bias_sigma, "prior on the accelerometer bias at the start (each axis), m/s^2");
     v.Field("min_landmark_depth_m", &min_landmark_depth_m, "nearest landmark depth, m");
     v.Field("max_landmark_depth_m", &max_landmark_depth_m, "farthest landmark depth, m");
     v.Field("max_speed_mps", &max_speed_mps, "failure detection: speed limit, m/s");

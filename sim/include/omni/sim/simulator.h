@@ -35,7 +35,13 @@ struct SimOptions {
   double camera_rate_hz = 20.0;
   double imu_rate_hz = 0.0;  // 0: the rig's IMU file rate (500 Hz for hw/omninxt).
   double mocap_rate_hz = 100.0;
-  bool imu_noise = true;               // White noise and bias random walks from the IMU file.
+  bool imu_noise = true;  // White noise and bias random walks from the IMU file.
+  // Turn-on biases: each axis of the accelerometer's (m/s^2) and the gyro's (rad/s) starting bias
+  // drawn from N(0, this^2) (0: the biases start at zero). A real MEMS IMU starts every flight with
+  // some (a flight controller's calibrated accelerometer: ~0.01-0.05 m/s^2 left); the random walks
+  // (imu_noise) go on from there.
+  double accel_turn_on_bias = 0.0;
+  double gyro_turn_on_bias = 0.0;
   double cam_imu_time_offset_s = 0.0;  // Images show the scene at stamp + offset (Kalibr timeshift).
   double image_noise_sigma = 2.0;      // Grey levels (0 to disable).
   bool vignetting = true;              // cos^4-like fall-off towards the image border.
@@ -63,6 +69,7 @@ struct SimOptions {
 
 struct SimSummary {
   uint64_t frame_sets = 0, imu_samples = 0, mocap_poses = 0, lidar_scans = 0;
+  Eigen::Vector3d accel_bias0 = Eigen::Vector3d::Zero(), gyro_bias0 = Eigen::Vector3d::Zero();  // The IMU's biases at the start.
   double duration_s = 0, length_m = 0;
   double render_seconds = 0;  // Wall time spent rendering.
   std::string ToText() const;
