@@ -63,7 +63,10 @@ struct EstimatorOptions {
   // A wrong bias within it costs little: the tilt takes it up, a constant that the alignment
   // removes (measured with omni sim --accel-bias).
   double init_accel_bias_sigma = 0.02;
-  double min_landmark_depth_m = 0.1;  // Landmark depth bounds, m.
+  // Landmark depth bounds, m. The simulated rooms have surfaces that the flights pass within 0.1 m
+  // of: with exact features and a perfect IMU a 0.1 m bound held such landmarks off their depth and
+  // cost 0.17 cm ATE on a 30 s circle (0.02 cm with 0.05 m); tracked runs are the same either way.
+  double min_landmark_depth_m = 0.05;
   double max_landmark_depth_m = 50.0;
   double max_speed_mps = 15.0;           // Failure detection: speed, gyro bias, accel bias limits.
   double max_gyro_bias = 0.3;            // rad/s.
