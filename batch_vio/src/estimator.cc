@@ -215,12 +215,12 @@ bool Estimator::Initialize(int64_t t) {
   prior_->blocks = {{kf->pose, std::vector<double>(kf->pose, kf->pose + 7), &ThePoseManifold(), 7, 6},
                     {kf->sb, std::vector<double>(kf->sb, kf->sb + 9), nullptr, 9, 9}};
   Eigen::VectorXd sigma(15);
+  const double sba = o_.init_accel_bias_sigma;
   if (still_start_) {
-    sigma << 1e-3, 1e-3, 1e-3, 0.02, 0.02, 1e-3, 0.05, 0.05, 0.05, 0.005, 0.005, 0.005, 0, 0, 0;
+    sigma << 1e-3, 1e-3, 1e-3, 0.02, 0.02, 1e-3, 0.05, 0.05, 0.05, 0.005, 0.005, 0.005, sba, sba, sba;
   } else {
-    sigma << 1e-3, 1e-3, 1e-3, 0.1, 0.1, 1e-3, 2.0, 2.0, 2.0, 0.02, 0.02, 0.02, 0, 0, 0;
+    sigma << 1e-3, 1e-3, 1e-3, 0.1, 0.1, 1e-3, 2.0, 2.0, 2.0, 0.02, 0.02, 0.02, sba, sba, sba;
   }
-  sigma.tail<3>().setConstant(o_.init_accel_bias_sigma);
   prior_->J = sigma.cwiseInverse().asDiagonal();
   prior_->r0 = Eigen::VectorXd::Zero(15);
   kfs_.push_back(std::move(kf));

@@ -156,8 +156,8 @@ TEST(Sim, SameSeedSameBytesDifferentSeedDifferentNoise) {
 // Turn-on biases: at rest (the first 2 s, level) the accelerometer reads gravity's reaction plus
 // the drawn bias and the gyro its bias, within the white noise's mean over the samples (over 1.5 s
 // each axis' std is 1.5e-3 m/s^2 and 1.3e-4 rad/s; the bounds are ~3.5 std of the 3-axis norm, the
-// walks add < 1e-4). Without them the log is the
-// same bytes as before the option (checked against a zero-sigma run drawing nothing).
+// walks add < 1e-4). Without them the log is the same bytes as before the option (checked against
+// a zero-sigma run drawing nothing).
 TEST(Sim, TurnOnBiasesShowAtRest) {
   const std::string dir = testing::MakeTempDir();
   SimOptions o = Tiny(5.0);
