@@ -42,9 +42,19 @@ struct EstimatorOptions {
   // left of the tracks' drift after the affine re-alignment to their first appearance (0.11 ->
   // 0.16 px from 0.4 s to 2 s).
   double pixel_sigma_per_s = 0.1;
-  double huber_px = 2.0;           // Huber threshold, px.
-  double outlier_px = 6.0;         // Observations with a larger error after a solve are dropped, px.
-  int max_iterations = 10;         // Solver steps per solve (kept or not).
+  // Huber threshold, px. The tracks' errors have heavy tails (above: p90 2-4x the median), so a
+  // threshold near the noise itself (0.75 sigma: an L1-like cost beyond it) weighs them better
+  // than a loose one. Four cameras' mean ATE / RPE 1 m against 2 px, 30 s flights: six cases on
+  // four rigs (seed 913) 0.326 / 0.255 -> 0.284 / 0.227 cm; six cases on two rigs (seed 5)
+  // 0.421 / 0.292 -> 0.328 / 0.211; six fast, blurred, noisier, biased flights with a dark wall
+  // 0.533 / 0.292 -> 0.482 / 0.258. 0.1 gives the same, 0.3 about half the gain.
+  double huber_px = 0.15;
+  double outlier_px = 6.0;  // Observations with a larger error after a solve are dropped, px.
+  // Solver steps per solve (kept or not). A robust cost this tight converges over more steps (3.7
+  // a solve with 10 allowed, against 2.1 with huber_px 2), but the window is solved again at
+  // every keyframe: 2 steps give the same ATE on all 30 flights above as 10 (and 3), and the
+  // solver the time per keyframe it had with the loose threshold.
+  int max_iterations = 2;
   double max_solver_time_s = 0.0;  // Solver time cap per solve, s (0: none, so that batch results do not depend on the machine's load).
   // The solve stops when a kept step changes the cost by less than this fraction. 1e-4 against
   // 1e-6 (measured with Ceres' solver, before window_solver.h): 2.6 against 5.2 iterations a
