@@ -52,7 +52,7 @@ struct EstimatorOptions {
   double outlier_px = 6.0;  // Observations with a larger error after a solve are dropped, px.
   // Solver steps per solve (kept or not). A robust cost this tight converges over more steps (3.7
   // a solve with 10 allowed, against 2.1 with huber_px 2), but the window is solved again at
-  // every keyframe: 2 steps give the same ATE on all 30 flights above as 10 (and 3), and the
+  // every keyframe: 2 steps give the same ATE on all 42 flights above as 10 (and 3), and the
   // solver the time per keyframe it had with the loose threshold.
   int max_iterations = 2;
   double max_solver_time_s = 0.0;  // Solver time cap per solve, s (0: none, so that batch results do not depend on the machine's load).
