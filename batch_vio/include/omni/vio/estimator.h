@@ -47,7 +47,7 @@ struct EstimatorOptions {
   // than a loose one. Four cameras' mean ATE / RPE 1 m against 2 px, 30 s flights: six cases on
   // four rigs (seed 913) 0.326 / 0.255 -> 0.284 / 0.227 cm; six cases on two rigs (seed 5)
   // 0.421 / 0.292 -> 0.328 / 0.211; six fast, blurred, noisier, biased flights with a dark wall
-  // 0.533 / 0.292 -> 0.482 / 0.258. 0.1 gives the same, 0.3 about half the gain.
+  // 0.533 / 0.292 -> 0.482 / 0.258. 0.1 gives the same, 0.3 about two thirds of the gain.
   double huber_px = 0.15;
   double outlier_px = 6.0;  // Observations with a larger error after a solve are dropped, px.
   // Solver steps per solve (kept or not). A robust cost this tight converges over more steps (3.7
