@@ -5,6 +5,7 @@ omni_add_library(vio
     src/estimator.cc
     src/frontend.cc
     src/lucas_kanade.cc
+    src/translation_ransac.cc
     src/imu_preintegration.cc
     src/window_solver.cc
   PUBLIC_DEPS omni::core omni::formats ${OpenCV_LIBS}

@@ -81,6 +81,7 @@ omni_add_test(vio_factors_test SOURCES vio/factors_test.cc DEPS omni::vio Ceres:
 omni_add_test(vio_schur_test SOURCES vio/schur_test.cc DEPS Eigen3::Eigen LABELS vio)
 omni_add_test(vio_window_solver_test SOURCES vio/window_solver_test.cc DEPS omni::vio Ceres::ceres LABELS vio)
 omni_add_test(vio_lucas_kanade_test SOURCES vio/lucas_kanade_test.cc DEPS omni::vio LABELS vio)
+omni_add_test(vio_translation_ransac_test SOURCES vio/translation_ransac_test.cc DEPS omni::vio LABELS vio)
 omni_add_test(vio_frontend_test SOURCES vio/frontend_test.cc DEPS omni::vio omni::sim LABELS vio)
 omni_add_test(vio_batch_test SOURCES vio/batch_vio_test.cc DEPS omni::vio omni::sim omni::evaluation LABELS vio)
 

@@ -25,6 +25,7 @@ std::string BatchVioSummary::BriefReport() const {
   s += "tracks per frame:";
   for (size_t k = 0; k < cameras.size(); ++k) s += fmt::format(" cam{} {:.1f}", cameras[k], mean_tracks[k]);
   s += fmt::format("; cross-camera matches per keyframe {:.1f}", mean_cross);
+  s += fmt::format("\ntracks dropped: {} at the forward-backward check, {} at re-alignment, {} by RANSAC", rejected_fb, rejected_refine, rejected_ransac);
   s += fmt::format("\nfront end {:.2f} ms/frame; preintegration {:.3f} ms/frame; solver {:.2f} ms/keyframe, {:.1f} iterations\n", frontend_ms,
                    preintegration_ms, solve_ms, mean_iterations);
   s += fmt::format("initialized {}; failures (re-initialized): {}\n", started_moving ? "in motion" : "at rest", failures);
@@ -170,6 +171,7 @@ Result<std::optional<FrameUpdate>> VioPipeline::AddFrameSet(const formats::Frame
     last_tracked_ = std::move(tracked);
   }
   fe_ms_ += ff.ms;
+  rejected_fb_ += ff.rejected_fb;
   for (size_t k = 0; k < ff.cameras.size(); ++k) tracks_[k] += static_cast<double>(ff.cameras[k].size());
   const double track_ms = ff.ms;
   const auto t_est = std::chrono::steady_clock::now();
@@ -238,6 +240,7 @@ Status VioPipeline::RunKeyframe(FrontendFrame frame, Estimator::Step step, std::
   if (background_) l.lock();
   kf_stage_ms_ += kf_stage_ms;
   cross_matches_ += static_cast<double>(frame.cross.size());
+  rejected_refine_ += frame.rejected_refine, rejected_ransac_ += frame.rejected_ransac;
   ++keyframes_, solve_ms_ += up.solve_ms, iterations_ += up.iterations;
   if (up.reinitialized) {
     ++failures_;
@@ -266,6 +269,7 @@ BatchVioSummary VioPipeline::Summary(double wall_s) const {
   sum.frontend_ms = (fe_ms_ + kf_stage_ms_) / std::max(1, frames_);
   sum.preintegration_ms = pre_ms_ / std::max(1, estimated_);
   if (keyframes_) sum.solve_ms = solve_ms_ / keyframes_, sum.mean_iterations = iterations_ / keyframes_, sum.mean_cross = cross_matches_ / keyframes_;
+  sum.rejected_fb = rejected_fb_, sum.rejected_refine = rejected_refine_, sum.rejected_ransac = rejected_ransac_;
   sum.wall_s = wall_s;
   sum.log_span_s = first_frame_ >= 0 ? (last_frame_ - first_frame_) * 1e-9 : 0;  // The images' span (IMU may cover more).
   sum.extrinsics_estimated = estimator_->options().estimate_extrinsics, sum.time_offset_estimated = estimator_->options().estimate_time_offset;

@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "lucas_kanade.h"
+#include "translation_ransac.h"
 
 namespace omni::vio {
 namespace {
@@ -143,8 +144,15 @@ void Frontend::MatchAcross(size_t from, size_t to, const std::vector<Feature>& f
   if (pa.empty()) return;
   std::vector<uint8_t> st1, st2;
   internal::TrackLk(*a.prev, *b.prev, pa, &pb, &st1, Lk(o_.lk_window_px, std::min(o_.lk_levels, o_.cross_lk_levels), 30, 0.01, true));
+  // A translation-only match is checked by tracking it back; an affine one by its re-alignment
+  // (which must converge near the search's result) and the epipolar test below: the backward
+  // search added nothing there (the same ATE on 42 30 s flights) and cost 1.6% of omni vio.
   std::vector<cv::Point2f> back = pa;
-  internal::TrackLk(*b.prev, *a.prev, pb, &back, &st2, Lk(o_.lk_window_px, std::min(o_.lk_levels, o_.cross_fb_levels), 30, 0.01, true));
+  if (o_.cross_affine) {
+    st2.assign(pa.size(), 1);
+  } else {
+    internal::TrackLk(*b.prev, *a.prev, pb, &back, &st2, Lk(o_.lk_window_px, std::min(o_.lk_levels, o_.cross_fb_levels), 30, 0.01, true));
+  }
   // The epipolar plane of each feature: through both camera centres and the feature's ray.
   const Eigen::Vector3d t = T_b_a.translation();
   for (size_t k = 0; k < pa.size(); ++k) {
@@ -403,7 +411,28 @@ void Frontend::DropTracks(Camera& c, std::vector<Feature>* feats, const std::vec
   feats->resize(w);
 }
 
-void Frontend::RejectOutliers(Camera& c, std::vector<Feature>* feats, FrontendFrame* frame) const {
+void Frontend::RejectOutliers(Camera& c, const std::optional<Eigen::Matrix3d>& R_cur_kf, std::vector<Feature>* feats, FrontendFrame* frame) const {
+  if (R_cur_kf) {
+    // The rotation known: RANSAC on the translation's direction, over every track seen in both.
+    std::vector<Eigen::Vector3d> b0, b1;
+    std::vector<size_t> which;
+    for (size_t i = 0; i < c.tracks.size(); ++i) {
+      if (!c.tracks[i].at_keyframe) continue;
+      b0.push_back(*R_cur_kf * c.tracks[i].kf_bearing);
+      b1.push_back((*feats)[i].bearing);
+      which.push_back(i);
+    }
+    if (b0.size() < 12) return;
+    internal::TranslationRansacOptions ro;
+    ro.threshold_rad = o_.ransac_threshold_px / focal_px_;
+    const internal::TranslationRansacResult r = internal::TranslationRansac(b0, b1, ro);
+    std::vector<bool> drop(c.tracks.size(), false);
+    for (size_t j = 0; j < which.size(); ++j) {
+      if (!r.inliers[j]) drop[which[j]] = true, ++frame->rejected_ransac;
+    }
+    DropTracks(c, feats, drop);
+    return;
+  }
   // RANSAC on the essential matrix between the last keyframe and this one, on the bearings of
   // the tracks seen in both that lie in front of the camera.
   std::vector<cv::Point2f> n0, n1;
@@ -438,6 +467,7 @@ Status Frontend::CompleteKeyframe(FrontendFrame* frame) {
     return Status::Ok();
   }
   const auto t0 = std::chrono::steady_clock::now();
+  std::map<int64_t, std::optional<Eigen::Matrix3d>> rotation_since;  // The gyro's, from a keyframe's time to this frame's.
   for (size_t k = 0; k < cams_.size(); ++k) {
     Camera& c = cams_[k];
     std::vector<Feature>& feats = frame->cameras[k];
@@ -456,8 +486,21 @@ Status Frontend::CompleteKeyframe(FrontendFrame* frame) {
       }
       DropTracks(c, &feats, drop);
     }
-    if (o_.ransac_threshold_px > 0) RejectOutliers(c, &feats, frame);
+    if (o_.ransac_threshold_px > 0) {
+      // The gyro's rotation since the camera's last keyframe, turned into the camera frame.
+      std::optional<Eigen::Matrix3d> R_cur_kf;
+      if (predict_rotation_ && c.kf_t_ns >= 0) {
+        auto it = rotation_since.find(c.kf_t_ns);
+        if (it == rotation_since.end()) it = rotation_since.emplace(c.kf_t_ns, predict_rotation_(c.kf_t_ns, last_t_ns_)).first;
+        if (it->second) {
+          const Eigen::Matrix3d& R_cam_imu = T_cam_imu_[k].rotation();
+          R_cur_kf = R_cam_imu * it->second->transpose() * R_cam_imu.transpose();
+        }
+      }
+      RejectOutliers(c, R_cur_kf, &feats, frame);
+    }
     for (size_t i = 0; i < c.tracks.size(); ++i) c.tracks[i].at_keyframe = true, c.tracks[i].kf_bearing = feats[i].bearing;
+    c.kf_t_ns = last_t_ns_;
   }
   for (const auto& [from, to] : cross_pairs_) {
     if (cams_[from].in_frame && cams_[to].in_frame) MatchAcross(from, to, frame->cameras[from], frame);

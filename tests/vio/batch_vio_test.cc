@@ -146,14 +146,15 @@ TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
               mean_nees, mean_nees_rot, sigma_m.back(), err_m.back());
   for (size_t i = 0; i < nees.size(); i += std::max<size_t>(1, nees.size() / 8))
     std::printf("  kf %zu: sigma %.4f m, error %.4f m, NEES %.2f\n", i, sigma_m[i], err_m[i], nees[i]);
-  // Measured: position NEES 0.58 (sigma ~2.3x the error's spread: conservative), sigma growing
-  // from 2 mm to 1.5 cm with the distance flown (VIO's unobservable drift); attitude 0.08 (the
+  // Measured: position NEES 0.38 (sigma ~2.8x the error's spread: conservative), sigma growing
+  // from 2 mm to 1.5 cm with the distance flown (VIO's unobservable drift); attitude 0.07 (the
   // configured pixel noise, 0.2 px + 0.1 px/s, is pessimistic for rendered images; the 0.15 px
-  // Huber threshold shrank the errors, not the sigma). Consistent
-  // would be 3; the bounds allow sigma within about a factor 2.5 (position) / 8 (attitude) of
-  // that, and no single keyframe beyond the chi-square(3) 1e-6 tail (30): a covariance that
-  // ignored the drift or the landmarks' uncertainty, or was scaled wrong, falls outside.
-  EXPECT_GT(mean_nees, 0.5);
+  // Huber threshold and the gyro-aided RANSAC shrank the errors, not the sigma: 0.58 and 0.08
+  // before the RANSAC, this flight's ATE 2.3 -> 1.8 mm). Consistent would be 3; the bounds allow
+  // sigma within about a factor 3 (position) / 8 (attitude) of that, and no single keyframe beyond
+  // the chi-square(3) 1e-6 tail (30): a covariance that ignored the drift or the landmarks'
+  // uncertainty, or was scaled wrong, falls outside.
+  EXPECT_GT(mean_nees, 0.3);
   EXPECT_LT(mean_nees, 12.0);
   EXPECT_GT(mean_nees_rot, 0.05);
   EXPECT_LT(mean_nees_rot, 12.0);

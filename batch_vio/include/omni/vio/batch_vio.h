@@ -49,7 +49,10 @@ struct BatchVioSummary {
   std::vector<int> cameras;
   std::vector<double> mean_tracks;  // Per camera, features per frame.
   double mean_cross = 0;            // Cross-camera matches per keyframe.
-  bool started_moving = false;      // The initialization found the rig in motion.
+  // Tracks the front end dropped: at the forward-backward check, at a keyframe's re-alignment to
+  // their first appearance, by RANSAC.
+  int64_t rejected_fb = 0, rejected_refine = 0, rejected_ransac = 0;
+  bool started_moving = false;  // The initialization found the rig in motion.
   int failures = 0;
   std::vector<std::string> failure_messages;  // "t = 12.35 s: speed ..." (first few).
   int imu_gaps = 0, frame_gaps = 0;           // Gaps > 3 samples / > 1.5 frame periods.

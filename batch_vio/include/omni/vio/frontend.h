@@ -2,8 +2,9 @@
 // Omni-VINS front end: per camera, the fisheye image is undistorted to a cylindrical virtual camera
 // (precomputed remap table; pinhole cameras are tracked in their own image), good features to
 // track are detected under a per-camera budget and tracked by pyramidal Lucas-Kanade with a
-// forward-backward check, and outliers are rejected by RANSAC on the essential matrix of the
-// bearings. Features leave as unit bearings in their fisheye camera's frame.
+// forward-backward check, and outliers are rejected by RANSAC between keyframes (on the
+// translation's direction, the gyro giving the rotation; on the essential matrix without it).
+// Features leave as unit bearings in their fisheye camera's frame.
 //
 // Work is split in two stages: Process() tracks every frame set (in time, with the
 // forward-backward check); CompleteKeyframe() does what only keyframes need: re-aligning each
@@ -51,18 +52,22 @@ struct FrontendOptions {
   // The temporal tracking stops when an iteration moves a track less than this, px (the keyframes'
   // re-alignment and the cross-camera matches stop at 0.01 px).
   double lk_epsilon_px = 0.05;
-  double fb_threshold_px = 1.0;      // Forward-backward error allowed.
-  double ransac_threshold_px = 1.5;  // Essential-matrix RANSAC threshold (0: off).
-  bool refine_to_reference = true;   // Re-align each track to its first appearance at keyframes.
-  bool cross_camera = true;          // Track features into the cameras whose views overlap theirs.
-  double cross_depth_m = 3.0;        // Depth assumed to seed the cross-camera search.
-  double cross_epipolar_px = 2.0;    // Cross-camera matches must lie this close to the epipolar plane.
+  double fb_threshold_px = 1.0;  // Forward-backward error allowed.
+  // RANSAC between keyframes: a track's largest distance from its epipolar plane (0: off). Where
+  // the gyro gives the rotation between the two (the estimator's predictor) the RANSAC is on the
+  // translation's direction alone (translation_ransac.h), over every track; else on the essential
+  // matrix, over the tracks within 73 deg of the axis (the threshold then on the z = 1 plane).
+  // The first against the second, 42 30 s flights: four cameras' mean ATE the same on 24
+  // (0.283 / 0.284 cm), 3% lower on 12, 3% higher on six fast, blurred ones; omni vio 4.5% faster.
+  double ransac_threshold_px = 1.5;
+  bool refine_to_reference = true;  // Re-align each track to its first appearance at keyframes.
+  bool cross_camera = true;         // Track features into the cameras whose views overlap theirs.
+  double cross_depth_m = 3.0;       // Depth assumed to seed the cross-camera search.
+  double cross_epipolar_px = 2.0;   // Cross-camera matches must lie this close to the epipolar plane.
   // Pyramid levels (OpenCV's maxLevel) of the cross-camera search from that seed and of its
-  // backward check. Two cameras 90 degrees apart see a point's surroundings differently, and the
-  // coarse levels of the two pyramids mislead more than they help: with 3 and 3 (4 levels each)
-  // the front-end test found 2782 matches against 3493 with 1 and 2, VIO took 9.40 against 8.80 G
-  // instructions on a 6 s flight, and the mean ATE of six 30 s flights was 1.17 against 1.07 cm
-  // (RPE 1 m 1.01 and 1.00 cm).
+  // backward check (of translation-only matches: cross_affine checks by re-aligning). Two cameras 90 degrees apart see a point's surroundings differently, and
+  // the coarse levels of the two pyramids mislead more than they help: with 3 and 3 (4 levels each) the front-end test found 2782 matches against 3493 with 1
+  // and 2, VIO took 9.40 against 8.80 G instructions on a 6 s flight, and the mean ATE of six 30 s flights was 1.17 against 1.07 cm (RPE 1 m 1.01 and 1.00 cm).
   int cross_lk_levels = 1;
   int cross_fb_levels = 2;
   double refine_max_shift_px = 2.0;  // Larger corrections are not trusted (the track is dropped).
@@ -87,13 +92,13 @@ struct FrontendOptions {
     v.Field("lk_levels_predicted", &lk_levels_predicted, "Lucas-Kanade pyramid levels where the gyro predicts the tracks");
     v.Field("lk_epsilon_px", &lk_epsilon_px, "temporal Lucas-Kanade stops below this step, px");
     v.Field("fb_threshold_px", &fb_threshold_px, "forward-backward tracking error allowed, px");
-    v.Field("ransac_threshold_px", &ransac_threshold_px, "essential-matrix RANSAC threshold, px (0: off)");
+    v.Field("ransac_threshold_px", &ransac_threshold_px, "RANSAC between keyframes: largest distance from the epipolar plane, px (0: off)");
     v.Field("refine_to_reference", &refine_to_reference, "re-align tracks to their first appearance (no drift)");
     v.Field("cross_camera", &cross_camera, "track features into the other cameras where their views overlap");
     v.Field("cross_depth_m", &cross_depth_m, "depth assumed to seed the cross-camera search, m");
     v.Field("cross_epipolar_px", &cross_epipolar_px, "cross-camera matches must lie this close to the epipolar plane, px");
     v.Field("cross_lk_levels", &cross_lk_levels, "Lucas-Kanade pyramid levels (maxLevel) of the cross-camera search");
-    v.Field("cross_fb_levels", &cross_fb_levels, "pyramid levels (maxLevel) of the cross-camera backward check");
+    v.Field("cross_fb_levels", &cross_fb_levels, "pyramid levels (maxLevel) of the cross-camera backward check (translation-only matches)");
     v.Field("refine_max_shift_px", &refine_max_shift_px, "larger re-alignments drop the track, px");
     v.Field("refine_affine", &refine_affine, "re-align with an affine warp and brightness gain/offset (false: translation only)");
     v.Field("cross_affine", &cross_affine, "re-align cross-camera matches with an affine warp seeded by the rig's geometry");
@@ -181,6 +186,7 @@ class Frontend {
     cv::Mat mask;
     Pyramid prev;               // The last processed image.
     int64_t prev_t_ns = 0;      // Its time.
+    int64_t kf_t_ns = -1;       // The last keyframe's time (the tracks' kf_bearing), -1 before one.
     bool in_frame = false;      // The last frame set had this camera's image.
     std::vector<Track> tracks;  // In the order of the last FrontendFrame's features.
   };
@@ -199,8 +205,10 @@ class Frontend {
   std::vector<bool> RefineToReference(Camera& c) const;
   // Drops the marked tracks and their features (the two stay index-aligned).
   static void DropTracks(Camera& c, std::vector<Feature>* feats, const std::vector<bool>& drop);
-  // Essential-matrix RANSAC between the last keyframe and this one; drops the outliers.
-  void RejectOutliers(Camera& c, std::vector<Feature>* feats, FrontendFrame* frame) const;
+  // RANSAC between the last keyframe and this one (on the translation's direction where the gyro
+  // gives the rotation between them, R_cur_kf in the camera frame; else on the essential
+  // matrix); drops the outliers.
+  void RejectOutliers(Camera& c, const std::optional<Eigen::Matrix3d>& R_cur_kf, std::vector<Feature>* feats, FrontendFrame* frame) const;
   std::vector<std::pair<size_t, size_t>> cross_pairs_;  // Camera index pairs with overlapping views.
   std::vector<SE3> T_cam_imu_;
   FrontendOptions o_;

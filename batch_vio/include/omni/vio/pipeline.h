@@ -122,6 +122,7 @@ class VioPipeline {
   std::vector<std::string> failure_messages_;
   std::vector<double> tracks_;
   double fe_ms_ = 0, kf_stage_ms_ = 0, solve_ms_ = 0, iterations_ = 0, pre_ms_ = 0, cross_matches_ = 0;
+  int64_t rejected_fb_ = 0, rejected_refine_ = 0, rejected_ransac_ = 0;  // Tracks the front end dropped.
   // The background window: one keyframe job at a time.
   bool background_ = false;
   bool keep_tracks_ = false;
