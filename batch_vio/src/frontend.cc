@@ -300,9 +300,14 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
       const int levels = R_imu ? std::min(o_.lk_levels, o_.lk_levels_predicted) : o_.lk_levels;
       internal::TrackLk(*c.prev, *pyr, prev_pts, &fwd, &st1, Lk(o_.lk_window_px, levels, 30, o_.lk_epsilon_px, R_imu.has_value()));
       ++(R_imu ? out.predicted : out.unpredicted);
-      // The backward pass starts where a consistent track ends (its origin): two levels suffice.
+      // The backward pass starts where a consistent track ends (its origin). Where the gyro
+      // predicted the forward one, the base level suffices (two levels: omni vio 3.6% slower,
+      // four cameras' mean ATE on 42 30 s flights 0.283 / 0.318 / 0.498 cm on the three sets
+      // against 0.280 / 0.327 / 0.441); unpredicted, two levels catch more of the tracks a fast
+      // turn threw off (at 300 deg/s: 369 of 1205 kept tracks more than 1 px off, 534 of 1413 on
+      // the base level alone).
       back = prev_pts;
-      internal::TrackLk(*pyr, *c.prev, fwd, &back, &st2, Lk(o_.lk_window_px, std::min(o_.lk_levels, 1), 30, o_.lk_epsilon_px, true));
+      internal::TrackLk(*pyr, *c.prev, fwd, &back, &st2, Lk(o_.lk_window_px, R_imu ? 0 : std::min(o_.lk_levels, 1), 30, o_.lk_epsilon_px, true));
       for (size_t i = 0; i < prev_pts.size(); ++i) {
         const cv::Point2f& p = fwd[i];
         const bool inside = p.x >= 0 && p.y >= 0 && p.x < cur.cols && p.y < cur.rows && c.mask.at<uint8_t>(static_cast<int>(p.y), static_cast<int>(p.x));
