@@ -283,12 +283,20 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
     }
     pyr->Build(o_.lk_levels, o_.lk_window_px);
     std::vector<Track> tracks;
+    // The gyro's rotation since the camera's last image, which also carries on its rotation since
+    // its last keyframe (for the keyframe's RANSAC).
+    const std::optional<Eigen::Matrix3d> no_rotation;
+    const std::optional<Eigen::Matrix3d>& R_imu = c.prev ? rotation(c.prev_t_ns) : no_rotation;
+    if (c.R_kf_imu && R_imu) {
+      c.R_kf_imu = (*c.R_kf_imu * *R_imu).eval();
+    } else {
+      c.R_kf_imu.reset();
+    }
     if (c.prev && !c.tracks.empty()) {
       std::vector<cv::Point2f> prev_pts, fwd, back;
       for (const Track& tr : c.tracks) prev_pts.push_back(tr.pt);
       std::vector<uint8_t> st1, st2;
       // The gyro's prediction: each bearing turned by the camera's rotation since its last image.
-      const std::optional<Eigen::Matrix3d>& R_imu = rotation(c.prev_t_ns);
       if (R_imu) {
         const Eigen::Matrix3d& R_cam_imu = T_cam_imu_[k].rotation();
         const Eigen::Matrix3d R_cur_prev = R_cam_imu * R_imu->transpose() * R_cam_imu.transpose();
@@ -472,7 +480,6 @@ Status Frontend::CompleteKeyframe(FrontendFrame* frame) {
     return Status::Ok();
   }
   const auto t0 = std::chrono::steady_clock::now();
-  std::map<int64_t, std::optional<Eigen::Matrix3d>> rotation_since;  // The gyro's, from a keyframe's time to this frame's.
   for (size_t k = 0; k < cams_.size(); ++k) {
     Camera& c = cams_[k];
     std::vector<Feature>& feats = frame->cameras[k];
@@ -492,20 +499,17 @@ Status Frontend::CompleteKeyframe(FrontendFrame* frame) {
       DropTracks(c, &feats, drop);
     }
     if (o_.ransac_threshold_px > 0) {
-      // The gyro's rotation since the camera's last keyframe, turned into the camera frame.
+      // The gyro's rotation since the camera's last keyframe, turned into the camera frame (put
+      // together by Process, on its thread: the estimator's IMU is not to be read from here).
       std::optional<Eigen::Matrix3d> R_cur_kf;
-      if (predict_rotation_ && c.kf_t_ns >= 0) {
-        auto it = rotation_since.find(c.kf_t_ns);
-        if (it == rotation_since.end()) it = rotation_since.emplace(c.kf_t_ns, predict_rotation_(c.kf_t_ns, last_t_ns_)).first;
-        if (it->second) {
-          const Eigen::Matrix3d& R_cam_imu = T_cam_imu_[k].rotation();
-          R_cur_kf = R_cam_imu * it->second->transpose() * R_cam_imu.transpose();
-        }
+      if (c.R_kf_imu) {
+        const Eigen::Matrix3d& R_cam_imu = T_cam_imu_[k].rotation();
+        R_cur_kf = R_cam_imu * c.R_kf_imu->transpose() * R_cam_imu.transpose();
       }
       RejectOutliers(c, R_cur_kf, &feats, frame);
     }
     for (size_t i = 0; i < c.tracks.size(); ++i) c.tracks[i].at_keyframe = true, c.tracks[i].kf_bearing = feats[i].bearing;
-    c.kf_t_ns = last_t_ns_;
+    c.R_kf_imu = Eigen::Matrix3d::Identity();
   }
   for (const auto& [from, to] : cross_pairs_) {
     if (cams_[from].in_frame && cams_[to].in_frame) MatchAcross(from, to, frame->cameras[from], frame);

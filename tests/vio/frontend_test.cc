@@ -243,3 +243,54 @@ TEST(Frontend, GyroPredictionKeepsTracksThroughFastRotation) {
 
 }  // namespace
 }  // namespace omni::vio
+
+namespace omni::vio {
+namespace {
+
+// The keyframe's RANSAC takes the rotation since the last keyframe from the gyro, frame by frame:
+// under a fast turn (200 deg/s, keyframes 0.2 s apart: 40 deg between them) the true rotation
+// keeps the tracks; with a gyro 10% off (4 deg between keyframes, 70 px on the cylinders) the
+// tracks well off the horizon fit no direction and are dropped (near it a turn about z looks like
+// a sideways translation: those stay).
+TEST(Frontend, KeyframeRansacTakesTheGyrosRotation) {
+  std::unique_ptr<RenderedWorld> world = RenderedWorld::Create();
+  ASSERT_TRUE(world);
+  const Eigen::Vector3d p = world->traj->Pose(20.0).translation();
+  const double rate = 200 * M_PI / 180;
+  // Turning about z while moving 0.5 m/s along x (the RANSAC has a direction to find).
+  auto pose = [&](int64_t t_ns) {
+    const double t = t_ns * 1e-9;
+    return SE3(Eigen::Quaterniond(Eigen::AngleAxisd(rate * t, Eigen::Vector3d::UnitZ())), p + Eigen::Vector3d(0.5 * t, 0, 0));
+  };
+  const auto run = [&](double gyro_scale, int* kept, int* rejected) {
+    Result<std::unique_ptr<Frontend>> fe = Frontend::Create(world->rig, {0, 1, 2, 3}, FrontendOptions{});
+    ASSERT_TRUE(fe.ok());
+    (*fe)->set_rotation_predictor([&](int64_t t0, int64_t t1) -> std::optional<Eigen::Matrix3d> {
+      const Eigen::AngleAxisd truth(pose(t0).rotation().transpose() * pose(t1).rotation());
+      return Eigen::AngleAxisd(truth.angle() * gyro_scale, truth.axis()).toRotationMatrix();
+    });
+    *kept = *rejected = 0;
+    for (int k = 0; k <= 12; ++k) {
+      const formats::FrameSet fs = world->Render(50'000'000LL * k, pose(50'000'000LL * k));
+      Result<FrontendFrame> f = (*fe)->Process(fs);
+      ASSERT_TRUE(f.ok()) << f.status().ToString();
+      if (k % 4 != 0) continue;
+      ASSERT_TRUE((*fe)->CompleteKeyframe(&*f).ok());
+      if (k == 0) continue;
+      *rejected += f->rejected_ransac;
+      for (const auto& cam : f->cameras) *kept += static_cast<int>(cam.size());
+    }
+  };
+  int kept = 0, rejected = 0;
+  run(1.0, &kept, &rejected);
+  std::printf("true gyro: %d tracks kept at 3 keyframes, %d dropped by RANSAC\n", kept, rejected);
+  EXPECT_GT(kept, 600);
+  EXPECT_LT(rejected, kept / 50);  // Measured: none.
+  int kept_off = 0, rejected_off = 0;
+  run(0.9, &kept_off, &rejected_off);
+  std::printf("gyro 10%% off: %d kept, %d dropped by RANSAC\n", kept_off, rejected_off);
+  EXPECT_GT(rejected_off, kept_off / 10);  // Measured: 189 of 1023.
+}
+
+}  // namespace
+}  // namespace omni::vio

@@ -184,9 +184,11 @@ class Frontend {
     std::unique_ptr<CameraModel> tracking_model;  // Cylinder, or null: the fisheye image itself.
     RemapTable remap;                             // Fisheye -> cylinder.
     cv::Mat mask;
-    Pyramid prev;               // The last processed image.
-    int64_t prev_t_ns = 0;      // Its time.
-    int64_t kf_t_ns = -1;       // The last keyframe's time (the tracks' kf_bearing), -1 before one.
+    Pyramid prev;           // The last processed image.
+    int64_t prev_t_ns = 0;  // Its time.
+    // The IMU's rotation from the last keyframe (the tracks' kf_bearing) to the last processed
+    // image, the gyro's frame after frame; none before a keyframe or where a frame had none.
+    std::optional<Eigen::Matrix3d> R_kf_imu;
     bool in_frame = false;      // The last frame set had this camera's image.
     std::vector<Track> tracks;  // In the order of the last FrontendFrame's features.
   };
