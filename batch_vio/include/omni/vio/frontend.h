@@ -65,9 +65,12 @@ struct FrontendOptions {
   double cross_depth_m = 3.0;       // Depth assumed to seed the cross-camera search.
   double cross_epipolar_px = 2.0;   // Cross-camera matches must lie this close to the epipolar plane.
   // Pyramid levels (OpenCV's maxLevel) of the cross-camera search from that seed and of its
-  // backward check (of translation-only matches: cross_affine checks by re-aligning). Two cameras 90 degrees apart see a point's surroundings differently, and
-  // the coarse levels of the two pyramids mislead more than they help: with 3 and 3 (4 levels each) the front-end test found 2782 matches against 3493 with 1
-  // and 2, VIO took 9.40 against 8.80 G instructions on a 6 s flight, and the mean ATE of six 30 s flights was 1.17 against 1.07 cm (RPE 1 m 1.01 and 1.00 cm).
+  // backward check (of translation-only matches: cross_affine checks by re-aligning). Two
+  // cameras 90 degrees apart see a point's surroundings differently, and the coarse levels of the
+  // two pyramids mislead more than they help: with 3 and 3 (4 levels each) the front-end test
+  // found 2782 matches against 3493 with 1 and 2, VIO took 9.40 against 8.80 G instructions on a
+  // 6 s flight, and the mean ATE of six 30 s flights was 1.17 against 1.07 cm (RPE 1 m 1.01 and
+  // 1.00 cm).
   int cross_lk_levels = 1;
   int cross_fb_levels = 2;
   double refine_max_shift_px = 2.0;  // Larger corrections are not trusted (the track is dropped).
