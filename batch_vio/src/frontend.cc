@@ -184,6 +184,11 @@ void Frontend::MatchAcross(size_t from, size_t to, const std::vector<Feature>& f
   }
 }
 
+Eigen::Matrix3d Frontend::CameraRotation(size_t k, const Eigen::Matrix3d& R_imu) const {
+  const Eigen::Matrix3d& R_cam_imu = T_cam_imu_[k].rotation();
+  return R_cam_imu * R_imu.transpose() * R_cam_imu.transpose();
+}
+
 bool Frontend::Bearing(const Camera& c, const cv::Point2f& p, Eigen::Vector3d* b) const {
   const Eigen::Vector2d uv(p.x, p.y);
   return c.tracking_model ? c.tracking_model->Unproject(uv, b) : c.model->Unproject(uv, b);
@@ -298,8 +303,7 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
       std::vector<uint8_t> st1, st2;
       // The gyro's prediction: each bearing turned by the camera's rotation since its last image.
       if (R_imu) {
-        const Eigen::Matrix3d& R_cam_imu = T_cam_imu_[k].rotation();
-        const Eigen::Matrix3d R_cur_prev = R_cam_imu * R_imu->transpose() * R_cam_imu.transpose();
+        const Eigen::Matrix3d R_cur_prev = CameraRotation(k, *R_imu);
         fwd.resize(prev_pts.size());
         for (size_t i = 0; i < prev_pts.size(); ++i) {
           if (!Pixel(c, R_cur_prev * c.tracks[i].bearing, &fwd[i])) fwd[i] = prev_pts[i];
@@ -425,47 +429,45 @@ void Frontend::DropTracks(Camera& c, std::vector<Feature>* feats, const std::vec
 }
 
 void Frontend::RejectOutliers(Camera& c, const std::optional<Eigen::Matrix3d>& R_cur_kf, std::vector<Feature>* feats, FrontendFrame* frame) const {
+  // The tracks seen in the last keyframe and this one (`which`), and per one whether it is an
+  // inlier; too few (or a failed RANSAC) leave every track.
+  std::vector<size_t> which;
+  std::vector<uint8_t> inlier;
   if (R_cur_kf) {
     // The rotation known: RANSAC on the translation's direction, over every track seen in both.
     std::vector<Eigen::Vector3d> b0, b1;
-    std::vector<size_t> which;
     for (size_t i = 0; i < c.tracks.size(); ++i) {
       if (!c.tracks[i].at_keyframe) continue;
       b0.push_back(*R_cur_kf * c.tracks[i].kf_bearing);
       b1.push_back((*feats)[i].bearing);
       which.push_back(i);
     }
-    if (b0.size() < 12) return;
+    if (which.size() < 12) return;
     internal::TranslationRansacOptions ro;
     ro.threshold_rad = o_.ransac_threshold_px / focal_px_;
-    const internal::TranslationRansacResult r = internal::TranslationRansac(b0, b1, ro);
-    std::vector<bool> drop(c.tracks.size(), false);
-    for (size_t j = 0; j < which.size(); ++j) {
-      if (!r.inliers[j]) drop[which[j]] = true, ++frame->rejected_ransac;
+    inlier = internal::TranslationRansac(b0, b1, ro).inliers;
+  } else {
+    // RANSAC on the essential matrix, on the bearings of the tracks that lie in front of the
+    // camera in both.
+    std::vector<cv::Point2f> n0, n1;
+    for (size_t i = 0; i < c.tracks.size(); ++i) {
+      const Track& tr = c.tracks[i];
+      const Eigen::Vector3d& b0 = tr.kf_bearing;
+      const Eigen::Vector3d& b1 = (*feats)[i].bearing;
+      if (!tr.at_keyframe || b0.z() < 0.3 || b1.z() < 0.3) continue;
+      n0.emplace_back(static_cast<float>(b0.x() / b0.z()), static_cast<float>(b0.y() / b0.z()));
+      n1.emplace_back(static_cast<float>(b1.x() / b1.z()), static_cast<float>(b1.y() / b1.z()));
+      which.push_back(i);
     }
-    DropTracks(c, feats, drop);
-    return;
+    if (which.size() < 12) return;
+    cv::Mat mask;
+    cv::Mat E = cv::findEssentialMat(n0, n1, 1.0, cv::Point2d(0, 0), cv::RANSAC, 0.999, o_.ransac_threshold_px / focal_px_, mask);
+    if (E.empty() || mask.total() != which.size()) return;
+    inlier.assign(mask.ptr<uint8_t>(), mask.ptr<uint8_t>() + mask.total());
   }
-  // RANSAC on the essential matrix between the last keyframe and this one, on the bearings of
-  // the tracks seen in both that lie in front of the camera.
-  std::vector<cv::Point2f> n0, n1;
-  std::vector<size_t> which;
-  for (size_t i = 0; i < c.tracks.size(); ++i) {
-    const Track& tr = c.tracks[i];
-    const Eigen::Vector3d& b0 = tr.kf_bearing;
-    const Eigen::Vector3d& b1 = (*feats)[i].bearing;
-    if (!tr.at_keyframe || b0.z() < 0.3 || b1.z() < 0.3) continue;
-    n0.emplace_back(static_cast<float>(b0.x() / b0.z()), static_cast<float>(b0.y() / b0.z()));
-    n1.emplace_back(static_cast<float>(b1.x() / b1.z()), static_cast<float>(b1.y() / b1.z()));
-    which.push_back(i);
-  }
-  if (n0.size() < 12) return;
-  cv::Mat inliers;
-  cv::Mat E = cv::findEssentialMat(n0, n1, 1.0, cv::Point2d(0, 0), cv::RANSAC, 0.999, o_.ransac_threshold_px / focal_px_, inliers);
-  if (E.empty() || inliers.total() != n0.size()) return;
   std::vector<bool> drop(c.tracks.size(), false);
   for (size_t j = 0; j < which.size(); ++j) {
-    if (!inliers.at<uint8_t>(static_cast<int>(j))) drop[which[j]] = true, ++frame->rejected_ransac;
+    if (!inlier[j]) drop[which[j]] = true, ++frame->rejected_ransac;
   }
   DropTracks(c, feats, drop);
 }
@@ -502,10 +504,7 @@ Status Frontend::CompleteKeyframe(FrontendFrame* frame) {
       // The gyro's rotation since the camera's last keyframe, turned into the camera frame (put
       // together by Process, on its thread: the estimator's IMU is not to be read from here).
       std::optional<Eigen::Matrix3d> R_cur_kf;
-      if (c.R_kf_imu) {
-        const Eigen::Matrix3d& R_cam_imu = T_cam_imu_[k].rotation();
-        R_cur_kf = R_cam_imu * c.R_kf_imu->transpose() * R_cam_imu.transpose();
-      }
+      if (c.R_kf_imu) R_cur_kf = CameraRotation(k, *c.R_kf_imu);
       RejectOutliers(c, R_cur_kf, &feats, frame);
     }
     for (size_t i = 0; i < c.tracks.size(); ++i) c.tracks[i].at_keyframe = true, c.tracks[i].kf_bearing = feats[i].bearing;

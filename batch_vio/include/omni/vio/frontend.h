@@ -197,6 +197,9 @@ class Frontend {
   };
   Frontend() = default;
   bool Bearing(const Camera& c, const cv::Point2f& uv, Eigen::Vector3d* b) const;
+  // What turns camera k's bearings from an earlier image into a later one, given the IMU's
+  // rotation R_imu from the earlier to the later (R_earlier^T R_later).
+  Eigen::Matrix3d CameraRotation(size_t k, const Eigen::Matrix3d& R_imu) const;
   Result<FrontendFrame> ProcessOracle(const formats::FrameSet& frame_set);
   // The tracking image position of a point in the camera frame (with in_image: only inside the image).
   bool Project(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* uv, bool in_image = false) const;
