@@ -26,14 +26,19 @@ namespace {
 
 using testing::AteSe3;
 
-TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
-  const std::string dir = testing::MakeTempDir();
+// A circle flight of the reference rig at 640x360 into dir (f.mcap, gt.tum).
+Result<sim::SimSummary> SimulateCircle(const std::string& dir, double duration_s) {
   sim::SimOptions so;
   so.width = 640;
   so.height = 360;
-  so.trajectory.duration_s = 12.0;
+  so.trajectory.duration_s = duration_s;
   so.trajectory.scenario = sim::Scenario::kCircle;
-  auto s = sim::Simulate(testing::ReferenceRig(), so, dir + "/f.mcap", dir + "/gt.tum", "");
+  return sim::Simulate(testing::ReferenceRig(), so, dir + "/f.mcap", dir + "/gt.tum", "");
+}
+
+TEST(BatchVio, ShortSimulatedFlightAgainstGroundTruth) {
+  const std::string dir = testing::MakeTempDir();
+  auto s = SimulateCircle(dir, 12.0);
   ASSERT_TRUE(s.ok()) << s.status().ToString();
   BatchVioOptions o;
   o.log_path = dir + "/f.mcap";
@@ -391,6 +396,41 @@ TEST(BatchVio, EurocSnippetStereoAgainstVicon) {
   std::printf("EuRoC V1_01 snippet ATE (SE3): %.4f m\n", ate);
   EXPECT_FALSE(r->started_moving);  // Standing (rotors vibrating: the IMU spread is not the test).
   EXPECT_LT(ate, 0.05);
+}
+
+// The finer preset (batch_vio/presets/fine.yaml): only the cylinder's size and the pixel noise
+// differ from the defaults, the noise in angle and the field of view stay the defaults', and it
+// tracks a short flight.
+TEST(BatchVio, FinePresetScalesTheCylinderAndItsNoiseTogether) {
+  VioConfig fine;
+  ASSERT_TRUE(LoadOptionsYaml("batch_vio/presets/fine.yaml", &fine).ok());
+  const VioConfig def;
+  const double scale = fine.frontend.cylinder_width / fine.frontend.cylinder_fov_deg / (def.frontend.cylinder_width / def.frontend.cylinder_fov_deg);
+  EXPECT_GT(scale, 1.2);
+  EXPECT_DOUBLE_EQ(fine.frontend.cylinder_height / scale, def.frontend.cylinder_height);  // The same vertical field of view.
+  EXPECT_DOUBLE_EQ(fine.estimator.pixel_sigma / scale, def.estimator.pixel_sigma);
+  EXPECT_DOUBLE_EQ(fine.estimator.pixel_sigma_per_s / scale, def.estimator.pixel_sigma_per_s);
+  EXPECT_DOUBLE_EQ(fine.estimator.huber_px / scale, def.estimator.huber_px);
+  VioConfig rest = fine;
+  rest.frontend.cylinder_width = def.frontend.cylinder_width, rest.frontend.cylinder_height = def.frontend.cylinder_height;
+  rest.estimator.pixel_sigma = def.estimator.pixel_sigma, rest.estimator.pixel_sigma_per_s = def.estimator.pixel_sigma_per_s;
+  rest.estimator.huber_px = def.estimator.huber_px;
+  EXPECT_EQ(DumpOptionsYaml(rest), DumpOptionsYaml(def));
+
+  const std::string dir = testing::MakeTempDir();
+  auto s = SimulateCircle(dir, 8.0);
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  BatchVioOptions o;
+  o.log_path = dir + "/f.mcap";
+  o.out_tum = dir + "/vio.tum";
+  o.config = fine;
+  auto r = RunBatchVio(o);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(r->failures, 0);
+  for (double m : r->mean_tracks) EXPECT_GT(m, 50);
+  const double ate = AteSe3(dir + "/gt.tum", dir + "/vio.tum");
+  std::printf("fine preset: ATE (SE3) over %.1f m: %.4f m\n", s->length_m, ate);
+  EXPECT_LT(ate, 0.05);  // The default's bound on its 12 s flight (the 0.05 m).
 }
 
 TEST(BatchVio, ConfigRoundTripAndErrors) {
