@@ -398,24 +398,26 @@ TEST(BatchVio, EurocSnippetStereoAgainstVicon) {
   EXPECT_LT(ate, 0.05);
 }
 
-// The finer preset (batch_vio/presets/fine.yaml): only the cylinder's size and the pixel noise
-// differ from the defaults, the noise in angle and the field of view stay the defaults', and it
-// tracks a short flight.
-TEST(BatchVio, FinePresetScalesTheCylinderAndItsNoiseTogether) {
+// The finer preset (batch_vio/presets/fine.yaml): the cylinder's size and every threshold and noise
+// in its pixels differ from the defaults, by the ratio of the focal lengths (the same in angle, and
+// the same field of view), nothing else (the windows, the features' spacing and the LK's step
+// tolerance stay in pixels); and it tracks a short flight.
+TEST(BatchVio, FinePresetScalesTheCylinderAndItsPixelsTogether) {
   VioConfig fine;
   ASSERT_TRUE(LoadOptionsYaml("batch_vio/presets/fine.yaml", &fine).ok());
   const VioConfig def;
-  const double scale = fine.frontend.cylinder_width / fine.frontend.cylinder_fov_deg / (def.frontend.cylinder_width / def.frontend.cylinder_fov_deg);
+  EXPECT_EQ(fine.frontend.cylinder_fov_deg, def.frontend.cylinder_fov_deg);
+  const double scale = static_cast<double>(fine.frontend.cylinder_width) / def.frontend.cylinder_width;  // Of the focal lengths.
   EXPECT_GT(scale, 1.2);
-  EXPECT_DOUBLE_EQ(fine.frontend.cylinder_height / scale, def.frontend.cylinder_height);  // The same vertical field of view.
-  EXPECT_DOUBLE_EQ(fine.estimator.pixel_sigma / scale, def.estimator.pixel_sigma);
-  EXPECT_DOUBLE_EQ(fine.estimator.pixel_sigma_per_s / scale, def.estimator.pixel_sigma_per_s);
-  EXPECT_DOUBLE_EQ(fine.estimator.huber_px / scale, def.estimator.huber_px);
-  VioConfig rest = fine;
-  rest.frontend.cylinder_width = def.frontend.cylinder_width, rest.frontend.cylinder_height = def.frontend.cylinder_height;
-  rest.estimator.pixel_sigma = def.estimator.pixel_sigma, rest.estimator.pixel_sigma_per_s = def.estimator.pixel_sigma_per_s;
-  rest.estimator.huber_px = def.estimator.huber_px;
-  EXPECT_EQ(DumpOptionsYaml(rest), DumpOptionsYaml(def));
+  VioConfig back = fine;  // The preset with its pixels scaled back to the default cylinder's.
+  back.frontend.cylinder_width = static_cast<int>(std::lround(fine.frontend.cylinder_width / scale));
+  back.frontend.cylinder_height = static_cast<int>(std::lround(fine.frontend.cylinder_height / scale));
+  for (double* px : {&back.frontend.fb_threshold_px, &back.frontend.ransac_threshold_px, &back.frontend.cross_epipolar_px, &back.frontend.refine_max_shift_px,
+                     &back.estimator.pixel_sigma, &back.estimator.pixel_sigma_per_s, &back.estimator.huber_px, &back.estimator.outlier_px,
+                     &back.estimator.keyframe_parallax_px}) {
+    *px /= scale;
+  }
+  EXPECT_EQ(DumpOptionsYaml(back), DumpOptionsYaml(def));
 
   const std::string dir = testing::MakeTempDir();
   auto s = SimulateCircle(dir, 8.0);
