@@ -290,8 +290,7 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
     std::vector<Track> tracks;
     // The gyro's rotation since the camera's last image, which also carries on its rotation since
     // its last keyframe (for the keyframe's RANSAC).
-    const std::optional<Eigen::Matrix3d> no_rotation;
-    const std::optional<Eigen::Matrix3d>& R_imu = c.prev ? rotation(c.prev_t_ns) : no_rotation;
+    const std::optional<Eigen::Matrix3d> R_imu = c.prev ? rotation(c.prev_t_ns) : std::nullopt;
     if (c.R_kf_imu && R_imu) {
       c.R_kf_imu = (*c.R_kf_imu * *R_imu).eval();
     } else {

@@ -241,12 +241,6 @@ TEST(Frontend, GyroPredictionKeepsTracksThroughFastRotation) {
   EXPECT_LT(err_px[err_px.size() / 2], 0.25);  // Measured 0.15 px (the 8-frame tracks of the test above: 0.2).
 }
 
-}  // namespace
-}  // namespace omni::vio
-
-namespace omni::vio {
-namespace {
-
 // The keyframe's RANSAC takes the rotation since the last keyframe from the gyro, frame by frame:
 // under a fast turn (200 deg/s, keyframes 0.2 s apart: 40 deg between them) the true rotation
 // keeps the tracks; with a gyro 10% off (4 deg between keyframes, 70 px on the cylinders) the
