@@ -33,6 +33,9 @@ void RegisterVioCommands(CLI::App& app, int* exit_code) {
   cmd->add_option("--out-camchain", a->o.out_camchain, "the rig's calibration with the online estimate (Kalibr camchain YAML)");
   cmd->add_flag("--oracle-tracks", a->o.oracle_tracks,
                 "features from the simulator's exact observations (/sim/tracks of omni sim --oracle-tracks) instead of the tracker");
+  cmd->add_option("--oracle-noise", a->o.oracle_noise_px,
+                  "white noise on the oracle's observations, tracking-image px per axis (an unbiased tracker of that accuracy; with --oracle-tracks)");
+  cmd->add_option("--oracle-seed", a->o.oracle_seed, "seed of --oracle-noise (each observation's noise depends on it, its stamp, camera and point only)");
   cmd->add_flag("--strict", a->o.strict,
                 "stop at a message that does not decode (default: skip it, count it, name it in the summary), refuse a rig whose T_cn_cnm1 chain contradicts "
                 "its T_cam_imu (default: warn)");

@@ -285,6 +285,10 @@ BatchVioSummary VioPipeline::Summary(double wall_s) const {
 Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   OMNI_RETURN_IF_ERROR(o.config.Validate());
   if (o.out_tum.empty() && o.out_log.empty()) return InvalidArgumentError("nothing to write: give --out and/or --out-log");
+  if (!(o.oracle_noise_px >= 0 && o.oracle_noise_px <= 100)) {
+    return InvalidArgumentError(fmt::format("--oracle-noise: {} px (0..100)", o.oracle_noise_px));
+  }
+  if (o.oracle_noise_px > 0 && !o.oracle_tracks) return InvalidArgumentError("--oracle-noise: needs --oracle-tracks (it perturbs the oracle's observations)");
   if (!o.out_camchain.empty() && !o.config.estimator.estimate_extrinsics && !o.config.estimator.estimate_time_offset) {
     return InvalidArgumentError("--out-camchain: nothing is estimated (set estimator.estimate_extrinsics and/or estimator.estimate_time_offset)");
   }
@@ -312,6 +316,9 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<VioPipeline> vio, VioPipeline::Create(rig, o.cameras, o.config));
   if (o.oracle_tracks) {
     OMNI_ASSIGN_OR_RETURN(auto oracle, ReadOracleTracks(*reader));
+    if (o.oracle_noise_px > 0) {
+      oracle = std::make_shared<const Frontend::OracleTracks>(Frontend::WithNoise(*oracle, o.oracle_noise_px, vio->tracking_focal_px(), o.oracle_seed));
+    }
     vio->UseOracle(std::move(oracle));
   }
   std::unique_ptr<formats::LogWriter> out;

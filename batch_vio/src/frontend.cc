@@ -194,6 +194,38 @@ bool Frontend::Bearing(const Camera& c, const cv::Point2f& p, Eigen::Vector3d* b
   return c.tracking_model ? c.tracking_model->Unproject(uv, b) : c.model->Unproject(uv, b);
 }
 
+namespace {
+
+// SplitMix64's finalizer: a well-mixed 64-bit value from any input.
+uint64_t Mix64(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+
+}  // namespace
+
+Frontend::OracleTracks Frontend::WithNoise(const OracleTracks& tracks, double sigma_px, double focal_px, uint64_t seed) {
+  OracleTracks out = tracks;
+  const double sigma = sigma_px / focal_px;
+  for (auto& [t_ns, points] : out) {
+    for (formats::TrackPoint& p : points) {
+      uint64_t h = Mix64(seed);
+      h = Mix64(h ^ static_cast<uint64_t>(t_ns));
+      h = Mix64(h ^ (static_cast<uint64_t>(p.camera) << 32 | p.id));
+      const uint64_t h2 = Mix64(h);
+      // Box-Muller from two uniforms in (0, 1].
+      const double u1 = (static_cast<double>(h >> 11) + 1.0) * 0x1.0p-53, u2 = static_cast<double>(h2 >> 11) * 0x1.0p-53;
+      const double r = sigma * std::sqrt(-2.0 * std::log(u1));
+      const Eigen::Vector3d b = p.bearing.cast<double>().normalized();
+      const Eigen::Vector3d e1 = b.unitOrthogonal(), e2 = b.cross(e1);
+      p.bearing = (b + r * std::cos(2 * M_PI * u2) * e1 + r * std::sin(2 * M_PI * u2) * e2).normalized().cast<float>();
+    }
+  }
+  return out;
+}
+
 Result<FrontendFrame> Frontend::ProcessOracle(const formats::FrameSet& fs) {
   auto it = oracle_->find(fs.t_ns);
   if (it == oracle_->end()) return NotFoundError(fmt::format("oracle tracks: none for the frame set at {:.3f} s", fs.t_ns * 1e-9));

@@ -227,6 +227,57 @@ TEST(BatchVio, ExactFeaturesGiveTheEstimatorsOwnFloor) {
   EXPECT_NE(r.status().ToString().find("/sim/tracks"), std::string::npos) << r.status().ToString();
 }
 
+// --oracle-noise: the exact observations with white noise, an unbiased tracker of that accuracy.
+// With a perfect IMU the error is then the features' alone: it grows with the noise, a run is
+// reproducible from its seed and another seed is another draw. Bad values are refused by name.
+TEST(BatchVio, OracleNoiseIsTheFeaturesErrorAlone) {
+  const std::string dir = testing::MakeTempDir();
+  sim::SimOptions so = OracleCircle();
+  so.imu_noise = false;
+  ASSERT_TRUE(sim::Simulate(testing::ReferenceRig(), so, dir + "/f.mcap", dir + "/gt.tum", "").ok());
+  const auto run = [&](double noise_px, uint64_t seed, const std::string& name) -> std::string {
+    BatchVioOptions o;
+    o.log_path = dir + "/f.mcap";
+    o.out_tum = dir + "/" + name + ".tum";
+    o.oracle_tracks = true;
+    o.oracle_noise_px = noise_px;
+    o.oracle_seed = seed;
+    auto r = RunBatchVio(o);
+    EXPECT_TRUE(r.ok()) << r.status().ToString();
+    if (r.ok()) {
+      EXPECT_EQ(r->failures, 0);
+    }
+    return o.out_tum;
+  };
+  const double exact = AteSe3(dir + "/gt.tum", run(0, 1, "exact"));
+  const std::string a = run(0.1, 1, "a"), b = run(0.1, 1, "b"), c = run(0.1, 2, "c"), d = run(0.3, 1, "d");
+  const double ate_a = AteSe3(dir + "/gt.tum", a), ate_c = AteSe3(dir + "/gt.tum", c), ate_d = AteSe3(dir + "/gt.tum", d);
+  std::printf("ATE exact %.6f m, 0.1 px %.6f / %.6f m (seeds 1, 2), 0.3 px %.6f m\n", exact, ate_a, ate_c, ate_d);
+  EXPECT_LT(exact, 1e-4);
+  EXPECT_GT(ate_a, 10 * exact);
+  EXPECT_LT(ate_a, 0.005);      // Measured 0.0011-0.0012 m (seeds 1, 2).
+  EXPECT_GT(ate_d, 2 * ate_a);  // Measured 3.4x: the error goes with the noise.
+  const auto bytes = [](const std::string& path) {
+    Result<std::string> r = ReadFileToString(path);
+    EXPECT_TRUE(r.ok()) << r.status().ToString();
+    return r.ok() ? *r : std::string();
+  };
+  EXPECT_EQ(bytes(a), bytes(b));
+  EXPECT_NE(bytes(a), bytes(c));
+  BatchVioOptions bad;
+  bad.log_path = dir + "/f.mcap";
+  bad.out_tum = dir + "/bad.tum";
+  bad.oracle_noise_px = 0.1;
+  auto r = RunBatchVio(bad);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("--oracle-noise: needs --oracle-tracks"), std::string::npos) << r.status().ToString();
+  bad.oracle_tracks = true;
+  bad.oracle_noise_px = -1;
+  r = RunBatchVio(bad);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("--oracle-noise: -1 px"), std::string::npos) << r.status().ToString();
+}
+
 // A fixed-yaw flight keeps its attitude: the accelerometer's bias across gravity and a tilt of the
 // whole trajectory cannot be told apart, and only the start's bias prior holds that direction.
 // With exact features and a noisy IMU whose bias did not start at zero (omni sim --accel-bias:

@@ -1,11 +1,13 @@
 // The front end on simulated images: tracked bearings against the scene's exact geometry, after
-// 8 frames and after 40 (2 s).
+// 8 frames and after 40 (2 s), and their bias along the parallax on planes and across depth edges.
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <memory>
 #include <optional>
+#include <random>
 #include <set>
 
 #include "omni/sim/simulator.h"
@@ -14,6 +16,32 @@
 
 namespace omni::vio {
 namespace {
+
+double Mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? 0.0 : s / static_cast<double>(v.size());
+}
+
+// Whether the scene's surface around the ray `bearing` from T_world_cam (within +-half_angle rad,
+// a 3x3 grid of rays) is more than one plane: a plane's inverse depth along the rays, projected
+// on the centre ray, is affine in the tangent coordinates, so opposite samples average to the
+// centre's; a depth edge's do not (5% of the centre's inverse depth).
+bool AcrossDepthEdge(const sim::Scene& scene, const SE3& T_world_cam, const Eigen::Vector3d& bearing, double half_angle) {
+  const Eigen::Vector3d u = bearing.unitOrthogonal(), v = bearing.cross(u);
+  double inv[3][3];
+  for (int i = -1; i <= 1; ++i) {
+    for (int j = -1; j <= 1; ++j) {
+      const Eigen::Vector3d r = (bearing + half_angle * (i * u + j * v)).normalized();
+      sim::Hit h;
+      if (!scene.Intersect(T_world_cam.translation(), T_world_cam.rotation() * r, &h)) return true;
+      inv[i + 1][j + 1] = 1.0 / (h.distance * r.dot(bearing));
+    }
+  }
+  double worst = 0;
+  for (auto [i, j] : {std::pair{0, 0}, {0, 1}, {0, 2}, {1, 0}}) worst = std::max(worst, std::abs(inv[i][j] + inv[2 - i][2 - j] - 2 * inv[1][1]) / inv[1][1]);
+  return worst > 0.05;
+}
 
 // The reference rig at 640x360 rendering the default scene, with the default flight's poses.
 struct RenderedWorld {
@@ -59,6 +87,9 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
   std::map<uint64_t, std::pair<int, Eigen::Vector3d>> first;  // id -> camera, bearing at t0.
   std::map<int, std::vector<double>> err_px;                  // Frames tracked -> errors.
   std::vector<double> cross_px;
+  // After 40 frames, per patch kind (0: one plane, 1: across a depth edge): the error along the
+  // track's parallax and the parallax, px.
+  std::vector<double> along[2], parallax[2];
   for (int k = 0; k <= 40; ++k) {
     const double t = t0 + 0.05 * k;
     const formats::FrameSet fs = world->Render(static_cast<int64_t>(t * 1e9), traj->Pose(t));
@@ -98,6 +129,15 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
         if (!scene->Intersect(T0.translation(), T0.rotation() * it->second.second, &hit)) continue;
         const Eigen::Vector3d b = (T1.Inverse() * hit.point).normalized();
         err_px[k].push_back(std::acos(std::clamp(b.dot(ft.bearing), -1.0, 1.0)) * (*fe)->focal_px());
+        // The parallax: the point's direction now against where the rotation alone would have
+        // taken its first bearing (its direction from T1 at infinity).
+        const Eigen::Vector3d b_inf = (T1.rotation().inverse() * T0.rotation() * it->second.second).normalized();
+        Eigen::Vector3d par = b - b_inf;
+        par -= b * b.dot(par);
+        if (k != 40 || par.norm() * (*fe)->focal_px() < 1.0) continue;
+        const int kind = AcrossDepthEdge(*scene, T0, it->second.second, 7.0 / (*fe)->focal_px()) ? 1 : 0;
+        along[kind].push_back((ft.bearing - b).dot(par.normalized()) * (*fe)->focal_px());
+        parallax[kind].push_back(par.norm() * (*fe)->focal_px());
       }
     }
   }
@@ -122,6 +162,20 @@ TEST(Frontend, TracksAgreeWithTheSceneGeometry) {
     EXPECT_LT(median, k == 8 ? 0.15 : 0.22);
     EXPECT_LT(p90, k == 8 ? 0.40 : 0.65);
   }
+  // Bias along the parallax (what moves the scale): tracks on one plane follow their point; a
+  // window across a depth edge follows a blend of the two surfaces' motions, which is no point.
+  double mean_along[2], mean_par[2];
+  for (int kind = 0; kind < 2; ++kind) {
+    ASSERT_GT(along[kind].size(), 30u) << "kind " << kind;
+    mean_along[kind] = Mean(along[kind]), mean_par[kind] = Mean(parallax[kind]);
+    std::printf("%s: %zu tracks after 40 frames, mean error along the parallax %+.4f px of %.2f px (%+.2f%%)\n", kind ? "across a depth edge" : "on one plane",
+                along[kind].size(), mean_along[kind], mean_par[kind], 100 * mean_along[kind] / mean_par[kind]);
+  }
+  // Measured: one plane -0.036 px of 25.0 (-0.15%, 150 tracks), across an edge +0.133 px of 14.9
+  // (+0.89%, 82 tracks); on the 30 s random-follow flight of seed 913 from 15 s, +0.04% (216) and
+  // +3.0% (127). The plane's bound, 0.5% of the parallax, is 10x the standard error of its mean
+  // (~150 tracks of ~0.15 px: 0.012 px, 0.05% of 25 px).
+  EXPECT_LT(std::abs(mean_along[0]), 0.005 * mean_par[0]);
 }
 
 }  // namespace
@@ -284,6 +338,62 @@ TEST(Frontend, KeyframeRansacTakesTheGyrosRotation) {
   run(0.9, &kept_off, &rejected_off);
   std::printf("gyro 10%% off: %d kept, %d dropped by RANSAC\n", kept_off, rejected_off);
   EXPECT_GT(rejected_off, kept_off / 10);  // Measured: 189 of 1023.
+}
+
+// omni vio --oracle-noise: white noise of sigma px on each oracle observation, in the tangent
+// plane of its bearing; a function of (seed, stamp, camera, point) alone, so the same observation
+// gets the same noise whatever else is in the log (and in runs on other camera selections).
+TEST(Frontend, OracleNoiseIsWhiteAndTiedToEachObservation) {
+  Frontend::OracleTracks tracks;
+  std::mt19937 rng(3);
+  std::normal_distribution<float> nd;
+  for (int64_t t = 0; t < 50; ++t) {
+    for (uint32_t id = 0; id < 200; ++id) {
+      formats::TrackPoint p;
+      p.bearing = Eigen::Vector3f(nd(rng), nd(rng), nd(rng)).normalized();
+      p.id = id;
+      p.camera = static_cast<uint16_t>(id % 4);
+      tracks[t * 50'000'000].push_back(p);
+    }
+  }
+  const double focal = 100.0, sigma_px = 0.5;
+  const Frontend::OracleTracks a = Frontend::WithNoise(tracks, sigma_px, focal, 1);
+  // Per axis of the tangent plane: mean and deviation of the step, px.
+  double sum[2] = {0, 0}, sq[2] = {0, 0};
+  size_t n = 0;
+  for (const auto& [t, pts] : tracks) {
+    for (size_t i = 0; i < pts.size(); ++i) {
+      const Eigen::Vector3d b = pts[i].bearing.cast<double>(), q = a.at(t)[i].bearing.cast<double>();
+      EXPECT_NEAR(q.norm(), 1.0, 1e-6);
+      const Eigen::Vector3d e1 = b.unitOrthogonal(), e2 = b.cross(e1);
+      const double d[2] = {q.dot(e1) / q.dot(b) * focal, q.dot(e2) / q.dot(b) * focal};
+      for (int k = 0; k < 2; ++k) sum[k] += d[k], sq[k] += d[k] * d[k];
+      ++n;
+    }
+  }
+  for (int k = 0; k < 2; ++k) {
+    const double mean = sum[k] / n, sd = std::sqrt(sq[k] / n - mean * mean);
+    // 10000 draws: the mean's standard error is 0.005 px, the deviation's 0.7%.
+    EXPECT_NEAR(mean, 0.0, 0.02) << "axis " << k;
+    EXPECT_NEAR(sd, sigma_px, 0.03 * sigma_px) << "axis " << k;
+  }
+  // Reproducible; another seed is another draw; an observation's noise does not depend on the
+  // others (half of the points left out).
+  const Frontend::OracleTracks again = Frontend::WithNoise(tracks, sigma_px, focal, 1), other = Frontend::WithNoise(tracks, sigma_px, focal, 2);
+  Frontend::OracleTracks half = tracks;
+  for (auto& [t, pts] : half) pts.erase(pts.begin(), pts.begin() + 100);
+  const Frontend::OracleTracks half_noisy = Frontend::WithNoise(half, sigma_px, focal, 1);
+  size_t same_other = 0;
+  for (const auto& [t, pts] : a) {
+    for (size_t i = 0; i < pts.size(); ++i) {
+      EXPECT_EQ(pts[i].bearing, again.at(t)[i].bearing);
+      same_other += pts[i].bearing == other.at(t)[i].bearing;
+      if (i >= 100) {
+        EXPECT_EQ(pts[i].bearing, half_noisy.at(t)[i - 100].bearing);
+      }
+    }
+  }
+  EXPECT_EQ(same_other, 0u);
 }
 
 }  // namespace

@@ -39,6 +39,10 @@ struct BatchVioOptions {
   // The simulator's exact observations (/sim/tracks, omni sim --oracle-tracks) in place of the
   // tracker: what the estimator gives with perfect features.
   bool oracle_tracks = false;
+  // White noise on the oracle's observations, tracking-image px per axis (Frontend::WithNoise), and
+  // its seed: the estimator with an unbiased tracker of that accuracy. Needs oracle_tracks.
+  double oracle_noise_px = 0;
+  uint64_t oracle_seed = 1;
   bool strict = false;  // A message that does not decode ends the run (default: skipped, counted); so does a rig whose T_cn_cnm1 contradicts T_cam_imu
                         // (default: a warning).
   std::function<void(int64_t done_ns, int64_t span_ns, const std::string& detail)> progress;

@@ -159,6 +159,12 @@ class Frontend {
   // tracker's would be. A frame set without an entry is an error.
   using OracleTracks = std::map<int64_t, std::vector<formats::TrackPoint>>;
   void UseOracle(std::shared_ptr<const OracleTracks> tracks) { oracle_ = std::move(tracks); }
+  // The oracle's observations with white noise of `sigma_px` tracking-image pixels per axis (a
+  // Gaussian step of the bearing in its tangent plane, sigma_px / focal_px() rad): what the estimator
+  // gives with an unbiased tracker of that accuracy. Each observation's noise is a function of
+  // (seed, stamp, camera, point) alone, so runs on different camera selections see the same noise
+  // on the observations they share, and a run is reproducible.
+  static OracleTracks WithNoise(const OracleTracks& tracks, double sigma_px, double focal_px, uint64_t seed);
   // The camera pairs matched across (indices into cameras(), both directions): every two whose
   // tracking images share at least kMinSharedView of their directions.
   const std::vector<std::pair<size_t, size_t>>& cross_pairs() const { return cross_pairs_; }

@@ -107,6 +107,7 @@ class VioPipeline {
   void set_time_origin(int64_t t0_ns) { t0_ns_ = t0_ns; }
   // The front end takes its features from an oracle (Frontend::UseOracle); before the first frame set.
   void UseOracle(std::shared_ptr<const Frontend::OracleTracks> tracks) { frontend_->UseOracle(std::move(tracks)); }
+  double tracking_focal_px() const { return frontend_->focal_px(); }  // Pixels per radian of the tracking images.
 
  private:
   VioPipeline() = default;
