@@ -163,7 +163,8 @@ class Frontend {
   // Gaussian step of the bearing in its tangent plane, sigma_px / focal_px() rad): what the estimator
   // gives with an unbiased tracker of that accuracy. Each observation's noise is a function of
   // (seed, stamp, camera, point) alone, so runs on different camera selections see the same noise
-  // on the observations they share, and a run is reproducible.
+  // on the observations they share, and a run is reproducible. Only the bearings move (ProcessOracle
+  // projects them itself; the points' uv stay the exact ones).
   static OracleTracks WithNoise(const OracleTracks& tracks, double sigma_px, double focal_px, uint64_t seed);
   // The camera pairs matched across (indices into cameras(), both directions): every two whose
   // tracking images share at least kMinSharedView of their directions.
