@@ -209,11 +209,11 @@ uint64_t Mix64(uint64_t x) {
 Frontend::OracleTracks Frontend::WithNoise(const OracleTracks& tracks, double sigma_px, double focal_px, uint64_t seed) {
   OracleTracks out = tracks;
   const double sigma = sigma_px / focal_px;
+  const uint64_t h_seed = Mix64(seed);
   for (auto& [t_ns, points] : out) {
+    const uint64_t h_frame = Mix64(h_seed ^ static_cast<uint64_t>(t_ns));
     for (formats::TrackPoint& p : points) {
-      uint64_t h = Mix64(seed);
-      h = Mix64(h ^ static_cast<uint64_t>(t_ns));
-      h = Mix64(h ^ (static_cast<uint64_t>(p.camera) << 32 | p.id));
+      const uint64_t h = Mix64(h_frame ^ (static_cast<uint64_t>(p.camera) << 32 | p.id));
       const uint64_t h2 = Mix64(h);
       // Box-Muller from two uniforms in (0, 1].
       const double u1 = (static_cast<double>(h >> 11) + 1.0) * 0x1.0p-53, u2 = static_cast<double>(h2 >> 11) * 0x1.0p-53;
