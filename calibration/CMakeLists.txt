@@ -13,6 +13,7 @@ omni_add_library(calibration
     src/report.cc
     src/rig_calibration.cc
     src/target.cc
+    src/target_print.cc
   PUBLIC_DEPS omni::core omni::formats omni::evaluation opencv_core
   PRIVATE_DEPS opencv_imgproc opencv_calib3d opencv_aruco nlohmann_json::nlohmann_json Ceres::ceres)
 target_include_directories(omni_calibration SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

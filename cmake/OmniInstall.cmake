@@ -1,7 +1,9 @@
 # Install rules and the Debian package (CPack).
 #   bin/omni                                  the command (a front that executes the tool of a command)
 #   libexec/omnikit/omni-<tool>               the tools (apps/src/command_table.h)
-#   share/omnikit/hw/...                      the reference rig and its configs (found from bin/omni)
+#   share/omnikit/hw/...                      the reference rig, its configs and the calibration targets (found from bin/omni)
+#   share/omnikit/batch_vio/presets/          the VIO presets
+#   share/doc/omnikit/                        docs/ (guides, reference, design, results)
 #   /etc/omnikit/live.yaml                    the live config the service reads (<prefix>/etc/omnikit
 #                                             for a prefix other than /usr)
 #   lib/systemd/system/omnikit-live.service   `omni live` as a service
@@ -13,6 +15,9 @@ install(TARGETS omni RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runti
 install(TARGETS ${OMNI_TOOLS} RUNTIME DESTINATION ${CMAKE_INSTALL_LIBEXECDIR}/omnikit COMPONENT runtime)
 install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/hw DESTINATION ${OMNI_INSTALL_DATA_DIR} COMPONENT runtime)
 install(FILES ${CMAKE_CURRENT_SOURCE_DIR}/README.md DESTINATION ${OMNI_INSTALL_DATA_DIR} COMPONENT runtime)
+# The VIO presets (omni vio --config batch_vio/presets/fine.yaml from any folder) and the guides.
+install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/batch_vio/presets DESTINATION ${OMNI_INSTALL_DATA_DIR}/batch_vio COMPONENT runtime)
+install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/docs/ DESTINATION ${CMAKE_INSTALL_DATADIR}/doc/omnikit COMPONENT runtime)
 
 # The service and its config name absolute paths of the prefix they are installed under (/usr in
 # the .deb, --prefix of cmake --install), so they are written at install time: live.yaml is

@@ -79,8 +79,10 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
     if (ra->cpus_per_task > 0) sweep->slurm.cpus_per_task = ra->cpus_per_task;
     if (ra->max_concurrent >= 0) sweep->slurm.max_concurrent = ra->max_concurrent;
     const std::vector<batch::Job> jobs = batch::ExpandJobs(*sweep);
-    Status s = batch::WritePlan(*sweep, jobs, ra->out, OmniCommandPath());
+    batch::PlanUpdate update;
+    Status s = batch::WritePlan(*sweep, jobs, ra->out, OmniCommandPath(), &update);
     if (!s.ok()) return fail(s);
+    if (const std::string changed = update.ToText(); !changed.empty()) std::cout << changed << "\n";
     Result<batch::Plan> plan = batch::LoadPlan(ra->out);
     if (!plan.ok()) return fail(plan.status());
     const std::vector<int> todo = batch::PendingJobs(*plan, ra->rerun_failed);

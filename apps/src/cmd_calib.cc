@@ -3,8 +3,10 @@
 // omni calib run LOG --target T.yaml [--imu IMU.yaml] [--models ...] [--cameras ...] --out DIR [--from STAGE]
 // omni calib detect LOG --target T.yaml --out DIR
 // omni calib report DIR
+#include "args.h"
 #include "command_table.h"
 #include "commands.h"
+#include "omni/core/file_util.h"
 #include "omni/core/logging.h"
 #include "omni/core/rig.h"
 #include "omni/formats/log.h"
@@ -14,8 +16,11 @@
 
 #include "omni/calibration/report.h"
 #include "omni/calibration/rig_calibration.h"
+#include "omni/calibration/target_print.h"
 #include "progress.h"
 #endif
+
+#include <fmt/format.h>
 
 #include <array>
 #include <cmath>
@@ -224,14 +229,74 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
   compare->add_option("REFERENCE", (*cmp)[0], "calibration file (any format omni calib show reads)")->required();
   compare->add_option("OTHER", (*cmp)[1], "calibration file to compare")->required();
   compare->add_option("--max-angle", *max_deg, "compare projections within this angle of the optical axis, deg")->capture_default_str();
+  struct CompareLimits {
+    std::string json;
+    double px = NAN, mm = NAN, deg = NAN, ms = NAN;
+  };
+  auto lim = std::make_shared<CompareLimits>();
+  compare->add_option("--json", lim->json, "write the figures as JSON (per camera)");
+  compare->add_option("--fail-px", lim->px, "exit 2 where a camera's projections differ by more than this, px (largest)");
+  compare->add_option("--fail-mm", lim->mm, "exit 2 where T_cn_cnm1 or T_cam_imu differ by more than this, mm");
+  compare->add_option("--fail-deg", lim->deg, "exit 2 where T_cn_cnm1 or T_cam_imu differ by more than this, deg");
+  compare->add_option("--fail-ms", lim->ms, "exit 2 where the time shifts differ by more than this, ms");
+  compare->footer("Exit code: 0 within every --fail-* threshold given (or none given), 2 some figure beyond one (each named), 1 error.");
   compare->callback([=] {
     Result<Rig> a = LoadCalibration((*cmp)[0]);
     if (!a.ok()) return fail_with(a.status());
     Result<Rig> b = LoadCalibration((*cmp)[1]);
     if (!b.ok()) return fail_with(b.status());
-    Result<std::string> text = calibration::CompareRigs(*a, *b, *max_deg * M_PI / 180);
-    if (!text.ok()) return fail_with(text.status());
-    std::cout << *text;
+    Result<calibration::RigComparison> c = calibration::CompareRigCalibrations(*a, *b, *max_deg * M_PI / 180);
+    if (!c.ok()) return fail_with(c.status());
+    std::cout << c->ToText();
+    if (!lim->json.empty()) {
+      if (Status st = WriteFileAtomically(lim->json, c->ToJson()); !st.ok()) return fail_with(st);
+    }
+    // NaN limits (not given) and NaN figures (not in both rigs) never fail.
+    std::vector<std::string> over;
+    auto check = [&](int cam, const char* what, double v, double limit, const char* unit) {
+      if (v > limit) over.push_back(fmt::format("cam{}: {} {:.4g} {} > {:.4g}", cam, what, v, unit, limit));
+    };
+    for (const calibration::CameraComparison& cc : c->cameras) {
+      check(cc.camera, "projections", cc.projection_max_px, lim->px, "px");
+      check(cc.camera, "T_cn_cnm1", cc.chain_mm, lim->mm, "mm");
+      check(cc.camera, "T_cn_cnm1", cc.chain_deg, lim->deg, "deg");
+      check(cc.camera, "T_cam_imu", cc.imu_mm, lim->mm, "mm");
+      check(cc.camera, "T_cam_imu", cc.imu_deg, lim->deg, "deg");
+      check(cc.camera, "time shift", std::abs(cc.time_shift_ms), lim->ms, "ms");
+    }
+    for (const std::string& o : over) LogWarning("beyond the threshold: {}", o);
+    if (!over.empty()) *exit_code = kExitProblems;
+  });
+
+  CLI::App* print = calib->add_subcommand("target", "Write a calibration target to print, true to scale (SVG or PDF, as Kalibr's "
+                                                    "kalibr_create_target_pdf): the grid, a margin and a caption with the size to check");
+  struct TargetArgs {
+    std::string target = "hw/targets/aprilgrid_6x6.yaml", out;
+    double margin = 0.02;
+  };
+  auto ta = std::make_shared<TargetArgs>();
+  print->add_option("--target", ta->target, "Kalibr target YAML or Basalt aprilgrid JSON (shipped: hw/targets/aprilgrid_6x6.yaml, aprilgrid_a4.yaml)")
+      ->capture_default_str();
+  print->add_option("--out", ta->out, "the file to print: .svg or .pdf")->required();
+  print->add_option("--margin", ta->margin, "white margin around the grid, m")->capture_default_str();
+  print->callback([=] {
+    Result<calibration::CalibrationTarget> t = calibration::CalibrationTarget::Load(ta->target);
+    if (!t.ok()) return fail_with(t.status());
+    const std::string ext = std::filesystem::path(ta->out).extension().string();
+    Result<std::string> doc = ext == ".svg"   ? calibration::TargetSvg(*t, ta->margin)
+                              : ext == ".pdf" ? calibration::TargetPdf(*t, ta->margin)
+                                              : Result<std::string>(InvalidArgumentError("--out " + ta->out + ": give a .svg or .pdf file"));
+    if (!doc.ok()) return fail_with(doc.status());
+    if (Status st = WriteFileAtomically(ta->out, *doc); !st.ok()) return fail_with(st);
+    Result<calibration::TargetPage> page = calibration::TargetPageOf(*t, ta->margin);
+    std::cout << ta->out << ": " << t->Summary() << "\n";
+    if (page.ok()) {
+      std::cout << fmt::format("page {:.0f} x {:.0f} mm: print at 100% (no fit to page), glue flat to a rigid board, and check that ", 1e3 * (page->x1 - page->x0),
+                               1e3 * (page->y1 - page->y0))
+                << (t->type == calibration::TargetType::kAprilGrid ? fmt::format("a tag's black edge measures {:.1f} mm", 1e3 * t->tag_size_m)
+                                                                   : fmt::format("a square measures {:.1f} mm", 1e3 * t->col_spacing_m))
+                << " (else put what you measured in the target file)\n";
+    }
   });
 
   CLI::App* report = calib->add_subcommand("report", "Write report.html for a calibration folder (coverage, residuals, dropped views, extrinsics)");

@@ -1,9 +1,10 @@
-// omni camera project|unproject --calib FILE --cam N --points IN.csv [--out OUT.csv]
+// omni camera project|unproject --camchain FILE --cam N --points IN.csv [--out OUT.csv]
 #include <fmt/format.h>
 
 #include <cmath>
 #include <iostream>
 
+#include "args.h"
 #include "command_table.h"
 #include "commands.h"
 #include "omni/core/csv.h"
@@ -23,13 +24,17 @@ struct CameraArgs {
 
 // Loads the camera, maps every row of the input through `fn`, writes the output (all or nothing).
 int Run(const CameraArgs& a, int in_cols, const std::function<std::string(const CameraModel&, const std::vector<double>&)>& fn) {
+  if (Status s = RequireFlag(a.calib, "--camchain"); !s.ok()) {
+    LogError("{}", s.message());
+    return kExitUsage;
+  }
   Result<Rig> rig = LoadCalibration(a.calib);
   if (!rig.ok()) {
     LogError("{}", rig.status().message());
     return 1;
   }
   if (a.cam < 0 || a.cam >= rig->num_cameras()) {
-    LogError("--cam {}: {} has {} camera(s)", a.cam, a.calib, rig->num_cameras());
+    LogError("--cam {}: {} has {}", a.cam, a.calib, ListRigCameras(*rig));
     return 1;
   }
   NumericTableOptions opts;
@@ -56,7 +61,8 @@ int Run(const CameraArgs& a, int in_cols, const std::function<std::string(const 
 }
 
 void AddCommon(CLI::App* cmd, CameraArgs* a, const char* points_help) {
-  cmd->add_option("--calib", a->calib, "rig calibration (Kalibr camchain, Basalt JSON, ...)")->required();
+  cmd->add_option("--camchain", a->calib, "rig calibration (Kalibr camchain, Basalt JSON, camodocal, EuRoC sensor.yaml, ...)");
+  AddRenamedOption(cmd, "--calib", "--camchain", &a->calib);
   cmd->add_option("--cam", a->cam, "camera index in the rig")->capture_default_str();
   cmd->add_option("--points", a->points, points_help)->required();
   cmd->add_option("--out", a->out, "output CSV (default: standard output)");

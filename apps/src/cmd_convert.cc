@@ -2,6 +2,7 @@
 #include <iostream>
 
 #include "command_table.h"
+#include "args.h"
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/formats/euroc.h"
@@ -15,14 +16,14 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
   CLI::App* import = app.add_subcommand("import", std::string(CommandSummary("import")));
   import->require_subcommand(1);
   struct ImportArgs {
-    std::string dir, out, gt, compression = "zstd";
+    std::string dir, out, gt, compression = "lz4";
   };
   auto ia = std::make_shared<ImportArgs>();
   CLI::App* euroc = import->add_subcommand("euroc", "Import a EuRoC / ASL (or TUM-VI) folder: cameras, IMU, ground truth, calibration");
   euroc->add_option("DIR", ia->dir, "dataset folder (holding mav0/)")->required();
   euroc->add_option("--out", ia->out, "output log (.mcap)")->required();
   euroc->add_option("--gt", ia->gt, "ground truth (TUM or EuRoC CSV); default: mav0/state_groundtruth_estimate0/data.csv");
-  euroc->add_option("--compression", ia->compression, "chunk compression: zstd, lz4 or none")->capture_default_str();
+  euroc->add_option("--compression", ia->compression, "chunk compression: lz4 (as the recorder and omni sim write), zstd (smaller, slower to write) or none")->capture_default_str();
   euroc->callback([=] {
     formats::EurocImportOptions o;
     o.gt_path = ia->gt;
@@ -44,21 +45,27 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
 
   struct RosbagArgs {
     formats::RosbagImportOptions o;
-    std::string out, compression = "zstd";
+    std::string out, compression = "lz4";
   };
   auto ra = std::make_shared<RosbagArgs>();
   CLI::App* rosbag = import->add_subcommand(
       "rosbag", "Import ROS 1 or ROS 2 bags (raw or compressed images per camera, IMU, poses) into a log, frame sets by stamp");
   rosbag->add_option("BAG", ra->o.bags, "ROS 1 bag files (format 2.0; split pieces in order) or ROS 2 bags (folder with metadata.yaml, .db3, .mcap)")->required();
-  rosbag->add_option("--calib", ra->o.calib_path, "Kalibr camchain: camera models, extrinsics and rostopic fields")->required();
+  rosbag->add_option("--camchain", ra->o.calib_path, "Kalibr camchain(-imucam): camera models, extrinsics and rostopic fields (required)");
+  AddRenamedOption(rosbag, "--calib", "--camchain", &ra->o.calib_path);
   rosbag->add_option("--imu", ra->o.imu_path, "Kalibr IMU noise file");
   rosbag->add_option("--topics", ra->o.camera_topics, "camera topics, one per camera (default: the camchain's rostopic)")->delimiter(',');
   rosbag->add_option("--imu-topic", ra->o.imu_topic, "IMU topic (default: the bag's only sensor_msgs/Imu)");
   rosbag->add_option("--pose-topics", ra->o.pose_topics, "pose topics to copy (default: every PoseStamped, Odometry, ... topic)")->delimiter(',');
   rosbag->add_option("--tolerance", ra->o.set_tolerance_s, "images closer than this (s) form one frame set")->capture_default_str();
   rosbag->add_option("--out", ra->out, "output log (.mcap)")->required();
-  rosbag->add_option("--compression", ra->compression, "chunk compression: zstd, lz4 or none")->capture_default_str();
+  rosbag->add_option("--compression", ra->compression, "chunk compression: lz4 (as the recorder and omni sim write), zstd (smaller, slower to write) or none")->capture_default_str();
   rosbag->callback([=] {
+    if (Status s = RequireFlag(ra->o.calib_path, "--camchain"); !s.ok()) {
+      LogError("{}", s.message());
+      *exit_code = 1;
+      return;
+    }
     Result<formats::Compression> c = formats::CompressionFromString(ra->compression);
     if (!c.ok()) {
       LogError("--compression: {}", c.status().message());

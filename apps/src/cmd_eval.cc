@@ -1,5 +1,6 @@
 // omni eval ate|rpe|table
 #include <future>
+#include <fmt/format.h>
 #include <iostream>
 
 #include "command_table.h"
@@ -155,9 +156,13 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code) {
       for (const std::string& w : info->warnings) LogWarning("{}", w);
     }
     if (est.ok() && !ca->align_with.empty()) {
-      Result<evaluation::AlignmentResult> a = evaluation::ReadAlignmentJson(ca->align_with);
+      evaluation::AlignmentJsonInfo info;
+      Result<evaluation::AlignmentResult> a = evaluation::ReadAlignmentJson(ca->align_with, &info);
       if (a.ok()) {
         evaluation::ApplyAlignment(*a, &*est);
+        ca->o.alignment = fmt::format("{} of {} ({} against {}, scale {:.6f})", info.align.empty() ? "the alignment" : info.align, ca->align_with,
+                                      info.est.empty() ? "?" : info.est, info.ref.empty() ? "?" : info.ref, a->scale);
+        for (const std::string& w : info.warnings) ca->o.warnings.push_back(ca->align_with + " carries a warning: " + w);
       } else {
         est = a.status();
       }

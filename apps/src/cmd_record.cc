@@ -5,6 +5,7 @@
 #include <iostream>
 #include <memory>
 
+#include "args.h"
 #include "command_table.h"
 #include "commands.h"
 #include "omni/core/logging.h"
@@ -19,7 +20,7 @@ void RegisterRecordCommands(CLI::App& app, int* exit_code) {
   struct Args {
     std::string config, out;
     double duration_s = 0;
-    bool dump_config = false, force = false;
+    bool dump_config = false, dump_markdown = false, force = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("record", std::string(CommandSummary("record")));
@@ -28,6 +29,7 @@ void RegisterRecordCommands(CLI::App& app, int* exit_code) {
   cmd->add_option("--duration", a->duration_s, "stop after S seconds (default: until Ctrl-C / SIGTERM)")->check(CLI::NonNegativeNumber);
   cmd->add_flag("--force", a->force, "overwrite an existing --out");
   cmd->add_flag("--dump-config", a->dump_config, "print every option with its default and exit");
+  AddDumpConfigMarkdown(cmd, &a->dump_markdown);
   cmd->footer(
       "While recording the file is FLIGHT.mcap.partial; it becomes FLIGHT.mcap when closed. After a crash,\n"
       "`omni recover FLIGHT.mcap.partial --out FLIGHT.mcap` saves everything but the last open chunk (<= writer.chunk_s).\n"
@@ -38,6 +40,10 @@ void RegisterRecordCommands(CLI::App& app, int* exit_code) {
       *exit_code = 1;
     };
     recorder::RecordOptions o;
+    if (a->dump_markdown) {
+      std::cout << DumpOptionsMarkdown(o);
+      return;
+    }
     if (!a->config.empty()) {
       Result<recorder::RecordOptions> r = recorder::LoadRecordOptions(a->config);
       if (!r.ok()) return fail(r.status());

@@ -1,6 +1,7 @@
 // omni sim --scenario ... --out LOG.mcap
 #include <iostream>
 
+#include "args.h"
 #include "command_table.h"
 #include "commands.h"
 #include "omni/calibration/target.h"
@@ -33,7 +34,8 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
   sim->add_option("--yaw", a->yaw, "fixed or follow")->capture_default_str();
   sim->add_option("--duration", a->duration, "seconds, including a 2 s still start (0: the scenario's default, ~70 / 55 / 60 m)")->capture_default_str();
   sim->add_option("--seed", a->seed, "scene, random trajectory and noise")->capture_default_str();
-  sim->add_option("--rig", a->rig, "Kalibr camchain of the rig")->capture_default_str();
+  sim->add_option("--camchain", a->rig, "Kalibr camchain(-imucam) of the rig to fly")->capture_default_str();
+  AddRenamedOption(sim, "--rig", "--camchain", &a->rig);
   sim->add_option("--imu", a->imu, "Kalibr IMU noise file")->capture_default_str();
   sim->add_option("--resolution", a->resolution, "WxH to render (default: the rig's); intrinsics are scaled");
   sim->add_flag("--dark-wall", a->dark_wall, "make one wall dark and nearly textureless");

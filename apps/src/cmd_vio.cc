@@ -17,13 +17,14 @@ void RegisterVioCommands(CLI::App& app, int* exit_code) {
   struct Args {
     vio::BatchVioOptions o;
     std::string config, cameras;
-    bool dump_config = false, estimate_extrinsics = false, estimate_time_offset = false;
+    bool dump_config = false, dump_markdown = false, estimate_extrinsics = false, estimate_time_offset = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("vio", std::string(CommandSummary("vio")));
   cmd->add_option("log", a->o.log_path, "input log (.mcap)");
   cmd->add_option("--config", a->config, "VIO YAML (see --dump-config)");
   cmd->add_option("--camchain", a->o.camchain, "Kalibr camchain to use instead of the log's camera calibration");
+  cmd->add_option("--imu", a->o.imu, "Kalibr IMU noise file to use instead of the log's (hw/omninxt/imu.yaml: the reference rig's)");
   cmd->add_option("--cameras", a->cameras, "camera indices to use, e.g. 0,1 (default: all)");
   cmd->add_option("--start", a->o.start_s, "skip the first S seconds of the log (e.g. to start in flight)");
   cmd->add_option("--out", a->o.out_tum, "trajectory T_world_imu at every frame (TUM, IMU clock)");
@@ -39,7 +40,9 @@ void RegisterVioCommands(CLI::App& app, int* exit_code) {
   cmd->add_flag("--strict", a->o.strict,
                 "stop at a message that does not decode (default: skip it, count it, name it in the summary), refuse a rig whose T_cn_cnm1 chain contradicts "
                 "its T_cam_imu (default: warn)");
+  cmd->add_flag("--allow-damaged", a->o.allow_damaged, "process a damaged log (cut off, bad CRCs) as far as it can be read instead of refusing it (better: omni recover it first)");
   cmd->add_flag("--dump-config", a->dump_config, "print every option with its default and exit");
+  AddDumpConfigMarkdown(cmd, &a->dump_markdown);
   cmd->callback([=] {
     auto fail = [&](const Status& s) {
       LogError("{}", s.message());
@@ -49,6 +52,10 @@ void RegisterVioCommands(CLI::App& app, int* exit_code) {
       if (a->estimate_extrinsics) c->estimator.estimate_extrinsics = true;
       if (a->estimate_time_offset) c->estimator.estimate_time_offset = true;
     };
+    if (a->dump_markdown) {
+      std::cout << DumpOptionsMarkdown(vio::VioConfig{});
+      return;
+    }
     if (!ConfigureFromFlags<vio::VioConfig>("omni vio", a->config, a->dump_config, &a->o.config, overrides, exit_code)) return;
     if (a->o.log_path.empty()) return fail(InvalidArgumentError("omni vio: no input log given"));
     if (Status s = ParseCameraList(a->cameras, &a->o.cameras); !s.ok()) return fail(s);

@@ -42,6 +42,24 @@ inline constexpr CommandEntry kCommands[] = {
      "second"},
 };
 
+// Every exit code of every command (`omni --help` prints them; docs/reference/exit-codes.md is
+// generated from them).
+struct ExitCodeEntry {
+  int code;
+  std::string_view meaning;
+};
+inline constexpr int kExitOk = 0, kExitError = 1, kExitProblems = 2, kExitLosses = 3, kExitUsage = 64;
+inline constexpr ExitCodeEntry kExitCodes[] = {
+    {kExitOk, "done: every output written"},
+    {kExitError, "failed: the message names the file, key or value and what to do; no output is left half-written"},
+    {kExitProblems,
+     "done, with problems: omni info found problems in the file (listed); omni record / omni live stopped early (disk, "
+     "device or write failure: the log is valid and complete up to there); omni calib compare found a difference beyond a "
+     "--fail-* threshold (named)"},
+    {kExitLosses, "omni recover: the log was rebuilt, but some of it was lost (listed: bytes and time ranges)"},
+    {kExitUsage, "usage: an unknown command or flag, a missing or malformed value (the message names it; --help lists the flags)"},
+};
+
 inline constexpr std::string_view kOmniDescription =
     "OmniKit: tools for omnidirectional aerial robots (four fisheye cameras + IMU)";
 

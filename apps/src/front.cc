@@ -27,14 +27,15 @@ void PrintHelp(std::FILE* out, const char* argv0) {
                "debug, info, warning, error or off", "--version", "Display program version information and exit");
   for (const auto& c : kCommands)
     std::fprintf(out, "  %-28.*s%.*s\n", static_cast<int>(c.name.size()), c.name.data(), static_cast<int>(c.summary.size()), c.summary.data());
-  std::fprintf(out, "\n'%s SUBCOMMAND --help' describes a subcommand.\n", argv0);
+  std::fprintf(out, "\n'%s SUBCOMMAND --help' describes a subcommand.\n\nExit codes (every command):\n", argv0);
+  for (const auto& e : omni::apps::kExitCodes)
+    std::fprintf(out, "  %-4d%.*s\n", e.code, static_cast<int>(e.meaning.size()), e.meaning.data());
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  // The exit codes are CLI11's, which the tools use too: 106 a missing or unknown subcommand.
-  constexpr int kUsageError = 106;
+  constexpr int kUsageError = omni::apps::kExitUsage;  // As the tools' for their own flags.
   const std::string_view log_level_flag = "--log-level";
   int i = 1;
   for (; i < argc; ++i) {

@@ -24,6 +24,19 @@ int main(int argc, char** argv) {
     auto level = omni::LogLevelFromString(log_level);
     if (level.ok()) omni::SetLogLevel(*level);
   });
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    // CLI11's own codes (100-114) name its exception classes; a user gets one code for every
+    // command-line mistake (command_table.h's kExitCodes), and the message names the flag.
+    app.exit(e);
+    return omni::apps::kExitUsage;
+  }
   return exit_code;
 }

@@ -204,6 +204,8 @@ Result<JobState> RunJob(const std::string& dir, int index, const std::atomic<boo
   // A previous result goes first: until this run ends, the job has none.
   std::error_code ec;
   fs::remove(job.dir + "/result.json", ec);
+  // So are the evaluations' results: the metrics are this run's only.
+  for (const char* m : {"/ate.json", "/rpe.json", "/cloud.json"}) fs::remove(job.dir + m, ec);
   OMNI_RETURN_IF_ERROR(WriteFileAtomically(job.dir + "/running.json", json({{"host", Hostname()}, {"pid", getpid()}, {"started", Now()}}).dump() + "\n"));
   const auto t0 = std::chrono::steady_clock::now();
   json result;
@@ -216,6 +218,10 @@ Result<JobState> RunJob(const std::string& dir, int index, const std::atomic<boo
   std::string error;
   for (const json& c : spec.at("commands")) {
     const std::string step = c.at("step").get<std::string>();
+    // After a failure only the other evaluations run (each reads what the earlier steps wrote,
+    // not the failed one's result): a failed RPE keeps the job's ATE and cloud figures.
+    const bool is_eval = step.rfind("eval", 0) == 0;
+    if (state == JobState::kFailed && !is_eval) break;
     const std::vector<std::string> argv = c.at("argv").get<std::vector<std::string>>();
     const std::string log = job.dir + "/" + c.at("log").get<std::string>();
     const auto ts = std::chrono::steady_clock::now();
@@ -228,13 +234,15 @@ Result<JobState> RunJob(const std::string& dir, int index, const std::atomic<boo
       break;
     }
     if (!rc.ok() || *rc != 0) {
+      const std::string why = rc.ok() ? fmt::format("{} exited with {}: {}", step, *rc, LastError(log)) : step + ": " + rc.status().message();
+      error += (error.empty() ? "" : "; ") + why;
       state = JobState::kFailed;
-      error = rc.ok() ? fmt::format("{} exited with {}: {}", step, *rc, LastError(log)) : step + ": " + rc.status().message();
-      break;
+      if (!is_eval) break;
     }
   }
+  // What the steps that finished wrote, also for a failed job (a failed RPE step keeps the ATE).
   json metrics = json::object();
-  if (state == JobState::kOk) {
+  if (state != JobState::kCancelled) {
     auto read = [&](const std::string& file, const std::vector<std::pair<std::string, std::vector<std::string>>>& fields) -> Status {
       if (!fs::exists(job.dir + "/" + file)) return Status::Ok();
       OMNI_ASSIGN_OR_RETURN(json m, ReadJson(job.dir + "/" + file));
@@ -249,7 +257,7 @@ Result<JobState> RunJob(const std::string& dir, int index, const std::atomic<boo
     if (s.ok()) s = read("rpe.json", {{"rpe_rmse_m", {"translation", "rmse"}}, {"rpe_rot_rmse_deg", {"rotation_deg", "rmse"}}});
     if (s.ok()) s = read("cloud.json", {{"cloud_bias_median_m", {"bias", "median"}}, {"cloud_accuracy_median_m", {"accuracy", "median"}},
                                         {"cloud_completeness", {"completeness", "fraction"}}});
-    if (!s.ok()) state = JobState::kFailed, error = "results: " + s.message();
+    if (!s.ok()) state = JobState::kFailed, error += (error.empty() ? "" : "; ") + ("results: " + s.message());
   }
   result["status"] = ToString(state);
   result["error"] = error;

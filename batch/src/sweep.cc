@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <map>
 #include <set>
 
 #include <fmt/format.h>
@@ -330,7 +331,15 @@ uint64_t Fingerprint(const std::string& s) {
 
 }  // namespace
 
-Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::string& dir_in, const std::string& omni_exe) {
+std::string PlanUpdate::ToText() const {
+  if (!existed || (changed == 0 && added == 0 && removed == 0)) return "";
+  std::string s = fmt::format("the sweep changed since the last run: {} job{} kept with their results, {} changed and {} new (to run)", unchanged,
+                              unchanged == 1 ? "" : "s", changed, added);
+  if (removed > 0) s += fmt::format(", {} no longer in the sweep (their folders are kept)", removed);
+  return s;
+}
+
+Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::string& dir_in, const std::string& omni_exe, PlanUpdate* update) {
   const fs::path dir = fs::absolute(dir_in).lexically_normal();
   json plan;
   plan["version"] = 1;
@@ -411,16 +420,37 @@ Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::st
     plan["jobs"].push_back({{"index", j.index}, {"name", j.name}, {"log", log.log}, {"param_set", j.param_set}, {"params", params},
                             {"fingerprint", fmt::format("{:016x}", Fingerprint(jf.dump() + configs))}});
   }
-  // A folder that already holds a plan must hold this one (a rerun resumes it).
+  // A folder that already holds a plan: the jobs that are the same (name and fingerprint) resume,
+  // the others lose their results before anything is written.
   const fs::path plan_path = dir / "plan.json";
+  PlanUpdate up;
+  std::error_code ec;
   if (fs::exists(plan_path)) {
+    up.existed = true;
     OMNI_ASSIGN_OR_RETURN(std::string old_text, ReadFileToString(plan_path.string()));
     json old = json::parse(old_text, nullptr, false);
-    if (old.is_discarded() || old.value("jobs", json()) != plan["jobs"]) {
-      return FailedPreconditionError(dir.string() + " holds a different sweep (its plan.json has other jobs, commands or configs); use another --out");
+    if (old.is_discarded() || !old.contains("jobs") || !old["jobs"].is_array()) {
+      return FailedPreconditionError(plan_path.string() + " is not a sweep plan (damaged, or not written by omni batch): use another --out");
     }
+    std::map<std::string, std::string> old_fingerprints;
+    for (const json& j : old["jobs"]) {
+      if (j.is_object() && j.contains("name") && j["name"].is_string()) old_fingerprints[j["name"].get<std::string>()] = j.value("fingerprint", "");
+    }
+    std::set<std::string> names;
+    for (const json& j : plan["jobs"]) {
+      const std::string name = j["name"].get<std::string>();
+      names.insert(name);
+      const auto it = old_fingerprints.find(name);
+      if (it != old_fingerprints.end() && it->second == j["fingerprint"].get<std::string>()) {
+        ++up.unchanged;
+        continue;
+      }
+      ++(it == old_fingerprints.end() ? up.added : up.changed);
+      for (const char* stale : {"result.json", "running.json"}) fs::remove(dir / "jobs" / name / stale, ec);
+    }
+    for (const auto& [name, fp] : old_fingerprints) up.removed += names.count(name) == 0;
   }
-  std::error_code ec;
+  if (update) *update = up;
   for (const auto& [path, text] : files) {
     fs::create_directories(path.parent_path(), ec);
     if (ec) return IoError("cannot create " + path.parent_path().string() + ": " + ec.message());

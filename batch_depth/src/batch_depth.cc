@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include "omni/core/file_util.h"
 #include "omni/core/logging.h"
 #include "omni/formats/pointcloud_io.h"
 #include "omni/formats/trajectory_io.h"
@@ -42,9 +43,13 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
   if (o.out_cloud.empty() && o.octomap_path.empty() && o.depth_dir.empty() && o.out_log.empty()) {
     return InvalidArgumentError("nothing to write: give --out-cloud, --octomap, --depth-dir or --out-log");
   }
+  for (const std::string* out : {&o.out_cloud, &o.octomap_path, &o.out_log}) {
+    if (!out->empty()) OMNI_RETURN_IF_ERROR(CheckOutputPath(*out));  // Before the work, not after it.
+  }
   formats::LogReaderOptions read_options;
   read_options.strict = o.strict;
   OMNI_ASSIGN_OR_RETURN(auto reader, formats::LogReader::Open(o.log_path, read_options));
+  OMNI_RETURN_IF_ERROR(formats::CheckLogIntact(*reader, o.log_path, o.allow_damaged));
   if (!reader->rig().ok()) return reader->rig().status();
   const Rig& rig = *reader->rig();
   OMNI_RETURN_IF_ERROR(CheckRigExtrinsics(rig, o.log_path + " (its rig)", o.strict));

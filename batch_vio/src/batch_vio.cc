@@ -7,6 +7,8 @@
 
 #include <fmt/format.h>
 
+#include "omni/core/data_files.h"
+#include "omni/core/file_util.h"
 #include "omni/core/logging.h"
 #include "omni/formats/feature_tracks.h"
 #include "omni/formats/ros2_messages.h"
@@ -285,6 +287,9 @@ BatchVioSummary VioPipeline::Summary(double wall_s) const {
 Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   OMNI_RETURN_IF_ERROR(o.config.Validate());
   if (o.out_tum.empty() && o.out_log.empty()) return InvalidArgumentError("nothing to write: give --out and/or --out-log");
+  for (const std::string* out : {&o.out_tum, &o.out_log, &o.out_camchain}) {
+    if (!out->empty()) OMNI_RETURN_IF_ERROR(CheckOutputPath(*out));  // Before the work, not after it.
+  }
   if (!(o.oracle_noise_px >= 0 && o.oracle_noise_px <= 100)) {
     return InvalidArgumentError(fmt::format("--oracle-noise: {} px (0..100)", o.oracle_noise_px));
   }
@@ -295,6 +300,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   formats::LogReaderOptions read_options;
   read_options.strict = o.strict;
   OMNI_ASSIGN_OR_RETURN(auto reader, formats::LogReader::Open(o.log_path, read_options));
+  OMNI_RETURN_IF_ERROR(formats::CheckLogIntact(*reader, o.log_path, o.allow_damaged));
   if (!reader->rig().ok()) return reader->rig().status();
   Rig rig = *reader->rig();
   if (!o.camchain.empty()) {
@@ -311,6 +317,10 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
       }
     }
     rig.cameras = cal.cameras;
+  }
+  if (!o.imu.empty()) {
+    OMNI_ASSIGN_OR_RETURN(const std::string imu_path, ResolveDataFile(o.imu));
+    OMNI_ASSIGN_OR_RETURN(rig.imu, LoadKalibrImu(imu_path));
   }
   OMNI_RETURN_IF_ERROR(CheckRigExtrinsics(rig, o.camchain.empty() ? o.log_path + " (its rig)" : o.camchain, o.strict));
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<VioPipeline> vio, VioPipeline::Create(rig, o.cameras, o.config));

@@ -5,6 +5,7 @@
 #include <numeric>
 
 #include <ceres/ceres.h>
+#include <fmt/format.h>
 #include <Eigen/Eigenvalues>
 
 #include "factors.h"
@@ -105,8 +106,19 @@ Estimator::~Estimator() = default;
 
 Result<std::unique_ptr<Estimator>> Estimator::Create(const Rig& rig, const std::vector<int>& cameras, double focal_px, const EstimatorOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());
-  if (!rig.imu) return FailedPreconditionError("the rig has no IMU noise parameters (Kalibr imu.yaml)");
-  if (!rig.HasImuExtrinsics()) return FailedPreconditionError("the rig lacks camera-IMU extrinsics (T_cam_imu)");
+  if (!rig.imu) {
+    return FailedPreconditionError(
+        "the rig has no IMU noise parameters (a Kalibr imu.yaml): a log imported without --imu has none. Give them with --imu IMU.yaml "
+        "(the reference rig's: hw/omninxt/imu.yaml), or import again with --imu");
+  }
+  for (const RigCamera& c : rig.cameras) {
+    if (!c.T_cam_imu) {
+      return FailedPreconditionError(fmt::format(
+          "{} has no T_cam_imu (camera-IMU extrinsics): the camchain is a camera-only one (Kalibr's camchain.yaml, not "
+          "camchain-imucam.yaml). Give one that has them with --camchain FILE (omni calib run --imu makes it)",
+          c.name));
+    }
+  }
   std::unique_ptr<Estimator> e(new Estimator);
   e->rig_ = rig;
   e->cameras_ = cameras;

@@ -52,8 +52,8 @@ Result<std::unique_ptr<Frontend>> Frontend::Create(const Rig& rig, const std::ve
   f->o_ = o;
   f->cameras_ = cameras;
   const double f_cyl = o.cylinder_width / (o.cylinder_fov_deg * M_PI / 180.0);
+  OMNI_RETURN_IF_ERROR(CheckCameraSelection(rig, cameras));
   for (int idx : cameras) {
-    if (idx < 0 || idx >= rig.num_cameras()) return InvalidArgumentError("camera " + std::to_string(idx) + " is not in the rig");
     Camera c;
     c.rig_index = idx;
     c.model = rig.cameras[idx].model;

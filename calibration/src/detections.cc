@@ -52,19 +52,44 @@ int RecordingDetections::Entry(int camera) const {
 
 std::string RecordingDetections::Summary() const {
   std::string s;
+  std::vector<std::string> advice;
+  const double span_s = t_ns.size() > 1 ? (t_ns.back() - t_ns.front()) * 1e-9 : 0.0;
   for (size_t e = 0; e < cameras.size(); ++e) {
     int seen = 0, tags = 0;
     size_t corners = 0;
+    // Coverage: the cells of a kCoverageGrid x kCoverageGrid grid over the image that hold a corner.
+    std::vector<bool> covered(kCoverageGrid * kCoverageGrid, false);
+    const int w = e < widths.size() ? widths[e] : 0, h = e < heights.size() ? heights[e] : 0;
     for (const TargetObservation& v : views[e]) {
       if (v.empty()) continue;
       ++seen;
       tags += v.tags;
       corners += v.ids.size();
+      if (w <= 0 || h <= 0) continue;
+      for (const Eigen::Vector2d& c : v.corners) {
+        const int gx = std::clamp(static_cast<int>(c.x() * kCoverageGrid / w), 0, kCoverageGrid - 1);
+        const int gy = std::clamp(static_cast<int>(c.y() * kCoverageGrid / h), 0, kCoverageGrid - 1);
+        covered[gy * kCoverageGrid + gx] = true;
+      }
     }
-    s += fmt::format("cam{}: target in {} of {} frame sets ({:.1f} tags, {:.0f} corners per view)\n", cameras[e], seen, t_ns.size(),
-                     seen ? static_cast<double>(tags) / seen : 0.0, seen ? static_cast<double>(corners) / seen : 0.0);
+    const double coverage = static_cast<double>(std::count(covered.begin(), covered.end(), true)) / covered.size();
+    s += fmt::format("cam{}: target in {} of {} frame sets ({:.1f} tags, {:.0f} corners per view), corners over {:.0f}% of the image\n", cameras[e], seen,
+                     t_ns.size(), seen ? static_cast<double>(tags) / seen : 0.0, seen ? static_cast<double>(corners) / seen : 0.0, 100 * coverage);
+    if (seen < kAdviseMinViews) {
+      advice.push_back(fmt::format("cam{} saw the target in {} frame sets only: record longer, turning the rig so that cam{} faces the target for "
+                                   "~10 s (a slow full turn takes ~60 s for four cameras)",
+                                   cameras[e], seen, cameras[e]));
+    } else if (coverage < kAdviseMinCoverage) {
+      advice.push_back(fmt::format("cam{}'s corners cover {:.0f}% of its image: move the target (or the rig) so that it reaches the image's borders "
+                                   "and corners too (a fisheye's distortion is decided there)",
+                                   cameras[e], 100 * coverage));
+    }
   }
   if (frame_sets_without_image > 0) s += fmt::format("{} frame sets missed an image\n", frame_sets_without_image);
+  if (!advice.empty()) {
+    s += fmt::format("to record more of ({:.0f} s recorded):\n", span_s);
+    for (const std::string& a : advice) s += "  " + a + "\n";
+  }
   return s;
 }
 

@@ -165,7 +165,14 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
   for (size_t e = 0; e < det.cameras.size(); ++e) {
     int seen = 0;
     for (const TargetObservation& v : det.views[e]) seen += !v.empty();
-    if (seen == 0) return NotFoundError(fmt::format("{}: cam{} never sees the target ({})", log, det.cameras[e], target.Summary()));
+    if (seen == 0) {
+      const double span_s = det.t_ns.size() > 1 ? (det.t_ns.back() - det.t_ns.front()) * 1e-9 : 0.0;
+      return NotFoundError(fmt::format(
+          "{}: cam{} never sees the target ({}) in its {:.0f} s. Record again, longer: hold the rig ~0.5 m from the target and turn it "
+          "slowly through 360 deg so that every camera faces the target for ~10 s and each neighbouring pair sees it together "
+          "(about 60 s for four cameras), rocking it about every axis; omni calib detect shows what each camera saw",
+          log, det.cameras[e], target.Summary(), span_s));
+    }
   }
   if (o.models.size() != 1 && o.models.size() != det.cameras.size()) {
     return InvalidArgumentError(fmt::format("{} camera models for {} cameras: give one for all or one per camera", o.models.size(), det.cameras.size()));

@@ -11,6 +11,7 @@
 #include <set>
 #include <sstream>
 
+#include "omni/core/data_files.h"
 #include "omni/core/file_util.h"
 
 namespace omni::calibration {
@@ -108,7 +109,9 @@ const char* ToString(TargetType type) { return type == TargetType::kAprilGrid ? 
 
 CalibrationTarget CalibrationTarget::KalibrAprilGrid6x6() { return CalibrationTarget(); }
 
-Result<CalibrationTarget> CalibrationTarget::Load(const std::string& path) {
+Result<CalibrationTarget> CalibrationTarget::Load(const std::string& given) {
+  // A shipped target (hw/targets/aprilgrid_6x6.yaml) is found from any folder.
+  OMNI_ASSIGN_OR_RETURN(const std::string path, ResolveDataFile(given));
   Result<std::string> text = ReadFileToString(path);
   if (!text.ok()) return text.status();
   Result<std::map<std::string, std::string>> values = FlatMapping(path, *text);

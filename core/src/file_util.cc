@@ -71,7 +71,25 @@ Result<std::shared_ptr<const FileBytes>> MapFile(const std::string& path) {
   return std::shared_ptr<const FileBytes>(std::move(bytes));
 }
 
+Status CheckOutputPath(const std::string& path) {
+  if (path.empty()) return InvalidArgumentError("an output path is empty");
+  const std::filesystem::path p(path);
+  if (p.filename().empty() || p.filename() == "." || p.filename() == "..") {
+    return InvalidArgumentError("cannot write '" + path + "': it names a folder, not a file");
+  }
+  const std::filesystem::path dir = p.parent_path();
+  if (dir.empty()) return Status::Ok();
+  std::error_code ec;
+  const auto st = std::filesystem::status(dir, ec);
+  if (!std::filesystem::exists(st)) {
+    return NotFoundError("cannot write '" + path + "': the folder '" + dir.string() + "' does not exist (create it first: mkdir -p " + dir.string() + ")");
+  }
+  if (!std::filesystem::is_directory(st)) return InvalidArgumentError("cannot write '" + path + "': '" + dir.string() + "' is not a folder");
+  return Status::Ok();
+}
+
 Status ReplaceFileAtomically(const std::string& path, const std::function<Status(const std::string& tmp)>& write) {
+  OMNI_RETURN_IF_ERROR(CheckOutputPath(path));
   const std::filesystem::path p(path);
   const std::string tmp = (p.parent_path() / ("." + p.stem().string() + ".partial" + p.extension().string())).string();
   if (Status s = write(tmp); !s.ok()) {

@@ -197,6 +197,25 @@ Status ImuNoise::Validate() const {
   return Status::Ok();
 }
 
+std::string ListRigCameras(const Rig& rig) {
+  std::string s = fmt::format("{} camera{}", rig.num_cameras(), rig.num_cameras() == 1 ? "" : "s");
+  for (int i = 0; i < rig.num_cameras(); ++i) s += fmt::format("{} {} ({})", i == 0 ? ":" : ",", i, rig.cameras[i].name);
+  return s;
+}
+
+Status CheckCameraSelection(const Rig& rig, const std::vector<int>& cameras) {
+  for (size_t k = 0; k < cameras.size(); ++k) {
+    const int c = cameras[k];
+    if (c < 0 || c >= rig.num_cameras()) {
+      return InvalidArgumentError(fmt::format("--cameras: camera {} is not in the rig, which has {}", c, ListRigCameras(rig)));
+    }
+    for (size_t j = 0; j < k; ++j) {
+      if (cameras[j] == c) return InvalidArgumentError(fmt::format("--cameras: camera {} is given twice (each camera once: the rig has {})", c, ListRigCameras(rig)));
+    }
+  }
+  return Status::Ok();
+}
+
 bool Rig::HasImuExtrinsics() const {
   if (cameras.empty()) return false;
   for (const auto& c : cameras) {

@@ -147,6 +147,18 @@ Result<CloudEvalResult> EvaluateCloud(const formats::PointCloud& ref_in, const f
       bias.push_back(n.normal_x * (p.x - q.x) + n.normal_y * (p.y - q.y) + n.normal_z * (p.z - q.z));
     }
   }
+  size_t near = 0;
+  for (double d : acc) near += d <= kNearFactor * o.threshold_m;
+  r.near_fraction = static_cast<double>(near) / est->size();
+  if (r.near_fraction < kMinNearFraction) {
+    r.options.warnings.push_back(fmt::format(
+        "only {:.1f}% of the estimated points lie within {} m of the reference ({} beyond {} m): the clouds are probably in "
+        "different frames{}. A cloud fused with VIO poses is in the VIO's world frame: evaluate the trajectory first "
+        "(omni eval ate --ref GT --est VIO.tum --align posyaw --json ate.json) and pass --align-with ate.json; for a small "
+        "offset, --icp. (Or the estimate is very poor: look at --colored.)",
+        100 * r.near_fraction, kNearFactor * o.threshold_m, r.outliers, o.max_dist_m,
+        o.alignment == "none" ? " (no alignment was applied)" : " (even after " + o.alignment + ")"));
+  }
   r.accuracy = ComputeStatistics(acc);
   r.accuracy_p90 = Percentile(acc, 0.90);
   r.accuracy_p95 = Percentile(acc, 0.95);
@@ -195,6 +207,7 @@ std::string CloudEvalResult::ToJson() const {
   j["kind"] = "cloud";
   j["ref"] = options.ref_path;
   j["est"] = options.est_path;
+  j["alignment"] = options.alignment;
   j["n_ref"] = n_ref;
   j["n_est"] = n_est;
   j["outliers"] = outliers;
@@ -211,11 +224,14 @@ std::string CloudEvalResult::ToJson() const {
   j["accuracy"]["p99"] = accuracy_p99;
   j["completeness"] = {{"threshold_m", options.threshold_m}, {"fraction", completeness}};
   j["bias"] = Stats(bias);
+  j["near_fraction"] = near_fraction;
+  j["warnings"] = options.warnings;
   return j.dump(2) + "\n";
 }
 
 std::string CloudEvalResult::ToText() const {
-  return fmt::format(
+  std::string s = fmt::format("cloud: estimate {} against reference {}, alignment: {}\n", options.est_path, options.ref_path, options.alignment);
+  s += fmt::format(
       "cloud: {} estimated points ({} outliers beyond {} m) vs {} reference points{}\n"
       "  accuracy  mean {:.4f} m  median {:.4f}  rmse {:.4f}  p90 {:.4f}  p95 {:.4f}  p99 {:.4f}\n"
       "  completeness {:.1f}% of the reference within {} m\n"
@@ -223,6 +239,8 @@ std::string CloudEvalResult::ToText() const {
       n_est, outliers, options.max_dist_m, n_ref, options.icp ? (icp_converged ? " (after ICP)" : " (ICP did not converge)") : "",
       accuracy.mean, accuracy.median, accuracy.rmse, accuracy_p90, accuracy_p95, accuracy_p99, 100 * completeness, options.threshold_m,
       bias.mean, bias.median, bias.std);
+  for (const std::string& w : options.warnings) s += "  warning: " + w + "\n";
+  return s;
 }
 
 std::string CloudEvalResult::ToHtml() const {

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -127,6 +129,47 @@ Result<TrajectoryEvalResult> EvaluateTrajectory(const LoadedTrajectory& ref, con
   return EvaluateTrajectory(ref.poses, est.poses, options);
 }
 
+namespace {
+
+// The warnings of EvaluateTrajectory's contract (trajectory_eval.h), each with what to do instead.
+void AddPlausibilityWarnings(TrajectoryEvalResult* r) {
+  std::vector<std::string>& w = r->options.warnings;
+  const Alignment method = r->options.alignment;
+  if (!r->options.relative) {
+    r->alignment_check = CheckAlignment(r->aligned, method, r->alignment, r->translation.rmse, r->options.n_to_align);
+    const AlignmentCheck& c = r->alignment_check;
+    if (c.sensitivity_deg > kIllConditionedDeg) {
+      const Eigen::Vector3d& u = c.weak_axis;
+      if (method == Alignment::kPosYaw) {
+        w.push_back(fmt::format("ill-conditioned alignment: the reference's positions spread only {:.1f} mm horizontally, so a residual of "
+                                "{:.1f} mm can turn the yaw by up to {:.1f} deg; the rotation errors are not meaningful (a hovering flight: "
+                                "use --align origin, or a longer stretch)",
+                                1e3 * c.lever_m, 1e3 * r->translation.rmse, c.sensitivity_deg));
+      } else {
+        w.push_back(fmt::format("ill-conditioned alignment: the reference's positions lie within {:.1f} mm (RMS) of an axis along "
+                                "({:.2f}, {:.2f}, {:.2f}), so a residual of {:.1f} mm can turn the {} alignment by up to {:.1f} deg about it "
+                                "(it tilted the estimate by {:.2f} deg); a short or straight path does not fix roll and pitch. For a VIO "
+                                "estimate (gravity known) use --align posyaw",
+                                1e3 * c.lever_m, u.x(), u.y(), u.z(), 1e3 * r->translation.rmse, ToString(method), c.sensitivity_deg, c.tilt_deg));
+      }
+    }
+  }
+  const char* kind = r->options.relative ? "relative rotation error" : "rotation error after the alignment";
+  if (r->n > 0 && r->rotation_deg.median > kImplausibleRotationDeg) {
+    w.push_back(fmt::format("implausible {}: median {:.1f} deg (over {:.0f} deg): wrong reference? Check that both files are of the same "
+                            "flight and the same body frame (T_world_imu against a T_world_cam or a motion-capture body frame that is "
+                            "not the IMU's gives a constant rotation error)",
+                            kind, r->rotation_deg.median, kImplausibleRotationDeg));
+  }
+  if (!r->options.relative && r->n > 0 && r->translation.rmse > std::max(0.25 * r->length_m, kImplausibleTranslationM)) {
+    w.push_back(fmt::format("implausible translation error: rmse {:.3f} m over a {:.3f} m path (more than a quarter of it): wrong "
+                            "reference, or a failed estimate? Check the files and their time bases (--t-offset)",
+                            r->translation.rmse, r->length_m));
+  }
+}
+
+}  // namespace
+
 Result<TrajectoryEvalResult> EvaluateTrajectory(const std::vector<StampedPose>& ref, const std::vector<StampedPose>& est,
                                                 const TrajectoryEvalOptions& options) {
   TrajectoryEvalResult r;
@@ -147,6 +190,7 @@ Result<TrajectoryEvalResult> EvaluateTrajectory(const std::vector<StampedPose>& 
   r.translation = ComputeStatistics(r.errors.translation_m);
   r.rotation_deg = ComputeStatistics(r.errors.rotation_deg);
   r.full = ComputeStatistics(r.errors.full);
+  AddPlausibilityWarnings(&r);
   std::vector<double> lengths = options.drift_lengths_m;
   if (lengths.empty() && r.length_m > 0) {
     for (double f : {0.1, 0.2, 0.3, 0.4, 0.5}) lengths.push_back(std::round(f * r.length_m * 10) / 10);
@@ -189,6 +233,14 @@ std::string TrajectoryEvalResult::ToJson() const {
   j["drift"] = ordered_json::array();
   for (const auto& d : drift) {
     j["drift"].push_back({{"length_m", d.length_m}, {"count", d.count}, {"mean_percent", d.mean_percent}, {"rmse_percent", d.rmse_percent}});
+  }
+  if (!options.relative) {
+    const Eigen::Vector3d& u = alignment_check.weak_axis;
+    j["alignment_check"] = {{"lever_m", alignment_check.lever_m},
+                            {"weak_axis", {u.x(), u.y(), u.z()}},
+                            {"sensitivity_deg", alignment_check.sensitivity_deg},
+                            {"tilt_deg", alignment_check.tilt_deg},
+                            {"ill_conditioned", alignment_check.sensitivity_deg > kIllConditionedDeg}};
   }
   j["warnings"] = options.warnings;
   return j.dump(2) + "\n";
@@ -239,6 +291,11 @@ std::string TrajectoryEvalResult::ToHtml() const {
   html += fmt::format("<p>reference <code>{}</code>, estimate <code>{}</code>; {} pairs, alignment {}, scale {:.6f}, reference length {:.3f} m{}</p>\n",
                       HtmlEscape(options.ref_path), HtmlEscape(options.est_path), n, ToString(options.alignment), alignment.scale, length_m,
                       options.relative ? fmt::format(", delta {} {}", options.delta, ToString(options.delta_unit)) : "");
+  if (!options.warnings.empty()) {
+    html += "<div style=\"border:2px solid #d9480f;background:#fff4e6;padding:6px 12px\"><b>Warnings</b><ul>\n";
+    for (const std::string& w : options.warnings) html += "<li>" + HtmlEscape(w) + "</li>\n";
+    html += "</ul></div>\n";
+  }
   html += "<table><tr><th></th><th>rmse</th><th>mean</th><th>median</th><th>std</th><th>min</th><th>max</th><th>sse</th></tr>\n";
   auto row = [&](const char* name, const ErrorStatistics& s) {
     html += fmt::format("<tr><th>{}</th><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td><td>{:.6f}</td></tr>\n", name,
@@ -289,7 +346,7 @@ Result<std::string> ResultsTable(const std::vector<std::string>& paths, bool csv
   return out;
 }
 
-Result<AlignmentResult> ReadAlignmentJson(const std::string& path) {
+Result<AlignmentResult> ReadAlignmentJson(const std::string& path, AlignmentJsonInfo* info) {
   OMNI_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(path));
   const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
   if (j.is_discarded() || !j.is_object() || !j.contains("T_ref_est") || !j["T_ref_est"].is_array() || j["T_ref_est"].size() != 4) {
@@ -310,6 +367,17 @@ Result<AlignmentResult> ReadAlignmentJson(const std::string& path) {
   if (scale != j.end()) {
     if (!scale->is_number() || !(scale->get<double>() > 0)) return ParseError(path + ": scale must be a positive number");
     a.scale = scale->get<double>();
+  }
+  if (info != nullptr) {
+    *info = AlignmentJsonInfo{};
+    if (j.contains("align") && j["align"].is_string()) info->align = j["align"].get<std::string>();
+    if (j.contains("ref") && j["ref"].is_string()) info->ref = j["ref"].get<std::string>();
+    if (j.contains("est") && j["est"].is_string()) info->est = j["est"].get<std::string>();
+    if (j.contains("warnings") && j["warnings"].is_array()) {
+      for (const auto& w : j["warnings"]) {
+        if (w.is_string()) info->warnings.push_back(w.get<std::string>());
+      }
+    }
   }
   return a;
 }

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
@@ -171,6 +172,36 @@ Result<AlignmentResult> Align(const Association& a, Alignment method, int n_to_a
   return r;
 }
 
+AlignmentCheck CheckAlignment(const Association& a, Alignment method, const AlignmentResult& alignment, double rmse_m, int n_to_align) {
+  AlignmentCheck c;
+  const size_t n = n_to_align > 0 ? std::min<size_t>(n_to_align, a.ref.size()) : a.ref.size();
+  if (n == 0 || method == Alignment::kNone || method == Alignment::kOrigin) return c;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < n; ++i) mean += a.ref[i].pose.translation();
+  mean /= n;
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d p = a.ref[i].pose.translation() - mean;
+    cov += p * p.transpose();
+  }
+  cov /= n;
+  if (method == Alignment::kPosYaw) {
+    // Only the yaw is fitted: its lever is the horizontal spread about the vertical axis.
+    c.weak_axis = Eigen::Vector3d::UnitZ();
+    c.lever_m = std::sqrt(std::max(0.0, cov(0, 0) + cov(1, 1)));
+  } else {
+    // The mean squared distance from an axis u through the centroid is u^T (tr(C) I - C) u: the
+    // shortest lever is about the eigenvector of C's largest eigenvalue (the path's main direction).
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+    c.weak_axis = eig.eigenvectors().col(2);
+    c.lever_m = std::sqrt(std::max(0.0, eig.eigenvalues()(0) + eig.eigenvalues()(1)));
+    const Eigen::Vector3d z = alignment.T_ref_est.so3().matrix().col(2);
+    c.tilt_deg = std::acos(std::clamp(z.z(), -1.0, 1.0)) * 180.0 / M_PI;
+  }
+  c.sensitivity_deg = c.lever_m > 0 ? std::atan2(rmse_m, c.lever_m) * 180.0 / M_PI : 90.0;
+  return c;
+}
+
 void ApplyAlignmentTo(std::vector<StampedPose>* est, const AlignmentResult& al) {
   for (StampedPose& p : *est) p.pose = al.T_ref_est * SE3(p.pose.so3(), al.scale * p.pose.translation());
 }
@@ -262,7 +293,20 @@ Result<std::vector<std::pair<size_t, size_t>>> RpePairs(const std::vector<Stampe
     for (size_t k = 0; k + 1 < ids.size(); ++k) pairs.emplace_back(ids[k], ids[k + 1]);
   }
   if (pairs.empty()) {
-    return InvalidArgumentError(fmt::format("no RPE pairs: delta {} {} is longer than the trajectory", delta, ToString(unit)));
+    if (unit == DeltaUnit::kFrames) {
+      return InvalidArgumentError(fmt::format("no RPE pairs: the estimate has {} associated poses, so --delta can be at most {} frames, not {}",
+                                              est.size(), est.empty() ? 0 : est.size() - 1, delta));
+    }
+    // A pair spans delta from one index to the next, and the first index is already delta along:
+    // pairing needs twice delta of trajectory.
+    double span = 0;
+    for (size_t i = 1; i < est.size(); ++i) {
+      span += unit == DeltaUnit::kMeters ? (est[i].pose.translation() - est[i - 1].pose.translation()).norm() : NsToSeconds(est[i].t_ns - est[i - 1].t_ns);
+    }
+    return InvalidArgumentError(fmt::format(
+        "no RPE pairs: the estimate spans {:.3g} {} (its associated poses) and a pair needs twice the delta ({} {}) of it: use --delta {:.3g} or "
+        "less",
+        span, ToString(unit), delta, ToString(unit), span / 2));
   }
   return pairs;
 }

@@ -8,6 +8,7 @@
 
 #include <fmt/format.h>
 
+#include "omni/core/file_util.h"
 #include "omni/core/logging.h"
 #include "omni/core/time.h"
 #include "omni/formats/ros2_messages.h"
@@ -41,6 +42,7 @@ const char* ToString(FrameSet::Integrity i) {
 
 Result<std::unique_ptr<LogWriter>> LogWriter::Create(const std::string& path, const Rig& rig,
                                                      const LogWriterOptions& options) {
+  OMNI_RETURN_IF_ERROR(CheckOutputPath(path));
   std::unique_ptr<LogWriter> w(new LogWriter());
   w->path_ = path;
   w->tmp_path_ = path + ".partial";
@@ -237,6 +239,49 @@ Status LogWriter::Close() {
 }
 
 // --- Reader -------------------------------------------------------------------------------------
+
+std::string LogReader::Damage() const {
+  std::string d;
+  if (!reader_->used_summary()) d = "it has no summary (cut off: a crash, a full disk or a copy that did not finish)";
+  for (const std::string& p : reader_->problems()) {
+    if (d.size() > 600) {
+      d += "; ...";
+      break;
+    }
+    d += (d.empty() ? "" : "; ") + p;
+  }
+  return d;
+}
+
+std::pair<int64_t, int64_t> LogReader::MessageSpan() const {
+  if (reader_->used_summary() && reader_->statistics() && reader_->statistics()->message_count > 0) {
+    return {static_cast<int64_t>(reader_->statistics()->message_start_time), static_cast<int64_t>(reader_->statistics()->message_end_time)};
+  }
+  bool any = false;
+  uint64_t first = 0, last = 0;
+  for (const mcap::ChunkIndex& c : reader_->chunk_indexes()) {
+    first = any ? std::min(first, c.message_start_time) : c.message_start_time;
+    last = any ? std::max(last, c.message_end_time) : c.message_end_time;
+    any = true;
+  }
+  return {static_cast<int64_t>(first), static_cast<int64_t>(last)};
+}
+
+Status CheckLogIntact(const LogReader& reader, const std::string& path, bool allow_damaged) {
+  const std::string damage = reader.Damage();
+  if (damage.empty()) return Status::Ok();
+  const auto [first, last] = reader.MessageSpan();
+  const std::string what = fmt::format("the log is damaged: {}; its readable messages span {:.3f} s", damage, (last - first) * 1e-9);
+  if (allow_damaged) {
+    LogWarning("{}: {} (--allow-damaged: processing what can be read)", path, what);
+    return Status::Ok();
+  }
+  // The caller names the log (the error's context).
+  return FailedPreconditionError(fmt::format(
+      "{}. Results from it would silently miss what was lost. Repair it first: `omni recover {} --out REPAIRED.mcap` (it says what "
+      "was saved and lost), then use REPAIRED.mcap; or pass --allow-damaged to process what can be read",
+      what, path));
+}
 
 Result<std::unique_ptr<LogReader>> LogReader::Open(const std::string& path, const LogReaderOptions& options) {
   std::unique_ptr<LogReader> r(new LogReader());

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
+#include "omni/core/file_util.h"
 #include "omni/core/time.h"
 #include "omni/formats/log.h"
 
@@ -328,14 +329,34 @@ std::string LogInfo::ToText() const {
   return s;
 }
 
-Result<RecoverSummary> RecoverLog(const std::string& in_path, const std::string& out_path, const McapWriterOptions& options) {
+Result<RecoverSummary> RecoverLog(const std::string& in_path, const std::string& out_path, const McapWriterOptions& options, bool keep_compression) {
   OMNI_ASSIGN_OR_RETURN(const std::unique_ptr<FileSource> src, FileSource::Open(in_path));
+  OMNI_RETURN_IF_ERROR(CheckOutputPath(out_path));
   const std::string tmp = out_path + ".partial";
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<FileSink> sink, FileSink::Open(tmp));
   std::unique_ptr<McapWriter> writer;
   RecoverSummary out;
   bool first_message = true;
   McapWriterOptions o = options;
+  if (keep_compression) {
+    // The first chunk's compression: a read that stops there (the status below only ends it).
+    std::optional<Compression> found;
+    const Status stop = CancelledError("first chunk found");
+    Result<McapStreamSummary> pre = ReadMcapStream(*src, McapStreamOptions{false}, [&](const Record& r, const McapRecordPosition&) -> Status {
+      if (auto* c = std::get_if<Chunk>(&r)) {
+        Result<Compression> comp = CompressionFromMcapName(c->compression);
+        if (comp.ok()) found = *comp;
+        return stop;
+      }
+      return Status::Ok();
+    });
+    (void)pre;  // Its errors are the main read's to report.
+    if (found) {
+      o.compression = *found;
+      out.compression_kept = true;
+    }
+  }
+  out.compression = ToString(o.compression);
   auto ensure_writer = [&](const Header* h) -> Status {
     if (writer) return Status::Ok();
     if (h) {
@@ -399,6 +420,7 @@ std::string RecoverSummary::ToText() const {
   std::string s = fmt::format("saved {} messages ({} .. {}), {} attachments, {} metadata records\n", messages_saved,
                               FormatNsAsSeconds(saved_start_ns), FormatNsAsSeconds(saved_end_ns), attachments_saved,
                               metadata_saved);
+  s += fmt::format("written with {} chunks{}\n", compression, compression_kept ? " (as the input)" : "");
   if (!anything_lost()) return s + "nothing lost\n";
   if (messages_declared >= 0) {
     s += fmt::format("the file declared {} messages: {} lost\n", messages_declared,

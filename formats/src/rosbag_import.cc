@@ -28,6 +28,8 @@ std::string RosbagImportSummary::ToText() const {
     s += fmt::format("  {} sets had images with different stamps (up to {:.3f} ms): stamped with the first\n", spread_frame_sets, max_spread_ms);
   if (undecodable) s += fmt::format("  {} messages did not decode and were skipped\n", undecodable);
   if (bytes_lost) s += fmt::format("  {} bytes lost at the end of a cut-off bag\n", bytes_lost);
+  for (const auto& c : converted) s += "  converted: " + c + "\n";
+  for (const auto& d : dropped) s += "  not imported: " + d + "\n";
   for (const auto& w : warnings) s += "  warning: " + w + "\n";
   return s;
 }
@@ -298,6 +300,26 @@ Result<RosbagImportSummary> ImportRosbag(const RosbagImportOptions& o, const std
   OMNI_RETURN_IF_ERROR(WriteConnections(bags, writer.get()));
   ImportAssembler assembler(o, rig, topics, writer.get(), &sum);
   const std::set<std::string> wanted = topics.All(sum.imu_topic);
+  for (const auto& [topic, full_type] : bags.types) {
+    std::string type = full_type;  // ROS 2's "pkg/msg/Name" as ROS 1's "pkg/Name".
+    if (const size_t m = type.find("/msg/"); m != std::string::npos) type.erase(m, 4);
+    if (!wanted.count(topic)) {
+      const bool tf = type == "tf2_msgs/TFMessage" || type == "tf/tfMessage";
+      const bool image = IsImageType(type);
+      sum.dropped.push_back(fmt::format("{} ({}): {}", topic, type,
+                                        tf      ? "tf is not imported; evaluate against it from the bag itself (omni eval ate --ref BAG --ref-topic /tf "
+                                                  "--ref-frame PARENT --child-frame CHILD)"
+                                        : image ? "no camera of the camchain reads it (its rostopic fields, or --topics)"
+                                        : IsImuType(type) ? "another IMU than the one imported (--imu-topic)"
+                                        : IsPoseType(type) ? "not among --pose-topics"
+                                                          : "a type the log has no place for"));
+    } else if (IsPoseType(type) && type != "geometry_msgs/PoseStamped") {
+      sum.converted.push_back(fmt::format("{} ({}): written as geometry_msgs/msg/PoseStamped, the pose only{}", topic, type,
+                                          type == "nav_msgs/Odometry" ? " (its twist and covariances are not kept)"
+                                          : type == "geometry_msgs/PoseWithCovarianceStamped" ? " (its covariance is not kept)"
+                                                                                             : ""));
+    }
+  }
   for (auto& reader : bags.readers) {
     OMNI_RETURN_IF_ERROR(reader->Read([&](const BagConnection& c, int64_t t, std::string_view data) { return assembler.Add(c, t, data); }, wanted));
     sum.bytes_lost += reader->info().bytes_lost;

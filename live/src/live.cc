@@ -1,3 +1,4 @@
+#include "omni/core/data_files.h"
 #include "omni/live/live.h"
 
 #include <filesystem>
@@ -30,7 +31,8 @@ std::string Fmt(const LatencyStats& l) { return l.count ? fmt::format("{:.1f}/{:
 
 }  // namespace
 
-Status LoadLiveConfig(const std::string& path, LiveOptions* o) {
+Status LoadLiveConfig(const std::string& given, LiveOptions* o) {
+  OMNI_ASSIGN_OR_RETURN(const std::string path, ResolveDataFile(given));  // hw/omninxt/live.yaml from any folder.
   LiveConfigFile f;
   OMNI_RETURN_IF_ERROR(LoadOptionsYaml(path, &f));
   const std::filesystem::path dir = std::filesystem::path(path).parent_path();
@@ -192,6 +194,9 @@ Result<recorder::RecordSummary> RunCapture(const LiveOptions& o, const Rig& rig,
 
 Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const LiveStatus&)>& on_status) {
   OMNI_RETURN_IF_ERROR(o.Validate());
+  for (const std::string* out : {&o.out_tum, &o.out_cloud, &o.out_octomap, &o.out_log, &o.record_out}) {
+    if (!out->empty()) OMNI_RETURN_IF_ERROR(CheckOutputPath(*out));  // Before the flight, not after it.
+  }
   // The source.
   std::unique_ptr<formats::LogReader> reader;
   Rig rig;
@@ -203,6 +208,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     t_first = recorder::HostNowNs();
   } else {
     OMNI_ASSIGN_OR_RETURN(reader, formats::LogReader::Open(o.replay_log));
+    OMNI_RETURN_IF_ERROR(formats::CheckLogIntact(*reader, o.replay_log, o.allow_damaged));
     if (!reader->rig().ok()) return reader->rig().status().WithContext(o.replay_log);
     rig = *reader->rig();
     OMNI_RETURN_IF_ERROR(CheckRigExtrinsics(rig, o.replay_log + " (its rig)", /*strict=*/false));

@@ -625,7 +625,7 @@ Status ReplaySource::RunLockstep(const std::function<Status(SourceItem)>& push) 
     return push(std::move(it));
   };
   const formats::LogReader::Callbacks cb = ItemCallbacks(produce);
-  return reader_->Read(cb);
+  return reader_->Read(cb, 0, EndNs());
 }
 
 int64_t ReplaySource::Pace(int64_t wall0, int64_t t_ns) const {
@@ -657,7 +657,7 @@ Status ReplaySource::RunPaced(int64_t wall0, const std::function<Status(SourceIt
   };
   const formats::LogReader::Callbacks cb = ItemCallbacks(produce);
   std::thread reader([&] {
-    Status r = reader_->Read(cb);
+    Status r = reader_->Read(cb, 0, EndNs());
     std::lock_guard<std::mutex> l(mu);
     read = r;
     done = true;

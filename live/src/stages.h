@@ -1,4 +1,5 @@
 #pragma once
+#include <limits>
 // The live pipeline's stages (internal to omni::live). Each stage owns its data and its thread;
 // what another thread reads of it goes through a method that takes the stage's own mutex (or an
 // atomic). No stage holds its mutex across I/O, so the recorder's capture callbacks, which take
@@ -283,6 +284,10 @@ class ReplaySource {
 
  private:
   Status RunLockstep(const std::function<Status(SourceItem)>& push);
+  // Where the replay ends in log time: --duration S after the log's start (LiveOptions::duration_s), else the log's end.
+  int64_t EndNs() const {
+    return o_.duration_s > 0 ? t_first_ + static_cast<int64_t>(o_.duration_s * 1e9) : std::numeric_limits<int64_t>::max();
+  }
   Status RunPaced(int64_t wall0, const std::function<Status(SourceItem)>& push);
   int64_t Pace(int64_t wall0, int64_t t_ns) const;
 

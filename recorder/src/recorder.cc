@@ -1,3 +1,4 @@
+#include "omni/core/data_files.h"
 #include "omni/recorder/recorder.h"
 
 #include <algorithm>
@@ -84,7 +85,8 @@ void RecordOptions::ResolvePaths(const std::string& dir) {
   replay.log = ResolveRelativeTo(dir, replay.log);
 }
 
-Result<RecordOptions> LoadRecordOptions(const std::string& path) {
+Result<RecordOptions> LoadRecordOptions(const std::string& given) {
+  OMNI_ASSIGN_OR_RETURN(const std::string path, ResolveDataFile(given));  // hw/omninxt/record.yaml from any folder.
   RecordOptions o;
   // Validation after the paths are resolved (LoadOptionsYaml validates the raw ones too: cheap).
   OMNI_RETURN_IF_ERROR(LoadOptionsYaml(path, &o));

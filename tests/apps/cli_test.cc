@@ -55,9 +55,16 @@ TEST(Cli, HelpListsSubcommands) {
     EXPECT_EQ(RunOmni(sub).exit_code, 0) << sub;
   }
   const RunResult unknown = RunOmni("bogus");
-  EXPECT_EQ(unknown.exit_code, 106);
+  EXPECT_EQ(unknown.exit_code, 64);
   EXPECT_NE(unknown.output.find("'bogus' is not a subcommand"), std::string::npos) << unknown.output;
-  EXPECT_EQ(RunOmni("").exit_code, 106);
+  EXPECT_EQ(RunOmni("").exit_code, 64);
+  // A tool's own usage errors (a missing required flag, an unknown one) are 64 too, and say which.
+  const RunResult missing = RunOmni("eval ate --ref x.tum");
+  EXPECT_EQ(missing.exit_code, 64) << missing.output;
+  EXPECT_NE(missing.output.find("--est"), std::string::npos) << missing.output;
+  EXPECT_EQ(RunOmni("info --no-such-flag x.mcap").exit_code, 64);
+  // --help lists the exit codes.
+  for (const char* code : {"\n  0 ", "\n  1 ", "\n  2 ", "\n  3 ", "\n  64 "}) EXPECT_NE(r.output.find(code), std::string::npos) << code;
   EXPECT_NE(RunOmni("--version").output.find("omni 0."), std::string::npos);
 }
 
@@ -173,7 +180,7 @@ TEST(Cli, ProjectThenUnprojectRoundTrips) {
   std::vector<Eigen::Vector3d> pts = {{0.1, -0.2, 1.0}, {1.0, 0.5, -0.2}, {0.0, 0.0, -1.0}, {-2.0, 0.3, 0.5}};
   for (const auto& p : pts) points += std::to_string(p.x()) + "," + std::to_string(p.y()) + "," + std::to_string(p.z()) + "\n";
   ASSERT_TRUE(WriteFileAtomically(dir + "/pts.csv", points).ok());
-  RunResult r = RunOmni("camera project --calib hw/omninxt/fisheye_cams.yaml --cam 1 --points " + dir + "/pts.csv --out " + dir + "/uv.csv");
+  RunResult r = RunOmni("camera project --camchain hw/omninxt/fisheye_cams.yaml --cam 1 --points " + dir + "/pts.csv --out " + dir + "/uv.csv");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   auto uv = ReadNumericTable(dir + "/uv.csv", {2, false});
   ASSERT_TRUE(uv.ok()) << uv.status().ToString();
@@ -188,7 +195,7 @@ TEST(Cli, ProjectThenUnprojectRoundTrips) {
   EXPECT_EQ(uv->rows[1][0], expected.x());
   EXPECT_EQ(uv->rows[1][1], expected.y());
 
-  r = RunOmni("camera unproject --calib hw/omninxt/fisheye_cams.yaml --cam 1 --points " + dir + "/uv.csv --out " + dir + "/rays.csv");
+  r = RunOmni("camera unproject --camchain hw/omninxt/fisheye_cams.yaml --cam 1 --points " + dir + "/uv.csv --out " + dir + "/rays.csv");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   auto rays = ReadNumericTable(dir + "/rays.csv", {3, false});
   ASSERT_TRUE(rays.ok());
@@ -205,21 +212,21 @@ TEST(Cli, ProjectThenUnprojectRoundTrips) {
 TEST(Cli, BadInputFailsCleanly) {
   const std::string dir = testing::MakeTempDir();
   ASSERT_TRUE(WriteFileAtomically(dir + "/bad.csv", "1,2,3\n4,five,6\n").ok());
-  RunResult r = RunOmni("camera project --calib hw/omninxt/fisheye_cams.yaml --points " + dir + "/bad.csv --out " + dir + "/out.csv");
+  RunResult r = RunOmni("camera project --camchain hw/omninxt/fisheye_cams.yaml --points " + dir + "/bad.csv --out " + dir + "/out.csv");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("bad.csv:2: column 2: 'five' is not a number"), std::string::npos) << r.output;
   EXPECT_FALSE(testing::PathExists(dir + "/out.csv")) << "no partial output";
 
   ASSERT_TRUE(WriteFileAtomically(dir + "/ok.csv", "1,2,3\n").ok());
-  r = RunOmni("camera project --calib hw/omninxt/fisheye_cams.yaml --cam 7 --points " + dir + "/ok.csv");
+  r = RunOmni("camera project --camchain hw/omninxt/fisheye_cams.yaml --cam 7 --points " + dir + "/ok.csv");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("--cam 7"), std::string::npos) << r.output;
 
-  r = RunOmni("camera project --calib " + dir + "/missing.yaml --points " + dir + "/ok.csv");
+  r = RunOmni("camera project --camchain " + dir + "/missing.yaml --points " + dir + "/ok.csv");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("missing.yaml"), std::string::npos) << r.output;
 
-  r = RunOmni("camera project --calib hw/omninxt/fisheye_cams.yaml");  // --points missing.
+  r = RunOmni("camera project --camchain hw/omninxt/fisheye_cams.yaml");  // --points missing.
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("--points"), std::string::npos) << r.output;
 }
@@ -235,7 +242,9 @@ TEST(Cli, ContradictingRigIsWarnedOrRefused) {
   RunResult r = RunOmni("sim --rig " + dir + "/bad.yaml --duration 5 --resolution 160x90 --out " + dir + "/f.mcap");
   EXPECT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("cam3: T_cn_cnm1 differs from T_cam_imu"), std::string::npos) << r.output;
-  r = RunOmni("sim --rig " + dir + "/bad.yaml --duration 5 --resolution 160x90 --strict --out " + dir + "/g.mcap");
+  // --rig is the old name of --camchain: still taken, with a warning naming the new one.
+  EXPECT_NE(r.output.find("--rig is now --camchain"), std::string::npos) << r.output;
+  r = RunOmni("sim --camchain " + dir + "/bad.yaml --duration 5 --resolution 160x90 --strict --out " + dir + "/g.mcap");
   EXPECT_NE(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find(dir + "/bad.yaml"), std::string::npos) << r.output;
   EXPECT_FALSE(std::filesystem::exists(dir + "/g.mcap"));
@@ -394,7 +403,7 @@ TEST(Cli, SimDepthEvalCloud) {
   r = RunOmni("depth " + dir + "/f.mcap --poses " + dir + "/gt.tum --out-cloud " + dir + "/cloud.ply --config " + dir + "/bad.yaml");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("mapping.voxel_size"), std::string::npos) << r.output;
-  r = RunOmni("depth " + dir + "/f.mcap --poses " + dir + "/gt.tum --out-cloud " + dir + "/cloud.ply --octomap " + dir + "/map.bt --depth-dir " + dir +
+  r = RunOmni("depth " + dir + "/f.mcap --poses " + dir + "/gt.tum --out-cloud " + dir + "/cloud.ply --out-octomap " + dir + "/map.bt --depth-dir " + dir +
               "/depth --every 3");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("3-0"), std::string::npos) << r.output;

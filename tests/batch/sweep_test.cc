@@ -83,15 +83,49 @@ TEST_F(SweepTest, ExpandsLogsTimesTheGrid) {
   ASSERT_TRUE(plan.ok()) << plan.status().ToString();
   EXPECT_EQ(plan->jobs.size(), jobs.size());
   EXPECT_EQ(PendingJobs(*plan, false).size(), jobs.size());
-  // The same sweep again resumes; a different one is refused (nothing overwritten).
-  EXPECT_TRUE(WritePlan(*s, jobs, out, "/usr/bin/omni").ok());
-  auto s2 = LoadSweep(Sweep(std::string(kLogs) + "steps: [vio, eval]\ngrid:\n  vio.max_features: [60, 100]\n"));
-  ASSERT_TRUE(s2.ok());
-  Status d = WritePlan(*s2, ExpandJobs(*s2), out, "/usr/bin/omni");
+  // The same sweep again resumes, changing nothing.
+  PlanUpdate same;
+  EXPECT_TRUE(WritePlan(*s, jobs, out, "/usr/bin/omni", &same).ok());
+  EXPECT_TRUE(same.existed);
+  EXPECT_EQ(same.unchanged, static_cast<int>(jobs.size()));
+  EXPECT_EQ(same.ToText(), "");
+  // Every job finished; then the sweep is edited (the last axis' second value): the 12 jobs that
+  // use it lose their results and run again, the other 12 keep theirs.
+  for (const Job& job : jobs) {
+    std::ofstream(out + "/jobs/" + job.name + "/result.json") << R"({"status": "ok", "metrics": {"ate_rmse_m": 0.01}})";
+  }
+  auto plan_done = LoadPlan(out);
+  ASSERT_TRUE(plan_done.ok());
+  EXPECT_EQ(PendingJobs(*plan_done, false).size(), 0u);
+  auto s2 = LoadSweep(Sweep(std::string(kLogs) +
+                            "steps: [vio, eval]\n"
+                            "grid:\n"
+                            "  vio.max_features: [50, 100]\n"
+                            "  vio.estimator.window: [8, 10, 12]\n"
+                            "  vio.cameras: ['0,1', '0,2']\n"));
+  ASSERT_TRUE(s2.ok()) << s2.status().ToString();
+  PlanUpdate up;
+  ASSERT_TRUE(WritePlan(*s2, ExpandJobs(*s2), out, "/usr/bin/omni", &up).ok());
+  EXPECT_EQ(up.unchanged, 12);
+  EXPECT_EQ(up.changed, 12);
+  EXPECT_EQ(up.added + up.removed, 0);
+  EXPECT_NE(up.ToText().find("12 jobs kept"), std::string::npos) << up.ToText();
+  auto plan2 = LoadPlan(out);
+  ASSERT_TRUE(plan2.ok());
+  const std::vector<int> todo = PendingJobs(*plan2, false);
+  ASSERT_EQ(todo.size(), 12u);
+  for (int i : todo) EXPECT_EQ(jobs[i].params[2].second, "0,1,2,3") << jobs[i].name;  // Exactly the edited ones.
+  auto edited = ReadFileToString(out + "/jobs/" + jobs[1].name + "/job.json");
+  ASSERT_TRUE(edited.ok());
+  EXPECT_NE(edited->find("\"0,2\""), std::string::npos);
+  EXPECT_TRUE(fs::exists(out + "/jobs/" + jobs[0].name + "/result.json"));
+  // A folder whose plan.json is not a plan is refused, and left as it was.
+  fs::create_directories(dir_ + "/notaplan");
+  std::ofstream(dir_ + "/notaplan/plan.json") << "[1, 2]";
+  Status d = WritePlan(*s, jobs, dir_ + "/notaplan", "/usr/bin/omni");
   EXPECT_EQ(d.code(), StatusCode::kFailedPrecondition);
-  EXPECT_NE(d.message().find("different sweep"), std::string::npos) << d.message();
-  auto still = ReadFileToString(out + "/jobs/" + jobs[5].name + "/vio.yaml");
-  EXPECT_EQ(*still, *cfg);
+  EXPECT_NE(d.message().find("not a sweep plan"), std::string::npos) << d.message();
+  EXPECT_FALSE(fs::exists(dir_ + "/notaplan/jobs"));
 }
 
 TEST_F(SweepTest, BadSweepsFailBeforeAnythingRuns) {
@@ -169,6 +203,35 @@ TEST_F(SweepTest, FailedStepIsRecordedWithItsError) {
   EXPECT_TRUE(fs::exists(out + "/report.html"));
   EXPECT_FALSE(LoadPlan(dir_ + "/nowhere").ok());
   EXPECT_FALSE(RunJob(out, 5, nullptr).ok());  // No such job.
+}
+
+// A failed evaluation step keeps what the others measured: an RPE delta longer than half the
+// flight fails the eval_rpe step (its message says which delta would fit), and the job's ATE is
+// still in its metrics and in the collected table.
+TEST_F(SweepTest, AFailedRpeKeepsTheJobsAte) {
+  std::string output;
+  ASSERT_EQ(testing::RunCommand(std::string(OMNI_BINARY) + " sim --duration 5 --resolution 320x180 --out " + dir_ + "/r.mcap --gt-tum " + dir_ +
+                                    "/r.gt.tum",
+                                &output),
+            0)
+      << output;
+  auto s = LoadSweep(Sweep("logs:\n  - log: r.mcap\n    ground_truth: r.gt.tum\nsteps: [vio, eval]\neval: {align: posyaw, rpe_delta_m: 50}\n"));
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  const std::string out = dir_ + "/rpe_run";
+  ASSERT_TRUE(WritePlan(*s, ExpandJobs(*s), out, OMNI_BINARY).ok());
+  auto st = RunJob(out, 0, nullptr);
+  ASSERT_TRUE(st.ok()) << st.status().ToString();
+  EXPECT_EQ(*st, JobState::kFailed);
+  auto plan = LoadPlan(out);
+  ASSERT_TRUE(plan.ok());
+  auto o = ReadOutcome(plan->jobs[0]);
+  ASSERT_TRUE(o.ok());
+  EXPECT_NE(o->error.find("eval_rpe exited with 1"), std::string::npos) << o->error;
+  EXPECT_NE(o->error.find("twice the delta"), std::string::npos) << o->error;
+  ASSERT_EQ(o->metrics.count("ate_rmse_m"), 1u) << o->error;
+  EXPECT_GT(o->metrics.at("ate_rmse_m"), 0.0);
+  EXPECT_LT(o->metrics.at("ate_rmse_m"), 0.05);
+  EXPECT_EQ(o->metrics.count("rpe_rmse_m"), 0u);
 }
 
 }  // namespace

@@ -109,3 +109,127 @@ TEST(Target, PictureHasTheTagsWhereThePointsAre) {
 
 }  // namespace
 }  // namespace omni::calibration
+
+#include <opencv2/core.hpp>
+#include <regex>
+
+#include "omni/calibration/detector.h"
+#include "omni/calibration/target_print.h"
+
+namespace omni::calibration {
+namespace {
+
+// What a flat scan of the printed page would be: the vector rectangles filled at `ppc` pixels per
+// tag cell, white around them. *origin_px: the target frame's origin (pixel centres at integers).
+cv::Mat ScanOf(const CalibrationTarget& t, int ppc, Eigen::Vector2d* origin_px, double* m_per_px) {
+  auto rects = TargetRectangles(t);
+  EXPECT_TRUE(rects.ok());
+  auto page = TargetPageOf(t, 0.02);
+  EXPECT_TRUE(page.ok());
+  *m_per_px = (t.type == TargetType::kAprilGrid ? t.tag_size_m / 10 : t.row_spacing_m / 10) / ppc;
+  const int w = static_cast<int>(std::lround((page->x1 - page->x0) / *m_per_px)), h = static_cast<int>(std::lround((page->y1 - page->y0) / *m_per_px));
+  cv::Mat img(h, w, CV_8UC1, cv::Scalar(255));
+  // The target frame's origin on a pixel edge, so that every cell edge is one (cells are whole pixels).
+  const double ox = std::round(-page->x0 / *m_per_px), oy = std::round(page->y1 / *m_per_px);
+  *origin_px = Eigen::Vector2d(ox - 0.5, oy - 0.5);
+  for (const TargetRect& r : *rects) {
+    const int x0 = static_cast<int>(std::lround(ox + r.x0 / *m_per_px)), x1 = static_cast<int>(std::lround(ox + r.x1 / *m_per_px));
+    const int y0 = static_cast<int>(std::lround(oy - r.y1 / *m_per_px)), y1 = static_cast<int>(std::lround(oy - r.y0 / *m_per_px));
+    img(cv::Rect(x0, y0, x1 - x0, y1 - y0)).setTo(0);
+  }
+  return img;
+}
+
+// The printed target is the target the detector and the calibration expect: a scan of the vector
+// art gives every tag with Kalibr's ids and every corner where CalibrationTarget::Point puts it
+// (at the scan's scale), for the shipped grids; and it is the picture the simulator renders.
+TEST(TargetPrint, AScanOfThePrintIsDetectedWithEveryCornerInPlace) {
+  for (const char* file : {"hw/targets/aprilgrid_6x6.yaml", "hw/targets/aprilgrid_a4.yaml"}) {
+    auto t = CalibrationTarget::Load(file);
+    ASSERT_TRUE(t.ok()) << t.status().ToString();
+    Eigen::Vector2d origin;
+    double mpp = 0;
+    const cv::Mat scan = ScanOf(*t, 6, &origin, &mpp);
+    auto obs = DetectTarget(*t, scan);
+    ASSERT_TRUE(obs.ok()) << obs.status().ToString();
+    EXPECT_EQ(obs->tags, t->NumTags()) << file;
+    ASSERT_EQ(static_cast<int>(obs->ids.size()), t->NumPoints()) << file;
+    double worst = 0;
+    for (size_t i = 0; i < obs->ids.size(); ++i) {
+      const Eigen::Vector3d p = t->Point(obs->ids[i]);
+      const Eigen::Vector2d want = origin + Eigen::Vector2d(p.x(), -p.y()) / mpp;
+      worst = std::max(worst, (obs->corners[i] - want).norm());
+    }
+    EXPECT_LT(worst, 0.1) << file << ": corners off by up to " << worst << " px (a cell is 6 px)";
+  }
+  // The same ink as the simulator's raster of the target (RenderTargetImage, same scale), but for
+  // pixels on the rounding boundary.
+  const CalibrationTarget t = CalibrationTarget::KalibrAprilGrid6x6();
+  Result<TargetImage> raster = RenderTargetImage(t, 6, 0);
+  ASSERT_TRUE(raster.ok());
+  Eigen::Vector2d origin;
+  double mpp = 0;
+  const cv::Mat scan = ScanOf(t, 6, &origin, &mpp);
+  int differ = 0, n = 0;
+  for (int y = 0; y < raster->height; ++y) {
+    for (int x = 0; x < raster->width; ++x) {
+      const Eigen::Vector2d target_m = (Eigen::Vector2d(x, y) - raster->origin_px) * raster->metres_per_pixel;
+      const Eigen::Vector2d s = origin + target_m / mpp;
+      const int sx = static_cast<int>(std::lround(s.x())), sy = static_cast<int>(std::lround(s.y()));
+      if (sx < 0 || sy < 0 || sx >= scan.cols || sy >= scan.rows) continue;
+      ++n;
+      differ += (scan.at<uint8_t>(sy, sx) == 0) != (raster->pixels[static_cast<size_t>(y) * raster->width + x] == 0);
+    }
+  }
+  EXPECT_GT(n, 100000);
+  EXPECT_LT(differ, n / 1000) << differ << " of " << n << " pixels differ";
+}
+
+// The files: an SVG whose size is the page's in millimetres with one rect per black rectangle, and
+// a PDF whose cross-reference table points at its objects (what a reader checks first), sized in
+// points; the caption says to print at 100% and what a tag must measure.
+TEST(TargetPrint, SvgAndPdfAreTrueToScaleAndWellFormed) {
+  const CalibrationTarget t = CalibrationTarget::KalibrAprilGrid6x6();
+  auto rects = TargetRectangles(t);
+  ASSERT_TRUE(rects.ok());
+  auto page = TargetPageOf(t, 0.02);
+  ASSERT_TRUE(page.ok());
+  // 6 tags of 88 mm and 5 gaps of 26.4 mm, the outer gap squares (26.4 mm) and 20 mm of margin each side.
+  EXPECT_NEAR(page->x1 - page->x0, 6 * 0.088 + 5 * 0.0264 + 0.0264 * 2 + 0.04, 1e-9);
+  auto svg = TargetSvg(t);
+  ASSERT_TRUE(svg.ok());
+  const std::regex size("width=\"([0-9.]+)mm\" height=\"([0-9.]+)mm\"");
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(*svg, m, size));
+  EXPECT_NEAR(std::stod(m[1]), 1e3 * (page->x1 - page->x0), 1e-3);
+  EXPECT_NEAR(std::stod(m[2]), 1e3 * (page->y1 - page->y0), 1e-3);
+  size_t count = 0;
+  for (size_t at = svg->find("<rect"); at != std::string::npos; at = svg->find("<rect", at + 1)) ++count;
+  EXPECT_EQ(count, rects->size() + 1);  // And the white background.
+  EXPECT_NE(svg->find("Print at 100%"), std::string::npos);
+  EXPECT_NE(svg->find("88.0 mm"), std::string::npos);
+
+  auto pdf = TargetPdf(t);
+  ASSERT_TRUE(pdf.ok());
+  ASSERT_EQ(pdf->rfind("%PDF-1.4", 0), 0u);
+  const size_t sx = pdf->rfind("startxref\n");
+  ASSERT_NE(sx, std::string::npos);
+  const size_t xref = std::stoul(pdf->substr(sx + 10));
+  ASSERT_EQ(pdf->compare(xref, 4, "xref"), 0);
+  for (int obj = 1; obj <= 5; ++obj) {
+    const size_t entry = xref + std::string("xref\n0 6\n").size() + 20 * obj;  // Each entry is 20 bytes.
+    const size_t offset = std::stoul(pdf->substr(entry, 10));
+    EXPECT_EQ(pdf->compare(offset, std::to_string(obj).size() + 6, std::to_string(obj) + " 0 obj"), 0) << obj;
+  }
+  const std::regex box("/MediaBox \\[0 0 ([0-9.]+) ([0-9.]+)\\]");
+  ASSERT_TRUE(std::regex_search(*pdf, m, box));
+  EXPECT_NEAR(std::stod(m[1]), (page->x1 - page->x0) / 0.0254 * 72, 0.01);
+  // One "re" per rectangle in the content stream.
+  size_t re = 0;
+  for (size_t at = pdf->find(" re\n"); at != std::string::npos; at = pdf->find(" re\n", at + 1)) ++re;
+  EXPECT_EQ(re, rects->size());
+  EXPECT_FALSE(TargetPageOf(t, -1).ok());
+}
+
+}  // namespace
+}  // namespace omni::calibration

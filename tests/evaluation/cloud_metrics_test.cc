@@ -7,6 +7,8 @@
 
 #include <random>
 
+#include <nlohmann/json.hpp>
+
 namespace omni::evaluation {
 namespace {
 
@@ -127,6 +129,44 @@ TEST(CloudMetrics, ColoredOutputAndJson) {
   const std::string j = r->ToJson();
   for (const char* key : {"\"accuracy\"", "\"completeness\"", "\"bias\"", "\"p95\""}) EXPECT_NE(j.find(key), std::string::npos) << key;
   EXPECT_NE(r->ToHtml().find("<svg"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace omni::evaluation
+
+namespace omni::evaluation {
+namespace {
+
+// The case: an estimate in another frame (the room as seen from a frame 0.5 m and 20 deg
+// off: a VIO-posed cloud against the scene without --align-with). Most points are within the 1 m
+// outlier distance, so the figures look like a poor cloud (mean error tenths of a metre, exit 0);
+// now the result says that the clouds are probably in different frames and how to fix it, and
+// names the alignment applied. The same cloud in the right frame, or merely noisy, does not warn.
+TEST(CloudMetrics, CloudsInDifferentFramesAreNamed) {
+  const auto ref = Room();
+  formats::PointCloud moved = ref;
+  const Eigen::Matrix3f R = Eigen::AngleAxisf(20 * M_PI / 180, Eigen::Vector3f::UnitZ()).toRotationMatrix();
+  for (auto& p : moved.points) p = R * p + Eigen::Vector3f(0.5, -0.3, 0.1);
+  CloudEvalOptions o;
+  o.ref_path = "scene.ply";
+  o.est_path = "cloud.ply";
+  auto r = EvaluateCloud(ref, moved, o);
+  ASSERT_TRUE(r.ok());
+  EXPECT_LT(r->near_fraction, kMinNearFraction);
+  ASSERT_EQ(r->options.warnings.size(), 1u) << r->ToText();
+  EXPECT_NE(r->options.warnings[0].find("different frames"), std::string::npos);
+  EXPECT_NE(r->options.warnings[0].find("--align-with"), std::string::npos);
+  const std::string text = r->ToText();
+  EXPECT_NE(text.find("estimate cloud.ply against reference scene.ply, alignment: none"), std::string::npos) << text;
+  EXPECT_NE(r->ToHtml().find("different frames"), std::string::npos);
+  const nlohmann::json j = nlohmann::json::parse(r->ToJson());
+  EXPECT_EQ(j["alignment"], "none");
+  EXPECT_EQ(j["warnings"].size(), 1u);
+
+  auto same = EvaluateCloud(ref, Room(0.0, 0.01), o);  // 1 cm noise: a fine cloud.
+  ASSERT_TRUE(same.ok());
+  EXPECT_TRUE(same->options.warnings.empty()) << same->ToText();
+  EXPECT_GT(same->near_fraction, 0.9);
 }
 
 }  // namespace

@@ -7,6 +7,8 @@
 
 #include <random>
 
+#include <nlohmann/json.hpp>
+
 #include "omni/evaluation/cloud_metrics.h"
 #include "omni/evaluation/trajectory_eval.h"
 #include "omni/core/file_util.h"
@@ -358,6 +360,126 @@ TEST(TrajectoryEval, LoadsLogTopicsAndRejectsBadFiles) {
   auto missing = LoadTrajectory(dir + "/log.mcap", "/vio/odometry");
   ASSERT_FALSE(missing.ok());
   EXPECT_NE(missing.status().message().find("'/vio/odometry'"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace omni::evaluation
+
+namespace omni::evaluation {
+namespace {
+
+// A short, nearly straight flight (0.9 m along a line, 2 mm of sideways wiggle), as the first
+// seconds of a simulated flight are: its se3 alignment's roll about the line is decided by the
+// estimate's noise. The estimate is the reference with 1 mm white noise on the positions and its
+// orientations exact, so every degree of rotation error is the alignment's.
+std::vector<StampedPose> ShortLine() {
+  std::vector<StampedPose> out;
+  const Eigen::Vector3d dir = Eigen::Vector3d(0.6, 0.8, 0.0).normalized();
+  for (int i = 0; i < 120; ++i) {
+    const double s = i / 119.0;
+    const Eigen::Vector3d p = 0.9 * s * dir + Eigen::Vector3d(0, 0, 1) + 0.002 * std::sin(6 * s) * Eigen::Vector3d(-0.8, 0.6, 0.0);
+    out.push_back({1'000'000'000LL + i * 50'000'000LL, SE3(Eigen::Quaterniond(Eigen::AngleAxisd(0.9, Eigen::Vector3d::UnitZ())), p)});
+  }
+  return out;
+}
+
+std::vector<StampedPose> WithPositionNoise(std::vector<StampedPose> poses, double sigma, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0.0, sigma);
+  for (auto& p : poses) p.pose = SE3(p.pose.so3(), p.pose.translation() + Eigen::Vector3d(n(rng), n(rng), n(rng)));
+  return poses;
+}
+
+bool Warns(const TrajectoryEvalResult& r, const std::string& what) {
+  for (const auto& w : r.options.warnings) {
+    if (w.find(what) != std::string::npos) return true;
+  }
+  return false;
+}
+
+// The case: se3 on a short straight flight tilts the estimate by degrees with a translation
+// error of a millimetre, and says nothing. Now it warns, with the tilt and the alignment to use;
+// posyaw on the same pairs is well conditioned and its rotation error is near zero; a loop of
+// metres with the same noise does not warn.
+TEST(TrajectoryEval, WarnsWhereTheAlignmentIsIllConditioned) {
+  const auto ref = ShortLine();
+  const auto est = WithPositionNoise(ref, 0.001, 3);
+  TrajectoryEvalOptions o;
+  o.alignment = Alignment::kSE3;
+  auto se3 = EvaluateTrajectory(ref, est, o);
+  ASSERT_TRUE(se3.ok()) << se3.status().ToString();
+  EXPECT_LT(se3->translation.rmse, 0.002);
+  // What the warning is about: se3 turned the estimate although its orientations were exact.
+  EXPECT_GT(se3->rotation_deg.mean, 0.3) << "the case no longer shows the problem";
+  EXPECT_TRUE(Warns(*se3, "ill-conditioned alignment")) << se3->ToText();
+  EXPECT_TRUE(Warns(*se3, "--align posyaw")) << se3->ToText();
+  // The weak axis is the line's direction; the lever is the wiggle's few millimetres.
+  EXPECT_GT(std::abs(se3->alignment_check.weak_axis.dot(Eigen::Vector3d(0.6, 0.8, 0.0))), 0.99);
+  EXPECT_LT(se3->alignment_check.lever_m, 0.005);
+  EXPECT_NEAR(se3->alignment_check.tilt_deg, se3->rotation_deg.mean, 0.2);  // The whole rotation error is the tilt.
+  const nlohmann::json j = nlohmann::json::parse(se3->ToJson());
+  EXPECT_TRUE(j["alignment_check"]["ill_conditioned"].get<bool>());
+  ASSERT_FALSE(j["warnings"].empty());
+  EXPECT_NE(se3->ToText().find("warning: ill-conditioned"), std::string::npos);
+  EXPECT_NE(se3->ToHtml().find("ill-conditioned"), std::string::npos);
+
+  o.alignment = Alignment::kPosYaw;
+  auto posyaw = EvaluateTrajectory(ref, est, o);
+  ASSERT_TRUE(posyaw.ok());
+  EXPECT_LT(posyaw->rotation_deg.mean, 0.1);
+  EXPECT_FALSE(Warns(*posyaw, "ill-conditioned")) << posyaw->ToText();
+  EXPECT_EQ(posyaw->alignment_check.tilt_deg, 0.0);
+
+  o.alignment = Alignment::kSE3;
+  auto loop = EvaluateTrajectory(Loop(), WithPositionNoise(Loop(), 0.001, 4), o);
+  ASSERT_TRUE(loop.ok());
+  EXPECT_TRUE(loop->options.warnings.empty()) << loop->ToText();
+  EXPECT_LT(loop->alignment_check.sensitivity_deg, 0.1);
+}
+
+// The wrong reference: the same path, but the estimate's body frame turned by 160 deg (a camera's
+// poses against the IMU's ground truth, or another flight's file). The positions align perfectly;
+// the rotation error is 160 deg, and it says so. A translation error over a quarter of the path
+// (another flight) is named too; an estimate that is right is not.
+TEST(TrajectoryEval, WarnsOfAWrongReference) {
+  const auto ref = Loop();
+  std::vector<StampedPose> turned = ref;
+  const SE3 body(Eigen::Quaterniond(Eigen::AngleAxisd(160 * M_PI / 180, Eigen::Vector3d(1, 1, 0).normalized())), Eigen::Vector3d::Zero());
+  for (auto& p : turned) p.pose = p.pose * body;
+  TrajectoryEvalOptions o;
+  auto r = EvaluateTrajectory(ref, turned, o);
+  ASSERT_TRUE(r.ok());
+  EXPECT_NEAR(r->rotation_deg.median, 160, 1e-6);
+  EXPECT_TRUE(Warns(*r, "wrong reference?")) << r->ToText();
+  EXPECT_FALSE(Warns(*r, "translation")) << r->ToText();
+  o.relative = true;
+  auto rpe = EvaluateTrajectory(ref, turned, o);  // The relative rotations differ too (a body-frame conjugation).
+  ASSERT_TRUE(rpe.ok());
+  EXPECT_EQ(Warns(*rpe, "wrong reference?"), rpe->rotation_deg.median > kImplausibleRotationDeg) << rpe->ToText();
+
+  // Another flight: a different loop.
+  std::vector<StampedPose> other;
+  for (const auto& p : ref) other.push_back({p.t_ns, SE3(p.pose.so3(), Eigen::Vector3d(5e-9 * (p.t_ns - ref.front().t_ns), 0, 0))});  // A 100 m line.
+  o.relative = false;
+  auto wrong = EvaluateTrajectory(ref, other, o);
+  ASSERT_TRUE(wrong.ok());
+  EXPECT_TRUE(Warns(*wrong, "implausible translation error")) << wrong->ToText();
+  auto right = EvaluateTrajectory(ref, WithPositionNoise(ref, 0.01, 5), o);
+  ASSERT_TRUE(right.ok());
+  EXPECT_TRUE(right->options.warnings.empty()) << right->ToText();
+}
+
+// A failed RPE says why in numbers: the trajectory's span and the delta it would take.
+TEST(Rpe, TooLongADeltaSaysWhatWouldFit) {
+  const auto ref = ShortLine();  // 0.9 m.
+  auto pairs = RpePairs(ref, 0.5, DeltaUnit::kMeters);
+  ASSERT_FALSE(pairs.ok());
+  EXPECT_NE(pairs.status().message().find("twice the delta"), std::string::npos) << pairs.status().message();
+  EXPECT_NE(pairs.status().message().find("--delta 0.45"), std::string::npos) << pairs.status().message();
+  EXPECT_TRUE(RpePairs(ref, 0.4, DeltaUnit::kMeters).ok());  // Under half the span: pairs exist.
+  auto frames = RpePairs(ref, 500, DeltaUnit::kFrames);
+  ASSERT_FALSE(frames.ok());
+  EXPECT_NE(frames.status().message().find("at most 119 frames"), std::string::npos) << frames.status().message();
 }
 
 }  // namespace

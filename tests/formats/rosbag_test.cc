@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -142,6 +144,15 @@ TEST_F(Ros1Bag, ImportMakesFrameSetsByStampAndCopiesImuAndPoses) {
   EXPECT_EQ(sum->camera_topics[1], "/cam1/image_raw/compressed");  // Found from the camchain's /cam1/image_raw.
   EXPECT_NEAR(sum->max_spread_ms, 1.0, 1e-3);  // The script rounds its float stamps to about 0.1 us.
   EXPECT_EQ(sum->imu_samples, m["imu"].size());
+  // Nothing is dropped or changed silently: /tf is named as not imported (with how to evaluate
+  // against it), /odom as converted to a PoseStamped, in the summary's text too.
+  auto has = [](const std::vector<std::string>& lines, const std::string& what) {
+    return std::any_of(lines.begin(), lines.end(), [&](const std::string& l) { return l.find(what) != std::string::npos; });
+  };
+  EXPECT_TRUE(has(sum->dropped, "/tf (tf2_msgs/TFMessage): tf is not imported")) << sum->ToText();
+  EXPECT_TRUE(has(sum->converted, "/odom (nav_msgs/Odometry): written as geometry_msgs/msg/PoseStamped")) << sum->ToText();
+  EXPECT_FALSE(has(sum->converted, "/mocap/pose")) << sum->ToText();  // Already a PoseStamped.
+  EXPECT_NE(sum->ToText().find("not imported: /tf"), std::string::npos) << sum->ToText();
   auto reader = LogReader::Open(*dir_ + "/imported.mcap");
   ASSERT_TRUE(reader.ok());
   std::vector<FrameSet> sets;

@@ -80,10 +80,19 @@ Result<Sweep> LoadSweep(const std::string& path);
 // Logs x the grid's cartesian product (the first axis varies slowest).
 std::vector<Job> ExpandJobs(const Sweep& sweep);
 
+// What WritePlan did to an existing DIR's plan: jobs the same as before (name and fingerprint:
+// commands and merged configs) keep their results; changed or new ones lose theirs (they run
+// again); jobs of the old plan that the sweep no longer has keep their folders, out of the plan.
+struct PlanUpdate {
+  bool existed = false;
+  int unchanged = 0, changed = 0, added = 0, removed = 0;
+  std::string ToText() const;  // "" for a new plan or an unchanged one.
+};
+
 // Writes DIR/plan.json and each job's folder (merged configs, job.json with the command lines,
-// commands.sh), checking every merged config against the options. An existing DIR must hold
-// the same plan (the sweep may be rerun to resume; a different sweep needs another DIR).
+// commands.sh), checking every merged config against the options. Over an existing DIR (the sweep
+// rerun, possibly edited) the jobs whose inputs changed are reset (PlanUpdate), the others resume.
 // `omni_exe`: the omni executable the jobs run.
-Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::string& dir, const std::string& omni_exe);
+Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::string& dir, const std::string& omni_exe, PlanUpdate* update = nullptr);
 
 }  // namespace omni::batch

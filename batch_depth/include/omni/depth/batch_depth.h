@@ -36,6 +36,7 @@ struct BatchDepthOptions {
   std::string out_log;      // Body-frame clouds as PointCloud2 on /depth/points, per frame set.
   int every = 1;            // Process every n-th frame set.
   DepthConfig config;
+  bool allow_damaged = false;  // Process a damaged log (formats::CheckLogIntact) instead of refusing it.
   bool strict = false;      // A message that does not decode ends the run (default: skipped, counted); so does a rig whose T_cn_cnm1 contradicts T_cam_imu (default: a warning).
   // Called after each frame set with the log time reached and the log's span.
   std::function<void(int64_t done_ns, int64_t span_ns)> progress;

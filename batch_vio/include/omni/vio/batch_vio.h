@@ -28,6 +28,8 @@ struct BatchVioOptions {
   // A Kalibr camchain to use instead of the log's camera calibration (the same cameras and
   // resolutions; the IMU noise stays the log's): reprocessing with a new calibration.
   std::string camchain;
+  // A Kalibr IMU noise file to use instead of the log's (a log imported without one has none).
+  std::string imu;
   std::vector<int> cameras;  // Rig indices; empty: all.
   double start_s = 0;        // Skip this much of the log (from its first message), s.
   std::string out_tum;       // T_world_imu at every frame (TUM).
@@ -43,6 +45,7 @@ struct BatchVioOptions {
   // its seed: the estimator with an unbiased tracker of that accuracy. Needs oracle_tracks.
   double oracle_noise_px = 0;
   uint64_t oracle_seed = 1;
+  bool allow_damaged = false;  // Process a damaged log (formats::CheckLogIntact) instead of refusing it.
   bool strict = false;  // A message that does not decode ends the run (default: skipped, counted); so does a rig whose T_cn_cnm1 contradicts T_cam_imu
                         // (default: a warning).
   std::function<void(int64_t done_ns, int64_t span_ns, const std::string& detail)> progress;

@@ -16,6 +16,13 @@
 
 namespace omni::calibration {
 
+// Summary()'s advice on what to record more of: a camera that saw the target in fewer frame sets
+// than kAdviseMinViews (the intrinsics want ~20 spread views after the view selection), or whose
+// corners reached less than kAdviseMinCoverage of the kCoverageGrid x kCoverageGrid cells of its image.
+inline constexpr int kCoverageGrid = 8;
+inline constexpr int kAdviseMinViews = 40;
+inline constexpr double kAdviseMinCoverage = 0.3;
+
 struct RecordingDetections {
   std::string log;        // The log's path as given.
   uint64_t log_size = 0;  // Bytes, and modification time (ns): the cache key with the below.

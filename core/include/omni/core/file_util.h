@@ -32,6 +32,11 @@ class FileBytes {
 };
 Result<std::shared_ptr<const FileBytes>> MapFile(const std::string& path);
 
+// Whether `path` can be created: its folder exists and is a folder. The error names the path as
+// given (never a temporary name) and what to do ("the folder 'out' does not exist: create it
+// first (mkdir -p out)"). Every writer checks it before it makes its temporary file.
+Status CheckOutputPath(const std::string& path);
+
 // Writes `content` to `path` through a temporary file in the same folder and a rename, so that a
 // reader never sees a half-written file and a failure leaves any previous file intact.
 Status WriteFileAtomically(const std::string& path, const std::string& content);

@@ -101,6 +101,12 @@ Result<ImuNoise> LoadImuUtilsAllan(const std::string& path);
 // (OpenCV matrices, IMU from camera). Its IMU figures are estimator tuning and are not loaded.
 Result<Rig> LoadVinsFusionConfig(const std::string& path);
 
+// A selection of the rig's cameras (--cameras 0,1): every index in the rig, none twice. The error
+// lists the rig's cameras ("the rig has 4 cameras: 0 cam0, 1 cam1, ...").
+Status CheckCameraSelection(const Rig& rig, const std::vector<int>& cameras);
+// "4 cameras: 0 (cam0), 1 (cam1), 2 (cam2), 3 (cam3)".
+std::string ListRigCameras(const Rig& rig);
+
 // Recognises the format of `path` from its content and loads it: Kalibr camchain, Kalibr IMU,
 // Basalt JSON, camodocal, EuRoC sensor.yaml, VINS-Fusion config or imu_utils. An IMU-only file gives a rig without cameras.
 Result<Rig> LoadCalibration(const std::string& path);

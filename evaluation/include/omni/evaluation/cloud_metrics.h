@@ -37,8 +37,18 @@ struct CloudEvalOptions {
   double threshold_m = 0.05;       // Completeness threshold.
   int normal_neighbours = 20;      // k for the reference normals.
   std::string ref_path, est_path;  // For the record.
+  // How the estimate was brought into the reference's frame before the evaluation, for the record
+  // ("none", or the --align-with file and its method); the warnings that came with it.
+  std::string alignment = "none";
+  std::vector<std::string> warnings;
   Status Validate() const;
 };
+
+// Where fewer than kMinNearFraction of the estimated points lie within kNearFactor x threshold of
+// the reference, the clouds are most likely in different frames (a cloud fused with VIO poses is in
+// the VIO's world, the reference in the motion capture's), and the result says so in its warnings.
+inline constexpr double kNearFactor = 2.0;
+inline constexpr double kMinNearFraction = 0.3;
 
 struct CloudEvalResult {
   CloudEvalOptions options;
@@ -50,6 +60,7 @@ struct CloudEvalResult {
   double accuracy_p90 = 0, accuracy_p95 = 0, accuracy_p99 = 0;
   double completeness = 0;         // [0, 1].
   ErrorStatistics bias;            // Signed metres (min/max signed; rmse of the signed values).
+  double near_fraction = 0;        // Estimated points within kNearFactor x threshold of the reference.
   std::vector<double> est_errors;  // Per estimated point (NaN for outliers), for the coloured cloud.
   formats::PointCloud est;         // The cropped (and ICP-moved) estimate.
 

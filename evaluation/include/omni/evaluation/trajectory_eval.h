@@ -57,6 +57,7 @@ struct TrajectoryEvalResult {
   TrajectoryEvalOptions options;
   size_t n = 0;                   // Pairs (APE) or pose pairs (RPE).
   AlignmentResult alignment;
+  AlignmentCheck alignment_check;  // APE: how well the alignment is determined (its warnings join options.warnings).
   double length_m = 0;            // Path length of the associated reference.
   ErrorStatistics translation, rotation_deg, full;
   TrajectoryErrors errors;
@@ -64,13 +65,21 @@ struct TrajectoryEvalResult {
   Association aligned;            // Reference and aligned estimate, for plots.
 
   // {"n", "align", "scale", "T_ref_est", "length_m", "translation": {...}, "rotation_deg": {...},
-  //  "full": {...}, ...}; RPE adds "delta" and "delta_unit".
+  //  "full": {...}, "alignment_check": {...}, "warnings": [...]}; RPE adds "delta" and "delta_unit".
   std::string ToJson() const;
   std::string ToText() const;
   // Self-contained HTML: top view (estimate vs reference), error over time, histogram.
   std::string ToHtml() const;
 };
 
+// Besides the figures, what makes them likely wrong is said in the result's warnings (text and
+// JSON): an alignment its positions do not determine (AlignmentCheck: sensitivity over
+// kIllConditionedDeg, with the alignment to use instead), a residual rotation over
+// kImplausibleRotationDeg or a translation error over a quarter of the path and over
+// kImplausibleTranslationM (a wrong reference file, or poses of another frame).
+inline constexpr double kIllConditionedDeg = 1.0;
+inline constexpr double kImplausibleRotationDeg = 30.0;
+inline constexpr double kImplausibleTranslationM = 0.05;  // And at least this (a hovering flight's path is no yardstick).
 Result<TrajectoryEvalResult> EvaluateTrajectory(const std::vector<StampedPose>& ref, const std::vector<StampedPose>& est,
                                                 const TrajectoryEvalOptions& options);
 // The same on loaded files: their warnings join the options' and two unstamped (KITTI) files
@@ -82,7 +91,12 @@ Result<TrajectoryEvalResult> EvaluateTrajectory(const LoadedTrajectory& ref, con
 // Inputs are result JSONs of eval ate / rpe. Errors name the file and the missing key.
 Result<std::string> ResultsTable(const std::vector<std::string>& json_paths, bool csv);
 
-// The alignment (T_ref_est, scale) of an `omni eval ate --json` result.
-Result<AlignmentResult> ReadAlignmentJson(const std::string& path);
+// The alignment (T_ref_est, scale) of an `omni eval ate --json` result; *info (optional) gets
+// what the result says of it: the method, the two files and the warnings it carried.
+struct AlignmentJsonInfo {
+  std::string align, ref, est;
+  std::vector<std::string> warnings;
+};
+Result<AlignmentResult> ReadAlignmentJson(const std::string& path, AlignmentJsonInfo* info = nullptr);
 
 }  // namespace omni::evaluation

@@ -56,6 +56,24 @@ Result<AlignmentResult> Align(const Association& a, Alignment method, int n_to_a
 std::vector<StampedPose> ApplyAlignment(const std::vector<StampedPose>& est, const AlignmentResult& alignment);
 void ApplyAlignmentTo(std::vector<StampedPose>* est, const AlignmentResult& alignment);  // In place.
 
+// How well an alignment is determined by the positions it was fitted on (se3 and sim3 take their
+// whole rotation from the positions; posyaw only the yaw). A rotation by a small angle a about an
+// axis through the centroid moves the positions by a * (their RMS distance from that axis): where
+// that distance (the lever) is short, residuals of a few millimetres turn the alignment by degrees
+// (a short straight or hovering flight, a path along a line). `sensitivity_deg` is the largest
+// turn the fit's residual RMSE could account for, rmse / lever; `tilt_deg` the angle between the
+// alignment's rotation of the estimate's z axis and the reference's (how far se3 / sim3 tilted a
+// VIO estimate whose gravity direction is already right: posyaw keeps it, 0 there).
+struct AlignmentCheck {
+  double lever_m = 0;
+  Eigen::Vector3d weak_axis = Eigen::Vector3d::UnitX();  // The rotation axis of the shortest lever (reference frame).
+  double sensitivity_deg = 0;
+  double tilt_deg = 0;
+};
+// `aligned` holds the reference and the already aligned estimate; rmse_m is the translation RMSE
+// after the alignment; n_to_align as for Align().
+AlignmentCheck CheckAlignment(const Association& aligned, Alignment method, const AlignmentResult& alignment, double rmse_m, int n_to_align = -1);
+
 struct ErrorStatistics {
   double rmse = 0, mean = 0, median = 0, std = 0, min = 0, max = 0, sse = 0;
   size_t n = 0;

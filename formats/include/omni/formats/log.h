@@ -146,6 +146,12 @@ struct SkippedMessages {
   std::string Summary() const;
 };
 
+class LogReader;
+// The kernel commands' rule (omni vio, depth, live --replay): a damaged log (LogReader::Damage) is
+// refused with an error that names the damage and the way out (`omni recover`, or
+// --allow-damaged); with allow_damaged it is a warning and Ok.
+Status CheckLogIntact(const LogReader& reader, const std::string& path, bool allow_damaged);
+
 class LogReader {
  public:
   struct Callbacks {
@@ -167,6 +173,13 @@ class LogReader {
   int num_cameras() const;
   const McapIndexedReader& mcap() const { return *reader_; }
   const LogReaderOptions& options() const { return options_; }
+  // What makes the log damaged, "" when it is whole: cut off without its summary (a crash, a full
+  // disk, a copy that did not finish) or problems met opening it (a bad CRC, a chunk that does not
+  // decompress), so that a read delivers less than the log held.
+  std::string Damage() const;
+  // The log times of its first and last message (ns): from the summary's statistics, or from the
+  // chunks a damaged log's scan found ({0, 0} for a log without messages).
+  std::pair<int64_t, int64_t> MessageSpan() const;
 
   // Delivers everything in [start_ns, end_ns) in time order: a frame set after every message up
   // to its stamp and before any later one. Topics without a callback are not read at all. A

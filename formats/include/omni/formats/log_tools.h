@@ -71,6 +71,8 @@ struct RecoverSummary {
   std::vector<McapLostSpan> lost;          // What could not be saved.
   int64_t messages_declared = -1;          // From the damaged file's statistics, when it had them.
   std::vector<std::string> problems;
+  std::string compression;                 // Of the rebuilt file's chunks ("lz4", "zstd", "none").
+  bool compression_kept = false;           // The input's, as found in its first chunk.
   bool anything_lost() const {
     return !lost.empty() || (messages_declared >= 0 && static_cast<uint64_t>(messages_declared) > messages_saved);
   }
@@ -79,8 +81,9 @@ struct RecoverSummary {
 
 // Rebuilds a valid, indexed MCAP file from a damaged one: every record the streamed reader can
 // recover, in the original order, under a fresh summary. The output is written to a temporary name
-// and moved into place when complete.
+// and moved into place when complete. With keep_compression the chunks are compressed as the
+// input's first chunk is (options.compression where it has none), else with options.compression.
 Result<RecoverSummary> RecoverLog(const std::string& in_path, const std::string& out_path,
-                                  const McapWriterOptions& options = {});
+                                  const McapWriterOptions& options = {}, bool keep_compression = true);
 
 }  // namespace omni::formats

@@ -41,6 +41,9 @@ struct RosbagImportSummary {
   uint64_t undecodable = 0;                // Messages skipped because they did not decode (each in warnings).
   uint64_t bytes_lost = 0;                 // Cut-off bag tails.
   std::vector<std::string> warnings;
+  // Every topic of the bags that the log does not carry as it was: "topic (type): why".
+  std::vector<std::string> dropped;    // Not imported.
+  std::vector<std::string> converted;  // Imported as another type (a pose of an Odometry, ...).
   std::string ToText() const;
 };
 

@@ -30,7 +30,7 @@ struct LiveOptions {
   // The source: the recorder's sources, or a log played as if live.
   std::optional<recorder::RecordOptions> capture;
   std::string record_out;         // With capture: the raw data and the results into this log ("": none).
-  double duration_s = 0;          // With capture: stop after this long (0: until *stop).
+  double duration_s = 0;          // Stop after this long (capture: wall time; replay: log time from its start; 0: to the end / *stop).
   // With capture: a frame set waits at most this long for the IMU to reach its stamp (the IMU
   // and the cameras arrive on their own paths); then it is estimated with what there is.
   double imu_wait_ms = 30;
@@ -38,6 +38,7 @@ struct LiveOptions {
   // it falls this far behind (it cannot keep up at all); then new ones are dropped and counted.
   size_t max_vio_queue_frames = 200;  // 10 s at 20 Hz.
   std::string replay_log;
+  bool allow_damaged = false;     // Replay a damaged log (formats::CheckLogIntact) instead of refusing it.
   double rate = 1.0;              // Replay speed (1: real time).
   bool lockstep = false;          // Replay without a clock: every stage finishes each frame set before the next.
   std::vector<int> cameras;       // VIO cameras (empty: all).

@@ -1,0 +1,64 @@
+#pragma once
+// Every topic an OmniKit log can carry: its ROS 2 type, the frame its data is in, the commands that
+// write it and what it holds. docs/reference/topics.md is generated from this table (`omni info
+// --topics-reference`), and tests/formats/topics_test.cc checks that the logs the commands write
+// carry no topic that is missing here.
+#include <string>
+#include <string_view>
+
+namespace omni::formats {
+
+struct TopicDoc {
+  std::string_view topic;       // "/cam<N>/image_raw": one per camera N.
+  std::string_view type;        // ROS 2 type (schema name; ros2msg schema, CDR messages).
+  std::string_view frame;       // header.frame_id (-> child_frame_id for odometry).
+  std::string_view written_by;  // The commands that write it.
+  std::string_view doc;
+};
+
+inline constexpr TopicDoc kLogTopics[] = {
+    {"/cam<N>/image_raw", "sensor_msgs/msg/Image", "cam<N>", "omni record, sim, import, live --record",
+     "mono8 image of camera N; every camera of a frame set carries the trigger's stamp (a set with a camera missing or off is flagged, never merged)"},
+    {"/imu0", "sensor_msgs/msg/Imu", "imu", "omni record, sim, import, live --record",
+     "angular velocity (rad/s) and specific force (m/s^2) in the IMU frame, 500 Hz on the reference rig"},
+    {"/imu0/time_reference", "sensor_msgs/msg/TimeReference", "", "omni record, live --record",
+     "each IMU sample's flight-controller stamp beside the host stamp it was mapped to"},
+    {"/mocap/pose", "geometry_msgs/msg/PoseStamped", "world", "omni sim, import (ground truth)",
+     "ground truth T_world_imu (motion capture; simulated flights: exact, with --mocap-noise)"},
+    {"/lidar/points", "sensor_msgs/msg/PointCloud2", "lidar", "omni sim --lidar", "a Mid-360-like scan (x, y, z) every 0.1 s"},
+    {"/sim/tracks", "sensor_msgs/msg/PointCloud2", "cam<N>", "omni sim --oracle-tracks",
+     "the simulator's exact feature observations per frame set, in the layout of /vio/tracks"},
+    {"/vio/odometry", "nav_msgs/msg/Odometry", "world -> imu", "omni vio --out-log, live",
+     "the estimate T_world_imu at every frame set (world: gravity-aligned, at the start pose); twist in the imu frame"},
+    {"/vio/odometry_imu", "nav_msgs/msg/Odometry", "world -> imu", "omni vio --out-log, live", "the estimate propagated at the IMU rate"},
+    {"/vio/tracks", "sensor_msgs/msg/PointCloud2", "cam<N>",
+     "omni vio --out-log, live", "every frame's features: x, y, z the unit bearing in its camera, u, v its raw-image pixel, id, age, camera"},
+    {"/vio/landmarks", "sensor_msgs/msg/PointCloud2", "world", "omni vio --out-log", "the sliding window's landmarks at each keyframe (field camera)"},
+    {"/depth/points", "sensor_msgs/msg/PointCloud2", "imu", "omni depth --out-log, live", "each frame set's depth points in the body (IMU) frame (field pair)"},
+    {"/map/points", "sensor_msgs/msg/PointCloud2", "world", "omni live --map-interval", "the fused world cloud as it grows"},
+};
+
+// The entry of a topic as it appears in a log ("/cam2/image_raw" -> "/cam<N>/image_raw"), or null.
+inline const TopicDoc* FindTopicDoc(std::string_view topic) {
+  for (const TopicDoc& d : kLogTopics) {
+    if (d.topic == topic) return &d;
+  }
+  constexpr std::string_view cam = "/cam", image = "/image_raw";
+  if (topic.substr(0, cam.size()) == cam && topic.size() > cam.size() + image.size() && topic.substr(topic.size() - image.size()) == image) {
+    const std::string_view n = topic.substr(cam.size(), topic.size() - cam.size() - image.size());
+    if (n.find_first_not_of("0123456789") == std::string_view::npos) return &kLogTopics[0];
+  }
+  return nullptr;
+}
+
+// docs/reference/topics.md's table.
+inline std::string TopicsMarkdown() {
+  std::string s = "| topic | type | frame | written by | holds |\n|---|---|---|---|---|\n";
+  for (const TopicDoc& d : kLogTopics) {
+    s += "| `" + std::string(d.topic) + "` | `" + std::string(d.type) + "` | " + (d.frame.empty() ? "-" : "`" + std::string(d.frame) + "`") + " | " +
+         std::string(d.written_by) + " | " + std::string(d.doc) + " |\n";
+  }
+  return s;
+}
+
+}  // namespace omni::formats
