@@ -139,3 +139,28 @@ omni_add_test(calibration_homography_test SOURCES calibration/homography_test.cc
 omni_add_test(calibration_reprojection_test SOURCES calibration/reprojection_test.cc DEPS omni::calibration Ceres::ceres LABELS calibration)
 omni_add_test(calibration_imu_test SOURCES calibration/imu_calibration_test.cc DEPS omni::calibration omni::sim LABELS calibration)
 omni_add_test(calibration_e2e_test SOURCES calibration/calib_e2e_test.cc DEPS omni::calibration omni::sim LABELS calibration)
+
+# The documentation (issue #43): the generated reference is what the code says, the site builds
+# with no broken link (mkdocs --strict), and every runnable block of the README and the guides runs
+# from an empty folder outside the source tree against the built omni (one test per page, so that
+# ctest -j runs pages side by side).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME docs.ReferenceIsCurrent COMMAND ${Python3_EXECUTABLE} ${OMNI_SOURCE_ROOT}/scripts/gen_reference --check)
+set_tests_properties(docs.ReferenceIsCurrent PROPERTIES LABELS docs ENVIRONMENT "OMNI=$<TARGET_FILE:omni>")
+add_test(NAME docs.SiteBuildsStrict COMMAND ${Python3_EXECUTABLE} ${OMNI_SOURCE_ROOT}/scripts/test_docs --site)
+set_tests_properties(docs.SiteBuildsStrict PROPERTIES LABELS docs SKIP_RETURN_CODE 77)
+execute_process(COMMAND ${Python3_EXECUTABLE} ${OMNI_SOURCE_ROOT}/scripts/test_docs --list OUTPUT_VARIABLE OMNI_DOC_PAGES
+                OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE OMNI_DOC_PAGES_RC)
+if(NOT OMNI_DOC_PAGES_RC EQUAL 0)
+  message(FATAL_ERROR "scripts/test_docs --list failed: ${OMNI_DOC_PAGES}")
+endif()
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${OMNI_SOURCE_ROOT}/scripts/test_docs)
+string(REPLACE "\n" ";" OMNI_DOC_PAGES "${OMNI_DOC_PAGES}")
+foreach(page IN LISTS OMNI_DOC_PAGES)
+  string(REGEX REPLACE "[/.]" "_" name "${page}")
+  add_test(NAME docs.Snippets.${name} COMMAND ${Python3_EXECUTABLE} ${OMNI_SOURCE_ROOT}/scripts/test_docs --page ${page})
+  set_tests_properties(docs.Snippets.${name} PROPERTIES LABELS docs TIMEOUT 900 ENVIRONMENT "OMNI_BIN_DIR=$<TARGET_FILE_DIR:omni>")
+endforeach()
+# A page that gains or loses runnable blocks changes the list: configure again then.
+file(GLOB_RECURSE OMNI_DOC_FILES CONFIGURE_DEPENDS ${OMNI_SOURCE_ROOT}/docs/*.md)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${OMNI_SOURCE_ROOT}/README.md ${OMNI_DOC_FILES})

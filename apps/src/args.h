@@ -55,8 +55,8 @@ inline Status ParseCameraList(const std::string& text, std::vector<int>* out) {
 // *config over the defaults, then the command's own flags (`overrides`), then --dump-config prints
 // the result. False where the command ends here: dumped, or an error logged and *exit_code = 1.
 template <typename Config>
-bool ConfigureFromFlags(const char* command, const std::string& config_path, bool dump_config, Config* config,
-                        const std::function<void(Config*)>& overrides, int* exit_code) {
+bool ConfigureFromFlags(const char* command, const std::string& config_path, bool dump_config, Config* config, const std::function<void(Config*)>& overrides,
+                        int* exit_code) {
   if (!config_path.empty()) {
     if (Status s = LoadOptionsYaml(config_path, config); !s.ok()) {
       LogError("{}", s.message());
@@ -66,8 +66,7 @@ bool ConfigureFromFlags(const char* command, const std::string& config_path, boo
   }
   overrides(config);
   if (dump_config) {
-    std::cout << "# " << command << " configuration (" << (config_path.empty() ? "defaults" : config_path) << ")\n"
-              << DumpOptionsYaml(*config);
+    std::cout << "# " << command << " configuration (" << (config_path.empty() ? "defaults" : config_path) << ")\n" << DumpOptionsYaml(*config);
     return false;
   }
   return true;

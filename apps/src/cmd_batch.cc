@@ -104,8 +104,10 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
         int done = 0, active = 0;
         for (int i : todo) {
           const auto state = (*st)[i].state;
-          if (state == batch::JobState::kPending || state == batch::JobState::kRunning) ++active;
-          else if (state != batch::JobState::kNotRun) ++done;
+          if (state == batch::JobState::kPending || state == batch::JobState::kRunning)
+            ++active;
+          else if (state != batch::JobState::kNotRun)
+            ++done;
         }
         bar.Update(static_cast<double>(done) / todo.size(), fmt::format("{} done, {} queued or running", done, active));
         if (active == 0 && done == static_cast<int>(todo.size())) break;
@@ -113,8 +115,8 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
         unknown_polls = active == 0 ? unknown_polls + 1 : 0;
         if (unknown_polls > 30) {
           bar.Finish();
-          return fail(FailedPreconditionError(fmt::format("{} tasks are unknown to Slurm and have no result (omni batch status {})",
-                                                          todo.size() - done, plan->dir)));
+          return fail(
+              FailedPreconditionError(fmt::format("{} tasks are unknown to Slurm and have no result (omni batch status {})", todo.size() - done, plan->dir)));
         }
         std::this_thread::sleep_for(std::chrono::seconds(1));
       }
@@ -166,8 +168,9 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
   });
   add_dir_command("collect", "Every job's results in one table: results.md, results.csv, report.html", [](const batch::Plan& plan) -> Status {
     OMNI_ASSIGN_OR_RETURN(batch::CollectSummary c, batch::Collect(plan));
-    std::cout << c.markdown << fmt::format("\n{} jobs: {} ok, {} failed, {} other\nwrote {}, {}, {}\n", c.jobs, c.ok, c.failed, c.other,
-                                           c.markdown_path, c.csv_path, c.html_path);
+    std::cout << c.markdown
+              << fmt::format("\n{} jobs: {} ok, {} failed, {} other\nwrote {}, {}, {}\n", c.jobs, c.ok, c.failed, c.other, c.markdown_path, c.csv_path,
+                             c.html_path);
     return Status::Ok();
   });
 
@@ -183,8 +186,10 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
     CatchStopSignals();
     Result<batch::JobState> st = batch::RunJob(ja->dir, ja->index, &StopRequested());
     if (!st.ok()) return fail(st.status());
-    if (*st == batch::JobState::kCancelled) *exit_code = 130;
-    else if (*st != batch::JobState::kOk) *exit_code = 1;
+    if (*st == batch::JobState::kCancelled)
+      *exit_code = 130;
+    else if (*st != batch::JobState::kOk)
+      *exit_code = 1;
   });
 }
 

@@ -104,9 +104,9 @@ Status LoadTargetAndOptions(const CalibArgs& a, calibration::CalibrationTarget* 
 void RegisterCalibCommands(CLI::App& app, int* exit_code) {
   CLI::App* calib = app.add_subcommand("calib", std::string(CommandSummary("calib")));
   calib->require_subcommand(1);
-  CLI::App* show = calib->add_subcommand(
-      "show", "Print a readable summary of a calibration file (Kalibr camchain or IMU YAML, Basalt JSON, "
-              "camodocal, EuRoC sensor.yaml): models, resolutions, baselines, field-of-view overlaps");
+  CLI::App* show = calib->add_subcommand("show",
+                                         "Print a readable summary of a calibration file (Kalibr camchain or IMU YAML, Basalt JSON, "
+                                         "camodocal, EuRoC sensor.yaml): models, resolutions, baselines, field-of-view overlaps");
   auto file = std::make_shared<std::string>();
   auto imu = std::make_shared<std::string>();
   show->add_option("FILE", *file, "calibration file")->required();
@@ -130,8 +130,9 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
     std::cout << *file << ": " << DescribeRig(*rig);
   });
 
-  CLI::App* extract = calib->add_subcommand("extract", "Write the calibration a log carries as Kalibr files (camchain, IMU noise): to edit, "
-                                                       "or to pass to Kalibr tools and omni vio --camchain");
+  CLI::App* extract = calib->add_subcommand("extract",
+                                            "Write the calibration a log carries as Kalibr files (camchain, IMU noise): to edit, "
+                                            "or to pass to Kalibr tools and omni vio --camchain");
   struct ExtractArgs {
     std::string log, camchain, imu;
   };
@@ -164,9 +165,10 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
     *exit_code = 1;
   };
 
-  CLI::App* run = calib->add_subcommand(
-      "run", "Calibrate the rig from a recording of a target: detection, intrinsics, camera-camera extrinsics and (with --imu) cameras to IMU, "
-             "each stage's result in --out; writes camchain.yaml / camchain-imucam.yaml and report.html");
+  CLI::App* run =
+      calib->add_subcommand("run",
+                            "Calibrate the rig from a recording of a target: detection, intrinsics, camera-camera extrinsics and (with --imu) cameras to IMU, "
+                            "each stage's result in --out; writes camchain.yaml / camchain-imucam.yaml and report.html");
   auto r = std::make_shared<CalibArgs>();
   AddCalibOptions(run, r.get(), true);
   run->callback([=] {
@@ -200,8 +202,9 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
     }
   });
 
-  CLI::App* detect = calib->add_subcommand("detect", "Detect the target in every camera image of a log (the calibration's first stage) and "
-                                                     "write detections.json and a coverage report");
+  CLI::App* detect = calib->add_subcommand("detect",
+                                           "Detect the target in every camera image of a log (the calibration's first stage) and "
+                                           "write detections.json and a coverage report");
   auto d = std::make_shared<CalibArgs>();
   AddCalibOptions(detect, d.get(), false);
   detect->callback([=] {
@@ -222,8 +225,9 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
     if (rep.ok()) std::cout << rep->html_path << ": coverage of each camera\n";
   });
 
-  CLI::App* compare = calib->add_subcommand("compare", "How far apart two calibrations of one rig are: projections, T_cn_cnm1, T_cam_imu, time shift "
-                                                       "(e.g. a calibration against the simulator's truth from omni calib extract)");
+  CLI::App* compare = calib->add_subcommand("compare",
+                                            "How far apart two calibrations of one rig are: projections, T_cn_cnm1, T_cam_imu, time shift "
+                                            "(e.g. a calibration against the simulator's truth from omni calib extract)");
   auto cmp = std::make_shared<std::array<std::string, 2>>();
   auto max_deg = std::make_shared<double>(100.0);
   compare->add_option("REFERENCE", (*cmp)[0], "calibration file (any format omni calib show reads)")->required();
@@ -268,8 +272,9 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
     if (!over.empty()) *exit_code = kExitProblems;
   });
 
-  CLI::App* print = calib->add_subcommand("target", "Write a calibration target to print, true to scale (SVG or PDF, as Kalibr's "
-                                                    "kalibr_create_target_pdf): the grid, a margin and a caption with the size to check");
+  CLI::App* print = calib->add_subcommand("target",
+                                          "Write a calibration target to print, true to scale (SVG or PDF, as Kalibr's "
+                                          "kalibr_create_target_pdf): the grid, a margin and a caption with the size to check");
   struct TargetArgs {
     std::string target = "hw/targets/aprilgrid_6x6.yaml", out;
     double margin = 0.02;
@@ -291,8 +296,8 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
     Result<calibration::TargetPage> page = calibration::TargetPageOf(*t, ta->margin);
     std::cout << ta->out << ": " << t->Summary() << "\n";
     if (page.ok()) {
-      std::cout << fmt::format("page {:.0f} x {:.0f} mm: print at 100% (no fit to page), glue flat to a rigid board, and check that ", 1e3 * (page->x1 - page->x0),
-                               1e3 * (page->y1 - page->y0))
+      std::cout << fmt::format("page {:.0f} x {:.0f} mm: print at 100% (no fit to page), glue flat to a rigid board, and check that ",
+                               1e3 * (page->x1 - page->x0), 1e3 * (page->y1 - page->y0))
                 << (t->type == calibration::TargetType::kAprilGrid ? fmt::format("a tag's black edge measures {:.1f} mm", 1e3 * t->tag_size_m)
                                                                    : fmt::format("a square measures {:.1f} mm", 1e3 * t->col_spacing_m))
                 << " (else put what you measured in the target file)\n";

@@ -75,9 +75,9 @@ void RegisterCameraCommands(CLI::App& app, int* exit_code) {
   camera->require_subcommand(1);
 
   auto pa = std::make_shared<CameraArgs>();
-  CLI::App* project = camera->add_subcommand(
-      "project", "Project camera-frame points (x,y,z in metres per line) to pixels (u,v per line; nan,nan "
-                 "outside the model's valid domain)");
+  CLI::App* project = camera->add_subcommand("project",
+                                             "Project camera-frame points (x,y,z in metres per line) to pixels (u,v per line; nan,nan "
+                                             "outside the model's valid domain)");
   AddCommon(project, pa.get(), "input CSV with x,y,z per line (a header line is allowed)");
   project->callback([=] {
     *exit_code = Run(*pa, 3, [](const CameraModel& m, const std::vector<double>& r) {
@@ -88,9 +88,9 @@ void RegisterCameraCommands(CLI::App& app, int* exit_code) {
   });
 
   auto ua = std::make_shared<CameraArgs>();
-  CLI::App* unproject = camera->add_subcommand(
-      "unproject", "Unproject pixels (u,v per line) to unit rays (x,y,z per line; nan,nan,nan outside the "
-                   "model's valid domain)");
+  CLI::App* unproject = camera->add_subcommand("unproject",
+                                               "Unproject pixels (u,v per line) to unit rays (x,y,z per line; nan,nan,nan outside the "
+                                               "model's valid domain)");
   AddCommon(unproject, ua.get(), "input CSV with u,v per line (a header line is allowed)");
   unproject->callback([=] {
     *exit_code = Run(*ua, 2, [](const CameraModel& m, const std::vector<double>& r) {

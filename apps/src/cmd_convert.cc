@@ -1,8 +1,8 @@
 // omni import euroc DIR --out LOG [--gt FILE]; omni export tum|euroc LOG ...
 #include <iostream>
 
-#include "command_table.h"
 #include "args.h"
+#include "command_table.h"
 #include "commands.h"
 #include "omni/core/logging.h"
 #include "omni/formats/euroc.h"
@@ -23,7 +23,8 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
   euroc->add_option("DIR", ia->dir, "dataset folder (holding mav0/)")->required();
   euroc->add_option("--out", ia->out, "output log (.mcap)")->required();
   euroc->add_option("--gt", ia->gt, "ground truth (TUM or EuRoC CSV); default: mav0/state_groundtruth_estimate0/data.csv");
-  euroc->add_option("--compression", ia->compression, "chunk compression: lz4 (as the recorder and omni sim write), zstd (smaller, slower to write) or none")->capture_default_str();
+  euroc->add_option("--compression", ia->compression, "chunk compression: lz4 (as the recorder and omni sim write), zstd (smaller, slower to write) or none")
+      ->capture_default_str();
   euroc->callback([=] {
     formats::EurocImportOptions o;
     o.gt_path = ia->gt;
@@ -48,9 +49,10 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
     std::string out, compression = "lz4";
   };
   auto ra = std::make_shared<RosbagArgs>();
-  CLI::App* rosbag = import->add_subcommand(
-      "rosbag", "Import ROS 1 or ROS 2 bags (raw or compressed images per camera, IMU, poses) into a log, frame sets by stamp");
-  rosbag->add_option("BAG", ra->o.bags, "ROS 1 bag files (format 2.0; split pieces in order) or ROS 2 bags (folder with metadata.yaml, .db3, .mcap)")->required();
+  CLI::App* rosbag =
+      import->add_subcommand("rosbag", "Import ROS 1 or ROS 2 bags (raw or compressed images per camera, IMU, poses) into a log, frame sets by stamp");
+  rosbag->add_option("BAG", ra->o.bags, "ROS 1 bag files (format 2.0; split pieces in order) or ROS 2 bags (folder with metadata.yaml, .db3, .mcap)")
+      ->required();
   rosbag->add_option("--camchain", ra->o.calib_path, "Kalibr camchain(-imucam): camera models, extrinsics and rostopic fields (required)");
   AddRenamedOption(rosbag, "--calib", "--camchain", &ra->o.calib_path);
   rosbag->add_option("--imu", ra->o.imu_path, "Kalibr IMU noise file");
@@ -59,7 +61,8 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
   rosbag->add_option("--pose-topics", ra->o.pose_topics, "pose topics to copy (default: every PoseStamped, Odometry, ... topic)")->delimiter(',');
   rosbag->add_option("--tolerance", ra->o.set_tolerance_s, "images closer than this (s) form one frame set")->capture_default_str();
   rosbag->add_option("--out", ra->out, "output log (.mcap)")->required();
-  rosbag->add_option("--compression", ra->compression, "chunk compression: lz4 (as the recorder and omni sim write), zstd (smaller, slower to write) or none")->capture_default_str();
+  rosbag->add_option("--compression", ra->compression, "chunk compression: lz4 (as the recorder and omni sim write), zstd (smaller, slower to write) or none")
+      ->capture_default_str();
   rosbag->callback([=] {
     if (Status s = RequireFlag(ra->o.calib_path, "--camchain"); !s.ok()) {
       LogError("{}", s.message());
@@ -127,8 +130,7 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
       *exit_code = 1;
       return;
     }
-    std::cout << ea->out << ": " << r->images << " images, " << r->imu_samples << " IMU samples, " << r->gt_poses
-              << " ground-truth poses\n";
+    std::cout << ea->out << ": " << r->images << " images, " << r->imu_samples << " IMU samples, " << r->gt_poses << " ground-truth poses\n";
   });
 }
 

@@ -32,8 +32,11 @@ void RegisterDepthCommands(CLI::App& app, int* exit_code) {
   cmd->add_option("--depth-dir", a->o.depth_dir, "per-pair depth maps (OpenEXR, metres) under DIR/pair_<l>-<r>/");
   cmd->add_option("--every", a->o.every, "process every n-th frame set")->capture_default_str();
   cmd->add_option("--out-log", a->o.out_log, "body-frame clouds per frame set (PointCloud2 on /depth/points)");
-  cmd->add_flag("--strict", a->o.strict, "stop at a message that does not decode (default: skip it, count it, name it in the summary), refuse a rig whose T_cn_cnm1 chain contradicts its T_cam_imu (default: warn)");
-  cmd->add_flag("--allow-damaged", a->o.allow_damaged, "process a damaged log (cut off, bad CRCs) as far as it can be read instead of refusing it (better: omni recover it first)");
+  cmd->add_flag("--strict", a->o.strict,
+                "stop at a message that does not decode (default: skip it, count it, name it in the summary), refuse a rig whose T_cn_cnm1 chain contradicts "
+                "its T_cam_imu (default: warn)");
+  cmd->add_flag("--allow-damaged", a->o.allow_damaged,
+                "process a damaged log (cut off, bad CRCs) as far as it can be read instead of refusing it (better: omni recover it first)");
   cmd->add_flag("--dump-config", a->dump_config, "print every option with its default and exit");
   AddDumpConfigMarkdown(cmd, &a->dump_markdown);
   cmd->callback([=] {

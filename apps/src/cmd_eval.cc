@@ -1,6 +1,6 @@
 // omni eval ate|rpe|table
-#include <future>
 #include <fmt/format.h>
+#include <future>
 #include <iostream>
 
 #include "command_table.h"
@@ -27,7 +27,9 @@ struct EvalArgs {
 };
 
 void AddTrajectoryOptions(CLI::App* cmd, EvalArgs* a) {
-  cmd->add_option("--ref", a->ref, "reference: TUM, EuRoC ground-truth CSV, KITTI poses, mocap CSV, a log or any MCAP, a ROS 1 bag, or a ROS 2 bag (folder or .db3)")->required();
+  cmd->add_option("--ref", a->ref,
+                  "reference: TUM, EuRoC ground-truth CSV, KITTI poses, mocap CSV, a log or any MCAP, a ROS 1 bag, or a ROS 2 bag (folder or .db3)")
+      ->required();
   cmd->add_option("--est", a->est, "estimate: same formats")->required();
   cmd->add_option("--ref-times", a->ref_times, "stamps (seconds, one a line) when --ref is a KITTI pose file (evo --timestamps)");
   cmd->add_option("--est-times", a->est_times, "stamps when --est is a KITTI pose file (without: poses pair by index)");
@@ -124,8 +126,7 @@ void RegisterEvalCommands(CLI::App& app, int* exit_code) {
     evaluation::CloudEvalOptions o;
   };
   auto ca = std::make_shared<CloudArgs>();
-  CLI::App* cloud = eval->add_subcommand(
-      "cloud", "Estimated cloud against a reference: accuracy, completeness, signed point-to-plane bias");
+  CLI::App* cloud = eval->add_subcommand("cloud", "Estimated cloud against a reference: accuracy, completeness, signed point-to-plane bias");
   cloud->add_option("--ref", ca->ref, "reference cloud (.ply, .pcd or .las): LiDAR or simulator ground truth")->required();
   cloud->add_option("--est", ca->est, "estimated cloud (.ply, .pcd or .las)")->required();
   cloud->add_flag("--icp", ca->o.icp, "refine the estimate onto the reference with ICP first");

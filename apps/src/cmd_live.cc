@@ -26,13 +26,16 @@ void RegisterLiveCommands(CLI::App& app, int* exit_code) {
   CLI::App* cmd = app.add_subcommand("live", std::string(CommandSummary("live")));
   cmd->add_option("--config", a->config, "live YAML: the recorder's sources and the pipeline (hw/omninxt/live.yaml; every field: --dump-config)");
   cmd->add_option("--record", a->o.record_out, "with --config: record the raw data and the results into this log");
-  cmd->add_option("--duration", a->o.duration_s, "stop after S seconds (with --replay: S seconds of the log from its start; default: until Ctrl-C / SIGTERM or the log's end)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--duration", a->o.duration_s,
+                  "stop after S seconds (with --replay: S seconds of the log from its start; default: until Ctrl-C / SIGTERM or the log's end)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--force", a->force, "overwrite an existing --record");
   cmd->add_flag("--dump-config", a->dump_config, "print every live.yaml field with its default and exit");
   AddDumpConfigMarkdown(cmd, &a->dump_markdown);
   cmd->add_option("--replay", a->o.replay_log, "or play this log as if live (the source)");
   cmd->add_option("--rate", a->o.rate, "replay speed (1: real time)");
-  cmd->add_flag("--allow-damaged", a->o.allow_damaged, "replay a damaged log (cut off, bad CRCs) as far as it can be read instead of refusing it (better: omni recover it first)");
+  cmd->add_flag("--allow-damaged", a->o.allow_damaged,
+                "replay a damaged log (cut off, bad CRCs) as far as it can be read instead of refusing it (better: omni recover it first)");
   cmd->add_flag("--lockstep", a->o.lockstep, "no clock: each frame set through every stage before the next (equals omni vio)");
   cmd->add_option("--vio-config", a->vio_config, "VIO YAML (omni vio --dump-config; overrides live.vio_config)");
   cmd->add_option("--depth-config", a->depth_config, "depth YAML (omni depth --dump-config; overrides live.depth_config)");

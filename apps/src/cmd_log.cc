@@ -52,7 +52,8 @@ void RegisterLogCommands(CLI::App& app, int* exit_code) {
     std::cout << (*json ? r->ToJson() : r->ToText());
     *exit_code = r->problems.empty() ? 0 : 2;
     if (!r->problems.empty() && !*json) {
-      LogWarning("{}: a damaged log is refused by omni vio, depth and live --replay: `omni recover {} --out REPAIRED.mcap` rebuilds it from what can be read", *info_path, *info_path);
+      LogWarning("{}: a damaged log is refused by omni vio, depth and live --replay: `omni recover {} --out REPAIRED.mcap` rebuilds it from what can be read",
+                 *info_path, *info_path);
     }
   });
   info->footer("Exit code: 0 clean, 2 the file has problems (listed), 1 it could not be read.");

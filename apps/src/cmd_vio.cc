@@ -40,7 +40,8 @@ void RegisterVioCommands(CLI::App& app, int* exit_code) {
   cmd->add_flag("--strict", a->o.strict,
                 "stop at a message that does not decode (default: skip it, count it, name it in the summary), refuse a rig whose T_cn_cnm1 chain contradicts "
                 "its T_cam_imu (default: warn)");
-  cmd->add_flag("--allow-damaged", a->o.allow_damaged, "process a damaged log (cut off, bad CRCs) as far as it can be read instead of refusing it (better: omni recover it first)");
+  cmd->add_flag("--allow-damaged", a->o.allow_damaged,
+                "process a damaged log (cut off, bad CRCs) as far as it can be read instead of refusing it (better: omni recover it first)");
   cmd->add_flag("--dump-config", a->dump_config, "print every option with its default and exit");
   AddDumpConfigMarkdown(cmd, &a->dump_markdown);
   cmd->callback([=] {

@@ -24,8 +24,7 @@ inline constexpr CommandEntry kCommands[] = {
     {"info", "log",
      "Summarize a log: topics (schema, count, rate), time span, chunks and compression, frame-set integrity, IMU "
      "gaps, CRC status and any problems"},
-    {"recover", "log",
-     "Rebuild a valid, indexed log from a damaged one (cut off, bad CRCs) and say what was saved and what was lost"},
+    {"recover", "log", "Rebuild a valid, indexed log from a damaged one (cut off, bad CRCs) and say what was saved and what was lost"},
     {"import", "convert", "Convert datasets into OmniKit logs"},
     {"export", "convert", "Convert OmniKit logs to other formats"},
     {"eval", "eval", "Accuracy against ground truth (evo's definitions)", "ate rpe table", "eval-trajectory"},
@@ -33,10 +32,8 @@ inline constexpr CommandEntry kCommands[] = {
     {"depth", "depth", "Omni-Depth: dense depth from the virtual stereo pairs of a log, world cloud and OctoMap"},
     {"vio", "vio", "Omni-VINS: visual-inertial odometry over the rig's cameras, in batch over a log"},
     {"batch", "batch", "Parameter sweeps over many logs, on this machine or a Slurm cluster"},
-    {"record", "record",
-     "Record the rig: four triggered cameras and the IMU into one log, with a status line each second"},
-    {"devices", "record",
-     "List what the recorder can use: V4L2 cameras with their formats, GPIO chips and lines, serial ports"},
+    {"record", "record", "Record the rig: four triggered cameras and the IMU into one log, with a status line each second"},
+    {"devices", "record", "List what the recorder can use: V4L2 cameras with their formats, GPIO chips and lines, serial ports"},
     {"live", "live",
      "Run Omni-VINS and Omni-Depth live: stages on threads, ODOMETRY to the flight controller, a status line each "
      "second"},
@@ -60,8 +57,7 @@ inline constexpr ExitCodeEntry kExitCodes[] = {
     {kExitUsage, "usage: an unknown command or flag, a missing or malformed value (the message names it; --help lists the flags)"},
 };
 
-inline constexpr std::string_view kOmniDescription =
-    "OmniKit: tools for omnidirectional aerial robots (four fisheye cameras + IMU)";
+inline constexpr std::string_view kOmniDescription = "OmniKit: tools for omnidirectional aerial robots (four fisheye cameras + IMU)";
 
 // The tool that runs `command` with `subcommand` (the word after it, or empty).
 constexpr std::string_view ToolFor(const CommandEntry& command, std::string_view subcommand) {

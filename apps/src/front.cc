@@ -28,8 +28,7 @@ void PrintHelp(std::FILE* out, const char* argv0) {
   for (const auto& c : kCommands)
     std::fprintf(out, "  %-28.*s%.*s\n", static_cast<int>(c.name.size()), c.name.data(), static_cast<int>(c.summary.size()), c.summary.data());
   std::fprintf(out, "\n'%s SUBCOMMAND --help' describes a subcommand.\n\nExit codes (every command):\n", argv0);
-  for (const auto& e : omni::apps::kExitCodes)
-    std::fprintf(out, "  %-4d%.*s\n", e.code, static_cast<int>(e.meaning.size()), e.meaning.data());
+  for (const auto& e : omni::apps::kExitCodes) std::fprintf(out, "  %-4d%.*s\n", e.code, static_cast<int>(e.meaning.size()), e.meaning.data());
 }
 
 }  // namespace

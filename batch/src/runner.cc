@@ -22,12 +22,18 @@ using json = nlohmann::ordered_json;
 
 const char* ToString(JobState s) {
   switch (s) {
-    case JobState::kNotRun: return "not run";
-    case JobState::kPending: return "pending";
-    case JobState::kRunning: return "running";
-    case JobState::kOk: return "ok";
-    case JobState::kFailed: return "failed";
-    case JobState::kCancelled: return "cancelled";
+    case JobState::kNotRun:
+      return "not run";
+    case JobState::kPending:
+      return "pending";
+    case JobState::kRunning:
+      return "running";
+    case JobState::kOk:
+      return "ok";
+    case JobState::kFailed:
+      return "failed";
+    case JobState::kCancelled:
+      return "cancelled";
   }
   return "?";
 }
@@ -255,8 +261,10 @@ Result<JobState> RunJob(const std::string& dir, int index, const std::atomic<boo
     };
     Status s = read("ate.json", {{"ate_rmse_m", {"translation", "rmse"}}, {"ate_rot_rmse_deg", {"rotation_deg", "rmse"}}, {"length_m", {"length_m"}}});
     if (s.ok()) s = read("rpe.json", {{"rpe_rmse_m", {"translation", "rmse"}}, {"rpe_rot_rmse_deg", {"rotation_deg", "rmse"}}});
-    if (s.ok()) s = read("cloud.json", {{"cloud_bias_median_m", {"bias", "median"}}, {"cloud_accuracy_median_m", {"accuracy", "median"}},
-                                        {"cloud_completeness", {"completeness", "fraction"}}});
+    if (s.ok())
+      s = read("cloud.json", {{"cloud_bias_median_m", {"bias", "median"}},
+                              {"cloud_accuracy_median_m", {"accuracy", "median"}},
+                              {"cloud_completeness", {"completeness", "fraction"}}});
     if (!s.ok()) state = JobState::kFailed, error += (error.empty() ? "" : "; ") + ("results: " + s.message());
   }
   result["status"] = ToString(state);
@@ -301,9 +309,12 @@ Result<PoolSummary> RunLocalPool(const Plan& plan, const std::vector<int>& todo,
     Result<JobOutcome> out = ReadOutcome(plan.jobs[index]);
     const JobState s = out.ok() ? out->state : JobState::kFailed;
     ++sum.ran;
-    if (s == JobState::kOk) ++sum.ok;
-    else if (s == JobState::kCancelled) ++sum.cancelled;
-    else ++sum.failed, ++prog.failed;  // Includes a worker that died without a result.
+    if (s == JobState::kOk)
+      ++sum.ok;
+    else if (s == JobState::kCancelled)
+      ++sum.cancelled;
+    else
+      ++sum.failed, ++prog.failed;  // Includes a worker that died without a result.
     ++prog.done;
   };
   Status error;
@@ -311,8 +322,8 @@ Result<PoolSummary> RunLocalPool(const Plan& plan, const std::vector<int>& todo,
     const bool cancelled = o.cancel && o.cancel->load();
     while (!cancelled && error.ok() && next < todo.size() && static_cast<int>(running.size()) < o.workers) {
       const PlannedJob& j = plan.jobs[todo[next]];
-      Result<pid_t> pid = internal::Spawn({plan.omni_exe, "batch", "job", plan.dir, "--index", std::to_string(j.index)}, j.dir + "/job.log",
-                                          j.dir + "/job.log");
+      Result<pid_t> pid =
+          internal::Spawn({plan.omni_exe, "batch", "job", plan.dir, "--index", std::to_string(j.index)}, j.dir + "/job.log", j.dir + "/job.log");
       if (!pid.ok()) {
         error = pid.status();
         break;
@@ -408,13 +419,17 @@ Result<std::vector<JobOutcome>> JobStates(const Plan& plan) {
           o.error = "Slurm task ended without a result (see " + plan.dir + "/slurm/" + sl->second.first + "_" + std::to_string(j.index) + ".out)";
         } else {
           o.state = s;
-          if (s == JobState::kFailed) o.error = "Slurm: " + sl->second.second + " (see " + plan.dir + "/slurm/" + sl->second.first + "_" + std::to_string(j.index) + ".out)";
+          if (s == JobState::kFailed)
+            o.error = "Slurm: " + sl->second.second + " (see " + plan.dir + "/slurm/" + sl->second.first + "_" + std::to_string(j.index) + ".out)";
         }
       } else if (fs::exists(j.dir + "/running.json")) {
         Result<json> r = ReadJson(j.dir + "/running.json");
-        if (r.ok() && r->value("host", "") == Hostname() && Alive(r->value("pid", 0))) o.state = JobState::kRunning;
-        else if (cancelled.count(j.index)) o.state = JobState::kCancelled;
-        else o.state = JobState::kFailed, o.error = "interrupted (no result; rerun to resume)";
+        if (r.ok() && r->value("host", "") == Hostname() && Alive(r->value("pid", 0)))
+          o.state = JobState::kRunning;
+        else if (cancelled.count(j.index))
+          o.state = JobState::kCancelled;
+        else
+          o.state = JobState::kFailed, o.error = "interrupted (no result; rerun to resume)";
       } else if (cancelled.count(j.index)) {
         o.state = JobState::kCancelled;
       }

@@ -12,8 +12,8 @@
 #include <set>
 
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 #include <yaml-cpp/yaml.h>
+#include <nlohmann/json.hpp>
 
 #include "omni/core/file_util.h"
 #include "omni/core/options.h"
@@ -172,10 +172,12 @@ Result<Sweep> LoadSweep(const std::string& path) {
     auto it = std::find(kSteps.begin(), kSteps.end(), s.steps[i]);
     if (it == kSteps.end()) return InvalidArgumentError(r.Where("steps") + ": unknown step '" + s.steps[i] + "' (vio, depth, eval)");
     if (std::count(s.steps.begin(), s.steps.end(), s.steps[i]) > 1) return InvalidArgumentError(r.Where("steps") + ": step '" + s.steps[i] + "' twice");
-    if (i > 0 && std::find(kSteps.begin(), kSteps.end(), s.steps[i - 1]) > it) return InvalidArgumentError(r.Where("steps") + ": steps run in the order vio, depth, eval");
+    if (i > 0 && std::find(kSteps.begin(), kSteps.end(), s.steps[i - 1]) > it)
+      return InvalidArgumentError(r.Where("steps") + ": steps run in the order vio, depth, eval");
   }
   if (s.depth_every < 1) return InvalidArgumentError(depth.Where("every") + ": depth.every must be >= 1");
-  if (s.slurm.cpus_per_task < 1 || s.slurm.max_concurrent < 0) return InvalidArgumentError(r.Where("slurm") + ": slurm.cpus_per_task must be >= 1, max_concurrent >= 0");
+  if (s.slurm.cpus_per_task < 1 || s.slurm.max_concurrent < 0)
+    return InvalidArgumentError(r.Where("slurm") + ": slurm.cpus_per_task must be >= 1, max_concurrent >= 0");
 
   // Base configs: they must load (and validate) as they are.
   if (!s.vio_config.empty()) {
@@ -210,7 +212,8 @@ Result<Sweep> LoadSweep(const std::string& path) {
         if (t.empty()) return Status::Ok();
         *out = ResolveRelativeTo(base.string(), Substitute(t, mp.parent_path().string(), mp.stem().string()));
         std::error_code ec;  // A name too long for the file system is "not found", not an exception.
-        if (!fs::exists(*out, ec)) return NotFoundError(lr.Where(what) + ": " + what + " of " + m + " not found: " + *out + (ec ? " (" + ec.message() + ")" : ""));
+        if (!fs::exists(*out, ec))
+          return NotFoundError(lr.Where(what) + ": " + what + " of " + m + " not found: " + *out + (ec ? " (" + ec.message() + ")" : ""));
         return Status::Ok();
       };
       OMNI_RETURN_IF_ERROR(resolve(gt, "ground_truth", &l.ground_truth));
@@ -222,14 +225,16 @@ Result<Sweep> LoadSweep(const std::string& path) {
         return InvalidArgumentError(lr.Where("log") + ": " + m + ": nothing to evaluate (vio needs ground_truth, depth needs cloud_ground_truth)");
       }
       if (s.HasStep("eval") && s.HasStep("vio") && s.HasStep("depth") && !l.cloud_ground_truth.empty() && l.ground_truth.empty()) {
-        return InvalidArgumentError(lr.Where("log") + ": " + m + ": the cloud of VIO poses is evaluated through the trajectory's alignment: give ground_truth too");
+        return InvalidArgumentError(lr.Where("log") + ": " + m +
+                                    ": the cloud of VIO poses is evaluated through the trajectory's alignment: give ground_truth too");
       }
       s.logs.push_back(l);
     }
   }
   std::set<std::string> stems;
   for (const auto& l : s.logs) {
-    if (!stems.insert(fs::path(l.log).stem().string()).second) return InvalidArgumentError(path + ": two logs are named " + fs::path(l.log).stem().string() + " (job folders are named after the log)");
+    if (!stems.insert(fs::path(l.log).stem().string()).second)
+      return InvalidArgumentError(path + ": two logs are named " + fs::path(l.log).stem().string() + " (job folders are named after the log)");
   }
 
   // Grid.
@@ -256,8 +261,8 @@ Result<Sweep> LoadSweep(const std::string& path) {
   size_t jobs = s.logs.size();
   for (const auto& a : s.grid) jobs = jobs > kMaxJobs / a.values.size() ? kMaxJobs + 1 : jobs * a.values.size();
   if (jobs > kMaxJobs) {
-    return InvalidArgumentError(fmt::format("{}: the sweep expands to more than {} jobs ({} logs x {} grid axes); split it or shorten the grid's lists",
-                                            path, kMaxJobs, s.logs.size(), s.grid.size()));
+    return InvalidArgumentError(fmt::format("{}: the sweep expands to more than {} jobs ({} logs x {} grid axes); split it or shorten the grid's lists", path,
+                                            kMaxJobs, s.logs.size(), s.grid.size()));
   }
   return s;
 }
@@ -348,8 +353,11 @@ Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::st
   plan["omni"] = omni_exe;
   plan["axes"] = json::array();
   for (const auto& a : sweep.grid) plan["axes"].push_back(a.name);
-  plan["slurm"] = {{"partition", sweep.slurm.partition}, {"time", sweep.slurm.time}, {"mem", sweep.slurm.mem},
-                   {"cpus_per_task", sweep.slurm.cpus_per_task}, {"max_concurrent", sweep.slurm.max_concurrent}};
+  plan["slurm"] = {{"partition", sweep.slurm.partition},
+                   {"time", sweep.slurm.time},
+                   {"mem", sweep.slurm.mem},
+                   {"cpus_per_task", sweep.slurm.cpus_per_task},
+                   {"max_concurrent", sweep.slurm.max_concurrent}};
   plan["jobs"] = json::array();
   // Every file of every job, built (and checked) before anything is written.
   std::vector<std::pair<fs::path, std::string>> files;
@@ -387,10 +395,10 @@ Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::st
     if (sweep.HasStep("eval")) {
       const std::string stem = fs::path(log.log).stem().string(), method = fmt::format("p{}", j.param_set);
       if (sweep.HasStep("vio") && !log.ground_truth.empty()) {
-        add("eval_ate", {omni_exe, "eval", "ate", "--ref", log.ground_truth, "--est", vio_tum, "--align", sweep.eval_align, "--sequence", stem,
-                         "--method", method, "--json", (jd / "ate.json").string()});
-        add("eval_rpe", {omni_exe, "eval", "rpe", "--ref", log.ground_truth, "--est", vio_tum, "--delta", fmt::format("{}", sweep.rpe_delta_m),
-                         "--delta-unit", "m", "--sequence", stem, "--method", method, "--json", (jd / "rpe.json").string()});
+        add("eval_ate", {omni_exe, "eval", "ate", "--ref", log.ground_truth, "--est", vio_tum, "--align", sweep.eval_align, "--sequence", stem, "--method",
+                         method, "--json", (jd / "ate.json").string()});
+        add("eval_rpe", {omni_exe, "eval", "rpe", "--ref", log.ground_truth, "--est", vio_tum, "--delta", fmt::format("{}", sweep.rpe_delta_m), "--delta-unit",
+                         "m", "--sequence", stem, "--method", method, "--json", (jd / "rpe.json").string()});
       }
       if (sweep.HasStep("depth") && !log.cloud_ground_truth.empty()) {
         std::vector<std::string> argv = {omni_exe, "eval", "cloud", "--ref", log.cloud_ground_truth, "--est", cloud, "--json", (jd / "cloud.json").string()};
@@ -398,7 +406,8 @@ Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::st
         // alignment (position and yaw; VIO knows gravity) maps it into the ground truth's. (The
         // SE3 alignment of a short flight leaves degrees of tilt: decimetres at 5 m.)
         if (sweep.HasStep("vio")) {
-          add("eval_align", {omni_exe, "eval", "ate", "--ref", log.ground_truth, "--est", vio_tum, "--align", "posyaw", "--json", (jd / "align.json").string()});
+          add("eval_align",
+              {omni_exe, "eval", "ate", "--ref", log.ground_truth, "--est", vio_tum, "--align", "posyaw", "--json", (jd / "align.json").string()});
           argv.insert(argv.end(), {"--align-with", (jd / "align.json").string()});
         }
         add("eval_cloud", argv);
@@ -406,10 +415,12 @@ Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::st
     }
     json params = json::array();
     for (const auto& [k, v] : j.params) params.push_back({k, v});
-    const json jf = {{"index", j.index}, {"name", j.name}, {"log", log.log}, {"ground_truth", log.ground_truth},
-                     {"cloud_ground_truth", log.cloud_ground_truth}, {"param_set", j.param_set}, {"params", params}, {"commands", cmds}};
+    const json jf = {
+        {"index", j.index},         {"name", j.name},   {"log", log.log},  {"ground_truth", log.ground_truth}, {"cloud_ground_truth", log.cloud_ground_truth},
+        {"param_set", j.param_set}, {"params", params}, {"commands", cmds}};
     files.push_back({jd / "job.json", jf.dump(2) + "\n"});
-    std::string sh = "#!/usr/bin/env bash\n# Sweep job " + j.name + ": the commands `omni batch job` runs (each one's output in STEP.log).\nset -euo pipefail\n";
+    std::string sh =
+        "#!/usr/bin/env bash\n# Sweep job " + j.name + ": the commands `omni batch job` runs (each one's output in STEP.log).\nset -euo pipefail\n";
     for (const auto& c : cmds) {
       std::string line;
       for (const auto& a : c["argv"]) line += (line.empty() ? "" : " ") + Quote(a.get<std::string>());
@@ -417,7 +428,11 @@ Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::st
     }
     files.push_back({jd / "commands.sh", sh});
     // The fingerprint covers the commands and the merged configs: a changed sweep is another plan.
-    plan["jobs"].push_back({{"index", j.index}, {"name", j.name}, {"log", log.log}, {"param_set", j.param_set}, {"params", params},
+    plan["jobs"].push_back({{"index", j.index},
+                            {"name", j.name},
+                            {"log", log.log},
+                            {"param_set", j.param_set},
+                            {"params", params},
                             {"fingerprint", fmt::format("{:016x}", Fingerprint(jf.dump() + configs))}});
   }
   // A folder that already holds a plan: the jobs that are the same (name and fingerprint) resume,
@@ -455,7 +470,8 @@ Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::st
     fs::create_directories(path.parent_path(), ec);
     if (ec) return IoError("cannot create " + path.parent_path().string() + ": " + ec.message());
     OMNI_RETURN_IF_ERROR(WriteFileAtomically(path.string(), text));
-    if (path.filename() == "commands.sh") fs::permissions(path, fs::perms::owner_exec | fs::perms::group_exec | fs::perms::others_exec, fs::perm_options::add, ec);
+    if (path.filename() == "commands.sh")
+      fs::permissions(path, fs::perms::owner_exec | fs::perms::group_exec | fs::perms::others_exec, fs::perm_options::add, ec);
   }
   return WriteFileAtomically(plan_path.string(), plan.dump(2) + "\n");
 }

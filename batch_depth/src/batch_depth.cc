@@ -17,15 +17,15 @@ Status DepthConfig::Validate() const {
 }
 
 std::string BatchDepthSummary::BriefReport() const {
-  std::string s = fmt::format("frame sets: {} in the log, {} processed, {} skipped (incomplete), {} skipped (no pose)\n", frame_sets,
-                              processed, skipped_incomplete, skipped_no_pose);
+  std::string s = fmt::format("frame sets: {} in the log, {} processed, {} skipped (incomplete), {} skipped (no pose)\n", frame_sets, processed,
+                              skipped_incomplete, skipped_no_pose);
   s += fmt::format("backend: {}\n", backend);
   s += "pair   baseline   frames   valid pixels   points\n";
   for (const PairSummary& p : pairs) {
     s += fmt::format("{:<6} {:6.3f} m  {:7d}   {:11.1f}%  {:8}\n", p.name, p.baseline_m, p.frames, 100 * p.mean_valid_fraction, p.points);
   }
-  s += fmt::format("time per pair: remap {:.2f} ms, disparity {:.2f} ms, cloud {:.2f} ms; per frame set {:.1f} ms ({:.1f} Hz)\n",
-                   mean_remap_ms, mean_disparity_ms, mean_cloud_ms, mean_frame_ms, mean_frame_ms > 0 ? 1000 / mean_frame_ms : 0.0);
+  s += fmt::format("time per pair: remap {:.2f} ms, disparity {:.2f} ms, cloud {:.2f} ms; per frame set {:.1f} ms ({:.1f} Hz)\n", mean_remap_ms,
+                   mean_disparity_ms, mean_cloud_ms, mean_frame_ms, mean_frame_ms > 0 ? 1000 / mean_frame_ms : 0.0);
   if (world_points) s += fmt::format("world cloud: {} points\n", world_points);
   if (octomap_leaves) s += fmt::format("octomap: {} leaves, {} occupied\n", octomap_leaves, octomap_occupied);
   if (skipped.count) s += skipped.Summary() + "\n";

@@ -323,7 +323,10 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     OMNI_ASSIGN_OR_RETURN(rig.imu, LoadKalibrImu(imu_path));
   }
   OMNI_RETURN_IF_ERROR(CheckRigExtrinsics(rig, o.camchain.empty() ? o.log_path + " (its rig)" : o.camchain, o.strict));
-  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<VioPipeline> vio, VioPipeline::Create(rig, o.cameras, o.config));
+  // A rig the estimator cannot use is named where it came from: the log's, or --camchain's file.
+  Result<std::unique_ptr<VioPipeline>> created = VioPipeline::Create(rig, o.cameras, o.config);
+  if (!created.ok()) return created.status().WithContext(o.camchain.empty() ? "the log's rig" : o.camchain);
+  std::unique_ptr<VioPipeline> vio = std::move(created).value();
   if (o.oracle_tracks) {
     OMNI_ASSIGN_OR_RETURN(auto oracle, ReadOracleTracks(*reader));
     if (o.oracle_noise_px > 0) {

@@ -113,10 +113,10 @@ Result<std::unique_ptr<Estimator>> Estimator::Create(const Rig& rig, const std::
   }
   for (const RigCamera& c : rig.cameras) {
     if (!c.T_cam_imu) {
-      return FailedPreconditionError(fmt::format(
-          "{} has no T_cam_imu (camera-IMU extrinsics): the camchain is a camera-only one (Kalibr's camchain.yaml, not "
-          "camchain-imucam.yaml). Give one that has them with --camchain FILE (omni calib run --imu makes it)",
-          c.name));
+      return FailedPreconditionError(
+          fmt::format("{} has no T_cam_imu (camera-IMU extrinsics): the camchain is a camera-only one (Kalibr's camchain.yaml, not "
+                      "camchain-imucam.yaml). Give one that has them with --camchain FILE (omni calib run --imu makes it)",
+                      c.name));
     }
   }
   std::unique_ptr<Estimator> e(new Estimator);

@@ -76,13 +76,15 @@ std::string RecordingDetections::Summary() const {
     s += fmt::format("cam{}: target in {} of {} frame sets ({:.1f} tags, {:.0f} corners per view), corners over {:.0f}% of the image\n", cameras[e], seen,
                      t_ns.size(), seen ? static_cast<double>(tags) / seen : 0.0, seen ? static_cast<double>(corners) / seen : 0.0, 100 * coverage);
     if (seen < kAdviseMinViews) {
-      advice.push_back(fmt::format("cam{} saw the target in {} frame sets only: record longer, turning the rig so that cam{} faces the target for "
-                                   "~10 s (a slow full turn takes ~60 s for four cameras)",
-                                   cameras[e], seen, cameras[e]));
+      advice.push_back(
+          fmt::format("cam{} saw the target in {} frame sets only: record longer, turning the rig so that cam{} faces the target for "
+                      "~10 s (a slow full turn takes ~60 s for four cameras)",
+                      cameras[e], seen, cameras[e]));
     } else if (coverage < kAdviseMinCoverage) {
-      advice.push_back(fmt::format("cam{}'s corners cover {:.0f}% of its image: move the target (or the rig) so that it reaches the image's borders "
-                                   "and corners too (a fisheye's distortion is decided there)",
-                                   cameras[e], 100 * coverage));
+      advice.push_back(
+          fmt::format("cam{}'s corners cover {:.0f}% of its image: move the target (or the rig) so that it reaches the image's borders "
+                      "and corners too (a fisheye's distortion is decided there)",
+                      cameras[e], 100 * coverage));
     }
   }
   if (frame_sets_without_image > 0) s += fmt::format("{} frame sets missed an image\n", frame_sets_without_image);

@@ -1,4 +1,5 @@
 #include "omni/calibration/rig_calibration.h"
+#include "omni/core/data_files.h"
 
 #include <fmt/format.h>
 #include <sys/stat.h>
@@ -137,7 +138,8 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
   if (!o.imu_file.empty()) {
     OMNI_ASSIGN_OR_RETURN(ImuNoise n, LoadKalibrImu(o.imu_file));
     noise = n;
-    OMNI_ASSIGN_OR_RETURN(imu_text, ReadFileToString(o.imu_file));
+    OMNI_ASSIGN_OR_RETURN(const std::string imu_path, ResolveDataFile(o.imu_file));  // hw/omninxt/imu.yaml from any folder.
+    OMNI_ASSIGN_OR_RETURN(imu_text, ReadFileToString(imu_path));
     OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(log));
     bool has_imu = false;
     for (const auto& [id, ch] : reader->mcap().channels()) has_imu = has_imu || ch.topic == formats::kImuTopic;
@@ -167,11 +169,11 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
     for (const TargetObservation& v : det.views[e]) seen += !v.empty();
     if (seen == 0) {
       const double span_s = det.t_ns.size() > 1 ? (det.t_ns.back() - det.t_ns.front()) * 1e-9 : 0.0;
-      return NotFoundError(fmt::format(
-          "{}: cam{} never sees the target ({}) in its {:.0f} s. Record again, longer: hold the rig ~0.5 m from the target and turn it "
-          "slowly through 360 deg so that every camera faces the target for ~10 s and each neighbouring pair sees it together "
-          "(about 60 s for four cameras), rocking it about every axis; omni calib detect shows what each camera saw",
-          log, det.cameras[e], target.Summary(), span_s));
+      return NotFoundError(
+          fmt::format("{}: cam{} never sees the target ({}) in its {:.0f} s. Record again, longer: hold the rig ~0.5 m from the target and turn it "
+                      "slowly through 360 deg so that every camera faces the target for ~10 s and each neighbouring pair sees it together "
+                      "(about 60 s for four cameras), rocking it about every axis; omni calib detect shows what each camera saw",
+                      log, det.cameras[e], target.Summary(), span_s));
     }
   }
   if (o.models.size() != 1 && o.models.size() != det.cameras.size()) {

@@ -1,10 +1,10 @@
 #include "omni/calibration/target.h"
 
 #include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/aruco.hpp>
 #include <opencv2/core.hpp>
-#include <yaml-cpp/yaml.h>
 
 #include <cmath>
 #include <fstream>
@@ -21,8 +21,7 @@ namespace {
 // keys that the target type does not know: a typo ("tagSpaceing") must not fall back to a default.
 class KeyReader {
  public:
-  KeyReader(std::string path, std::map<std::string, std::string> values)
-      : path_(std::move(path)), values_(std::move(values)) {}
+  KeyReader(std::string path, std::map<std::string, std::string> values) : path_(std::move(path)), values_(std::move(values)) {}
 
   Status Number(const std::string& key, double* out, bool required = true) {
     used_.insert(key);
@@ -152,7 +151,8 @@ Status CalibrationTarget::Validate() const {
       return InvalidArgumentError(fmt::format("tagRows x tagCols = {} x {}: between 1 and 587 tags (the 36h11 family)", tag_rows, tag_cols));
     }
     if (!(tag_size_m > 0) || tag_size_m > 10) return InvalidArgumentError(fmt::format("tagSize {} m must be in (0, 10]", tag_size_m));
-    if (!(tag_spacing > 0) || tag_spacing > 10) return InvalidArgumentError(fmt::format("tagSpacing {} must be in (0, 10] (a fraction of tagSize)", tag_spacing));
+    if (!(tag_spacing > 0) || tag_spacing > 10)
+      return InvalidArgumentError(fmt::format("tagSpacing {} must be in (0, 10] (a fraction of tagSize)", tag_spacing));
     if (tag_border_bits < 1 || tag_border_bits > 3) return InvalidArgumentError("tag border bits must be 1..3");
   } else {
     if (rows < 2 || cols < 2) return InvalidArgumentError(fmt::format("targetRows x targetCols = {} x {}: at least 2 x 2 inner corners", rows, cols));
@@ -172,9 +172,7 @@ Status CalibrationTarget::SaveKalibr(const std::string& path) const {
   return WriteFileAtomically(path, o.str());
 }
 
-int CalibrationTarget::NumPoints() const {
-  return type == TargetType::kAprilGrid ? 4 * tag_rows * tag_cols : rows * cols;
-}
+int CalibrationTarget::NumPoints() const { return type == TargetType::kAprilGrid ? 4 * tag_rows * tag_cols : rows * cols; }
 
 Eigen::Vector3d CalibrationTarget::Point(int id) const {
   if (type == TargetType::kCheckerboard) {
@@ -207,8 +205,7 @@ std::string CalibrationTarget::Summary() const {
   if (type == TargetType::kCheckerboard) {
     return fmt::format("checkerboard {}x{} inner corners, squares {:.1f} x {:.1f} mm", rows, cols, 1e3 * row_spacing_m, 1e3 * col_spacing_m);
   }
-  return fmt::format("aprilgrid {}x{} (36h11), tags {:.1f} mm, spacing {:.2f} ({} corners)", tag_rows, tag_cols, 1e3 * tag_size_m,
-                     tag_spacing, NumPoints());
+  return fmt::format("aprilgrid {}x{} (36h11), tags {:.1f} mm, spacing {:.2f} ({} corners)", tag_rows, tag_cols, 1e3 * tag_size_m, tag_spacing, NumPoints());
 }
 
 Result<TargetImage> RenderTargetImage(const CalibrationTarget& t, int ppc, int margin_cells) {
@@ -226,8 +223,8 @@ Result<TargetImage> RenderTargetImage(const CalibrationTarget& t, int ppc, int m
   // Target frame (x right, y up; for a checkerboard the first inner corner one square in) ->
   // pixel (x right, y down), pixel centres at integers.
   const Eigen::Vector2d lower_left_m = t.type == TargetType::kAprilGrid ? Eigen::Vector2d(0, 0) : Eigen::Vector2d(-t.col_spacing_m, -t.row_spacing_m);
-  img.origin_px = Eigen::Vector2d((margin_m - lower_left_m.x()) / img.metres_per_pixel - 0.5,
-                                  img.height - (margin_m - lower_left_m.y()) / img.metres_per_pixel - 0.5);
+  img.origin_px =
+      Eigen::Vector2d((margin_m - lower_left_m.x()) / img.metres_per_pixel - 0.5, img.height - (margin_m - lower_left_m.y()) / img.metres_per_pixel - 0.5);
   // Fills target-frame rectangle [x0, x1] x [y0, y1] (metres) with `value`, on whole pixels.
   auto fill = [&](double x0, double y0, double x1, double y1, const uint8_t* src, int src_size) {
     const int px0 = static_cast<int>(std::lround(img.origin_px.x() + 0.5 + x0 / img.metres_per_pixel));
@@ -260,7 +257,7 @@ Result<TargetImage> RenderTargetImage(const CalibrationTarget& t, int ppc, int m
   for (int id = 0; id < t.NumTags(); ++id) {
     cv::Mat marker;
     cv::aruco::drawMarker(dict, id, cells, marker, t.tag_border_bits);  // One pixel per cell.
-    cv::flip(marker, marker, -1);  // Upside down, as Kalibr prints it (kMarkerCorner).
+    cv::flip(marker, marker, -1);                                       // Upside down, as Kalibr prints it (kMarkerCorner).
     const double x0 = (id % t.tag_cols) * pitch, y0 = (id / t.tag_cols) * pitch;
     fill(x0, y0, x0 + t.tag_size_m, y0 + t.tag_size_m, marker.ptr<uint8_t>(), cells);
   }

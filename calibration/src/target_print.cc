@@ -28,7 +28,7 @@ Result<std::vector<TargetRect>> TargetRectangles(const CalibrationTarget& t) {
   for (int id = 0; id < t.NumTags(); ++id) {
     cv::Mat marker;
     cv::aruco::drawMarker(dict, id, cells, marker, t.tag_border_bits);  // One pixel per cell, row 0 at the top.
-    cv::flip(marker, marker, -1);                                         // Upside down, as Kalibr prints it (kMarkerCorner).
+    cv::flip(marker, marker, -1);                                       // Upside down, as Kalibr prints it (kMarkerCorner).
     const double x0 = (id % t.tag_cols) * pitch, y0 = (id / t.tag_cols) * pitch;
     for (int row = 0; row < cells; ++row) {
       const double top = y0 + t.tag_size_m - row * cell;  // Image row 0 is the tag's top (target +y).
@@ -55,11 +55,10 @@ namespace {
 constexpr double kCaptionM = 0.012;  // Room for the caption line below the margin.
 
 std::string Caption(const CalibrationTarget& t) {
-  const std::string what = t.type == TargetType::kAprilGrid
-                               ? fmt::format("OmniKit / Kalibr aprilgrid {}x{} (36h11), tagSize {:.4g} m, tagSpacing {:.4g}", t.tag_cols, t.tag_rows, t.tag_size_m,
-                                             t.tag_spacing)
-                               : fmt::format("OmniKit / Kalibr checkerboard {}x{} inner corners, {:.4g} x {:.4g} m squares", t.rows, t.cols, t.row_spacing_m,
-                                             t.col_spacing_m);
+  const std::string what =
+      t.type == TargetType::kAprilGrid
+          ? fmt::format("OmniKit / Kalibr aprilgrid {}x{} (36h11), tagSize {:.4g} m, tagSpacing {:.4g}", t.tag_cols, t.tag_rows, t.tag_size_m, t.tag_spacing)
+          : fmt::format("OmniKit / Kalibr checkerboard {}x{} inner corners, {:.4g} x {:.4g} m squares", t.rows, t.cols, t.row_spacing_m, t.col_spacing_m);
   const double check_mm = 1e3 * (t.type == TargetType::kAprilGrid ? t.tag_size_m : t.col_spacing_m);
   return fmt::format("{}. Print at 100% (no fit to page); check: a {} measures {:.1f} mm.", what,
                      t.type == TargetType::kAprilGrid ? "tag's black edge" : "square", check_mm);
@@ -102,8 +101,8 @@ Result<std::string> TargetSvg(const CalibrationTarget& t, double margin_m) {
   }
   std::string caption;
   for (char c : page.caption) caption += c == '<' ? std::string("&lt;") : c == '&' ? std::string("&amp;") : std::string(1, c);
-  s += fmt::format("</g>\n<text x=\"{:.4f}\" y=\"{:.4f}\" font-family=\"sans-serif\" font-size=\"3\">{}</text>\n</svg>\n", 1e3 * margin_m, h - 1e3 * kCaptionM / 3,
-                   caption);
+  s += fmt::format("</g>\n<text x=\"{:.4f}\" y=\"{:.4f}\" font-family=\"sans-serif\" font-size=\"3\">{}</text>\n</svg>\n", 1e3 * margin_m,
+                   h - 1e3 * kCaptionM / 3, caption);
   return s;
 }
 

@@ -6,8 +6,8 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
-#include "omni/core/file_util.h"
 #include "omni/core/data_files.h"
+#include "omni/core/file_util.h"
 #include "omni/core/logging.h"
 #include "omni/core/options.h"
 
@@ -24,12 +24,18 @@ struct KalibrNames {
 
 KalibrNames ToKalibr(CameraModelType type) {
   switch (type) {
-    case CameraModelType::kPinholeRadtan: return {"pinhole", "radtan", 4};
-    case CameraModelType::kPinholeEquidistant: return {"pinhole", "equidistant", 4};
-    case CameraModelType::kMeiRadtan: return {"omni", "radtan", 5};
-    case CameraModelType::kDoubleSphere: return {"ds", "none", 6};
-    case CameraModelType::kExtendedUnified: return {"eucm", "none", 6};
-    case CameraModelType::kCylindrical: return {"cylindrical", "none", 4};
+    case CameraModelType::kPinholeRadtan:
+      return {"pinhole", "radtan", 4};
+    case CameraModelType::kPinholeEquidistant:
+      return {"pinhole", "equidistant", 4};
+    case CameraModelType::kMeiRadtan:
+      return {"omni", "radtan", 5};
+    case CameraModelType::kDoubleSphere:
+      return {"ds", "none", 6};
+    case CameraModelType::kExtendedUnified:
+      return {"eucm", "none", 6};
+    case CameraModelType::kCylindrical:
+      return {"cylindrical", "none", 4};
   }
   return {"?", "?", 0};
 }
@@ -58,9 +64,7 @@ Result<CameraModelType> FromKalibr(const std::string& camera_model, std::string 
 Result<SE3> ReadTransform(YamlReader& r, const std::string& key) {
   const YAML::Node n = r.Raw(key);
   Eigen::Matrix4d T;
-  auto bad = [&](const std::string& why) {
-    return InvalidArgumentError(r.Where(key) + ": key '" + r.KeyPath(key) + "': " + why);
-  };
+  auto bad = [&](const std::string& why) { return InvalidArgumentError(r.Where(key) + ": key '" + r.KeyPath(key) + "': " + why); };
   try {
     if (n.IsSequence()) {
       if (n.size() != 4) return bad("expected 4 rows of 4 numbers, got " + std::to_string(n.size()) + " rows");
@@ -101,8 +105,7 @@ void EmitFlowList(YAML::Emitter& out, const char* key, const std::vector<T>& v) 
   out << YAML::EndSeq;
 }
 
-Result<std::shared_ptr<const CameraModel>> MakeModel(CameraModelType type, const std::vector<double>& p,
-                                                     int w, int h, const std::string& where) {
+Result<std::shared_ptr<const CameraModel>> MakeModel(CameraModelType type, const std::vector<double>& p, int w, int h, const std::string& where) {
   Eigen::VectorXd params = Eigen::Map<const Eigen::VectorXd>(p.data(), static_cast<Eigen::Index>(p.size()));
   auto model = CameraModel::Create(type, params, w, h);
   if (!model.ok()) return model.status().WithContext(where);
@@ -143,22 +146,19 @@ Result<RigCamera> ReadKalibrCamera(YamlReader& r, const std::string& name) {
     OMNI_ASSIGN_OR_RETURN(cam.T_cn_cnm1, ReadTransform(r, "T_cn_cnm1"));
   }
   if (resolution.size() != 2) {
-    return InvalidArgumentError(r.Where("resolution") + ": key '" + r.KeyPath("resolution") +
-                                "': expected [width, height]");
+    return InvalidArgumentError(r.Where("resolution") + ": key '" + r.KeyPath("resolution") + "': expected [width, height]");
   }
   Result<CameraModelType> type = FromKalibr(camera_model, distortion_model);
   if (!type.ok()) return type.status().WithContext(r.Where("camera_model") + ": " + name);
   const KalibrNames names = ToKalibr(*type);
   if (static_cast<int>(intrinsics.size()) != names.num_intrinsics) {
-    return InvalidArgumentError(fmt::format("{}: key '{}': {} takes {} intrinsics, got {}", r.Where("intrinsics"),
-                                            r.KeyPath("intrinsics"), camera_model, names.num_intrinsics,
-                                            intrinsics.size()));
+    return InvalidArgumentError(fmt::format("{}: key '{}': {} takes {} intrinsics, got {}", r.Where("intrinsics"), r.KeyPath("intrinsics"), camera_model,
+                                            names.num_intrinsics, intrinsics.size()));
   }
   const int num_dist = NumParams(*type) - names.num_intrinsics;
   if (distortion_model == "none" && distortion.empty()) distortion.assign(num_dist, 0.0);
   if (static_cast<int>(distortion.size()) != num_dist) {
-    return InvalidArgumentError(fmt::format("{}: key '{}': {} takes {} coefficients, got {}",
-                                            r.Where("distortion_coeffs"), r.KeyPath("distortion_coeffs"),
+    return InvalidArgumentError(fmt::format("{}: key '{}': {} takes {} coefficients, got {}", r.Where("distortion_coeffs"), r.KeyPath("distortion_coeffs"),
                                             distortion_model, num_dist, distortion.size()));
   }
   std::vector<double> params = intrinsics;
@@ -181,11 +181,10 @@ double Mean3(const nlohmann::json& j) {
 }  // namespace
 
 Status ImuNoise::Validate() const {
-  const std::pair<const char*, double> fields[] = {
-      {"accelerometer_noise_density", accelerometer_noise_density},
-      {"accelerometer_random_walk", accelerometer_random_walk},
-      {"gyroscope_noise_density", gyroscope_noise_density},
-      {"gyroscope_random_walk", gyroscope_random_walk}};
+  const std::pair<const char*, double> fields[] = {{"accelerometer_noise_density", accelerometer_noise_density},
+                                                   {"accelerometer_random_walk", accelerometer_random_walk},
+                                                   {"gyroscope_noise_density", gyroscope_noise_density},
+                                                   {"gyroscope_random_walk", gyroscope_random_walk}};
   for (const auto& [name, value] : fields) {
     if (!std::isfinite(value) || value < 0) {
       return InvalidArgumentError(fmt::format("{} = {} must be finite and >= 0", name, value));
@@ -210,7 +209,8 @@ Status CheckCameraSelection(const Rig& rig, const std::vector<int>& cameras) {
       return InvalidArgumentError(fmt::format("--cameras: camera {} is not in the rig, which has {}", c, ListRigCameras(rig)));
     }
     for (size_t j = 0; j < k; ++j) {
-      if (cameras[j] == c) return InvalidArgumentError(fmt::format("--cameras: camera {} is given twice (each camera once: the rig has {})", c, ListRigCameras(rig)));
+      if (cameras[j] == c)
+        return InvalidArgumentError(fmt::format("--cameras: camera {} is given twice (each camera once: the rig has {})", c, ListRigCameras(rig)));
     }
   }
   return Status::Ok();
@@ -318,7 +318,8 @@ Result<double> Rig::OverlapFraction(int i, int j, int grid_step_px) const {
   return static_cast<double>(seen) / total;
 }
 
-Result<Rig> LoadKalibrCamchain(const std::string& path) {
+Result<Rig> LoadKalibrCamchain(const std::string& given) {
+  OMNI_ASSIGN_OR_RETURN(const std::string path, ResolveDataFile(given));  // hw/omninxt/... from any folder.
   OMNI_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(path));
   return ParseKalibrCamchain(text, path);
 }
@@ -384,11 +385,10 @@ std::string ToKalibrCamchainYaml(const Rig& rig) {
   return std::string(out.c_str()) + "\n";
 }
 
-Status SaveKalibrCamchain(const Rig& rig, const std::string& path) {
-  return WriteFileAtomically(path, ToKalibrCamchainYaml(rig));
-}
+Status SaveKalibrCamchain(const Rig& rig, const std::string& path) { return WriteFileAtomically(path, ToKalibrCamchainYaml(rig)); }
 
-Result<ImuNoise> LoadKalibrImu(const std::string& path) {
+Result<ImuNoise> LoadKalibrImu(const std::string& given) {
+  OMNI_ASSIGN_OR_RETURN(const std::string path, ResolveDataFile(given));  // hw/omninxt/imu.yaml from any folder.
   OMNI_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(path));
   return ParseKalibrImu(text, path);
 }
@@ -430,9 +430,7 @@ std::string ToKalibrImuYaml(const ImuNoise& imu) {
   return std::string(out.c_str()) + "\n";
 }
 
-Status SaveKalibrImu(const ImuNoise& imu, const std::string& path) {
-  return WriteFileAtomically(path, ToKalibrImuYaml(imu));
-}
+Status SaveKalibrImu(const ImuNoise& imu, const std::string& path) { return WriteFileAtomically(path, ToKalibrImuYaml(imu)); }
 
 Result<Rig> LoadBasaltCalib(const std::string& path) {
   OMNI_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(path));
@@ -461,8 +459,7 @@ Result<Rig> LoadBasaltCalib(const std::string& path) {
       cam.name = "cam" + std::to_string(i);
       key = fmt::format("value0.T_imu_cam[{}]", i);
       const nlohmann::json& T = v["T_imu_cam"][i];
-      const Eigen::Quaterniond q(T.at("qw").get<double>(), T.at("qx").get<double>(), T.at("qy").get<double>(),
-                                 T.at("qz").get<double>());
+      const Eigen::Quaterniond q(T.at("qw").get<double>(), T.at("qx").get<double>(), T.at("qy").get<double>(), T.at("qz").get<double>());
       if (std::abs(q.norm() - 1.0) > 1e-6) return InvalidArgumentError(fmt::format("{}: key '{}': quaternion is not unit norm", path, key));
       cam.T_cam_imu = SE3(q, Eigen::Vector3d(T.at("px").get<double>(), T.at("py").get<double>(), T.at("pz").get<double>())).Inverse();
       key = fmt::format("value0.intrinsics[{}]", i);
@@ -557,8 +554,7 @@ Result<Rig> LoadCamodocalCamera(const std::string& path) {
     OMNI_RETURN_IF_ERROR(section("projection_parameters", {"k2", "k3", "k4", "k5", "mu", "mv", "u0", "v0"}, &proj));
     params = {proj[4], proj[5], proj[6], proj[7], proj[0], proj[1], proj[2], proj[3]};
   } else {
-    return UnimplementedError(r.Where("model_type") + ": key 'model_type': '" + model_type +
-                              "' is not supported (MEI, PINHOLE, KANNALA_BRANDT)");
+    return UnimplementedError(r.Where("model_type") + ": key 'model_type': '" + model_type + "' is not supported (MEI, PINHOLE, KANNALA_BRANDT)");
   }
   WarnUnknownKeys(r);
   RigCamera cam;
@@ -611,8 +607,7 @@ Result<Rig> LoadEurocSensor(const std::string& path) {
     OMNI_RETURN_IF_ERROR(imu.Validate().WithContext(path));
     rig.imu = imu;
   } else {
-    return UnimplementedError(r.Where("sensor_type") + ": key 'sensor_type': '" + sensor_type +
-                              "' is not a camera or imu");
+    return UnimplementedError(r.Where("sensor_type") + ": key 'sensor_type': '" + sensor_type + "' is not a camera or imu");
   }
   WarnUnknownKeys(r);
   return rig;
@@ -700,13 +695,15 @@ Result<Rig> LoadCalibrationOrThrow(const std::string& path) {
     rig.imu = imu;
     return rig;
   }
-  return ParseError(path + ": not a recognised calibration file (expected a Kalibr camchain with cam0..., "
-                           "a Kalibr IMU file, Basalt JSON, camodocal, EuRoC sensor.yaml, a VINS-Fusion config or an "
-                           "imu_utils Allan-variance result)");
+  return ParseError(path +
+                    ": not a recognised calibration file (expected a Kalibr camchain with cam0..., "
+                    "a Kalibr IMU file, Basalt JSON, camodocal, EuRoC sensor.yaml, a VINS-Fusion config or an "
+                    "imu_utils Allan-variance result)");
 }
 }  // namespace
 
-Result<Rig> LoadCalibration(const std::string& path) {
+Result<Rig> LoadCalibration(const std::string& given) {
+  OMNI_ASSIGN_OR_RETURN(const std::string path, ResolveDataFile(given));  // A shipped file from any folder.
   try {  // The readers check shapes; a node of the wrong kind in a file is an error, never a throw.
     return LoadCalibrationOrThrow(path);
   } catch (const YAML::Exception& e) {
@@ -741,8 +738,8 @@ std::string DescribeRig(const Rig& rig) {
       const SE3 T_imu_cam = cam.T_cam_imu->Inverse();
       const Eigen::Vector3d p = T_imu_cam.translation();
       const Eigen::Vector3d axis = T_imu_cam.rotation().col(2);
-      s += fmt::format("      position in imu [m]: ({:+.4f}, {:+.4f}, {:+.4f}), optical axis in imu: ({:+.3f}, {:+.3f}, {:+.3f})\n",
-                       p.x(), p.y(), p.z(), axis.x(), axis.y(), axis.z());
+      s += fmt::format("      position in imu [m]: ({:+.4f}, {:+.4f}, {:+.4f}), optical axis in imu: ({:+.3f}, {:+.3f}, {:+.3f})\n", p.x(), p.y(), p.z(),
+                       axis.x(), axis.y(), axis.z());
     }
     if (cam.timeshift_cam_imu_s != 0.0) s += fmt::format("      timeshift_cam_imu: {:.6f} s\n", cam.timeshift_cam_imu_s);
     if (!cam.overlaps.empty()) s += fmt::format("      cam_overlaps (file): [{}]\n", fmt::join(cam.overlaps, ", "));
@@ -759,9 +756,8 @@ std::string DescribeRig(const Rig& rig) {
         const double angle_deg = std::acos(std::clamp(T->rotation()(2, 2), -1.0, 1.0)) * 180.0 / M_PI;
         Result<double> oij = rig.OverlapFraction(i, j, 16);
         Result<double> oji = rig.OverlapFraction(j, i, 16);
-        s += fmt::format("    {}-{}: baseline {:.4f} m, axes {:.1f} deg apart, overlap {:.0f}% / {:.0f}%\n",
-                         rig.cameras[i].name, rig.cameras[j].name, T->translation().norm(), angle_deg,
-                         oij.ok() ? 100.0 * *oij : 0.0, oji.ok() ? 100.0 * *oji : 0.0);
+        s += fmt::format("    {}-{}: baseline {:.4f} m, axes {:.1f} deg apart, overlap {:.0f}% / {:.0f}%\n", rig.cameras[i].name, rig.cameras[j].name,
+                         T->translation().norm(), angle_deg, oij.ok() ? 100.0 * *oij : 0.0, oji.ok() ? 100.0 * *oji : 0.0);
       }
     }
   }
@@ -773,11 +769,11 @@ std::string DescribeRig(const Rig& rig) {
   if (rig.imu) {
     const ImuNoise& n = *rig.imu;
     const std::string rate = n.update_rate_hz > 0 ? fmt::format("{:.1f} Hz", n.update_rate_hz) : "rate unknown";
-    s += fmt::format("  imu: {}, accel noise {:.3g} m/s^2/sqrt(Hz), accel walk {:.3g} m/s^3/sqrt(Hz), "
-                     "gyro noise {:.3g} rad/s/sqrt(Hz), gyro walk {:.3g} rad/s^2/sqrt(Hz){}\n",
-                     rate, n.accelerometer_noise_density, n.accelerometer_random_walk,
-                     n.gyroscope_noise_density, n.gyroscope_random_walk,
-                     n.rostopic.empty() ? "" : ", topic " + n.rostopic);
+    s += fmt::format(
+        "  imu: {}, accel noise {:.3g} m/s^2/sqrt(Hz), accel walk {:.3g} m/s^3/sqrt(Hz), "
+        "gyro noise {:.3g} rad/s/sqrt(Hz), gyro walk {:.3g} rad/s^2/sqrt(Hz){}\n",
+        rate, n.accelerometer_noise_density, n.accelerometer_random_walk, n.gyroscope_noise_density, n.gyroscope_random_walk,
+        n.rostopic.empty() ? "" : ", topic " + n.rostopic);
   }
   return s;
 }

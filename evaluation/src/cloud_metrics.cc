@@ -37,8 +37,7 @@ Cloud::Ptr Crop(const formats::PointCloud& in, const CloudEvalOptions& o) {
     const double x = p.x(), y = p.y(), z = p.z();
     if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) continue;
     if (o.max_range_m > 0 && x * x + y * y + z * z > o.max_range_m * o.max_range_m) continue;
-    if (o.use_box && (x < o.box_min.x() || y < o.box_min.y() || z < o.box_min.z() || x > o.box_max.x() ||
-                      y > o.box_max.y() || z > o.box_max.z())) {
+    if (o.use_box && (x < o.box_min.x() || y < o.box_min.y() || z < o.box_min.z() || x > o.box_max.x() || y > o.box_max.y() || z > o.box_max.z())) {
       continue;
     }
     out->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
@@ -63,8 +62,7 @@ void ApplyAlignment(const AlignmentResult& a, formats::PointCloud* cloud) {
   for (auto& n : cloud->normals) n = (R * n).normalized();
 }
 
-Result<CloudEvalResult> EvaluateCloud(const formats::PointCloud& ref_in, const formats::PointCloud& est_in,
-                                      const CloudEvalOptions& o) {
+Result<CloudEvalResult> EvaluateCloud(const formats::PointCloud& ref_in, const formats::PointCloud& est_in, const CloudEvalOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());
   CloudEvalResult r;
   r.options = o;
@@ -151,13 +149,13 @@ Result<CloudEvalResult> EvaluateCloud(const formats::PointCloud& ref_in, const f
   for (double d : acc) near += d <= kNearFactor * o.threshold_m;
   r.near_fraction = static_cast<double>(near) / est->size();
   if (r.near_fraction < kMinNearFraction) {
-    r.options.warnings.push_back(fmt::format(
-        "only {:.1f}% of the estimated points lie within {} m of the reference ({} beyond {} m): the clouds are probably in "
-        "different frames{}. A cloud fused with VIO poses is in the VIO's world frame: evaluate the trajectory first "
-        "(omni eval ate --ref GT --est VIO.tum --align posyaw --json ate.json) and pass --align-with ate.json; for a small "
-        "offset, --icp. (Or the estimate is very poor: look at --colored.)",
-        100 * r.near_fraction, kNearFactor * o.threshold_m, r.outliers, o.max_dist_m,
-        o.alignment == "none" ? " (no alignment was applied)" : " (even after " + o.alignment + ")"));
+    r.options.warnings.push_back(
+        fmt::format("only {:.1f}% of the estimated points lie within {} m of the reference ({} beyond {} m): the clouds are probably in "
+                    "different frames{}. A cloud fused with VIO poses is in the VIO's world frame: evaluate the trajectory first "
+                    "(omni eval ate --ref GT --est VIO.tum --align posyaw --json ate.json) and pass --align-with ate.json; for a small "
+                    "offset, --icp. (Or the estimate is very poor: look at --colored.)",
+                    100 * r.near_fraction, kNearFactor * o.threshold_m, r.outliers, o.max_dist_m,
+                    o.alignment == "none" ? " (no alignment was applied)" : " (even after " + o.alignment + ")"));
   }
   r.accuracy = ComputeStatistics(acc);
   r.accuracy_p90 = Percentile(acc, 0.90);
@@ -181,8 +179,7 @@ std::array<uint8_t, 3> ErrorColor(double e, double scale) {
   if (!std::isfinite(e)) return {128, 128, 128};
   const double t = std::clamp(e / scale, 0.0, 1.0);
   // Blue -> cyan -> yellow -> red.
-  const double r = std::clamp(2 * t - 0.5, 0.0, 1.0), g = std::clamp(t < 0.5 ? 2 * t : 2 - 2 * t + 0.5, 0.0, 1.0),
-               b = std::clamp(1 - 2 * t, 0.0, 1.0);
+  const double r = std::clamp(2 * t - 0.5, 0.0, 1.0), g = std::clamp(t < 0.5 ? 2 * t : 2 - 2 * t + 0.5, 0.0, 1.0), b = std::clamp(1 - 2 * t, 0.0, 1.0);
   return {static_cast<uint8_t>(255 * r), static_cast<uint8_t>(255 * g), static_cast<uint8_t>(255 * b)};
 }
 
@@ -236,9 +233,8 @@ std::string CloudEvalResult::ToText() const {
       "  accuracy  mean {:.4f} m  median {:.4f}  rmse {:.4f}  p90 {:.4f}  p95 {:.4f}  p99 {:.4f}\n"
       "  completeness {:.1f}% of the reference within {} m\n"
       "  bias (signed, along reference normals) mean {:+.4f} m  median {:+.4f}  std {:.4f}\n",
-      n_est, outliers, options.max_dist_m, n_ref, options.icp ? (icp_converged ? " (after ICP)" : " (ICP did not converge)") : "",
-      accuracy.mean, accuracy.median, accuracy.rmse, accuracy_p90, accuracy_p95, accuracy_p99, 100 * completeness, options.threshold_m,
-      bias.mean, bias.median, bias.std);
+      n_est, outliers, options.max_dist_m, n_ref, options.icp ? (icp_converged ? " (after ICP)" : " (ICP did not converge)") : "", accuracy.mean,
+      accuracy.median, accuracy.rmse, accuracy_p90, accuracy_p95, accuracy_p99, 100 * completeness, options.threshold_m, bias.mean, bias.median, bias.std);
   for (const std::string& w : options.warnings) s += "  warning: " + w + "\n";
   return s;
 }
@@ -262,8 +258,9 @@ std::string CloudEvalResult::ToHtml() const {
     classes[k].x.push_back(est.points[i].x());
     classes[k].y.push_back(est.points[i].y());
   }
-  std::string html = "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>OmniKit cloud evaluation</title><style>"
-                     "body{font-family:sans-serif;max-width:1340px;margin:24px auto}</style></head><body>\n<h1>Cloud evaluation</h1>\n";
+  std::string html =
+      "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>OmniKit cloud evaluation</title><style>"
+      "body{font-family:sans-serif;max-width:1340px;margin:24px auto}</style></head><body>\n<h1>Cloud evaluation</h1>\n";
   html += "<pre>" + HtmlEscape(ToText()) + "</pre>\n";
   html += "<div>" + HistogramSvg(finite, 50, PlotOptions{640, 300, "Accuracy: distance to the reference", "error [m]", "points"}) + "</div>\n";
   html += "<div>" + LinePlotSvg(classes, PlotOptions{640, 560, "Top view coloured by error", "x [m]", "y [m]", true}) + "</div>\n";

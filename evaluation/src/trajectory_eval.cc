@@ -141,30 +141,34 @@ void AddPlausibilityWarnings(TrajectoryEvalResult* r) {
     if (c.sensitivity_deg > kIllConditionedDeg) {
       const Eigen::Vector3d& u = c.weak_axis;
       if (method == Alignment::kPosYaw) {
-        w.push_back(fmt::format("ill-conditioned alignment: the reference's positions spread only {:.1f} mm horizontally, so a residual of "
-                                "{:.1f} mm can turn the yaw by up to {:.1f} deg; the rotation errors are not meaningful (a hovering flight: "
-                                "use --align origin, or a longer stretch)",
-                                1e3 * c.lever_m, 1e3 * r->translation.rmse, c.sensitivity_deg));
+        w.push_back(
+            fmt::format("ill-conditioned alignment: the reference's positions spread only {:.1f} mm horizontally, so a residual of "
+                        "{:.1f} mm can turn the yaw by up to {:.1f} deg; the rotation errors are not meaningful (a hovering flight: "
+                        "use --align origin, or a longer stretch)",
+                        1e3 * c.lever_m, 1e3 * r->translation.rmse, c.sensitivity_deg));
       } else {
-        w.push_back(fmt::format("ill-conditioned alignment: the reference's positions lie within {:.1f} mm (RMS) of an axis along "
-                                "({:.2f}, {:.2f}, {:.2f}), so a residual of {:.1f} mm can turn the {} alignment by up to {:.1f} deg about it "
-                                "(it tilted the estimate by {:.2f} deg); a short or straight path does not fix roll and pitch. For a VIO "
-                                "estimate (gravity known) use --align posyaw",
-                                1e3 * c.lever_m, u.x(), u.y(), u.z(), 1e3 * r->translation.rmse, ToString(method), c.sensitivity_deg, c.tilt_deg));
+        w.push_back(
+            fmt::format("ill-conditioned alignment: the reference's positions lie within {:.1f} mm (RMS) of an axis along "
+                        "({:.2f}, {:.2f}, {:.2f}), so a residual of {:.1f} mm can turn the {} alignment by up to {:.1f} deg about it "
+                        "(it tilted the estimate by {:.2f} deg); a short or straight path does not fix roll and pitch. For a VIO "
+                        "estimate (gravity known) use --align posyaw",
+                        1e3 * c.lever_m, u.x(), u.y(), u.z(), 1e3 * r->translation.rmse, ToString(method), c.sensitivity_deg, c.tilt_deg));
       }
     }
   }
   const char* kind = r->options.relative ? "relative rotation error" : "rotation error after the alignment";
   if (r->n > 0 && r->rotation_deg.median > kImplausibleRotationDeg) {
-    w.push_back(fmt::format("implausible {}: median {:.1f} deg (over {:.0f} deg): wrong reference? Check that both files are of the same "
-                            "flight and the same body frame (T_world_imu against a T_world_cam or a motion-capture body frame that is "
-                            "not the IMU's gives a constant rotation error)",
-                            kind, r->rotation_deg.median, kImplausibleRotationDeg));
+    w.push_back(
+        fmt::format("implausible {}: median {:.1f} deg (over {:.0f} deg): wrong reference? Check that both files are of the same "
+                    "flight and the same body frame (T_world_imu against a T_world_cam or a motion-capture body frame that is "
+                    "not the IMU's gives a constant rotation error)",
+                    kind, r->rotation_deg.median, kImplausibleRotationDeg));
   }
   if (!r->options.relative && r->n > 0 && r->translation.rmse > std::max(0.25 * r->length_m, kImplausibleTranslationM)) {
-    w.push_back(fmt::format("implausible translation error: rmse {:.3f} m over a {:.3f} m path (more than a quarter of it): wrong "
-                            "reference, or a failed estimate? Check the files and their time bases (--t-offset)",
-                            r->translation.rmse, r->length_m));
+    w.push_back(
+        fmt::format("implausible translation error: rmse {:.3f} m over a {:.3f} m path (more than a quarter of it): wrong "
+                    "reference, or a failed estimate? Check the files and their time bases (--t-offset)",
+                    r->translation.rmse, r->length_m));
   }
 }
 

@@ -294,8 +294,8 @@ Result<std::vector<std::pair<size_t, size_t>>> RpePairs(const std::vector<Stampe
   }
   if (pairs.empty()) {
     if (unit == DeltaUnit::kFrames) {
-      return InvalidArgumentError(fmt::format("no RPE pairs: the estimate has {} associated poses, so --delta can be at most {} frames, not {}",
-                                              est.size(), est.empty() ? 0 : est.size() - 1, delta));
+      return InvalidArgumentError(fmt::format("no RPE pairs: the estimate has {} associated poses, so --delta can be at most {} frames, not {}", est.size(),
+                                              est.empty() ? 0 : est.size() - 1, delta));
     }
     // A pair spans delta from one index to the next, and the first index is already delta along:
     // pairing needs twice delta of trajectory.
@@ -303,10 +303,10 @@ Result<std::vector<std::pair<size_t, size_t>>> RpePairs(const std::vector<Stampe
     for (size_t i = 1; i < est.size(); ++i) {
       span += unit == DeltaUnit::kMeters ? (est[i].pose.translation() - est[i - 1].pose.translation()).norm() : NsToSeconds(est[i].t_ns - est[i - 1].t_ns);
     }
-    return InvalidArgumentError(fmt::format(
-        "no RPE pairs: the estimate spans {:.3g} {} (its associated poses) and a pair needs twice the delta ({} {}) of it: use --delta {:.3g} or "
-        "less",
-        span, ToString(unit), delta, ToString(unit), span / 2));
+    return InvalidArgumentError(
+        fmt::format("no RPE pairs: the estimate spans {:.3g} {} (its associated poses) and a pair needs twice the delta ({} {}) of it: use --delta {:.3g} or "
+                    "less",
+                    span, ToString(unit), delta, ToString(unit), span / 2));
   }
   return pairs;
 }

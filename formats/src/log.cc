@@ -20,8 +20,7 @@ std::string CameraTopic(int cam) { return "/cam" + std::to_string(cam) + "/image
 
 int CameraIndexOfTopic(const std::string& topic) {
   const std::string suffix = "/image_raw";
-  if (topic.rfind("/cam", 0) != 0 || topic.size() <= 4 + suffix.size() ||
-      topic.compare(topic.size() - suffix.size(), suffix.size(), suffix) != 0) {
+  if (topic.rfind("/cam", 0) != 0 || topic.size() <= 4 + suffix.size() || topic.compare(topic.size() - suffix.size(), suffix.size(), suffix) != 0) {
     return -1;
   }
   const std::string digits = topic.substr(4, topic.size() - 4 - suffix.size());
@@ -31,17 +30,19 @@ int CameraIndexOfTopic(const std::string& topic) {
 
 const char* ToString(FrameSet::Integrity i) {
   switch (i) {
-    case FrameSet::Integrity::kComplete: return "complete";
-    case FrameSet::Integrity::kIncomplete: return "incomplete";
-    case FrameSet::Integrity::kMismatched: return "mismatched";
+    case FrameSet::Integrity::kComplete:
+      return "complete";
+    case FrameSet::Integrity::kIncomplete:
+      return "incomplete";
+    case FrameSet::Integrity::kMismatched:
+      return "mismatched";
   }
   return "?";
 }
 
 // --- Writer -------------------------------------------------------------------------------------
 
-Result<std::unique_ptr<LogWriter>> LogWriter::Create(const std::string& path, const Rig& rig,
-                                                     const LogWriterOptions& options) {
+Result<std::unique_ptr<LogWriter>> LogWriter::Create(const std::string& path, const Rig& rig, const LogWriterOptions& options) {
   OMNI_RETURN_IF_ERROR(CheckOutputPath(path));
   std::unique_ptr<LogWriter> w(new LogWriter());
   w->path_ = path;
@@ -112,16 +113,15 @@ ros2::Pose ToRosPose(const SE3& T) {
 
 Status LogWriter::WriteFrameSet(const FrameSet& set) {
   if (static_cast<int>(set.images.size()) != num_cameras_) {
-    return InvalidArgumentError("frame set at " + std::to_string(set.t_ns) + " ns has " +
-                                std::to_string(set.images.size()) + " camera slots, the rig has " +
+    return InvalidArgumentError("frame set at " + std::to_string(set.t_ns) + " ns has " + std::to_string(set.images.size()) + " camera slots, the rig has " +
                                 std::to_string(num_cameras_));
   }
   for (int c = 0; c < num_cameras_; ++c) {
     if (!set.images[c]) continue;
     const CameraImage& img = *set.images[c];
     if (img.data.size() != static_cast<size_t>(img.step) * img.height) {
-      return InvalidArgumentError("camera " + std::to_string(c) + " image: " + std::to_string(img.data.size()) +
-                                  " bytes for " + std::to_string(img.height) + " rows of " + std::to_string(img.step));
+      return InvalidArgumentError("camera " + std::to_string(c) + " image: " + std::to_string(img.data.size()) + " bytes for " + std::to_string(img.height) +
+                                  " rows of " + std::to_string(img.step));
     }
     ros2::Image msg;
     msg.header.stamp = ros2::TimeFromNs(set.t_ns);
@@ -176,8 +176,8 @@ Status LogWriter::WriteTimeReference(const std::string& topic, int64_t t_ns, int
   return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
 }
 
-Status LogWriter::WriteOdometry(const std::string& topic, int64_t t_ns, const SE3& T, const Eigen::Vector3d& v_world,
-                                const Eigen::Vector3d& omega_body, const std::string& frame_id, const std::string& child_frame_id) {
+Status LogWriter::WriteOdometry(const std::string& topic, int64_t t_ns, const SE3& T, const Eigen::Vector3d& v_world, const Eigen::Vector3d& omega_body,
+                                const std::string& frame_id, const std::string& child_frame_id) {
   ros2::Odometry msg;
   msg.header.stamp = ros2::TimeFromNs(t_ns);
   msg.header.frame_id = frame_id;
@@ -192,9 +192,8 @@ Status LogWriter::WriteOdometry(const std::string& topic, int64_t t_ns, const SE
   return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
 }
 
-Status LogWriter::WritePointCloud(const std::string& topic, int64_t t_ns, const std::vector<Eigen::Vector3f>& points,
-                                  const std::vector<float>& scalars, const std::string& scalar_name,
-                                  const std::string& frame_id) {
+Status LogWriter::WritePointCloud(const std::string& topic, int64_t t_ns, const std::vector<Eigen::Vector3f>& points, const std::vector<float>& scalars,
+                                  const std::string& scalar_name, const std::string& frame_id) {
   if (!scalars.empty() && scalars.size() != points.size()) {
     return InvalidArgumentError(topic + ": " + std::to_string(scalars.size()) + " scalars for " + std::to_string(points.size()) + " points");
   }
@@ -224,9 +223,7 @@ Status LogWriter::WritePointCloud2(const std::string& topic, int64_t t_ns, const
   return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
 }
 
-Status LogWriter::WriteMetadata(const std::string& name, const mcap::StringMap& values) {
-  return writer_->WriteMetadata(mcap::Metadata{name, values});
-}
+Status LogWriter::WriteMetadata(const std::string& name, const mcap::StringMap& values) { return writer_->WriteMetadata(mcap::Metadata{name, values}); }
 
 Status LogWriter::Close() {
   if (closed_) return Status::Ok();
@@ -277,10 +274,10 @@ Status CheckLogIntact(const LogReader& reader, const std::string& path, bool all
     return Status::Ok();
   }
   // The caller names the log (the error's context).
-  return FailedPreconditionError(fmt::format(
-      "{}. Results from it would silently miss what was lost. Repair it first: `omni recover {} --out REPAIRED.mcap` (it says what "
-      "was saved and lost), then use REPAIRED.mcap; or pass --allow-damaged to process what can be read",
-      what, path));
+  return FailedPreconditionError(
+      fmt::format("{}. Results from it would silently miss what was lost. Repair it first: `omni recover {} --out REPAIRED.mcap` (it says what "
+                  "was saved and lost), then use REPAIRED.mcap; or pass --allow-damaged to process what can be read",
+                  what, path));
 }
 
 Result<std::unique_ptr<LogReader>> LogReader::Open(const std::string& path, const LogReaderOptions& options) {
@@ -388,7 +385,8 @@ Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) co
   const auto undecodable = [&](const mcap::Channel& ch, const mcap::Message& m, const Status& why) -> Status {
     const int64_t t = static_cast<int64_t>(m.log_time);
     if (options_.strict) return why.WithContext(ch.topic + " at log time " + FormatNsAsSeconds(t) + " s");
-    if (warned++ < static_cast<int>(SkippedMessages::kKept)) LogWarning("{} at log time {} s: skipped, it does not decode: {}", ch.topic, FormatNsAsSeconds(t), why.message());
+    if (warned++ < static_cast<int>(SkippedMessages::kKept))
+      LogWarning("{} at log time {} s: skipped, it does not decode: {}", ch.topic, FormatNsAsSeconds(t), why.message());
     if (cb.skipped != nullptr) cb.skipped->Add({ch.topic, t, why.message()});
     return Status::Ok();
   };

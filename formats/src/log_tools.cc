@@ -17,8 +17,8 @@ using namespace mcap;
 namespace {
 
 // Names, schemas and rates of the per-channel counts, sorted by topic.
-void FinishTopics(std::map<uint16_t, TopicInfo> per_channel, const std::map<uint16_t, Schema>& schemas,
-                  const std::map<uint16_t, Channel>& channels, LogInfo* info) {
+void FinishTopics(std::map<uint16_t, TopicInfo> per_channel, const std::map<uint16_t, Schema>& schemas, const std::map<uint16_t, Channel>& channels,
+                  LogInfo* info) {
   for (auto& [id, ti] : per_channel) {
     auto c = channels.find(id);
     if (c != channels.end()) {
@@ -82,9 +82,12 @@ void CountFrameSets(const std::vector<std::pair<int64_t, int>>& images, int num_
   bool mismatched = false;
   auto close = [&] {
     if (!open) return;
-    if (mismatched) ++info->frame_sets_mismatched;
-    else if (std::find(have.begin(), have.end(), false) != have.end()) ++info->frame_sets_incomplete;
-    else ++info->frame_sets_complete;
+    if (mismatched)
+      ++info->frame_sets_mismatched;
+    else if (std::find(have.begin(), have.end(), false) != have.end())
+      ++info->frame_sets_incomplete;
+    else
+      ++info->frame_sets_complete;
     open = false;
   };
   for (const auto& [t, cam] : images) {
@@ -172,8 +175,8 @@ Result<bool> InspectFromIndexes(const LogReader& reader, LogInfo* info) {
     }
   }
   if (indexed != stats.message_count) {
-    info->problems.push_back(fmt::format("the message indexes hold {} messages, the statistics {} (omni info --check reads them all)",
-                                         indexed, stats.message_count));
+    info->problems.push_back(
+        fmt::format("the message indexes hold {} messages, the statistics {} (omni info --check reads them all)", indexed, stats.message_count));
   }
   FinishTopics(std::move(per_channel), mcap.schemas(), mcap.channels(), info);
   // Time order, ties in file order, as LogReader::Read delivers them.
@@ -181,8 +184,10 @@ Result<bool> InspectFromIndexes(const LogReader& reader, LogInfo* info) {
   std::vector<std::pair<int64_t, int>> images;
   std::vector<int64_t> imu_t;
   for (const Entry& e : entries) {
-    if (e.cam >= 0) images.emplace_back(static_cast<int64_t>(e.t), e.cam);
-    else imu_t.push_back(static_cast<int64_t>(e.t));
+    if (e.cam >= 0)
+      images.emplace_back(static_cast<int64_t>(e.t), e.cam);
+    else
+      imu_t.push_back(static_cast<int64_t>(e.t));
   }
   CountFrameSets(images, num_cams, reader.options().mismatch_window_ns, info);
   CountImuGaps(imu_t, NominalImuPeriodNs(reader), info);
@@ -255,9 +260,15 @@ Result<LogInfo> InspectLog(const std::string& path, const InspectOptions& option
   };
   cb.on_frame_set = [&](const FrameSet& f) {
     switch (f.integrity) {
-      case FrameSet::Integrity::kComplete: ++info.frame_sets_complete; break;
-      case FrameSet::Integrity::kIncomplete: ++info.frame_sets_incomplete; break;
-      case FrameSet::Integrity::kMismatched: ++info.frame_sets_mismatched; break;
+      case FrameSet::Integrity::kComplete:
+        ++info.frame_sets_complete;
+        break;
+      case FrameSet::Integrity::kIncomplete:
+        ++info.frame_sets_incomplete;
+        break;
+      case FrameSet::Integrity::kMismatched:
+        ++info.frame_sets_mismatched;
+        break;
     }
     return Status::Ok();
   };
@@ -286,8 +297,10 @@ std::string LogInfo::ToJson() const {
   j["imu_gaps"] = imu_gaps;
   j["imu_max_gap_ns"] = imu_max_gap_ns;
   j["checked"] = checked;
-  if (checked) j["crc_ok"] = crc_ok;
-  else j["crc_ok"] = nullptr;  // Not known without reading every chunk (--check).
+  if (checked)
+    j["crc_ok"] = crc_ok;
+  else
+    j["crc_ok"] = nullptr;  // Not known without reading every chunk (--check).
   j["has_summary"] = has_summary;
   j["has_rig"] = has_rig;
   j["metadata"] = nlohmann::ordered_json::object();
@@ -297,18 +310,17 @@ std::string LogInfo::ToJson() const {
 }
 
 std::string LogInfo::ToText() const {
-  std::string s = fmt::format("{}: {:.1f} MB, {} messages, {:.3f} s ({} .. {})\n", path, file_size / 1e6, message_count,
-                              (end_ns - start_ns) * 1e-9, FormatNsAsSeconds(start_ns), FormatNsAsSeconds(end_ns));
-  s += fmt::format("  {} chunks, compression {}, summary {}, rig {}\n", chunk_count, compression,
-                   has_summary ? "ok" : "missing (indexed by a scan)", has_rig ? "attached" : "missing");
+  std::string s = fmt::format("{}: {:.1f} MB, {} messages, {:.3f} s ({} .. {})\n", path, file_size / 1e6, message_count, (end_ns - start_ns) * 1e-9,
+                              FormatNsAsSeconds(start_ns), FormatNsAsSeconds(end_ns));
+  s += fmt::format("  {} chunks, compression {}, summary {}, rig {}\n", chunk_count, compression, has_summary ? "ok" : "missing (indexed by a scan)",
+                   has_rig ? "attached" : "missing");
   s += "  topics:\n";
   for (const auto& t : topics) {
     s += fmt::format("    {:<24} {:<34} {:>8} msgs {:>9.2f} Hz\n", t.topic, t.schema.empty() ? t.encoding : t.schema, t.count, t.rate_hz);
   }
-  s += fmt::format("  frame sets: {} complete, {} with a camera missing, {} with a stamp mismatch{}\n", frame_sets_complete,
-                   frame_sets_incomplete, frame_sets_mismatched, checked ? "" : " (by indexed log time)");
-  s += fmt::format("  imu: {} samples, {} gaps{}\n", imu_samples, imu_gaps,
-                   imu_gaps ? fmt::format(" (longest {:.1f} ms)", imu_max_gap_ns * 1e-6) : "");
+  s += fmt::format("  frame sets: {} complete, {} with a camera missing, {} with a stamp mismatch{}\n", frame_sets_complete, frame_sets_incomplete,
+                   frame_sets_mismatched, checked ? "" : " (by indexed log time)");
+  s += fmt::format("  imu: {} samples, {} gaps{}\n", imu_samples, imu_gaps, imu_gaps ? fmt::format(" (longest {:.1f} ms)", imu_max_gap_ns * 1e-6) : "");
   s += checked ? fmt::format("  CRCs: {}\n", crc_ok ? "ok" : "MISMATCH")
                : "  CRCs: not checked (from the summary and indexes; --check reads every byte, stamps and CRCs)\n";
   for (const auto& [name, values] : metadata) {
@@ -417,14 +429,12 @@ Result<RecoverSummary> RecoverLog(const std::string& in_path, const std::string&
 }
 
 std::string RecoverSummary::ToText() const {
-  std::string s = fmt::format("saved {} messages ({} .. {}), {} attachments, {} metadata records\n", messages_saved,
-                              FormatNsAsSeconds(saved_start_ns), FormatNsAsSeconds(saved_end_ns), attachments_saved,
-                              metadata_saved);
+  std::string s = fmt::format("saved {} messages ({} .. {}), {} attachments, {} metadata records\n", messages_saved, FormatNsAsSeconds(saved_start_ns),
+                              FormatNsAsSeconds(saved_end_ns), attachments_saved, metadata_saved);
   s += fmt::format("written with {} chunks{}\n", compression, compression_kept ? " (as the input)" : "");
   if (!anything_lost()) return s + "nothing lost\n";
   if (messages_declared >= 0) {
-    s += fmt::format("the file declared {} messages: {} lost\n", messages_declared,
-                     messages_declared - static_cast<int64_t>(messages_saved));
+    s += fmt::format("the file declared {} messages: {} lost\n", messages_declared, messages_declared - static_cast<int64_t>(messages_saved));
   }
   for (const auto& l : lost) {
     s += fmt::format("lost: {} bytes at byte {} ({})", l.bytes, l.offset, l.reason);

@@ -310,14 +310,14 @@ Result<RosbagImportSummary> ImportRosbag(const RosbagImportOptions& o, const std
                                         tf      ? "tf is not imported; evaluate against it from the bag itself (omni eval ate --ref BAG --ref-topic /tf "
                                                   "--ref-frame PARENT --child-frame CHILD)"
                                         : image ? "no camera of the camchain reads it (its rostopic fields, or --topics)"
-                                        : IsImuType(type) ? "another IMU than the one imported (--imu-topic)"
+                                        : IsImuType(type)  ? "another IMU than the one imported (--imu-topic)"
                                         : IsPoseType(type) ? "not among --pose-topics"
-                                                          : "a type the log has no place for"));
+                                                           : "a type the log has no place for"));
     } else if (IsPoseType(type) && type != "geometry_msgs/PoseStamped") {
       sum.converted.push_back(fmt::format("{} ({}): written as geometry_msgs/msg/PoseStamped, the pose only{}", topic, type,
-                                          type == "nav_msgs/Odometry" ? " (its twist and covariances are not kept)"
+                                          type == "nav_msgs/Odometry"                         ? " (its twist and covariances are not kept)"
                                           : type == "geometry_msgs/PoseWithCovarianceStamped" ? " (its covariance is not kept)"
-                                                                                             : ""));
+                                                                                              : ""));
     }
   }
   for (auto& reader : bags.readers) {

@@ -456,9 +456,16 @@ Result<std::vector<StampedPose>> ReadTrajectory(const std::string& path, Traject
   const std::string_view first_line = lines.text.size() > 1 && (head.empty() || !ParseDecimalScaled(head[0], 0).ok()) ? lines.text[1] : lines.text[0];
   const std::vector<std::string_view> commas = Split(first_line, ','), spaces = Split(first_line, ' ');
   if (commas.size() >= 8) {
-    // EuRoC stamps are nanoseconds (>= 1e12 for any real clock); plain mocap CSV holds seconds.
+    // EuRoC's header names its columns ("#timestamp [ns], p_RS_R_x [m], ..."); without one, EuRoC
+    // stamps are nanoseconds (>= 1e12 for any real clock) where plain mocap CSV holds seconds. A
+    // log whose clock starts near zero (a simulated one) has small nanosecond stamps: the header
+    // tells them apart.
+    const std::string_view raw = lines.content->view();
+    const std::string_view header = raw.substr(0, raw.find('\n'));
+    const bool euroc_header =
+        !header.empty() && header[0] == '#' && (header.find("p_RS_R") != std::string_view::npos || header.find("[ns]") != std::string_view::npos);
     Result<int64_t> first = ParseDecimalScaled(commas[0], 0);
-    if (first.ok() && *first >= 1'000'000'000'000LL) {
+    if (euroc_header || (first.ok() && *first >= 1'000'000'000'000LL)) {
       TrajectoryFileInfo local;
       info = StartInfo(info, &local, "euroc");
       return ReadEurocLines(path, lines, info);

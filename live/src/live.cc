@@ -1,5 +1,5 @@
-#include "omni/core/data_files.h"
 #include "omni/live/live.h"
+#include "omni/core/data_files.h"
 
 #include <filesystem>
 #include <map>

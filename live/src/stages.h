@@ -285,9 +285,7 @@ class ReplaySource {
  private:
   Status RunLockstep(const std::function<Status(SourceItem)>& push);
   // Where the replay ends in log time: --duration S after the log's start (LiveOptions::duration_s), else the log's end.
-  int64_t EndNs() const {
-    return o_.duration_s > 0 ? t_first_ + static_cast<int64_t>(o_.duration_s * 1e9) : std::numeric_limits<int64_t>::max();
-  }
+  int64_t EndNs() const { return o_.duration_s > 0 ? t_first_ + static_cast<int64_t>(o_.duration_s * 1e9) : std::numeric_limits<int64_t>::max(); }
   Status RunPaced(int64_t wall0, const std::function<Status(SourceItem)>& push);
   int64_t Pace(int64_t wall0, int64_t t_ns) const;
 

@@ -1,5 +1,5 @@
-#include "omni/core/data_files.h"
 #include "omni/recorder/recorder.h"
+#include "omni/core/data_files.h"
 
 #include <algorithm>
 #include <cmath>

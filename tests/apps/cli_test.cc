@@ -26,16 +26,8 @@
 namespace omni {
 namespace {
 
-struct RunResult {
-  int exit_code;
-  std::string output;  // stdout and stderr together.
-};
-
-RunResult RunOmni(const std::string& args) {
-  RunResult r;
-  r.exit_code = testing::RunCommand(std::string(OMNI_BINARY) + " " + args, &r.output);
-  return r;
-}
+using RunResult = testing::CommandRun;
+RunResult RunOmni(const std::string& args) { return testing::RunBinary(OMNI_BINARY, args); }
 
 // The front lists every command and hands each to its tool, which knows it (its --help works and
 // names it), unknown commands are refused as CLI11 refuses them, --log-level before the command

@@ -18,16 +18,8 @@
 namespace omni {
 namespace {
 
-struct RunResult {
-  int exit_code;
-  std::string output;  // stdout and stderr together.
-};
-
-RunResult RunOmni(const std::string& args) {
-  RunResult r;
-  r.exit_code = testing::RunCommand(std::string(OMNI_BINARY) + " " + args, &r.output);
-  return r;
-}
+using RunResult = testing::CommandRun;
+RunResult RunOmni(const std::string& args) { return testing::RunBinary(OMNI_BINARY, args); }
 
 bool Has(const RunResult& r, const std::string& what) { return r.output.find(what) != std::string::npos; }
 
@@ -174,8 +166,8 @@ TEST_F(FirstHour, CloudsInDifferentFramesAreNamedWithTheFix) {
 
   r = RunOmni("eval ate --ref " + D("gt.tum") + " --est " + D("vio.tum") + " --align posyaw --json " + D("ate.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  r = RunOmni("eval cloud --ref " + D("gt.ply") + " --est " + D("vio_cloud.ply") + " --align-with " + D("ate.json") + " --json " + D("c2.json") +
-              " --report " + D("c2.html"));
+  r = RunOmni("eval cloud --ref " + D("gt.ply") + " --est " + D("vio_cloud.ply") + " --align-with " + D("ate.json") + " --json " + D("c2.json") + " --report " +
+              D("c2.html"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_FALSE(Has(r, "different frames")) << r.output;
   html = ReadFileToString(D("c2.html"));
@@ -237,6 +229,25 @@ TEST_F(FirstHour, ErrorsSayWhatToDo) {
   EXPECT_FALSE(Has(r, "no IMU noise parameters")) << r.output;  // Past that (the log has no frames to estimate).
   r = RunOmni("calib extract " + D("f.mcap") + " --out " + D("cam.yaml"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
+  // A camera-only camchain (Kalibr's camchain.yaml): the camera and the file are named, with the
+  // file that has what is missing.
+  Result<Rig> cams = LoadKalibrCamchain(D("cam.yaml"));
+  ASSERT_TRUE(cams.ok());
+  cams->cameras[2].T_cam_imu.reset();
+  ASSERT_TRUE(SaveKalibrCamchain(*cams, D("cams_only.yaml")).ok());
+  r = RunOmni("vio " + D("f.mcap") + " --camchain " + D("cams_only.yaml") + " --out " + D("x.tum"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_TRUE(Has(r, D("cams_only.yaml") + ": cam2 has no T_cam_imu")) << r.output;
+  EXPECT_TRUE(Has(r, "camchain-imucam.yaml")) << r.output;
+  // omni import writes what the recorder writes (lz4) unless told otherwise, and names the topics
+  // it does not carry over (the log read as a ROS 2 bag: its /mocap/pose is kept, nothing dropped).
+  r = RunOmni("import rosbag " + D("f.mcap") + " --camchain " + D("cam.yaml") +
+              " --imu hw/omninxt/imu.yaml --topics /cam0/image_raw,/cam1/image_raw,/cam2/image_raw,/cam3/image_raw --out " + D("bag.mcap"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(Has(RunOmni("info --json " + D("bag.mcap")), "\"compression\": \"lz4\""));
+  r = RunOmni("import rosbag " + D("f.mcap") + " --camchain " + D("cam.yaml") + " --imu hw/omninxt/imu.yaml --out " + D("bag2.mcap"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;  // The camchain's rostopic fields (CAM_A..) are not in it: the topics there are listed.
+  EXPECT_TRUE(Has(r, "image topics there: /cam0/image_raw")) << r.output;
   r = RunOmni("camera project --calib " + D("cam.yaml") + " --cam 7 --points " + D("none.csv"));
   EXPECT_TRUE(Has(r, "--calib is now --camchain")) << r.output;
   EXPECT_TRUE(Has(r, "--cam 7: " + D("cam.yaml") + " has 4 cameras: 0 (cam0)")) << r.output;

@@ -19,7 +19,7 @@ namespace {
 namespace fs = std::filesystem;
 
 class SweepTest : public ::testing::Test {
- protected:
+ public:  // RunFirstJob writes its sweep files.
   void SetUp() override {
     dir_ = testing::MakeTempDir();
     // Stand-in logs and ground truth (LoadSweep checks they exist, not what they hold).
@@ -42,12 +42,11 @@ constexpr char kLogs[] =
     "    ground_truth: '{dir}/{stem}.gt.tum'\n";
 
 TEST_F(SweepTest, ExpandsLogsTimesTheGrid) {
-  auto s = LoadSweep(Sweep(std::string(kLogs) +
-                           "steps: [vio, eval]\n"
-                           "grid:\n"
-                           "  vio.max_features: [50, 100]\n"                  // A unique leaf name.
-                           "  vio.estimator.window: [8, 10, 12]\n"            // A full path.
-                           "  vio.cameras: ['0,1', '0,1,2,3']\n"));           // A step argument.
+  auto s = LoadSweep(Sweep(std::string(kLogs) + "steps: [vio, eval]\n"
+                                                "grid:\n"
+                                                "  vio.max_features: [50, 100]\n"         // A unique leaf name.
+                                                "  vio.estimator.window: [8, 10, 12]\n"   // A full path.
+                                                "  vio.cameras: ['0,1', '0,1,2,3']\n"));  // A step argument.
   ASSERT_TRUE(s.ok()) << s.status().ToString();
   ASSERT_EQ(s->logs.size(), 2u);
   EXPECT_EQ(s->logs[0].ground_truth, dir_ + "/a.gt.tum");
@@ -97,12 +96,11 @@ TEST_F(SweepTest, ExpandsLogsTimesTheGrid) {
   auto plan_done = LoadPlan(out);
   ASSERT_TRUE(plan_done.ok());
   EXPECT_EQ(PendingJobs(*plan_done, false).size(), 0u);
-  auto s2 = LoadSweep(Sweep(std::string(kLogs) +
-                            "steps: [vio, eval]\n"
-                            "grid:\n"
-                            "  vio.max_features: [50, 100]\n"
-                            "  vio.estimator.window: [8, 10, 12]\n"
-                            "  vio.cameras: ['0,1', '0,2']\n"));
+  auto s2 = LoadSweep(Sweep(std::string(kLogs) + "steps: [vio, eval]\n"
+                                                 "grid:\n"
+                                                 "  vio.max_features: [50, 100]\n"
+                                                 "  vio.estimator.window: [8, 10, 12]\n"
+                                                 "  vio.cameras: ['0,1', '0,2']\n"));
   ASSERT_TRUE(s2.ok()) << s2.status().ToString();
   PlanUpdate up;
   ASSERT_TRUE(WritePlan(*s2, ExpandJobs(*s2), out, "/usr/bin/omni", &up).ok());
@@ -147,9 +145,11 @@ TEST_F(SweepTest, BadSweepsFailBeforeAnythingRuns) {
       {std::string(kLogs) + steps + "gird:\n  vio.max_features: [1]\n", "gird"},
       {std::string(kLogs) + steps + "vio: {config: nope.yaml}\n", "nope.yaml"},
       // Six axes of ten values: a million jobs from 300 bytes (found by the options fuzzer).
-      {std::string(kLogs) + steps + "grid:\n  vio.max_features: [1,2,3,4,5,6,7,8,9,10]\n  vio.min_distance_px: [1,2,3,4,5,6,7,8,9,10]\n"
-       "  vio.lk_window_px: [1,2,3,4,5,6,7,8,9,10]\n  vio.lk_levels: [1,2,3,4,5,6,7,8,9,10]\n  vio.window: [1,2,3,4,5,6,7,8,9,10]\n"
-       "  vio.max_iterations: [1,2,3,4,5,6,7,8,9,10]\n", "more than 10000 jobs"},
+      {std::string(kLogs) + steps +
+           "grid:\n  vio.max_features: [1,2,3,4,5,6,7,8,9,10]\n  vio.min_distance_px: [1,2,3,4,5,6,7,8,9,10]\n"
+           "  vio.lk_window_px: [1,2,3,4,5,6,7,8,9,10]\n  vio.lk_levels: [1,2,3,4,5,6,7,8,9,10]\n  vio.window: [1,2,3,4,5,6,7,8,9,10]\n"
+           "  vio.max_iterations: [1,2,3,4,5,6,7,8,9,10]\n",
+       "more than 10000 jobs"},
       {std::string(kLogs) + steps + "grid:\n  ? [vio.max_features]\n  : [1]\n", "not an option name"},
       {std::string(kLogs) + steps + "grid:\n  vio.cameras: [{a: 1}]\n", "are scalars"},
   };
@@ -173,19 +173,28 @@ TEST_F(SweepTest, BadSweepsFailBeforeAnythingRuns) {
   EXPECT_FALSE(WritePlan(*t, ExpandJobs(*t), dir_ + "/out_bad2", "/usr/bin/omni").ok());
 }
 
-// One job through the real binary: a vio step on a file that is not a log fails, the job is
-// recorded as failed with the step's message, and collect reports it.
-TEST_F(SweepTest, FailedStepIsRecordedWithItsError) {
-  auto s = LoadSweep(Sweep("logs:\n  - log: a.mcap\n    ground_truth: a.gt.tum\nsteps: [vio, eval]\n"));
+// The sweep `body` planned into `out` and its first job run through the real binary: the job's
+// plan and outcome.
+void RunFirstJob(SweepTest* t, const std::string& body, const std::string& out, Result<Plan>* plan, Result<JobOutcome>* outcome) {
+  auto s = LoadSweep(t->Sweep(body));
   ASSERT_TRUE(s.ok()) << s.status().ToString();
-  const std::string out = dir_ + "/run";
   ASSERT_TRUE(WritePlan(*s, ExpandJobs(*s), out, OMNI_BINARY).ok());
   auto st = RunJob(out, 0, nullptr);
   ASSERT_TRUE(st.ok()) << st.status().ToString();
-  EXPECT_EQ(*st, JobState::kFailed);
-  auto plan = LoadPlan(out);
-  ASSERT_TRUE(plan.ok());
-  auto o = ReadOutcome(plan->jobs[0]);
+  *plan = LoadPlan(out);
+  ASSERT_TRUE(plan->ok());
+  *outcome = ReadOutcome((*plan)->jobs[0]);
+  ASSERT_TRUE(outcome->ok());
+  EXPECT_EQ((*outcome)->state, *st);
+}
+
+// One job through the real binary: a vio step on a file that is not a log fails, the job is
+// recorded as failed with the step's message, and collect reports it.
+TEST_F(SweepTest, FailedStepIsRecordedWithItsError) {
+  const std::string out = dir_ + "/run";
+  Result<Plan> plan = NotFoundError("");
+  Result<JobOutcome> o = NotFoundError("");
+  RunFirstJob(this, "logs:\n  - log: a.mcap\n    ground_truth: a.gt.tum\nsteps: [vio, eval]\n", out, &plan, &o);
   ASSERT_TRUE(o.ok());
   EXPECT_EQ(o->state, JobState::kFailed);
   EXPECT_NE(o->error.find("vio exited with 1"), std::string::npos) << o->error;
@@ -207,25 +216,19 @@ TEST_F(SweepTest, FailedStepIsRecordedWithItsError) {
 
 // A failed evaluation step keeps what the others measured: an RPE delta longer than half the
 // flight fails the eval_rpe step (its message says which delta would fit), and the job's ATE is
-// still in its metrics and in the collected table.
+// still in its metrics.
 TEST_F(SweepTest, AFailedRpeKeepsTheJobsAte) {
   std::string output;
-  ASSERT_EQ(testing::RunCommand(std::string(OMNI_BINARY) + " sim --duration 5 --resolution 320x180 --out " + dir_ + "/r.mcap --gt-tum " + dir_ +
-                                    "/r.gt.tum",
+  ASSERT_EQ(testing::RunCommand(std::string(OMNI_BINARY) + " sim --duration 5 --resolution 320x180 --out " + dir_ + "/r.mcap --gt-tum " + dir_ + "/r.gt.tum",
                                 &output),
             0)
       << output;
-  auto s = LoadSweep(Sweep("logs:\n  - log: r.mcap\n    ground_truth: r.gt.tum\nsteps: [vio, eval]\neval: {align: posyaw, rpe_delta_m: 50}\n"));
-  ASSERT_TRUE(s.ok()) << s.status().ToString();
-  const std::string out = dir_ + "/rpe_run";
-  ASSERT_TRUE(WritePlan(*s, ExpandJobs(*s), out, OMNI_BINARY).ok());
-  auto st = RunJob(out, 0, nullptr);
-  ASSERT_TRUE(st.ok()) << st.status().ToString();
-  EXPECT_EQ(*st, JobState::kFailed);
-  auto plan = LoadPlan(out);
-  ASSERT_TRUE(plan.ok());
-  auto o = ReadOutcome(plan->jobs[0]);
+  Result<Plan> plan = NotFoundError("");
+  Result<JobOutcome> o = NotFoundError("");
+  RunFirstJob(this, "logs:\n  - log: r.mcap\n    ground_truth: r.gt.tum\nsteps: [vio, eval]\neval: {align: posyaw, rpe_delta_m: 50}\n", dir_ + "/rpe_run",
+              &plan, &o);
   ASSERT_TRUE(o.ok());
+  EXPECT_EQ(o->state, JobState::kFailed);
   EXPECT_NE(o->error.find("eval_rpe exited with 1"), std::string::npos) << o->error;
   EXPECT_NE(o->error.find("twice the delta"), std::string::npos) << o->error;
   ASSERT_EQ(o->metrics.count("ate_rmse_m"), 1u) << o->error;

@@ -153,6 +153,9 @@ TEST(CalibE2E, BadInputNamesTheProblemAndKeepsWhatWasDone) {
   Result<RigCalibrationSummary> s = CalibrateRig(rec.log, other, out, o);
   ASSERT_FALSE(s.ok());
   EXPECT_NE(s.status().message().find("never sees the target"), std::string::npos) << s.status().message();
+  // ... with what to do about it: how to record, and for how long.
+  EXPECT_NE(s.status().message().find("Record again, longer"), std::string::npos) << s.status().message();
+  EXPECT_NE(s.status().message().find("about 60 s for four cameras"), std::string::npos) << s.status().message();
   EXPECT_TRUE(testing::PathExists(out + "/detections.json"));  // Detection is kept.
   // --imu with a missing noise file.
   o.imu_file = "/nonexistent/imu.yaml";

@@ -71,4 +71,38 @@ TEST(Extrinsics, ACameraThatNeverSharesTheTargetIsNamed) {
 }
 
 }  // namespace
+// The detection summary says per camera how many views it had and how much of its image their
+// corners covered, and what to record more of: a camera that saw the target in few frame sets, one
+// whose corners stayed in the middle of its image. A camera with plenty of both gets no advice.
+TEST(Detections, SummaryAdvisesWhatToRecordMoreOf) {
+  RecordingDetections det;
+  det.cameras = {0, 1, 2};
+  det.widths = {640, 640, 640};
+  det.heights = {400, 400, 400};
+  for (int f = 0; f < 100; ++f) det.t_ns.push_back(1'000'000'000LL + f * 50'000'000LL);
+  det.views.assign(3, std::vector<TargetObservation>(100));
+  for (int f = 0; f < 100; ++f) {
+    TargetObservation spread, centre;
+    for (int k = 0; k < 16; ++k) {
+      spread.ids.push_back(k);
+      spread.corners.emplace_back(20 + 600.0 * ((f * 7 + k * 13) % 64) / 64, 10 + 380.0 * ((f * 11 + k * 5) % 64) / 64);
+      centre.ids.push_back(k);
+      centre.corners.emplace_back(300 + 40.0 * k / 16, 180 + 40.0 * (f % 16) / 16);
+    }
+    spread.tags = centre.tags = 4;
+    det.views[0][f] = spread;
+    det.views[2][f] = centre;
+    if (f % 10 == 0) det.views[1][f] = spread;  // 10 views only.
+  }
+  const std::string s = det.Summary();
+  EXPECT_NE(s.find("cam0: target in 100 of 100 frame sets"), std::string::npos) << s;
+  EXPECT_NE(s.find("cam1: target in 10 of 100 frame sets"), std::string::npos) << s;
+  EXPECT_NE(s.find("to record more of"), std::string::npos) << s;
+  EXPECT_NE(s.find("cam1 saw the target in 10 frame sets only: record longer"), std::string::npos) << s;
+  EXPECT_NE(s.find("cam2's corners cover"), std::string::npos) << s;
+  EXPECT_EQ(s.find("cam0 saw"), std::string::npos) << s;
+  EXPECT_EQ(s.find("cam0's corners"), std::string::npos) << s;
+  EXPECT_NE(s.find("(5 s recorded)"), std::string::npos) << s;
+}
+
 }  // namespace omni::calibration

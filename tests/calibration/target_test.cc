@@ -72,7 +72,7 @@ TEST(Target, BadFilesNameTheKey) {
     std::string text, expect;
   };
   const Case cases[] = {
-      {"target_type: 'aprilgrid'\ntagCols: 6\ntagRows: 6\ntagSize: 0.088\ntagSpaceing: 0.3\n", "tagSpacing"},   // Missing.
+      {"target_type: 'aprilgrid'\ntagCols: 6\ntagRows: 6\ntagSize: 0.088\ntagSpaceing: 0.3\n", "tagSpacing"},  // Missing.
       {"target_type: 'aprilgrid'\ntagCols: 6\ntagRows: 6\ntagSize: 0.088\ntagSpacing: 0.3\ncolour: red\n", "unknown key 'colour'"},
       {"target_type: 'aprilgrid'\ntagCols: 6.5\ntagRows: 6\ntagSize: 0.088\ntagSpacing: 0.3\n", "tagCols"},
       {"target_type: 'aprilgrid'\ntagCols: 6\ntagRows: 6\ntagSize: -1\ntagSpacing: 0.3\n", "tagSize"},

@@ -9,10 +9,10 @@
 
 #include <nlohmann/json.hpp>
 
-#include "omni/evaluation/cloud_metrics.h"
-#include "omni/evaluation/trajectory_eval.h"
 #include "omni/core/file_util.h"
 #include "omni/core/time.h"
+#include "omni/evaluation/cloud_metrics.h"
+#include "omni/evaluation/trajectory_eval.h"
 #include "test_data.h"
 
 namespace omni::evaluation {
@@ -146,8 +146,8 @@ TEST(Associate, DroppedAndJitteredStamps) {
 
 // evo's matching_time_indices written out as evo does it: for each stamp of the shorter, argmin of
 // |t_long + offset - t| over every stamp of the longer (the first of equal ones).
-std::vector<std::pair<size_t, size_t>> EvoMatches(const std::vector<StampedPose>& shorter, const std::vector<StampedPose>& longer,
-                                                  int64_t offset_long, int64_t max_diff) {
+std::vector<std::pair<size_t, size_t>> EvoMatches(const std::vector<StampedPose>& shorter, const std::vector<StampedPose>& longer, int64_t offset_long,
+                                                  int64_t max_diff) {
   std::vector<std::pair<size_t, size_t>> out;
   for (size_t i = 0; i < shorter.size(); ++i) {
     size_t best = 0;
@@ -165,7 +165,7 @@ TEST(Associate, RepeatedAndOutOfOrderStampsAsEvo) {
   std::mt19937 rng(7);
   std::vector<StampedPose> ref = Loop(1500);
   for (size_t i = 1; i < ref.size(); ++i) {
-    if (rng() % 17 == 0) ref[i].t_ns = ref[i - 1].t_ns;                      // Repeated.
+    if (rng() % 17 == 0) ref[i].t_ns = ref[i - 1].t_ns;                                  // Repeated.
     if (rng() % 41 == 0 && i + 1 < ref.size()) std::swap(ref[i].t_ns, ref[i + 1].t_ns);  // Out of order.
   }
   std::vector<StampedPose> est;
@@ -182,8 +182,7 @@ TEST(Associate, RepeatedAndOutOfOrderStampsAsEvo) {
       ASSERT_TRUE(a.ok());
       const bool est_longer = e.size() > r.size();
       const int64_t off = SecondsToNs(offset_s);
-      const auto expected = est_longer ? EvoMatches(r, e, off, SecondsToNs(o.max_diff_s))
-                                       : EvoMatches(e, r, -off, SecondsToNs(o.max_diff_s));
+      const auto expected = est_longer ? EvoMatches(r, e, off, SecondsToNs(o.max_diff_s)) : EvoMatches(e, r, -off, SecondsToNs(o.max_diff_s));
       ASSERT_EQ(a->ref.size(), expected.size()) << offset_s << " " << swap;
       for (size_t k = 0; k < expected.size(); ++k) {
         const StampedPose& want_ref = est_longer ? r[expected[k].first] : r[expected[k].second];

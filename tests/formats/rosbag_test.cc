@@ -56,7 +56,8 @@ class Ros1Bag : public ::testing::Test {
   void SetUp() override {
     if (ok_) return;
     const char* v = std::getenv("OMNI_REQUIRE_INTEROP");
-    if (v && std::string(v) == "1") FAIL() << "OMNI_REQUIRE_INTEROP=1 but python3-rosbag could not write the bags (scripts/setup installs it): " << *ReadFileToString(*dir_ + "/py.err");
+    if (v && std::string(v) == "1")
+      FAIL() << "OMNI_REQUIRE_INTEROP=1 but python3-rosbag could not write the bags (scripts/setup installs it): " << *ReadFileToString(*dir_ + "/py.err");
     GTEST_SKIP() << "python3-rosbag is missing (scripts/setup installs it)";
   }
   static std::string* dir_;
@@ -92,14 +93,18 @@ TEST_F(Ros1Bag, ReadsEveryCompressionAsWritten) {
     EXPECT_NE(info.ConnectionsOf("/imu0")[0]->message_definition.find("geometry_msgs/Vector3 angular_velocity"), std::string::npos);
     // The IMU values, in order, exactly as written.
     size_t k = 0;
-    ASSERT_TRUE((*bag)->Read([&](const BagConnection&, int64_t, std::string_view data) -> Status {
-                    OMNI_ASSIGN_OR_RETURN(const ros1::Imu imu, ros1::DecodeImu(data));
-                    const auto& want = m["imu"][k++];
-                    EXPECT_EQ(imu.sample.t_ns, want[0].get<int64_t>());
-                    EXPECT_EQ(imu.sample.gyro.x(), want[1].get<double>());
-                    EXPECT_EQ(imu.sample.accel.y(), want[5].get<double>());
-                    return Status::Ok();
-                  }, {"/imu0"}).ok());
+    ASSERT_TRUE((*bag)
+                    ->Read(
+                        [&](const BagConnection&, int64_t, std::string_view data) -> Status {
+                          OMNI_ASSIGN_OR_RETURN(const ros1::Imu imu, ros1::DecodeImu(data));
+                          const auto& want = m["imu"][k++];
+                          EXPECT_EQ(imu.sample.t_ns, want[0].get<int64_t>());
+                          EXPECT_EQ(imu.sample.gyro.x(), want[1].get<double>());
+                          EXPECT_EQ(imu.sample.accel.y(), want[5].get<double>());
+                          return Status::Ok();
+                        },
+                        {"/imu0"})
+                    .ok());
     EXPECT_EQ(k, m["imu"].size());
   }
 }
@@ -140,9 +145,9 @@ TEST_F(Ros1Bag, ImportMakesFrameSetsByStampAndCopiesImuAndPoses) {
   ASSERT_TRUE(sum.ok()) << sum.status().ToString();
   const int frames = m["frames"].get<int>();
   EXPECT_EQ(sum->frame_sets, static_cast<uint64_t>(frames));
-  EXPECT_EQ(sum->incomplete_frame_sets, 1u);  // cam1 misses one frame.
+  EXPECT_EQ(sum->incomplete_frame_sets, 1u);                       // cam1 misses one frame.
   EXPECT_EQ(sum->camera_topics[1], "/cam1/image_raw/compressed");  // Found from the camchain's /cam1/image_raw.
-  EXPECT_NEAR(sum->max_spread_ms, 1.0, 1e-3);  // The script rounds its float stamps to about 0.1 us.
+  EXPECT_NEAR(sum->max_spread_ms, 1.0, 1e-3);                      // The script rounds its float stamps to about 0.1 us.
   EXPECT_EQ(sum->imu_samples, m["imu"].size());
   // Nothing is dropped or changed silently: /tf is named as not imported (with how to evaluate
   // against it), /odom as converted to a PoseStamped, in the summary's text too.
@@ -311,14 +316,18 @@ TEST_F(Ros2Bag, McapAndSqliteBagsReadAsWritten) {
     }
     EXPECT_EQ(info.ConnectionsOf("/imu0")[0]->type, "sensor_msgs/msg/Imu");
     size_t k = 0;
-    ASSERT_TRUE((*bag)->Read([&](const BagConnection& c, int64_t, std::string_view data) -> Status {
-                    OMNI_ASSIGN_OR_RETURN(const ImuSample s, DecodeImuMessage(c.type, data));
-                    const auto& want = (*manifest_)["imu"][k++];
-                    EXPECT_EQ(s.t_ns, std::stoll(want[0].get<std::string>()));
-                    EXPECT_EQ(s.gyro.x(), want[1].get<double>());
-                    EXPECT_EQ(s.accel.y(), want[5].get<double>());
-                    return Status::Ok();
-                  }, {"/imu0"}).ok());
+    ASSERT_TRUE((*bag)
+                    ->Read(
+                        [&](const BagConnection& c, int64_t, std::string_view data) -> Status {
+                          OMNI_ASSIGN_OR_RETURN(const ImuSample s, DecodeImuMessage(c.type, data));
+                          const auto& want = (*manifest_)["imu"][k++];
+                          EXPECT_EQ(s.t_ns, std::stoll(want[0].get<std::string>()));
+                          EXPECT_EQ(s.gyro.x(), want[1].get<double>());
+                          EXPECT_EQ(s.accel.y(), want[5].get<double>());
+                          return Status::Ok();
+                        },
+                        {"/imu0"})
+                    .ok());
     EXPECT_EQ(k, (*manifest_)["imu"].size());
   }
   EXPECT_FALSE(OpenBag(*dir_ + "/nothere").ok());

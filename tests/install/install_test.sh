@@ -42,6 +42,14 @@ fi
 grep -q "$tmp/prefix/share/omnikit/hw/omninxt/imu.yaml" out.txt || { cat out.txt; fail "the error does not name the installed file"; }
 cp imu.good "$tmp/prefix/share/omnikit/hw/omninxt/imu.yaml"
 
+echo "== the guides: installed, and the first flight's runnable blocks against the installed omni alone"
+for f in share/doc/omnikit/guide/first-flight.md share/doc/omnikit/reference/commands.md share/omnikit/hw/targets/aprilgrid_6x6.yaml \
+         share/omnikit/batch_vio/presets/fine.yaml; do
+  [[ -e "$tmp/prefix/$f" ]] || fail "cmake --install did not install $f"
+done
+PATH="$tmp/prefix/bin:$PATH" OMNI_BIN_DIR=installed /usr/bin/python3 "$src/scripts/test_docs" --page guide/first-flight.md ||
+  fail "the first-flight guide does not run against the installed omni"
+
 echo "== the Debian package"
 "$src/scripts/package" "$build" | tee "$tmp/package.txt"
 deb=$(sed -n 's/^package: //p' "$tmp/package.txt")

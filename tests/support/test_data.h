@@ -6,8 +6,8 @@
 
 #include <gtest/gtest.h>
 
-#include <string>
 #include <sys/stat.h>
+#include <string>
 
 namespace omni::testing {
 
@@ -26,13 +26,23 @@ std::string MakeTempDir();
 // Runs a shell command; returns its exit code and stores stdout and stderr together in *output.
 int RunCommand(const std::string& command, std::string* output);
 
+// `BINARY ARGS` (a test's OMNI_BINARY): its exit code, and stdout and stderr together.
+struct CommandRun {
+  int exit_code = 0;
+  std::string output;
+};
+inline CommandRun RunBinary(const std::string& binary, const std::string& args) {
+  CommandRun r;
+  r.exit_code = RunCommand(binary + " " + args, &r.output);
+  return r;
+}
+
 }  // namespace omni::testing
 
 // Skips the current test when a shared-data path is missing.
-#define OMNI_REQUIRE_DATA(path)                                                                  \
-  do {                                                                                           \
-    if (!::omni::testing::PathExists(path)) {                                                    \
-      GTEST_SKIP() << "shared test data not found: " << (path)                                   \
-                   << " (CI provides ../shared/data beside the checkout; this test needs it)";   \
-    }                                                                                            \
+#define OMNI_REQUIRE_DATA(path)                                                                                                            \
+  do {                                                                                                                                     \
+    if (!::omni::testing::PathExists(path)) {                                                                                              \
+      GTEST_SKIP() << "shared test data not found: " << (path) << " (CI provides ../shared/data beside the checkout; this test needs it)"; \
+    }                                                                                                                                      \
   } while (false)

@@ -34,11 +34,11 @@ struct SweepLog {
 };
 
 struct SlurmOptions {
-  std::string partition;       // Empty: the cluster's default.
+  std::string partition;  // Empty: the cluster's default.
   std::string time = "01:00:00";
   std::string mem = "4G";
   int cpus_per_task = 1;
-  int max_concurrent = 0;      // --array=...%M; 0: no limit.
+  int max_concurrent = 0;  // --array=...%M; 0: no limit.
 };
 
 // One override: a step ("vio", "depth"), a key (a config path such as "frontend.max_features",
@@ -55,7 +55,7 @@ struct Sweep {
   std::string path;  // The sweep file (absolute).
   std::string name;
   std::vector<SweepLog> logs;
-  std::vector<std::string> steps;  // "vio", "depth", "eval".
+  std::vector<std::string> steps;        // "vio", "depth", "eval".
   std::string vio_config, depth_config;  // Base configs (absolute; empty: defaults).
   std::string vio_cameras;               // Empty: all.
   int depth_every = 1;
@@ -68,9 +68,9 @@ struct Sweep {
 
 struct Job {
   int index = 0;
-  std::string name;       // Folder name: "007_flight3_p2".
+  std::string name;  // Folder name: "007_flight3_p2".
   int log_index = 0;
-  int param_set = 0;      // Index into the grid's combinations.
+  int param_set = 0;                                        // Index into the grid's combinations.
   std::vector<std::pair<std::string, std::string>> params;  // Axis name -> value (YAML text).
 };
 

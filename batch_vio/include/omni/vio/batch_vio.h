@@ -46,8 +46,8 @@ struct BatchVioOptions {
   double oracle_noise_px = 0;
   uint64_t oracle_seed = 1;
   bool allow_damaged = false;  // Process a damaged log (formats::CheckLogIntact) instead of refusing it.
-  bool strict = false;  // A message that does not decode ends the run (default: skipped, counted); so does a rig whose T_cn_cnm1 contradicts T_cam_imu
-                        // (default: a warning).
+  bool strict = false;         // A message that does not decode ends the run (default: skipped, counted); so does a rig whose T_cn_cnm1 contradicts T_cam_imu
+                               // (default: a warning).
   std::function<void(int64_t done_ns, int64_t span_ns, const std::string& detail)> progress;
 };
 

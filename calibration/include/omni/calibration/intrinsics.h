@@ -108,9 +108,9 @@ Result<std::string> CompareRigs(const Rig& reference, const Rig& other, double m
 struct CameraComparison {
   int camera = 0;
   double projection_rms_px = 0, projection_max_px = 0;
-  double chain_mm = NAN, chain_deg = NAN;      // T_cn_cnm1.
-  double imu_mm = NAN, imu_deg = NAN;          // T_cam_imu.
-  double time_shift_ms = NAN;                  // timeshift_cam_imu, other - reference.
+  double chain_mm = NAN, chain_deg = NAN;  // T_cn_cnm1.
+  double imu_mm = NAN, imu_deg = NAN;      // T_cam_imu.
+  double time_shift_ms = NAN;              // timeshift_cam_imu, other - reference.
 };
 struct RigComparison {
   std::vector<CameraComparison> cameras;

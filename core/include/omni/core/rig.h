@@ -31,13 +31,13 @@ struct ImuNoise {
 };
 
 struct RigCamera {
-  std::string name;                           // Key in the file: "cam0", ...
-  std::shared_ptr<const CameraModel> model;   // Never null in a loaded rig.
-  std::optional<SE3> T_cam_imu;               // Camera from IMU, when the file has it.
-  std::optional<SE3> T_cn_cnm1;               // This camera from the previous one, when given.
-  double timeshift_cam_imu_s = 0.0;           // t_imu = t_cam + timeshift (Kalibr), seconds.
+  std::string name;                          // Key in the file: "cam0", ...
+  std::shared_ptr<const CameraModel> model;  // Never null in a loaded rig.
+  std::optional<SE3> T_cam_imu;              // Camera from IMU, when the file has it.
+  std::optional<SE3> T_cn_cnm1;              // This camera from the previous one, when given.
+  double timeshift_cam_imu_s = 0.0;          // t_imu = t_cam + timeshift (Kalibr), seconds.
   std::string rostopic;
-  std::vector<int> overlaps;                  // Kalibr cam_overlaps (indices of other cameras).
+  std::vector<int> overlaps;  // Kalibr cam_overlaps (indices of other cameras).
 };
 
 struct Rig {

@@ -26,11 +26,11 @@
 namespace omni::evaluation {
 
 struct CloudEvalOptions {
-  double max_range_m = 0.0;        // Crop both clouds to this distance from the origin (0: off).
-  bool use_box = false;            // Crop both clouds to [box_min, box_max].
+  double max_range_m = 0.0;  // Crop both clouds to this distance from the origin (0: off).
+  bool use_box = false;      // Crop both clouds to [box_min, box_max].
   Eigen::Vector3d box_min = Eigen::Vector3d::Constant(-1e9);
   Eigen::Vector3d box_max = Eigen::Vector3d::Constant(1e9);
-  bool icp = false;                // Refine the estimate onto the reference with ICP (PCL) first.
+  bool icp = false;  // Refine the estimate onto the reference with ICP (PCL) first.
   int icp_max_iterations = 50;
   double icp_max_correspondence_m = 0.5;
   double max_dist_m = 1.0;         // Estimated points farther from the reference are outliers.
@@ -52,11 +52,11 @@ inline constexpr double kMinNearFraction = 0.3;
 
 struct CloudEvalResult {
   CloudEvalOptions options;
-  size_t n_ref = 0, n_est = 0;     // After cropping.
-  size_t outliers = 0;             // Estimated points beyond max_dist_m.
+  size_t n_ref = 0, n_est = 0;  // After cropping.
+  size_t outliers = 0;          // Estimated points beyond max_dist_m.
   Eigen::Matrix4d T_icp = Eigen::Matrix4d::Identity();
   bool icp_converged = false;
-  ErrorStatistics accuracy;        // Metres.
+  ErrorStatistics accuracy;  // Metres.
   double accuracy_p90 = 0, accuracy_p95 = 0, accuracy_p99 = 0;
   double completeness = 0;         // [0, 1].
   ErrorStatistics bias;            // Signed metres (min/max signed; rmse of the signed values).
@@ -76,7 +76,6 @@ struct CloudEvalResult {
 // VIO poses into the reference's frame).
 void ApplyAlignment(const AlignmentResult& alignment, formats::PointCloud* cloud);
 
-Result<CloudEvalResult> EvaluateCloud(const formats::PointCloud& ref, const formats::PointCloud& est,
-                                      const CloudEvalOptions& options);
+Result<CloudEvalResult> EvaluateCloud(const formats::PointCloud& ref, const formats::PointCloud& est, const CloudEvalOptions& options);
 
 }  // namespace omni::evaluation

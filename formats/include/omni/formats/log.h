@@ -31,15 +31,15 @@ namespace omni::formats {
 inline constexpr const char* kImuTopic = "/imu0";
 inline constexpr const char* kMocapTopic = "/mocap/pose";
 // The results topics omni vio / omni depth write and omni live writes alike.
-inline constexpr const char* kVioOdometryTopic = "/vio/odometry";          // Per frame.
-inline constexpr const char* kVioImuOdometryTopic = "/vio/odometry_imu";   // Per IMU sample.
+inline constexpr const char* kVioOdometryTopic = "/vio/odometry";         // Per frame.
+inline constexpr const char* kVioImuOdometryTopic = "/vio/odometry_imu";  // Per IMU sample.
 inline constexpr const char* kVioTracksTopic = "/vio/tracks";
 inline constexpr const char* kVioLandmarksTopic = "/vio/landmarks";
-inline constexpr const char* kDepthPointsTopic = "/depth/points";          // Body-frame clouds per frame set.
-inline constexpr const char* kMapPointsTopic = "/map/points";              // The world map as it grows (live).
+inline constexpr const char* kDepthPointsTopic = "/depth/points";  // Body-frame clouds per frame set.
+inline constexpr const char* kMapPointsTopic = "/map/points";      // The world map as it grows (live).
 inline constexpr const char* kRigAttachment = "rig/camchain.yaml";
 inline constexpr const char* kImuAttachment = "rig/imu.yaml";
-std::string CameraTopic(int cam);             // "/cam<cam>/image_raw".
+std::string CameraTopic(int cam);  // "/cam<cam>/image_raw".
 // The camera index of a camera topic, or -1.
 int CameraIndexOfTopic(const std::string& topic);
 
@@ -59,7 +59,7 @@ struct CameraImage {
 
 struct FrameSet {
   enum class Integrity { kComplete, kIncomplete, kMismatched };
-  int64_t t_ns = 0;                                 // The trigger stamp.
+  int64_t t_ns = 0;                                // The trigger stamp.
   std::vector<std::optional<CameraImage>> images;  // One slot per rig camera; empty = missing.
   Integrity integrity = Integrity::kComplete;
 };
@@ -78,24 +78,21 @@ class LogWriter {
  public:
   // Creates `path` (through a temporary name; the file appears under `path` only when Close()
   // succeeds, so an interrupted write never leaves a file that looks complete) and attaches the rig.
-  static Result<std::unique_ptr<LogWriter>> Create(const std::string& path, const Rig& rig,
-                                                   const LogWriterOptions& options = {});
+  static Result<std::unique_ptr<LogWriter>> Create(const std::string& path, const Rig& rig, const LogWriterOptions& options = {});
   ~LogWriter();
 
   // All present images are written with the set's stamp. images.size() must equal the rig's
   // camera count.
   Status WriteFrameSet(const FrameSet& set);
   Status WriteImu(const ImuSample& sample);
-  Status WritePose(const std::string& topic, int64_t t_ns, const SE3& T_world_body,
-                   const std::string& frame_id = "world");
+  Status WritePose(const std::string& topic, int64_t t_ns, const SE3& T_world_body, const std::string& frame_id = "world");
   // A nav_msgs/Odometry: pose T_world_body, velocity (given in the world frame, written in the
   // body frame as the message defines), angular rate in the body frame.
-  Status WriteOdometry(const std::string& topic, int64_t t_ns, const SE3& T_world_body, const Eigen::Vector3d& v_world,
-                       const Eigen::Vector3d& omega_body, const std::string& frame_id = "world",
-                       const std::string& child_frame_id = "imu");
+  Status WriteOdometry(const std::string& topic, int64_t t_ns, const SE3& T_world_body, const Eigen::Vector3d& v_world, const Eigen::Vector3d& omega_body,
+                       const std::string& frame_id = "world", const std::string& child_frame_id = "imu");
   // A sensor_msgs/PointCloud2 (x, y, z float32, plus the scalar field as float32 when present).
-  Status WritePointCloud(const std::string& topic, int64_t t_ns, const std::vector<Eigen::Vector3f>& points,
-                         const std::vector<float>& scalars, const std::string& scalar_name, const std::string& frame_id);
+  Status WritePointCloud(const std::string& topic, int64_t t_ns, const std::vector<Eigen::Vector3f>& points, const std::vector<float>& scalars,
+                         const std::string& scalar_name, const std::string& frame_id);
   // Any sensor_msgs/PointCloud2 (fields of the caller's choosing: feature tracks, ...).
   Status WritePointCloud2(const std::string& topic, int64_t t_ns, const ros2::PointCloud2& msg);
   // A sensor_msgs/TimeReference: the measurement stamped t_ns (host) was stamped ref_ns by `source`.
@@ -185,8 +182,7 @@ class LogReader {
   // to its stamp and before any later one. Topics without a callback are not read at all. A
   // message that does not decode is skipped (a warning, Callbacks::skipped) or, with
   // LogReaderOptions::strict, ends the read with an error naming its topic and time.
-  Status Read(const Callbacks& callbacks, int64_t start_ns = 0,
-              int64_t end_ns = std::numeric_limits<int64_t>::max()) const;
+  Status Read(const Callbacks& callbacks, int64_t start_ns = 0, int64_t end_ns = std::numeric_limits<int64_t>::max()) const;
 
  private:
   LogReader() : rig_(NotFoundError("no rig")) {}

@@ -17,7 +17,7 @@ struct TopicInfo {
   std::string schema;    // Schema name ("" for schemaless channels).
   std::string encoding;  // Message encoding.
   uint64_t count = 0;
-  double rate_hz = 0;    // (count - 1) / (last - first); 0 for fewer than two messages.
+  double rate_hz = 0;  // (count - 1) / (last - first); 0 for fewer than two messages.
   int64_t first_ns = 0;
   int64_t last_ns = 0;
 };
@@ -31,16 +31,16 @@ struct LogInfo {
   uint64_t chunk_count = 0;
   std::string compression;  // "zstd", "lz4", "none", or "mixed".
   std::vector<TopicInfo> topics;
-  bool has_summary = false;   // The file's summary section was usable.
-  bool has_rig = false;       // The rig calibration is attached.
+  bool has_summary = false;  // The file's summary section was usable.
+  bool has_rig = false;      // The rig calibration is attached.
   uint64_t frame_sets_complete = 0;
   uint64_t frame_sets_incomplete = 0;
   uint64_t frame_sets_mismatched = 0;
   uint64_t imu_samples = 0;
-  uint64_t imu_gaps = 0;          // Intervals longer than 1.5 nominal periods.
+  uint64_t imu_gaps = 0;  // Intervals longer than 1.5 nominal periods.
   int64_t imu_max_gap_ns = 0;
-  bool crc_ok = true;             // No CRC mismatch anywhere (when checked).
-  bool checked = false;           // Every byte read (CRCs, stamps); else from the summary and indexes.
+  bool crc_ok = true;                                             // No CRC mismatch anywhere (when checked).
+  bool checked = false;                                           // Every byte read (CRCs, stamps); else from the summary and indexes.
   std::vector<std::pair<std::string, mcap::StringMap>> metadata;  // Metadata records (the recorder's summary).
   std::vector<std::string> problems;
 
@@ -68,14 +68,12 @@ struct RecoverSummary {
   uint64_t metadata_saved = 0;
   int64_t saved_start_ns = 0;
   int64_t saved_end_ns = 0;
-  std::vector<McapLostSpan> lost;          // What could not be saved.
-  int64_t messages_declared = -1;          // From the damaged file's statistics, when it had them.
+  std::vector<McapLostSpan> lost;  // What could not be saved.
+  int64_t messages_declared = -1;  // From the damaged file's statistics, when it had them.
   std::vector<std::string> problems;
-  std::string compression;                 // Of the rebuilt file's chunks ("lz4", "zstd", "none").
-  bool compression_kept = false;           // The input's, as found in its first chunk.
-  bool anything_lost() const {
-    return !lost.empty() || (messages_declared >= 0 && static_cast<uint64_t>(messages_declared) > messages_saved);
-  }
+  std::string compression;        // Of the rebuilt file's chunks ("lz4", "zstd", "none").
+  bool compression_kept = false;  // The input's, as found in its first chunk.
+  bool anything_lost() const { return !lost.empty() || (messages_declared >= 0 && static_cast<uint64_t>(messages_declared) > messages_saved); }
   std::string ToText() const;
 };
 
@@ -83,7 +81,6 @@ struct RecoverSummary {
 // recover, in the original order, under a fresh summary. The output is written to a temporary name
 // and moved into place when complete. With keep_compression the chunks are compressed as the
 // input's first chunk is (options.compression where it has none), else with options.compression.
-Result<RecoverSummary> RecoverLog(const std::string& in_path, const std::string& out_path,
-                                  const McapWriterOptions& options = {}, bool keep_compression = true);
+Result<RecoverSummary> RecoverLog(const std::string& in_path, const std::string& out_path, const McapWriterOptions& options = {}, bool keep_compression = true);
 
 }  // namespace omni::formats

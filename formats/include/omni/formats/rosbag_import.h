@@ -18,13 +18,13 @@
 namespace omni::formats {
 
 struct RosbagImportOptions {
-  std::vector<std::string> bags;          // ROS 1 bag files, read in this order.
-  std::string calib_path;                 // Kalibr camchain(-imucam) (or any calibration OmniKit loads).
-  std::string imu_path;                   // Kalibr IMU noise file (optional).
+  std::vector<std::string> bags;           // ROS 1 bag files, read in this order.
+  std::string calib_path;                  // Kalibr camchain(-imucam) (or any calibration OmniKit loads).
+  std::string imu_path;                    // Kalibr IMU noise file (optional).
   std::vector<std::string> camera_topics;  // One per camera of the calibration; empty: their rostopic fields.
-  std::string imu_topic;                  // Empty: the bag's only sensor_msgs/Imu topic (none: no IMU, a warning).
-  std::vector<std::string> pose_topics;   // Empty: every pose-type topic of the bag.
-  double set_tolerance_s = 0.005;         // Image stamps closer than this are one frame set.
+  std::string imu_topic;                   // Empty: the bag's only sensor_msgs/Imu topic (none: no IMU, a warning).
+  std::vector<std::string> pose_topics;    // Empty: every pose-type topic of the bag.
+  double set_tolerance_s = 0.005;          // Image stamps closer than this are one frame set.
   LogWriterOptions log;
   Status Validate() const;
 };
@@ -34,12 +34,12 @@ struct RosbagImportSummary {
   std::vector<std::string> camera_topics;  // As resolved.
   std::string imu_topic;
   uint64_t frame_sets = 0;
-  uint64_t incomplete_frame_sets = 0;      // A set some camera lacks.
-  uint64_t spread_frame_sets = 0;          // Sets whose images' stamps differ (within the tolerance).
+  uint64_t incomplete_frame_sets = 0;  // A set some camera lacks.
+  uint64_t spread_frame_sets = 0;      // Sets whose images' stamps differ (within the tolerance).
   double max_spread_ms = 0;
   uint64_t images = 0, imu_samples = 0, poses = 0;
-  uint64_t undecodable = 0;                // Messages skipped because they did not decode (each in warnings).
-  uint64_t bytes_lost = 0;                 // Cut-off bag tails.
+  uint64_t undecodable = 0;  // Messages skipped because they did not decode (each in warnings).
+  uint64_t bytes_lost = 0;   // Cut-off bag tails.
   std::vector<std::string> warnings;
   // Every topic of the bags that the log does not carry as it was: "topic (type): why".
   std::vector<std::string> dropped;    // Not imported.
