@@ -39,26 +39,85 @@ void PrintStates(const batch::Plan& plan, const std::vector<batch::JobOutcome>& 
   }
 }
 
-}  // namespace
+using Fail = std::function<void(const Status&)>;
 
-void RegisterBatchCommands(CLI::App& app, int* exit_code) {
-  CLI::App* batch_cmd = app.add_subcommand("batch", std::string(CommandSummary("batch")));
-  batch_cmd->require_subcommand(1);
-  auto fail = [exit_code](const Status& s) {
+// A failure's message, and its exit code: 130 where it was stopped (Ctrl-C), else 1.
+Fail FailWith(int* exit_code) {
+  return [exit_code](const Status& s) {
     LogError("{}", s.message());
-    *exit_code = s.code() == StatusCode::kCancelled ? 130 : 1;
+    *exit_code = s.code() == StatusCode::kCancelled ? kExitInterrupted : kExitError;
   };
+}
 
-  struct RunArgs {
-    std::string sweep, out;
-    int jobs = 1;
-    bool slurm = false, wait = false, rerun_failed = false, dry_run = false;
-    std::string partition, time, mem;
-    int cpus_per_task = 0, max_concurrent = -1;
+struct RunArgs {
+  std::string sweep, out;
+  int jobs = 1;
+  bool slurm = false, wait = false, rerun_failed = false, dry_run = false;
+  std::string partition, time, mem;
+  int cpus_per_task = 0, max_concurrent = -1;
+};
+
+// --slurm: one job array over `todo`; with --wait, followed until every task has a result
+// (*followed: whether it was, so that the caller reports the states).
+Status RunOnSlurm(const RunArgs& ra, const batch::Plan& plan, const std::vector<int>& todo, bool* followed) {
+  *followed = false;
+  Result<std::string> id = batch::SubmitSlurm(plan, todo);
+  if (!id.ok()) return id.status();
+  std::cout << fmt::format("submitted Slurm job array {} ({} tasks); omni batch status {}\n", *id, todo.size(), plan.dir);
+  if (!ra.wait) return Status::Ok();
+  CatchStopSignals();
+  ProgressBar bar("batch");
+  int unknown_polls = 0;
+  while (!StopRequested()) {
+    Result<std::vector<batch::JobOutcome>> st = batch::JobStates(plan);
+    if (!st.ok()) return st.status();
+    int done = 0, active = 0;
+    for (int i : todo) {
+      const auto state = (*st)[i].state;
+      if (state == batch::JobState::kPending || state == batch::JobState::kRunning)
+        ++active;
+      else if (state != batch::JobState::kNotRun)
+        ++done;
+    }
+    bar.Update(static_cast<double>(done) / todo.size(), fmt::format("{} done, {} queued or running", done, active));
+    if (active == 0 && done == static_cast<int>(todo.size())) break;
+    // Tasks neither queued, running nor finished for half a minute: Slurm lost them.
+    unknown_polls = active == 0 ? unknown_polls + 1 : 0;
+    if (unknown_polls > 30) {
+      bar.Finish();
+      return (FailedPreconditionError(fmt::format("{} tasks are unknown to Slurm and have no result (omni batch status {})", todo.size() - done, plan.dir)));
+    }
+    std::this_thread::sleep_for(std::chrono::seconds(1));
+  }
+  bar.Finish();
+  if (StopRequested()) return CancelledError("stopped waiting (the Slurm jobs go on; omni batch cancel " + plan.dir + " stops them)");
+  *followed = true;
+  return Status::Ok();
+}
+
+// Locally, on --jobs worker processes with a progress bar.
+Status RunLocally(const RunArgs& ra, const batch::Plan& plan, const std::vector<int>& todo) {
+  CatchStopSignals();
+  ProgressBar bar("batch");
+  batch::PoolOptions po;
+  po.workers = ra.jobs;
+  po.cancel = &StopRequested();
+  po.progress = [&](const batch::PoolProgress& p) {
+    bar.Update(p.total ? static_cast<double>(p.done) / p.total : 1, fmt::format("{}/{} done, {} failed, {} running", p.done, p.total, p.failed, p.running));
   };
+  Result<batch::PoolSummary> r = batch::RunLocalPool(plan, todo, po);
+  bar.Finish();
+  if (!r.ok()) return r.status();
+  std::cout << fmt::format("{} jobs ran: {} ok, {} failed ({} skipped as finished)\n", r->ran, r->ok, r->failed, r->skipped);
+  return Status::Ok();
+}
+
+// omni batch run SWEEP.yaml --out DIR [--jobs N | --slurm [--wait]] [--rerun-failed] [--dry-run]
+void AddRun(CLI::App* batch_cmd, int* exit_code) {
+  const Fail fail = FailWith(exit_code);
   auto ra = std::make_shared<RunArgs>();
   CLI::App* run = batch_cmd->add_subcommand("run", "Expand a sweep into jobs (log x parameter set) and run them; finished jobs are skipped");
-  run->add_option("sweep", ra->sweep, "sweep file (YAML: logs, steps, configs, grid; see the README's Sweeps section)")->required();
+  run->add_option("sweep", ra->sweep, "sweep file (YAML: logs, steps, configs, grid; every key: docs/reference/sweep-schema.md)")->required();
   run->add_option("--out", ra->out, "sweep folder (jobs/, plan.json, results)")->required();
   run->add_option("--jobs,-j", ra->jobs, "local worker processes");
   run->add_flag("--slurm", ra->slurm, "submit one sbatch job array instead of running locally");
@@ -90,52 +149,10 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
     std::cout << fmt::format("sweep {}: {} log{} x {} parameter set{} = {} jobs in {}; {} to run\n", sweep->name, sweep->logs.size(),
                              sweep->logs.size() == 1 ? "" : "s", sets, sets == 1 ? "" : "s", jobs.size(), plan->dir, todo.size());
     if (ra->dry_run || todo.empty()) return;
-    if (ra->slurm) {
-      Result<std::string> id = batch::SubmitSlurm(*plan, todo);
-      if (!id.ok()) return fail(id.status());
-      std::cout << fmt::format("submitted Slurm job array {} ({} tasks); omni batch status {}\n", *id, todo.size(), plan->dir);
-      if (!ra->wait) return;
-      CatchStopSignals();
-      ProgressBar bar("batch");
-      int unknown_polls = 0;
-      while (!StopRequested()) {
-        Result<std::vector<batch::JobOutcome>> st = batch::JobStates(*plan);
-        if (!st.ok()) return fail(st.status());
-        int done = 0, active = 0;
-        for (int i : todo) {
-          const auto state = (*st)[i].state;
-          if (state == batch::JobState::kPending || state == batch::JobState::kRunning)
-            ++active;
-          else if (state != batch::JobState::kNotRun)
-            ++done;
-        }
-        bar.Update(static_cast<double>(done) / todo.size(), fmt::format("{} done, {} queued or running", done, active));
-        if (active == 0 && done == static_cast<int>(todo.size())) break;
-        // Tasks neither queued, running nor finished for half a minute: Slurm lost them.
-        unknown_polls = active == 0 ? unknown_polls + 1 : 0;
-        if (unknown_polls > 30) {
-          bar.Finish();
-          return fail(
-              FailedPreconditionError(fmt::format("{} tasks are unknown to Slurm and have no result (omni batch status {})", todo.size() - done, plan->dir)));
-        }
-        std::this_thread::sleep_for(std::chrono::seconds(1));
-      }
-      bar.Finish();
-      if (StopRequested()) return fail(CancelledError("stopped waiting (the Slurm jobs go on; omni batch cancel " + plan->dir + " stops them)"));
-    } else {
-      CatchStopSignals();
-      ProgressBar bar("batch");
-      batch::PoolOptions po;
-      po.workers = ra->jobs;
-      po.cancel = &StopRequested();
-      po.progress = [&](const batch::PoolProgress& p) {
-        bar.Update(p.total ? static_cast<double>(p.done) / p.total : 1, fmt::format("{}/{} done, {} failed, {} running", p.done, p.total, p.failed, p.running));
-      };
-      Result<batch::PoolSummary> r = batch::RunLocalPool(*plan, todo, po);
-      bar.Finish();
-      if (!r.ok()) return fail(r.status());
-      std::cout << fmt::format("{} jobs ran: {} ok, {} failed ({} skipped as finished)\n", r->ran, r->ok, r->failed, r->skipped);
-    }
+    bool followed = true;
+    s = ra->slurm ? RunOnSlurm(*ra, *plan, todo, &followed) : RunLocally(*ra, *plan, todo);
+    if (!s.ok()) return fail(s);
+    if (!followed) return;
     Result<std::vector<batch::JobOutcome>> st = batch::JobStates(*plan);
     if (!st.ok()) return fail(st.status());
     PrintStates(*plan, *st);
@@ -144,8 +161,11 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
     }
     if (*exit_code) LogError("some jobs did not succeed (omni batch run --rerun-failed retries them)");
   });
+}
 
-  // status, cancel, collect: a sweep folder's plan, then the action.
+// omni batch status|cancel|collect DIR: a sweep folder's plan, then the action.
+void AddDirCommands(CLI::App* batch_cmd, int* exit_code) {
+  const Fail fail = FailWith(exit_code);
   auto add_dir_command = [&](const char* name, const char* doc, std::function<Status(const batch::Plan&)> action) {
     auto dir = std::make_shared<std::string>();
     CLI::App* c = batch_cmd->add_subcommand(name, doc);
@@ -173,7 +193,11 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
                              c.html_path);
     return Status::Ok();
   });
+}
 
+// omni batch job DIR --index I
+void AddJob(CLI::App* batch_cmd, int* exit_code) {
+  const Fail fail = FailWith(exit_code);
   struct JobArgs {
     std::string dir;
     int index = -1;
@@ -187,10 +211,20 @@ void RegisterBatchCommands(CLI::App& app, int* exit_code) {
     Result<batch::JobState> st = batch::RunJob(ja->dir, ja->index, &StopRequested());
     if (!st.ok()) return fail(st.status());
     if (*st == batch::JobState::kCancelled)
-      *exit_code = 130;
+      *exit_code = kExitInterrupted;
     else if (*st != batch::JobState::kOk)
       *exit_code = 1;
   });
+}
+
+}  // namespace
+
+void RegisterBatchCommands(CLI::App& app, int* exit_code) {
+  CLI::App* batch_cmd = app.add_subcommand("batch", std::string(CommandSummary("batch")));
+  batch_cmd->require_subcommand(1);
+  AddRun(batch_cmd, exit_code);
+  AddDirCommands(batch_cmd, exit_code);
+  AddJob(batch_cmd, exit_code);
 }
 
 }  // namespace omni::apps

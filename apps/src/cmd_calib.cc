@@ -25,6 +25,7 @@
 #include <array>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <iostream>
 #include <sstream>
 
@@ -101,9 +102,10 @@ Status LoadTargetAndOptions(const CalibArgs& a, calibration::CalibrationTarget* 
 }  // namespace
 #endif
 
-void RegisterCalibCommands(CLI::App& app, int* exit_code) {
-  CLI::App* calib = app.add_subcommand("calib", std::string(CommandSummary("calib")));
-  calib->require_subcommand(1);
+namespace {
+
+// omni calib show FILE [--imu IMU.yaml]
+void AddShow(CLI::App* calib, int* exit_code) {
   CLI::App* show = calib->add_subcommand("show",
                                          "Print a readable summary of a calibration file (Kalibr camchain or IMU YAML, Basalt JSON, "
                                          "camodocal, EuRoC sensor.yaml): models, resolutions, baselines, field-of-view overlaps");
@@ -129,7 +131,10 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
     }
     std::cout << *file << ": " << DescribeRig(*rig);
   });
+}
 
+// omni calib extract LOG --out CAMCHAIN.yaml [--imu IMU.yaml]
+void AddExtract(CLI::App* calib, int* exit_code) {
   CLI::App* extract = calib->add_subcommand("extract",
                                             "Write the calibration a log carries as Kalibr files (camchain, IMU noise): to edit, "
                                             "or to pass to Kalibr tools and omni vio --camchain");
@@ -156,15 +161,20 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
     }
     std::cout << e->camchain << ": " << rig->num_cameras() << " cameras" << (e->imu.empty() ? "" : ", " + e->imu + ": IMU noise") << "\n";
   });
+}
+
 #ifndef OMNI_CALIB_FILES_ONLY
-  // Ceres warns through glog of every trust-region step that leaves a camera model's domain ("Step
-  // failed to evaluate": expected, the solver shrinks its step); the stages report their own outcome.
-  FLAGS_minloglevel = google::GLOG_ERROR;
-  auto fail_with = [exit_code](const Status& s) {
+// The commands that report a failure and set exit code 1.
+std::function<void(const Status&)> FailWith(int* exit_code) {
+  return [exit_code](const Status& s) {
     LogError("{}", s.message());
     *exit_code = 1;
   };
+}
 
+// omni calib run LOG --target T --out DIR ...
+void AddRun(CLI::App* calib, int* exit_code) {
+  const auto fail_with = FailWith(exit_code);
   CLI::App* run =
       calib->add_subcommand("run",
                             "Calibrate the rig from a recording of a target: detection, intrinsics, camera-camera extrinsics and (with --imu) cameras to IMU, "
@@ -201,7 +211,11 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
       LogWarning("report: {}", rep.status().message());
     }
   });
+}
 
+// omni calib detect LOG --target T --out DIR
+void AddDetect(CLI::App* calib, int* exit_code) {
+  const auto fail_with = FailWith(exit_code);
   CLI::App* detect = calib->add_subcommand("detect",
                                            "Detect the target in every camera image of a log (the calibration's first stage) and "
                                            "write detections.json and a coverage report");
@@ -224,7 +238,11 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
     std::cout << det->Summary() << d->out << "/detections.json\n";
     if (rep.ok()) std::cout << rep->html_path << ": coverage of each camera\n";
   });
+}
 
+// omni calib compare REFERENCE OTHER [--json F] [--fail-px|mm|deg|ms X]
+void AddCompare(CLI::App* calib, int* exit_code) {
+  const auto fail_with = FailWith(exit_code);
   CLI::App* compare = calib->add_subcommand("compare",
                                             "How far apart two calibrations of one rig are: projections, T_cn_cnm1, T_cam_imu, time shift "
                                             "(e.g. a calibration against the simulator's truth from omni calib extract)");
@@ -271,7 +289,11 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
     for (const std::string& o : over) LogWarning("beyond the threshold: {}", o);
     if (!over.empty()) *exit_code = kExitProblems;
   });
+}
 
+// omni calib target [--target T] --out F.svg|pdf
+void AddTarget(CLI::App* calib, int* exit_code) {
+  const auto fail_with = FailWith(exit_code);
   CLI::App* print = calib->add_subcommand("target",
                                           "Write a calibration target to print, true to scale (SVG or PDF, as Kalibr's "
                                           "kalibr_create_target_pdf): the grid, a margin and a caption with the size to check");
@@ -303,7 +325,11 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
                 << " (else put what you measured in the target file)\n";
     }
   });
+}
 
+// omni calib report DIR
+void AddReport(CLI::App* calib, int* exit_code) {
+  const auto fail_with = FailWith(exit_code);
   CLI::App* report = calib->add_subcommand("report", "Write report.html for a calibration folder (coverage, residuals, dropped views, extrinsics)");
   auto dir = std::make_shared<std::string>();
   report->add_option("DIR", *dir, "the --out folder of omni calib run or detect")->required();
@@ -312,6 +338,26 @@ void RegisterCalibCommands(CLI::App& app, int* exit_code) {
     if (!rep.ok()) return fail_with(rep.status());
     std::cout << rep->text << rep->html_path << "\n";
   });
+}
+
+#endif
+
+}  // namespace
+
+void RegisterCalibCommands(CLI::App& app, int* exit_code) {
+  CLI::App* calib = app.add_subcommand("calib", std::string(CommandSummary("calib")));
+  calib->require_subcommand(1);
+  AddShow(calib, exit_code);
+  AddExtract(calib, exit_code);
+#ifndef OMNI_CALIB_FILES_ONLY
+  // Ceres warns through glog of every trust-region step that leaves a camera model's domain ("Step
+  // failed to evaluate": expected, the solver shrinks its step); the stages report their own outcome.
+  FLAGS_minloglevel = google::GLOG_ERROR;
+  AddRun(calib, exit_code);
+  AddDetect(calib, exit_code);
+  AddCompare(calib, exit_code);
+  AddTarget(calib, exit_code);
+  AddReport(calib, exit_code);
 #endif
 }
 

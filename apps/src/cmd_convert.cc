@@ -12,12 +12,17 @@
 
 namespace omni::apps {
 
-void RegisterConvertCommands(CLI::App& app, int* exit_code) {
-  CLI::App* import = app.add_subcommand("import", std::string(CommandSummary("import")));
-  import->require_subcommand(1);
-  struct ImportArgs {
-    std::string dir, out, gt, compression = "lz4";
-  };
+namespace {
+
+struct ImportArgs {
+  std::string dir, out, gt, compression = "lz4";
+};
+struct ExportArgs {
+  std::string log, topic = formats::kMocapTopic, out;
+};
+
+// omni import euroc DIR --out LOG [--gt FILE] [--compression C]
+void AddImportEuroc(CLI::App* import, int* exit_code) {
   auto ia = std::make_shared<ImportArgs>();
   CLI::App* euroc = import->add_subcommand("euroc", "Import a EuRoC / ASL (or TUM-VI) folder: cameras, IMU, ground truth, calibration");
   euroc->add_option("DIR", ia->dir, "dataset folder (holding mav0/)")->required();
@@ -43,7 +48,10 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
     }
     std::cout << ia->out << ": " << r->ToText();
   });
+}
 
+// omni import rosbag BAG... --camchain CAMCHAIN [--imu IMU] [--topics ...] --out LOG
+void AddImportRosbag(CLI::App* import, int* exit_code) {
   struct RosbagArgs {
     formats::RosbagImportOptions o;
     std::string out, compression = "lz4";
@@ -84,12 +92,10 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
     }
     std::cout << ra->out << ": " << r->ToText();
   });
+}
 
-  CLI::App* exp = app.add_subcommand("export", std::string(CommandSummary("export")));
-  exp->require_subcommand(1);
-  struct ExportArgs {
-    std::string log, topic = formats::kMocapTopic, out;
-  };
+// omni export tum LOG [--topic T] --out FILE
+void AddExportTum(CLI::App* exp, int* exit_code) {
   auto ta = std::make_shared<ExportArgs>();
   CLI::App* tum = exp->add_subcommand("tum", "Write a pose topic (PoseStamped or Odometry) as a TUM trajectory");
   tum->add_option("LOG", ta->log, "log (.mcap)")->required();
@@ -118,7 +124,10 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
     }
     LogInfo("{} poses written to {}", poses.size(), ta->out);
   });
+}
 
+// omni export euroc LOG --out DIR
+void AddExportEuroc(CLI::App* exp, int* exit_code) {
   auto ea = std::make_shared<ExportArgs>();
   CLI::App* eu = exp->add_subcommand("euroc", "Write a log as a EuRoC / ASL folder (PNG images, CSV, sensor.yaml)");
   eu->add_option("LOG", ea->log, "log (.mcap)")->required();
@@ -132,6 +141,19 @@ void RegisterConvertCommands(CLI::App& app, int* exit_code) {
     }
     std::cout << ea->out << ": " << r->images << " images, " << r->imu_samples << " IMU samples, " << r->gt_poses << " ground-truth poses\n";
   });
+}
+
+}  // namespace
+
+void RegisterConvertCommands(CLI::App& app, int* exit_code) {
+  CLI::App* import = app.add_subcommand("import", std::string(CommandSummary("import")));
+  import->require_subcommand(1);
+  AddImportEuroc(import, exit_code);
+  AddImportRosbag(import, exit_code);
+  CLI::App* exp = app.add_subcommand("export", std::string(CommandSummary("export")));
+  exp->require_subcommand(1);
+  AddExportTum(exp, exit_code);
+  AddExportEuroc(exp, exit_code);
 }
 
 }  // namespace omni::apps

@@ -10,22 +10,85 @@
 
 namespace omni::apps {
 
+namespace {
+
+struct Args {
+  std::string scenario = "infinity", yaw = "fixed", rig = "hw/omninxt/fisheye_cams.yaml", imu = "hw/omninxt/imu.yaml";
+  std::string resolution, compression = "lz4", out, gt_cloud, gt_tum, target;
+  double target_distance = 0;
+  double duration = 0;
+  uint64_t seed = 1;
+  bool dark_wall = false, no_imu_noise = false;
+  double accel_bias = 0, gyro_bias = 0;
+  double time_offset = 0;
+  double max_speed = 1.0, max_accel = 0.6, mocap_noise = 0.0, exposure = 0.0;
+  double image_noise = sim::SimOptions().image_noise_sigma, exposure_variation = sim::SimOptions().exposure_variation;
+  bool no_vignetting = false;
+  int supersampling = 1, oracle_tracks = 0;
+  bool lidar = false, strict = false;
+};
+
+// The flags as the simulator's options (the target, when given, rendered onto its board).
+Result<sim::SimOptions> ToSimOptions(const Args& a) {
+  sim::SimOptions o;
+  o.seed = a.seed;
+  o.trajectory.duration_s = a.duration;
+  o.scene.dark_wall = a.dark_wall;
+  o.imu_noise = !a.no_imu_noise;
+  o.accel_turn_on_bias = a.accel_bias;
+  o.gyro_turn_on_bias = a.gyro_bias;
+  o.cam_imu_time_offset_s = a.time_offset;
+  o.trajectory.max_speed_mps = a.max_speed;
+  o.trajectory.max_accel_mps2 = a.max_accel;
+  o.mocap_noise_m = a.mocap_noise;
+  o.exposure_s = a.exposure;
+  o.image_noise_sigma = a.image_noise;
+  o.exposure_variation = a.exposure_variation;
+  o.vignetting = !a.no_vignetting;
+  o.supersampling = a.supersampling;
+  o.oracle_tracks = a.oracle_tracks;
+  o.lidar.enabled = a.lidar;
+  auto sc = sim::ScenarioFromString(a.scenario);
+  if (!sc.ok()) return sc.status().WithContext("--scenario");
+  o.trajectory.scenario = *sc;
+  auto yaw = sim::YawModeFromString(a.yaw);
+  if (!yaw.ok()) return yaw.status().WithContext("--yaw");
+  o.trajectory.yaw = *yaw;
+  auto comp = formats::CompressionFromString(a.compression);
+  if (!comp.ok()) return comp.status().WithContext("--compression");
+  o.compression = *comp;
+  if (!a.resolution.empty()) {
+    if (std::sscanf(a.resolution.c_str(), "%dx%d", &o.width, &o.height) != 2 || o.width <= 0 || o.height <= 0) {
+      return InvalidArgumentError("--resolution: expected WxH, got '" + a.resolution + "'");
+    }
+  }
+  if (o.trajectory.scenario == sim::Scenario::kCalibration && a.target.empty()) {
+    return InvalidArgumentError("--scenario calibration needs --target (a Kalibr target YAML or Basalt aprilgrid JSON)");
+  }
+  if (!a.target.empty()) {
+    Result<calibration::CalibrationTarget> target = calibration::CalibrationTarget::Load(a.target);
+    if (!target.ok()) return target.status();
+    Result<calibration::TargetImage> picture = calibration::RenderTargetImage(*target, 16);
+    if (!picture.ok()) return picture.status().WithContext(a.target);
+    const double distance = a.target_distance > 0 ? a.target_distance : 0.87 * target->Extent().maxCoeff();
+    auto board = std::make_shared<sim::Board>();
+    // The target's centre on the board pose's origin.
+    board->T_world_board =
+        sim::CalibrationBoardPose(sim::Trajectory::WithDefaults(o.trajectory), distance) * SE3(Eigen::Quaterniond::Identity(), -target->Center());
+    board->width = picture->width;
+    board->height = picture->height;
+    board->pixels = std::move(picture->pixels);
+    board->metres_per_pixel = picture->metres_per_pixel;
+    board->origin_px = picture->origin_px;
+    o.scene.board = board;
+    o.board_description = target->Summary();
+  }
+  return o;
+}
+
+}  // namespace
+
 void RegisterSimCommands(CLI::App& app, int* exit_code) {
-  struct Args {
-    std::string scenario = "infinity", yaw = "fixed", rig = "hw/omninxt/fisheye_cams.yaml", imu = "hw/omninxt/imu.yaml";
-    std::string resolution, compression = "lz4", out, gt_cloud, gt_tum, target;
-    double target_distance = 0;
-    double duration = 0;
-    uint64_t seed = 1;
-    bool dark_wall = false, no_imu_noise = false;
-    double accel_bias = 0, gyro_bias = 0;
-    double time_offset = 0;
-    double max_speed = 1.0, max_accel = 0.6, mocap_noise = 0.0, exposure = 0.0;
-    double image_noise = sim::SimOptions().image_noise_sigma, exposure_variation = sim::SimOptions().exposure_variation;
-    bool no_vignetting = false;
-    int supersampling = 1, oracle_tracks = 0;
-    bool lidar = false, strict = false;
-  };
   auto a = std::make_shared<Args>();
   CLI::App* sim = app.add_subcommand("sim", std::string(CommandSummary("sim")));
   sim->add_option("--scenario", a->scenario, "infinity, circle, random or calibration (hand-held motion in front of --target)")->capture_default_str();
@@ -65,59 +128,9 @@ void RegisterSimCommands(CLI::App& app, int* exit_code) {
       LogError("{}", s.message());
       *exit_code = 1;
     };
-    sim::SimOptions o;
-    o.seed = a->seed;
-    o.trajectory.duration_s = a->duration;
-    o.scene.dark_wall = a->dark_wall;
-    o.imu_noise = !a->no_imu_noise;
-    o.accel_turn_on_bias = a->accel_bias;
-    o.gyro_turn_on_bias = a->gyro_bias;
-    o.cam_imu_time_offset_s = a->time_offset;
-    o.trajectory.max_speed_mps = a->max_speed;
-    o.trajectory.max_accel_mps2 = a->max_accel;
-    o.mocap_noise_m = a->mocap_noise;
-    o.exposure_s = a->exposure;
-    o.image_noise_sigma = a->image_noise;
-    o.exposure_variation = a->exposure_variation;
-    o.vignetting = !a->no_vignetting;
-    o.supersampling = a->supersampling;
-    o.oracle_tracks = a->oracle_tracks;
-    o.lidar.enabled = a->lidar;
-    auto sc = sim::ScenarioFromString(a->scenario);
-    if (!sc.ok()) return fail(sc.status().WithContext("--scenario"));
-    o.trajectory.scenario = *sc;
-    auto yaw = sim::YawModeFromString(a->yaw);
-    if (!yaw.ok()) return fail(yaw.status().WithContext("--yaw"));
-    o.trajectory.yaw = *yaw;
-    auto comp = formats::CompressionFromString(a->compression);
-    if (!comp.ok()) return fail(comp.status().WithContext("--compression"));
-    o.compression = *comp;
-    if (!a->resolution.empty()) {
-      if (std::sscanf(a->resolution.c_str(), "%dx%d", &o.width, &o.height) != 2 || o.width <= 0 || o.height <= 0) {
-        return fail(InvalidArgumentError("--resolution: expected WxH, got '" + a->resolution + "'"));
-      }
-    }
-    if (o.trajectory.scenario == sim::Scenario::kCalibration && a->target.empty()) {
-      return fail(InvalidArgumentError("--scenario calibration needs --target (a Kalibr target YAML or Basalt aprilgrid JSON)"));
-    }
-    if (!a->target.empty()) {
-      Result<calibration::CalibrationTarget> target = calibration::CalibrationTarget::Load(a->target);
-      if (!target.ok()) return fail(target.status());
-      Result<calibration::TargetImage> picture = calibration::RenderTargetImage(*target, 16);
-      if (!picture.ok()) return fail(picture.status().WithContext(a->target));
-      const double distance = a->target_distance > 0 ? a->target_distance : 0.87 * target->Extent().maxCoeff();
-      auto board = std::make_shared<sim::Board>();
-      // The target's centre on the board pose's origin.
-      board->T_world_board =
-          sim::CalibrationBoardPose(sim::Trajectory::WithDefaults(o.trajectory), distance) * SE3(Eigen::Quaterniond::Identity(), -target->Center());
-      board->width = picture->width;
-      board->height = picture->height;
-      board->pixels = std::move(picture->pixels);
-      board->metres_per_pixel = picture->metres_per_pixel;
-      board->origin_px = picture->origin_px;
-      o.scene.board = board;
-      o.board_description = target->Summary();
-    }
+    Result<sim::SimOptions> opts = ToSimOptions(*a);
+    if (!opts.ok()) return fail(opts.status());
+    const sim::SimOptions& o = *opts;
     Result<Rig> rig = LoadRig(a->rig, a->imu);  // The default names the shipped rig (any working folder).
     if (!rig.ok()) return fail(rig.status());
     if (Status s = CheckRigExtrinsics(*rig, a->rig, a->strict); !s.ok()) return fail(s);

@@ -45,7 +45,7 @@ struct ExitCodeEntry {
   int code;
   std::string_view meaning;
 };
-inline constexpr int kExitOk = 0, kExitError = 1, kExitProblems = 2, kExitLosses = 3, kExitUsage = 64;
+inline constexpr int kExitOk = 0, kExitError = 1, kExitProblems = 2, kExitLosses = 3, kExitUsage = 64, kExitInterrupted = 130;
 inline constexpr ExitCodeEntry kExitCodes[] = {
     {kExitOk, "done: every output written"},
     {kExitError, "failed: the message names the file, key or value and what to do; no output is left half-written"},
@@ -55,6 +55,9 @@ inline constexpr ExitCodeEntry kExitCodes[] = {
      "--fail-* threshold (named)"},
     {kExitLosses, "omni recover: the log was rebuilt, but some of it was lost (listed: bytes and time ranges)"},
     {kExitUsage, "usage: an unknown command or flag, a missing or malformed value (the message names it; --help lists the flags)"},
+    {kExitInterrupted,
+     "omni batch: stopped by Ctrl-C or SIGTERM before it finished (rerun the same command to resume); omni record and omni live stop "
+     "cleanly on them and exit 0"},
 };
 
 inline constexpr std::string_view kOmniDescription = "OmniKit: tools for omnidirectional aerial robots (four fisheye cameras + IMU)";

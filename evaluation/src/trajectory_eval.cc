@@ -138,7 +138,7 @@ void AddPlausibilityWarnings(TrajectoryEvalResult* r) {
   if (!r->options.relative) {
     r->alignment_check = CheckAlignment(r->aligned, method, r->alignment, r->translation.rmse, r->options.n_to_align);
     const AlignmentCheck& c = r->alignment_check;
-    if (c.sensitivity_deg > kIllConditionedDeg) {
+    if (c.IllConditioned(kIllConditionedDeg)) {
       const Eigen::Vector3d& u = c.weak_axis;
       if (method == Alignment::kPosYaw) {
         w.push_back(
@@ -244,7 +244,8 @@ std::string TrajectoryEvalResult::ToJson() const {
                             {"weak_axis", {u.x(), u.y(), u.z()}},
                             {"sensitivity_deg", alignment_check.sensitivity_deg},
                             {"tilt_deg", alignment_check.tilt_deg},
-                            {"ill_conditioned", alignment_check.sensitivity_deg > kIllConditionedDeg}};
+                            {"extent_m", alignment_check.extent_m},
+                            {"ill_conditioned", alignment_check.IllConditioned(kIllConditionedDeg)}};
   }
   j["warnings"] = options.warnings;
   return j.dump(2) + "\n";

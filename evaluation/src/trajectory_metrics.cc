@@ -185,6 +185,7 @@ AlignmentCheck CheckAlignment(const Association& a, Alignment method, const Alig
     cov += p * p.transpose();
   }
   cov /= n;
+  c.extent_m = std::sqrt(std::max(0.0, cov.trace()));
   if (method == Alignment::kPosYaw) {
     // Only the yaw is fitted: its lever is the horizontal spread about the vertical axis.
     c.weak_axis = Eigen::Vector3d::UnitZ();

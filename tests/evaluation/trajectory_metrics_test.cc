@@ -434,6 +434,12 @@ TEST(TrajectoryEval, WarnsWhereTheAlignmentIsIllConditioned) {
   ASSERT_TRUE(loop.ok());
   EXPECT_TRUE(loop->options.warnings.empty()) << loop->ToText();
   EXPECT_LT(loop->alignment_check.sensitivity_deg, 0.1);
+  // A large error on a good path is not the geometry's fault: 10 cm of noise on the loop could turn
+  // the alignment by degrees, but the lever is metres; it is not called ill-conditioned.
+  auto noisy = EvaluateTrajectory(Loop(), WithPositionNoise(Loop(), 0.1, 6), o);
+  ASSERT_TRUE(noisy.ok());
+  EXPECT_GT(noisy->alignment_check.sensitivity_deg, kIllConditionedDeg);
+  EXPECT_FALSE(Warns(*noisy, "ill-conditioned")) << noisy->ToText();
 }
 
 // The wrong reference: the same path, but the estimate's body frame turned by 160 deg (a camera's

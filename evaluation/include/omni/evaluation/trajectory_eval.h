@@ -70,7 +70,7 @@ struct TrajectoryEvalResult {
 };
 
 // Besides the figures, what makes them likely wrong is said in the result's warnings (text and
-// JSON): an alignment its positions do not determine (AlignmentCheck: sensitivity over
+// JSON): an alignment its positions do not determine (AlignmentCheck::IllConditioned at
 // kIllConditionedDeg, with the alignment to use instead), a residual rotation over
 // kImplausibleRotationDeg or a translation error over a quarter of the path and over
 // kImplausibleTranslationM (a wrong reference file, or poses of another frame).

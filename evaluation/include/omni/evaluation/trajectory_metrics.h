@@ -63,12 +63,17 @@ void ApplyAlignmentTo(std::vector<StampedPose>* est, const AlignmentResult& alig
 // (a short straight or hovering flight, a path along a line). `sensitivity_deg` is the largest
 // turn the fit's residual RMSE could account for, rmse / lever; `tilt_deg` the angle between the
 // alignment's rotation of the estimate's z axis and the reference's (how far se3 / sim3 tilted a
-// VIO estimate whose gravity direction is already right: posyaw keeps it, 0 there).
+// VIO estimate whose gravity direction is already right: posyaw keeps it, 0 there). IllConditioned():
+// the residual could turn it by over `max_deg` and the reason is the geometry (a lever under 0.25 m,
+// or under a quarter of the path's extent: a line), not merely a large error on a good path.
+inline constexpr double kShortLeverM = 0.25;
 struct AlignmentCheck {
   double lever_m = 0;
+  double extent_m = 0;                                   // The positions' RMS distance from their centroid (sqrt of the covariance's trace).
   Eigen::Vector3d weak_axis = Eigen::Vector3d::UnitX();  // The rotation axis of the shortest lever (reference frame).
   double sensitivity_deg = 0;
   double tilt_deg = 0;
+  bool IllConditioned(double max_deg) const { return sensitivity_deg > max_deg && (lever_m < kShortLeverM || lever_m < 0.25 * extent_m); }
 };
 // `aligned` holds the reference and the already aligned estimate; rmse_m is the translation RMSE
 // after the alignment; n_to_align as for Align().
