@@ -194,5 +194,58 @@ TEST(Yaml, OpenCvHeaderAndSyntaxErrors) {
   EXPECT_EQ(missing.status().code(), StatusCode::kNotFound);
 }
 
+// The configuration reference's "valid" column comes from Validate() itself: a closed integer
+// range, an open and a closed lower bound on numbers, an unbounded number, a constraint that is not
+// an interval (odd values only, flagged), a field in a section, and non-numeric fields left empty.
+struct ProbedOptions {
+  int levels = 3;       // 1..8
+  double sigma = 0.5;   // > 0
+  double margin = 0.0;  // >= 0
+  double gain = 1.0;    // anything
+  int window = 11;      // odd, >= 3
+  std::string name = "x";
+  struct Inner {
+    int64_t budget = 100;  // <= 5000
+    template <typename V>
+    void VisitFields(V& v) {
+      v.Field("budget", &budget, "budget");
+    }
+  } inner;
+  template <typename V>
+  void VisitFields(V& v) {
+    v.Field("levels", &levels, "pyramid levels");
+    v.Field("sigma", &sigma, "noise");
+    v.Field("margin", &margin, "margin, m");
+    v.Field("gain", &gain, "gain");
+    v.Field("window", &window, "window, px");
+    v.Field("name", &name, "a name");
+    v.Section("inner", "inner things", [&](auto& s) { inner.VisitFields(s); });
+  }
+  Status Validate() const {
+    if (levels < 1 || levels > 8) return InvalidArgumentError("levels: 1..8");
+    if (!(sigma > 0)) return InvalidArgumentError("sigma > 0");
+    if (!(margin >= 0)) return InvalidArgumentError("margin >= 0");
+    if (window < 3 || window % 2 == 0) return InvalidArgumentError("window: odd, >= 3");
+    if (inner.budget > 5000) return InvalidArgumentError("budget <= 5000");
+    return Status::Ok();
+  }
+};
+
+TEST(OptionsSchema, RangesAreProbedFromValidate) {
+  const std::vector<std::string> r = ProbeRanges(ProbedOptions{});
+  ASSERT_EQ(r.size(), 7u);
+  EXPECT_EQ(r[0], ">= 1, <= 8");
+  EXPECT_EQ(r[1], "> 0");
+  EXPECT_EQ(r[2], ">= 0");
+  EXPECT_EQ(r[3], "any");
+  EXPECT_EQ(r[4], "not an interval: see the error");
+  EXPECT_EQ(r[5], "");
+  EXPECT_EQ(r[6], "<= 5000");
+  const std::string md = DumpOptionsMarkdown(ProbedOptions{});
+  EXPECT_NE(md.find("| `levels` | int | `3` | >= 1, <= 8 | pyramid levels |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| `inner.budget` | int64 | `100` | <= 5000 | budget |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| **`inner`** | section |  |  | inner things |"), std::string::npos) << md;
+}
+
 }  // namespace
 }  // namespace omni
