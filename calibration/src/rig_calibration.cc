@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <optional>
 
 #include "omni/core/file_util.h"
 #include "omni/core/logging.h"
@@ -123,47 +125,76 @@ Status RigCalibrationOptions::Validate() const {
   return Status::Ok();
 }
 
-Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const CalibrationTarget& target, const std::string& out, const RigCalibrationOptions& o) {
-  OMNI_RETURN_IF_ERROR(o.Validate());
-  std::error_code ec;
-  std::filesystem::create_directories(out, ec);
-  if (ec) return IoError(fmt::format("{}: cannot create the output folder: {}", out, ec.message()));
-  RigCalibrationSummary summary;
-  OMNI_RETURN_IF_ERROR(target.SaveKalibr(out + "/target.yaml"));  // For the report.
-  auto forced = [&](CalibStage s) { return o.from && static_cast<int>(*o.from) <= static_cast<int>(s); };
-  // The IMU noise file and the log's IMU are checked before any work (a missing IMU is not found
-  // after an hour of detection).
-  std::optional<ImuNoise> noise;
-  std::string imu_text;
-  if (!o.imu_file.empty()) {
-    OMNI_ASSIGN_OR_RETURN(ImuNoise n, LoadKalibrImu(o.imu_file));
-    noise = n;
-    OMNI_ASSIGN_OR_RETURN(const std::string imu_path, ResolveDataFile(o.imu_file));  // hw/omninxt/imu.yaml from any folder.
-    OMNI_ASSIGN_OR_RETURN(imu_text, ReadFileToString(imu_path));
-    OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(log));
-    bool has_imu = false;
-    for (const auto& [id, ch] : reader->mcap().channels()) has_imu = has_imu || ch.topic == formats::kImuTopic;
-    if (!has_imu) return NotFoundError(fmt::format("{}: the log has no {} topic, which --imu needs", log, formats::kImuTopic));
-  }
+namespace {
 
-  // detect
-  const std::string det_path = out + "/detections.json";
+// What the stages hand on: the detections (refined by the intrinsics stage), the camera models
+// (refined by the extrinsics), the camera poses, and each stage's JSON (the next one's input key).
+struct CalibrationState {
   RecordingDetections det;
-  {
-    Result<RecordingDetections> cached =
-        forced(CalibStage::kDetect) ? Result<RecordingDetections>(NotFoundError("forced")) : LoadMatchingDetections(det_path, log, target, o.detect);
-    if (cached.ok()) {
-      det = std::move(*cached);
-      summary.reused.push_back("detect");
-    } else {
-      DetectOptions d = o.detect;
-      if (o.progress) d.progress = [&](int64_t done, int64_t total) { o.progress("detect", done, total); };
-      OMNI_ASSIGN_OR_RETURN(det, DetectInLog(log, target, d));
-      OMNI_RETURN_IF_ERROR(det.Save(det_path));
-      summary.ran.push_back("detect");
-    }
-    summary.report += "detect: " + std::to_string(det.t_ns.size()) + " frame sets\n" + det.Summary();
+  std::vector<std::unique_ptr<CameraModel>> models;
+  std::vector<SE3> T_cam_cam0;
+  std::string intrinsics_json, extrinsics_json;
+  std::optional<ImuNoise> noise;  // With --imu: its noise figures and the file's text (the imu stage's input key).
+  std::string imu_text;
+};
+
+// The calibration's environment: where it writes, what it was told, what it reports.
+struct StageContext {
+  const std::string& log;
+  const CalibrationTarget& target;
+  const std::string& out;
+  const RigCalibrationOptions& o;
+  RigCalibrationSummary* summary;
+  bool Forced(CalibStage s) const { return o.from && static_cast<int>(*o.from) <= static_cast<int>(s); }
+};
+
+// The one rule of every stage after detection: its file is read back when it was made from
+// `inputs` (and the stage is not forced, and `reusable`), else the stage runs (and writes it).
+template <typename Read, typename Run>
+Status RunOrReuse(const StageContext& c, CalibStage stage, const std::string& path, const std::string& inputs, bool reusable, Read read, Run run) {
+  std::optional<nlohmann::json> j = c.Forced(stage) || !reusable ? std::nullopt : ReadStage(path, inputs);
+  if (j) {
+    OMNI_RETURN_IF_ERROR(read(*j));
+    c.summary->reused.push_back(ToString(stage));
+    return Status::Ok();
   }
+  OMNI_RETURN_IF_ERROR(run());
+  c.summary->ran.push_back(ToString(stage));
+  return Status::Ok();
+}
+
+// The IMU noise file and the log's IMU, checked before any work (a missing IMU is not found after
+// an hour of detection).
+Status CheckImuInputs(const StageContext& c, CalibrationState* st) {
+  if (c.o.imu_file.empty()) return Status::Ok();
+  OMNI_ASSIGN_OR_RETURN(ImuNoise n, LoadKalibrImu(c.o.imu_file));
+  st->noise = n;
+  OMNI_ASSIGN_OR_RETURN(const std::string imu_path, ResolveDataFile(c.o.imu_file));  // hw/omninxt/imu.yaml from any folder.
+  OMNI_ASSIGN_OR_RETURN(st->imu_text, ReadFileToString(imu_path));
+  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(c.log));
+  bool has_imu = false;
+  for (const auto& [id, ch] : reader->mcap().channels()) has_imu = has_imu || ch.topic == formats::kImuTopic;
+  if (!has_imu) return NotFoundError(fmt::format("{}: the log has no {} topic, which --imu needs", c.log, formats::kImuTopic));
+  return Status::Ok();
+}
+
+// detect: the cached detections where they match the log, the target and the detector options.
+Status DetectStage(const StageContext& c, CalibrationState* st) {
+  const std::string det_path = c.out + "/detections.json";
+  Result<RecordingDetections> cached =
+      c.Forced(CalibStage::kDetect) ? Result<RecordingDetections>(NotFoundError("forced")) : LoadMatchingDetections(det_path, c.log, c.target, c.o.detect);
+  if (cached.ok()) {
+    st->det = std::move(*cached);
+    c.summary->reused.push_back("detect");
+  } else {
+    DetectOptions d = c.o.detect;
+    if (c.o.progress) d.progress = [&](int64_t done, int64_t total) { c.o.progress("detect", done, total); };
+    OMNI_ASSIGN_OR_RETURN(st->det, DetectInLog(c.log, c.target, d));
+    OMNI_RETURN_IF_ERROR(st->det.Save(det_path));
+    c.summary->ran.push_back("detect");
+  }
+  c.summary->report += "detect: " + std::to_string(st->det.t_ns.size()) + " frame sets\n" + st->det.Summary();
+  const RecordingDetections& det = st->det;
   for (size_t e = 0; e < det.cameras.size(); ++e) {
     int seen = 0;
     for (const TargetObservation& v : det.views[e]) seen += !v.empty();
@@ -173,210 +204,237 @@ Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const Calibra
           fmt::format("{}: cam{} never sees the target ({}) in its {:.0f} s. Record again, longer: hold the rig ~0.5 m from the target and turn it "
                       "slowly through 360 deg so that every camera faces the target for ~10 s and each neighbouring pair sees it together "
                       "(about 60 s for four cameras), rocking it about every axis; omni calib detect shows what each camera saw",
-                      log, det.cameras[e], target.Summary(), span_s));
+                      c.log, det.cameras[e], c.target.Summary(), span_s));
     }
   }
-  if (o.models.size() != 1 && o.models.size() != det.cameras.size()) {
-    return InvalidArgumentError(fmt::format("{} camera models for {} cameras: give one for all or one per camera", o.models.size(), det.cameras.size()));
+  if (c.o.models.size() != 1 && c.o.models.size() != det.cameras.size()) {
+    return InvalidArgumentError(fmt::format("{} camera models for {} cameras: give one for all or one per camera", c.o.models.size(), det.cameras.size()));
   }
+  return Status::Ok();
+}
 
-  // intrinsics
-  const std::string intr_path = out + "/intrinsics.json", refined_path = out + "/detections_refined.json";
-  std::vector<std::unique_ptr<CameraModel>> models;
-  std::string intrinsics_json;
-  {
-    const std::string inputs = IntrinsicsInputs(det, o);
-    std::optional<nlohmann::json> j = forced(CalibStage::kIntrinsics) ? std::nullopt : ReadStage(intr_path, inputs);
-    if (j && !Exists(refined_path)) j.reset();
-    if (j) {
-      for (const nlohmann::json& c : j->at("cameras")) {
-        OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> m, ModelFromJson(c, intr_path));
-        models.push_back(std::move(m));
-      }
-      OMNI_ASSIGN_OR_RETURN(det, RecordingDetections::Load(refined_path));
-      summary.reused.push_back("intrinsics");
-      intrinsics_json = j->dump();
-    } else {
-      nlohmann::json doc = {{"inputs", inputs}, {"cameras", nlohmann::json::array()}};
-      // Per camera from the given detections; `initial` (one per camera, or none) starts each.
-      auto calibrate_all = [&](const RecordingDetections& from, const std::vector<std::unique_ptr<CameraModel>>* initial, const std::string& pass) -> Status {
-        doc["cameras"] = nlohmann::json::array();
-        std::vector<std::unique_ptr<CameraModel>> fitted;
-        for (size_t e = 0; e < from.cameras.size(); ++e) {
-          if (o.progress) o.progress("intrinsics" + pass, static_cast<int64_t>(e), static_cast<int64_t>(from.cameras.size()));
-          CameraViews v;
-          v.width = from.widths[e];
-          v.height = from.heights[e];
-          v.t_ns = from.t_ns;
-          v.views = from.views[e];
-          IntrinsicsOptions io = o.intrinsics;
-          io.model = o.models.size() == 1 ? o.models[0] : o.models[e];
-          if (initial) io.initial = std::shared_ptr<const CameraModel>((*initial)[e]->Clone());
-          Result<IntrinsicsResult> r = CalibrateIntrinsics(target, v, io);
-          if (!r.ok()) return r.status().WithContext(fmt::format("cam{} intrinsics", from.cameras[e]));
-          nlohmann::json c = ModelJson(*r->model);
-          c["camera"] = from.cameras[e];
-          c["rms_px"] = r->rms_px;
-          c["corners"] = r->corners;
-          c["used_views"] = r->used_views;
-          c["dropped_views"] = r->dropped_views;
-          c["outlier_corners"] = r->outlier_corners;
-          nlohmann::json views = nlohmann::json::array();
-          for (const ViewFit& f : r->views) {
-            if (f.corners == 0) continue;
-            views.push_back(
-                {{"t_ns", f.t_ns}, {"corners", f.corners}, {"rms_px", std::isfinite(f.rms_px) ? f.rms_px : -1.0}, {"used", f.used}, {"why_not", f.why_not}});
-          }
-          c["views"] = views;
-          doc["cameras"].push_back(c);
-          summary.report += fmt::format("intrinsics{} cam{}: {}\n", pass, from.cameras[e], r->BriefReport());
-          fitted.push_back(std::move(r->model));
-          // Written after every camera: a later camera's failure keeps the earlier ones' results.
-          OMNI_RETURN_IF_ERROR(WriteFileAtomically(intr_path, doc.dump(1)));
-        }
-        models = std::move(fitted);
-        return Status::Ok();
-      };
-      OMNI_RETURN_IF_ERROR(calibrate_all(det, nullptr, ""));
-      if (o.refine_undistorted) {
-        std::function<void(int64_t, int64_t)> progress;
-        if (o.progress) progress = [&](int64_t done, int64_t total) { o.progress("refine corners", done, total); };
-        OMNI_ASSIGN_OR_RETURN(RecordingDetections refined,
-                              RefineDetectionsInLog(log, target, det, Pointers(models), o.detect.every_nth, o.detect.threads, progress));
-        OMNI_RETURN_IF_ERROR(refined.Save(refined_path));
-        det = std::move(refined);
-        const std::vector<std::unique_ptr<CameraModel>> pass1 = std::move(models);
-        OMNI_RETURN_IF_ERROR(calibrate_all(det, &pass1, " (undistorted corners)"));
-      }
-      // Outlier corners (against the final intrinsics, in every view, not only the views the
-      // intrinsics sampled) are not used by the later stages either; the saved detections are the
-      // ones they read on a rerun (with or without the undistorted refinement).
-      const std::vector<int> outliers = LeaveOutOutlierCorners(target, Pointers(models), &det, o.intrinsics.outlier_corner_px, o.detect.threads);
-      for (size_t e = 0; e < outliers.size(); ++e) {
-        summary.report += fmt::format("outlier corners cam{}: {} left out of {} frame sets\n", det.cameras[e], outliers[e], det.t_ns.size());
-      }
-      OMNI_RETURN_IF_ERROR(det.Save(refined_path));
-      summary.ran.push_back("intrinsics");
-      intrinsics_json = doc.dump();
+// Every camera's intrinsics from `from` (`initial`: one start per camera, or none), into
+// doc["cameras"] and *models; the stage file is written after every camera (a later camera's
+// failure keeps the earlier ones' results).
+Status CalibrateAllIntrinsics(const StageContext& c, const RecordingDetections& from, const std::vector<std::unique_ptr<CameraModel>>* initial,
+                              const std::string& pass, const std::string& intr_path, nlohmann::json* doc, std::vector<std::unique_ptr<CameraModel>>* models) {
+  (*doc)["cameras"] = nlohmann::json::array();
+  std::vector<std::unique_ptr<CameraModel>> fitted;
+  for (size_t e = 0; e < from.cameras.size(); ++e) {
+    if (c.o.progress) c.o.progress("intrinsics" + pass, static_cast<int64_t>(e), static_cast<int64_t>(from.cameras.size()));
+    CameraViews v;
+    v.width = from.widths[e];
+    v.height = from.heights[e];
+    v.t_ns = from.t_ns;
+    v.views = from.views[e];
+    IntrinsicsOptions io = c.o.intrinsics;
+    io.model = c.o.models.size() == 1 ? c.o.models[0] : c.o.models[e];
+    if (initial) io.initial = std::shared_ptr<const CameraModel>((*initial)[e]->Clone());
+    Result<IntrinsicsResult> r = CalibrateIntrinsics(c.target, v, io);
+    if (!r.ok()) return r.status().WithContext(fmt::format("cam{} intrinsics", from.cameras[e]));
+    nlohmann::json cj = ModelJson(*r->model);
+    cj["camera"] = from.cameras[e];
+    cj["rms_px"] = r->rms_px;
+    cj["corners"] = r->corners;
+    cj["used_views"] = r->used_views;
+    cj["dropped_views"] = r->dropped_views;
+    cj["outlier_corners"] = r->outlier_corners;
+    nlohmann::json views = nlohmann::json::array();
+    for (const ViewFit& f : r->views) {
+      if (f.corners == 0) continue;
+      views.push_back(
+          {{"t_ns", f.t_ns}, {"corners", f.corners}, {"rms_px", std::isfinite(f.rms_px) ? f.rms_px : -1.0}, {"used", f.used}, {"why_not", f.why_not}});
     }
+    cj["views"] = views;
+    (*doc)["cameras"].push_back(cj);
+    c.summary->report += fmt::format("intrinsics{} cam{}: {}\n", pass, from.cameras[e], r->BriefReport());
+    fitted.push_back(std::move(r->model));
+    OMNI_RETURN_IF_ERROR(WriteFileAtomically(intr_path, doc->dump(1)));
   }
-  std::vector<const CameraModel*> ptrs = Pointers(models);
+  *models = std::move(fitted);
+  return Status::Ok();
+}
 
-  // extrinsics
-  const std::string extr_path = out + "/extrinsics.json";
-  std::vector<SE3> T_cam_cam0(det.cameras.size());
-  std::string extrinsics_json;
-  Rig rig;
-  if (det.cameras.size() >= 2) {
-    const std::string inputs = ExtrinsicsInputs(intrinsics_json, o.extrinsics);
-    std::optional<nlohmann::json> j = forced(CalibStage::kExtrinsics) ? std::nullopt : ReadStage(extr_path, inputs);
-    if (j) {
-      models.clear();
-      for (const nlohmann::json& c : j->at("cameras")) {
-        OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> m, ModelFromJson(c, extr_path));
-        models.push_back(std::move(m));
-        OMNI_ASSIGN_OR_RETURN(T_cam_cam0[models.size() - 1], PoseFromJson(c.at("T_cam_cam0")));
-      }
-      summary.reused.push_back("extrinsics");
-      extrinsics_json = j->dump();
-    } else {
-      if (o.progress) o.progress("extrinsics", 0, 1);
-      OMNI_ASSIGN_OR_RETURN(ExtrinsicsResult x, CalibrateExtrinsics(target, det, ptrs, o.extrinsics));
-      nlohmann::json doc = {{"inputs", inputs},
-                            {"rms_px", x.rms_px},
-                            {"frame_sets", x.frame_sets_used},
-                            {"cameras", nlohmann::json::array()},
-                            {"links", nlohmann::json::array()}};
-      for (size_t e = 0; e < det.cameras.size(); ++e) {
-        nlohmann::json c = ModelJson(*x.models[e]);
-        c["camera"] = det.cameras[e];
-        c["T_cam_cam0"] = PoseJson(x.T_cam_cam0[e]);
-        c["rms_px"] = x.camera_rms_px[e];
-        c["corners"] = x.camera_corners[e];
-        doc["cameras"].push_back(c);
-        T_cam_cam0[e] = x.T_cam_cam0[e];
-      }
-      for (const CameraLink& l : x.links) {
-        doc["links"].push_back({{"a", l.a},
-                                {"b", l.b},
-                                {"shared_views", l.shared_views},
-                                {"rotation_spread_deg", l.rotation_spread_deg},
-                                {"translation_spread_m", l.translation_spread_m}});
-      }
-      models = std::move(x.models);
-      OMNI_RETURN_IF_ERROR(WriteFileAtomically(extr_path, doc.dump(1)));
-      summary.ran.push_back("extrinsics");
-      summary.report += "extrinsics: " + x.BriefReport();
-      extrinsics_json = doc.dump();
+// intrinsics: every camera from the detections; then (refine_undistorted) every corner refined in
+// an undistorted view and the intrinsics again; then the outlier corners left out of what the
+// later stages read (detections_refined.json).
+Status IntrinsicsStage(const StageContext& c, CalibrationState* st) {
+  const std::string intr_path = c.out + "/intrinsics.json", refined_path = c.out + "/detections_refined.json";
+  const std::string inputs = IntrinsicsInputs(st->det, c.o);
+  const auto read = [&](const nlohmann::json& j) -> Status {
+    for (const nlohmann::json& cam : j.at("cameras")) {
+      OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> m, ModelFromJson(cam, intr_path));
+      st->models.push_back(std::move(m));
     }
-    ptrs = Pointers(models);
-  }
-  // The rig so far: Kalibr's chain T_cn_cnm1, cam_overlaps from the shared views.
+    OMNI_ASSIGN_OR_RETURN(st->det, RecordingDetections::Load(refined_path));
+    st->intrinsics_json = j.dump();
+    return Status::Ok();
+  };
+  const auto run = [&]() -> Status {
+    nlohmann::json doc = {{"inputs", inputs}, {"cameras", nlohmann::json::array()}};
+    OMNI_RETURN_IF_ERROR(CalibrateAllIntrinsics(c, st->det, nullptr, "", intr_path, &doc, &st->models));
+    if (c.o.refine_undistorted) {
+      std::function<void(int64_t, int64_t)> progress;
+      if (c.o.progress) progress = [&](int64_t done, int64_t total) { c.o.progress("refine corners", done, total); };
+      OMNI_ASSIGN_OR_RETURN(RecordingDetections refined,
+                            RefineDetectionsInLog(c.log, c.target, st->det, Pointers(st->models), c.o.detect.every_nth, c.o.detect.threads, progress));
+      OMNI_RETURN_IF_ERROR(refined.Save(refined_path));
+      st->det = std::move(refined);
+      const std::vector<std::unique_ptr<CameraModel>> pass1 = std::move(st->models);
+      OMNI_RETURN_IF_ERROR(CalibrateAllIntrinsics(c, st->det, &pass1, " (undistorted corners)", intr_path, &doc, &st->models));
+    }
+    // Outlier corners (against the final intrinsics, in every view, not only the views the
+    // intrinsics sampled) are not used by the later stages either; the saved detections are the
+    // ones they read on a rerun (with or without the undistorted refinement).
+    const std::vector<int> outliers = LeaveOutOutlierCorners(c.target, Pointers(st->models), &st->det, c.o.intrinsics.outlier_corner_px, c.o.detect.threads);
+    for (size_t e = 0; e < outliers.size(); ++e) {
+      c.summary->report += fmt::format("outlier corners cam{}: {} left out of {} frame sets\n", st->det.cameras[e], outliers[e], st->det.t_ns.size());
+    }
+    OMNI_RETURN_IF_ERROR(st->det.Save(refined_path));
+    st->intrinsics_json = doc.dump();
+    return Status::Ok();
+  };
+  return RunOrReuse(c, CalibStage::kIntrinsics, intr_path, inputs, Exists(refined_path), read, run);
+}
+
+// extrinsics (two cameras or more): the camera poses and the jointly refined models.
+Status ExtrinsicsStage(const StageContext& c, CalibrationState* st) {
+  st->T_cam_cam0.assign(st->det.cameras.size(), SE3());
+  if (st->det.cameras.size() < 2) return Status::Ok();
+  const std::string extr_path = c.out + "/extrinsics.json";
+  const std::string inputs = ExtrinsicsInputs(st->intrinsics_json, c.o.extrinsics);
+  const auto read = [&](const nlohmann::json& j) -> Status {
+    st->models.clear();
+    for (const nlohmann::json& cam : j.at("cameras")) {
+      OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> m, ModelFromJson(cam, extr_path));
+      st->models.push_back(std::move(m));
+      OMNI_ASSIGN_OR_RETURN(st->T_cam_cam0[st->models.size() - 1], PoseFromJson(cam.at("T_cam_cam0")));
+    }
+    st->extrinsics_json = j.dump();
+    return Status::Ok();
+  };
+  const auto run = [&]() -> Status {
+    if (c.o.progress) c.o.progress("extrinsics", 0, 1);
+    OMNI_ASSIGN_OR_RETURN(ExtrinsicsResult x, CalibrateExtrinsics(c.target, st->det, Pointers(st->models), c.o.extrinsics));
+    nlohmann::json doc = {
+        {"inputs", inputs}, {"rms_px", x.rms_px}, {"frame_sets", x.frame_sets_used}, {"cameras", nlohmann::json::array()}, {"links", nlohmann::json::array()}};
+    for (size_t e = 0; e < st->det.cameras.size(); ++e) {
+      nlohmann::json cam = ModelJson(*x.models[e]);
+      cam["camera"] = st->det.cameras[e];
+      cam["T_cam_cam0"] = PoseJson(x.T_cam_cam0[e]);
+      cam["rms_px"] = x.camera_rms_px[e];
+      cam["corners"] = x.camera_corners[e];
+      doc["cameras"].push_back(cam);
+      st->T_cam_cam0[e] = x.T_cam_cam0[e];
+    }
+    for (const CameraLink& l : x.links) {
+      doc["links"].push_back({{"a", l.a},
+                              {"b", l.b},
+                              {"shared_views", l.shared_views},
+                              {"rotation_spread_deg", l.rotation_spread_deg},
+                              {"translation_spread_m", l.translation_spread_m}});
+    }
+    st->models = std::move(x.models);
+    OMNI_RETURN_IF_ERROR(WriteFileAtomically(extr_path, doc.dump(1)));
+    c.summary->report += "extrinsics: " + x.BriefReport();
+    st->extrinsics_json = doc.dump();
+    return Status::Ok();
+  };
+  return RunOrReuse(c, CalibStage::kExtrinsics, extr_path, inputs, true, read, run);
+}
+
+// The rig so far: the models, Kalibr's chain T_cn_cnm1, cam_overlaps from the shared views;
+// camchain.yaml for two cameras or more.
+Result<Rig> AssembleRig(const StageContext& c, const CalibrationState& st) {
+  const RecordingDetections& det = st.det;
   std::vector<std::vector<int>> overlaps(det.cameras.size());
   for (size_t a = 0; a < det.cameras.size(); ++a) {
     for (size_t b = 0; b < det.cameras.size(); ++b) {
       if (a == b) continue;
       int shared = 0;
       for (size_t f = 0; f < det.t_ns.size(); ++f) shared += det.views[a][f].ids.size() >= 12 && det.views[b][f].ids.size() >= 12;
-      if (shared >= o.extrinsics.min_shared_views) overlaps[a].push_back(static_cast<int>(b));
+      if (shared >= c.o.extrinsics.min_shared_views) overlaps[a].push_back(static_cast<int>(b));
     }
   }
+  Rig rig;
   for (size_t e = 0; e < det.cameras.size(); ++e) {
-    RigCamera c;
-    c.overlaps = overlaps[e];
-    c.name = "cam" + std::to_string(det.cameras[e]);
-    c.model = std::shared_ptr<const CameraModel>(models[e]->Clone());
-    c.rostopic = formats::CameraTopic(det.cameras[e]);
-    if (e > 0 && det.cameras.size() >= 2) c.T_cn_cnm1 = T_cam_cam0[e] * T_cam_cam0[e - 1].Inverse();
-    rig.cameras.push_back(c);
+    RigCamera cam;
+    cam.overlaps = overlaps[e];
+    cam.name = "cam" + std::to_string(det.cameras[e]);
+    cam.model = std::shared_ptr<const CameraModel>(st.models[e]->Clone());
+    cam.rostopic = formats::CameraTopic(det.cameras[e]);
+    if (e > 0 && det.cameras.size() >= 2) cam.T_cn_cnm1 = st.T_cam_cam0[e] * st.T_cam_cam0[e - 1].Inverse();
+    rig.cameras.push_back(cam);
   }
-  if (det.cameras.size() >= 2) OMNI_RETURN_IF_ERROR(SaveKalibrCamchain(rig, out + "/camchain.yaml"));
+  if (det.cameras.size() >= 2) OMNI_RETURN_IF_ERROR(SaveKalibrCamchain(rig, c.out + "/camchain.yaml"));
+  return rig;
+}
 
-  // imu
-  if (noise) {
-    const std::string imu_path = out + "/imu.json";
-    const std::string inputs = ImuInputs(extrinsics_json, imu_text, o.imu);
-    std::optional<nlohmann::json> j = forced(CalibStage::kImu) ? std::nullopt : ReadStage(imu_path, inputs);
-    SE3 T_cam0_imu;
-    double offset = 0;
-    if (j) {
-      OMNI_ASSIGN_OR_RETURN(T_cam0_imu, PoseFromJson(j->at("T_cam0_imu")));
-      offset = j->at("time_offset_s").get<double>();
-      summary.reused.push_back("imu");
-    } else {
-      if (o.progress) o.progress("imu", 0, 1);
-      std::vector<formats::ImuSample> samples;
-      OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(log));
-      formats::LogReader::Callbacks cb;
-      cb.on_imu = [&](const formats::ImuSample& s) {
-        samples.push_back(s);
-        return Status::Ok();
-      };
-      OMNI_RETURN_IF_ERROR(reader->Read(cb));
-      OMNI_ASSIGN_OR_RETURN(ImuCalibrationResult r, CalibrateImu(target, det, ptrs, T_cam_cam0, samples, *noise, o.imu));
-      T_cam0_imu = r.T_cam0_imu;
-      offset = r.time_offset_s;
-      nlohmann::json doc = {{"inputs", inputs},
-                            {"T_cam0_imu", PoseJson(r.T_cam0_imu)},
-                            {"time_offset_s", r.time_offset_s},
-                            {"initial_time_offset_s", r.initial_time_offset_s},
-                            {"gravity_target", {r.gravity_target.x(), r.gravity_target.y(), r.gravity_target.z()}},
-                            {"gyro_bias", {r.gyro_bias.x(), r.gyro_bias.y(), r.gyro_bias.z()}},
-                            {"accel_bias", {r.accel_bias.x(), r.accel_bias.y(), r.accel_bias.z()}},
-                            {"reprojection_rms_px", r.reprojection_rms_px},
-                            {"gyro_rms", r.gyro_rms},
-                            {"accel_rms", r.accel_rms}};
-      OMNI_RETURN_IF_ERROR(WriteFileAtomically(imu_path, doc.dump(1)));
-      summary.ran.push_back("imu");
-      summary.report += "imu: " + r.BriefReport();
-    }
-    for (size_t e = 0; e < det.cameras.size(); ++e) {
-      rig.cameras[e].T_cam_imu = T_cam_cam0[e] * T_cam0_imu;
-      rig.cameras[e].timeshift_cam_imu_s = offset;
-    }
-    rig.imu = noise;
-    OMNI_RETURN_IF_ERROR(SaveKalibrCamchain(rig, out + "/camchain-imucam.yaml"));
+// imu (with --imu): T_cam_imu and the time offset on *rig, camchain-imucam.yaml.
+Status ImuStage(const StageContext& c, const CalibrationState& st, Rig* rig) {
+  if (!st.noise) return Status::Ok();
+  const std::string imu_path = c.out + "/imu.json";
+  const std::string inputs = ImuInputs(st.extrinsics_json, st.imu_text, c.o.imu);
+  SE3 T_cam0_imu;
+  double offset = 0;
+  const auto read = [&](const nlohmann::json& j) -> Status {
+    OMNI_ASSIGN_OR_RETURN(T_cam0_imu, PoseFromJson(j.at("T_cam0_imu")));
+    offset = j.at("time_offset_s").get<double>();
+    return Status::Ok();
+  };
+  const auto run = [&]() -> Status {
+    if (c.o.progress) c.o.progress("imu", 0, 1);
+    std::vector<formats::ImuSample> samples;
+    OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(c.log));
+    formats::LogReader::Callbacks cb;
+    cb.on_imu = [&](const formats::ImuSample& s) {
+      samples.push_back(s);
+      return Status::Ok();
+    };
+    OMNI_RETURN_IF_ERROR(reader->Read(cb));
+    OMNI_ASSIGN_OR_RETURN(ImuCalibrationResult r, CalibrateImu(c.target, st.det, Pointers(st.models), st.T_cam_cam0, samples, *st.noise, c.o.imu));
+    T_cam0_imu = r.T_cam0_imu;
+    offset = r.time_offset_s;
+    nlohmann::json doc = {{"inputs", inputs},
+                          {"T_cam0_imu", PoseJson(r.T_cam0_imu)},
+                          {"time_offset_s", r.time_offset_s},
+                          {"initial_time_offset_s", r.initial_time_offset_s},
+                          {"gravity_target", {r.gravity_target.x(), r.gravity_target.y(), r.gravity_target.z()}},
+                          {"gyro_bias", {r.gyro_bias.x(), r.gyro_bias.y(), r.gyro_bias.z()}},
+                          {"accel_bias", {r.accel_bias.x(), r.accel_bias.y(), r.accel_bias.z()}},
+                          {"reprojection_rms_px", r.reprojection_rms_px},
+                          {"gyro_rms", r.gyro_rms},
+                          {"accel_rms", r.accel_rms}};
+    OMNI_RETURN_IF_ERROR(WriteFileAtomically(imu_path, doc.dump(1)));
+    c.summary->report += "imu: " + r.BriefReport();
+    return Status::Ok();
+  };
+  OMNI_RETURN_IF_ERROR(RunOrReuse(c, CalibStage::kImu, imu_path, inputs, true, read, run));
+  for (size_t e = 0; e < st.det.cameras.size(); ++e) {
+    rig->cameras[e].T_cam_imu = st.T_cam_cam0[e] * T_cam0_imu;
+    rig->cameras[e].timeshift_cam_imu_s = offset;
   }
+  rig->imu = st.noise;
+  return SaveKalibrCamchain(*rig, c.out + "/camchain-imucam.yaml");
+}
+
+}  // namespace
+
+Result<RigCalibrationSummary> CalibrateRig(const std::string& log, const CalibrationTarget& target, const std::string& out, const RigCalibrationOptions& o) {
+  OMNI_RETURN_IF_ERROR(o.Validate());
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  if (ec) return IoError(fmt::format("{}: cannot create the output folder: {}", out, ec.message()));
+  RigCalibrationSummary summary;
+  OMNI_RETURN_IF_ERROR(target.SaveKalibr(out + "/target.yaml"));  // For the report.
+  const StageContext c{log, target, out, o, &summary};
+  CalibrationState st;
+  OMNI_RETURN_IF_ERROR(CheckImuInputs(c, &st));
+  OMNI_RETURN_IF_ERROR(DetectStage(c, &st));
+  OMNI_RETURN_IF_ERROR(IntrinsicsStage(c, &st));
+  OMNI_RETURN_IF_ERROR(ExtrinsicsStage(c, &st));
+  OMNI_ASSIGN_OR_RETURN(Rig rig, AssembleRig(c, st));
+  OMNI_RETURN_IF_ERROR(ImuStage(c, st, &rig));
   summary.rig = std::move(rig);
   return summary;
 }
