@@ -18,6 +18,10 @@ omni_add_library(formats
     src/mcap_records.cc
     src/mcap_writer.cc
     src/pointcloud_io.cc
+    src/pointcloud_ply.cc
+    src/pointcloud_pcd.cc
+    src/pointcloud_las.cc
+    src/depth_exr.cc
     src/ros2_messages.cc
     src/ros2bag.cc
     src/bag_images.cc
