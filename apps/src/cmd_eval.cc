@@ -40,8 +40,10 @@ void AddTrajectoryOptions(CLI::App* cmd, EvalArgs* a) {
   cmd->add_option("--child-frame", a->child_frame, "tf: the child frame (both, unless --ref-child-frame / --est-child-frame)");
   cmd->add_option("--ref-child-frame", a->ref_child_frame, "tf: the reference's child frame");
   cmd->add_option("--est-child-frame", a->est_child_frame, "tf: the estimate's child frame");
-  cmd->add_option("--align", a->align, "se3 (evo --align: the default, to compare with evo), posyaw (position + yaw: what VIO cannot observe, for VIO estimates), sim3 "
-                  "(--align --correct_scale), origin (the first pose), none; an alignment the path cannot determine is warned of")->capture_default_str();
+  cmd->add_option("--align", a->align,
+                  "se3 (evo --align: the default, to compare with evo), posyaw (position + yaw: what VIO cannot observe, for VIO estimates), sim3 "
+                  "(--align --correct_scale), origin (the first pose), none; an alignment the path cannot determine is warned of")
+      ->capture_default_str();
   cmd->add_option("--n-to-align", a->n_to_align, "align on the first N pairs only (evo --n_to_align)");
   cmd->add_option("--t-max-diff", a->t_max_diff, "largest stamp difference of a pair, s (evo --t_max_diff)")->capture_default_str();
   cmd->add_option("--t-offset", a->t_offset, "added to the estimate's stamps, s (evo --t_offset)")->capture_default_str();
