@@ -238,6 +238,9 @@ Status LogWriter::Close() {
 // --- Reader -------------------------------------------------------------------------------------
 
 std::string LogReader::Damage() const {
+  // A file without a summary is valid MCAP when it ends in its footer and every record reads (a
+  // writer may leave the summary out): only what the reader found wrong makes it damaged.
+  if (reader_->problems().empty()) return "";
   std::string d;
   if (!reader_->used_summary()) d = "it has no summary (cut off: a crash, a full disk or a copy that did not finish)";
   for (const std::string& p : reader_->problems()) {

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include "omni/core/file_util.h"
 #include "reference_rig.h"
 #include "test_data.h"
 
@@ -110,8 +111,8 @@ TEST(Log, RoundTripInTimeOrderWithIntegrityFlags) {
     mismatched += integrity == FrameSet::Integrity::kMismatched;
   }
   EXPECT_EQ(complete, 8);
-  EXPECT_EQ(incomplete, 1);   // k = 3.
-  EXPECT_EQ(mismatched, 2);   // k = 6 and its late camera.
+  EXPECT_EQ(incomplete, 1);  // k = 3.
+  EXPECT_EQ(mismatched, 2);  // k = 6 and its late camera.
 }
 
 TEST(Log, WriterRejectsBadFrameSets) {
@@ -135,6 +136,45 @@ TEST(Log, NonOmniKitFilesHaveNoRig) {
   EXPECT_FALSE((*reader)->rig().ok());
   EXPECT_NE((*reader)->rig().status().message().find("rig/camchain.yaml"), std::string::npos);
   EXPECT_TRUE((*reader)->Read({}).ok());
+}
+
+// Damage is what the reader found wrong, not a missing summary: a complete log written without
+// chunk indexes (read by a scan) is whole; the same log cut short is damaged, and CheckLogIntact
+// refuses it naming omni recover, or lets it through with allow_damaged.
+TEST(Log, DamageIsWhatTheReaderFoundNotAMissingIndex) {
+  const std::string dir = testing::MakeTempDir();
+  LogWriterOptions o;
+  o.mcap.chunk_indexes = false;
+  o.mcap.chunk_size_bytes = 4096;  // Several chunks, so that a cut leaves some whole.
+  {
+    auto w = LogWriter::Create(dir + "/noindex.mcap", ReferenceRig(), o);
+    ASSERT_TRUE(w.ok());
+    for (int i = 0; i < 2000; ++i) {
+      ImuSample s;
+      s.t_ns = 1'000'000'000 + i * 2'000'000LL;
+      ASSERT_TRUE((*w)->WriteImu(s).ok());
+    }
+    ASSERT_TRUE((*w)->Close().ok());
+  }
+  auto whole = LogReader::Open(dir + "/noindex.mcap");
+  ASSERT_TRUE(whole.ok());
+  EXPECT_FALSE((*whole)->mcap().used_summary());  // Indexed by a scan: the case in question.
+  EXPECT_EQ((*whole)->Damage(), "");
+  EXPECT_TRUE(CheckLogIntact(**whole, dir + "/noindex.mcap", false).ok());
+  const auto [first, last] = (*whole)->MessageSpan();
+  EXPECT_EQ(first, 1'000'000'000);
+  EXPECT_EQ(last, 1'000'000'000 + 1999 * 2'000'000LL);
+
+  std::string bytes = *ReadFileToString(dir + "/noindex.mcap");
+  ASSERT_TRUE(WriteFileAtomically(dir + "/cut.mcap", bytes.substr(0, bytes.size() / 2)).ok());
+  auto cut = LogReader::Open(dir + "/cut.mcap");
+  ASSERT_TRUE(cut.ok());
+  EXPECT_NE((*cut)->Damage().find("no footer"), std::string::npos) << (*cut)->Damage();
+  const Status refused = CheckLogIntact(**cut, dir + "/cut.mcap", false);
+  EXPECT_EQ(refused.code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(refused.message().find("omni recover " + dir + "/cut.mcap --out"), std::string::npos) << refused.message();
+  EXPECT_TRUE(CheckLogIntact(**cut, dir + "/cut.mcap", true).ok());
+  EXPECT_LT((*cut)->MessageSpan().second, last);
 }
 
 }  // namespace

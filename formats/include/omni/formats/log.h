@@ -170,9 +170,10 @@ class LogReader {
   int num_cameras() const;
   const McapIndexedReader& mcap() const { return *reader_; }
   const LogReaderOptions& options() const { return options_; }
-  // What makes the log damaged, "" when it is whole: cut off without its summary (a crash, a full
-  // disk, a copy that did not finish) or problems met opening it (a bad CRC, a chunk that does not
-  // decompress), so that a read delivers less than the log held.
+  // What makes the log damaged, "" when it is whole: the problems met opening it (cut off before
+  // its footer by a crash, a full disk or a copy that did not finish; a bad CRC, a chunk that does
+  // not decompress), so that a read delivers less than the log held. A log written without a
+  // summary but complete is whole.
   std::string Damage() const;
   // The log times of its first and last message (ns): from the summary's statistics, or from the
   // chunks a damaged log's scan found ({0, 0} for a log without messages).
