@@ -1,5 +1,4 @@
 #pragma once
-#include <limits>
 // The live pipeline's stages (internal to omni::live). Each stage owns its data and its thread;
 // what another thread reads of it goes through a method that takes the stage's own mutex (or an
 // atomic). No stage holds its mutex across I/O, so the recorder's capture callbacks, which take
@@ -14,6 +13,7 @@
 #include <condition_variable>
 #include <deque>
 #include <functional>
+#include <limits>
 #include <map>
 #include <memory>
 #include <mutex>
