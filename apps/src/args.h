@@ -43,9 +43,6 @@ inline Status ParseCameraList(const std::string& text, std::vector<int>* out) {
     char* end = nullptr;
     const long v = std::strtol(item.c_str(), &end, 10);
     if (item.empty() || *end != '\0' || v < 0 || v > 1000) return InvalidArgumentError("--cameras: '" + item + "' is not a camera index (0, 1, ...)");
-    for (int seen : *out) {
-      if (seen == v) return InvalidArgumentError("--cameras: camera " + item + " is given twice (each camera once, e.g. 0,1,2,3)");
-    }
     out->push_back(static_cast<int>(v));
   }
   return Status::Ok();

@@ -43,9 +43,7 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
   if (o.out_cloud.empty() && o.octomap_path.empty() && o.depth_dir.empty() && o.out_log.empty()) {
     return InvalidArgumentError("nothing to write: give --out-cloud, --octomap, --depth-dir or --out-log");
   }
-  for (const std::string* out : {&o.out_cloud, &o.octomap_path, &o.out_log}) {
-    if (!out->empty()) OMNI_RETURN_IF_ERROR(CheckOutputPath(*out));  // Before the work, not after it.
-  }
+  OMNI_RETURN_IF_ERROR(CheckOutputPaths({o.out_cloud, o.octomap_path, o.out_log}));  // Before the work, not after it.
   formats::LogReaderOptions read_options;
   read_options.strict = o.strict;
   OMNI_ASSIGN_OR_RETURN(auto reader, formats::LogReader::Open(o.log_path, read_options));

@@ -7,7 +7,6 @@
 
 #include <fmt/format.h>
 
-#include "omni/core/data_files.h"
 #include "omni/core/file_util.h"
 #include "omni/core/logging.h"
 #include "omni/formats/feature_tracks.h"
@@ -287,9 +286,7 @@ BatchVioSummary VioPipeline::Summary(double wall_s) const {
 Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   OMNI_RETURN_IF_ERROR(o.config.Validate());
   if (o.out_tum.empty() && o.out_log.empty()) return InvalidArgumentError("nothing to write: give --out and/or --out-log");
-  for (const std::string* out : {&o.out_tum, &o.out_log, &o.out_camchain}) {
-    if (!out->empty()) OMNI_RETURN_IF_ERROR(CheckOutputPath(*out));  // Before the work, not after it.
-  }
+  OMNI_RETURN_IF_ERROR(CheckOutputPaths({o.out_tum, o.out_log, o.out_camchain}));  // Before the work, not after it.
   if (!(o.oracle_noise_px >= 0 && o.oracle_noise_px <= 100)) {
     return InvalidArgumentError(fmt::format("--oracle-noise: {} px (0..100)", o.oracle_noise_px));
   }
@@ -319,8 +316,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     rig.cameras = cal.cameras;
   }
   if (!o.imu.empty()) {
-    OMNI_ASSIGN_OR_RETURN(const std::string imu_path, ResolveDataFile(o.imu));
-    OMNI_ASSIGN_OR_RETURN(rig.imu, LoadKalibrImu(imu_path));
+    OMNI_ASSIGN_OR_RETURN(rig.imu, LoadKalibrImu(o.imu));  // A shipped file from any folder.
   }
   OMNI_RETURN_IF_ERROR(CheckRigExtrinsics(rig, o.camchain.empty() ? o.log_path + " (its rig)" : o.camchain, o.strict));
   // A rig the estimator cannot use is named where it came from: the log's, or --camchain's file.

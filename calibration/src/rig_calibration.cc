@@ -167,10 +167,10 @@ Status RunOrReuse(const StageContext& c, CalibStage stage, const std::string& pa
 // an hour of detection).
 Status CheckImuInputs(const StageContext& c, CalibrationState* st) {
   if (c.o.imu_file.empty()) return Status::Ok();
-  OMNI_ASSIGN_OR_RETURN(ImuNoise n, LoadKalibrImu(c.o.imu_file));
-  st->noise = n;
+  // Read once: its text is the imu stage's input key, its figures the noise.
   OMNI_ASSIGN_OR_RETURN(const std::string imu_path, ResolveDataFile(c.o.imu_file));  // hw/omninxt/imu.yaml from any folder.
   OMNI_ASSIGN_OR_RETURN(st->imu_text, ReadFileToString(imu_path));
+  OMNI_ASSIGN_OR_RETURN(st->noise, ParseKalibrImu(st->imu_text, imu_path));
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(c.log));
   bool has_imu = false;
   for (const auto& [id, ch] : reader->mcap().channels()) has_imu = has_imu || ch.topic == formats::kImuTopic;

@@ -208,6 +208,37 @@ std::string CalibrationTarget::Summary() const {
   return fmt::format("aprilgrid {}x{} (36h11), tags {:.1f} mm, spacing {:.2f} ({} corners)", tag_rows, tag_cols, 1e3 * tag_size_m, tag_spacing, NumPoints());
 }
 
+Result<TargetLayout> LayOutTarget(const CalibrationTarget& t) {
+  OMNI_RETURN_IF_ERROR(t.Validate());
+  TargetLayout layout;
+  if (t.type == TargetType::kCheckerboard) {
+    // Squares from one beyond the first inner corner to one beyond the last, (-1, -1) black.
+    for (int r = -1; r < t.rows; ++r) {
+      for (int c = -1; c < t.cols; ++c) {
+        if (((r + c) & 1) == 0) layout.squares.push_back({c * t.col_spacing_m, r * t.row_spacing_m, (c + 1) * t.col_spacing_m, (r + 1) * t.row_spacing_m});
+      }
+    }
+    return layout;
+  }
+  const cv::Ptr<cv::aruco::Dictionary> dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
+  const int cells = 6 + 2 * t.tag_border_bits;
+  const double pitch = t.tag_size_m * (1 + t.tag_spacing), gap = t.tag_size_m * t.tag_spacing;
+  for (int id = 0; id < t.NumTags(); ++id) {
+    cv::Mat marker;
+    cv::aruco::drawMarker(dict, id, cells, marker, t.tag_border_bits);  // One pixel per cell.
+    cv::flip(marker, marker, -1);                                       // Upside down, as Kalibr prints it (kMarkerCorner).
+    TargetLayout::Tag tag;
+    tag.origin = Eigen::Vector2d((id % t.tag_cols) * pitch, (id / t.tag_cols) * pitch);
+    tag.cells = cells;
+    tag.bits.assign(marker.ptr<uint8_t>(), marker.ptr<uint8_t>() + cells * cells);
+    layout.tags.push_back(std::move(tag));
+  }
+  for (int r = 0; r <= t.tag_rows; ++r) {
+    for (int c = 0; c <= t.tag_cols; ++c) layout.squares.push_back({c * pitch - gap, r * pitch - gap, c * pitch, r * pitch});
+  }
+  return layout;
+}
+
 Result<TargetImage> RenderTargetImage(const CalibrationTarget& t, int ppc, int margin_cells) {
   OMNI_RETURN_IF_ERROR(t.Validate());
   if (ppc < 1 || margin_cells < 0) return InvalidArgumentError("pixels per cell must be >= 1 and the margin >= 0");
@@ -243,31 +274,10 @@ Result<TargetImage> RenderTargetImage(const CalibrationTarget& t, int ppc, int m
       }
     }
   };
-  if (t.type == TargetType::kCheckerboard) {
-    for (int r = -1; r < t.rows; ++r) {
-      for (int c = -1; c < t.cols; ++c) {
-        if (((r + c) & 1) == 0) fill(c * t.col_spacing_m, r * t.row_spacing_m, (c + 1) * t.col_spacing_m, (r + 1) * t.row_spacing_m, nullptr, 0);
-      }
-    }
-    return img;
-  }
-  const cv::Ptr<cv::aruco::Dictionary> dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
-  const int cells = 6 + 2 * t.tag_border_bits;
-  const double pitch = t.tag_size_m * (1 + t.tag_spacing), gap = t.tag_size_m * t.tag_spacing;
-  for (int id = 0; id < t.NumTags(); ++id) {
-    cv::Mat marker;
-    cv::aruco::drawMarker(dict, id, cells, marker, t.tag_border_bits);  // One pixel per cell.
-    cv::flip(marker, marker, -1);                                       // Upside down, as Kalibr prints it (kMarkerCorner).
-    const double x0 = (id % t.tag_cols) * pitch, y0 = (id / t.tag_cols) * pitch;
-    fill(x0, y0, x0 + t.tag_size_m, y0 + t.tag_size_m, marker.ptr<uint8_t>(), cells);
-  }
-  // The black squares in the gaps at every tag corner (including the outer ones).
-  for (int r = 0; r <= t.tag_rows; ++r) {
-    for (int c = 0; c <= t.tag_cols; ++c) {
-      const double x0 = c * pitch - gap, y0 = r * pitch - gap;
-      fill(x0, y0, x0 + gap, y0 + gap, nullptr, 0);
-    }
-  }
+  OMNI_ASSIGN_OR_RETURN(const TargetLayout layout, LayOutTarget(t));
+  const double tag = t.tag_size_m;
+  for (const TargetLayout::Tag& g : layout.tags) fill(g.origin.x(), g.origin.y(), g.origin.x() + tag, g.origin.y() + tag, g.bits.data(), g.cells);
+  for (const TargetRect& r : layout.squares) fill(r.x0, r.y0, r.x1, r.y1, nullptr, 0);
   return img;
 }
 

@@ -1,8 +1,6 @@
 #include "omni/calibration/target_print.h"
 
 #include <fmt/format.h>
-#include <opencv2/aruco.hpp>
-#include <opencv2/core.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -10,43 +8,26 @@
 namespace omni::calibration {
 
 Result<std::vector<TargetRect>> TargetRectangles(const CalibrationTarget& t) {
-  OMNI_RETURN_IF_ERROR(t.Validate());
+  OMNI_ASSIGN_OR_RETURN(const TargetLayout layout, LayOutTarget(t));
   std::vector<TargetRect> rects;
-  if (t.type == TargetType::kCheckerboard) {
-    // Squares from one beyond the first inner corner to one beyond the last, (-1, -1) black.
-    for (int r = -1; r < t.rows; ++r) {
-      for (int c = -1; c < t.cols; ++c) {
-        if (((r + c) & 1) == 0) rects.push_back({c * t.col_spacing_m, r * t.row_spacing_m, (c + 1) * t.col_spacing_m, (r + 1) * t.row_spacing_m});
-      }
-    }
-    return rects;
-  }
-  const cv::Ptr<cv::aruco::Dictionary> dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
-  const int cells = 6 + 2 * t.tag_border_bits;
-  const double cell = t.tag_size_m / cells;
-  const double pitch = t.tag_size_m * (1 + t.tag_spacing), gap = t.tag_size_m * t.tag_spacing;
-  for (int id = 0; id < t.NumTags(); ++id) {
-    cv::Mat marker;
-    cv::aruco::drawMarker(dict, id, cells, marker, t.tag_border_bits);  // One pixel per cell, row 0 at the top.
-    cv::flip(marker, marker, -1);                                       // Upside down, as Kalibr prints it (kMarkerCorner).
-    const double x0 = (id % t.tag_cols) * pitch, y0 = (id / t.tag_cols) * pitch;
-    for (int row = 0; row < cells; ++row) {
-      const double top = y0 + t.tag_size_m - row * cell;  // Image row 0 is the tag's top (target +y).
-      for (int col = 0; col < cells;) {
-        if (marker.at<uint8_t>(row, col) != 0) {
+  for (const TargetLayout::Tag& g : layout.tags) {
+    const double cell = t.tag_size_m / g.cells;
+    for (int row = 0; row < g.cells; ++row) {
+      const uint8_t* bits = g.bits.data() + row * g.cells;
+      const double top = g.origin.y() + t.tag_size_m - row * cell;  // Row 0 is the tag's top (target +y).
+      for (int col = 0; col < g.cells;) {
+        if (bits[col] != 0) {
           ++col;
           continue;
         }
         int end = col;
-        while (end < cells && marker.at<uint8_t>(row, end) == 0) ++end;
-        rects.push_back({x0 + col * cell, top - cell, x0 + end * cell, top});
+        while (end < g.cells && bits[end] == 0) ++end;
+        rects.push_back({g.origin.x() + col * cell, top - cell, g.origin.x() + end * cell, top});
         col = end;
       }
     }
   }
-  for (int r = 0; r <= t.tag_rows; ++r) {
-    for (int c = 0; c <= t.tag_cols; ++c) rects.push_back({c * pitch - gap, r * pitch - gap, c * pitch, r * pitch});
-  }
+  rects.insert(rects.end(), layout.squares.begin(), layout.squares.end());
   return rects;
 }
 

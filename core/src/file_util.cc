@@ -87,6 +87,13 @@ Status CheckOutputPath(const std::string& path) {
   return Status::Ok();
 }
 
+Status CheckOutputPaths(std::initializer_list<std::string> paths) {
+  for (const std::string& p : paths) {
+    if (!p.empty()) OMNI_RETURN_IF_ERROR(CheckOutputPath(p));
+  }
+  return Status::Ok();
+}
+
 Status ReplaceFileAtomically(const std::string& path, const std::function<Status(const std::string& tmp)>& write) {
   OMNI_RETURN_IF_ERROR(CheckOutputPath(path));
   const std::filesystem::path p(path);

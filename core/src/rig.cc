@@ -712,13 +712,11 @@ Result<Rig> LoadCalibration(const std::string& given) {
 }
 
 Result<Rig> LoadRig(const std::string& camchain_path, const std::string& imu_path) {
-  // A relative path that is not the user's own file names a shipped one (hw/...), found from the
-  // executable's data folder: every command that loads a rig works from any folder.
-  OMNI_ASSIGN_OR_RETURN(const std::string camchain, ResolveDataFile(camchain_path));
-  OMNI_ASSIGN_OR_RETURN(Rig rig, LoadKalibrCamchain(camchain));
+  // A relative path that is not the user's own file names a shipped one (hw/...): the loaders
+  // resolve it (ResolveDataFile), so every command that loads a rig works from any folder.
+  OMNI_ASSIGN_OR_RETURN(Rig rig, LoadKalibrCamchain(camchain_path));
   if (!imu_path.empty()) {
-    OMNI_ASSIGN_OR_RETURN(const std::string imu_file, ResolveDataFile(imu_path));
-    OMNI_ASSIGN_OR_RETURN(ImuNoise imu, LoadKalibrImu(imu_file));
+    OMNI_ASSIGN_OR_RETURN(ImuNoise imu, LoadKalibrImu(imu_path));
     rig.imu = imu;
   }
   return rig;

@@ -194,9 +194,7 @@ Result<recorder::RecordSummary> RunCapture(const LiveOptions& o, const Rig& rig,
 
 Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const LiveStatus&)>& on_status) {
   OMNI_RETURN_IF_ERROR(o.Validate());
-  for (const std::string* out : {&o.out_tum, &o.out_cloud, &o.out_octomap, &o.out_log, &o.record_out}) {
-    if (!out->empty()) OMNI_RETURN_IF_ERROR(CheckOutputPath(*out));  // Before the flight, not after it.
-  }
+  OMNI_RETURN_IF_ERROR(CheckOutputPaths({o.out_tum, o.out_cloud, o.out_octomap, o.out_log, o.record_out}));  // Before the flight, not after it.
   // The source.
   std::unique_ptr<formats::LogReader> reader;
   Rig rig;

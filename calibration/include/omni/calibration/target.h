@@ -40,9 +40,9 @@ struct CalibrationTarget {
   TargetType type = TargetType::kAprilGrid;
   // AprilGrid.
   int tag_rows = 6, tag_cols = 6;
-  double tag_size_m = 0.088;     // Edge to edge of the black border.
-  double tag_spacing = 0.3;      // Gap between tags as a fraction of tag_size_m.
-  int tag_border_bits = 2;       // Kalibr's grids: 2.
+  double tag_size_m = 0.088;  // Edge to edge of the black border.
+  double tag_spacing = 0.3;   // Gap between tags as a fraction of tag_size_m.
+  int tag_border_bits = 2;    // Kalibr's grids: 2.
   // Checkerboard (inner corners).
   int rows = 0, cols = 0;
   double row_spacing_m = 0, col_spacing_m = 0;
@@ -72,6 +72,28 @@ struct CalibrationTarget {
   // "aprilgrid 6x6, tags 88.0 mm, spacing 0.30 (144 corners)".
   std::string Summary() const;
 };
+
+// An axis-aligned black rectangle in the target frame (x right, y up, metres).
+struct TargetRect {
+  double x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+};
+
+// The target's ink in its own frame, the one description that the simulator's picture
+// (RenderTargetImage) and the printed file (target_print.h) are both drawn from: the tags (an
+// AprilGrid's: each tag_size_m square at `origin`, its bottom-left, holding cells x cells marker
+// cells, row 0 at the tag's top, 0 black: 36h11 with Kalibr's border, upside down as Kalibr prints
+// it, kMarkerCorner) and the solid squares (a checkerboard's; an AprilGrid's in the gaps at every
+// tag corner, the outer ones included).
+struct TargetLayout {
+  struct Tag {
+    Eigen::Vector2d origin = Eigen::Vector2d::Zero();
+    int cells = 0;
+    std::vector<uint8_t> bits;  // cells x cells, row-major.
+  };
+  std::vector<Tag> tags;
+  std::vector<TargetRect> squares;
+};
+Result<TargetLayout> LayOutTarget(const CalibrationTarget& target);
 
 // The target as a printable image: white background, black where ink goes, row 0 at the top of
 // the printed area (target +y), `pixels_per_cell` pixels per tag bit (AprilGrid) or per square /

@@ -11,13 +11,8 @@
 
 namespace omni::calibration {
 
-// An axis-aligned black rectangle in the target frame (x right, y up, metres).
-struct TargetRect {
-  double x0 = 0, y0 = 0, x1 = 0, y1 = 0;
-};
-
-// The target's ink: per tag its black cells (36h11 with Kalibr's border and orientation, runs of a
-// row merged), the squares in the gaps at every tag corner; a checkerboard's squares.
+// The target's ink as rectangles (LayOutTarget's): per tag its black cells, runs of a row merged;
+// then the solid squares.
 Result<std::vector<TargetRect>> TargetRectangles(const CalibrationTarget& target);
 
 // The printed page: [x0, x1] x [y0, y1] of the target frame (the ink's bounds plus margin_m, and

@@ -2,6 +2,7 @@
 // Small file helpers shared by every module.
 
 #include <functional>
+#include <initializer_list>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -36,6 +37,8 @@ Result<std::shared_ptr<const FileBytes>> MapFile(const std::string& path);
 // given (never a temporary name) and what to do ("the folder 'out' does not exist: create it
 // first (mkdir -p out)"). Every writer checks it before it makes its temporary file.
 Status CheckOutputPath(const std::string& path);
+// CheckOutputPath of each path that is not empty (a command's optional outputs, before its work).
+Status CheckOutputPaths(std::initializer_list<std::string> paths);
 
 // Writes `content` to `path` through a temporary file in the same folder and a rename, so that a
 // reader never sees a half-written file and a failure leaves any previous file intact.
