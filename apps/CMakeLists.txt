@@ -29,8 +29,9 @@ omni_add_tool(sim REGISTER RegisterSimCommands SOURCES src/cmd_sim.cc DEPS omni:
 omni_add_tool(depth REGISTER RegisterDepthCommands SOURCES src/cmd_depth.cc DEPS omni::depth)
 omni_add_tool(vio REGISTER RegisterVioCommands SOURCES src/cmd_vio.cc DEPS omni::vio)
 omni_add_tool(batch REGISTER RegisterBatchCommands SOURCES src/cmd_batch.cc DEPS omni::batch)
-omni_add_tool(record REGISTER RegisterRecordCommands SOURCES src/cmd_record.cc DEPS omni::recorder)
+omni_add_tool(record REGISTER RegisterRecordCommands SOURCES src/cmd_record.cc DEPS omni::recorder omni::viewer)
 omni_add_tool(live REGISTER RegisterLiveCommands SOURCES src/cmd_live.cc DEPS omni::live omni::recorder)
+omni_add_tool(view REGISTER RegisterViewCommands SOURCES src/cmd_view.cc DEPS omni::viewer omni::formats)
 
 add_executable(omni src/front.cc)
 target_link_libraries(omni PRIVATE omni::core)

@@ -23,6 +23,7 @@ omni_add_library(formats
     src/pointcloud_las.cc
     src/depth_exr.cc
     src/ros2_messages.cc
+    src/scene_messages.cc
     src/ros2bag.cc
     src/bag_images.cc
     src/rosbag.cc

@@ -11,4 +11,4 @@ omni_add_library(live
     src/status_reporter.cc
     src/replay_source.cc
   PUBLIC_DEPS omni::core omni::formats omni::vio omni::depth
-  PRIVATE_DEPS omni::recorder Threads::Threads)
+  PRIVATE_DEPS omni::recorder omni::viewer Threads::Threads)

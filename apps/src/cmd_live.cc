@@ -48,6 +48,11 @@ void RegisterLiveCommands(CLI::App& app, int* exit_code) {
   cmd->add_option("--out-octomap", a->o.out_octomap, "OctoMap at the end (.bt: octovis, octomap_server)");
   cmd->add_option("--map-interval", a->o.map_interval_s, "the map as it grows: /map/points in the results and the map files rewritten every S seconds")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--view", a->o.view,
+                  "[ADDR:]PORT: a Foxglove WebSocket view of the flight (camera previews, IMU, odometry, tracks, map, diagnostics; 127.0.0.1 unless an "
+                  "address is given)");
+  cmd->add_option("--view-preview-hz", a->o.view_preview_hz, "--view: camera previews per second")->capture_default_str();
+  cmd->add_option("--view-preview-width", a->o.view_preview_width, "--view: preview width in pixels")->capture_default_str();
   cmd->add_option("--out-log", a->o.out_log, "results log: /vio/odometry, /vio/odometry_imu, /depth/points, /map/points");
   cmd->footer(
       "Depth drops frame sets when it falls behind (counted); VIO never does. Ctrl-C stops the source and finishes what is queued.\n"

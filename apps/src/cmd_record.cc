@@ -12,13 +12,17 @@
 #include "omni/core/options_schema.h"
 #include "omni/recorder/record_writer.h"
 #include "omni/recorder/recorder.h"
+#include "omni/viewer/protocol.h"
+#include "omni/viewer/rig_stream.h"
 #include "signals.h"
 
 namespace omni::apps {
 
 void RegisterRecordCommands(CLI::App& app, int* exit_code) {
   struct Args {
-    std::string config, out;
+    std::string config, out, view;
+    double preview_hz = 4;
+    int preview_width = 320;
     double duration_s = 0;
     bool dump_config = false, dump_markdown = false, force = false;
   };
@@ -28,6 +32,10 @@ void RegisterRecordCommands(CLI::App& app, int* exit_code) {
   cmd->add_option("--out", a->out, "log to write (FLIGHT.mcap; splits FLIGHT_001.mcap, ...)");
   cmd->add_option("--duration", a->duration_s, "stop after S seconds (default: until Ctrl-C / SIGTERM)")->check(CLI::NonNegativeNumber);
   cmd->add_flag("--force", a->force, "overwrite an existing --out");
+  cmd->add_option("--view", a->view,
+                  "[ADDR:]PORT: a Foxglove WebSocket view while recording (camera previews, IMU, diagnostics; 127.0.0.1 unless an address is given)");
+  cmd->add_option("--view-preview-hz", a->preview_hz, "--view: camera previews per second")->capture_default_str();
+  cmd->add_option("--view-preview-width", a->preview_width, "--view: preview width in pixels")->capture_default_str();
   cmd->add_flag("--dump-config", a->dump_config, "print every option with its default and exit");
   AddDumpConfigMarkdown(cmd, &a->dump_markdown);
   cmd->footer(
@@ -69,11 +77,39 @@ void RegisterRecordCommands(CLI::App& app, int* exit_code) {
     run.out = a->out;
     run.duration_s = a->duration_s;
     run.stop = &StopRequested();
-    run.on_status = [](const recorder::RecordStatus& st) { std::cerr << st.ToLine() << std::endl; };
+    // Each status also as /diagnostics: into the recording, and to the view.
+    auto writer = std::make_shared<std::atomic<recorder::RecordWriter*>>(nullptr);
+    run.on_writer = [writer](recorder::RecordWriter* w) { *writer = w; };
+    std::shared_ptr<viewer::RigStream> view;
+    if (!a->view.empty()) {
+      Result<std::pair<std::string, uint16_t>> addr = viewer::ParseViewAddress(a->view);
+      if (!addr.ok()) return fail(addr.status());
+      viewer::StreamOptions so;
+      so.server.address = addr->first, so.server.port = addr->second, so.server.name = "omni record";
+      so.preview_hz = a->preview_hz, so.preview_width = a->preview_width;
+      Result<std::unique_ptr<viewer::RigStream>> started = viewer::RigStream::Start(*rig, so);
+      if (!started.ok()) return fail(started.status());
+      view = std::move(started).value();
+      LogInfo("view: {} (Foxglove: Open connection -> Foxglove WebSocket)", view->url());
+      run.on_frame_set = [view](std::shared_ptr<const formats::FrameSet> fs) { view->FrameSet(std::move(fs)); };
+      run.on_imu = [view](const formats::ImuSample& s) { view->Imu(s); };
+    }
+    run.on_status = [writer, view](const recorder::RecordStatus& st) {
+      std::cerr << st.ToLine() << std::endl;
+      const int64_t t = recorder::HostNowNs();
+      const formats::ros2::DiagnosticArray d = st.ToDiagnostics(t);
+      if (view) view->Diagnostics(t, d);
+      if (recorder::RecordWriter* w = writer->load()) w->PushResult(512, [t, d](formats::LogWriter* lw) { return lw->WriteDiagnostics(t, d); });
+    };
     LogInfo("recording into {}.partial{}", a->out, a->duration_s > 0 ? fmt::format(" for {} s", a->duration_s) : std::string(" (Ctrl-C stops)"));
     Result<recorder::RecordSummary> r = recorder::Record(o, *rig, std::move(*sources), run);
     if (!r.ok()) return fail(r.status());
     std::cout << r->ToText();
+    if (view) {
+      const viewer::StreamStats v = view->stats();
+      std::cout << fmt::format("view: {} client connection(s); {} messages sent, {} dropped for slow clients; {} camera previews\n", v.server.connections,
+                               v.server.sent, v.server.dropped_slow + v.server.dropped_outbox, v.previews);
+    }
     if (!r->stopped.empty()) *exit_code = 2;
   });
 

@@ -37,6 +37,7 @@ inline constexpr CommandEntry kCommands[] = {
     {"live", "live",
      "Run Omni-VINS and Omni-Depth live: stages on threads, ODOMETRY to the flight controller, a status line each "
      "second"},
+    {"view", "view", "Serve a log over the Foxglove WebSocket protocol (play, pause, seek at a chosen rate) and name the shipped layout"},
 };
 
 // Every exit code of every command (`omni --help` prints them; docs/reference/exit-codes.md is

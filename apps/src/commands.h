@@ -17,5 +17,6 @@ void RegisterVioCommands(CLI::App& app, int* exit_code);
 void RegisterBatchCommands(CLI::App& app, int* exit_code);
 void RegisterRecordCommands(CLI::App& app, int* exit_code);
 void RegisterLiveCommands(CLI::App& app, int* exit_code);
+void RegisterViewCommands(CLI::App& app, int* exit_code);
 
 }  // namespace omni::apps

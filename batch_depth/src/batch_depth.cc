@@ -7,6 +7,7 @@
 #include "omni/core/file_util.h"
 #include "omni/core/logging.h"
 #include "omni/formats/pointcloud_io.h"
+#include "omni/formats/scene_messages.h"
 #include "omni/formats/trajectory_io.h"
 
 namespace omni::depth {
@@ -98,9 +99,11 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
   const int64_t imu_lag_ns = rig.num_cameras() ? std::llround(rig.cameras.front().timeshift_cam_imu_s * 1e9) : 0;
   formats::LogReader::Callbacks cb;
   cb.skipped = &sum.skipped;
+  int64_t last_t_ns = 0;
   cb.on_frame_set = [&](const formats::FrameSet& fs) -> Status {
     const int index = sum.frame_sets++;
     if (o.progress) o.progress(fs.t_ns - t_first, t_last - t_first);
+    last_t_ns = fs.t_ns;
     if (index % o.every != 0) return Status::Ok();
     if (fs.integrity == formats::FrameSet::Integrity::kMismatched) {
       ++sum.skipped_incomplete;
@@ -138,6 +141,9 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
       ++sum.skipped_incomplete;
       return Status::Ok();
     }
+    if (out_log && T_world_body) {  // Where the body was: the cloud's place in the world (a 3D view).
+      OMNI_RETURN_IF_ERROR(out_log->WriteTransform(formats::kTfTopic, fs.t_ns, formats::kWorldFrame, formats::kImuFrame, *T_world_body));
+    }
     if (out_log) OMNI_RETURN_IF_ERROR(out_log->WritePointCloud(formats::kDepthPointsTopic, fs.t_ns, frame.points_body, frame.pair_of_point, "pair", "imu"));
     if (T_world_body) world->Add(&frame, pairs, *T_world_body);
     ++sum.processed;
@@ -152,6 +158,9 @@ Result<BatchDepthSummary> RunBatchDepth(const BatchDepthOptions& o) {
     formats::PointCloud c = world->Cloud();
     sum.world_points = c.size();
     OMNI_RETURN_IF_ERROR(formats::WritePointCloud(o.out_cloud, c, o.cloud_format));
+    if (out_log) {  // The fused world cloud, once, at the end (live's /map/points as it grows).
+      OMNI_RETURN_IF_ERROR(out_log->WritePointCloud(formats::kMapPointsTopic, last_t_ns, c.points, {}, "", formats::kWorldFrame));
+    }
   }
   if (const OccupancyMap* octomap = world->octomap()) {
     sum.octomap_leaves = octomap->num_leaves();

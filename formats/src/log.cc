@@ -13,6 +13,7 @@
 #include "omni/core/time.h"
 #include "omni/formats/ros2_messages.h"
 #include "omni/formats/rosbag.h"
+#include "omni/formats/scene_messages.h"
 
 namespace omni::formats {
 
@@ -48,6 +49,8 @@ Result<std::unique_ptr<LogWriter>> LogWriter::Create(const std::string& path, co
   w->path_ = path;
   w->tmp_path_ = path + ".partial";
   w->num_cameras_ = rig.num_cameras();
+  w->rig_ = rig;
+  w->scene_ = options.scene;
   OMNI_ASSIGN_OR_RETURN(w->sink_, FileSink::Open(w->tmp_path_));
   w->writer_ = std::make_unique<McapWriter>(w->sink_.get(), options.mcap);
   OMNI_RETURN_IF_ERROR(w->writer_->Open());
@@ -63,6 +66,14 @@ Result<std::unique_ptr<LogWriter>> LogWriter::Create(const std::string& path, co
     imu.data = ToKalibrImuYaml(*rig.imu);
     OMNI_RETURN_IF_ERROR(w->writer_->WriteAttachment(imu));
   }
+  return w;
+}
+
+std::unique_ptr<LogWriter> LogWriter::CreateStream(const Rig& rig, MessageObserver observer) {
+  std::unique_ptr<LogWriter> w(new LogWriter());
+  w->num_cameras_ = rig.num_cameras();
+  w->rig_ = rig;
+  w->observer_ = std::move(observer);
   return w;
 }
 
@@ -102,30 +113,60 @@ Status WriteRos(McapWriter& w, uint16_t channel, uint32_t* sequence, int64_t t_n
   return w.WriteMessage(m);
 }
 
-ros2::Pose ToRosPose(const SE3& T) {
-  ros2::Pose p;
-  p.position = {T.translation().x(), T.translation().y(), T.translation().z()};
-  p.orientation = {T.so3().x(), T.so3().y(), T.so3().z(), T.so3().w()};
-  return p;
+}  // namespace
+
+template <typename T>
+Status LogWriter::Write(const std::string& topic, int64_t t_ns, const T& msg) {
+  OMNI_RETURN_IF_ERROR(BeforeMessage(t_ns));
+  const auto& type = ros2::TypeOf<T>();
+  if (!writer_) {  // A stream.
+    if (t_ns < 0) return InvalidArgumentError("negative timestamp " + std::to_string(t_ns));
+    observer_(topic, type, t_ns, ros2::Encode(msg));
+    return Status::Ok();
+  }
+  OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(topic, type.name, type.schema));
+  return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
 }
 
-}  // namespace
+Status LogWriter::BeforeMessage(int64_t t_ns) {
+  if (!scene_ || static_written_) return Status::Ok();
+  static_written_ = true;  // Before the write: Write() comes back here.
+  const ros2::TFMessage tf = RigStaticTransforms(rig_, std::max<int64_t>(t_ns, 0));
+  if (tf.transforms.empty()) return Status::Ok();
+  return Write(kTfStaticTopic, std::max<int64_t>(t_ns, 0), tf);
+}
+
+Status LogWriter::AddToPath(const std::string& path_topic, const std::string& frame_id, int64_t t_ns, const SE3& T) {
+  if (!scene_) return Status::Ok();
+  std::unique_ptr<PathBuilder>& path = paths_[path_topic];
+  if (!path) path = std::make_unique<PathBuilder>(frame_id);
+  if (!path->Add(t_ns, T)) return Status::Ok();
+  return Write(path_topic, t_ns, path->Message());
+}
 
 Status LogWriter::WriteFrameSet(const FrameSet& set) {
   if (static_cast<int>(set.images.size()) != num_cameras_) {
     return InvalidArgumentError("frame set at " + std::to_string(set.t_ns) + " ns has " + std::to_string(set.images.size()) + " camera slots, the rig has " +
                                 std::to_string(num_cameras_));
   }
+  if (set.t_ns < 0) return InvalidArgumentError("negative timestamp " + std::to_string(set.t_ns));
+  OMNI_RETURN_IF_ERROR(BeforeMessage(set.t_ns));
   for (int c = 0; c < num_cameras_; ++c) {
     if (!set.images[c]) continue;
     const CameraImage& img = *set.images[c];
+    if (scene_ && rig_.cameras[c].model) {
+      if (std::optional<ros2::CameraInfo> info = CameraInfoFor(*rig_.cameras[c].model, set.t_ns, CameraFrame(c))) {
+        OMNI_RETURN_IF_ERROR(Write(CameraInfoTopic(c), set.t_ns, *info));
+      }
+    }
+    if (!writer_) continue;  // A stream sends previews of the images, not the images.
     if (img.data.size() != static_cast<size_t>(img.step) * img.height) {
       return InvalidArgumentError("camera " + std::to_string(c) + " image: " + std::to_string(img.data.size()) + " bytes for " + std::to_string(img.height) +
                                   " rows of " + std::to_string(img.step));
     }
     ros2::Image msg;
     msg.header.stamp = ros2::TimeFromNs(set.t_ns);
-    msg.header.frame_id = "cam" + std::to_string(c);
+    msg.header.frame_id = CameraFrame(c);
     msg.height = static_cast<uint32_t>(img.height);
     msg.width = static_cast<uint32_t>(img.width);
     msg.encoding = img.encoding;
@@ -135,7 +176,6 @@ Status LogWriter::WriteFrameSet(const FrameSet& set) {
     // The pixels go straight into the chunk (one copy; images are most of a log's bytes).
     const std::string head = ros2::EncodeImageHead(msg, img.data.size());
     const uint64_t t = static_cast<uint64_t>(set.t_ns);
-    if (set.t_ns < 0) return InvalidArgumentError("negative timestamp " + std::to_string(set.t_ns));
     OMNI_RETURN_IF_ERROR(writer_->WriteMessage(ch, sequence_[ch]++, t, t, head.size() + img.data.size(), [&](char* dst) {
       std::copy(head.begin(), head.end(), dst);
       std::copy(img.data.begin(), img.data.end(), dst + head.size());
@@ -151,9 +191,7 @@ Status LogWriter::WriteImu(const ImuSample& s) {
   msg.orientation_covariance[0] = -1.0;  // No orientation estimate.
   msg.angular_velocity = {s.gyro.x(), s.gyro.y(), s.gyro.z()};
   msg.linear_acceleration = {s.accel.x(), s.accel.y(), s.accel.z()};
-  const auto& type = ros2::TypeOf<ros2::Imu>();
-  OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(kImuTopic, type.name, type.schema));
-  return WriteRos(*writer_, ch, &sequence_[ch], s.t_ns, msg);
+  return Write(kImuTopic, s.t_ns, msg);
 }
 
 Status LogWriter::WritePose(const std::string& topic, int64_t t_ns, const SE3& T, const std::string& frame_id) {
@@ -161,9 +199,8 @@ Status LogWriter::WritePose(const std::string& topic, int64_t t_ns, const SE3& T
   msg.header.stamp = ros2::TimeFromNs(t_ns);
   msg.header.frame_id = frame_id;
   msg.pose = ToRosPose(T);
-  const auto& type = ros2::TypeOf<ros2::PoseStamped>();
-  OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(topic, type.name, type.schema));
-  return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
+  OMNI_RETURN_IF_ERROR(Write(topic, t_ns, msg));
+  return topic == kMocapTopic ? AddToPath(kMocapPathTopic, frame_id, t_ns, T) : Status::Ok();
 }
 
 Status LogWriter::WriteTimeReference(const std::string& topic, int64_t t_ns, int64_t ref_ns, const std::string& source) {
@@ -171,9 +208,7 @@ Status LogWriter::WriteTimeReference(const std::string& topic, int64_t t_ns, int
   msg.header.stamp = ros2::TimeFromNs(t_ns);
   msg.time_ref = ros2::TimeFromNs(ref_ns);
   msg.source = source;
-  const auto& type = ros2::TypeOf<ros2::TimeReference>();
-  OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(topic, type.name, type.schema));
-  return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
+  return Write(topic, t_ns, msg);
 }
 
 Status LogWriter::WriteOdometry(const std::string& topic, int64_t t_ns, const SE3& T, const Eigen::Vector3d& v_world, const Eigen::Vector3d& omega_body,
@@ -187,9 +222,11 @@ Status LogWriter::WriteOdometry(const std::string& topic, int64_t t_ns, const SE
   const Eigen::Vector3d v_body = T.rotation().transpose() * v_world;
   msg.twist.twist.linear = {v_body.x(), v_body.y(), v_body.z()};
   msg.twist.twist.angular = {omega_body.x(), omega_body.y(), omega_body.z()};
-  const auto& type = ros2::TypeOf<ros2::Odometry>();
-  OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(topic, type.name, type.schema));
-  return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
+  OMNI_RETURN_IF_ERROR(Write(topic, t_ns, msg));
+  if (!scene_ || topic != kVioOdometryTopic) return Status::Ok();
+  // The estimate as the frame tree's world -> imu, and its trajectory so far.
+  OMNI_RETURN_IF_ERROR(WriteTransform(kTfTopic, t_ns, frame_id, child_frame_id, T));
+  return AddToPath(kVioPathTopic, frame_id, t_ns, T);
 }
 
 Status LogWriter::WritePointCloud(const std::string& topic, int64_t t_ns, const std::vector<Eigen::Vector3f>& points, const std::vector<float>& scalars,
@@ -218,16 +255,28 @@ Status LogWriter::WritePointCloud2(const std::string& topic, int64_t t_ns, const
   if (msg.data.size() != static_cast<size_t>(msg.row_step) * msg.height || msg.row_step < msg.point_step * msg.width) {
     return InvalidArgumentError(topic + ": PointCloud2 data size does not match its steps");
   }
-  const auto& type = ros2::TypeOf<ros2::PointCloud2>();
-  OMNI_ASSIGN_OR_RETURN(const uint16_t ch, Channel(topic, type.name, type.schema));
-  return WriteRos(*writer_, ch, &sequence_[ch], t_ns, msg);
+  return Write(topic, t_ns, msg);
 }
 
-Status LogWriter::WriteMetadata(const std::string& name, const mcap::StringMap& values) { return writer_->WriteMetadata(mcap::Metadata{name, values}); }
+Status LogWriter::WriteTransform(const std::string& topic, int64_t t_ns, const std::string& parent, const std::string& child, const SE3& T) {
+  ros2::TFMessage tf;
+  tf.transforms.push_back(MakeTransform(t_ns, parent, child, T));
+  return Write(topic, t_ns, tf);
+}
+
+Status LogWriter::WriteDiagnostics(int64_t t_ns, const ros2::DiagnosticArray& msg) { return Write(kDiagnosticsTopic, t_ns, msg); }
+
+Status LogWriter::WriteMetadata(const std::string& name, const mcap::StringMap& values) {
+  return writer_ ? writer_->WriteMetadata(mcap::Metadata{name, values}) : Status::Ok();
+}
 
 Status LogWriter::Close() {
   if (closed_) return Status::Ok();
   closed_ = true;
+  for (auto& [topic, path] : paths_) {  // The whole trajectories, as the last of their messages.
+    if (path->Finish()) OMNI_RETURN_IF_ERROR(Write(topic, path->last_t_ns(), path->Message()));
+  }
+  if (!writer_) return Status::Ok();
   OMNI_RETURN_IF_ERROR(writer_->Close());
   if (std::rename(tmp_path_.c_str(), path_.c_str()) != 0) {
     return IoError("cannot move '" + tmp_path_ + "' to '" + path_ + "'");

@@ -43,72 +43,73 @@ int64_t TimeToNs(const Time& t) { return static_cast<int64_t>(t.sec) * 1'000'000
 
 template <>
 const MessageType& TypeOf<Image>() {
-  static const MessageType t{"sensor_msgs/msg/Image",
-                             Build("std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\n"
-                                   "uint8 is_bigendian\nuint32 step\nuint8[] data",
-                                   {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef}})};
+  static const MessageType t{"sensor_msgs/msg/Image", Build("std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\n"
+                                                            "uint8 is_bigendian\nuint32 step\nuint8[] data",
+                                                            {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef}})};
   return t;
 }
 
 template <>
 const MessageType& TypeOf<CompressedImage>() {
-  static const MessageType t{"sensor_msgs/msg/CompressedImage",
-                             Build("std_msgs/Header header\nstring format\nuint8[] data",
-                                   {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef}})};
+  static const MessageType t{"sensor_msgs/msg/CompressedImage", Build("std_msgs/Header header\nstring format\nuint8[] data",
+                                                                      {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef}})};
   return t;
 }
 
 template <>
 const MessageType& TypeOf<Imu>() {
-  static const MessageType t{
-      "sensor_msgs/msg/Imu",
-      Build("std_msgs/Header header\ngeometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\n"
-            "geometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\n"
-            "geometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance",
-            {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef},
-             {"geometry_msgs/Quaternion", kQuaternionDef}, {"geometry_msgs/Vector3", kVector3Def}})};
+  static const MessageType t{"sensor_msgs/msg/Imu", Build("std_msgs/Header header\ngeometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\n"
+                                                          "geometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\n"
+                                                          "geometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance",
+                                                          {{"std_msgs/Header", kHeaderDef},
+                                                           {"builtin_interfaces/Time", kTimeDef},
+                                                           {"geometry_msgs/Quaternion", kQuaternionDef},
+                                                           {"geometry_msgs/Vector3", kVector3Def}})};
   return t;
 }
 
 template <>
 const MessageType& TypeOf<PoseStamped>() {
-  static const MessageType t{"geometry_msgs/msg/PoseStamped",
-                             Build("std_msgs/Header header\nPose pose",
-                                   {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef},
-                                    {"geometry_msgs/Pose", kPoseDef}, {"geometry_msgs/Point", kPointDef},
-                                    {"geometry_msgs/Quaternion", kQuaternionDef}})};
+  static const MessageType t{"geometry_msgs/msg/PoseStamped", Build("std_msgs/Header header\nPose pose", {{"std_msgs/Header", kHeaderDef},
+                                                                                                          {"builtin_interfaces/Time", kTimeDef},
+                                                                                                          {"geometry_msgs/Pose", kPoseDef},
+                                                                                                          {"geometry_msgs/Point", kPointDef},
+                                                                                                          {"geometry_msgs/Quaternion", kQuaternionDef}})};
   return t;
 }
 
 template <>
 const MessageType& TypeOf<TimeReference>() {
-  static const MessageType t{"sensor_msgs/msg/TimeReference",
-                             Build("std_msgs/Header header\nbuiltin_interfaces/Time time_ref\nstring source",
-                                   {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef}})};
+  static const MessageType t{"sensor_msgs/msg/TimeReference", Build("std_msgs/Header header\nbuiltin_interfaces/Time time_ref\nstring source",
+                                                                    {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef}})};
   return t;
 }
 
 template <>
 const MessageType& TypeOf<Odometry>() {
-  static const MessageType t{
-      "nav_msgs/msg/Odometry",
-      Build("std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\n"
-            "geometry_msgs/TwistWithCovariance twist",
-            {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef},
-             {"geometry_msgs/PoseWithCovariance", kPoseWithCovDef}, {"geometry_msgs/Pose", kPoseDef},
-             {"geometry_msgs/Point", kPointDef}, {"geometry_msgs/Quaternion", kQuaternionDef},
-             {"geometry_msgs/TwistWithCovariance", kTwistWithCovDef}, {"geometry_msgs/Twist", kTwistDef},
-             {"geometry_msgs/Vector3", kVector3Def}})};
+  static const MessageType t{"nav_msgs/msg/Odometry", Build("std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\n"
+                                                            "geometry_msgs/TwistWithCovariance twist",
+                                                            {{"std_msgs/Header", kHeaderDef},
+                                                             {"builtin_interfaces/Time", kTimeDef},
+                                                             {"geometry_msgs/PoseWithCovariance", kPoseWithCovDef},
+                                                             {"geometry_msgs/Pose", kPoseDef},
+                                                             {"geometry_msgs/Point", kPointDef},
+                                                             {"geometry_msgs/Quaternion", kQuaternionDef},
+                                                             {"geometry_msgs/TwistWithCovariance", kTwistWithCovDef},
+                                                             {"geometry_msgs/Twist", kTwistDef},
+                                                             {"geometry_msgs/Vector3", kVector3Def}})};
   return t;
 }
 
 template <>
 const MessageType& TypeOf<PoseWithCovarianceStamped>() {
   static const MessageType t{"geometry_msgs/msg/PoseWithCovarianceStamped",
-                             Build("std_msgs/Header header\nPoseWithCovariance pose",
-                                   {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef},
-                                    {"geometry_msgs/PoseWithCovariance", kPoseWithCovDef}, {"geometry_msgs/Pose", kPoseDef},
-                                    {"geometry_msgs/Point", kPointDef}, {"geometry_msgs/Quaternion", kQuaternionDef}})};
+                             Build("std_msgs/Header header\nPoseWithCovariance pose", {{"std_msgs/Header", kHeaderDef},
+                                                                                       {"builtin_interfaces/Time", kTimeDef},
+                                                                                       {"geometry_msgs/PoseWithCovariance", kPoseWithCovDef},
+                                                                                       {"geometry_msgs/Pose", kPoseDef},
+                                                                                       {"geometry_msgs/Point", kPointDef},
+                                                                                       {"geometry_msgs/Quaternion", kQuaternionDef}})};
   return t;
 }
 
@@ -119,21 +120,23 @@ const char* kTransformStampedDef = "std_msgs/Header header\nstring child_frame_i
 
 template <>
 const MessageType& TypeOf<TransformStamped>() {
-  static const MessageType t{"geometry_msgs/msg/TransformStamped",
-                             Build(kTransformStampedDef, {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef},
-                                                          {"geometry_msgs/Transform", kTransformDef},
-                                                          {"geometry_msgs/Vector3", kVector3Def},
-                                                          {"geometry_msgs/Quaternion", kQuaternionDef}})};
+  static const MessageType t{"geometry_msgs/msg/TransformStamped", Build(kTransformStampedDef, {{"std_msgs/Header", kHeaderDef},
+                                                                                                {"builtin_interfaces/Time", kTimeDef},
+                                                                                                {"geometry_msgs/Transform", kTransformDef},
+                                                                                                {"geometry_msgs/Vector3", kVector3Def},
+                                                                                                {"geometry_msgs/Quaternion", kQuaternionDef}})};
   return t;
 }
 
 template <>
 const MessageType& TypeOf<TFMessage>() {
   static const MessageType t{"tf2_msgs/msg/TFMessage",
-                             Build("geometry_msgs/TransformStamped[] transforms",
-                                   {{"geometry_msgs/TransformStamped", kTransformStampedDef}, {"std_msgs/Header", kHeaderDef},
-                                    {"builtin_interfaces/Time", kTimeDef}, {"geometry_msgs/Transform", kTransformDef},
-                                    {"geometry_msgs/Vector3", kVector3Def}, {"geometry_msgs/Quaternion", kQuaternionDef}})};
+                             Build("geometry_msgs/TransformStamped[] transforms", {{"geometry_msgs/TransformStamped", kTransformStampedDef},
+                                                                                   {"std_msgs/Header", kHeaderDef},
+                                                                                   {"builtin_interfaces/Time", kTimeDef},
+                                                                                   {"geometry_msgs/Transform", kTransformDef},
+                                                                                   {"geometry_msgs/Vector3", kVector3Def},
+                                                                                   {"geometry_msgs/Quaternion", kQuaternionDef}})};
   return t;
 }
 
@@ -143,8 +146,43 @@ const MessageType& TypeOf<PointCloud2>() {
                              Build("std_msgs/Header header\nuint32 height\nuint32 width\nPointField[] fields\n"
                                    "bool    is_bigendian\nuint32  point_step\nuint32  row_step\nuint8[] data\n"
                                    "bool is_dense",
-                                   {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef},
-                                    {"sensor_msgs/PointField", kPointFieldDef}})};
+                                   {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef}, {"sensor_msgs/PointField", kPointFieldDef}})};
+  return t;
+}
+
+template <>
+const MessageType& TypeOf<CameraInfo>() {
+  static const MessageType t{"sensor_msgs/msg/CameraInfo",
+                             Build("std_msgs/Header header\nuint32 height\nuint32 width\nstring distortion_model\nfloat64[] d\n"
+                                   "float64[9]  k\nfloat64[9]  r\nfloat64[12] p\nuint32 binning_x\nuint32 binning_y\nRegionOfInterest roi",
+                                   {{"std_msgs/Header", kHeaderDef},
+                                    {"builtin_interfaces/Time", kTimeDef},
+                                    {"sensor_msgs/RegionOfInterest", "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify"}})};
+  return t;
+}
+
+template <>
+const MessageType& TypeOf<Path>() {
+  static const MessageType t{"nav_msgs/msg/Path", Build("std_msgs/Header header\ngeometry_msgs/PoseStamped[] poses",
+                                                        {{"std_msgs/Header", kHeaderDef},
+                                                         {"builtin_interfaces/Time", kTimeDef},
+                                                         {"geometry_msgs/PoseStamped", "std_msgs/Header header\nPose pose"},
+                                                         {"geometry_msgs/Pose", kPoseDef},
+                                                         {"geometry_msgs/Point", kPointDef},
+                                                         {"geometry_msgs/Quaternion", kQuaternionDef}})};
+  return t;
+}
+
+template <>
+const MessageType& TypeOf<DiagnosticArray>() {
+  static const MessageType t{"diagnostic_msgs/msg/DiagnosticArray",
+                             Build("std_msgs/Header header\nDiagnosticStatus[] status",
+                                   {{"std_msgs/Header", kHeaderDef},
+                                    {"builtin_interfaces/Time", kTimeDef},
+                                    {"diagnostic_msgs/DiagnosticStatus",
+                                     "byte OK=0\nbyte WARN=1\nbyte ERROR=2\nbyte STALE=3\nbyte level\nstring name\nstring message\n"
+                                     "string hardware_id\nKeyValue[] values"},
+                                    {"diagnostic_msgs/KeyValue", "string key\nstring value"}})};
   return t;
 }
 

@@ -8,9 +8,12 @@
 #include <fmt/format.h>
 
 #include "omni/core/file_util.h"
+#include "omni/core/logging.h"
 #include "omni/core/options_schema.h"
 #include "omni/formats/trajectory_io.h"
 #include "omni/recorder/sources.h"
+#include "omni/viewer/protocol.h"
+#include "omni/viewer/rig_stream.h"
 #include "stages.h"
 
 namespace omni::live {
@@ -96,6 +99,9 @@ std::string LiveSummary::ToText() const {
   s += fmt::format("  odometry: {} ODOMETRY messages sent, {} send errors; {} TIMESYNC requests answered\n", odometry_sent, send_errors, timesync_replies);
   if (imu_gaps || frames_without_imu)
     s += fmt::format("  imu: {} gaps seen by VIO; {} frame sets estimated before the IMU reached them\n", imu_gaps, frames_without_imu);
+  if (view_connections)
+    s += fmt::format("  view: {} client connection(s); {} messages sent, {} dropped for slow clients; {} camera previews\n", view_connections, view_sent,
+                     view_dropped, view_previews);
   s += vio.BriefReport();
   if (capture) s += "capture:\n" + capture->ToText();
   return s;
@@ -117,23 +123,64 @@ using internal::WarningBoard;
 struct Stages {
   FailureLatch failure;
   WarningBoard warnings;
+  std::unique_ptr<viewer::RigStream> view;  // --view; first in, last out: the stages write into it.
   std::unique_ptr<ResultsWriter> results;
   std::unique_ptr<OdometrySink> odometry;
   std::unique_ptr<DepthStage> depth;  // Null with --no-depth.
   std::unique_ptr<VioStage> vio;
   std::unique_ptr<StatusReporter> status;
 
-  static Result<std::unique_ptr<Stages>> Create(const LiveOptions& o, const Rig& rig, int64_t t_first,
-                                                const std::function<void(const LiveStatus&)>& on_status) {
+  static Result<std::unique_ptr<Stages>> Create(const LiveOptions& o, const Rig& rig, int64_t t_first, const std::function<void(const LiveStatus&)>& on_status,
+                                                std::function<int64_t()> data_now) {
     auto s = std::make_unique<Stages>();
-    OMNI_ASSIGN_OR_RETURN(s->results, ResultsWriter::Create(o.out_log, o.record_out, rig));
+    if (!o.view.empty()) {
+      OMNI_ASSIGN_OR_RETURN(s->view, StartView(o, rig));
+    }
+    OMNI_ASSIGN_OR_RETURN(s->results, ResultsWriter::Create(o.out_log, o.record_out, rig, s->view.get()));
     OMNI_ASSIGN_OR_RETURN(s->odometry, OdometrySink::Open(o));
     if (o.depth) {
       OMNI_ASSIGN_OR_RETURN(s->depth, DepthStage::Create(rig, o, s->results.get(), &s->failure));
     }
     OMNI_ASSIGN_OR_RETURN(s->vio, VioStage::Create(rig, o, t_first, s->results.get(), s->odometry.get(), s->depth.get(), &s->warnings, &s->failure));
-    s->status = std::make_unique<StatusReporter>(o, on_status, s->vio.get(), s->depth.get(), s->odometry.get(), &s->warnings, &s->failure);
+    // Each status also as /diagnostics: into the results and to the view.
+    const auto status = [on_status, data_now, results = s->results.get(), view = s->view.get()](const LiveStatus& ls) {
+      if (on_status) on_status(ls);
+      const int64_t t = data_now();
+      const formats::ros2::DiagnosticArray d = internal::LiveDiagnostics(ls, t);
+      if (view) view->Diagnostics(t, d);
+      (void)results->Write(512, [t, d](formats::LogWriter* w) { return w->WriteDiagnostics(t, d); });
+    };
+    s->status = std::make_unique<StatusReporter>(o, status, s->vio.get(), s->depth.get(), s->odometry.get(), &s->warnings, &s->failure);
     return s;
+  }
+  // The source's items to the view (never waits on it), then `push`.
+  static std::function<Status(SourceItem)> Tap(viewer::RigStream* view, std::function<Status(SourceItem)> push) {
+    if (!view) return push;
+    return [view, push = std::move(push)](SourceItem it) {
+      if (it.frame) view->FrameSet(it.frame);
+      if (it.imu) view->Imu(*it.imu);
+      return push(std::move(it));
+    };
+  }
+  static Result<std::unique_ptr<viewer::RigStream>> StartView(const LiveOptions& o, const Rig& rig) {
+    OMNI_ASSIGN_OR_RETURN(const auto addr, viewer::ParseViewAddress(o.view));
+    viewer::StreamOptions so;
+    so.server.address = addr.first;
+    so.server.port = addr.second;
+    so.server.name = "omni live";
+    so.preview_hz = o.view_preview_hz;
+    so.preview_width = o.view_preview_width;
+    OMNI_ASSIGN_OR_RETURN(auto view, viewer::RigStream::Start(rig, so));
+    LogInfo("view: {} (Foxglove: Open connection -> Foxglove WebSocket)", view->url());
+    return view;
+  }
+  void CountView(LiveSummary* sum) const {
+    if (!view) return;
+    const viewer::StreamStats v = view->stats();
+    sum->view_connections = static_cast<uint64_t>(v.server.connections);
+    sum->view_sent = v.server.sent;
+    sum->view_dropped = v.server.dropped_slow + v.server.dropped_outbox;
+    sum->view_previews = v.previews;
   }
   // The stages' threads (none in lockstep: the source runs every stage itself).
   void Start(const LiveOptions& o, int64_t wall0) {
@@ -164,9 +211,10 @@ Result<recorder::RecordSummary> RunCapture(const LiveOptions& o, const Rig& rig,
   run.duration_s = o.duration_s;
   run.stop = st->status->stop_capture();
   run.on_status = [st](const recorder::RecordStatus& s) { st->status->SetCapture(s); };
-  const auto push = [st](SourceItem it) {
+  const auto to_vio = Stages::Tap(st->view.get(), [st](SourceItem it) { return st->vio->Push(std::move(it)); });
+  const auto push = [st, to_vio](SourceItem it) {
     it.available_ns = recorder::HostNowNs();
-    if (!st->vio->Push(std::move(it)).ok()) st->status->StopCapture();
+    if (!to_vio(std::move(it)).ok()) st->status->StopCapture();
   };
   run.on_frame_set = [push](std::shared_ptr<const formats::FrameSet> fs) {
     SourceItem it;
@@ -214,11 +262,13 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   }
   std::optional<ReplaySource> replay;
   if (reader) replay.emplace(reader.get(), o, t_first);
+  // The data's clock (the ODOMETRY and diagnostics stamps): the host's with capture, else the replay's.
+  int64_t wall0 = 0;
+  const std::function<int64_t()> data_now = [&replay, &wall0]() -> int64_t { return replay ? replay->DataNow(wall0) : recorder::HostNowNs(); };
   // The stages, running.
-  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<Stages> st, Stages::Create(o, rig, t_first, on_status));
-  const int64_t wall0 = recorder::HostNowNs();
-  // TIMESYNC answers on the data's clock (the ODOMETRY stamps): the host's with capture, else the replay's.
-  st->odometry->StartTimesync([&replay, wall0]() -> int64_t { return replay ? replay->DataNow(wall0) : recorder::HostNowNs(); });
+  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<Stages> st, Stages::Create(o, rig, t_first, on_status, data_now));
+  wall0 = recorder::HostNowNs();
+  st->odometry->StartTimesync(data_now);  // TIMESYNC answers on the data's clock.
   st->Start(o, wall0);
   // The source until it ends (or the stop).
   LiveSummary sum;
@@ -230,7 +280,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
     else
       st->failure.Set(rec.status(), "capture");
   } else {
-    read = replay->Run(wall0, [&](SourceItem it) { return st->vio->Push(std::move(it)); });
+    read = replay->Run(wall0, Stages::Tap(st->view.get(), [&](SourceItem it) { return st->vio->Push(std::move(it)); }));
     if (read.ok() && o.lockstep) read = st->vio->FlushLockstep();
   }
   if (read.code() == StatusCode::kCancelled) read = Status::Ok();  // Ctrl-C: finish what is queued.
@@ -246,6 +296,7 @@ Result<LiveSummary> RunLive(const LiveOptions& o, const std::function<void(const
   if (st->depth) OMNI_RETURN_IF_ERROR(st->depth->Close(sum.wall_s, &sum));
   if (!o.out_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(o.out_tum, st->vio->trajectory()));
   OMNI_RETURN_IF_ERROR(st->results->Close(LiveMetadata(o, sum)));
+  st->CountView(&sum);
   return sum;
 }
 

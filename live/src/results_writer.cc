@@ -15,6 +15,7 @@
 #include "omni/formats/pointcloud_io.h"
 #include "omni/recorder/mavlink.h"
 #include "omni/recorder/sources.h"
+#include "omni/viewer/rig_stream.h"
 
 namespace omni::live::internal {
 
@@ -22,9 +23,11 @@ using recorder::HostNowNs;
 
 // --- ResultsWriter ---
 
-Result<std::unique_ptr<ResultsWriter>> ResultsWriter::Create(const std::string& out_log, const std::string& record_out, const Rig& rig) {
+Result<std::unique_ptr<ResultsWriter>> ResultsWriter::Create(const std::string& out_log, const std::string& record_out, const Rig& rig,
+                                                             viewer::RigStream* view) {
   auto r = std::make_unique<ResultsWriter>();
-  r->enabled_ = !out_log.empty() || !record_out.empty();
+  r->enabled_ = !out_log.empty() || !record_out.empty() || view != nullptr;
+  r->view_ = view;
   if (!out_log.empty()) {
     OMNI_ASSIGN_OR_RETURN(r->log_, formats::LogWriter::Create(out_log, rig));
   }
@@ -33,12 +36,17 @@ Result<std::unique_ptr<ResultsWriter>> ResultsWriter::Create(const std::string& 
 
 Status ResultsWriter::Write(size_t bytes, const recorder::RecordWriter::ResultFn& write) {
   if (recorder::RecordWriter* r = recording_.load()) r->PushResult(bytes, write);
-  if (!log_) return Status::Ok();
+  if (!log_ && !view_) return Status::Ok();
   std::lock_guard<std::mutex> l(mu_);
-  return write(log_.get());
+  if (view_) (void)write(view_->results());  // A view never stops the flight (it counts its own drops).
+  return log_ ? write(log_.get()) : Status::Ok();
 }
 
 Status ResultsWriter::Close(const std::map<std::string, std::string>& metadata) {
+  if (view_) {
+    std::lock_guard<std::mutex> l(mu_);
+    (void)view_->results()->Close();  // The whole paths, last.
+  }
   if (!log_) return Status::Ok();
   OMNI_RETURN_IF_ERROR(log_->WriteMetadata("omni_live", metadata));
   return log_->Close();

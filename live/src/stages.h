@@ -31,6 +31,10 @@
 #include "omni/recorder/record_writer.h"
 #include "omni/vio/pipeline.h"
 
+namespace omni::viewer {
+class RigStream;
+}  // namespace omni::viewer
+
 namespace omni::live::internal {
 
 // One item of the source: an IMU sample or a frame set, and when the source had it (the live
@@ -84,7 +88,9 @@ class WarningBoard {
 // recorder's writer, which counts what it has to drop). Called from the VIO and the depth threads.
 class ResultsWriter {
  public:
-  static Result<std::unique_ptr<ResultsWriter>> Create(const std::string& out_log, const std::string& record_out, const Rig& rig);
+  // `view` (may be null): a live view that gets every result as well (its results() writer).
+  static Result<std::unique_ptr<ResultsWriter>> Create(const std::string& out_log, const std::string& record_out, const Rig& rig,
+                                                       viewer::RigStream* view = nullptr);
   // Whether results go anywhere (the feature tracks are kept only then).
   bool enabled() const { return enabled_; }
   void SetRecording(recorder::RecordWriter* w) { recording_ = w; }
@@ -97,9 +103,13 @@ class ResultsWriter {
  private:
   bool enabled_ = false;
   std::atomic<recorder::RecordWriter*> recording_{nullptr};
-  std::mutex mu_;  // The results log.
+  std::mutex mu_;  // The results log and the view's writer.
   std::unique_ptr<formats::LogWriter> log_;
+  viewer::RigStream* view_ = nullptr;
 };
+
+// The live status as diagnostic_msgs/DiagnosticArray (/diagnostics: the results log, the view).
+formats::ros2::DiagnosticArray LiveDiagnostics(const LiveStatus& st, int64_t t_ns);
 
 // ODOMETRY over MAVLink (udp: / serial:), and the TIMESYNC responder on the data's clock.
 // Send() and Reinitialized() are the VIO thread's; the counts are atomics for the status thread.

@@ -36,7 +36,8 @@ std::string WriteKnownLog(const std::string& dir, Compression compression = Comp
       EXPECT_TRUE((*w)->WriteFrameSet(f).ok());
       if (mismatch && i == 1500) {
         f.t_ns += 1'000'000;
-        for (int c = 0; c < 4; ++c) if (c != 1) f.images[c].reset();
+        for (int c = 0; c < 4; ++c)
+          if (c != 1) f.images[c].reset();
         EXPECT_TRUE((*w)->WriteFrameSet(f).ok());
       }
     }
@@ -67,9 +68,12 @@ TEST(InspectLog, ReportsCountsRatesIntegrityAndGaps) {
   EXPECT_EQ(info->imu_samples, 1991u);
   EXPECT_EQ(info->imu_gaps, 1u);
   EXPECT_EQ(info->imu_max_gap_ns, 20'000'000);
-  ASSERT_EQ(info->topics.size(), 5u);
+  ASSERT_EQ(info->topics.size(), 6u);  // 4 cameras, the IMU and the rig's /tf_static.
   for (const auto& t : info->topics) {
-    if (t.topic == "/imu0") {
+    if (t.topic == "/tf_static") {
+      EXPECT_EQ(t.schema, "tf2_msgs/msg/TFMessage");
+      EXPECT_EQ(t.count, 1u);
+    } else if (t.topic == "/imu0") {
       EXPECT_EQ(t.schema, "sensor_msgs/msg/Imu");
       EXPECT_EQ(t.count, 1991u);
       EXPECT_NEAR(t.rate_hz, 1990 / 3.998, 1e-6);
@@ -157,10 +161,10 @@ TEST(RecoverLog, CutOffLogKeepsEveryCompleteChunk) {
   std::vector<std::pair<uint64_t, uint64_t>> chunks;  // (offset, messages before it)
   uint64_t count = 0;
   ASSERT_TRUE(ReadMcapStream(full, {}, [&](const mcap::Record& r, const McapRecordPosition& p) {
-    if (std::holds_alternative<mcap::Chunk>(r)) chunks.emplace_back(p.offset, count);
-    if (std::holds_alternative<mcap::Message>(r)) ++count;
-    return Status::Ok();
-  }).ok());
+                if (std::holds_alternative<mcap::Chunk>(r)) chunks.emplace_back(p.offset, count);
+                if (std::holds_alternative<mcap::Message>(r)) ++count;
+                return Status::Ok();
+              }).ok());
   ASSERT_GE(chunks.size(), 4u);
   const uint64_t cut = chunks[2].first + 100;
   ASSERT_TRUE(WriteFileAtomically(dir + "/cut.mcap", bytes->substr(0, cut)).ok());

@@ -9,6 +9,7 @@
 
 #include "omni/core/file_util.h"
 #include "omni/formats/log.h"
+#include "omni/formats/scene_messages.h"
 #include "reference_rig.h"
 #include "test_data.h"
 
@@ -61,16 +62,31 @@ TEST_P(McapInterop, OfficialTypeScriptReaderAgrees) {
     }
   }
   ASSERT_TRUE((*w)->Close().ok());
-  nlohmann::json e;
-  e["message_count"] = imu + sets * 4 + poses;
-  for (int c = 0; c < 4; ++c) {
-    e["topics"][CameraTopic(c)] = {{"count", sets}, {"first_ns", std::to_string(t0)}, {"last_ns", std::to_string(t0 + 975 * 2'000'000LL)},
-                                   {"schema", "sensor_msgs/msg/Image"}};
+  // The scene messages: /tf_static once, and /mocap/path re-published by the writer's policy.
+  PathBuilder policy("world");
+  int paths = 0;
+  for (int i = 0; i < poses; ++i) {
+    if (policy.Add(t0 + i * 10'000'000LL, SE3())) ++paths, policy.Message();
   }
-  e["topics"]["/imu0"] = {{"count", imu}, {"first_ns", std::to_string(t0)}, {"last_ns", std::to_string(t0 + 999 * 2'000'000LL)},
-                          {"schema", "sensor_msgs/msg/Imu"}};
-  e["topics"]["/mocap/pose"] = {{"count", poses}, {"first_ns", std::to_string(t0)}, {"last_ns", std::to_string(t0 + 995 * 2'000'000LL)},
-                                {"schema", "geometry_msgs/msg/PoseStamped"}};
+  paths += policy.Finish();
+  nlohmann::json e;
+  e["message_count"] = imu + sets * 4 + poses + 1 + paths;
+  e["tf_static"] = {"imu -> cam0", "imu -> cam1", "imu -> cam2", "imu -> cam3"};
+  const SE3 T_imu_cam0 = rig.cameras[0].T_cam_imu->Inverse();
+  e["tf_static_first"] = {T_imu_cam0.translation().x(), T_imu_cam0.translation().y(), T_imu_cam0.translation().z(), T_imu_cam0.so3().x(),
+                          T_imu_cam0.so3().y(),         T_imu_cam0.so3().z(),         T_imu_cam0.so3().w()};
+  e["last_path_poses"]["/mocap/path"] = poses;
+  e["topics"]["/tf_static"] = {{"count", 1}, {"first_ns", std::to_string(t0)}, {"last_ns", std::to_string(t0)}, {"schema", "tf2_msgs/msg/TFMessage"}};
+  e["topics"]["/mocap/path"] = {
+      {"count", paths}, {"first_ns", std::to_string(t0)}, {"last_ns", std::to_string(t0 + 995 * 2'000'000LL)}, {"schema", "nav_msgs/msg/Path"}};
+  for (int c = 0; c < 4; ++c) {
+    e["topics"][CameraTopic(c)] = {
+        {"count", sets}, {"first_ns", std::to_string(t0)}, {"last_ns", std::to_string(t0 + 975 * 2'000'000LL)}, {"schema", "sensor_msgs/msg/Image"}};
+  }
+  e["topics"]["/imu0"] = {
+      {"count", imu}, {"first_ns", std::to_string(t0)}, {"last_ns", std::to_string(t0 + 999 * 2'000'000LL)}, {"schema", "sensor_msgs/msg/Imu"}};
+  e["topics"]["/mocap/pose"] = {
+      {"count", poses}, {"first_ns", std::to_string(t0)}, {"last_ns", std::to_string(t0 + 995 * 2'000'000LL)}, {"schema", "geometry_msgs/msg/PoseStamped"}};
   e["imu_first"] = {{"t_ns", std::to_string(t0)}, {"accel", {0.125, -0.5, 9.80665}}};
   e["attachments"] = {"rig/camchain.yaml", "rig/imu.yaml"};
   ASSERT_TRUE(WriteFileAtomically(dir + "/expect.json", e.dump()).ok());
@@ -79,8 +95,7 @@ TEST_P(McapInterop, OfficialTypeScriptReaderAgrees) {
   EXPECT_NE(out.find("interop: all checks passed"), std::string::npos) << out;
 }
 
-INSTANTIATE_TEST_SUITE_P(Compressions, McapInterop,
-                         ::testing::Values(Compression::kNone, Compression::kLz4, Compression::kZstd),
+INSTANTIATE_TEST_SUITE_P(Compressions, McapInterop, ::testing::Values(Compression::kNone, Compression::kLz4, Compression::kZstd),
                          [](const auto& info) { return std::string(ToString(info.param)); });
 
 }  // namespace

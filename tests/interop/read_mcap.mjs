@@ -67,6 +67,7 @@ const check = (ok, what) => {
   let previous = -1n;
   let ordered = true;
   let imuFirst;
+  const lastDecoded = new Map();
   for await (const m of reader.readMessages({ validateCrcs: true })) {
     const topic = reader.channelsById.get(m.channelId).topic;
     const t = byTopic.get(topic);
@@ -77,6 +78,7 @@ const check = (ok, what) => {
     t.last = m.logTime;
     const decoded = decoders.get(m.channelId)?.readMessage(m.data);
     if (topic === "/imu0" && imuFirst === undefined) imuFirst = { logTime: m.logTime, msg: decoded };
+    if (decoded) lastDecoded.set(topic, decoded);
     if (decoded?.header) {
       const stamp = BigInt(decoded.header.stamp.sec) * 1000000000n + BigInt(decoded.header.stamp.nanosec);
       if (stamp !== m.logTime) {
@@ -96,6 +98,23 @@ const check = (ok, what) => {
     const same = a && a.x === expect.imu_first.accel[0] && a.y === expect.imu_first.accel[1] && a.z === expect.imu_first.accel[2];
     check(imuFirst?.logTime === BigInt(expect.imu_first.t_ns) && same,
           `/imu0 first sample decoded through its ros2msg schema: ${JSON.stringify(a)}`);
+  }
+  if (expect.tf_static) {  // The rig as a frame tree: parent -> child, decoded independently.
+    const tf = lastDecoded.get("/tf_static")?.transforms ?? [];
+    const got = tf.map((t) => `${t.header.frame_id} -> ${t.child_frame_id}`);
+    check(JSON.stringify(got) === JSON.stringify(expect.tf_static), `/tf_static: ${got.join(", ")}`);
+    const first = tf[0]?.transform;
+    if (expect.tf_static_first) {
+      const e = expect.tf_static_first;
+      const close = (a, b) => Math.abs(a - b) < 1e-12;
+      check(first && close(first.translation.x, e[0]) && close(first.translation.y, e[1]) && close(first.translation.z, e[2]) &&
+            close(first.rotation.x, e[3]) && close(first.rotation.y, e[4]) && close(first.rotation.z, e[5]) && close(first.rotation.w, e[6]),
+            `/tf_static: first transform ${JSON.stringify(first)}`);
+    }
+  }
+  for (const [topic, n] of Object.entries(expect.last_path_poses ?? {})) {
+    const path = lastDecoded.get(topic);
+    check(path?.poses?.length === n, `${topic}: the last Path holds ${path?.poses?.length} poses (expected ${n})`);
   }
   const names = [];
   for await (const a of reader.readAttachments({ validateCrcs: true })) names.push(a.name);

@@ -46,7 +46,7 @@ class CdrWriter {
     for (const T& x : a) (*this)(x);
   }
   template <typename T>
-  std::enable_if_t<std::is_class_v<T>> operator()(const std::vector<T>& v) {
+  std::enable_if_t<std::is_class_v<T> || std::is_arithmetic_v<T>> operator()(const std::vector<T>& v) {
     (*this)(static_cast<uint32_t>(v.size()));
     for (const T& x : v) (*this)(x);
   }
@@ -71,8 +71,7 @@ class CdrReader {
     if (data_.size() < 4) {
       Fail("shorter than the 4-byte encapsulation header");
     } else if (data_[0] != 0x00 || data_[1] != 0x01) {
-      Fail("not little-endian plain CDR (encapsulation " + std::to_string(static_cast<int>(data_[0])) + "," +
-           std::to_string(static_cast<int>(data_[1])) + ")");
+      Fail("not little-endian plain CDR (encapsulation " + std::to_string(static_cast<int>(data_[0])) + "," + std::to_string(static_cast<int>(data_[1])) + ")");
     }
     pos_ = 4;
   }
@@ -106,7 +105,7 @@ class CdrReader {
     for (T& x : a) (*this)(x);
   }
   template <typename T>
-  std::enable_if_t<std::is_class_v<T>> operator()(std::vector<T>& v) {
+  std::enable_if_t<std::is_class_v<T> || std::is_arithmetic_v<T>> operator()(std::vector<T>& v) {
     uint32_t n = 0;
     (*this)(n);
     // Each element takes at least one byte: a count beyond the remaining bytes is corrupt.
@@ -139,8 +138,7 @@ class CdrReader {
   bool Need(size_t n) {
     if (!ok()) return false;
     if (n > data_.size() - pos_) {
-      Fail("field at byte " + std::to_string(pos_) + " needs " + std::to_string(n) + " bytes, " +
-           std::to_string(data_.size() - pos_) + " left");
+      Fail("field at byte " + std::to_string(pos_) + " needs " + std::to_string(n) + " bytes, " + std::to_string(data_.size() - pos_) + " left");
       return false;
     }
     return true;

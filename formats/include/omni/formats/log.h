@@ -14,6 +14,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "omni/core/rig.h"
@@ -24,6 +25,8 @@
 
 namespace omni::formats::ros2 {
 struct PointCloud2;
+struct DiagnosticArray;
+struct MessageType;
 }  // namespace omni::formats::ros2
 
 namespace omni::formats {
@@ -70,8 +73,14 @@ struct StampedPose {
   SE3 pose;  // T_world_body.
 };
 
+class PathBuilder;  // scene_messages.h
+
 struct LogWriterOptions {
   McapWriterOptions mcap;  // Chunking and compression of the file.
+  // What a 3D viewer needs beside the data (scene_messages.h): /tf_static (the rig, before the
+  // first message), /cam<N>/camera_info with each image (pinhole models), /tf world -> imu beside
+  // /vio/odometry, and /vio/path, /mocap/path re-published as the trajectories grow.
+  bool scene = true;
 };
 
 class LogWriter {
@@ -79,6 +88,11 @@ class LogWriter {
   // Creates `path` (through a temporary name; the file appears under `path` only when Close()
   // succeeds, so an interrupted write never leaves a file that looks complete) and attaches the rig.
   static Result<std::unique_ptr<LogWriter>> Create(const std::string& path, const Rig& rig, const LogWriterOptions& options = {});
+  // Every message a writer makes, as it makes it: topic, type, stamp and the CDR bytes a log holds.
+  using MessageObserver = std::function<void(const std::string& topic, const ros2::MessageType& type, int64_t t_ns, std::string_view cdr)>;
+  // No file: the messages go to `observer` alone (a live view streams what a results log would
+  // hold, byte for byte). Images are not passed on (a stream sends previews); their camera_info is.
+  static std::unique_ptr<LogWriter> CreateStream(const Rig& rig, MessageObserver observer);
   ~LogWriter();
 
   // All present images are written with the set's stamp. images.size() must equal the rig's
@@ -97,15 +111,29 @@ class LogWriter {
   Status WritePointCloud2(const std::string& topic, int64_t t_ns, const ros2::PointCloud2& msg);
   // A sensor_msgs/TimeReference: the measurement stamped t_ns (host) was stamped ref_ns by `source`.
   Status WriteTimeReference(const std::string& topic, int64_t t_ns, int64_t ref_ns, const std::string& source);
+  // A tf2_msgs/TFMessage of one transform: `child` in `parent` (T_parent_child).
+  Status WriteTransform(const std::string& topic, int64_t t_ns, const std::string& parent, const std::string& child, const SE3& T_parent_child);
+  // diagnostic_msgs/DiagnosticArray on /diagnostics (the recorder's and live's health).
+  Status WriteDiagnostics(int64_t t_ns, const ros2::DiagnosticArray& msg);
   Status WriteMetadata(const std::string& name, const mcap::StringMap& values);
-  // Finishes the file and moves it into place.
+  // Finishes the file (the trajectories' last Path messages first) and moves it into place.
   Status Close();
 
-  McapWriter& mcap() { return *writer_; }
+  McapWriter& mcap() { return *writer_; }  // Not for a stream.
 
  private:
   LogWriter() = default;
   Result<uint16_t> Channel(const std::string& topic, const std::string& type_name, const std::string& schema);
+  template <typename T>
+  Status Write(const std::string& topic, int64_t t_ns, const T& msg);
+  // The scene messages (LogWriterOptions::scene): /tf_static before the first message.
+  Status BeforeMessage(int64_t t_ns);
+  Status AddToPath(const std::string& path_topic, const std::string& frame_id, int64_t t_ns, const SE3& T);
+
+  Rig rig_;
+  bool scene_ = true, static_written_ = false;
+  MessageObserver observer_;
+  std::map<std::string, std::unique_ptr<PathBuilder>> paths_;
 
   std::string path_, tmp_path_;
   int num_cameras_ = 0;

@@ -62,6 +62,11 @@ struct LiveOptions {
   std::string out_log;  // Results as they come: /vio/odometry (frames), /vio/odometry_imu
                         // (the propagated stream), /depth/points (body frame, fused sets).
   double status_interval_s = 1.0;
+  // "[ADDR:]PORT": a Foxglove WebSocket view of the flight (omni::viewer::RigStream): camera
+  // previews, IMU, everything the results log gets, /diagnostics each status. "" : none.
+  std::string view;
+  double view_preview_hz = 4;
+  int view_preview_width = 320;
   const std::atomic<bool>* stop = nullptr;
   Status Validate() const;
 };
@@ -89,6 +94,8 @@ struct LiveStatus {
 
 struct LiveSummary {
   double wall_s = 0, log_span_s = 0;
+  // --view: clients seen, message frames sent, dropped (slow clients or a full queue), previews.
+  uint64_t view_connections = 0, view_sent = 0, view_dropped = 0, view_previews = 0;
   uint64_t frame_sets = 0;                    // Read from the source.
   uint64_t vio_frames = 0;                    // Processed by VIO (all but vio_dropped).
   uint64_t vio_dropped = 0, imu_dropped = 0;  // Dropped only with VIO's queue full (max_vio_queue_frames).

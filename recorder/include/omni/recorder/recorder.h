@@ -15,6 +15,7 @@
 #include "omni/core/enum_names.h"
 #include "omni/core/rig.h"
 #include "omni/core/status.h"
+#include "omni/formats/ros2_messages.h"
 #include "omni/recorder/frame_sets.h"
 #include "omni/recorder/gpio_trigger.h"
 #include "omni/recorder/imu_link.h"
@@ -135,6 +136,9 @@ struct RecordStatus {
   std::string ToLine() const;
   // The figures alone (no clock, no warnings): what the live status line shows of capture.
   std::string Figures() const;
+  // As diagnostic_msgs/DiagnosticArray (/diagnostics in the recording and the view): WARN with
+  // the warnings as its message, the figures as key-values.
+  formats::ros2::DiagnosticArray ToDiagnostics(int64_t t_ns) const;
 };
 
 struct RecordSummary {
