@@ -23,6 +23,7 @@ nav:
       - Record a flight: guide/record.md
       - Live and replay: guide/live.md
       - Sweeps: guide/sweeps.md
+      - Look at a flight: guide/view.md
       - Install on the robot: guide/install.md
   - Reference:
       - reference/index.md

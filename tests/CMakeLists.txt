@@ -53,7 +53,8 @@ set(fuzz_deps_cdr omni::formats)
 set(fuzz_deps_mcap omni::formats)
 set(fuzz_deps_options omni::batch omni::live omni::recorder omni::vio omni::depth)
 set(fuzz_deps_target omni::calibration)
-foreach(target pointcloud trajectory rosbag calibration mavlink wire cdr mcap options target)
+set(fuzz_deps_viewer omni::viewer)
+foreach(target pointcloud trajectory rosbag calibration mavlink wire cdr mcap options target viewer)
   add_executable(fuzz_replay_${target} ${OMNI_SOURCE_ROOT}/fuzz/${target}_fuzzer.cc fuzz_replay_main.cc)
   target_link_libraries(fuzz_replay_${target} PRIVATE ${fuzz_deps_${target}})
   omni_target_defaults(fuzz_replay_${target})
@@ -62,7 +63,7 @@ foreach(target pointcloud trajectory rosbag calibration mavlink wire cdr mcap op
   set_tests_properties(fuzz_replay.${target} PROPERTIES LABELS fuzz)
 endforeach()
 if(OMNI_CLANGXX)
-  # Every target 20 s (10 targets: about 3.5 minutes plus the first clang build).
+  # Every target 20 s (11 targets: about 4 minutes plus the first clang build).
   add_test(NAME fuzz_parsers COMMAND ${OMNI_SOURCE_ROOT}/scripts/fuzz 20 WORKING_DIRECTORY ${OMNI_SOURCE_ROOT})
   set_tests_properties(fuzz_parsers PROPERTIES LABELS fuzz TIMEOUT 1200
                        ENVIRONMENT "CLANGXX=${OMNI_CLANGXX};OMNI_BUILD_DIR=${CMAKE_BINARY_DIR}")

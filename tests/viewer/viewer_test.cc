@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "omni/formats/log.h"
+#include "omni/formats/topics.h"
 #include "omni/viewer/protocol.h"
 #include "test_data.h"
 
@@ -175,6 +176,45 @@ TEST_F(ViewInterop, LiveReplayStreamsItsResultsAndKeepsEveryFrame) {
   const std::string txt((std::istreambuf_iterator<char>(f)), {});
   EXPECT_NE(txt.find("(0 dropped)"), std::string::npos) << txt;  // VIO processed every frame set.
   EXPECT_NE(txt.find("view: "), std::string::npos) << txt;
+}
+
+}  // namespace
+}  // namespace omni::viewer
+
+namespace omni::viewer {
+namespace {
+
+// Every topic the shipped layout names (a panel's topic or a message path's topic) is one that
+// OmniKit's logs carry (formats/topics.h, docs/reference/topics.md).
+void CollectTopics(const nlohmann::json& j, std::vector<std::string>* out) {
+  if (j.is_string()) {
+    const std::string s = j.get<std::string>();
+    if (s.size() > 1 && s[0] == '/') out->push_back(s.substr(0, s.find('.')));
+  } else if (j.is_object()) {
+    for (const auto& [k, v] : j.items()) {
+      if (!k.empty() && k[0] == '/') out->push_back(k);  // The 3D panel's per-topic settings.
+      CollectTopics(v, out);
+    }
+  } else if (j.is_array()) {
+    for (const auto& v : j) CollectTopics(v, out);
+  }
+}
+
+TEST(FoxgloveLayout, NamesOnlyTopicsTheLogsHave) {
+  std::ifstream f("hw/omninxt/foxglove_layout.json");
+  ASSERT_TRUE(f.good());
+  const nlohmann::json layout = nlohmann::json::parse(f, nullptr, false);
+  ASSERT_FALSE(layout.is_discarded());
+  std::vector<std::string> topics;
+  CollectTopics(layout["configById"], &topics);
+  EXPECT_GE(topics.size(), 10u);
+  int cameras = 0;
+  for (const std::string& t : topics) {
+    EXPECT_NE(formats::FindTopicDoc(t), nullptr) << t << " is not a topic of OmniKit's logs";
+    cameras += formats::CameraIndexOfTopic(t) >= 0;
+  }
+  EXPECT_GE(cameras, 4);  // The four cameras in image panels.
+  EXPECT_EQ(layout["configById"]["3D!scene"]["followTf"], "imu");
 }
 
 }  // namespace
