@@ -49,3 +49,4 @@ nav:
       - results/index.md
       - Omni-VINS: results/omni-vins.md
       - Speed: results/speed.md
+      - Viewer: results/viewer.md
