@@ -171,7 +171,7 @@ TEST(RecordWriter, AStalledStreamIsOnDiskWithinTheFlushInterval) {
   std::filesystem::copy_file(o.path + ".partial", copy);
   auto rec = formats::RecoverLog(copy, o.path + ".recovered.mcap");
   ASSERT_TRUE(rec.ok()) << rec.status().ToString();
-  EXPECT_EQ(rec->messages_saved, 20u);  // 10 samples on /imu0 and 10 time references.
+  EXPECT_EQ(rec->messages_saved, 21u);  // 10 samples on /imu0, 10 time references and the rig's /tf_static.
   ASSERT_TRUE((*w)->Stop().ok());
 }
 
