@@ -43,5 +43,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     }
   }
   RoundTrip<TimeReference>(bytes);
+  RoundTrip<CameraInfo>(bytes);
+  RoundTrip<Path>(bytes);
+  RoundTrip<Vector3Stamped>(bytes);
+  RoundTrip<DiagnosticArray>(bytes);
   return 0;
 }

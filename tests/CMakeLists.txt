@@ -165,6 +165,9 @@ endforeach()
 # A page that gains or loses runnable blocks changes the list: configure again then.
 file(GLOB_RECURSE OMNI_DOC_FILES CONFIGURE_DEPENDS ${OMNI_SOURCE_ROOT}/docs/*.md)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${OMNI_SOURCE_ROOT}/README.md ${OMNI_DOC_FILES})
+# The shipped Foxglove layouts are what scripts/gen_layout writes.
+add_test(NAME viewer.LayoutsAreCurrent COMMAND ${Python3_EXECUTABLE} ${OMNI_SOURCE_ROOT}/scripts/gen_layout --check)
+set_tests_properties(viewer.LayoutsAreCurrent PROPERTIES LABELS viewer)
 omni_add_test(viewer_test SOURCES viewer/viewer_test.cc DEPS omni::viewer omni::formats nlohmann_json::nlohmann_json LABELS viewer)
 target_compile_definitions(viewer_test PRIVATE OMNI_BINARY="$<TARGET_FILE:omni>")
 add_dependencies(viewer_test omni)

@@ -30,7 +30,7 @@ void RegisterViewCommands(CLI::App& app, int* exit_code) {
   cmd->add_flag("--loop", a->play.loop, "start again at the end");
   cmd->add_flag("--once", a->once, "exit at the end of the log (default: wait there for a seek or Ctrl-C)");
   cmd->add_flag("--no-wait", a->no_wait, "start the clock now, not when a client first subscribes");
-  cmd->add_flag("--layout", a->layout, "print where the shipped Foxglove layout is and how to load it, and exit");
+  cmd->add_flag("--layout", a->layout, "print where the shipped Foxglove layouts are (logs; live views) and how to load them, and exit");
   cmd->footer(
       "Open Foxglove (or Lichtblick): Open connection -> Foxglove WebSocket -> ws://localhost:8765, then Layouts -> Import the file --layout names.\n"
       "Controls are parameters: playback.paused, playback.rate, playback.seek_s (seconds from the start). From another machine: ssh -L 8765:localhost:8765 "

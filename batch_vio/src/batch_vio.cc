@@ -48,6 +48,12 @@ std::string BatchVioSummary::BriefReport() const {
   return s;
 }
 
+Status WriteFrameState(formats::LogWriter* log, const NavState& s) {
+  OMNI_RETURN_IF_ERROR(log->WriteOdometry(formats::kVioOdometryTopic, s.t_ns, s.T_world_imu, s.v_world, s.omega));
+  OMNI_RETURN_IF_ERROR(log->WriteVector3(formats::kVioGyroBiasTopic, s.t_ns, s.bg, "imu"));
+  return log->WriteVector3(formats::kVioAccelBiasTopic, s.t_ns, s.ba, "imu");
+}
+
 Status WriteTracks(formats::LogWriter* log, const std::string& topic, const FrontendFrame& f, const Rig& rig, const std::vector<int>& cameras) {
   std::vector<formats::TrackPoint> points;
   for (size_t k = 0; k < f.cameras.size(); ++k) {
@@ -360,7 +366,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     // On the IMU clock (the state's time: the stamp plus the rig's timeshift), as ground truth is.
     traj.push_back({up->state.t_ns, up->state.T_world_imu});
     if (out) {
-      OMNI_RETURN_IF_ERROR(out->WriteOdometry(formats::kVioOdometryTopic, up->state.t_ns, up->state.T_world_imu, up->state.v_world, up->state.omega));
+      OMNI_RETURN_IF_ERROR(WriteFrameState(out.get(), up->state));
       if (up->keyframe) {  // The window as it goes on (the marginalized keyframe gone).
         std::vector<Eigen::Vector3f> pts;
         std::vector<float> cam;

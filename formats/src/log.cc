@@ -258,6 +258,14 @@ Status LogWriter::WritePointCloud2(const std::string& topic, int64_t t_ns, const
   return Write(topic, t_ns, msg);
 }
 
+Status LogWriter::WriteVector3(const std::string& topic, int64_t t_ns, const Eigen::Vector3d& v, const std::string& frame_id) {
+  ros2::Vector3Stamped msg;
+  msg.header.stamp = ros2::TimeFromNs(t_ns);
+  msg.header.frame_id = frame_id;
+  msg.vector = {v.x(), v.y(), v.z()};
+  return Write(topic, t_ns, msg);
+}
+
 Status LogWriter::WriteTransform(const std::string& topic, int64_t t_ns, const std::string& parent, const std::string& child, const SE3& T) {
   ros2::TFMessage tf;
   tf.transforms.push_back(MakeTransform(t_ns, parent, child, T));

@@ -174,6 +174,14 @@ const MessageType& TypeOf<Path>() {
 }
 
 template <>
+const MessageType& TypeOf<Vector3Stamped>() {
+  static const MessageType t{"geometry_msgs/msg/Vector3Stamped",
+                             Build("std_msgs/Header header\nVector3 vector",
+                                   {{"std_msgs/Header", kHeaderDef}, {"builtin_interfaces/Time", kTimeDef}, {"geometry_msgs/Vector3", kVector3Def}})};
+  return t;
+}
+
+template <>
 const MessageType& TypeOf<DiagnosticArray>() {
   static const MessageType t{"diagnostic_msgs/msg/DiagnosticArray",
                              Build("std_msgs/Header header\nDiagnosticStatus[] status",

@@ -184,7 +184,7 @@ Status VioStage::ApplyFrame(const SourceItem& it) {
     }));
   }
   if (up) {
-    OMNI_RETURN_IF_ERROR(WriteOdometryResult(results_, formats::kVioOdometryTopic, up->state));
+    OMNI_RETURN_IF_ERROR(results_->Write(kOdometryBytes + 200, [s = up->state](formats::LogWriter* w) { return vio::WriteFrameState(w, s); }));
     if (up->reinitialized) odometry_->Reinitialized();
     odometry_->Send(up->state);  // Outside mu_: a slow link must not stall the capture callbacks that take it.
     next_odometry_ns_ = up->state.t_ns + odometry_period_ns_;

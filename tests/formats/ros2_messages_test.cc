@@ -139,11 +139,55 @@ TEST(Cdr, TruncatedAndCorruptInputIsRejected) {
   EXPECT_NE(r.status().message().find("sensor_msgs/msg/Image"), std::string::npos);
 }
 
+// The scene and health messages (CameraInfo's float64[] d, Path's PoseStamped[], a
+// DiagnosticArray's nested sequences): every field back, and the byte layout of a float64[] after a
+// string (4-byte length, then 8-aligned doubles).
+TEST(Cdr, SceneMessagesRoundTrip) {
+  CameraInfo info;
+  info.header.frame_id = "cam0";
+  info.width = 752, info.height = 480;
+  info.distortion_model = "plumb_bob";
+  info.d = {-0.28, 0.07, 1e-4, -2e-5, 0};
+  info.k = {458.6, 0, 367.2, 0, 457.3, 248.4, 0, 0, 1};
+  info.p[11] = 0.5;
+  auto i2 = Decode<CameraInfo>(Encode(info));
+  ASSERT_TRUE(i2.ok()) << i2.status().ToString();
+  EXPECT_EQ(i2->d, info.d);
+  EXPECT_EQ(i2->k, info.k);
+  EXPECT_EQ(i2->p[11], 0.5);
+  EXPECT_EQ(i2->distortion_model, "plumb_bob");
+  Path path;
+  path.header.frame_id = "world";
+  for (int i = 0; i < 3; ++i) {
+    PoseStamped p;
+    p.header.stamp = TimeFromNs(1000 + i);
+    p.pose.position.x = i;
+    path.poses.push_back(p);
+  }
+  auto p2 = Decode<Path>(Encode(path));
+  ASSERT_TRUE(p2.ok());
+  ASSERT_EQ(p2->poses.size(), 3u);
+  EXPECT_EQ(p2->poses[2].pose.position.x, 2.0);
+  EXPECT_EQ(TimeToNs(p2->poses[1].header.stamp), 1001);
+  DiagnosticArray d;
+  d.status.push_back({DiagnosticStatus::kWarn, "omni live", "vio: imu gap", "omnikit", {{"vio_hz", "19.9"}, {"rss_mb", "104"}}});
+  auto d2 = Decode<DiagnosticArray>(Encode(d));
+  ASSERT_TRUE(d2.ok());
+  EXPECT_EQ(d2->status[0].level, DiagnosticStatus::kWarn);
+  EXPECT_EQ(d2->status[0].values[1].value, "104");
+  Vector3Stamped v;
+  v.vector = {1, 2, 3};
+  EXPECT_EQ(Decode<Vector3Stamped>(Encode(v))->vector.z, 3.0);
+  // A truncated CameraInfo fails, naming the type.
+  const std::string bytes = Encode(info);
+  EXPECT_FALSE(Decode<CameraInfo>(bytes.substr(0, bytes.size() - 9)).ok());
+}
+
 TEST(Ros2Schemas, CarryDependentDefinitions) {
   const std::string& s = TypeOf<Odometry>().schema;
   EXPECT_EQ(TypeOf<Odometry>().name, "nav_msgs/msg/Odometry");
-  for (const char* dep : {"MSG: std_msgs/Header", "MSG: builtin_interfaces/Time", "MSG: geometry_msgs/PoseWithCovariance",
-                          "MSG: geometry_msgs/Twist", "MSG: geometry_msgs/Vector3"}) {
+  for (const char* dep : {"MSG: std_msgs/Header", "MSG: builtin_interfaces/Time", "MSG: geometry_msgs/PoseWithCovariance", "MSG: geometry_msgs/Twist",
+                          "MSG: geometry_msgs/Vector3"}) {
     EXPECT_NE(s.find(dep), std::string::npos) << dep;
   }
   EXPECT_NE(s.find(std::string(80, '=')), std::string::npos);

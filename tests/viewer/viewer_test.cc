@@ -162,7 +162,7 @@ TEST_F(ViewInterop, LiveReplayStreamsItsResultsAndKeepsEveryFrame) {
     EXPECT_GE(s["topics"][t]["count"].get<int>(), 10) << t;  // ~4 Hz over 5 s.
     EXPECT_EQ(s["topics"][t]["sample"]["format"], "jpeg");
   }
-  for (const char* t : {"/tf_static", "/imu0", "/vio/odometry", "/tf", "/vio/path", "/vio/tracks", "/diagnostics"}) {
+  for (const char* t : {"/tf_static", "/imu0", "/vio/odometry", "/tf", "/vio/path", "/vio/tracks", "/vio/bias/gyro", "/diagnostics"}) {
     EXPECT_GE(s["topics"][t]["count"].get<int>(), 1) << t;
   }
   // The stream carries what the results log holds: every pose.
@@ -200,21 +200,37 @@ void CollectTopics(const nlohmann::json& j, std::vector<std::string>* out) {
   }
 }
 
-TEST(FoxgloveLayout, NamesOnlyTopicsTheLogsHave) {
-  std::ifstream f("hw/omninxt/foxglove_layout.json");
-  ASSERT_TRUE(f.good());
+bool IsStreamOnly(const std::string& topic) {
+  // "/cam<N>/image_raw/compressed"
+  const std::string suffix = "/compressed";
+  return topic.size() > suffix.size() && topic.compare(topic.size() - suffix.size(), suffix.size(), suffix) == 0 &&
+         formats::CameraIndexOfTopic(topic.substr(0, topic.size() - suffix.size())) >= 0;
+}
+
+void CheckLayout(const std::string& path, bool stream) {
+  std::ifstream f(path);
+  ASSERT_TRUE(f.good()) << path;
   const nlohmann::json layout = nlohmann::json::parse(f, nullptr, false);
-  ASSERT_FALSE(layout.is_discarded());
+  ASSERT_FALSE(layout.is_discarded()) << path;
   std::vector<std::string> topics;
   CollectTopics(layout["configById"], &topics);
   EXPECT_GE(topics.size(), 10u);
   int cameras = 0;
   for (const std::string& t : topics) {
-    EXPECT_NE(formats::FindTopicDoc(t), nullptr) << t << " is not a topic of OmniKit's logs";
+    if (stream && IsStreamOnly(t)) {
+      ++cameras;
+      continue;
+    }
+    EXPECT_NE(formats::FindTopicDoc(t), nullptr) << path << ": " << t << " is not a topic of OmniKit's logs";
     cameras += formats::CameraIndexOfTopic(t) >= 0;
   }
-  EXPECT_GE(cameras, 4);  // The four cameras in image panels.
+  EXPECT_EQ(cameras, 8) << path;  // The four cameras in image panels (two keys each).
   EXPECT_EQ(layout["configById"]["3D!scene"]["followTf"], "imu");
+}
+
+TEST(FoxgloveLayout, NamesOnlyTopicsTheLogsAndTheViewsHave) {
+  CheckLayout("hw/omninxt/foxglove_layout.json", /*stream=*/false);
+  CheckLayout("hw/omninxt/foxglove_layout_live.json", /*stream=*/true);
 }
 
 }  // namespace

@@ -36,6 +36,8 @@ Result<std::unique_ptr<RigStream>> RigStream::Start(const Rig& rig, const Stream
       {formats::kVioOdometryTopic, &ros2::TypeOf<ros2::Odometry>()},
       {formats::kVioImuOdometryTopic, &ros2::TypeOf<ros2::Odometry>()},
       {formats::kTfTopic, &ros2::TypeOf<ros2::TFMessage>()},
+      {formats::kVioGyroBiasTopic, &ros2::TypeOf<ros2::Vector3Stamped>()},
+      {formats::kVioAccelBiasTopic, &ros2::TypeOf<ros2::Vector3Stamped>()},
       {formats::kVioPathTopic, &ros2::TypeOf<ros2::Path>()},
       {formats::kVioTracksTopic, &ros2::TypeOf<ros2::PointCloud2>()},
       {formats::kVioLandmarksTopic, &ros2::TypeOf<ros2::PointCloud2>()},

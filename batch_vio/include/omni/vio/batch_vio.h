@@ -80,6 +80,9 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& options);
 // A frame set's tracked features (`cameras`: the rig indices of frame.cameras) as one
 // sensor_msgs/PointCloud2 on `topic`: x, y, z the unit bearing in its camera's frame, u, v its pixel
 // in that camera's raw image (NaN outside the model's domain), id, age (frames tracked), camera.
+// A frame's estimate into a results log: /vio/odometry (with /tf and /vio/path) and the IMU
+// biases (/vio/bias/gyro, /vio/bias/accel). omni vio and omni live write it alike.
+Status WriteFrameState(formats::LogWriter* log, const NavState& s);
 Status WriteTracks(formats::LogWriter* log, const std::string& topic, const FrontendFrame& frame, const Rig& rig, const std::vector<int>& cameras);
 
 // `rig` with the selected cameras' T_cam_imu (and T_cn_cnm1, where given, to match) and every

@@ -38,8 +38,10 @@ inline constexpr const char* kVioOdometryTopic = "/vio/odometry";         // Per
 inline constexpr const char* kVioImuOdometryTopic = "/vio/odometry_imu";  // Per IMU sample.
 inline constexpr const char* kVioTracksTopic = "/vio/tracks";
 inline constexpr const char* kVioLandmarksTopic = "/vio/landmarks";
-inline constexpr const char* kDepthPointsTopic = "/depth/points";  // Body-frame clouds per frame set.
-inline constexpr const char* kMapPointsTopic = "/map/points";      // The world map as it grows (live).
+inline constexpr const char* kDepthPointsTopic = "/depth/points";     // Body-frame clouds per frame set.
+inline constexpr const char* kMapPointsTopic = "/map/points";         // The world map as it grows (live).
+inline constexpr const char* kVioGyroBiasTopic = "/vio/bias/gyro";    // rad/s, per frame.
+inline constexpr const char* kVioAccelBiasTopic = "/vio/bias/accel";  // m/s^2, per frame.
 inline constexpr const char* kRigAttachment = "rig/camchain.yaml";
 inline constexpr const char* kImuAttachment = "rig/imu.yaml";
 std::string CameraTopic(int cam);  // "/cam<cam>/image_raw".
@@ -111,6 +113,8 @@ class LogWriter {
   Status WritePointCloud2(const std::string& topic, int64_t t_ns, const ros2::PointCloud2& msg);
   // A sensor_msgs/TimeReference: the measurement stamped t_ns (host) was stamped ref_ns by `source`.
   Status WriteTimeReference(const std::string& topic, int64_t t_ns, int64_t ref_ns, const std::string& source);
+  // A geometry_msgs/Vector3Stamped (the estimator's IMU biases, in the imu frame).
+  Status WriteVector3(const std::string& topic, int64_t t_ns, const Eigen::Vector3d& v, const std::string& frame_id);
   // A tf2_msgs/TFMessage of one transform: `child` in `parent` (T_parent_child).
   Status WriteTransform(const std::string& topic, int64_t t_ns, const std::string& parent, const std::string& child, const SE3& T_parent_child);
   // diagnostic_msgs/DiagnosticArray on /diagnostics (the recorder's and live's health).

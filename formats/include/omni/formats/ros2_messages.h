@@ -158,6 +158,11 @@ struct CameraInfo {
   uint32_t binning_y = 0;
   RegionOfInterest roi;
 };
+// geometry_msgs/msg/Vector3Stamped
+struct Vector3Stamped {
+  Header header;
+  Vector3 vector;
+};
 // nav_msgs/msg/Path
 struct Path {
   Header header;
@@ -321,6 +326,11 @@ template <typename A>
 void Fields(A& a, Path& m) {
   a(m.header);
   a(m.poses);
+}
+template <typename A>
+void Fields(A& a, Vector3Stamped& m) {
+  a(m.header);
+  a(m.vector);
 }
 template <typename A>
 void Fields(A& a, KeyValue& m) {

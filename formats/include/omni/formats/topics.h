@@ -39,6 +39,8 @@ inline constexpr TopicDoc kLogTopics[] = {
      "the estimate as the frame tree's world -> imu, beside each /vio/odometry (omni depth: the pose each cloud was fused with)"},
     {"/vio/path", "nav_msgs/msg/Path", "world", "omni vio --out-log, live",
      "the estimate's trajectory so far, re-published as it grows (at most 1 Hz, then every 5% of growth) and whole at the log's end"},
+    {"/vio/bias/gyro", "geometry_msgs/msg/Vector3Stamped", "imu", "omni vio --out-log, live", "the estimator's gyroscope bias (rad/s) at every frame set"},
+    {"/vio/bias/accel", "geometry_msgs/msg/Vector3Stamped", "imu", "omni vio --out-log, live", "the estimator's accelerometer bias (m/s^2) at every frame set"},
     {"/vio/odometry_imu", "nav_msgs/msg/Odometry", "world -> imu", "omni vio --out-log, live", "the estimate propagated at the IMU rate"},
     {"/vio/tracks", "sensor_msgs/msg/PointCloud2", "cam<N>", "omni vio --out-log, live",
      "every frame's features: x, y, z the unit bearing in its camera, u, v its raw-image pixel, id, age, camera"},
@@ -48,6 +50,12 @@ inline constexpr TopicDoc kLogTopics[] = {
      "the fused world cloud as it grows (omni depth: once, at the end)"},
     {"/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "-", "omni record, live",
      "once a second: the recorder's frame sets, drops and queue depths; live's frames, drops and latencies (Foxglove's Diagnostics panel)"},
+};
+
+// Topics only a live view carries (omni record --view, live --view), never a log.
+inline constexpr TopicDoc kStreamOnlyTopics[] = {
+    {"/cam<N>/image_raw/compressed", "sensor_msgs/msg/CompressedImage", "cam<N>", "omni record --view, live --view",
+     "JPEG previews of camera N at a reduced rate and size (--view-preview-hz, --view-preview-width); the log keeps the full images"},
 };
 
 // The entry of a topic as it appears in a log ("/cam2/image_raw" -> "/cam<N>/image_raw"), or null.
@@ -70,12 +78,16 @@ inline const TopicDoc* FindTopicDoc(std::string_view topic) {
 
 // docs/reference/topics.md's table.
 inline std::string TopicsMarkdown() {
-  std::string s = "| topic | type | frame | written by | holds |\n|---|---|---|---|---|\n";
-  for (const TopicDoc& d : kLogTopics) {
-    s += "| `" + std::string(d.topic) + "` | `" + std::string(d.type) + "` | " + (d.frame.empty() ? "-" : "`" + std::string(d.frame) + "`") + " | " +
-         std::string(d.written_by) + " | " + std::string(d.doc) + " |\n";
-  }
-  return s;
+  const auto table = [](const auto& topics) {
+    std::string s = "| topic | type | frame | written by | holds |\n|---|---|---|---|---|\n";
+    for (const TopicDoc& d : topics) {
+      s += "| `" + std::string(d.topic) + "` | `" + std::string(d.type) + "` | " + (d.frame.empty() ? "-" : "`" + std::string(d.frame) + "`") + " | " +
+           std::string(d.written_by) + " | " + std::string(d.doc) + " |\n";
+    }
+    return s;
+  };
+  return table(kLogTopics) + "\nA live view (`--view`, Foxglove WebSocket) streams the topics above that its command writes, and:\n\n" +
+         table(kStreamOnlyTopics);
 }
 
 }  // namespace omni::formats
