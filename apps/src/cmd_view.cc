@@ -37,15 +37,15 @@ void RegisterViewCommands(CLI::App& app, int* exit_code) {
       "ROBOT.");
   cmd->callback([=] {
     if (a->layout) {
-      Result<std::string> layout = ResolveDataFile("hw/omninxt/foxglove_layout.json");
-      if (!layout.ok()) {
-        LogError("{}", layout.status().message());
+      Result<std::string> logs = ResolveDataFile("hw/omninxt/foxglove_layout.json");
+      Result<std::string> live = ResolveDataFile("hw/omninxt/foxglove_layout_live.json");
+      if (!logs.ok() || !live.ok()) {
+        LogError("{}", (logs.ok() ? live : logs).status().message());
         *exit_code = 1;
         return;
       }
-      std::cout << *layout
-                << "\nFoxglove / Lichtblick: Layouts (top left) -> Import from file... -> this file; it expects OmniKit's topics "
-                   "(docs/guide/view.md).\n";
+      std::cout << "logs and omni view:         " << *logs << "\nomni record / live --view:  " << *live
+                << "\nFoxglove / Lichtblick: Layouts (top left) -> Import from file... -> the file (docs/guide/view.md).\n";
       return;
     }
     if (a->log.empty()) {
