@@ -6,7 +6,10 @@
 // recover saves all but the last open chunk), garbage on the serial line, a full disk (a file
 // size limit, and the free-space watchdog).
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <sys/statvfs.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -127,6 +130,65 @@ TEST(RecordE2E, TenSecondsFromFakeCamerasAndAPtyFlightController) {
   // The mapped IMU stamps cover the recording (the clock mapping is on the camera clock).
   EXPECT_LT(std::abs(info["start_ns"].get<int64_t>() - info["end_ns"].get<int64_t>() + 10'000'000'000LL), 500'000'000LL);
   EXPECT_TRUE(info["problems"].empty()) << info["problems"].dump();
+}
+
+// A port that was free a moment ago.
+int FreePort() {
+  const int s = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  bind(s, reinterpret_cast<sockaddr*>(&a), sizeof(a));
+  socklen_t n = sizeof(a);
+  getsockname(s, reinterpret_cast<sockaddr*>(&a), &n);
+  close(s);
+  return ntohs(a.sin_port);
+}
+
+// `--view` with two reference Foxglove clients subscribed to everything (tests/interop/view_client.mjs,
+// @foxglove/ws-protocol): they get the previews, the IMU and the diagnostics, and the recording
+// loses nothing for them (the same figures TenSeconds... asserts without a view).
+TEST(RecordE2E, AViewWithTwoClientsCostsTheRecordingNothing) {
+  std::string out;
+  if (testing::RunCommand("node --version", &out) != 0 || !testing::PathExists("tests/interop/node_modules/@foxglove/ws-protocol")) {
+    const char* v = std::getenv("OMNI_REQUIRE_INTEROP");
+    if (v != nullptr && std::string(v) == "1") FAIL() << "OMNI_REQUIRE_INTEROP=1 but node or tests/interop/node_modules is missing (run scripts/setup)";
+    GTEST_SKIP() << "Node.js or tests/interop/node_modules missing (scripts/setup installs them)";
+  }
+  const std::string dir = testing::MakeTempDir();
+  testing::FakeFlightController fc({});
+  const std::string port = fc.Start();
+  ASSERT_FALSE(port.empty());
+  const std::string config = WriteConfig(dir, port, "");
+  const std::string view = std::to_string(FreePort());
+  const std::string client = "node tests/interop/view_client.mjs ws://127.0.0.1:" + view + " " + dir;
+  const int code = testing::RunCommand(std::string(OMNI_BINARY) + " record --config " + config + " --out " + dir + "/flight.mcap --duration 6 --view " + view +
+                                           " > " + dir + "/record.txt 2>&1 & " + client + "/c1.json --seconds 60 & " + client + "/c2.json --seconds 60; wait",
+                                       &out);
+  fc.Stop();
+  ASSERT_EQ(code, 0) << out;
+  std::ifstream f(dir + "/record.txt");
+  const std::string txt((std::istreambuf_iterator<char>(f)), {});
+  EXPECT_NE(txt.find("view: "), std::string::npos) << txt;
+  const nlohmann::json info = Info(dir + "/flight.mcap");
+  const uint64_t edges = Md(info, "trigger_edges");
+  EXPECT_GE(edges, 100u);
+  EXPECT_EQ(Md(info, "sets_written"), edges);
+  EXPECT_EQ(Md(info, "sets_dropped"), 0u);
+  EXPECT_EQ(Md(info, "imu_dropped"), 0u);
+  EXPECT_EQ(Count(info, "/imu0"), Md(info, "imu_written"));
+  EXPECT_GE(Count(info, "/diagnostics"), 3u);  // The status each second, in the recording too.
+  for (const char* c : {"/c1.json", "/c2.json"}) {
+    std::ifstream j(dir + c);
+    const nlohmann::json s = nlohmann::json::parse(j, nullptr, false);
+    ASSERT_FALSE(s.is_discarded()) << c << "\n" << txt;
+    EXPECT_TRUE(s["mismatches"].empty()) << s["mismatches"].dump();
+    EXPECT_TRUE(s["closed"].get<bool>()) << c;
+    for (int cam = 0; cam < 4; ++cam) EXPECT_GE(s["topics"]["/cam" + std::to_string(cam) + "/image_raw/compressed"]["count"].get<int>(), 5) << c;
+    EXPECT_GE(s["topics"]["/imu0"]["count"].get<int>(), 300) << c;  // 100 Hz for ~5 s.
+    EXPECT_GE(s["topics"]["/diagnostics"]["count"].get<int>(), 3) << c;
+    EXPECT_EQ(s["topics"]["/tf_static"]["count"], 1) << c;
+  }
 }
 
 TEST(RecordE2E, SigkillLeavesALogThatRecoverSavesButTheLastChunk) {
