@@ -74,6 +74,7 @@ std::unique_ptr<LogWriter> LogWriter::CreateStream(const Rig& rig, MessageObserv
   w->num_cameras_ = rig.num_cameras();
   w->rig_ = rig;
   w->observer_ = std::move(observer);
+  w->static_written_ = true;  // A stream's owner sends the rig's /tf_static itself (latched, before any client).
   return w;
 }
 
@@ -131,7 +132,8 @@ Status LogWriter::Write(const std::string& topic, int64_t t_ns, const T& msg) {
 Status LogWriter::BeforeMessage(int64_t t_ns) {
   if (!scene_ || static_written_) return Status::Ok();
   static_written_ = true;  // Before the write: Write() comes back here.
-  const ros2::TFMessage tf = RigStaticTransforms(rig_, std::max<int64_t>(t_ns, 0));
+  ros2::TFMessage tf = RigStaticTransforms(rig_, std::max<int64_t>(t_ns, 0));
+  for (const auto& [parent, child, T] : extra_static_) tf.transforms.push_back(MakeTransform(std::max<int64_t>(t_ns, 0), parent, child, T));
   if (tf.transforms.empty()) return Status::Ok();
   return Write(kTfStaticTopic, std::max<int64_t>(t_ns, 0), tf);
 }
@@ -256,6 +258,12 @@ Status LogWriter::WritePointCloud2(const std::string& topic, int64_t t_ns, const
     return InvalidArgumentError(topic + ": PointCloud2 data size does not match its steps");
   }
   return Write(topic, t_ns, msg);
+}
+
+Status LogWriter::AddStaticTransform(const std::string& parent, const std::string& child, const SE3& T) {
+  if (static_written_) return FailedPreconditionError("/tf_static is written already: add static transforms before the first message");
+  extra_static_.emplace_back(parent, child, T);
+  return Status::Ok();
 }
 
 Status LogWriter::WriteVector3(const std::string& topic, int64_t t_ns, const Eigen::Vector3d& v, const std::string& frame_id) {

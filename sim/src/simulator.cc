@@ -285,6 +285,7 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
   formats::LogWriterOptions lo;
   lo.mcap.compression = o.compression;
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogWriter> writer, formats::LogWriter::Create(out_log, rig, lo));
+  if (o.lidar.enabled) OMNI_RETURN_IF_ERROR(writer->AddStaticTransform("imu", "lidar", o.lidar.T_body_lidar));
   const int threads = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
   std::vector<Renderer> renderers;
   renderers.reserve(rig.num_cameras());

@@ -115,6 +115,7 @@ void RigStream::FrameSet(std::shared_ptr<const formats::FrameSet> fs) {
 }
 
 void RigStream::EncodeLoop() {
+  LowerThisThreadsPriority();
   const std::vector<int> params = {cv::IMWRITE_JPEG_QUALITY, o_.jpeg_quality};
   bool warned = false;
   for (;;) {

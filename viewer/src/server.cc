@@ -6,6 +6,9 @@
 #include <websocketpp/config/asio_no_tls.hpp>
 #include <websocketpp/server.hpp>
 
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <chrono>
 #include <deque>
@@ -18,6 +21,12 @@
 #include "omni/core/logging.h"
 
 namespace omni::viewer {
+
+void LowerThisThreadsPriority() {
+  // Below the kernels (VIO nice 0, depth 10): on a busy machine the view gets what they leave,
+  // and what it cannot send in time is dropped and counted, never waited for.
+  setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), kViewerNice);
+}
 
 using WsServer = websocketpp::server<websocketpp::config::asio>;
 using Hdl = websocketpp::connection_hdl;
@@ -284,6 +293,7 @@ Result<std::unique_ptr<FoxgloveServer>> FoxgloveServer::Start(ServerOptions opti
         im.o.address, im.bound_port, im.bound_port, im.bound_port);
   }
   im.thread = std::thread([&im] {
+    LowerThisThreadsPriority();
     try {
       im.ws.run();
     } catch (const std::exception& e) {

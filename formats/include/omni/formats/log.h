@@ -15,6 +15,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <tuple>
 #include <vector>
 
 #include "omni/core/rig.h"
@@ -113,6 +114,9 @@ class LogWriter {
   Status WritePointCloud2(const std::string& topic, int64_t t_ns, const ros2::PointCloud2& msg);
   // A sensor_msgs/TimeReference: the measurement stamped t_ns (host) was stamped ref_ns by `source`.
   Status WriteTimeReference(const std::string& topic, int64_t t_ns, int64_t ref_ns, const std::string& source);
+  // Another static transform for /tf_static (`child` in `parent`: a LiDAR on the body), before the
+  // first message; after it, an error.
+  Status AddStaticTransform(const std::string& parent, const std::string& child, const SE3& T_parent_child);
   // A geometry_msgs/Vector3Stamped (the estimator's IMU biases, in the imu frame).
   Status WriteVector3(const std::string& topic, int64_t t_ns, const Eigen::Vector3d& v, const std::string& frame_id);
   // A tf2_msgs/TFMessage of one transform: `child` in `parent` (T_parent_child).
@@ -137,6 +141,7 @@ class LogWriter {
   Rig rig_;
   bool scene_ = true, static_written_ = false;
   MessageObserver observer_;
+  std::vector<std::tuple<std::string, std::string, SE3>> extra_static_;
   std::map<std::string, std::unique_ptr<PathBuilder>> paths_;
 
   std::string path_, tmp_path_;

@@ -22,7 +22,7 @@ inline constexpr TopicDoc kLogTopics[] = {
     {"/cam<N>/camera_info", "sensor_msgs/msg/CameraInfo", "cam<N>", "every log with images of a pinhole camera (EuRoC, pinhole rigs)",
      "with each image: the pinhole intrinsics (plumb_bob or equidistant); MEI and the wide models have no CameraInfo form and write none"},
     {"/tf_static", "tf2_msgs/msg/TFMessage", "imu -> cam<N>", "every log OmniKit writes",
-     "the rig: T_imu_cam of every camera with IMU extrinsics, once, before the log's first message"},
+     "the rig: T_imu_cam of every camera with IMU extrinsics (and imu -> lidar in omni sim --lidar), once, before the log's first message"},
     {"/imu0", "sensor_msgs/msg/Imu", "imu", "omni record, sim, import, live --record",
      "angular velocity (rad/s) and specific force (m/s^2) in the IMU frame, 500 Hz on the reference rig"},
     {"/imu0/time_reference", "sensor_msgs/msg/TimeReference", "", "omni record, live --record",

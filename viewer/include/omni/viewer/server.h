@@ -23,6 +23,12 @@
 
 namespace omni::viewer {
 
+// The nice value of the viewer's threads (the server's, the previews' encoder): below live's depth
+// stage (10) and VIO (0).
+inline constexpr int kViewerNice = 15;
+// Sets the calling thread's nice value to kViewerNice (Linux: per thread).
+void LowerThisThreadsPriority();
+
 struct ServerOptions {
   std::string address = "127.0.0.1";
   uint16_t port = 8765;  // 0: the system chooses (port() says which).
