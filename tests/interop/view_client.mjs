@@ -4,7 +4,9 @@
 // message byte for byte with the log (read by @mcap/core). Writes what it saw as JSON.
 //
 //   node view_client.mjs URL OUT.json [--subprotocol foxglove.websocket.v1] [--topics all|/imu0,/tf_static]
-//        [--log LOG.mcap] [--bad] [--slow N] [--seconds S] [--min-count TOPIC=N]
+//        [--log LOG.mcap] [--bad] [--slow N] [--seconds S] [--seek-after N]
+// --seek-after N: after N messages, the playback controls: a rate out of range, a read-only
+// parameter, then a seek to the start (its reply and the timeline going back are recorded).
 import { readFile, writeFile, open } from "node:fs/promises";
 import wsProtocol from "@foxglove/ws-protocol";
 import { parse } from "@foxglove/rosmsg";
@@ -47,7 +49,7 @@ function connect(subprotocol) {
   });
 }
 
-const seen = { subprotocol: "", serverInfo: null, channels: {}, topics: {}, statuses: [], mismatches: [], compared: 0, bad_sent: 0, closed: false };
+const seen = { seek_ack: false, went_back: false, seek_errors: [], subprotocol: "", serverInfo: null, channels: {}, topics: {}, statuses: [], mismatches: [], compared: 0, bad_sent: 0, closed: false };
 
 // Clients that subscribe to everything and never read (their socket paused).
 const slow = [];
@@ -86,6 +88,10 @@ client.on("serverInfo", (info) => {
   seen.bad_sent = bad.length + 3;
 });
 client.on("status", (s) => seen.statuses.push(s));
+client.on("parameterValues", (p) => {
+  if (p.id === "seek") seen.seek_ack = p.parameters.some((x) => x.name === "playback.seek_s" && x.value === 0);
+});
+let total = 0, lastT = 0n, sought = false;
 client.on("advertise", (channels) => {
   for (const c of channels) {
     seen.channels[c.topic] = { schemaName: c.schemaName, encoding: c.encoding, schemaEncoding: c.schemaEncoding };
@@ -100,6 +106,15 @@ client.on("message", ({ subscriptionId, timestamp, data }) => {
   if (!s) return;
   const t = (seen.topics[s.topic] ??= { count: 0, decoded: 0, first_ns: null, last_ns: null, sample: null });
   t.count++;
+  total++;
+  if (sought && timestamp < lastT) seen.went_back = true;
+  lastT = timestamp > lastT || !sought ? timestamp : lastT;
+  if (opt["seek-after"] && total === Number(opt["seek-after"]) && !sought) {
+    sought = true;
+    client.setParameters([{ name: "playback.rate", value: 1000 }], "bad-rate");
+    client.setParameters([{ name: "log", value: "/etc/passwd" }], "read-only");
+    client.setParameters([{ name: "playback.seek_s", value: 0 }], "seek");
+  }
   t.first_ns ??= timestamp.toString();
   t.last_ns = timestamp.toString();
   const bytes = new Uint8Array(data.buffer, data.byteOffset, data.byteLength);

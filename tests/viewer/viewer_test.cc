@@ -144,6 +144,30 @@ TEST_F(ViewInterop, OmniViewServesTheLogByteForByteToTheReferenceClient) {
   EXPECT_NE(summary.find("dropped for slow clients"), std::string::npos) << summary;
 }
 
+// The playback controls from the reference client: a seek to the start is acknowledged and the
+// timeline goes back; a rate out of range and a read-only parameter are refused with a status.
+TEST_F(ViewInterop, SeekGoesBackAndOnlyTheControlsAreWritable) {
+  const std::string dir = testing::MakeTempDir();
+  const std::string port = std::to_string(FreePort());
+  std::string out;
+  const int code = testing::RunCommand(Omni() + " view " + Flight() + " --view " + port + " --once --rate 4 > " + dir + "/view.log 2>&1 & " +
+                                           "node tests/interop/view_client.mjs ws://127.0.0.1:" + port + " " + dir + "/seen.json --topics /imu0 " +
+                                           "--seek-after 500 --seconds 60; wait",
+                                       &out);
+  ASSERT_EQ(code, 0) << out;
+  const nlohmann::json s = ReadJson(dir + "/seen.json");
+  ASSERT_FALSE(s.is_discarded()) << out;
+  EXPECT_TRUE(s["seek_ack"].get<bool>());
+  EXPECT_TRUE(s["went_back"].get<bool>());
+  EXPECT_TRUE(s["closed"].get<bool>());
+  // The whole IMU stream after the seek: more than the log's 2501 samples in all.
+  EXPECT_GT(s["topics"]["/imu0"]["count"].get<int>(), 2501);
+  std::string statuses;
+  for (const auto& st : s["statuses"]) statuses += st["message"].get<std::string>() + "\n";
+  EXPECT_NE(statuses.find("must be in (0, 100]"), std::string::npos) << statuses;
+  EXPECT_NE(statuses.find("'log' is read-only"), std::string::npos) << statuses;
+}
+
 TEST_F(ViewInterop, LiveReplayStreamsItsResultsAndKeepsEveryFrame) {
   const std::string dir = testing::MakeTempDir();
   const std::string port = std::to_string(FreePort());
