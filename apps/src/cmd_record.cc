@@ -18,6 +18,50 @@
 
 namespace omni::apps {
 
+namespace {
+
+// omni devices: what the recorder can use.
+void RegisterDevicesCommand(CLI::App& app) {
+  CLI::App* dev = app.add_subcommand("devices", std::string(CommandSummary("devices")));
+  dev->callback([=] {
+    const auto cams = recorder::ListVideoDevices();
+    std::cout << "V4L2 devices:" << (cams.empty() ? " none" : "") << "\n";
+    for (const auto& c : cams) {
+      if (!c.error.empty()) {
+        std::cout << "  " << c.path << ": " << c.error << "\n";
+        continue;
+      }
+      std::cout << "  " << c.path << ": '" << c.card << "' (" << c.driver << ", " << c.bus << ")" << (c.capture ? "" : " not a capture device") << "\n";
+      for (const auto& f : c.formats) std::cout << "    " << f << "\n";
+    }
+    const auto chips = recorder::ListGpioChips();
+    std::cout << "GPIO chips:" << (chips.empty() ? " none" : "") << "\n";
+    for (const auto& c : chips) {
+      std::cout << "  " << c.path << " '" << c.label << "' " << c.lines.size() << " lines\n";
+      for (const auto& l : c.lines) std::cout << "    " << l << "\n";
+    }
+    const auto ports = recorder::ListSerialPorts();
+    std::cout << "Serial ports:" << (ports.empty() ? " none" : "") << "\n";
+    for (const auto& p : ports) std::cout << "  " << p << "\n";
+  });
+}
+
+// --view: the recording streamed to Foxglove (previews, IMU, diagnostics) beside the file.
+Result<std::shared_ptr<viewer::RigStream>> StartView(const std::string& spec, double preview_hz, int preview_width, const Rig& rig, recorder::RecordRun* run) {
+  OMNI_ASSIGN_OR_RETURN(const auto addr, viewer::ParseViewAddress(spec));
+  viewer::StreamOptions so;
+  so.server.address = addr.first, so.server.port = addr.second, so.server.name = "omni record";
+  so.preview_hz = preview_hz, so.preview_width = preview_width;
+  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<viewer::RigStream> started, viewer::RigStream::Start(rig, so));
+  std::shared_ptr<viewer::RigStream> view = std::move(started);
+  LogInfo("view: {} (Foxglove: Open connection -> Foxglove WebSocket)", view->url());
+  run->on_frame_set = [view](std::shared_ptr<const formats::FrameSet> fs) { view->FrameSet(std::move(fs)); };
+  run->on_imu = [view](const formats::ImuSample& s) { view->Imu(s); };
+  return view;
+}
+
+}  // namespace
+
 void RegisterRecordCommands(CLI::App& app, int* exit_code) {
   struct Args {
     std::string config, out, view;
@@ -82,17 +126,9 @@ void RegisterRecordCommands(CLI::App& app, int* exit_code) {
     run.on_writer = [writer](recorder::RecordWriter* w) { *writer = w; };
     std::shared_ptr<viewer::RigStream> view;
     if (!a->view.empty()) {
-      Result<std::pair<std::string, uint16_t>> addr = viewer::ParseViewAddress(a->view);
-      if (!addr.ok()) return fail(addr.status());
-      viewer::StreamOptions so;
-      so.server.address = addr->first, so.server.port = addr->second, so.server.name = "omni record";
-      so.preview_hz = a->preview_hz, so.preview_width = a->preview_width;
-      Result<std::unique_ptr<viewer::RigStream>> started = viewer::RigStream::Start(*rig, so);
+      Result<std::shared_ptr<viewer::RigStream>> started = StartView(a->view, a->preview_hz, a->preview_width, *rig, &run);
       if (!started.ok()) return fail(started.status());
-      view = std::move(started).value();
-      LogInfo("view: {} (Foxglove: Open connection -> Foxglove WebSocket)", view->url());
-      run.on_frame_set = [view](std::shared_ptr<const formats::FrameSet> fs) { view->FrameSet(std::move(fs)); };
-      run.on_imu = [view](const formats::ImuSample& s) { view->Imu(s); };
+      view = *started;
     }
     run.on_status = [writer, view](const recorder::RecordStatus& st) {
       std::cerr << st.ToLine() << std::endl;
@@ -112,29 +148,7 @@ void RegisterRecordCommands(CLI::App& app, int* exit_code) {
     }
     if (!r->stopped.empty()) *exit_code = 2;
   });
-
-  CLI::App* dev = app.add_subcommand("devices", std::string(CommandSummary("devices")));
-  dev->callback([=] {
-    const auto cams = recorder::ListVideoDevices();
-    std::cout << "V4L2 devices:" << (cams.empty() ? " none" : "") << "\n";
-    for (const auto& c : cams) {
-      if (!c.error.empty()) {
-        std::cout << "  " << c.path << ": " << c.error << "\n";
-        continue;
-      }
-      std::cout << "  " << c.path << ": '" << c.card << "' (" << c.driver << ", " << c.bus << ")" << (c.capture ? "" : " not a capture device") << "\n";
-      for (const auto& f : c.formats) std::cout << "    " << f << "\n";
-    }
-    const auto chips = recorder::ListGpioChips();
-    std::cout << "GPIO chips:" << (chips.empty() ? " none" : "") << "\n";
-    for (const auto& c : chips) {
-      std::cout << "  " << c.path << " '" << c.label << "' " << c.lines.size() << " lines\n";
-      for (const auto& l : c.lines) std::cout << "    " << l << "\n";
-    }
-    const auto ports = recorder::ListSerialPorts();
-    std::cout << "Serial ports:" << (ports.empty() ? " none" : "") << "\n";
-    for (const auto& p : ports) std::cout << "  " << p << "\n";
-  });
+  RegisterDevicesCommand(app);
 }
 
 }  // namespace omni::apps
