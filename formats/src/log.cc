@@ -401,53 +401,111 @@ std::string SkippedMessages::Summary() const {
   return s;
 }
 
-Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) const {
-  const int num_cams = num_cameras();
-  std::optional<FrameSet> open;
-  // Messages later than the open set's stamp but inside the mismatch window wait for it.
+namespace {
+
+// Frame sets out of image messages in log-time order, and the other messages (IMU, poses) around
+// them: a set is closed by the first image of a later stamp; a message later than the open set's
+// stamp but inside the mismatch window waits for it (the set comes first, as its trigger did).
+class FrameSetAssembler {
+ public:
   using Other = std::variant<ImuSample, std::pair<std::string, StampedPose>>;
-  std::vector<Other> held;
-  auto deliver_other = [&](const Other& o) -> Status {
-    if (auto* imu = std::get_if<ImuSample>(&o)) return cb.on_imu ? cb.on_imu(*imu) : Status::Ok();
-    const auto& pose = std::get<std::pair<std::string, StampedPose>>(o);
-    return cb.on_pose ? cb.on_pose(pose.first, pose.second) : Status::Ok();
-  };
-  auto close_open = [&]() -> Status {
-    if (open) {
-      if (open->integrity == FrameSet::Integrity::kComplete) {
-        for (const auto& img : open->images) {
-          if (!img) open->integrity = FrameSet::Integrity::kIncomplete;
-        }
+  FrameSetAssembler(const LogReader::Callbacks& cb, int num_cams, int64_t mismatch_window_ns) : cb_(cb), num_cams_(num_cams), window_ns_(mismatch_window_ns) {}
+
+  Status Image(int cam, int64_t t, CameraImage image) {
+    if (open_ && t == open_->t_ns) {
+      if (open_->images[cam]) {
+        open_->integrity = FrameSet::Integrity::kMismatched;  // Two images of one camera.
+      } else {
+        open_->images[cam] = std::move(image);
       }
-      if (cb.on_frame_set) OMNI_RETURN_IF_ERROR(cb.on_frame_set(*open));
-      open.reset();
+      return Status::Ok();
     }
-    for (const Other& o : held) OMNI_RETURN_IF_ERROR(deliver_other(o));
-    held.clear();
+    const bool mismatch = open_ && t > open_->t_ns && t - open_->t_ns < window_ns_;
+    if (mismatch) open_->integrity = FrameSet::Integrity::kMismatched;
+    OMNI_RETURN_IF_ERROR(Close());
+    open_ = FrameSet{};
+    open_->t_ns = t;
+    open_->images.resize(num_cams_);
+    open_->images[cam] = std::move(image);
+    if (mismatch) open_->integrity = FrameSet::Integrity::kMismatched;
     return Status::Ok();
-  };
-  auto other = [&](int64_t t, Other o) -> Status {
-    if (open && t > open->t_ns) {
-      if (t - open->t_ns < options_.mismatch_window_ns) {
-        held.push_back(std::move(o));
+  }
+
+  Status Message(int64_t t, Other o) {
+    if (open_ && t > open_->t_ns) {
+      if (t - open_->t_ns < window_ns_) {
+        held_.push_back(std::move(o));
         return Status::Ok();
       }
-      OMNI_RETURN_IF_ERROR(close_open());
+      OMNI_RETURN_IF_ERROR(Close());
     }
-    return deliver_other(o);
-  };
+    return Deliver(o);
+  }
 
+  // The open set (flagged incomplete when a camera is missing), then what waited for it.
+  Status Close() {
+    if (open_) {
+      if (open_->integrity == FrameSet::Integrity::kComplete) {
+        for (const auto& img : open_->images) {
+          if (!img) open_->integrity = FrameSet::Integrity::kIncomplete;
+        }
+      }
+      if (cb_.on_frame_set) OMNI_RETURN_IF_ERROR(cb_.on_frame_set(*open_));
+      open_.reset();
+    }
+    for (const Other& o : held_) OMNI_RETURN_IF_ERROR(Deliver(o));
+    held_.clear();
+    return Status::Ok();
+  }
+
+ private:
+  Status Deliver(const Other& o) {
+    if (auto* imu = std::get_if<ImuSample>(&o)) return cb_.on_imu ? cb_.on_imu(*imu) : Status::Ok();
+    const auto& pose = std::get<std::pair<std::string, StampedPose>>(o);
+    return cb_.on_pose ? cb_.on_pose(pose.first, pose.second) : Status::Ok();
+  }
+
+  const LogReader::Callbacks& cb_;
+  const int num_cams_;
+  const int64_t window_ns_;
+  std::optional<FrameSet> open_;
+  std::vector<Other> held_;
+};
+
+CameraImage ToCameraImage(ros2::Image&& img) {
+  CameraImage out;
+  out.width = static_cast<int>(img.width);
+  out.height = static_cast<int>(img.height);
+  out.encoding = std::move(img.encoding);
+  out.step = img.step;
+  out.data = std::move(img.data);
+  return out;
+}
+
+}  // namespace
+
+McapIndexedReader::MessageFilter LogReader::Filter(const Callbacks& cb, int64_t start_ns, int64_t end_ns, bool* nothing) const {
   McapIndexedReader::MessageFilter filter;
   filter.start_time = static_cast<uint64_t>(std::max<int64_t>(start_ns, 0));
   filter.end_time = static_cast<uint64_t>(end_ns);
+  *nothing = false;
   // Only the topics somebody listens to are read (a pose-only pass skips the images).
   if (!cb.on_frame_set || !cb.on_imu || !cb.on_pose) {
     for (const auto& [id, c] : reader_->channels()) {
       const bool cam = CameraIndexOfTopic(c.topic) >= 0, imu = c.topic == kImuTopic;
       if ((cam && cb.on_frame_set) || (imu && cb.on_imu) || (!cam && !imu && (cb.on_pose || cb.on_transform))) filter.topics.insert(c.topic);
     }
-    if (filter.topics.empty()) return Status::Ok();
+    *nothing = filter.topics.empty();
   }
+  return filter;
+}
+
+Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) const {
+  const int num_cams = num_cameras();
+  bool nothing = false;
+  const McapIndexedReader::MessageFilter filter = Filter(cb, start_ns, end_ns, &nothing);
+  if (nothing) return Status::Ok();
+  FrameSetAssembler sets(cb, num_cams, options_.mismatch_window_ns);
   // An undecodable message: the error (strict) or skipped and counted.
   int warned = 0;
   const auto undecodable = [&](const mcap::Channel& ch, const mcap::Message& m, const Status& why) -> Status {
@@ -464,41 +522,19 @@ Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) co
       Result<ros2::Image> img = ros2::Decode<ros2::Image>(m.data);
       if (!img.ok()) return undecodable(ch, m, img.status());
       const int64_t t = ros2::TimeToNs(img->header.stamp);
-      CameraImage out;
-      out.width = static_cast<int>(img->width);
-      out.height = static_cast<int>(img->height);
-      out.encoding = img->encoding;
-      out.step = img->step;
-      out.data = std::move(img->data);
-      if (open && t == open->t_ns) {
-        if (open->images[cam]) {
-          open->integrity = FrameSet::Integrity::kMismatched;  // Two images of one camera.
-        } else {
-          open->images[cam] = std::move(out);
-        }
-        return Status::Ok();
-      }
-      const bool mismatch = open && t > open->t_ns && t - open->t_ns < options_.mismatch_window_ns;
-      if (mismatch) open->integrity = FrameSet::Integrity::kMismatched;
-      OMNI_RETURN_IF_ERROR(close_open());
-      open = FrameSet{};
-      open->t_ns = t;
-      open->images.resize(num_cams);
-      open->images[cam] = std::move(out);
-      if (mismatch) open->integrity = FrameSet::Integrity::kMismatched;
-      return Status::Ok();
+      return sets.Image(cam, t, ToCameraImage(std::move(img).value()));
     }
     if (ch.topic == kImuTopic) {
       Result<ImuSample> s = DecodeImuMessage(ros2::TypeOf<ros2::Imu>().name, m.data);
       if (!s.ok()) return undecodable(ch, m, s.status());
-      return other(s->t_ns, *s);
+      return sets.Message(s->t_ns, *s);
     }
     const auto schema = reader_->schemas().find(ch.schema_id);
     const std::string type = schema == reader_->schemas().end() ? "" : schema->second.name;
     if (IsPoseType(type)) {  // PoseStamped, PoseWithCovarianceStamped, Odometry, TransformStamped.
       Result<StampedPose> sp = DecodePoseMessage(type, m.data);
       if (!sp.ok()) return undecodable(ch, m, sp.status());
-      return other(sp->t_ns, std::make_pair(ch.topic, *sp));
+      return sets.Message(sp->t_ns, std::make_pair(ch.topic, *sp));
     }
     if (IsTfType(type) && cb.on_transform) {
       Result<std::vector<BagTransform>> tf = DecodeTfMessage(type, m.data);
@@ -508,7 +544,7 @@ Status LogReader::Read(const Callbacks& cb, int64_t start_ns, int64_t end_ns) co
     }
     return Status::Ok();  // Other topics are not the kernels' business.
   }));
-  return close_open();
+  return sets.Close();
 }
 
 }  // namespace omni::formats

@@ -224,6 +224,8 @@ class LogReader {
 
  private:
   LogReader() : rig_(NotFoundError("no rig")) {}
+  // The topics Read reads (those with a callback); *nothing when there are none.
+  McapIndexedReader::MessageFilter Filter(const Callbacks& cb, int64_t start_ns, int64_t end_ns, bool* nothing) const;
   std::unique_ptr<FileSource> source_;
   std::unique_ptr<McapIndexedReader> reader_;
   Result<Rig> rig_;
