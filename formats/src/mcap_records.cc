@@ -1,6 +1,7 @@
 #include "omni/formats/mcap_records.h"
 
 #include <cstring>
+#include <optional>
 
 #include "omni/formats/io.h"
 
@@ -38,7 +39,10 @@ void PutU16U64Map(std::string* out, const std::map<uint16_t, uint64_t>& m) {
   }
 }
 
-void EncodeContent(const Header& r, std::string* o) { PutStr(o, r.profile); PutStr(o, r.library); }
+void EncodeContent(const Header& r, std::string* o) {
+  PutStr(o, r.profile);
+  PutStr(o, r.library);
+}
 void EncodeContent(const Footer& r, std::string* o) {
   Put<uint64_t>(o, r.summary_start);
   Put<uint64_t>(o, r.summary_offset_start);
@@ -122,7 +126,10 @@ void EncodeContent(const Statistics& r, std::string* o) {
   Put<uint64_t>(o, r.message_end_time);
   PutU16U64Map(o, r.channel_message_counts);
 }
-void EncodeContent(const Metadata& r, std::string* o) { PutStr(o, r.name); PutStringMap(o, r.metadata); }
+void EncodeContent(const Metadata& r, std::string* o) {
+  PutStr(o, r.name);
+  PutStringMap(o, r.metadata);
+}
 void EncodeContent(const MetadataIndex& r, std::string* o) {
   Put<uint64_t>(o, r.offset);
   Put<uint64_t>(o, r.length);
@@ -213,8 +220,7 @@ class Cursor {
   bool ok() const { return error_ == nullptr; }
   Status status() const {
     if (ok()) return Status::Ok();
-    return DataLossError(std::string(record_) + " record: field '" + error_ + "' runs past the end of the record (" +
-                         std::to_string(data_.size()) + " bytes)");
+    return DataLossError(std::string(record_) + " record: field '" + error_ + "' runs past the end of the record (" + std::to_string(data_.size()) + " bytes)");
   }
 
  private:
@@ -251,9 +257,8 @@ Result<Record> Done(const Cursor& c, R r) {
 }  // namespace
 
 const char* OpcodeName(uint8_t op) {
-  static const char* kNames[] = {"Unknown", "Header", "Footer", "Schema", "Channel", "Message", "Chunk", "MessageIndex",
-                                 "ChunkIndex", "Attachment", "AttachmentIndex", "Statistics", "Metadata",
-                                 "MetadataIndex", "SummaryOffset", "DataEnd"};
+  static const char* kNames[] = {"Unknown",    "Header",     "Footer",          "Schema",     "Channel",  "Message",       "Chunk",         "MessageIndex",
+                                 "ChunkIndex", "Attachment", "AttachmentIndex", "Statistics", "Metadata", "MetadataIndex", "SummaryOffset", "DataEnd"};
   return op >= 1 && op <= 0x0F ? kNames[op] : kNames[0];
 }
 
@@ -291,9 +296,12 @@ Result<ChunkView> DecodeChunkView(std::string_view content) {
   return r;
 }
 
-Result<Record> DecodeRecord(uint8_t opcode, std::string_view content) {
-  Cursor c(content, OpcodeName(opcode));
-  switch (static_cast<Opcode>(opcode)) {
+namespace {
+
+// The records of the data section (and the Metadata and Message Index records beside chunks);
+// nullopt for another opcode.
+std::optional<Result<Record>> DecodeDataRecord(Opcode op, Cursor& c, std::string_view content) {
+  switch (op) {
     case Opcode::kHeader: {
       Header r;
       r.profile = c.Str("profile");
@@ -350,6 +358,35 @@ Result<Record> DecodeRecord(uint8_t opcode, std::string_view content) {
       r.records = c.PairArray("records");
       return Done(c, std::move(r));
     }
+    case Opcode::kAttachment: {
+      Attachment r;
+      r.log_time = c.Get<uint64_t>("log_time");
+      r.create_time = c.Get<uint64_t>("create_time");
+      r.name = c.Str("name");
+      r.media_type = c.Str("media_type");
+      r.data = c.Bytes64("data");
+      r.crc = c.Get<uint32_t>("crc");
+      return Done(c, std::move(r));
+    }
+    case Opcode::kMetadata: {
+      Metadata r;
+      r.name = c.Str("name");
+      r.metadata = c.Map("metadata");
+      return Done(c, std::move(r));
+    }
+    case Opcode::kDataEnd: {
+      DataEnd r;
+      r.data_section_crc = c.Get<uint32_t>("data_section_crc");
+      return Done(c, r);
+    }
+    default:
+      return std::nullopt;
+  }
+}
+
+// The summary section's index and statistics records; nullopt for another opcode.
+std::optional<Result<Record>> DecodeSummaryRecord(Opcode op, Cursor& c) {
+  switch (op) {
     case Opcode::kChunkIndex: {
       ChunkIndex r;
       r.message_start_time = c.Get<uint64_t>("message_start_time");
@@ -361,16 +398,6 @@ Result<Record> DecodeRecord(uint8_t opcode, std::string_view content) {
       r.compression = c.Str("compression");
       r.compressed_size = c.Get<uint64_t>("compressed_size");
       r.uncompressed_size = c.Get<uint64_t>("uncompressed_size");
-      return Done(c, std::move(r));
-    }
-    case Opcode::kAttachment: {
-      Attachment r;
-      r.log_time = c.Get<uint64_t>("log_time");
-      r.create_time = c.Get<uint64_t>("create_time");
-      r.name = c.Str("name");
-      r.media_type = c.Str("media_type");
-      r.data = c.Bytes64("data");
-      r.crc = c.Get<uint32_t>("crc");
       return Done(c, std::move(r));
     }
     case Opcode::kAttachmentIndex: {
@@ -397,12 +424,6 @@ Result<Record> DecodeRecord(uint8_t opcode, std::string_view content) {
       r.channel_message_counts = c.U16U64Map("channel_message_counts");
       return Done(c, std::move(r));
     }
-    case Opcode::kMetadata: {
-      Metadata r;
-      r.name = c.Str("name");
-      r.metadata = c.Map("metadata");
-      return Done(c, std::move(r));
-    }
     case Opcode::kMetadataIndex: {
       MetadataIndex r;
       r.offset = c.Get<uint64_t>("offset");
@@ -417,12 +438,18 @@ Result<Record> DecodeRecord(uint8_t opcode, std::string_view content) {
       r.group_length = c.Get<uint64_t>("group_length");
       return Done(c, r);
     }
-    case Opcode::kDataEnd: {
-      DataEnd r;
-      r.data_section_crc = c.Get<uint32_t>("data_section_crc");
-      return Done(c, r);
-    }
+    default:
+      return std::nullopt;
   }
+}
+
+}  // namespace
+
+Result<Record> DecodeRecord(uint8_t opcode, std::string_view content) {
+  Cursor c(content, OpcodeName(opcode));
+  const Opcode op = static_cast<Opcode>(opcode);
+  if (std::optional<Result<Record>> r = DecodeDataRecord(op, c, content)) return std::move(*r);
+  if (std::optional<Result<Record>> r = DecodeSummaryRecord(op, c)) return std::move(*r);
   return Record(UnknownRecord{opcode, std::string(content)});
 }
 
