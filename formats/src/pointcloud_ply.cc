@@ -90,33 +90,22 @@ bool ReadBinaryElement(const PlyElement& e, std::string_view body, size_t* pos, 
   return true;
 }
 
-}  // namespace
-
-Result<PointCloud> ParsePly(const std::string& name, std::string_view data, PointCloudFileInfo* info) {
-  PointCloudFileInfo local;
-  if (!info) info = &local;
-  *info = PointCloudFileInfo{};
-  info->format = "ply";
-  if (data.substr(0, 3) != "ply") return ParseError(name + ": not a PLY file (no 'ply' magic)");
-  // The header ends at the line "end_header" (LF or CRLF).
-  size_t body_start = std::string_view::npos;
+// Where the body starts: after the line "end_header" (LF or CRLF); npos without one.
+size_t PlyBodyStart(std::string_view data) {
   for (size_t p = data.find("end_header"); p != std::string_view::npos; p = data.find("end_header", p + 1)) {
     if (p > 0 && data[p - 1] != '\n') continue;
     size_t q = p + 10;
     while (q < data.size() && (data[q] == ' ' || data[q] == '\r' || data[q] == '\t')) ++q;
-    if (q < data.size() && data[q] == '\n') {
-      body_start = q + 1;
-      break;
-    }
-    if (q == data.size()) {
-      body_start = q;
-      break;
-    }
+    if (q < data.size() && data[q] == '\n') return q + 1;
+    if (q == data.size()) return q;
   }
-  if (body_start == std::string_view::npos) return ParseError(name + ": PLY header without 'end_header'");
-  std::istringstream header{std::string(data.substr(0, body_start))};
-  std::string line, format;
-  std::vector<PlyElement> elements;
+  return std::string_view::npos;
+}
+
+// The header's format and elements with their properties (errors name the line).
+Status ParsePlyHeader(const std::string& name, std::string_view header_text, std::string* format, std::vector<PlyElement>* elements) {
+  std::istringstream header{std::string(header_text)};
+  std::string line;
   int n = 0;
   while (std::getline(header, line)) {
     ++n;
@@ -127,13 +116,13 @@ Result<PointCloud> ParsePly(const std::string& name, std::string_view data, Poin
     ls >> word;
     if (word == "format") {
       std::string version;
-      ls >> format >> version;
+      ls >> *format >> version;
     } else if (word == "element") {
       PlyElement e;
       if (!(ls >> e.name >> e.count)) return ParseError(where + ": 'element' needs a name and a count");
-      elements.push_back(e);
+      elements->push_back(e);
     } else if (word == "property") {
-      if (elements.empty()) return ParseError(where + ": 'property' before any 'element'");
+      if (elements->empty()) return ParseError(where + ": 'property' before any 'element'");
       Field f;
       std::string type;
       ls >> type;
@@ -148,81 +137,109 @@ Result<PointCloud> ParsePly(const std::string& name, std::string_view data, Poin
         OMNI_ASSIGN_OR_RETURN(f.type, PlyScalar(type, where));
       }
       if (f.name.empty()) return ParseError(where + ": property without a name");
-      elements.back().props.push_back(f);
+      elements->back().props.push_back(f);
     } else if (word != "ply" && word != "comment" && word != "obj_info" && word != "end_header" && !word.empty()) {
       return ParseError(where + ": unknown PLY header line '" + line + "'");
     }
   }
-  if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian") {
-    return UnimplementedError(name + ": PLY format '" + format + "' (ascii, binary_little_endian or binary_big_endian)");
+  if (*format != "ascii" && *format != "binary_little_endian" && *format != "binary_big_endian") {
+    return UnimplementedError(name + ": PLY format '" + *format + "' (ascii, binary_little_endian or binary_big_endian)");
   }
-  info->encoding = format;
-  const auto vertex_it = std::find_if(elements.begin(), elements.end(), [](const PlyElement& e) { return e.name == "vertex"; });
-  if (vertex_it == elements.end()) return ParseError(name + ": no 'vertex' element");
-  const PlyElement& vertex = *vertex_it;
-  PointCloud c;
-  PointBuilder builder(vertex.props, &c, info);
-  OMNI_RETURN_IF_ERROR(builder.Check(name));
-  const std::string_view body = data.substr(body_start);
+  return Status::Ok();
+}
+
+// An ascii body up to the end of the vertices (elements before them read past, a line each).
+Status ReadPlyAscii(const std::string& name, std::string_view body, const std::vector<PlyElement>& elements, const PlyElement& vertex, PointBuilder* builder) {
+  Tokens tokens(body);
   std::vector<double> v;
-  if (format == "ascii") {
-    Tokens tokens(body);
-    for (const PlyElement& e : elements) {
-      const bool is_vertex = &e == &vertex;
-      if (is_vertex) builder.Reserve(Capacity(body.size(), 2 * e.props.size(), e.count));
-      v.assign(e.props.size(), 0.0);
-      for (uint64_t k = 0; k < e.count; ++k) {
-        if (!is_vertex) {  // One line per element (faces, edges): read past.
-          if (!tokens.NextLine()) {
-            return DataLossError(fmt::format("{}: element '{}' {} of {} is missing (the file ends before the vertices)", name, e.name, k, e.count));
-          }
-          continue;
+  for (const PlyElement& e : elements) {
+    const bool is_vertex = &e == &vertex;
+    if (is_vertex) builder->Reserve(Capacity(body.size(), 2 * e.props.size(), e.count));
+    v.assign(e.props.size(), 0.0);
+    for (uint64_t k = 0; k < e.count; ++k) {
+      if (!is_vertex) {  // One line per element (faces, edges): read past.
+        if (!tokens.NextLine()) {
+          return DataLossError(fmt::format("{}: element '{}' {} of {} is missing (the file ends before the vertices)", name, e.name, k, e.count));
         }
-        for (size_t i = 0; i < e.props.size(); ++i) {
-          const Field& f = e.props[i];
-          double x = 0;
-          if (!tokens.Number(&x)) return DataLossError(fmt::format("{}: vertex {} of {}: property '{}' is missing or malformed", name, k, e.count, f.name));
-          if (f.is_list) {
-            if (!(x >= 0) || x > static_cast<double>(body.size())) return DataLossError(fmt::format("{}: vertex {}: bad list length", name, k));
-            for (size_t j = 0; j < static_cast<size_t>(x); ++j) {
-              double ignored;
-              if (!tokens.Number(&ignored)) return DataLossError(fmt::format("{}: vertex {}: list '{}' is cut off", name, k, f.name));
-            }
-            x = 0;
-          }
-          v[i] = x;
-        }
-        builder.Add([&](int i) { return v[i]; }, [&](int i) { return static_cast<uint32_t>(v[i]); });
+        continue;
       }
-      if (is_vertex) break;  // Elements after the vertices are not needed.
+      for (size_t i = 0; i < e.props.size(); ++i) {
+        const Field& f = e.props[i];
+        double x = 0;
+        if (!tokens.Number(&x)) return DataLossError(fmt::format("{}: vertex {} of {}: property '{}' is missing or malformed", name, k, e.count, f.name));
+        if (f.is_list) {
+          if (!(x >= 0) || x > static_cast<double>(body.size())) return DataLossError(fmt::format("{}: vertex {}: bad list length", name, k));
+          for (size_t j = 0; j < static_cast<size_t>(x); ++j) {
+            double ignored;
+            if (!tokens.Number(&ignored)) return DataLossError(fmt::format("{}: vertex {}: list '{}' is cut off", name, k, f.name));
+          }
+          x = 0;
+        }
+        v[i] = x;
+      }
+      builder->Add([&](int i) { return v[i]; }, [&](int i) { return static_cast<uint32_t>(v[i]); });
     }
-    return c;
+    if (is_vertex) break;  // Elements after the vertices are not needed.
   }
-  const bool big = format == "binary_big_endian";
+  return Status::Ok();
+}
+
+// A binary body (either byte order) up to the end of the vertices.
+Status ReadPlyBinary(const std::string& name, std::string_view body, size_t body_start, bool big, const std::vector<PlyElement>& elements,
+                     const PlyElement& vertex, PointBuilder* builder) {
   size_t pos = 0;
+  std::vector<double> v;
   for (const PlyElement& e : elements) {
     const bool is_vertex = &e == &vertex;
     v.assign(e.props.size(), 0.0);
     size_t min_bytes = 0;
     for (const Field& f : e.props) min_bytes += f.is_list ? ScalarSize(f.list_count_type) : ScalarSize(f.type);
     if (min_bytes == 0 && e.count > 0) return ParseError(fmt::format("{}: element '{}' has no properties", name, e.name));
-    if (is_vertex) builder.Reserve(Capacity(body.size() - pos, min_bytes, e.count));
+    if (is_vertex) builder->Reserve(Capacity(body.size() - pos, min_bytes, e.count));
     for (uint64_t k = 0; k < e.count; ++k) {
       if (!ReadBinaryElement(e, body, &pos, big, &v)) {
         return DataLossError(fmt::format("{}: {} {} of {} is cut off (the file ends at byte {})", name, e.name, k, e.count, body_start + body.size()));
       }
       if (is_vertex) {
-        builder.Add([&](int i) { return v[i]; },
-                    [&](int i) {
-                      if (!IsFloat(e.props[i].type)) return static_cast<uint32_t>(v[i]);
-                      const float f = static_cast<float>(v[i]);  // A packed float colour: its bits.
-                      uint32_t bits;
-                      std::memcpy(&bits, &f, 4);
-                      return bits;
-                    });
+        builder->Add([&](int i) { return v[i]; },
+                     [&](int i) {
+                       if (!IsFloat(e.props[i].type)) return static_cast<uint32_t>(v[i]);
+                       const float f = static_cast<float>(v[i]);  // A packed float colour: its bits.
+                       uint32_t bits;
+                       std::memcpy(&bits, &f, 4);
+                       return bits;
+                     });
       }
     }
     if (is_vertex) break;
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<PointCloud> ParsePly(const std::string& name, std::string_view data, PointCloudFileInfo* info) {
+  PointCloudFileInfo local;
+  if (!info) info = &local;
+  *info = PointCloudFileInfo{};
+  info->format = "ply";
+  if (data.substr(0, 3) != "ply") return ParseError(name + ": not a PLY file (no 'ply' magic)");
+  const size_t body_start = PlyBodyStart(data);
+  if (body_start == std::string_view::npos) return ParseError(name + ": PLY header without 'end_header'");
+  std::string format;
+  std::vector<PlyElement> elements;
+  OMNI_RETURN_IF_ERROR(ParsePlyHeader(name, data.substr(0, body_start), &format, &elements));
+  info->encoding = format;
+  const auto vertex_it = std::find_if(elements.begin(), elements.end(), [](const PlyElement& e) { return e.name == "vertex"; });
+  if (vertex_it == elements.end()) return ParseError(name + ": no 'vertex' element");
+  PointCloud c;
+  PointBuilder builder(vertex_it->props, &c, info);
+  OMNI_RETURN_IF_ERROR(builder.Check(name));
+  const std::string_view body = data.substr(body_start);
+  if (format == "ascii") {
+    OMNI_RETURN_IF_ERROR(ReadPlyAscii(name, body, elements, *vertex_it, &builder));
+  } else {
+    OMNI_RETURN_IF_ERROR(ReadPlyBinary(name, body, body_start, format == "binary_big_endian", elements, *vertex_it, &builder));
   }
   return c;
 }
