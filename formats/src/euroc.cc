@@ -64,10 +64,17 @@ Result<CameraImage> LoadImage(const std::string& path) {
   img.width = m.cols;
   img.height = m.rows;
   switch (m.type()) {
-    case CV_8UC1: img.encoding = "mono8"; break;
-    case CV_8UC3: img.encoding = "bgr8"; break;
-    case CV_16UC1: img.encoding = "mono16"; break;
-    default: return UnimplementedError("image '" + path + "' has an unsupported pixel type " + std::to_string(m.type()));
+    case CV_8UC1:
+      img.encoding = "mono8";
+      break;
+    case CV_8UC3:
+      img.encoding = "bgr8";
+      break;
+    case CV_16UC1:
+      img.encoding = "mono16";
+      break;
+    default:
+      return UnimplementedError("image '" + path + "' has an unsupported pixel type " + std::to_string(m.type()));
   }
   img.step = static_cast<uint32_t>(m.cols * m.elemSize());
   img.data.resize(static_cast<size_t>(img.step) * m.rows);
@@ -78,55 +85,88 @@ Result<CameraImage> LoadImage(const std::string& path) {
 }  // namespace
 
 std::string EurocImportSummary::ToText() const {
-  std::string s = fmt::format("{} cameras, {} frame sets ({} with a camera missing), {} IMU samples, {} ground-truth poses\n",
-                              cameras, frame_sets, incomplete_frame_sets, imu_samples, gt_poses);
+  std::string s = fmt::format("{} cameras, {} frame sets ({} with a camera missing), {} IMU samples, {} ground-truth poses\n", cameras, frame_sets,
+                              incomplete_frame_sets, imu_samples, gt_poses);
   for (const auto& w : warnings) s += "warning: " + w + "\n";
   return s;
 }
 
-Result<EurocImportSummary> ImportEuroc(const std::string& dir, const std::string& out_log, const EurocImportOptions& options) {
-  fs::path mav0 = fs::path(dir) / "mav0";
-  if (!fs::is_directory(mav0)) {
-    if (fs::is_directory(fs::path(dir) / "cam0")) {
-      mav0 = dir;
-    } else {
-      return NotFoundError("'" + dir + "' is not a EuRoC/ASL folder (no mav0/ or cam0/ inside)");
-    }
-  }
-  EurocImportSummary summary;
+namespace {
+
+// What a EuRoC folder holds: the rig from its sensor.yaml files, each camera's data.csv, the IMU's
+// and the ground truth (its own, or options.gt_path).
+struct EurocInputs {
+  fs::path mav0, imu_dir;
   Rig rig;
   std::vector<std::vector<CsvRow>> cam_rows;
-  for (int c = 0; fs::is_directory(mav0 / ("cam" + std::to_string(c))); ++c) {
-    const fs::path cam_dir = mav0 / ("cam" + std::to_string(c));
+  std::vector<CsvRow> imu_rows;
+  std::vector<StampedPose> gt;
+};
+
+Result<EurocInputs> ReadEurocInputs(const std::string& dir, const EurocImportOptions& options, EurocImportSummary* summary) {
+  EurocInputs in;
+  in.mav0 = fs::path(dir) / "mav0";
+  if (!fs::is_directory(in.mav0)) {
+    if (!fs::is_directory(fs::path(dir) / "cam0")) return NotFoundError("'" + dir + "' is not a EuRoC/ASL folder (no mav0/ or cam0/ inside)");
+    in.mav0 = dir;
+  }
+  for (int c = 0; fs::is_directory(in.mav0 / ("cam" + std::to_string(c))); ++c) {
+    const fs::path cam_dir = in.mav0 / ("cam" + std::to_string(c));
     OMNI_ASSIGN_OR_RETURN(Rig sensor, LoadEurocSensor((cam_dir / "sensor.yaml").string()));
     if (sensor.cameras.size() != 1) return ParseError((cam_dir / "sensor.yaml").string() + ": not a camera sensor.yaml");
     RigCamera cam = sensor.cameras[0];
     cam.name = "cam" + std::to_string(c);
     cam.rostopic = CameraTopic(c);
-    rig.cameras.push_back(cam);
+    in.rig.cameras.push_back(cam);
     OMNI_ASSIGN_OR_RETURN(std::vector<CsvRow> rows, ReadStampedCsv((cam_dir / "data.csv").string(), 2));
-    cam_rows.push_back(std::move(rows));
+    in.cam_rows.push_back(std::move(rows));
   }
-  if (rig.cameras.empty()) return NotFoundError(mav0.string() + ": no cam0/ folder");
-  summary.cameras = rig.num_cameras();
-  const fs::path imu_dir = mav0 / "imu0";
-  std::vector<CsvRow> imu_rows;
-  if (fs::is_directory(imu_dir)) {
-    OMNI_ASSIGN_OR_RETURN(Rig imu_rig, LoadEurocSensor((imu_dir / "sensor.yaml").string()));
-    rig.imu = imu_rig.imu;
-    if (rig.imu) rig.imu->rostopic = kImuTopic;
-    OMNI_ASSIGN_OR_RETURN(imu_rows, ReadStampedCsv((imu_dir / "data.csv").string(), 7));
+  if (in.rig.cameras.empty()) return NotFoundError(in.mav0.string() + ": no cam0/ folder");
+  in.imu_dir = in.mav0 / "imu0";
+  if (fs::is_directory(in.imu_dir)) {
+    OMNI_ASSIGN_OR_RETURN(Rig imu_rig, LoadEurocSensor((in.imu_dir / "sensor.yaml").string()));
+    in.rig.imu = imu_rig.imu;
+    if (in.rig.imu) in.rig.imu->rostopic = kImuTopic;
+    OMNI_ASSIGN_OR_RETURN(in.imu_rows, ReadStampedCsv((in.imu_dir / "data.csv").string(), 7));
   } else {
-    summary.warnings.push_back(mav0.string() + ": no imu0/ folder");
+    summary->warnings.push_back(in.mav0.string() + ": no imu0/ folder");
   }
-  std::vector<StampedPose> gt;
   std::string gt_path = options.gt_path;
-  const fs::path own_gt = mav0 / "state_groundtruth_estimate0" / "data.csv";
+  const fs::path own_gt = in.mav0 / "state_groundtruth_estimate0" / "data.csv";
   if (gt_path.empty() && fs::exists(own_gt)) gt_path = own_gt.string();
   if (!gt_path.empty()) {
-    OMNI_ASSIGN_OR_RETURN(gt, ReadTrajectory(gt_path));
-    if (const size_t dropped = SortByStamp(&gt)) summary.warnings.push_back(fmt::format("{}: {} repeated stamps dropped", gt_path, dropped));
+    OMNI_ASSIGN_OR_RETURN(in.gt, ReadTrajectory(gt_path));
+    if (const size_t dropped = SortByStamp(&in.gt)) summary->warnings.push_back(fmt::format("{}: {} repeated stamps dropped", gt_path, dropped));
   }
+  return in;
+}
+
+// An imu0/data.csv row: t, gyro x y z (rad/s), accel x y z (m/s^2); errors name the file, line and column.
+Result<ImuSample> ParseEurocImuRow(const CsvRow& r, const fs::path& csv) {
+  ImuSample s;
+  s.t_ns = r.t_ns;
+  double v[6];
+  for (int k = 0; k < 6; ++k) {
+    char* end = nullptr;
+    v[k] = std::strtod(r.rest[k].c_str(), &end);
+    if (r.rest[k].empty() || *end != '\0') return ParseError(fmt::format("{}:{}: column {}: '{}' is not a number", csv.string(), r.line, k + 2, r.rest[k]));
+  }
+  s.gyro = {v[0], v[1], v[2]};
+  s.accel = {v[3], v[4], v[5]};
+  return s;
+}
+
+}  // namespace
+
+Result<EurocImportSummary> ImportEuroc(const std::string& dir, const std::string& out_log, const EurocImportOptions& options) {
+  EurocImportSummary summary;
+  OMNI_ASSIGN_OR_RETURN(EurocInputs in, ReadEurocInputs(dir, options, &summary));
+  const fs::path& mav0 = in.mav0;
+  const Rig& rig = in.rig;
+  const std::vector<std::vector<CsvRow>>& cam_rows = in.cam_rows;
+  const std::vector<CsvRow>& imu_rows = in.imu_rows;
+  const std::vector<StampedPose>& gt = in.gt;
+  summary.cameras = rig.num_cameras();
 
   // Every stamp any camera has, in order.
   std::vector<int64_t> stamps;
@@ -142,19 +182,7 @@ Result<EurocImportSummary> ImportEuroc(const std::string& dir, const std::string
   std::vector<std::string> missing;
   auto write_until = [&](int64_t t) -> Status {  // IMU and ground truth up to and including t.
     while (imu_i < imu_rows.size() && imu_rows[imu_i].t_ns <= t) {
-      const CsvRow& r = imu_rows[imu_i++];
-      ImuSample s;
-      s.t_ns = r.t_ns;
-      double v[6];
-      for (int k = 0; k < 6; ++k) {
-        char* end = nullptr;
-        v[k] = std::strtod(r.rest[k].c_str(), &end);
-        if (r.rest[k].empty() || *end != '\0') {
-          return ParseError(fmt::format("{}:{}: column {}: '{}' is not a number", (imu_dir / "data.csv").string(), r.line, k + 2, r.rest[k]));
-        }
-      }
-      s.gyro = {v[0], v[1], v[2]};
-      s.accel = {v[3], v[4], v[5]};
+      OMNI_ASSIGN_OR_RETURN(const ImuSample s, ParseEurocImuRow(imu_rows[imu_i++], in.imu_dir / "data.csv"));
       OMNI_RETURN_IF_ERROR(writer->WriteImu(s));
       ++summary.imu_samples;
     }
@@ -196,9 +224,10 @@ Result<EurocImportSummary> ImportEuroc(const std::string& dir, const std::string
   }
   OMNI_RETURN_IF_ERROR(write_until(std::numeric_limits<int64_t>::max()));
   if (!missing.empty()) {
-    summary.warnings.push_back(fmt::format("{} images listed in data.csv do not exist (first: {}); their frame sets "
-                                           "are written without them",
-                                           missing.size(), missing.front()));
+    summary.warnings.push_back(
+        fmt::format("{} images listed in data.csv do not exist (first: {}); their frame sets "
+                    "are written without them",
+                    missing.size(), missing.front()));
   }
   OMNI_RETURN_IF_ERROR(writer->WriteMetadata("import", {{"source", dir}, {"format", "euroc"}}));
   OMNI_RETURN_IF_ERROR(writer->Close());
@@ -214,8 +243,8 @@ std::string SensorYaml(const RigCamera& cam, double rate_hz) {
   out << YAML::BeginMap;
   out << YAML::Key << "sensor_type" << YAML::Value << "camera";
   out << YAML::Key << "comment" << YAML::Value << "exported by OmniKit";
-  out << YAML::Key << "T_BS" << YAML::Value << YAML::BeginMap << YAML::Key << "cols" << YAML::Value << 4 << YAML::Key
-      << "rows" << YAML::Value << 4 << YAML::Key << "data" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+  out << YAML::Key << "T_BS" << YAML::Value << YAML::BeginMap << YAML::Key << "cols" << YAML::Value << 4 << YAML::Key << "rows" << YAML::Value << 4 << YAML::Key
+      << "data" << YAML::Value << YAML::Flow << YAML::BeginSeq;
   const Eigen::Matrix4d T = cam.T_cam_imu ? cam.T_cam_imu->Inverse().Matrix() : Eigen::Matrix4d::Identity();
   for (int i = 0; i < 16; ++i) out << T(i / 4, i % 4);
   out << YAML::EndSeq << YAML::EndMap;
@@ -226,12 +255,30 @@ std::string SensorYaml(const RigCamera& cam, double rate_hz) {
   const char* distortion = "radial-tangential";
   int num_intrinsics = 4;
   switch (m.type()) {
-    case CameraModelType::kPinholeRadtan: break;
-    case CameraModelType::kPinholeEquidistant: distortion = "equidistant"; break;
-    case CameraModelType::kMeiRadtan: camera_model = "omni"; distortion = "radtan"; num_intrinsics = 5; break;
-    case CameraModelType::kDoubleSphere: camera_model = "ds"; distortion = "none"; num_intrinsics = 6; break;
-    case CameraModelType::kExtendedUnified: camera_model = "eucm"; distortion = "none"; num_intrinsics = 6; break;
-    case CameraModelType::kCylindrical: camera_model = "cylindrical"; distortion = "none"; break;
+    case CameraModelType::kPinholeRadtan:
+      break;
+    case CameraModelType::kPinholeEquidistant:
+      distortion = "equidistant";
+      break;
+    case CameraModelType::kMeiRadtan:
+      camera_model = "omni";
+      distortion = "radtan";
+      num_intrinsics = 5;
+      break;
+    case CameraModelType::kDoubleSphere:
+      camera_model = "ds";
+      distortion = "none";
+      num_intrinsics = 6;
+      break;
+    case CameraModelType::kExtendedUnified:
+      camera_model = "eucm";
+      distortion = "none";
+      num_intrinsics = 6;
+      break;
+    case CameraModelType::kCylindrical:
+      camera_model = "cylindrical";
+      distortion = "none";
+      break;
   }
   out << YAML::Key << "camera_model" << YAML::Value << camera_model;
   out << YAML::Key << "intrinsics" << YAML::Value << YAML::Flow << YAML::BeginSeq;
@@ -249,8 +296,7 @@ std::string ImuSensorYaml(const ImuNoise& n) {
       "%YAML:1.0\nsensor_type: imu\ncomment: exported by OmniKit\nT_BS:\n  cols: 4\n  rows: 4\n  data: [1.0, 0.0, 0.0, 0.0, "
       "0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]\nrate_hz: {:.17g}\ngyroscope_noise_density: {:.17g}\n"
       "gyroscope_random_walk: {:.17g}\naccelerometer_noise_density: {:.17g}\naccelerometer_random_walk: {:.17g}\n",
-      n.update_rate_hz, n.gyroscope_noise_density, n.gyroscope_random_walk, n.accelerometer_noise_density,
-      n.accelerometer_random_walk);
+      n.update_rate_hz, n.gyroscope_noise_density, n.gyroscope_random_walk, n.accelerometer_noise_density, n.accelerometer_random_walk);
 }
 
 }  // namespace
@@ -267,8 +313,7 @@ Result<EurocExportSummary> ExportEuroc(const std::string& log, const std::string
   EurocExportSummary summary;
   std::vector<std::string> cam_csv(rig.num_cameras(), "#timestamp [ns],filename\n");
   std::vector<std::vector<int64_t>> cam_stamps(rig.num_cameras());
-  std::string imu_csv =
-      "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]\n";
+  std::string imu_csv = "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]\n";
   std::vector<StampedPose> gt;
   LogReader::Callbacks cb;
   cb.on_frame_set = [&](const FrameSet& f) -> Status {
@@ -276,9 +321,12 @@ Result<EurocExportSummary> ExportEuroc(const std::string& log, const std::string
       if (!f.images[c]) continue;
       const CameraImage& img = *f.images[c];
       int type = CV_8UC1;
-      if (img.encoding == "bgr8") type = CV_8UC3;
-      else if (img.encoding == "mono16") type = CV_16UC1;
-      else if (img.encoding != "mono8") return UnimplementedError("cannot export image encoding '" + img.encoding + "'");
+      if (img.encoding == "bgr8")
+        type = CV_8UC3;
+      else if (img.encoding == "mono16")
+        type = CV_16UC1;
+      else if (img.encoding != "mono8")
+        return UnimplementedError("cannot export image encoding '" + img.encoding + "'");
       const cv::Mat m(img.height, img.width, type, const_cast<uint8_t*>(img.data.data()), img.step);
       const std::string name = std::to_string(f.t_ns) + ".png";
       const fs::path file = mav0 / ("cam" + std::to_string(c)) / "data" / name;
@@ -290,8 +338,8 @@ Result<EurocExportSummary> ExportEuroc(const std::string& log, const std::string
     return Status::Ok();
   };
   cb.on_imu = [&](const ImuSample& s) {
-    imu_csv += fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n", s.t_ns, s.gyro.x(), s.gyro.y(), s.gyro.z(),
-                           s.accel.x(), s.accel.y(), s.accel.z());
+    imu_csv +=
+        fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n", s.t_ns, s.gyro.x(), s.gyro.y(), s.gyro.z(), s.accel.x(), s.accel.y(), s.accel.z());
     ++summary.imu_samples;
     return Status::Ok();
   };
