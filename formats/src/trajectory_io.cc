@@ -284,6 +284,31 @@ Status WriteEurocGroundTruth(const std::string& path, const std::vector<StampedP
   return WriteFileAtomically(path, s);
 }
 
+namespace {
+
+// A Motive export's first line ("key,value" pairs): metres per unit of its Length Units; its
+// Rotation Type must be quaternions.
+Result<double> MotiveLengthScale(const std::string& path, std::string_view first_line) {
+  double scale = 1.0;
+  const std::vector<std::string_view> meta = Split(first_line, ',');
+  for (size_t k = 0; k + 1 < meta.size(); k += 2) {
+    if (meta[k] == "Length Units") {
+      if (meta[k + 1] == "Millimeters")
+        scale = 1e-3;
+      else if (meta[k + 1] == "Centimeters")
+        scale = 1e-2;
+      else if (meta[k + 1] != "Meters")
+        return ParseError(path + ":1: unknown Length Units '" + std::string(meta[k + 1]) + "'");
+    }
+    if (meta[k] == "Rotation Type" && meta[k + 1] != "Quaternion") {
+      return UnimplementedError(path + ":1: Rotation Type '" + std::string(meta[k + 1]) + "' (export quaternions from Motive)");
+    }
+  }
+  return scale;
+}
+
+}  // namespace
+
 Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const MocapCsvOptions& options, TrajectoryFileInfo* info) {
   TrajectoryFileInfo local;
   info = StartInfo(info, &local, "mocap");
@@ -314,23 +339,7 @@ Result<std::vector<StampedPose>> ReadMocapCsv(const std::string& path, const Moc
   info->format = "motive";
   // Motive: line 1 holds "key,value" pairs (Length Units, ...); then a blank line; then the
   // header rows Type / Name / ID / (Rotation|Position...) / Frame,Time,X,Y,Z,W...
-  double scale = 1.0;
-  {
-    const std::vector<std::string_view> meta = Split(rows[0], ',');
-    for (size_t k = 0; k + 1 < meta.size(); k += 2) {
-      if (meta[k] == "Length Units") {
-        if (meta[k + 1] == "Millimeters")
-          scale = 1e-3;
-        else if (meta[k + 1] == "Centimeters")
-          scale = 1e-2;
-        else if (meta[k + 1] != "Meters")
-          return ParseError(path + ":1: unknown Length Units '" + std::string(meta[k + 1]) + "'");
-      }
-      if (meta[k] == "Rotation Type" && meta[k + 1] != "Quaternion") {
-        return UnimplementedError(path + ":1: Rotation Type '" + std::string(meta[k + 1]) + "' (export quaternions from Motive)");
-      }
-    }
-  }
+  OMNI_ASSIGN_OR_RETURN(const double scale, MotiveLengthScale(path, rows[0]));
   int type_row = -1, name_row = -1, kind_row = -1, axis_row = -1;
   for (int i = 1; i < static_cast<int>(rows.size()) && i < 12; ++i) {
     const std::vector<std::string_view> f = Split(rows[i], ',');
