@@ -186,15 +186,17 @@ Status LogWriter::WriteFrameSet(const FrameSet& set) {
   return Status::Ok();
 }
 
-Status LogWriter::WriteImu(const ImuSample& s) {
+ros2::Imu ImuMessage(const ImuSample& s) {
   ros2::Imu msg;
   msg.header.stamp = ros2::TimeFromNs(s.t_ns);
-  msg.header.frame_id = "imu";
+  msg.header.frame_id = kImuFrame;
   msg.orientation_covariance[0] = -1.0;  // No orientation estimate.
   msg.angular_velocity = {s.gyro.x(), s.gyro.y(), s.gyro.z()};
   msg.linear_acceleration = {s.accel.x(), s.accel.y(), s.accel.z()};
-  return Write(kImuTopic, s.t_ns, msg);
+  return msg;
 }
+
+Status LogWriter::WriteImu(const ImuSample& s) { return Write(kImuTopic, s.t_ns, ImuMessage(s)); }
 
 Status LogWriter::WritePose(const std::string& topic, int64_t t_ns, const SE3& T, const std::string& frame_id) {
   ros2::PoseStamped msg;

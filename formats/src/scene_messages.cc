@@ -2,6 +2,9 @@
 
 #include <algorithm>
 
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
 namespace omni::formats {
 
 std::string CameraFrame(int cam) { return "cam" + std::to_string(cam); }
@@ -55,6 +58,19 @@ std::optional<ros2::CameraInfo> CameraInfoFor(const CameraModel& model, int64_t 
   info.r = {1, 0, 0, 0, 1, 0, 0, 0, 1};
   info.p = {q[0], 0, q[2], 0, 0, q[1], q[3], 0, 0, 0, 1, 0};
   return info;
+}
+
+ros2::DiagnosticArray Diagnostics(int64_t t_ns, const std::string& name, const std::vector<std::string>& warnings, std::vector<ros2::KeyValue> values) {
+  ros2::DiagnosticArray d;
+  d.header.stamp = ros2::TimeFromNs(t_ns);
+  ros2::DiagnosticStatus s;
+  s.name = name;
+  s.hardware_id = "omnikit";
+  s.level = warnings.empty() ? ros2::DiagnosticStatus::kOk : ros2::DiagnosticStatus::kWarn;
+  s.message = warnings.empty() ? "ok" : fmt::format("{}", fmt::join(warnings, "; "));
+  s.values = std::move(values);
+  d.status.push_back(std::move(s));
+  return d;
 }
 
 PathBuilder::PathBuilder(std::string frame_id, int64_t min_period_ns, double growth) : min_period_ns_(min_period_ns), growth_(growth) {

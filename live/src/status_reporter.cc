@@ -9,11 +9,11 @@
 #include <cmath>
 
 #include <fmt/format.h>
-#include <fmt/ranges.h>
 
 #include "omni/core/file_util.h"
 #include "omni/formats/feature_tracks.h"
 #include "omni/formats/pointcloud_io.h"
+#include "omni/formats/scene_messages.h"
 #include "omni/recorder/mavlink.h"
 #include "omni/recorder/sources.h"
 
@@ -106,29 +106,21 @@ LiveStatus StatusReporter::Collect(int64_t /*now*/, double dt) {
 }
 
 formats::ros2::DiagnosticArray LiveDiagnostics(const LiveStatus& st, int64_t t_ns) {
-  namespace ros2 = formats::ros2;
-  ros2::DiagnosticArray d;
-  d.header.stamp = ros2::TimeFromNs(t_ns);
-  ros2::DiagnosticStatus s;
-  s.name = "omni live";
-  s.hardware_id = "omnikit";
-  s.level = st.warnings.empty() ? ros2::DiagnosticStatus::kOk : ros2::DiagnosticStatus::kWarn;
-  s.message = st.warnings.empty() ? "ok" : fmt::format("{}", fmt::join(st.warnings, "; "));
-  const auto kv = [&](const char* k, std::string v) { s.values.push_back({k, std::move(v)}); };
-  kv("elapsed_s", fmt::format("{:.1f}", st.elapsed_s));
-  kv("vio_hz", fmt::format("{:.1f}", st.vio_hz));
-  kv("vio_latency_p50_ms", fmt::format("{:.1f}", st.vio_latency.p50_ms));
-  kv("vio_latency_p99_ms", fmt::format("{:.1f}", st.vio_latency.p99_ms));
-  kv("vio_queue", std::to_string(st.vio_queue));
-  kv("depth_hz", fmt::format("{:.1f}", st.depth_hz));
-  kv("depth_latency_p99_ms", fmt::format("{:.1f}", st.depth_latency.p99_ms));
-  kv("depth_dropped", std::to_string(st.depth_dropped));
-  kv("odometry_hz", fmt::format("{:.1f}", st.odometry_hz));
-  kv("cpu_percent", fmt::format("{:.0f}", st.cpu_percent));
-  kv("rss_mb", fmt::format("{:.0f}", st.rss_mb));
-  if (!st.capture.empty()) kv("capture", st.capture);
-  d.status.push_back(std::move(s));
-  return d;
+  std::vector<formats::ros2::KeyValue> v = {
+      {"elapsed_s", fmt::format("{:.1f}", st.elapsed_s)},
+      {"vio_hz", fmt::format("{:.1f}", st.vio_hz)},
+      {"vio_latency_p50_ms", fmt::format("{:.1f}", st.vio_latency.p50_ms)},
+      {"vio_latency_p99_ms", fmt::format("{:.1f}", st.vio_latency.p99_ms)},
+      {"vio_queue", std::to_string(st.vio_queue)},
+      {"depth_hz", fmt::format("{:.1f}", st.depth_hz)},
+      {"depth_latency_p99_ms", fmt::format("{:.1f}", st.depth_latency.p99_ms)},
+      {"depth_dropped", std::to_string(st.depth_dropped)},
+      {"odometry_hz", fmt::format("{:.1f}", st.odometry_hz)},
+      {"cpu_percent", fmt::format("{:.0f}", st.cpu_percent)},
+      {"rss_mb", fmt::format("{:.0f}", st.rss_mb)},
+  };
+  if (!st.capture.empty()) v.push_back({"capture", st.capture});
+  return formats::Diagnostics(t_ns, "omni live", st.warnings, std::move(v));
 }
 
 }  // namespace omni::live::internal

@@ -8,11 +8,11 @@
 #include <thread>
 
 #include <fmt/format.h>
-#include <fmt/ranges.h>
 
 #include "omni/core/file_util.h"
 #include "omni/core/logging.h"
 #include "omni/core/options_schema.h"
+#include "omni/formats/scene_messages.h"
 #include "omni/recorder/frame_sets.h"
 #include "omni/recorder/imu_link.h"
 #include "omni/recorder/record_writer.h"
@@ -140,27 +140,19 @@ std::string RecordStatus::Figures() const {
 }
 
 formats::ros2::DiagnosticArray RecordStatus::ToDiagnostics(int64_t t_ns) const {
-  namespace ros2 = formats::ros2;
-  ros2::DiagnosticArray d;
-  d.header.stamp = ros2::TimeFromNs(t_ns);
-  ros2::DiagnosticStatus s;
-  s.name = "omni record";
-  s.hardware_id = "omnikit";
-  s.level = warnings.empty() ? ros2::DiagnosticStatus::kOk : ros2::DiagnosticStatus::kWarn;
-  s.message = warnings.empty() ? "ok" : fmt::format("{}", fmt::join(warnings, "; "));
-  const auto kv = [&](std::string k, std::string v) { s.values.push_back({std::move(k), std::move(v)}); };
-  kv("elapsed_s", fmt::format("{:.1f}", elapsed_s));
-  for (size_t i = 0; i < fps.size(); ++i) kv(fmt::format("cam{}_fps", i), fmt::format("{:.1f}", fps[i]));
-  kv("imu_hz", fmt::format("{:.0f}", imu_hz));
-  kv("lost_frames", std::to_string(lost_frames));
-  kv("flagged_sets", std::to_string(flagged_sets));
-  kv("writer_drops", std::to_string(writer_drops));
-  kv("imu_lost", std::to_string(imu_lost));
-  kv("queue_mb", fmt::format("{:.1f}", queue_bytes / 1e6));
-  kv("write_mb_s", fmt::format("{:.1f}", write_mb_s));
-  kv("disk_free_gb", disk_free_gb >= 0 ? fmt::format("{:.1f}", disk_free_gb) : "?");
-  d.status.push_back(std::move(s));
-  return d;
+  std::vector<formats::ros2::KeyValue> v = {{"elapsed_s", fmt::format("{:.1f}", elapsed_s)}};
+  for (size_t i = 0; i < fps.size(); ++i) v.push_back({fmt::format("cam{}_fps", i), fmt::format("{:.1f}", fps[i])});
+  v.insert(v.end(), {
+                        {"imu_hz", fmt::format("{:.0f}", imu_hz)},
+                        {"lost_frames", std::to_string(lost_frames)},
+                        {"flagged_sets", std::to_string(flagged_sets)},
+                        {"writer_drops", std::to_string(writer_drops)},
+                        {"imu_lost", std::to_string(imu_lost)},
+                        {"queue_mb", fmt::format("{:.1f}", queue_bytes / 1e6)},
+                        {"write_mb_s", fmt::format("{:.1f}", write_mb_s)},
+                        {"disk_free_gb", disk_free_gb >= 0 ? fmt::format("{:.1f}", disk_free_gb) : "?"},
+                    });
+  return formats::Diagnostics(t_ns, "omni record", warnings, std::move(v));
 }
 
 std::string RecordStatus::ToLine() const {

@@ -92,13 +92,7 @@ void RigStream::Imu(const formats::ImuSample& s) {
       next_imu_ns_ = s.t_ns + static_cast<int64_t>(1e9 / o_.imu_hz) - 1'000'000;  // 1 ms slack: a 500 Hz IMU at 100 Hz is every 5th.
     }
   }
-  formats::ros2::Imu msg;
-  msg.header.stamp = formats::ros2::TimeFromNs(s.t_ns);
-  msg.header.frame_id = formats::kImuFrame;
-  msg.orientation_covariance[0] = -1.0;
-  msg.angular_velocity = {s.gyro.x(), s.gyro.y(), s.gyro.z()};
-  msg.linear_acceleration = {s.accel.x(), s.accel.y(), s.accel.z()};
-  Send(formats::kImuTopic, formats::ros2::TypeOf<formats::ros2::Imu>(), s.t_ns, formats::ros2::Encode(msg));
+  Send(formats::kImuTopic, formats::ros2::TypeOf<formats::ros2::Imu>(), s.t_ns, formats::ros2::Encode(formats::ImuMessage(s)));
 }
 
 void RigStream::Diagnostics(int64_t t_ns, const formats::ros2::DiagnosticArray& d) {

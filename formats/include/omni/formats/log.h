@@ -28,6 +28,7 @@ namespace omni::formats::ros2 {
 struct PointCloud2;
 struct DiagnosticArray;
 struct MessageType;
+struct Imu;
 }  // namespace omni::formats::ros2
 
 namespace omni::formats {
@@ -54,6 +55,9 @@ struct ImuSample {
   Eigen::Vector3d gyro = Eigen::Vector3d::Zero();   // rad/s, IMU frame.
   Eigen::Vector3d accel = Eigen::Vector3d::Zero();  // m/s^2, IMU frame (specific force).
 };
+
+// The sensor_msgs/Imu of a sample (frame imu, no orientation): what /imu0 holds.
+ros2::Imu ImuMessage(const ImuSample& s);
 
 struct CameraImage {
   int width = 0;

@@ -40,6 +40,10 @@ ros2::TFMessage RigStaticTransforms(const Rig& rig, int64_t t_ns);
 // "equidistant"); nullopt for models CameraInfo cannot hold (MEI, double sphere, EUCM, cylindrical).
 std::optional<ros2::CameraInfo> CameraInfoFor(const CameraModel& model, int64_t t_ns, const std::string& frame_id);
 
+// One component's health (/diagnostics): OK with the message "ok", or WARN with the warnings
+// joined by "; ", and its figures as key-values.
+ros2::DiagnosticArray Diagnostics(int64_t t_ns, const std::string& name, const std::vector<std::string>& warnings, std::vector<ros2::KeyValue> values);
+
 // A trajectory re-published as nav_msgs/Path while it grows. Every pose is kept; Add says when to
 // publish the whole path again: after at least `min_period_ns` of log time and once it has grown
 // by `growth` (5%) since the last message, so that a log holds O(N) poses in all its Path messages
