@@ -28,6 +28,7 @@
 #include <functional>
 #include <iostream>
 #include <sstream>
+#include <thread>
 
 namespace omni::apps {
 #ifndef OMNI_CALIB_FILES_ONLY
@@ -44,7 +45,8 @@ void AddCalibOptions(CLI::App* cmd, CalibArgs* a, bool full) {
   cmd->add_option("--target", a->target, "Kalibr target YAML (aprilgrid or checkerboard) or Basalt aprilgrid JSON")->required();
   cmd->add_option("--out", a->out, "output folder (each stage's result; reused by later runs)")->required();
   cmd->add_option("--cameras", a->cameras, "rig cameras to calibrate, comma-separated (default: all)");
-  cmd->add_option("--threads", a->threads, "detection threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--threads", a->threads, "threads of the detection and of the solves (0: all cores; 1: results reproducible to the bit)")
+      ->capture_default_str();
   cmd->add_option("--every", a->every, "detect on every n-th frame set")->capture_default_str();
   cmd->add_flag("--no-grid-completion", a->no_completion, "only tags found by the candidate search (no tags predicted from their neighbours)");
   if (!full) return;
@@ -67,6 +69,10 @@ Result<std::vector<std::string>> SplitList(const std::string& s) {
 Result<calibration::RigCalibrationOptions> ToOptions(const CalibArgs& a) {
   calibration::RigCalibrationOptions o;
   o.detect.threads = a.threads;
+  // The solves too: Ceres sums a cost over its threads in the order they finish, so two threads
+  // give results that differ in the last bits from run to run; one thread gives the same bits.
+  const int solver_threads = a.threads > 0 ? a.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  o.intrinsics.threads = o.extrinsics.threads = o.imu.threads = solver_threads;
   o.detect.every_nth = a.every;
   o.detect.detector.complete_grid = !a.no_completion;
   OMNI_ASSIGN_OR_RETURN(std::vector<std::string> cams, SplitList(a.cameras));

@@ -111,11 +111,28 @@ TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
   Result<RigCalibrationSummary> changed = CalibrateRig(rec.log, rec.target, out, o);
   ASSERT_TRUE(changed.ok());
   EXPECT_EQ(changed->ran, (std::vector<std::string>{"extrinsics", "imu"}));
+  // On one thread the solves give the same bits every run (`omni calib run --threads 1`): each
+  // stage's file twice, byte for byte. (Two threads differ in the last bits: Ceres sums the cost
+  // over its threads in the order they finish.)
   o.from = CalibStage::kIntrinsics;
-  Result<RigCalibrationSummary> from = CalibrateRig(rec.log, rec.target, out, o);
-  ASSERT_TRUE(from.ok());
-  EXPECT_EQ(from->ran, (std::vector<std::string>{"intrinsics", "extrinsics", "imu"}));
-  EXPECT_EQ(from->reused, (std::vector<std::string>{"detect"}));
+  o.intrinsics.threads = o.extrinsics.threads = o.imu.threads = 1;
+  std::vector<std::string> first;
+  for (int run = 0; run < 2; ++run) {
+    Result<RigCalibrationSummary> from = CalibrateRig(rec.log, rec.target, out, o);
+    ASSERT_TRUE(from.ok());
+    EXPECT_EQ(from->ran, (std::vector<std::string>{"intrinsics", "extrinsics", "imu"}));
+    EXPECT_EQ(from->reused, (std::vector<std::string>{"detect"}));
+    const std::vector<std::string> files = {"intrinsics.json", "detections_refined.json", "extrinsics.json", "imu.json", "camchain-imucam.yaml"};
+    for (size_t f = 0; f < files.size(); ++f) {
+      Result<std::string> bytes = ReadFileToString(out + "/" + files[f]);
+      ASSERT_TRUE(bytes.ok()) << files[f];
+      if (run == 0) {
+        first.push_back(*bytes);
+      } else {
+        EXPECT_TRUE(*bytes == first[f]) << files[f] << " differs between two runs on one thread";
+      }
+    }
+  }
   // Without the undistorted refinement the corners far off the intrinsics still stay out of the
   // later stages: the saved detections (read back on a rerun) are the filtered ones.
   o.imu_file.clear();
