@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <memory>
+#include <optional>
 #include <queue>
 
 #include "omni/calibration/intrinsics.h"
@@ -69,6 +71,217 @@ SE3 Consensus(const std::vector<SE3>& c, double* rot_spread_deg, double* trans_s
   return mean;
 }
 
+using ViewPoses = std::vector<std::vector<std::optional<SE3>>>;  // [camera entry][frame set]: T_cam_target.
+
+// The target's pose in every view with enough corners that fits well.
+ViewPoses TargetPoses(const CalibrationTarget& target, const RecordingDetections& det, const std::vector<const CameraModel*>& models, double max_view_rms_px) {
+  const size_t E = det.cameras.size(), F = det.t_ns.size();
+  ViewPoses pose(E, std::vector<std::optional<SE3>>(F));
+  for (size_t e = 0; e < E; ++e) {
+    for (size_t f = 0; f < F; ++f) {
+      if (det.views[e][f].ids.size() < 12) continue;
+      double rms = 0;
+      Result<SE3> T = EstimateTargetPose(target, det.views[e][f], *models[e], &rms);
+      if (T.ok() && rms <= max_view_rms_px) pose[e][f] = *T;
+    }
+  }
+  return pose;
+}
+
+// Links: relative poses T_a_b = T_a_target T_b_target^-1 wherever both see the target, their
+// consensus per pair of entries that share at least min_shared views.
+using LinkPoses = std::map<std::pair<size_t, size_t>, SE3>;
+LinkPoses CameraLinks(const RecordingDetections& det, const ViewPoses& pose, int min_shared, std::vector<CameraLink>* links) {
+  const size_t E = det.cameras.size();
+  LinkPoses consensus;
+  for (size_t a = 0; a < E; ++a) {
+    for (size_t b = a + 1; b < E; ++b) {
+      std::vector<SE3> rel;
+      for (size_t f = 0; f < det.t_ns.size(); ++f) {
+        if (pose[a][f] && pose[b][f]) rel.push_back(*pose[a][f] * pose[b][f]->Inverse());
+      }
+      if (static_cast<int>(rel.size()) < min_shared) continue;
+      CameraLink link{det.cameras[a], det.cameras[b], static_cast<int>(rel.size()), 0, 0};
+      consensus[{a, b}] = Consensus(rel, &link.rotation_spread_deg, &link.translation_spread_m);
+      links->push_back(link);
+    }
+  }
+  return consensus;
+}
+
+// A spanning tree from the first camera over the best-supported links (most shared views first):
+// every entry's T_e_0, or which camera is not connected.
+Result<std::vector<SE3>> SpanningTree(const RecordingDetections& det, const std::vector<CameraLink>& links, LinkPoses& consensus, int min_shared) {
+  const size_t E = det.cameras.size();
+  std::vector<std::optional<SE3>> T_e_0(E);
+  T_e_0[0] = SE3();
+  for (bool grew = true; grew;) {
+    grew = false;
+    int best = -1;
+    const CameraLink* best_link = nullptr;
+    for (const CameraLink& l : links) {
+      const size_t a = det.Entry(l.a), b = det.Entry(l.b);
+      if (T_e_0[a].has_value() == T_e_0[b].has_value()) continue;
+      if (l.shared_views > best) best = l.shared_views, best_link = &l;
+    }
+    if (!best_link) break;
+    const size_t a = det.Entry(best_link->a), b = det.Entry(best_link->b);
+    const SE3& T_a_b = consensus[{a, b}];
+    if (T_e_0[a]) {
+      T_e_0[b] = T_a_b.Inverse() * *T_e_0[a];
+    } else {
+      T_e_0[a] = T_a_b * *T_e_0[b];
+    }
+    grew = true;
+  }
+  std::vector<SE3> out;
+  for (size_t e = 0; e < E; ++e) {
+    if (!T_e_0[e]) {
+      return FailedPreconditionError(
+          fmt::format("cam{} never shares the target with a camera connected to cam{} (at least {} frame sets with both seeing it are needed): "
+                      "record the target in its overlap with a neighbour",
+                      det.cameras[e], det.cameras[0], min_shared));
+    }
+    out.push_back(*T_e_0[e]);
+  }
+  return out;
+}
+
+// Frame sets for the joint adjustment: seen by two or more cameras first, then single views,
+// evenly, at most `cap`; in time order.
+std::vector<size_t> SelectFrameSets(const ViewPoses& pose, size_t frame_sets, size_t cap) {
+  std::vector<size_t> multi, single;
+  for (size_t f = 0; f < frame_sets; ++f) {
+    int n = 0;
+    for (const auto& cam : pose) n += cam[f].has_value();
+    if (n >= 2) multi.push_back(f);
+    if (n == 1) single.push_back(f);
+  }
+  std::vector<size_t> frames;
+  auto take = [&](const std::vector<size_t>& from, size_t count) {
+    for (size_t j = 0; j < count && j < from.size(); ++j) frames.push_back(from[j * from.size() / std::min(count, from.size())]);
+  };
+  take(multi, std::min(cap, multi.size()));
+  if (frames.size() < cap) take(single, cap - frames.size());
+  std::sort(frames.begin(), frames.end());
+  return frames;
+}
+
+// The joint adjustment: every entry's intrinsics and pose in camera 0's frame, the target's pose
+// in every frame set used, a Huber-robust corner residual per corner within 10 px at the start.
+class JointAdjustment {
+ public:
+  JointAdjustment(const CalibrationTarget& target, const RecordingDetections& det, const std::vector<const CameraModel*>& models, const ViewPoses& pose,
+                  const std::vector<SE3>& T_e_0, std::vector<size_t> frames)
+      : target_(target), det_(det), models_(models), pose_(pose), frames_(std::move(frames)), k_(models.size()), cam_(models.size()), tgt_(det.t_ns.size()) {
+    for (size_t e = 0; e < models.size(); ++e) k_[e] = models[e]->params();
+    for (size_t e = 0; e < models.size(); ++e) cam_[e] = ToBlock(T_e_0[e]);
+    ceres::Problem::Options po;
+    po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    problem_ = std::make_unique<ceres::Problem>(po);
+  }
+
+  Status Build(const ExtrinsicsOptions& o, const std::vector<SE3>& T_e_0) {
+    const size_t E = models_.size();
+    std::vector<int> residual_count(E, 0);
+    for (size_t f : frames_) {
+      // The target in camera 0's frame from the first camera that sees it.
+      for (size_t e = 0; e < E; ++e) {
+        if (pose_[e][f]) {
+          tgt_[f] = ToBlock(T_e_0[e].Inverse() * *pose_[e][f]);
+          break;
+        }
+      }
+      problem_->AddParameterBlock(tgt_[f].data(), 7, &manifold_);
+      for (size_t e = 0; e < E; ++e) {
+        if (!pose_[e][f]) continue;
+        const TargetObservation& v = det_.views[e][f];
+        const SE3 T_e_t = T_e_0[e] * FromBlock(tgt_[f].data());
+        OMNI_RETURN_IF_ERROR(WithMath(models_[e]->type(), [&](auto math) -> Status {
+          using Math = decltype(math);
+          for (size_t j = 0; j < v.ids.size(); ++j) {
+            Eigen::Vector2d uv;
+            if (!ProjectOnly<Math>(k_[e].data(), T_e_t * target_.Point(v.ids[j]), &uv) || (uv - v.corners[j]).norm() > 10.0) continue;
+            problem_->AddResidualBlock(new RigCornerCost<Math>(target_.Point(v.ids[j]), v.corners[j]), new ceres::HuberLoss(o.huber_px), k_[e].data(),
+                                       cam_[e].data(), tgt_[f].data());
+            ++residual_count[e];
+          }
+          return Status::Ok();
+        }));
+      }
+    }
+    for (size_t e = 0; e < E; ++e) {
+      if (residual_count[e] == 0) return FailedPreconditionError(fmt::format("cam{}: no target corners in the joint adjustment", det_.cameras[e]));
+      problem_->SetManifold(cam_[e].data(), &manifold_);
+      if (!o.refine_intrinsics) problem_->SetParameterBlockConstant(k_[e].data());
+    }
+    problem_->SetParameterBlockConstant(cam_[0].data());  // Camera 0 is the rig's frame.
+    return Status::Ok();
+  }
+
+  Status Solve(const ExtrinsicsOptions& o) {
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::SPARSE_SCHUR;
+    so.max_num_iterations = o.max_iterations;
+    so.num_threads = o.threads;
+    so.function_tolerance = 1e-10;
+    so.parameter_tolerance = 1e-10;
+    so.max_num_consecutive_invalid_steps = 60;
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, problem_.get(), &summary);
+    if (!summary.IsSolutionUsable()) return InternalError("joint adjustment failed: " + summary.message);
+    return Status::Ok();
+  }
+
+  // The refined models and poses, each camera's reprojection rms over the corners within 10 px
+  // (as in the adjustment).
+  Status Finish(ExtrinsicsResult* result) const {
+    const size_t E = models_.size();
+    result->frame_sets_used = static_cast<int>(frames_.size());
+    result->camera_rms_px.assign(E, 0);
+    result->camera_corners.assign(E, 0);
+    double all2 = 0;
+    int all = 0;
+    for (size_t e = 0; e < E; ++e) {
+      result->T_cam_cam0.push_back(FromBlock(cam_[e].data()));
+      OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> m, CameraModel::Create(models_[e]->type(), k_[e], models_[e]->width(), models_[e]->height()));
+      double s2 = 0;
+      int n = 0;
+      for (size_t f : frames_) {
+        if (!pose_[e][f]) continue;
+        const SE3 T_e_t = result->T_cam_cam0[e] * FromBlock(tgt_[f].data());
+        const TargetObservation& v = det_.views[e][f];
+        for (size_t j = 0; j < v.ids.size(); ++j) {
+          Eigen::Vector2d uv;
+          if (!m->Project(T_e_t * target_.Point(v.ids[j]), &uv)) continue;
+          const double err = (uv - v.corners[j]).norm();
+          if (err > 10.0) continue;
+          s2 += err * err;
+          ++n;
+        }
+      }
+      result->camera_rms_px[e] = n ? std::sqrt(s2 / n) : 0;
+      result->camera_corners[e] = n;
+      all2 += s2;
+      all += n;
+      result->models.push_back(std::move(m));
+    }
+    result->rms_px = all ? std::sqrt(all2 / all) : 0;
+    return Status::Ok();
+  }
+
+ private:
+  const CalibrationTarget& target_;
+  const RecordingDetections& det_;
+  const std::vector<const CameraModel*>& models_;
+  const ViewPoses& pose_;
+  const std::vector<size_t> frames_;
+  std::vector<Eigen::VectorXd> k_;
+  std::vector<std::array<double, 7>> cam_, tgt_;
+  PoseManifold manifold_;
+  std::unique_ptr<ceres::Problem> problem_;  // After the manifold: destroyed first.
+};
+
 }  // namespace
 
 Status ExtrinsicsOptions::Validate() const {
@@ -92,170 +305,21 @@ std::string ExtrinsicsResult::BriefReport() const {
   return s;
 }
 
-Result<ExtrinsicsResult> CalibrateExtrinsics(const CalibrationTarget& target, const RecordingDetections& det,
-                                             const std::vector<const CameraModel*>& models, const ExtrinsicsOptions& o) {
+Result<ExtrinsicsResult> CalibrateExtrinsics(const CalibrationTarget& target, const RecordingDetections& det, const std::vector<const CameraModel*>& models,
+                                             const ExtrinsicsOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());
   const size_t E = det.cameras.size();
   if (models.size() != E) return InvalidArgumentError("one model per detected camera expected");
   if (E < 2) return FailedPreconditionError("extrinsics need at least two cameras");
-  const size_t F = det.t_ns.size();
-  // The target's pose in every view that fits well.
-  std::vector<std::vector<std::optional<SE3>>> pose(E, std::vector<std::optional<SE3>>(F));
-  for (size_t e = 0; e < E; ++e) {
-    for (size_t f = 0; f < F; ++f) {
-      if (det.views[e][f].ids.size() < 12) continue;
-      double rms = 0;
-      Result<SE3> T = EstimateTargetPose(target, det.views[e][f], *models[e], &rms);
-      if (T.ok() && rms <= o.max_view_rms_px) pose[e][f] = *T;
-    }
-  }
-  // Links: relative poses T_a_b = T_a_target T_b_target^-1 wherever both see the target.
+  const ViewPoses pose = TargetPoses(target, det, models, o.max_view_rms_px);
   ExtrinsicsResult result;
   result.cameras = det.cameras;
-  std::map<std::pair<size_t, size_t>, SE3> consensus;
-  for (size_t a = 0; a < E; ++a) {
-    for (size_t b = a + 1; b < E; ++b) {
-      std::vector<SE3> rel;
-      for (size_t f = 0; f < F; ++f) {
-        if (pose[a][f] && pose[b][f]) rel.push_back(*pose[a][f] * pose[b][f]->Inverse());
-      }
-      if (static_cast<int>(rel.size()) < o.min_shared_views) continue;
-      CameraLink link{det.cameras[a], det.cameras[b], static_cast<int>(rel.size()), 0, 0};
-      consensus[{a, b}] = Consensus(rel, &link.rotation_spread_deg, &link.translation_spread_m);
-      result.links.push_back(link);
-    }
-  }
-  // A spanning tree from the first camera over the best-supported links (most shared views first).
-  std::vector<std::optional<SE3>> T_e_0(E);
-  T_e_0[0] = SE3();
-  for (bool grew = true; grew;) {
-    grew = false;
-    int best = -1;
-    const CameraLink* best_link = nullptr;
-    for (const CameraLink& l : result.links) {
-      const size_t a = det.Entry(l.a), b = det.Entry(l.b);
-      if (T_e_0[a].has_value() == T_e_0[b].has_value()) continue;
-      if (l.shared_views > best) best = l.shared_views, best_link = &l;
-    }
-    if (!best_link) break;
-    const size_t a = det.Entry(best_link->a), b = det.Entry(best_link->b);
-    const SE3& T_a_b = consensus[{a, b}];
-    if (T_e_0[a]) {
-      T_e_0[b] = T_a_b.Inverse() * *T_e_0[a];
-    } else {
-      T_e_0[a] = T_a_b * *T_e_0[b];
-    }
-    grew = true;
-  }
-  for (size_t e = 0; e < E; ++e) {
-    if (!T_e_0[e]) {
-      return FailedPreconditionError(fmt::format(
-          "cam{} never shares the target with a camera connected to cam{} (at least {} frame sets with both seeing it are needed): "
-          "record the target in its overlap with a neighbour",
-          det.cameras[e], det.cameras[0], o.min_shared_views));
-    }
-  }
-  // Frame sets for the joint adjustment: seen by two or more cameras first, then single views, evenly.
-  std::vector<size_t> multi, single;
-  for (size_t f = 0; f < F; ++f) {
-    int n = 0;
-    for (size_t e = 0; e < E; ++e) n += pose[e][f].has_value();
-    if (n >= 2) multi.push_back(f);
-    if (n == 1) single.push_back(f);
-  }
-  std::vector<size_t> frames;
-  auto take = [&](const std::vector<size_t>& from, size_t count) {
-    for (size_t j = 0; j < count && j < from.size(); ++j) frames.push_back(from[j * from.size() / std::min(count, from.size())]);
-  };
-  const size_t cap = static_cast<size_t>(o.max_frame_sets);
-  take(multi, std::min(cap, multi.size()));
-  if (frames.size() < cap) take(single, cap - frames.size());
-  std::sort(frames.begin(), frames.end());
-
-  // Parameters.
-  std::vector<Eigen::VectorXd> k(E);
-  for (size_t e = 0; e < E; ++e) k[e] = models[e]->params();
-  std::vector<std::array<double, 7>> cam(E), tgt(F);
-  for (size_t e = 0; e < E; ++e) cam[e] = ToBlock(*T_e_0[e]);
-  ceres::Problem::Options po;
-  po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  ceres::Problem problem(po);
-  PoseManifold manifold;
-  std::vector<int> residual_count(E, 0);
-  for (size_t f : frames) {
-    // The target in camera 0's frame from the first camera that sees it.
-    for (size_t e = 0; e < E; ++e) {
-      if (pose[e][f]) {
-        tgt[f] = ToBlock(T_e_0[e]->Inverse() * *pose[e][f]);
-        break;
-      }
-    }
-    problem.AddParameterBlock(tgt[f].data(), 7, &manifold);
-    for (size_t e = 0; e < E; ++e) {
-      if (!pose[e][f]) continue;
-      const TargetObservation& v = det.views[e][f];
-      const SE3 T_e_t = *T_e_0[e] * FromBlock(tgt[f].data());
-      OMNI_RETURN_IF_ERROR(WithMath(models[e]->type(), [&](auto math) -> Status {
-        using Math = decltype(math);
-        for (size_t j = 0; j < v.ids.size(); ++j) {
-          Eigen::Vector2d uv;
-          if (!ProjectOnly<Math>(k[e].data(), T_e_t * target.Point(v.ids[j]), &uv) || (uv - v.corners[j]).norm() > 10.0) continue;
-          problem.AddResidualBlock(new RigCornerCost<Math>(target.Point(v.ids[j]), v.corners[j]), new ceres::HuberLoss(o.huber_px), k[e].data(),
-                                   cam[e].data(), tgt[f].data());
-          ++residual_count[e];
-        }
-        return Status::Ok();
-      }));
-    }
-  }
-  for (size_t e = 0; e < E; ++e) {
-    if (residual_count[e] == 0) return FailedPreconditionError(fmt::format("cam{}: no target corners in the joint adjustment", det.cameras[e]));
-    problem.SetManifold(cam[e].data(), &manifold);
-    if (!o.refine_intrinsics) problem.SetParameterBlockConstant(k[e].data());
-  }
-  problem.SetParameterBlockConstant(cam[0].data());  // Camera 0 is the rig's frame.
-  ceres::Solver::Options so;
-  so.linear_solver_type = ceres::SPARSE_SCHUR;
-  so.max_num_iterations = o.max_iterations;
-  so.num_threads = o.threads;
-  so.function_tolerance = 1e-10;
-  so.parameter_tolerance = 1e-10;
-  so.max_num_consecutive_invalid_steps = 60;
-  ceres::Solver::Summary summary;
-  ceres::Solve(so, &problem, &summary);
-  if (!summary.IsSolutionUsable()) return InternalError("joint adjustment failed: " + summary.message);
-
-  // Results and per-camera errors.
-  result.frame_sets_used = static_cast<int>(frames.size());
-  result.camera_rms_px.assign(E, 0);
-  result.camera_corners.assign(E, 0);
-  double all2 = 0;
-  int all = 0;
-  for (size_t e = 0; e < E; ++e) {
-    result.T_cam_cam0.push_back(FromBlock(cam[e].data()));
-    OMNI_ASSIGN_OR_RETURN(std::unique_ptr<CameraModel> m, CameraModel::Create(models[e]->type(), k[e], models[e]->width(), models[e]->height()));
-    double s2 = 0;
-    int n = 0;
-    for (size_t f : frames) {
-      if (!pose[e][f]) continue;
-      const SE3 T_e_t = result.T_cam_cam0[e] * FromBlock(tgt[f].data());
-      const TargetObservation& v = det.views[e][f];
-      for (size_t j = 0; j < v.ids.size(); ++j) {
-        Eigen::Vector2d uv;
-        if (!m->Project(T_e_t * target.Point(v.ids[j]), &uv)) continue;
-        const double err = (uv - v.corners[j]).norm();
-        if (err > 10.0) continue;  // As in the adjustment.
-        s2 += err * err;
-        ++n;
-      }
-    }
-    result.camera_rms_px[e] = n ? std::sqrt(s2 / n) : 0;
-    result.camera_corners[e] = n;
-    all2 += s2;
-    all += n;
-    result.models.push_back(std::move(m));
-  }
-  result.rms_px = all ? std::sqrt(all2 / all) : 0;
+  LinkPoses consensus = CameraLinks(det, pose, o.min_shared_views, &result.links);
+  OMNI_ASSIGN_OR_RETURN(const std::vector<SE3> T_e_0, SpanningTree(det, result.links, consensus, o.min_shared_views));
+  JointAdjustment adjustment(target, det, models, pose, T_e_0, SelectFrameSets(pose, det.t_ns.size(), static_cast<size_t>(o.max_frame_sets)));
+  OMNI_RETURN_IF_ERROR(adjustment.Build(o, T_e_0));
+  OMNI_RETURN_IF_ERROR(adjustment.Solve(o));
+  OMNI_RETURN_IF_ERROR(adjustment.Finish(&result));
   return result;
 }
 

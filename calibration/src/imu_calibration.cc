@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <numeric>
 
 #include "omni/calibration/intrinsics.h"
@@ -114,8 +115,7 @@ struct GyroCost {
 struct AccelCost {
   AccelCost(double u, double inv_dt, const Eigen::Vector3d& a, double sigma) : u_(u), inv_dt_(inv_dt), a_(a), s_(1.0 / sigma) {}
   template <typename T>
-  bool operator()(const T* q0, const T* q1, const T* q2, const T* q3, const T* p0, const T* p1, const T* p2, const T* p3, const T* g, const T* ba,
-                  T* r) const {
+  bool operator()(const T* q0, const T* q1, const T* q2, const T* q3, const T* p0, const T* p1, const T* p2, const T* p3, const T* g, const T* ba, T* r) const {
     const T* q[4] = {q0, q1, q2, q3};
     const T* p[4] = {p0, p1, p2, p3};
     Eigen::Quaternion<T> R;
@@ -139,8 +139,8 @@ struct SplineCornerCost {
                    const Eigen::Vector2d& uv)
       : l_(l), segment_(segment), t_(t_cam), k_(k), T_e_c0_(T_e_c0), P_(P), uv_(uv) {}
   template <typename T>
-  bool operator()(const T* q0, const T* q1, const T* q2, const T* q3, const T* p0, const T* p1, const T* p2, const T* p3, const T* ext,
-                  const T* d, T* r) const {
+  bool operator()(const T* q0, const T* q1, const T* q2, const T* q3, const T* p0, const T* p1, const T* p2, const T* p3, const T* ext, const T* d,
+                  T* r) const {
     const T* q[4] = {q0, q1, q2, q3};
     const T* p[4] = {p0, p1, p2, p3};
     const T u = (T(t_) + d[0] - T(l_.t0)) / T(l_.dt) - T(static_cast<double>(segment_));
@@ -183,6 +183,319 @@ bool Interp(const std::vector<double>& t, const std::vector<double>& v, double x
   return true;
 }
 
+// 1. The rig's motion: camera 0's pose in the target frame per frame set (camera time), from the
+// camera that sees the most corners.
+struct RigMotion {
+  std::vector<double> t;  // s
+  std::vector<SE3> T_target_c0;
+  std::vector<size_t> frame;  // Of the detections.
+  // Interpolated between the two poses around t_cam (clamped to the first and last).
+  SE3 At(double t_cam) const {
+    const size_t i = std::clamp<size_t>(std::upper_bound(t.begin(), t.end(), t_cam) - t.begin(), 1, t.size() - 1);
+    const double s = std::clamp((t_cam - t[i - 1]) / (t[i] - t[i - 1]), 0.0, 1.0);
+    return Interpolate(T_target_c0[i - 1], T_target_c0[i], s);
+  }
+};
+
+Result<RigMotion> RigMotionFromTarget(const CalibrationTarget& target, const RecordingDetections& det, const std::vector<const CameraModel*>& models,
+                                      const std::vector<SE3>& T_cam_cam0) {
+  const size_t E = det.cameras.size();
+  RigMotion m;
+  for (size_t f = 0; f < det.t_ns.size(); ++f) {
+    size_t best = E;
+    for (size_t e = 0; e < E; ++e) {
+      if (det.views[e][f].ids.size() >= 12 && (best == E || det.views[e][f].ids.size() > det.views[best][f].ids.size())) best = e;
+    }
+    if (best == E) continue;
+    double rms = 0;
+    Result<SE3> T = EstimateTargetPose(target, det.views[best][f], *models[best], &rms);
+    if (!T.ok() || rms > 2.0) continue;
+    m.t.push_back(det.t_ns[f] * 1e-9);
+    m.T_target_c0.push_back((T_cam_cam0[best].Inverse() * *T).Inverse());
+    m.frame.push_back(f);
+  }
+  if (m.t.size() < 20) return FailedPreconditionError(fmt::format("the target's pose is known in {} frame sets: at least 20 are needed", m.t.size()));
+  return m;
+}
+
+// 2. Angular velocities: the cameras' between consecutive poses (in camera 0, at the interval's
+// middle), and the gyroscope's speeds.
+struct AngularSpeeds {
+  std::vector<double> t, norm;
+  std::vector<Eigen::Vector3d> w;
+};
+
+AngularSpeeds CameraAngularVelocities(const RigMotion& m) {
+  AngularSpeeds a;
+  for (size_t i = 0; i + 1 < m.t.size(); ++i) {
+    const double dt = m.t[i + 1] - m.t[i];
+    if (dt <= 0 || dt > 0.11) continue;
+    const Eigen::Vector3d w = LogQ<double>(m.T_target_c0[i].so3().conjugate() * m.T_target_c0[i + 1].so3()) / dt;
+    a.t.push_back(0.5 * (m.t[i] + m.t[i + 1]));
+    a.w.push_back(w);
+    a.norm.push_back(w.norm());
+  }
+  return a;
+}
+
+AngularSpeeds GyroSpeeds(const std::vector<formats::ImuSample>& imu) {
+  AngularSpeeds a;
+  for (const formats::ImuSample& s : imu) {
+    a.t.push_back(s.t_ns * 1e-9);
+    a.norm.push_back(s.gyro.norm());
+  }
+  return a;
+}
+
+// The correlation of the cameras' angular speeds with the gyroscope's moved by tau (-1 where
+// fewer than 11 pairs overlap).
+double SpeedCorrelation(const AngularSpeeds& cams, const AngularSpeeds& gyro, double tau) {
+  std::vector<double> a, b;
+  for (size_t i = 0; i < cams.t.size(); ++i) {
+    double g;
+    if (Interp(gyro.t, gyro.norm, cams.t[i] + tau, &g)) a.push_back(cams.norm[i]), b.push_back(g);
+  }
+  if (a.size() <= 10) return -1;
+  const double ma = std::accumulate(a.begin(), a.end(), 0.0) / a.size(), mb = std::accumulate(b.begin(), b.end(), 0.0) / b.size();
+  double sab = 0, saa = 0, sbb = 0;
+  for (size_t i = 0; i < a.size(); ++i) sab += (a[i] - ma) * (b[i] - mb), saa += (a[i] - ma) * (a[i] - ma), sbb += (b[i] - mb) * (b[i] - mb);
+  return sab / std::sqrt(std::max(1e-18, saa * sbb));
+}
+
+// The time offset: the best correlation on a 0.5 ms grid within +-max_offset_s, refined by the
+// parabola through the peak and its neighbours.
+Result<double> CrossCorrelateTimeOffset(const AngularSpeeds& cams, const AngularSpeeds& gyro, double max_offset_s) {
+  double best_tau = 0, best_score = -std::numeric_limits<double>::infinity();
+  std::vector<double> scores;
+  const double step = 0.0005;
+  for (double tau = -max_offset_s; tau <= max_offset_s + 1e-12; tau += step) {
+    const double score = SpeedCorrelation(cams, gyro, tau);
+    scores.push_back(score);
+    if (score > best_score) best_score = score, best_tau = tau;
+  }
+  const size_t i = static_cast<size_t>(std::lround((best_tau + max_offset_s) / step));
+  if (i > 0 && i + 1 < scores.size()) {
+    const double den = scores[i - 1] - 2 * scores[i] + scores[i + 1];
+    if (den < 0) best_tau += 0.5 * step * (scores[i - 1] - scores[i + 1]) / den;
+  }
+  if (!(best_score > 0.5)) {
+    return FailedPreconditionError(
+        fmt::format("the cameras' and the gyroscope's angular speeds do not correlate (best {:.2f} within +-{} s): is the IMU's clock the cameras', and does "
+                    "the recording rotate the rig?",
+                    best_score, max_offset_s));
+  }
+  return best_tau;
+}
+
+// 3. The rotation camera 0 <- IMU: Horn / Kabsch on the cameras' angular velocities paired with
+// the gyroscope's averaged over the camera interval around them.
+Eigen::Quaterniond CameraImuRotation(const AngularSpeeds& cams, const AngularSpeeds& gyro, const std::vector<formats::ImuSample>& imu, double tau) {
+  const std::vector<double>& gi_t = gyro.t;
+  Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+  for (size_t i = 0; i < cams.t.size(); ++i) {
+    const double t = cams.t[i] + tau;
+    const size_t j = std::lower_bound(gi_t.begin(), gi_t.end(), t) - gi_t.begin();
+    if (j == 0 || j >= imu.size()) continue;
+    Eigen::Vector3d g = Eigen::Vector3d::Zero();
+    int n = 0;
+    for (size_t k = j; k > 0 && gi_t[k] > t - 0.025; --k) g += imu[k].gyro, ++n;
+    for (size_t k = j + 1; k < imu.size() && gi_t[k] < t + 0.025; ++k) g += imu[k].gyro, ++n;
+    if (n == 0) continue;
+    H += cams.w[i] * (g / n).transpose();
+  }
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+  return Eigen::Quaterniond(Eigen::Matrix3d(svd.matrixU() * D * svd.matrixV().transpose()));
+}
+
+// The root mean square of one kind of residual block.
+struct KindRms {
+  double rms = 0;
+  int blocks = 0;
+};
+
+// 4.-5. The joint estimate over a spline of the IMU's pose: its parameters, its residual blocks
+// kept per kind, its solve.
+class ImuSplineProblem {
+ public:
+  ImuSplineProblem(const SplineLayout& layout, const Eigen::Quaterniond& q_c0_imu, double tau)
+      : layout_(layout), cq_(layout.count), cp_(layout.count), T_c0_imu0_(q_c0_imu, Eigen::Vector3d::Zero()), d_{tau} {
+    ext_ = ToBlock(T_c0_imu0_);
+    ceres::Problem::Options po;
+    po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    po.loss_function_ownership = ceres::TAKE_OWNERSHIP;
+    problem_ = std::make_unique<ceres::Problem>(po);
+  }
+
+  // 4. The spline from the cameras' poses moved by the offset, and gravity in the target frame:
+  // minus the mean specific force turned into it (a hand-held motion's mean acceleration is
+  // about zero), 9.81 long.
+  void Initialise(const RigMotion& motion, const std::vector<formats::ImuSample>& imu) {
+    const double tau = d_[0];
+    Eigen::Quaterniond prev = Eigen::Quaterniond::Identity();
+    for (int i = 0; i < layout_.count; ++i) {
+      const double t_imu = layout_.t0 + (i - 1) * layout_.dt;
+      const SE3 T = motion.At(t_imu - tau) * T_c0_imu0_;
+      Eigen::Quaterniond q = T.so3();
+      if (i > 0 && q.coeffs().dot(prev.coeffs()) < 0) q.coeffs() = -q.coeffs();  // A continuous sign for the logs.
+      prev = q;
+      cq_[i] = {q.x(), q.y(), q.z(), q.w()};
+      cp_[i] = {T.translation().x(), T.translation().y(), T.translation().z()};
+    }
+    Eigen::Vector3d g_sum = Eigen::Vector3d::Zero();
+    for (const formats::ImuSample& s : imu) {
+      const double t = s.t_ns * 1e-9;
+      if (t < layout_.t0 || t >= layout_.end()) continue;
+      g_sum -= (motion.At(t - tau) * T_c0_imu0_).so3() * s.accel;
+    }
+    if (g_sum.norm() > 0) {
+      const Eigen::Vector3d gn = 9.81 * g_sum.normalized();
+      g_ = {gn.x(), gn.y(), gn.z()};
+    }
+    for (int i = 0; i < layout_.count; ++i) {
+      problem_->AddParameterBlock(cq_[i].data(), 4, &qman_);
+      problem_->AddParameterBlock(cp_[i].data(), 3);
+    }
+    problem_->AddParameterBlock(ext_.data(), 7, &pose_man_);
+    problem_->AddParameterBlock(g_.data(), 3, &sphere_);
+  }
+
+  // Every gyroscope and accelerometer sample inside the spline, weighted by the discrete noise
+  // (density x sqrt(rate)).
+  int AddImuResiduals(const std::vector<formats::ImuSample>& imu, double sigma_gyro, double sigma_accel) {
+    sg_ = sigma_gyro;
+    sa_ = sigma_accel;
+    const double inv_dt = 1.0 / layout_.dt;
+    int used = 0;
+    for (const formats::ImuSample& s : imu) {
+      const double t = s.t_ns * 1e-9;
+      if (t < layout_.t0 || t >= layout_.end()) continue;
+      const int seg = layout_.Segment(t);
+      const double u = (t - layout_.t0) * inv_dt - seg;
+      gyro_.push_back(problem_->AddResidualBlock(new ceres::AutoDiffCostFunction<GyroCost, 3, 4, 4, 4, 4, 3>(new GyroCost(u, inv_dt, s.gyro, sg_)), nullptr,
+                                                 cq_[seg].data(), cq_[seg + 1].data(), cq_[seg + 2].data(), cq_[seg + 3].data(), bg_.data()));
+      accel_.push_back(
+          problem_->AddResidualBlock(new ceres::AutoDiffCostFunction<AccelCost, 3, 4, 4, 4, 4, 3, 3, 3, 3, 3, 3>(new AccelCost(u, inv_dt, s.accel, sa_)),
+                                     nullptr, cq_[seg].data(), cq_[seg + 1].data(), cq_[seg + 2].data(), cq_[seg + 3].data(), cp_[seg].data(),
+                                     cp_[seg + 1].data(), cp_[seg + 2].data(), cp_[seg + 3].data(), g_.data(), ba_.data()));
+      ++used;
+    }
+    return used;
+  }
+
+  // Frame sets at camera_rate_hz, at most kMaxCorners corners per view (spread over its list),
+  // only corners that project at the start. Returns the frame sets used.
+  // (Tested: 24, 48 and 96 corners give the same extrinsics to 0.1 mm; the IMU decides the lever arm.)
+  Result<int> AddCornerResiduals(const CalibrationTarget& target, const RecordingDetections& det, const std::vector<const CameraModel*>& models,
+                                 const std::vector<SE3>& T_cam_cam0, const RigMotion& motion, const ImuCalibrationOptions& o) {
+    constexpr size_t kMaxCorners = 48;
+    const double tau = d_[0];
+    int frames_used = 0;
+    double last_t = -1e9;
+    const double margin = o.max_time_offset_s + layout_.dt;
+    for (size_t f = 0; f < det.t_ns.size(); ++f) {
+      const double t_cam = det.t_ns[f] * 1e-9;
+      if (t_cam - last_t < 1.0 / o.camera_rate_hz - 1e-6) continue;
+      if (t_cam + tau < layout_.t0 + margin || t_cam + tau >= layout_.end() - margin) continue;
+      bool any = false;
+      const int seg = layout_.Segment(t_cam + tau);
+      for (size_t e = 0; e < det.cameras.size(); ++e) {
+        const TargetObservation& v = det.views[e][f];
+        if (v.ids.size() < 12) continue;
+        OMNI_RETURN_IF_ERROR(WithMath(models[e]->type(), [&](auto math) -> Status {
+          using Math = decltype(math);
+          const size_t n = std::min<size_t>(kMaxCorners, v.ids.size());
+          const SE3 T_e_target = T_cam_cam0[e] * T_c0_imu0_ * (motion.At(t_cam) * T_c0_imu0_).Inverse();
+          for (size_t jj = 0; jj < n; ++jj) {
+            const size_t j = jj * v.ids.size() / n;
+            if (!internal::ProjectsWithMargin<Math>(models[e]->params().data(), T_e_target * target.Point(v.ids[j]), 0.05)) continue;
+            any |= AddCorner(new ceres::AutoDiffCostFunction<SplineCornerCost<Math>, 2, 4, 4, 4, 4, 3, 3, 3, 3, 7, 1>(
+                                 new SplineCornerCost<Math>(layout_, seg, t_cam, models[e]->params(), T_cam_cam0[e], target.Point(v.ids[j]), v.corners[j])),
+                             seg, o.huber_px);
+          }
+          return Status::Ok();
+        }));
+      }
+      if (any) ++frames_used, last_t = t_cam;
+    }
+    return frames_used;
+  }
+
+  Status Solve(const ImuCalibrationOptions& o) {
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+    so.max_num_iterations = o.max_iterations;
+    so.num_threads = o.threads;
+    so.max_num_consecutive_invalid_steps = 60;
+    so.function_tolerance = 1e-12;
+    so.parameter_tolerance = 1e-14;
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, problem_.get(), &summary);
+    if (!summary.IsSolutionUsable()) return InternalError("camera-IMU estimate failed: " + summary.message);
+    return Status::Ok();
+  }
+
+  // The residual figures of one kind: rms per residual in its own unit (px, rad/s, m/s^2).
+  KindRms Rms(const std::vector<ceres::ResidualBlockId>& ids, int dims, double unit) const {
+    KindRms k;
+    double sum = 0;
+    for (ceres::ResidualBlockId id : ids) {
+      double r[3];
+      problem_->EvaluateResidualBlock(id, false, nullptr, r, nullptr);
+      if (dims == 2) {
+        sum += r[0] * r[0] + r[1] * r[1];
+      } else {
+        for (int i = 0; i < dims; ++i) sum += r[i] * r[i] * unit * unit;
+      }
+      ++k.blocks;
+    }
+    k.rms = k.blocks ? std::sqrt(sum / (dims == 2 ? k.blocks : dims * k.blocks)) : 0;
+    return k;
+  }
+  void Figures(ImuCalibrationResult* r) const {
+    r->reprojection_rms_px = Rms(corners_, 2, 1.0).rms;
+    r->gyro_rms = Rms(gyro_, 3, sg_).rms;
+    r->accel_rms = Rms(accel_, 3, sa_).rms;
+  }
+
+  SE3 T_cam0_imu() const { return FromBlock(ext_.data()); }
+  double time_offset_s() const { return d_[0]; }
+  Eigen::Vector3d gravity() const { return Eigen::Vector3d(g_[0], g_[1], g_[2]); }
+  Eigen::Vector3d gyro_bias() const { return Eigen::Vector3d(bg_[0], bg_[1], bg_[2]); }
+  Eigen::Vector3d accel_bias() const { return Eigen::Vector3d(ba_[0], ba_[1], ba_[2]); }
+
+ private:
+  // Adds a corner's cost if it evaluates within 50 px at the start (else deletes it).
+  bool AddCorner(ceres::CostFunction* cost, int seg, double huber_px) {
+    double r[2];
+    const double* params[] = {cq_[seg].data(),     cq_[seg + 1].data(), cq_[seg + 2].data(), cq_[seg + 3].data(), cp_[seg].data(),
+                              cp_[seg + 1].data(), cp_[seg + 2].data(), cp_[seg + 3].data(), ext_.data(),         d_.data()};
+    if (!cost->Evaluate(params, r, nullptr) || std::hypot(r[0], r[1]) > 50.0) {
+      delete cost;
+      return false;
+    }
+    corners_.push_back(problem_->AddResidualBlock(cost, new ceres::HuberLoss(huber_px), cq_[seg].data(), cq_[seg + 1].data(), cq_[seg + 2].data(),
+                                                  cq_[seg + 3].data(), cp_[seg].data(), cp_[seg + 1].data(), cp_[seg + 2].data(), cp_[seg + 3].data(),
+                                                  ext_.data(), d_.data()));
+    return true;
+  }
+
+  SplineLayout layout_;
+  std::vector<std::array<double, 4>> cq_;
+  std::vector<std::array<double, 3>> cp_;
+  SE3 T_c0_imu0_;
+  std::array<double, 3> g_ = {0, 0, -9.81}, bg_ = {0, 0, 0}, ba_ = {0, 0, 0};
+  std::array<double, 7> ext_;
+  std::array<double, 1> d_;
+  double sg_ = 1, sa_ = 1;
+  ceres::EigenQuaternionManifold qman_;
+  PoseManifold pose_man_;
+  ceres::SphereManifold<3> sphere_;
+  std::unique_ptr<ceres::Problem> problem_;  // Declared last: destroyed before the manifolds it uses.
+  std::vector<ceres::ResidualBlockId> gyro_, accel_, corners_;
+};
+
 }  // namespace
 
 Status ImuCalibrationOptions::Validate() const {
@@ -199,14 +512,13 @@ std::string ImuCalibrationResult::BriefReport() const {
       "cam0 at [{:.4f} {:.4f} {:.4f}] m in the IMU frame, time offset {:.3f} ms (cross-correlation {:.3f} ms); "
       "gyro bias [{:.4f} {:.4f} {:.4f}] rad/s, accel bias [{:.3f} {:.3f} {:.3f}] m/s^2; residuals: {:.3f} px, gyro {:.4f} rad/s, accel {:.3f} m/s^2 "
       "({} frame sets, {} IMU samples)\n",
-      T_imu_cam0.translation().x(), T_imu_cam0.translation().y(), T_imu_cam0.translation().z(), 1e3 * time_offset_s,
-      1e3 * initial_time_offset_s, gyro_bias.x(), gyro_bias.y(), gyro_bias.z(), accel_bias.x(), accel_bias.y(), accel_bias.z(),
-      reprojection_rms_px, gyro_rms, accel_rms, frame_sets, imu_samples);
+      T_imu_cam0.translation().x(), T_imu_cam0.translation().y(), T_imu_cam0.translation().z(), 1e3 * time_offset_s, 1e3 * initial_time_offset_s, gyro_bias.x(),
+      gyro_bias.y(), gyro_bias.z(), accel_bias.x(), accel_bias.y(), accel_bias.z(), reprojection_rms_px, gyro_rms, accel_rms, frame_sets, imu_samples);
 }
 
-Result<ImuCalibrationResult> CalibrateImu(const CalibrationTarget& target, const RecordingDetections& det,
-                                          const std::vector<const CameraModel*>& models, const std::vector<SE3>& T_cam_cam0,
-                                          const std::vector<formats::ImuSample>& imu, const ImuNoise& noise, const ImuCalibrationOptions& o) {
+Result<ImuCalibrationResult> CalibrateImu(const CalibrationTarget& target, const RecordingDetections& det, const std::vector<const CameraModel*>& models,
+                                          const std::vector<SE3>& T_cam_cam0, const std::vector<formats::ImuSample>& imu, const ImuNoise& noise,
+                                          const ImuCalibrationOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());
   OMNI_RETURN_IF_ERROR(noise.Validate());
   const size_t E = det.cameras.size();
@@ -215,257 +527,34 @@ Result<ImuCalibrationResult> CalibrateImu(const CalibrationTarget& target, const
   if (!(noise.gyroscope_noise_density > 0) || !(noise.accelerometer_noise_density > 0)) {
     return InvalidArgumentError("the IMU noise densities must be positive for the camera-IMU calibration");
   }
-  // 1. The rig's motion: camera 0's pose in the target frame per frame set, from the camera that
-  // sees the most corners.
-  std::vector<double> cam_t;
-  std::vector<SE3> T_target_c0;
-  std::vector<size_t> cam_frame;
-  for (size_t f = 0; f < det.t_ns.size(); ++f) {
-    size_t best = E;
-    for (size_t e = 0; e < E; ++e) {
-      if (det.views[e][f].ids.size() >= 12 && (best == E || det.views[e][f].ids.size() > det.views[best][f].ids.size())) best = e;
-    }
-    if (best == E) continue;
-    double rms = 0;
-    Result<SE3> T = EstimateTargetPose(target, det.views[best][f], *models[best], &rms);
-    if (!T.ok() || rms > 2.0) continue;
-    cam_t.push_back(det.t_ns[f] * 1e-9);
-    T_target_c0.push_back((T_cam_cam0[best].Inverse() * *T).Inverse());
-    cam_frame.push_back(f);
-  }
-  if (cam_t.size() < 20) return FailedPreconditionError(fmt::format("the target's pose is known in {} frame sets: at least 20 are needed", cam_t.size()));
-
-  // 2. Angular speeds: cameras (between consecutive frame sets) and gyroscope.
-  std::vector<double> wc_t, wc_norm;
-  std::vector<Eigen::Vector3d> wc;
-  for (size_t i = 0; i + 1 < cam_t.size(); ++i) {
-    const double dt = cam_t[i + 1] - cam_t[i];
-    if (dt <= 0 || dt > 0.11) continue;
-    const Eigen::Vector3d w = LogQ<double>(T_target_c0[i].so3().conjugate() * T_target_c0[i + 1].so3()) / dt;  // In camera 0.
-    wc_t.push_back(0.5 * (cam_t[i] + cam_t[i + 1]));
-    wc.push_back(w);
-    wc_norm.push_back(w.norm());
-  }
-  std::vector<double> gi_t, gi_norm;
-  for (const formats::ImuSample& s : imu) {
-    gi_t.push_back(s.t_ns * 1e-9);
-    gi_norm.push_back(s.gyro.norm());
-  }
-  // Mean over a camera interval of the gyro speed (the camera's is an average over it too).
-  auto gyro_speed = [&](double t, double* out) { return Interp(gi_t, gi_norm, t, out); };
-  double best_tau = 0, best_score = -std::numeric_limits<double>::infinity();
-  std::vector<double> scores;
-  const double step = 0.0005;
-  for (double tau = -o.max_time_offset_s; tau <= o.max_time_offset_s + 1e-12; tau += step) {
-    std::vector<double> a, b;
-    for (size_t i = 0; i < wc_t.size(); ++i) {
-      double g;
-      if (gyro_speed(wc_t[i] + tau, &g)) a.push_back(wc_norm[i]), b.push_back(g);
-    }
-    double score = -1;
-    if (a.size() > 10) {
-      const double ma = std::accumulate(a.begin(), a.end(), 0.0) / a.size(), mb = std::accumulate(b.begin(), b.end(), 0.0) / b.size();
-      double sab = 0, saa = 0, sbb = 0;
-      for (size_t i = 0; i < a.size(); ++i) sab += (a[i] - ma) * (b[i] - mb), saa += (a[i] - ma) * (a[i] - ma), sbb += (b[i] - mb) * (b[i] - mb);
-      score = sab / std::sqrt(std::max(1e-18, saa * sbb));
-    }
-    scores.push_back(score);
-    if (score > best_score) best_score = score, best_tau = tau;
-  }
-  {
-    // Parabolic refinement around the peak.
-    const size_t i = static_cast<size_t>(std::lround((best_tau + o.max_time_offset_s) / step));
-    if (i > 0 && i + 1 < scores.size()) {
-      const double den = scores[i - 1] - 2 * scores[i] + scores[i + 1];
-      if (den < 0) best_tau += 0.5 * step * (scores[i - 1] - scores[i + 1]) / den;
-    }
-  }
-  if (!(best_score > 0.5)) {
-    return FailedPreconditionError(fmt::format(
-        "the cameras' and the gyroscope's angular speeds do not correlate (best {:.2f} within +-{} s): is the IMU's clock the cameras', and does "
-        "the recording rotate the rig?",
-        best_score, o.max_time_offset_s));
-  }
+  OMNI_ASSIGN_OR_RETURN(const RigMotion motion, RigMotionFromTarget(target, det, models, T_cam_cam0));
+  const AngularSpeeds cams = CameraAngularVelocities(motion), gyro = GyroSpeeds(imu);
+  OMNI_ASSIGN_OR_RETURN(const double tau, CrossCorrelateTimeOffset(cams, gyro, o.max_time_offset_s));
   ImuCalibrationResult result;
-  result.initial_time_offset_s = best_tau;
+  result.initial_time_offset_s = tau;
+  const Eigen::Quaterniond initial_q = CameraImuRotation(cams, gyro, imu, tau);
 
-  // 3. Rotation camera 0 <- IMU: Horn / Kabsch on the paired angular velocities.
-  Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
-  for (size_t i = 0; i < wc_t.size(); ++i) {
-    const double t = wc_t[i] + best_tau;
-    const size_t j = std::lower_bound(gi_t.begin(), gi_t.end(), t) - gi_t.begin();
-    if (j == 0 || j >= imu.size()) continue;
-    // The gyro averaged over the camera interval.
-    Eigen::Vector3d g = Eigen::Vector3d::Zero();
-    int n = 0;
-    for (size_t k = j; k > 0 && gi_t[k] > t - 0.025; --k) g += imu[k].gyro, ++n;
-    for (size_t k = j + 1; k < imu.size() && gi_t[k] < t + 0.025; ++k) g += imu[k].gyro, ++n;
-    if (n == 0) continue;
-    H += wc[i] * (g / n).transpose();
-  }
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
-  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
-  const Eigen::Matrix3d R_c0_imu = svd.matrixU() * D * svd.matrixV().transpose();
-  const Eigen::Quaterniond initial_q(R_c0_imu);
-
-  // 4. The spline over IMU time, from the cameras' poses moved by the offset.
   SplineLayout layout;
   layout.dt = o.knot_spacing_s;
-  layout.t0 = cam_t.front() + best_tau;
-  layout.count = static_cast<int>(std::ceil((cam_t.back() - cam_t.front()) / layout.dt)) + 3;
-  const SE3 T_c0_imu0(initial_q, Eigen::Vector3d::Zero());
-  auto camera_pose_at = [&](double t_cam) {
-    const size_t i = std::clamp<size_t>(std::upper_bound(cam_t.begin(), cam_t.end(), t_cam) - cam_t.begin(), 1, cam_t.size() - 1);
-    const double s = std::clamp((t_cam - cam_t[i - 1]) / (cam_t[i] - cam_t[i - 1]), 0.0, 1.0);
-    return Interpolate(T_target_c0[i - 1], T_target_c0[i], s);
-  };
-  std::vector<std::array<double, 4>> cq(layout.count);
-  std::vector<std::array<double, 3>> cp(layout.count);
-  Eigen::Quaterniond prev = Eigen::Quaterniond::Identity();
-  for (int i = 0; i < layout.count; ++i) {
-    const double t_imu = layout.t0 + (i - 1) * layout.dt;
-    const SE3 T = camera_pose_at(t_imu - best_tau) * T_c0_imu0;
-    Eigen::Quaterniond q = T.so3();
-    if (i > 0 && q.coeffs().dot(prev.coeffs()) < 0) q.coeffs() = -q.coeffs();  // A continuous sign for the logs.
-    prev = q;
-    cq[i] = {q.x(), q.y(), q.z(), q.w()};
-    cp[i] = {T.translation().x(), T.translation().y(), T.translation().z()};
+  layout.t0 = motion.t.front() + tau;
+  layout.count = static_cast<int>(std::ceil((motion.t.back() - motion.t.front()) / layout.dt)) + 3;
+  ImuSplineProblem problem(layout, initial_q, tau);
+  problem.Initialise(motion, imu);
+  const double rate = noise.update_rate_hz > 0 ? noise.update_rate_hz : 1.0 / std::max(1e-4, (gyro.t.back() - gyro.t.front()) / (gyro.t.size() - 1));
+  result.imu_samples = problem.AddImuResiduals(imu, noise.gyroscope_noise_density * std::sqrt(rate), noise.accelerometer_noise_density * std::sqrt(rate));
+  OMNI_ASSIGN_OR_RETURN(result.frame_sets, problem.AddCornerResiduals(target, det, models, T_cam_cam0, motion, o));
+  if (result.frame_sets < 10) {
+    return FailedPreconditionError(fmt::format("{} frame sets for the camera-IMU estimate: at least 10 are needed", result.frame_sets));
   }
-  // Gravity in the target frame: minus the mean specific force turned into it (a hand-held
-  // motion's mean acceleration is about zero), 9.81 long.
-  Eigen::Vector3d g_sum = Eigen::Vector3d::Zero();
-  for (const formats::ImuSample& s : imu) {
-    const double t = s.t_ns * 1e-9;
-    if (t < layout.t0 || t >= layout.end()) continue;
-    g_sum -= (camera_pose_at(t - best_tau) * T_c0_imu0).so3() * s.accel;
-  }
-  std::array<double, 3> g = {0, 0, -9.81};
-  if (g_sum.norm() > 0) {
-    const Eigen::Vector3d gn = 9.81 * g_sum.normalized();
-    g = {gn.x(), gn.y(), gn.z()};
-  }
-  std::array<double, 3> bg = {0, 0, 0}, ba = {0, 0, 0};
-  std::array<double, 7> ext = ToBlock(T_c0_imu0);
-  std::array<double, 1> d = {best_tau};
+  OMNI_RETURN_IF_ERROR(problem.Solve(o));
 
-  // 5. The joint estimate.
-  ceres::Problem::Options po;
-  po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  po.loss_function_ownership = ceres::TAKE_OWNERSHIP;
-  ceres::Problem problem(po);
-  ceres::EigenQuaternionManifold qman;
-  PoseManifold pose_man;
-  ceres::SphereManifold<3> sphere;
-  for (int i = 0; i < layout.count; ++i) {
-    problem.AddParameterBlock(cq[i].data(), 4, &qman);
-    problem.AddParameterBlock(cp[i].data(), 3);
-  }
-  problem.AddParameterBlock(ext.data(), 7, &pose_man);
-  problem.AddParameterBlock(g.data(), 3, &sphere);
-  const double rate = noise.update_rate_hz > 0 ? noise.update_rate_hz : 1.0 / std::max(1e-4, (gi_t.back() - gi_t.front()) / (gi_t.size() - 1));
-  const double sg = noise.gyroscope_noise_density * std::sqrt(rate), sa = noise.accelerometer_noise_density * std::sqrt(rate);
-  int imu_used = 0;
-  const double inv_dt = 1.0 / layout.dt;
-  for (const formats::ImuSample& s : imu) {
-    const double t = s.t_ns * 1e-9;
-    if (t < layout.t0 || t >= layout.end()) continue;
-    const int seg = layout.Segment(t);
-    const double u = (t - layout.t0) * inv_dt - seg;
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<GyroCost, 3, 4, 4, 4, 4, 3>(new GyroCost(u, inv_dt, s.gyro, sg)), nullptr,
-                             cq[seg].data(), cq[seg + 1].data(), cq[seg + 2].data(), cq[seg + 3].data(), bg.data());
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<AccelCost, 3, 4, 4, 4, 4, 3, 3, 3, 3, 3, 3>(new AccelCost(u, inv_dt, s.accel, sa)),
-                             nullptr, cq[seg].data(), cq[seg + 1].data(), cq[seg + 2].data(), cq[seg + 3].data(), cp[seg].data(),
-                             cp[seg + 1].data(), cp[seg + 2].data(), cp[seg + 3].data(), g.data(), ba.data());
-    ++imu_used;
-  }
-  // Frame sets at the chosen rate, at most kMaxCorners corners per view (spread over its list).
-  // (Tested: 24, 48 and 96 give the same extrinsics to 0.1 mm; the IMU decides the lever arm.)
-  constexpr size_t kMaxCorners = 48;
-  int frames_used = 0, corners_used = 0;
-  double last_t = -1e9;
-  const double margin = o.max_time_offset_s + layout.dt;
-  for (size_t f = 0; f < det.t_ns.size(); ++f) {
-    const double t_cam = det.t_ns[f] * 1e-9;
-    if (t_cam - last_t < 1.0 / o.camera_rate_hz - 1e-6) continue;
-    if (t_cam + best_tau < layout.t0 + margin || t_cam + best_tau >= layout.end() - margin) continue;
-    bool any = false;
-    const int seg = layout.Segment(t_cam + best_tau);
-    for (size_t e = 0; e < E; ++e) {
-      const TargetObservation& v = det.views[e][f];
-      if (v.ids.size() < 12) continue;
-      OMNI_RETURN_IF_ERROR(WithMath(models[e]->type(), [&](auto math) -> Status {
-        using Math = decltype(math);
-        const size_t n = std::min<size_t>(kMaxCorners, v.ids.size());
-        const SE3 T_e_target = T_cam_cam0[e] * T_c0_imu0 * (camera_pose_at(t_cam) * T_c0_imu0).Inverse();
-        for (size_t jj = 0; jj < n; ++jj) {
-          const size_t j = jj * v.ids.size() / n;
-          if (!internal::ProjectsWithMargin<Math>(models[e]->params().data(), T_e_target * target.Point(v.ids[j]), 0.05)) continue;
-          auto* cost = new ceres::AutoDiffCostFunction<SplineCornerCost<Math>, 2, 4, 4, 4, 4, 3, 3, 3, 3, 7, 1>(
-              new SplineCornerCost<Math>(layout, seg, t_cam, models[e]->params(), T_cam_cam0[e], target.Point(v.ids[j]), v.corners[j]));
-          // Only corners that project at the start (the residual must evaluate).
-          double r[2];
-          const double* params[] = {cq[seg].data(), cq[seg + 1].data(), cq[seg + 2].data(), cq[seg + 3].data(), cp[seg].data(), cp[seg + 1].data(),
-                                    cp[seg + 2].data(), cp[seg + 3].data(), ext.data(), d.data()};
-          if (!cost->Evaluate(params, r, nullptr) || std::hypot(r[0], r[1]) > 50.0) {
-            delete cost;
-            continue;
-          }
-          problem.AddResidualBlock(cost, new ceres::HuberLoss(o.huber_px), cq[seg].data(), cq[seg + 1].data(), cq[seg + 2].data(), cq[seg + 3].data(),
-                                   cp[seg].data(), cp[seg + 1].data(), cp[seg + 2].data(), cp[seg + 3].data(), ext.data(), d.data());
-          ++corners_used;
-          any = true;
-        }
-        return Status::Ok();
-      }));
-    }
-    if (any) ++frames_used, last_t = t_cam;
-  }
-  if (frames_used < 10) return FailedPreconditionError(fmt::format("{} frame sets for the camera-IMU estimate: at least 10 are needed", frames_used));
-  ceres::Solver::Options so;
-  so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-  so.max_num_iterations = o.max_iterations;
-  so.num_threads = o.threads;
-  so.max_num_consecutive_invalid_steps = 60;
-  so.function_tolerance = 1e-12;
-  so.parameter_tolerance = 1e-14;
-  ceres::Solver::Summary summary;
-  ceres::Solve(so, &problem, &summary);
-  if (!summary.IsSolutionUsable()) return InternalError("camera-IMU estimate failed: " + summary.message);
-
-  result.T_cam0_imu = FromBlock(ext.data());
-  result.time_offset_s = d[0];
+  result.T_cam0_imu = problem.T_cam0_imu();
+  result.time_offset_s = problem.time_offset_s();
   result.initial_rotation_error_deg = 2 * std::asin(std::min(1.0, (initial_q.conjugate() * result.T_cam0_imu.so3()).vec().norm())) * 180 / M_PI;
-  result.gravity_target = Eigen::Vector3d(g[0], g[1], g[2]);
-  result.gyro_bias = Eigen::Vector3d(bg[0], bg[1], bg[2]);
-  result.accel_bias = Eigen::Vector3d(ba[0], ba[1], ba[2]);
-  result.frame_sets = frames_used;
-  result.imu_samples = imu_used;
-  // Residual figures, per kind.
-  double s_px = 0, s_g = 0, s_a = 0;
-  int n_px = 0, n_g = 0, n_a = 0;
-  std::vector<ceres::ResidualBlockId> blocks;
-  problem.GetResidualBlocks(&blocks);
-  for (ceres::ResidualBlockId id : blocks) {
-    const ceres::CostFunction* c = problem.GetCostFunctionForResidualBlock(id);
-    double r[3];
-    problem.EvaluateResidualBlock(id, false, nullptr, r, nullptr);
-    const int m = c->num_residuals();
-    if (m == 2) {
-      s_px += r[0] * r[0] + r[1] * r[1];
-      ++n_px;
-    } else if (c->parameter_block_sizes().size() == 5) {
-      for (int i = 0; i < 3; ++i) s_g += r[i] * r[i] * sg * sg;
-      ++n_g;
-    } else {
-      for (int i = 0; i < 3; ++i) s_a += r[i] * r[i] * sa * sa;
-      ++n_a;
-    }
-  }
-  result.reprojection_rms_px = n_px ? std::sqrt(s_px / n_px) : 0;
-  result.gyro_rms = n_g ? std::sqrt(s_g / (3 * n_g)) : 0;
-  result.accel_rms = n_a ? std::sqrt(s_a / (3 * n_a)) : 0;
-  (void)corners_used;
+  result.gravity_target = problem.gravity();
+  result.gyro_bias = problem.gyro_bias();
+  result.accel_bias = problem.accel_bias();
+  problem.Figures(&result);
   return result;
 }
 

@@ -148,6 +148,13 @@ struct StageContext {
   bool Forced(CalibStage s) const { return o.from && static_cast<int>(*o.from) <= static_cast<int>(s); }
 };
 
+// Saves detections and goes on with what the file holds (corners to 1e-4 px): a rerun that reads
+// the file back then gives the same bits as this run.
+Result<RecordingDetections> SaveAndReadBack(const RecordingDetections& d, const std::string& path) {
+  OMNI_RETURN_IF_ERROR(d.Save(path));
+  return RecordingDetections::Load(path);
+}
+
 // The one rule of every stage after detection: its file is read back when it was made from
 // `inputs` (and the stage is not forced, and `reusable`), else the stage runs (and writes it).
 template <typename Read, typename Run>
@@ -189,8 +196,8 @@ Status DetectStage(const StageContext& c, CalibrationState* st) {
   } else {
     DetectOptions d = c.o.detect;
     if (c.o.progress) d.progress = [&](int64_t done, int64_t total) { c.o.progress("detect", done, total); };
-    OMNI_ASSIGN_OR_RETURN(st->det, DetectInLog(c.log, c.target, d));
-    OMNI_RETURN_IF_ERROR(st->det.Save(det_path));
+    OMNI_ASSIGN_OR_RETURN(RecordingDetections found, DetectInLog(c.log, c.target, d));
+    OMNI_ASSIGN_OR_RETURN(st->det, SaveAndReadBack(found, det_path));
     c.summary->ran.push_back("detect");
   }
   c.summary->report += "detect: " + std::to_string(st->det.t_ns.size()) + " frame sets\n" + st->det.Summary();
@@ -278,8 +285,7 @@ Status IntrinsicsStage(const StageContext& c, CalibrationState* st) {
       if (c.o.progress) progress = [&](int64_t done, int64_t total) { c.o.progress("refine corners", done, total); };
       OMNI_ASSIGN_OR_RETURN(RecordingDetections refined,
                             RefineDetectionsInLog(c.log, c.target, st->det, Pointers(st->models), c.o.detect.every_nth, c.o.detect.threads, progress));
-      OMNI_RETURN_IF_ERROR(refined.Save(refined_path));
-      st->det = std::move(refined);
+      OMNI_ASSIGN_OR_RETURN(st->det, SaveAndReadBack(refined, refined_path));
       const std::vector<std::unique_ptr<CameraModel>> pass1 = std::move(st->models);
       OMNI_RETURN_IF_ERROR(CalibrateAllIntrinsics(c, st->det, &pass1, " (undistorted corners)", intr_path, &doc, &st->models));
     }
@@ -290,7 +296,7 @@ Status IntrinsicsStage(const StageContext& c, CalibrationState* st) {
     for (size_t e = 0; e < outliers.size(); ++e) {
       c.summary->report += fmt::format("outlier corners cam{}: {} left out of {} frame sets\n", st->det.cameras[e], outliers[e], st->det.t_ns.size());
     }
-    OMNI_RETURN_IF_ERROR(st->det.Save(refined_path));
+    OMNI_ASSIGN_OR_RETURN(st->det, SaveAndReadBack(st->det, refined_path));
     st->intrinsics_json = doc.dump();
     return Status::Ok();
   };
@@ -324,8 +330,10 @@ Status ExtrinsicsStage(const StageContext& c, CalibrationState* st) {
       cam["T_cam_cam0"] = PoseJson(x.T_cam_cam0[e]);
       cam["rms_px"] = x.camera_rms_px[e];
       cam["corners"] = x.camera_corners[e];
+      // What the file holds (a rotation through its matrix is not exact in the last bits): a rerun
+      // from a later stage reads the same pose, so it gives the same bits as this run.
+      OMNI_ASSIGN_OR_RETURN(st->T_cam_cam0[e], PoseFromJson(cam["T_cam_cam0"]));
       doc["cameras"].push_back(cam);
-      st->T_cam_cam0[e] = x.T_cam_cam0[e];
     }
     for (const CameraLink& l : x.links) {
       doc["links"].push_back({{"a", l.a},
@@ -393,7 +401,6 @@ Status ImuStage(const StageContext& c, const CalibrationState& st, Rig* rig) {
     };
     OMNI_RETURN_IF_ERROR(reader->Read(cb));
     OMNI_ASSIGN_OR_RETURN(ImuCalibrationResult r, CalibrateImu(c.target, st.det, Pointers(st.models), st.T_cam_cam0, samples, *st.noise, c.o.imu));
-    T_cam0_imu = r.T_cam0_imu;
     offset = r.time_offset_s;
     nlohmann::json doc = {{"inputs", inputs},
                           {"T_cam0_imu", PoseJson(r.T_cam0_imu)},
@@ -405,6 +412,7 @@ Status ImuStage(const StageContext& c, const CalibrationState& st, Rig* rig) {
                           {"reprojection_rms_px", r.reprojection_rms_px},
                           {"gyro_rms", r.gyro_rms},
                           {"accel_rms", r.accel_rms}};
+    OMNI_ASSIGN_OR_RETURN(T_cam0_imu, PoseFromJson(doc["T_cam0_imu"]));  // As a reuse reads it (above).
     OMNI_RETURN_IF_ERROR(WriteFileAtomically(imu_path, doc.dump(1)));
     c.summary->report += "imu: " + r.BriefReport();
     return Status::Ok();

@@ -111,17 +111,23 @@ TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
   Result<RigCalibrationSummary> changed = CalibrateRig(rec.log, rec.target, out, o);
   ASSERT_TRUE(changed.ok());
   EXPECT_EQ(changed->ran, (std::vector<std::string>{"extrinsics", "imu"}));
-  // On one thread the solves give the same bits every run (`omni calib run --threads 1`): each
-  // stage's file twice, byte for byte. (Two threads differ in the last bits: Ceres sums the cost
-  // over its threads in the order they finish.)
-  o.from = CalibStage::kIntrinsics;
+  // On one thread the solves give the same bits every run (`omni calib run --threads 1`), and a
+  // stage that reads the earlier ones back from their files gives the bits it gives after running
+  // them: the files of a run from the intrinsics, then of a run from the imu stage, byte for byte.
+  // (Two threads differ in the last bits: Ceres sums the cost over its threads in the order they
+  // finish.)
   o.intrinsics.threads = o.extrinsics.threads = o.imu.threads = 1;
   std::vector<std::string> first;
   for (int run = 0; run < 2; ++run) {
+    o.from = run == 0 ? CalibStage::kIntrinsics : CalibStage::kImu;
     Result<RigCalibrationSummary> from = CalibrateRig(rec.log, rec.target, out, o);
     ASSERT_TRUE(from.ok());
-    EXPECT_EQ(from->ran, (std::vector<std::string>{"intrinsics", "extrinsics", "imu"}));
-    EXPECT_EQ(from->reused, (std::vector<std::string>{"detect"}));
+    if (run == 0) {
+      EXPECT_EQ(from->ran, (std::vector<std::string>{"intrinsics", "extrinsics", "imu"}));
+      EXPECT_EQ(from->reused, (std::vector<std::string>{"detect"}));
+    } else {
+      EXPECT_EQ(from->ran, (std::vector<std::string>{"imu"}));
+    }
     const std::vector<std::string> files = {"intrinsics.json", "detections_refined.json", "extrinsics.json", "imu.json", "camchain-imucam.yaml"};
     for (size_t f = 0; f < files.size(); ++f) {
       Result<std::string> bytes = ReadFileToString(out + "/" + files[f]);
@@ -129,7 +135,7 @@ TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
       if (run == 0) {
         first.push_back(*bytes);
       } else {
-        EXPECT_TRUE(*bytes == first[f]) << files[f] << " differs between two runs on one thread";
+        EXPECT_TRUE(*bytes == first[f]) << files[f] << " differs between the two runs";
       }
     }
   }
