@@ -413,14 +413,14 @@ Status DetectorOptions::Validate() const {
   return Status::Ok();
 }
 
-Result<TargetObservation> DetectTarget(const CalibrationTarget& t, const cv::Mat& gray, const DetectorOptions& o) {
-  OMNI_RETURN_IF_ERROR(o.Validate());
-  OMNI_RETURN_IF_ERROR(t.Validate());
-  if (gray.empty() || gray.type() != CV_8UC1) return InvalidArgumentError("target detection needs a non-empty mono8 image");
-  if (t.type == TargetType::kCheckerboard) return DetectCheckerboard(t, gray);
-  static const cv::Ptr<cv::aruco::Dictionary> dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
-  const double min_side = 1.2 * (6 + 2 * t.tag_border_bits);  // 1.2 px per cell at least.
+namespace {
 
+using Dictionary = cv::Ptr<cv::aruco::Dictionary>;
+
+// Every decoded candidate per id (the shrink passes find most tags more than once); a later
+// candidate centred inside an already decoded quad is the same tag.
+std::map<int, std::vector<Quad>> DecodeCandidates(const CalibrationTarget& t, const cv::Mat& gray, const DetectorOptions& o, const Dictionary& dict,
+                                                  double min_side) {
   std::vector<Quad> candidates;
   FindCandidates(gray, o.max_shrink_px, min_side, 1, &candidates);
   if (o.half_resolution_passes > 0) {
@@ -428,10 +428,8 @@ Result<TargetObservation> DetectTarget(const CalibrationTarget& t, const cv::Mat
     cv::pyrDown(gray, half);
     FindCandidates(half, o.half_resolution_passes, min_side / 2, 2, &candidates);
   }
-
-  // Every decoded candidate per id (the shrink passes find most tags more than once).
   std::map<int, std::vector<Quad>> decoded;
-  std::vector<Quad> found;  // Decoded quads: a later candidate centred inside one is the same tag.
+  std::vector<Quad> found;
   for (Quad q : candidates) {
     const cv::Point2f centre = (q[0] + q[1] + q[2] + q[3]) * 0.25f;
     bool seen = false;
@@ -447,8 +445,14 @@ Result<TargetObservation> DetectTarget(const CalibrationTarget& t, const cv::Mat
     decoded[id].push_back(ToKalibrOrder(q, rotation));
     found.push_back(q);
   }
+  return decoded;
+}
+
+// The ids whose places agree (within a pixel); an ambiguous id keeps the place its unambiguous
+// neighbours predict, if one fits.
+std::map<int, TagHit> ResolveDecoded(const CalibrationTarget& t, const std::map<int, std::vector<Quad>>& decoded, const DetectorOptions& o) {
   std::map<int, TagHit> hits;
-  std::vector<int> ambiguous;  // Found in places that disagree by more than a pixel.
+  std::vector<int> ambiguous;
   for (const auto& [id, quads] : decoded) {
     bool agree = true;
     for (const Quad& q : quads) agree = agree && MaxCornerDistance(q, quads[0]) <= 1.0;
@@ -458,43 +462,46 @@ Result<TargetObservation> DetectTarget(const CalibrationTarget& t, const cv::Mat
       ambiguous.push_back(id);
     }
   }
-  // An ambiguous id keeps the place its unambiguous neighbours predict, if one fits.
   for (int id : ambiguous) {
     const std::vector<int> near = Neighbours(t, hits, id, 2);
     Quad predicted;
     if (near.size() < 2 || !PredictTag(t, hits, near, id, &predicted)) continue;
-    for (const Quad& q : decoded[id]) {
+    for (const Quad& q : decoded.at(id)) {
       if (MaxCornerDistance(q, predicted) <= o.max_neighbour_error * Side(q)) {
         hits.emplace(id, TagHit{q, false});
         break;
       }
     }
   }
+  return hits;
+}
 
-  // Grid completion: tags next to detected ones, where their neighbours' homography puts them. A
-  // tag that failed is tried again only once its support has grown (the same support predicts the
-  // same place: the same failure).
+// Grid completion: tags next to detected ones, where their neighbours' homography puts them. A
+// tag that failed is tried again only once its support has grown (the same support predicts the
+// same place: the same failure).
+void CompleteGrid(const CalibrationTarget& t, const cv::Mat& gray, const DetectorOptions& o, const Dictionary& dict, double min_side,
+                  std::map<int, TagHit>* hits) {
   std::map<int, std::vector<int>> failed_support;
-  for (int round = 0; o.complete_grid && round < std::max(t.tag_rows, t.tag_cols) && !hits.empty(); ++round) {
+  for (int round = 0; round < std::max(t.tag_rows, t.tag_cols) && !hits->empty(); ++round) {
     int added = 0;
     for (int tag = 0; tag < t.NumTags(); ++tag) {
-      if (hits.count(tag)) continue;
+      if (hits->count(tag)) continue;
       // The closest support predicts best under a fisheye's curvature: the 4-connected neighbours
       // where there are any, else the diagonal ones.
       std::vector<int> near;
-      for (int n : Neighbours(t, hits, tag, 1)) {
+      for (int n : Neighbours(t, *hits, tag, 1)) {
         if (n / t.tag_cols == tag / t.tag_cols || n % t.tag_cols == tag % t.tag_cols) near.push_back(n);
       }
-      if (near.empty()) near = Neighbours(t, hits, tag, 1);
+      if (near.empty()) near = Neighbours(t, *hits, tag, 1);
       if (near.empty()) continue;
       // With a quadratic correction, the wider neighbourhood (two steps) helps.
-      const std::vector<int> wide = Neighbours(t, hits, tag, 2);
+      const std::vector<int> wide = Neighbours(t, *hits, tag, 2);
       const std::vector<int>& support = wide.size() >= 3 ? wide : near;
       auto failed = failed_support.find(tag);
       if (failed != failed_support.end() && failed->second == support) continue;
       failed_support[tag] = support;
       Quad q;
-      if (!PredictTag(t, hits, support, tag, &q)) continue;
+      if (!PredictTag(t, *hits, support, tag, &q)) continue;
       bool inside = true;
       for (const cv::Point2f& p : q) inside = inside && p.x >= 0 && p.y >= 0 && p.x <= gray.cols - 1 && p.y <= gray.rows - 1;
       if (!inside) continue;
@@ -502,21 +509,38 @@ Result<TargetObservation> DetectTarget(const CalibrationTarget& t, const cv::Mat
       Quad screen = ToMarkerOrder(q);
       RefineCorners(gray, &screen);
       if (!PlausibleQuad(screen, min_side) || !Verify(gray, screen, *dict, t.tag_border_bits, o, tag, 6)) continue;
-      hits.emplace(tag, TagHit{ToKalibrOrder(screen, 0), true});
+      hits->emplace(tag, TagHit{ToKalibrOrder(screen, 0), true});
       ++added;
     }
     if (added == 0) break;
   }
+}
 
-  // Geometry: each tag against the homography of its neighbours (two tag steps around).
+// Geometry: each tag against the homography of its neighbours (two tag steps around); the ones
+// off it are dropped.
+void DropOffGridTags(const CalibrationTarget& t, const DetectorOptions& o, std::map<int, TagHit>* hits) {
   std::vector<int> outliers;
-  for (const auto& [tag, hit] : hits) {
-    const std::vector<int> near = Neighbours(t, hits, tag, 2);
+  for (const auto& [tag, hit] : *hits) {
+    const std::vector<int> near = Neighbours(t, *hits, tag, 2);
     Quad predicted;
-    if (near.size() < 2 || !PredictTag(t, hits, near, tag, &predicted)) continue;
+    if (near.size() < 2 || !PredictTag(t, *hits, near, tag, &predicted)) continue;
     if (MaxCornerDistance(predicted, hit.corners) > o.max_neighbour_error * Side(hit.corners)) outliers.push_back(tag);
   }
-  for (int tag : outliers) hits.erase(tag);
+  for (int tag : outliers) hits->erase(tag);
+}
+
+}  // namespace
+
+Result<TargetObservation> DetectTarget(const CalibrationTarget& t, const cv::Mat& gray, const DetectorOptions& o) {
+  OMNI_RETURN_IF_ERROR(o.Validate());
+  OMNI_RETURN_IF_ERROR(t.Validate());
+  if (gray.empty() || gray.type() != CV_8UC1) return InvalidArgumentError("target detection needs a non-empty mono8 image");
+  if (t.type == TargetType::kCheckerboard) return DetectCheckerboard(t, gray);
+  static const Dictionary dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
+  const double min_side = 1.2 * (6 + 2 * t.tag_border_bits);  // 1.2 px per cell at least.
+  std::map<int, TagHit> hits = ResolveDecoded(t, DecodeCandidates(t, gray, o, dict, min_side), o);
+  if (o.complete_grid) CompleteGrid(t, gray, o, dict, min_side, &hits);
+  DropOffGridTags(t, o, &hits);
 
   TargetObservation obs;
   if (static_cast<int>(hits.size()) < o.min_tags) return obs;

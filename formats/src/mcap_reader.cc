@@ -38,8 +38,7 @@ std::vector<ChunkRecord> SplitChunk(std::string_view data, uint64_t chunk_offset
     const uint8_t op = static_cast<uint8_t>(data[pos]);
     const uint64_t len = ReadU64(data, pos + 1);
     if (len > data.size() - pos - kRecordPrefixSize) {
-      problems->push_back(At(chunk_offset) + "chunk content ends inside a " + OpcodeName(op) + " record (offset " +
-                          std::to_string(pos) + ")");
+      problems->push_back(At(chunk_offset) + "chunk content ends inside a " + OpcodeName(op) + " record (offset " + std::to_string(pos) + ")");
       break;
     }
     out.push_back({pos, kRecordPrefixSize + len, DecodeRecord(op, std::string_view(data).substr(pos + kRecordPrefixSize, len))});
@@ -58,14 +57,12 @@ Result<std::string_view> ChunkContent(const ChunkView& chunk, bool validate_crc,
     OMNI_RETURN_IF_ERROR(DecompressInto(c, chunk.records, chunk.uncompressed_size, buffer));
     data = std::string_view(buffer->data(), chunk.uncompressed_size);
   } else if (data.size() != chunk.uncompressed_size) {
-    return DataLossError("uncompressed chunk holds " + std::to_string(data.size()) + " bytes, header says " +
-                         std::to_string(chunk.uncompressed_size));
+    return DataLossError("uncompressed chunk holds " + std::to_string(data.size()) + " bytes, header says " + std::to_string(chunk.uncompressed_size));
   }
   if (validate_crc && chunk.uncompressed_crc != 0) {
     const uint32_t crc = Crc32(data.data(), data.size());
     if (crc != chunk.uncompressed_crc) {
-      return DataLossError("chunk CRC mismatch (stored " + std::to_string(chunk.uncompressed_crc) + ", computed " +
-                           std::to_string(crc) + ")");
+      return DataLossError("chunk CRC mismatch (stored " + std::to_string(chunk.uncompressed_crc) + ", computed " + std::to_string(crc) + ")");
     }
   }
   return data;
@@ -79,8 +76,7 @@ Status ReadRecordAt(const ByteSource& src, uint64_t offset, uint64_t limit, uint
   *opcode = static_cast<uint8_t>(prefix[0]);
   const uint64_t len = ReadU64(prefix, 1);
   if (len > limit - offset - kRecordPrefixSize) {
-    return DataLossError(At(offset) + OpcodeName(*opcode) + " record of " + std::to_string(len) +
-                         " bytes runs past the end of its section");
+    return DataLossError(At(offset) + OpcodeName(*opcode) + " record of " + std::to_string(len) + " bytes runs past the end of its section");
   }
   return src.Read(offset + kRecordPrefixSize, len, content);
 }
@@ -93,11 +89,104 @@ Status CheckMagic(const ByteSource& src, uint64_t offset) {
   return Status::Ok();
 }
 
+using RecordFn = std::function<Status(const Record&, const McapRecordPosition&)>;
+
+// A record whose length runs past the end of the file: a problem and a lost span (with a cut-off
+// chunk's time range where its header survived).
+Status NoteCutOffRecord(const ByteSource& src, uint64_t pos, uint8_t op, uint64_t len, McapStreamSummary* summary) {
+  const uint64_t size = src.Size();
+  summary->problems.push_back(At(pos) + OpcodeName(op) + " record of " + std::to_string(len) + " bytes is cut off (" +
+                              std::to_string(size - pos - kRecordPrefixSize) + " bytes left): truncated");
+  McapLostSpan lost{pos, size - pos, false, 0, 0, std::string("cut-off ") + OpcodeName(op) + " record"};
+  if (op == static_cast<uint8_t>(Opcode::kChunk) && size - pos - kRecordPrefixSize >= 16) {
+    std::string times;
+    OMNI_RETURN_IF_ERROR(src.Read(pos + kRecordPrefixSize, 16, &times));
+    lost.has_time_range = true;
+    lost.start_time = ReadU64(times, 0);
+    lost.end_time = ReadU64(times, 8);
+  }
+  summary->lost.push_back(lost);
+  return Status::Ok();
+}
+
+// The CRCs a record carries (the data section's at DataEnd, an attachment's own); false: the
+// record is not delivered.
+bool CheckRecordCrc(const Record& record, uint32_t data_crc, uint64_t pos, const McapStreamOptions& options, McapStreamSummary* summary) {
+  if (!options.validate_crcs) return true;
+  if (const auto* end = std::get_if<DataEnd>(&record)) {
+    if (end->data_section_crc != 0 && end->data_section_crc != data_crc) {
+      summary->problems.push_back(At(pos) + "data section CRC mismatch (stored " + std::to_string(end->data_section_crc) + ", computed " +
+                                  std::to_string(data_crc) + ")");
+    }
+  } else if (const auto* a = std::get_if<Attachment>(&record)) {
+    if (a->crc != 0 && AttachmentCrc(*a) != a->crc) {
+      summary->problems.push_back(At(pos) + "attachment '" + a->name + "' CRC mismatch: skipped");
+      return false;
+    }
+  }
+  return true;
+}
+
+// A chunk's records, each delivered; a damaged chunk (or damaged records in it) counted, its time
+// range a lost span.
+Status DeliverChunk(const Chunk& chunk, uint64_t pos, uint64_t next, const McapStreamOptions& options, const RecordFn& on_record, McapStreamSummary* summary) {
+  std::string buffer;
+  const ChunkView view{chunk.message_start_time, chunk.message_end_time, chunk.uncompressed_size, chunk.uncompressed_crc, chunk.compression, chunk.records};
+  Result<std::string_view> data = ChunkContent(view, options.validate_crcs, &buffer);
+  if (!data.ok()) {
+    summary->problems.push_back(At(pos) + "chunk skipped: " + data.status().message());
+    ++summary->chunks_damaged;
+    summary->lost.push_back({pos, next - pos, true, chunk.message_start_time, chunk.message_end_time, "damaged chunk: " + data.status().message()});
+    return Status::Ok();
+  }
+  std::vector<std::string> chunk_problems;
+  const std::vector<ChunkRecord> inner = SplitChunk(*data, pos, &chunk_problems);
+  for (const ChunkRecord& r : inner) {
+    if (!r.record.ok()) {
+      chunk_problems.push_back(At(pos) + "in chunk at offset " + std::to_string(r.offset) + ": " + r.record.status().message());
+      continue;
+    }
+    OMNI_RETURN_IF_ERROR(on_record(*r.record, McapRecordPosition{r.offset, true, pos, r.length}));
+    ++summary->records;
+    if (std::holds_alternative<Message>(*r.record)) ++summary->messages;
+  }
+  if (chunk_problems.empty()) {
+    ++summary->chunks;
+  } else {
+    ++summary->chunks_damaged;
+    summary->lost.push_back({pos, next - pos, true, chunk.message_start_time, chunk.message_end_time, "damaged chunk content: " + chunk_problems.front()});
+    summary->problems.insert(summary->problems.end(), chunk_problems.begin(), chunk_problems.end());
+  }
+  return Status::Ok();
+}
+
+// The footer at pos (its record ends at next): the closing magic, the summary CRC, bytes after.
+void CheckFooter(const ByteSource& src, const Footer& footer, uint64_t pos, uint64_t next, const McapStreamOptions& options, McapStreamSummary* summary) {
+  const uint64_t size = src.Size();
+  Status magic = CheckMagic(src, next);
+  if (!magic.ok()) {
+    summary->problems.push_back(magic.message() + " after the footer");
+  } else {
+    summary->has_footer = true;
+    summary->end_of_valid_data = next + kMagicSize;
+  }
+  if (options.validate_crcs && footer.summary_crc != 0) {
+    const uint64_t start = footer.summary_start != 0 ? footer.summary_start : pos;
+    std::string bytes;
+    if (start > pos || !src.Read(start, pos + kRecordPrefixSize + 16 - start, &bytes).ok()) {
+      summary->problems.push_back(At(pos) + "footer's summary_start " + std::to_string(footer.summary_start) + " is not before the footer");
+    } else if (Crc32(bytes.data(), bytes.size()) != footer.summary_crc) {
+      summary->problems.push_back(At(pos) + "summary CRC mismatch");
+    }
+  }
+  if (summary->has_footer && next + kMagicSize < size) {
+    summary->problems.push_back(At(next + kMagicSize) + std::to_string(size - next - kMagicSize) + " bytes after the closing magic (ignored)");
+  }
+}
+
 }  // namespace
 
-Result<McapStreamSummary> ReadMcapStream(
-    const ByteSource& src, const McapStreamOptions& options,
-    const std::function<Status(const Record&, const McapRecordPosition&)>& on_record) {
+Result<McapStreamSummary> ReadMcapStream(const ByteSource& src, const McapStreamOptions& options, const RecordFn& on_record) {
   const uint64_t size = src.Size();
   if (size == 0) return DataLossError(src.Name() + ": empty file (not an MCAP file)");
   {
@@ -112,25 +201,14 @@ Result<McapStreamSummary> ReadMcapStream(
   std::string prefix, content;
   while (pos < size) {
     if (size - pos < kRecordPrefixSize) {
-      summary.problems.push_back(At(pos) + "file ends inside a record header (" + std::to_string(size - pos) +
-                                 " bytes left): truncated");
+      summary.problems.push_back(At(pos) + "file ends inside a record header (" + std::to_string(size - pos) + " bytes left): truncated");
       break;
     }
     OMNI_RETURN_IF_ERROR(src.Read(pos, kRecordPrefixSize, &prefix));
     const uint8_t op = static_cast<uint8_t>(prefix[0]);
     const uint64_t len = ReadU64(prefix, 1);
     if (len > size - pos - kRecordPrefixSize) {
-      summary.problems.push_back(At(pos) + OpcodeName(op) + " record of " + std::to_string(len) + " bytes is cut off (" +
-                                 std::to_string(size - pos - kRecordPrefixSize) + " bytes left): truncated");
-      McapLostSpan lost{pos, size - pos, false, 0, 0, std::string("cut-off ") + OpcodeName(op) + " record"};
-      if (op == static_cast<uint8_t>(Opcode::kChunk) && size - pos - kRecordPrefixSize >= 16) {
-        std::string times;
-        OMNI_RETURN_IF_ERROR(src.Read(pos + kRecordPrefixSize, 16, &times));
-        lost.has_time_range = true;
-        lost.start_time = ReadU64(times, 0);
-        lost.end_time = ReadU64(times, 8);
-      }
-      summary.lost.push_back(lost);
+      OMNI_RETURN_IF_ERROR(NoteCutOffRecord(src, pos, op, len, &summary));
       break;
     }
     OMNI_RETURN_IF_ERROR(src.Read(pos + kRecordPrefixSize, len, &content));
@@ -148,79 +226,15 @@ Result<McapStreamSummary> ReadMcapStream(
       continue;
     }
     const Record& record = *decoded;
-    bool deliver = true;
-    if (const auto* end = std::get_if<DataEnd>(&record)) {
-      if (options.validate_crcs && end->data_section_crc != 0 && end->data_section_crc != data_crc) {
-        summary.problems.push_back(At(pos) + "data section CRC mismatch (stored " + std::to_string(end->data_section_crc) +
-                                   ", computed " + std::to_string(data_crc) + ")");
-      }
-    } else if (const auto* a = std::get_if<Attachment>(&record)) {
-      if (options.validate_crcs && a->crc != 0 && AttachmentCrc(*a) != a->crc) {
-        summary.problems.push_back(At(pos) + "attachment '" + a->name + "' CRC mismatch: skipped");
-        deliver = false;
-      }
-    }
-    if (deliver) {
+    if (CheckRecordCrc(record, data_crc, pos, options, &summary)) {
       OMNI_RETURN_IF_ERROR(on_record(record, McapRecordPosition{pos, false, 0, next - pos}));
       ++summary.records;
       if (std::holds_alternative<Message>(record)) ++summary.messages;
     }
-    if (const auto* chunk = std::get_if<Chunk>(&record)) {
-      std::string buffer;
-      const ChunkView view{chunk->message_start_time, chunk->message_end_time, chunk->uncompressed_size,
-                           chunk->uncompressed_crc, chunk->compression, chunk->records};
-      Result<std::string_view> data = ChunkContent(view, options.validate_crcs, &buffer);
-      if (!data.ok()) {
-        summary.problems.push_back(At(pos) + "chunk skipped: " + data.status().message());
-        ++summary.chunks_damaged;
-        summary.lost.push_back({pos, next - pos, true, chunk->message_start_time, chunk->message_end_time,
-                                "damaged chunk: " + data.status().message()});
-      } else {
-        std::vector<std::string> chunk_problems;
-        const std::vector<ChunkRecord> inner = SplitChunk(*data, pos, &chunk_problems);
-        for (const ChunkRecord& r : inner) {
-          if (!r.record.ok()) {
-            chunk_problems.push_back(At(pos) + "in chunk at offset " + std::to_string(r.offset) + ": " +
-                                     r.record.status().message());
-            continue;
-          }
-          OMNI_RETURN_IF_ERROR(on_record(*r.record, McapRecordPosition{r.offset, true, pos, r.length}));
-          ++summary.records;
-          if (std::holds_alternative<Message>(*r.record)) ++summary.messages;
-        }
-        if (chunk_problems.empty()) {
-          ++summary.chunks;
-        } else {
-          ++summary.chunks_damaged;
-          summary.lost.push_back({pos, next - pos, true, chunk->message_start_time, chunk->message_end_time,
-                                  "damaged chunk content: " + chunk_problems.front()});
-          summary.problems.insert(summary.problems.end(), chunk_problems.begin(), chunk_problems.end());
-        }
-      }
-    }
+    if (const auto* chunk = std::get_if<Chunk>(&record)) OMNI_RETURN_IF_ERROR(DeliverChunk(*chunk, pos, next, options, on_record, &summary));
     summary.end_of_valid_data = next;
     if (const auto* footer = std::get_if<Footer>(&record)) {
-      Status magic = CheckMagic(src, next);
-      if (!magic.ok()) {
-        summary.problems.push_back(magic.message() + " after the footer");
-      } else {
-        summary.has_footer = true;
-        summary.end_of_valid_data = next + kMagicSize;
-      }
-      if (options.validate_crcs && footer->summary_crc != 0) {
-        const uint64_t start = footer->summary_start != 0 ? footer->summary_start : pos;
-        std::string bytes;
-        if (start > pos || !src.Read(start, pos + kRecordPrefixSize + 16 - start, &bytes).ok()) {
-          summary.problems.push_back(At(pos) + "footer's summary_start " + std::to_string(footer->summary_start) +
-                                     " is not before the footer");
-        } else if (Crc32(bytes.data(), bytes.size()) != footer->summary_crc) {
-          summary.problems.push_back(At(pos) + "summary CRC mismatch");
-        }
-      }
-      if (summary.has_footer && next + kMagicSize < size) {
-        summary.problems.push_back(At(next + kMagicSize) + std::to_string(size - next - kMagicSize) +
-                                   " bytes after the closing magic (ignored)");
-      }
+      CheckFooter(src, *footer, pos, next, options, &summary);
       break;
     }
     pos = next;
@@ -299,12 +313,18 @@ Status McapIndexedReader::LoadSummary(const Footer& footer, uint64_t footer_offs
     pos += kRecordPrefixSize + content.size();
     Result<Record> rec = DecodeRecord(op, content);
     if (!rec.ok()) return rec.status().WithContext("summary");
-    if (auto* s = std::get_if<Schema>(&*rec)) schemas_[s->id] = std::move(*s);
-    else if (auto* c = std::get_if<Channel>(&*rec)) channels_[c->id] = std::move(*c);
-    else if (auto* st = std::get_if<Statistics>(&*rec)) statistics_ = std::move(*st);
-    else if (auto* ci = std::get_if<ChunkIndex>(&*rec)) chunk_indexes_.push_back(std::move(*ci));
-    else if (auto* ai = std::get_if<AttachmentIndex>(&*rec)) attachment_indexes_.push_back(std::move(*ai));
-    else if (auto* mi = std::get_if<MetadataIndex>(&*rec)) metadata_indexes_.push_back(std::move(*mi));
+    if (auto* s = std::get_if<Schema>(&*rec))
+      schemas_[s->id] = std::move(*s);
+    else if (auto* c = std::get_if<Channel>(&*rec))
+      channels_[c->id] = std::move(*c);
+    else if (auto* st = std::get_if<Statistics>(&*rec))
+      statistics_ = std::move(*st);
+    else if (auto* ci = std::get_if<ChunkIndex>(&*rec))
+      chunk_indexes_.push_back(std::move(*ci));
+    else if (auto* ai = std::get_if<AttachmentIndex>(&*rec))
+      attachment_indexes_.push_back(std::move(*ai));
+    else if (auto* mi = std::get_if<MetadataIndex>(&*rec))
+      metadata_indexes_.push_back(std::move(*mi));
   }
   // Without chunk indexes the messages (if any) cannot be located from the summary.
   const bool may_have_messages = !statistics_ || statistics_->message_count > 0;
@@ -343,8 +363,7 @@ Status McapIndexedReader::Scan() {
       ci.uncompressed_size = ch->uncompressed_size;
       chunk_indexes_.push_back(ci);
     } else if (auto* a = std::get_if<Attachment>(&rec)) {
-      attachment_indexes_.push_back({where.offset, where.length,
-                                     a->log_time, a->create_time, a->data.size(), a->name, a->media_type});
+      attachment_indexes_.push_back({where.offset, where.length, a->log_time, a->create_time, a->data.size(), a->name, a->media_type});
     } else if (auto* md = std::get_if<Metadata>(&rec)) {
       metadata_indexes_.push_back({where.offset, where.length, md->name});
     } else if (auto* st = std::get_if<Statistics>(&rec)) {
@@ -374,9 +393,12 @@ Status McapIndexedReader::ReadChunk(const ChunkIndex& index, std::vector<std::pa
   std::vector<std::string> problems;
   for (ChunkRecord& r : SplitChunk(*data, index.chunk_start_offset, &problems)) {
     if (!r.record.ok()) return r.record.status().WithContext(At(index.chunk_start_offset) + "chunk");
-    if (auto* s = std::get_if<Schema>(&*r.record)) schemas_[s->id] = *s;
-    else if (auto* c = std::get_if<Channel>(&*r.record)) channels_[c->id] = *c;
-    else if (auto* m = std::get_if<Message>(&*r.record)) messages->emplace_back(r.offset, std::move(*m));
+    if (auto* s = std::get_if<Schema>(&*r.record))
+      schemas_[s->id] = *s;
+    else if (auto* c = std::get_if<Channel>(&*r.record))
+      channels_[c->id] = *c;
+    else if (auto* m = std::get_if<Message>(&*r.record))
+      messages->emplace_back(r.offset, std::move(*m));
   }
   if (!problems.empty()) return DataLossError(problems.front());
   return Status::Ok();
@@ -400,16 +422,13 @@ Result<std::vector<MessageIndex>> McapIndexedReader::ReadMessageIndexes(const Ch
   return out;
 }
 
-Status McapIndexedReader::ReadMessages(const MessageFilter& filter,
-                                       const std::function<Status(const Channel&, const Message&)>& fn) const {
+Status McapIndexedReader::ReadMessages(const MessageFilter& filter, const std::function<Status(const Channel&, const Message&)>& fn) const {
   struct Pending {
     uint64_t log_time;
     uint64_t file_offset;  // Chunk offset (or message offset for loose messages).
     uint64_t inner_offset;
     Message message;
-    bool operator>(const Pending& o) const {
-      return std::tie(log_time, file_offset, inner_offset) > std::tie(o.log_time, o.file_offset, o.inner_offset);
-    }
+    bool operator>(const Pending& o) const { return std::tie(log_time, file_offset, inner_offset) > std::tie(o.log_time, o.file_offset, o.inner_offset); }
   };
   std::priority_queue<Pending, std::vector<Pending>, std::greater<Pending>> heap;
   auto wanted = [&](const Message& m) -> Result<bool> {

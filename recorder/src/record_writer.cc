@@ -143,15 +143,7 @@ bool RecordWriter::PushResult(size_t bytes, ResultFn write) {
 void RecordWriter::Run() {
   const auto flush_period = std::chrono::duration<double>(o_.flush_interval_s);
   auto last_flush = std::chrono::steady_clock::now();
-  const auto throttle_start = std::chrono::steady_clock::now();
-  uint64_t throttled_bytes = 0;
-  // The throttle (a slow disk): after `bytes` more, wait until the rate allows them.
-  const auto throttle = [&](size_t bytes) {
-    if (o_.throttle_mb_s <= 0) return;
-    throttled_bytes += bytes;
-    std::this_thread::sleep_until(throttle_start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                                       std::chrono::duration<double>(throttled_bytes / (o_.throttle_mb_s * 1e6))));
-  };
+  throttle_start_ = std::chrono::steady_clock::now();
   while (true) {
     std::deque<formats::FrameSet> sets;
     std::deque<Imu> imu;
@@ -171,78 +163,111 @@ void RecordWriter::Run() {
       s = file_->mcap().FlushChunk();
       last_flush = std::chrono::steady_clock::now();
     }
-    // IMU and frame sets in time order, so that the log's chunks stay time-ordered.
-    while (s.ok() && (!sets.empty() || !imu.empty())) {
-      const bool take_imu = !imu.empty() && (sets.empty() || imu.front().sample.t_ns <= sets.front().t_ns);
-      const int64_t t = take_imu ? imu.front().sample.t_ns : sets.front().t_ns;
-      if (file_start_ns_ < 0) file_start_ns_ = t;
-      const bool split = (o_.split_bytes > 0 && file_bytes_ >= o_.split_bytes) || (o_.split_s > 0 && (t - file_start_ns_) * 1e-9 >= o_.split_s);
-      if (split) {
-        s = CloseFile(nullptr);
-        if (s.ok()) s = Open();
-        if (!s.ok()) break;
-        file_start_ns_ = t;
-      }
-      if (take_imu) {
-        const Imu& m = imu.front();
-        s = file_->WriteImu(m.sample);
-        if (s.ok() && m.device_ns >= 0) s = file_->WriteTimeReference(kImuTimeReferenceTopic, m.sample.t_ns, m.device_ns, "flight_controller");
-        if (s.ok()) {
-          std::lock_guard<std::mutex> l(mu_);
-          ++stats_.imu_written;
-          stats_.bytes_written += 48;
-        }
-        file_bytes_ += 48;
-        imu.pop_front();
-      } else {
-        const size_t bytes = BytesOf(sets.front());
-        s = file_->WriteFrameSet(sets.front());
-        {
-          std::lock_guard<std::mutex> l(mu_);
-          stats_.queue_bytes -= bytes;
-          if (s.ok()) ++stats_.sets_written, stats_.bytes_written += bytes;
-        }
-        file_bytes_ += bytes;
-        sets.pop_front();
-        throttle(bytes);
-      }
-      // The watchdog, every 64 MB written.
-      if (s.ok() && file_bytes_ - bytes_at_space_check_ >= (64u << 20)) {
-        bytes_at_space_check_ = file_bytes_;
-        s = CheckFreeSpace();
-        if (!s.ok()) s = FailedPreconditionError(s.message() + ": recording stopped");
-      }
-    }
-    // Results as they came (their stamps lag the sensor data's by the pipeline's latency).
-    while (s.ok() && !results.empty()) {
-      s = results.front().write(file_.get());
-      std::lock_guard<std::mutex> l(mu_);
-      stats_.queue_bytes -= results.front().bytes;
-      if (s.ok()) ++stats_.results_written, stats_.bytes_written += results.front().bytes;
-      file_bytes_ += results.front().bytes;
-      results.pop_front();
-    }
+    if (s.ok()) s = WriteSensorData(&sets, &imu);
+    // Results after (their stamps lag the sensor data's by the pipeline's latency).
+    if (s.ok()) s = WriteResults(&results);
     if (!s.ok()) {
-      // Stop cleanly: what was written stays in a closed, valid file; the rest is counted.
-      std::lock_guard<std::mutex> l(mu_);
-      failed_ = true;
-      error_ = s;
-      stats_.stopped = s.message();
-      stats_.sets_dropped += sets.size() + sets_.size();
-      stats_.imu_dropped += imu.size() + imu_.size();
-      stats_.results_dropped += results.size() + results_.size();
-      stats_.queue_bytes = 0;
-      sets_.clear();
-      imu_.clear();
-      results_.clear();
+      Fail(s, sets.size(), imu.size(), results.size());
       break;
     }
   }
+  CloseWhenStopped();
+}
+
+void RecordWriter::Throttle(size_t bytes) {
+  if (o_.throttle_mb_s <= 0) return;
+  throttled_bytes_ += bytes;
+  std::this_thread::sleep_until(throttle_start_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                      std::chrono::duration<double>(throttled_bytes_ / (o_.throttle_mb_s * 1e6))));
+}
+
+Status RecordWriter::WriteSensorData(std::deque<formats::FrameSet>* sets, std::deque<Imu>* imu) {
+  Status s = Status::Ok();
+  while (s.ok() && (!sets->empty() || !imu->empty())) {
+    const bool take_imu = !imu->empty() && (sets->empty() || imu->front().sample.t_ns <= sets->front().t_ns);
+    const int64_t t = take_imu ? imu->front().sample.t_ns : sets->front().t_ns;
+    if (file_start_ns_ < 0) file_start_ns_ = t;
+    const bool split = (o_.split_bytes > 0 && file_bytes_ >= o_.split_bytes) || (o_.split_s > 0 && (t - file_start_ns_) * 1e-9 >= o_.split_s);
+    if (split) {
+      OMNI_RETURN_IF_ERROR(CloseFile(nullptr));
+      OMNI_RETURN_IF_ERROR(Open());
+      file_start_ns_ = t;
+    }
+    if (take_imu) {
+      s = WriteImu(imu->front());
+      imu->pop_front();
+    } else {
+      s = WriteSet(sets->front());
+      sets->pop_front();
+    }
+    if (s.ok() && file_bytes_ - bytes_at_space_check_ >= (64u << 20)) {
+      bytes_at_space_check_ = file_bytes_;
+      s = CheckFreeSpace();
+      if (!s.ok()) s = FailedPreconditionError(s.message() + ": recording stopped");
+    }
+  }
+  return s;
+}
+
+Status RecordWriter::WriteImu(const Imu& m) {
+  Status s = file_->WriteImu(m.sample);
+  if (s.ok() && m.device_ns >= 0) s = file_->WriteTimeReference(kImuTimeReferenceTopic, m.sample.t_ns, m.device_ns, "flight_controller");
+  if (s.ok()) {
+    std::lock_guard<std::mutex> l(mu_);
+    ++stats_.imu_written;
+    stats_.bytes_written += 48;
+  }
+  file_bytes_ += 48;
+  return s;
+}
+
+Status RecordWriter::WriteSet(const formats::FrameSet& set) {
+  const size_t bytes = BytesOf(set);
+  Status s = file_->WriteFrameSet(set);
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    stats_.queue_bytes -= bytes;
+    if (s.ok()) ++stats_.sets_written, stats_.bytes_written += bytes;
+  }
+  file_bytes_ += bytes;
+  Throttle(bytes);
+  return s;
+}
+
+Status RecordWriter::WriteResults(std::deque<PendingResult>* results) {
+  Status s = Status::Ok();
+  while (s.ok() && !results->empty()) {
+    s = results->front().write(file_.get());
+    std::lock_guard<std::mutex> l(mu_);
+    stats_.queue_bytes -= results->front().bytes;
+    if (s.ok()) ++stats_.results_written, stats_.bytes_written += results->front().bytes;
+    file_bytes_ += results->front().bytes;
+    results->pop_front();
+  }
+  return s;
+}
+
+// Stop cleanly: what was written stays in a closed, valid file; the rest is counted.
+void RecordWriter::Fail(const Status& s, size_t sets, size_t imu, size_t results) {
+  std::lock_guard<std::mutex> l(mu_);
+  failed_ = true;
+  error_ = s;
+  stats_.stopped = s.message();
+  stats_.sets_dropped += sets + sets_.size();
+  stats_.imu_dropped += imu + imu_.size();
+  stats_.results_dropped += results + results_.size();
+  stats_.queue_bytes = 0;
+  sets_.clear();
+  imu_.clear();
+  results_.clear();
+}
+
+// After a failure the file is closed when Stop comes (with the caller's summary); pushes are
+// refused and counted meanwhile.
+void RecordWriter::CloseWhenStopped() {
   MetadataFn make;
   RecordWriterStats now;
   {
-    // After a failure the file is closed when Stop comes (with the caller's summary); pushes are
-    // refused and counted meanwhile.
     std::unique_lock<std::mutex> l(mu_);
     cv_.wait(l, [&] { return stopping_; });
     make = final_metadata_;

@@ -270,9 +270,39 @@ void ReplayRig::RunReader() {
   }
 }
 
+struct ReplayRig::TimerState {
+  struct Delivery {
+    int64_t at;
+    CameraFrame frame;
+    bool operator>(const Delivery& o) const { return at > o.at; }
+  };
+  explicit TimerState(const ReplayRigOptions& o, int cameras) : rng(o.seed), jitter(-o.jitter_ms, o.jitter_ms), sequence(cameras, 0) {}
+  std::mt19937_64 rng;
+  std::uniform_real_distribution<double> jitter;
+  std::vector<uint32_t> sequence;  // Per camera: frames exposed (drops included).
+  std::priority_queue<Delivery, std::vector<Delivery>, std::greater<>> pending;
+};
+
+const ReplayFault* ReplayRig::FaultAt(ReplayFault::Kind kind, int cam, int64_t k) const {
+  using K = ReplayFault::Kind;
+  for (const ReplayFault& f : faults_) {
+    if (f.kind != kind || f.camera != cam) continue;
+    const bool hit = kind == K::kStop ? k >= f.edge : kind == K::kStall ? k >= f.edge && k < f.edge + f.count : k == f.edge;
+    if (hit) return &f;
+  }
+  return nullptr;
+}
+
+bool ReplayRig::InImuGap(int64_t grid_ns) const {
+  for (const ReplayFault& f : faults_) {
+    if (f.kind != ReplayFault::Kind::kImuGap) continue;
+    const int64_t from = f.edge * GridPeriodNs();
+    if (grid_ns >= from && grid_ns < from + static_cast<int64_t>(f.late_ms * 1e6)) return true;
+  }
+  return false;
+}
+
 void ReplayRig::RunTimer() {
-  std::mt19937_64 rng(o_.seed);
-  std::uniform_real_distribution<double> jitter(-o_.jitter_ms, o_.jitter_ms);
   // The edges come from the firmware's scheduler on the host clock: a timer woken too late
   // skips the pulse (as the real trigger does) instead of crowding the next one.
   {
@@ -284,34 +314,11 @@ void ReplayRig::RunTimer() {
   omk_trigger_scheduler sched{};
   omk_trigger_init(&sched, static_cast<uint64_t>((HostNowNs() + 100'000'000) / 1000), period_us, std::min<uint64_t>(1000, period_us / 2));
   sched.max_late_us = period_us / 4;
-  std::vector<uint32_t> sequence(num_cameras_, 0);  // Per camera: frames exposed (drops included).
-  struct Delivery {
-    int64_t at;
-    CameraFrame frame;
-    bool operator>(const Delivery& o) const { return at > o.at; }
-  };
-  std::priority_queue<Delivery, std::vector<Delivery>, std::greater<>> pending;
-  using K = ReplayFault::Kind;
-  const auto fault = [&](K kind, int cam, int64_t k) -> const ReplayFault* {
-    for (const ReplayFault& f : faults_) {
-      if (f.kind != kind || f.camera != cam) continue;
-      const bool hit = kind == K::kStop ? k >= f.edge : kind == K::kStall ? k >= f.edge && k < f.edge + f.count : k == f.edge;
-      if (hit) return &f;
-    }
-    return nullptr;
-  };
+  TimerState st(o_, num_cameras_);
   const int64_t grid0 = static_cast<int64_t>(sched.start_us) * 1000;  // The first edge; the IMU's timeline starts here.
-  const auto in_imu_gap = [&](int64_t grid_ns) {
-    for (const ReplayFault& f : faults_) {
-      if (f.kind != K::kImuGap) continue;
-      const int64_t from = f.edge * GridPeriodNs();
-      if (grid_ns >= from && grid_ns < from + static_cast<int64_t>(f.late_ms * 1e6)) return true;
-    }
-    return false;
-  };
   while (!stop_) {
     const int64_t due = static_cast<int64_t>(sched.start_us + static_cast<uint64_t>(sched.next_k) * sched.period_us) * 1000;
-    int64_t wake = pending.empty() ? due : std::min(due, pending.top().at);
+    int64_t wake = st.pending.empty() ? due : std::min(due, st.pending.top().at);
     {
       std::lock_guard<std::mutex> l(mu_);
       if (!imu_ahead_.empty()) wake = std::min(wake, grid0 + imu_ahead_.front().t_ns);
@@ -321,49 +328,12 @@ void ReplayRig::RunTimer() {
       SleepUntilNs(std::min(wake, now + 50'000'000));
       continue;
     }
-    // IMU samples and frames whose time has come.
-    {
-      std::lock_guard<std::mutex> l(mu_);
-      bool any = false;
-      while (!imu_ahead_.empty() && grid0 + imu_ahead_.front().t_ns <= now) {
-        formats::ImuSample m = imu_ahead_.front();
-        imu_ahead_.pop_front();
-        if (in_imu_gap(m.t_ns)) continue;  // Lost on the link.
-        m.t_ns += grid0;
-        imu_out_.push_back(m);
-        any = true;
-      }
-      if (any) imu_cv_.notify_all();
-    }
-    std::vector<CameraFrame> ready;
-    while (!pending.empty() && pending.top().at <= now) {
-      ready.push_back(std::move(const_cast<Delivery&>(pending.top()).frame));
-      pending.pop();
-    }
-    if (!ready.empty()) {
-      std::lock_guard<std::mutex> l(mu_);
-      for (CameraFrame& f : ready) delivered_.push_back(std::move(f));
-      frames_cv_.notify_all();
-    }
+    ServeDue(now, grid0, &st);
     if (now < due) continue;
     omk_trigger pulse{};
     if (!omk_trigger_poll(&sched, static_cast<uint64_t>(now / 1000), &pulse)) continue;  // Too late: skipped.
     const int64_t k = pulse.count;
-    // The edge: its set of images from the read-ahead (the sets of skipped edges are passed over,
-    // so images and IMU stay on one timeline).
-    formats::FrameSet set;
-    {
-      std::unique_lock<std::mutex> l(mu_);
-      for (;;) {
-        frames_cv_.wait_for(l, std::chrono::milliseconds(20), [&] { return stop_ || !sets_.empty() || !error_.empty(); });
-        if (sets_.empty() || sets_.front().index > k) break;  // Else the reader fell behind: the edge fires, the cameras have nothing.
-        const bool mine = sets_.front().index == k;
-        if (mine) set = std::move(sets_.front().set);
-        sets_.pop_front();
-        reader_cv_.notify_all();
-        if (mine) break;
-      }
-    }
+    formats::FrameSet set = TakeSet(k);
     // Stamped on the grid (the exposure starts with the edge; the timer's wake-up jitter is not the camera's).
     const int64_t edge_ns = grid0 + k * GridPeriodNs();
     {
@@ -372,19 +342,66 @@ void ReplayRig::RunTimer() {
       edges_cv_.notify_all();
     }
     ++edges_fired_;
-    for (int c = 0; c < num_cameras_; ++c) {
-      if (c >= static_cast<int>(set.images.size()) || !set.images[c] || fault(K::kStop, c, k)) continue;
-      const uint32_t seq = sequence[c]++;
-      if (fault(K::kDrop, c, k) || fault(K::kStall, c, k)) continue;  // Exposed, lost on the way: a sequence gap.
-      CameraFrame f;
-      f.camera = c;
-      f.sequence = seq;
-      f.stamp_ns = edge_ns + latency_ns_[c] + static_cast<int64_t>(jitter(rng) * 1e6);
-      f.image = std::move(*set.images[c]);
-      const ReplayFault* late = fault(K::kLate, c, k);
-      const int64_t at = f.stamp_ns + static_cast<int64_t>((o_.delivery_ms + (late ? late->late_ms : 0)) * 1e6);
-      pending.push({at, std::move(f)});
+    Expose(k, edge_ns, std::move(set), &st);
+  }
+}
+
+void ReplayRig::ServeDue(int64_t now, int64_t grid0, TimerState* st) {
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    bool any = false;
+    while (!imu_ahead_.empty() && grid0 + imu_ahead_.front().t_ns <= now) {
+      formats::ImuSample m = imu_ahead_.front();
+      imu_ahead_.pop_front();
+      if (InImuGap(m.t_ns)) continue;  // Lost on the link.
+      m.t_ns += grid0;
+      imu_out_.push_back(m);
+      any = true;
     }
+    if (any) imu_cv_.notify_all();
+  }
+  std::vector<CameraFrame> ready;
+  while (!st->pending.empty() && st->pending.top().at <= now) {
+    ready.push_back(std::move(const_cast<TimerState::Delivery&>(st->pending.top()).frame));
+    st->pending.pop();
+  }
+  if (!ready.empty()) {
+    std::lock_guard<std::mutex> l(mu_);
+    for (CameraFrame& f : ready) delivered_.push_back(std::move(f));
+    frames_cv_.notify_all();
+  }
+}
+
+// The sets of skipped edges are passed over, so images and IMU stay on one timeline.
+formats::FrameSet ReplayRig::TakeSet(int64_t k) {
+  formats::FrameSet set;
+  std::unique_lock<std::mutex> l(mu_);
+  for (;;) {
+    frames_cv_.wait_for(l, std::chrono::milliseconds(20), [&] { return stop_ || !sets_.empty() || !error_.empty(); });
+    if (sets_.empty() || sets_.front().index > k) break;  // Else the reader fell behind: the edge fires, the cameras have nothing.
+    const bool mine = sets_.front().index == k;
+    if (mine) set = std::move(sets_.front().set);
+    sets_.pop_front();
+    reader_cv_.notify_all();
+    if (mine) break;
+  }
+  return set;
+}
+
+void ReplayRig::Expose(int64_t k, int64_t edge_ns, formats::FrameSet set, TimerState* st) {
+  using K = ReplayFault::Kind;
+  for (int c = 0; c < num_cameras_; ++c) {
+    if (c >= static_cast<int>(set.images.size()) || !set.images[c] || FaultAt(K::kStop, c, k)) continue;
+    const uint32_t seq = st->sequence[c]++;
+    if (FaultAt(K::kDrop, c, k) || FaultAt(K::kStall, c, k)) continue;  // Exposed, lost on the way: a sequence gap.
+    CameraFrame f;
+    f.camera = c;
+    f.sequence = seq;
+    f.stamp_ns = edge_ns + latency_ns_[c] + static_cast<int64_t>(st->jitter(st->rng) * 1e6);
+    f.image = std::move(*set.images[c]);
+    const ReplayFault* late = FaultAt(K::kLate, c, k);
+    const int64_t at = f.stamp_ns + static_cast<int64_t>((o_.delivery_ms + (late ? late->late_ms : 0)) * 1e6);
+    st->pending.push({at, std::move(f)});
   }
 }
 

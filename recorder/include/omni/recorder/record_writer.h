@@ -7,6 +7,7 @@
 // (NAME_001.mcap, ...); a disk-space watchdog stops writing cleanly (file closed, valid) before
 // the disk is full.
 #include <algorithm>
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
@@ -115,7 +116,19 @@ class RecordWriter {
 
  private:
   RecordWriter(const Rig& rig, const RecordWriterOptions& o) : rig_(rig), o_(o) {}
-  void Run();
+  void Run();  // The writer thread: drains the queues into the file until Stop.
+  struct Imu;
+  struct PendingResult;
+  // IMU and frame sets in time order (so that the log's chunks stay time-ordered), splitting the
+  // file where asked, the free-space watchdog every 64 MB.
+  Status WriteSensorData(std::deque<formats::FrameSet>* sets, std::deque<Imu>* imu);
+  Status WriteImu(const Imu& m);
+  Status WriteSet(const formats::FrameSet& set);
+  Status WriteResults(std::deque<PendingResult>* results);  // As they came.
+  // After a failure: what is queued is counted as dropped, pushes are refused from now on.
+  void Fail(const Status& s, size_t sets, size_t imu, size_t results);
+  void Throttle(size_t bytes);  // A slow disk (throttle_mb_s): waits until the rate allows `bytes` more.
+  void CloseWhenStopped();      // The file closed with the caller's final metadata.
   // Queues `item` against the byte budget (sets and results share it); false: dropped, counted
   // in *dropped.
   template <typename T>
@@ -146,6 +159,8 @@ class RecordWriter {
   int64_t file_start_ns_ = -1;
   uint64_t file_bytes_ = 0;
   uint64_t bytes_at_space_check_ = 0;  // file_bytes_ at the last free-space check.
+  std::chrono::steady_clock::time_point throttle_start_;
+  uint64_t throttled_bytes_ = 0;
   MetadataFn final_metadata_;
   std::thread thread_;
 };

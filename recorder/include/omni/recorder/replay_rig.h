@@ -76,7 +76,15 @@ class ReplayRig {
   void StartOnce();
   void StopAll();
   void RunReader();
+  // The timer thread: edges on the grid, each edge's images delivered after their latency, the
+  // IMU samples at their time.
+  struct TimerState;
   void RunTimer();
+  void ServeDue(int64_t now, int64_t grid0, TimerState* st);                       // IMU samples and frames whose time has come.
+  formats::FrameSet TakeSet(int64_t k);                                            // Edge k's set from the read-ahead (empty if the reader fell behind).
+  void Expose(int64_t k, int64_t edge_ns, formats::FrameSet set, TimerState* st);  // The cameras' frames of edge k, to deliver.
+  const ReplayFault* FaultAt(ReplayFault::Kind kind, int camera, int64_t k) const;
+  bool InImuGap(int64_t grid_ns) const;
   // A face's Wait: up to timeout_ms for `queue` to fill (or the rig to fail), then all of it to *out.
   template <typename T>
   Status Drain(std::condition_variable& cv, std::deque<T>& queue, int timeout_ms, std::vector<T>* out);
