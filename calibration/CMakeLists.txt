@@ -6,6 +6,7 @@ omni_add_library(calibration
   SOURCES
     src/detections.cc
     src/detector.cc
+    src/error_stats.cc
     src/extrinsics.cc
     src/homography.cc
     src/imu_calibration.cc

@@ -37,7 +37,7 @@ namespace {
 struct CalibArgs {
   std::string log, target, imu, out, models = "omni-radtan", cameras, from;
   int threads = 0, every = 1;
-  bool no_completion = false;
+  bool no_completion = false, no_time_offset = false, hold_intrinsics = false;
 };
 
 void AddCalibOptions(CLI::App* cmd, CalibArgs* a, bool full) {
@@ -54,6 +54,9 @@ void AddCalibOptions(CLI::App* cmd, CalibArgs* a, bool full) {
   cmd->add_option("--models", a->models,
                   "camera model for all cameras, or one per camera, comma-separated: omni-radtan, ds, eucm, pinhole-equi, pinhole-radtan")
       ->capture_default_str();
+  cmd->add_flag("--no-time-offset", a->no_time_offset,
+                "hold the camera-IMU time offset at 0 (Kalibr's --no-time-calibration; a warning where the cross-correlation disagrees)");
+  cmd->add_flag("--hold-intrinsics", a->hold_intrinsics, "keep each camera's intrinsics from the intrinsics stage in the joint extrinsics adjustment");
   cmd->add_option("--from", a->from, "rerun from this stage: detect, intrinsics, extrinsics or imu (the earlier ones are read back)");
 }
 
@@ -75,6 +78,8 @@ Result<calibration::RigCalibrationOptions> ToOptions(const CalibArgs& a) {
   o.intrinsics.threads = o.extrinsics.threads = o.imu.threads = solver_threads;
   o.detect.every_nth = a.every;
   o.detect.detector.complete_grid = !a.no_completion;
+  o.imu.estimate_time_offset = !a.no_time_offset;
+  o.extrinsics.refine_intrinsics = !a.hold_intrinsics;
   OMNI_ASSIGN_OR_RETURN(std::vector<std::string> cams, SplitList(a.cameras));
   for (const std::string& c : cams) {
     char* end = nullptr;

@@ -9,6 +9,8 @@
 #include <memory>
 #include <optional>
 #include <queue>
+#include <set>
+#include <tuple>
 
 #include "omni/calibration/intrinsics.h"
 #include "reprojection.h"
@@ -25,6 +27,10 @@ using internal::WithMath;
 double AngleDeg(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
   return 2.0 * std::asin(std::min(1.0, (a.conjugate() * b).vec().norm())) * 180.0 / M_PI;
 }
+
+// Corners that the starting poses project farther off are not in the joint adjustment (a
+// mismatched corner or a bad start), nor in its figures.
+constexpr double kStartGatePx = 10.0;
 
 double Median(std::vector<double> v) {
   if (v.empty()) return 0;
@@ -79,7 +85,7 @@ ViewPoses TargetPoses(const CalibrationTarget& target, const RecordingDetections
   ViewPoses pose(E, std::vector<std::optional<SE3>>(F));
   for (size_t e = 0; e < E; ++e) {
     for (size_t f = 0; f < F; ++f) {
-      if (det.views[e][f].ids.size() < 12) continue;
+      if (det.views[e][f].ids.size() < kMinPoseCorners) continue;
       double rms = 0;
       Result<SE3> T = EstimateTargetPose(target, det.views[e][f], *models[e], &rms);
       if (T.ok() && rms <= max_view_rms_px) pose[e][f] = *T;
@@ -178,6 +184,7 @@ class JointAdjustment {
     for (size_t e = 0; e < models.size(); ++e) cam_[e] = ToBlock(T_e_0[e]);
     ceres::Problem::Options po;
     po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    po.enable_fast_removal = true;  // The outlier pass removes blocks.
     problem_ = std::make_unique<ceres::Problem>(po);
   }
 
@@ -201,9 +208,8 @@ class JointAdjustment {
           using Math = decltype(math);
           for (size_t j = 0; j < v.ids.size(); ++j) {
             Eigen::Vector2d uv;
-            if (!ProjectOnly<Math>(k_[e].data(), T_e_t * target_.Point(v.ids[j]), &uv) || (uv - v.corners[j]).norm() > 10.0) continue;
-            problem_->AddResidualBlock(new RigCornerCost<Math>(target_.Point(v.ids[j]), v.corners[j]), new ceres::HuberLoss(o.huber_px), k_[e].data(),
-                                       cam_[e].data(), tgt_[f].data());
+            if (!ProjectOnly<Math>(k_[e].data(), T_e_t * target_.Point(v.ids[j]), &uv) || (uv - v.corners[j]).norm() > kStartGatePx) continue;
+            corners_.push_back({AddCornerBlock<Math>(e, f, j, o.huber_px), e, f, j});
             ++residual_count[e];
           }
           return Status::Ok();
@@ -233,10 +239,57 @@ class JointAdjustment {
     return Status::Ok();
   }
 
-  // The refined models and poses, each camera's reprojection rms over the corners within 10 px
-  // (as in the adjustment).
+  // The corners' reprojection errors in the adjustment now.
+  ErrorStats Errors() const {
+    std::vector<double> e;
+    for (const Corner& c : corners_) {
+      if (c.id) e.push_back(Length(c.id));
+    }
+    return ErrorStatsOf(std::move(e));
+  }
+
+  // The outlier pass after the solve: the corners farther off than OutlierCornerLimit (of the
+  // errors in the adjustment) left out, the solve again; then every corner of the start gate
+  // judged again at the new solution (a corner the outliers pulled away comes back, one they hid
+  // goes), until the set holds (at most 3 rounds). The count left out.
+  Result<int> LeaveOutOutliers(const ExtrinsicsOptions& o) {
+    for (int round = 0; round < 3; ++round) {
+      std::vector<double> errors(corners_.size()), in;
+      for (size_t i = 0; i < corners_.size(); ++i) {
+        errors[i] = ErrorAtSolution(corners_[i]);
+        if (corners_[i].id) in.push_back(errors[i]);
+      }
+      const double limit = OutlierCornerLimit(in, o.outlier_corner_px);
+      bool changed = false;
+      for (size_t i = 0; i < corners_.size(); ++i) {
+        Corner& c = corners_[i];
+        const bool keep = errors[i] <= limit;
+        if (keep == (c.id != nullptr)) continue;
+        changed = true;
+        if (!keep) {
+          problem_->RemoveResidualBlock(c.id);
+          c.id = nullptr;
+        } else {
+          OMNI_RETURN_IF_ERROR(WithMath(models_[c.entry]->type(), [&](auto math) -> Status {
+            c.id = AddCornerBlock<decltype(math)>(c.entry, c.frame, c.corner, o.huber_px);
+            return Status::Ok();
+          }));
+        }
+      }
+      if (!changed) break;
+      OMNI_RETURN_IF_ERROR(Solve(o));
+    }
+    return static_cast<int>(std::count_if(corners_.begin(), corners_.end(), [](const Corner& c) { return c.id == nullptr; }));
+  }
+
+  // The refined models and poses, each camera's reprojection rms over the corners within the start
+  // gate (as in the adjustment) and not left out.
   Status Finish(ExtrinsicsResult* result) const {
     const size_t E = models_.size();
+    std::set<std::tuple<size_t, size_t, size_t>> left_out;  // (entry, frame set, corner index).
+    for (const Corner& c : corners_) {
+      if (!c.id) left_out.insert({c.entry, c.frame, c.corner});
+    }
     result->frame_sets_used = static_cast<int>(frames_.size());
     result->camera_rms_px.assign(E, 0);
     result->camera_corners.assign(E, 0);
@@ -255,7 +308,7 @@ class JointAdjustment {
           Eigen::Vector2d uv;
           if (!m->Project(T_e_t * target_.Point(v.ids[j]), &uv)) continue;
           const double err = (uv - v.corners[j]).norm();
-          if (err > 10.0) continue;
+          if (err > kStartGatePx || left_out.count({e, f, j})) continue;
           s2 += err * err;
           ++n;
         }
@@ -275,7 +328,37 @@ class JointAdjustment {
   const RecordingDetections& det_;
   const std::vector<const CameraModel*>& models_;
   const ViewPoses& pose_;
+  struct Corner {
+    ceres::ResidualBlockId id;  // nullptr: left out.
+    size_t entry, frame, corner;
+  };
+  template <typename Math>
+  ceres::ResidualBlockId AddCornerBlock(size_t e, size_t f, size_t j, double huber_px) {
+    const TargetObservation& v = det_.views[e][f];
+    return problem_->AddResidualBlock(new RigCornerCost<Math>(target_.Point(v.ids[j]), v.corners[j]), new ceres::HuberLoss(huber_px), k_[e].data(),
+                                      cam_[e].data(), tgt_[f].data());
+  }
+  double Length(ceres::ResidualBlockId id) const {
+    double r[2];
+    problem_->EvaluateResidualBlock(id, false, nullptr, r, nullptr);
+    return std::hypot(r[0], r[1]);
+  }
+  // A corner's error at the current parameters, in the adjustment or not (infinite where it does
+  // not project).
+  double ErrorAtSolution(const Corner& c) const {
+    if (c.id) return Length(c.id);
+    const TargetObservation& v = det_.views[c.entry][c.frame];
+    const SE3 T_e_t = FromBlock(cam_[c.entry].data()) * FromBlock(tgt_[c.frame].data());
+    double err = std::numeric_limits<double>::infinity();
+    (void)WithMath(models_[c.entry]->type(), [&](auto math) -> Status {
+      Eigen::Vector2d uv;
+      if (ProjectOnly<decltype(math)>(k_[c.entry].data(), T_e_t * target_.Point(v.ids[c.corner]), &uv)) err = (uv - v.corners[c.corner]).norm();
+      return Status::Ok();
+    });
+    return err;
+  }
   const std::vector<size_t> frames_;
+  std::vector<Corner> corners_;  // Every corner of the start gate.
   std::vector<Eigen::VectorXd> k_;
   std::vector<std::array<double, 7>> cam_, tgt_;
   PoseManifold manifold_;
@@ -286,13 +369,16 @@ class JointAdjustment {
 
 Status ExtrinsicsOptions::Validate() const {
   if (max_frame_sets < 3 || min_shared_views < 1) return InvalidArgumentError("max_frame_sets >= 3 and min_shared_views >= 1");
-  if (!(max_view_rms_px > 0) || !(huber_px > 0)) return InvalidArgumentError("max_view_rms_px and huber_px must be positive");
+  if (!(max_view_rms_px > 0) || !(huber_px > 0) || !(outlier_corner_px > 0)) {
+    return InvalidArgumentError("max_view_rms_px, huber_px and outlier_corner_px must be positive");
+  }
   if (max_iterations < 1 || threads < 1) return InvalidArgumentError("max_iterations and threads must be >= 1");
   return Status::Ok();
 }
 
 std::string ExtrinsicsResult::BriefReport() const {
   std::string s = fmt::format("joint adjustment: rms {:.3f} px over {} frame sets\n", rms_px, frame_sets_used);
+  s += fmt::format("  corner errors before: {} px; after: {} px; {} outlier corners left out\n", before.Brief(3), after.Brief(3), outlier_corners);
   for (size_t e = 0; e < cameras.size(); ++e) {
     const SE3 T_c0_c = T_cam_cam0[e].Inverse();
     s += fmt::format("  cam{}: rms {:.3f} px ({} corners), at [{:.4f} {:.4f} {:.4f}] m in cam{}\n", cameras[e], camera_rms_px[e], camera_corners[e],
@@ -318,7 +404,12 @@ Result<ExtrinsicsResult> CalibrateExtrinsics(const CalibrationTarget& target, co
   OMNI_ASSIGN_OR_RETURN(const std::vector<SE3> T_e_0, SpanningTree(det, result.links, consensus, o.min_shared_views));
   JointAdjustment adjustment(target, det, models, pose, T_e_0, SelectFrameSets(pose, det.t_ns.size(), static_cast<size_t>(o.max_frame_sets)));
   OMNI_RETURN_IF_ERROR(adjustment.Build(o, T_e_0));
+  result.before = adjustment.Errors();
   OMNI_RETURN_IF_ERROR(adjustment.Solve(o));
+  // The outlier pass after the solve: corners the joint adjustment cannot fit (the intrinsics'
+  // pass saw each camera alone), then the solve again without them.
+  OMNI_ASSIGN_OR_RETURN(result.outlier_corners, adjustment.LeaveOutOutliers(o));
+  result.after = adjustment.Errors();
   OMNI_RETURN_IF_ERROR(adjustment.Finish(&result));
   return result;
 }

@@ -136,8 +136,8 @@ struct AccelCost {
 template <typename Math>
 struct SplineCornerCost {
   SplineCornerCost(const SplineLayout& l, int segment, double t_cam, const Eigen::VectorXd& k, const SE3& T_e_c0, const Eigen::Vector3d& P,
-                   const Eigen::Vector2d& uv)
-      : l_(l), segment_(segment), t_(t_cam), k_(k), T_e_c0_(T_e_c0), P_(P), uv_(uv) {}
+                   const Eigen::Vector2d& uv, double sigma_px)
+      : l_(l), segment_(segment), t_(t_cam), k_(k), T_e_c0_(T_e_c0), P_(P), uv_(uv), s_(1.0 / sigma_px) {}
   template <typename T>
   bool operator()(const T* q0, const T* q1, const T* q2, const T* q3, const T* p0, const T* p1, const T* p2, const T* p3, const T* ext, const T* d,
                   T* r) const {
@@ -159,8 +159,8 @@ struct SplineCornerCost {
                        static_cast<Eigen::Matrix<T, 2, Math::kNumParams>*>(nullptr))) {
       return false;
     }
-    r[0] = uv.x() - T(uv_.x());
-    r[1] = uv.y() - T(uv_.y());
+    r[0] = (uv.x() - T(uv_.x())) * T(s_);
+    r[1] = (uv.y() - T(uv_.y())) * T(s_);
     return true;
   }
   SplineLayout l_;
@@ -170,6 +170,7 @@ struct SplineCornerCost {
   SE3 T_e_c0_;
   Eigen::Vector3d P_;
   Eigen::Vector2d uv_;
+  double s_;  // 1 / sigma (px).
 };
 
 // Linear interpolation of a sampled signal at t (false outside it).
@@ -204,7 +205,7 @@ Result<RigMotion> RigMotionFromTarget(const CalibrationTarget& target, const Rec
   for (size_t f = 0; f < det.t_ns.size(); ++f) {
     size_t best = E;
     for (size_t e = 0; e < E; ++e) {
-      if (det.views[e][f].ids.size() >= 12 && (best == E || det.views[e][f].ids.size() > det.views[best][f].ids.size())) best = e;
+      if (det.views[e][f].ids.size() >= kMinPoseCorners && (best == E || det.views[e][f].ids.size() > det.views[best][f].ids.size())) best = e;
     }
     if (best == E) continue;
     double rms = 0;
@@ -223,17 +224,30 @@ Result<RigMotion> RigMotionFromTarget(const CalibrationTarget& target, const Rec
 struct AngularSpeeds {
   std::vector<double> t, norm;
   std::vector<Eigen::Vector3d> w;
+  std::vector<double> dt;  // The cameras': the interval each velocity is the mean over.
 };
 
-AngularSpeeds CameraAngularVelocities(const RigMotion& m) {
+// The median spacing of the detections' frame sets (s): 0.05 for a 20 Hz recording.
+double FrameInterval(const RecordingDetections& det) {
+  std::vector<double> d;
+  for (size_t f = 1; f < det.t_ns.size(); ++f) d.push_back((det.t_ns[f] - det.t_ns[f - 1]) * 1e-9);
+  if (d.empty()) return 0.05;
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  return d[d.size() / 2];
+}
+
+// Between poses at most 2.2 frame intervals apart (a pose or two missing is fine; a long gap
+// would alias the rotation).
+AngularSpeeds CameraAngularVelocities(const RigMotion& m, double frame_interval_s) {
   AngularSpeeds a;
   for (size_t i = 0; i + 1 < m.t.size(); ++i) {
     const double dt = m.t[i + 1] - m.t[i];
-    if (dt <= 0 || dt > 0.11) continue;
+    if (dt <= 0 || dt > 2.2 * frame_interval_s) continue;
     const Eigen::Vector3d w = LogQ<double>(m.T_target_c0[i].so3().conjugate() * m.T_target_c0[i + 1].so3()) / dt;
     a.t.push_back(0.5 * (m.t[i] + m.t[i + 1]));
     a.w.push_back(w);
     a.norm.push_back(w.norm());
+    a.dt.push_back(dt);
   }
   return a;
 }
@@ -288,7 +302,7 @@ Result<double> CrossCorrelateTimeOffset(const AngularSpeeds& cams, const Angular
 }
 
 // 3. The rotation camera 0 <- IMU: Horn / Kabsch on the cameras' angular velocities paired with
-// the gyroscope's averaged over the camera interval around them.
+// the gyroscope's averaged over the same interval.
 Eigen::Quaterniond CameraImuRotation(const AngularSpeeds& cams, const AngularSpeeds& gyro, const std::vector<formats::ImuSample>& imu, double tau) {
   const std::vector<double>& gi_t = gyro.t;
   Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
@@ -298,8 +312,9 @@ Eigen::Quaterniond CameraImuRotation(const AngularSpeeds& cams, const AngularSpe
     if (j == 0 || j >= imu.size()) continue;
     Eigen::Vector3d g = Eigen::Vector3d::Zero();
     int n = 0;
-    for (size_t k = j; k > 0 && gi_t[k] > t - 0.025; --k) g += imu[k].gyro, ++n;
-    for (size_t k = j + 1; k < imu.size() && gi_t[k] < t + 0.025; ++k) g += imu[k].gyro, ++n;
+    const double half = 0.5 * cams.dt[i];
+    for (size_t k = j; k > 0 && gi_t[k] > t - half; --k) g += imu[k].gyro, ++n;
+    for (size_t k = j + 1; k < imu.size() && gi_t[k] < t + half; ++k) g += imu[k].gyro, ++n;
     if (n == 0) continue;
     H += cams.w[i] * (g / n).transpose();
   }
@@ -308,12 +323,6 @@ Eigen::Quaterniond CameraImuRotation(const AngularSpeeds& cams, const AngularSpe
   D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
   return Eigen::Quaterniond(Eigen::Matrix3d(svd.matrixU() * D * svd.matrixV().transpose()));
 }
-
-// The root mean square of one kind of residual block.
-struct KindRms {
-  double rms = 0;
-  int blocks = 0;
-};
 
 // 4.-5. The joint estimate over a spline of the IMU's pose: its parameters, its residual blocks
 // kept per kind, its solve.
@@ -388,21 +397,24 @@ class ImuSplineProblem {
   // only corners that project at the start. Returns the frame sets used.
   // (Tested: 24, 48 and 96 corners give the same extrinsics to 0.1 mm; the IMU decides the lever arm.)
   Result<int> AddCornerResiduals(const CalibrationTarget& target, const RecordingDetections& det, const std::vector<const CameraModel*>& models,
-                                 const std::vector<SE3>& T_cam_cam0, const RigMotion& motion, const ImuCalibrationOptions& o) {
+                                 const std::vector<SE3>& T_cam_cam0, const RigMotion& motion, double camera_rate_hz, const ImuCalibrationOptions& o) {
     constexpr size_t kMaxCorners = 48;
+    // The spline's first poses are interpolated between target poses: a wide gate at the start.
+    constexpr double kStartGatePx = 50.0;
+    corner_sigma_ = o.corner_sigma_px;
     const double tau = d_[0];
     int frames_used = 0;
     double last_t = -1e9;
     const double margin = o.max_time_offset_s + layout_.dt;
     for (size_t f = 0; f < det.t_ns.size(); ++f) {
       const double t_cam = det.t_ns[f] * 1e-9;
-      if (t_cam - last_t < 1.0 / o.camera_rate_hz - 1e-6) continue;
+      if (t_cam - last_t < 1.0 / camera_rate_hz - 1e-6) continue;
       if (t_cam + tau < layout_.t0 + margin || t_cam + tau >= layout_.end() - margin) continue;
       bool any = false;
       const int seg = layout_.Segment(t_cam + tau);
       for (size_t e = 0; e < det.cameras.size(); ++e) {
         const TargetObservation& v = det.views[e][f];
-        if (v.ids.size() < 12) continue;
+        if (v.ids.size() < kMinPoseCorners) continue;
         OMNI_RETURN_IF_ERROR(WithMath(models[e]->type(), [&](auto math) -> Status {
           using Math = decltype(math);
           const size_t n = std::min<size_t>(kMaxCorners, v.ids.size());
@@ -410,9 +422,9 @@ class ImuSplineProblem {
           for (size_t jj = 0; jj < n; ++jj) {
             const size_t j = jj * v.ids.size() / n;
             if (!internal::ProjectsWithMargin<Math>(models[e]->params().data(), T_e_target * target.Point(v.ids[j]), 0.05)) continue;
-            any |= AddCorner(new ceres::AutoDiffCostFunction<SplineCornerCost<Math>, 2, 4, 4, 4, 4, 3, 3, 3, 3, 7, 1>(
-                                 new SplineCornerCost<Math>(layout_, seg, t_cam, models[e]->params(), T_cam_cam0[e], target.Point(v.ids[j]), v.corners[j])),
-                             seg, o.huber_px);
+            any |= AddCorner(new ceres::AutoDiffCostFunction<SplineCornerCost<Math>, 2, 4, 4, 4, 4, 3, 3, 3, 3, 7, 1>(new SplineCornerCost<Math>(
+                                 layout_, seg, t_cam, models[e]->params(), T_cam_cam0[e], target.Point(v.ids[j]), v.corners[j], o.corner_sigma_px)),
+                             seg, o.huber_px / o.corner_sigma_px, kStartGatePx / o.corner_sigma_px);
           }
           return Status::Ok();
         }));
@@ -436,27 +448,67 @@ class ImuSplineProblem {
     return Status::Ok();
   }
 
-  // The residual figures of one kind: rms per residual in its own unit (px, rad/s, m/s^2).
-  KindRms Rms(const std::vector<ceres::ResidualBlockId>& ids, int dims, double unit) const {
-    KindRms k;
-    double sum = 0;
+  // The lengths of one kind's residuals in their unit (the IMU's are weighted by 1 / sigma).
+  std::vector<double> Lengths(const std::vector<ceres::ResidualBlockId>& ids, int dims, double unit) const {
+    std::vector<double> out;
     for (ceres::ResidualBlockId id : ids) {
       double r[3];
       problem_->EvaluateResidualBlock(id, false, nullptr, r, nullptr);
-      if (dims == 2) {
-        sum += r[0] * r[0] + r[1] * r[1];
-      } else {
-        for (int i = 0; i < dims; ++i) sum += r[i] * r[i] * unit * unit;
-      }
-      ++k.blocks;
+      double n2 = 0;
+      for (int i = 0; i < dims; ++i) n2 += r[i] * r[i];
+      out.push_back(std::sqrt(n2) * unit);
     }
-    k.rms = k.blocks ? std::sqrt(sum / (dims == 2 ? k.blocks : dims * k.blocks)) : 0;
-    return k;
+    return out;
   }
-  void Figures(ImuCalibrationResult* r) const {
-    r->reprojection_rms_px = Rms(corners_, 2, 1.0).rms;
-    r->gyro_rms = Rms(gyro_, 3, sg_).rms;
-    r->accel_rms = Rms(accel_, 3, sa_).rms;
+
+  // Each kind's errors now, in its unit.
+  ImuCalibrationResult::Errors Errors() const {
+    return {ErrorStatsOf(Lengths(corners_, 2, corner_sigma_)), ErrorStatsOf(Lengths(gyro_, 3, sg_)), ErrorStatsOf(Lengths(accel_, 3, sa_))};
+  }
+
+  // The corners farther off than OutlierCornerLimit left out; the count.
+  int LeaveOutOutliers(double min_px) {
+    const std::vector<double> errors = Lengths(corners_, 2, corner_sigma_);
+    const double limit = OutlierCornerLimit(errors, min_px);
+    std::vector<ceres::ResidualBlockId> kept;
+    for (size_t i = 0; i < corners_.size(); ++i) {
+      if (errors[i] > limit) {
+        problem_->RemoveResidualBlock(corners_[i]);
+      } else {
+        kept.push_back(corners_[i]);
+      }
+    }
+    const int n = static_cast<int>(corners_.size() - kept.size());
+    corners_ = std::move(kept);
+    return n;
+  }
+
+  void HoldTimeOffset() {
+    if (problem_->HasParameterBlock(d_.data())) problem_->SetParameterBlockConstant(d_.data());
+  }
+
+  // Standard deviations of T_cam0_imu (translation m, rotation deg: the tangent's delta is half
+  // the angle) and of the offset from the covariance at the solution; false where Ceres finds the
+  // problem rank-deficient.
+  bool Covariance(int threads, bool offset_estimated, ImuCalibrationResult* r) {
+    ceres::Covariance::Options co;
+    co.num_threads = threads;
+    ceres::Covariance cov(co);
+    std::vector<std::pair<const double*, const double*>> blocks = {{ext_.data(), ext_.data()}};
+    if (offset_estimated) blocks.emplace_back(d_.data(), d_.data());
+    if (!cov.Compute(blocks, problem_.get())) return false;
+    Eigen::Matrix<double, 6, 6, Eigen::RowMajor> C;
+    if (!cov.GetCovarianceBlockInTangentSpace(ext_.data(), ext_.data(), C.data())) return false;
+    for (int i = 0; i < 3; ++i) {
+      r->translation_std_m[i] = std::sqrt(std::max(0.0, C(i, i)));
+      r->rotation_std_deg[i] = 2 * std::sqrt(std::max(0.0, C(3 + i, 3 + i))) * 180 / M_PI;
+    }
+    if (offset_estimated) {
+      double var = 0;
+      if (!cov.GetCovarianceBlock(d_.data(), d_.data(), &var)) return false;
+      r->time_offset_std_s = std::sqrt(std::max(0.0, var));
+    }
+    return true;
   }
 
   SE3 T_cam0_imu() const { return FromBlock(ext_.data()); }
@@ -466,16 +518,16 @@ class ImuSplineProblem {
   Eigen::Vector3d accel_bias() const { return Eigen::Vector3d(ba_[0], ba_[1], ba_[2]); }
 
  private:
-  // Adds a corner's cost if it evaluates within 50 px at the start (else deletes it).
-  bool AddCorner(ceres::CostFunction* cost, int seg, double huber_px) {
+  // Adds a corner's cost if it evaluates within `gate` (residual units) at the start (else deletes it).
+  bool AddCorner(ceres::CostFunction* cost, int seg, double huber, double gate) {
     double r[2];
     const double* params[] = {cq_[seg].data(),     cq_[seg + 1].data(), cq_[seg + 2].data(), cq_[seg + 3].data(), cp_[seg].data(),
                               cp_[seg + 1].data(), cp_[seg + 2].data(), cp_[seg + 3].data(), ext_.data(),         d_.data()};
-    if (!cost->Evaluate(params, r, nullptr) || std::hypot(r[0], r[1]) > 50.0) {
+    if (!cost->Evaluate(params, r, nullptr) || std::hypot(r[0], r[1]) > gate) {
       delete cost;
       return false;
     }
-    corners_.push_back(problem_->AddResidualBlock(cost, new ceres::HuberLoss(huber_px), cq_[seg].data(), cq_[seg + 1].data(), cq_[seg + 2].data(),
+    corners_.push_back(problem_->AddResidualBlock(cost, new ceres::HuberLoss(huber), cq_[seg].data(), cq_[seg + 1].data(), cq_[seg + 2].data(),
                                                   cq_[seg + 3].data(), cp_[seg].data(), cp_[seg + 1].data(), cp_[seg + 2].data(), cp_[seg + 3].data(),
                                                   ext_.data(), d_.data()));
     return true;
@@ -488,7 +540,7 @@ class ImuSplineProblem {
   std::array<double, 3> g_ = {0, 0, -9.81}, bg_ = {0, 0, 0}, ba_ = {0, 0, 0};
   std::array<double, 7> ext_;
   std::array<double, 1> d_;
-  double sg_ = 1, sa_ = 1;
+  double sg_ = 1, sa_ = 1, corner_sigma_ = 1;
   ceres::EigenQuaternionManifold qman_;
   PoseManifold pose_man_;
   ceres::SphereManifold<3> sphere_;
@@ -501,19 +553,33 @@ class ImuSplineProblem {
 Status ImuCalibrationOptions::Validate() const {
   if (!(max_time_offset_s >= 0 && max_time_offset_s <= 1)) return InvalidArgumentError("max_time_offset_s must be in [0, 1]");
   if (!(knot_spacing_s >= 0.005 && knot_spacing_s <= 0.5)) return InvalidArgumentError("knot_spacing_s must be in [0.005, 0.5]");
-  if (!(camera_rate_hz > 0) || !(huber_px > 0)) return InvalidArgumentError("camera_rate_hz and huber_px must be positive");
+  if (!(camera_rate_hz >= 0)) return InvalidArgumentError("camera_rate_hz must be >= 0 (0: half the frame-set rate)");
+  if (!(huber_px > 0) || !(outlier_corner_px > 0) || !(corner_sigma_px > 0)) {
+    return InvalidArgumentError("huber_px, outlier_corner_px and corner_sigma_px must be positive");
+  }
   if (max_iterations < 1 || threads < 1) return InvalidArgumentError("max_iterations and threads must be >= 1");
   return Status::Ok();
 }
 
 std::string ImuCalibrationResult::BriefReport() const {
   const SE3 T_imu_cam0 = T_cam0_imu.Inverse();
-  return fmt::format(
+  std::string s = fmt::format(
       "cam0 at [{:.4f} {:.4f} {:.4f}] m in the IMU frame, time offset {:.3f} ms (cross-correlation {:.3f} ms); "
       "gyro bias [{:.4f} {:.4f} {:.4f}] rad/s, accel bias [{:.3f} {:.3f} {:.3f}] m/s^2; residuals: {:.3f} px, gyro {:.4f} rad/s, accel {:.3f} m/s^2 "
       "({} frame sets, {} IMU samples)\n",
       T_imu_cam0.translation().x(), T_imu_cam0.translation().y(), T_imu_cam0.translation().z(), 1e3 * time_offset_s, 1e3 * initial_time_offset_s, gyro_bias.x(),
       gyro_bias.y(), gyro_bias.z(), accel_bias.x(), accel_bias.y(), accel_bias.z(), reprojection_rms_px, gyro_rms, accel_rms, frame_sets, imu_samples);
+  for (const auto& [name, e] : {std::pair{"before", &before}, std::pair{"after", &after}}) {
+    s += fmt::format("  errors {}: corners {} px; gyro {} rad/s; accel {} m/s^2\n", name, e->corner_px.Brief(3), e->gyro.Brief(4), e->accel.Brief(3));
+  }
+  s += fmt::format("  {} outlier corners left out after the first solve\n", outlier_corners);
+  if (has_covariance) {
+    s += fmt::format("  std of T_cam0_imu: translation [{:.2f} {:.2f} {:.2f}] mm, rotation [{:.4f} {:.4f} {:.4f}] deg; time offset {:.3f} ms\n",
+                     1e3 * translation_std_m.x(), 1e3 * translation_std_m.y(), 1e3 * translation_std_m.z(), rotation_std_deg.x(), rotation_std_deg.y(),
+                     rotation_std_deg.z(), 1e3 * time_offset_std_s);
+  }
+  for (const std::string& w : warnings) s += "  warning: " + w + "\n";
+  return s;
 }
 
 Result<ImuCalibrationResult> CalibrateImu(const CalibrationTarget& target, const RecordingDetections& det, const std::vector<const CameraModel*>& models,
@@ -527,11 +593,18 @@ Result<ImuCalibrationResult> CalibrateImu(const CalibrationTarget& target, const
   if (!(noise.gyroscope_noise_density > 0) || !(noise.accelerometer_noise_density > 0)) {
     return InvalidArgumentError("the IMU noise densities must be positive for the camera-IMU calibration");
   }
-  OMNI_ASSIGN_OR_RETURN(const RigMotion motion, RigMotionFromTarget(target, det, models, T_cam_cam0));
-  const AngularSpeeds cams = CameraAngularVelocities(motion), gyro = GyroSpeeds(imu);
-  OMNI_ASSIGN_OR_RETURN(const double tau, CrossCorrelateTimeOffset(cams, gyro, o.max_time_offset_s));
   ImuCalibrationResult result;
-  result.initial_time_offset_s = tau;
+  result.frame_interval_s = FrameInterval(det);
+  OMNI_ASSIGN_OR_RETURN(const RigMotion motion, RigMotionFromTarget(target, det, models, T_cam_cam0));
+  const AngularSpeeds cams = CameraAngularVelocities(motion, result.frame_interval_s), gyro = GyroSpeeds(imu);
+  OMNI_ASSIGN_OR_RETURN(result.initial_time_offset_s, CrossCorrelateTimeOffset(cams, gyro, o.max_time_offset_s));
+  const double tau = o.estimate_time_offset ? result.initial_time_offset_s : 0.0;
+  if (!o.estimate_time_offset && std::abs(result.initial_time_offset_s) > 1e-3) {  // The cross-correlation alone is good to a few 0.1 ms.
+    result.warnings.push_back(
+        fmt::format("the time offset is held at 0, but the cross-correlation puts it at {:.1f} ms: the extrinsics will be biased; "
+                    "estimate it (without --no-time-offset) unless the clocks are known to agree",
+                    1e3 * result.initial_time_offset_s));
+  }
   const Eigen::Quaterniond initial_q = CameraImuRotation(cams, gyro, imu, tau);
 
   SplineLayout layout;
@@ -542,11 +615,21 @@ Result<ImuCalibrationResult> CalibrateImu(const CalibrationTarget& target, const
   problem.Initialise(motion, imu);
   const double rate = noise.update_rate_hz > 0 ? noise.update_rate_hz : 1.0 / std::max(1e-4, (gyro.t.back() - gyro.t.front()) / (gyro.t.size() - 1));
   result.imu_samples = problem.AddImuResiduals(imu, noise.gyroscope_noise_density * std::sqrt(rate), noise.accelerometer_noise_density * std::sqrt(rate));
-  OMNI_ASSIGN_OR_RETURN(result.frame_sets, problem.AddCornerResiduals(target, det, models, T_cam_cam0, motion, o));
+  const double camera_rate_hz = o.camera_rate_hz > 0 ? o.camera_rate_hz : 0.5 / result.frame_interval_s;
+  OMNI_ASSIGN_OR_RETURN(result.frame_sets, problem.AddCornerResiduals(target, det, models, T_cam_cam0, motion, camera_rate_hz, o));
   if (result.frame_sets < 10) {
     return FailedPreconditionError(fmt::format("{} frame sets for the camera-IMU estimate: at least 10 are needed", result.frame_sets));
   }
+  if (!o.estimate_time_offset) problem.HoldTimeOffset();
+  result.before = problem.Errors();
   OMNI_RETURN_IF_ERROR(problem.Solve(o));
+  // The outlier pass after the solve (the corners against the motion and the IMU), then the
+  // solve again without them.
+  result.outlier_corners = problem.LeaveOutOutliers(o.outlier_corner_px);
+  if (result.outlier_corners > 0) OMNI_RETURN_IF_ERROR(problem.Solve(o));
+  result.after = problem.Errors();
+  result.has_covariance = problem.Covariance(o.threads, o.estimate_time_offset, &result);
+  if (!result.has_covariance) result.warnings.push_back("the covariance of T_cam_imu could not be computed (the problem is rank-deficient)");
 
   result.T_cam0_imu = problem.T_cam0_imu();
   result.time_offset_s = problem.time_offset_s();
@@ -554,7 +637,10 @@ Result<ImuCalibrationResult> CalibrateImu(const CalibrationTarget& target, const
   result.gravity_target = problem.gravity();
   result.gyro_bias = problem.gyro_bias();
   result.accel_bias = problem.accel_bias();
-  problem.Figures(&result);
+  // The per-component rms of the IMU's kinds (the vectors' rms over sqrt(3)).
+  result.reprojection_rms_px = result.after.corner_px.rms;
+  result.gyro_rms = result.after.gyro.rms / std::sqrt(3.0);
+  result.accel_rms = result.after.accel.rms / std::sqrt(3.0);
   return result;
 }
 

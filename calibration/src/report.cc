@@ -7,8 +7,11 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <tuple>
+#include <vector>
 
 #include "omni/calibration/detections.h"
+#include "omni/calibration/error_stats.h"
 #include "omni/calibration/intrinsics.h"
 #include "omni/core/file_util.h"
 #include "omni/core/rig.h"
@@ -145,7 +148,7 @@ void ResidualScatter(const ReportInputs& in, size_t e, std::ostringstream& h) {
   evaluation::Series s{"residual", "#1f4e9b", {}, {}, true};
   for (size_t f = 0; f < views.size() && s.x.size() < 20000; f += std::max<size_t>(1, views.size() / 200)) {
     const TargetObservation& v = views[f];
-    if (v.ids.size() < 12) continue;
+    if (v.ids.size() < kMinPoseCorners) continue;
     Result<SE3> T = EstimateTargetPose(target, v, model);
     if (!T.ok()) continue;
     for (size_t j = 0; j < v.ids.size(); ++j) {
@@ -205,6 +208,27 @@ Rig CalibratedRig(const ReportInputs& in, std::ostringstream& h) {
   return calibrated;
 }
 
+// One row of error figures (a stage file's {count, rms, mean, median, max}).
+std::string StatsCells(const nlohmann::json& e, int decimals) {
+  if (!e.is_object()) return "<td colspan='5'>-</td>";
+  return fmt::format("<td>{}</td><td>{:.{}f}</td><td>{:.{}f}</td><td>{:.{}f}</td><td>{:.{}f}</td>", e.value("count", 0), e.value("rms", 0.0), decimals,
+                     e.value("mean", 0.0), decimals, e.value("median", 0.0), decimals, e.value("max", 0.0), decimals);
+}
+
+// The errors of each kind before and after a solve (Kalibr's summary): `kinds` maps a file key to
+// its label and decimals.
+void ErrorsTable(const nlohmann::json& errors, const std::vector<std::tuple<std::string, std::string, int>>& kinds, std::ostringstream& h) {
+  h << "<table><tr><th>residual</th><th></th><th>count</th><th>rms</th><th>mean</th><th>median</th><th>max</th></tr>";
+  for (const auto& [key, label, decimals] : kinds) {
+    for (const char* when : {"before", "after"}) {
+      const nlohmann::json& side = errors.value(when, nlohmann::json::object());
+      const nlohmann::json e = key.empty() ? side : side.value(key, nlohmann::json());
+      h << "<tr><td>" << label << "</td><td>" << when << " the solve</td>" << StatsCells(e, decimals) << "</tr>";
+    }
+  }
+  h << "</table>";
+}
+
 void ExtrinsicsSection(const ReportInputs& in, std::ostringstream& h, ReportSummary* out) {
   const RecordingDetections& det = in.det;
   const nlohmann::json& extr = *in.extr;
@@ -212,7 +236,13 @@ void ExtrinsicsSection(const ReportInputs& in, std::ostringstream& h, ReportSumm
     << "</p><table><tr><th>camera</th><th>position in cam" << det.cameras[0] << " (m)</th><th>optical axis in cam" << det.cameras[0] << "</th></tr>";
   out->text += fmt::format("extrinsics: joint rms {:.3f} px\n", extr.value("rms_px", 0.0));
   const Rig calibrated = CalibratedRig(in, h);
-  h << "</table><h3>Links</h3><table><tr><th>pair</th><th>shared frame sets</th><th>spread of the per-view poses</th></tr>";
+  h << "</table>";
+  if (extr.contains("errors_px")) {
+    h << fmt::format("<h3>Corner errors of the joint adjustment</h3><p>{} outlier corners left out after the first solve.</p>",
+                     extr.value("outlier_corners", 0));
+    ErrorsTable(extr["errors_px"], {{"", "corner (px)", 3}}, h);
+  }
+  h << "<h3>Links</h3><table><tr><th>pair</th><th>shared frame sets</th><th>spread of the per-view poses</th></tr>";
   for (const nlohmann::json& l : extr["links"]) {
     h << fmt::format("<tr><td>cam{}-cam{}</td><td>{}</td><td>{:.2f} deg, {:.1f} mm</td></tr>", l.value("a", 0), l.value("b", 0), l.value("shared_views", 0),
                      l.value("rotation_spread_deg", 0.0), 1e3 * l.value("translation_spread_m", 0.0));
@@ -252,8 +282,28 @@ void ImuSection(const ReportInputs& in, std::ostringstream& h, ReportSummary* ou
     << fmt::format("<tr><th>time offset (t_imu = t_cam + offset)</th><td>{:.3f} ms (cross-correlation: {:.3f} ms)</td></tr>",
                    1e3 * imu.value("time_offset_s", 0.0), 1e3 * imu.value("initial_time_offset_s", 0.0))
     << fmt::format("<tr><th>residuals</th><td>{:.3f} px, gyro {:.4f} rad/s, accel {:.3f} m/s&sup2;</td></tr>", imu.value("reprojection_rms_px", 0.0),
-                   imu.value("gyro_rms", 0.0), imu.value("accel_rms", 0.0))
-    << "</table>";
+                   imu.value("gyro_rms", 0.0), imu.value("accel_rms", 0.0));
+  if (imu.contains("std")) {
+    const nlohmann::json& sd = imu["std"];
+    const std::vector<double> t = sd.value("T_cam0_imu_translation_m", std::vector<double>(3, 0.0)),
+                              r = sd.value("T_cam0_imu_rotation_deg", std::vector<double>(3, 0.0));
+    const std::string line = fmt::format("translation [{:.2f} {:.2f} {:.2f}] mm, rotation [{:.4f} {:.4f} {:.4f}] deg, time offset {:.3f} ms", 1e3 * t[0],
+                                         1e3 * t[1], 1e3 * t[2], r[0], r[1], r[2], 1e3 * sd.value("time_offset_s", 0.0));
+    h << fmt::format("<tr><th>standard deviations (covariance at the solution; corners weighted as {} px, the IMU by its noise file)</th><td>",
+                     imu.value("corner_sigma_px", 1.0))
+      << line << "</td></tr>";
+    out->text += "imu std: " + line + "\n";
+  }
+  if (!imu.value("time_offset_estimated", true)) h << "<tr><th>time offset</th><td>held at 0 (--no-time-offset)</td></tr>";
+  h << "</table>";
+  for (const nlohmann::json& w : imu.value("warnings", nlohmann::json::array())) {
+    h << "<p><b>Warning:</b> " << HtmlEscape(w.get<std::string>()) << "</p>";
+    out->text += "imu warning: " + w.get<std::string>() + "\n";
+  }
+  if (imu.contains("errors")) {
+    h << fmt::format("<h3>Errors of the camera-IMU estimate</h3><p>{} outlier corners left out after the first solve.</p>", imu.value("outlier_corners", 0));
+    ErrorsTable(imu["errors"], {{"corner_px", "corner (px)", 3}, {"gyro_rad_s", "gyroscope (rad/s)", 4}, {"accel_m_s2", "accelerometer (m/s&sup2;)", 3}}, h);
+  }
   out->text += fmt::format("imu: time offset {:.3f} ms, residuals {:.3f} px, gyro {:.4f} rad/s, accel {:.3f} m/s^2\n", 1e3 * imu.value("time_offset_s", 0.0),
                            imu.value("reprojection_rms_px", 0.0), imu.value("gyro_rms", 0.0), imu.value("accel_rms", 0.0));
 }

@@ -35,12 +35,13 @@ std::string IntrinsicsInputs(const RecordingDetections& d, const RigCalibrationO
                      i.max_iterations, o.refine_undistorted);
 }
 std::string ExtrinsicsInputs(const std::string& intrinsics_json, const ExtrinsicsOptions& o) {
-  return fmt::format("{} | frames {} shared {} view_rms {} huber {} refine {} iterations {}", std::hash<std::string>()(intrinsics_json), o.max_frame_sets,
-                     o.min_shared_views, o.max_view_rms_px, o.huber_px, o.refine_intrinsics, o.max_iterations);
+  return fmt::format("{} | frames {} shared {} view_rms {} huber {} refine {} outlier {} iterations {}", std::hash<std::string>()(intrinsics_json),
+                     o.max_frame_sets, o.min_shared_views, o.max_view_rms_px, o.huber_px, o.refine_intrinsics, o.outlier_corner_px, o.max_iterations);
 }
 std::string ImuInputs(const std::string& extrinsics_json, const std::string& imu_file_text, const ImuCalibrationOptions& o) {
-  return fmt::format("{} {} | offset {} knots {} rate {} huber {} iterations {}", std::hash<std::string>()(extrinsics_json),
-                     std::hash<std::string>()(imu_file_text), o.max_time_offset_s, o.knot_spacing_s, o.camera_rate_hz, o.huber_px, o.max_iterations);
+  return fmt::format("{} {} | offset {} estimated {} knots {} rate {} huber {} sigma {} outlier {} iterations {}", std::hash<std::string>()(extrinsics_json),
+                     std::hash<std::string>()(imu_file_text), o.max_time_offset_s, o.estimate_time_offset, o.knot_spacing_s, o.camera_rate_hz, o.huber_px,
+                     o.corner_sigma_px, o.outlier_corner_px, o.max_iterations);
 }
 
 nlohmann::json ModelJson(const CameraModel& m) {
@@ -59,6 +60,12 @@ Result<std::unique_ptr<CameraModel>> ModelFromJson(const nlohmann::json& j, cons
     return ParseError(fmt::format("{}: {}", file, e.what()));
   }
 }
+nlohmann::json StatsJson(const ErrorStats& e) { return {{"count", e.count}, {"rms", e.rms}, {"mean", e.mean}, {"median", e.median}, {"max", e.max}}; }
+
+nlohmann::json ImuErrorsJson(const ImuCalibrationResult::Errors& e) {
+  return {{"corner_px", StatsJson(e.corner_px)}, {"gyro_rad_s", StatsJson(e.gyro)}, {"accel_m_s2", StatsJson(e.accel)}};
+}
+
 nlohmann::json PoseJson(const SE3& T) {
   const Eigen::Matrix4d M = T.Matrix();
   std::vector<double> v;
@@ -322,8 +329,13 @@ Status ExtrinsicsStage(const StageContext& c, CalibrationState* st) {
   const auto run = [&]() -> Status {
     if (c.o.progress) c.o.progress("extrinsics", 0, 1);
     OMNI_ASSIGN_OR_RETURN(ExtrinsicsResult x, CalibrateExtrinsics(c.target, st->det, Pointers(st->models), c.o.extrinsics));
-    nlohmann::json doc = {
-        {"inputs", inputs}, {"rms_px", x.rms_px}, {"frame_sets", x.frame_sets_used}, {"cameras", nlohmann::json::array()}, {"links", nlohmann::json::array()}};
+    nlohmann::json doc = {{"inputs", inputs},
+                          {"rms_px", x.rms_px},
+                          {"frame_sets", x.frame_sets_used},
+                          {"errors_px", {{"before", StatsJson(x.before)}, {"after", StatsJson(x.after)}}},
+                          {"outlier_corners", x.outlier_corners},
+                          {"cameras", nlohmann::json::array()},
+                          {"links", nlohmann::json::array()}};
     for (size_t e = 0; e < st->det.cameras.size(); ++e) {
       nlohmann::json cam = ModelJson(*x.models[e]);
       cam["camera"] = st->det.cameras[e];
@@ -360,7 +372,7 @@ Result<Rig> AssembleRig(const StageContext& c, const CalibrationState& st) {
     for (size_t b = 0; b < det.cameras.size(); ++b) {
       if (a == b) continue;
       int shared = 0;
-      for (size_t f = 0; f < det.t_ns.size(); ++f) shared += det.views[a][f].ids.size() >= 12 && det.views[b][f].ids.size() >= 12;
+      for (size_t f = 0; f < det.t_ns.size(); ++f) shared += det.views[a][f].ids.size() >= kMinPoseCorners && det.views[b][f].ids.size() >= kMinPoseCorners;
       if (shared >= c.o.extrinsics.min_shared_views) overlaps[a].push_back(static_cast<int>(b));
     }
   }
@@ -411,7 +423,18 @@ Status ImuStage(const StageContext& c, const CalibrationState& st, Rig* rig) {
                           {"accel_bias", {r.accel_bias.x(), r.accel_bias.y(), r.accel_bias.z()}},
                           {"reprojection_rms_px", r.reprojection_rms_px},
                           {"gyro_rms", r.gyro_rms},
-                          {"accel_rms", r.accel_rms}};
+                          {"accel_rms", r.accel_rms},
+                          {"time_offset_estimated", c.o.imu.estimate_time_offset},
+                          {"corner_sigma_px", c.o.imu.corner_sigma_px},
+                          {"frame_interval_s", r.frame_interval_s},
+                          {"errors", {{"before", ImuErrorsJson(r.before)}, {"after", ImuErrorsJson(r.after)}}},
+                          {"outlier_corners", r.outlier_corners},
+                          {"warnings", r.warnings}};
+    if (r.has_covariance) {
+      doc["std"] = {{"T_cam0_imu_translation_m", {r.translation_std_m.x(), r.translation_std_m.y(), r.translation_std_m.z()}},
+                    {"T_cam0_imu_rotation_deg", {r.rotation_std_deg.x(), r.rotation_std_deg.y(), r.rotation_std_deg.z()}},
+                    {"time_offset_s", r.time_offset_std_s}};
+    }
     OMNI_ASSIGN_OR_RETURN(T_cam0_imu, PoseFromJson(doc["T_cam0_imu"]));  // As a reuse reads it (above).
     OMNI_RETURN_IF_ERROR(WriteFileAtomically(imu_path, doc.dump(1)));
     c.summary->report += "imu: " + r.BriefReport();

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "omni/calibration/intrinsics.h"
+#include "omni/calibration/report.h"
 #include "omni/calibration/rig_calibration.h"
 #include "omni/core/file_util.h"
 #include "omni/sim/simulator.h"
@@ -96,6 +97,23 @@ TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
   EXPECT_LT(joint_rms, 0.2);
   std::cout << "time offset " << 1e3 * rig.cameras[0].timeshift_cam_imu_s << " ms (truth 4 ms)\n";
   EXPECT_NEAR(rig.cameras[0].timeshift_cam_imu_s, 0.004, 0.0003);
+  // The report: the errors of both joint solves before and after, and T_cam_imu's standard
+  // deviations (which cover the error against the truth: the corners are weighted as 1 px, more
+  // than their noise, so they are wide).
+  Result<ReportSummary> report = WriteCalibrationReport(out);
+  ASSERT_TRUE(report.ok()) << report.status().ToString();
+  Result<std::string> html = ReadFileToString(report->html_path);
+  ASSERT_TRUE(html.ok());
+  for (const char* part : {"Corner errors of the joint adjustment", "Errors of the camera-IMU estimate", "standard deviations", "accelerometer"}) {
+    EXPECT_NE(html->find(part), std::string::npos) << part;
+  }
+  EXPECT_NE(report->text.find("imu std: translation"), std::string::npos) << report->text;
+  const nlohmann::json imu_json = nlohmann::json::parse(*ReadFileToString(out + "/imu.json"));
+  const std::vector<double> t_std = imu_json.at("std").at("T_cam0_imu_translation_m").get<std::vector<double>>();
+  const SE3 err0 = rec.truth.cameras[0].T_cam_imu->Inverse() * *rig.cameras[0].T_cam_imu;
+  EXPECT_LT(1e3 * err0.translation().norm(), 4e3 * std::sqrt(t_std[0] * t_std[0] + t_std[1] * t_std[1] + t_std[2] * t_std[2]));
+  EXPECT_GT(imu_json.at("errors").at("before").at("gyro_rad_s").at("rms").get<double>(),
+            imu_json.at("errors").at("after").at("gyro_rad_s").at("rms").get<double>());
   // The camchain loads where OmniKit takes one.
   Result<Rig> loaded = LoadRig(out + "/camchain-imucam.yaml", "hw/omninxt/imu.yaml");
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();

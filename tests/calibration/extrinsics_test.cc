@@ -49,6 +49,35 @@ TEST(Extrinsics, FourFisheyesFromOneTargetRecording) {
     EXPECT_LT(rms, 0.1) << "cam" << e;
   }
   EXPECT_LT(x->rms_px, 0.16);
+  // Before and after the solve: the corners end at the recording's noise (0.1 px a coordinate).
+  EXPECT_GE(x->before.rms, x->after.rms);
+  EXPECT_NEAR(x->after.rms, 0.1 * std::sqrt(2.0), 0.05);
+  EXPECT_EQ(x->after.count + x->outlier_corners, x->before.count);
+
+  // Every 40th corner 3 px off after the intrinsics (which saw them clean): the pass after the
+  // joint solve leaves them out, and the extrinsics stay where the clean ones are.
+  RecordingDetections bad = det;
+  int moved = 0;
+  for (auto& cam : bad.views) {
+    for (TargetObservation& v : cam) {
+      for (size_t j = 0; j < v.corners.size(); j += 40) v.corners[j].y() -= 3.0, ++moved;
+    }
+  }
+  Result<ExtrinsicsResult> dirty = CalibrateExtrinsics(t, bad, ptrs);
+  ASSERT_TRUE(dirty.ok()) << dirty.status().ToString();
+  std::cout << moved << " corners moved: " << dirty->BriefReport();
+  EXPECT_GT(dirty->before.max, 2.5);
+  // None of the moved ones is left in (each would be ~3 px off), and hardly a good one is left out
+  // (the moved ones of views without a target pose were never in the adjustment).
+  EXPECT_LT(dirty->after.max, 1.0);
+  EXPECT_GT(dirty->outlier_corners, 0);
+  EXPECT_LE(dirty->outlier_corners, moved + x->before.count / 1000);
+  EXPECT_NEAR(dirty->after.rms, x->after.rms, 0.005);
+  for (size_t e = 1; e < det.cameras.size(); ++e) {
+    const SE3 diff = x->T_cam_cam0[e].Inverse() * dirty->T_cam_cam0[e];
+    EXPECT_LT(1e3 * diff.translation().norm(), 0.2) << "cam" << e;
+    EXPECT_LT(testing::RotationDeg(diff), 0.01) << "cam" << e;
+  }
 }
 
 TEST(Extrinsics, ACameraThatNeverSharesTheTargetIsNamed) {

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "omni/calibration/detections.h"
+#include "omni/calibration/error_stats.h"
 #include "omni/calibration/target.h"
 #include "omni/core/camera.h"
 #include "omni/core/se3.h"
@@ -19,18 +20,21 @@
 namespace omni::calibration {
 
 struct ExtrinsicsOptions {
-  int max_frame_sets = 400;        // Frame sets in the joint adjustment (those seen by two cameras first).
-  int min_shared_views = 3;        // Frame sets two cameras must share to link them.
-  double max_view_rms_px = 2.0;    // A camera's view with a worse target pose is not used.
+  int max_frame_sets = 400;      // Frame sets in the joint adjustment (those seen by two cameras first).
+  int min_shared_views = 3;      // Frame sets two cameras must share to link them.
+  double max_view_rms_px = 2.0;  // A camera's view with a worse target pose is not used.
   double huber_px = 1.0;
-  bool refine_intrinsics = true;   // Adjust the intrinsics jointly (else hold them).
+  bool refine_intrinsics = true;  // Adjust the intrinsics jointly (else hold them).
+  // After the solve, corners farther off than this (or 6 x the median corner error, if more) are
+  // left out and the adjustment solved again (OutlierCornerLimit, intrinsics.h).
+  double outlier_corner_px = 1.0;
   int max_iterations = 50;
   int threads = 2;
   Status Validate() const;
 };
 
 struct CameraLink {
-  int a = 0, b = 0;                // Rig camera indices.
+  int a = 0, b = 0;  // Rig camera indices.
   int shared_views = 0;
   double rotation_spread_deg = 0;  // Median deviation of the per-view relative poses from their consensus.
   double translation_spread_m = 0;
@@ -42,9 +46,11 @@ struct ExtrinsicsResult {
   std::vector<SE3> T_cam_cam0;                       // Per entry: this camera from the first.
   std::vector<double> camera_rms_px;                 // Per entry, in the joint adjustment.
   std::vector<int> camera_corners;
-  std::vector<CameraLink> links;                     // Every pair that shares views.
+  std::vector<CameraLink> links;  // Every pair that shares views.
   int frame_sets_used = 0;
   double rms_px = 0;
+  ErrorStats before, after;  // The corners' reprojection errors (px) at the start and at the end of the adjustment.
+  int outlier_corners = 0;   // Left out after the first solve.
   std::string BriefReport() const;
 };
 
