@@ -3,6 +3,8 @@ omni_add_library(vio
   SOURCES
     src/batch_vio.cc
     src/estimator.cc
+    src/estimator_factors.cc
+    src/estimator_marginalization.cc
     src/frontend.cc
     src/lucas_kanade.cc
     src/translation_ransac.cc

@@ -15,6 +15,7 @@ omni_add_library(calibration
     src/rig_calibration.cc
     src/target.cc
     src/target_print.cc
+    src/undistorted_refinement.cc
   PUBLIC_DEPS omni::core omni::formats omni::evaluation opencv_core
   PRIVATE_DEPS opencv_imgproc opencv_calib3d opencv_aruco nlohmann_json::nlohmann_json Ceres::ceres)
 target_include_directories(omni_calibration SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
