@@ -13,6 +13,7 @@ omni_add_library(calibration
     src/intrinsics.cc
     src/report.cc
     src/rig_calibration.cc
+    src/rig_comparison.cc
     src/target.cc
     src/target_print.cc
     src/undistorted_refinement.cc

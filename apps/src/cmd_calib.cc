@@ -16,6 +16,7 @@
 
 #include "omni/calibration/report.h"
 #include "omni/calibration/rig_calibration.h"
+#include "omni/calibration/rig_comparison.h"
 #include "omni/calibration/target_print.h"
 #include "progress.h"
 #endif

@@ -9,6 +9,7 @@
 #include "omni/calibration/intrinsics.h"
 #include "omni/calibration/report.h"
 #include "omni/calibration/rig_calibration.h"
+#include "omni/calibration/rig_comparison.h"
 #include "omni/core/file_util.h"
 #include "omni/sim/simulator.h"
 #include "projected_recording.h"

@@ -1,5 +1,6 @@
 #include "omni/calibration/detector.h"
 #include "omni/calibration/intrinsics.h"
+#include "omni/calibration/rig_comparison.h"
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>

@@ -5,6 +5,7 @@
 #include <random>
 
 #include "omni/calibration/intrinsics.h"
+#include "omni/calibration/rig_comparison.h"
 #include "omni/sim/simulator.h"
 #include "omni/sim/trajectory.h"
 #include "projected_recording.h"

@@ -1,4 +1,5 @@
 #include "omni/calibration/intrinsics.h"
+#include "omni/calibration/rig_comparison.h"
 
 #include <gtest/gtest.h>
 
