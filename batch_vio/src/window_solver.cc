@@ -86,149 +86,56 @@ void WindowSolver::PrepareLayout() {
   layout_ready_ = true;
 }
 
+bool WindowSolver::StartLinear(Linear* lin, Scratch* sc) {
+  sc->plus.resize(dense_.size());
+  for (size_t k = 0; k < dense_.size(); ++k) {
+    const Dense& d = dense_[k];
+    if (!d.manifold) continue;
+    sc->plus[k].resize(static_cast<size_t>(d.ambient) * d.tangent);
+    if (!d.manifold->PlusJacobian(d.x, sc->plus[k].data())) return false;
+  }
+  lin->A.assign(static_cast<size_t>(n_) * n_, 0.0);
+  lin->g.assign(n_, 0.0);
+  lin->h.assign(scalars_.size(), 0.0);
+  lin->gl.assign(scalars_.size(), 0.0);
+  if (!layout_ready_) PrepareLayout();
+  lin->w.resize(scalars_.size());
+  for (size_t l = 0; l < scalars_.size(); ++l) {
+    int size = 0;
+    for (const auto& range : w_ranges_[l]) size += range.second;
+    lin->w[l].assign(size, 0.0);
+  }
+  return true;
+}
+
 bool WindowSolver::Evaluate(double* cost, Linear* lin) {
   *cost = 0;
-  // Each manifold block's Plus Jacobian at the current point (ambient x tangent, row-major).
-  std::vector<std::vector<double>> plus(dense_.size());
-  if (lin) {
-    for (size_t k = 0; k < dense_.size(); ++k) {
-      const Dense& d = dense_[k];
-      if (!d.manifold) continue;
-      plus[k].resize(static_cast<size_t>(d.ambient) * d.tangent);
-      if (!d.manifold->PlusJacobian(d.x, plus[k].data())) return false;
-    }
-    lin->A.assign(static_cast<size_t>(n_) * n_, 0.0);
-    lin->g.assign(n_, 0.0);
-    lin->h.assign(scalars_.size(), 0.0);
-    lin->gl.assign(scalars_.size(), 0.0);
-    if (!layout_ready_) PrepareLayout();
-    lin->w.resize(scalars_.size());
-    for (size_t l = 0; l < scalars_.size(); ++l) {
-      int size = 0;
-      for (const auto& range : w_ranges_[l]) size += range.second;
-      lin->w[l].assign(size, 0.0);
-    }
-  }
-  std::vector<double> r, J_amb, J_tan;
-  std::vector<double*> J_ptr;
-  std::vector<size_t> tan_at;  // Per parameter: start of its tangent Jacobian in J_tan.
+  Scratch sc;
+  if (lin && !StartLinear(lin, &sc)) return false;
   for (const Residual& res : residuals_) {
     const int m = res.cost->num_residuals();
     const std::vector<int32_t>& sizes = res.cost->parameter_block_sizes();
     const size_t np = res.count;
     double* const* params = params_.data() + res.first;
-    const int* dense = dense_of_.data() + res.first;
-    const int* w_at = w_at_.data() + res.first;
-    r.resize(m);
+    sc.r.resize(m);
     if (lin) {
       size_t total = 0;
       for (size_t k = 0; k < np; ++k) total += static_cast<size_t>(m) * sizes[k];
-      J_amb.resize(total);
-      J_ptr.resize(np);
+      sc.J_amb.resize(total);
+      sc.J_ptr.resize(np);
       total = 0;
-      for (size_t k = 0; k < np; ++k) J_ptr[k] = J_amb.data() + total, total += static_cast<size_t>(m) * sizes[k];
+      for (size_t k = 0; k < np; ++k) sc.J_ptr[k] = sc.J_amb.data() + total, total += static_cast<size_t>(m) * sizes[k];
     }
-    if (!res.cost->Evaluate(params, r.data(), lin ? J_ptr.data() : nullptr)) return false;
+    if (!res.cost->Evaluate(params, sc.r.data(), lin ? sc.J_ptr.data() : nullptr)) return false;
     double s = 0;
-    for (int i = 0; i < m; ++i) s += r[i] * r[i];
+    for (int i = 0; i < m; ++i) s += sc.r[i] * sc.r[i];
     if (!std::isfinite(s)) return false;
     const Robust robust = HuberOf(s, res.huber);
     *cost += robust.cost;
-    const double scale = robust.scale;
     if (!lin) continue;
-    for (int i = 0; i < m; ++i) r[i] *= scale;
-    // Tangent Jacobians (m x tangent, row-major), robust-scaled.
-    tan_at.resize(np);
-    size_t total = 0;
-    for (size_t k = 0; k < np; ++k) tan_at[k] = total, total += static_cast<size_t>(m) * (dense[k] >= 0 ? dense_[dense[k]].tangent : 1);
-    J_tan.assign(total, 0.0);
-    for (size_t k = 0; k < np; ++k) {
-      const double* Ja = J_ptr[k];
-      double* Jt = J_tan.data() + tan_at[k];
-      const int amb = sizes[k];
-      if (dense[k] >= 0 && dense_[dense[k]].manifold && m == 2 && amb == 7 && dense_[dense[k]].tangent == 6) {
-        // A bearing residual's pose block (the common case, fixed sizes).
-        using M27 = Eigen::Matrix<double, 2, 7, Eigen::RowMajor>;
-        using M76 = Eigen::Matrix<double, 7, 6, Eigen::RowMajor>;
-        using M26 = Eigen::Matrix<double, 2, 6, Eigen::RowMajor>;
-        Eigen::Map<M26>(Jt).noalias() = scale * (Eigen::Map<const M27>(Ja) * Eigen::Map<const M76>(plus[dense[k]].data()));
-      } else if (dense[k] >= 0 && dense_[dense[k]].manifold) {
-        const int tan = dense_[dense[k]].tangent;
-        const double* P = plus[dense[k]].data();
-        for (int i = 0; i < m; ++i) {
-          for (int a = 0; a < amb; ++a) {
-            const double v = Ja[i * amb + a];
-            if (v == 0) continue;
-            for (int t = 0; t < tan; ++t) Jt[i * tan + t] += v * P[a * tan + t];
-          }
-        }
-        for (int i = 0; i < m * tan; ++i) Jt[i] *= scale;
-      } else {
-        for (int i = 0; i < m * amb; ++i) Jt[i] = Ja[i] * scale;
-      }
-    }
-    // Accumulate J^T J and J^T r.
-    const double* c = nullptr;  // The scalar block's Jacobian column (m).
-    for (size_t k = 0; k < np; ++k) {
-      if (dense[k] < 0) c = J_tan.data() + tan_at[k];
-    }
-    for (size_t a = 0; a < np; ++a) {
-      if (dense[a] < 0) continue;
-      const Dense& da = dense_[dense[a]];
-      const double* Ja = J_tan.data() + tan_at[a];
-      const bool fixed = m == 2 && da.tangent == 6;  // A bearing residual's pose block.
-      using M26 = Eigen::Matrix<double, 2, 6, Eigen::RowMajor>;
-      using V6 = Eigen::Matrix<double, 6, 1>;
-      if (fixed) {
-        Eigen::Map<V6>(lin->g.data() + da.offset).noalias() += Eigen::Map<const M26>(Ja).transpose() * Eigen::Map<const Eigen::Vector2d>(r.data());
-      } else {
-        for (int i = 0; i < da.tangent; ++i) {
-          double gi = 0;
-          for (int row = 0; row < m; ++row) gi += Ja[row * da.tangent + i] * r[row];
-          lin->g[da.offset + i] += gi;
-        }
-      }
-      for (size_t b = 0; b < np; ++b) {
-        if (dense[b] < 0) continue;
-        const Dense& db = dense_[dense[b]];
-        // Blocks on or above the diagonal only (the lower triangle is mirrored at the end).
-        if (db.offset < da.offset) continue;
-        const double* Jb = J_tan.data() + tan_at[b];
-        if (fixed && db.tangent == 6) {
-          Eigen::Map<Eigen::Matrix<double, 6, 6, Eigen::RowMajor>, 0, Eigen::OuterStride<>> Ab(lin->A.data() + static_cast<size_t>(da.offset) * n_ + db.offset,
-                                                                                               Eigen::OuterStride<>(n_));
-          Ab.noalias() += Eigen::Map<const M26>(Ja).transpose() * Eigen::Map<const M26>(Jb);
-          continue;
-        }
-        for (int i = 0; i < da.tangent; ++i) {
-          double* Arow = lin->A.data() + static_cast<size_t>(da.offset + i) * n_ + db.offset;
-          for (int row = 0; row < m; ++row) {
-            const double v = Ja[row * da.tangent + i];
-            if (v == 0) continue;
-            const double* Jb_row = Jb + row * db.tangent;
-            for (int j = 0; j < db.tangent; ++j) Arow[j] += v * Jb_row[j];
-          }
-        }
-      }
-      if (c) {  // This block's part of the scalar's column of J^T J.
-        double* w = lin->w[res.scalar].data() + w_at[a];
-        if (fixed) {
-          Eigen::Map<V6>(w).noalias() += Eigen::Map<const M26>(Ja).transpose() * Eigen::Map<const Eigen::Vector2d>(c);
-          continue;
-        }
-        for (int i = 0; i < da.tangent; ++i) {
-          double v = 0;
-          for (int row = 0; row < m; ++row) v += Ja[row * da.tangent + i] * c[row];
-          w[i] += v;
-        }
-      }
-    }
-    if (c) {
-      double hh = 0, gg = 0;
-      for (int row = 0; row < m; ++row) hh += c[row] * c[row], gg += c[row] * r[row];
-      lin->h[res.scalar] += hh;
-      lin->gl[res.scalar] += gg;
-    }
+    for (int i = 0; i < m; ++i) sc.r[i] *= robust.scale;
+    TangentJacobians(res, m, robust.scale, &sc);
+    Accumulate(res, m, sc, lin);
   }
   if (lin) {
     // Mirror the upper triangle (the diagonal blocks were added whole, those above it once).
@@ -237,6 +144,112 @@ bool WindowSolver::Evaluate(double* cost, Linear* lin) {
     }
   }
   return std::isfinite(*cost);
+}
+
+// Tangent Jacobians (m x tangent, row-major), robust-scaled.
+void WindowSolver::TangentJacobians(const Residual& res, int m, double scale, Scratch* sc) const {
+  const std::vector<int32_t>& sizes = res.cost->parameter_block_sizes();
+  const size_t np = res.count;
+  const int* dense = dense_of_.data() + res.first;
+  sc->tan_at.resize(np);
+  size_t total = 0;
+  for (size_t k = 0; k < np; ++k) sc->tan_at[k] = total, total += static_cast<size_t>(m) * (dense[k] >= 0 ? dense_[dense[k]].tangent : 1);
+  sc->J_tan.assign(total, 0.0);
+  for (size_t k = 0; k < np; ++k) {
+    const double* Ja = sc->J_ptr[k];
+    double* Jt = sc->J_tan.data() + sc->tan_at[k];
+    const int amb = sizes[k];
+    if (dense[k] >= 0 && dense_[dense[k]].manifold && m == 2 && amb == 7 && dense_[dense[k]].tangent == 6) {
+      // A bearing residual's pose block (the common case, fixed sizes).
+      using M27 = Eigen::Matrix<double, 2, 7, Eigen::RowMajor>;
+      using M76 = Eigen::Matrix<double, 7, 6, Eigen::RowMajor>;
+      using M26 = Eigen::Matrix<double, 2, 6, Eigen::RowMajor>;
+      Eigen::Map<M26>(Jt).noalias() = scale * (Eigen::Map<const M27>(Ja) * Eigen::Map<const M76>(sc->plus[dense[k]].data()));
+    } else if (dense[k] >= 0 && dense_[dense[k]].manifold) {
+      const int tan = dense_[dense[k]].tangent;
+      const double* P = sc->plus[dense[k]].data();
+      for (int i = 0; i < m; ++i) {
+        for (int a = 0; a < amb; ++a) {
+          const double v = Ja[i * amb + a];
+          if (v == 0) continue;
+          for (int t = 0; t < tan; ++t) Jt[i * tan + t] += v * P[a * tan + t];
+        }
+      }
+      for (int i = 0; i < m * tan; ++i) Jt[i] *= scale;
+    } else {
+      for (int i = 0; i < m * amb; ++i) Jt[i] = Ja[i] * scale;
+    }
+  }
+}
+
+// J^T J (blocks on or above the diagonal), J^T r, and with a scalar block its column of J^T J
+// and its own entries.
+void WindowSolver::Accumulate(const Residual& res, int m, const Scratch& sc, Linear* lin) const {
+  const size_t np = res.count;
+  const int* dense = dense_of_.data() + res.first;
+  const int* w_at = w_at_.data() + res.first;
+  const std::vector<double>& r = sc.r;
+  const double* c = nullptr;  // The scalar block's Jacobian column (m).
+  for (size_t k = 0; k < np; ++k) {
+    if (dense[k] < 0) c = sc.J_tan.data() + sc.tan_at[k];
+  }
+  for (size_t a = 0; a < np; ++a) {
+    if (dense[a] < 0) continue;
+    const Dense& da = dense_[dense[a]];
+    const double* Ja = sc.J_tan.data() + sc.tan_at[a];
+    const bool fixed = m == 2 && da.tangent == 6;  // A bearing residual's pose block.
+    using M26 = Eigen::Matrix<double, 2, 6, Eigen::RowMajor>;
+    using V6 = Eigen::Matrix<double, 6, 1>;
+    if (fixed) {
+      Eigen::Map<V6>(lin->g.data() + da.offset).noalias() += Eigen::Map<const M26>(Ja).transpose() * Eigen::Map<const Eigen::Vector2d>(r.data());
+    } else {
+      for (int i = 0; i < da.tangent; ++i) {
+        double gi = 0;
+        for (int row = 0; row < m; ++row) gi += Ja[row * da.tangent + i] * r[row];
+        lin->g[da.offset + i] += gi;
+      }
+    }
+    for (size_t b = 0; b < np; ++b) {
+      if (dense[b] < 0) continue;
+      const Dense& db = dense_[dense[b]];
+      // Blocks on or above the diagonal only (the lower triangle is mirrored at the end).
+      if (db.offset < da.offset) continue;
+      const double* Jb = sc.J_tan.data() + sc.tan_at[b];
+      if (fixed && db.tangent == 6) {
+        Eigen::Map<Eigen::Matrix<double, 6, 6, Eigen::RowMajor>, 0, Eigen::OuterStride<>> Ab(lin->A.data() + static_cast<size_t>(da.offset) * n_ + db.offset,
+                                                                                             Eigen::OuterStride<>(n_));
+        Ab.noalias() += Eigen::Map<const M26>(Ja).transpose() * Eigen::Map<const M26>(Jb);
+        continue;
+      }
+      for (int i = 0; i < da.tangent; ++i) {
+        double* Arow = lin->A.data() + static_cast<size_t>(da.offset + i) * n_ + db.offset;
+        for (int row = 0; row < m; ++row) {
+          const double v = Ja[row * da.tangent + i];
+          if (v == 0) continue;
+          const double* Jb_row = Jb + row * db.tangent;
+          for (int j = 0; j < db.tangent; ++j) Arow[j] += v * Jb_row[j];
+        }
+      }
+    }
+    if (c) {  // This block's part of the scalar's column of J^T J.
+      double* w = lin->w[res.scalar].data() + w_at[a];
+      if (fixed) {
+        Eigen::Map<V6>(w).noalias() += Eigen::Map<const M26>(Ja).transpose() * Eigen::Map<const Eigen::Vector2d>(c);
+        continue;
+      }
+      for (int i = 0; i < da.tangent; ++i) {
+        double v = 0;
+        for (int row = 0; row < m; ++row) v += Ja[row * da.tangent + i] * c[row];
+        w[i] += v;
+      }
+    }
+  }
+  if (c) {
+    double hh = 0, gg = 0;
+    for (int row = 0; row < m; ++row) hh += c[row] * c[row], gg += c[row] * r[row];
+    lin->h[res.scalar] += hh;
+    lin->gl[res.scalar] += gg;
+  }
 }
 
 bool WindowSolver::SolveDamped(const Linear& lin, double inv_radius, std::vector<double>* dx, std::vector<double>* dl) const {

@@ -111,6 +111,17 @@ class WindowSolver {
   // Evaluates the cost (and, with `lin`, the linear system) at the current parameters; false
   // when a cost function fails or gives a non-finite value.
   bool Evaluate(double* cost, Linear* lin);
+  // Evaluate's steps: the manifold blocks' Plus Jacobians and the zeroed system; one residual's
+  // tangent Jacobians (robust-scaled); its part of J^T J, J^T r and the scalar's column.
+  struct Scratch {
+    std::vector<std::vector<double>> plus;  // Per dense block: its Plus Jacobian (ambient x tangent, row-major).
+    std::vector<double> r, J_amb, J_tan;
+    std::vector<double*> J_ptr;
+    std::vector<size_t> tan_at;  // Per parameter: start of its tangent Jacobian in J_tan.
+  };
+  bool StartLinear(Linear* lin, Scratch* sc);
+  void TangentJacobians(const Residual& res, int m, double scale, Scratch* sc) const;
+  void Accumulate(const Residual& res, int m, const Scratch& sc, Linear* lin) const;
   // Solves the damped system; false when the reduced matrix is not positive definite.
   bool SolveDamped(const Linear& lin, double inv_radius, std::vector<double>* dx, std::vector<double>* dl) const;
   // Scalar block l's column of W times a dense vector.

@@ -262,6 +262,151 @@ class OracleTracks {
   std::vector<Point> points_;
 };
 
+// One simulated flight being written: the sensors' streams in time order, each from its own
+// step, drawing noise from one generator in the order the flight's samples come (so that a seed
+// gives one flight).
+class FlightWriter {
+ public:
+  FlightWriter(const SimOptions& o, const Rig& rig, const Scene& scene, const Trajectory& traj, formats::LogWriter* writer)
+      : o_(o), rig_(rig), scene_(scene), traj_(traj), writer_(writer), rng_(o.seed * 0x5DEECE66Dull + 11) {
+    threads_ = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
+    renderers_.reserve(rig.num_cameras());
+    for (const RigCamera& c : rig.cameras) renderers_.emplace_back(&scene, c.model.get(), o.supersampling, o.vignetting);
+    if (o.oracle_tracks > 0) oracle_.emplace(&scene, &rig, o.oracle_tracks, o.seed);
+    const ImuNoise& n = *rig.imu;
+    dt_imu_ = 1.0 / rig.imu->update_rate_hz;
+    sa_ = o.imu_noise ? n.accelerometer_noise_density / std::sqrt(dt_imu_) : 0.0;
+    sg_ = o.imu_noise ? n.gyroscope_noise_density / std::sqrt(dt_imu_) : 0.0;
+    wa_ = o.imu_noise ? n.accelerometer_random_walk * std::sqrt(dt_imu_) : 0.0;
+    wg_ = o.imu_noise ? n.gyroscope_random_walk * std::sqrt(dt_imu_) : 0.0;
+    // Drawn only when asked for, so that flights without them keep their noise sequence.
+    if (o.accel_turn_on_bias > 0) ba_ = o.accel_turn_on_bias * Randn3();
+    if (o.gyro_turn_on_bias > 0) bg_ = o.gyro_turn_on_bias * Randn3();
+    summary_.duration_s = traj.duration();
+    summary_.length_m = traj.Length();
+    summary_.accel_bias0 = ba_;
+    summary_.gyro_bias0 = bg_;
+  }
+
+  // Every stream over the trajectory: before each IMU sample the frame sets, mocap poses and
+  // LiDAR scans due by its time.
+  Status Run() {
+    const double T = traj_.duration(), imu_rate = rig_.imu->update_rate_hz;
+    const int64_t n_imu = static_cast<int64_t>(std::floor(T * imu_rate)) + 1;
+    const int64_t n_cam = static_cast<int64_t>(std::floor(T * o_.camera_rate_hz)) + 1;
+    const int64_t n_mocap = static_cast<int64_t>(std::floor(T * o_.mocap_rate_hz)) + 1;
+    const int64_t n_lidar = o_.lidar.enabled ? static_cast<int64_t>(std::floor(T * o_.lidar.rate_hz)) + 1 : 0;
+    int64_t ic = 0, im = 0, il = 0;
+    for (int64_t ii = 0; ii < n_imu; ++ii) {
+      const double t = ii * dt_imu_;
+      for (; ic < n_cam && ic / o_.camera_rate_hz <= t; ++ic) OMNI_RETURN_IF_ERROR(WriteFrameSet(ic / o_.camera_rate_hz));
+      for (; im < n_mocap && im / o_.mocap_rate_hz <= t; ++im) OMNI_RETURN_IF_ERROR(WriteMocap(im / o_.mocap_rate_hz));
+      for (; o_.lidar.enabled && il < n_lidar && il / o_.lidar.rate_hz <= t; ++il) OMNI_RETURN_IF_ERROR(WriteLidar(il, il / o_.lidar.rate_hz));
+      OMNI_RETURN_IF_ERROR(WriteImu(t));
+    }
+    summary_.render_seconds = render_s_;
+    return Status::Ok();
+  }
+
+  const SimSummary& summary() const { return summary_; }
+  const std::vector<formats::StampedPose>& ground_truth() const { return gt_; }
+
+ private:
+  static int64_t Stamp(double t) { return kT0Ns + static_cast<int64_t>(std::llround(t * 1e9)); }
+  Eigen::Vector3d Randn3() { return Eigen::Vector3d(normal_(rng_), normal_(rng_), normal_(rng_)); }
+
+  Status WriteFrameSet(double tc) {
+    formats::FrameSet set;
+    set.t_ns = Stamp(tc);
+    const double gain = 1.0 + o_.exposure_variation * std::sin(2 * M_PI * tc / 17.0);
+    const auto start = std::chrono::steady_clock::now();
+    for (int c = 0; c < rig_.num_cameras(); ++c) set.images.push_back(RenderImage(c, tc, gain));
+    render_s_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    OMNI_RETURN_IF_ERROR(writer_->WriteFrameSet(set));
+    if (oracle_) {
+      const std::vector<formats::TrackPoint> seen = oracle_->Observe(traj_.Pose(std::clamp(tc + o_.cam_imu_time_offset_s, 0.0, traj_.duration())));
+      OMNI_RETURN_IF_ERROR(writer_->WritePointCloud2(formats::kSimTracksTopic, set.t_ns, formats::EncodeTracks(set.t_ns, seen)));
+    }
+    ++summary_.frame_sets;
+    return Status::Ok();
+  }
+
+  // Camera c's image at tc; with an exposure, motion blur: the average of renders spread over it,
+  // centred on the stamp; then the image noise.
+  formats::CameraImage RenderImage(int c, double tc, double gain) {
+    const CameraModel& m = *rig_.cameras[c].model;
+    formats::CameraImage img;
+    img.width = m.width();
+    img.height = m.height();
+    img.step = static_cast<uint32_t>(m.width());
+    img.data.resize(static_cast<size_t>(m.width()) * m.height());
+    const int samples = o_.exposure_s > 0 ? o_.blur_samples : 1;
+    std::vector<uint16_t> acc(samples > 1 ? img.data.size() : 0, 0);
+    for (int j = 0; j < samples; ++j) {
+      const double dt = samples > 1 ? o_.exposure_s * (static_cast<double>(j) / (samples - 1) - 0.5) : 0.0;
+      const SE3 T_world_body = traj_.Pose(std::clamp(tc + o_.cam_imu_time_offset_s + dt, 0.0, traj_.duration()));
+      renderers_[c].Render(T_world_body * rig_.cameras[c].T_cam_imu->Inverse(), img.data.data(), gain, threads_);
+      for (size_t q = 0; q < acc.size(); ++q) acc[q] = static_cast<uint16_t>(acc[q] + img.data[q]);
+    }
+    if (samples > 1) {
+      for (size_t q = 0; q < acc.size(); ++q) img.data[q] = static_cast<uint8_t>((acc[q] + samples / 2) / samples);
+    }
+    if (o_.image_noise_sigma > 0) {
+      for (uint8_t& px : img.data) px = static_cast<uint8_t>(std::clamp(std::lround(px + o_.image_noise_sigma * normal_(rng_)), 0l, 255l));
+    }
+    return img;
+  }
+
+  Status WriteMocap(double tm) {
+    SE3 marker = traj_.Pose(tm) * o_.T_body_marker;
+    if (o_.mocap_noise_m > 0 || o_.mocap_noise_rad > 0) {
+      marker = SE3(marker.so3() * ExpSO3(o_.mocap_noise_rad * Randn3()), marker.translation() + o_.mocap_noise_m * Randn3());
+    }
+    OMNI_RETURN_IF_ERROR(writer_->WritePose(formats::kMocapTopic, Stamp(tm), marker));
+    ++summary_.mocap_poses;
+    return Status::Ok();
+  }
+
+  Status WriteLidar(int64_t index, double tl) {
+    const std::vector<Eigen::Vector3f> pts = LidarScan(scene_, traj_.Pose(tl) * o_.lidar.T_body_lidar, o_.lidar, index, o_.seed);
+    OMNI_RETURN_IF_ERROR(writer_->WritePointCloud("/lidar/points", Stamp(tl), pts, {}, "", "lidar"));
+    ++summary_.lidar_scans;
+    return Status::Ok();
+  }
+
+  // The IMU sample at t: the true motion plus the biases and white noise; the biases then walk.
+  Status WriteImu(double t) {
+    const KinematicState k = traj_.State(t);
+    formats::ImuSample s;
+    s.t_ns = Stamp(t);
+    s.gyro = k.omega_body + bg_ + sg_ * Randn3();
+    s.accel = k.q_world_body.conjugate() * (k.a_world - kGravity) + ba_ + sa_ * Randn3();
+    bg_ += wg_ * Randn3();
+    ba_ += wa_ * Randn3();
+    OMNI_RETURN_IF_ERROR(writer_->WriteImu(s));
+    gt_.push_back({s.t_ns, k.T_world_body()});
+    ++summary_.imu_samples;
+    return Status::Ok();
+  }
+
+  static constexpr int64_t kT0Ns = 1'000'000'000;  // Stamps start at 1 s.
+  const SimOptions& o_;
+  const Rig& rig_;
+  const Scene& scene_;
+  const Trajectory& traj_;
+  formats::LogWriter* writer_;
+  int threads_ = 1;
+  std::vector<Renderer> renderers_;
+  std::optional<OracleTracks> oracle_;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> normal_{0.0, 1.0};
+  double dt_imu_ = 0, sa_ = 0, sg_ = 0, wa_ = 0, wg_ = 0;
+  Eigen::Vector3d ba_ = Eigen::Vector3d::Zero(), bg_ = Eigen::Vector3d::Zero();
+  SimSummary summary_;
+  std::vector<formats::StampedPose> gt_;
+  double render_s_ = 0;
+};
+
 }  // namespace
 
 Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::string& out_log, const std::string& gt_tum, const std::string& gt_cloud) {
@@ -286,112 +431,10 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
   lo.mcap.compression = o.compression;
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogWriter> writer, formats::LogWriter::Create(out_log, rig, lo));
   if (o.lidar.enabled) OMNI_RETURN_IF_ERROR(writer->AddStaticTransform("imu", "lidar", o.lidar.T_body_lidar));
-  const int threads = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
-  std::vector<Renderer> renderers;
-  renderers.reserve(rig.num_cameras());
-  for (const RigCamera& c : rig.cameras) renderers.emplace_back(&scene, c.model.get(), o.supersampling, o.vignetting);
-
-  std::optional<OracleTracks> oracle;
-  if (o.oracle_tracks > 0) oracle.emplace(&scene, &rig, o.oracle_tracks, o.seed);
-  std::mt19937_64 rng(o.seed * 0x5DEECE66Dull + 11);
-  std::normal_distribution<double> normal(0.0, 1.0);
-  const ImuNoise& n = *rig.imu;
-  const double dt_imu = 1.0 / imu_rate;
-  const double sa = o.imu_noise ? n.accelerometer_noise_density / std::sqrt(dt_imu) : 0.0;
-  const double sg = o.imu_noise ? n.gyroscope_noise_density / std::sqrt(dt_imu) : 0.0;
-  const double wa = o.imu_noise ? n.accelerometer_random_walk * std::sqrt(dt_imu) : 0.0;
-  const double wg = o.imu_noise ? n.gyroscope_random_walk * std::sqrt(dt_imu) : 0.0;
-  Eigen::Vector3d ba = Eigen::Vector3d::Zero(), bg = Eigen::Vector3d::Zero();
-  auto randn3 = [&] { return Eigen::Vector3d(normal(rng), normal(rng), normal(rng)); };
-  // Drawn only when asked for, so that flights without them keep their noise sequence.
-  if (o.accel_turn_on_bias > 0) ba = o.accel_turn_on_bias * randn3();
-  if (o.gyro_turn_on_bias > 0) bg = o.gyro_turn_on_bias * randn3();
-
-  const int64_t t0_ns = 1'000'000'000;  // Stamps start at 1 s.
+  FlightWriter flight(o, rig, scene, traj, writer.get());
+  OMNI_RETURN_IF_ERROR(flight.Run());
+  const SimSummary& summary = flight.summary();
   const double T = traj.duration();
-  const int64_t n_imu = static_cast<int64_t>(std::floor(T * imu_rate)) + 1;
-  const int64_t n_cam = static_cast<int64_t>(std::floor(T * o.camera_rate_hz)) + 1;
-  const int64_t n_mocap = static_cast<int64_t>(std::floor(T * o.mocap_rate_hz)) + 1;
-  SimSummary summary;
-  summary.duration_s = T;
-  summary.length_m = traj.Length();
-  summary.accel_bias0 = ba;
-  summary.gyro_bias0 = bg;
-  const int64_t n_lidar = o.lidar.enabled ? static_cast<int64_t>(std::floor(T * o.lidar.rate_hz)) + 1 : 0;
-  int64_t ic = 0, im = 0, il = 0;
-  std::vector<formats::StampedPose> gt;
-  double render_s = 0;
-  for (int64_t ii = 0; ii < n_imu; ++ii) {
-    const double t = ii * dt_imu;
-    // Frame sets and mocap poses due before this IMU sample, in time order.
-    while (ic < n_cam && ic / o.camera_rate_hz <= t) {
-      const double tc = ic / o.camera_rate_hz;
-      formats::FrameSet set;
-      set.t_ns = t0_ns + static_cast<int64_t>(std::llround(tc * 1e9));
-      const double gain = 1.0 + o.exposure_variation * std::sin(2 * M_PI * tc / 17.0);
-      const auto start = std::chrono::steady_clock::now();
-      for (int c = 0; c < rig.num_cameras(); ++c) {
-        const CameraModel& m = *rig.cameras[c].model;
-        formats::CameraImage img;
-        img.width = m.width();
-        img.height = m.height();
-        img.step = static_cast<uint32_t>(m.width());
-        img.data.resize(static_cast<size_t>(m.width()) * m.height());
-        // Motion blur: the average of renders spread over the exposure, centred on the stamp.
-        const int samples = o.exposure_s > 0 ? o.blur_samples : 1;
-        std::vector<uint16_t> acc(samples > 1 ? img.data.size() : 0, 0);
-        for (int j = 0; j < samples; ++j) {
-          const double dt = samples > 1 ? o.exposure_s * (static_cast<double>(j) / (samples - 1) - 0.5) : 0.0;
-          const SE3 T_world_body = traj.Pose(std::clamp(tc + o.cam_imu_time_offset_s + dt, 0.0, T));
-          renderers[c].Render(T_world_body * rig.cameras[c].T_cam_imu->Inverse(), img.data.data(), gain, threads);
-          for (size_t q = 0; q < acc.size(); ++q) acc[q] = static_cast<uint16_t>(acc[q] + img.data[q]);
-        }
-        if (samples > 1) {
-          for (size_t q = 0; q < acc.size(); ++q) img.data[q] = static_cast<uint8_t>((acc[q] + samples / 2) / samples);
-        }
-        if (o.image_noise_sigma > 0) {
-          for (uint8_t& px : img.data) px = static_cast<uint8_t>(std::clamp(std::lround(px + o.image_noise_sigma * normal(rng)), 0l, 255l));
-        }
-        set.images.push_back(std::move(img));
-      }
-      render_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      OMNI_RETURN_IF_ERROR(writer->WriteFrameSet(set));
-      if (oracle) {
-        const std::vector<formats::TrackPoint> seen = oracle->Observe(traj.Pose(std::clamp(tc + o.cam_imu_time_offset_s, 0.0, T)));
-        OMNI_RETURN_IF_ERROR(writer->WritePointCloud2(formats::kSimTracksTopic, set.t_ns, formats::EncodeTracks(set.t_ns, seen)));
-      }
-      ++summary.frame_sets;
-      ++ic;
-    }
-    while (im < n_mocap && im / o.mocap_rate_hz <= t) {
-      const double tm = im / o.mocap_rate_hz;
-      SE3 marker = traj.Pose(tm) * o.T_body_marker;
-      if (o.mocap_noise_m > 0 || o.mocap_noise_rad > 0) {
-        marker = SE3(marker.so3() * ExpSO3(o.mocap_noise_rad * randn3()), marker.translation() + o.mocap_noise_m * randn3());
-      }
-      OMNI_RETURN_IF_ERROR(writer->WritePose(formats::kMocapTopic, t0_ns + static_cast<int64_t>(std::llround(tm * 1e9)), marker));
-      ++summary.mocap_poses;
-      ++im;
-    }
-    while (o.lidar.enabled && il < n_lidar && il / o.lidar.rate_hz <= t) {
-      const double tl = il / o.lidar.rate_hz;
-      const std::vector<Eigen::Vector3f> pts = LidarScan(scene, traj.Pose(tl) * o.lidar.T_body_lidar, o.lidar, il, o.seed);
-      OMNI_RETURN_IF_ERROR(writer->WritePointCloud("/lidar/points", t0_ns + static_cast<int64_t>(std::llround(tl * 1e9)), pts, {}, "", "lidar"));
-      ++summary.lidar_scans;
-      ++il;
-    }
-    const KinematicState k = traj.State(t);
-    formats::ImuSample s;
-    s.t_ns = t0_ns + static_cast<int64_t>(std::llround(t * 1e9));
-    s.gyro = k.omega_body + bg + sg * randn3();
-    s.accel = k.q_world_body.conjugate() * (k.a_world - kGravity) + ba + sa * randn3();
-    bg += wg * randn3();
-    ba += wa * randn3();
-    OMNI_RETURN_IF_ERROR(writer->WriteImu(s));
-    gt.push_back({s.t_ns, k.T_world_body()});
-    ++summary.imu_samples;
-  }
-  summary.render_seconds = render_s;
   OMNI_RETURN_IF_ERROR(
       writer->WriteMetadata("sim", {{"scenario", ToString(to.scenario)},
                                     {"yaw", ToString(to.yaw)},
@@ -406,7 +449,7 @@ Result<SimSummary> Simulate(const Rig& rig_in, const SimOptions& o, const std::s
                                     {"T_world_board", so.board ? fmt::format("{}", fmt::join(so.board->T_world_board.Matrix().reshaped().eval(), " ")) : ""},
                                     {"T_body_lidar", fmt::format("{}", fmt::join(o.lidar.T_body_lidar.Matrix().reshaped().eval(), " "))}}));
   OMNI_RETURN_IF_ERROR(writer->Close());
-  if (!gt_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(gt_tum, gt));
+  if (!gt_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(gt_tum, flight.ground_truth()));
   if (!gt_cloud.empty()) OMNI_RETURN_IF_ERROR(formats::WritePointCloud(gt_cloud, scene.SurfaceCloud(0.02)));
   return summary;
 }
