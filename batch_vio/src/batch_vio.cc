@@ -289,7 +289,10 @@ BatchVioSummary VioPipeline::Summary(double wall_s) const {
   return sum;
 }
 
-Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
+namespace {
+
+// What RunBatchVio checks before any work.
+Status CheckBatchVioOptions(const BatchVioOptions& o) {
   OMNI_RETURN_IF_ERROR(o.config.Validate());
   if (o.out_tum.empty() && o.out_log.empty()) return InvalidArgumentError("nothing to write: give --out and/or --out-log");
   OMNI_RETURN_IF_ERROR(CheckOutputPaths({o.out_tum, o.out_log, o.out_camchain}));  // Before the work, not after it.
@@ -300,12 +303,15 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   if (!o.out_camchain.empty() && !o.config.estimator.estimate_extrinsics && !o.config.estimator.estimate_time_offset) {
     return InvalidArgumentError("--out-camchain: nothing is estimated (set estimator.estimate_extrinsics and/or estimator.estimate_time_offset)");
   }
-  formats::LogReaderOptions read_options;
-  read_options.strict = o.strict;
-  OMNI_ASSIGN_OR_RETURN(auto reader, formats::LogReader::Open(o.log_path, read_options));
-  OMNI_RETURN_IF_ERROR(formats::CheckLogIntact(*reader, o.log_path, o.allow_damaged));
-  if (!reader->rig().ok()) return reader->rig().status();
-  Rig rig = *reader->rig();
+  if (o.start_s < 0) return InvalidArgumentError("--start must be >= 0");
+  return Status::Ok();
+}
+
+// The rig to run on: the log's, its cameras from --camchain (the images' sizes must match) and its
+// IMU from --imu where given, its extrinsics checked.
+Result<Rig> RigToRun(const formats::LogReader& reader, const BatchVioOptions& o) {
+  if (!reader.rig().ok()) return reader.rig().status();
+  Rig rig = *reader.rig();
   if (!o.camchain.empty()) {
     OMNI_ASSIGN_OR_RETURN(Rig cal, LoadKalibrCamchain(o.camchain));
     if (cal.num_cameras() != rig.num_cameras()) {
@@ -325,17 +331,45 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     OMNI_ASSIGN_OR_RETURN(rig.imu, LoadKalibrImu(o.imu));  // A shipped file from any folder.
   }
   OMNI_RETURN_IF_ERROR(CheckRigExtrinsics(rig, o.camchain.empty() ? o.log_path + " (its rig)" : o.camchain, o.strict));
+  return rig;
+}
+
+// The pipeline on that rig, with the log's oracle tracks (perturbed where asked) when asked.
+Result<std::unique_ptr<VioPipeline>> CreatePipeline(const Rig& rig, formats::LogReader& reader, const BatchVioOptions& o) {
   // A rig the estimator cannot use is named where it came from: the log's, or --camchain's file.
   Result<std::unique_ptr<VioPipeline>> created = VioPipeline::Create(rig, o.cameras, o.config);
   if (!created.ok()) return created.status().WithContext(o.camchain.empty() ? "the log's rig" : o.camchain);
   std::unique_ptr<VioPipeline> vio = std::move(created).value();
   if (o.oracle_tracks) {
-    OMNI_ASSIGN_OR_RETURN(auto oracle, ReadOracleTracks(*reader));
+    OMNI_ASSIGN_OR_RETURN(auto oracle, ReadOracleTracks(reader));
     if (o.oracle_noise_px > 0) {
       oracle = std::make_shared<const Frontend::OracleTracks>(Frontend::WithNoise(*oracle, o.oracle_noise_px, vio->tracking_focal_px(), o.oracle_seed));
     }
     vio->UseOracle(std::move(oracle));
   }
+  return vio;
+}
+
+// The results log's last words: the run's metadata (the keyframes, the estimated offset and
+// camchain), then closed.
+Status FinishResultsLog(formats::LogWriter* out, const BatchVioOptions& o, const BatchVioSummary& sum, const Rig& calibrated) {
+  std::map<std::string, std::string> meta = {{"source", o.log_path}, {"keyframes", std::to_string(sum.keyframes)}};
+  if (sum.time_offset_estimated) meta["time_offset_s"] = fmt::format("{:.6f}", sum.calibration.time_offset_s);
+  if (sum.extrinsics_estimated) meta["camchain"] = ToKalibrCamchainYaml(calibrated);
+  OMNI_RETURN_IF_ERROR(out->WriteMetadata("omni_vio", meta));
+  return out->Close();
+}
+
+}  // namespace
+
+Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
+  OMNI_RETURN_IF_ERROR(CheckBatchVioOptions(o));
+  formats::LogReaderOptions read_options;
+  read_options.strict = o.strict;
+  OMNI_ASSIGN_OR_RETURN(auto reader, formats::LogReader::Open(o.log_path, read_options));
+  OMNI_RETURN_IF_ERROR(formats::CheckLogIntact(*reader, o.log_path, o.allow_damaged));
+  OMNI_ASSIGN_OR_RETURN(const Rig rig, RigToRun(*reader, o));
+  OMNI_ASSIGN_OR_RETURN(std::unique_ptr<VioPipeline> vio, CreatePipeline(rig, *reader, o));
   std::unique_ptr<formats::LogWriter> out;
   if (!o.out_log.empty()) {
     OMNI_ASSIGN_OR_RETURN(out, formats::LogWriter::Create(o.out_log, rig));
@@ -386,7 +420,6 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
     if (order.PassesNow(fs.t_ns)) return on_frame_set(fs);  // No copy of its images to hold.
     return order.Frame(Item{std::nullopt, std::make_shared<const formats::FrameSet>(fs)}, fs.t_ns, emit);
   };
-  if (o.start_s < 0) return InvalidArgumentError("--start must be >= 0");
   OMNI_RETURN_IF_ERROR(reader->Read(cb, t_first + static_cast<int64_t>(o.start_s * 1e9)));
   OMNI_RETURN_IF_ERROR(order.Flush(emit));
   BatchVioSummary sum = vio->Summary(std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count());
@@ -396,13 +429,7 @@ Result<BatchVioSummary> RunBatchVio(const BatchVioOptions& o) {
   if (!o.out_tum.empty()) OMNI_RETURN_IF_ERROR(formats::WriteTumTrajectory(o.out_tum, traj));
   const Rig calibrated = CalibratedRig(rig, sum);
   if (!o.out_camchain.empty()) OMNI_RETURN_IF_ERROR(SaveKalibrCamchain(calibrated, o.out_camchain));
-  if (out) {
-    std::map<std::string, std::string> meta = {{"source", o.log_path}, {"keyframes", std::to_string(sum.keyframes)}};
-    if (sum.time_offset_estimated) meta["time_offset_s"] = fmt::format("{:.6f}", sum.calibration.time_offset_s);
-    if (sum.extrinsics_estimated) meta["camchain"] = ToKalibrCamchainYaml(calibrated);
-    OMNI_RETURN_IF_ERROR(out->WriteMetadata("omni_vio", meta));
-    OMNI_RETURN_IF_ERROR(out->Close());
-  }
+  if (out) OMNI_RETURN_IF_ERROR(FinishResultsLog(out.get(), o, sum, calibrated));
   return sum;
 }
 

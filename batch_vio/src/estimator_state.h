@@ -27,13 +27,6 @@ using internal::PriorFactor;
 using internal::StereoBearingFactor;
 using internal::WindowSolver;
 
-using internal::BearingFactor;
-using internal::CalibratedBearingFactor;
-using internal::ImuFactor;
-using internal::PriorFactor;
-using internal::StereoBearingFactor;
-using internal::WindowSolver;
-
 inline const PoseManifold& ThePoseManifold() {
   static const PoseManifold m;
   return m;

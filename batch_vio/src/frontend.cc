@@ -301,25 +301,7 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
     c.in_frame = false;
     // Missing image: no features in this frame; tracking goes on from the last image.
     if (c.rig_index >= static_cast<int>(fs.images.size()) || !fs.images[c.rig_index]) continue;
-    const formats::CameraImage& img = *fs.images[c.rig_index];
-    if (img.encoding != "mono8" || img.width != c.model->width() || img.height != c.model->height()) {
-      return InvalidArgumentError("camera " + std::to_string(c.rig_index) + ": expected a mono8 " + std::to_string(c.model->width()) + "x" +
-                                  std::to_string(c.model->height()) + " image, got " + img.encoding + " " + std::to_string(img.width) + "x" +
-                                  std::to_string(img.height));
-    }
-    const cv::Mat raw(img.height, img.width, CV_8UC1, const_cast<uint8_t*>(img.data.data()), img.step ? img.step : img.width);
-    // One pyramid per image, shared by the forward, backward, reference and cross-camera
-    // alignments; the tracking image is written straight into its padded base level.
-    auto pyr = c.tracking_model ? std::make_shared<internal::LkPyramid>(c.remap.out_width(), c.remap.out_height())
-                                : std::make_shared<internal::LkPyramid>(raw.cols, raw.rows);
-    const cv::Mat cur = pyr->base();  // A view of it (Build adds levels).
-    if (c.tracking_model) {
-      c.remap.Apply(raw.data, raw.step, cur.data, cur.step);
-    } else {
-      raw.copyTo(cur);
-    }
-    pyr->Build(o_.lk_levels, o_.lk_window_px);
-    std::vector<Track> tracks;
+    OMNI_ASSIGN_OR_RETURN(const Pyramid pyr, TrackingPyramid(c, *fs.images[c.rig_index]));
     // The gyro's rotation since the camera's last image, which also carries on its rotation since
     // its last keyframe (for the keyframe's RANSAC).
     const std::optional<Eigen::Matrix3d> R_imu = c.prev ? rotation(c.prev_t_ns) : std::nullopt;
@@ -328,70 +310,9 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
     } else {
       c.R_kf_imu.reset();
     }
-    if (c.prev && !c.tracks.empty()) {
-      std::vector<cv::Point2f> prev_pts, fwd, back;
-      for (const Track& tr : c.tracks) prev_pts.push_back(tr.pt);
-      std::vector<uint8_t> st1, st2;
-      // The gyro's prediction: each bearing turned by the camera's rotation since its last image.
-      if (R_imu) {
-        const Eigen::Matrix3d R_cur_prev = CameraRotation(k, *R_imu);
-        fwd.resize(prev_pts.size());
-        for (size_t i = 0; i < prev_pts.size(); ++i) {
-          if (!Pixel(c, R_cur_prev * c.tracks[i].bearing, &fwd[i])) fwd[i] = prev_pts[i];
-        }
-      }
-      const int levels = R_imu ? std::min(o_.lk_levels, o_.lk_levels_predicted) : o_.lk_levels;
-      internal::TrackLk(*c.prev, *pyr, prev_pts, &fwd, &st1, Lk(o_.lk_window_px, levels, 30, o_.lk_epsilon_px, R_imu.has_value()));
-      ++(R_imu ? out.predicted : out.unpredicted);
-      // The backward pass starts where a consistent track ends (its origin). Where the gyro
-      // predicted the forward one, the base level suffices (two levels: omni vio 3.6% slower,
-      // four cameras' mean ATE on 42 30 s flights 0.283 / 0.318 / 0.498 cm on the three sets
-      // against 0.280 / 0.327 / 0.441); unpredicted, two levels catch more of the tracks a fast
-      // turn threw off (at 300 deg/s: 369 of 1205 kept tracks more than 1 px off, 534 of 1413 on
-      // the base level alone).
-      back = prev_pts;
-      internal::TrackLk(*pyr, *c.prev, fwd, &back, &st2, Lk(o_.lk_window_px, R_imu ? 0 : std::min(o_.lk_levels, 1), 30, o_.lk_epsilon_px, true));
-      for (size_t i = 0; i < prev_pts.size(); ++i) {
-        const cv::Point2f& p = fwd[i];
-        const bool inside = p.x >= 0 && p.y >= 0 && p.x < cur.cols && p.y < cur.rows && c.mask.at<uint8_t>(static_cast<int>(p.y), static_cast<int>(p.x));
-        if (!st1[i] || !st2[i] || !inside) continue;
-        if (cv::norm(back[i] - prev_pts[i]) > o_.fb_threshold_px) {
-          ++out.rejected_fb;
-          continue;
-        }
-        Track tr = c.tracks[i];
-        tr.pt = p;
-        ++tr.age;
-        tracks.push_back(std::move(tr));
-      }
-    }
-    // Top up the budget with new corners away from the tracked ones, in batches (fewer distinct
-    // reference images to align to).
-    if (static_cast<int>(tracks.size()) < o_.redetect_ratio * o_.max_features) {
-      cv::Mat mask = c.mask.clone();
-      for (const Track& tr : tracks) cv::circle(mask, tr.pt, o_.min_distance_px, cv::Scalar(0), -1);
-      std::vector<cv::Point2f> corners;
-      cv::goodFeaturesToTrack(cur, corners, o_.max_features - static_cast<int>(tracks.size()), o_.quality_level, o_.min_distance_px, mask);
-      for (const auto& p : corners) {
-        Track tr;
-        tr.pt = tr.ref_pt = p, tr.id = next_id_++, tr.ref_img = pyr;
-        tracks.push_back(std::move(tr));
-        ++out.new_features;
-      }
-    }
-    c.tracks.clear();
-    const double dt = c.prev ? (fs.t_ns - c.prev_t_ns) * 1e-9 : 0.0;
-    for (Track& tr : tracks) {
-      Feature f;
-      if (!Bearing(c, tr.pt, &f.bearing)) continue;
-      f.id = tr.id;
-      f.uv = Eigen::Vector2f(tr.pt.x, tr.pt.y);
-      f.age = tr.age;
-      if (tr.age > 0 && dt > 0) f.velocity = (f.bearing - tr.bearing) / dt;
-      tr.bearing = f.bearing;
-      out.cameras[k].push_back(f);
-      c.tracks.push_back(std::move(tr));
-    }
+    std::vector<Track> tracks = TrackInto(k, c, *pyr, R_imu, &out);
+    TopUp(c, pyr, &tracks, &out);
+    Emit(k, c, fs.t_ns, &tracks, &out);
     c.prev = pyr;
     c.prev_t_ns = fs.t_ns;
     c.in_frame = true;
@@ -399,6 +320,102 @@ Result<FrontendFrame> Frontend::Process(const formats::FrameSet& fs) {
   last_t_ns_ = fs.t_ns;
   out.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return out;
+}
+
+Result<Frontend::Pyramid> Frontend::TrackingPyramid(const Camera& c, const formats::CameraImage& img) const {
+  if (img.encoding != "mono8" || img.width != c.model->width() || img.height != c.model->height()) {
+    return InvalidArgumentError("camera " + std::to_string(c.rig_index) + ": expected a mono8 " + std::to_string(c.model->width()) + "x" +
+                                std::to_string(c.model->height()) + " image, got " + img.encoding + " " + std::to_string(img.width) + "x" +
+                                std::to_string(img.height));
+  }
+  const cv::Mat raw(img.height, img.width, CV_8UC1, const_cast<uint8_t*>(img.data.data()), img.step ? img.step : img.width);
+  // One pyramid per image, shared by the forward, backward, reference and cross-camera
+  // alignments.
+  auto pyr = c.tracking_model ? std::make_shared<internal::LkPyramid>(c.remap.out_width(), c.remap.out_height())
+                              : std::make_shared<internal::LkPyramid>(raw.cols, raw.rows);
+  const cv::Mat cur = pyr->base();  // A view of it (Build adds levels).
+  if (c.tracking_model) {
+    c.remap.Apply(raw.data, raw.step, cur.data, cur.step);
+  } else {
+    raw.copyTo(cur);
+  }
+  pyr->Build(o_.lk_levels, o_.lk_window_px);
+  return Pyramid(pyr);
+}
+
+std::vector<Frontend::Track> Frontend::TrackInto(size_t k, const Camera& c, const internal::LkPyramid& pyr, const std::optional<Eigen::Matrix3d>& R_imu,
+                                                 FrontendFrame* out) const {
+  std::vector<Track> tracks;
+  if (!c.prev || c.tracks.empty()) return tracks;
+  const cv::Mat& cur = pyr.level(0);
+  std::vector<cv::Point2f> prev_pts, fwd, back;
+  for (const Track& tr : c.tracks) prev_pts.push_back(tr.pt);
+  std::vector<uint8_t> st1, st2;
+  // The gyro's prediction: each bearing turned by the camera's rotation since its last image.
+  if (R_imu) {
+    const Eigen::Matrix3d R_cur_prev = CameraRotation(k, *R_imu);
+    fwd.resize(prev_pts.size());
+    for (size_t i = 0; i < prev_pts.size(); ++i) {
+      if (!Pixel(c, R_cur_prev * c.tracks[i].bearing, &fwd[i])) fwd[i] = prev_pts[i];
+    }
+  }
+  const int levels = R_imu ? std::min(o_.lk_levels, o_.lk_levels_predicted) : o_.lk_levels;
+  internal::TrackLk(*c.prev, pyr, prev_pts, &fwd, &st1, Lk(o_.lk_window_px, levels, 30, o_.lk_epsilon_px, R_imu.has_value()));
+  ++(R_imu ? out->predicted : out->unpredicted);
+  // The backward pass starts where a consistent track ends (its origin). Where the gyro
+  // predicted the forward one, the base level suffices (two levels: omni vio 3.6% slower,
+  // four cameras' mean ATE on 42 30 s flights 0.283 / 0.318 / 0.498 cm on the three sets
+  // against 0.280 / 0.327 / 0.441); unpredicted, two levels catch more of the tracks a fast
+  // turn threw off (at 300 deg/s: 369 of 1205 kept tracks more than 1 px off, 534 of 1413 on
+  // the base level alone).
+  back = prev_pts;
+  internal::TrackLk(pyr, *c.prev, fwd, &back, &st2, Lk(o_.lk_window_px, R_imu ? 0 : std::min(o_.lk_levels, 1), 30, o_.lk_epsilon_px, true));
+  for (size_t i = 0; i < prev_pts.size(); ++i) {
+    const cv::Point2f& p = fwd[i];
+    const bool inside = p.x >= 0 && p.y >= 0 && p.x < cur.cols && p.y < cur.rows && c.mask.at<uint8_t>(static_cast<int>(p.y), static_cast<int>(p.x));
+    if (!st1[i] || !st2[i] || !inside) continue;
+    if (cv::norm(back[i] - prev_pts[i]) > o_.fb_threshold_px) {
+      ++out->rejected_fb;
+      continue;
+    }
+    Track tr = c.tracks[i];
+    tr.pt = p;
+    ++tr.age;
+    tracks.push_back(std::move(tr));
+  }
+  return tracks;
+}
+
+// New corners away from the tracked ones, in batches (fewer distinct reference images to align
+// to): only below redetect_ratio of the budget.
+void Frontend::TopUp(const Camera& c, const Pyramid& pyr, std::vector<Track>* tracks, FrontendFrame* out) {
+  if (!(static_cast<int>(tracks->size()) < o_.redetect_ratio * o_.max_features)) return;
+  cv::Mat mask = c.mask.clone();
+  for (const Track& tr : *tracks) cv::circle(mask, tr.pt, o_.min_distance_px, cv::Scalar(0), -1);
+  std::vector<cv::Point2f> corners;
+  cv::goodFeaturesToTrack(pyr->level(0), corners, o_.max_features - static_cast<int>(tracks->size()), o_.quality_level, o_.min_distance_px, mask);
+  for (const auto& p : corners) {
+    Track tr;
+    tr.pt = tr.ref_pt = p, tr.id = next_id_++, tr.ref_img = pyr;
+    tracks->push_back(std::move(tr));
+    ++out->new_features;
+  }
+}
+
+void Frontend::Emit(size_t k, Camera& c, int64_t t_ns, std::vector<Track>* tracks, FrontendFrame* out) const {
+  c.tracks.clear();
+  const double dt = c.prev ? (t_ns - c.prev_t_ns) * 1e-9 : 0.0;
+  for (Track& tr : *tracks) {
+    Feature f;
+    if (!Bearing(c, tr.pt, &f.bearing)) continue;
+    f.id = tr.id;
+    f.uv = Eigen::Vector2f(tr.pt.x, tr.pt.y);
+    f.age = tr.age;
+    if (tr.age > 0 && dt > 0) f.velocity = (f.bearing - tr.bearing) / dt;
+    tr.bearing = f.bearing;
+    out->cameras[k].push_back(f);
+    c.tracks.push_back(std::move(tr));
+  }
 }
 
 std::vector<bool> Frontend::RefineToReference(Camera& c) const {

@@ -199,8 +199,13 @@ Status ForEachImage(const std::string& log, const std::vector<int>& cameras, int
   OMNI_ASSIGN_OR_RETURN(std::unique_ptr<formats::LogReader> reader, formats::LogReader::Open(log));
   int64_t total = 0;
   if (reader->mcap().statistics()) {
+    // For the progress only: the first camera's image count (each frame set has one at most).
     const auto& st = *reader->mcap().statistics();
-    total = static_cast<int64_t>((st.message_end_time - st.message_start_time) / 50'000'000 + 1);  // ~20 Hz, for progress only.
+    for (const auto& [id, ch] : reader->mcap().channels()) {
+      auto n = st.channel_message_counts.find(id);
+      if (ch.topic == formats::CameraTopic(cameras.empty() ? 0 : cameras.front()) && n != st.channel_message_counts.end())
+        total = static_cast<int64_t>(n->second);
+    }
   }
   struct Job {
     size_t frame;

@@ -186,6 +186,7 @@ double InitialMeiFocal(const CalibrationTarget& target, const CameraViews& cv, c
 // lengths f / (1 + xi), and DS with its xi = 0 and the same alpha; Kannala-Brandt and pinhole
 // start from the focal length on the axis, f / (1 + xi), without distortion.
 Eigen::VectorXd FromMei(CameraModelType type, const Eigen::VectorXd& mei) {
+  if (type == CameraModelType::kMeiRadtan) return mei;
   const double xi = mei[0], s = 1.0 / (1.0 + xi), alpha = xi / (1.0 + xi);
   const double fu = mei[1] * s, fv = mei[2] * s, cu = mei[3], cv = mei[4];
   Eigen::VectorXd k(NumParams(type));
@@ -195,9 +196,6 @@ Eigen::VectorXd FromMei(CameraModelType type, const Eigen::VectorXd& mei) {
       break;
     case CameraModelType::kPinholeEquidistant:
       k << fu, fv, cu, cv, 0, 0, 0, 0;
-      break;
-    case CameraModelType::kMeiRadtan:
-      k = mei;
       break;
     case CameraModelType::kDoubleSphere:
       k << 0.0, alpha, fu, fv, cu, cv;
@@ -261,8 +259,10 @@ Status IntrinsicsOptions::Validate() const {
 }
 
 std::string IntrinsicsResult::BriefReport() const {
-  return fmt::format("{}: rms {:.3f} px over {} corners of {} views ({} dropped, {} outlier corners left out)", model ? model->Summary() : std::string("none"),
-                     rms_px, corners, used_views, dropped_views, outlier_corners);
+  return fmt::format(
+      "{}: rms {:.3f} px over {} corners of {} views ({} dropped, {} outlier corners left out); final adjustment's corner errors before: {} px, "
+      "after: {} px",
+      model ? model->Summary() : std::string("none"), rms_px, corners, used_views, dropped_views, outlier_corners, before.Brief(3), after.Brief(3));
 }
 
 // One view's target pose T (and, unless hold_intrinsics, the intrinsics k) adjusted on its corners
@@ -437,6 +437,17 @@ Status IntrinsicsSolver::Adjust(CameraModelType type, const std::vector<int>& ac
     // region shrink until steps stay inside (Ceres gives up after 5 by default).
     so.max_num_consecutive_invalid_steps = 60;
     so.parameter_tolerance = 1e-10;
+    // The corners' errors at the start and at the end (the last adjustment's are the result's).
+    const auto errors = [&](auto pose_of) {
+      std::vector<double> all;
+      for (int i : active) {
+        for (double e : ViewErrors<Math>(target_, cv_.views[i], k_.data(), pose_of(i))) {
+          if (std::isfinite(e)) all.push_back(e);
+        }
+      }
+      return ErrorStatsOf(std::move(all));
+    };
+    result_.before = errors([&](int i) { return poses_[i]; });
     ceres::Solver::Summary summary;
     ceres::Solve(so, &problem, &summary);
     result_.iterations += static_cast<int>(summary.iterations.size());
@@ -445,6 +456,7 @@ Status IntrinsicsSolver::Adjust(CameraModelType type, const std::vector<int>& ac
       poses_[i] = FromBlock(blocks[i].data());
       result_.views[i].rms_px = Rms(ViewErrors<Math>(target_, cv_.views[i], k_.data(), poses_[i]));
     }
+    result_.after = errors([&](int i) { return poses_[i]; });
     return Status::Ok();
   });
 }

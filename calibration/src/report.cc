@@ -104,6 +104,27 @@ Result<ReportInputs> LoadReportInputs(const std::string& dir) {
   return in;
 }
 
+// One row of error figures (a stage file's {count, rms, mean, median, max}).
+std::string StatsCells(const nlohmann::json& e, int decimals) {
+  if (!e.is_object()) return "<td colspan='5'>-</td>";
+  return fmt::format("<td>{}</td><td>{:.{}f}</td><td>{:.{}f}</td><td>{:.{}f}</td><td>{:.{}f}</td>", e.value("count", 0), e.value("rms", 0.0), decimals,
+                     e.value("mean", 0.0), decimals, e.value("median", 0.0), decimals, e.value("max", 0.0), decimals);
+}
+
+// The errors of each kind before and after a solve (Kalibr's summary): `kinds` maps a file key to
+// its label and decimals.
+void ErrorsTable(const nlohmann::json& errors, const std::vector<std::tuple<std::string, std::string, int>>& kinds, std::ostringstream& h) {
+  h << "<table><tr><th>residual</th><th></th><th>count</th><th>rms</th><th>mean</th><th>median</th><th>max</th></tr>";
+  for (const auto& [key, label, decimals] : kinds) {
+    for (const char* when : {"before", "after"}) {
+      const nlohmann::json& side = errors.value(when, nlohmann::json::object());
+      const nlohmann::json e = key.empty() ? side : side.value(key, nlohmann::json());
+      h << "<tr><td>" << label << "</td><td>" << when << " the solve</td>" << StatsCells(e, decimals) << "</tr>";
+    }
+  }
+  h << "</table>";
+}
+
 // A camera's intrinsics table and its views' rms over time (the dropped ones listed).
 void IntrinsicsPart(const ReportInputs& in, size_t e, std::ostringstream& h, ReportSummary* out) {
   const nlohmann::json& c = (*in.intr)["cameras"][e];
@@ -116,6 +137,7 @@ void IntrinsicsPart(const ReportInputs& in, size_t e, std::ostringstream& h, Rep
     h << fmt::format("<tr><th>rms (joint)</th><td>{:.3f} px</td></tr>", (*in.extr)["cameras"][e].value("rms_px", 0.0));
   }
   h << "</table>";
+  if (c.contains("errors_px")) ErrorsTable(c["errors_px"], {{"", "corner (px), final intrinsics adjustment", 3}}, h);
   out->text += fmt::format(", intrinsics rms {:.3f} px", c.value("rms_px", 0.0));
   evaluation::Series used{"used", "#1f4e9b", {}, {}, true}, dropped{"dropped", "#c0392b", {}, {}, true};
   std::string dropped_list;
@@ -206,27 +228,6 @@ Rig CalibratedRig(const ReportInputs& in, std::ostringstream& h) {
     calibrated.cameras.push_back(c);
   }
   return calibrated;
-}
-
-// One row of error figures (a stage file's {count, rms, mean, median, max}).
-std::string StatsCells(const nlohmann::json& e, int decimals) {
-  if (!e.is_object()) return "<td colspan='5'>-</td>";
-  return fmt::format("<td>{}</td><td>{:.{}f}</td><td>{:.{}f}</td><td>{:.{}f}</td><td>{:.{}f}</td>", e.value("count", 0), e.value("rms", 0.0), decimals,
-                     e.value("mean", 0.0), decimals, e.value("median", 0.0), decimals, e.value("max", 0.0), decimals);
-}
-
-// The errors of each kind before and after a solve (Kalibr's summary): `kinds` maps a file key to
-// its label and decimals.
-void ErrorsTable(const nlohmann::json& errors, const std::vector<std::tuple<std::string, std::string, int>>& kinds, std::ostringstream& h) {
-  h << "<table><tr><th>residual</th><th></th><th>count</th><th>rms</th><th>mean</th><th>median</th><th>max</th></tr>";
-  for (const auto& [key, label, decimals] : kinds) {
-    for (const char* when : {"before", "after"}) {
-      const nlohmann::json& side = errors.value(when, nlohmann::json::object());
-      const nlohmann::json e = key.empty() ? side : side.value(key, nlohmann::json());
-      h << "<tr><td>" << label << "</td><td>" << when << " the solve</td>" << StatsCells(e, decimals) << "</tr>";
-    }
-  }
-  h << "</table>";
 }
 
 void ExtrinsicsSection(const ReportInputs& in, std::ostringstream& h, ReportSummary* out) {

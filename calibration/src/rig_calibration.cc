@@ -253,6 +253,7 @@ Status CalibrateAllIntrinsics(const StageContext& c, const RecordingDetections& 
     cj["used_views"] = r->used_views;
     cj["dropped_views"] = r->dropped_views;
     cj["outlier_corners"] = r->outlier_corners;
+    cj["errors_px"] = {{"before", StatsJson(r->before)}, {"after", StatsJson(r->after)}};
     nlohmann::json views = nlohmann::json::array();
     for (const ViewFit& f : r->views) {
       if (f.corners == 0) continue;

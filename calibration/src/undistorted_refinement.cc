@@ -21,12 +21,6 @@
 namespace omni::calibration {
 namespace {
 
-using internal::Bilinear;
-using internal::Quad;
-using internal::SetCorners;
-using internal::ToMarkerOrder;
-using internal::Verify;
-
 struct JunctionSample {
   double x, y, v;
 };
@@ -181,7 +175,7 @@ bool RefineCornerUndistorted(const CalibrationTarget& t, const cv::Mat& gray, co
       for (int x = 0; x < size; ++x) {
         const double dx = x - p[0].x, dy = y - p[0].y;
         if (dx * dx + dy * dy > r2) continue;
-        const double v = Bilinear(gray, mapx.at<float>(y, x), mapy.at<float>(y, x));
+        const double v = internal::Bilinear(gray, mapx.at<float>(y, x), mapy.at<float>(y, x));
         if (v >= 0) samples.push_back({static_cast<double>(x), static_cast<double>(y), v});
       }
     }
@@ -266,9 +260,9 @@ TargetObservation DetectTagsThroughModel(const CalibrationTarget& t, const cv::M
     for (int k = 0; k < 4 && in; ++k)
       in = RefineCornerUndistorted(t, gray, model, predicted, k, true, &refined[k]) && (refined[k] - predicted[k]).norm() < 0.5 * cell;
     if (!in) continue;
-    Quad kalibr;
+    internal::Quad kalibr;
     for (int k = 0; k < 4; ++k) kalibr[k] = cv::Point2f(static_cast<float>(refined[k].x()), static_cast<float>(refined[k].y()));
-    if (!Verify(gray, ToMarkerOrder(kalibr), *dict, t.tag_border_bits, o, tag, 4)) continue;
+    if (!internal::Verify(gray, internal::ToMarkerOrder(kalibr), *dict, t.tag_border_bits, o, tag, 4)) continue;
     for (int k = 0; k < 4; ++k) found.emplace_back(ids[k], refined[k]);
     ++new_tags;
   }
@@ -276,7 +270,7 @@ TargetObservation DetectTagsThroughModel(const CalibrationTarget& t, const cv::M
   if (new_tags == 0) return obs;
   TargetObservation out = obs;
   for (size_t i = 0; i < obs.ids.size(); ++i) found.emplace_back(obs.ids[i], obs.corners[i]);
-  SetCorners(std::move(found), &out);
+  internal::SetCorners(std::move(found), &out);
   out.tags += new_tags;
   return out;
 }

@@ -62,6 +62,104 @@ void ApplyAlignment(const AlignmentResult& a, formats::PointCloud* cloud) {
   for (auto& n : cloud->normals) n = (R * n).normalized();
 }
 
+namespace {
+
+// Point-to-plane ICP (both clouds with normals): on the planar surfaces of indoor scenes it
+// converges in a few iterations where point-to-point ICP slides slowly along the planes. The
+// estimate moved onto the reference; *r receives whether it converged and its transform.
+Cloud::Ptr AlignByIcp(const Cloud::Ptr& ref, const Cloud::Ptr& est, const CloudEvalOptions& o, CloudEvalResult* r) {
+  auto with_normals = [&](const Cloud::Ptr& c) {
+    pcl::PointCloud<pcl::PointNormal>::Ptr out(new pcl::PointCloud<pcl::PointNormal>);
+    pcl::NormalEstimation<pcl::PointXYZ, pcl::PointNormal> ne;
+    ne.setInputCloud(c);
+    ne.setSearchMethod(pcl::search::KdTree<pcl::PointXYZ>::Ptr(new pcl::search::KdTree<pcl::PointXYZ>));
+    ne.setKSearch(o.normal_neighbours);
+    ne.compute(*out);
+    for (size_t i = 0; i < c->size(); ++i) {
+      (*out)[i].x = (*c)[i].x;
+      (*out)[i].y = (*c)[i].y;
+      (*out)[i].z = (*c)[i].z;
+    }
+    return out;
+  };
+  pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> icp;
+  icp.setInputSource(with_normals(est));
+  icp.setInputTarget(with_normals(ref));
+  icp.setMaximumIterations(o.icp_max_iterations);
+  icp.setMaxCorrespondenceDistance(o.icp_max_correspondence_m);
+  icp.setTransformationEpsilon(1e-12);
+  icp.setEuclideanFitnessEpsilon(1e-12);
+  pcl::PointCloud<pcl::PointNormal> aligned;
+  icp.align(aligned);
+  r->icp_converged = icp.hasConverged();
+  r->T_icp = icp.getFinalTransformation().cast<double>();
+  Cloud::Ptr moved(new Cloud);
+  const Eigen::Matrix4f T = icp.getFinalTransformation();
+  for (const pcl::PointXYZ& p : *est) {
+    const Eigen::Vector4f q = T * Eigen::Vector4f(p.x, p.y, p.z, 1.0f);
+    moved->push_back(pcl::PointXYZ(q.x(), q.y(), q.z()));
+  }
+  return moved;
+}
+
+// Reference normals from k neighbours, oriented towards the origin (the sensor).
+pcl::PointCloud<pcl::Normal> ReferenceNormals(const Cloud::Ptr& ref, int neighbours) {
+  pcl::NormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
+  ne.setInputCloud(ref);
+  pcl::search::KdTree<pcl::PointXYZ>::Ptr search(new pcl::search::KdTree<pcl::PointXYZ>);
+  ne.setSearchMethod(search);
+  ne.setKSearch(neighbours);
+  ne.setViewPoint(0, 0, 0);
+  pcl::PointCloud<pcl::Normal> normals;
+  ne.compute(normals);
+  return normals;
+}
+
+// Each estimated point's distance to its nearest reference point (accuracy; beyond max_dist_m an
+// outlier) and its signed distance along that point's normal (bias).
+void NearestErrors(const Cloud::Ptr& ref, const Cloud::Ptr& est, const CloudEvalOptions& o, std::vector<double>* acc, std::vector<double>* bias,
+                   CloudEvalResult* r) {
+  pcl::KdTreeFLANN<pcl::PointXYZ> ref_tree;
+  ref_tree.setInputCloud(ref);
+  const pcl::PointCloud<pcl::Normal> normals = ReferenceNormals(ref, o.normal_neighbours);
+  std::vector<int> idx(1);
+  std::vector<float> d2(1);
+  r->est_errors.assign(est->size(), std::nan(""));
+  r->est.points.reserve(est->size());
+  for (size_t i = 0; i < est->size(); ++i) {
+    const pcl::PointXYZ& p = (*est)[i];
+    r->est.points.emplace_back(p.x, p.y, p.z);
+    if (ref_tree.nearestKSearch(p, 1, idx, d2) < 1) continue;
+    const double d = std::sqrt(static_cast<double>(d2[0]));
+    if (d > o.max_dist_m) {
+      ++r->outliers;
+      continue;
+    }
+    r->est_errors[i] = d;
+    acc->push_back(d);
+    const pcl::Normal& n = normals[idx[0]];
+    if (std::isfinite(n.normal_x)) {
+      const pcl::PointXYZ& q = (*ref)[idx[0]];
+      bias->push_back(n.normal_x * (p.x - q.x) + n.normal_y * (p.y - q.y) + n.normal_z * (p.z - q.z));
+    }
+  }
+}
+
+// The share of reference points with an estimated point within threshold_m.
+double Completeness(const Cloud::Ptr& ref, const Cloud::Ptr& est, double threshold_m) {
+  pcl::KdTreeFLANN<pcl::PointXYZ> est_tree;
+  est_tree.setInputCloud(est);
+  std::vector<int> idx(1);
+  std::vector<float> d2(1);
+  size_t covered = 0;
+  for (const pcl::PointXYZ& q : *ref) {
+    if (est_tree.nearestKSearch(q, 1, idx, d2) > 0 && std::sqrt(static_cast<double>(d2[0])) <= threshold_m) ++covered;
+  }
+  return static_cast<double>(covered) / ref->size();
+}
+
+}  // namespace
+
 Result<CloudEvalResult> EvaluateCloud(const formats::PointCloud& ref_in, const formats::PointCloud& est_in, const CloudEvalOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());
   CloudEvalResult r;
@@ -72,79 +170,11 @@ Result<CloudEvalResult> EvaluateCloud(const formats::PointCloud& ref_in, const f
     return InvalidArgumentError(fmt::format("reference has {} points after cropping (needs at least {})", ref->size(), o.normal_neighbours));
   }
   if (est->empty()) return InvalidArgumentError("estimate has no points after cropping");
-  if (o.icp) {
-    // Point-to-plane ICP (both clouds with normals): on the planar surfaces of indoor scenes it
-    // converges in a few iterations where point-to-point ICP slides slowly along the planes.
-    auto with_normals = [&](const Cloud::Ptr& c) {
-      pcl::PointCloud<pcl::PointNormal>::Ptr out(new pcl::PointCloud<pcl::PointNormal>);
-      pcl::NormalEstimation<pcl::PointXYZ, pcl::PointNormal> ne;
-      ne.setInputCloud(c);
-      ne.setSearchMethod(pcl::search::KdTree<pcl::PointXYZ>::Ptr(new pcl::search::KdTree<pcl::PointXYZ>));
-      ne.setKSearch(o.normal_neighbours);
-      ne.compute(*out);
-      for (size_t i = 0; i < c->size(); ++i) {
-        (*out)[i].x = (*c)[i].x;
-        (*out)[i].y = (*c)[i].y;
-        (*out)[i].z = (*c)[i].z;
-      }
-      return out;
-    };
-    pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> icp;
-    icp.setInputSource(with_normals(est));
-    icp.setInputTarget(with_normals(ref));
-    icp.setMaximumIterations(o.icp_max_iterations);
-    icp.setMaxCorrespondenceDistance(o.icp_max_correspondence_m);
-    icp.setTransformationEpsilon(1e-12);
-    icp.setEuclideanFitnessEpsilon(1e-12);
-    pcl::PointCloud<pcl::PointNormal> aligned;
-    icp.align(aligned);
-    r.icp_converged = icp.hasConverged();
-    r.T_icp = icp.getFinalTransformation().cast<double>();
-    Cloud::Ptr moved(new Cloud);
-    const Eigen::Matrix4f T = icp.getFinalTransformation();
-    for (const pcl::PointXYZ& p : *est) {
-      const Eigen::Vector4f q = T * Eigen::Vector4f(p.x, p.y, p.z, 1.0f);
-      moved->push_back(pcl::PointXYZ(q.x(), q.y(), q.z()));
-    }
-    est = moved;
-  }
+  if (o.icp) est = AlignByIcp(ref, est, o, &r);
   r.n_ref = ref->size();
   r.n_est = est->size();
-
-  pcl::KdTreeFLANN<pcl::PointXYZ> ref_tree;
-  ref_tree.setInputCloud(ref);
-  // Reference normals from k neighbours, oriented towards the origin (the sensor).
-  pcl::NormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
-  ne.setInputCloud(ref);
-  pcl::search::KdTree<pcl::PointXYZ>::Ptr search(new pcl::search::KdTree<pcl::PointXYZ>);
-  ne.setSearchMethod(search);
-  ne.setKSearch(o.normal_neighbours);
-  ne.setViewPoint(0, 0, 0);
-  pcl::PointCloud<pcl::Normal> normals;
-  ne.compute(normals);
-
-  std::vector<int> idx(1);
-  std::vector<float> d2(1);
   std::vector<double> acc, bias;
-  r.est_errors.assign(est->size(), std::nan(""));
-  r.est.points.reserve(est->size());
-  for (size_t i = 0; i < est->size(); ++i) {
-    const pcl::PointXYZ& p = (*est)[i];
-    r.est.points.emplace_back(p.x, p.y, p.z);
-    if (ref_tree.nearestKSearch(p, 1, idx, d2) < 1) continue;
-    const double d = std::sqrt(static_cast<double>(d2[0]));
-    if (d > o.max_dist_m) {
-      ++r.outliers;
-      continue;
-    }
-    r.est_errors[i] = d;
-    acc.push_back(d);
-    const pcl::Normal& n = normals[idx[0]];
-    if (std::isfinite(n.normal_x)) {
-      const pcl::PointXYZ& q = (*ref)[idx[0]];
-      bias.push_back(n.normal_x * (p.x - q.x) + n.normal_y * (p.y - q.y) + n.normal_z * (p.z - q.z));
-    }
-  }
+  NearestErrors(ref, est, o, &acc, &bias, &r);
   size_t near = 0;
   for (double d : acc) near += d <= kNearFactor * o.threshold_m;
   r.near_fraction = static_cast<double>(near) / est->size();
@@ -163,13 +193,7 @@ Result<CloudEvalResult> EvaluateCloud(const formats::PointCloud& ref_in, const f
   r.accuracy_p99 = Percentile(acc, 0.99);
   r.bias = ComputeStatistics(bias);
 
-  pcl::KdTreeFLANN<pcl::PointXYZ> est_tree;
-  est_tree.setInputCloud(est);
-  size_t covered = 0;
-  for (const pcl::PointXYZ& q : *ref) {
-    if (est_tree.nearestKSearch(q, 1, idx, d2) > 0 && std::sqrt(static_cast<double>(d2[0])) <= o.threshold_m) ++covered;
-  }
-  r.completeness = static_cast<double>(covered) / ref->size();
+  r.completeness = Completeness(ref, est, o.threshold_m);
   return r;
 }
 

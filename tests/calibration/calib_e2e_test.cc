@@ -115,6 +115,12 @@ TEST(CalibE2E, RigAndImuFromARenderedRecordingWithoutAnyIntrinsics) {
   EXPECT_LT(1e3 * err0.translation().norm(), 4e3 * std::sqrt(t_std[0] * t_std[0] + t_std[1] * t_std[1] + t_std[2] * t_std[2]));
   EXPECT_GT(imu_json.at("errors").at("before").at("gyro_rad_s").at("rms").get<double>(),
             imu_json.at("errors").at("after").at("gyro_rad_s").at("rms").get<double>());
+  for (const nlohmann::json& cam : nlohmann::json::parse(*ReadFileToString(out + "/intrinsics.json")).at("cameras")) {
+    const nlohmann::json& e = cam.at("errors_px");
+    EXPECT_GT(e.at("after").at("count").get<int>(), 1000);
+    EXPECT_LE(e.at("after").at("rms").get<double>(), e.at("before").at("rms").get<double>() + 1e-9);
+    EXPECT_LT(e.at("after").at("median").get<double>(), 0.1);
+  }
   // The camchain loads where OmniKit takes one.
   Result<Rig> loaded = LoadRig(out + "/camchain-imucam.yaml", "hw/omninxt/imu.yaml");
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();

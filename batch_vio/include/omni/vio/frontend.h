@@ -208,6 +208,15 @@ class Frontend {
   // rotation R_imu from the earlier to the later (R_earlier^T R_later).
   Eigen::Matrix3d CameraRotation(size_t k, const Eigen::Matrix3d& R_imu) const;
   Result<FrontendFrame> ProcessOracle(const formats::FrameSet& frame_set);
+  // Process's steps for camera k: its image checked and made the tracking image's pyramid (the
+  // cylinder's remap written straight into its base level); the tracks carried into it (the
+  // gyro's prediction, Lucas-Kanade forward, the backward check); new corners topping up the
+  // budget; the features out (the tracks kept index-aligned with them).
+  Result<Pyramid> TrackingPyramid(const Camera& c, const formats::CameraImage& img) const;
+  std::vector<Track> TrackInto(size_t k, const Camera& c, const internal::LkPyramid& pyr, const std::optional<Eigen::Matrix3d>& R_imu,
+                               FrontendFrame* out) const;
+  void TopUp(const Camera& c, const Pyramid& pyr, std::vector<Track>* tracks, FrontendFrame* out);
+  void Emit(size_t k, Camera& c, int64_t t_ns, std::vector<Track>* tracks, FrontendFrame* out) const;
   // The tracking image position of a point in the camera frame (with in_image: only inside the image).
   bool Project(const Camera& c, const Eigen::Vector3d& p, cv::Point2f* uv, bool in_image = false) const;
   // The same, inside the image and its mask only.

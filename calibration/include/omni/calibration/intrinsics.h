@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "omni/calibration/detector.h"
+#include "omni/calibration/error_stats.h"
 #include "omni/calibration/target.h"
 #include "omni/core/camera.h"
 #include "omni/core/rig.h"
@@ -37,11 +38,11 @@ struct CameraViews {
 
 struct IntrinsicsOptions {
   CameraModelType model = CameraModelType::kMeiRadtan;
-  double huber_px = 1.0;          // Robust loss scale.
-  int min_corners = 12;           // Views with fewer corners are not used.
-  int max_views = 150;            // Evenly subsampled above this (a 60 s recording has ~1000).
-  double drop_view_rms_px = 1.0;  // After the first adjustment, views above this and above
-  double drop_view_factor = 3.0;  //   this times the median view rms are dropped.
+  double huber_px = 1.0;              // Robust loss scale.
+  int min_corners = kMinPoseCorners;  // Views with fewer corners are not used.
+  int max_views = 150;                // Evenly subsampled above this (a 60 s recording has ~1000).
+  double drop_view_rms_px = 1.0;      // After the first adjustment, views above this and above
+  double drop_view_factor = 3.0;      //   this times the median view rms are dropped.
   int max_iterations = 60;
   // After the first fit, corners farther than this (or 6 x the median corner error, if more) from
   // where the fit puts them are left out and listed (ViewFit::outlier_ids).
@@ -70,6 +71,7 @@ struct IntrinsicsResult {
   int used_views = 0, dropped_views = 0, corners = 0;
   int outlier_corners = 0;      // Left out over all views.
   double initial_focal_px = 0;  // The MEI focal length the sweep found.
+  ErrorStats before, after;     // The final adjustment's corner errors (px, its views) at its start and at its end.
   int iterations = 0;
   std::string BriefReport() const;
 };
