@@ -344,100 +344,78 @@ std::string PlanUpdate::ToText() const {
   return s;
 }
 
-Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::string& dir_in, const std::string& omni_exe, PlanUpdate* update) {
-  const fs::path dir = fs::absolute(dir_in).lexically_normal();
-  json plan;
-  plan["version"] = 1;
-  plan["sweep"] = sweep.path;
-  plan["name"] = sweep.name;
-  plan["omni"] = omni_exe;
-  plan["axes"] = json::array();
-  for (const auto& a : sweep.grid) plan["axes"].push_back(a.name);
-  plan["slurm"] = {{"partition", sweep.slurm.partition},
-                   {"time", sweep.slurm.time},
-                   {"mem", sweep.slurm.mem},
-                   {"cpus_per_task", sweep.slurm.cpus_per_task},
-                   {"max_concurrent", sweep.slurm.max_concurrent}};
-  plan["jobs"] = json::array();
-  // Every file of every job, built (and checked) before anything is written.
-  std::vector<std::pair<fs::path, std::string>> files;
-  for (const Job& j : jobs) {
-    const SweepLog& log = sweep.logs[j.log_index];
-    const fs::path jd = dir / "jobs" / j.name;
-    auto arg = [&](const std::string& step, const std::string& key, const std::string& fallback) {
-      for (size_t k = 0; k < sweep.grid.size(); ++k) {
-        if (sweep.grid[k].step == step && sweep.grid[k].is_argument && sweep.grid[k].key == key) return YAML::Load(j.params[k].second).as<std::string>();
-      }
-      return fallback;
-    };
-    json cmds = json::array();
-    auto add = [&](const std::string& step, std::vector<std::string> argv) { cmds.push_back({{"step", step}, {"argv", argv}, {"log", step + ".log"}}); };
-    std::string configs;
-    const std::string vio_tum = (jd / "vio.tum").string();
-    if (sweep.HasStep("vio")) {
-      OMNI_ASSIGN_OR_RETURN(std::string cfg, MergedConfig<vio::VioConfig>(sweep.vio_config, "vio", sweep, j));
-      files.push_back({jd / "vio.yaml", cfg});
-      configs += cfg;
-      std::vector<std::string> argv = {omni_exe, "vio", log.log, "--config", (jd / "vio.yaml").string(), "--out", vio_tum};
-      const std::string cams = arg("vio", "cameras", sweep.vio_cameras);
-      if (!cams.empty()) argv.insert(argv.end(), {"--cameras", cams});
-      add("vio", argv);
+namespace {
+
+using PlanFiles = std::vector<std::pair<fs::path, std::string>>;
+
+// Job j's commands (vio, depth, the evaluations its steps and ground truth allow), their config
+// files added to *files and their text to *configs (the fingerprint's).
+Result<json> JobCommands(const Sweep& sweep, const Job& j, const fs::path& jd, const std::string& omni_exe, PlanFiles* files, std::string* configs) {
+  const SweepLog& log = sweep.logs[j.log_index];
+  auto arg = [&](const std::string& step, const std::string& key, const std::string& fallback) {
+    for (size_t k = 0; k < sweep.grid.size(); ++k) {
+      if (sweep.grid[k].step == step && sweep.grid[k].is_argument && sweep.grid[k].key == key) return YAML::Load(j.params[k].second).as<std::string>();
     }
-    const std::string cloud = (jd / "cloud.ply").string();
-    if (sweep.HasStep("depth")) {
-      OMNI_ASSIGN_OR_RETURN(std::string cfg, MergedConfig<depth::DepthConfig>(sweep.depth_config, "depth", sweep, j));
-      files.push_back({jd / "depth.yaml", cfg});
-      configs += cfg;
-      const std::string every = arg("depth", "every", std::to_string(sweep.depth_every));
-      add("depth", {omni_exe, "depth", log.log, "--config", (jd / "depth.yaml").string(), "--poses", sweep.HasStep("vio") ? vio_tum : log.ground_truth,
-                    "--out-cloud", cloud, "--every", every});
-    }
-    if (sweep.HasStep("eval")) {
-      const std::string stem = fs::path(log.log).stem().string(), method = fmt::format("p{}", j.param_set);
-      if (sweep.HasStep("vio") && !log.ground_truth.empty()) {
-        add("eval_ate", {omni_exe, "eval", "ate", "--ref", log.ground_truth, "--est", vio_tum, "--align", sweep.eval_align, "--sequence", stem, "--method",
-                         method, "--json", (jd / "ate.json").string()});
-        add("eval_rpe", {omni_exe, "eval", "rpe", "--ref", log.ground_truth, "--est", vio_tum, "--delta", fmt::format("{}", sweep.rpe_delta_m), "--delta-unit",
-                         "m", "--sequence", stem, "--method", method, "--json", (jd / "rpe.json").string()});
-      }
-      if (sweep.HasStep("depth") && !log.cloud_ground_truth.empty()) {
-        std::vector<std::string> argv = {omni_exe, "eval", "cloud", "--ref", log.cloud_ground_truth, "--est", cloud, "--json", (jd / "cloud.json").string()};
-        // A cloud made with VIO poses lies in the VIO's world frame: the trajectory's 4-DoF
-        // alignment (position and yaw; VIO knows gravity) maps it into the ground truth's. (The
-        // SE3 alignment of a short flight leaves degrees of tilt: decimetres at 5 m.)
-        if (sweep.HasStep("vio")) {
-          add("eval_align",
-              {omni_exe, "eval", "ate", "--ref", log.ground_truth, "--est", vio_tum, "--align", "posyaw", "--json", (jd / "align.json").string()});
-          argv.insert(argv.end(), {"--align-with", (jd / "align.json").string()});
-        }
-        add("eval_cloud", argv);
-      }
-    }
-    json params = json::array();
-    for (const auto& [k, v] : j.params) params.push_back({k, v});
-    const json jf = {
-        {"index", j.index},         {"name", j.name},   {"log", log.log},  {"ground_truth", log.ground_truth}, {"cloud_ground_truth", log.cloud_ground_truth},
-        {"param_set", j.param_set}, {"params", params}, {"commands", cmds}};
-    files.push_back({jd / "job.json", jf.dump(2) + "\n"});
-    std::string sh =
-        "#!/usr/bin/env bash\n# Sweep job " + j.name + ": the commands `omni batch job` runs (each one's output in STEP.log).\nset -euo pipefail\n";
-    for (const auto& c : cmds) {
-      std::string line;
-      for (const auto& a : c["argv"]) line += (line.empty() ? "" : " ") + Quote(a.get<std::string>());
-      sh += line + " > " + Quote((jd / c["log"].get<std::string>()).string()) + " 2>&1\n";
-    }
-    files.push_back({jd / "commands.sh", sh});
-    // The fingerprint covers the commands and the merged configs: a changed sweep is another plan.
-    plan["jobs"].push_back({{"index", j.index},
-                            {"name", j.name},
-                            {"log", log.log},
-                            {"param_set", j.param_set},
-                            {"params", params},
-                            {"fingerprint", fmt::format("{:016x}", Fingerprint(jf.dump() + configs))}});
+    return fallback;
+  };
+  json cmds = json::array();
+  auto add = [&](const std::string& step, std::vector<std::string> argv) { cmds.push_back({{"step", step}, {"argv", argv}, {"log", step + ".log"}}); };
+  const std::string vio_tum = (jd / "vio.tum").string();
+  if (sweep.HasStep("vio")) {
+    OMNI_ASSIGN_OR_RETURN(std::string cfg, MergedConfig<vio::VioConfig>(sweep.vio_config, "vio", sweep, j));
+    files->push_back({jd / "vio.yaml", cfg});
+    *configs += cfg;
+    std::vector<std::string> argv = {omni_exe, "vio", log.log, "--config", (jd / "vio.yaml").string(), "--out", vio_tum};
+    const std::string cams = arg("vio", "cameras", sweep.vio_cameras);
+    if (!cams.empty()) argv.insert(argv.end(), {"--cameras", cams});
+    add("vio", argv);
   }
-  // A folder that already holds a plan: the jobs that are the same (name and fingerprint) resume,
-  // the others lose their results before anything is written.
-  const fs::path plan_path = dir / "plan.json";
+  const std::string cloud = (jd / "cloud.ply").string();
+  if (sweep.HasStep("depth")) {
+    OMNI_ASSIGN_OR_RETURN(std::string cfg, MergedConfig<depth::DepthConfig>(sweep.depth_config, "depth", sweep, j));
+    files->push_back({jd / "depth.yaml", cfg});
+    *configs += cfg;
+    const std::string every = arg("depth", "every", std::to_string(sweep.depth_every));
+    add("depth", {omni_exe, "depth", log.log, "--config", (jd / "depth.yaml").string(), "--poses", sweep.HasStep("vio") ? vio_tum : log.ground_truth,
+                  "--out-cloud", cloud, "--every", every});
+  }
+  if (sweep.HasStep("eval")) {
+    const std::string stem = fs::path(log.log).stem().string(), method = fmt::format("p{}", j.param_set);
+    if (sweep.HasStep("vio") && !log.ground_truth.empty()) {
+      add("eval_ate", {omni_exe, "eval", "ate", "--ref", log.ground_truth, "--est", vio_tum, "--align", sweep.eval_align, "--sequence", stem, "--method",
+                       method, "--json", (jd / "ate.json").string()});
+      add("eval_rpe", {omni_exe, "eval", "rpe", "--ref", log.ground_truth, "--est", vio_tum, "--delta", fmt::format("{}", sweep.rpe_delta_m), "--delta-unit",
+                       "m", "--sequence", stem, "--method", method, "--json", (jd / "rpe.json").string()});
+    }
+    if (sweep.HasStep("depth") && !log.cloud_ground_truth.empty()) {
+      std::vector<std::string> argv = {omni_exe, "eval", "cloud", "--ref", log.cloud_ground_truth, "--est", cloud, "--json", (jd / "cloud.json").string()};
+      // A cloud made with VIO poses lies in the VIO's world frame: the trajectory's 4-DoF
+      // alignment (position and yaw; VIO knows gravity) maps it into the ground truth's. (The
+      // SE3 alignment of a short flight leaves degrees of tilt: decimetres at 5 m.)
+      if (sweep.HasStep("vio")) {
+        add("eval_align", {omni_exe, "eval", "ate", "--ref", log.ground_truth, "--est", vio_tum, "--align", "posyaw", "--json", (jd / "align.json").string()});
+        argv.insert(argv.end(), {"--align-with", (jd / "align.json").string()});
+      }
+      add("eval_cloud", argv);
+    }
+  }
+  return cmds;
+}
+
+// The script of job j's commands, each one's output in its STEP.log.
+std::string CommandsScript(const Job& j, const json& cmds, const fs::path& jd) {
+  std::string sh = "#!/usr/bin/env bash\n# Sweep job " + j.name + ": the commands `omni batch job` runs (each one's output in STEP.log).\nset -euo pipefail\n";
+  for (const auto& c : cmds) {
+    std::string line;
+    for (const auto& a : c["argv"]) line += (line.empty() ? "" : " ") + Quote(a.get<std::string>());
+    sh += line + " > " + Quote((jd / c["log"].get<std::string>()).string()) + " 2>&1\n";
+  }
+  return sh;
+}
+
+// Against the plan already in the folder (if any): the jobs that are the same (name and
+// fingerprint) resume, the others lose their results before anything is written.
+Result<PlanUpdate> UpdateAgainstOldPlan(const fs::path& dir, const fs::path& plan_path, const json& plan) {
   PlanUpdate up;
   std::error_code ec;
   if (fs::exists(plan_path)) {
@@ -465,7 +443,52 @@ Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::st
     }
     for (const auto& [name, fp] : old_fingerprints) up.removed += names.count(name) == 0;
   }
+  return up;
+}
+
+}  // namespace
+
+Status WritePlan(const Sweep& sweep, const std::vector<Job>& jobs, const std::string& dir_in, const std::string& omni_exe, PlanUpdate* update) {
+  const fs::path dir = fs::absolute(dir_in).lexically_normal();
+  json plan;
+  plan["version"] = 1;
+  plan["sweep"] = sweep.path;
+  plan["name"] = sweep.name;
+  plan["omni"] = omni_exe;
+  plan["axes"] = json::array();
+  for (const auto& a : sweep.grid) plan["axes"].push_back(a.name);
+  plan["slurm"] = {{"partition", sweep.slurm.partition},
+                   {"time", sweep.slurm.time},
+                   {"mem", sweep.slurm.mem},
+                   {"cpus_per_task", sweep.slurm.cpus_per_task},
+                   {"max_concurrent", sweep.slurm.max_concurrent}};
+  plan["jobs"] = json::array();
+  // Every file of every job, built (and checked) before anything is written.
+  PlanFiles files;
+  for (const Job& j : jobs) {
+    const SweepLog& log = sweep.logs[j.log_index];
+    const fs::path jd = dir / "jobs" / j.name;
+    std::string configs;
+    OMNI_ASSIGN_OR_RETURN(const json cmds, JobCommands(sweep, j, jd, omni_exe, &files, &configs));
+    json params = json::array();
+    for (const auto& [k, v] : j.params) params.push_back({k, v});
+    const json jf = {
+        {"index", j.index},         {"name", j.name},   {"log", log.log},  {"ground_truth", log.ground_truth}, {"cloud_ground_truth", log.cloud_ground_truth},
+        {"param_set", j.param_set}, {"params", params}, {"commands", cmds}};
+    files.push_back({jd / "job.json", jf.dump(2) + "\n"});
+    files.push_back({jd / "commands.sh", CommandsScript(j, cmds, jd)});
+    // The fingerprint covers the commands and the merged configs: a changed sweep is another plan.
+    plan["jobs"].push_back({{"index", j.index},
+                            {"name", j.name},
+                            {"log", log.log},
+                            {"param_set", j.param_set},
+                            {"params", params},
+                            {"fingerprint", fmt::format("{:016x}", Fingerprint(jf.dump() + configs))}});
+  }
+  const fs::path plan_path = dir / "plan.json";
+  OMNI_ASSIGN_OR_RETURN(const PlanUpdate up, UpdateAgainstOldPlan(dir, plan_path, plan));
   if (update) *update = up;
+  std::error_code ec;
   for (const auto& [path, text] : files) {
     fs::create_directories(path.parent_path(), ec);
     if (ec) return IoError("cannot create " + path.parent_path().string() + ": " + ec.message());
