@@ -136,37 +136,10 @@ std::string Quote(const std::string& s) {
 
 bool Sweep::HasStep(const std::string& s) const { return std::find(steps.begin(), steps.end(), s) != steps.end(); }
 
-Result<Sweep> LoadSweep(const std::string& path) {
-  OMNI_ASSIGN_OR_RETURN(YAML::Node root, LoadYamlFile(path));
-  if (!root.IsMap()) return ParseError(path + ": a sweep file is a YAML map (name, logs, steps, grid, ...)");
-  Sweep s;
-  s.path = fs::absolute(path).lexically_normal().string();
-  const fs::path base = fs::path(s.path).parent_path();
-  YamlReader r(root, path);
-  s.name = fs::path(path).stem().string();
-  r.Read("name", &s.name);
-  r.Require("steps", &s.steps);
-  YamlReader vio = r.Child("vio");
-  vio.Read("config", &s.vio_config);
-  vio.Read("cameras", &s.vio_cameras);
-  YamlReader depth = r.Child("depth");
-  depth.Read("config", &s.depth_config);
-  depth.Read("every", &s.depth_every);
-  YamlReader eval = r.Child("eval");
-  eval.Read("align", &s.eval_align);
-  eval.Read("rpe_delta_m", &s.rpe_delta_m);
-  YamlReader slurm = r.Child("slurm");
-  slurm.Read("partition", &s.slurm.partition);
-  slurm.Read("time", &s.slurm.time);
-  slurm.Read("mem", &s.slurm.mem);
-  slurm.Read("cpus_per_task", &s.slurm.cpus_per_task);
-  slurm.Read("max_concurrent", &s.slurm.max_concurrent);
-  const YAML::Node logs = r.Raw("logs");
-  const YAML::Node grid = r.Raw("grid");
-  for (YamlReader* c : {&vio, &depth, &eval, &slurm}) OMNI_RETURN_IF_ERROR(c->Finish());
-  OMNI_RETURN_IF_ERROR(r.Finish());
+namespace {
 
-  // Steps.
+// The steps known, once each, in the order vio, depth, eval; the numbers in range.
+Status CheckSteps(const Sweep& s, const YamlReader& r, const YamlReader& depth) {
   if (s.steps.empty()) return InvalidArgumentError(r.Where("steps") + ": steps is empty (vio, depth, eval)");
   for (size_t i = 0; i < s.steps.size(); ++i) {
     auto it = std::find(kSteps.begin(), kSteps.end(), s.steps[i]);
@@ -179,7 +152,12 @@ Result<Sweep> LoadSweep(const std::string& path) {
   if (s.slurm.cpus_per_task < 1 || s.slurm.max_concurrent < 0)
     return InvalidArgumentError(r.Where("slurm") + ": slurm.cpus_per_task must be >= 1, max_concurrent >= 0");
 
-  // Base configs: they must load (and validate) as they are.
+  return Status::Ok();
+}
+
+// The base configs (relative to the sweep file): they must load (and validate) as they are.
+Status LoadBaseConfigs(const std::string& path, const fs::path& base, Sweep* s_out) {
+  Sweep& s = *s_out;
   if (!s.vio_config.empty()) {
     s.vio_config = ResolveRelativeTo(base.string(), s.vio_config);
     vio::VioConfig c;
@@ -191,7 +169,13 @@ Result<Sweep> LoadSweep(const std::string& path) {
     OMNI_RETURN_IF_ERROR(LoadOptionsYaml(s.depth_config, &c).WithContext(path + ": depth.config"));
   }
 
-  // Logs.
+  return Status::Ok();
+}
+
+// The logs (glob patterns relative to the sweep file), each with the ground truth its steps need;
+// two logs may not share a name (their job folders are named after them).
+Status ReadSweepLogs(const YAML::Node& logs, const std::string& path, const fs::path& base, const YamlReader& r, Sweep* s_out) {
+  Sweep& s = *s_out;
   if (!logs || !logs.IsSequence() || logs.size() == 0) return InvalidArgumentError(r.Where("logs") + ": logs must be a non-empty list");
   for (size_t i = 0; i < logs.size(); ++i) {
     const YAML::Node& e = logs[i];
@@ -237,7 +221,12 @@ Result<Sweep> LoadSweep(const std::string& path) {
       return InvalidArgumentError(path + ": two logs are named " + fs::path(l.log).stem().string() + " (job folders are named after the log)");
   }
 
-  // Grid.
+  return Status::Ok();
+}
+
+// The grid: option -> list of values, each option once.
+Status ReadGrid(const YAML::Node& grid, const std::string& path, const YamlReader& r, Sweep* s_out) {
+  Sweep& s = *s_out;
   if (grid && !grid.IsNull()) {
     if (!grid.IsMap()) return InvalidArgumentError(r.Where("grid") + ": grid must be a map of option -> list of values");
     for (const auto& kv : grid) {
@@ -257,13 +246,57 @@ Result<Sweep> LoadSweep(const std::string& path) {
       s.grid.push_back(a);
     }
   }
-  // The job count, saturated: a grid of a few dozen short lists multiplies past any machine.
+  return Status::Ok();
+}
+
+// The job count, saturated: a grid of a few dozen short lists multiplies past any machine.
+Status CheckJobCount(const Sweep& s, const std::string& path) {
   size_t jobs = s.logs.size();
   for (const auto& a : s.grid) jobs = jobs > kMaxJobs / a.values.size() ? kMaxJobs + 1 : jobs * a.values.size();
   if (jobs > kMaxJobs) {
     return InvalidArgumentError(fmt::format("{}: the sweep expands to more than {} jobs ({} logs x {} grid axes); split it or shorten the grid's lists", path,
                                             kMaxJobs, s.logs.size(), s.grid.size()));
   }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<Sweep> LoadSweep(const std::string& path) {
+  OMNI_ASSIGN_OR_RETURN(YAML::Node root, LoadYamlFile(path));
+  if (!root.IsMap()) return ParseError(path + ": a sweep file is a YAML map (name, logs, steps, grid, ...)");
+  Sweep s;
+  s.path = fs::absolute(path).lexically_normal().string();
+  const fs::path base = fs::path(s.path).parent_path();
+  YamlReader r(root, path);
+  s.name = fs::path(path).stem().string();
+  r.Read("name", &s.name);
+  r.Require("steps", &s.steps);
+  YamlReader vio = r.Child("vio");
+  vio.Read("config", &s.vio_config);
+  vio.Read("cameras", &s.vio_cameras);
+  YamlReader depth = r.Child("depth");
+  depth.Read("config", &s.depth_config);
+  depth.Read("every", &s.depth_every);
+  YamlReader eval = r.Child("eval");
+  eval.Read("align", &s.eval_align);
+  eval.Read("rpe_delta_m", &s.rpe_delta_m);
+  YamlReader slurm = r.Child("slurm");
+  slurm.Read("partition", &s.slurm.partition);
+  slurm.Read("time", &s.slurm.time);
+  slurm.Read("mem", &s.slurm.mem);
+  slurm.Read("cpus_per_task", &s.slurm.cpus_per_task);
+  slurm.Read("max_concurrent", &s.slurm.max_concurrent);
+  const YAML::Node logs = r.Raw("logs");
+  const YAML::Node grid = r.Raw("grid");
+  for (YamlReader* c : {&vio, &depth, &eval, &slurm}) OMNI_RETURN_IF_ERROR(c->Finish());
+  OMNI_RETURN_IF_ERROR(r.Finish());
+
+  OMNI_RETURN_IF_ERROR(CheckSteps(s, r, depth));
+  OMNI_RETURN_IF_ERROR(LoadBaseConfigs(path, base, &s));
+  OMNI_RETURN_IF_ERROR(ReadSweepLogs(logs, path, base, r, &s));
+  OMNI_RETURN_IF_ERROR(ReadGrid(grid, path, r, &s));
+  OMNI_RETURN_IF_ERROR(CheckJobCount(s, path));
   return s;
 }
 
