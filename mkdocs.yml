@@ -48,5 +48,6 @@ nav:
   - Results:
       - results/index.md
       - Omni-VINS: results/omni-vins.md
+      - Calibration: results/calibration.md
       - Speed: results/speed.md
       - Viewer: results/viewer.md
