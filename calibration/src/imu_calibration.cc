@@ -334,6 +334,7 @@ class ImuSplineProblem {
     ceres::Problem::Options po;
     po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
     po.loss_function_ownership = ceres::TAKE_OWNERSHIP;
+    po.enable_fast_removal = true;  // The outlier pass removes blocks.
     problem_ = std::make_unique<ceres::Problem>(po);
   }
 
