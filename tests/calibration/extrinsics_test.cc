@@ -74,6 +74,20 @@ TEST(Extrinsics, FourFisheyesFromOneTargetRecording) {
   EXPECT_GT(dirty->outlier_corners, 0);
   EXPECT_LE(dirty->outlier_corners, moved + x->before.count / 1000);
   EXPECT_NEAR(dirty->after.rms, x->after.rms, 0.005);
+
+  // Intrinsics held (omni calib run --hold-intrinsics): the models come back as they went in, the
+  // extrinsics still within the bounds above.
+  ExtrinsicsOptions held;
+  held.refine_intrinsics = false;
+  Result<ExtrinsicsResult> h = CalibrateExtrinsics(t, det, ptrs, held);
+  ASSERT_TRUE(h.ok()) << h.status().ToString();
+  for (size_t e = 0; e < det.cameras.size(); ++e) {
+    EXPECT_EQ(h->models[e]->params(), ptrs[e]->params()) << "cam" << e;
+    if (e == 0) continue;
+    const SE3 err = truth.T_cam_cam0[e].Inverse() * h->T_cam_cam0[e];
+    EXPECT_LT(1e3 * err.translation().norm(), 1.0) << "cam" << e;
+    EXPECT_LT(testing::RotationDeg(err), 0.05) << "cam" << e;
+  }
   for (size_t e = 1; e < det.cameras.size(); ++e) {
     const SE3 diff = x->T_cam_cam0[e].Inverse() * dirty->T_cam_cam0[e];
     EXPECT_LT(1e3 * diff.translation().norm(), 0.2) << "cam" << e;
