@@ -15,9 +15,14 @@ ErrorStats ErrorStatsOf(std::vector<double> lengths) {
   for (double x : lengths) sum += x, sum2 += x * x, s.max = std::max(s.max, x);
   s.mean = sum / s.count;
   s.rms = std::sqrt(sum2 / s.count);
-  std::nth_element(lengths.begin(), lengths.begin() + lengths.size() / 2, lengths.end());
-  s.median = lengths[lengths.size() / 2];
+  s.median = Median(std::move(lengths), 0);
   return s;
+}
+
+double Median(std::vector<double> v, double if_empty) {
+  if (v.empty()) return if_empty;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
 }
 
 std::string ErrorStats::Brief(int decimals) const {

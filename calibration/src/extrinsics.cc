@@ -32,12 +32,6 @@ double AngleDeg(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
 // mismatched corner or a bad start), nor in its figures.
 constexpr double kStartGatePx = 10.0;
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
-
 // The consensus of relative poses from many views: the one closest (rotation in degrees plus
 // translation in centimetres, summed over the others) to all, then the rotation-and-translation
 // mean of those within 3 median deviations of it.
@@ -54,7 +48,7 @@ SE3 Consensus(const std::vector<SE3>& c, double* rot_spread_deg, double* trans_s
   }
   std::vector<double> d;
   for (const SE3& x : c) d.push_back(dist(c[best], x));
-  const double limit = 3.0 * Median(d) + 1e-9;
+  const double limit = 3.0 * Median(d, 0) + 1e-9;
   Eigen::Vector4d qsum = Eigen::Vector4d::Zero();
   Eigen::Vector3d tsum = Eigen::Vector3d::Zero();
   int n = 0;
@@ -72,8 +66,8 @@ SE3 Consensus(const std::vector<SE3>& c, double* rot_spread_deg, double* trans_s
     dr.push_back(AngleDeg(mean.so3(), x.so3()));
     dt.push_back((mean.translation() - x.translation()).norm());
   }
-  *rot_spread_deg = Median(dr);
-  *trans_spread_m = Median(dt);
+  *rot_spread_deg = Median(dr, 0);
+  *trans_spread_m = Median(dt, 0);
   return mean;
 }
 

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 #include "homography.h"
@@ -17,6 +18,9 @@
 
 namespace omni::calibration {
 namespace {
+
+// The median of no errors: infinite (nothing fits; no corner is an outlier of an empty set).
+constexpr double kNone = std::numeric_limits<double>::infinity();
 
 using camera_math::DomainLimits;
 using internal::CornerCost;
@@ -123,12 +127,6 @@ std::vector<double> ViewErrors(const CalibrationTarget& target, const TargetObse
   return e;
 }
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return std::numeric_limits<double>::infinity();
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
-
 // Over the corners that project (a corner the model cannot project has an infinite error).
 double Rms(const std::vector<double>& e) {
   double s = 0;
@@ -173,12 +171,12 @@ double InitialMeiFocal(const CalibrationTarget& target, const CameraViews& cv, c
       SE3 T;
       if (!PoseFromRays(plane, UnitSphereRays(v, xi, f, centre), &T)) continue;
       const double k[9] = {xi, f, f, centre.x(), centre.y(), 0, 0, 0, 0};
-      const double err = Median(ViewErrors<camera_math::MeiRadtanMath>(target, v, k, T));
+      const double err = Median(ViewErrors<camera_math::MeiRadtanMath>(target, v, k, T), kNone);
       if (err < best) best = err, best_f = f;
     }
     if (best_f > 0) best_focals.push_back(best_f);
   }
-  return Median(best_focals);
+  return Median(best_focals, kNone);
 }
 
 // Starting parameters of `type` from a MEI calibration [xi, fu, fv, pu, pv, ...]: MEI without
@@ -438,16 +436,16 @@ Status IntrinsicsSolver::Adjust(CameraModelType type, const std::vector<int>& ac
     so.max_num_consecutive_invalid_steps = 60;
     so.parameter_tolerance = 1e-10;
     // The corners' errors at the start and at the end (the last adjustment's are the result's).
-    const auto errors = [&](auto pose_of) {
+    const auto errors = [&] {
       std::vector<double> all;
       for (int i : active) {
-        for (double e : ViewErrors<Math>(target_, cv_.views[i], k_.data(), pose_of(i))) {
+        for (double e : ViewErrors<Math>(target_, cv_.views[i], k_.data(), poses_[i])) {
           if (std::isfinite(e)) all.push_back(e);
         }
       }
       return ErrorStatsOf(std::move(all));
     };
-    result_.before = errors([&](int i) { return poses_[i]; });
+    result_.before = errors();
     ceres::Solver::Summary summary;
     ceres::Solve(so, &problem, &summary);
     result_.iterations += static_cast<int>(summary.iterations.size());
@@ -456,7 +454,7 @@ Status IntrinsicsSolver::Adjust(CameraModelType type, const std::vector<int>& ac
       poses_[i] = FromBlock(blocks[i].data());
       result_.views[i].rms_px = Rms(ViewErrors<Math>(target_, cv_.views[i], k_.data(), poses_[i]));
     }
-    result_.after = errors([&](int i) { return poses_[i]; });
+    result_.after = errors();
     return Status::Ok();
   });
 }
@@ -480,7 +478,7 @@ Status IntrinsicsSolver::Rounds(CameraModelType type, const std::vector<int>& us
       poses_[i] = *T;
       if (std::isfinite(rms[i])) finite.push_back(rms[i]);
     }
-    const double median = Median(finite);
+    const double median = Median(finite, kNone);
     const double limit = std::max(o_.drop_view_rms_px, o_.drop_view_factor * median);
     kept_.clear();
     for (int i : use) {
@@ -520,7 +518,7 @@ Status IntrinsicsSolver::MultiStart() {
     // Scored by the median view rms over the probe (views stuck in a wrong pose do not decide).
     std::vector<double> view_rms;
     for (int i : probe) view_rms.push_back(result_.views[i].why_not.empty() ? result_.views[i].rms_px : std::numeric_limits<double>::infinity());
-    const double score = Median(view_rms);
+    const double score = Median(view_rms, kNone);
     if (score < best) best = score, best_k = k_, result_.initial_focal_px = focal;
   }
   if (!std::isfinite(best)) return FailedPreconditionError("intrinsics initialisation: no focal length explains the views");
@@ -607,7 +605,7 @@ Result<IntrinsicsResult> IntrinsicsSolver::Finish() {
 
 }  // namespace
 
-double OutlierCornerLimit(std::vector<double> errors, double min_px) { return std::max(min_px, 6 * Median(std::move(errors))); }
+double OutlierCornerLimit(std::vector<double> errors, double min_px) { return std::max(min_px, 6 * Median(std::move(errors), kNone)); }
 
 Result<IntrinsicsResult> CalibrateIntrinsics(const CalibrationTarget& target, const CameraViews& cv, const IntrinsicsOptions& o) {
   OMNI_RETURN_IF_ERROR(o.Validate());

@@ -43,6 +43,10 @@ struct DetectorOptions {
   Status Validate() const;
 };
 
+// A view needs this many corners for a target pose the later stages use (intrinsics, extrinsics,
+// camera-IMU, the report).
+inline constexpr int kMinPoseCorners = 12;
+
 // The target corners seen in one image.
 struct TargetObservation {
   std::vector<int> ids;                  // Point ids (CalibrationTarget numbering), ascending.

@@ -18,8 +18,7 @@ struct ErrorStats {
 // The figures of these lengths (all zero for none).
 ErrorStats ErrorStatsOf(std::vector<double> lengths);
 
-// A view needs this many corners for a target pose the later stages use (intrinsics, extrinsics,
-// camera-IMU, the report).
-inline constexpr int kMinPoseCorners = 12;
+// The median of `values` (the upper one of an even count); `if_empty` where there are none.
+double Median(std::vector<double> values, double if_empty);
 
 }  // namespace omni::calibration
