@@ -189,7 +189,6 @@ bool Interp(const std::vector<double>& t, const std::vector<double>& v, double x
 struct RigMotion {
   std::vector<double> t;  // s
   std::vector<SE3> T_target_c0;
-  std::vector<size_t> frame;  // Of the detections.
   // Interpolated between the two poses around t_cam (clamped to the first and last).
   SE3 At(double t_cam) const {
     const size_t i = std::clamp<size_t>(std::upper_bound(t.begin(), t.end(), t_cam) - t.begin(), 1, t.size() - 1);
@@ -213,7 +212,6 @@ Result<RigMotion> RigMotionFromTarget(const CalibrationTarget& target, const Rec
     if (!T.ok() || rms > 2.0) continue;
     m.t.push_back(det.t_ns[f] * 1e-9);
     m.T_target_c0.push_back((T_cam_cam0[best].Inverse() * *T).Inverse());
-    m.frame.push_back(f);
   }
   if (m.t.size() < 20) return FailedPreconditionError(fmt::format("the target's pose is known in {} frame sets: at least 20 are needed", m.t.size()));
   return m;
@@ -231,9 +229,7 @@ struct AngularSpeeds {
 double FrameInterval(const RecordingDetections& det) {
   std::vector<double> d;
   for (size_t f = 1; f < det.t_ns.size(); ++f) d.push_back((det.t_ns[f] - det.t_ns[f - 1]) * 1e-9);
-  if (d.empty()) return 0.05;
-  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
-  return d[d.size() / 2];
+  return Median(std::move(d), 0.05);
 }
 
 // Between poses at most 2.2 frame intervals apart (a pose or two missing is fine; a long gap
@@ -329,8 +325,11 @@ Eigen::Quaterniond CameraImuRotation(const AngularSpeeds& cams, const AngularSpe
 class ImuSplineProblem {
  public:
   ImuSplineProblem(const SplineLayout& layout, const Eigen::Quaterniond& q_c0_imu, double tau)
-      : layout_(layout), cq_(layout.count), cp_(layout.count), T_c0_imu0_(q_c0_imu, Eigen::Vector3d::Zero()), d_{tau} {
-    ext_ = ToBlock(T_c0_imu0_);
+      : layout_(layout), T_c0_imu0_(q_c0_imu, Eigen::Vector3d::Zero()), store_(kKnots + 7 * static_cast<size_t>(layout.count), 0.0) {
+    const std::array<double, 7> ext = ToBlock(T_c0_imu0_);
+    std::copy(ext.begin(), ext.end(), Ext());
+    D()[0] = tau;
+    G()[2] = -9.81;
     ceres::Problem::Options po;
     po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
     po.loss_function_ownership = ceres::TAKE_OWNERSHIP;
@@ -342,7 +341,7 @@ class ImuSplineProblem {
   // minus the mean specific force turned into it (a hand-held motion's mean acceleration is
   // about zero), 9.81 long.
   void Initialise(const RigMotion& motion, const std::vector<formats::ImuSample>& imu) {
-    const double tau = d_[0];
+    const double tau = D()[0];
     Eigen::Quaterniond prev = Eigen::Quaterniond::Identity();
     for (int i = 0; i < layout_.count; ++i) {
       const double t_imu = layout_.t0 + (i - 1) * layout_.dt;
@@ -350,8 +349,9 @@ class ImuSplineProblem {
       Eigen::Quaterniond q = T.so3();
       if (i > 0 && q.coeffs().dot(prev.coeffs()) < 0) q.coeffs() = -q.coeffs();  // A continuous sign for the logs.
       prev = q;
-      cq_[i] = {q.x(), q.y(), q.z(), q.w()};
-      cp_[i] = {T.translation().x(), T.translation().y(), T.translation().z()};
+      std::copy(q.coeffs().data(), q.coeffs().data() + 4, Q(i));  // x, y, z, w.
+      const Eigen::Vector3d& t = T.translation();
+      std::copy(t.data(), t.data() + 3, P(i));
     }
     Eigen::Vector3d g_sum = Eigen::Vector3d::Zero();
     for (const formats::ImuSample& s : imu) {
@@ -361,14 +361,14 @@ class ImuSplineProblem {
     }
     if (g_sum.norm() > 0) {
       const Eigen::Vector3d gn = 9.81 * g_sum.normalized();
-      g_ = {gn.x(), gn.y(), gn.z()};
+      std::copy(gn.data(), gn.data() + 3, G());
     }
     for (int i = 0; i < layout_.count; ++i) {
-      problem_->AddParameterBlock(cq_[i].data(), 4, &qman_);
-      problem_->AddParameterBlock(cp_[i].data(), 3);
+      problem_->AddParameterBlock(Q(i), 4, &qman_);
+      problem_->AddParameterBlock(P(i), 3);
     }
-    problem_->AddParameterBlock(ext_.data(), 7, &pose_man_);
-    problem_->AddParameterBlock(g_.data(), 3, &sphere_);
+    problem_->AddParameterBlock(Ext(), 7, &pose_man_);
+    problem_->AddParameterBlock(G(), 3, &sphere_);
   }
 
   // Every gyroscope and accelerometer sample inside the spline, weighted by the discrete noise
@@ -384,11 +384,10 @@ class ImuSplineProblem {
       const int seg = layout_.Segment(t);
       const double u = (t - layout_.t0) * inv_dt - seg;
       gyro_.push_back(problem_->AddResidualBlock(new ceres::AutoDiffCostFunction<GyroCost, 3, 4, 4, 4, 4, 3>(new GyroCost(u, inv_dt, s.gyro, sg_)), nullptr,
-                                                 cq_[seg].data(), cq_[seg + 1].data(), cq_[seg + 2].data(), cq_[seg + 3].data(), bg_.data()));
+                                                 Q(seg), Q(seg + 1), Q(seg + 2), Q(seg + 3), Bg()));
       accel_.push_back(
           problem_->AddResidualBlock(new ceres::AutoDiffCostFunction<AccelCost, 3, 4, 4, 4, 4, 3, 3, 3, 3, 3, 3>(new AccelCost(u, inv_dt, s.accel, sa_)),
-                                     nullptr, cq_[seg].data(), cq_[seg + 1].data(), cq_[seg + 2].data(), cq_[seg + 3].data(), cp_[seg].data(),
-                                     cp_[seg + 1].data(), cp_[seg + 2].data(), cp_[seg + 3].data(), g_.data(), ba_.data()));
+                                     nullptr, Q(seg), Q(seg + 1), Q(seg + 2), Q(seg + 3), P(seg), P(seg + 1), P(seg + 2), P(seg + 3), G(), Ba()));
       ++used;
     }
     return used;
@@ -403,7 +402,7 @@ class ImuSplineProblem {
     // The spline's first poses are interpolated between target poses: a wide gate at the start.
     constexpr double kStartGatePx = 50.0;
     corner_sigma_ = o.corner_sigma_px;
-    const double tau = d_[0];
+    const double tau = D()[0];
     int frames_used = 0;
     double last_t = -1e9;
     const double margin = o.max_time_offset_s + layout_.dt;
@@ -485,7 +484,7 @@ class ImuSplineProblem {
   }
 
   void HoldTimeOffset() {
-    if (problem_->HasParameterBlock(d_.data())) problem_->SetParameterBlockConstant(d_.data());
+    if (problem_->HasParameterBlock(D())) problem_->SetParameterBlockConstant(D());
   }
 
   // Standard deviations of T_cam0_imu (translation m, rotation deg: the tangent's delta is half
@@ -495,52 +494,58 @@ class ImuSplineProblem {
     ceres::Covariance::Options co;
     co.num_threads = threads;
     ceres::Covariance cov(co);
-    std::vector<std::pair<const double*, const double*>> blocks = {{ext_.data(), ext_.data()}};
-    if (offset_estimated) blocks.emplace_back(d_.data(), d_.data());
+    std::vector<std::pair<const double*, const double*>> blocks = {{Ext(), Ext()}};
+    if (offset_estimated) blocks.emplace_back(D(), D());
     if (!cov.Compute(blocks, problem_.get())) return false;
     Eigen::Matrix<double, 6, 6, Eigen::RowMajor> C;
-    if (!cov.GetCovarianceBlockInTangentSpace(ext_.data(), ext_.data(), C.data())) return false;
+    if (!cov.GetCovarianceBlockInTangentSpace(Ext(), Ext(), C.data())) return false;
     for (int i = 0; i < 3; ++i) {
       r->translation_std_m[i] = std::sqrt(std::max(0.0, C(i, i)));
       r->rotation_std_deg[i] = 2 * std::sqrt(std::max(0.0, C(3 + i, 3 + i))) * 180 / M_PI;
     }
     if (offset_estimated) {
       double var = 0;
-      if (!cov.GetCovarianceBlock(d_.data(), d_.data(), &var)) return false;
+      if (!cov.GetCovarianceBlock(D(), D(), &var)) return false;
       r->time_offset_std_s = std::sqrt(std::max(0.0, var));
     }
     return true;
   }
 
-  SE3 T_cam0_imu() const { return FromBlock(ext_.data()); }
-  double time_offset_s() const { return d_[0]; }
-  Eigen::Vector3d gravity() const { return Eigen::Vector3d(g_[0], g_[1], g_[2]); }
-  Eigen::Vector3d gyro_bias() const { return Eigen::Vector3d(bg_[0], bg_[1], bg_[2]); }
-  Eigen::Vector3d accel_bias() const { return Eigen::Vector3d(ba_[0], ba_[1], ba_[2]); }
+  SE3 T_cam0_imu() const { return FromBlock(&store_[kExt]); }
+  double time_offset_s() const { return store_[kD]; }
+  Eigen::Vector3d gravity() const { return Eigen::Map<const Eigen::Vector3d>(&store_[kG]); }
+  Eigen::Vector3d gyro_bias() const { return Eigen::Map<const Eigen::Vector3d>(&store_[kBg]); }
+  Eigen::Vector3d accel_bias() const { return Eigen::Map<const Eigen::Vector3d>(&store_[kBa]); }
 
  private:
   // Adds a corner's cost if it evaluates within `gate` (residual units) at the start (else deletes it).
   bool AddCorner(ceres::CostFunction* cost, int seg, double huber, double gate) {
     double r[2];
-    const double* params[] = {cq_[seg].data(),     cq_[seg + 1].data(), cq_[seg + 2].data(), cq_[seg + 3].data(), cp_[seg].data(),
-                              cp_[seg + 1].data(), cp_[seg + 2].data(), cp_[seg + 3].data(), ext_.data(),         d_.data()};
+    const double* params[] = {Q(seg), Q(seg + 1), Q(seg + 2), Q(seg + 3), P(seg), P(seg + 1), P(seg + 2), P(seg + 3), Ext(), D()};
     if (!cost->Evaluate(params, r, nullptr) || std::hypot(r[0], r[1]) > gate) {
       delete cost;
       return false;
     }
-    corners_.push_back(problem_->AddResidualBlock(cost, new ceres::HuberLoss(huber), cq_[seg].data(), cq_[seg + 1].data(), cq_[seg + 2].data(),
-                                                  cq_[seg + 3].data(), cp_[seg].data(), cp_[seg + 1].data(), cp_[seg + 2].data(), cp_[seg + 3].data(),
-                                                  ext_.data(), d_.data()));
+    corners_.push_back(problem_->AddResidualBlock(cost, new ceres::HuberLoss(huber), Q(seg), Q(seg + 1), Q(seg + 2), Q(seg + 3), P(seg), P(seg + 1), P(seg + 2),
+                                                  P(seg + 3), Ext(), D()));
     return true;
   }
 
   SplineLayout layout_;
-  std::vector<std::array<double, 4>> cq_;
-  std::vector<std::array<double, 3>> cp_;
   SE3 T_c0_imu0_;
-  std::array<double, 3> g_ = {0, 0, -9.81}, bg_ = {0, 0, 0}, ba_ = {0, 0, 0};
-  std::array<double, 7> ext_;
-  std::array<double, 1> d_;
+  // Every parameter block in one buffer, in a fixed layout: T_cam0_imu, the offset, gravity, the
+  // biases, then per control point its rotation (x, y, z, w) and position. Ceres' covariance orders
+  // the blocks by their addresses: in one buffer that order is the layout's, the same every run
+  // (blocks allocated one by one would order by the heap's history).
+  static constexpr size_t kExt = 0, kD = 7, kG = 8, kBg = 11, kBa = 14, kKnots = 17;
+  std::vector<double> store_;
+  double* Ext() { return &store_[kExt]; }
+  double* D() { return &store_[kD]; }
+  double* G() { return &store_[kG]; }
+  double* Bg() { return &store_[kBg]; }
+  double* Ba() { return &store_[kBa]; }
+  double* Q(size_t i) { return &store_[kKnots + 7 * i]; }
+  double* P(size_t i) { return &store_[kKnots + 7 * i + 4]; }
   double sg_ = 1, sa_ = 1, corner_sigma_ = 1;
   ceres::EigenQuaternionManifold qman_;
   PoseManifold pose_man_;

@@ -83,6 +83,18 @@ TEST(ImuCalibration, CovarianceSwitchesAndTheOutlierPass) {
   EXPECT_LT(std::abs(r->time_offset_s - offset), 4 * r->time_offset_std_s + 1e-5);
   EXPECT_GT(r->time_offset_std_s, 1e-7);
   EXPECT_TRUE(r->warnings.empty());
+  {
+    // The same bits with the heap in another state (Ceres orders the covariance's blocks by their
+    // addresses): holes of the control points' sizes left between the runs.
+    std::vector<std::vector<double>> holes;
+    for (int i = 0; i < 64; ++i) holes.emplace_back(static_cast<size_t>(100 + 37 * i));
+    for (size_t i = 0; i < holes.size(); i += 2) std::vector<double>().swap(holes[i]);
+    Result<ImuCalibrationResult> again = CalibrateImu(t, det, truth.models, truth.T_cam_cam0, imu, *rig->imu, o);
+    ASSERT_TRUE(again.ok());
+    EXPECT_TRUE(again->translation_std_m == r->translation_std_m && again->rotation_std_deg == r->rotation_std_deg &&
+                again->time_offset_std_s == r->time_offset_std_s)
+        << "the covariance differs in the last bits between two runs";
+  }
 
   // Held at 0: exactly 0, said so.
   o.estimate_time_offset = false;
